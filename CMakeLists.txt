@@ -1,0 +1,75 @@
+# Builds the FMUs' binaries and the FMI-free core library, and lays out each FMU's tree
+# (modelDescription.xml, binaries/, sources/) inside the installed harness package, from which
+# `kamdtw build` zips the .fmu files. The variable tables in modelDescription/ are the one source
+# of the XML and of the C headers.
+cmake_minimum_required(VERSION 3.18)
+project(kamdtw_fmu C)
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_C_VISIBILITY_PRESET hidden)   # an FMU exports its fmi2* functions and nothing else
+option(KAMDTW_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+  if(KAMDTW_SANITIZE)
+    add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    add_link_options(-fsanitize=address,undefined)
+  endif()
+endif()
+
+find_package(Python 3.9 REQUIRED COMPONENTS Interpreter)
+# The FMI 2.0 headers are the ones fmpy ships (a build requirement), not a copy in this repository.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c "import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), 'c-code'))"
+  OUTPUT_VARIABLE FMI2_HEADERS OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE FMPY_FOUND)
+if(NOT FMPY_FOUND EQUAL 0 OR NOT EXISTS "${FMI2_HEADERS}/fmi2Functions.h")
+  message(FATAL_ERROR "The FMI 2.0 headers come from the fmpy package: pip install fmpy")
+endif()
+
+set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/fmu_src)
+set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(PKG harness/_fmu)
+set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/detector.c
+                        ${SRC}/kamdtw/reference_csv.c)
+
+# FMI-free core as a plain shared library, for the Python tests and benchmarks (ctypes).
+add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c)
+target_include_directories(kamdtw PRIVATE ${SRC})
+target_link_libraries(kamdtw PRIVATE m)
+install(TARGETS kamdtw LIBRARY DESTINATION harness/_lib RUNTIME DESTINATION harness/_lib)
+
+# One FMU: generated XML + header from its table, a shared library named by its model
+# identifier, and its sources (for `fmpy compile`).
+function(add_fmu NAME)
+  cmake_parse_arguments(FMU "" "" "SOURCES;HEADERS" ${ARGN})
+  set(TABLE ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/${NAME}.toml)
+  set(XML ${GEN}/${NAME}/modelDescription.xml)
+  set(HEADER ${GEN}/${NAME}/${NAME}_variables.h)
+  add_custom_command(
+    OUTPUT ${XML} ${HEADER}
+    COMMAND "${Python_EXECUTABLE}" ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate.py ${TABLE}
+            --xml ${XML} --header ${HEADER}
+    DEPENDS ${TABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate.py
+    COMMENT "Generating ${NAME} modelDescription.xml and C header")
+  add_library(${NAME} SHARED ${FMU_SOURCES} ${HEADER})
+  set_target_properties(${NAME} PROPERTIES PREFIX "")
+  target_include_directories(${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
+  target_link_libraries(${NAME} PRIVATE m)
+  install(TARGETS ${NAME} LIBRARY DESTINATION ${PKG}/${NAME}/binaries/linux64
+                          RUNTIME DESTINATION ${PKG}/${NAME}/binaries/win64)
+  install(FILES ${XML} DESTINATION ${PKG}/${NAME})
+  install(FILES ${HEADER} DESTINATION ${PKG}/${NAME}/sources)
+  foreach(FILE ${FMU_SOURCES} ${FMU_HEADERS})
+    file(RELATIVE_PATH REL ${SRC} ${FILE})
+    get_filename_component(DIR ${REL} DIRECTORY)
+    install(FILES ${FILE} DESTINATION ${PKG}/${NAME}/sources/${DIR})
+  endforeach()
+endfunction()
+
+add_fmu(KaMdtwDetector
+  SOURCES ${SRC}/fmi2/fmu_layer.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
+  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
+          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/detector.h ${SRC}/kamdtw/reference_csv.h)

@@ -1,0 +1,522 @@
+/* fmu_layer.c: FMI 2.0 Co-Simulation functions over one FmuModel (see fmu_layer.h). */
+#include "fmi2/fmu_layer.h"
+
+#include <ctype.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define FMU_MESSAGE_MAX 2048
+
+static const char *status_category(fmi2Status status)
+{
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Error:
+    case fmi2Fatal: return "logStatusError";
+    default: return "logEvents";
+    }
+}
+
+void fmu_log(const FmuInstance *fmu, fmi2Status status, const char *category, const char *format, ...)
+{
+    char raw[FMU_MESSAGE_MAX];
+    char escaped[2 * FMU_MESSAGE_MAX];
+    va_list args;
+    size_t i, j;
+
+    if (fmu == NULL || fmu->logger == NULL)
+        return;
+    /* Warnings and errors always reach the master; informative events only with logging on. */
+    if (status == fmi2OK && !(fmu->logging_on && fmu->log_events))
+        return;
+    va_start(args, format);
+    vsnprintf(raw, sizeof raw, format, args);
+    va_end(args);
+    /* Passed already formatted: masters differ on whether they format the message themselves.
+     * In FMI 2.0 messages "#" starts a variable reference (#r12#); a literal one is "##". */
+    for (i = 0, j = 0; raw[i] != '\0' && j + 2 < sizeof escaped; i++) {
+        if (raw[i] == '#')
+            escaped[j++] = '#';
+        escaped[j++] = raw[i];
+    }
+    escaped[j] = '\0';
+    fmu->logger(fmu->environment, fmu->instance_name, status,
+                category ? category : status_category(status), escaped);
+}
+
+static int hex_value(int c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+char *fmu_uri_to_path(const char *uri)
+{
+    const char *p = uri;
+    char *path, *out;
+
+    if (uri == NULL || *uri == '\0')
+        return NULL;
+    if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+        if (strncmp(p, "///", 3) == 0) {
+            p += 2;                              /* file:///path -> /path */
+        } else if (strncmp(p, "//localhost/", 12) == 0) {
+            p += 11;
+        } else if (strncmp(p, "//", 2) == 0) {
+            return NULL;                         /* file://host/...: not a local folder */
+        }                                        /* file:/path is used by some masters */
+    } else if (strstr(p, "://") != NULL) {
+        return NULL;                             /* another scheme */
+    }
+    path = (char *)malloc(strlen(p) + 1);
+    if (path == NULL)
+        return NULL;
+    for (out = path; *p; p++) {
+        int hi, lo;
+        if (*p == '%' && (hi = hex_value(p[1])) >= 0 && (lo = hex_value(p[2])) >= 0) {
+            *out++ = (char)(hi * 16 + lo);
+            p += 2;
+        } else {
+            *out++ = *p;
+        }
+    }
+    *out = '\0';
+#ifdef _WIN32
+    /* /C:/dir -> C:/dir */
+    if (path[0] == '/' && isalpha((unsigned char)path[1]) && path[2] == ':')
+        memmove(path, path + 1, strlen(path));
+#endif
+    return path;
+}
+
+/* ------------------------------------------------------------------ helpers */
+
+static FmuInstance *as_instance(fmi2Component c) { return (FmuInstance *)c; }
+
+static int check_state(FmuInstance *fmu, const char *function, unsigned allowed)
+{
+    static const char *names[] = {"instantiated", "initialization mode", "step complete", "terminated", "error"};
+    if (fmu == NULL)
+        return 0;
+    if ((allowed & (1u << fmu->state)) == 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s is not allowed in state '%s'", function, names[fmu->state]);
+        return 0;
+    }
+    return 1;
+}
+
+#define S_INST (1u << FMU_STATE_INSTANTIATED)
+#define S_INIT (1u << FMU_STATE_INITIALIZATION)
+#define S_STEP (1u << FMU_STATE_STEP_COMPLETE)
+#define S_TERM (1u << FMU_STATE_TERMINATED)
+#define S_ERR (1u << FMU_STATE_ERROR)
+
+static const FmuVariable *find_variable(const FmuModel *model, fmi2ValueReference vr)
+{
+    size_t lo = 0, hi = model->n_variables;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (model->variables[mid].vr == vr)
+            return &model->variables[mid];
+        if (model->variables[mid].vr < vr)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return NULL;
+}
+
+static const char *type_name(FmuType t)
+{
+    static const char *names[] = {"Real", "Integer", "Boolean", "String"};
+    return names[t];
+}
+
+/* The variable for vr if it exists and has the type; else logs why and returns NULL. */
+static const FmuVariable *lookup(FmuInstance *fmu, fmi2ValueReference vr, FmuType type, const char *function)
+{
+    const FmuVariable *v = find_variable(fmu->model, vr);
+    if (v == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: unknown value reference %u", function, (unsigned)vr);
+        return NULL;
+    }
+    if (v->type != type) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: value reference %u (%s) is a %s, not a %s", function,
+                (unsigned)vr, v->name, type_name(v->type), type_name(type));
+        return NULL;
+    }
+    return v;
+}
+
+/* FMI 2.0 rules on which variables may be set in which state (spec 4.2.4, CS state machine). */
+static int may_set(FmuInstance *fmu, const FmuVariable *v, const char *function)
+{
+    const char *why = NULL;
+    if (v->causality == FMU_OUTPUT || v->causality == FMU_CALCULATED_PARAMETER || v->causality == FMU_LOCAL ||
+        v->variability == FMU_CONSTANT) {
+        why = "it is not an input or a parameter";
+    } else if (fmu->state == FMU_STATE_STEP_COMPLETE && v->causality == FMU_PARAMETER &&
+               v->variability != FMU_TUNABLE) {
+        why = "it is a fixed parameter and the FMU is initialized (call fmi2Reset to change it)";
+    } else if (fmu->state == FMU_STATE_TERMINATED || fmu->state == FMU_STATE_ERROR) {
+        why = "the FMU is terminated or in error";
+    }
+    if (why != NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: cannot set %s: %s", function, v->name, why);
+        return 0;
+    }
+    return 1;
+}
+
+static void *slot(FmuInstance *fmu, const FmuVariable *v) { return (char *)fmu->variables + v->offset; }
+
+static void free_strings(FmuInstance *fmu)
+{
+    size_t i;
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        if (v->type == FMU_STRING) {
+            char **s = (char **)slot(fmu, v);
+            free(*s);
+            *s = NULL;
+        }
+    }
+}
+
+static void release_model(FmuInstance *fmu)
+{
+    if (fmu->model->release)
+        fmu->model->release(fmu);
+    fmu->data = NULL;
+}
+
+/* ------------------------------------------------------------------ FMI functions */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    FmuInstance *fmu;
+    FmuInstance probe;
+    (void)visible;
+
+    memset(&probe, 0, sizeof probe);
+    probe.model = &FMU_MODEL;
+    probe.instance_name = (char *)(instanceName ? instanceName : "?");
+    if (functions != NULL) {
+        probe.logger = functions->logger;
+        probe.environment = functions->componentEnvironment;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        fmu_log(&probe, fmi2Error, NULL, "%s supports Co-Simulation only", FMU_MODEL.model_identifier);
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, FMU_MODEL.guid) != 0) {
+        fmu_log(&probe, fmi2Error, NULL, "GUID %s does not match this binary's %s (modelDescription.xml "
+                "and binary from different builds)", fmuGUID ? fmuGUID : "(null)", FMU_MODEL.guid);
+        return NULL;
+    }
+    fmu = (FmuInstance *)calloc(1, sizeof *fmu);
+    if (fmu == NULL)
+        return NULL;
+    fmu->model = &FMU_MODEL;
+    fmu->logger = probe.logger;
+    fmu->environment = probe.environment;
+    fmu->logging_on = loggingOn ? 1 : 0;
+    fmu->log_events = 1;
+    fmu->instance_name = (char *)malloc(strlen(probe.instance_name) + 1);
+    fmu->variables = calloc(1, FMU_MODEL.variables_size);
+    if (fmu->instance_name == NULL || fmu->variables == NULL) {
+        free(fmu->instance_name);
+        free(fmu->variables);
+        free(fmu);
+        return NULL;
+    }
+    strcpy(fmu->instance_name, probe.instance_name);
+    fmu->resource_dir = fmu_uri_to_path(fmuResourceLocation);
+    FMU_MODEL.set_start_values(fmu->variables);
+    fmu->state = FMU_STATE_INSTANTIATED;
+    return fmu;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    if (fmu == NULL)
+        return;
+    release_model(fmu);
+    free_strings(fmu);
+    free(fmu->variables);
+    free(fmu->resource_dir);
+    free(fmu->instance_name);
+    free(fmu);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    FmuInstance *fmu = as_instance(c);
+    size_t i;
+    if (fmu == NULL)
+        return fmi2Error;
+    fmu->logging_on = loggingOn ? 1 : 0;
+    fmu->log_events = 1;
+    if (nCategories > 0 && categories != NULL) {
+        fmu->log_events = 0;
+        for (i = 0; i < nCategories; i++)
+            if (categories[i] != NULL && strcmp(categories[i], "logEvents") == 0)
+                fmu->log_events = 1;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    FmuInstance *fmu = as_instance(c);
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!check_state(fmu, "fmi2SetupExperiment", S_INST))
+        return fmi2Error;
+    fmu->start_time = startTime;
+    fmu->time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    if (!check_state(fmu, "fmi2EnterInitializationMode", S_INST))
+        return fmi2Error;
+    fmu->state = FMU_STATE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    fmi2Status status;
+    if (!check_state(fmu, "fmi2ExitInitializationMode", S_INIT))
+        return fmi2Error;
+    status = fmu->model->initialize(fmu);
+    if (status > fmi2Warning) {
+        release_model(fmu);
+        fmu->state = FMU_STATE_ERROR;
+        return status;
+    }
+    fmu->state = FMU_STATE_STEP_COMPLETE;
+    return status;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    if (!check_state(fmu, "fmi2Terminate", S_STEP | S_ERR))
+        return fmi2Error;
+    fmu->state = FMU_STATE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    if (fmu == NULL)
+        return fmi2Error;
+    release_model(fmu);
+    free_strings(fmu);
+    memset(fmu->variables, 0, fmu->model->variables_size);
+    fmu->model->set_start_values(fmu->variables);
+    fmu->time = fmu->start_time = 0.0;
+    fmu->state = FMU_STATE_INSTANTIATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    FmuInstance *fmu = as_instance(c);
+    fmi2Status status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!check_state(fmu, "fmi2DoStep", S_STEP))
+        return fmi2Error;
+    if (!(communicationStepSize >= 0.0)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2DoStep: communicationStepSize %g must be >= 0", communicationStepSize);
+        return fmi2Error;
+    }
+    status = fmu->model->do_step(fmu, currentCommunicationPoint, communicationStepSize);
+    if (status > fmi2Warning) {
+        fmu->state = FMU_STATE_ERROR;
+        return status;
+    }
+    fmu->time = currentCommunicationPoint + communicationStepSize;
+    return status;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    FmuInstance *fmu = as_instance(c);
+    fmu_log(fmu, fmi2Error, NULL, "fmi2CancelStep: steps run synchronously, there is none to cancel");
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ get / set */
+
+#define GET_ALLOWED (S_INST | S_INIT | S_STEP | S_TERM | S_ERR)
+#define SET_ALLOWED (S_INST | S_INIT | S_STEP | S_TERM | S_ERR) /* finer checks in may_set */
+
+#define DEFINE_GET(FN, FMI_T, C_T, TYPE)                                                            \
+    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, FMI_T value[])       \
+    {                                                                                               \
+        FmuInstance *fmu = as_instance(c);                                                          \
+        size_t i;                                                                                   \
+        if (!check_state(fmu, #FN, GET_ALLOWED))                                                    \
+            return fmi2Error;                                                                       \
+        if (nvr > 0 && (vr == NULL || value == NULL)) {                                             \
+            fmu_log(fmu, fmi2Error, NULL, #FN ": NULL array for %u values", (unsigned)nvr);         \
+            return fmi2Error;                                                                       \
+        }                                                                                           \
+        for (i = 0; i < nvr; i++) {                                                                 \
+            const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
+            if (v == NULL)                                                                          \
+                return fmi2Error;                                                                   \
+            value[i] = (FMI_T)(*(C_T *)slot(fmu, v));                                               \
+        }                                                                                           \
+        return fmi2OK;                                                                              \
+    }
+
+#define DEFINE_SET(FN, FMI_T, C_T, TYPE, CONVERT)                                                   \
+    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const FMI_T value[]) \
+    {                                                                                               \
+        FmuInstance *fmu = as_instance(c);                                                          \
+        size_t i;                                                                                   \
+        if (!check_state(fmu, #FN, SET_ALLOWED))                                                    \
+            return fmi2Error;                                                                       \
+        if (nvr > 0 && (vr == NULL || value == NULL)) {                                             \
+            fmu_log(fmu, fmi2Error, NULL, #FN ": NULL array for %u values", (unsigned)nvr);         \
+            return fmi2Error;                                                                       \
+        }                                                                                           \
+        for (i = 0; i < nvr; i++) {                                                                 \
+            const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
+            if (v == NULL || !may_set(fmu, v, #FN))                                                 \
+                return fmi2Error;                                                                   \
+            *(C_T *)slot(fmu, v) = CONVERT(value[i]);                                               \
+        }                                                                                           \
+        return fmi2OK;                                                                              \
+    }
+
+#define AS_IS(x) (x)
+#define AS_BOOL(x) ((x) ? 1 : 0)
+
+DEFINE_GET(fmi2GetReal, fmi2Real, double, FMU_REAL)
+DEFINE_GET(fmi2GetInteger, fmi2Integer, int, FMU_INTEGER)
+DEFINE_GET(fmi2GetBoolean, fmi2Boolean, int, FMU_BOOLEAN)
+DEFINE_SET(fmi2SetReal, fmi2Real, double, FMU_REAL, AS_IS)
+DEFINE_SET(fmi2SetInteger, fmi2Integer, int, FMU_INTEGER, AS_IS)
+DEFINE_SET(fmi2SetBoolean, fmi2Boolean, int, FMU_BOOLEAN, AS_BOOL)
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    FmuInstance *fmu = as_instance(c);
+    size_t i;
+    if (!check_state(fmu, "fmi2GetString", GET_ALLOWED))
+        return fmi2Error;
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2GetString: NULL array for %u values", (unsigned)nvr);
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        const FmuVariable *v = lookup(fmu, vr[i], FMU_STRING, "fmi2GetString");
+        char *s;
+        if (v == NULL)
+            return fmi2Error;
+        s = *(char **)slot(fmu, v);
+        value[i] = s ? s : "";
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    FmuInstance *fmu = as_instance(c);
+    size_t i;
+    if (!check_state(fmu, "fmi2SetString", SET_ALLOWED))
+        return fmi2Error;
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetString: NULL array for %u values", (unsigned)nvr);
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        const FmuVariable *v = lookup(fmu, vr[i], FMU_STRING, "fmi2SetString");
+        const char *src = value[i] ? value[i] : "";
+        char **dst, *copy;
+        if (v == NULL || !may_set(fmu, v, "fmi2SetString"))
+            return fmi2Error;
+        copy = (char *)malloc(strlen(src) + 1);
+        if (copy == NULL) {
+            fmu_log(fmu, fmi2Error, NULL, "fmi2SetString: out of memory for %s", v->name);
+            return fmi2Error;
+        }
+        strcpy(copy, src);
+        dst = (char **)slot(fmu, v);
+        free(*dst);
+        *dst = copy;
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ not provided (see modelDescription) */
+
+static fmi2Status unsupported(fmi2Component c, const char *function)
+{
+    fmu_log(as_instance(c), fmi2Error, NULL, "%s is not supported by %s", function, FMU_MODEL.model_identifier);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{ (void)s; (void)n; return unsupported(c, "fmi2SerializedFMUstateSize"); }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2SerializeFMUstate"); }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2DeSerializeFMUstate"); }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
+{ (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return unsupported(c, "fmi2GetDirectionalDerivative"); }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2SetRealInputDerivatives"); }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2GetRealOutputDerivatives"); }
+
+static fmi2Status no_status(fmi2Component c, const char *function)
+{
+    fmu_log(as_instance(c), fmi2Discard, NULL, "%s: steps run synchronously, no asynchronous status", function);
+    return fmi2Discard;
+}
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
+{ (void)k; (void)v; return no_status(c, "fmi2GetStatus"); }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
+{
+    FmuInstance *fmu = as_instance(c);
+    if (fmu != NULL && k == fmi2LastSuccessfulTime && v != NULL) {
+        *v = fmu->time;
+        return fmi2OK;
+    }
+    return no_status(c, "fmi2GetRealStatus");
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
+{ (void)k; (void)v; return no_status(c, "fmi2GetIntegerStatus"); }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
+{ (void)k; (void)v; return no_status(c, "fmi2GetBooleanStatus"); }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
+{ (void)k; (void)v; return no_status(c, "fmi2GetStringStatus"); }

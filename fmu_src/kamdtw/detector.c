@@ -1,0 +1,164 @@
+/* detector.c: see detector.h. */
+#include "kamdtw/detector.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size)
+{
+    int nj = config->chain.n_joints, m = config->window, cap = config->capacity;
+    size_t ref_bytes, win_bytes;
+
+    memset(det, 0, sizeof *det);
+    if (nj < 1 || nj > KAMDTW_MAX_JOINTS) {
+        snprintf(err, err_size, "nJoints = %d: must be 1..%d", nj, KAMDTW_MAX_JOINTS);
+        return -1;
+    }
+    if (m < 2) {
+        snprintf(err, err_size, "window = %d: must be at least 2 samples", m);
+        return -1;
+    }
+    if (cap < 2) {
+        snprintf(err, err_size, "reference capacity = %d: must be at least 2 samples", cap);
+        return -1;
+    }
+    if (!(config->lever_min > 0.0) || !isfinite(config->lever_min)) {
+        snprintf(err, err_size, "lever.min = %g: must be a positive number", config->lever_min);
+        return -1;
+    }
+    det->config = *config;
+    ref_bytes = sizeof(double) * (size_t)nj * (size_t)cap;
+    win_bytes = sizeof(double) * (size_t)nj * (size_t)m;
+    det->ref_q = (double *)malloc(ref_bytes);
+    det->ref_deviation = (double *)malloc(ref_bytes);
+    det->ref_lever = (double *)malloc(ref_bytes);
+    det->ref_scaled = (double *)malloc(ref_bytes);
+    det->win_scaled = (double *)malloc(win_bytes);
+    det->win_deviation = (double *)malloc(win_bytes);
+    det->ordered_scaled = (double *)malloc(sizeof(double) * (size_t)m);
+    det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)m);
+    det->mdtw_work = malloc(kamdtw_mdtw_workspace_size(cap));
+    det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
+    if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
+        !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
+        !det->dtw_work) {
+        snprintf(err, err_size, "out of memory for a detector of %d joints, window %d, reference capacity %d",
+                 nj, m, cap);
+        kamdtw_detector_free(det);
+        return -1;
+    }
+    kamdtw_detector_clear_window(det);
+    return 0;
+}
+
+void kamdtw_detector_free(KamdtwDetector *det)
+{
+    free(det->ref_q);
+    free(det->ref_deviation);
+    free(det->ref_lever);
+    free(det->ref_scaled);
+    free(det->win_scaled);
+    free(det->win_deviation);
+    free(det->ordered_scaled);
+    free(det->ordered_deviation);
+    free(det->mdtw_work);
+    free(det->dtw_work);
+    memset(det, 0, sizeof *det);
+}
+
+static void clear_results(KamdtwDetector *det)
+{
+    int k;
+    det->ready = 0;
+    for (k = 0; k < KAMDTW_MAX_JOINTS; k++) {
+        det->match[k].cost = 0.0;
+        det->match[k].start = -1;
+        det->match[k].end = -1;
+        det->raw_cost[k] = 0.0;
+    }
+}
+
+void kamdtw_detector_clear_window(KamdtwDetector *det)
+{
+    det->fill = 0;
+    det->head = 0;
+    clear_results(det);
+}
+
+void kamdtw_detector_clear_reference(KamdtwDetector *det)
+{
+    det->reference_length = 0;
+    clear_results(det);
+}
+
+void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation)
+{
+    const KamdtwConfig *c = &det->config;
+    int k;
+    kamdtw_lever_lengths(&c->chain, &c->force, q, det->lever);
+    for (k = 0; k < c->chain.n_joints; k++) {
+        det->deviation[k] = deviation[k];
+        if (c->method == KAMDTW_METHOD_KA_MDTW) {
+            double l = det->lever[k] > c->lever_min ? det->lever[k] : c->lever_min;
+            det->scaled[k] = deviation[k] / l;
+        } else {
+            det->scaled[k] = deviation[k];
+        }
+    }
+}
+
+int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
+{
+    int k, j = det->reference_length, cap = det->config.capacity;
+    if (j >= cap)
+        return -1;
+    /* The reference is scaled once, here, not at every comparison (section 3). */
+    for (k = 0; k < det->config.chain.n_joints; k++) {
+        det->ref_q[k * cap + j] = q[k];
+        det->ref_deviation[k * cap + j] = det->deviation[k];
+        det->ref_lever[k * cap + j] = det->lever[k];
+        det->ref_scaled[k * cap + j] = det->scaled[k];
+    }
+    det->reference_length = j + 1;
+    return 0;
+}
+
+void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation)
+{
+    const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
+    const int n = det->reference_length;
+    int k, slot, i;
+
+    kamdtw_detector_observe(det, q, deviation);
+    /* FIFO: only the newest sample is scaled; the others keep the values they were pushed with. */
+    if (det->fill < m) {
+        slot = det->fill++;
+    } else {
+        slot = det->head;
+        det->head = (det->head + 1) % m;
+    }
+    for (k = 0; k < nj; k++) {
+        det->win_scaled[k * m + slot] = det->scaled[k];
+        det->win_deviation[k * m + slot] = det->deviation[k];
+    }
+    det->ready = det->fill == m && n >= 2;
+    if (!det->ready)
+        return;
+    for (k = 0; k < nj; k++) {
+        const double *ws = det->win_scaled + k * m, *wd = det->win_deviation + k * m;
+        KamdtwMatch *match = &det->match[k];
+        int len;
+        for (i = 0; i < m; i++) {
+            int s = (det->head + i) % m;
+            det->ordered_scaled[i] = ws[s];
+            det->ordered_deviation[i] = wd[s];
+        }
+        kamdtw_mdtw(det->ordered_scaled, m, det->ref_scaled + k * cap, n, det->mdtw_work, match);
+        /* The paper's "realistic error": unscaled window against the unscaled matched section. */
+        len = match->end - match->start + 1;
+        det->raw_cost[k] = kamdtw_dtw(det->ordered_deviation, m, det->ref_deviation + k * cap + match->start,
+                                      len, det->dtw_work);
+    }
+}

@@ -1,0 +1,58 @@
+/* detector.h: the KA-mDTW detector, FMI-free. A constant configuration (KamdtwConfig) and a
+ * detector holding the reference, the FIFO window, the workspace and the latest results.
+ * All memory is reserved by kamdtw_detector_init; stepping never allocates.
+ */
+#ifndef KAMDTW_DETECTOR_H
+#define KAMDTW_DETECTOR_H
+
+#include <stddef.h>
+#include "kamdtw/kinematics.h"
+#include "kamdtw/matching.h"
+
+typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
+
+typedef struct {
+    KamdtwChain chain;
+    KamdtwForce force;        /* unit direction */
+    int window;               /* m >= 2 */
+    KamdtwMethod method;
+    double lever_min;         /* scaled = deviation / max(lever, lever_min) */
+    int capacity;             /* reference samples reserved */
+} KamdtwConfig;
+
+typedef struct {
+    KamdtwConfig config;
+    /* reference, joint-major with stride capacity: element (sample j, joint k) at [k*capacity + j] */
+    int reference_length;
+    double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
+    /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
+    int fill, head;
+    double *win_scaled, *win_deviation;
+    /* workspace */
+    double *ordered_scaled, *ordered_deviation;
+    void *mdtw_work;
+    double *dtw_work;
+    /* latest sample and results */
+    double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    KamdtwMatch match[KAMDTW_MAX_JOINTS];
+    double raw_cost[KAMDTW_MAX_JOINTS];
+    int ready;
+} KamdtwDetector;
+
+/* Checks config and reserves all memory. Returns 0, or -1 with a message in err. */
+int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size);
+void kamdtw_detector_free(KamdtwDetector *det);
+
+/* Lever lengths, deviation and scaled deviation of one sample, into det->lever/deviation/scaled. */
+void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation);
+
+/* Appends the last observed sample to the reference; returns -1 when the reference is full. */
+int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);
+void kamdtw_detector_clear_reference(KamdtwDetector *det);
+void kamdtw_detector_clear_window(KamdtwDetector *det);
+
+/* Observes a sample, pushes it into the window and, when ready (reference of >= 2 samples and a
+ * full window), matches every joint: det->match[k], det->raw_cost[k]. */
+void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation);
+
+#endif

@@ -1,0 +1,108 @@
+/* export.c: a flat C API over the core library for foreign callers (the Python harness's ctypes
+ * binding, used by tests and benchmarks). Only these functions are exported from libkamdtw.
+ * Not part of the FMUs. Each returns 0 on success, -1 on bad arguments or missing memory. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "kamdtw/detector.h"
+#include "kamdtw/kinematics.h"
+#include "kamdtw/matching.h"
+
+#if defined(_WIN32)
+#define KAMDTW_API __declspec(dllexport)
+#else
+#define KAMDTW_API __attribute__((visibility("default")))
+#endif
+
+static int make_chain(int n, int convention, const double *a, const double *alpha, const double *d,
+                      const double *offset, const int *type, const double *tool_xyz_rpy, KamdtwChain *chain)
+{
+    int k;
+    if (n < 1 || n > KAMDTW_MAX_JOINTS || (convention != 0 && convention != 1))
+        return -1;
+    memset(chain, 0, sizeof *chain);
+    chain->n_joints = n;
+    chain->convention = convention ? KAMDTW_DH_MODIFIED : KAMDTW_DH_STANDARD;
+    for (k = 0; k < n; k++) {
+        chain->a[k] = a[k];
+        chain->alpha[k] = alpha[k];
+        chain->d[k] = d[k];
+        chain->offset[k] = offset[k];
+        chain->type[k] = type[k] ? KAMDTW_PRISMATIC : KAMDTW_REVOLUTE;
+    }
+    kamdtw_pose_from_xyz_rpy(&chain->tool, tool_xyz_rpy[0], tool_xyz_rpy[1], tool_xyz_rpy[2], tool_xyz_rpy[3],
+                             tool_xyz_rpy[4], tool_xyz_rpy[5]);
+    return 0;
+}
+
+/* Lever lengths of n_samples configurations q (row-major n_samples x n) into lever (same shape). */
+KAMDTW_API int kamdtw_api_lever_lengths(int n, int convention, const double *a, const double *alpha,
+                                        const double *d, const double *offset, const int *type,
+                                        const double *tool_xyz_rpy, int force_frame, const double *force,
+                                        const double *q, int n_samples, double *lever)
+{
+    KamdtwChain chain;
+    KamdtwForce f;
+    int s;
+    if (make_chain(n, convention, a, alpha, d, offset, type, tool_xyz_rpy, &chain) != 0 ||
+        (force_frame != 0 && force_frame != 1))
+        return -1;
+    f.frame = force_frame ? KAMDTW_FORCE_TOOL : KAMDTW_FORCE_BASE;
+    memcpy(f.direction, force, sizeof f.direction);
+    if (!kamdtw_normalize(f.direction))
+        return -1;
+    for (s = 0; s < n_samples; s++)
+        kamdtw_lever_lengths(&chain, &f, q + (size_t)s * n, lever + (size_t)s * n);
+    return 0;
+}
+
+/* Forward kinematics: TCP pose (R row-major then p) of one configuration. */
+KAMDTW_API int kamdtw_api_tcp_pose(int n, int convention, const double *a, const double *alpha, const double *d,
+                                   const double *offset, const int *type, const double *tool_xyz_rpy,
+                                   const double *q, double *R, double *p)
+{
+    KamdtwChain chain;
+    KamdtwPose tcp;
+    double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3];
+    if (make_chain(n, convention, a, alpha, d, offset, type, tool_xyz_rpy, &chain) != 0)
+        return -1;
+    kamdtw_forward(&chain, q, dir, point, &tcp);
+    memcpy(R, tcp.R, sizeof tcp.R);
+    memcpy(p, tcp.p, sizeof tcp.p);
+    return 0;
+}
+
+/* mDTW of a (m) against b (n): full != 0 uses the stored-matrix procedure, else the O(n) one. */
+KAMDTW_API int kamdtw_api_mdtw(const double *a, int m, const double *b, int n, int full, double *cost, int *start,
+                               int *end)
+{
+    KamdtwMatch match;
+    void *work;
+    if (m < 2 || n < 2)
+        return -1;
+    work = full ? malloc(sizeof(double) * (size_t)m * (size_t)n) : malloc(kamdtw_mdtw_workspace_size(n));
+    if (work == NULL)
+        return -1;
+    if (full)
+        kamdtw_mdtw_full(a, m, b, n, (double *)work, &match);
+    else
+        kamdtw_mdtw(a, m, b, n, work, &match);
+    free(work);
+    *cost = match.cost;
+    *start = match.start;
+    *end = match.end;
+    return 0;
+}
+
+KAMDTW_API int kamdtw_api_dtw(const double *a, int m, const double *b, int n, double *cost)
+{
+    double *work;
+    if (m < 1 || n < 1)
+        return -1;
+    work = (double *)malloc(sizeof(double) * 2 * (size_t)n);
+    if (work == NULL)
+        return -1;
+    *cost = kamdtw_dtw(a, m, b, n, work);
+    free(work);
+    return 0;
+}

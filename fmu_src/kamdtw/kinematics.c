@@ -1,0 +1,125 @@
+/* kinematics.c: see kinematics.h. */
+#include "kamdtw/kinematics.h"
+
+#include <math.h>
+#include <string.h>
+
+static void compose(const KamdtwPose *a, const KamdtwPose *b, KamdtwPose *out)
+{
+    KamdtwPose r;
+    int i, j;
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++)
+            r.R[3 * i + j] = a->R[3 * i] * b->R[j] + a->R[3 * i + 1] * b->R[3 + j] + a->R[3 * i + 2] * b->R[6 + j];
+        r.p[i] = a->R[3 * i] * b->p[0] + a->R[3 * i + 1] * b->p[1] + a->R[3 * i + 2] * b->p[2] + a->p[i];
+    }
+    *out = r;
+}
+
+void kamdtw_pose_from_xyz_rpy(KamdtwPose *pose, double x, double y, double z,
+                              double roll, double pitch, double yaw)
+{
+    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch), cy = cos(yaw), sy = sin(yaw);
+    double R[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+                   sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+                   -sp, cp * sr, cp * cr};
+    memcpy(pose->R, R, sizeof R);
+    pose->p[0] = x;
+    pose->p[1] = y;
+    pose->p[2] = z;
+}
+
+int kamdtw_normalize(double v[3])
+{
+    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(n > 0.0) || !isfinite(n))
+        return 0;
+    v[0] /= n;
+    v[1] /= n;
+    v[2] /= n;
+    return 1;
+}
+
+/* Rz(theta) Tz(d) and Rx(alpha) Tx(a): the two halves of every DH row, in both conventions. */
+static void z_screw(double theta, double d, KamdtwPose *t)
+{
+    double c = cos(theta), s = sin(theta);
+    double R[9] = {c, -s, 0, s, c, 0, 0, 0, 1};
+    memcpy(t->R, R, sizeof R);
+    t->p[0] = 0;
+    t->p[1] = 0;
+    t->p[2] = d;
+}
+
+static void x_screw(double alpha, double a, KamdtwPose *t)
+{
+    double c = cos(alpha), s = sin(alpha);
+    double R[9] = {1, 0, 0, 0, c, -s, 0, s, c};
+    memcpy(t->R, R, sizeof R);
+    t->p[0] = a;
+    t->p[1] = 0;
+    t->p[2] = 0;
+}
+
+static void take_axis(const KamdtwPose *frame, double dir[3], double point[3])
+{
+    dir[0] = frame->R[2];
+    dir[1] = frame->R[5];
+    dir[2] = frame->R[8];
+    point[0] = frame->p[0];
+    point[1] = frame->p[1];
+    point[2] = frame->p[2];
+}
+
+void kamdtw_forward(const KamdtwChain *chain, const double *q,
+                    double axis_dir[][3], double axis_point[][3], KamdtwPose *tcp)
+{
+    static const KamdtwPose identity = {{1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 0}};
+    KamdtwPose frame = identity, zs, xs;
+    int k;
+    for (k = 0; k < chain->n_joints; k++) {
+        int prismatic = chain->type[k] == KAMDTW_PRISMATIC;
+        double theta = chain->offset[k] + (prismatic ? 0.0 : q[k]);
+        double d = chain->d[k] + (prismatic ? q[k] : 0.0);
+        z_screw(theta, d, &zs);
+        x_screw(chain->alpha[k], chain->a[k], &xs);
+        if (chain->convention == KAMDTW_DH_STANDARD) {
+            take_axis(&frame, axis_dir[k], axis_point[k]);       /* about z_(k-1) */
+            compose(&frame, &zs, &frame);
+            compose(&frame, &xs, &frame);
+        } else {
+            compose(&frame, &xs, &frame);
+            take_axis(&frame, axis_dir[k], axis_point[k]);       /* about z_k */
+            compose(&frame, &zs, &frame);
+        }
+    }
+    compose(&frame, &chain->tool, tcp);
+}
+
+void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
+{
+    double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3], f[3];
+    KamdtwPose tcp;
+    int k, i;
+
+    kamdtw_forward(chain, q, dir, point, &tcp);
+    if (force->frame == KAMDTW_FORCE_TOOL) {          /* eq. 7 the other way round: tool -> base */
+        for (i = 0; i < 3; i++)
+            f[i] = tcp.R[3 * i] * force->direction[0] + tcp.R[3 * i + 1] * force->direction[1] +
+                   tcp.R[3 * i + 2] * force->direction[2];
+    } else {
+        memcpy(f, force->direction, sizeof f);
+    }
+    for (k = 0; k < chain->n_joints; k++) {
+        const double *z = dir[k];
+        if (chain->type[k] == KAMDTW_PRISMATIC) {
+            lever[k] = fabs(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]);
+        } else {
+            /* Eqs. 3-10 in base coordinates: the z component (in the joint frame) of lever x force
+             * is z . (r x f); the lever's component along z drops out of it, as eq. 4 drops it. */
+            double r[3] = {tcp.p[0] - point[k][0], tcp.p[1] - point[k][1], tcp.p[2] - point[k][2]};
+            double m[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]};
+            lever[k] = fabs(z[0] * m[0] + z[1] * m[1] + z[2] * m[2]);
+        }
+    }
+}

@@ -1,0 +1,57 @@
+/* kinematics.h: Denavit-Hartenberg forward kinematics and the equivalent lever length of each joint
+ * for a contact force of fixed direction (Gordic & Jovanovic 2022, eqs. 1-10). Plain C99, no FMI.
+ */
+#ifndef KAMDTW_KINEMATICS_H
+#define KAMDTW_KINEMATICS_H
+
+#define KAMDTW_MAX_JOINTS 7
+
+typedef enum { KAMDTW_DH_STANDARD = 0, KAMDTW_DH_MODIFIED = 1 } KamdtwDhConvention;
+typedef enum { KAMDTW_REVOLUTE = 0, KAMDTW_PRISMATIC = 1 } KamdtwJointType;
+typedef enum { KAMDTW_FORCE_BASE = 0, KAMDTW_FORCE_TOOL = 1 } KamdtwForceFrame;
+
+/* Rigid transform: p + R x, R row-major. */
+typedef struct {
+    double R[9];
+    double p[3];
+} KamdtwPose;
+
+/* The constant kinematic model of an arm (the "model" of the pinocchio idiom). */
+typedef struct {
+    int n_joints;
+    KamdtwDhConvention convention;
+    /* Row k of the DH table. Standard: T_k = Rz(theta) Tz(d) Tx(a) Rx(alpha), joint k turns about
+     * z_(k-1). Modified (Craig): T_k = Rx(alpha) Tx(a) Rz(theta) Tz(d) with a, alpha = a_(k-1),
+     * alpha_(k-1), joint k turns about z_k. Revolute: theta = q + offset; prismatic: theta = offset
+     * and d + q. */
+    double a[KAMDTW_MAX_JOINTS];
+    double alpha[KAMDTW_MAX_JOINTS];
+    double d[KAMDTW_MAX_JOINTS];
+    double offset[KAMDTW_MAX_JOINTS];
+    KamdtwJointType type[KAMDTW_MAX_JOINTS];
+    KamdtwPose tool;                       /* last DH frame -> TCP */
+} KamdtwChain;
+
+/* The contact force whose lever is measured: a unit direction, constant in the base or tool frame. */
+typedef struct {
+    KamdtwForceFrame frame;
+    double direction[3];
+} KamdtwForce;
+
+/* tool = Trans(x, y, z) Rz(yaw) Ry(pitch) Rx(roll). */
+void kamdtw_pose_from_xyz_rpy(KamdtwPose *pose, double x, double y, double z,
+                              double roll, double pitch, double yaw);
+
+/* Normalizes v in place; returns 0 (leaving v) if its norm is zero or not finite. */
+int kamdtw_normalize(double v[3]);
+
+/* Joint axes in the base frame (unit direction and a point on it) and the TCP pose for q. */
+void kamdtw_forward(const KamdtwChain *chain, const double *q,
+                    double axis_dir[][3], double axis_point[][3], KamdtwPose *tcp);
+
+/* Equivalent lever length of every joint (eq. 10): |z_k . (r_k x f)| for a revolute joint, r_k from
+ * the joint axis to the TCP, which is |J_v,k(q)^T f|; |z_k . f| (dimensionless) for a prismatic one.
+ * force->direction must be a unit vector. */
+void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever);
+
+#endif

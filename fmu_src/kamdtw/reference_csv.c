@@ -1,0 +1,256 @@
+/* reference_csv.c: see reference_csv.h. */
+#include "kamdtw/reference_csv.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* A whole file larger than this cannot hold a reference within the sample limit anyway. */
+#define MAX_FILE_BYTES ((long)1 << 30)
+
+static char *read_all(const char *path, long *size, char *err, size_t err_size)
+{
+    FILE *f = fopen(path, "rb");
+    char *text;
+    long n;
+    if (f == NULL) {
+        snprintf(err, err_size, "cannot open reference file '%s': %s", path, strerror(errno));
+        return NULL;
+    }
+    if (fseek(f, 0, SEEK_END) != 0 || (n = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
+        snprintf(err, err_size, "cannot read reference file '%s' (not a regular file?)", path);
+        fclose(f);
+        return NULL;
+    }
+    if (n > MAX_FILE_BYTES) {
+        snprintf(err, err_size, "reference file '%s' is larger than %ld bytes", path, MAX_FILE_BYTES);
+        fclose(f);
+        return NULL;
+    }
+    text = (char *)malloc((size_t)n + 1);
+    if (text == NULL) {
+        snprintf(err, err_size, "out of memory reading reference file '%s'", path);
+        fclose(f);
+        return NULL;
+    }
+    if (fread(text, 1, (size_t)n, f) != (size_t)n) {
+        snprintf(err, err_size, "cannot read reference file '%s': %s", path, strerror(errno));
+        free(text);
+        fclose(f);
+        return NULL;
+    }
+    fclose(f);
+    text[n] = '\0';
+    *size = n;
+    return text;
+}
+
+/* Splits text into lines in place (handling \n and \r\n); returns the next line or NULL. */
+static char *next_line(char **cursor)
+{
+    char *line = *cursor, *nl;
+    size_t len;
+    if (line == NULL || *line == '\0')
+        return NULL;
+    nl = strchr(line, '\n');
+    if (nl != NULL) {
+        *nl = '\0';
+        *cursor = nl + 1;
+    } else {
+        *cursor = line + strlen(line);
+    }
+    len = strlen(line);
+    if (len > 0 && line[len - 1] == '\r')
+        line[len - 1] = '\0';
+    return line;
+}
+
+static char *trim(char *s)
+{
+    char *end;
+    while (*s == ' ' || *s == '\t')
+        s++;
+    end = s + strlen(s);
+    while (end > s && (end[-1] == ' ' || end[-1] == '\t'))
+        *--end = '\0';
+    return s;
+}
+
+static int is_skipped(const char *line)
+{
+    while (*line == ' ' || *line == '\t')
+        line++;
+    return *line == '\0' || *line == '#';
+}
+
+static void column_name(int col, int n_joints, char *name, size_t size)
+{
+    if (col < n_joints)
+        snprintf(name, size, "q%d", col + 1);
+    else
+        snprintf(name, size, "deviation%d", col - n_joints + 1);
+}
+
+int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwReferenceTable *table,
+                          char *err, size_t err_size)
+{
+    char *text, *cursor, *line, name[32];
+    long size, line_no = 0, capacity = 0, i;
+    int ncol = 2 * n_joints, rows = 0, header_seen = 0;
+
+    memset(table, 0, sizeof *table);
+    table->n_joints = n_joints;
+    if (path == NULL || *path == '\0') {
+        snprintf(err, err_size, "reference file: empty path");
+        return -1;
+    }
+    text = read_all(path, &size, err, err_size);
+    if (text == NULL)
+        return -1;
+    for (i = 0; i < size; i++)
+        if (text[i] == '\n')
+            capacity++;
+    capacity++;                                   /* last line without a newline */
+    if (capacity > max_rows + 1)
+        capacity = max_rows + 1;
+    table->q = (double *)malloc(sizeof(double) * (size_t)n_joints * (size_t)capacity);
+    table->deviation = (double *)malloc(sizeof(double) * (size_t)n_joints * (size_t)capacity);
+    if (table->q == NULL || table->deviation == NULL) {
+        snprintf(err, err_size, "out of memory for reference file '%s'", path);
+        goto fail;
+    }
+    cursor = text;
+    while ((line = next_line(&cursor)) != NULL) {
+        char *field, *rest;
+        int col = 0;
+        line_no++;
+        if (is_skipped(line))
+            continue;
+        if (!header_seen) {
+            for (rest = line; rest != NULL; col++) {
+                char *comma = strchr(rest, ',');
+                if (comma)
+                    *comma = '\0';
+                field = trim(rest);
+                rest = comma ? comma + 1 : NULL;
+                if (col >= ncol) {
+                    snprintf(err, err_size, "reference file '%s' line %ld: header has more than the %d columns "
+                             "q1..q%d,deviation1..deviation%d", path, line_no, ncol, n_joints, n_joints);
+                    goto fail;
+                }
+                column_name(col, n_joints, name, sizeof name);
+                if (strcmp(field, name) != 0) {
+                    snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', "
+                             "found '%.40s'", path, line_no, col + 1, name, field);
+                    goto fail;
+                }
+            }
+            if (col != ncol) {
+                snprintf(err, err_size, "reference file '%s' line %ld: header has %d columns, expected %d "
+                         "(q1..q%d,deviation1..deviation%d)", path, line_no, col, ncol, n_joints, n_joints);
+                goto fail;
+            }
+            header_seen = 1;
+            continue;
+        }
+        if (rows >= max_rows) {
+            snprintf(err, err_size, "reference file '%s' line %ld: more than %d samples (the limit)",
+                     path, line_no, max_rows);
+            goto fail;
+        }
+        for (rest = line; rest != NULL; col++) {
+            char *comma = strchr(rest, ',');
+            char *end;
+            double value;
+            if (comma)
+                *comma = '\0';
+            field = trim(rest);
+            rest = comma ? comma + 1 : NULL;
+            if (col >= ncol) {
+                snprintf(err, err_size, "reference file '%s' line %ld: more than %d values", path, line_no, ncol);
+                goto fail;
+            }
+            column_name(col, n_joints, name, sizeof name);
+            errno = 0;
+            value = strtod(field, &end);
+            if (*field == '\0' || *end != '\0') {
+                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not a number",
+                         path, line_no, col + 1, name, field);
+                goto fail;
+            }
+            if (!isfinite(value)) {
+                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not finite",
+                         path, line_no, col + 1, name, field);
+                goto fail;
+            }
+            if (col < n_joints)
+                table->q[(size_t)col * (size_t)capacity + (size_t)rows] = value;
+            else
+                table->deviation[(size_t)(col - n_joints) * (size_t)capacity + (size_t)rows] = value;
+        }
+        if (col != ncol) {
+            snprintf(err, err_size, "reference file '%s' line %ld: %d values, expected %d (truncated row?)",
+                     path, line_no, col, ncol);
+            goto fail;
+        }
+        rows++;
+    }
+    if (!header_seen) {
+        snprintf(err, err_size, "reference file '%s' is empty: no header line q1..q%d,deviation1..deviation%d",
+                 path, n_joints, n_joints);
+        goto fail;
+    }
+    /* Close the gaps between joints so the stride equals the row count. */
+    for (i = 1; i < n_joints; i++) {
+        memmove(table->q + i * rows, table->q + i * capacity, sizeof(double) * (size_t)rows);
+        memmove(table->deviation + i * rows, table->deviation + i * capacity, sizeof(double) * (size_t)rows);
+    }
+    table->rows = rows;
+    free(text);
+    return 0;
+fail:
+    free(text);
+    kamdtw_reference_table_free(table);
+    return -1;
+}
+
+void kamdtw_reference_table_free(KamdtwReferenceTable *table)
+{
+    free(table->q);
+    free(table->deviation);
+    table->q = table->deviation = NULL;
+    table->rows = 0;
+}
+
+int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
+                           const double *deviation, size_t stride, char *err, size_t err_size)
+{
+    FILE *f = fopen(path, "w");
+    int r, k, ok = 1;
+    if (f == NULL) {
+        snprintf(err, err_size, "cannot write reference file '%s': %s", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f, "# kamdtw reference: %d samples, %d joints\n", rows, n_joints);
+    for (k = 0; k < 2 * n_joints; k++)
+        fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
+    fputc('\n', f);
+    for (r = 0; r < rows; r++) {
+        for (k = 0; k < n_joints; k++)   /* %.17g round-trips a double exactly */
+            fprintf(f, "%s%.17g", k ? "," : "", q[(size_t)k * stride + (size_t)r]);
+        for (k = 0; k < n_joints; k++)
+            fprintf(f, ",%.17g", deviation[(size_t)k * stride + (size_t)r]);
+        fputc('\n', f);
+    }
+    if (ferror(f))
+        ok = 0;
+    if (fclose(f) != 0)
+        ok = 0;
+    if (!ok) {
+        snprintf(err, err_size, "error writing reference file '%s'", path);
+        return -1;
+    }
+    return 0;
+}

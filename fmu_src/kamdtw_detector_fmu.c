@@ -1,0 +1,326 @@
+/* kamdtw_detector_fmu.c: the KaMdtwDetector FMU, a thin adapter between its variables
+ * (modelDescription/KaMdtwDetector.toml) and the FMI-free detector library (kamdtw/). */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2/fmu_layer.h"
+#include "KaMdtwDetector_variables.h"
+#include "kamdtw/detector.h"
+#include "kamdtw/reference_csv.h"
+
+#if KAMDTWDETECTOR_MAX_JOINTS != KAMDTW_MAX_JOINTS
+#error "variable table and detector library disagree on the number of joints"
+#endif
+
+typedef KaMdtwDetectorVariables Vars;
+
+typedef struct {
+    KamdtwDetector detector;
+    int teaching;
+    int full_warned;
+} DetectorData;
+
+#define ERR_SIZE 1024
+
+static fmi2Status fail(FmuInstance *fmu, const char *message)
+{
+    fmu_log(fmu, fmi2Error, NULL, "%s", message);
+    return fmi2Error;
+}
+
+/* Absolute paths are used as they are, others are taken relative to the resources folder. */
+static char *resolve_path(FmuInstance *fmu, const char *path)
+{
+    char *full;
+    int absolute = path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
+    if (absolute || fmu->resource_dir == NULL) {
+        full = (char *)malloc(strlen(path) + 1);
+        if (full)
+            strcpy(full, path);
+        return full;
+    }
+    full = (char *)malloc(strlen(fmu->resource_dir) + strlen(path) + 2);
+    if (full)
+        sprintf(full, "%s/%s", fmu->resource_dir, path);
+    return full;
+}
+
+static int check_parameters(FmuInstance *fmu, const Vars *v)
+{
+    char err[ERR_SIZE];
+    int k;
+    const double reals[] = {v->tool_x, v->tool_y, v->tool_z, v->tool_roll, v->tool_pitch, v->tool_yaw,
+                            v->force_x, v->force_y, v->force_z, v->lever_min};
+    const char *real_names[] = {"tool.x", "tool.y", "tool.z", "tool.roll", "tool.pitch", "tool.yaw",
+                                "force.x", "force.y", "force.z", "lever.min"};
+    err[0] = '\0';
+    if (v->nJoints < 1 || v->nJoints > KAMDTW_MAX_JOINTS)
+        snprintf(err, sizeof err, "nJoints = %d: must be 1..%d", v->nJoints, KAMDTW_MAX_JOINTS);
+    else if (v->dh_convention != 0 && v->dh_convention != 1)
+        snprintf(err, sizeof err, "dh.convention = %d: must be 0 (standard) or 1 (modified)", v->dh_convention);
+    else if (v->force_frame != 0 && v->force_frame != 1)
+        snprintf(err, sizeof err, "force.frame = %d: must be 0 (base) or 1 (tool)", v->force_frame);
+    else if (v->method != 0 && v->method != 1)
+        snprintf(err, sizeof err, "method = %d: must be 0 (KA-mDTW) or 1 (mDTW)", v->method);
+    else if (v->window < 2)
+        snprintf(err, sizeof err, "window = %d: must be at least 2 samples", v->window);
+    else if (v->referenceCapacity < 2 || v->referenceCapacity > KAMDTW_REFERENCE_MAX_SAMPLES)
+        snprintf(err, sizeof err, "referenceCapacity = %d: must be 2..%d", v->referenceCapacity,
+                 KAMDTW_REFERENCE_MAX_SAMPLES);
+    for (k = 0; err[0] == '\0' && k < (int)(sizeof reals / sizeof reals[0]); k++)
+        if (!isfinite(reals[k]))
+            snprintf(err, sizeof err, "%s = %g: must be finite", real_names[k], reals[k]);
+    if (err[0] == '\0' && !(v->lever_min > 0.0))
+        snprintf(err, sizeof err, "lever.min = %g: must be > 0", v->lever_min);
+    if (err[0] == '\0' && v->force_x == 0.0 && v->force_y == 0.0 && v->force_z == 0.0)
+        snprintf(err, sizeof err, "force.x/y/z = (0, 0, 0): the contact-force direction must not be zero");
+    for (k = 0; err[0] == '\0' && k < v->nJoints; k++) {
+        if (v->joint_type[k] != 0 && v->joint_type[k] != 1)
+            snprintf(err, sizeof err, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
+                     v->joint_type[k]);
+        else if (!isfinite(v->joint_a[k]) || !isfinite(v->joint_alpha[k]) || !isfinite(v->joint_d[k]) ||
+                 !isfinite(v->joint_offset[k]))
+            snprintf(err, sizeof err, "joint[%d].a/alpha/d/offset: must be finite", k + 1);
+    }
+    if (err[0] != '\0') {
+        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        return 0;
+    }
+    return 1;
+}
+
+static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
+{
+    int k;
+    memset(c, 0, sizeof *c);
+    c->chain.n_joints = v->nJoints;
+    c->chain.convention = v->dh_convention ? KAMDTW_DH_MODIFIED : KAMDTW_DH_STANDARD;
+    for (k = 0; k < v->nJoints; k++) {
+        c->chain.a[k] = v->joint_a[k];
+        c->chain.alpha[k] = v->joint_alpha[k];
+        c->chain.d[k] = v->joint_d[k];
+        c->chain.offset[k] = v->joint_offset[k];
+        c->chain.type[k] = v->joint_type[k] ? KAMDTW_PRISMATIC : KAMDTW_REVOLUTE;
+    }
+    kamdtw_pose_from_xyz_rpy(&c->chain.tool, v->tool_x, v->tool_y, v->tool_z, v->tool_roll, v->tool_pitch,
+                             v->tool_yaw);
+    c->force.frame = v->force_frame ? KAMDTW_FORCE_TOOL : KAMDTW_FORCE_BASE;
+    c->force.direction[0] = v->force_x;
+    c->force.direction[1] = v->force_y;
+    c->force.direction[2] = v->force_z;
+    kamdtw_normalize(c->force.direction);
+    c->window = v->window;
+    c->method = v->method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
+    c->lever_min = v->lever_min;
+    c->capacity = capacity;
+}
+
+static void read_inputs(const Vars *v, double *q, double *deviation)
+{
+    int k;
+    for (k = 0; k < v->nJoints; k++) {
+        q[k] = v->joint_q[k];
+        deviation[k] = v->joint_tau[k] - v->joint_tauNominal[k];
+    }
+}
+
+static void write_outputs(Vars *v, const KamdtwDetector *det)
+{
+    int k, any = 0;
+    for (k = 0; k < v->nJoints; k++) {
+        int alarm = det->ready && v->joint_threshold[k] > 0.0 && det->match[k].cost > v->joint_threshold[k];
+        v->joint_lever[k] = det->lever[k];
+        v->joint_deviation[k] = det->deviation[k];
+        v->joint_scaled[k] = det->scaled[k];
+        v->joint_cost[k] = det->match[k].cost;
+        v->joint_rawCost[k] = det->raw_cost[k];
+        v->joint_matchStart[k] = det->match[k].start;
+        v->joint_matchEnd[k] = det->match[k].end;
+        v->joint_alarm[k] = alarm;
+        any |= alarm;
+    }
+    v->alarm = any;
+    v->ready = det->ready;
+    v->referenceLength = det->reference_length;
+    v->windowFill = det->fill;
+}
+
+static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwReferenceTable *table)
+{
+    KamdtwDetector *det = &data->detector;
+    int r, k, nj = table->n_joints;
+    double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
+    for (r = 0; r < table->rows; r++) {
+        for (k = 0; k < nj; k++) {
+            q[k] = table->q[k * table->rows + r];
+            dev[k] = table->deviation[k * table->rows + r];
+        }
+        kamdtw_detector_observe(det, q, dev);
+        kamdtw_detector_append_observed(det, q);
+    }
+    fmu_log(fmu, fmi2OK, "logEvents", "reference of %d samples loaded", table->rows);
+    return fmi2OK;
+}
+
+static fmi2Status initialize(FmuInstance *fmu)
+{
+    Vars *v = (Vars *)fmu->variables;
+    DetectorData *data;
+    KamdtwReferenceTable table;
+    KamdtwConfig config;
+    char err[ERR_SIZE];
+    int capacity = v->referenceCapacity, have_table = 0;
+    double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
+
+    if (!check_parameters(fmu, v))
+        return fmi2Error;
+    memset(&table, 0, sizeof table);
+    if (v->referenceFile != NULL && v->referenceFile[0] != '\0') {
+        char *path = resolve_path(fmu, v->referenceFile);
+        int rc;
+        if (path == NULL)
+            return fail(fmu, "out of memory");
+        rc = kamdtw_reference_read(path, v->nJoints, KAMDTW_REFERENCE_MAX_SAMPLES, &table, err, sizeof err);
+        free(path);
+        if (rc != 0)
+            return fail(fmu, err);
+        have_table = 1;
+        if (table.rows < 2 || table.rows < v->window) {
+            fmu_log(fmu, fmi2Error, NULL, "referenceFile '%s' has %d samples: a reference needs at least 2 "
+                    "and at least window = %d", v->referenceFile, table.rows, v->window);
+            kamdtw_reference_table_free(&table);
+            return fmi2Error;
+        }
+        if (table.rows > capacity)
+            capacity = table.rows;
+    }
+    data = (DetectorData *)calloc(1, sizeof *data);
+    if (data == NULL) {
+        kamdtw_reference_table_free(&table);
+        return fail(fmu, "out of memory");
+    }
+    fmu->data = data;
+    make_config(v, capacity, &config);
+    if (kamdtw_detector_init(&data->detector, &config, err, sizeof err) != 0) {
+        kamdtw_reference_table_free(&table);
+        return fail(fmu, err);
+    }
+    if (have_table) {
+        load_reference(fmu, data, &table);
+        kamdtw_reference_table_free(&table);
+    }
+    /* Initial outputs describe the current inputs; nothing enters the window before a step. */
+    read_inputs(v, q, dev);
+    kamdtw_detector_observe(&data->detector, q, dev);
+    write_outputs(v, &data->detector);
+    v->rejectedSamples = 0;
+    return fmi2OK;
+}
+
+static const char *first_non_finite(const Vars *v, int *joint)
+{
+    int k;
+    for (k = 0; k < v->nJoints; k++) {
+        *joint = k + 1;
+        if (!isfinite(v->joint_q[k])) return "q";
+        if (!isfinite(v->joint_tau[k])) return "tau";
+        if (!isfinite(v->joint_tauNominal[k])) return "tauNominal";
+    }
+    return NULL;
+}
+
+static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
+{
+    Vars *v = (Vars *)fmu->variables;
+    KamdtwDetector *det = &data->detector;
+    char err[ERR_SIZE];
+    data->teaching = 0;
+    kamdtw_detector_clear_window(det);
+    fmu_log(fmu, fmi2OK, "logEvents", "teach ended: reference frozen with %d samples", det->reference_length);
+    if (det->reference_length < 2 || det->reference_length < v->window) {
+        fmu_log(fmu, fmi2Warning, NULL, "the taught reference has %d samples, fewer than window = %d: the "
+                "matches span less than the reference phases the window holds", det->reference_length, v->window);
+        *status = fmi2Warning;
+    }
+    if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0') {
+        char *path = resolve_path(fmu, v->referenceOutputFile);
+        if (path == NULL || kamdtw_reference_write(path, v->nJoints, det->reference_length, det->ref_q,
+                                                   det->ref_deviation, (size_t)det->config.capacity, err,
+                                                   sizeof err) != 0) {
+            fmu_log(fmu, fmi2Warning, NULL, "%s", path ? err : "out of memory");
+            *status = fmi2Warning;
+        }
+        free(path);
+    }
+}
+
+static fmi2Status do_step(FmuInstance *fmu, double t, double h)
+{
+    Vars *v = (Vars *)fmu->variables;
+    DetectorData *data = (DetectorData *)fmu->data;
+    KamdtwDetector *det = &data->detector;
+    double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
+    fmi2Status status = fmi2OK;
+    const char *bad;
+    int joint = 0;
+    (void)h;
+
+    bad = first_non_finite(v, &joint);
+    if (bad != NULL) {
+        /* The sample is dropped: window, reference and outputs stay as they were. */
+        v->rejectedSamples++;
+        fmu_log(fmu, fmi2Warning, NULL, "t = %g: joint[%d].%s is not finite; sample rejected (%d so far)", t,
+                joint, bad, v->rejectedSamples);
+        return fmi2Warning;
+    }
+    read_inputs(v, q, dev);
+    if (v->teach) {
+        if (!data->teaching) {
+            data->teaching = 1;
+            data->full_warned = 0;
+            if (!v->teachAppend)
+                kamdtw_detector_clear_reference(det);
+            kamdtw_detector_clear_window(det);
+            fmu_log(fmu, fmi2OK, "logEvents", "t = %g: teach started (%s)", t,
+                    v->teachAppend ? "appending" : "new reference");
+        }
+        kamdtw_detector_observe(det, q, dev);
+        if (kamdtw_detector_append_observed(det, q) != 0 && !data->full_warned) {
+            data->full_warned = 1;
+            fmu_log(fmu, fmi2Warning, NULL, "t = %g: the reference is full (referenceCapacity = %d); further "
+                    "teach samples are not stored", t, det->config.capacity);
+            status = fmi2Warning;
+        }
+    } else {
+        if (data->teaching)
+            end_teach(fmu, data, &status);
+        kamdtw_detector_step(det, q, dev);
+    }
+    write_outputs(v, det);
+    return status;
+}
+
+static void release(FmuInstance *fmu)
+{
+    DetectorData *data = (DetectorData *)fmu->data;
+    if (data == NULL)
+        return;
+    kamdtw_detector_free(&data->detector);
+    free(data);
+}
+
+static void set_start_values(void *variables) { KaMdtwDetector_set_start_values((Vars *)variables); }
+
+const FmuModel FMU_MODEL = {
+    KAMDTWDETECTOR_MODEL_IDENTIFIER,
+    KAMDTWDETECTOR_GUID,
+    KaMdtwDetector_variables,
+    KAMDTWDETECTOR_N_VARIABLES,
+    sizeof(KaMdtwDetectorVariables),
+    set_start_values,
+    initialize,
+    do_step,
+    release,
+};

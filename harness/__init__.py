@@ -1,0 +1,1 @@
+"""kamdtw-fmu harness."""

@@ -1,0 +1,91 @@
+"""ctypes binding to libkamdtw, the FMI-free C core that runs inside the FMUs.
+
+Used by the tests (C against numpy, pinocchio and brute force) and the benchmarks.
+"""
+from __future__ import annotations
+
+import ctypes
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .kinematics import DhChain
+from .matching import Match
+
+_LIB_DIR = Path(__file__).parent / "_lib"
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int)
+
+
+@lru_cache(maxsize=1)
+def library() -> ctypes.CDLL:
+    candidates = sorted(_LIB_DIR.glob("*kamdtw*.so")) + sorted(_LIB_DIR.glob("*kamdtw*.dylib")) + \
+        sorted(_LIB_DIR.glob("*kamdtw*.dll"))
+    if not candidates:
+        raise FileNotFoundError(f"libkamdtw not found in {_LIB_DIR}: install the package with 'pip install .'")
+    lib = ctypes.CDLL(str(candidates[0]))
+    lib.kamdtw_api_lever_lengths.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
+                                             _D, ctypes.c_int, _D]
+    lib.kamdtw_api_tcp_pose.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D]
+    lib.kamdtw_api_mdtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, _D, _I, _I]
+    lib.kamdtw_api_dtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, _D]
+    for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_dtw):
+        fn.restype = ctypes.c_int
+    return lib
+
+
+def _dp(x: np.ndarray):
+    return x.ctypes.data_as(_D)
+
+
+def _chain_args(chain: DhChain):
+    arrays = [np.ascontiguousarray(getattr(chain, f), dtype=float) for f in ("a", "alpha", "d", "offset")]
+    types = np.ascontiguousarray(chain.joint_type, dtype=np.intc)
+    tool = np.ascontiguousarray(chain.tool, dtype=float)
+    keep = arrays + [types, tool]
+    return keep, [chain.n_joints, int(chain.convention)] + [_dp(x) for x in arrays] + [types.ctypes.data_as(_I), _dp(tool)]
+
+
+def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = 0) -> np.ndarray:
+    single = np.ndim(q) == 1
+    q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+    out = np.empty_like(q)
+    f = np.ascontiguousarray(force, dtype=float)
+    keep, args = _chain_args(chain)
+    rc = library().kamdtw_api_lever_lengths(*args, int(frame), _dp(f), _dp(q), q.shape[0], _dp(out))
+    if rc != 0:
+        raise ValueError("kamdtw_api_lever_lengths rejected its arguments")
+    return out[0] if single else out
+
+
+def tcp_transform(chain: DhChain, q) -> np.ndarray:
+    q = np.ascontiguousarray(q, dtype=float)
+    R, p = np.empty(9), np.empty(3)
+    keep, args = _chain_args(chain)
+    if library().kamdtw_api_tcp_pose(*args, _dp(q), _dp(R), _dp(p)) != 0:
+        raise ValueError("kamdtw_api_tcp_pose rejected its arguments")
+    T = np.eye(4)
+    T[:3, :3] = R.reshape(3, 3)
+    T[:3, 3] = p
+    return T
+
+
+def mdtw(a, b, full: bool = False) -> Match:
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    cost, start, end = ctypes.c_double(), ctypes.c_int(), ctypes.c_int()
+    rc = library().kamdtw_api_mdtw(_dp(a), a.size, _dp(b), b.size, int(full), ctypes.byref(cost),
+                                   ctypes.byref(start), ctypes.byref(end))
+    if rc != 0:
+        raise ValueError(f"kamdtw_api_mdtw: window {a.size} and reference {b.size} need at least 2 samples each")
+    return Match(cost.value, start.value, end.value)
+
+
+def dtw(a, b) -> float:
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    cost = ctypes.c_double()
+    if library().kamdtw_api_dtw(_dp(a), a.size, _dp(b), b.size, ctypes.byref(cost)) != 0:
+        raise ValueError("kamdtw_api_dtw: empty sequence")
+    return cost.value

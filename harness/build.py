@@ -1,0 +1,81 @@
+"""Assemble .fmu archives from the FMU trees that `pip install .` compiled into this package.
+
+Each tree ``harness/_fmu/<Model>/`` holds modelDescription.xml (generated from the variable table
+in ``modelDescription/``), ``binaries/<platform>/<Model>.so`` and ``sources/`` so that
+``fmpy compile`` can rebuild the binary for another platform.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+FMU_TREES = Path(__file__).parent / "_fmu"
+FMU_NAMES = ("KaMdtwDetector",)
+
+
+def fmu_tree(name: str) -> Path:
+    tree = FMU_TREES / name
+    if name not in FMU_NAMES:
+        raise ValueError(f"unknown FMU {name!r}: known are {', '.join(FMU_NAMES)}")
+    if not (tree / "modelDescription.xml").exists():
+        raise FileNotFoundError(f"{tree} is missing: the package was installed without its compiled FMUs "
+                                "(install it with 'pip install .')")
+    return tree
+
+
+def _model_description(tree: Path, start_values: dict | None) -> bytes:
+    text = (tree / "modelDescription.xml").read_bytes()
+    if not start_values:
+        return text
+    root = ET.fromstring(text)
+    remaining = dict(start_values)
+    for sv in root.iter("ScalarVariable"):
+        name = sv.get("name")
+        if name in remaining:
+            value = remaining.pop(name)
+            if sv.get("causality") not in ("parameter", "input"):
+                raise ValueError(f"start value for {name}: only parameters and inputs take start values")
+            elem = next(iter(sv))
+            if elem.tag == "Boolean":
+                value = "true" if value else "false"
+            elif elem.tag == "Real":
+                value = repr(float(value))
+            elif elem.tag == "Integer":
+                value = str(int(value))
+            elem.set("start", str(value))
+    if remaining:
+        raise ValueError(f"start values for unknown variables: {', '.join(sorted(remaining))}")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dict | None = None,
+              start_values: dict | None = None) -> Path:
+    """Write ``out_dir/<name>.fmu``.
+
+    resources: {name in resources/: path or bytes} bundled with the FMU (e.g. a taught reference);
+    start_values: {variable name: value} replacing the table's start values (e.g. thresholds).
+    """
+    tree = fmu_tree(name)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / (filename or f"{name}.fmu")
+    tmp = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("modelDescription.xml", _model_description(tree, start_values))
+        for path in sorted(tree.rglob("*")):
+            rel = path.relative_to(tree).as_posix()
+            if path.is_file() and rel != "modelDescription.xml":
+                zf.write(path, rel)
+        for res_name, content in (resources or {}).items():
+            if isinstance(content, (bytes, bytearray)):
+                zf.writestr(f"resources/{res_name}", bytes(content))
+            else:
+                zf.write(Path(content), f"resources/{res_name}")
+    tmp.replace(target)   # a half-written FMU is never left under the final name
+    return target
+
+
+def build(out_dir, names=FMU_NAMES) -> list[Path]:
+    """Build every FMU of the project into out_dir."""
+    return [build_fmu(name, out_dir) for name in names]

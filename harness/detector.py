@@ -1,0 +1,126 @@
+"""The KA-mDTW detector offline: a numpy twin of the KaMdtwDetector FMU, and a runner for the FMU.
+
+``Detector`` follows the FMU's step semantics (FIFO window of the last m scaled samples, matched
+against the reference once the window is full) so recordings can be analysed without an FMI
+master, and so the FMU has a second implementation to be tested against.
+``run_detector`` feeds arrays through the real FMU with fmpy and returns its outputs as arrays.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import matching
+from .fmu import Fmu
+from .kinematics import BASE, DhChain, lever_lengths
+
+PER_JOINT_OUTPUTS = ("lever", "deviation", "scaled", "cost", "rawCost", "matchStart", "matchEnd", "alarm")
+SCALAR_OUTPUTS = ("alarm", "ready", "referenceLength", "windowFill", "rejectedSamples")
+
+
+@dataclass
+class StepResult:
+    lever: np.ndarray
+    deviation: np.ndarray
+    scaled: np.ndarray
+    cost: np.ndarray
+    raw_cost: np.ndarray
+    match_start: np.ndarray
+    match_end: np.ndarray
+    ready: bool
+
+
+class Detector:
+    """KA-mDTW (or mDTW, ``method=1``) over a reference, one sample per ``step``."""
+
+    def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = BASE, window: int = 100,
+                 method: int = 0, lever_min: float = 1e-3):
+        if window < 2:
+            raise ValueError(f"window = {window}: must be at least 2 samples")
+        if method not in (0, 1):
+            raise ValueError(f"method = {method}: must be 0 (KA-mDTW) or 1 (mDTW)")
+        self.chain, self.force, self.frame = chain, force, frame
+        self.window, self.method, self.lever_min = window, method, lever_min
+        self.reference_q = np.zeros((0, chain.n_joints))
+        self.reference_deviation = np.zeros((0, chain.n_joints))
+        self.reference_scaled = np.zeros((0, chain.n_joints))
+        self._scaled = deque(maxlen=window)
+        self._raw = deque(maxlen=window)
+
+    def _scale(self, q, deviation):
+        lever = lever_lengths(self.chain, q, self.force, self.frame)
+        scaled = deviation if self.method == 1 else matching.scale(deviation, lever, self.lever_min)
+        return lever, scaled
+
+    def set_reference(self, q, deviation) -> None:
+        """Store a reference (N, n); it is scaled once, here."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
+        _, scaled = self._scale(q, deviation)
+        self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, np.atleast_2d(scaled)
+        self.clear_window()
+
+    def clear_window(self) -> None:
+        self._scaled.clear()
+        self._raw.clear()
+
+    def step(self, q, deviation) -> StepResult:
+        q = np.asarray(q, dtype=float)
+        deviation = np.asarray(deviation, dtype=float)
+        lever, scaled = self._scale(q, deviation)
+        self._scaled.append(scaled)
+        self._raw.append(deviation)
+        n = self.chain.n_joints
+        cost, raw_cost = np.zeros(n), np.zeros(n)
+        start, end = -np.ones(n, dtype=int), -np.ones(n, dtype=int)
+        ready = len(self._scaled) == self.window and self.reference_scaled.shape[0] >= 2
+        if ready:
+            window_scaled, window_raw = np.array(self._scaled), np.array(self._raw)
+            for k in range(n):
+                match = matching.mdtw(window_scaled[:, k], self.reference_scaled[:, k])
+                cost[k], start[k], end[k] = match.cost, match.start, match.end
+                raw_cost[k] = matching.dtw(window_raw[:, k], self.reference_deviation[match.start:match.end + 1, k])
+        return StepResult(lever, deviation, scaled, cost, raw_cost, start, end, ready)
+
+
+def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, teach=None, parameters=None,
+                 step_size: float = 0.008, outputs=PER_JOINT_OUTPUTS, instance_name: str = "detector") -> dict:
+    """Feed samples through a KaMdtwDetector FMU, one doStep per sample.
+
+    Give either ``deviation`` (N, n) or ``tau`` and ``tau_nominal``; ``teach`` is an optional
+    boolean array (N,). Returns {name: array}: per-joint outputs as (N, n) arrays under their
+    short name (``cost``, ``matchStart`` ...), scalar outputs (N,) (the any-joint ``alarm`` as
+    ``anyAlarm``), plus ``time`` and the FMU's log ``messages``.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if deviation is not None:
+        tau, tau_nominal = np.atleast_2d(np.asarray(deviation, dtype=float)), np.zeros_like(q)
+    if tau is None or tau_nominal is None:
+        raise ValueError("give deviation, or tau and tau_nominal")
+    tau, tau_nominal = np.atleast_2d(tau), np.atleast_2d(tau_nominal)
+    if tau.shape != q.shape or tau_nominal.shape != q.shape:
+        raise ValueError(f"q {q.shape}, tau {tau.shape} and tau_nominal {tau_nominal.shape} must have one shape")
+    n_samples, n = q.shape
+    params = {"nJoints": n, **(parameters or {})}
+    teach = np.zeros(n_samples, dtype=bool) if teach is None else np.asarray(teach, dtype=bool)
+    names = [f"joint[{k + 1}].{o}" for o in outputs for k in range(n)] + list(SCALAR_OUTPUTS)
+    out = {name: [] for name in names}
+    with Fmu(fmu_path, start_values=params, instance_name=instance_name) as fmu:
+        for s in range(n_samples):
+            inputs = {f"joint[{k + 1}].q": q[s, k] for k in range(n)}
+            inputs.update({f"joint[{k + 1}].tau": tau[s, k] for k in range(n)})
+            inputs.update({f"joint[{k + 1}].tauNominal": tau_nominal[s, k] for k in range(n)})
+            inputs["teach"] = bool(teach[s])
+            fmu.set(inputs)
+            fmu.do_step(step_size)
+            for name, value in fmu.get(names).items():
+                out[name].append(value)
+        messages = list(fmu.messages)
+    result = {o: np.array([out[f"joint[{k + 1}].{o}"] for k in range(n)]).T for o in outputs}
+    # The scalar "alarm" (any joint) is returned as "anyAlarm"; "alarm" is the per-joint array.
+    result.update({("anyAlarm" if name == "alarm" else name): np.array(out[name]) for name in SCALAR_OUTPUTS})
+    result["time"] = step_size * np.arange(1, n_samples + 1)
+    result["messages"] = messages
+    return result

@@ -1,0 +1,138 @@
+"""Drive an FMU from Python one communication step at a time (the harness's FMI master).
+
+A thin layer over fmpy's FMU2Slave: variables by name, start values applied before
+initialization, and the FMU's log messages collected (and raised with the error they explain).
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+
+class FmuError(RuntimeError):
+    """An FMU call failed; the message carries what the FMU logged."""
+
+
+@dataclass
+class LogMessage:
+    status: str
+    category: str
+    message: str
+
+
+@dataclass
+class Fmu:
+    """One instance of an FMU file, ready to step after construction."""
+    path: str
+    start_values: dict = field(default_factory=dict)
+    instance_name: str = "instance"
+    start_time: float = 0.0
+    logging_on: bool = False
+
+    def __post_init__(self):
+        self.messages: list[LogMessage] = []
+        self.model_description = read_model_description(str(self.path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._tmp = tempfile.mkdtemp(prefix="kamdtw-fmu-")
+        self._unzipped = extract(str(self.path), self._tmp)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        cs = self.model_description.coSimulation
+        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipped,
+                               modelIdentifier=cs.modelIdentifier, instanceName=self.instance_name)
+        self.time = self.start_time
+        self._instantiated = False
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+            self._instantiated = True
+            self.slave.setupExperiment(startTime=self.start_time)
+            self.slave.enterInitializationMode()
+            self.set(self.start_values)
+            self.slave.exitInitializationMode()
+        except Exception as exc:
+            self.close()
+            raise self._error(exc) from None
+
+    # -- logging
+    def _log(self, env, instance, status, category, message):
+        self.messages.append(LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                                        (category or b"").decode(errors="replace"),
+                                        (message or b"").decode(errors="replace")))
+
+    def _error(self, exc: Exception) -> FmuError:
+        logged = [m.message for m in self.messages if m.status in ("Error", "Fatal")]
+        return FmuError("; ".join(logged) if logged else str(exc))
+
+    # -- variables
+    def _vr(self, name: str):
+        try:
+            v = self.variables[name]
+        except KeyError:
+            raise KeyError(f"{self.model_description.modelName} has no variable {name!r}") from None
+        return v.valueReference, v.type
+
+    def set(self, values: dict) -> None:
+        groups: dict[str, tuple[list, list]] = {}
+        for name, value in values.items():
+            vr, kind = self._vr(name)
+            groups.setdefault(kind, ([], []))
+            groups[kind][0].append(vr)
+            groups[kind][1].append(value)
+        try:
+            for kind, (vrs, vals) in groups.items():
+                if kind == "Real":
+                    self.slave.setReal(vrs, [float(v) for v in vals])
+                elif kind in ("Integer", "Enumeration"):
+                    self.slave.setInteger(vrs, [int(v) for v in vals])
+                elif kind == "Boolean":
+                    self.slave.setBoolean(vrs, [bool(v) for v in vals])
+                else:
+                    self.slave.setString(vrs, [str(v) for v in vals])
+        except Exception as exc:
+            raise self._error(exc) from None
+
+    def get(self, names) -> dict:
+        out = {}
+        by_kind: dict[str, list] = {}
+        for name in names:
+            vr, kind = self._vr(name)
+            by_kind.setdefault(kind, []).append((name, vr))
+        getters = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                   "Enumeration": self.slave.getInteger, "Boolean": self.slave.getBoolean,
+                   "String": self.slave.getString}
+        for kind, pairs in by_kind.items():
+            values = getters[kind]([vr for _, vr in pairs])
+            out.update({name: value for (name, _), value in zip(pairs, values)})
+        return out
+
+    def do_step(self, step_size: float) -> None:
+        try:
+            self.slave.doStep(currentCommunicationPoint=self.time, communicationStepSize=step_size)
+        except Exception as exc:
+            raise self._error(exc) from None
+        self.time += step_size
+
+    def warnings(self) -> list[str]:
+        return [m.message for m in self.messages if m.status == "Warning"]
+
+    def close(self) -> None:
+        if getattr(self, "_instantiated", False):
+            try:
+                self.slave.terminate()
+            except Exception:
+                pass
+            self.slave.freeInstance()
+            self._instantiated = False
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,100 @@
+"""mDTW / KA-mDTW subsequence matching and classical DTW in numpy (the detector's twin).
+
+Same equations and tie-breaking as ``fmu_src/kamdtw/matching.c`` (see matching.h): the last-row
+minimum takes the smallest column; a cell's predecessor is chosen in the order d(i-1,j-1),
+d(i,j-1), d(i-1,j), a later one winning only when strictly smaller.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Match:
+    cost: float   # min over the last row of d
+    start: int    # 0-based reference index where the optimal path leaves the first row
+    end: int      # 0-based reference index of the last-row minimum
+
+
+def _check(a, b, min_len: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    a = np.asarray(a, dtype=float).ravel()
+    b = np.asarray(b, dtype=float).ravel()
+    if a.size < min_len:
+        raise ValueError(f"measurement vector: {a.size} samples, at least {min_len} needed")
+    if b.size < min_len:
+        raise ValueError(f"reference: {b.size} samples, at least {min_len} needed")
+    return a, b
+
+
+def _row(c: np.ndarray, prev: np.ndarray) -> np.ndarray:
+    """One row of eqs. 15/16 at once: d(j) = c(j) + min(prev(j-1), d(j-1), prev(j)).
+
+    Written as d(j) = C(j) + min_{k<=j} (e(k) - C(k)) with C the running sum of c and
+    e(k) = c(k) + min(prev(k-1), prev(k)), which unrolls the horizontal dependency."""
+    e = c.copy()
+    e[0] += prev[0]
+    e[1:] += np.minimum(prev[:-1], prev[1:])
+    C = np.cumsum(c)
+    return C + np.minimum.accumulate(e - C)
+
+
+def mdtw_matrix(a, b) -> np.ndarray:
+    """The m x n matrix d of eqs. 13-16."""
+    a, b = _check(a, b)
+    m, n = a.size, b.size
+    d = np.empty((m, n))
+    here = np.abs(a[0] - b)
+    look = np.minimum(np.minimum(np.abs(a[1] - b[1:]), np.abs(a[1] - b[:-1])), np.abs(a[0] - b[1:]))
+    d[0, :-1] = here[:-1] + look                              # eq. 13
+    d[0, -1] = here[-1] + abs(a[1] - b[-1])                   # eq. 14
+    for i in range(1, m):
+        d[i] = _row(np.abs(a[i] - b), d[i - 1])
+    return d
+
+
+def backtrack(d: np.ndarray) -> Match:
+    """Eqs. 17/18: from the last-row minimum follow the smallest predecessor to the first row."""
+    m = d.shape[0]
+    end = int(np.argmin(d[-1]))
+    i, j = m - 1, end
+    while i > 0:
+        if j == 0:
+            i -= 1
+            continue
+        bi, bj, best = i - 1, j - 1, d[i - 1, j - 1]
+        if d[i, j - 1] < best:
+            bi, bj, best = i, j - 1, d[i, j - 1]
+        if d[i - 1, j] < best:
+            bi, bj = i - 1, j
+        i, j = bi, bj
+    return Match(float(d[-1, end]), int(j), end)
+
+
+def mdtw(a, b) -> Match:
+    """Match measurement vector a (oldest first) against the best subsequence of reference b."""
+    return backtrack(mdtw_matrix(a, b))
+
+
+def scale(deviation, lever, lever_min: float = 1e-3) -> np.ndarray:
+    """KA-mDTW scaling: deviation / max(lever, lever_min), sample by sample."""
+    if not lever_min > 0:
+        raise ValueError(f"lever_min = {lever_min}: must be > 0")
+    return np.asarray(deviation, dtype=float) / np.maximum(np.asarray(lever, dtype=float), lever_min)
+
+
+def ka_mdtw(a, lever_a, b, lever_b, lever_min: float = 1e-3) -> Match:
+    """KA-mDTW (eqs. 19-24): mDTW of the lever-scaled measurement against the lever-scaled reference."""
+    return mdtw(scale(a, lever_a, lever_min), scale(b, lever_b, lever_min))
+
+
+def dtw(a, b) -> float:
+    """Classical DTW cost with absolute differences, d(1,1) to d(m,n)."""
+    a, b = _check(a, b, min_len=1)
+    prev = np.cumsum(np.abs(a[0] - b))
+    for i in range(1, a.size):
+        c = np.abs(a[i] - b)
+        row = _row(c, prev)
+        prev = row
+    return float(prev[-1])

@@ -1,0 +1,265 @@
+#!/usr/bin/env python3
+"""Generate an FMU's modelDescription.xml and its C variables header from one variable table.
+
+The table (TOML, one file per FMU in this folder) is the single source of truth for variable
+names, value references, types, causalities, start values and units. This script uses only the
+standard library so that the C build (CMake) can run it before any of the project is installed.
+
+    python generate.py KaMdtwDetector.toml --xml OUT/modelDescription.xml --header OUT/KaMdtwDetector_variables.h
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import re
+import sys
+import tomllib
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+TYPES = {"Real": "double", "Integer": "int", "Boolean": "int", "String": "char *"}
+TYPE_ENUM = {"Real": "FMU_REAL", "Integer": "FMU_INTEGER", "Boolean": "FMU_BOOLEAN", "String": "FMU_STRING"}
+CAUSALITIES = {"parameter": "FMU_PARAMETER", "input": "FMU_INPUT", "output": "FMU_OUTPUT",
+               "calculatedParameter": "FMU_CALCULATED_PARAMETER", "local": "FMU_LOCAL"}
+VARIABILITIES = {"constant": "FMU_CONSTANT", "fixed": "FMU_FIXED", "tunable": "FMU_TUNABLE",
+                 "discrete": "FMU_DISCRETE", "continuous": "FMU_CONTINUOUS"}
+# SI base-unit exponents of the units the tables may use (FMI 2.0 UnitDefinitions).
+UNITS = {
+    "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "kg": {"kg": 1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
+    "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+    "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "kg.m2": {"kg": 1, "m": 2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1}, "A": {"A": 1}, "%": {"factor": 0.01},
+    "1/s": {"s": -1},
+}
+
+
+class TableError(ValueError):
+    """A variable table entry is malformed; the message names the entry and the field."""
+
+
+@dataclass
+class Variable:
+    name: str            # expanded name, e.g. joint[3].a
+    field: str           # C struct field, e.g. joint_a
+    index: int | None    # array index in the struct (k - 1) or None for a scalar
+    vr: int
+    type: str
+    causality: str
+    variability: str
+    start: object = None
+    attrs: dict = field(default_factory=dict)
+    description: str = ""
+
+
+def c_field(name: str) -> str:
+    return re.sub(r"[^0-9A-Za-z_]", "_", name.replace("[k]", "")).strip("_").replace("__", "_")
+
+
+def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
+    model = table.get("model")
+    if not isinstance(model, dict) or "name" not in model:
+        raise TableError("[model] section with a 'name' is required")
+    max_joints = int(model.get("maxJoints", 1))
+    variables: list[Variable] = []
+    entries = table.get("variable", [])
+    for pos, entry in enumerate(entries, 1):
+        where = f"variable #{pos} ({entry.get('name', '?')})"
+        for key in ("name", "vr", "type", "causality", "variability"):
+            if key not in entry:
+                raise TableError(f"{where}: field '{key}' is missing")
+        if entry["type"] not in TYPES:
+            raise TableError(f"{where}: field 'type' must be one of {sorted(TYPES)}")
+        if entry["causality"] not in CAUSALITIES:
+            raise TableError(f"{where}: field 'causality' must be one of {sorted(CAUSALITIES)}")
+        if entry["variability"] not in VARIABILITIES:
+            raise TableError(f"{where}: field 'variability' must be one of {sorted(VARIABILITIES)}")
+        if entry.get("unit") is not None and entry["unit"] not in UNITS:
+            raise TableError(f"{where}: field 'unit' {entry['unit']!r} is not among {sorted(UNITS)}")
+        if entry["type"] == "String" and entry.get("start", "") != "":
+            raise TableError(f"{where}: String start values must be empty")
+        per_joint = "[k]" in entry["name"]
+        count = max_joints if per_joint else 1
+        start = entry.get("start")
+        if isinstance(start, list) and (not per_joint or len(start) != max_joints):
+            raise TableError(f"{where}: field 'start' must be a scalar or a list of {max_joints} values")
+        attrs = {key: entry[key] for key in ("unit", "min", "max", "nominal") if key in entry}
+        for k in range(count):
+            variables.append(Variable(
+                name=entry["name"].replace("[k]", f"[{k + 1}]"),
+                field=c_field(entry["name"]),
+                index=k if per_joint else None,
+                vr=int(entry["vr"]) + k,
+                type=entry["type"], causality=entry["causality"], variability=entry["variability"],
+                start=start[k] if isinstance(start, list) else start,
+                attrs=attrs, description=entry.get("description", "")))
+    seen: dict[int, str] = {}
+    for v in variables:
+        if v.vr in seen:
+            raise TableError(f"value reference {v.vr} is used by both {seen[v.vr]} and {v.name}")
+        seen[v.vr] = v.name
+        needs_start = v.causality in ("parameter", "input") or v.variability == "constant"
+        if needs_start and v.start is None:
+            raise TableError(f"{v.name}: field 'start' is required for a {v.causality}")
+        if v.causality == "output" and v.start is not None:
+            raise TableError(f"{v.name}: an output is calculated and takes no 'start'")
+    return model, variables, entries
+
+
+def fmt_value(v: Variable, value) -> str:
+    if v.type == "Boolean":
+        return "true" if value else "false"
+    if v.type == "Real":
+        return repr(float(value))
+    if v.type == "Integer":
+        return str(int(value))
+    return str(value)
+
+
+def model_description(model: dict, variables: list[Variable], guid: str) -> str:
+    units = sorted({v.attrs["unit"] for v in variables if "unit" in v.attrs})
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<fmiModelDescription fmiVersion="2.0"'
+           f' modelName={quoteattr(model["name"])} guid={quoteattr(guid)}'
+           f' description={quoteattr(model.get("description", ""))}'
+           f' author={quoteattr(model.get("author", ""))} version={quoteattr(model.get("version", ""))}'
+           ' generationTool="kamdtw-fmu modelDescription/generate.py"'
+           ' variableNamingConvention="structured" numberOfEventIndicators="0">',
+           f'  <CoSimulation modelIdentifier={quoteattr(model["name"])}'
+           ' canHandleVariableCommunicationStepSize="true" canNotUseMemoryManagementFunctions="true"'
+           f' canGetAndSetFMUstate="{str(model.get("canGetAndSetFMUstate", False)).lower()}"'
+           f' canSerializeFMUstate="{str(model.get("canSerializeFMUstate", False)).lower()}"'
+           ' providesDirectionalDerivative="false">',
+           '    <SourceFiles>']
+    out += [f'      <File name={quoteattr(src)}/>' for src in model.get("sources", [])]
+    out += ['    </SourceFiles>', '  </CoSimulation>']
+    if units:
+        out.append('  <UnitDefinitions>')
+        for unit in units:
+            base = " ".join(f'{k}="{e}"' for k, e in UNITS[unit].items())
+            out.append(f'    <Unit name={quoteattr(unit)}><BaseUnit {base}/></Unit>')
+        out.append('  </UnitDefinitions>')
+    if model.get("logCategories"):
+        out.append('  <LogCategories>')
+        out += [f'    <Category name={quoteattr(c)}/>' for c in model["logCategories"]]
+        out.append('  </LogCategories>')
+    exp = model.get("defaultExperiment", {"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.008})
+    out.append('  <DefaultExperiment ' + " ".join(f'{k}="{v}"' for k, v in exp.items()) + '/>')
+    out.append('  <ModelVariables>')
+    outputs, initial_unknowns = [], []
+    for index, v in enumerate(variables, 1):
+        out.append(f'    <!-- {index} -->')
+        out.append(f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{v.vr}"'
+                   f' causality="{v.causality}" variability="{v.variability}"'
+                   f' description={quoteattr(v.description)}>')
+        attrs = "".join(f' {k}={quoteattr(fmt_value(v, val) if k != "unit" else val)}'
+                        for k, val in v.attrs.items() if not (v.type != "Real" and k == "unit"))
+        if v.start is not None:
+            attrs += f' start={quoteattr(fmt_value(v, v.start))}'
+        out.append(f'      <{v.type}{attrs}/>')
+        out.append('    </ScalarVariable>')
+        if v.causality == "output":
+            outputs.append(index)
+        if v.causality in ("output", "calculatedParameter"):
+            initial_unknowns.append(index)
+    out.append('  </ModelVariables>')
+    out.append('  <ModelStructure>')
+    if outputs:
+        out.append('    <Outputs>')
+        out += [f'      <Unknown index="{i}"/>' for i in outputs]
+        out.append('    </Outputs>')
+    if initial_unknowns:
+        out.append('    <InitialUnknowns>')
+        out += [f'      <Unknown index="{i}"/>' for i in initial_unknowns]
+        out.append('    </InitialUnknowns>')
+    out.append('  </ModelStructure>')
+    out.append('</fmiModelDescription>')
+    return "\n".join(out) + "\n"
+
+
+def c_literal(v: Variable, value) -> str:
+    if v.type == "Real":
+        return repr(float(value))
+    if v.type == "Boolean":
+        return "1" if value else "0"
+    return str(int(value))
+
+
+def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: str) -> str:
+    name = model["name"]
+    upper = re.sub(r"[^A-Z0-9]", "_", name.upper())
+    max_joints = int(model.get("maxJoints", 1))
+    lines = [f"/* {name}_variables.h: generated by modelDescription/generate.py from {name}.toml.",
+             " * Do not edit: change the table and rebuild. */",
+             f"#ifndef {upper}_VARIABLES_H", f"#define {upper}_VARIABLES_H", "",
+             "#include <stddef.h>", '#include "fmi2/fmu_variable.h"', "",
+             f'#define {upper}_MODEL_IDENTIFIER "{name}"',
+             f'#define {upper}_GUID "{guid}"',
+             f"#define {upper}_MAX_JOINTS {max_joints}", "",
+             "/* The FMU's variables, as the FMI layer reads and writes them. */",
+             f"typedef struct {name}Variables {{"]
+    fields_done = set()
+    for v in variables:
+        if v.field in fields_done:
+            continue
+        fields_done.add(v.field)
+        dim = f"[{upper}_MAX_JOINTS]" if v.index is not None else ""
+        lines.append(f"    {TYPES[v.type]}{'' if v.type == 'String' else ' '}{v.field}{dim}; /* {v.name.replace('[1]', '[k]')} */")
+    lines += [f"}} {name}Variables;", "", "/* Value references (per-joint ones: first joint; joint k adds k - 1). */", "enum {"]
+    for entry in entries:
+        lines.append(f"    VR_{c_field(entry['name'])} = {int(entry['vr'])},")
+    lines += ["};", "", "/* Sorted by value reference for the layer's binary search. */",
+              f"static const FmuVariable {name}_variables[] = {{"]
+    for v in sorted(variables, key=lambda v: v.vr):
+        offset = f"offsetof({name}Variables, {v.field})"
+        if v.index is not None:
+            offset += f" + {v.index} * sizeof(((({name}Variables *)0)->{v.field})[0])"
+        lines.append(f'    {{ {v.vr}u, {TYPE_ENUM[v.type]}, {CAUSALITIES[v.causality]}, '
+                     f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}" }},')
+    lines += ["};", f"#define {upper}_N_VARIABLES (sizeof({name}_variables) / sizeof({name}_variables[0]))", "",
+              "/* Start values of the table. Strings start NULL, which reads as \"\". */",
+              f"static void {name}_set_start_values({name}Variables *v)", "{"]
+    for v in variables:
+        if v.start is None or v.type == "String":
+            continue
+        target = f"v->{v.field}" + (f"[{v.index}]" if v.index is not None else "")
+        lines.append(f"    {target} = {c_literal(v, v.start)};")
+    lines += ["}", "", f"#endif /* {upper}_VARIABLES_H */", ""]
+    return "\n".join(lines)
+
+
+def generate(table_path: Path) -> tuple[str, str]:
+    with open(table_path, "rb") as fh:
+        table = tomllib.load(fh)
+    model, variables, entries = expand(table)
+    # The GUID is a hash of the interface, so it changes exactly when the interface does.
+    digest = hashlib.sha256(model_description(model, variables, "").encode()).hexdigest()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    return model_description(model, variables, guid), c_header(model, variables, entries, guid)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("table", type=Path)
+    parser.add_argument("--xml", type=Path)
+    parser.add_argument("--header", type=Path)
+    args = parser.parse_args(argv)
+    try:
+        xml, header = generate(args.table)
+    except (TableError, tomllib.TOMLDecodeError, OSError) as exc:
+        print(f"{args.table}: {exc}", file=sys.stderr)
+        return 1
+    for path, text in ((args.xml, xml), (args.header, header)):
+        if path is None:
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.exists() or path.read_text() != text:  # keep mtimes for incremental builds
+            path.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
