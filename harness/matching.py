@@ -31,13 +31,20 @@ def _check(a, b, min_len: int = 2) -> tuple[np.ndarray, np.ndarray]:
 def _row(c: np.ndarray, prev: np.ndarray) -> np.ndarray:
     """One row of eqs. 15/16 at once: d(j) = c(j) + min(prev(j-1), d(j-1), prev(j)).
 
-    Written as d(j) = C(j) + min_{k<=j} (e(k) - C(k)) with C the running sum of c and
-    e(k) = c(k) + min(prev(k-1), prev(k)), which unrolls the horizontal dependency."""
-    e = c.copy()
-    e[0] += prev[0]
-    e[1:] += np.minimum(prev[:-1], prev[1:])
-    C = np.cumsum(c)
-    return C + np.minimum.accumulate(e - C)
+    The horizontal dependency is resolved by relaxation: start from the diagonal/vertical
+    candidates, then let each cell take c(j) + d(j-1) while that is smaller; every pass extends
+    the horizontal runs by one cell. Because floating-point addition is monotone,
+    c + min(x, y) == min(c + x, c + y) exactly, so the result is bit-identical to the sequential
+    recurrence of the C code (a prefix-sum formulation is not: it loses digits on long rows)."""
+    d = c.copy()
+    d[0] += prev[0]
+    d[1:] += np.minimum(prev[:-1], prev[1:])
+    while True:
+        left = c[1:] + d[:-1]
+        better = left < d[1:]
+        if not better.any():
+            return d
+        d[1:][better] = left[better]
 
 
 def mdtw_matrix(a, b) -> np.ndarray:
