@@ -371,17 +371,26 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 #define GET_ALLOWED (S_INST | S_INIT | S_STEP | S_TERM | S_ERR)
 #define SET_ALLOWED (S_INST | S_INIT | S_STEP | S_TERM | S_ERR) /* finer checks in may_set */
 
+/* The checks every get/set call starts with: a valid instance in an allowed state, and arrays. */
+static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed, size_t nvr, const void *vr,
+                        const void *value)
+{
+    if (!check_state(fmu, function, allowed))
+        return 0;
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: NULL array for %u values", function, (unsigned)nvr);
+        return 0;
+    }
+    return 1;
+}
+
 #define DEFINE_GET(FN, FMI_T, C_T, TYPE)                                                            \
     fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, FMI_T value[])       \
     {                                                                                               \
         FmuInstance *fmu = as_instance(c);                                                          \
         size_t i;                                                                                   \
-        if (!check_state(fmu, #FN, GET_ALLOWED))                                                    \
+        if (!begin_access(fmu, #FN, GET_ALLOWED, nvr, vr, value))                                   \
             return fmi2Error;                                                                       \
-        if (nvr > 0 && (vr == NULL || value == NULL)) {                                             \
-            fmu_log(fmu, fmi2Error, NULL, #FN ": NULL array for %u values", (unsigned)nvr);         \
-            return fmi2Error;                                                                       \
-        }                                                                                           \
         for (i = 0; i < nvr; i++) {                                                                 \
             const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
             if (v == NULL)                                                                          \
@@ -396,12 +405,8 @@ fmi2Status fmi2CancelStep(fmi2Component c)
     {                                                                                               \
         FmuInstance *fmu = as_instance(c);                                                          \
         size_t i;                                                                                   \
-        if (!check_state(fmu, #FN, SET_ALLOWED))                                                    \
+        if (!begin_access(fmu, #FN, SET_ALLOWED, nvr, vr, value))                                   \
             return fmi2Error;                                                                       \
-        if (nvr > 0 && (vr == NULL || value == NULL)) {                                             \
-            fmu_log(fmu, fmi2Error, NULL, #FN ": NULL array for %u values", (unsigned)nvr);         \
-            return fmi2Error;                                                                       \
-        }                                                                                           \
         for (i = 0; i < nvr; i++) {                                                                 \
             const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
             if (v == NULL || !may_set(fmu, v, #FN))                                                 \
@@ -425,12 +430,8 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     FmuInstance *fmu = as_instance(c);
     size_t i;
-    if (!check_state(fmu, "fmi2GetString", GET_ALLOWED))
+    if (!begin_access(fmu, "fmi2GetString", GET_ALLOWED, nvr, vr, value))
         return fmi2Error;
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2GetString: NULL array for %u values", (unsigned)nvr);
-        return fmi2Error;
-    }
     for (i = 0; i < nvr; i++) {
         const FmuVariable *v = lookup(fmu, vr[i], FMU_STRING, "fmi2GetString");
         char *s;
@@ -446,12 +447,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     FmuInstance *fmu = as_instance(c);
     size_t i;
-    if (!check_state(fmu, "fmi2SetString", SET_ALLOWED))
+    if (!begin_access(fmu, "fmi2SetString", SET_ALLOWED, nvr, vr, value))
         return fmi2Error;
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetString: NULL array for %u values", (unsigned)nvr);
-        return fmi2Error;
-    }
     for (i = 0; i < nvr; i++) {
         const FmuVariable *v = lookup(fmu, vr[i], FMU_STRING, "fmi2SetString");
         const char *src = value[i] ? value[i] : "";
