@@ -34,9 +34,10 @@ set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(PKG harness/_fmu)
 set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/detector.c
                         ${SRC}/kamdtw/reference_csv.c)
+set(ROBOT_CORE_SOURCES ${SRC}/robot/dynamics.c)
 
-# FMI-free core as a plain shared library, for the Python tests and benchmarks (ctypes).
-add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c)
+# FMI-free cores as a plain shared library, for the Python tests and benchmarks (ctypes).
+add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c ${ROBOT_CORE_SOURCES} ${SRC}/robot/export.c)
 target_include_directories(kamdtw PRIVATE ${SRC})
 target_link_libraries(kamdtw PRIVATE m)
 install(TARGETS kamdtw LIBRARY DESTINATION harness/_lib RUNTIME DESTINATION harness/_lib)

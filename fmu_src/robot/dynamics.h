@@ -1,0 +1,74 @@
+/* dynamics.h: rigid-body dynamics of a serial arm described URDF-style (plain C99, no FMI).
+ *
+ * Joint k connects link k-1 (link 0 is the fixed base) to link k. Its origin is the pose of the
+ * joint frame in link k-1's frame; link k's frame is the joint frame moved by q_k about (revolute)
+ * or along (prismatic) the unit axis. Link k's mass, centre of mass and inertia about the centre
+ * of mass are given in link k's frame. Spatial vectors are (angular; linear), in link frames, as in
+ * Featherstone's algorithms and pinocchio's LOCAL convention.
+ *
+ * The constant model (RobotModel) and the mutable workspace (RobotData) are kept apart.
+ */
+#ifndef ROBOT_DYNAMICS_H
+#define ROBOT_DYNAMICS_H
+
+#define ROBOT_MAX_JOINTS 7
+
+typedef enum { ROBOT_REVOLUTE = 0, ROBOT_PRISMATIC = 1 } RobotJointType;
+
+typedef struct {
+    int n;
+    double origin_R[ROBOT_MAX_JOINTS][9];   /* joint frame in the parent link frame, row-major */
+    double origin_p[ROBOT_MAX_JOINTS][3];
+    double axis[ROBOT_MAX_JOINTS][3];       /* unit axis in the joint frame */
+    RobotJointType type[ROBOT_MAX_JOINTS];
+    double mass[ROBOT_MAX_JOINTS];
+    double com[ROBOT_MAX_JOINTS][3];
+    double inertia[ROBOT_MAX_JOINTS][6];    /* xx, xy, xz, yy, yz, zz about the centre of mass */
+    double armature[ROBOT_MAX_JOINTS];      /* reflected rotor inertia, added to the mass matrix diagonal */
+    double tool_R[9], tool_p[3];            /* TCP in the last link frame */
+    double gravity[3];                      /* base frame, e.g. (0, 0, -9.81) */
+} RobotModel;
+
+/* A rigid body attached to the last link at the TCP: mass, centre of mass (tool frame), inertia
+ * about that centre (tool frame). */
+typedef struct {
+    double mass;
+    double com[3];
+    double inertia[6];
+} RobotBody;
+
+typedef struct {
+    double R[ROBOT_MAX_JOINTS][9], p[ROBOT_MAX_JOINTS][3];   /* link k in link k-1 for the current q */
+    double Rw[ROBOT_MAX_JOINTS][9], pw[ROBOT_MAX_JOINTS][3]; /* link k in the base frame */
+    double I[ROBOT_MAX_JOINTS][36];                           /* spatial inertia of each link (local) */
+    double S[ROBOT_MAX_JOINTS][6];                            /* joint motion subspace (local) */
+    double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6], c[ROBOT_MAX_JOINTS][6];
+    double IA[ROBOT_MAX_JOINTS][36], pA[ROBOT_MAX_JOINTS][6], U[ROBOT_MAX_JOINTS][6];
+    double D[ROBOT_MAX_JOINTS], u[ROBOT_MAX_JOINTS];
+} RobotData;
+
+/* Sets the spatial inertias: the links' own, plus body (if not NULL) rigidly on the last link. */
+void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body);
+
+/* Link poses for q (data->R/p, Rw/pw) and motion subspaces. */
+void robot_kinematics(const RobotModel *model, RobotData *data, const double *q);
+
+/* TCP pose in the base frame, after robot_kinematics. */
+void robot_tcp_pose(const RobotModel *model, const RobotData *data, double R[9], double p[3]);
+
+/* Inverse dynamics (RNEA): tau = M(q) qdd + C(q, qd) qd + g(q) + armature qdd - sum J_k^T fext_k.
+ * fext: n spatial forces (torque; force) on each link, about its origin, in its frame, or NULL.
+ * Calls robot_kinematics. */
+void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+                const double *qdd, const double (*fext)[6], double *tau);
+
+/* Forward dynamics (articulated-body algorithm): the qdd for which robot_rnea gives tau. */
+void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+               const double *tau, const double (*fext)[6], double *qdd);
+
+/* The spatial force (about link k's origin, in its frame) of a force f_base (base frame) acting at
+ * point (link k frame), after robot_kinematics. */
+void robot_point_force(const RobotData *data, int link, const double f_base[3], const double point[3],
+                       double wrench[6]);
+
+#endif

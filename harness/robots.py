@@ -1,0 +1,255 @@
+"""Robot models for the harness: a pinocchio model, a DH table where one exists, and the start
+values of both FMUs.
+
+``load_robot("vp6242")`` gives the Denso VP-6242 of the paper; ``load_robot("ur5")`` (ur3, ur10,
+panda) loads the URDF shipped in the example-robot-data package; ``load_robot("arm.urdf")`` loads a
+user's URDF. Every arm is reduced to its actuated serial chain (grippers' finger joints locked).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .kinematics import DhChain
+
+PI = math.pi
+G = 9.81
+
+# Denso VP-6242, standard DH (offset, d, a, alpha) as published; see shared facts in the README.
+VP6242_DH = DhChain(a=(0, 0.210, -0.075, 0, 0, 0), alpha=(PI / 2, 0, -PI / 2, PI / 2, -PI / 2, 0),
+                    d=(0.280, 0, 0, 0.210, 0, 0.070), offset=(0, PI / 2, -PI, 0, 0, 0), name="vp6242")
+# ESTIMATES, not identified values (the maker publishes no masses): scaled from the UR3 of
+# example-robot-data to the VP-6242's link lengths. Replace with identified values where known.
+VP6242_MASSES = (2.5, 3.0, 1.6, 1.2, 0.5, 0.2)
+VP6242_LIMITS = np.radians([[-160, 160], [-120, 120], [-70, 71], [-160, 160], [-120, 120], [-360, 360]])
+
+
+@dataclass
+class Drive:
+    """Per-joint drive train: what turns a joint torque into a motor current."""
+    armature: np.ndarray          # reflected rotor inertia, kg m^2 (or kg)
+    viscous: np.ndarray           # N m s / rad
+    coulomb: np.ndarray           # N m
+    gear: np.ndarray              # gear ratio, motor turns per joint turn
+    torque_constant: np.ndarray   # N m / A at the motor
+    rated_current: np.ndarray     # A
+
+
+@dataclass
+class Robot:
+    name: str
+    model: pin.Model              # the actuated chain, one 1-DoF joint per robot joint
+    tcp_frame: int
+    drive: Drive
+    lower: np.ndarray
+    upper: np.ndarray
+    dh: DhChain | None = None
+    source: str = ""
+    estimates: str = ""
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.data = self.model.createData()
+
+    @property
+    def n_joints(self) -> int:
+        return self.model.nq
+
+    # ---------------------------------------------------------------- tables
+    def joint_table(self) -> list[dict]:
+        """URDF-style rows: joint origin in the parent link, axis, type, and the link's inertia."""
+        rows = []
+        for k in range(1, self.model.njoints):
+            joint = self.model.joints[k]
+            placement = self.model.jointPlacements[k]
+            axis, jtype = _joint_axis(joint)
+            inertia = self.model.inertias[k]
+            I = inertia.inertia
+            rows.append({
+                "origin": np.r_[placement.translation, pin.rpy.matrixToRpy(placement.rotation)],
+                "axis": axis, "type": jtype, "mass": float(inertia.mass), "com": np.array(inertia.lever),
+                "inertia": np.array([I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2]]),
+            })
+        return rows
+
+    def tool(self) -> np.ndarray:
+        """TCP pose (x, y, z, roll, pitch, yaw) in the last link's frame."""
+        frame = self.model.frames[self.tcp_frame]
+        if frame.parentJoint != self.model.njoints - 1:
+            raise ValueError(f"{self.name}: TCP frame is not on the last joint")
+        return np.r_[frame.placement.translation, pin.rpy.matrixToRpy(frame.placement.rotation)]
+
+    def model_vector(self, gravity=(0.0, 0.0, -G)) -> np.ndarray:
+        """The flat model array of the C dynamics' test API (see fmu_src/robot/export.c)."""
+        values = []
+        for row, armature in zip(self.joint_table(), self.drive.armature):
+            values += list(row["origin"]) + list(row["axis"]) + [row["type"], row["mass"]] + list(row["com"]) + \
+                list(row["inertia"]) + [armature]
+        return np.array(values + list(self.tool()) + list(gravity), dtype=float)
+
+    def dh_parameters(self) -> dict:
+        """Start values of the KaMdtwDetector FMU's kinematics for this arm."""
+        if self.dh is None:
+            raise ValueError(f"{self.name} has no DH table; give the detector one (DhChain)")
+        return self.dh.detector_parameters()
+
+    def fmu_parameters(self, gains: dict | None = None, **extra) -> dict:
+        """Start values of the RobotDynamics FMU for this arm (gains: {kp, kd, ki} arrays)."""
+        params = {"nJoints": self.n_joints}
+        for k, row in enumerate(self.joint_table(), 1):
+            j, l = f"joint[{k}]", f"link[{k}]"
+            for name, value in zip(("x", "y", "z", "roll", "pitch", "yaw"), row["origin"]):
+                params[f"{j}.origin.{name}"] = float(value)
+            for name, value in zip("xyz", row["axis"]):
+                params[f"{j}.axis.{name}"] = float(value)
+            params[f"{j}.type"] = int(row["type"])
+            params[f"{l}.mass"] = row["mass"]
+            for name, value in zip("xyz", row["com"]):
+                params[f"{l}.com.{name}"] = float(value)
+            for name, value in zip(("xx", "xy", "xz", "yy", "yz", "zz"), row["inertia"]):
+                params[f"{l}.inertia.{name}"] = float(value)
+            d = self.drive
+            params.update({f"{j}.armature": float(d.armature[k - 1]), f"{j}.viscous": float(d.viscous[k - 1]),
+                           f"{j}.coulomb": float(d.coulomb[k - 1]), f"{j}.gear": float(d.gear[k - 1]),
+                           f"{j}.torqueConstant": float(d.torque_constant[k - 1]),
+                           f"{j}.ratedCurrent": float(d.rated_current[k - 1])})
+        for name, value in zip(("x", "y", "z", "roll", "pitch", "yaw"), self.tool()):
+            params[f"tool.{name}"] = float(value)
+        for key, values in (gains or {}).items():
+            for k, value in enumerate(values, 1):
+                params[f"joint[{k}].{key}"] = float(value)
+        params.update(extra)
+        return params
+
+    # ---------------------------------------------------------------- pinocchio helpers
+    def with_payload(self, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> pin.Model:
+        """A copy of the model with a rigid body at the TCP (com in the tool frame)."""
+        model = pin.Model(self.model)
+        frame = model.frames[self.tcp_frame]
+        body = pin.Inertia(mass, np.asarray(com, float), np.zeros((3, 3)) if inertia is None else np.asarray(inertia))
+        model.inertias[frame.parentJoint] += frame.placement.act(body)
+        return model
+
+
+def _joint_axis(joint) -> tuple[np.ndarray, int]:
+    name = joint.shortname()
+    unit = {"X": (1.0, 0, 0), "Y": (0, 1.0, 0), "Z": (0, 0, 1.0)}
+    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+        return np.array(unit[name[-1]]), 0
+    if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+        return np.array(unit[name[-1]]), 1
+    if name == "JointModelRevoluteUnaligned":
+        return np.array(joint.extract().axis), 0
+    if name == "JointModelPrismaticUnaligned":
+        return np.array(joint.extract().axis), 1
+    raise ValueError(f"joint type {name} is not a 1-DoF revolute or prismatic joint")
+
+
+def _default_drive(n: int, rated_torque) -> Drive:
+    """Typical harmonic-drive figures (ESTIMATES): gear 100, 0.1 N m/A motors, rated current for
+    the given rated joint torques."""
+    gear = np.full(n, 100.0)
+    kt = np.full(n, 0.1)
+    return Drive(armature=np.full(n, 0.02), viscous=np.full(n, 0.5), coulomb=np.full(n, 0.3), gear=gear,
+                 torque_constant=kt, rated_current=np.asarray(rated_torque, float) / (gear * kt))
+
+
+def model_from_dh(chain: DhChain, masses, radius: float = 0.04) -> tuple[pin.Model, int]:
+    """A pinocchio model of a DH arm; each link a solid rod between its joint axes (mass estimates)."""
+    model = pin.Model()
+    parent, after = 0, pin.SE3.Identity()
+    for k in range(chain.n_joints):
+        fixed = pin.SE3(pin.utils.rotate("z", chain.offset[k]), np.array([0, 0, chain.d[k]])) * \
+            pin.SE3(pin.utils.rotate("x", chain.alpha[k]), np.array([chain.a[k], 0, 0]))
+        joint = pin.JointModelPZ() if chain.joint_type[k] else pin.JointModelRZ()
+        if chain.convention == 0:
+            placement, after_joint = after, fixed
+        else:
+            pre = pin.SE3(pin.utils.rotate("x", chain.alpha[k]), np.array([chain.a[k], 0, 0]))
+            placement = after * pre
+            after_joint = pin.SE3(pin.utils.rotate("z", chain.offset[k]), np.array([0, 0, chain.d[k]]))
+        parent = model.addJoint(parent, joint, placement, f"joint{k + 1}")
+        end = after_joint.translation                     # far end of the link in the joint frame
+        length = max(float(np.linalg.norm(end)), radius)
+        m = float(masses[k])
+        rod = np.diag([m * (3 * radius ** 2 + length ** 2) / 12] * 2 + [m * radius ** 2 / 2])
+        model.appendBodyToJoint(parent, pin.Inertia(m, end / 2, rod), pin.SE3.Identity())
+        after = after_joint
+    x, y, z, roll, pitch, yaw = chain.tool
+    tcp = model.addFrame(pin.Frame("tcp", parent, 0, after * pin.SE3(pin.rpy.rpyToMatrix(roll, pitch, yaw),
+                                                                     np.array([x, y, z])), pin.FrameType.OP_FRAME))
+    return model, tcp
+
+
+def example_robot_data_dir() -> Path:
+    import cmeel
+    root = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+    if not root.is_dir():
+        raise FileNotFoundError(f"example-robot-data not found at {root}: pip install example-robot-data")
+    return root
+
+
+URDF_ROBOTS = {
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0"),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),
+}
+# Universal Robots' published DH tables (standard convention) for the detector.
+UR_DH = {
+    "ur3": ((0, -0.24365, -0.21325, 0, 0, 0), (0.1519, 0, 0, 0.11235, 0.08535, 0.0819)),
+    "ur5": ((0, -0.425, -0.39225, 0, 0, 0), (0.089159, 0, 0, 0.10915, 0.09465, 0.0823)),
+    "ur10": ((0, -0.612, -0.5723, 0, 0, 0), (0.1273, 0, 0, 0.163941, 0.1157, 0.0922)),
+}
+
+
+def robot_names() -> list[str]:
+    return ["vp6242", *URDF_ROBOTS]
+
+
+def load_urdf(path, tcp_frame: str | None = None, name: str | None = None) -> Robot:
+    """A robot from a URDF file: its revolute/prismatic chain, other moving joints (fingers) locked."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"URDF {path} does not exist")
+    full = pin.buildModelFromUrdf(str(path))
+    # keep the chain from the base to the TCP frame; lock everything else
+    frame_name = tcp_frame or full.frames[-1].name
+    if not full.existFrame(frame_name):
+        raise ValueError(f"{path.name}: no frame named {frame_name!r}")
+    tip = full.frames[full.getFrameId(frame_name)].parentJoint
+    chain = set()
+    while tip > 0:
+        chain.add(tip)
+        tip = full.parents[tip]
+    locked = [j for j in range(1, full.njoints) if j not in chain]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
+    tcp = model.getFrameId(frame_name)
+    effort = np.where(np.isfinite(model.effortLimit) & (model.effortLimit > 0), model.effortLimit, 50.0)
+    return Robot(name=name or path.stem, model=model, tcp_frame=tcp, drive=_default_drive(model.nq, effort / 2),
+                 lower=np.array(model.lowerPositionLimit), upper=np.array(model.upperPositionLimit),
+                 source=str(path), estimates="drive train (gear, motor, friction, armature)")
+
+
+def load_robot(name_or_path: str) -> Robot:
+    """A built-in robot by name (see robot_names()) or a URDF by path."""
+    key = str(name_or_path).lower()
+    if key == "vp6242":
+        model, tcp = model_from_dh(VP6242_DH, VP6242_MASSES)
+        return Robot(name="vp6242", model=model, tcp_frame=tcp, drive=_default_drive(6, [20, 30, 15, 5, 5, 3]),
+                     lower=VP6242_LIMITS[:, 0], upper=VP6242_LIMITS[:, 1], dh=VP6242_DH, source="built in",
+                     estimates="link masses and inertias, drive train")
+    if key in URDF_ROBOTS:
+        rel, tcp = URDF_ROBOTS[key]
+        robot = load_urdf(example_robot_data_dir() / rel, tcp, name=key)
+        if key in UR_DH:
+            a, d = UR_DH[key]
+            robot.dh = DhChain(a=a, alpha=(PI / 2, 0, 0, PI / 2, -PI / 2, 0), d=d, offset=(0,) * 6, name=key)
+        return robot
+    if key.endswith(".urdf") or Path(name_or_path).is_file():
+        return load_urdf(name_or_path)
+    raise ValueError(f"unknown robot {name_or_path!r}: give one of {', '.join(robot_names())} or a URDF path")
