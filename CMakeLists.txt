@@ -34,7 +34,7 @@ set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(PKG harness/_fmu)
 set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/detector.c
                         ${SRC}/kamdtw/reference_csv.c)
-set(ROBOT_CORE_SOURCES ${SRC}/robot/dynamics.c)
+set(ROBOT_CORE_SOURCES ${SRC}/robot/dynamics.c ${SRC}/robot/simulator.c)
 
 # FMI-free cores as a plain shared library, for the Python tests and benchmarks (ctypes).
 add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c ${ROBOT_CORE_SOURCES} ${SRC}/robot/export.c)
@@ -74,3 +74,7 @@ add_fmu(KaMdtwDetector
   SOURCES ${SRC}/fmi2/fmu_layer.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
   HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
           ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/detector.h ${SRC}/kamdtw/reference_csv.h)
+
+add_fmu(RobotDynamics
+  SOURCES ${SRC}/fmi2/fmu_layer.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c
+  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/robot/dynamics.h ${SRC}/robot/simulator.h)

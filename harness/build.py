@@ -11,7 +11,7 @@ import zipfile
 from pathlib import Path
 
 FMU_TREES = Path(__file__).parent / "_fmu"
-FMU_NAMES = ("KaMdtwDetector",)
+FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
 
 
 def fmu_tree(name: str) -> Path:

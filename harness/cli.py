@@ -24,8 +24,8 @@ def main(argv=None) -> int:
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("build", help="write the FMUs (KaMdtwDetector.fmu) into a folder",
-                       description="Write KaMdtwDetector.fmu into OUT (binaries for this platform and sources).")
+    p = sub.add_parser("build", help="write the FMUs (KaMdtwDetector.fmu, RobotDynamics.fmu) into a folder",
+                       description="Write KaMdtwDetector.fmu and RobotDynamics.fmu into OUT (binaries for this platform and sources).")
     p.add_argument("--out", default="fmus", help="output folder (default: ./fmus)")
     p.set_defaults(func=_cmd_build)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import matching
-from .fmu import Fmu
+from .fmu import run_fmu
 from .kinematics import BASE, DhChain, lever_lengths
 
 PER_JOINT_OUTPUTS = ("lever", "deviation", "scaled", "cost", "rawCost", "matchStart", "matchEnd", "alarm")
@@ -105,22 +105,15 @@ def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, tea
     n_samples, n = q.shape
     params = {"nJoints": n, **(parameters or {})}
     teach = np.zeros(n_samples, dtype=bool) if teach is None else np.asarray(teach, dtype=bool)
+    inputs = {"teach": teach}
+    for k in range(n):
+        inputs[f"joint[{k + 1}].q"] = q[:, k]
+        inputs[f"joint[{k + 1}].tau"] = tau[:, k]
+        inputs[f"joint[{k + 1}].tauNominal"] = tau_nominal[:, k]
     names = [f"joint[{k + 1}].{o}" for o in outputs for k in range(n)] + list(SCALAR_OUTPUTS)
-    out = {name: [] for name in names}
-    with Fmu(fmu_path, start_values=params, instance_name=instance_name) as fmu:
-        for s in range(n_samples):
-            inputs = {f"joint[{k + 1}].q": q[s, k] for k in range(n)}
-            inputs.update({f"joint[{k + 1}].tau": tau[s, k] for k in range(n)})
-            inputs.update({f"joint[{k + 1}].tauNominal": tau_nominal[s, k] for k in range(n)})
-            inputs["teach"] = bool(teach[s])
-            fmu.set(inputs)
-            fmu.do_step(step_size)
-            for name, value in fmu.get(names).items():
-                out[name].append(value)
-        messages = list(fmu.messages)
+    out = run_fmu(fmu_path, inputs, names, start_values=params, step_size=step_size, instance_name=instance_name)
     result = {o: np.array([out[f"joint[{k + 1}].{o}"] for k in range(n)]).T for o in outputs}
     # The scalar "alarm" (any joint) is returned as "anyAlarm"; "alarm" is the per-joint array.
     result.update({("anyAlarm" if name == "alarm" else name): np.array(out[name]) for name in SCALAR_OUTPUTS})
-    result["time"] = step_size * np.arange(1, n_samples + 1)
-    result["messages"] = messages
+    result["time"], result["messages"] = out["time"], out["messages"]
     return result

@@ -136,3 +136,36 @@ class Fmu:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def run_fmu(path, inputs: dict, outputs, *, start_values=None, step_size=0.008, step_sizes=None,
+            instance_name: str = "instance") -> dict:
+    """Step an FMU through a table of inputs: one doStep per row.
+
+    inputs: {variable: array (N,)}; outputs: variable names read after each step. step_sizes (N,)
+    gives uneven communication steps (else step_size for all). Returns {name: array (N,)} plus
+    ``time`` (the communication point after each step) and the FMU's log ``messages``."""
+    import numpy as np
+    columns = {name: np.asarray(values) for name, values in inputs.items()}
+    lengths = {len(v) for v in columns.values()}
+    if len(lengths) > 1:
+        raise ValueError(f"inputs have different lengths: {sorted(lengths)}")
+    n = lengths.pop() if lengths else (len(step_sizes) if step_sizes is not None else 0)
+    steps = np.full(n, float(step_size)) if step_sizes is None else np.asarray(step_sizes, dtype=float)
+    if len(steps) != n:
+        raise ValueError(f"step_sizes has {len(steps)} entries for {n} input rows")
+    outputs = list(outputs)
+    table = {name: [] for name in outputs}
+    times = []
+    with Fmu(path, start_values=start_values or {}, instance_name=instance_name) as fmu:
+        for i in range(n):
+            fmu.set({name: column[i].item() for name, column in columns.items()})
+            fmu.do_step(float(steps[i]))
+            times.append(fmu.time)
+            for name, value in fmu.get(outputs).items():
+                table[name].append(value)
+        messages = list(fmu.messages)
+    result = {name: np.array(values) for name, values in table.items()}
+    result["time"] = np.array(times)
+    result["messages"] = messages
+    return result

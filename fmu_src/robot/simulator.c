@@ -1,0 +1,175 @@
+/* simulator.c: see simulator.h. */
+#include "robot/simulator.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* splitmix64 to seed, xorshift64* to draw: small, fast, and the same on every platform. */
+static uint64_t splitmix64(uint64_t x)
+{
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+static double uniform01(uint64_t *state)
+{
+    uint64_t x = *state;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    *state = x;
+    return ((double)((x * 0x2545F4914F6CDD1Dull) >> 11) + 0.5) / 9007199254740992.0;   /* (0, 1) */
+}
+
+static double normal(uint64_t *state)
+{
+    double u1 = uniform01(state), u2 = uniform01(state);
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+double robot_sim_friction(const RobotSimConfig *c, int k, double qd)
+{
+    return c->viscous[k] * qd + c->coulomb[k] * tanh(qd / c->coulomb_velocity);
+}
+
+int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size)
+{
+    int k, n = config->model.n;
+    memset(sim, 0, sizeof *sim);
+    if (n < 1 || n > ROBOT_MAX_JOINTS) {
+        snprintf(err, err_size, "nJoints = %d: must be 1..%d", n, ROBOT_MAX_JOINTS);
+        return -1;
+    }
+    if (!(config->step > 0.0) || !isfinite(config->step)) {
+        snprintf(err, err_size, "stepSize = %g: must be > 0", config->step);
+        return -1;
+    }
+    if (!(config->coulomb_velocity > 0.0)) {
+        snprintf(err, err_size, "friction.coulombVelocity = %g: must be > 0", config->coulomb_velocity);
+        return -1;
+    }
+    for (k = 0; k < n; k++) {
+        if (!(config->gear[k] > 0.0) || !(config->torque_constant[k] > 0.0) || !(config->rated_current[k] > 0.0)) {
+            snprintf(err, err_size, "joint[%d]: gear, torqueConstant and ratedCurrent must be > 0", k + 1);
+            return -1;
+        }
+        if (config->model.mass[k] < 0.0 || config->model.armature[k] < 0.0) {
+            snprintf(err, err_size, "joint[%d]: link mass and armature must be >= 0", k + 1);
+            return -1;
+        }
+    }
+    sim->config = *config;
+    sim->rng = splitmix64(config->seed);
+    robot_set_inertias(&sim->config.model, &sim->data, NULL);
+    robot_set_inertias(&sim->config.model, &sim->nominal, NULL);
+    for (k = 0; k < n; k++)
+        sim->q[k] = q0[k];
+    return 0;
+}
+
+static void set_payload(RobotSim *sim, int attached)
+{
+    attached = attached ? 1 : 0;
+    if (attached != sim->payload_on) {
+        robot_set_inertias(&sim->config.model, &sim->data, attached ? &sim->config.payload : NULL);
+        sim->payload_on = attached;
+    }
+}
+
+/* External wrenches on the links for the current kinematics (data must be up to date). */
+static void external_forces(RobotSim *sim, const RobotSimInputs *in)
+{
+    const RobotModel *m = &sim->config.model;
+    int n = m->n, i;
+    double f[3], w[6];
+    memset(sim->fext, 0, sizeof sim->fext);
+    robot_tcp_pose(m, &sim->data, sim->tcp_R, sim->tcp_p);
+    for (i = 0; i < 3; i++)
+        f[i] = in->force_base[i] + sim->tcp_R[3 * i] * in->force_tool[0] + sim->tcp_R[3 * i + 1] * in->force_tool[1] +
+               sim->tcp_R[3 * i + 2] * in->force_tool[2];
+    robot_point_force(&sim->data, n - 1, f, m->tool_p, w);
+    for (i = 0; i < 6; i++)
+        sim->fext[n - 1][i] += w[i];
+    if (in->collision_link >= 1 && in->collision_link <= n) {
+        robot_point_force(&sim->data, in->collision_link - 1, in->collision_force, in->collision_point, w);
+        for (i = 0; i < 6; i++)
+            sim->fext[in->collision_link - 1][i] += w[i];
+    }
+}
+
+/* Servo torque and the true acceleration at the current state. */
+static void dynamics(RobotSim *sim, const RobotSimInputs *in)
+{
+    const RobotSimConfig *c = &sim->config;
+    double net[ROBOT_MAX_JOINTS];
+    int k, n = c->model.n;
+    robot_kinematics(&c->model, &sim->data, sim->q);
+    external_forces(sim, in);
+    for (k = 0; k < n; k++) {
+        double e = in->q_ref[k] - sim->q[k], ed = in->qd_ref[k] - sim->qd[k];
+        sim->tau_motor[k] = sim->feedforward[k] + c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
+        net[k] = sim->tau_motor[k] - robot_sim_friction(c, k, sim->qd[k]);
+    }
+    robot_aba(&c->model, &sim->data, sim->q, sim->qd, net, (const double (*)[6])sim->fext, sim->qdd);
+}
+
+/* Feedforward of the nominal model along the reference, held over a communication step. */
+static void feedforward(RobotSim *sim, const RobotSimInputs *in)
+{
+    const RobotSimConfig *c = &sim->config;
+    int k;
+    robot_rnea(&c->model, &sim->nominal, in->q_ref, in->qd_ref, in->qdd_ref, NULL, sim->feedforward);
+    for (k = 0; k < c->model.n; k++)
+        sim->feedforward[k] += robot_sim_friction(c, k, in->qd_ref[k]);
+}
+
+void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
+{
+    const RobotSimConfig *c = &sim->config;
+    int k, n = c->model.n;
+    set_payload(sim, in->payload_attached);
+    feedforward(sim, in);
+    dynamics(sim, in);
+    /* What the nominal model predicts for the measured motion: the detector's tauNominal. */
+    robot_rnea(&c->model, &sim->nominal, sim->q, sim->qd, sim->qdd, NULL, sim->tau_nominal);
+    sim->previous = *in;
+    for (k = 0; k < n; k++) {
+        double noise = with_noise && c->noise_std > 0.0 ? c->noise_std * normal(&sim->rng) : 0.0;
+        sim->tau_nominal[k] += robot_sim_friction(c, k, sim->qd[k]);
+        sim->tau_measured[k] = sim->tau_motor[k] + noise;
+        sim->current_percent[k] =
+            100.0 * sim->tau_measured[k] / (c->torque_constant[k] * c->gear[k]) / c->rated_current[k];
+    }
+}
+
+void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
+{
+    const RobotSimConfig *c = &sim->config;
+    int k, s, n = c->model.n, steps = (int)ceil(h / c->step - 1e-9);
+    RobotSimInputs now = *in;
+    double dt;
+    if (steps < 1)
+        steps = 1;
+    dt = h / steps;
+    set_payload(sim, in->payload_attached);
+    for (s = 0; s < steps; s++) {
+        double alpha = (double)(s + 1) / steps;
+        for (k = 0; k < n; k++) {
+            now.q_ref[k] = sim->previous.q_ref[k] + alpha * (in->q_ref[k] - sim->previous.q_ref[k]);
+            now.qd_ref[k] = sim->previous.qd_ref[k] + alpha * (in->qd_ref[k] - sim->previous.qd_ref[k]);
+            now.qdd_ref[k] = sim->previous.qdd_ref[k] + alpha * (in->qdd_ref[k] - sim->previous.qdd_ref[k]);
+        }
+        feedforward(sim, &now);
+        dynamics(sim, &now);
+        for (k = 0; k < n; k++) {           /* semi-implicit (symplectic) Euler */
+            sim->integral[k] += dt * (now.q_ref[k] - sim->q[k]);
+            sim->qd[k] += dt * sim->qdd[k];
+            sim->q[k] += dt * sim->qd[k];
+        }
+    }
+    sim->time += h;
+    robot_sim_evaluate(sim, in, 1);
+}

@@ -1,0 +1,75 @@
+/* simulator.h: a joint-servoed serial arm, as an industrial controller runs it (plain C99, no FMI).
+ *
+ * Per joint, the servo tracks a position reference with model feedforward (the NOMINAL model: no
+ * payload, no contact) plus PID feedback. The arm responds with its TRUE dynamics (payload when
+ * attached, contact and collision forces), integrated by semi-implicit Euler at a fixed internal
+ * step. Reported per joint: motion, motor torque at the joint (with optional measurement noise),
+ * motor current in % of rated, and the nominal model's torque for the measured motion.
+ */
+#ifndef ROBOT_SIMULATOR_H
+#define ROBOT_SIMULATOR_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include "robot/dynamics.h"
+
+typedef struct {
+    RobotModel model;
+    RobotBody payload;                       /* attached at the TCP while the input says so */
+    double viscous[ROBOT_MAX_JOINTS];        /* friction: viscous qd + coulomb tanh(qd / coulomb_velocity) */
+    double coulomb[ROBOT_MAX_JOINTS];
+    double coulomb_velocity;
+    double gear[ROBOT_MAX_JOINTS];           /* current = motor torque / (torque_constant gear) */
+    double torque_constant[ROBOT_MAX_JOINTS];
+    double rated_current[ROBOT_MAX_JOINTS];
+    double kp[ROBOT_MAX_JOINTS], kd[ROBOT_MAX_JOINTS], ki[ROBOT_MAX_JOINTS];
+    double step;                             /* longest internal integration step, s */
+    double noise_std;                        /* measurement noise on the torque, N m */
+    uint64_t seed;
+} RobotSimConfig;
+
+typedef struct {
+    double q_ref[ROBOT_MAX_JOINTS], qd_ref[ROBOT_MAX_JOINTS], qdd_ref[ROBOT_MAX_JOINTS];
+    int payload_attached;
+    double force_tool[3];                    /* N at the TCP, tool frame */
+    double force_base[3];                    /* N at the TCP, base frame */
+    int collision_link;                      /* 1..n, 0 = none */
+    double collision_force[3];               /* N, base frame */
+    double collision_point[3];               /* m, in the link's frame */
+} RobotSimInputs;
+
+typedef struct {
+    RobotSimConfig config;
+    RobotData data;                          /* true model */
+    RobotData nominal;                       /* nominal model (never carries the payload) */
+    int payload_on;
+    double time;
+    double q[ROBOT_MAX_JOINTS], qd[ROBOT_MAX_JOINTS], qdd[ROBOT_MAX_JOINTS], integral[ROBOT_MAX_JOINTS];
+    double feedforward[ROBOT_MAX_JOINTS];
+    RobotSimInputs previous;                 /* inputs of the previous communication point */
+    double tau_motor[ROBOT_MAX_JOINTS];      /* servo output, joint side, N m */
+    double tau_measured[ROBOT_MAX_JOINTS];   /* tau_motor + noise */
+    double current_percent[ROBOT_MAX_JOINTS];
+    double tau_nominal[ROBOT_MAX_JOINTS];
+    double tcp_R[9], tcp_p[3];
+    double fext[ROBOT_MAX_JOINTS][6];
+    uint64_t rng;
+} RobotSim;
+
+/* Starts at rest at q0. Returns 0, or -1 with a message in err for an unusable configuration. */
+int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size);
+
+/* Integrates the duration h (> 0) in equal internal steps <= config.step, then evaluates the
+ * outputs at the reached state. The new inputs hold for the end of the interval: the joint
+ * references are interpolated linearly from the previous communication point's (as a controller's
+ * fine interpolation does), the forces and the payload switch at its start. */
+void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h);
+
+/* Outputs at the current state for the inputs (also called by robot_sim_advance); also makes
+ * them the inputs the next robot_sim_advance interpolates from. */
+void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise);
+
+/* Friction torque of joint k at velocity qd. */
+double robot_sim_friction(const RobotSimConfig *config, int k, double qd);
+
+#endif

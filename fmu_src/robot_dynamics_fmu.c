@@ -1,0 +1,290 @@
+/* robot_dynamics_fmu.c: the RobotDynamics FMU, a thin adapter between its variables
+ * (modelDescription/RobotDynamics.toml) and the FMI-free simulator (robot/). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2/fmu_layer.h"
+#include "RobotDynamics_variables.h"
+#include "robot/simulator.h"
+
+#if ROBOTDYNAMICS_MAX_JOINTS != ROBOT_MAX_JOINTS
+#error "variable table and robot library disagree on the number of joints"
+#endif
+
+typedef RobotDynamicsVariables Vars;
+
+static void rpy_matrix(double roll, double pitch, double yaw, double R[9])
+{
+    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch), cy = cos(yaw), sy = sin(yaw);
+    double r[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+                   sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+                   -sp, cp * sr, cp * cr};
+    memcpy(R, r, sizeof r);
+}
+
+static void matrix_rpy(const double R[9], double *roll, double *pitch, double *yaw)
+{
+    *pitch = atan2(-R[6], sqrt(R[0] * R[0] + R[3] * R[3]));
+    *yaw = atan2(R[3], R[0]);
+    *roll = atan2(R[7], R[8]);
+}
+
+static void payload_of(const Vars *v, RobotBody *body)
+{
+    body->mass = v->payload_mass;
+    body->com[0] = v->payload_com_x;
+    body->com[1] = v->payload_com_y;
+    body->com[2] = v->payload_com_z;
+    body->inertia[0] = v->payload_inertia_xx;
+    body->inertia[1] = v->payload_inertia_xy;
+    body->inertia[2] = v->payload_inertia_xz;
+    body->inertia[3] = v->payload_inertia_yy;
+    body->inertia[4] = v->payload_inertia_yz;
+    body->inertia[5] = v->payload_inertia_zz;
+}
+
+/* Every Real parameter must be finite: a NaN in a table row is caught here, by name. */
+static int check_finite_parameters(FmuInstance *fmu)
+{
+    const FmuModel *m = fmu->model;
+    size_t i;
+    for (i = 0; i < m->n_variables; i++) {
+        const FmuVariable *var = &m->variables[i];
+        if (var->type == FMU_REAL && var->causality == FMU_PARAMETER &&
+            !isfinite(*(const double *)((const char *)fmu->variables + var->offset))) {
+            fmu_log(fmu, fmi2Error, NULL, "%s is not finite", var->name);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
+{
+    int k, n = v->nJoints;
+    memset(c, 0, sizeof *c);
+    if (n < 1 || n > ROBOT_MAX_JOINTS) {
+        fmu_log(fmu, fmi2Error, NULL, "nJoints = %d: must be 1..%d", n, ROBOT_MAX_JOINTS);
+        return 0;
+    }
+    c->model.n = n;
+    for (k = 0; k < n; k++) {
+        double *ax = c->model.axis[k], norm;
+        if (v->joint_type[k] != 0 && v->joint_type[k] != 1) {
+            fmu_log(fmu, fmi2Error, NULL, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
+                    v->joint_type[k]);
+            return 0;
+        }
+        rpy_matrix(v->joint_origin_roll[k], v->joint_origin_pitch[k], v->joint_origin_yaw[k], c->model.origin_R[k]);
+        c->model.origin_p[k][0] = v->joint_origin_x[k];
+        c->model.origin_p[k][1] = v->joint_origin_y[k];
+        c->model.origin_p[k][2] = v->joint_origin_z[k];
+        ax[0] = v->joint_axis_x[k];
+        ax[1] = v->joint_axis_y[k];
+        ax[2] = v->joint_axis_z[k];
+        norm = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
+        if (!(norm > 0.0)) {
+            fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (0, 0, 0): the joint axis must not be zero", k + 1);
+            return 0;
+        }
+        ax[0] /= norm;
+        ax[1] /= norm;
+        ax[2] /= norm;
+        c->model.type[k] = v->joint_type[k] ? ROBOT_PRISMATIC : ROBOT_REVOLUTE;
+        c->model.mass[k] = v->link_mass[k];
+        c->model.com[k][0] = v->link_com_x[k];
+        c->model.com[k][1] = v->link_com_y[k];
+        c->model.com[k][2] = v->link_com_z[k];
+        c->model.inertia[k][0] = v->link_inertia_xx[k];
+        c->model.inertia[k][1] = v->link_inertia_xy[k];
+        c->model.inertia[k][2] = v->link_inertia_xz[k];
+        c->model.inertia[k][3] = v->link_inertia_yy[k];
+        c->model.inertia[k][4] = v->link_inertia_yz[k];
+        c->model.inertia[k][5] = v->link_inertia_zz[k];
+        c->model.armature[k] = v->joint_armature[k];
+        c->viscous[k] = v->joint_viscous[k];
+        c->coulomb[k] = v->joint_coulomb[k];
+        c->gear[k] = v->joint_gear[k];
+        c->torque_constant[k] = v->joint_torqueConstant[k];
+        c->rated_current[k] = v->joint_ratedCurrent[k];
+        c->kp[k] = v->joint_kp[k];
+        c->kd[k] = v->joint_kd[k];
+        c->ki[k] = v->joint_ki[k];
+    }
+    rpy_matrix(v->tool_roll, v->tool_pitch, v->tool_yaw, c->model.tool_R);
+    c->model.tool_p[0] = v->tool_x;
+    c->model.tool_p[1] = v->tool_y;
+    c->model.tool_p[2] = v->tool_z;
+    c->model.gravity[0] = v->gravity_x;
+    c->model.gravity[1] = v->gravity_y;
+    c->model.gravity[2] = v->gravity_z;
+    payload_of(v, &c->payload);
+    if (c->payload.mass < 0.0) {
+        fmu_log(fmu, fmi2Error, NULL, "payload.mass = %g: must be >= 0", c->payload.mass);
+        return 0;
+    }
+    c->coulomb_velocity = v->friction_coulombVelocity;
+    c->step = v->stepSize;
+    c->noise_std = v->noise_torque;
+    c->seed = (uint64_t)(int64_t)v->noise_seed;
+    if (c->noise_std < 0.0) {
+        fmu_log(fmu, fmi2Error, NULL, "noise.torque = %g: must be >= 0", c->noise_std);
+        return 0;
+    }
+    return 1;
+}
+
+static void read_inputs(const Vars *v, RobotSimInputs *in)
+{
+    int k;
+    memset(in, 0, sizeof *in);
+    for (k = 0; k < v->nJoints; k++) {
+        in->q_ref[k] = v->joint_qRef[k];
+        in->qd_ref[k] = v->joint_qdRef[k];
+        in->qdd_ref[k] = v->joint_qddRef[k];
+    }
+    in->payload_attached = v->payload_attached;
+    in->force_tool[0] = v->force_tool_x;
+    in->force_tool[1] = v->force_tool_y;
+    in->force_tool[2] = v->force_tool_z;
+    in->force_base[0] = v->force_base_x;
+    in->force_base[1] = v->force_base_y;
+    in->force_base[2] = v->force_base_z;
+    in->collision_link = v->collision_link;
+    in->collision_force[0] = v->collision_force_x;
+    in->collision_force[1] = v->collision_force_y;
+    in->collision_force[2] = v->collision_force_z;
+    in->collision_point[0] = v->collision_point_x;
+    in->collision_point[1] = v->collision_point_y;
+    in->collision_point[2] = v->collision_point_z;
+}
+
+/* The first non-finite input, by name, or NULL. */
+static const char *bad_input(const RobotSimInputs *in, int n, int *joint)
+{
+    int k, i;
+    *joint = 0;
+    for (k = 0; k < n; k++) {
+        *joint = k + 1;
+        if (!isfinite(in->q_ref[k])) return "qRef";
+        if (!isfinite(in->qd_ref[k])) return "qdRef";
+        if (!isfinite(in->qdd_ref[k])) return "qddRef";
+    }
+    *joint = 0;
+    for (i = 0; i < 3; i++) {
+        if (!isfinite(in->force_tool[i])) return "force.tool";
+        if (!isfinite(in->force_base[i])) return "force.base";
+        if (!isfinite(in->collision_force[i])) return "collision.force";
+        if (!isfinite(in->collision_point[i])) return "collision.point";
+    }
+    return NULL;
+}
+
+static void write_outputs(Vars *v, const RobotSim *sim)
+{
+    int k;
+    for (k = 0; k < v->nJoints; k++) {
+        v->joint_q[k] = sim->q[k];
+        v->joint_qd[k] = sim->qd[k];
+        v->joint_qdd[k] = sim->qdd[k];
+        v->joint_tau[k] = sim->tau_measured[k];
+        v->joint_current[k] = sim->current_percent[k];
+        v->joint_tauNominal[k] = sim->tau_nominal[k];
+    }
+    v->tcp_x = sim->tcp_p[0];
+    v->tcp_y = sim->tcp_p[1];
+    v->tcp_z = sim->tcp_p[2];
+    matrix_rpy(sim->tcp_R, &v->tcp_roll, &v->tcp_pitch, &v->tcp_yaw);
+}
+
+static fmi2Status initialize(FmuInstance *fmu)
+{
+    Vars *v = (Vars *)fmu->variables;
+    RobotSimConfig config;
+    RobotSimInputs in;
+    RobotSim *sim;
+    char err[512];
+    if (!check_finite_parameters(fmu) || !make_config(fmu, v, &config))
+        return fmi2Error;
+    sim = (RobotSim *)calloc(1, sizeof *sim);
+    if (sim == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "out of memory");
+        return fmi2Error;
+    }
+    fmu->data = sim;
+    if (robot_sim_init(sim, &config, v->joint_q0, err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        return fmi2Error;
+    }
+    read_inputs(v, &in);
+    robot_sim_evaluate(sim, &in, 0);
+    write_outputs(v, sim);
+    return fmi2OK;
+}
+
+static fmi2Status do_step(FmuInstance *fmu, double t, double h)
+{
+    Vars *v = (Vars *)fmu->variables;
+    RobotSim *sim = (RobotSim *)fmu->data;
+    RobotSimInputs in;
+    RobotBody payload;
+    const char *bad;
+    int joint;
+
+    read_inputs(v, &in);
+    bad = bad_input(&in, v->nJoints, &joint);
+    if (bad != NULL) {
+        if (joint)
+            fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d].%s is not finite", t, joint, bad);
+        else
+            fmu_log(fmu, fmi2Error, NULL, "t = %g: %s is not finite", t, bad);
+        return fmi2Error;
+    }
+    if (in.collision_link < 0 || in.collision_link > v->nJoints) {
+        fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force applied",
+                t, in.collision_link, v->nJoints);
+        in.collision_link = 0;
+    }
+    payload_of(v, &payload);
+    if (!(payload.mass >= 0.0) || !isfinite(payload.mass)) {
+        fmu_log(fmu, fmi2Error, NULL, "payload.mass = %g: must be a number >= 0", payload.mass);
+        return fmi2Error;
+    }
+    if (memcmp(&payload, &sim->config.payload, sizeof payload) != 0) {  /* tunable: re-read each step */
+        sim->config.payload = payload;
+        sim->payload_on = -1;                                           /* forces the inertias anew */
+    }
+    if (h > 0.0)
+        robot_sim_advance(sim, &in, h);
+    else
+        robot_sim_evaluate(sim, &in, 0);
+    for (joint = 0; joint < v->nJoints && isfinite(sim->q[joint]) && isfinite(sim->qd[joint]); joint++)
+        ;
+    if (joint < v->nJoints) {
+        fmu_log(fmu, fmi2Error, NULL, "t = %g: the simulation diverged (servo gains too high for stepSize %g?)",
+                t, sim->config.step);
+        return fmi2Error;
+    }
+    write_outputs(v, sim);
+    return fmi2OK;
+}
+
+static void release(FmuInstance *fmu)
+{
+    free(fmu->data);
+}
+
+static void set_start_values(void *variables) { RobotDynamics_set_start_values((Vars *)variables); }
+
+const FmuModel FMU_MODEL = {
+    ROBOTDYNAMICS_MODEL_IDENTIFIER,
+    ROBOTDYNAMICS_GUID,
+    RobotDynamics_variables,
+    ROBOTDYNAMICS_N_VARIABLES,
+    sizeof(RobotDynamicsVariables),
+    set_start_values,
+    initialize,
+    do_step,
+    release,
+};
