@@ -19,6 +19,13 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from . import bench
+    if args.target == "robot":
+        bench.main_robot(args.robot, repeats=args.repeats)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs")
@@ -35,6 +42,14 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="kamdtw-demo", help="output folder (default: ./kamdtw-demo)")
     p.add_argument("--seed", type=int, default=1, help="noise seed (default: 1)")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("bench", help="benchmark an FMU against a baseline measured in the same run",
+                       description="Print timings side by side with a baseline measured in the same run: "
+                                   "'robot' runs the RobotDynamics FMU against a pinocchio ABA loop.")
+    p.add_argument("target", choices=["robot"], help="what to benchmark")
+    p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
+    p.add_argument("--repeats", type=int, default=7, help="repetitions per figure (default: 7)")
+    p.set_defaults(func=_cmd_bench)
 
     args = parser.parse_args(argv)
     try:

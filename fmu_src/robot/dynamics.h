@@ -50,10 +50,14 @@ typedef struct {
 /* Sets the spatial inertias: the links' own, plus body (if not NULL) rigidly on the last link. */
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body);
 
-/* Link poses for q (data->R/p, Rw/pw) and motion subspaces. */
+/* Link poses relative to their parents for q (data->R/p) and motion subspaces. */
 void robot_kinematics(const RobotModel *model, RobotData *data, const double *q);
 
-/* TCP pose in the base frame, after robot_kinematics. */
+/* Link poses in the base frame (data->Rw/pw), after robot_kinematics; only forces given in the base
+ * frame and the TCP pose need them, so the dynamics do not compute them. */
+void robot_world_poses(const RobotModel *model, RobotData *data);
+
+/* TCP pose in the base frame, after robot_world_poses. */
 void robot_tcp_pose(const RobotModel *model, const RobotData *data, double R[9], double p[3]);
 
 /* Inverse dynamics (RNEA): tau = M(q) qdd + C(q, qd) qd + g(q) + armature qdd - sum J_k^T fext_k.
@@ -66,8 +70,12 @@ void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const
 void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
                const double *tau, const double (*fext)[6], double *qdd);
 
+/* robot_aba for a data whose kinematics are already those of q (after robot_kinematics). */
+void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const double *qd, const double *tau,
+                             const double (*fext)[6], double *qdd);
+
 /* The spatial force (about link k's origin, in its frame) of a force f_base (base frame) acting at
- * point (link k frame), after robot_kinematics. */
+ * point (link k frame), after robot_world_poses. */
 void robot_point_force(const RobotData *data, int link, const double f_base[3], const double point[3],
                        double wrench[6]);
 

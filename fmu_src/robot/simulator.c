@@ -79,7 +79,16 @@ static void set_payload(RobotSim *sim, int attached)
     }
 }
 
-/* External wrenches on the links for the current kinematics (data must be up to date). */
+static int has_forces(const RobotSimInputs *in, int n)
+{
+    int i;
+    for (i = 0; i < 3; i++)
+        if (in->force_tool[i] != 0.0 || in->force_base[i] != 0.0)
+            return 1;
+    return in->collision_link >= 1 && in->collision_link <= n;
+}
+
+/* External wrenches on the links for the current kinematics (world poses up to date). */
 static void external_forces(RobotSim *sim, const RobotSimInputs *in)
 {
     const RobotModel *m = &sim->config.model;
@@ -105,15 +114,19 @@ static void dynamics(RobotSim *sim, const RobotSimInputs *in)
 {
     const RobotSimConfig *c = &sim->config;
     double net[ROBOT_MAX_JOINTS];
-    int k, n = c->model.n;
+    int k, n = c->model.n, forces = has_forces(in, n);
     robot_kinematics(&c->model, &sim->data, sim->q);
-    external_forces(sim, in);
+    if (forces) {
+        robot_world_poses(&c->model, &sim->data);
+        external_forces(sim, in);
+    }
     for (k = 0; k < n; k++) {
         double e = in->q_ref[k] - sim->q[k], ed = in->qd_ref[k] - sim->qd[k];
         sim->tau_motor[k] = sim->feedforward[k] + c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
         net[k] = sim->tau_motor[k] - robot_sim_friction(c, k, sim->qd[k]);
     }
-    robot_aba(&c->model, &sim->data, sim->q, sim->qd, net, (const double (*)[6])sim->fext, sim->qdd);
+    robot_aba_at_kinematics(&c->model, &sim->data, sim->qd, net, forces ? (const double (*)[6])sim->fext : NULL,
+                            sim->qdd);
 }
 
 /* Feedforward of the nominal model along the reference, held over a communication step. */
@@ -132,7 +145,10 @@ void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
     int k, n = c->model.n;
     set_payload(sim, in->payload_attached);
     feedforward(sim, in);
+    memcpy(sim->previous_feedforward, sim->feedforward, sizeof sim->feedforward);
     dynamics(sim, in);
+    robot_world_poses(&c->model, &sim->data);
+    robot_tcp_pose(&c->model, &sim->data, sim->tcp_R, sim->tcp_p);
     /* What the nominal model predicts for the measured motion: the detector's tauNominal. */
     robot_rnea(&c->model, &sim->nominal, sim->q, sim->qd, sim->qdd, NULL, sim->tau_nominal);
     sim->previous = *in;
@@ -150,19 +166,23 @@ void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
     const RobotSimConfig *c = &sim->config;
     int k, s, n = c->model.n, steps = (int)ceil(h / c->step - 1e-9);
     RobotSimInputs now = *in;
-    double dt;
+    double dt, ff_start[ROBOT_MAX_JOINTS], ff_end[ROBOT_MAX_JOINTS];
     if (steps < 1)
         steps = 1;
     dt = h / steps;
     set_payload(sim, in->payload_attached);
+    /* The model feedforward is computed at the communication points, like the references it
+     * follows, and interpolated with them. */
+    memcpy(ff_start, sim->previous_feedforward, sizeof ff_start);
+    feedforward(sim, in);
+    memcpy(ff_end, sim->feedforward, sizeof ff_end);
     for (s = 0; s < steps; s++) {
         double alpha = (double)(s + 1) / steps;
         for (k = 0; k < n; k++) {
             now.q_ref[k] = sim->previous.q_ref[k] + alpha * (in->q_ref[k] - sim->previous.q_ref[k]);
             now.qd_ref[k] = sim->previous.qd_ref[k] + alpha * (in->qd_ref[k] - sim->previous.qd_ref[k]);
-            now.qdd_ref[k] = sim->previous.qdd_ref[k] + alpha * (in->qdd_ref[k] - sim->previous.qdd_ref[k]);
+            sim->feedforward[k] = ff_start[k] + alpha * (ff_end[k] - ff_start[k]);
         }
-        feedforward(sim, &now);
         dynamics(sim, &now);
         for (k = 0; k < n; k++) {           /* semi-implicit (symplectic) Euler */
             sim->integral[k] += dt * (now.q_ref[k] - sim->q[k]);

@@ -47,6 +47,7 @@ typedef struct {
     double q[ROBOT_MAX_JOINTS], qd[ROBOT_MAX_JOINTS], qdd[ROBOT_MAX_JOINTS], integral[ROBOT_MAX_JOINTS];
     double feedforward[ROBOT_MAX_JOINTS];
     RobotSimInputs previous;                 /* inputs of the previous communication point */
+    double previous_feedforward[ROBOT_MAX_JOINTS];
     double tau_motor[ROBOT_MAX_JOINTS];      /* servo output, joint side, N m */
     double tau_measured[ROBOT_MAX_JOINTS];   /* tau_motor + noise */
     double current_percent[ROBOT_MAX_JOINTS];
