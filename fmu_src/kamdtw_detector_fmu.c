@@ -302,6 +302,16 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     return status;
 }
 
+/* A teach phase still open when the simulation ends is ended (and its reference written) here. */
+static fmi2Status terminate(FmuInstance *fmu)
+{
+    DetectorData *data = (DetectorData *)fmu->data;
+    fmi2Status status = fmi2OK;
+    if (data != NULL && data->teaching)
+        end_teach(fmu, data, &status);
+    return status;
+}
+
 static void release(FmuInstance *fmu)
 {
     DetectorData *data = (DetectorData *)fmu->data;
@@ -322,5 +332,6 @@ const FmuModel FMU_MODEL = {
     set_start_values,
     initialize,
     do_step,
+    terminate,
     release,
 };

@@ -286,5 +286,6 @@ const FmuModel FMU_MODEL = {
     set_start_values,
     initialize,
     do_step,
+    NULL,
     release,
 };

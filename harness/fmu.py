@@ -121,11 +121,20 @@ class Fmu:
     def warnings(self) -> list[str]:
         return [m.message for m in self.messages if m.status == "Warning"]
 
+    def terminate(self) -> None:
+        """fmi2Terminate: the FMU finishes what the end of a simulation finishes."""
+        if getattr(self, "_instantiated", False) and not getattr(self, "_terminated", False):
+            self._terminated = True
+            try:
+                self.slave.terminate()
+            except Exception as exc:
+                raise self._error(exc) from None
+
     def close(self) -> None:
         if getattr(self, "_instantiated", False):
             try:
-                self.slave.terminate()
-            except Exception:
+                self.terminate()
+            except FmuError:
                 pass
             self.slave.freeInstance()
             self._instantiated = False

@@ -1,16 +1,48 @@
-"""The README's main command: its claims hold (no false alarm on other place positions, an alarm
-shortly after an injected collision and none before it)."""
+"""The README's main command: RobotDynamics -> KaMdtwDetector co-simulation of the VP-6242 cell.
+Its claims hold: no false alarm on other place positions, an alarm shortly after an injected
+collision and none before it; the taught reference was written by the FMU."""
 import numpy as np
+import pytest
 
-from harness.demo import STEP, run_demo
+from harness.demo import COLLISION, run_demo
+from harness.reference import read_reference
 
 
 def test_demo_cell_claims(tmp_path, capsys):
     results = run_demo(out_dir=tmp_path, seed=1)
-    assert (tmp_path / "KaMdtwDetector.fmu").exists() and (tmp_path / "reference.csv").exists()
+    q, dev = read_reference(tmp_path / "reference.csv")
+    assert len(q) == len(results["taught"]["time"])                      # written at the end of teach
+    np.testing.assert_allclose(q, results["taught"]["q"], rtol=1e-15)
     assert results["threshold"][1] > 0 and results["threshold"][0] == 0     # J2 monitored, J1 cannot see a load
     assert not results["other places"]["anyAlarm"].any()
-    alarm_times = np.flatnonzero(results["collision"]["anyAlarm"]) * STEP
-    assert len(alarm_times) > 0 and alarm_times.min() >= 3.3 - STEP       # nothing before the hit
-    assert alarm_times.min() - 3.3 < 0.1                                  # detected within 100 ms
+    out = results["collision"]
+    alarm_times = out["time"][out["anyAlarm"]]
+    assert len(alarm_times) > 0 and alarm_times.min() > COLLISION["time"]  # nothing before the hit
+    assert alarm_times.min() - COLLISION["time"] < 0.1                     # detected within 100 ms
     assert "alarm after" in capsys.readouterr().out
+
+
+def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
+    # The paper's way: nominal torques from a second robot running the program without payload.
+    from harness.build import build_fmu
+    from harness.cosim import cosimulate
+    from harness.programs import load_manipulation
+    from harness.robots import load_robot
+    from harness.servo import design_gains
+    from harness.demo import PICK, PLACES
+    robot = load_robot("vp6242")
+    params = robot.fmu_parameters(design_gains(robot)[0], **{"payload.mass": 2.0})
+    program = load_manipulation(PICK, PLACES[:1], 0.008)
+    rf, df = build_fmu("RobotDynamics", tmp_path), build_fmu("KaMdtwDetector", tmp_path)
+    model = cosimulate(rf, df, program, params, robot.dh_parameters())
+    twin = cosimulate(rf, df, program, params, robot.dh_parameters(), nominal="twin")
+    carrying = program.events["payload.attached"]
+    dev_model = model["tau"] - model["tauNominal"]
+    dev_twin = twin["tau"] - twin["tauNominal"]
+    # The nominal model removes everything but the load exactly; the twin leaves the servo's
+    # transients of a slightly different motion (the paper's way has them too), so compare the
+    # load's effect on joint 2: the same while carrying, small (median) otherwise.
+    load_model, load_twin = np.abs(dev_model[carrying, 1]).mean(), np.abs(dev_twin[carrying, 1]).mean()
+    assert load_model > 5.0 and load_twin == pytest.approx(load_model, rel=0.1)
+    assert np.abs(dev_model[~carrying, 1]).max() < 1e-6
+    assert np.median(np.abs(dev_twin[~carrying, 1])) < 0.1 * load_model

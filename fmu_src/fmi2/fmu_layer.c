@@ -318,10 +318,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     FmuInstance *fmu = as_instance(c);
+    fmi2Status status = fmi2OK;
     if (!check_state(fmu, "fmi2Terminate", S_STEP | S_ERR))
         return fmi2Error;
+    if (fmu->state == FMU_STATE_STEP_COMPLETE && fmu->model->terminate != NULL)
+        status = fmu->model->terminate(fmu);
     fmu->state = FMU_STATE_TERMINATED;
-    return fmi2OK;
+    return status;
 }
 
 fmi2Status fmi2Reset(fmi2Component c)

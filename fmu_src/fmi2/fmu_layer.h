@@ -33,6 +33,8 @@ typedef struct {
     fmi2Status (*initialize)(FmuInstance *fmu);
     /* One communication step from time t of length h; inputs are in the variables struct. */
     fmi2Status (*do_step)(FmuInstance *fmu, double t, double h);
+    /* At fmi2Terminate, if initialized (may be NULL): finish what the simulation's end finishes. */
+    fmi2Status (*terminate)(FmuInstance *fmu);
     /* Free what initialize reserved (also after a failed initialize); must accept data == NULL. */
     void (*release)(FmuInstance *fmu);
 } FmuModel;
