@@ -321,6 +321,40 @@ static void release(FmuInstance *fmu)
     free(data);
 }
 
+static size_t state_size(const FmuInstance *fmu)
+{
+    const DetectorData *data = (const DetectorData *)fmu->data;
+    return 2 * sizeof(int) + kamdtw_detector_state_size(&data->detector);
+}
+
+static void state_save(const FmuInstance *fmu, unsigned char *out)
+{
+    const DetectorData *data = (const DetectorData *)fmu->data;
+    memcpy(out, &data->teaching, sizeof(int));
+    memcpy(out + sizeof(int), &data->full_warned, sizeof(int));
+    kamdtw_detector_save(&data->detector, out + 2 * sizeof(int));
+}
+
+static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
+{
+    DetectorData *data = (DetectorData *)calloc(1, sizeof *data);
+    char err[ERR_SIZE];
+    fmu->data = data;
+    if (data == NULL)
+        return fail(fmu, "out of memory restoring a state");
+    if (size < 2 * sizeof(int)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: detector state is truncated");
+        return fmi2Error;
+    }
+    memcpy(&data->teaching, in, sizeof(int));
+    memcpy(&data->full_warned, in + sizeof(int), sizeof(int));
+    if (kamdtw_detector_restore(&data->detector, in + 2 * sizeof(int), size - 2 * sizeof(int), err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 static void set_start_values(void *variables) { KaMdtwDetector_set_start_values((Vars *)variables); }
 
 const FmuModel FMU_MODEL = {
@@ -334,4 +368,7 @@ const FmuModel FMU_MODEL = {
     do_step,
     terminate,
     release,
+    state_size,
+    state_save,
+    state_restore,
 };

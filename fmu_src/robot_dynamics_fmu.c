@@ -275,6 +275,23 @@ static void release(FmuInstance *fmu)
     free(fmu->data);
 }
 
+/* The simulator holds no pointers: its snapshot is the struct itself. */
+static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(RobotSim); }
+
+static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotSim)); }
+
+static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
+{
+    RobotSim *sim = (RobotSim *)malloc(sizeof *sim);
+    fmu->data = sim;
+    if (sim == NULL || size != sizeof *sim) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", sim ? "robot state has the wrong size" : "out of memory");
+        return fmi2Error;
+    }
+    memcpy(sim, in, sizeof *sim);
+    return fmi2OK;
+}
+
 static void set_start_values(void *variables) { RobotDynamics_set_start_values((Vars *)variables); }
 
 const FmuModel FMU_MODEL = {
@@ -288,4 +305,7 @@ const FmuModel FMU_MODEL = {
     do_step,
     NULL,
     release,
+    state_size,
+    state_save,
+    state_restore,
 };

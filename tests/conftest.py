@@ -97,3 +97,8 @@ def fmu_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def detector_fmu(fmu_dir):
     return fmu_dir / "KaMdtwDetector.fmu"
+
+
+@pytest.fixture(scope="session")
+def robot_fmu_path(fmu_dir):
+    return fmu_dir / "RobotDynamics.fmu"

@@ -37,6 +37,11 @@ typedef struct {
     fmi2Status (*terminate)(FmuInstance *fmu);
     /* Free what initialize reserved (also after a failed initialize); must accept data == NULL. */
     void (*release)(FmuInstance *fmu);
+    /* FMU state of the model's workspace (data != NULL): its size, a snapshot of it, and a new
+     * workspace rebuilt from a snapshot (fmu->data is NULL when called; set it, even on failure). */
+    size_t (*state_size)(const FmuInstance *fmu);
+    void (*state_save)(const FmuInstance *fmu, unsigned char *out);
+    fmi2Status (*state_restore)(FmuInstance *fmu, const unsigned char *in, size_t size);
 } FmuModel;
 
 struct FmuInstance {

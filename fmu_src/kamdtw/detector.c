@@ -162,3 +162,88 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
                                       len, det->dtw_work);
     }
 }
+
+/* ---------------------------------------------------------------- snapshots
+ * Layout: the detector struct itself (its pointers are meaningless in a snapshot and are replaced on
+ * restore), then the reference arrays (reference_length samples per joint) and the window arrays. */
+
+static size_t put(unsigned char *out, size_t at, const void *src, size_t n)
+{
+    if (out != NULL)
+        memcpy(out + at, src, n);
+    return at + n;
+}
+
+static size_t walk(const KamdtwDetector *det, unsigned char *out)
+{
+    int nj = det->config.chain.n_joints, cap = det->config.capacity, m = det->config.window, k;
+    size_t at = put(out, 0, det, sizeof *det), len = sizeof(double) * (size_t)det->reference_length;
+    for (k = 0; k < nj; k++) {
+        at = put(out, at, det->ref_q + (size_t)k * cap, len);
+        at = put(out, at, det->ref_deviation + (size_t)k * cap, len);
+        at = put(out, at, det->ref_lever + (size_t)k * cap, len);
+        at = put(out, at, det->ref_scaled + (size_t)k * cap, len);
+    }
+    at = put(out, at, det->win_scaled, sizeof(double) * (size_t)nj * (size_t)m);
+    at = put(out, at, det->win_deviation, sizeof(double) * (size_t)nj * (size_t)m);
+    return at;
+}
+
+size_t kamdtw_detector_state_size(const KamdtwDetector *det) { return walk(det, NULL); }
+
+void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out) { walk(det, out); }
+
+int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size)
+{
+    KamdtwDetector saved;
+    size_t at, len, need;
+    int nj, cap, m, k;
+    if (size < sizeof saved) {
+        snprintf(err, err_size, "detector state of %u bytes is truncated", (unsigned)size);
+        return -1;
+    }
+    memcpy(&saved, in, sizeof saved);
+    nj = saved.config.chain.n_joints;
+    cap = saved.config.capacity;
+    m = saved.config.window;
+    if (nj < 1 || nj > KAMDTW_MAX_JOINTS || m < 2 || cap < 2 || saved.reference_length < 0 ||
+        saved.reference_length > cap || saved.fill < 0 || saved.fill > m || saved.head < 0 || saved.head >= m) {
+        snprintf(err, err_size, "detector state is corrupt");
+        return -1;
+    }
+    need = sizeof saved + 4 * (size_t)nj * sizeof(double) * (size_t)saved.reference_length +
+           2 * sizeof(double) * (size_t)nj * (size_t)m;
+    if (size != need) {
+        snprintf(err, err_size, "detector state has %u bytes, expected %u", (unsigned)size, (unsigned)need);
+        return -1;
+    }
+    kamdtw_detector_free(det);
+    if (kamdtw_detector_init(det, &saved.config, err, err_size) != 0)
+        return -1;
+    {   /* scalars and results from the snapshot, buffers from init */
+        KamdtwDetector fresh = *det;
+        *det = saved;
+        det->ref_q = fresh.ref_q;
+        det->ref_deviation = fresh.ref_deviation;
+        det->ref_lever = fresh.ref_lever;
+        det->ref_scaled = fresh.ref_scaled;
+        det->win_scaled = fresh.win_scaled;
+        det->win_deviation = fresh.win_deviation;
+        det->ordered_scaled = fresh.ordered_scaled;
+        det->ordered_deviation = fresh.ordered_deviation;
+        det->mdtw_work = fresh.mdtw_work;
+        det->dtw_work = fresh.dtw_work;
+    }
+    at = sizeof saved;
+    len = sizeof(double) * (size_t)det->reference_length;
+    for (k = 0; k < nj; k++) {
+        memcpy(det->ref_q + (size_t)k * cap, in + at, len); at += len;
+        memcpy(det->ref_deviation + (size_t)k * cap, in + at, len); at += len;
+        memcpy(det->ref_lever + (size_t)k * cap, in + at, len); at += len;
+        memcpy(det->ref_scaled + (size_t)k * cap, in + at, len); at += len;
+    }
+    memcpy(det->win_scaled, in + at, sizeof(double) * (size_t)nj * (size_t)m);
+    at += sizeof(double) * (size_t)nj * (size_t)m;
+    memcpy(det->win_deviation, in + at, sizeof(double) * (size_t)nj * (size_t)m);
+    return 0;
+}

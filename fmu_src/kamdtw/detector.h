@@ -55,4 +55,10 @@ void kamdtw_detector_clear_window(KamdtwDetector *det);
  * full window), matches every joint: det->match[k], det->raw_cost[k]. */
 void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation);
 
+/* Snapshot of everything a detector holds (configuration, reference, window, results), for an FMU
+ * state: the size, writing it, and rebuilding a detector from it (allocating as init does). */
+size_t kamdtw_detector_state_size(const KamdtwDetector *det);
+void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out);
+int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size);
+
 #endif
