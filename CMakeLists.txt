@@ -79,3 +79,23 @@ add_fmu(KaMdtwDetector
 add_fmu(RobotDynamics
   SOURCES ${SRC}/fmi2/fmu_layer.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c
   HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/robot/dynamics.h ${SRC}/robot/simulator.h)
+
+# Fuzz targets (clang's libFuzzer, with ASan and UBSan): see .ci/fuzz.
+option(KAMDTW_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+if(KAMDTW_FUZZ)
+  set(FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
+  add_executable(fuzz_reference_csv tests/fuzz/fuzz_reference_csv.c ${SRC}/kamdtw/reference_csv.c)
+  target_include_directories(fuzz_reference_csv PRIVATE ${SRC})
+  foreach(NAME KaMdtwDetector RobotDynamics)
+    get_target_property(MODEL_SOURCES ${NAME} SOURCES)
+    add_executable(fuzz_fmi_calls_${NAME} tests/fuzz/fuzz_fmi_calls.c ${MODEL_SOURCES})
+    target_include_directories(fuzz_fmi_calls_${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
+    target_link_libraries(fuzz_fmi_calls_${NAME} PRIVATE m)
+    set(FUZZ_TARGETS ${FUZZ_TARGETS} fuzz_fmi_calls_${NAME})
+  endforeach()
+  foreach(TARGET fuzz_reference_csv ${FUZZ_TARGETS})
+    target_compile_options(${TARGET} PRIVATE ${FUZZ_FLAGS})
+    target_link_options(${TARGET} PRIVATE ${FUZZ_FLAGS})
+    set_target_properties(${TARGET} PROPERTIES C_VISIBILITY_PRESET default)
+  endforeach()
+endif()

@@ -5,6 +5,7 @@ Used by the tests (C against numpy, pinocchio and brute force) and the benchmark
 from __future__ import annotations
 
 import ctypes
+import os
 from functools import lru_cache
 from pathlib import Path
 
@@ -13,7 +14,8 @@ import numpy as np
 from .kinematics import DhChain
 from .matching import Match
 
-_LIB_DIR = Path(__file__).parent / "_lib"
+# KAMDTW_LIB_DIR points at another build's libkamdtw (e.g. the sanitizer build of .ci/sanitize).
+_LIB_DIR = Path(os.environ.get("KAMDTW_LIB_DIR") or Path(__file__).parent / "_lib")
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
 

@@ -6,11 +6,13 @@ in ``modelDescription/``), ``binaries/<platform>/<Model>.so`` and ``sources/`` s
 """
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-FMU_TREES = Path(__file__).parent / "_fmu"
+# KAMDTW_FMU_TREES points at another build's trees (e.g. the sanitizer build of .ci/sanitize).
+FMU_TREES = Path(os.environ.get("KAMDTW_FMU_TREES") or Path(__file__).parent / "_fmu")
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
 
 

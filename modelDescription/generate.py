@@ -210,7 +210,7 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
         lines.append(f"    {TYPES[v.type]}{'' if v.type == 'String' else ' '}{v.field}{dim}; /* {v.name.replace('[1]', '[k]')} */")
     lines += [f"}} {name}Variables;", "", "/* Value references (per-joint ones: first joint; joint k adds k - 1). */", "enum {"]
     for entry in entries:
-        lines.append(f"    VR_{c_field(entry['name'])} = {int(entry['vr'])},")
+        lines.append(f"    {upper}_VR_{c_field(entry['name'])} = {int(entry['vr'])},")
     lines += ["};", "", "/* Sorted by value reference for the layer's binary search. */",
               f"static const FmuVariable {name}_variables[] = {{"]
     for v in sorted(variables, key=lambda v: v.vr):
@@ -221,7 +221,7 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
                      f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}" }},')
     lines += ["};", f"#define {upper}_N_VARIABLES (sizeof({name}_variables) / sizeof({name}_variables[0]))", "",
               "/* Start values of the table. Strings start NULL, which reads as \"\". */",
-              f"static void {name}_set_start_values({name}Variables *v)", "{"]
+              f"static inline void {name}_set_start_values({name}Variables *v)", "{"]
     for v in variables:
         if v.start is None or v.type == "String":
             continue

@@ -93,22 +93,31 @@ static void column_name(int col, int n_joints, char *name, size_t size)
         snprintf(name, size, "deviation%d", col - n_joints + 1);
 }
 
-int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwReferenceTable *table,
-                          char *err, size_t err_size)
+int kamdtw_reference_parse(const char *source, size_t source_size, const char *path, int n_joints, int max_rows,
+                           KamdtwReferenceTable *table, char *err, size_t err_size)
 {
     char *text, *cursor, *line, name[32];
-    long size, line_no = 0, capacity = 0, i;
+    long size = (long)source_size, line_no = 0, capacity = 0, i;
     int ncol = 2 * n_joints, rows = 0, header_seen = 0;
 
     memset(table, 0, sizeof *table);
     table->n_joints = n_joints;
-    if (path == NULL || *path == '\0') {
-        snprintf(err, err_size, "reference file: empty path");
+    if (n_joints < 1 || n_joints > 64 || max_rows < 0) {
+        snprintf(err, err_size, "reference file '%s': %d joints, at most %d rows: out of range", path, n_joints, max_rows);
         return -1;
     }
-    text = read_all(path, &size, err, err_size);
-    if (text == NULL)
+    text = (char *)malloc(source_size + 1);      /* parsed in place: a private, terminated copy */
+    if (text == NULL) {
+        snprintf(err, err_size, "out of memory reading reference file '%s'", path);
         return -1;
+    }
+    memcpy(text, source, source_size);
+    text[source_size] = '\0';
+    if (memchr(source, '\0', source_size) != NULL) {
+        snprintf(err, err_size, "reference file '%s' is not text (it contains a NUL byte)", path);
+        free(text);
+        return -1;
+    }
     for (i = 0; i < size; i++)
         if (text[i] == '\n')
             capacity++;
@@ -214,6 +223,26 @@ fail:
     free(text);
     kamdtw_reference_table_free(table);
     return -1;
+}
+
+int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwReferenceTable *table,
+                          char *err, size_t err_size)
+{
+    char *text;
+    long size;
+    int rc;
+    memset(table, 0, sizeof *table);
+    table->n_joints = n_joints;
+    if (path == NULL || *path == '\0') {
+        snprintf(err, err_size, "reference file: empty path");
+        return -1;
+    }
+    text = read_all(path, &size, err, err_size);
+    if (text == NULL)
+        return -1;
+    rc = kamdtw_reference_parse(text, (size_t)size, path, n_joints, max_rows, table, err, err_size);
+    free(text);
+    return rc;
 }
 
 void kamdtw_reference_table_free(KamdtwReferenceTable *table)

@@ -28,6 +28,10 @@ int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwRe
                           char *err, size_t err_size);
 void kamdtw_reference_table_free(KamdtwReferenceTable *table);
 
+/* The same for text in memory (source_size bytes; path only names it in messages). */
+int kamdtw_reference_parse(const char *source, size_t source_size, const char *path, int n_joints, int max_rows,
+                           KamdtwReferenceTable *table, char *err, size_t err_size);
+
 /* Writes rows samples (joint-major arrays of the given stride); returns 0, or -1 with err. */
 int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
                            const double *deviation, size_t stride, char *err, size_t err_size);

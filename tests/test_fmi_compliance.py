@@ -1,0 +1,101 @@
+"""FMI compliance beyond validation: the resources URI decoded (spaces, percent-encoding), many
+instances in one process without shared state, fmi2Reset, calls in the wrong state."""
+import numpy as np
+import pytest
+
+from harness.build import build_fmu
+from harness.detector import run_detector
+from harness.fmu import Fmu, FmuError
+from harness.reference import write_reference
+from test_detector_fmu import vp6242_cycle
+
+
+def test_resources_in_a_folder_with_spaces_and_percent_signs(tmp_path):
+    q, dev = vp6242_cycle(n=120, seed=8)
+    ref = write_reference(tmp_path / "ref.csv", q, dev)
+    fmu = build_fmu("KaMdtwDetector", tmp_path / "cell 1 %20 & more", resources={"taught cell.csv": ref})
+    out = run_detector(fmu, q[40:70], dev[40:70], parameters={"window": 30, "referenceFile": "taught cell.csv"})
+    assert out["referenceLength"][-1] == 120 and out["ready"][-1]
+    assert (out["matchStart"][-1, 1], out["matchEnd"][-1, 1]) == (40, 69)
+
+
+def test_uri_decoding_of_the_resource_location(tmp_path, detector_fmu):
+    # fmpy hands over file:///... URIs; here an instance is made with a percent-encoded one by hand
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    q, dev = vp6242_cycle(n=60, seed=9)
+    target = tmp_path / "a b%c"
+    unzipped = extract(str(detector_fmu), str(target))
+    (target / "resources").mkdir(exist_ok=True)
+    write_reference(target / "resources" / "r.csv", q, dev)
+    md = read_model_description(unzipped)
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="KaMdtwDetector", instanceName="uri")
+    slave.instantiate()            # resourceLocation = Path(unzipped, "resources").as_uri(): "a%20b%25c"
+    assert "%20" in (target / "resources").as_uri() and "%25" in (target / "resources").as_uri()
+    slave.setupExperiment(startTime=0)
+    slave.enterInitializationMode()
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    slave.setString([vrs["referenceFile"]], ["r.csv"])
+    slave.setInteger([vrs["window"]], [10])
+    slave.exitInitializationMode()
+    assert slave.getInteger([vrs["referenceLength"]]) == [60]
+    slave.terminate()
+    slave.freeInstance()
+
+
+def test_many_instances_in_one_process_do_not_share_state(detector_fmu):
+    q, dev = vp6242_cycle(n=160, seed=10)
+    teach = np.arange(160) < 100
+    alone = run_detector(detector_fmu, q, dev, teach=teach, parameters={"window": 20})
+    instances = [Fmu(detector_fmu, start_values={"window": 20}, instance_name=f"d{i}") for i in range(8)]
+    try:
+        costs = [[] for _ in instances]
+        for s in range(160):                      # interleaved, each with its own signal scale
+            for i, fmu in enumerate(instances):
+                scale = 1.0 + i
+                fmu.set({**{f"joint[{k + 1}].q": q[s, k] for k in range(6)},
+                         **{f"joint[{k + 1}].tau": scale * dev[s, k] for k in range(6)}, "teach": bool(teach[s])})
+                fmu.do_step(0.008)
+                costs[i].append(fmu.get(["joint[2].cost"])["joint[2].cost"])
+    finally:
+        for fmu in instances:
+            fmu.close()
+    np.testing.assert_array_equal(costs[0], alone["cost"][:, 1])
+    np.testing.assert_allclose(costs[3], 4.0 * alone["cost"][:, 1], rtol=1e-12)
+
+
+def test_reset_returns_to_start_values(detector_fmu):
+    q, dev = vp6242_cycle(n=80, seed=11)
+    with Fmu(detector_fmu, start_values={"window": 10}) as fmu:
+        for s in range(80):
+            fmu.set({**{f"joint[{k + 1}].q": q[s, k] for k in range(6)},
+                     **{f"joint[{k + 1}].tau": dev[s, k] for k in range(6)}, "teach": s < 50})
+            fmu.do_step(0.008)
+        assert fmu.get(["referenceLength"])["referenceLength"] == 50
+        fmu.slave.reset()
+        assert fmu.get(["window", "referenceLength"]) == {"window": 100, "referenceLength": 0}
+        fmu.slave.setupExperiment(startTime=0)
+        fmu.slave.enterInitializationMode()
+        fmu.set({"window": 30})                 # fixed parameters are settable again after a reset
+        fmu.slave.exitInitializationMode()
+        assert fmu.get(["window", "ready"]) == {"window": 30, "ready": False}
+
+
+def test_calls_in_the_wrong_state_are_errors(detector_fmu):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    unzipped = extract(str(detector_fmu))
+    md = read_model_description(unzipped)
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="KaMdtwDetector", instanceName="state")
+    messages = []
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(msg.decode()))
+    slave.instantiate(callbacks=callbacks)
+    with pytest.raises(Exception):
+        slave.doStep(0.0, 0.008)                # before initialization
+    with pytest.raises(Exception):
+        slave.exitInitializationMode()          # not in initialization mode
+    assert "fmi2DoStep is not allowed in state 'instantiated'" in messages
+    assert "fmi2ExitInitializationMode is not allowed in state 'instantiated'" in messages
+    slave.freeInstance()
