@@ -14,15 +14,6 @@
 
 typedef RobotDynamicsVariables Vars;
 
-static void rpy_matrix(double roll, double pitch, double yaw, double R[9])
-{
-    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch), cy = cos(yaw), sy = sin(yaw);
-    double r[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-                   sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-                   -sp, cp * sr, cp * cr};
-    memcpy(R, r, sizeof r);
-}
-
 static void matrix_rpy(const double R[9], double *roll, double *pitch, double *yaw)
 {
     *pitch = atan2(-R[6], sqrt(R[0] * R[0] + R[3] * R[3]));
@@ -76,7 +67,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
                     v->joint_type[k]);
             return 0;
         }
-        rpy_matrix(v->joint_origin_roll[k], v->joint_origin_pitch[k], v->joint_origin_yaw[k], c->model.origin_R[k]);
+        robot_rpy_matrix(v->joint_origin_roll[k], v->joint_origin_pitch[k], v->joint_origin_yaw[k], c->model.origin_R[k]);
         c->model.origin_p[k][0] = v->joint_origin_x[k];
         c->model.origin_p[k][1] = v->joint_origin_y[k];
         c->model.origin_p[k][2] = v->joint_origin_z[k];
@@ -112,7 +103,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         c->kd[k] = v->joint_kd[k];
         c->ki[k] = v->joint_ki[k];
     }
-    rpy_matrix(v->tool_roll, v->tool_pitch, v->tool_yaw, c->model.tool_R);
+    robot_rpy_matrix(v->tool_roll, v->tool_pitch, v->tool_yaw, c->model.tool_R);
     c->model.tool_p[0] = v->tool_x;
     c->model.tool_p[1] = v->tool_y;
     c->model.tool_p[2] = v->tool_z;

@@ -152,6 +152,14 @@ static void spatial_inertia(double m, const double c[3], const double Ic[6], dou
 
 /* ---------------------------------------------------------------- algorithms */
 
+void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9])
+{
+    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch), cy = cos(yaw), sy = sin(yaw);
+    R[0] = cy * cp; R[1] = cy * sp * sr - sy * cr; R[2] = cy * sp * cr + sy * sr;
+    R[3] = sy * cp; R[4] = sy * sp * sr + cy * cr; R[5] = sy * sp * cr - cy * sr;
+    R[6] = -sp;     R[7] = cp * sr;                R[8] = cp * cr;
+}
+
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body)
 {
     int k;

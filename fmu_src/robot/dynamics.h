@@ -47,6 +47,9 @@ typedef struct {
     double D[ROBOT_MAX_JOINTS], u[ROBOT_MAX_JOINTS];
 } RobotData;
 
+/* R = Rz(yaw) Ry(pitch) Rx(roll), row-major (URDF's rpy). */
+void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9]);
+
 /* Sets the spatial inertias: the links' own, plus body (if not NULL) rigidly on the last link. */
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body);
 

@@ -17,15 +17,6 @@
 
 #define PER_JOINT 21
 
-static void rpy(double roll, double pitch, double yaw, double R[9])
-{
-    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch), cy = cos(yaw), sy = sin(yaw);
-    double r[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-                   sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-                   -sp, cp * sr, cp * cr};
-    memcpy(R, r, sizeof r);
-}
-
 static int unpack(int n, const double *v, RobotModel *m)
 {
     int k, i;
@@ -39,7 +30,7 @@ static int unpack(int n, const double *v, RobotModel *m)
             m->axis[k][i] = v[6 + i];
             m->com[k][i] = v[11 + i];
         }
-        rpy(v[3], v[4], v[5], m->origin_R[k]);
+        robot_rpy_matrix(v[3], v[4], v[5], m->origin_R[k]);
         m->type[k] = v[9] != 0.0 ? ROBOT_PRISMATIC : ROBOT_REVOLUTE;
         m->mass[k] = v[10];
         for (i = 0; i < 6; i++)
@@ -50,7 +41,7 @@ static int unpack(int n, const double *v, RobotModel *m)
         m->tool_p[i] = v[i];
         m->gravity[i] = v[6 + i];
     }
-    rpy(v[3], v[4], v[5], m->tool_R);
+    robot_rpy_matrix(v[3], v[4], v[5], m->tool_R);
     return 0;
 }
 
@@ -64,17 +55,25 @@ static void body_of(const double *b, RobotBody *body)
         body->inertia[i] = b[4 + i];
 }
 
+/* The model and, if given, the body at the TCP, into data's inertias. */
+static int prepare(int n, const double *model_values, const double *body_values, RobotModel *model, RobotData *data)
+{
+    RobotBody body;
+    if (unpack(n, model_values, model) != 0)
+        return -1;
+    if (body_values)
+        body_of(body_values, &body);
+    robot_set_inertias(model, data, body_values ? &body : NULL);
+    return 0;
+}
+
 ROBOT_API int robot_api_rnea(int n, const double *model_values, const double *body_values, const double *q,
                              const double *qd, const double *qdd, const double *fext, double *tau)
 {
     RobotModel model;
     RobotData data;
-    RobotBody body;
-    if (unpack(n, model_values, &model) != 0)
+    if (prepare(n, model_values, body_values, &model, &data) != 0)
         return -1;
-    if (body_values)
-        body_of(body_values, &body);
-    robot_set_inertias(&model, &data, body_values ? &body : NULL);
     robot_rnea(&model, &data, q, qd, qdd, (const double (*)[6])fext, tau);
     return 0;
 }
@@ -84,12 +83,8 @@ ROBOT_API int robot_api_aba(int n, const double *model_values, const double *bod
 {
     RobotModel model;
     RobotData data;
-    RobotBody body;
-    if (unpack(n, model_values, &model) != 0)
+    if (prepare(n, model_values, body_values, &model, &data) != 0)
         return -1;
-    if (body_values)
-        body_of(body_values, &body);
-    robot_set_inertias(&model, &data, body_values ? &body : NULL);
     robot_aba(&model, &data, q, qd, tau, (const double (*)[6])fext, qdd);
     return 0;
 }
