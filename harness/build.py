@@ -26,12 +26,16 @@ def fmu_tree(name: str) -> Path:
     return tree
 
 
-def _model_description(tree: Path, start_values: dict | None) -> bytes:
+def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, str]:
+    """The modelDescription.xml with the given start values, and the same values as the FMU's
+    resources/startValues.txt (which the FMU applies at instantiation, so that it behaves as its
+    XML says whether or not the master sets start values)."""
     text = (tree / "modelDescription.xml").read_bytes()
     if not start_values:
-        return text
+        return text, ""
     root = ET.fromstring(text)
     remaining = dict(start_values)
+    lines = ["# start values of this packaged FMU (the same as in modelDescription.xml)"]
     for sv in root.iter("ScalarVariable"):
         name = sv.get("name")
         if name in remaining:
@@ -45,10 +49,14 @@ def _model_description(tree: Path, start_values: dict | None) -> bytes:
                 value = repr(float(value))
             elif elem.tag == "Integer":
                 value = str(int(value))
+            elif "\n" in str(value):
+                raise ValueError(f"start value for {name}: a string start value cannot span lines")
             elem.set("start", str(value))
+            lines.append(f"{name} = {value}")
     if remaining:
         raise ValueError(f"start values for unknown variables: {', '.join(sorted(remaining))}")
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+    xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+    return xml, "\n".join(lines) + "\n"
 
 
 def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dict | None = None,
@@ -64,7 +72,10 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
     target = out_dir / (filename or f"{name}.fmu")
     tmp = target.with_suffix(".fmu.part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("modelDescription.xml", _model_description(tree, start_values))
+        xml, start_file = _model_description(tree, start_values)
+        zf.writestr("modelDescription.xml", xml)
+        if start_file:
+            zf.writestr("resources/startValues.txt", start_file)
         for path in sorted(tree.rglob("*")):
             rel = path.relative_to(tree).as_posix()
             if path.is_file() and rel != "modelDescription.xml":

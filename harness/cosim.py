@@ -43,9 +43,9 @@ class Program:
 
 
 def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict, detector_parameters: dict,
-               teach=None, nominal: str = "model", step_sizes=None, seed: int | None = None) -> dict:
+               teach=None, nominal: str = "model", step_sizes=None, seed: int | None = None, progress=None) -> dict:
     """Run a program on the robot FMU with the detector in the loop; returns every signal as
-    arrays with one row per communication step."""
+    arrays with one row per communication step. progress(done, total) is called now and then."""
     if nominal not in ("model", "twin"):
         raise ValueError(f"nominal = {nominal!r}: 'model' (the robot FMU's nominal model) or 'twin' (a second "
                          "robot running the program without payload and contact)")
@@ -98,6 +98,8 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
                 rec[o][s] = [d[f"joint[{k + 1}].{o}"] for k in range(n)]
             rec["anyAlarm"][s], rec["ready"][s] = d["alarm"], d["ready"]
             rec["referenceLength"][s], rec["rejectedSamples"][s] = d["referenceLength"], d["rejectedSamples"]
+            if progress is not None and (s + 1 == N or s % max(1, N // 50) == 0):
+                progress(s + 1, N)
         detector.terminate()       # ends an open teach phase (and writes its reference file)
         messages = robot.messages + detector.messages + (twin.messages if twin else [])
     finally:

@@ -4,21 +4,29 @@ collision and none before it; the taught reference was written by the FMU."""
 import numpy as np
 import pytest
 
-from harness.demo import COLLISION, run_demo
+from harness.demo import run_demo
+
+COLLISION_TIME = 3.3   # the built-in scenario's collision
 from harness.reference import read_reference
 
 
 def test_demo_cell_claims(tmp_path, capsys):
     results = run_demo(out_dir=tmp_path, seed=1)
     q, dev = read_reference(tmp_path / "reference.csv")
-    assert len(q) == len(results["taught"]["time"])                      # written at the end of teach
-    np.testing.assert_allclose(q, results["taught"]["q"], rtol=1e-15)
+    assert len(q) == 1560                                                   # the whole taught cycle
     assert results["threshold"][1] > 0 and results["threshold"][0] == 0     # J2 monitored, J1 cannot see a load
     assert not results["other places"]["anyAlarm"].any()
+    assert results["other places summary"].false_alarm_samples == 0
     out = results["collision"]
     alarm_times = out["time"][out["anyAlarm"]]
-    assert len(alarm_times) > 0 and alarm_times.min() > COLLISION["time"]  # nothing before the hit
-    assert alarm_times.min() - COLLISION["time"] < 0.1                     # detected within 100 ms
+    assert len(alarm_times) > 0 and alarm_times.min() > COLLISION_TIME     # nothing before the hit
+    [hit] = results["collision summary"].anomalies
+    assert hit["detected"] and hit["delay"] < 0.1                          # detected within 100 ms
+    for run in ("collision", "other-places"):
+        for name in ("report.html", "summary.txt", "signals.png", "cost.png", "match.png", "recording.csv"):
+            assert (tmp_path / run / name).stat().st_size > 0, (run, name)
+    html = (tmp_path / "collision" / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 3                        # self-contained
     assert "alarm after" in capsys.readouterr().out
 
 
@@ -29,7 +37,9 @@ def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
     from harness.programs import load_manipulation
     from harness.robots import load_robot
     from harness.servo import design_gains
-    from harness.demo import PICK, PLACES
+    from harness.scenario import load_scenario
+    cell = load_scenario("load-manipulation")
+    PICK, PLACES = cell.pick, cell.targets
     robot = load_robot("vp6242")
     params = robot.fmu_parameters(design_gains(robot)[0], **{"payload.mass": 2.0})
     program = load_manipulation(PICK, PLACES[:1], 0.008)

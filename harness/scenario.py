@@ -1,0 +1,223 @@
+"""Cell scenarios as data: a TOML file says which robot, what task, which detector settings and
+which anomalies to inject. ``load_scenario(path or built-in name)`` reads and checks one; errors
+name the file, the line and the field at fault. Built in (harness/scenarios/): the paper's
+section 4 cells, ``load-manipulation`` and ``snap-fit``.
+"""
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+BUILT_IN = Path(__file__).parent / "scenarios"
+TASKS = ("load-manipulation", "snap-fit")
+ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names the file, line and field."""
+
+
+@dataclass
+class Anomaly:
+    kind: str
+    time: float = 0.0            # s, start (collision)
+    duration: float = 0.2        # s (collision)
+    force: tuple = (0.0, 0.0, 0.0)   # N, base frame (collision)
+    link: int = 3                # collision
+    point: tuple = (0.0, 0.0, 0.0)   # link frame (collision)
+    cycle: int = 1               # which pick/place or insertion (1-based): missing-part, misalignment
+    mass: float = 0.0            # kg (wrong-payload)
+    factor: float = 2.0          # force scale of a misaligned insertion
+
+
+@dataclass
+class Scenario:
+    name: str
+    robot: str = "vp6242"
+    step: float = 0.008
+    jitter: float = 0.0
+    seed: int = 1
+    noise: float = 0.05
+    nominal: str = "model"
+    task: str = "load-manipulation"
+    pick: np.ndarray | None = None
+    targets: np.ndarray | None = None         # places, or insertion poses
+    payload_mass: float = 2.0
+    move_time: float = 0.8
+    dwell: float = 0.16
+    insertion_force: float = 30.0             # N, snap-fit: peak of the ramp
+    insertion_depth: float = 0.01             # m along the tool z
+    detector: dict = field(default_factory=dict)
+    anomalies: list = field(default_factory=list)
+    calibrate_runs: int = 3
+    pose_variation: float = 0.05
+    margin: float = 1.5
+    source: str = ""
+
+    def detector_parameters(self) -> dict:
+        d = self.detector
+        force = d.get("force", (0.0, 0.0, -1.0) if self.task == "load-manipulation" else (0.0, 0.0, 1.0))
+        frame = d.get("force_frame", "base" if self.task == "load-manipulation" else "tool")
+        return {"window": int(d.get("window", 50)), "method": 0 if d.get("method", "ka-mdtw") == "ka-mdtw" else 1,
+                "lever.min": float(d.get("lever_min", 0.02)), "force.frame": 0 if frame == "base" else 1,
+                "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2])}
+
+
+def _line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
+    """Best line for a key inside a [section] (or the occurrence-th [[section]]); 1-based."""
+    lines = text.splitlines()
+    start, seen = 0, -1
+    if section:
+        pattern = re.compile(r"^\s*\[\[?\s*" + re.escape(section) + r"\s*\]\]?\s*(#.*)?$")
+        for i, line in enumerate(lines):
+            if pattern.match(line):
+                seen += 1
+                if seen == occurrence:
+                    start = i
+                    break
+    for i in range(start, len(lines)):
+        if i > start and section and lines[i].lstrip().startswith("["):
+            break
+        if re.match(r"^\s*" + re.escape(key) + r"\s*=", lines[i]):
+            return i + 1
+    return start + 1
+
+
+class _Reader:
+    def __init__(self, text: str, path: str):
+        self.text, self.path = text, path
+
+    def fail(self, section, key, message, occurrence=0):
+        where = f"[{section}]." if section else ""
+        raise ScenarioError(f"{self.path} line {_line_of(self.text, key, section, occurrence)}: "
+                            f"{where}{key}: {message}")
+
+    def number(self, table, section, key, default, *, integer=False, low=None, high=None, occurrence=0):
+        if key not in table:
+            return default
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+            self.fail(section, key, f"must be {'an integer' if integer else 'a number'}, got {value!r}", occurrence)
+        if not np.isfinite(value) or (low is not None and value < low) or (high is not None and value > high):
+            self.fail(section, key, f"{value!r} is out of range [{low}, {high}]", occurrence)
+        return value
+
+    def vector(self, table, section, key, length, default=None, occurrence=0):
+        if key not in table:
+            if default is None:
+                self.fail(section, key, "is required", occurrence)
+            return default
+        value = table[key]
+        if not isinstance(value, list) or len(value) != length or \
+                not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value):
+            self.fail(section, key, f"must be a list of {length} numbers, got {value!r}", occurrence)
+        return tuple(float(v) for v in value)
+
+    def choice(self, table, section, key, options, default, occurrence=0):
+        value = table.get(key, default)
+        if value not in options:
+            self.fail(section, key, f"{value!r} is not one of {', '.join(options)}", occurrence)
+        return value
+
+    def unknown(self, table, section, allowed, occurrence=0):
+        for key in table:
+            if key not in allowed:
+                self.fail(section, key, f"unknown field (known: {', '.join(sorted(allowed))})", occurrence)
+
+
+def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
+    from .robots import robot_names
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+    r = _Reader(text, path)
+    r.unknown(data, None, {"name", "cell", "task", "detector", "anomaly", "calibrate"})
+    cell, task = data.get("cell", {}), data.get("task", {})
+    detector, calibrate = data.get("detector", {}), data.get("calibrate", {})
+    for name, table in (("cell", cell), ("task", task), ("detector", detector), ("calibrate", calibrate)):
+        if not isinstance(table, dict):
+            r.fail(None, name, "must be a table")
+    r.unknown(cell, "cell", {"robot", "step", "jitter", "seed", "noise", "nominal"})
+    robot = cell.get("robot", "vp6242")
+    if not isinstance(robot, str) or (robot not in robot_names() and not robot.endswith(".urdf")):
+        r.fail("cell", "robot", f"{robot!r} is neither a built-in robot ({', '.join(robot_names())}) nor a .urdf path")
+    s = Scenario(name=str(data.get("name", Path(path).stem)), robot=robot, source=path)
+    s.step = r.number(cell, "cell", "step", 0.008, low=1e-4, high=1.0)
+    s.jitter = r.number(cell, "cell", "jitter", 0.0, low=0.0, high=s.step / 2)
+    s.seed = r.number(cell, "cell", "seed", 1, integer=True, low=0)
+    s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0)
+    s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), "model")
+    r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "move_time", "dwell",
+                             "insertion_force", "insertion_depth"})
+    s.task = r.choice(task, "task", "kind", TASKS, "load-manipulation")
+    from .robots import load_robot
+    n = load_robot(robot).n_joints if not robot.endswith(".urdf") else None
+    if n is None:
+        n = load_robot(robot).n_joints
+    s.pick = np.array(r.vector(task, "task", "pick", n))
+    key = "places" if s.task == "load-manipulation" else "poses"
+    targets = task.get(key)
+    if not isinstance(targets, list) or not targets:
+        r.fail("task", key, f"is required: a list of joint positions ({n} values each)")
+    for i, t in enumerate(targets):
+        if not isinstance(t, list) or len(t) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                            for v in t):
+            r.fail("task", key, f"entry {i + 1} must be a list of {n} numbers, got {t!r}")
+    s.targets = np.array(targets, dtype=float)
+    s.payload_mass = r.number(task, "task", "payload_mass", 2.0, low=0.0)
+    s.move_time = r.number(task, "task", "move_time", 0.8, low=0.05)
+    s.dwell = r.number(task, "task", "dwell", 0.16, low=0.0)
+    s.insertion_force = r.number(task, "task", "insertion_force", 30.0, low=0.0)
+    s.insertion_depth = r.number(task, "task", "insertion_depth", 0.01, low=0.0, high=0.2)
+    r.unknown(detector, "detector", {"window", "method", "lever_min", "force", "force_frame"})
+    r.number(detector, "detector", "window", 50, integer=True, low=2, high=100000)
+    r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), "ka-mdtw")
+    r.number(detector, "detector", "lever_min", 0.02, low=1e-12)
+    if "force" in detector:
+        r.vector(detector, "detector", "force", 3)
+        if not any(detector["force"]):
+            r.fail("detector", "force", "the contact-force direction must not be zero")
+    r.choice(detector, "detector", "force_frame", ("base", "tool"), "base")
+    s.detector = dict(detector)
+    r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "margin"})
+    s.calibrate_runs = r.number(calibrate, "calibrate", "runs", 3, integer=True, low=2, high=1000)
+    s.pose_variation = r.number(calibrate, "calibrate", "pose_variation", 0.05, low=0.0, high=0.5)
+    s.margin = r.number(calibrate, "calibrate", "margin", 1.5, low=1.0)
+    anomalies = data.get("anomaly", [])
+    if not isinstance(anomalies, list):
+        r.fail(None, "anomaly", "must be an array of tables ([[anomaly]])")
+    cycles = len(s.targets)
+    for i, a in enumerate(anomalies):
+        r.unknown(a, "anomaly", {"kind", "time", "duration", "force", "link", "point", "cycle", "mass", "factor"}, i)
+        kind = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)
+        an = Anomaly(kind=kind)
+        an.time = r.number(a, "anomaly", "time", 0.0, low=0.0, occurrence=i)
+        an.duration = r.number(a, "anomaly", "duration", 0.2, low=0.0, occurrence=i)
+        an.force = r.vector(a, "anomaly", "force", 3, (0.0, 0.0, 0.0), i)
+        an.link = r.number(a, "anomaly", "link", 3, integer=True, low=1, high=n, occurrence=i)
+        an.point = r.vector(a, "anomaly", "point", 3, (0.0, 0.0, 0.0), i)
+        an.cycle = r.number(a, "anomaly", "cycle", 1, integer=True, low=1, high=cycles, occurrence=i)
+        an.mass = r.number(a, "anomaly", "mass", 0.0, low=0.0, occurrence=i)
+        an.factor = r.number(a, "anomaly", "factor", 2.0, low=0.0, occurrence=i)
+        if kind == "collision" and "time" not in a:
+            r.fail("anomaly", "time", "a collision needs a start time", i)
+        if kind == "wrong-payload" and "mass" not in a:
+            r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
+        s.anomalies.append(an)
+    return s
+
+
+def load_scenario(name_or_path) -> Scenario:
+    """A built-in scenario by name, or a scenario file."""
+    path = Path(name_or_path)
+    if not path.suffix and (BUILT_IN / f"{name_or_path}.toml").exists():
+        path = BUILT_IN / f"{name_or_path}.toml"
+    if not path.is_file():
+        names = ", ".join(p.stem for p in sorted(BUILT_IN.glob("*.toml")))
+        raise ScenarioError(f"scenario {name_or_path!r}: no such file or built-in scenario ({names})")
+    return parse_scenario(path.read_text(), str(path))

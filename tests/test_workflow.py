@@ -1,0 +1,197 @@
+"""The commissioning workflow: scenario files with clear errors, recordings, teach / calibrate /
+monitor / replay / package / export-ssp, and the CLI."""
+import textwrap
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from harness import cli
+from harness.detector import run_detector
+from harness.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.scenario import ScenarioError, load_scenario, parse_scenario
+from harness.workflow import calibrate, export_ssp, monitor, package, replay, teach
+
+SMALL = textwrap.dedent("""
+    name = "small cell"
+    [cell]
+    robot = "vp6242"
+    noise = 0.05
+    [task]
+    kind = "load-manipulation"
+    pick = [0.0, 0.9, 0.6, 0.0, 0.9, 0.0]
+    places = [[0.9, 0.7, 0.9, 0.0, 0.8, 0.0], [-0.8, 0.6, 1.1, 0.0, 0.6, 0.0]]
+    [detector]
+    window = 40
+    [calibrate]
+    runs = 3
+    [[anomaly]]
+    kind = "collision"
+    time = 1.2
+    duration = 0.2
+    force = [0.0, 60.0, 0.0]
+    link = 3
+    point = [0.0, 0.0, 0.1]
+""")
+
+
+@pytest.fixture(scope="module")
+def cell(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cell")
+    scenario = parse_scenario(SMALL, "small.toml")
+    reference = teach(scenario, out)
+    result = calibrate(scenario, reference, out)
+    return scenario, reference, np.array(result["thresholds"]), out, result
+
+
+# ---------------------------------------------------------------- scenario files
+
+@pytest.mark.parametrize("change,message", [
+    (("noise = 0.05", 'noise = "loud"'), "small.toml line 5: [cell].noise: must be a number"),
+    (("window = 40", "window = 1"), "line 11: [detector].window: 1 is out of range"),
+    (('kind = "collision"', 'kind = "earthquake"'), "line 15: [anomaly].kind: 'earthquake' is not one of"),
+    (('robot = "vp6242"', 'robot = "r2d2"'), "line 4: [cell].robot: 'r2d2' is neither a built-in robot"),
+    (("pick = [0.0, 0.9, 0.6, 0.0, 0.9, 0.0]", "pick = [0.0, 0.9]"), "line 8: [task].pick: must be a list of 6 numbers"),
+    (("runs = 3", "runs = 3\nrepeats = 4"), "line 14: [calibrate].repeats: unknown field"),
+    (("link = 3", "link = 9"), "line 19: [anomaly].link: 9 is out of range"),
+    (("[detector]", "[detector"), "small.toml: "),
+])
+def test_scenario_errors_name_line_and_field(change, message):
+    text = SMALL.replace(change[0], change[1])
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(text, "small.toml")
+    assert message in str(info.value)
+
+
+def test_built_in_scenarios_load():
+    for name in ("load-manipulation", "snap-fit"):
+        s = load_scenario(name)
+        assert s.targets.shape[1] == 6 and s.anomalies
+    with pytest.raises(ScenarioError, match="no such file or built-in scenario"):
+        load_scenario("no-such-cell")
+
+
+# ---------------------------------------------------------------- the workflow
+
+def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
+    scenario, reference, thresholds, out, result = cell
+    assert thresholds[0] == 0 and thresholds[1] > 0             # J1 cannot see the load; J2 can
+    peaks = np.array(result["peak_costs"])
+    np.testing.assert_allclose(thresholds[1], scenario.margin * peaks[:, 1].max())
+    assert 0.0 <= result["false_alarm_rate"]["samples"] <= 1.0
+    assert (out / "thresholds.json").exists()
+
+
+def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, tmp_path):
+    scenario, reference, thresholds, out, _ = cell
+    run = monitor(scenario, reference, thresholds, tmp_path / "run")
+    summary = run["report"]["summary_data"]
+    [hit] = summary.anomalies
+    assert hit["detected"] and hit["delay"] < 0.1 and summary.false_alarm_samples == 0
+    rec = read_recording(tmp_path / "run" / "recording.csv")
+    np.testing.assert_array_equal(rec.q, run["recording"]["q"])          # the recording round-trips exactly
+    np.testing.assert_array_equal(rec.extra["cost2"], run["recording"]["cost"][:, 1])
+    # the packaged detector, run alone by fmpy on the recorded signals, gives the same outputs
+    fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
+    alone = run_detector(fmu, rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal)
+    np.testing.assert_array_equal(alone["cost"], run["recording"]["cost"])
+    np.testing.assert_array_equal(alone["alarm"].astype(bool), run["recording"]["alarm"])
+
+
+def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
+    scenario, reference, thresholds, out, _ = cell
+    run = monitor(scenario, reference, thresholds, tmp_path / "run")
+    rec = run["recording"]
+    ours = replay(tmp_path / "run" / "recording.csv", scenario, reference, thresholds, tmp_path / "replay")
+    np.testing.assert_array_equal(ours["detector"]["cost"], rec["cost"])
+    # the same signals as a UR RTDE log (space separated, record.py's column names)
+    log = tmp_path / "robot_data.csv"
+    with open(log, "w") as fh:
+        cols = ["timestamp"] + [f"actual_q_{k}" for k in range(6)] + [f"actual_current_{k}" for k in range(6)] + \
+            [f"target_current_{k}" for k in range(6)] + ["robot_mode"]
+        fh.write(" ".join(cols) + "\n")
+        for i in range(len(rec["time"])):
+            row = [1000.0 + rec["time"][i], *rec["q"][i], *rec["tau"][i], *rec["tauNominal"][i], 7]
+            fh.write(" ".join(repr(float(v)) for v in row) + "\n")
+    parsed = read_rtde(log)
+    np.testing.assert_allclose(parsed.time, rec["time"] - rec["time"][0], atol=1e-9)
+    rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
+    np.testing.assert_array_equal(rtde["detector"]["cost"], rec["cost"])
+    assert rtde["report"]["summary_data"].alarm_samples.sum() == rec["alarm"].sum()
+
+
+@pytest.mark.parametrize("content,message", [
+    ("time,q1,tau1\n0,1,2\n", "missing column(s) tauNominal1"),
+    ("time,q1,tau1,tauNominal1\n0,1,2,3\n0.1,1,x,3\n", "line 3, column 3 (tau1): 'x' is not a number"),
+    ("time,q1,tau1,tauNominal1\n0,1,2,3\n0.1,1,2\n", "line 3: 3 values, expected 4"),
+    ("time,q1,tau1,tauNominal1\n0,1,2,3\n0,1,2,3\n", "time does not increase after sample 1"),
+    ("", "is empty"),
+])
+def test_bad_recordings_name_line_and_column(tmp_path, content, message):
+    path = tmp_path / "rec.csv"
+    path.write_text(content)
+    with pytest.raises(RecordingError) as info:
+        read_recording(path)
+    assert message in str(info.value)
+
+
+def test_export_ssp_simulates_in_fmpy(cell, tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+    scenario, reference, thresholds, out, _ = cell
+    ssp = export_ssp(scenario, reference, thresholds, tmp_path / "cell.ssp")
+    result = simulate_ssp(str(ssp), stop_time=0.4, step_size=0.008,
+                          input={"joint[2].qRef": lambda t: 0.9 + 0.1 * np.sin(5 * t),
+                                 "joint[3].qRef": lambda t: 0.6, "joint[5].qRef": lambda t: 0.9})
+    names = result.dtype.names
+    assert "alarm" in names and "joint[2].cost" in names
+    assert np.all(np.isfinite(result["joint[2].cost"]))
+
+
+def test_snap_fit_cell_flags_the_misaligned_insertion(tmp_path):
+    scenario = load_scenario("snap-fit")
+    reference = teach(scenario, tmp_path)
+    thresholds = np.array(calibrate(scenario, reference, tmp_path)["thresholds"])
+    assert thresholds.max() > 0
+    run = monitor(scenario, reference, thresholds, tmp_path / "run")
+    summary = run["report"]["summary_data"]
+    [misaligned] = summary.anomalies
+    assert misaligned["detected"] and summary.false_alarm_samples == 0
+
+
+# ---------------------------------------------------------------- the CLI
+
+@pytest.mark.parametrize("command", ["build", "demo", "teach", "calibrate", "monitor", "cosim", "replay", "package",
+                                     "export-ssp", "bench"])
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main([command, "--help"])
+    assert info.value.code == 0 and "usage: kamdtw" in capsys.readouterr().out
+
+
+def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SMALL.replace("window = 40", "window = -3"))
+    assert cli.main(["teach", str(bad), "--out", str(tmp_path)]) == 2
+    assert "bad.toml line 11: [detector].window: -3 is out of range" in capsys.readouterr().err
+
+
+def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
+    import zipfile
+    from fmpy.validation import validate_fmu
+    from harness.fmu import Fmu, FmuError
+    scenario, reference, thresholds, out, _ = cell
+    fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
+    assert validate_fmu(str(fmu)) == []
+    with Fmu(fmu) as inst:                       # no start values set by the master: the FMU's own hold
+        assert inst.get(["window", "joint[2].threshold", "referenceLength"]) == \
+            {"window": 40, "joint[2].threshold": thresholds[1], "referenceLength": len(open(reference).readlines()) - 2}
+    broken = tmp_path / "Broken.fmu"
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "resources/startValues.txt":
+                data += b"window = many\n"
+            dst.writestr(item, data)
+    with pytest.raises(Exception) as info:
+        Fmu(broken)
+    assert "startValues.txt line" in str(info.value) and "expected 'name = value'" in str(info.value)
