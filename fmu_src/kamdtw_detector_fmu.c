@@ -352,6 +352,16 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
         return fmi2Error;
     }
+    {
+        const Vars *v = (const Vars *)fmu->variables;
+        const KamdtwConfig *c = &data->detector.config;
+        if (c->chain.n_joints != v->nJoints || c->window != v->window) {
+            fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's detector (%d joints, window %d) does not match "
+                    "its variables (nJoints %d, window %d): corrupt state", c->chain.n_joints, c->window, v->nJoints,
+                    v->window);
+            return fmi2Error;
+        }
+    }
     return fmi2OK;
 }
 

@@ -246,6 +246,11 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
         sim->config.payload = payload;
         sim->payload_on = -1;                                           /* forces the inertias anew */
     }
+    if (h > 0.0 && robot_sim_steps(&sim->config, h) < 0) {
+        fmu_log(fmu, fmi2Error, NULL, "t = %g: a communication step of %g s needs more than %d internal steps of %g s",
+                t, h, ROBOT_SIM_MAX_STEPS, sim->config.step);
+        return fmi2Error;
+    }
     if (h > 0.0)
         robot_sim_advance(sim, &in, h);
     else
@@ -280,6 +285,11 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
         return fmi2Error;
     }
     memcpy(sim, in, sizeof *sim);
+    if (sim->config.model.n != ((const Vars *)fmu->variables)->nJoints || !(sim->config.step > 0.0) ||
+        !(sim->config.coulomb_velocity > 0.0) || sim->payload_on < -1 || sim->payload_on > 1) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is inconsistent (corrupt state)");
+        return fmi2Error;
+    }
     return fmi2OK;
 }
 

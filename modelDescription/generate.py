@@ -217,8 +217,10 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
         offset = f"offsetof({name}Variables, {v.field})"
         if v.index is not None:
             offset += f" + {v.index} * sizeof(((({name}Variables *)0)->{v.field})[0])"
+        lo, hi = v.attrs.get("min"), v.attrs.get("max")
+        bounds = f"{int(lo is not None)}, {int(hi is not None)}, {float(lo or 0.0)!r}, {float(hi or 0.0)!r}"
         lines.append(f'    {{ {v.vr}u, {TYPE_ENUM[v.type]}, {CAUSALITIES[v.causality]}, '
-                     f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}" }},')
+                     f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}", {bounds} }},')
     lines += ["};", f"#define {upper}_N_VARIABLES (sizeof({name}_variables) / sizeof({name}_variables[0]))", "",
               "/* Start values of the table. Strings start NULL, which reads as \"\". */",
               f"static inline void {name}_set_start_values({name}Variables *v)", "{"]

@@ -2,6 +2,7 @@
 #include "fmi2/fmu_layer.h"
 
 #include <ctype.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -195,6 +196,17 @@ static void release_model(FmuInstance *fmu)
     fmu->data = NULL;
 }
 
+/* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid). */
+static int in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function)
+{
+    if ((v->has_min && !(value >= v->min)) || (v->has_max && !(value <= v->max))) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: %s = %g is outside [%g, %g]", function, v->name, value,
+                v->has_min ? v->min : -HUGE_VAL, v->has_max ? v->max : HUGE_VAL);
+        return 0;
+    }
+    return 1;
+}
+
 /* ------------------------------------------------------------------ packaged start values
  * A packaged FMU (kamdtw package) carries start values of its own in resources/startValues.txt,
  * one "name = value" per line ('#' starts a comment), the same values as the start attributes of
@@ -257,11 +269,19 @@ static int apply_start_values(FmuInstance *fmu)
             double x = strtod(value, &end);
             if (end == value || *end != '\0')
                 goto bad;
+            if (!in_range(fmu, v, x, path)) {
+                fclose(f);
+                return -1;
+            }
             *(double *)slot(fmu, v) = x;
         } else if (v->type == FMU_INTEGER) {
             long x = strtol(value, &end, 10);
             if (end == value || *end != '\0')
                 goto bad;
+            if (!in_range(fmu, v, (double)x, path)) {
+                fclose(f);
+                return -1;
+            }
             *(int *)slot(fmu, v) = (int)x;
         } else if (v->type == FMU_BOOLEAN) {
             if (strcmp(value, "true") != 0 && strcmp(value, "false") != 0)
@@ -511,7 +531,8 @@ static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed
             return fmi2Error;                                                                       \
         for (i = 0; i < nvr; i++) {                                                                 \
             const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
-            if (v == NULL || !may_set(fmu, v, #FN))                                                 \
+            if (v == NULL || !may_set(fmu, v, #FN) ||                                               \
+                (TYPE != FMU_BOOLEAN && !in_range(fmu, v, (double)value[i], #FN)))                  \
                 return fmi2Error;                                                                   \
             *(C_T *)slot(fmu, v) = CONVERT(value[i]);                                               \
         }                                                                                           \
@@ -520,6 +541,8 @@ static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed
 
 #define AS_IS(x) (x)
 #define AS_BOOL(x) ((x) ? 1 : 0)
+
+
 
 DEFINE_GET(fmi2GetReal, fmi2Real, double, FMU_REAL)
 DEFINE_GET(fmi2GetInteger, fmi2Integer, int, FMU_INTEGER)
@@ -717,6 +740,21 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
         return fmi2Error;
     if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, "fmi2SetFMUstate", &h))
         return fmi2Error;
+    /* the saved values obey the table's ranges, or the state is corrupt: checked before anything changes */
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        const unsigned char *saved = blob->bytes + sizeof h + v->offset;
+        double value;
+        int iv;
+        if (v->type == FMU_REAL)
+            memcpy(&value, saved, sizeof value);
+        else if (v->type == FMU_INTEGER)
+            memcpy(&iv, saved, sizeof iv), value = iv;
+        else
+            continue;
+        if (!in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
+            return fmi2Error;
+    }
     /* strings first, into fresh copies, so that a failure leaves the instance as it was */
     at = blob->bytes + sizeof h + h.variables_size;
     end = at + h.strings_size;

@@ -15,6 +15,8 @@ typedef struct {
     FmuVariability variability;
     size_t offset;              /* byte offset of the value in the model's variables struct */
     const char *name;           /* for messages */
+    int has_min, has_max;       /* the table's min/max (Real, Integer), enforced on every set */
+    double min, max;
 } FmuVariable;
 
 #endif

@@ -161,10 +161,18 @@ void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
     }
 }
 
+int robot_sim_steps(const RobotSimConfig *config, double h)
+{
+    double steps = ceil(h / config->step - 1e-9);
+    if (!(steps <= ROBOT_SIM_MAX_STEPS))
+        return -1;
+    return steps < 1.0 ? 1 : (int)steps;
+}
+
 void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
 {
     const RobotSimConfig *c = &sim->config;
-    int k, s, n = c->model.n, steps = (int)ceil(h / c->step - 1e-9);
+    int k, s, n = c->model.n, steps = robot_sim_steps(c, h);
     RobotSimInputs now = *in;
     double dt, ff_start[ROBOT_MAX_JOINTS], ff_end[ROBOT_MAX_JOINTS];
     if (steps < 1)

@@ -60,7 +60,13 @@ typedef struct {
 /* Starts at rest at q0. Returns 0, or -1 with a message in err for an unusable configuration. */
 int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size);
 
-/* Integrates the duration h (> 0) in equal internal steps <= config.step, then evaluates the
+/* Most internal steps one robot_sim_advance takes (a step this long is refused, not run for hours). */
+#define ROBOT_SIM_MAX_STEPS 10000000
+
+/* Internal steps for a communication step h, or -1 if more than ROBOT_SIM_MAX_STEPS (or h is NaN). */
+int robot_sim_steps(const RobotSimConfig *config, double h);
+
+/* Integrates the duration h (> 0, robot_sim_steps(h) > 0) in equal internal steps <= config.step, then evaluates the
  * outputs at the reached state. The new inputs hold for the end of the interval: the joint
  * references are interpolated linearly from the previous communication point's (as a controller's
  * fine interpolation does), the forces and the payload switch at its start. */

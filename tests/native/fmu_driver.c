@@ -62,11 +62,17 @@ int main(int argc, char **argv)
             EXPECT(m != NULL);
             EXPECT(fmi2SetupExperiment(m, fmi2False, 0, 0, fmi2False, 0) == fmi2OK);
             EXPECT(fmi2EnterInitializationMode(m) == fmi2OK);
-            if (c % 10 == 9) {              /* an invalid parameter: initialization fails cleanly */
+            if (c % 10 == 9) {              /* invalid parameters: refused, or initialization fails cleanly */
                 fmi2ValueReference vr = detector ? KAMDTWDETECTOR_VR_window : ROBOTDYNAMICS_VR_nJoints;
                 fmi2Integer bad = detector ? 1 : 9;
-                EXPECT(fmi2SetInteger(m, &vr, 1, &bad) == fmi2OK);
-                EXPECT(fmi2ExitInitializationMode(m) == fmi2Error);
+                fmi2ValueReference zero_vr[3];
+                fmi2Real zeros[3] = {0.0, 0.0, 0.0};
+                for (k = 0; k < 3; k++)
+                    zero_vr[k] = detector ? KAMDTWDETECTOR_VR_force_x + k
+                                          : ROBOTDYNAMICS_VR_joint_axis_x + 10 * k + 1;   /* joint 2's axis */
+                EXPECT(fmi2SetInteger(m, &vr, 1, &bad) == fmi2Error);               /* outside the table's range */
+                EXPECT(fmi2SetReal(m, zero_vr, 3, zeros) == fmi2OK);
+                EXPECT(fmi2ExitInitializationMode(m) == fmi2Error);                  /* zero direction / axis */
             } else {
                 fmi2ValueReference sv = KAMDTWDETECTOR_VR_referenceFile;
                 if (detector) {
