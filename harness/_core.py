@@ -140,3 +140,66 @@ def robot_tcp_pose(n, model_vector, q) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R.reshape(3, 3), p
     return T
+
+
+# ---------------------------------------------------------------- the whole detector
+
+def _detector_lib() -> ctypes.CDLL:
+    lib = library()
+    if not getattr(lib, "_detector_ready", False):
+        lib.kamdtw_api_detector_new.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
+                                                ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int]
+        lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
+        lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
+        lib.kamdtw_api_detector_reference.restype = ctypes.c_int
+        lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _I, _I, _D]
+        lib.kamdtw_api_detector_step.restype = ctypes.c_int
+        lib.kamdtw_api_detector_memory.argtypes = [ctypes.c_void_p]
+        lib.kamdtw_api_detector_memory.restype = ctypes.c_double
+        lib.kamdtw_api_detector_free.argtypes = [ctypes.c_void_p]
+        lib.kamdtw_api_detector_free.restype = None
+        lib._detector_ready = True
+    return lib
+
+
+class CoreDetector:
+    """The C detector without the FMI layer (benchmarks, tests). plain=True matches one joint after
+    the other (the baseline); otherwise all joints run at once as lanes."""
+
+    def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = 0, window: int = 100, method: int = 0,
+                 lever_min: float = 1e-3, capacity: int = 20000, plain: bool = False):
+        self._keep, args = _chain_args(chain)
+        f = np.ascontiguousarray(force, dtype=float)
+        self._keep.append(f)
+        self.n = chain.n_joints
+        self._ptr = _detector_lib().kamdtw_api_detector_new(*args, int(frame), _dp(f), int(window), int(method),
+                                                            float(lever_min), int(capacity), int(plain))
+        if not self._ptr:
+            raise ValueError("kamdtw_api_detector_new rejected the configuration")
+        self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
+        self._cells = ctypes.c_double()
+
+    def set_reference(self, q, deviation) -> None:
+        q = np.ascontiguousarray(q, dtype=float)
+        d = np.ascontiguousarray(deviation, dtype=float)
+        if _detector_lib().kamdtw_api_detector_reference(self._ptr, _dp(q), _dp(d), q.shape[0]) != 0:
+            raise ValueError("the reference does not fit the detector's capacity")
+
+    def step(self, q, deviation):
+        q = np.ascontiguousarray(q, dtype=float)
+        d = np.ascontiguousarray(deviation, dtype=float)
+        ready = _detector_lib().kamdtw_api_detector_step(self._ptr, _dp(q), _dp(d), _dp(self._cost),
+                                                         self._start.ctypes.data_as(_I), self._end.ctypes.data_as(_I),
+                                                         ctypes.byref(self._cells))
+        return bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), int(self._cells.value)
+
+    def memory(self) -> int:
+        return int(_detector_lib().kamdtw_api_detector_memory(self._ptr))
+
+    def close(self) -> None:
+        if self._ptr:
+            _detector_lib().kamdtw_api_detector_free(self._ptr)
+            self._ptr = None
+
+    def __del__(self):
+        self.close()

@@ -115,3 +115,140 @@ def print_rows(title: str, rows: list[dict], baseline: int) -> None:
 def main_robot(robot: str = "vp6242", repeats: int = 7) -> None:
     rows = bench_robot(robot, repeats=repeats)
     print_rows(f"RobotDynamics ({robot}, 6 joints, 1 ms internal step): 5 s of motion", rows, baseline=2)
+
+
+# ---------------------------------------------------------------- the detector step
+
+def cell_signals(n: int, seed: int, places: int = 6):
+    """Realistic detector input: a VP-6242 going from a pick to `places` place positions and back,
+    a 2 kg load carried on the way out, torque deviations J^T m g plus noise (n samples)."""
+    from .kinematics import joint_axes
+    from .robots import VP6242_DH
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, n)
+    segment = (t * 2 * places) % 2.0
+    phase = np.floor(t * 2 * places).astype(int) // 2
+    targets = rng.uniform(-0.6, 0.6, (places + 1, 6)) + np.array([0, 0.9, 0.6, 0, 0.9, 0])
+    s = np.where(segment < 1.0, segment, 2.0 - segment)
+    smooth = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    pick = np.array([0.0, 0.9, 0.6, 0.0, 0.9, 0.0])
+    q = pick + smooth[:, None] * (targets[np.minimum(phase, places)] - pick)
+    carrying = segment < 1.0
+    dev = np.empty_like(q)
+    for i in range(n):
+        dirs, points, T = joint_axes(VP6242_DH, q[i])
+        dev[i] = (2.0 * 9.81 * carrying[i]) * np.einsum("ij,ij->i", dirs, np.cross(T[:3, 3] - points, [0, 0, -1.0]))
+    return q, dev + 0.05 * rng.normal(size=dev.shape)
+
+
+def _time_steps(step, inputs, repeats: int) -> list[float]:
+    times = []
+    for q, d in inputs[:repeats]:
+        t0 = time.perf_counter()
+        step(q, d)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def _stat(times) -> tuple[float, float]:
+    med = statistics.median(times)
+    if len(times) >= 4:
+        q1, _, q3 = statistics.quantiles(times, n=4)
+        return med, (q3 - q1) / med
+    return med, (max(times) - min(times)) / med if med > 0 else 0.0
+
+
+def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: int = 60, slow_steps: int = 3) -> list[dict]:
+    """Per-step times (6 joints) of the fast C step (through the FMU's fmi2DoStep and the library
+    directly) and of the baselines: the plain C O(m n) recomputation, the numpy implementation,
+    and dtaidistance's subsequence alignment; plus the memory of one detector."""
+    from dtaidistance.subsequence.dtw import subsequence_alignment
+
+    from . import matching
+    from ._core import CoreDetector
+    from .build import build_fmu
+    from .detector import Detector
+    from .fmu import Fmu
+    from .reference import write_reference
+    from .robots import VP6242_DH
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu_path = build_fmu("KaMdtwDetector", tmp)
+        for n in lengths:
+            q_ref, dev_ref = cell_signals(n, seed=1)
+            ref_file = write_reference(Path(tmp) / f"ref{n}.csv", q_ref, dev_ref)
+            for m in windows:
+                q, dev = cell_signals(n, seed=2)
+                start = n // 3                               # monitor in the middle of a cycle
+                warm = [(q[i], dev[i]) for i in range(start - m, start)]
+                timed = [(q[i], dev[i]) for i in range(start, start + steps)]
+                row = {"m": m, "n": n}
+                for plain in (False, True):
+                    det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, plain=plain)
+                    det.set_reference(q_ref, dev_ref)
+                    for a, b in warm:
+                        det.step(a, b)
+                    count = steps if not plain else max(slow_steps * 3, 10)
+                    cells = []
+                    times = _time_steps(lambda a, b: cells.append(det.step(a, b)[4]), timed, count)
+                    row["plain" if plain else "fast"] = _stat(times)
+                    if not plain:
+                        row["memory"] = det.memory()
+                        row["cells"] = statistics.median(cells)
+                    det.close()
+                with Fmu(fmu_path, start_values={"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
+                                                 **VP6242_DH.detector_parameters()}) as fmu:
+                    names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
+                    vrs = [fmu.variables[x].valueReference for x in names]
+                    times = []
+                    for i, (a, b) in enumerate(warm + timed):
+                        fmu.slave.setReal(vrs, list(a) + list(b))
+                        t0 = time.perf_counter()
+                        fmu.slave.doStep(currentCommunicationPoint=i * 0.008, communicationStepSize=0.008)
+                        if i >= len(warm):
+                            times.append(time.perf_counter() - t0)
+                    row["fmu"] = _stat(times)
+                twin = Detector(VP6242_DH, window=m, lever_min=0.02)
+                twin.set_reference(q_ref, dev_ref)
+                for a, b in warm[:-1]:
+                    twin._scaled.append(matching.scale(b, np.ones(6), 1.0))   # fill cheaply, then time full steps
+                    twin._raw.append(b)
+                row["numpy"] = _stat(_time_steps(twin.step, timed, slow_steps))
+                # dtaidistance: the same subsequence search on the same scaled signals, 6 joints
+                fast = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n)
+                ref_scaled = twin.reference_scaled
+                window_scaled = np.array(twin._scaled)
+
+                def dtai_step(a, b):
+                    for k in range(6):
+                        subsequence_alignment(window_scaled[:, k], ref_scaled[:, k], use_c=True).best_match()
+                row["dtaidistance"] = _stat(_time_steps(dtai_step, timed, slow_steps))
+                fast.close()
+                rows.append(row)
+    return rows
+
+
+CYCLES = {"Franka FCI": 1e-3, "UR RTDE": 2e-3, "KUKA RSI / ABB EGM": 4e-3, "Denso b-CAP": 8e-3}
+
+
+def main_detector(quick: bool = False) -> None:
+    windows, lengths = ((64, 256), (1024, 4096)) if quick else ((64, 128, 256), (1024, 4096, 16384))
+    rows = bench_detector(windows, lengths)
+    print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
+          "median (interquartile spread)")
+    print(f"machine: {machine()}")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'plain C':>13} {'numpy':>13} {'dtaidistance':>13}" \
+           f" {'plain/fast':>10} {'numpy/fast':>10} {'dtai/fast':>10} {'cells %':>8} {'memory':>9}"
+    print(head)
+    fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)"
+    for r in rows:
+        f = r["fast"][0]
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['fast']):>13} {fmt(r['fmu']):>13} {fmt(r['plain']):>13} "
+              f"{fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
+              f"{r['dtaidistance'][0] / f:10.1f} {100 * r['cells'] / (6 * r['m'] * r['n']):7.1f}% "
+              f"{r['memory'] / 2 ** 20:7.2f} MB")
+    print("controller cycles met by the median FMU doStep:")
+    for r in rows:
+        met = [name for name, cycle in CYCLES.items() if r["fmu"][0] <= cycle]
+        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {', '.join(met) if met else 'none'}")

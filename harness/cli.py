@@ -83,6 +83,8 @@ def _cmd_bench(args) -> int:
     from . import bench
     if args.target == "robot":
         bench.main_robot(args.robot, repeats=args.repeats)
+    else:
+        bench.main_detector(quick=args.quick)
     return 0
 
 
@@ -154,9 +156,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="cell.ssp", help="SSP file to write")
 
     p = command("bench", _cmd_bench, "benchmark an FMU against a baseline measured in the same run",
-                "Print timings side by side with a baseline measured in the same run: 'robot' runs the "
-                "RobotDynamics FMU against a pinocchio ABA loop.")
-    p.add_argument("target", choices=["robot"], help="what to benchmark")
+                "Print timings side by side with baselines measured in the same run: 'robot' runs the "
+                "RobotDynamics FMU against a pinocchio ABA loop; 'detector' times one 6-joint KA-mDTW step (FMU "
+                "doStep and C library) against the plain C recomputation, the numpy implementation and "
+                "dtaidistance, for windows m of 64..256 and references n of 1024..16384.")
+    p.add_argument("target", choices=["robot", "detector"], help="what to benchmark")
+    p.add_argument("--quick", action="store_true", help="detector: only m in {64, 256}, n in {1024, 4096}")
     p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
     p.add_argument("--repeats", type=int, default=7, help="repetitions per figure (default: 7)")
 

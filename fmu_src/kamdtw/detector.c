@@ -37,13 +37,15 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     det->ref_scaled = (double *)malloc(ref_bytes);
     det->win_scaled = (double *)malloc(win_bytes);
     det->win_deviation = (double *)malloc(win_bytes);
-    det->ordered_scaled = (double *)malloc(sizeof(double) * (size_t)m);
-    det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)m);
-    det->mdtw_work = malloc(kamdtw_mdtw_workspace_size(cap));
+    det->ordered_scaled = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
+    det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
+    det->mdtw_work = malloc(config->plain ? kamdtw_mdtw_workspace_size(cap) : kamdtw_mdtw_lanes_workspace_size(cap));
+    det->ref_lanes = (double *)calloc((size_t)cap * KAMDTW_LANES, sizeof(double));
+    det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
     if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
         !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
-        !det->dtw_work) {
+        !det->dtw_work || !det->ref_lanes || !det->ordered_lanes) {
         snprintf(err, err_size, "out of memory for a detector of %d joints, window %d, reference capacity %d",
                  nj, m, cap);
         kamdtw_detector_free(det);
@@ -51,6 +53,15 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     }
     kamdtw_detector_clear_window(det);
     return 0;
+}
+
+size_t kamdtw_detector_memory(const KamdtwConfig *c)
+{
+    size_t nj = (size_t)c->chain.n_joints, cap = (size_t)c->capacity, m = (size_t)c->window;
+    return 4 * sizeof(double) * nj * cap + KAMDTW_LANES * sizeof(double) * cap +      /* reference */
+           4 * sizeof(double) * nj * m + KAMDTW_LANES * sizeof(double) * m +         /* window */
+           (c->plain ? kamdtw_mdtw_workspace_size(c->capacity) : kamdtw_mdtw_lanes_workspace_size(c->capacity)) +
+           2 * sizeof(double) * cap;                                                   /* DTW rows */
 }
 
 void kamdtw_detector_free(KamdtwDetector *det)
@@ -65,6 +76,8 @@ void kamdtw_detector_free(KamdtwDetector *det)
     free(det->ordered_deviation);
     free(det->mdtw_work);
     free(det->dtw_work);
+    free(det->ref_lanes);
+    free(det->ordered_lanes);
     memset(det, 0, sizeof *det);
 }
 
@@ -120,6 +133,7 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
         det->ref_deviation[k * cap + j] = det->deviation[k];
         det->ref_lever[k * cap + j] = det->lever[k];
         det->ref_scaled[k * cap + j] = det->scaled[k];
+        det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = det->scaled[k];
     }
     det->reference_length = j + 1;
     return 0;
@@ -144,22 +158,32 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
         det->win_deviation[k * m + slot] = det->deviation[k];
     }
     det->ready = det->fill == m && n >= 2;
+    det->cells = 0;
     if (!det->ready)
         return;
-    for (k = 0; k < nj; k++) {
+    for (k = 0; k < nj; k++) {                  /* the window in time order, joint-major and as lanes */
         const double *ws = det->win_scaled + k * m, *wd = det->win_deviation + k * m;
-        KamdtwMatch *match = &det->match[k];
-        int len;
         for (i = 0; i < m; i++) {
             int s = (det->head + i) % m;
-            det->ordered_scaled[i] = ws[s];
-            det->ordered_deviation[i] = wd[s];
+            det->ordered_scaled[k * m + i] = ws[s];
+            det->ordered_lanes[(size_t)i * KAMDTW_LANES + k] = ws[s];
+            det->ordered_deviation[k * m + i] = wd[s];
         }
-        kamdtw_mdtw(det->ordered_scaled, m, det->ref_scaled + k * cap, n, det->mdtw_work, match);
+    }
+    if (det->config.plain) {                    /* the baseline: one joint after the other */
+        for (k = 0; k < nj; k++)
+            kamdtw_mdtw(det->ordered_scaled + k * m, m, det->ref_scaled + (size_t)k * cap, n, det->mdtw_work,
+                        &det->match[k]);
+    } else {
+        kamdtw_mdtw_lanes(det->ordered_lanes, m, det->ref_lanes, n, nj, det->mdtw_work, det->match);
+    }
+    det->cells = (size_t)m * (size_t)n * (size_t)nj;
+    for (k = 0; k < nj; k++) {
         /* The paper's "realistic error": unscaled window against the unscaled matched section. */
-        len = match->end - match->start + 1;
-        det->raw_cost[k] = kamdtw_dtw(det->ordered_deviation, m, det->ref_deviation + k * cap + match->start,
-                                      len, det->dtw_work);
+        KamdtwMatch *match = &det->match[k];
+        int len = match->end - match->start + 1;
+        det->raw_cost[k] = kamdtw_dtw(det->ordered_deviation + k * m, m,
+                                      det->ref_deviation + (size_t)k * cap + match->start, len, det->dtw_work);
     }
 }
 
@@ -233,6 +257,8 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->ordered_deviation = fresh.ordered_deviation;
         det->mdtw_work = fresh.mdtw_work;
         det->dtw_work = fresh.dtw_work;
+        det->ref_lanes = fresh.ref_lanes;
+        det->ordered_lanes = fresh.ordered_lanes;
     }
     at = sizeof saved;
     len = sizeof(double) * (size_t)det->reference_length;
@@ -245,5 +271,11 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
     memcpy(det->win_scaled, in + at, sizeof(double) * (size_t)nj * (size_t)m);
     at += sizeof(double) * (size_t)nj * (size_t)m;
     memcpy(det->win_deviation, in + at, sizeof(double) * (size_t)nj * (size_t)m);
+    {   /* the interleaved reference is derived, not stored */
+        int j;
+        for (k = 0; k < nj; k++)
+            for (j = 0; j < det->reference_length; j++)
+                det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = det->ref_scaled[(size_t)k * cap + j];
+    }
     return 0;
 }

@@ -18,6 +18,7 @@ typedef struct {
     KamdtwMethod method;
     double lever_min;         /* scaled = deviation / max(lever, lever_min) */
     int capacity;             /* reference samples reserved */
+    int plain;                /* 1: one joint after the other (the baseline); 0: all joints as lanes at once */
 } KamdtwConfig;
 
 typedef struct {
@@ -25,11 +26,12 @@ typedef struct {
     /* reference, joint-major with stride capacity: element (sample j, joint k) at [k*capacity + j] */
     int reference_length;
     double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
+    double *ref_lanes;        /* ref_scaled interleaved for the matcher: [j * KAMDTW_LANES + k] */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;
     double *win_scaled, *win_deviation;
     /* workspace */
-    double *ordered_scaled, *ordered_deviation;
+    double *ordered_scaled, *ordered_deviation, *ordered_lanes;
     void *mdtw_work;
     double *dtw_work;
     /* latest sample and results */
@@ -37,6 +39,7 @@ typedef struct {
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     double raw_cost[KAMDTW_MAX_JOINTS];
     int ready;
+    size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
 } KamdtwDetector;
 
 /* Checks config and reserves all memory. Returns 0, or -1 with a message in err. */
@@ -60,5 +63,8 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
 size_t kamdtw_detector_state_size(const KamdtwDetector *det);
 void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out);
 int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size);
+
+/* Bytes a detector of this configuration allocates (its whole memory besides the struct). */
+size_t kamdtw_detector_memory(const KamdtwConfig *config);
 
 #endif

@@ -106,3 +106,72 @@ KAMDTW_API int kamdtw_api_dtw(const double *a, int m, const double *b, int n, do
     free(work);
     return 0;
 }
+
+/* A whole detector, for benchmarks and tests of the step without the FMI layer. */
+KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const double *a, const double *alpha,
+                                                   const double *d, const double *offset, const int *type,
+                                                   const double *tool_xyz_rpy, int force_frame, const double *force,
+                                                   int window, int method, double lever_min, int capacity, int plain)
+{
+    KamdtwConfig config;
+    KamdtwDetector *det;
+    char err[256];
+    memset(&config, 0, sizeof config);
+    if (make_chain(n, convention, a, alpha, d, offset, type, tool_xyz_rpy, &config.chain) != 0)
+        return NULL;
+    config.force.frame = force_frame ? KAMDTW_FORCE_TOOL : KAMDTW_FORCE_BASE;
+    memcpy(config.force.direction, force, sizeof config.force.direction);
+    if (!kamdtw_normalize(config.force.direction))
+        return NULL;
+    config.window = window;
+    config.method = method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
+    config.lever_min = lever_min;
+    config.capacity = capacity;
+    config.plain = plain;
+    det = (KamdtwDetector *)calloc(1, sizeof *det);
+    if (det == NULL || kamdtw_detector_init(det, &config, err, sizeof err) != 0) {
+        free(det);
+        return NULL;
+    }
+    return det;
+}
+
+/* Appends rows samples (row-major rows x n) to the reference; -1 if it does not fit. */
+KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *q, const double *deviation, int rows)
+{
+    int r, n = det->config.chain.n_joints;
+    for (r = 0; r < rows; r++) {
+        kamdtw_detector_observe(det, q + (size_t)r * n, deviation + (size_t)r * n);
+        if (kamdtw_detector_append_observed(det, q + (size_t)r * n) != 0)
+            return -1;
+    }
+    kamdtw_detector_clear_window(det);
+    return 0;
+}
+
+/* One step; cost/start/end per joint, and the cells computed. Returns ready. */
+KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, const double *deviation, double *cost,
+                                        int *start, int *end, double *cells)
+{
+    int k;
+    kamdtw_detector_step(det, q, deviation);
+    for (k = 0; k < det->config.chain.n_joints; k++) {
+        cost[k] = det->match[k].cost;
+        start[k] = det->match[k].start;
+        end[k] = det->match[k].end;
+    }
+    *cells = (double)det->cells;
+    return det->ready;
+}
+
+KAMDTW_API double kamdtw_api_detector_memory(const KamdtwDetector *det)
+{
+    return (double)(kamdtw_detector_memory(&det->config) + sizeof *det);
+}
+
+KAMDTW_API void kamdtw_api_detector_free(KamdtwDetector *det)
+{
+    if (det != NULL)
+        kamdtw_detector_free(det);
+    free(det);
+}

@@ -2,10 +2,19 @@
 #include "kamdtw/matching.h"
 
 #include <math.h>
+#if defined(__SSE2__) && !defined(KAMDTW_SCALAR_LANES)
+#include <emmintrin.h>
+#define KAMDTW_SSE2_LANES 1
+#endif
 
 size_t kamdtw_mdtw_workspace_size(int n)
 {
     return (size_t)n * (2 * sizeof(double) + 2 * sizeof(int));
+}
+
+size_t kamdtw_mdtw_lanes_workspace_size(int n)
+{
+    return (size_t)n * KAMDTW_LANES * 4 * sizeof(double);
 }
 
 /* Eqs. 13/14: the first row starts a path anywhere, looking one sample ahead. */
@@ -59,6 +68,91 @@ void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace
     match->cost = prev[end];
     match->start = sprev[end];
     match->end = end;
+}
+
+/* One cell of eq. 16 in every lane: the predecessor by the order and strictness of matching.h,
+ * its path start carried along. SSE2 (every x86-64) does two lanes an instruction with the scalar
+ * operations' exact semantics (ordered <, IEEE add, fabs as the sign bit cleared). */
+static inline void lane_cells(const double *restrict ai, const double *restrict bj, const double *restrict pd,
+                              const double *restrict pu, const double *restrict pl, const double *restrict sd,
+                              const double *restrict su, const double *restrict sl, double *restrict pc,
+                              double *restrict sc)
+{
+    int k;
+#if KAMDTW_SSE2_LANES
+    const __m128d sign = _mm_set1_pd(-0.0);
+    for (k = 0; k < KAMDTW_LANES; k += 2) {
+        __m128d best = _mm_loadu_pd(pd + k), start = _mm_loadu_pd(sd + k);
+        __m128d left = _mm_loadu_pd(pl + k), up = _mm_loadu_pd(pu + k);
+        __m128d cost = _mm_andnot_pd(sign, _mm_sub_pd(_mm_loadu_pd(ai + k), _mm_loadu_pd(bj + k)));
+        __m128d take = _mm_cmplt_pd(left, best);
+        start = _mm_or_pd(_mm_and_pd(take, _mm_loadu_pd(sl + k)), _mm_andnot_pd(take, start));
+        best = _mm_or_pd(_mm_and_pd(take, left), _mm_andnot_pd(take, best));
+        take = _mm_cmplt_pd(up, best);
+        start = _mm_or_pd(_mm_and_pd(take, _mm_loadu_pd(su + k)), _mm_andnot_pd(take, start));
+        best = _mm_or_pd(_mm_and_pd(take, up), _mm_andnot_pd(take, best));
+        _mm_storeu_pd(pc + k, _mm_add_pd(cost, best));
+        _mm_storeu_pd(sc + k, start);
+    }
+#else
+    for (k = 0; k < KAMDTW_LANES; k++) {
+        double best = pd[k], start = sd[k];
+        if (pl[k] < best) { best = pl[k]; start = sl[k]; }
+        if (pu[k] < best) { best = pu[k]; start = su[k]; }
+        pc[k] = fabs(ai[k] - bj[k]) + best;
+        sc[k] = start;
+    }
+#endif
+}
+
+void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes, void *workspace,
+                       KamdtwMatch *match)
+{
+    enum { L = KAMDTW_LANES };
+    double *prev = (double *)workspace, *cur = prev + (size_t)n * L, *sprev = cur + (size_t)n * L,
+           *scur = sprev + (size_t)n * L, *swap;
+    int i, j, k;
+
+    for (j = 0; j < n; j++) {                                  /* eqs. 13/14, every lane */
+        const double *a0 = a, *a1 = a + L, *bj = b + (size_t)j * L;
+        const double *bn = j + 1 < n ? bj + L : bj;
+        for (k = 0; k < L; k++) {
+            double here = fabs(a0[k] - bj[k]);
+            double x = fabs(a1[k] - bn[k]), y = fabs(a1[k] - bj[k]), z = fabs(a0[k] - bn[k]);
+            double best = x < y ? x : y;
+            best = z < best ? z : best;
+            prev[(size_t)j * L + k] = j + 1 < n ? here + best : here + y;
+            sprev[(size_t)j * L + k] = (double)j;
+        }
+    }
+    for (i = 1; i < m; i++) {
+        const double *ai = a + (size_t)i * L;
+        for (k = 0; k < L; k++) {                              /* eq. 15 */
+            cur[k] = fabs(ai[k] - b[k]) + prev[k];
+            scur[k] = sprev[k];
+        }
+        for (j = 1; j < n; j++) {                              /* eq. 16: lanes are independent */
+            /* restrict: the lanes of one cell never overlap those of its neighbours */
+            const double *restrict bj = b + (size_t)j * L;
+            const double *restrict pd = prev + (size_t)(j - 1) * L, *restrict pu = prev + (size_t)j * L;
+            const double *restrict pl = cur + (size_t)(j - 1) * L;
+            const double *restrict sd = sprev + (size_t)(j - 1) * L, *restrict su = sprev + (size_t)j * L;
+            const double *restrict sl = scur + (size_t)(j - 1) * L;
+            double *restrict pc = cur + (size_t)j * L, *restrict sc = scur + (size_t)j * L;
+            lane_cells(ai, bj, pd, pu, pl, sd, su, sl, pc, sc);
+        }
+        swap = prev; prev = cur; cur = swap;
+        swap = sprev; sprev = scur; scur = swap;
+    }
+    for (k = 0; k < lanes; k++) {
+        int end = 0;
+        for (j = 1; j < n; j++)
+            if (prev[(size_t)j * L + k] < prev[(size_t)end * L + k])
+                end = j;
+        match[k].cost = prev[(size_t)end * L + k];
+        match[k].start = (int)sprev[(size_t)end * L + k];
+        match[k].end = end;
+    }
 }
 
 void kamdtw_mdtw_full(const double *a, int m, const double *b, int n, double *d, KamdtwMatch *match)

@@ -25,6 +25,16 @@ size_t kamdtw_mdtw_workspace_size(int n);
  * matrix. Gives exactly the result of kamdtw_mdtw_full. */
 void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace, KamdtwMatch *match);
 
+/* Lanes: KAMDTW_LANES independent problems of the same sizes at once, interleaved sample by sample
+ * (a[i * KAMDTW_LANES + lane], b[j * KAMDTW_LANES + lane]), so that the inner loop runs across the
+ * lanes without branches and the compiler vectorizes it. Each lane's result is exactly what
+ * kamdtw_mdtw gives it (the same operations and comparisons, in the same order); the first `lanes`
+ * results are written to match[]. The detector runs its joints as lanes. */
+#define KAMDTW_LANES 8
+size_t kamdtw_mdtw_lanes_workspace_size(int n);
+void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes, void *workspace,
+                       KamdtwMatch *match);
+
 /* The paper's procedure literally: the whole m x n matrix d (row-major, caller's m*n doubles),
  * then the path search of eqs. 17-18 from the last-row minimum back to the first row. */
 void kamdtw_mdtw_full(const double *a, int m, const double *b, int n, double *d, KamdtwMatch *match);
