@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from harness import _core, kinematics
-from conftest import VP6242
+from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 
 
@@ -47,3 +47,20 @@ def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path)
     for s in range(len(q)):
         r = twin.step(q[s], dev[s])
         np.testing.assert_allclose(out["cost"][s, :6], r.cost, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_joints", [1, 3, 7])
+def test_fast_step_for_odd_joint_counts(n_joints):
+    # the lanes in use are rounded up to pairs: the unused lane must not change anything
+    chain = PANDA if n_joints == 7 else random_chain(np.random.default_rng(n_joints), n_joints, 0)
+    rng = np.random.default_rng(40 + n_joints)
+    q_ref = rng.uniform(-1, 1, (500, n_joints))
+    dev_ref = np.cumsum(rng.normal(size=(500, n_joints)), axis=0)
+    fast = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600)
+    plain = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, plain=True)
+    for d in (fast, plain):
+        d.set_reference(q_ref, dev_ref)
+    for s in range(200, 320):
+        a, b = fast.step(q_ref[s], dev_ref[s] + 0.1), plain.step(q_ref[s], dev_ref[s] + 0.1)
+        for x, y in zip(a[1:4], b[1:4]):
+            np.testing.assert_array_equal(x, y)

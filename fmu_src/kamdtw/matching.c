@@ -73,15 +73,15 @@ void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace
 /* One cell of eq. 16 in every lane: the predecessor by the order and strictness of matching.h,
  * its path start carried along. SSE2 (every x86-64) does two lanes an instruction with the scalar
  * operations' exact semantics (ordered <, IEEE add, fabs as the sign bit cleared). */
-static inline void lane_cells(const double *restrict ai, const double *restrict bj, const double *restrict pd,
-                              const double *restrict pu, const double *restrict pl, const double *restrict sd,
-                              const double *restrict su, const double *restrict sl, double *restrict pc,
-                              double *restrict sc)
+static inline void lane_cells(int width, const double *restrict ai, const double *restrict bj,
+                              const double *restrict pd, const double *restrict pu, const double *restrict pl,
+                              const double *restrict sd, const double *restrict su, const double *restrict sl,
+                              double *restrict pc, double *restrict sc)
 {
     int k;
 #if KAMDTW_SSE2_LANES
     const __m128d sign = _mm_set1_pd(-0.0);
-    for (k = 0; k < KAMDTW_LANES; k += 2) {
+    for (k = 0; k < width; k += 2) {
         __m128d best = _mm_loadu_pd(pd + k), start = _mm_loadu_pd(sd + k);
         __m128d left = _mm_loadu_pd(pl + k), up = _mm_loadu_pd(pu + k);
         __m128d cost = _mm_andnot_pd(sign, _mm_sub_pd(_mm_loadu_pd(ai + k), _mm_loadu_pd(bj + k)));
@@ -95,7 +95,7 @@ static inline void lane_cells(const double *restrict ai, const double *restrict 
         _mm_storeu_pd(sc + k, start);
     }
 #else
-    for (k = 0; k < KAMDTW_LANES; k++) {
+    for (k = 0; k < width; k++) {
         double best = pd[k], start = sd[k];
         if (pl[k] < best) { best = pl[k]; start = sl[k]; }
         if (pu[k] < best) { best = pu[k]; start = su[k]; }
@@ -111,6 +111,7 @@ void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes
     enum { L = KAMDTW_LANES };
     double *prev = (double *)workspace, *cur = prev + (size_t)n * L, *sprev = cur + (size_t)n * L,
            *scur = sprev + (size_t)n * L, *swap;
+    const int width = (lanes + 1) & ~1;      /* the lanes in use, rounded up to an SSE2 pair */
     int i, j, k;
 
     for (j = 0; j < n; j++) {                                  /* eqs. 13/14, every lane */
@@ -127,7 +128,7 @@ void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes
     }
     for (i = 1; i < m; i++) {
         const double *ai = a + (size_t)i * L;
-        for (k = 0; k < L; k++) {                              /* eq. 15 */
+        for (k = 0; k < width; k++) {                          /* eq. 15 */
             cur[k] = fabs(ai[k] - b[k]) + prev[k];
             scur[k] = sprev[k];
         }
@@ -139,7 +140,7 @@ void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes
             const double *restrict sd = sprev + (size_t)(j - 1) * L, *restrict su = sprev + (size_t)j * L;
             const double *restrict sl = scur + (size_t)(j - 1) * L;
             double *restrict pc = cur + (size_t)j * L, *restrict sc = scur + (size_t)j * L;
-            lane_cells(ai, bj, pd, pu, pl, sd, su, sl, pc, sc);
+            lane_cells(width, ai, bj, pd, pu, pl, sd, su, sl, pc, sc);
         }
         swap = prev; prev = cur; cur = swap;
         swap = sprev; sprev = scur; scur = swap;
