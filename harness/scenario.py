@@ -153,14 +153,15 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0)
     s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), "model")
     r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "move_time", "dwell",
-                             "insertion_force", "insertion_depth"})
+                             "insertion_force", "insertion_depth", "pick_tcp", "places_tcp", "poses_tcp"})
     s.task = r.choice(task, "task", "kind", TASKS, "load-manipulation")
     from .robots import load_robot
-    n = load_robot(robot).n_joints if not robot.endswith(".urdf") else None
-    if n is None:
-        n = load_robot(robot).n_joints
-    s.pick = np.array(r.vector(task, "task", "pick", n))
+    robot_model = load_robot(robot)
+    n = robot_model.n_joints
     key = "places" if s.task == "load-manipulation" else "poses"
+    if "pick_tcp" in task or f"{key}_tcp" in task:
+        _cartesian_targets(r, task, key, robot_model, n)      # TCP poses -> joint positions (IK)
+    s.pick = np.array(r.vector(task, "task", "pick", n))
     targets = task.get(key)
     if not isinstance(targets, list) or not targets:
         r.fail("task", key, f"is required: a list of joint positions ({n} values each)")
@@ -210,6 +211,36 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
         s.anomalies.append(an)
     return s
+
+
+def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
+    """pick_tcp / places_tcp (poses_tcp): TCP targets (x, y, z[, roll, pitch, yaw]) solved by inverse
+    kinematics into the joint positions pick / places (poses), each seeded from the pick."""
+    from .ik import IkError, solve_ik
+    seed = np.array(r.vector(task, "task", "pick", n)) if "pick" in task else None
+    if "pick_tcp" in task:
+        target = task["pick_tcp"]
+        if not isinstance(target, list) or len(target) not in (3, 6):
+            r.fail("task", "pick_tcp", f"must be [x, y, z] or [x, y, z, roll, pitch, yaw], got {target!r}")
+        try:
+            seed = solve_ik(robot, target, seed)
+        except (IkError, ValueError) as exc:
+            r.fail("task", "pick_tcp", str(exc))
+        task["pick"] = seed.tolist()
+    name = f"{key}_tcp"
+    if name in task:
+        targets = task[name]
+        if not isinstance(targets, list) or not targets:
+            r.fail("task", name, "must be a list of TCP targets")
+        solved = []
+        for i, target in enumerate(targets):
+            if not isinstance(target, list) or len(target) not in (3, 6):
+                r.fail("task", name, f"entry {i + 1} must be [x, y, z] or [x, y, z, roll, pitch, yaw], got {target!r}")
+            try:
+                solved.append(solve_ik(robot, target, seed).tolist())
+            except (IkError, ValueError) as exc:
+                r.fail("task", name, f"entry {i + 1}: {exc}")
+        task[key] = solved
 
 
 def load_scenario(name_or_path) -> Scenario:

@@ -99,3 +99,38 @@ def test_calls_in_the_wrong_state_are_errors(detector_fmu):
     assert "fmi2DoStep is not allowed in state 'instantiated'" in messages
     assert "fmi2ExitInitializationMode is not allowed in state 'instantiated'" in messages
     slave.freeInstance()
+
+
+def test_null_arrays_are_errors_not_crashes(detector_fmu):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    unzipped = extract(str(detector_fmu))
+    md = read_model_description(unzipped)
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="KaMdtwDetector", instanceName="null")
+    messages = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(msg.decode()))
+    slave.instantiate(callbacks=callbacks)
+    for function in ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetBoolean", "fmi2GetString"):
+        raw = getattr(slave.dll, function)
+        assert raw(slave.component, None, 2, None) == 3          # fmi2Error
+        assert f"{function}: NULL array for 2 values" in messages
+    assert slave.dll.fmi2GetFMUstate(slave.component, None) == 3
+    slave.freeInstance()
+
+
+def test_robot_sources_rebuild_with_fmpy_compile(robot_fmu_path, tmp_path):
+    import shutil
+    from fmpy import extract
+    from fmpy.build import build_platform_binary
+    from harness.fmu import run_fmu
+    unzipped = extract(str(robot_fmu_path), str(tmp_path / "unzipped"))
+    shutil.rmtree(f"{unzipped}/binaries")
+    build_platform_binary(unzipped)
+    rebuilt = tmp_path / "Rebuilt.fmu"
+    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzipped)
+    rebuilt.with_suffix(".zip").rename(rebuilt)
+    inputs = {"joint[2].qRef": np.linspace(0, 0.5, 100), "payload.attached": np.arange(100) > 40}
+    a = run_fmu(rebuilt, inputs, ["joint[2].q", "joint[2].tau"])
+    b = run_fmu(robot_fmu_path, inputs, ["joint[2].q", "joint[2].tau"])
+    np.testing.assert_allclose(a["joint[2].tau"], b["joint[2].tau"], rtol=1e-12, atol=1e-12)
