@@ -1,5 +1,6 @@
-/* dynamics.c: see dynamics.h. Featherstone's RNEA and ABA on 6x6 spatial quantities, written for
- * clarity first; every routine works in link-local frames. */
+/* dynamics.c: see dynamics.h. Featherstone's RNEA and ABA on 6x6 spatial quantities, in the base
+ * frame about its origin: each link's rigid-body inertia is moved there once per call, after which
+ * going up or down the chain is a plain sum. */
 #include "robot/dynamics.h"
 
 #include <math.h>
@@ -71,31 +72,7 @@ static inline void axis_angle(const double k[3], double angle, double R[9])
  * A link transform (R, p): child frame in parent frame. Motion vectors m = (w; v) and force
  * vectors f = (n; f) map child <- parent and parent <- child as below. */
 
-static inline void motion_to_child(const double R[9], const double p[3], const double m[6], double out[6])
-{
-    double t[3], r[6];
-    /* at the child origin the linear part is v + w x p; then both parts are rotated into the child */
-    t[0] = m[3] + (m[1] * p[2] - m[2] * p[1]);
-    t[1] = m[4] + (m[2] * p[0] - m[0] * p[2]);
-    t[2] = m[5] + (m[0] * p[1] - m[1] * p[0]);
-    mat_t_vec(R, m, r);
-    mat_t_vec(R, t, r + 3);
-    memcpy(out, r, sizeof r);
-}
 
-static inline void force_to_parent(const double R[9], const double p[3], const double f[6], double out[6])
-{
-    double n[3], lin[3], pxf[3];
-    mat_vec(R, f + 3, lin);
-    mat_vec(R, f, n);
-    cross3(p, lin, pxf);
-    out[0] = n[0] + pxf[0];
-    out[1] = n[1] + pxf[1];
-    out[2] = n[2] + pxf[2];
-    out[3] = lin[0];
-    out[4] = lin[1];
-    out[5] = lin[2];
-}
 
 static inline void motion_cross_motion(const double v[6], const double m[6], double out[6])  /* v x m */
 {
@@ -133,21 +110,18 @@ static inline void mat6_vec(const double M[36], const double x[6], double out[6]
 /* Spatial inertia at the frame origin of a body (mass m, com c, inertia Ic about c). */
 static void spatial_inertia(double m, const double c[3], const double Ic[6], double I[36])
 {
-    double cx[9] = {0, -c[2], c[1], c[2], 0, -c[0], -c[1], c[0], 0};
+    /* [Io  m[c]x; -m[c]x  m 1] with Io = Ic + m (|c|^2 1 - c c^T): H = Io w + m c x v, L = m v - m c x w */
     double cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-    double Io[9] = {Ic[0], Ic[1], Ic[2], Ic[1], Ic[3], Ic[4], Ic[2], Ic[4], Ic[5]};
-    int i, j;
-    for (i = 0; i < 3; i++)
-        for (j = 0; j < 3; j++)
-            Io[3 * i + j] += m * ((i == j ? cc : 0.0) - c[i] * c[j]);
-    memset(I, 0, 36 * sizeof(double));
-    for (i = 0; i < 3; i++)
-        for (j = 0; j < 3; j++) {
-            I[6 * i + j] = Io[3 * i + j];
-            I[6 * i + j + 3] = m * cx[3 * i + j];          /* H = Io w + m c x v */
-            I[6 * (i + 3) + j] = -m * cx[3 * i + j];       /* L = m v - m c x w */
-        }
-    I[21] = I[28] = I[35] = m;
+    double mx = m * c[0], my = m * c[1], mz = m * c[2];
+    I[0] = Ic[0] + m * (cc - c[0] * c[0]); I[1] = Ic[1] - m * c[0] * c[1]; I[2] = Ic[2] - m * c[0] * c[2];
+    I[6] = I[1]; I[7] = Ic[3] + m * (cc - c[1] * c[1]); I[8] = Ic[4] - m * c[1] * c[2];
+    I[12] = I[2]; I[13] = I[8]; I[14] = Ic[5] + m * (cc - c[2] * c[2]);
+    I[3] = 0.0; I[4] = -mz; I[5] = my;
+    I[9] = mz; I[10] = 0.0; I[11] = -mx;
+    I[15] = -my; I[16] = mx; I[17] = 0.0;
+    I[18] = 0.0; I[19] = mz; I[20] = -my; I[21] = m; I[22] = 0.0; I[23] = 0.0;
+    I[24] = -mz; I[25] = 0.0; I[26] = mx; I[27] = 0.0; I[28] = m; I[29] = 0.0;
+    I[30] = my; I[31] = -mx; I[32] = 0.0; I[33] = 0.0; I[34] = 0.0; I[35] = m;
 }
 
 /* ---------------------------------------------------------------- algorithms */
@@ -160,20 +134,41 @@ void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9])
     R[6] = -sp;     R[7] = cp * sr;                R[8] = cp * cr;
 }
 
+/* Ic of a body about its centre, as a full 3x3, from xx, xy, xz, yy, yz, zz. */
+static void symmetric3(const double v[6], double M[9])
+{
+    M[0] = v[0]; M[1] = v[1]; M[2] = v[2];
+    M[3] = v[1]; M[4] = v[3]; M[5] = v[4];
+    M[6] = v[2]; M[7] = v[4]; M[8] = v[5];
+}
+
+/* M += m (|d|^2 1 - d d^T): the parallel-axis shift of an inertia by d. */
+static void parallel_axis(double m, const double d[3], double M[9])
+{
+    double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++)
+            M[3 * i + j] += m * ((i == j ? dd : 0.0) - d[i] * d[j]);
+}
+
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body)
 {
-    int k;
-    for (k = 0; k < model->n; k++)
+    int k, i, j;
+    for (k = 0; k < model->n; k++) {
         spatial_inertia(model->mass[k], model->com[k], model->inertia[k], data->I[k]);
+        data->mass[k] = model->mass[k];
+        memcpy(data->com[k], model->com[k], sizeof data->com[k]);
+        symmetric3(model->inertia[k], data->Ic[k]);
+    }
     if (body != NULL && body->mass > 0.0 && model->n > 0) {
         /* The body's centre and inertia axes in the last link's frame: c = p_tool + R_tool c_b,
          * I = R_tool Ib R_tool^T; spatial inertias at one origin add. */
         const double *Rt = model->tool_R;
-        double c[3], Ib[9] = {body->inertia[0], body->inertia[1], body->inertia[2], body->inertia[1],
-                              body->inertia[3], body->inertia[4], body->inertia[2], body->inertia[4],
-                              body->inertia[5]};
-        double tmp[9], RtT[9], Il[9], Ic[6], Ibody[36];
-        int i, j;
+        int last = model->n - 1;
+        double c[3], Ib[9], tmp[9], RtT[9], Il[9], Ic[6], Ibody[36], m1 = data->mass[last], m = m1 + body->mass;
+        double merged[3], d1[3], d2[3];
+        symmetric3(body->inertia, Ib);
         mat_vec(Rt, body->com, c);
         for (i = 0; i < 3; i++)
             c[i] += model->tool_p[i];
@@ -185,7 +180,19 @@ void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBod
         Ic[0] = Il[0]; Ic[1] = Il[1]; Ic[2] = Il[2]; Ic[3] = Il[4]; Ic[4] = Il[5]; Ic[5] = Il[8];
         spatial_inertia(body->mass, c, Ic, Ibody);
         for (i = 0; i < 36; i++)
-            data->I[model->n - 1][i] += Ibody[i];
+            data->I[last][i] += Ibody[i];
+        /* the link and the body as one rigid body: mass, centre, inertia about that centre */
+        for (i = 0; i < 3; i++) {
+            merged[i] = (m1 * data->com[last][i] + body->mass * c[i]) / m;
+            d1[i] = data->com[last][i] - merged[i];
+            d2[i] = c[i] - merged[i];
+        }
+        parallel_axis(m1, d1, data->Ic[last]);
+        for (i = 0; i < 9; i++)
+            data->Ic[last][i] += Il[i];
+        parallel_axis(body->mass, d2, data->Ic[last]);
+        data->mass[last] = m;
+        memcpy(data->com[last], merged, sizeof merged);
     }
 }
 
@@ -210,6 +217,7 @@ void robot_kinematics(const RobotModel *model, RobotData *data, const double *q)
         for (i = 0; i < 3; i++)
             data->S[k][(model->type[k] == ROBOT_REVOLUTE ? 0 : 3) + i] = ax[i];
     }
+    robot_world_poses(model, data);
 }
 
 void robot_world_poses(const RobotModel *model, RobotData *data)
@@ -261,47 +269,6 @@ static inline void base_motion(const RobotModel *model, double v0[6], double a0[
     a0[5] = -model->gravity[2];
 }
 
-void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
-                const double *qdd, const double (*fext)[6], double *tau)
-{
-    double v0[6], a0[6], tmp[6], h[6];
-    int k, i;
-    robot_kinematics(model, data, q);
-    base_motion(model, v0, a0);
-    for (k = 0; k < model->n; k++) {
-        const double *vp = k ? data->v[k - 1] : v0, *ap = k ? data->a[k - 1] : a0;
-        motion_to_child(data->R[k], data->p[k], vp, data->v[k]);
-        motion_to_child(data->R[k], data->p[k], ap, data->a[k]);
-        for (i = 0; i < 6; i++) {
-            data->v[k][i] += data->S[k][i] * qd[k];
-            data->a[k][i] += data->S[k][i] * qdd[k];
-        }
-        motion_cross_motion(data->v[k], data->S[k], tmp);
-        for (i = 0; i < 6; i++)
-            data->a[k][i] += tmp[i] * qd[k];
-        mat6_vec(data->I[k], data->a[k], data->f[k]);
-        mat6_vec(data->I[k], data->v[k], h);
-        motion_cross_force(data->v[k], h, tmp);
-        for (i = 0; i < 6; i++)
-            data->f[k][i] += tmp[i] - (fext ? fext[k][i] : 0.0);
-    }
-    for (k = model->n - 1; k >= 0; k--) {
-        tau[k] = dot6(data->S[k], data->f[k]) + model->armature[k] * qdd[k];
-        if (k > 0) {
-            force_to_parent(data->R[k], data->p[k], data->f[k], tmp);
-            for (i = 0; i < 6; i++)
-                data->f[k - 1][i] += tmp[i];
-        }
-    }
-}
-
-void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
-               const double *tau, const double (*fext)[6], double *qdd)
-{
-    robot_kinematics(model, data, q);
-    robot_aba_at_kinematics(model, data, qd, tau, fext, qdd);
-}
-
 /* out = R S R^T for a symmetric S: only the upper triangle is computed. */
 static inline void rotate_symmetric(const double *R, const double *S, double *out)
 {
@@ -313,106 +280,143 @@ static inline void rotate_symmetric(const double *R, const double *S, double *ou
             out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
 }
 
-/* parent += X^T Ia X for the link transform (R, p), X the motion transform child <- parent, with
- * Ia = IA - U U^T / D (the articulated inertia less the joint's own direction), done blockwise:
- * for Ia = [A B; B^T C], rotate every block into the parent's axes (R . R^T), then shift the
- * origin by p: A += px B^T - B px - px C px, B += px C (px the cross-product matrix of p). */
-static inline void add_inertia_to_parent(const double R[9], const double p[3], const double IA[36], const double U[6],
-                                  double inv_d, double out[36])
+/* Base-frame quantities of the current kinematics, about the base origin: every link's spatial
+ * inertia (its rigid body rotated and moved: cheaper than moving 6x6 articulated inertias between
+ * link frames) and every joint's motion subspace. */
+static void base_frame_quantities(const RobotModel *model, RobotData *data)
 {
-    double A[9], B[9], C[9], t[9], px[9] = {0, -p[2], p[1], p[2], 0, -p[0], -p[1], p[0], 0};
-    double pxC[9], Bpx[9];
-    int i, j;
-    for (i = 0; i < 3; i++) {
-        double ui = U[i] * inv_d, wi = U[i + 3] * inv_d;
-        for (j = 0; j < 3; j++) {
-            A[3 * i + j] = IA[6 * i + j] - ui * U[j];
-            t[3 * i + j] = IA[6 * i + j + 3] - ui * U[j + 3];
-            C[3 * i + j] = IA[6 * (i + 3) + j + 3] - wi * U[j + 3];
+    int k;
+    for (k = 0; k < model->n; k++) {
+        const double *R = data->Rw[k], *p = data->pw[k];
+        double c[3], Icw[9], Ic6[6], z[3];
+        mat_vec(R, data->com[k], c);
+        c[0] += p[0];
+        c[1] += p[1];
+        c[2] += p[2];
+        rotate_symmetric(R, data->Ic[k], Icw);
+        Ic6[0] = Icw[0]; Ic6[1] = Icw[1]; Ic6[2] = Icw[2]; Ic6[3] = Icw[4]; Ic6[4] = Icw[5]; Ic6[5] = Icw[8];
+        spatial_inertia(data->mass[k], c, Ic6, data->Iw[k]);
+        mat_vec(R, model->axis[k], z);
+        if (model->type[k] == ROBOT_REVOLUTE) {   /* about an axis through p: (z; p x z) at the origin */
+            double pz[3];
+            cross3(p, z, pz);
+            data->Sw[k][0] = z[0]; data->Sw[k][1] = z[1]; data->Sw[k][2] = z[2];
+            data->Sw[k][3] = pz[0]; data->Sw[k][4] = pz[1]; data->Sw[k][5] = pz[2];
+        } else {
+            data->Sw[k][0] = data->Sw[k][1] = data->Sw[k][2] = 0.0;
+            data->Sw[k][3] = z[0]; data->Sw[k][4] = z[1]; data->Sw[k][5] = z[2];
         }
     }
-    mat_mul_to(R, t, pxC);
-    mat_mul_t_to(pxC, R, B);               /* B = R B R^T */
-    memcpy(t, A, sizeof t);
-    rotate_symmetric(R, t, A);
-    memcpy(t, C, sizeof t);
-    rotate_symmetric(R, t, C);
-    mat_mul_to(px, C, pxC);
-    mat_mul_to(B, px, Bpx);
-    for (i = 0; i < 3; i++)
-        for (j = i; j < 3; j++) {
-            /* px B^T = -(B px)^T since px^T = -px; (px C px) is symmetric: its (i, j) entry is
-             * pxC row i times px column j */
-            double pcp = pxC[3 * i] * px[j] + pxC[3 * i + 1] * px[3 + j] + pxC[3 * i + 2] * px[6 + j];
-            double a = A[3 * i + j] - Bpx[3 * j + i] - Bpx[3 * i + j] - pcp;
-            out[6 * i + j] += a;
-            if (j != i)
-                out[6 * j + i] += a;
-            out[6 * (i + 3) + j + 3] += C[3 * i + j];
-            if (j != i)
-                out[6 * (j + 3) + i + 3] += C[3 * i + j];
-        }
-    for (i = 0; i < 3; i++)
-        for (j = 0; j < 3; j++) {
-            double b = B[3 * i + j] + pxC[3 * i + j];
-            out[6 * i + j + 3] += b;
-            out[6 * (j + 3) + i] += b;
-        }
 }
+
+/* A link-frame wrench (about the link origin) in the base frame about the base origin. */
+static void wrench_to_base(const RobotData *data, int k, const double w[6], double out[6])
+{
+    double f[3], n[3], pf[3];
+    mat_vec(data->Rw[k], w + 3, f);
+    mat_vec(data->Rw[k], w, n);
+    cross3(data->pw[k], f, pf);
+    out[0] = n[0] + pf[0]; out[1] = n[1] + pf[1]; out[2] = n[2] + pf[2];
+    out[3] = f[0]; out[4] = f[1]; out[5] = f[2];
+}
+
+void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+                const double *qdd, const double (*fext)[6], double *tau)
+{
+    double v[6], a[6], tmp[6], h[6], fw[6];
+    int k, i;
+    robot_kinematics(model, data, q);
+    base_frame_quantities(model, data);
+    base_motion(model, v, a);
+    for (k = 0; k < model->n; k++) {
+        const double *S = data->Sw[k];
+        for (i = 0; i < 6; i++) {
+            v[i] += S[i] * qd[k];
+            a[i] += S[i] * qdd[k];
+        }
+        motion_cross_motion(v, S, tmp);
+        for (i = 0; i < 6; i++)
+            a[i] += tmp[i] * qd[k];
+        memcpy(data->v[k], v, sizeof v);
+        memcpy(data->a[k], a, sizeof a);
+        mat6_vec(data->Iw[k], a, data->f[k]);
+        mat6_vec(data->Iw[k], v, h);
+        motion_cross_force(v, h, tmp);
+        if (fext)
+            wrench_to_base(data, k, fext[k], fw);
+        for (i = 0; i < 6; i++)
+            data->f[k][i] += tmp[i] - (fext ? fw[i] : 0.0);
+    }
+    for (k = model->n - 1; k >= 0; k--) {
+        tau[k] = dot6(data->Sw[k], data->f[k]) + model->armature[k] * qdd[k];
+        if (k > 0)
+            for (i = 0; i < 6; i++)                 /* one frame for all links: forces just add */
+                data->f[k - 1][i] += data->f[k][i];
+    }
+}
+
+void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+               const double *tau, const double (*fext)[6], double *qdd)
+{
+    robot_kinematics(model, data, q);
+    robot_aba_at_kinematics(model, data, qd, tau, fext, qdd);
+}
+
 
 void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const double *qd, const double *tau,
                              const double (*fext)[6], double *qdd)
 {
-    double v0[6], a0[6], tmp[6], h[6], pa[6];
-    int k, i;
-    base_motion(model, v0, a0);
+    double v[6], a[6], h[6], fw[6], tmp[6];
+    int k, i, j;
+    base_frame_quantities(model, data);
+    base_motion(model, v, a);
     for (k = 0; k < model->n; k++) {
-        const double *vp = k ? data->v[k - 1] : v0;
-        motion_to_child(data->R[k], data->p[k], vp, data->v[k]);
+        const double *S = data->Sw[k];
         for (i = 0; i < 6; i++)
-            data->v[k][i] += data->S[k][i] * qd[k];
-        motion_cross_motion(data->v[k], data->S[k], data->c[k]);
+            v[i] += S[i] * qd[k];
+        memcpy(data->v[k], v, sizeof v);
+        motion_cross_motion(v, S, data->c[k]);
         for (i = 0; i < 6; i++)
             data->c[k][i] *= qd[k];
-        memcpy(data->IA[k], data->I[k], sizeof data->IA[k]);
-        mat6_vec(data->I[k], data->v[k], h);
-        motion_cross_force(data->v[k], h, data->pA[k]);
-        for (i = 0; i < 6; i++)
-            data->pA[k][i] -= fext ? fext[k][i] : 0.0;
+        memcpy(data->IA[k], data->Iw[k], sizeof data->IA[k]);
+        mat6_vec(data->Iw[k], v, h);
+        motion_cross_force(v, h, data->pA[k]);
+        if (fext) {
+            wrench_to_base(data, k, fext[k], fw);
+            for (i = 0; i < 6; i++)
+                data->pA[k][i] -= fw[i];
+        }
     }
     for (k = model->n - 1; k >= 0; k--) {
-        {   /* U = IA S, S non-zero in three entries only (the axis, angular or linear part) */
-            int off = model->type[k] == ROBOT_REVOLUTE ? 0 : 3;
-            const double *ax = model->axis[k];
-            for (i = 0; i < 6; i++) {
-                const double *row = data->IA[k] + 6 * i + off;
-                data->U[k][i] = row[0] * ax[0] + row[1] * ax[1] + row[2] * ax[2];
-            }
-        }
-        data->D[k] = dot6(data->S[k], data->U[k]) + model->armature[k];
-        data->u[k] = tau[k] - dot6(data->S[k], data->pA[k]);
-        if (k == 0)
-            continue;
-        {
-            /* pa = pA + Ia c + U u / D with Ia = IA - U U^T / D, without forming Ia */
+        const double *S = data->Sw[k];
+        mat6_vec(data->IA[k], S, data->U[k]);
+        data->D[k] = dot6(S, data->U[k]) + model->armature[k];
+        data->u[k] = tau[k] - dot6(S, data->pA[k]);
+        if (k > 0) {
+            /* one frame for all links: the parent gets Ia = IA - U U^T / D and pa as they are */
             double inv_d = 1.0 / data->D[k], uc;
+            double *IAp = data->IA[k - 1];
             mat6_vec(data->IA[k], data->c[k], tmp);
             uc = (data->u[k] - dot6(data->U[k], data->c[k])) * inv_d;
-            for (i = 0; i < 6; i++)
-                pa[i] = data->pA[k][i] + tmp[i] + data->U[k][i] * uc;
-            add_inertia_to_parent(data->R[k], data->p[k], data->IA[k], data->U[k], inv_d, data->IA[k - 1]);
+            for (i = 0; i < 6; i++) {
+                double ui = data->U[k][i] * inv_d;
+                data->pA[k - 1][i] += data->pA[k][i] + tmp[i] + data->U[k][i] * uc;
+                for (j = i; j < 6; j++) {           /* symmetric: the upper triangle, mirrored */
+                    double x = data->IA[k][6 * i + j] - ui * data->U[k][j];
+                    IAp[6 * i + j] += x;
+                    if (j != i)
+                        IAp[6 * j + i] += x;
+                }
+            }
         }
-        force_to_parent(data->R[k], data->p[k], pa, tmp);
-        for (i = 0; i < 6; i++)
-            data->pA[k - 1][i] += tmp[i];
     }
     for (k = 0; k < model->n; k++) {
-        const double *ap = k ? data->a[k - 1] : a0;
-        motion_to_child(data->R[k], data->p[k], ap, data->a[k]);
+        const double *S = data->Sw[k];
         for (i = 0; i < 6; i++)
-            data->a[k][i] += data->c[k][i];
-        qdd[k] = (data->u[k] - dot6(data->U[k], data->a[k])) / data->D[k];
+            a[i] += data->c[k][i];
+        qdd[k] = (data->u[k] - dot6(data->U[k], a)) / data->D[k];
         for (i = 0; i < 6; i++)
-            data->a[k][i] += data->S[k][i] * qdd[k];
+            a[i] += S[i] * qdd[k];
+        memcpy(data->a[k], a, sizeof a);
     }
 }

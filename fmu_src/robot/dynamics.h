@@ -4,7 +4,8 @@
  * joint frame in link k-1's frame; link k's frame is the joint frame moved by q_k about (revolute)
  * or along (prismatic) the unit axis. Link k's mass, centre of mass and inertia about the centre
  * of mass are given in link k's frame. Spatial vectors are (angular; linear), in link frames, as in
- * Featherstone's algorithms and pinocchio's LOCAL convention.
+ * Featherstone's algorithms. RNEA and ABA work in the base frame about its origin (as pinocchio
+ * does), where moving up the chain needs no transform; link-frame wrenches are converted on entry.
  *
  * The constant model (RobotModel) and the mutable workspace (RobotData) are kept apart.
  */
@@ -41,6 +42,9 @@ typedef struct {
     double R[ROBOT_MAX_JOINTS][9], p[ROBOT_MAX_JOINTS][3];   /* link k in link k-1 for the current q */
     double Rw[ROBOT_MAX_JOINTS][9], pw[ROBOT_MAX_JOINTS][3]; /* link k in the base frame */
     double I[ROBOT_MAX_JOINTS][36];                           /* spatial inertia of each link (local) */
+    double mass[ROBOT_MAX_JOINTS], com[ROBOT_MAX_JOINTS][3], Ic[ROBOT_MAX_JOINTS][9];   /* the same, as a rigid body */
+    double Iw[ROBOT_MAX_JOINTS][36];                          /* spatial inertia, base frame, about its origin */
+    double Sw[ROBOT_MAX_JOINTS][6];                           /* motion subspace, base frame, about its origin */
     double S[ROBOT_MAX_JOINTS][6];                            /* joint motion subspace (local) */
     double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6], c[ROBOT_MAX_JOINTS][6];
     double IA[ROBOT_MAX_JOINTS][36], pA[ROBOT_MAX_JOINTS][6], U[ROBOT_MAX_JOINTS][6];
