@@ -202,9 +202,25 @@ void robot_kinematics(const RobotModel *model, RobotData *data, const double *q)
     for (k = 0; k < model->n; k++) {
         const double *ax = model->axis[k];
         if (model->type[k] == ROBOT_REVOLUTE) {
-            double Rj[9];
-            axis_angle(ax, q[k], Rj);
-            mat_mul_to(model->origin_R[k], Rj, data->R[k]);
+            const double *O = model->origin_R[k];
+            double *R = data->R[k];
+            int axis = ax[0] == 1.0 && ax[1] == 0.0 && ax[2] == 0.0 ? 0 :
+                       ax[0] == 0.0 && ax[1] == 1.0 && ax[2] == 0.0 ? 1 :
+                       ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 1.0 ? 2 : -1;
+            if (axis >= 0) {
+                /* about a coordinate axis: O R_axis(q) only mixes the two other columns of O */
+                int u = (axis + 1) % 3, w = (axis + 2) % 3;
+                double c = cos(q[k]), sn = sin(q[k]);
+                for (i = 0; i < 3; i++) {
+                    R[3 * i + axis] = O[3 * i + axis];
+                    R[3 * i + u] = O[3 * i + u] * c + O[3 * i + w] * sn;
+                    R[3 * i + w] = O[3 * i + w] * c - O[3 * i + u] * sn;
+                }
+            } else {
+                double Rj[9];
+                axis_angle(ax, q[k], Rj);
+                mat_mul_to(O, Rj, R);
+            }
             memcpy(data->p[k], model->origin_p[k], sizeof data->p[k]);
         } else {
             double pj[3] = {ax[0] * q[k], ax[1] * q[k], ax[2] * q[k]}, t[3];
