@@ -102,3 +102,33 @@ def detector_fmu(fmu_dir):
 @pytest.fixture(scope="session")
 def robot_fmu_path(fmu_dir):
     return fmu_dir / "RobotDynamics.fmu"
+
+
+def raw_slave(fmu_path, messages: list, name: str = "raw"):
+    """An instantiated fmpy FMU2Slave whose log messages are appended to messages (for tests that
+    call the FMI functions directly, outside harness.fmu.Fmu)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    unzipped = extract(str(fmu_path))
+    md = read_model_description(unzipped)
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: messages.append(msg.decode()))
+    slave._test_callbacks = callbacks        # keep the callback alive as long as the slave
+    slave.instantiate(callbacks=callbacks)
+    return slave
+
+
+def rebuild_with_fmpy(fmu_path, tmp_path):
+    """The FMU with its binary removed and rebuilt from sources/ by fmpy (what `fmpy compile` does)."""
+    import shutil
+    from fmpy import extract
+    from fmpy.build import build_platform_binary
+    unzipped = extract(str(fmu_path), str(tmp_path / "unzipped"))
+    shutil.rmtree(f"{unzipped}/binaries")
+    build_platform_binary(unzipped)
+    rebuilt = tmp_path / "Rebuilt.fmu"
+    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzipped)
+    rebuilt.with_suffix(".zip").rename(rebuilt)
+    return rebuilt

@@ -1,7 +1,6 @@
 """The KaMdtwDetector FMU through fmpy: compliance, teach/monitor, reference files, the numpy twin
 as a second implementation, the paper's qualitative result, and clear errors on bad input."""
 import math
-import shutil
 import zipfile
 
 import numpy as np
@@ -15,7 +14,7 @@ from harness.detector import Detector, run_detector
 from harness.fmu import Fmu, FmuError
 from harness.matching import mdtw_matrix
 from harness.reference import read_reference, write_reference
-from conftest import VP6242
+from conftest import VP6242, rebuild_with_fmpy
 
 # A planar two-link arm (1 m links) in a vertical plane, gravity along -y: joint 1's lever is the
 # horizontal reach, 1 + cos(q2) with q1 = 0, so a wanted lever L is q2 = acos(L - 1).
@@ -252,14 +251,7 @@ def test_wrong_state_and_unknown_references_are_errors(detector_fmu):
 
 
 def test_sources_rebuild_with_fmpy_compile(detector_fmu, tmp_path):
-    from fmpy import extract
-    from fmpy.build import build_platform_binary
-    unzipped = extract(str(detector_fmu), str(tmp_path / "unzipped"))
-    shutil.rmtree(f"{unzipped}/binaries")
-    build_platform_binary(unzipped)
-    rebuilt = tmp_path / "Rebuilt.fmu"
-    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzipped)
-    rebuilt.with_suffix(".zip").rename(rebuilt)
+    rebuilt = rebuild_with_fmpy(detector_fmu, tmp_path)
     q, dev = vp6242_cycle(n=70)
     teach = np.r_[np.ones(50, bool), np.zeros(20, bool)]
     a = run_detector(rebuilt, q, dev, teach=teach, parameters={"window": 10})

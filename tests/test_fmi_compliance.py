@@ -7,6 +7,7 @@ from harness.build import build_fmu
 from harness.detector import run_detector
 from harness.fmu import Fmu, FmuError
 from harness.reference import write_reference
+from conftest import raw_slave, rebuild_with_fmpy
 from test_detector_fmu import vp6242_cycle
 
 
@@ -82,16 +83,8 @@ def test_reset_returns_to_start_values(detector_fmu):
 
 
 def test_calls_in_the_wrong_state_are_errors(detector_fmu):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    unzipped = extract(str(detector_fmu))
-    md = read_model_description(unzipped)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="KaMdtwDetector", instanceName="state")
     messages = []
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(msg.decode()))
-    slave.instantiate(callbacks=callbacks)
+    slave = raw_slave(detector_fmu, messages, "state")
     with pytest.raises(Exception):
         slave.doStep(0.0, 0.008)                # before initialization
     with pytest.raises(Exception):
@@ -102,15 +95,8 @@ def test_calls_in_the_wrong_state_are_errors(detector_fmu):
 
 
 def test_null_arrays_are_errors_not_crashes(detector_fmu):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-    unzipped = extract(str(detector_fmu))
-    md = read_model_description(unzipped)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="KaMdtwDetector", instanceName="null")
     messages = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(msg.decode()))
-    slave.instantiate(callbacks=callbacks)
+    slave = raw_slave(detector_fmu, messages, "null")
     for function in ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetBoolean", "fmi2GetString"):
         raw = getattr(slave.dll, function)
         assert raw(slave.component, None, 2, None) == 3          # fmi2Error
@@ -120,16 +106,8 @@ def test_null_arrays_are_errors_not_crashes(detector_fmu):
 
 
 def test_robot_sources_rebuild_with_fmpy_compile(robot_fmu_path, tmp_path):
-    import shutil
-    from fmpy import extract
-    from fmpy.build import build_platform_binary
     from harness.fmu import run_fmu
-    unzipped = extract(str(robot_fmu_path), str(tmp_path / "unzipped"))
-    shutil.rmtree(f"{unzipped}/binaries")
-    build_platform_binary(unzipped)
-    rebuilt = tmp_path / "Rebuilt.fmu"
-    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzipped)
-    rebuilt.with_suffix(".zip").rename(rebuilt)
+    rebuilt = rebuild_with_fmpy(robot_fmu_path, tmp_path)
     inputs = {"joint[2].qRef": np.linspace(0, 0.5, 100), "payload.attached": np.arange(100) > 40}
     a = run_fmu(rebuilt, inputs, ["joint[2].q", "joint[2].tau"])
     b = run_fmu(robot_fmu_path, inputs, ["joint[2].q", "joint[2].tau"])
