@@ -162,7 +162,10 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
     """Per-step times (6 joints) of the fast C step (through the FMU's fmi2DoStep and the library
     directly) and of the baselines: the plain C O(m n) recomputation, the numpy implementation,
     and dtaidistance's subsequence alignment; plus the memory of one detector."""
-    from dtaidistance.subsequence.dtw import subsequence_alignment
+    try:
+        from dtaidistance.subsequence.dtw import subsequence_alignment
+    except ImportError:
+        raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
 
     from . import matching
     from ._core import CoreDetector
