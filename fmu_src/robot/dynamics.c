@@ -124,6 +124,22 @@ static void spatial_inertia(double m, const double c[3], const double Ic[6], dou
     I[30] = my; I[31] = -mx; I[32] = 0.0; I[33] = 0.0; I[34] = 0.0; I[35] = m;
 }
 
+/* I x for a rigid body's spatial inertia I = [Io  m[c]x; -m[c]x  m 1] as spatial_inertia builds it:
+ * (Io w + m c x v; m v - m c x w), using its structure (24 multiplications instead of 36). */
+static inline void body_times(const double I[36], const double x[6], double out[6])
+{
+    const double m = I[21], mc[3] = {I[16], I[5], I[9]};       /* m c from the [c]x entries */
+    const double *w = x, *v = x + 3;
+    double r[6];
+    r[0] = I[0] * w[0] + I[1] * w[1] + I[2] * w[2] + (mc[1] * v[2] - mc[2] * v[1]);
+    r[1] = I[6] * w[0] + I[7] * w[1] + I[8] * w[2] + (mc[2] * v[0] - mc[0] * v[2]);
+    r[2] = I[12] * w[0] + I[13] * w[1] + I[14] * w[2] + (mc[0] * v[1] - mc[1] * v[0]);
+    r[3] = m * v[0] - (mc[1] * w[2] - mc[2] * w[1]);
+    r[4] = m * v[1] - (mc[2] * w[0] - mc[0] * w[2]);
+    r[5] = m * v[2] - (mc[0] * w[1] - mc[1] * w[0]);
+    memcpy(out, r, sizeof r);
+}
+
 /* ---------------------------------------------------------------- algorithms */
 
 void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9])
@@ -355,8 +371,8 @@ void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const
             a[i] += tmp[i] * qd[k];
         memcpy(data->v[k], v, sizeof v);
         memcpy(data->a[k], a, sizeof a);
-        mat6_vec(data->Iw[k], a, data->f[k]);
-        mat6_vec(data->Iw[k], v, h);
+        body_times(data->Iw[k], a, data->f[k]);
+        body_times(data->Iw[k], v, h);
         motion_cross_force(v, h, tmp);
         if (fext)
             wrench_to_base(data, k, fext[k], fw);
@@ -395,7 +411,7 @@ void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const dou
         for (i = 0; i < 6; i++)
             data->c[k][i] *= qd[k];
         memcpy(data->IA[k], data->Iw[k], sizeof data->IA[k]);
-        mat6_vec(data->Iw[k], v, h);
+        body_times(data->Iw[k], v, h);
         motion_cross_force(v, h, data->pA[k]);
         if (fext) {
             wrench_to_base(data, k, fext[k], fw);
