@@ -172,9 +172,9 @@ def _threshold_params(thresholds) -> dict:
     return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
 
 
-def _reference_view(cell_or_chain, params: dict, reference):
+def _reference_view(chain, params: dict, reference):
+    """The reference's deviations unscaled and as the detector matches them, for the figures."""
     q, dev = read_reference(reference)
-    chain = cell_or_chain
     force = (params["force.x"], params["force.y"], params["force.z"])
     lever = lever_lengths(chain, q, force, params["force.frame"])
     return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
