@@ -203,3 +203,15 @@ class CoreDetector:
 
     def __del__(self):
         self.close()
+
+
+def reference_check(path, n_joints: int, max_rows: int) -> int:
+    """The C reference parser on a file with a row limit: the row count, or ValueError(message)."""
+    lib = library()
+    lib.kamdtw_api_reference_check.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, _I, ctypes.c_char_p,
+                                               ctypes.c_int]
+    lib.kamdtw_api_reference_check.restype = ctypes.c_int
+    rows, err = ctypes.c_int(), ctypes.create_string_buffer(1024)
+    if lib.kamdtw_api_reference_check(str(path).encode(), n_joints, max_rows, ctypes.byref(rows), err, 1024) != 0:
+        raise ValueError(err.value.decode())
+    return rows.value

@@ -257,3 +257,21 @@ def test_sources_rebuild_with_fmpy_compile(detector_fmu, tmp_path):
     a = run_detector(rebuilt, q, dev, teach=teach, parameters={"window": 10})
     b = run_detector(detector_fmu, q, dev, teach=teach, parameters={"window": 10})
     np.testing.assert_array_equal(a["cost"], b["cost"])
+
+
+def test_reference_longer_than_the_limit_is_an_error(tmp_path):
+    # the FMU reads with the documented limit of 1,000,000 samples; the same parser with a small one
+    from harness import _core
+    q, dev = vp6242_cycle(n=30)
+    path = write_reference(tmp_path / "long.csv", q, dev)
+    assert _core.reference_check(path, 6, 30) == 30
+    with pytest.raises(ValueError, match=r"line 32: more than 29 samples \(the limit\)"):
+        _core.reference_check(path, 6, 29)
+
+
+def test_teaching_beyond_the_capacity_warns_once_and_keeps_the_first_samples(detector_fmu):
+    q, dev = vp6242_cycle(n=40)
+    out = run_detector(detector_fmu, q, dev, teach=np.arange(40) < 25, parameters={"window": 5, "referenceCapacity": 10})
+    assert out["referenceLength"][-1] == 10
+    full = [m.message for m in out["messages"] if "the reference is full" in m.message]
+    assert len(full) == 1 and "referenceCapacity = 10" in full[0]

@@ -7,6 +7,7 @@
 #include "kamdtw/detector.h"
 #include "kamdtw/kinematics.h"
 #include "kamdtw/matching.h"
+#include "kamdtw/reference_csv.h"
 
 #if defined(_WIN32)
 #define KAMDTW_API __declspec(dllexport)
@@ -174,4 +175,15 @@ KAMDTW_API void kamdtw_api_detector_free(KamdtwDetector *det)
     if (det != NULL)
         kamdtw_detector_free(det);
     free(det);
+}
+
+/* Reads a reference file with a given row limit; 0, or -1 with the parser's message in err. */
+KAMDTW_API int kamdtw_api_reference_check(const char *path, int n_joints, int max_rows, int *rows, char *err,
+                                          int err_size)
+{
+    KamdtwReferenceTable table;
+    int rc = kamdtw_reference_read(path, n_joints, max_rows, &table, err, (size_t)err_size);
+    *rows = rc == 0 ? table.rows : 0;
+    kamdtw_reference_table_free(&table);
+    return rc;
 }
