@@ -32,7 +32,10 @@ def library() -> ctypes.CDLL:
     lib.kamdtw_api_tcp_pose.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D]
     lib.kamdtw_api_mdtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, _D, _I, _I]
     lib.kamdtw_api_dtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, _D]
-    for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_dtw):
+    lib.kamdtw_api_reference_check.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, _I, ctypes.c_char_p,
+                                               ctypes.c_int]
+    for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_dtw,
+               lib.kamdtw_api_reference_check):
         fn.restype = ctypes.c_int
     return lib
 
@@ -208,9 +211,6 @@ class CoreDetector:
 def reference_check(path, n_joints: int, max_rows: int) -> int:
     """The C reference parser on a file with a row limit: the row count, or ValueError(message)."""
     lib = library()
-    lib.kamdtw_api_reference_check.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, _I, ctypes.c_char_p,
-                                               ctypes.c_int]
-    lib.kamdtw_api_reference_check.restype = ctypes.c_int
     rows, err = ctypes.c_int(), ctypes.create_string_buffer(1024)
     if lib.kamdtw_api_reference_check(str(path).encode(), n_joints, max_rows, ctypes.byref(rows), err, 1024) != 0:
         raise ValueError(err.value.decode())

@@ -167,7 +167,6 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
     except ImportError:
         raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
 
-    from . import matching
     from ._core import CoreDetector
     from .build import build_fmu
     from .detector import Detector
@@ -215,11 +214,10 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                 twin = Detector(VP6242_DH, window=m, lever_min=0.02)
                 twin.set_reference(q_ref, dev_ref)
                 for a, b in warm[:-1]:
-                    twin._scaled.append(matching.scale(b, np.ones(6), 1.0))   # fill cheaply, then time full steps
+                    twin._scaled.append(b)          # any values: only the timing of full steps is measured
                     twin._raw.append(b)
                 row["numpy"] = _stat(_time_steps(twin.step, timed, slow_steps))
                 # dtaidistance: the same subsequence search on the same scaled signals, 6 joints
-                fast = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n)
                 ref_scaled = twin.reference_scaled
                 window_scaled = np.array(twin._scaled)
 
@@ -227,7 +225,6 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                     for k in range(6):
                         subsequence_alignment(window_scaled[:, k], ref_scaled[:, k], use_c=True).best_match()
                 row["dtaidistance"] = _stat(_time_steps(dtai_step, timed, slow_steps))
-                fast.close()
                 rows.append(row)
     return rows
 

@@ -191,36 +191,44 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
  * Layout: the detector struct itself (its pointers are meaningless in a snapshot and are replaced on
  * restore), then the reference arrays (reference_length samples per joint) and the window arrays. */
 
-static size_t put(unsigned char *out, size_t at, const void *src, size_t n)
+/* Copies n bytes between a detector's buffer and a snapshot at offset at: to out when saving,
+ * from in when restoring, neither when only measuring. */
+static size_t move(void *buffer, unsigned char *out, const unsigned char *in, size_t at, size_t n)
 {
     if (out != NULL)
-        memcpy(out + at, src, n);
+        memcpy(out + at, buffer, n);
+    if (in != NULL)
+        memcpy(buffer, in + at, n);
     return at + n;
 }
 
-static size_t walk(const KamdtwDetector *det, unsigned char *out)
+/* The snapshot's arrays after the struct, in one order for measuring, saving and restoring. */
+static size_t walk(const KamdtwDetector *det, unsigned char *out, const unsigned char *in)
 {
     int nj = det->config.chain.n_joints, cap = det->config.capacity, m = det->config.window, k;
-    size_t at = put(out, 0, det, sizeof *det), len = sizeof(double) * (size_t)det->reference_length;
+    size_t at = sizeof *det, len = sizeof(double) * (size_t)det->reference_length;
     for (k = 0; k < nj; k++) {
-        at = put(out, at, det->ref_q + (size_t)k * cap, len);
-        at = put(out, at, det->ref_deviation + (size_t)k * cap, len);
-        at = put(out, at, det->ref_lever + (size_t)k * cap, len);
-        at = put(out, at, det->ref_scaled + (size_t)k * cap, len);
+        at = move(det->ref_q + (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_deviation + (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_lever + (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_scaled + (size_t)k * cap, out, in, at, len);
     }
-    at = put(out, at, det->win_scaled, sizeof(double) * (size_t)nj * (size_t)m);
-    at = put(out, at, det->win_deviation, sizeof(double) * (size_t)nj * (size_t)m);
-    return at;
+    at = move(det->win_scaled, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
+    return move(det->win_deviation, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
 }
 
-size_t kamdtw_detector_state_size(const KamdtwDetector *det) { return walk(det, NULL); }
+size_t kamdtw_detector_state_size(const KamdtwDetector *det) { return walk(det, NULL, NULL); }
 
-void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out) { walk(det, out); }
+void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out)
+{
+    memcpy(out, det, sizeof *det);
+    walk(det, out, NULL);
+}
 
 int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size)
 {
     KamdtwDetector saved;
-    size_t at, len, need;
+    size_t need;
     int nj, cap, m, k;
     if (size < sizeof saved) {
         snprintf(err, err_size, "detector state of %u bytes is truncated", (unsigned)size);
@@ -235,8 +243,7 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         snprintf(err, err_size, "detector state is corrupt");
         return -1;
     }
-    need = sizeof saved + 4 * (size_t)nj * sizeof(double) * (size_t)saved.reference_length +
-           2 * sizeof(double) * (size_t)nj * (size_t)m;
+    need = walk(&saved, NULL, NULL);            /* sizes only: the pointers are not touched */
     if (size != need) {
         snprintf(err, err_size, "detector state has %u bytes, expected %u", (unsigned)size, (unsigned)need);
         return -1;
@@ -260,17 +267,7 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->ref_lanes = fresh.ref_lanes;
         det->ordered_lanes = fresh.ordered_lanes;
     }
-    at = sizeof saved;
-    len = sizeof(double) * (size_t)det->reference_length;
-    for (k = 0; k < nj; k++) {
-        memcpy(det->ref_q + (size_t)k * cap, in + at, len); at += len;
-        memcpy(det->ref_deviation + (size_t)k * cap, in + at, len); at += len;
-        memcpy(det->ref_lever + (size_t)k * cap, in + at, len); at += len;
-        memcpy(det->ref_scaled + (size_t)k * cap, in + at, len); at += len;
-    }
-    memcpy(det->win_scaled, in + at, sizeof(double) * (size_t)nj * (size_t)m);
-    at += sizeof(double) * (size_t)nj * (size_t)m;
-    memcpy(det->win_deviation, in + at, sizeof(double) * (size_t)nj * (size_t)m);
+    walk(det, NULL, in);
     {   /* the interleaved reference is derived, not stored */
         int j;
         for (k = 0; k < nj; k++)

@@ -43,15 +43,6 @@ static inline void mat_mul_to(const double *A, const double *B, double *out)
     out[8] = A[6] * B[2] + A[7] * B[5] + A[8] * B[8];
 }
 
-/* out = A B^T, out not aliasing A or B. */
-static inline void mat_mul_t_to(const double *A, const double *B, double *out)
-{
-    int i, j;
-    for (i = 0; i < 3; i++)
-        for (j = 0; j < 3; j++)
-            out[3 * i + j] = A[3 * i] * B[3 * j] + A[3 * i + 1] * B[3 * j + 1] + A[3 * i + 2] * B[3 * j + 2];
-}
-
 static inline void mat_mul(const double A[9], const double B[9], double out[9])
 {
     double r[9];
@@ -168,35 +159,37 @@ static void parallel_axis(double m, const double d[3], double M[9])
             M[3 * i + j] += m * ((i == j ? dd : 0.0) - d[i] * d[j]);
 }
 
+/* out = R S R^T for a symmetric S: only the upper triangle is computed. */
+static inline void rotate_symmetric(const double *R, const double *S, double *out)
+{
+    double t[9];
+    int i, j;
+    mat_mul_to(R, S, t);
+    for (i = 0; i < 3; i++)
+        for (j = i; j < 3; j++)
+            out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
+}
+
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body)
 {
-    int k, i, j;
+    int k, i;
     for (k = 0; k < model->n; k++) {
-        spatial_inertia(model->mass[k], model->com[k], model->inertia[k], data->I[k]);
         data->mass[k] = model->mass[k];
         memcpy(data->com[k], model->com[k], sizeof data->com[k]);
         symmetric3(model->inertia[k], data->Ic[k]);
     }
     if (body != NULL && body->mass > 0.0 && model->n > 0) {
         /* The body's centre and inertia axes in the last link's frame: c = p_tool + R_tool c_b,
-         * I = R_tool Ib R_tool^T; spatial inertias at one origin add. */
+         * I = R_tool Ib R_tool^T. */
         const double *Rt = model->tool_R;
         int last = model->n - 1;
-        double c[3], Ib[9], tmp[9], RtT[9], Il[9], Ic[6], Ibody[36], m1 = data->mass[last], m = m1 + body->mass;
+        double c[3], Ib[9], Il[9], m1 = data->mass[last], m = m1 + body->mass;
         double merged[3], d1[3], d2[3];
         symmetric3(body->inertia, Ib);
         mat_vec(Rt, body->com, c);
         for (i = 0; i < 3; i++)
             c[i] += model->tool_p[i];
-        for (i = 0; i < 3; i++)
-            for (j = 0; j < 3; j++)
-                RtT[3 * i + j] = Rt[3 * j + i];
-        mat_mul(Rt, Ib, tmp);
-        mat_mul(tmp, RtT, Il);
-        Ic[0] = Il[0]; Ic[1] = Il[1]; Ic[2] = Il[2]; Ic[3] = Il[4]; Ic[4] = Il[5]; Ic[5] = Il[8];
-        spatial_inertia(body->mass, c, Ic, Ibody);
-        for (i = 0; i < 36; i++)
-            data->I[last][i] += Ibody[i];
+        rotate_symmetric(Rt, Ib, Il);
         /* the link and the body as one rigid body: mass, centre, inertia about that centre */
         for (i = 0; i < 3; i++) {
             merged[i] = (m1 * data->com[last][i] + body->mass * c[i]) / m;
@@ -209,6 +202,21 @@ void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBod
         parallel_axis(body->mass, d2, data->Ic[last]);
         data->mass[last] = m;
         memcpy(data->com[last], merged, sizeof merged);
+    }
+}
+
+/* Link poses in the base frame, from the ones relative to the parents. */
+static void world_poses(const RobotModel *model, RobotData *data)
+{
+    int k, i;
+    double t[3];
+    memcpy(data->Rw[0], data->R[0], sizeof data->R[0]);
+    memcpy(data->pw[0], data->p[0], sizeof data->p[0]);
+    for (k = 1; k < model->n; k++) {
+        mat_mul_to(data->Rw[k - 1], data->R[k], data->Rw[k]);
+        mat_vec(data->Rw[k - 1], data->p[k], t);
+        for (i = 0; i < 3; i++)
+            data->pw[k][i] = data->pw[k - 1][i] + t[i];
     }
 }
 
@@ -245,26 +253,10 @@ void robot_kinematics(const RobotModel *model, RobotData *data, const double *q)
             for (i = 0; i < 3; i++)
                 data->p[k][i] = model->origin_p[k][i] + t[i];
         }
-        memset(data->S[k], 0, sizeof data->S[k]);
-        for (i = 0; i < 3; i++)
-            data->S[k][(model->type[k] == ROBOT_REVOLUTE ? 0 : 3) + i] = ax[i];
     }
-    robot_world_poses(model, data);
+    world_poses(model, data);
 }
 
-void robot_world_poses(const RobotModel *model, RobotData *data)
-{
-    int k, i;
-    double t[3];
-    memcpy(data->Rw[0], data->R[0], sizeof data->R[0]);
-    memcpy(data->pw[0], data->p[0], sizeof data->p[0]);
-    for (k = 1; k < model->n; k++) {
-        mat_mul_to(data->Rw[k - 1], data->R[k], data->Rw[k]);
-        mat_vec(data->Rw[k - 1], data->p[k], t);
-        for (i = 0; i < 3; i++)
-            data->pw[k][i] = data->pw[k - 1][i] + t[i];
-    }
-}
 
 void robot_tcp_pose(const RobotModel *model, const RobotData *data, double R[9], double p[3])
 {
@@ -301,16 +293,6 @@ static inline void base_motion(const RobotModel *model, double v0[6], double a0[
     a0[5] = -model->gravity[2];
 }
 
-/* out = R S R^T for a symmetric S: only the upper triangle is computed. */
-static inline void rotate_symmetric(const double *R, const double *S, double *out)
-{
-    double t[9];
-    int i, j;
-    mat_mul_to(R, S, t);
-    for (i = 0; i < 3; i++)
-        for (j = i; j < 3; j++)
-            out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
-}
 
 /* Base-frame quantities of the current kinematics, about the base origin: every link's spatial
  * inertia (its rigid body rotated and moved: cheaper than moving 6x6 articulated inertias between

@@ -41,11 +41,9 @@ typedef struct {
 typedef struct {
     double R[ROBOT_MAX_JOINTS][9], p[ROBOT_MAX_JOINTS][3];   /* link k in link k-1 for the current q */
     double Rw[ROBOT_MAX_JOINTS][9], pw[ROBOT_MAX_JOINTS][3]; /* link k in the base frame */
-    double I[ROBOT_MAX_JOINTS][36];                           /* spatial inertia of each link (local) */
-    double mass[ROBOT_MAX_JOINTS], com[ROBOT_MAX_JOINTS][3], Ic[ROBOT_MAX_JOINTS][9];   /* the same, as a rigid body */
+    double mass[ROBOT_MAX_JOINTS], com[ROBOT_MAX_JOINTS][3], Ic[ROBOT_MAX_JOINTS][9];   /* each link as a rigid body (local) */
     double Iw[ROBOT_MAX_JOINTS][36];                          /* spatial inertia, base frame, about its origin */
     double Sw[ROBOT_MAX_JOINTS][6];                           /* motion subspace, base frame, about its origin */
-    double S[ROBOT_MAX_JOINTS][6];                            /* joint motion subspace (local) */
     double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6], c[ROBOT_MAX_JOINTS][6];
     double IA[ROBOT_MAX_JOINTS][36], pA[ROBOT_MAX_JOINTS][6], U[ROBOT_MAX_JOINTS][6];
     double D[ROBOT_MAX_JOINTS], u[ROBOT_MAX_JOINTS];
@@ -54,17 +52,13 @@ typedef struct {
 /* R = Rz(yaw) Ry(pitch) Rx(roll), row-major (URDF's rpy). */
 void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9]);
 
-/* Sets the spatial inertias: the links' own, plus body (if not NULL) rigidly on the last link. */
+/* Sets the links' rigid bodies: their own, with body (if not NULL) merged into the last link. */
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body);
 
-/* Link poses relative to their parents for q (data->R/p) and motion subspaces. */
+/* Link poses for q: relative to their parents (data->R/p) and in the base frame (data->Rw/pw). */
 void robot_kinematics(const RobotModel *model, RobotData *data, const double *q);
 
-/* Link poses in the base frame (data->Rw/pw), after robot_kinematics; only forces given in the base
- * frame and the TCP pose need them, so the dynamics do not compute them. */
-void robot_world_poses(const RobotModel *model, RobotData *data);
-
-/* TCP pose in the base frame, after robot_world_poses. */
+/* TCP pose in the base frame, after robot_kinematics. */
 void robot_tcp_pose(const RobotModel *model, const RobotData *data, double R[9], double p[3]);
 
 /* Inverse dynamics (RNEA): tau = M(q) qdd + C(q, qd) qd + g(q) + armature qdd - sum J_k^T fext_k.
@@ -82,7 +76,7 @@ void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const dou
                              const double (*fext)[6], double *qdd);
 
 /* The spatial force (about link k's origin, in its frame) of a force f_base (base frame) acting at
- * point (link k frame), after robot_world_poses. */
+ * point (link k frame), after robot_kinematics. */
 void robot_point_force(const RobotData *data, int link, const double f_base[3], const double point[3],
                        double wrench[6]);
 

@@ -96,7 +96,6 @@ ROBOT_API int robot_api_tcp_pose(int n, const double *model_values, const double
     if (unpack(n, model_values, &model) != 0)
         return -1;
     robot_kinematics(&model, &data, q);
-    robot_world_poses(&model, &data);
     robot_tcp_pose(&model, &data, R, p);
     return 0;
 }

@@ -88,7 +88,7 @@ static int has_forces(const RobotSimInputs *in, int n)
     return in->collision_link >= 1 && in->collision_link <= n;
 }
 
-/* External wrenches on the links for the current kinematics (world poses up to date). */
+/* External wrenches on the links for the current kinematics. */
 static void external_forces(RobotSim *sim, const RobotSimInputs *in)
 {
     const RobotModel *m = &sim->config.model;
@@ -116,10 +116,8 @@ static void dynamics(RobotSim *sim, const RobotSimInputs *in)
     double net[ROBOT_MAX_JOINTS];
     int k, n = c->model.n, forces = has_forces(in, n);
     robot_kinematics(&c->model, &sim->data, sim->q);
-    if (forces) {
-        robot_world_poses(&c->model, &sim->data);
+    if (forces)
         external_forces(sim, in);
-    }
     for (k = 0; k < n; k++) {
         double e = in->q_ref[k] - sim->q[k], ed = in->qd_ref[k] - sim->qd[k];
         sim->tau_motor[k] = sim->feedforward[k] + c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
@@ -147,8 +145,7 @@ void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
     feedforward(sim, in);
     memcpy(sim->previous_feedforward, sim->feedforward, sizeof sim->feedforward);
     dynamics(sim, in);
-    robot_world_poses(&c->model, &sim->data);
-    robot_tcp_pose(&c->model, &sim->data, sim->tcp_R, sim->tcp_p);
+    robot_tcp_pose(&c->model, &sim->data, sim->tcp_R, sim->tcp_p);   /* dynamics() did the kinematics */
     /* What the nominal model predicts for the measured motion: the detector's tauNominal. */
     robot_rnea(&c->model, &sim->nominal, sim->q, sim->qd, sim->qdd, NULL, sim->tau_nominal);
     sim->previous = *in;
