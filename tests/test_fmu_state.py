@@ -95,3 +95,20 @@ def test_corrupt_states_are_refused(detector_fmu):
             with pytest.raises(Exception):
                 fmu.slave.deSerializeFMUstate(bad)
             assert any(message in m.message for m in fmu.messages), message
+
+
+@pytest.mark.parametrize("which", ["detector", "robot"])
+def test_state_claiming_initialized_without_workspace_is_refused(which, detector_fmu, robot_fmu_path):
+    """A state taken before initialization, corrupted to claim it was taken after: restoring it
+    must not leave an initialized instance without its workspace (a doStep would then crash)."""
+    with Fmu(detector_fmu if which == "detector" else robot_fmu_path) as fmu:
+        fmu.slave.reset()                          # instantiated: no workspace yet
+        state = fmu.slave.getFMUstate()
+        blob = bytearray(fmu.slave.serializeFMUstate(state))
+        fmu.slave.freeFMUstate(state)
+        blob[48:52] = (2).to_bytes(4, "little")   # StateHeader.fmu_state := step complete
+        with pytest.raises(Exception):
+            fmu.slave.deSerializeFMUstate(bytes(blob))
+        assert any("does not match its workspace" in m.message for m in fmu.messages)
+        blob[48:52] = (0).to_bytes(4, "little")   # and the untouched state still restores
+        fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(bytes(blob)))

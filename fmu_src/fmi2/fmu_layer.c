@@ -724,6 +724,13 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
         fmu_log(fmu, fmi2Error, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
         return 0;
     }
+    /* the model's workspace exists exactly from initialization until the instance is reset or freed */
+    if (h.has_model != (h.fmu_state == FMU_STATE_STEP_COMPLETE || h.fmu_state == FMU_STATE_TERMINATED) ||
+        (h.has_model == 0 && h.model_size != 0)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state's FMI state (%d) does not match its workspace (corrupt state)",
+                function, h.fmu_state);
+        return 0;
+    }
     *out = h;
     return 1;
 }

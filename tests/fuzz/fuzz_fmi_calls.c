@@ -119,8 +119,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 fmi2Byte *bytes = (fmi2Byte *)malloc(n);
                 fmi2FMUstate copy = NULL;
                 fmi2SerializeFMUstate(c, state, bytes, n);
-                if (n > 8)
-                    bytes[take(&b) % n] ^= (fmi2Byte)take(&b);    /* sometimes corrupt it */
+                if (n > 8) {                                      /* sometimes corrupt it */
+                    fmi2Byte flip = (fmi2Byte)take(&b);           /* in this order: inputs mean one thing */
+                    size_t at = take(&b) % n;
+                    bytes[at] ^= flip;
+                }
                 fmi2DeSerializeFMUstate(c, bytes, n - (take(&b) % 2), &copy);
                 if (copy) {
                     fmi2SetFMUstate(c, copy);
