@@ -33,7 +33,8 @@ endif()
 set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/fmu_src)
 set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(PKG harness/_fmu)
-set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/detector.c
+set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/strips.c
+                        ${SRC}/kamdtw/detector.c
                         ${SRC}/kamdtw/reference_csv.c)
 set(ROBOT_CORE_SOURCES ${SRC}/robot/dynamics.c ${SRC}/robot/simulator.c)
 
@@ -74,7 +75,7 @@ endfunction()
 add_fmu(KaMdtwDetector
   SOURCES ${SRC}/fmi2/fmu_layer.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
   HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
-          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/detector.h ${SRC}/kamdtw/reference_csv.h)
+          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/strips.h ${SRC}/kamdtw/detector.h ${SRC}/kamdtw/reference_csv.h)
 
 add_fmu(RobotDynamics
   SOURCES ${SRC}/fmi2/fmu_layer.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c

@@ -207,6 +207,8 @@ static fmi2Status initialize(FmuInstance *fmu)
         kamdtw_reference_table_free(&table);
         return fail(fmu, err);
     }
+    fmu_log(fmu, fmi2OK, "logEvents", "matcher: %s, %.1f MB", kamdtw_matcher_name(data->detector.matcher),
+            (double)kamdtw_detector_memory(&config) / 1e6);
     if (have_table) {
         load_reference(fmu, data, &table);
         kamdtw_reference_table_free(&table);

@@ -155,31 +155,51 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
         lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
         lib.kamdtw_api_detector_reference.restype = ctypes.c_int
-        lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _I, _I, _D]
+        lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _I, _I, _D, _D]
         lib.kamdtw_api_detector_step.restype = ctypes.c_int
         lib.kamdtw_api_detector_memory.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_memory.restype = ctypes.c_double
         lib.kamdtw_api_detector_free.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_free.restype = None
+        lib.kamdtw_api_detector_matcher.argtypes = [ctypes.c_void_p]
+        lib.kamdtw_api_detector_matcher.restype = ctypes.c_int
+        lib.kamdtw_api_strips_supported.argtypes = []
+        lib.kamdtw_api_strips_supported.restype = ctypes.c_int
         lib._detector_ready = True
     return lib
 
 
+MATCHERS = ("auto", "plain", "lanes", "strips")     # KamdtwMatcher, in its order
+
+
+def strips_supported() -> bool:
+    """Whether this CPU runs the strips matcher (AVX-512F/DQ)."""
+    return bool(_detector_lib().kamdtw_api_strips_supported())
+
+
 class CoreDetector:
-    """The C detector without the FMI layer (benchmarks, tests). plain=True matches one joint after
-    the other (the baseline); otherwise all joints run at once as lanes."""
+    """The C detector without the FMI layer (benchmarks, tests). matcher: "auto" (what the FMU runs:
+    strips where the CPU has AVX-512, else lanes), "plain" (one joint after the other, row by row: the
+    baseline), "lanes" (all joints at once, SSE2) or "strips" (anti-diagonal strips, AVX-512)."""
 
     def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = 0, window: int = 100, method: int = 0,
-                 lever_min: float = 1e-3, capacity: int = 20000, plain: bool = False):
+                 lever_min: float = 1e-3, capacity: int = 20000, matcher: str = "auto"):
+        self._ptr = None
+        if matcher not in MATCHERS:
+            raise ValueError(f"matcher = {matcher!r}: must be one of {', '.join(MATCHERS)}")
+        if matcher == "strips" and not strips_supported():
+            raise ValueError("matcher = 'strips': this CPU has no AVX-512F/DQ")
         self._keep, args = _chain_args(chain)
         f = np.ascontiguousarray(force, dtype=float)
         self._keep.append(f)
         self.n = chain.n_joints
         self._ptr = _detector_lib().kamdtw_api_detector_new(*args, int(frame), _dp(f), int(window), int(method),
-                                                            float(lever_min), int(capacity), int(plain))
+                                                            float(lever_min), int(capacity),
+                                                            MATCHERS.index(matcher))
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
+        self._raw = np.zeros(self.n)
         self._cells = ctypes.c_double()
 
     def set_reference(self, q, deviation) -> None:
@@ -193,11 +213,17 @@ class CoreDetector:
         d = np.ascontiguousarray(deviation, dtype=float)
         ready = _detector_lib().kamdtw_api_detector_step(self._ptr, _dp(q), _dp(d), _dp(self._cost),
                                                          self._start.ctypes.data_as(_I), self._end.ctypes.data_as(_I),
-                                                         ctypes.byref(self._cells))
-        return bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), int(self._cells.value)
+                                                         _dp(self._raw), ctypes.byref(self._cells))
+        return (bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), int(self._cells.value),
+                self._raw.copy())
 
     def memory(self) -> int:
         return int(_detector_lib().kamdtw_api_detector_memory(self._ptr))
+
+    @property
+    def matcher(self) -> str:
+        """The matcher that runs ("plain", "lanes" or "strips")."""
+        return MATCHERS[_detector_lib().kamdtw_api_detector_matcher(self._ptr)]
 
     def close(self) -> None:
         if self._ptr:

@@ -159,9 +159,10 @@ def _stat(times) -> tuple[float, float]:
 
 
 def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: int = 60, slow_steps: int = 3) -> list[dict]:
-    """Per-step times (6 joints) of the fast C step (through the FMU's fmi2DoStep and the library
-    directly) and of the baselines: the plain C O(m n) recomputation, the numpy implementation,
-    and dtaidistance's subsequence alignment; plus the memory of one detector."""
+    """Per-step times (6 joints) of the fast C step (the matcher the FMU picks on this CPU, through the
+    FMU's fmi2DoStep and the library directly; and the portable lanes matcher) and of the baselines:
+    the plain C O(m n) recomputation, the numpy implementation, and dtaidistance's subsequence
+    alignment; plus the memory of one detector."""
     try:
         from dtaidistance.subsequence.dtw import subsequence_alignment
     except ImportError:
@@ -186,18 +187,15 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                 warm = [(q[i], dev[i]) for i in range(start - m, start)]
                 timed = [(q[i], dev[i]) for i in range(start, start + steps)]
                 row = {"m": m, "n": n}
-                for plain in (False, True):
-                    det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, plain=plain)
+                for matcher in ("auto", "lanes", "plain"):
+                    det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher=matcher)
                     det.set_reference(q_ref, dev_ref)
                     for a, b in warm:
                         det.step(a, b)
-                    count = steps if not plain else max(slow_steps * 3, 10)
-                    cells = []
-                    times = _time_steps(lambda a, b: cells.append(det.step(a, b)[4]), timed, count)
-                    row["plain" if plain else "fast"] = _stat(times)
-                    if not plain:
-                        row["memory"] = det.memory()
-                        row["cells"] = statistics.median(cells)
+                    count = max(slow_steps * 3, 10) if matcher == "plain" else steps
+                    row[matcher] = _stat(_time_steps(det.step, timed, count))
+                    if matcher == "auto":
+                        row["matcher"], row["memory"] = det.matcher, det.memory()
                     det.close()
                 with Fmu(fmu_path, start_values={"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
                                                  **VP6242_DH.detector_parameters()}) as fmu:
@@ -238,15 +236,16 @@ def main_detector(quick: bool = False) -> None:
     print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
           "median (interquartile spread)")
     print(f"machine: {machine()}")
-    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'plain C':>13} {'numpy':>13} {'dtaidistance':>13}" \
-           f" {'plain/fast':>10} {'numpy/fast':>10} {'dtai/fast':>10} {'cells %':>8} {'memory':>9}"
+    print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'lanes C':>13} {'plain C':>13} {'numpy':>13}" \
+           f" {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10} {'dtai/fast':>10} {'memory':>9}"
     print(head)
     fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)"
     for r in rows:
-        f = r["fast"][0]
-        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['fast']):>13} {fmt(r['fmu']):>13} {fmt(r['plain']):>13} "
-              f"{fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
-              f"{r['dtaidistance'][0] / f:10.1f} {100 * r['cells'] / (6 * r['m'] * r['n']):7.1f}% "
+        f = r["auto"][0]
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r['lanes']):>13} "
+              f"{fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} {r['lanes'][0] / f:10.1f} "
+              f"{r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} {r['dtaidistance'][0] / f:10.1f} "
               f"{r['memory'] / 2 ** 20:7.2f} MB")
     print("controller cycles met by the median FMU doStep:")
     for r in rows:

@@ -1,6 +1,7 @@
-"""The detector's fast step (all joints as vectorized lanes) gives exactly the straightforward
-per-joint algorithm's results: cost (bit for bit), start and end, on random and realistic signals,
-and the straightforward numpy implementation agrees through the FMU."""
+"""The detector's fast matchers (all joints as vectorized lanes; anti-diagonal strips in AVX-512
+registers) give exactly the straightforward per-joint algorithm's results: cost (bit for bit), start
+and end, on random and realistic signals, and the straightforward numpy implementation agrees
+through the FMU."""
 import numpy as np
 import pytest
 
@@ -8,10 +9,19 @@ from harness import _core, kinematics
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 
+FAST = ["lanes", "strips"]
+
+
+@pytest.fixture(params=FAST)
+def fast_matcher(request):
+    if request.param == "strips" and not _core.strips_supported():
+        pytest.skip("this CPU has no AVX-512F/DQ: the strips matcher cannot run here")
+    return request.param
+
 
 @pytest.mark.parametrize("signals", ["random-walk", "realistic"])
 @pytest.mark.parametrize("window", [2, 20, 64])
-def test_fast_detector_step_equals_plain_step(signals, window):
+def test_fast_detector_step_equals_plain_step(signals, window, fast_matcher):
     rng = np.random.default_rng(window)
     if signals == "realistic":
         q_ref, dev_ref = vp6242_cycle(n=900, seed=1)
@@ -21,8 +31,9 @@ def test_fast_detector_step_equals_plain_step(signals, window):
         dev_ref = np.cumsum(rng.normal(size=(900, 6)), axis=0)
         q = q_ref[300:600] + 0.01 * rng.normal(size=(300, 6))
         dev = dev_ref[300:600] + 0.5 * rng.normal(size=(300, 6))
-    fast = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000)
-    plain = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000, plain=True)
+    fast = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000, matcher=fast_matcher)
+    plain = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000, matcher="plain")
+    assert (fast.matcher, plain.matcher) == (fast_matcher, "plain")
     for d in (fast, plain):
         d.set_reference(q_ref, dev_ref)
     for s in range(len(q)):
@@ -32,6 +43,7 @@ def test_fast_detector_step_equals_plain_step(signals, window):
         np.testing.assert_array_equal(r_fast[2], r_plain[2])     # start
         np.testing.assert_array_equal(r_fast[3], r_plain[3])     # end
         assert r_fast[4] == r_plain[4]                            # the same cells: exact, not pruned
+        np.testing.assert_array_equal(r_fast[5], r_plain[5])     # DTW on the matched section, bit for bit
 
 
 def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path):
@@ -50,17 +62,64 @@ def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path)
 
 
 @pytest.mark.parametrize("n_joints", [1, 3, 7])
-def test_fast_step_for_odd_joint_counts(n_joints):
+def test_fast_step_for_odd_joint_counts(n_joints, fast_matcher):
     # the lanes in use are rounded up to pairs: the unused lane must not change anything
     chain = PANDA if n_joints == 7 else random_chain(np.random.default_rng(n_joints), n_joints, 0)
     rng = np.random.default_rng(40 + n_joints)
     q_ref = rng.uniform(-1, 1, (500, n_joints))
     dev_ref = np.cumsum(rng.normal(size=(500, n_joints)), axis=0)
-    fast = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600)
-    plain = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, plain=True)
+    fast = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, matcher=fast_matcher)
+    plain = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, matcher="plain")
     for d in (fast, plain):
         d.set_reference(q_ref, dev_ref)
     for s in range(200, 320):
         a, b = fast.step(q_ref[s], dev_ref[s] + 0.1), plain.step(q_ref[s], dev_ref[s] + 0.1)
         for x, y in zip(a[1:4], b[1:4]):
             np.testing.assert_array_equal(x, y)
+
+
+def assert_same_steps(fast, plain, q, dev):
+    for s in range(len(q)):
+        a, b = fast.step(q[s], dev[s]), plain.step(q[s], dev[s])
+        assert a[0] == b[0]
+        for x, y in zip(a[1:4] + a[5:], b[1:4] + b[5:]):   # cost, start, end, realistic cost
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("window", [2, 3, 8, 9, 10, 16, 17, 65, 130])
+@pytest.mark.parametrize("length", [2, 5, 9, 70, 200])
+def test_strip_and_chunk_boundaries(window, length, fast_matcher):
+    """Windows that fill a strip of 8 rows exactly, leave one row over or fall short, references
+    shorter than a strip or a checkpoint chunk; signals quantized so that ties are everywhere and the
+    tie-breaking of matching.h decides the path."""
+    rng = np.random.default_rng(window * 1000 + length)
+    chain = random_chain(rng, 3, 0)
+    q_ref = rng.uniform(-1, 1, (length, 3))
+    dev_ref = rng.integers(0, 3, (length, 3)).astype(float)
+    q = rng.uniform(-1, 1, (window + 30, 3))
+    dev = rng.integers(0, 3, (window + 30, 3)).astype(float)
+    fast, plain = (_core.CoreDetector(chain, window=window, method=1, capacity=length + 11, matcher=name)
+                   for name in (fast_matcher, "plain"))
+    for d in (fast, plain):
+        d.set_reference(q_ref, dev_ref)
+    assert_same_steps(fast, plain, q, dev)
+
+
+def test_reference_growing_between_steps(fast_matcher):
+    """Teaching appends to the reference while the window slides: each step sees a longer one."""
+    rng = np.random.default_rng(7)
+    q_ref, dev_ref = vp6242_cycle(n=400, seed=5)
+    fast, plain = (_core.CoreDetector(VP6242, window=40, lever_min=0.01, capacity=400, matcher=name)
+                   for name in (fast_matcher, "plain"))
+    for part in range(0, 400, 37):
+        for d in (fast, plain):
+            d.set_reference(q_ref[part:part + 37], dev_ref[part:part + 37])
+        q = q_ref[rng.integers(0, 360):][:45]
+        assert_same_steps(fast, plain, q, dev_ref[:45] + rng.normal(0, 0.2, (45, 6)))
+
+
+def test_auto_runs_the_fastest_matcher_this_cpu_has():
+    d = _core.CoreDetector(VP6242, window=256, capacity=4096)
+    assert d.matcher == ("strips" if _core.strips_supported() else "lanes")
+    with pytest.raises(ValueError, match="matcher = 'columns'"):
+        _core.CoreDetector(VP6242, matcher="columns")

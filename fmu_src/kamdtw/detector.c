@@ -1,15 +1,55 @@
 /* detector.c: see detector.h. */
 #include "kamdtw/detector.h"
+#include "kamdtw/strips.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+static size_t matcher_workspace(KamdtwMatcher matcher, const KamdtwConfig *c)
+{
+    switch (matcher) {
+    case KAMDTW_MATCHER_PLAIN: return kamdtw_mdtw_workspace_size(c->capacity);
+    case KAMDTW_MATCHER_STRIPS: return kamdtw_strips_workspace_size(c->window, c->capacity);
+    default: return kamdtw_mdtw_lanes_workspace_size(c->capacity);
+    }
+}
+
+int kamdtw_detector_matcher(const KamdtwConfig *config, char *err, size_t err_size)
+{
+    switch (config->matcher) {
+    case KAMDTW_MATCHER_AUTO:
+        return kamdtw_strips_supported() && matcher_workspace(KAMDTW_MATCHER_STRIPS, config) <= KAMDTW_STRIPS_BUDGET
+                   ? KAMDTW_MATCHER_STRIPS : KAMDTW_MATCHER_LANES;
+    case KAMDTW_MATCHER_PLAIN:
+    case KAMDTW_MATCHER_LANES:
+        return config->matcher;
+    case KAMDTW_MATCHER_STRIPS:
+        if (kamdtw_strips_supported())
+            return KAMDTW_MATCHER_STRIPS;
+        snprintf(err, err_size, "the strips matcher needs a CPU with AVX-512F/DQ; this one has none");
+        return -1;
+    }
+    snprintf(err, err_size, "matcher = %d: must be 0 (auto), 1 (plain), 2 (lanes) or 3 (strips)", (int)config->matcher);
+    return -1;
+}
+
+const char *kamdtw_matcher_name(KamdtwMatcher matcher)
+{
+    switch (matcher) {
+    case KAMDTW_MATCHER_PLAIN: return "plain (one joint after the other)";
+    case KAMDTW_MATCHER_LANES: return "lanes (all joints at once, SSE2)";
+    case KAMDTW_MATCHER_STRIPS: return "strips (anti-diagonals, AVX-512)";
+    default: return "auto";
+    }
+}
+
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size)
 {
     int nj = config->chain.n_joints, m = config->window, cap = config->capacity;
     size_t ref_bytes, win_bytes;
+    int matcher, lanes, strips;
 
     memset(det, 0, sizeof *det);
     if (nj < 1 || nj > KAMDTW_MAX_JOINTS) {
@@ -28,7 +68,11 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         snprintf(err, err_size, "lever.min = %g: must be a positive number", config->lever_min);
         return -1;
     }
+    matcher = kamdtw_detector_matcher(config, err, err_size);
+    if (matcher < 0)
+        return -1;
     det->config = *config;
+    det->matcher = (KamdtwMatcher)matcher;
     ref_bytes = sizeof(double) * (size_t)nj * (size_t)cap;
     win_bytes = sizeof(double) * (size_t)nj * (size_t)m;
     det->ref_q = (double *)malloc(ref_bytes);
@@ -39,13 +83,19 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     det->win_deviation = (double *)malloc(win_bytes);
     det->ordered_scaled = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
     det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
-    det->mdtw_work = malloc(config->plain ? kamdtw_mdtw_workspace_size(cap) : kamdtw_mdtw_lanes_workspace_size(cap));
-    det->ref_lanes = (double *)calloc((size_t)cap * KAMDTW_LANES, sizeof(double));
-    det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
+    det->mdtw_work = calloc(1, matcher_workspace(det->matcher, config));      /* the strips want it zeroed */
+    lanes = det->matcher == KAMDTW_MATCHER_LANES;
+    strips = det->matcher == KAMDTW_MATCHER_STRIPS;
+    if (lanes) {
+        det->ref_lanes = (double *)calloc((size_t)cap * KAMDTW_LANES, sizeof(double));
+        det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
+    }
+    if (strips)
+        det->ref_reversed = (double *)calloc((size_t)nj * kamdtw_strips_reference_size(cap), sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
     if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
         !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
-        !det->dtw_work || !det->ref_lanes || !det->ordered_lanes) {
+        !det->dtw_work || (lanes && (!det->ref_lanes || !det->ordered_lanes)) || (strips && !det->ref_reversed)) {
         snprintf(err, err_size, "out of memory for a detector of %d joints, window %d, reference capacity %d",
                  nj, m, cap);
         kamdtw_detector_free(det);
@@ -58,10 +108,15 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
 size_t kamdtw_detector_memory(const KamdtwConfig *c)
 {
     size_t nj = (size_t)c->chain.n_joints, cap = (size_t)c->capacity, m = (size_t)c->window;
-    return 4 * sizeof(double) * nj * cap + KAMDTW_LANES * sizeof(double) * cap +      /* reference */
-           4 * sizeof(double) * nj * m + KAMDTW_LANES * sizeof(double) * m +         /* window */
-           (c->plain ? kamdtw_mdtw_workspace_size(c->capacity) : kamdtw_mdtw_lanes_workspace_size(c->capacity)) +
-           2 * sizeof(double) * cap;                                                   /* DTW rows */
+    char err[128];
+    int matcher = kamdtw_detector_matcher(c, err, sizeof err);
+    size_t layout = matcher == KAMDTW_MATCHER_LANES ? KAMDTW_LANES * sizeof(double) * (cap + m)   /* interleaved */
+                  : matcher == KAMDTW_MATCHER_STRIPS ? sizeof(double) * nj * kamdtw_strips_reference_size(c->capacity)
+                  : 0;
+    if (matcher < 0)
+        return 0;
+    return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
+           matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap;  /* matcher, DTW rows */
 }
 
 void kamdtw_detector_free(KamdtwDetector *det)
@@ -78,6 +133,7 @@ void kamdtw_detector_free(KamdtwDetector *det)
     free(det->dtw_work);
     free(det->ref_lanes);
     free(det->ordered_lanes);
+    free(det->ref_reversed);
     memset(det, 0, sizeof *det);
 }
 
@@ -122,6 +178,19 @@ void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double 
     }
 }
 
+/* Reference sample j into the matcher's own layout, if it has one. */
+static void put_layouts(KamdtwDetector *det, int j)
+{
+    int k, cap = det->config.capacity;
+    for (k = 0; k < det->config.chain.n_joints; k++) {
+        double value = det->ref_scaled[(size_t)k * cap + j];
+        if (det->ref_lanes != NULL)
+            det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = value;
+        if (det->ref_reversed != NULL)
+            kamdtw_strips_reference_put(det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap), cap, j, value);
+    }
+}
+
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
 {
     int k, j = det->reference_length, cap = det->config.capacity;
@@ -133,8 +202,8 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
         det->ref_deviation[k * cap + j] = det->deviation[k];
         det->ref_lever[k * cap + j] = det->lever[k];
         det->ref_scaled[k * cap + j] = det->scaled[k];
-        det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = det->scaled[k];
     }
+    put_layouts(det, j);
     det->reference_length = j + 1;
     return 0;
 }
@@ -161,29 +230,45 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
     det->cells = 0;
     if (!det->ready)
         return;
-    for (k = 0; k < nj; k++) {                  /* the window in time order, joint-major and as lanes */
+    for (k = 0; k < nj; k++) {                  /* the window in time order, joint-major (and as lanes) */
         const double *ws = det->win_scaled + k * m, *wd = det->win_deviation + k * m;
         for (i = 0; i < m; i++) {
             int s = (det->head + i) % m;
             det->ordered_scaled[k * m + i] = ws[s];
-            det->ordered_lanes[(size_t)i * KAMDTW_LANES + k] = ws[s];
             det->ordered_deviation[k * m + i] = wd[s];
+            if (det->ordered_lanes != NULL)
+                det->ordered_lanes[(size_t)i * KAMDTW_LANES + k] = ws[s];
         }
     }
-    if (det->config.plain) {                    /* the baseline: one joint after the other */
+    switch (det->matcher) {
+    case KAMDTW_MATCHER_PLAIN:                  /* the baseline: one joint after the other */
         for (k = 0; k < nj; k++)
             kamdtw_mdtw(det->ordered_scaled + k * m, m, det->ref_scaled + (size_t)k * cap, n, det->mdtw_work,
                         &det->match[k]);
-    } else {
+        break;
+    case KAMDTW_MATCHER_STRIPS: {
+        const double *a[KAMDTW_MAX_JOINTS], *b[KAMDTW_MAX_JOINTS], *reversed[KAMDTW_MAX_JOINTS];
+        for (k = 0; k < nj; k++) {
+            a[k] = det->ordered_scaled + (size_t)k * m;
+            b[k] = det->ref_scaled + (size_t)k * cap;
+            reversed[k] = det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap);
+        }
+        kamdtw_mdtw_strips(a, m, b, reversed, cap, n, nj, det->mdtw_work, det->match);
+        break;
+    }
+    default:
         kamdtw_mdtw_lanes(det->ordered_lanes, m, det->ref_lanes, n, nj, det->mdtw_work, det->match);
+        break;
     }
     det->cells = (size_t)m * (size_t)n * (size_t)nj;
     for (k = 0; k < nj; k++) {
         /* The paper's "realistic error": unscaled window against the unscaled matched section. */
         KamdtwMatch *match = &det->match[k];
         int len = match->end - match->start + 1;
-        det->raw_cost[k] = kamdtw_dtw(det->ordered_deviation + k * m, m,
-                                      det->ref_deviation + (size_t)k * cap + match->start, len, det->dtw_work);
+        const double *section = det->ref_deviation + (size_t)k * cap + match->start;
+        det->raw_cost[k] = det->matcher == KAMDTW_MATCHER_STRIPS
+                               ? kamdtw_dtw_strips(det->ordered_deviation + k * m, m, section, len, det->mdtw_work)
+                               : kamdtw_dtw(det->ordered_deviation + k * m, m, section, len, det->dtw_work);
     }
 }
 
@@ -229,7 +314,7 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
 {
     KamdtwDetector saved;
     size_t need;
-    int nj, cap, m, k;
+    int nj, cap, m;
     if (size < sizeof saved) {
         snprintf(err, err_size, "detector state of %u bytes is truncated", (unsigned)size);
         return -1;
@@ -266,13 +351,14 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->dtw_work = fresh.dtw_work;
         det->ref_lanes = fresh.ref_lanes;
         det->ordered_lanes = fresh.ordered_lanes;
+        det->ref_reversed = fresh.ref_reversed;
+        det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);
-    {   /* the interleaved reference is derived, not stored */
+    {   /* the matcher's layout of the reference is derived, not stored */
         int j;
-        for (k = 0; k < nj; k++)
-            for (j = 0; j < det->reference_length; j++)
-                det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = det->ref_scaled[(size_t)k * cap + j];
+        for (j = 0; j < det->reference_length; j++)
+            put_layouts(det, j);
     }
     return 0;
 }

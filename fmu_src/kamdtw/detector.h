@@ -11,6 +11,17 @@
 
 typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
 
+/* How a step runs its matcher; all give the same results, bit for bit. */
+typedef enum {
+    KAMDTW_MATCHER_AUTO = 0,    /* strips where the CPU has them and the workspace fits, else lanes */
+    KAMDTW_MATCHER_PLAIN = 1,   /* one joint after the other, row by row (kamdtw_mdtw): the baseline */
+    KAMDTW_MATCHER_LANES = 2,   /* all joints at once as interleaved lanes (kamdtw_mdtw_lanes), any CPU */
+    KAMDTW_MATCHER_STRIPS = 3   /* anti-diagonal strips in AVX-512 registers (strips.h) */
+} KamdtwMatcher;
+
+/* Workspace the strips matcher may take before AUTO falls back to lanes. */
+#define KAMDTW_STRIPS_BUDGET ((size_t)64 << 20)
+
 typedef struct {
     KamdtwChain chain;
     KamdtwForce force;        /* unit direction */
@@ -18,7 +29,7 @@ typedef struct {
     KamdtwMethod method;
     double lever_min;         /* scaled = deviation / max(lever, lever_min) */
     int capacity;             /* reference samples reserved */
-    int plain;                /* 1: one joint after the other (the baseline); 0: all joints as lanes at once */
+    KamdtwMatcher matcher;    /* as asked for; the detector's `matcher` is what runs */
 } KamdtwConfig;
 
 typedef struct {
@@ -26,7 +37,9 @@ typedef struct {
     /* reference, joint-major with stride capacity: element (sample j, joint k) at [k*capacity + j] */
     int reference_length;
     double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
-    double *ref_lanes;        /* ref_scaled interleaved for the matcher: [j * KAMDTW_LANES + k] */
+    double *ref_lanes;        /* lanes matcher: ref_scaled interleaved, [j * KAMDTW_LANES + k] */
+    double *ref_reversed;     /* strips matcher: ref_scaled reversed per joint (strips.h) */
+    KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;
     double *win_scaled, *win_deviation;
@@ -41,6 +54,11 @@ typedef struct {
     int ready;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
 } KamdtwDetector;
+
+/* The matcher a configuration runs on this CPU: AUTO resolved, or the one asked for; -1 (with a
+ * message in err) when the strips are asked for on a CPU without AVX-512. */
+int kamdtw_detector_matcher(const KamdtwConfig *config, char *err, size_t err_size);
+const char *kamdtw_matcher_name(KamdtwMatcher matcher);
 
 /* Checks config and reserves all memory. Returns 0, or -1 with a message in err. */
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size);

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "kamdtw/detector.h"
+#include "kamdtw/strips.h"
 #include "kamdtw/kinematics.h"
 #include "kamdtw/matching.h"
 #include "kamdtw/reference_csv.h"
@@ -112,7 +113,7 @@ KAMDTW_API int kamdtw_api_dtw(const double *a, int m, const double *b, int n, do
 KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const double *a, const double *alpha,
                                                    const double *d, const double *offset, const int *type,
                                                    const double *tool_xyz_rpy, int force_frame, const double *force,
-                                                   int window, int method, double lever_min, int capacity, int plain)
+                                                   int window, int method, double lever_min, int capacity, int matcher)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -128,7 +129,7 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     config.method = method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     config.lever_min = lever_min;
     config.capacity = capacity;
-    config.plain = plain;
+    config.matcher = (KamdtwMatcher)matcher;
     det = (KamdtwDetector *)calloc(1, sizeof *det);
     if (det == NULL || kamdtw_detector_init(det, &config, err, sizeof err) != 0) {
         free(det);
@@ -150,9 +151,10 @@ KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *
     return 0;
 }
 
-/* One step; cost/start/end per joint, and the cells computed. Returns ready. */
+/* One step; cost/start/end and the realistic (unscaled DTW) cost per joint, and the cells computed.
+ * Returns ready. */
 KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, const double *deviation, double *cost,
-                                        int *start, int *end, double *cells)
+                                        int *start, int *end, double *raw_cost, double *cells)
 {
     int k;
     kamdtw_detector_step(det, q, deviation);
@@ -160,9 +162,21 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
         cost[k] = det->match[k].cost;
         start[k] = det->match[k].start;
         end[k] = det->match[k].end;
+        raw_cost[k] = det->raw_cost[k];
     }
     *cells = (double)det->cells;
     return det->ready;
+}
+
+KAMDTW_API int kamdtw_api_strips_supported(void)
+{
+    return kamdtw_strips_supported();
+}
+
+/* The matcher the detector runs (KamdtwMatcher, never AUTO). */
+KAMDTW_API int kamdtw_api_detector_matcher(const KamdtwDetector *det)
+{
+    return (int)det->matcher;
 }
 
 KAMDTW_API double kamdtw_api_detector_memory(const KamdtwDetector *det)
