@@ -186,8 +186,10 @@ static void put_layouts(KamdtwDetector *det, int j)
         double value = det->ref_scaled[(size_t)k * cap + j];
         if (det->ref_lanes != NULL)
             det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = value;
-        if (det->ref_reversed != NULL)
-            kamdtw_strips_reference_put(det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap), cap, j, value);
+        if (det->ref_reversed != NULL) {
+            double *reversed = det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap);
+            kamdtw_strips_reference_put(reversed, cap, j, value);
+        }
     }
 }
 
@@ -233,7 +235,7 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
     for (k = 0; k < nj; k++) {                  /* the window in time order, joint-major (and as lanes) */
         const double *ws = det->win_scaled + k * m, *wd = det->win_deviation + k * m;
         for (i = 0; i < m; i++) {
-            int s = (det->head + i) % m;
+            int s = det->head + i < m ? det->head + i : det->head + i - m;
             det->ordered_scaled[k * m + i] = ws[s];
             det->ordered_deviation[k * m + i] = wd[s];
             if (det->ordered_lanes != NULL)

@@ -187,25 +187,26 @@ static TARGET void cost_pass(const Job *job)
     }
 }
 
-/* Steps [c * CHUNK, (c + 1) * CHUNK) of strip t again, from its checkpoint, keeping each cell's
- * choices: bit l of k1[step][k] (left beat diag) and k2[step][k] (up beat both) for lane l of
- * register k. All four registers run; lanes below the strip's last row compute padding. */
-static TARGET void chunk_choices(const Job *job, int t, int c, unsigned char (*k1)[REGS], unsigned char (*k2)[REGS])
+/* Steps c * CHUNK ... last of strip t again, from its checkpoint, keeping each cell's choices: bit
+ * l of k1[step][k] (left beat diag) and k2[step][k] (up beat both) for lane l of register k.
+ * Registers 0 ... top run (a register needs only those above it); lanes below the strip's last row
+ * compute padding. */
+static TARGET void chunk_choices(const Job *job, int t, int c, int top, int last, unsigned char (*k1)[REGS],
+                                 unsigned char (*k2)[REGS])
 {
-    const int n = job->n, i0 = 1 + HEIGHT * t, lag = strip_rows(job->m, t) - 1;
-    const int steps = (n + lag + LANES - 1) / LANES * LANES, s1 = (c + 1) * CHUNK < steps ? (c + 1) * CHUNK : steps;
+    const int n = job->n, i0 = 1 + HEIGHT * t, s1 = last + 1;
     const __m512i magnitude = _mm512_set1_epi64(0x7fffffffffffffffLL);
     const double *saved = job->checkpoints + ((size_t)t * chunks_count(n) + c) * SAVED;
     const double *r = job->r, *above = job->rows + (size_t)t * row_length(n) + PAD;
     __m512d window[REGS], left[REGS], diag[REGS], up[REGS];
     int k, s;
-    for (k = 0; k < REGS; k++) {
+    for (k = 0; k <= top; k++) {
         window[k] = window_lanes(job->a, job->m, i0 + LANES * k);
         left[k] = _mm512_loadu_pd(saved + LANES * k);
         diag[k] = _mm512_loadu_pd(saved + LANES * (REGS + k));
     }
     for (s = c * CHUNK; s < s1; s++) {
-        for (k = REGS - 1; k >= 0; k--) {
+        for (k = top; k >= 0; k--) {
             __m512d higher = k > 0 ? left[k - 1] : _mm512_set1_pd(above[s]);
             __mmask8 left_won, up_won;
             CELLS(window[k], r, s, LANES * k, higher, left[k], diag[k], up[k], left_won, up_won);
@@ -216,10 +217,62 @@ static TARGET void chunk_choices(const Job *job, int t, int c, unsigned char (*k
     }
 }
 
+/* Eqs. 13/14 for the columns j < n - 1 that have 8 neighbours j + 1 to the right, 8 at a time,
+ * with first_row's operations; returns the first column left to the caller. */
+static TARGET int first_row_lanes(const double *a, const double *b, int n, double *row)
+{
+    const __m512i magnitude = _mm512_set1_epi64(0x7fffffffffffffffLL);
+    const __m512d a0 = _mm512_set1_pd(a[0]), a1 = _mm512_set1_pd(a[1]);
+    int j;
+#define ABS_DIFF(x, y) _mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(_mm512_sub_pd(x, y)), magnitude))
+    for (j = 0; j + LANES < n; j += LANES) {
+        __m512d here = _mm512_loadu_pd(b + j), next = _mm512_loadu_pd(b + j + 1);
+        __m512d x = ABS_DIFF(a1, next), y = ABS_DIFF(a1, here), z = ABS_DIFF(a0, next);
+        __m512d best = _mm512_min_pd(z, _mm512_min_pd(x, y));           /* x < y ? x : y, then z < best */
+        _mm512_storeu_pd(row + j, _mm512_add_pd(ABS_DIFF(a0, here), best));
+    }
+#undef ABS_DIFF
+    return j;
+}
+
+/* The smallest column holding the row's minimum (the tie rule of matching.h): the minimum, then
+ * the first column equal to it. */
+static TARGET int first_minimum_lanes(const double *row, int n)
+{
+    __m512d least = _mm512_set1_pd(INFINITY);
+    double value = INFINITY;
+    int j;
+    for (j = 0; j + LANES <= n; j += LANES)
+        least = _mm512_min_pd(least, _mm512_loadu_pd(row + j));
+    value = _mm512_reduce_min_pd(least);
+    for (; j < n; j++)
+        value = row[j] < value ? row[j] : value;
+    for (j = 0; j + LANES <= n; j += LANES) {
+        __mmask8 equal = _mm512_cmp_pd_mask(_mm512_loadu_pd(row + j), _mm512_set1_pd(value), _CMP_EQ_OQ);
+        if (equal)
+            return j + __builtin_ctz(equal);
+    }
+    while (row[j] != value)
+        j++;
+    return j;
+}
+
 #else
 
 int kamdtw_strips_supported(void)
 {
+    return 0;
+}
+
+static int first_row_lanes(const double *a, const double *b, int n, double *row)
+{
+    (void)a; (void)b; (void)n; (void)row;
+    return 0;
+}
+
+static int first_minimum_lanes(const double *row, int n)
+{
+    (void)row; (void)n;
     return 0;
 }
 
@@ -228,15 +281,17 @@ static void cost_pass(const Job *job)
     (void)job;
 }
 
-static void chunk_choices(const Job *job, int t, int c, unsigned char (*k1)[REGS], unsigned char (*k2)[REGS])
+static void chunk_choices(const Job *job, int t, int c, int top, int last, unsigned char (*k1)[REGS],
+                          unsigned char (*k2)[REGS])
 {
-    (void)job; (void)t; (void)c; (void)k1; (void)k2;
+    (void)job; (void)t; (void)c; (void)top; (void)last; (void)k1; (void)k2;
 }
 
 #endif
 
 /* Eqs. 17/18 from the last-row minimum back to the first row, as kamdtw_mdtw_full does, with each
- * cell's choice recomputed chunk by chunk. Returns the column where the path leaves the first row. */
+ * cell's choice recomputed chunk by chunk, up to the step where the path enters the chunk.
+ * Returns the column where the path leaves the first row. */
 static int path_start(const Job *job, int end)
 {
     unsigned char k1[CHUNK][REGS], k2[CHUNK][REGS];
@@ -250,12 +305,13 @@ static int path_start(const Job *job, int end)
         t = (i - 1) / HEIGHT;
         row = (i - 1) % HEIGHT;            /* its lag */
         s = j + row;
+        k = row / LANES;
         if (t != strip || s / CHUNK != chunk) {
+            /* from here the path only climbs and goes left within the strip: k and s never grow */
             strip = t;
             chunk = s / CHUNK;
-            chunk_choices(job, strip, chunk, k1, k2);
+            chunk_choices(job, strip, chunk, k, s, k1, k2);
         }
-        k = row / LANES;
         bit = 1 << (row % LANES);
         if (k2[s % CHUNK][k] & bit)
             i--;                       /* up */
@@ -281,16 +337,6 @@ static Job make_job(const double *a, int m, const double *reversed, int capacity
     return job;
 }
 
-/* The smallest column holding the row's minimum (the tie rule of matching.h). */
-static int first_minimum(const double *row, int n)
-{
-    int j, end = 0;
-    for (j = 1; j < n; j++)
-        if (row[j] < row[end])
-            end = j;
-    return end;
-}
-
 void kamdtw_mdtw_strips(const double *const *a, int m, const double *const *b, const double *const *reversed,
                         int capacity, int n, int count, void *workspace, KamdtwMatch *match)
 {
@@ -298,10 +344,10 @@ void kamdtw_mdtw_strips(const double *const *a, int m, const double *const *b, c
     for (k = 0; k < count; k++) {             /* one joint after the other, in one workspace */
         Job job = make_job(a[k], m, reversed[k], capacity, n, workspace);
         const double *last = job.rows + (size_t)strips_count(m) * row_length(n) + PAD;
-        for (j = 0; j < n; j++)
+        for (j = first_row_lanes(a[k], b[k], n, job.rows + PAD); j < n; j++)
             job.rows[PAD + j] = first_row(a[k], b[k], n, j);
         cost_pass(&job);
-        match[k].end = first_minimum(last, n);
+        match[k].end = first_minimum_lanes(last, n);
         match[k].cost = last[match[k].end];
         match[k].start = path_start(&job, match[k].end);
     }

@@ -22,7 +22,7 @@
 #include "kamdtw/matching.h"
 
 #define KAMDTW_STRIP_ROWS 32      /* rows of a strip: four registers of 8 doubles */
-#define KAMDTW_STRIP_CHUNK 64     /* steps between checkpoints */
+#define KAMDTW_STRIP_CHUNK 32     /* steps between checkpoints */
 #define KAMDTW_STRIP_PAD 48       /* doubles of padding on each side of a row or a reference (> 32 + 8) */
 
 /* 1 when this CPU and OS run AVX-512F/DQ code (checked once). */
