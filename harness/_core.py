@@ -101,7 +101,7 @@ def dtw(a, b) -> float:
 def _robot_lib() -> ctypes.CDLL:
     lib = library()
     if not getattr(lib, "_robot_ready", False):
-        for fn in (lib.robot_api_rnea, lib.robot_api_aba):
+        for fn in (lib.robot_api_rnea, lib.robot_api_forward_dynamics):
             fn.argtypes = [ctypes.c_int, _D, _D, _D, _D, _D, _D, _D]
             fn.restype = ctypes.c_int
         lib.robot_api_tcp_pose.argtypes = [ctypes.c_int, _D, _D, _D, _D]
@@ -131,8 +131,8 @@ def robot_rnea(n, model_vector, q, qd, qdd, fext=None, body=None) -> np.ndarray:
     return _robot_call(_robot_lib().robot_api_rnea, n, model_vector, body, q, qd, qdd, fext)
 
 
-def robot_aba(n, model_vector, q, qd, tau, fext=None, body=None) -> np.ndarray:
-    return _robot_call(_robot_lib().robot_api_aba, n, model_vector, body, q, qd, tau, fext)
+def robot_forward_dynamics(n, model_vector, q, qd, tau, fext=None, body=None) -> np.ndarray:
+    return _robot_call(_robot_lib().robot_api_forward_dynamics, n, model_vector, body, q, qd, tau, fext)
 
 
 def robot_tcp_pose(n, model_vector, q) -> np.ndarray:

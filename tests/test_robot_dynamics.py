@@ -39,9 +39,9 @@ def test_rnea_and_aba_match_pinocchio(name):
         fext = rng.normal(size=(n, 6)) * 5
         tau = pin.rnea(model, data, q, qd, qdd, pin_fext(model, fext))
         np.testing.assert_allclose(_core.robot_rnea(n, mv, q, qd, qdd, fext), tau, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_aba(n, mv, q, qd, tau, fext),
+        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, fext),
                                    pin.aba(model, data, q, qd, tau, pin_fext(model, fext)), rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_aba(n, mv, q, qd, tau, fext), qdd, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, fext), qdd, rtol=1e-8, atol=1e-8)
 
 
 @pytest.mark.parametrize("name", ["vp6242", "ur5", "panda"])
@@ -59,7 +59,7 @@ def test_payload_at_tcp_matches_pinocchio(name):
         q, qd, qdd = random_state(robot, rng)
         tau = pin.rnea(model, data, q, qd, qdd)
         np.testing.assert_allclose(_core.robot_rnea(n, mv, q, qd, qdd, body=body), tau, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_aba(n, mv, q, qd, tau, body=body), qdd, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, body=body), qdd, rtol=1e-8, atol=1e-8)
 
 
 @pytest.mark.parametrize("name", ARMS)

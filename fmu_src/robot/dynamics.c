@@ -1,6 +1,8 @@
-/* dynamics.c: see dynamics.h. Featherstone's RNEA and ABA on 6x6 spatial quantities, in the base
- * frame about its origin: each link's rigid-body inertia is moved there once per call, after which
- * going up or down the chain is a plain sum. */
+/* dynamics.c: see dynamics.h. Featherstone's RNEA and CRBA on spatial vectors in the base frame
+ * about its origin: each link's rigid-body inertia is moved there once per call (10 numbers),
+ * after which going up or down the chain is a plain sum, and the inertia of a subtree is the sum
+ * of its links'. Forward dynamics solves M(q) qdd = tau - bias by Cholesky: for the 6-7 joints of
+ * an arm that is fewer operations than the articulated-body algorithm's dense 6x6 updates. */
 #include "robot/dynamics.h"
 
 #include <math.h>
@@ -29,7 +31,7 @@ static inline void mat_t_vec(const double R[9], const double x[3], double out[3]
     memcpy(out, r, sizeof r);
 }
 
-/* out = A B; out may not alias A or B (3x3, row-major, unrolled: it is the hot spot of ABA). */
+/* out = A B; out may not alias A or B (3x3, row-major, unrolled: kinematics run it every step). */
 static inline void mat_mul_to(const double *A, const double *B, double *out)
 {
     out[0] = A[0] * B[0] + A[1] * B[3] + A[2] * B[6];
@@ -85,49 +87,18 @@ static inline void motion_cross_force(const double v[6], const double f[6], doub
     out[3] = c[0]; out[4] = c[1]; out[5] = c[2];
 }
 
-static inline void mat6_vec(const double M[36], const double x[6], double out[6])
+/* I x for a rigid body's spatial inertia about the base origin, I = [Io  [h]x; -[h]x  m 1]:
+ * (Io w + h x v; m v - h x w) for x = (w; v), in 24 multiplications. */
+static inline void body_times(const RobotInertia *I, const double x[6], double out[6])
 {
+    const double *w = x, *v = x + 3, *h = I->h, *J = I->I;
     double r[6];
-    int i, j;
-    for (i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (j = 0; j < 6; j++)
-            s += M[6 * i + j] * x[j];
-        r[i] = s;
-    }
-    memcpy(out, r, sizeof r);
-}
-
-/* Spatial inertia at the frame origin of a body (mass m, com c, inertia Ic about c). */
-static void spatial_inertia(double m, const double c[3], const double Ic[6], double I[36])
-{
-    /* [Io  m[c]x; -m[c]x  m 1] with Io = Ic + m (|c|^2 1 - c c^T): H = Io w + m c x v, L = m v - m c x w */
-    double cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-    double mx = m * c[0], my = m * c[1], mz = m * c[2];
-    I[0] = Ic[0] + m * (cc - c[0] * c[0]); I[1] = Ic[1] - m * c[0] * c[1]; I[2] = Ic[2] - m * c[0] * c[2];
-    I[6] = I[1]; I[7] = Ic[3] + m * (cc - c[1] * c[1]); I[8] = Ic[4] - m * c[1] * c[2];
-    I[12] = I[2]; I[13] = I[8]; I[14] = Ic[5] + m * (cc - c[2] * c[2]);
-    I[3] = 0.0; I[4] = -mz; I[5] = my;
-    I[9] = mz; I[10] = 0.0; I[11] = -mx;
-    I[15] = -my; I[16] = mx; I[17] = 0.0;
-    I[18] = 0.0; I[19] = mz; I[20] = -my; I[21] = m; I[22] = 0.0; I[23] = 0.0;
-    I[24] = -mz; I[25] = 0.0; I[26] = mx; I[27] = 0.0; I[28] = m; I[29] = 0.0;
-    I[30] = my; I[31] = -mx; I[32] = 0.0; I[33] = 0.0; I[34] = 0.0; I[35] = m;
-}
-
-/* I x for a rigid body's spatial inertia I = [Io  m[c]x; -m[c]x  m 1] as spatial_inertia builds it:
- * (Io w + m c x v; m v - m c x w), using its structure (24 multiplications instead of 36). */
-static inline void body_times(const double I[36], const double x[6], double out[6])
-{
-    const double m = I[21], mc[3] = {I[16], I[5], I[9]};       /* m c from the [c]x entries */
-    const double *w = x, *v = x + 3;
-    double r[6];
-    r[0] = I[0] * w[0] + I[1] * w[1] + I[2] * w[2] + (mc[1] * v[2] - mc[2] * v[1]);
-    r[1] = I[6] * w[0] + I[7] * w[1] + I[8] * w[2] + (mc[2] * v[0] - mc[0] * v[2]);
-    r[2] = I[12] * w[0] + I[13] * w[1] + I[14] * w[2] + (mc[0] * v[1] - mc[1] * v[0]);
-    r[3] = m * v[0] - (mc[1] * w[2] - mc[2] * w[1]);
-    r[4] = m * v[1] - (mc[2] * w[0] - mc[0] * w[2]);
-    r[5] = m * v[2] - (mc[0] * w[1] - mc[1] * w[0]);
+    r[0] = J[0] * w[0] + J[1] * w[1] + J[2] * w[2] + (h[1] * v[2] - h[2] * v[1]);
+    r[1] = J[1] * w[0] + J[3] * w[1] + J[4] * w[2] + (h[2] * v[0] - h[0] * v[2]);
+    r[2] = J[2] * w[0] + J[4] * w[1] + J[5] * w[2] + (h[0] * v[1] - h[1] * v[0]);
+    r[3] = I->m * v[0] - (h[1] * w[2] - h[2] * w[1]);
+    r[4] = I->m * v[1] - (h[2] * w[0] - h[0] * w[2]);
+    r[5] = I->m * v[2] - (h[0] * w[1] - h[1] * w[0]);
     memcpy(out, r, sizeof r);
 }
 
@@ -294,22 +265,29 @@ static inline void base_motion(const RobotModel *model, double v0[6], double a0[
 }
 
 
-/* Base-frame quantities of the current kinematics, about the base origin: every link's spatial
- * inertia (its rigid body rotated and moved: cheaper than moving 6x6 articulated inertias between
- * link frames) and every joint's motion subspace. */
+/* Base-frame quantities of the current kinematics, about the base origin: every link's rigid-body
+ * inertia and every joint's motion subspace. */
 static void base_frame_quantities(const RobotModel *model, RobotData *data)
 {
     int k;
     for (k = 0; k < model->n; k++) {
         const double *R = data->Rw[k], *p = data->pw[k];
-        double c[3], Icw[9], Ic6[6], z[3];
+        RobotInertia *I = &data->Iw[k];
+        double c[3], Icw[9], z[3], m = data->mass[k], cc;
         mat_vec(R, data->com[k], c);
         c[0] += p[0];
         c[1] += p[1];
         c[2] += p[2];
         rotate_symmetric(R, data->Ic[k], Icw);
-        Ic6[0] = Icw[0]; Ic6[1] = Icw[1]; Ic6[2] = Icw[2]; Ic6[3] = Icw[4]; Ic6[4] = Icw[5]; Ic6[5] = Icw[8];
-        spatial_inertia(data->mass[k], c, Ic6, data->Iw[k]);
+        cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];     /* Io = Ic + m (|c|^2 1 - c c^T) */
+        I->m = m;
+        I->h[0] = m * c[0]; I->h[1] = m * c[1]; I->h[2] = m * c[2];
+        I->I[0] = Icw[0] + m * (cc - c[0] * c[0]);
+        I->I[1] = Icw[1] - m * c[0] * c[1];
+        I->I[2] = Icw[2] - m * c[0] * c[2];
+        I->I[3] = Icw[4] + m * (cc - c[1] * c[1]);
+        I->I[4] = Icw[5] - m * c[1] * c[2];
+        I->I[5] = Icw[8] + m * (cc - c[2] * c[2]);
         mat_vec(R, model->axis[k], z);
         if (model->type[k] == ROBOT_REVOLUTE) {   /* about an axis through p: (z; p x z) at the origin */
             double pz[3];
@@ -334,103 +312,122 @@ static void wrench_to_base(const RobotData *data, int k, const double w[6], doub
     out[3] = f[0]; out[4] = f[1]; out[5] = f[2];
 }
 
-void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
-                const double *qdd, const double (*fext)[6], double *tau)
+/* The RNEA's two passes at the current base-frame quantities; qdd NULL means zero (the bias). */
+static void rnea_passes(const RobotModel *model, RobotData *data, const double *qd, const double *qdd,
+                        const double (*fext)[6], double *tau)
 {
     double v[6], a[6], tmp[6], h[6], fw[6];
     int k, i;
-    robot_kinematics(model, data, q);
-    base_frame_quantities(model, data);
     base_motion(model, v, a);
     for (k = 0; k < model->n; k++) {
         const double *S = data->Sw[k];
-        for (i = 0; i < 6; i++) {
+        for (i = 0; i < 6; i++)
             v[i] += S[i] * qd[k];
-            a[i] += S[i] * qdd[k];
-        }
+        if (qdd)
+            for (i = 0; i < 6; i++)
+                a[i] += S[i] * qdd[k];
         motion_cross_motion(v, S, tmp);
         for (i = 0; i < 6; i++)
             a[i] += tmp[i] * qd[k];
         memcpy(data->v[k], v, sizeof v);
         memcpy(data->a[k], a, sizeof a);
-        body_times(data->Iw[k], a, data->f[k]);
-        body_times(data->Iw[k], v, h);
+        body_times(&data->Iw[k], a, data->f[k]);
+        body_times(&data->Iw[k], v, h);
         motion_cross_force(v, h, tmp);
-        if (fext)
-            wrench_to_base(data, k, fext[k], fw);
         for (i = 0; i < 6; i++)
-            data->f[k][i] += tmp[i] - (fext ? fw[i] : 0.0);
+            data->f[k][i] += tmp[i];
+        if (fext) {
+            wrench_to_base(data, k, fext[k], fw);
+            for (i = 0; i < 6; i++)
+                data->f[k][i] -= fw[i];
+        }
     }
     for (k = model->n - 1; k >= 0; k--) {
-        tau[k] = dot6(data->Sw[k], data->f[k]) + model->armature[k] * qdd[k];
+        tau[k] = dot6(data->Sw[k], data->f[k]) + (qdd ? model->armature[k] * qdd[k] : 0.0);
         if (k > 0)
             for (i = 0; i < 6; i++)                 /* one frame for all links: forces just add */
                 data->f[k - 1][i] += data->f[k][i];
     }
 }
 
-void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
-               const double *tau, const double (*fext)[6], double *qdd)
+void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+                const double *qdd, const double (*fext)[6], double *tau)
 {
     robot_kinematics(model, data, q);
-    robot_aba_at_kinematics(model, data, qd, tau, fext, qdd);
+    base_frame_quantities(model, data);
+    rnea_passes(model, data, qd, qdd, fext, tau);
 }
 
-
-void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const double *qd, const double *tau,
-                             const double (*fext)[6], double *qdd)
+void robot_forward_dynamics(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+                            const double *tau, const double (*fext)[6], double *qdd)
 {
-    double v[6], a[6], h[6], fw[6], tmp[6];
-    int k, i, j;
-    base_frame_quantities(model, data);
-    base_motion(model, v, a);
-    for (k = 0; k < model->n; k++) {
-        const double *S = data->Sw[k];
-        for (i = 0; i < 6; i++)
-            v[i] += S[i] * qd[k];
-        memcpy(data->v[k], v, sizeof v);
-        motion_cross_motion(v, S, data->c[k]);
-        for (i = 0; i < 6; i++)
-            data->c[k][i] *= qd[k];
-        memcpy(data->IA[k], data->Iw[k], sizeof data->IA[k]);
-        body_times(data->Iw[k], v, h);
-        motion_cross_force(v, h, data->pA[k]);
-        if (fext) {
-            wrench_to_base(data, k, fext[k], fw);
+    robot_kinematics(model, data, q);
+    robot_forward_dynamics_at_kinematics(model, data, qd, tau, fext, qdd);
+}
+
+/* The joint-space inertia matrix (CRBA): in one frame, the inertia of the subtree below joint j is
+ * the sum of its links', and M_ij = S_i . (I_subtree(j) S_j) for i <= j; plus the armature. */
+static void mass_matrix(const RobotModel *model, RobotData *data, double *M)
+{
+    const int n = model->n;
+    RobotInertia sub = data->Iw[n - 1];
+    double F[6];
+    int i, j;
+    for (j = n - 1; j >= 0; j--) {
+        if (j < n - 1) {
+            const RobotInertia *I = &data->Iw[j];
+            sub.m += I->m;
+            for (i = 0; i < 3; i++)
+                sub.h[i] += I->h[i];
             for (i = 0; i < 6; i++)
-                data->pA[k][i] -= fw[i];
+                sub.I[i] += I->I[i];
+        }
+        body_times(&sub, data->Sw[j], F);
+        for (i = 0; i <= j; i++)
+            M[i * n + j] = M[j * n + i] = dot6(data->Sw[i], F);
+        M[j * n + j] += model->armature[j];
+    }
+}
+
+/* Solves M x = b in place of b for a symmetric positive-definite M (Cholesky, M overwritten by L in
+ * its lower triangle; the diagonal's reciprocals kept aside, so that one division serves a column). */
+static void cholesky_solve(int n, double *M, double *b)
+{
+    double inv[ROBOT_MAX_JOINTS];
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double d = M[j * n + j];
+        for (k = 0; k < j; k++)
+            d -= M[j * n + k] * M[j * n + k];
+        inv[j] = 1.0 / sqrt(d);
+        for (i = j + 1; i < n; i++) {
+            double x = M[i * n + j];
+            for (k = 0; k < j; k++)
+                x -= M[i * n + k] * M[j * n + k];
+            M[i * n + j] = x * inv[j];
         }
     }
-    for (k = model->n - 1; k >= 0; k--) {
-        const double *S = data->Sw[k];
-        mat6_vec(data->IA[k], S, data->U[k]);
-        data->D[k] = dot6(S, data->U[k]) + model->armature[k];
-        data->u[k] = tau[k] - dot6(S, data->pA[k]);
-        if (k > 0) {
-            /* one frame for all links: the parent gets Ia = IA - U U^T / D and pa as they are */
-            double inv_d = 1.0 / data->D[k], uc;
-            double *IAp = data->IA[k - 1];
-            mat6_vec(data->IA[k], data->c[k], tmp);
-            uc = (data->u[k] - dot6(data->U[k], data->c[k])) * inv_d;
-            for (i = 0; i < 6; i++) {
-                double ui = data->U[k][i] * inv_d;
-                data->pA[k - 1][i] += data->pA[k][i] + tmp[i] + data->U[k][i] * uc;
-                for (j = i; j < 6; j++) {           /* symmetric: the upper triangle, mirrored */
-                    double x = data->IA[k][6 * i + j] - ui * data->U[k][j];
-                    IAp[6 * i + j] += x;
-                    if (j != i)
-                        IAp[6 * j + i] += x;
-                }
-            }
-        }
+    for (i = 0; i < n; i++) {                    /* L y = b */
+        for (k = 0; k < i; k++)
+            b[i] -= M[i * n + k] * b[k];
+        b[i] *= inv[i];
     }
-    for (k = 0; k < model->n; k++) {
-        const double *S = data->Sw[k];
-        for (i = 0; i < 6; i++)
-            a[i] += data->c[k][i];
-        qdd[k] = (data->u[k] - dot6(data->U[k], a)) / data->D[k];
-        for (i = 0; i < 6; i++)
-            a[i] += S[i] * qdd[k];
-        memcpy(data->a[k], a, sizeof a);
+    for (i = n - 1; i >= 0; i--) {               /* L^T x = y */
+        for (k = i + 1; k < n; k++)
+            b[i] -= M[k * n + i] * b[k];
+        b[i] *= inv[i];
     }
+}
+
+void robot_forward_dynamics_at_kinematics(const RobotModel *model, RobotData *data, const double *qd,
+                                          const double *tau, const double (*fext)[6], double *qdd)
+{
+    double bias[ROBOT_MAX_JOINTS], M[ROBOT_MAX_JOINTS * ROBOT_MAX_JOINTS];
+    int k;
+    base_frame_quantities(model, data);
+    rnea_passes(model, data, qd, NULL, fext, bias);      /* C(q, qd) qd + g(q) - J^T fext */
+    mass_matrix(model, data, M);
+    for (k = 0; k < model->n; k++)
+        qdd[k] = tau[k] - bias[k];
+    cholesky_solve(model->n, M, qdd);
 }

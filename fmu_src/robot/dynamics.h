@@ -38,15 +38,20 @@ typedef struct {
     double inertia[6];
 } RobotBody;
 
+/* A rigid body's spatial inertia about the base origin, in the base frame: mass, first moment
+ * h = m c, rotational inertia about the origin (xx, xy, xz, yy, yz, zz). Sums of them are the
+ * inertias of several bodies. */
+typedef struct {
+    double m, h[3], I[6];
+} RobotInertia;
+
 typedef struct {
     double R[ROBOT_MAX_JOINTS][9], p[ROBOT_MAX_JOINTS][3];   /* link k in link k-1 for the current q */
     double Rw[ROBOT_MAX_JOINTS][9], pw[ROBOT_MAX_JOINTS][3]; /* link k in the base frame */
     double mass[ROBOT_MAX_JOINTS], com[ROBOT_MAX_JOINTS][3], Ic[ROBOT_MAX_JOINTS][9];   /* each link as a rigid body (local) */
-    double Iw[ROBOT_MAX_JOINTS][36];                          /* spatial inertia, base frame, about its origin */
+    RobotInertia Iw[ROBOT_MAX_JOINTS];                        /* each link's, base frame, about its origin */
     double Sw[ROBOT_MAX_JOINTS][6];                           /* motion subspace, base frame, about its origin */
-    double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6], c[ROBOT_MAX_JOINTS][6];
-    double IA[ROBOT_MAX_JOINTS][36], pA[ROBOT_MAX_JOINTS][6], U[ROBOT_MAX_JOINTS][6];
-    double D[ROBOT_MAX_JOINTS], u[ROBOT_MAX_JOINTS];
+    double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6];
 } RobotData;
 
 /* R = Rz(yaw) Ry(pitch) Rx(roll), row-major (URDF's rpy). */
@@ -67,13 +72,14 @@ void robot_tcp_pose(const RobotModel *model, const RobotData *data, double R[9],
 void robot_rnea(const RobotModel *model, RobotData *data, const double *q, const double *qd,
                 const double *qdd, const double (*fext)[6], double *tau);
 
-/* Forward dynamics (articulated-body algorithm): the qdd for which robot_rnea gives tau. */
-void robot_aba(const RobotModel *model, RobotData *data, const double *q, const double *qd,
-               const double *tau, const double (*fext)[6], double *qdd);
+/* Forward dynamics: the qdd for which robot_rnea gives tau (CRBA and a Cholesky solve; the
+ * data's v, a, f are then those of the bias, at qdd = 0). Calls robot_kinematics. */
+void robot_forward_dynamics(const RobotModel *model, RobotData *data, const double *q, const double *qd,
+                            const double *tau, const double (*fext)[6], double *qdd);
 
-/* robot_aba for a data whose kinematics are already those of q (after robot_kinematics). */
-void robot_aba_at_kinematics(const RobotModel *model, RobotData *data, const double *qd, const double *tau,
-                             const double (*fext)[6], double *qdd);
+/* robot_forward_dynamics for a data whose kinematics are already those of q (after robot_kinematics). */
+void robot_forward_dynamics_at_kinematics(const RobotModel *model, RobotData *data, const double *qd,
+                                          const double *tau, const double (*fext)[6], double *qdd);
 
 /* The spatial force (about link k's origin, in its frame) of a force f_base (base frame) acting at
  * point (link k frame), after robot_kinematics. */

@@ -78,14 +78,14 @@ ROBOT_API int robot_api_rnea(int n, const double *model_values, const double *bo
     return 0;
 }
 
-ROBOT_API int robot_api_aba(int n, const double *model_values, const double *body_values, const double *q,
+ROBOT_API int robot_api_forward_dynamics(int n, const double *model_values, const double *body_values, const double *q,
                             const double *qd, const double *tau, const double *fext, double *qdd)
 {
     RobotModel model;
     RobotData data;
     if (prepare(n, model_values, body_values, &model, &data) != 0)
         return -1;
-    robot_aba(&model, &data, q, qd, tau, (const double (*)[6])fext, qdd);
+    robot_forward_dynamics(&model, &data, q, qd, tau, (const double (*)[6])fext, qdd);
     return 0;
 }
 

@@ -123,7 +123,7 @@ static void dynamics(RobotSim *sim, const RobotSimInputs *in)
         sim->tau_motor[k] = sim->feedforward[k] + c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
         net[k] = sim->tau_motor[k] - robot_sim_friction(c, k, sim->qd[k]);
     }
-    robot_aba_at_kinematics(&c->model, &sim->data, sim->qd, net, forces ? (const double (*)[6])sim->fext : NULL,
+    robot_forward_dynamics_at_kinematics(&c->model, &sim->data, sim->qd, net, forces ? (const double (*)[6])sim->fext : NULL,
                             sim->qdd);
 }
 
