@@ -26,8 +26,24 @@ def _repeat(fn, repeats: int) -> list[float]:
 
 def _row(label: str, seconds_simulated: float, times: list[float]) -> dict:
     med = statistics.median(times)
-    spread = (max(times) - min(times)) / med if med > 0 else 0.0
+    if len(times) >= 4:
+        q1, _, q3 = statistics.quantiles(times, n=4)
+        spread = (q3 - q1) / med
+    else:
+        spread = (max(times) - min(times)) / med if med > 0 else 0.0
     return {"label": label, "median_s": med, "spread": spread, "realtime": seconds_simulated / med}
+
+
+def _interleaved(workloads: dict, repeats: int) -> dict:
+    """Times of each workload, run in turns (a, b, c, a, b, c, ...) so that a slow spell of a shared
+    machine falls on all of them alike and their ratios stay meaningful."""
+    times = {name: [] for name in workloads}
+    for _ in range(repeats):
+        for name, fn in workloads.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return times
 
 
 def machine() -> str:
@@ -42,7 +58,7 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
-def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int = 7) -> list[dict]:
+def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int = 15) -> list[dict]:
     """Real-time factors of the RobotDynamics FMU (internal step 1 ms) and of pinocchio's ABA in a
     Python loop integrating the same arm at 1 ms (semi-implicit Euler, joint PD servo)."""
     import pinocchio as pin
@@ -57,24 +73,6 @@ def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int
     params = robot.fmu_parameters(gains)
     n = robot.n_joints
     target = np.linspace(0.3, -0.3, n)
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        fmu_path = build_fmu("RobotDynamics", tmp)
-
-        # One instance per figure, created outside the timing: only fmi2DoStep (and the master's
-        # set calls) are timed; each repeat simulates the next `simulated` seconds.
-        for comm, label in ((0.1, "RobotDynamics FMU, doStep 0.1 s (100 internal steps of 1 ms)"),
-                            (0.008, "RobotDynamics FMU driven by fmpy at 8 ms (Python master included)")):
-            with Fmu(fmu_path, start_values=params) as fmu:
-                steps = int(round(simulated / comm))
-
-                def run():
-                    for s in range(steps):
-                        fmu.set({f"joint[{k + 1}].qRef": float(target[k] * np.sin(s / steps * np.pi))
-                                 for k in range(n)})
-                        fmu.do_step(comm)
-                rows.append(_row(label, simulated, _repeat(run, repeats)))
-
     model = pin.Model(robot.model)
     model.armature = robot.drive.armature.copy()
     data = model.createData()
@@ -95,11 +93,41 @@ def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int
             v += 1e-3 * a
             q += 1e-3 * v
 
-    rows.append(_row("pinocchio: Python loop of aba + Euler at 1 ms (no servo)", simulated,
-                     _repeat(pinocchio_aba_only, repeats)))
-    rows.append(_row("pinocchio: Python loop of rnea gravity + PD + aba + Euler at 1 ms", simulated,
-                     _repeat(pinocchio_loop, repeats)))
-    return rows
+    def fmu_run(fmu, comm):
+        """The FMU through fmpy's FMU2Slave, as a lean master calls it (value references looked up once)."""
+        steps = int(round(simulated / comm))
+        vrs = [fmu.variables[f"joint[{k + 1}].qRef"].valueReference for k in range(n)]
+        references = [list(target * np.sin(s / steps * np.pi)) for s in range(steps)]
+
+        def run():
+            for s in range(steps):
+                fmu.slave.setReal(vrs, references[s])
+                fmu.slave.doStep(fmu.time, comm)
+                fmu.time += comm
+        return run
+
+    def fmu_run_harness(fmu, comm):
+        """The FMU through the harness's Fmu wrapper (names looked up, values converted, each step)."""
+        steps = int(round(simulated / comm))
+
+        def run():
+            for s in range(steps):
+                fmu.set({f"joint[{k + 1}].qRef": float(target[k] * np.sin(s / steps * np.pi)) for k in range(n)})
+                fmu.do_step(comm)
+        return run
+
+    labels = {"fmu": "RobotDynamics FMU, doStep 0.1 s (100 internal steps of 1 ms)",
+              "fmpy": "RobotDynamics FMU at 8 ms, harness master in Python (included)",
+              "aba": "pinocchio: Python loop of aba + Euler at 1 ms (no servo)",
+              "servo": "pinocchio: Python loop of rnea gravity + PD + aba + Euler at 1 ms"}
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu_path = build_fmu("RobotDynamics", tmp)
+        # One instance per figure, created outside the timing: only fmi2DoStep (and the master's
+        # set calls) are timed; each repeat simulates the next `simulated` seconds.
+        with Fmu(fmu_path, start_values=params) as coarse, Fmu(fmu_path, start_values=params) as fine:
+            times = _interleaved({"fmu": fmu_run(coarse, 0.1), "fmpy": fmu_run_harness(fine, 0.008),
+                                  "aba": pinocchio_aba_only, "servo": pinocchio_loop}, repeats)
+    return [_row(labels[name], simulated, times[name]) for name in labels]
 
 
 def print_rows(title: str, rows: list[dict], baseline: int) -> None:
@@ -110,9 +138,11 @@ def print_rows(title: str, rows: list[dict], baseline: int) -> None:
     for r in rows:
         print(f"{r['label']:{width}}  {r['median_s']:9.4f}  {100 * r['spread']:6.1f}%  {r['realtime']:11.0f}  "
               f"{base / r['median_s']:10.2f}")
+    print("spread: interquartile range over the median; the workloads run in turns, so that a slow spell "
+          "of the machine falls on all of them")
 
 
-def main_robot(robot: str = "vp6242", repeats: int = 7) -> None:
+def main_robot(robot: str = "vp6242", repeats: int = 15) -> None:
     rows = bench_robot(robot, repeats=repeats)
     print_rows(f"RobotDynamics ({robot}, 6 joints, 1 ms internal step): 5 s of motion", rows, baseline=2)
 

@@ -163,7 +163,7 @@ def main(argv=None) -> int:
     p.add_argument("target", choices=["robot", "detector"], help="what to benchmark")
     p.add_argument("--quick", action="store_true", help="detector: only m in {64, 256}, n in {1024, 4096}")
     p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
-    p.add_argument("--repeats", type=int, default=7, help="repetitions per figure (default: 7)")
+    p.add_argument("--repeats", type=int, default=15, help="repetitions per figure (default: 15)")
 
     args = parser.parse_args(argv)
     try:
