@@ -91,11 +91,11 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
     }
     if (strips)
-        det->ref_reversed = (double *)calloc((size_t)nj * kamdtw_strips_reference_size(cap), sizeof(double));
+        det->ref_phased = (double *)calloc((size_t)nj * kamdtw_strips_reference_size(cap), sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
     if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
         !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
-        !det->dtw_work || (lanes && (!det->ref_lanes || !det->ordered_lanes)) || (strips && !det->ref_reversed)) {
+        !det->dtw_work || (lanes && (!det->ref_lanes || !det->ordered_lanes)) || (strips && !det->ref_phased)) {
         snprintf(err, err_size, "out of memory for a detector of %d joints, window %d, reference capacity %d",
                  nj, m, cap);
         kamdtw_detector_free(det);
@@ -133,7 +133,7 @@ void kamdtw_detector_free(KamdtwDetector *det)
     free(det->dtw_work);
     free(det->ref_lanes);
     free(det->ordered_lanes);
-    free(det->ref_reversed);
+    free(det->ref_phased);
     memset(det, 0, sizeof *det);
 }
 
@@ -186,9 +186,9 @@ static void put_layouts(KamdtwDetector *det, int j)
         double value = det->ref_scaled[(size_t)k * cap + j];
         if (det->ref_lanes != NULL)
             det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = value;
-        if (det->ref_reversed != NULL) {
-            double *reversed = det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap);
-            kamdtw_strips_reference_put(reversed, cap, j, value);
+        if (det->ref_phased != NULL) {
+            double *stored = det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap);
+            kamdtw_strips_reference_put(stored, cap, j, value);
         }
     }
 }
@@ -249,13 +249,13 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
                         &det->match[k]);
         break;
     case KAMDTW_MATCHER_STRIPS: {
-        const double *a[KAMDTW_MAX_JOINTS], *b[KAMDTW_MAX_JOINTS], *reversed[KAMDTW_MAX_JOINTS];
+        const double *a[KAMDTW_MAX_JOINTS], *b[KAMDTW_MAX_JOINTS], *stored[KAMDTW_MAX_JOINTS];
         for (k = 0; k < nj; k++) {
             a[k] = det->ordered_scaled + (size_t)k * m;
             b[k] = det->ref_scaled + (size_t)k * cap;
-            reversed[k] = det->ref_reversed + (size_t)k * kamdtw_strips_reference_size(cap);
+            stored[k] = det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap);
         }
-        kamdtw_mdtw_strips(a, m, b, reversed, cap, n, nj, det->mdtw_work, det->match);
+        kamdtw_mdtw_strips(a, m, b, stored, cap, n, nj, det->mdtw_work, det->match);
         break;
     }
     default:
@@ -353,7 +353,7 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->dtw_work = fresh.dtw_work;
         det->ref_lanes = fresh.ref_lanes;
         det->ordered_lanes = fresh.ordered_lanes;
-        det->ref_reversed = fresh.ref_reversed;
+        det->ref_phased = fresh.ref_phased;
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);

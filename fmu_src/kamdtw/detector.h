@@ -38,7 +38,7 @@ typedef struct {
     int reference_length;
     double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
     double *ref_lanes;        /* lanes matcher: ref_scaled interleaved, [j * KAMDTW_LANES + k] */
-    double *ref_reversed;     /* strips matcher: ref_scaled reversed per joint (strips.h) */
+    double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h) */
     KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;

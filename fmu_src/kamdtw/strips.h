@@ -1,18 +1,20 @@
-/* strips.h: the mDTW of matching.h computed in strips of 32 rows along anti-diagonals, a strip in
- * four AVX-512 registers. Plain C99 with x86-64 intrinsics, chosen at run time:
+/* strips.h: the mDTW of matching.h computed in strips of 64 rows along anti-diagonals, a strip in
+ * eight AVX-512 registers. Plain C99 with x86-64 intrinsics, chosen at run time:
  * kamdtw_strips_supported() says whether this CPU (and OS) can run it; where it cannot, or on
  * another compiler or architecture, callers use kamdtw_mdtw_lanes.
  *
  * Why strips: along a row, each cell waits for its left neighbour, so a row-by-row matcher is bound
  * by the latency of min + add. In a strip, each row lags the one above by one column, and step s
- * computes one anti-diagonal, 32 cells of which none depends on another of the same step. The row
+ * computes one anti-diagonal, 64 cells of which none depends on another of the same step. The row
  * above a strip enters at the top one value a step, and the strip's last row leaves at the bottom.
+ * The rows are interleaved over the registers, so that a cell's upper neighbour is mostly in
+ * another register rather than another lane: one lane shift per step instead of eight.
  *
  * Results are bit-identical to kamdtw_mdtw: every cell is the same sum of the same operands with
  * the same predecessor order (matching.h). The pass computes costs only; the path start is found
  * afterwards by backtracking eqs. 17/18, recomputing the few chunks of the strips the path runs
  * through from checkpoints kept during the pass (the strips' last rows and, every
- * KAMDTW_STRIP_CHUNK steps, the registers). That needs O(m * n) workspace, about m * n / 4 bytes
+ * KAMDTW_STRIP_CHUNK steps, the registers). That needs O(m * n) workspace, about 0.7 m * n bytes
  * (kamdtw_strips_workspace_size), reused joint after joint.
  */
 #ifndef KAMDTW_STRIPS_H
@@ -21,30 +23,28 @@
 #include <stddef.h>
 #include "kamdtw/matching.h"
 
-#define KAMDTW_STRIP_ROWS 32      /* rows of a strip: four registers of 8 doubles */
+#define KAMDTW_STRIP_ROWS 64      /* rows of a strip: eight registers of 8 doubles */
 #define KAMDTW_STRIP_CHUNK 32     /* steps between checkpoints */
-#define KAMDTW_STRIP_PAD 48       /* doubles of padding on each side of a row or a reference (> 32 + 8) */
+#define KAMDTW_STRIP_PAD 80       /* doubles of padding on each side of a row (> 64 + 8) */
 
 /* 1 when this CPU and OS run AVX-512F/DQ code (checked once). */
 int kamdtw_strips_supported(void);
 
-/* The reference of one joint as the strips read it: reversed within a buffer of
- * kamdtw_strips_reference_size(capacity) doubles, so that a vector load gives b[s], b[s-1], ...
- * b[s-7]. Sample j (< capacity) is stored with kamdtw_strips_reference_put; the buffer starts zeroed. */
+/* The reference of one joint as the strips read it: in eight phases (sample j in phase j % 8), each
+ * reversed, within a buffer of kamdtw_strips_reference_size(capacity) doubles, so that one vector
+ * load gives b[x], b[x - 8], ... b[x - 56]. Sample j (< capacity) is stored with
+ * kamdtw_strips_reference_put; the buffer starts zeroed. */
 size_t kamdtw_strips_reference_size(int capacity);
-static inline void kamdtw_strips_reference_put(double *reversed, int capacity, int j, double value)
-{
-    reversed[KAMDTW_STRIP_PAD + capacity - 1 - j] = value;
-}
+void kamdtw_strips_reference_put(double *stored, int capacity, int j, double value);
 
 /* Bytes of workspace for a window of m and references of up to n samples (any number of joints). */
 size_t kamdtw_strips_workspace_size(int m, int n);
 
-/* mDTW of window a[k] (m >= 2 samples) against reference b[k] (n >= 2 samples; reversed[k] the same
+/* mDTW of window a[k] (m >= 2 samples) against reference b[k] (n >= 2 samples; stored[k] the same
  * samples stored as above, with `capacity`) for joints k < count (<= KAMDTW_LANES of matching.h).
  * workspace: kamdtw_strips_workspace_size(m, n or more) bytes, zeroed once before first use.
  * Call only when kamdtw_strips_supported(). */
-void kamdtw_mdtw_strips(const double *const *a, int m, const double *const *b, const double *const *reversed,
+void kamdtw_mdtw_strips(const double *const *a, int m, const double *const *b, const double *const *stored,
                         int capacity, int n, int count, void *workspace, KamdtwMatch *match);
 
 /* Classical DTW cost (kamdtw_dtw, bit for bit) of a (m >= 2) against b (n >= 1), in the same
