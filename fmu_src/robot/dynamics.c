@@ -130,15 +130,17 @@ static void parallel_axis(double m, const double d[3], double M[9])
             M[3 * i + j] += m * ((i == j ? dd : 0.0) - d[i] * d[j]);
 }
 
-/* out = R S R^T for a symmetric S: only the upper triangle is computed. */
+/* out = R S R^T for a symmetric S (full 3x3): T = R S, then the upper triangle of T R^T, mirrored. */
 static inline void rotate_symmetric(const double *R, const double *S, double *out)
 {
     double t[9];
-    int i, j;
     mat_mul_to(R, S, t);
-    for (i = 0; i < 3; i++)
-        for (j = i; j < 3; j++)
-            out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
+    out[0] = t[0] * R[0] + t[1] * R[1] + t[2] * R[2];
+    out[1] = out[3] = t[0] * R[3] + t[1] * R[4] + t[2] * R[5];
+    out[2] = out[6] = t[0] * R[6] + t[1] * R[7] + t[2] * R[8];
+    out[4] = t[3] * R[3] + t[4] * R[4] + t[5] * R[5];
+    out[5] = out[7] = t[3] * R[6] + t[4] * R[7] + t[5] * R[8];
+    out[8] = t[6] * R[6] + t[7] * R[7] + t[8] * R[8];
 }
 
 void robot_set_inertias(const RobotModel *model, RobotData *data, const RobotBody *body)
@@ -191,25 +193,37 @@ static void world_poses(const RobotModel *model, RobotData *data)
     }
 }
 
+/* R = O R_axis(angle) for a coordinate axis: column `axis` of O stays, columns u and w turn. */
+static inline void rotate_columns(const double *O, double *R, const int axis, const int u, const int w, double c,
+                                  double s)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        R[3 * i + axis] = O[3 * i + axis];
+        R[3 * i + u] = O[3 * i + u] * c + O[3 * i + w] * s;
+        R[3 * i + w] = O[3 * i + w] * c - O[3 * i + u] * s;
+    }
+}
+
 void robot_kinematics(const RobotModel *model, RobotData *data, const double *q)
 {
     int k, i;
     for (k = 0; k < model->n; k++) {
         const double *ax = model->axis[k];
+        const int axis = ax[0] == 1.0 && ax[1] == 0.0 && ax[2] == 0.0 ? 0 :
+                         ax[0] == 0.0 && ax[1] == 1.0 && ax[2] == 0.0 ? 1 :
+                         ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 1.0 ? 2 : -1;
+        data->axis[k] = axis;
         if (model->type[k] == ROBOT_REVOLUTE) {
             const double *O = model->origin_R[k];
             double *R = data->R[k];
-            int axis = ax[0] == 1.0 && ax[1] == 0.0 && ax[2] == 0.0 ? 0 :
-                       ax[0] == 0.0 && ax[1] == 1.0 && ax[2] == 0.0 ? 1 :
-                       ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 1.0 ? 2 : -1;
             if (axis >= 0) {
                 /* about a coordinate axis: O R_axis(q) only mixes the two other columns of O */
-                int u = (axis + 1) % 3, w = (axis + 2) % 3;
                 double c = cos(q[k]), sn = sin(q[k]);
-                for (i = 0; i < 3; i++) {
-                    R[3 * i + axis] = O[3 * i + axis];
-                    R[3 * i + u] = O[3 * i + u] * c + O[3 * i + w] * sn;
-                    R[3 * i + w] = O[3 * i + w] * c - O[3 * i + u] * sn;
+                switch (axis) {                 /* constant columns: no index arithmetic */
+                case 0: rotate_columns(O, R, 0, 1, 2, c, sn); break;
+                case 1: rotate_columns(O, R, 1, 2, 0, c, sn); break;
+                default: rotate_columns(O, R, 2, 0, 1, c, sn); break;
                 }
             } else {
                 double Rj[9];
@@ -288,7 +302,13 @@ static void base_frame_quantities(const RobotModel *model, RobotData *data)
         I->I[3] = Icw[4] + m * (cc - c[1] * c[1]);
         I->I[4] = Icw[5] - m * c[1] * c[2];
         I->I[5] = Icw[8] + m * (cc - c[2] * c[2]);
-        mat_vec(R, model->axis[k], z);
+        if (data->axis[k] >= 0) {                 /* a coordinate axis: a column of R */
+            z[0] = R[data->axis[k]];
+            z[1] = R[3 + data->axis[k]];
+            z[2] = R[6 + data->axis[k]];
+        } else {
+            mat_vec(R, model->axis[k], z);
+        }
         if (model->type[k] == ROBOT_REVOLUTE) {   /* about an axis through p: (z; p x z) at the origin */
             double pz[3];
             cross3(p, z, pz);
@@ -390,8 +410,9 @@ static void mass_matrix(const RobotModel *model, RobotData *data, double *M)
 }
 
 /* Solves M x = b in place of b for a symmetric positive-definite M (Cholesky, M overwritten by L in
- * its lower triangle; the diagonal's reciprocals kept aside, so that one division serves a column). */
-static void cholesky_solve(int n, double *M, double *b)
+ * its lower triangle; the diagonal's reciprocals kept aside, so that one division serves a column).
+ * Inlined with n a constant by cholesky_solve. */
+static inline void cholesky_solve_n(const int n, double *M, double *b)
 {
     double inv[ROBOT_MAX_JOINTS];
     int i, j, k;
@@ -416,6 +437,15 @@ static void cholesky_solve(int n, double *M, double *b)
         for (k = i + 1; k < n; k++)
             b[i] -= M[k * n + i] * b[k];
         b[i] *= inv[i];
+    }
+}
+
+static void cholesky_solve(int n, double *M, double *b)
+{
+    switch (n) {                                 /* the usual arms: loops of known length */
+    case 6: cholesky_solve_n(6, M, b); break;
+    case 7: cholesky_solve_n(7, M, b); break;
+    default: cholesky_solve_n(n, M, b); break;
     }
 }
 

@@ -48,6 +48,7 @@ typedef struct {
 typedef struct {
     double R[ROBOT_MAX_JOINTS][9], p[ROBOT_MAX_JOINTS][3];   /* link k in link k-1 for the current q */
     double Rw[ROBOT_MAX_JOINTS][9], pw[ROBOT_MAX_JOINTS][3]; /* link k in the base frame */
+    int axis[ROBOT_MAX_JOINTS];                              /* 0, 1, 2: the joint axis is that unit vector; -1: other */
     double mass[ROBOT_MAX_JOINTS], com[ROBOT_MAX_JOINTS][3], Ic[ROBOT_MAX_JOINTS][9];   /* each link as a rigid body (local) */
     RobotInertia Iw[ROBOT_MAX_JOINTS];                        /* each link's, base frame, about its origin */
     double Sw[ROBOT_MAX_JOINTS][6];                           /* motion subspace, base frame, about its origin */
