@@ -29,7 +29,8 @@ void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace
  * (a[i * KAMDTW_LANES + lane], b[j * KAMDTW_LANES + lane]), so that the inner loop runs across the
  * lanes without branches and the compiler vectorizes it. Each lane's result is exactly what
  * kamdtw_mdtw gives it (the same operations and comparisons, in the same order); the first `lanes`
- * results are written to match[]. The detector runs its joints as lanes. */
+ * results are written to match[]. The detector runs its joints as lanes where the strips matcher
+ * (strips.h) cannot run. */
 #define KAMDTW_LANES 8
 size_t kamdtw_mdtw_lanes_workspace_size(int n);
 void kamdtw_mdtw_lanes(const double *a, int m, const double *b, int n, int lanes, void *workspace,
