@@ -75,7 +75,8 @@ endfunction()
 add_fmu(KaMdtwDetector
   SOURCES ${SRC}/fmi2/fmu_layer.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
   HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
-          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/strips.h ${SRC}/kamdtw/detector.h ${SRC}/kamdtw/reference_csv.h)
+          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/strips.h ${SRC}/kamdtw/strips_kernel.h ${SRC}/kamdtw/detector.h
+          ${SRC}/kamdtw/reference_csv.h)
 
 add_fmu(RobotDynamics
   SOURCES ${SRC}/fmi2/fmu_layer.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c

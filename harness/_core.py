@@ -163,32 +163,33 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_free.restype = None
         lib.kamdtw_api_detector_matcher.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_matcher.restype = ctypes.c_int
-        lib.kamdtw_api_strips_supported.argtypes = []
+        lib.kamdtw_api_strips_supported.argtypes = [ctypes.c_int]
         lib.kamdtw_api_strips_supported.restype = ctypes.c_int
         lib._detector_ready = True
     return lib
 
 
-MATCHERS = ("auto", "plain", "lanes", "strips")     # KamdtwMatcher, in its order
+MATCHERS = ("auto", "plain", "lanes", "strips", "strips-avx2")     # KamdtwMatcher, in its order
 
 
-def strips_supported() -> bool:
-    """Whether this CPU runs the strips matcher (AVX-512F/DQ)."""
-    return bool(_detector_lib().kamdtw_api_strips_supported())
+def strips_supported(matcher: str = "strips") -> bool:
+    """Whether this CPU runs that strips matcher: "strips" (AVX-512F/DQ) or "strips-avx2"."""
+    return bool(_detector_lib().kamdtw_api_strips_supported(2 if matcher == "strips" else 1))
 
 
 class CoreDetector:
     """The C detector without the FMI layer (benchmarks, tests). matcher: "auto" (what the FMU runs:
-    strips where the CPU has AVX-512, else lanes), "plain" (one joint after the other, row by row: the
-    baseline), "lanes" (all joints at once, SSE2) or "strips" (anti-diagonal strips, AVX-512)."""
+    strips where the CPU has AVX-512 or AVX2, else lanes), "plain" (one joint after the other, row by
+    row: the baseline), "lanes" (all joints at once, SSE2), "strips" (anti-diagonal strips, AVX-512) or
+    "strips-avx2" (the same, AVX2)."""
 
     def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = 0, window: int = 100, method: int = 0,
                  lever_min: float = 1e-3, capacity: int = 20000, matcher: str = "auto"):
         self._ptr = None
         if matcher not in MATCHERS:
             raise ValueError(f"matcher = {matcher!r}: must be one of {', '.join(MATCHERS)}")
-        if matcher == "strips" and not strips_supported():
-            raise ValueError("matcher = 'strips': this CPU has no AVX-512F/DQ")
+        if matcher.startswith("strips") and not strips_supported(matcher):
+            raise ValueError(f"matcher = {matcher!r}: this CPU has no {'AVX-512F/DQ' if matcher == 'strips' else 'AVX2'}")
         self._keep, args = _chain_args(chain)
         f = np.ascontiguousarray(force, dtype=float)
         self._keep.append(f)
@@ -222,7 +223,7 @@ class CoreDetector:
 
     @property
     def matcher(self) -> str:
-        """The matcher that runs ("plain", "lanes" or "strips")."""
+        """The matcher that runs ("plain", "lanes", "strips" or "strips-avx2")."""
         return MATCHERS[_detector_lib().kamdtw_api_detector_matcher(self._ptr)]
 
     def close(self) -> None:

@@ -198,7 +198,7 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
     except ImportError:
         raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
 
-    from ._core import CoreDetector
+    from ._core import CoreDetector, strips_supported
     from .build import build_fmu
     from .detector import Detector
     from .fmu import Fmu
@@ -217,7 +217,9 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                 warm = [(q[i], dev[i]) for i in range(start - m, start)]
                 timed = [(q[i], dev[i]) for i in range(start, start + steps)]
                 row = {"m": m, "n": n}
-                for matcher in ("auto", "lanes", "plain"):
+                # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
+                avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
+                for matcher in ("auto", "lanes", "plain") + avx2:
                     det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher=matcher)
                     det.set_reference(q_ref, dev_ref)
                     for a, b in warm:
@@ -266,17 +268,19 @@ def main_detector(quick: bool = False) -> None:
     print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
           "median (interquartile spread)")
     print(f"machine: {machine()}")
-    print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one")
-    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'lanes C':>13} {'plain C':>13} {'numpy':>13}" \
-           f" {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10} {'dtai/fast':>10} {'memory':>9}"
+    print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
+          "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
+           f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
+           f" {'dtai/fast':>10} {'memory':>9}"
     print(head)
-    fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)"
+    fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)" if s else "-"
     for r in rows:
         f = r["auto"][0]
-        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r['lanes']):>13} "
-              f"{fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} {r['lanes'][0] / f:10.1f} "
-              f"{r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} {r['dtaidistance'][0] / f:10.1f} "
-              f"{r['memory'] / 2 ** 20:7.2f} MB")
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r.get('strips-avx2')):>13} "
+              f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
+              f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
+              f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
     print("controller cycles met by the median FMU doStep:")
     for r in rows:
         met = [name for name, cycle in CYCLES.items() if r["fmu"][0] <= cycle]

@@ -9,13 +9,13 @@ from harness import _core, kinematics
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 
-FAST = ["lanes", "strips"]
+FAST = ["lanes", "strips", "strips-avx2"]
 
 
 @pytest.fixture(params=FAST)
 def fast_matcher(request):
-    if request.param == "strips" and not _core.strips_supported():
-        pytest.skip("this CPU has no AVX-512F/DQ: the strips matcher cannot run here")
+    if request.param.startswith("strips") and not _core.strips_supported(request.param):
+        pytest.skip(f"this CPU lacks the instruction set of the {request.param} matcher")
     return request.param
 
 
@@ -120,6 +120,8 @@ def test_reference_growing_between_steps(fast_matcher):
 
 def test_auto_runs_the_fastest_matcher_this_cpu_has():
     d = _core.CoreDetector(VP6242, window=256, capacity=4096)
-    assert d.matcher == ("strips" if _core.strips_supported() else "lanes")
+    expected = ("strips" if _core.strips_supported("strips") else
+                "strips-avx2" if _core.strips_supported("strips-avx2") else "lanes")
+    assert d.matcher == expected
     with pytest.raises(ValueError, match="matcher = 'columns'"):
         _core.CoreDetector(VP6242, matcher="columns")

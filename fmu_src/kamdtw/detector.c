@@ -11,27 +11,42 @@ static size_t matcher_workspace(KamdtwMatcher matcher, const KamdtwConfig *c)
 {
     switch (matcher) {
     case KAMDTW_MATCHER_PLAIN: return kamdtw_mdtw_workspace_size(c->capacity);
-    case KAMDTW_MATCHER_STRIPS: return kamdtw_strips_workspace_size(c->window, c->capacity);
+    case KAMDTW_MATCHER_STRIPS:
+    case KAMDTW_MATCHER_STRIPS_AVX2: return kamdtw_strips_workspace_size(c->window, c->capacity);
     default: return kamdtw_mdtw_lanes_workspace_size(c->capacity);
     }
+}
+
+/* The instruction set of a strips matcher. */
+static KamdtwStripsIsa strips_isa(KamdtwMatcher matcher)
+{
+    return matcher == KAMDTW_MATCHER_STRIPS ? KAMDTW_STRIPS_AVX512
+           : matcher == KAMDTW_MATCHER_STRIPS_AVX2 ? KAMDTW_STRIPS_AVX2 : KAMDTW_STRIPS_NONE;
 }
 
 int kamdtw_detector_matcher(const KamdtwConfig *config, char *err, size_t err_size)
 {
     switch (config->matcher) {
-    case KAMDTW_MATCHER_AUTO:
-        return kamdtw_strips_supported() && matcher_workspace(KAMDTW_MATCHER_STRIPS, config) <= KAMDTW_STRIPS_BUDGET
-                   ? KAMDTW_MATCHER_STRIPS : KAMDTW_MATCHER_LANES;
+    case KAMDTW_MATCHER_AUTO: {
+        KamdtwStripsIsa best = kamdtw_strips_best();
+        if (best == KAMDTW_STRIPS_NONE || matcher_workspace(KAMDTW_MATCHER_STRIPS, config) > KAMDTW_STRIPS_BUDGET)
+            return KAMDTW_MATCHER_LANES;
+        return best == KAMDTW_STRIPS_AVX512 ? KAMDTW_MATCHER_STRIPS : KAMDTW_MATCHER_STRIPS_AVX2;
+    }
     case KAMDTW_MATCHER_PLAIN:
     case KAMDTW_MATCHER_LANES:
         return config->matcher;
     case KAMDTW_MATCHER_STRIPS:
-        if (kamdtw_strips_supported())
-            return KAMDTW_MATCHER_STRIPS;
-        snprintf(err, err_size, "the strips matcher needs a CPU with AVX-512F/DQ; this one has none");
+    case KAMDTW_MATCHER_STRIPS_AVX2:
+        if (kamdtw_strips_supported(strips_isa(config->matcher)))
+            return config->matcher;
+        snprintf(err, err_size, "the %s matcher needs a CPU with %s; this one has none",
+                 config->matcher == KAMDTW_MATCHER_STRIPS ? "strips" : "strips-avx2",
+                 config->matcher == KAMDTW_MATCHER_STRIPS ? "AVX-512F/DQ" : "AVX2");
         return -1;
     }
-    snprintf(err, err_size, "matcher = %d: must be 0 (auto), 1 (plain), 2 (lanes) or 3 (strips)", (int)config->matcher);
+    snprintf(err, err_size, "matcher = %d: must be 0 (auto), 1 (plain), 2 (lanes), 3 (strips) or 4 (strips-avx2)",
+             (int)config->matcher);
     return -1;
 }
 
@@ -41,6 +56,7 @@ const char *kamdtw_matcher_name(KamdtwMatcher matcher)
     case KAMDTW_MATCHER_PLAIN: return "plain (one joint after the other)";
     case KAMDTW_MATCHER_LANES: return "lanes (all joints at once, SSE2)";
     case KAMDTW_MATCHER_STRIPS: return "strips (anti-diagonals, AVX-512)";
+    case KAMDTW_MATCHER_STRIPS_AVX2: return "strips (anti-diagonals, AVX2)";
     default: return "auto";
     }
 }
@@ -85,7 +101,7 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
     det->mdtw_work = calloc(1, matcher_workspace(det->matcher, config));      /* the strips want it zeroed */
     lanes = det->matcher == KAMDTW_MATCHER_LANES;
-    strips = det->matcher == KAMDTW_MATCHER_STRIPS;
+    strips = strips_isa(det->matcher) != KAMDTW_STRIPS_NONE;
     if (lanes) {
         det->ref_lanes = (double *)calloc((size_t)cap * KAMDTW_LANES, sizeof(double));
         det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
@@ -111,7 +127,8 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
     char err[128];
     int matcher = kamdtw_detector_matcher(c, err, sizeof err);
     size_t layout = matcher == KAMDTW_MATCHER_LANES ? KAMDTW_LANES * sizeof(double) * (cap + m)   /* interleaved */
-                  : matcher == KAMDTW_MATCHER_STRIPS ? sizeof(double) * nj * kamdtw_strips_reference_size(c->capacity)
+                  : strips_isa((KamdtwMatcher)matcher) != KAMDTW_STRIPS_NONE
+                      ? sizeof(double) * nj * kamdtw_strips_reference_size(c->capacity)
                   : 0;
     if (matcher < 0)
         return 0;
@@ -248,14 +265,15 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
             kamdtw_mdtw(det->ordered_scaled + k * m, m, det->ref_scaled + (size_t)k * cap, n, det->mdtw_work,
                         &det->match[k]);
         break;
-    case KAMDTW_MATCHER_STRIPS: {
+    case KAMDTW_MATCHER_STRIPS:
+    case KAMDTW_MATCHER_STRIPS_AVX2: {
         const double *a[KAMDTW_MAX_JOINTS], *b[KAMDTW_MAX_JOINTS], *stored[KAMDTW_MAX_JOINTS];
         for (k = 0; k < nj; k++) {
             a[k] = det->ordered_scaled + (size_t)k * m;
             b[k] = det->ref_scaled + (size_t)k * cap;
             stored[k] = det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap);
         }
-        kamdtw_mdtw_strips(a, m, b, stored, cap, n, nj, det->mdtw_work, det->match);
+        kamdtw_mdtw_strips(strips_isa(det->matcher), a, m, b, stored, cap, n, nj, det->mdtw_work, det->match);
         break;
     }
     default:
@@ -268,8 +286,9 @@ void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *de
         KamdtwMatch *match = &det->match[k];
         int len = match->end - match->start + 1;
         const double *section = det->ref_deviation + (size_t)k * cap + match->start;
-        det->raw_cost[k] = det->matcher == KAMDTW_MATCHER_STRIPS
-                               ? kamdtw_dtw_strips(det->ordered_deviation + k * m, m, section, len, det->mdtw_work)
+        det->raw_cost[k] = strips_isa(det->matcher) != KAMDTW_STRIPS_NONE
+                               ? kamdtw_dtw_strips(strips_isa(det->matcher), det->ordered_deviation + k * m, m, section,
+                                                   len, det->mdtw_work)
                                : kamdtw_dtw(det->ordered_deviation + k * m, m, section, len, det->dtw_work);
     }
 }

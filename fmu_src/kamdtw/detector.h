@@ -16,7 +16,8 @@ typedef enum {
     KAMDTW_MATCHER_AUTO = 0,    /* strips where the CPU has them and the workspace fits, else lanes */
     KAMDTW_MATCHER_PLAIN = 1,   /* one joint after the other, row by row (kamdtw_mdtw): the baseline */
     KAMDTW_MATCHER_LANES = 2,   /* all joints at once as interleaved lanes (kamdtw_mdtw_lanes), any CPU */
-    KAMDTW_MATCHER_STRIPS = 3   /* anti-diagonal strips in AVX-512 registers (strips.h) */
+    KAMDTW_MATCHER_STRIPS = 3,  /* anti-diagonal strips in AVX-512 registers (strips.h) */
+    KAMDTW_MATCHER_STRIPS_AVX2 = 4  /* the same strips in AVX2 registers */
 } KamdtwMatcher;
 
 /* Workspace the strips matcher may take before AUTO falls back to lanes. */
@@ -56,7 +57,7 @@ typedef struct {
 } KamdtwDetector;
 
 /* The matcher a configuration runs on this CPU: AUTO resolved, or the one asked for; -1 (with a
- * message in err) when the strips are asked for on a CPU without AVX-512. */
+ * message in err) when strips are asked for on a CPU without their instruction set. */
 int kamdtw_detector_matcher(const KamdtwConfig *config, char *err, size_t err_size);
 const char *kamdtw_matcher_name(KamdtwMatcher matcher);
 

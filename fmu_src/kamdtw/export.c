@@ -168,9 +168,10 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     return det->ready;
 }
 
-KAMDTW_API int kamdtw_api_strips_supported(void)
+/* isa: 1 AVX2, 2 AVX-512 (KamdtwStripsIsa). */
+KAMDTW_API int kamdtw_api_strips_supported(int isa)
 {
-    return kamdtw_strips_supported();
+    return kamdtw_strips_supported((KamdtwStripsIsa)isa);
 }
 
 /* The matcher the detector runs (KamdtwMatcher, never AUTO). */

@@ -1,11 +1,12 @@
-/* strips.h: the mDTW of matching.h computed in strips of 64 rows along anti-diagonals, a strip in
- * eight AVX-512 registers. Plain C99 with x86-64 intrinsics, chosen at run time:
- * kamdtw_strips_supported() says whether this CPU (and OS) can run it; where it cannot, or on
- * another compiler or architecture, callers use kamdtw_mdtw_lanes.
+/* strips.h: the mDTW of matching.h computed in strips of rows along anti-diagonals, a strip in eight
+ * vector registers: 64 rows with AVX-512, 32 with AVX2. Plain C99 with x86-64 intrinsics, the
+ * instruction set chosen at run time: kamdtw_strips_supported() says whether this CPU (and OS) can
+ * run it; where neither can run, or on another compiler or architecture, callers use
+ * kamdtw_mdtw_lanes.
  *
  * Why strips: along a row, each cell waits for its left neighbour, so a row-by-row matcher is bound
  * by the latency of min + add. In a strip, each row lags the one above by one column, and step s
- * computes one anti-diagonal, 64 cells of which none depends on another of the same step. The row
+ * computes one anti-diagonal of the strip, cells of which none depends on another of the same step. The row
  * above a strip enters at the top one value a step, and the strip's last row leaves at the bottom.
  * The rows are interleaved over the registers, so that a cell's upper neighbour is mostly in
  * another register rather than another lane: one lane shift per step instead of eight.
@@ -14,7 +15,7 @@
  * the same predecessor order (matching.h). The pass computes costs only; the path start is found
  * afterwards by backtracking eqs. 17/18, recomputing the few chunks of the strips the path runs
  * through from checkpoints kept during the pass (the strips' last rows and, every
- * KAMDTW_STRIP_CHUNK steps, the registers). That needs O(m * n) workspace, about 0.7 m * n bytes
+ * KAMDTW_STRIP_CHUNK steps, the registers). That needs O(m * n) workspace, about 0.8 m * n bytes
  * (kamdtw_strips_workspace_size), reused joint after joint.
  */
 #ifndef KAMDTW_STRIPS_H
@@ -23,12 +24,16 @@
 #include <stddef.h>
 #include "kamdtw/matching.h"
 
-#define KAMDTW_STRIP_ROWS 64      /* rows of a strip: eight registers of 8 doubles */
 #define KAMDTW_STRIP_CHUNK 32     /* steps between checkpoints */
-#define KAMDTW_STRIP_PAD 80       /* doubles of padding on each side of a row (> 64 + 8) */
+#define KAMDTW_STRIP_PAD 80       /* doubles of padding on each side of a row (> 64 rows + 8 steps) */
 
-/* 1 when this CPU and OS run AVX-512F/DQ code (checked once). */
-int kamdtw_strips_supported(void);
+typedef enum { KAMDTW_STRIPS_NONE = 0, KAMDTW_STRIPS_AVX2 = 1, KAMDTW_STRIPS_AVX512 = 2 } KamdtwStripsIsa;
+
+/* 1 when this CPU and OS run that instruction set's strips (AVX-512F/DQ, or AVX2; checked once). */
+int kamdtw_strips_supported(KamdtwStripsIsa isa);
+
+/* The faster instruction set this CPU runs, or KAMDTW_STRIPS_NONE. */
+KamdtwStripsIsa kamdtw_strips_best(void);
 
 /* The reference of one joint as the strips read it: in eight phases (sample j in phase j % 8), each
  * reversed, within a buffer of kamdtw_strips_reference_size(capacity) doubles, so that one vector
@@ -37,18 +42,19 @@ int kamdtw_strips_supported(void);
 size_t kamdtw_strips_reference_size(int capacity);
 void kamdtw_strips_reference_put(double *stored, int capacity, int j, double value);
 
-/* Bytes of workspace for a window of m and references of up to n samples (any number of joints). */
+/* Bytes of workspace for a window of m and references of up to n samples (any number of joints,
+ * either instruction set). */
 size_t kamdtw_strips_workspace_size(int m, int n);
 
 /* mDTW of window a[k] (m >= 2 samples) against reference b[k] (n >= 2 samples; stored[k] the same
  * samples stored as above, with `capacity`) for joints k < count (<= KAMDTW_LANES of matching.h).
  * workspace: kamdtw_strips_workspace_size(m, n or more) bytes, zeroed once before first use.
- * Call only when kamdtw_strips_supported(). */
-void kamdtw_mdtw_strips(const double *const *a, int m, const double *const *b, const double *const *stored,
-                        int capacity, int n, int count, void *workspace, KamdtwMatch *match);
+ * Call only when kamdtw_strips_supported(isa). */
+void kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, const double *const *b,
+                        const double *const *stored, int capacity, int n, int count, void *workspace, KamdtwMatch *match);
 
 /* Classical DTW cost (kamdtw_dtw, bit for bit) of a (m >= 2) against b (n >= 1), in the same
  * workspace (sized for n or more). */
-double kamdtw_dtw_strips(const double *a, int m, const double *b, int n, void *workspace);
+double kamdtw_dtw_strips(KamdtwStripsIsa isa, const double *a, int m, const double *b, int n, void *workspace);
 
 #endif
