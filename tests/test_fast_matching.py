@@ -125,3 +125,10 @@ def test_auto_runs_the_fastest_matcher_this_cpu_has():
     assert d.matcher == expected
     with pytest.raises(ValueError, match="matcher = 'columns'"):
         _core.CoreDetector(VP6242, matcher="columns")
+
+
+def test_auto_falls_back_to_lanes_when_the_strips_workspace_is_too_large():
+    # strips need about 0.8 m n bytes; above 64 MB the detector takes the O(n) lanes instead
+    big = _core.CoreDetector(VP6242, window=2000, capacity=60000)
+    assert big.matcher == "lanes"
+    assert big.memory() < 64 * 2 ** 20
