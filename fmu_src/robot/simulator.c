@@ -137,12 +137,14 @@ static void feedforward(RobotSim *sim, const RobotSimInputs *in)
         sim->feedforward[k] += robot_sim_friction(c, k, in->qd_ref[k]);
 }
 
-void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
+/* The outputs at the current state; feedforward_known: sim->feedforward is already that of `in`. */
+static void evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise, int feedforward_known)
 {
     const RobotSimConfig *c = &sim->config;
     int k, n = c->model.n;
     set_payload(sim, in->payload_attached);
-    feedforward(sim, in);
+    if (!feedforward_known)
+        feedforward(sim, in);
     memcpy(sim->previous_feedforward, sim->feedforward, sizeof sim->feedforward);
     dynamics(sim, in);
     robot_tcp_pose(&c->model, &sim->data, sim->tcp_R, sim->tcp_p);   /* dynamics() did the kinematics */
@@ -156,6 +158,11 @@ void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
         sim->current_percent[k] =
             100.0 * sim->tau_measured[k] / (c->torque_constant[k] * c->gear[k]) / c->rated_current[k];
     }
+}
+
+void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
+{
+    evaluate(sim, in, with_noise, 0);
 }
 
 int robot_sim_steps(const RobotSimConfig *config, double h)
@@ -196,5 +203,6 @@ void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
         }
     }
     sim->time += h;
-    robot_sim_evaluate(sim, in, 1);
+    memcpy(sim->feedforward, ff_end, sizeof ff_end);   /* that of `in`, as evaluate() would compute it again */
+    evaluate(sim, in, 1, 1);
 }
