@@ -115,6 +115,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     c->method = v->method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     c->lever_min = v->lever_min;
     c->capacity = capacity;
+    c->matcher = (KamdtwMatcher)v->matcher;
 }
 
 static void read_inputs(const Vars *v, double *q, double *deviation)
@@ -173,6 +174,7 @@ static fmi2Status initialize(FmuInstance *fmu)
     char err[ERR_SIZE];
     int capacity = v->referenceCapacity, have_table = 0;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
+    fmi2Status status = fmi2OK;
 
     if (!check_parameters(fmu, v))
         return fmi2Error;
@@ -203,6 +205,12 @@ static fmi2Status initialize(FmuInstance *fmu)
     }
     fmu->data = data;
     make_config(v, capacity, &config);
+    if (kamdtw_detector_matcher(&config, err, sizeof err) < 0) {   /* an FMU moves between machines: not fatal */
+        fmu_log(fmu, fmi2Warning, NULL, "matcher = %d: %s; the fastest matcher this CPU runs is used instead",
+                v->matcher, err);
+        config.matcher = KAMDTW_MATCHER_AUTO;
+        status = fmi2Warning;
+    }
     if (kamdtw_detector_init(&data->detector, &config, err, sizeof err) != 0) {
         kamdtw_reference_table_free(&table);
         return fail(fmu, err);
@@ -218,7 +226,7 @@ static fmi2Status initialize(FmuInstance *fmu)
     kamdtw_detector_observe(&data->detector, q, dev);
     write_outputs(v, &data->detector);
     v->rejectedSamples = 0;
-    return fmi2OK;
+    return status;
 }
 
 static const char *first_non_finite(const Vars *v, int *joint)

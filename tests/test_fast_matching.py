@@ -132,3 +132,25 @@ def test_auto_falls_back_to_lanes_when_the_strips_workspace_is_too_large():
     big = _core.CoreDetector(VP6242, window=2000, capacity=60000)
     assert big.matcher == "lanes"
     assert big.memory() < 64 * 2 ** 20
+
+
+@pytest.mark.parametrize("matcher", [1, 2, 3, 4])
+def test_the_fmu_matcher_parameter_changes_speed_not_results(detector_fmu, tmp_path, matcher):
+    from harness.detector import run_detector
+    from harness.reference import write_reference
+    names = {1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
+    if names[matcher].startswith("strips") and not _core.strips_supported(names[matcher]):
+        pytest.skip(f"this CPU lacks the instruction set of the {names[matcher]} matcher")
+    q_ref, dev_ref = vp6242_cycle(n=300, seed=3)
+    q, dev = vp6242_cycle(n=80, seed=4)
+    ref = write_reference(tmp_path / "r.csv", q_ref, dev_ref)
+    runs = {m: run_detector(detector_fmu, q, dev, parameters={"window": 40, "referenceFile": str(ref), "matcher": m})
+            for m in (0, matcher)}
+    for output in ("cost", "rawCost", "matchStart", "matchEnd"):
+        np.testing.assert_array_equal(runs[matcher][output], runs[0][output])
+    from harness.fmu import Fmu
+    with Fmu(detector_fmu, start_values={"matcher": matcher}, logging_on=True) as fmu:
+        said = [m.message for m in fmu.messages if m.message.startswith("matcher: ")]
+    expected = {"plain": "plain", "lanes": "lanes", "strips": "strips (anti-diagonals, AVX-512)",
+                "strips-avx2": "strips (anti-diagonals, AVX2)"}[names[matcher]]
+    assert said and said[0].startswith("matcher: " + expected), said

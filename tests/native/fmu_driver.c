@@ -74,12 +74,20 @@ int main(int argc, char **argv)
                 EXPECT(fmi2SetReal(m, zero_vr, 3, zeros) == fmi2OK);
                 EXPECT(fmi2ExitInitializationMode(m) == fmi2Error);                  /* zero direction / axis */
             } else {
-                fmi2ValueReference sv = KAMDTWDETECTOR_VR_referenceFile;
+                fmi2ValueReference sv = KAMDTWDETECTOR_VR_referenceFile, mv = KAMDTWDETECTOR_VR_matcher;
+                fmi2Status expected = fmi2OK;
                 if (detector) {
                     fmi2String empty = "";
                     EXPECT(fmi2SetString(m, &sv, 1, &empty) == fmi2OK);
                 }
-                EXPECT(fmi2ExitInitializationMode(m) == fmi2OK);
+                if (detector && c % 10 == 4) {  /* the AVX-512 strips: where this CPU (as seen) lacks them, a warning */
+                    fmi2Integer strips = 3;
+                    __builtin_cpu_init();
+                    if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq")))
+                        expected = fmi2Warning;
+                    EXPECT(fmi2SetInteger(m, &mv, 1, &strips) == fmi2OK);
+                }
+                EXPECT(fmi2ExitInitializationMode(m) == expected);
                 for (s = 0; s < 3; s++)
                     EXPECT(fmi2DoStep(m, s * 0.008, 0.008, fmi2True) == fmi2OK);
                 EXPECT(fmi2GetReal(m, out_vr, 6, out) == fmi2OK);
