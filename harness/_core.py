@@ -165,6 +165,13 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_matcher.restype = ctypes.c_int
         lib.kamdtw_api_strips_supported.argtypes = [ctypes.c_int]
         lib.kamdtw_api_strips_supported.restype = ctypes.c_int
+        lib.kamdtw_api_strips_hide.argtypes = [ctypes.c_uint]
+        lib.kamdtw_api_strips_hide.restype = None
+        lib.kamdtw_api_detector_save.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double]
+        lib.kamdtw_api_detector_save.restype = ctypes.c_double
+        lib.kamdtw_api_detector_restore.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double,
+                                                    ctypes.c_char_p, ctypes.c_int]
+        lib.kamdtw_api_detector_restore.restype = ctypes.c_int
         lib._detector_ready = True
     return lib
 
@@ -175,6 +182,12 @@ MATCHERS = ("auto", "plain", "lanes", "strips", "strips-avx2")     # KamdtwMatch
 def strips_supported(matcher: str = "strips") -> bool:
     """Whether this CPU runs that strips matcher: "strips" (AVX-512F/DQ) or "strips-avx2"."""
     return bool(_detector_lib().kamdtw_api_strips_supported(2 if matcher == "strips" else 1))
+
+
+def strips_hide(*matchers: str) -> None:
+    """Report these strips matchers ("strips", "strips-avx2") as missing from this CPU from now on,
+    to test what a detector does on another machine; strips_hide() reports the CPU as it is."""
+    _detector_lib().kamdtw_api_strips_hide(sum(1 << (2 if m == "strips" else 1) for m in matchers))
 
 
 class CoreDetector:
@@ -220,6 +233,20 @@ class CoreDetector:
 
     def memory(self) -> int:
         return int(_detector_lib().kamdtw_api_detector_memory(self._ptr))
+
+    def save(self) -> bytes:
+        """The detector's snapshot, as an FMU state holds it."""
+        lib = _detector_lib()
+        size = int(lib.kamdtw_api_detector_save(self._ptr, None, 0.0))
+        out = ctypes.create_string_buffer(size)
+        lib.kamdtw_api_detector_save(self._ptr, out, float(size))
+        return out.raw
+
+    def restore(self, snapshot: bytes) -> None:
+        """Rebuilds this detector from a snapshot of one with as many joints; ValueError with the reason."""
+        err = ctypes.create_string_buffer(512)
+        if _detector_lib().kamdtw_api_detector_restore(self._ptr, snapshot, float(len(snapshot)), err, 512) != 0:
+            raise ValueError(err.value.decode())
 
     @property
     def matcher(self) -> str:

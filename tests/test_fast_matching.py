@@ -154,3 +154,31 @@ def test_the_fmu_matcher_parameter_changes_speed_not_results(detector_fmu, tmp_p
     expected = {"plain": "plain", "lanes": "lanes", "strips": "strips (anti-diagonals, AVX-512)",
                 "strips-avx2": "strips (anti-diagonals, AVX2)"}[names[matcher]]
     assert said and said[0].startswith("matcher: " + expected), said
+
+
+def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
+    """An FMU state moves between machines: a detector saved while running the AVX-512 strips
+    continues on a CPU without them (here: one that reports them missing) with the best matcher
+    there, and gives the same results as the original."""
+    if not _core.strips_supported("strips"):
+        pytest.skip("this CPU has no AVX-512F/DQ to save a snapshot with")
+    q_ref, dev_ref = vp6242_cycle(n=400, seed=11)
+    q, dev = vp6242_cycle(n=120, seed=12)
+    original = _core.CoreDetector(VP6242, window=50, lever_min=0.01, capacity=400, matcher="strips")
+    original.set_reference(q_ref, dev_ref)
+    for s in range(60):
+        original.step(q[s], dev[s])
+    snapshot = original.save()
+    try:
+        _core.strips_hide("strips")
+        moved = _core.CoreDetector(VP6242, window=50, lever_min=0.01, capacity=400, matcher="plain")
+        moved.restore(snapshot)
+        assert moved.matcher == ("strips-avx2" if _core.strips_supported("strips-avx2") else "lanes")
+        for s in range(60, 120):
+            a, b = original.step(q[s], dev[s]), moved.step(q[s], dev[s])
+            for x, y in zip(a[:4] + a[5:], b[:4] + b[5:]):
+                np.testing.assert_array_equal(x, y)
+        with pytest.raises(ValueError, match="no AVX-512"):    # asked for outright: refused, with the reason
+            _core.CoreDetector(VP6242, window=50, capacity=400, matcher="strips")
+    finally:
+        _core.strips_hide()

@@ -354,6 +354,9 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         snprintf(err, err_size, "detector state has %u bytes, expected %u", (unsigned)size, (unsigned)need);
         return -1;
     }
+    if ((saved.config.matcher == KAMDTW_MATCHER_STRIPS || saved.config.matcher == KAMDTW_MATCHER_STRIPS_AVX2) &&
+        !kamdtw_strips_supported(strips_isa(saved.config.matcher)))
+        saved.config.matcher = KAMDTW_MATCHER_AUTO;    /* saved on a CPU with other instructions: same results */
     kamdtw_detector_free(det);
     if (kamdtw_detector_init(det, &saved.config, err, err_size) != 0)
         return -1;

@@ -168,6 +168,28 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     return det->ready;
 }
 
+KAMDTW_API void kamdtw_api_strips_hide(unsigned isas)
+{
+    kamdtw_strips_hide(isas);
+}
+
+/* A detector's snapshot (as an FMU state holds it): its size, and writing it into out if out_size
+ * is at least that. */
+KAMDTW_API double kamdtw_api_detector_save(const KamdtwDetector *det, unsigned char *out, double out_size)
+{
+    size_t size = kamdtw_detector_state_size(det);
+    if (out != NULL && out_size >= (double)size)
+        kamdtw_detector_save(det, out);
+    return (double)size;
+}
+
+/* Rebuilds det from a snapshot; 0, or -1 with the reason in err. */
+KAMDTW_API int kamdtw_api_detector_restore(KamdtwDetector *det, const unsigned char *in, double size, char *err,
+                                           int err_size)
+{
+    return kamdtw_detector_restore(det, in, (size_t)size, err, (size_t)err_size);
+}
+
 /* isa: 1 AVX2, 2 AVX-512 (KamdtwStripsIsa). */
 KAMDTW_API int kamdtw_api_strips_supported(int isa)
 {

@@ -109,6 +109,13 @@ static int strip_rows(const Job *job, int t)
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 
+static unsigned hidden_isas;      /* kamdtw_strips_hide: tests playing a CPU without them */
+
+void kamdtw_strips_hide(unsigned isas)
+{
+    hidden_isas = isas;
+}
+
 int kamdtw_strips_supported(KamdtwStripsIsa isa)
 {
     static int avx512 = -1, avx2 = -1;
@@ -117,6 +124,8 @@ int kamdtw_strips_supported(KamdtwStripsIsa isa)
         avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
         avx2 = __builtin_cpu_supports("avx2");
     }
+    if (hidden_isas & (1u << isa))
+        return 0;
     return isa == KAMDTW_STRIPS_AVX512 ? avx512 : isa == KAMDTW_STRIPS_AVX2 ? avx2 : 0;
 }
 
@@ -238,6 +247,11 @@ static int first_minimum_lanes(KamdtwStripsIsa isa, const double *row, int n)
 }
 
 #else
+
+void kamdtw_strips_hide(unsigned isas)
+{
+    (void)isas;
+}
 
 int kamdtw_strips_supported(KamdtwStripsIsa isa)
 {

@@ -35,6 +35,10 @@ int kamdtw_strips_supported(KamdtwStripsIsa isa);
 /* The faster instruction set this CPU runs, or KAMDTW_STRIPS_NONE. */
 KamdtwStripsIsa kamdtw_strips_best(void);
 
+/* For tests of what happens on other CPUs: instruction sets (bit 1 << isa) to report as missing
+ * from now on; 0 reports the CPU as it is. Not for use while detectors run in other threads. */
+void kamdtw_strips_hide(unsigned isas);
+
 /* The reference of one joint as the strips read it: in eight phases (sample j in phase j % 8), each
  * reversed, within a buffer of kamdtw_strips_reference_size(capacity) doubles, so that one vector
  * load gives b[x], b[x - 8], ... b[x - 56]. Sample j (< capacity) is stored with
