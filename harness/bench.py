@@ -264,7 +264,10 @@ CYCLES = {"Franka FCI": 1e-3, "UR RTDE": 2e-3, "KUKA RSI / ABB EGM": 4e-3, "Dens
 
 def main_detector(quick: bool = False) -> None:
     windows, lengths = ((64, 256), (1024, 4096)) if quick else ((64, 128, 256), (1024, 4096, 16384))
-    rows = bench_detector(windows, lengths)
+    print_detector_rows(bench_detector(windows, lengths))
+
+
+def print_detector_rows(rows: list[dict]) -> None:
     print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
           "median (interquartile spread)")
     print(f"machine: {machine()}")
