@@ -17,8 +17,7 @@ size_t kamdtw_mdtw_lanes_workspace_size(int n)
     return (size_t)n * KAMDTW_LANES * 4 * sizeof(double);
 }
 
-/* Eqs. 13/14: the first row starts a path anywhere, looking one sample ahead. */
-static double first_row(const double *a, const double *b, int n, int j)
+double kamdtw_mdtw_first_row(const double *a, const double *b, int n, int j)
 {
     double here = fabs(a[0] - b[j]);
     if (j == n - 1)
@@ -37,7 +36,7 @@ void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace
     int i, j, end;
 
     for (j = 0; j < n; j++) {
-        prev[j] = first_row(a, b, n, j);
+        prev[j] = kamdtw_mdtw_first_row(a, b, n, j);
         sprev[j] = j;
     }
     for (i = 1; i < m; i++) {
@@ -161,7 +160,7 @@ void kamdtw_mdtw_full(const double *a, int m, const double *b, int n, double *d,
     int i, j, end;
 #define D(i, j) d[(size_t)(i) * (size_t)n + (size_t)(j)]
     for (j = 0; j < n; j++)
-        D(0, j) = first_row(a, b, n, j);
+        D(0, j) = kamdtw_mdtw_first_row(a, b, n, j);
     for (i = 1; i < m; i++) {
         D(i, 0) = fabs(a[i] - b[0]) + D(i - 1, 0);
         for (j = 1; j < n; j++) {

@@ -21,6 +21,9 @@ typedef struct {
 /* Bytes of workspace kamdtw_mdtw needs for a reference of n samples (two rows of costs and starts). */
 size_t kamdtw_mdtw_workspace_size(int n);
 
+/* Cell (0, j) of d, eqs. 13/14: the first row starts a path anywhere, looking one sample ahead. */
+double kamdtw_mdtw_first_row(const double *a, const double *b, int n, int j);
+
 /* mDTW in O(n) memory: the path start is carried along each cell instead of backtracking a stored
  * matrix. Gives exactly the result of kamdtw_mdtw_full. */
 void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace, KamdtwMatch *match);

@@ -75,19 +75,6 @@ size_t kamdtw_strips_workspace_size(int m, int n)
     return sizeof(double) * (scratch_offset(m, n) + kamdtw_strips_reference_size(n));
 }
 
-/* Eqs. 13/14 (as in matching.c): the first row starts a path anywhere, looking one sample ahead. */
-static double first_row(const double *a, const double *b, int n, int j)
-{
-    double here = fabs(a[0] - b[j]);
-    if (j == n - 1)
-        return here + fabs(a[1] - b[j]);
-    {
-        double x = fabs(a[1] - b[j + 1]), y = fabs(a[1] - b[j]), z = fabs(a[0] - b[j + 1]);
-        double best = x < y ? x : y;
-        return here + (z < best ? z : best);
-    }
-}
-
 typedef struct {
     const double *a;        /* window, m samples */
     const double *phase[REGS]; /* the stored reference's phases, at PHASE_PAD + C - 1: phase[x % R] - x / R */
@@ -150,24 +137,6 @@ int kamdtw_strips_supported(KamdtwStripsIsa isa)
 #define V_COLLECT(c, v, pick) _mm512_permutex2var_pd(c, pick, v)
 #define V_REDUCE_MIN(v) _mm512_reduce_min_pd(v)
 #include "kamdtw/strips_kernel.h"
-#undef KERNEL
-#undef KERNEL_TARGET
-#undef W
-#undef VEC
-#undef V_LOAD
-#undef V_STORE
-#undef V_SET1
-#undef V_SUB
-#undef V_ADD
-#undef V_MIN
-#undef V_MAGNITUDE
-#undef V_ABS
-#undef V_LT_BITS
-#undef V_EQ_BITS
-#undef V_UP0
-#undef V_PICK_DECL
-#undef V_COLLECT
-#undef V_REDUCE_MIN
 
 /* ------------------------------------------------------------ AVX2: 4 lanes */
 __attribute__((target("avx2"))) static inline double min_of_lanes_avx2(__m256d v)
@@ -200,24 +169,6 @@ __attribute__((target("avx2"))) static inline double min_of_lanes_avx2(__m256d v
                     _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(v), pick)), 0x8)
 #define V_REDUCE_MIN(v) min_of_lanes_avx2(v)
 #include "kamdtw/strips_kernel.h"
-#undef KERNEL
-#undef KERNEL_TARGET
-#undef W
-#undef VEC
-#undef V_LOAD
-#undef V_STORE
-#undef V_SET1
-#undef V_SUB
-#undef V_ADD
-#undef V_MIN
-#undef V_MAGNITUDE
-#undef V_ABS
-#undef V_LT_BITS
-#undef V_EQ_BITS
-#undef V_UP0
-#undef V_PICK_DECL
-#undef V_COLLECT
-#undef V_REDUCE_MIN
 
 static void cost_pass(KamdtwStripsIsa isa, const Job *job)
 {
@@ -350,7 +301,7 @@ void kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, cons
         Job job = make_job(isa, a[k], m, stored[k], capacity, n, workspace);
         const double *last = job.rows + (size_t)strips_count(&job, m) * row_length(n) + PAD;
         for (j = first_row_lanes(isa, a[k], b[k], n, job.rows + PAD); j < n; j++)
-            job.rows[PAD + j] = first_row(a[k], b[k], n, j);
+            job.rows[PAD + j] = kamdtw_mdtw_first_row(a[k], b[k], n, j);
         cost_pass(isa, &job);
         match[k].end = first_minimum_lanes(isa, last, n);
         match[k].cost = last[match[k].end];

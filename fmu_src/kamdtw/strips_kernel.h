@@ -13,7 +13,8 @@
  *   V_PICK(lane)       whatever V_COLLECT needs to take lane `lane` (computed once per strip)
  *   V_COLLECT(c, v, pick)  (c[1], ..., c[W - 1], v[lane]): the collector of a strip's last row
  *   V_REDUCE_MIN(v)    the least lane
- * A strip is REGS registers of W lanes, REGS * W rows (see strips.c for the geometry). */
+ * A strip is REGS registers of W lanes, REGS * W rows (see strips.c for the geometry). The end of
+ * this file undefines all of the above, ready for the next instance. */
 
 #define K_HEIGHT (REGS * W)
 #define K_SAVED ((2 * REGS + 2) * W)
@@ -165,7 +166,7 @@ static KERNEL_TARGET void KERNEL(chunk_choices)(const Job *job, int t, int c, in
 }
 
 /* Eqs. 13/14 for the columns j < n - 1 that have W neighbours j + 1 to the right, W at a time,
- * with first_row's operations; returns the first column left to the caller. */
+ * with kamdtw_mdtw_first_row's operations; returns the first column left to the caller. */
 static KERNEL_TARGET int KERNEL(first_row_lanes)(const double *a, const double *b, int n, double *row)
 {
     const VEC magnitude = V_MAGNITUDE, a0 = V_SET1(a[0]), a1 = V_SET1(a[1]);
@@ -205,3 +206,21 @@ static KERNEL_TARGET int KERNEL(first_minimum_lanes)(const double *row, int n)
 #undef K_SAVED
 #undef K_CELLS
 #undef K_PASS_STEP
+#undef KERNEL
+#undef KERNEL_TARGET
+#undef W
+#undef VEC
+#undef V_LOAD
+#undef V_STORE
+#undef V_SET1
+#undef V_SUB
+#undef V_ADD
+#undef V_MIN
+#undef V_MAGNITUDE
+#undef V_ABS
+#undef V_LT_BITS
+#undef V_EQ_BITS
+#undef V_UP0
+#undef V_PICK_DECL
+#undef V_COLLECT
+#undef V_REDUCE_MIN
