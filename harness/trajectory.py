@@ -16,28 +16,45 @@ class Trajectory:
 
 def point_to_point(waypoints, durations, step: float, dwell: float = 0.0) -> Trajectory:
     """Through joint waypoints (K, n), move k taking durations[k] s with a quintic profile (zero
-    velocity and acceleration at both ends), resting dwell s at each waypoint, sampled every step."""
+    velocity and acceleration at both ends), resting dwell s at each waypoint, sampled every step.
+
+    The samples are the ends of the communication steps, ``step * (1, 2, ..., N)`` with
+    N = round(total / step). Where that rounds up, the samples past the last segment hold the last
+    waypoint (at rest): every sample belongs to exactly one segment.
+    """
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
     durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(waypoints) - 1,))
-    if np.any(durations <= 0):
-        raise ValueError("durations must be > 0")
+    if len(waypoints) < 2:
+        raise ValueError("point_to_point needs at least two waypoints")
+    if not np.all(np.isfinite(waypoints)):
+        raise ValueError("waypoints must be finite")
+    if not (np.all(np.isfinite(durations)) and np.all(durations > 0)):
+        raise ValueError("durations must be finite and > 0")
+    if not (np.isfinite(step) and step > 0):
+        raise ValueError("step must be finite and > 0")
+    if not (np.isfinite(dwell) and dwell >= 0):
+        raise ValueError("dwell must be finite and >= 0")
     segments = []
     for k, T in enumerate(durations):
-        segments.append((waypoints[k], waypoints[k + 1], T))
+        segments.append((waypoints[k], waypoints[k + 1], float(T)))
         if dwell > 0:
-            segments.append((waypoints[k + 1], waypoints[k + 1], dwell))
-    total = sum(T for _, _, T in segments)
-    t = step * np.arange(1, int(round(total / step)) + 1)
-    q, qd, qdd = (np.empty((len(t), waypoints.shape[1])) for _ in range(3))
-    start = 0.0
-    for a, b, T in segments:
-        mask = (t > start - 1e-12) & (t <= start + T + 1e-12)
-        s = np.clip((t[mask] - start) / T, 0.0, 1.0)
+            segments.append((waypoints[k + 1], waypoints[k + 1], float(dwell)))
+    starts = np.cumsum([0.0] + [T for _, _, T in segments[:-1]])
+    total = starts[-1] + segments[-1][2]
+    t = step * np.arange(1, max(1, int(round(total / step))) + 1)
+    # Each sample belongs to the last segment that has started by then (within rounding), so a
+    # sample on a boundary is the next segment's first: its position is that waypoint exactly.
+    index = np.clip(np.searchsorted(starts - 1e-12, t, side="left") - 1, 0, len(segments) - 1)
+    q, qd, qdd = (np.zeros((len(t), waypoints.shape[1])) for _ in range(3))
+    for k, (a, b, T) in enumerate(segments):
+        mask = index == k
+        s = np.clip((t[mask] - starts[k]) / T, 0.0, 1.0)
         pos = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
         vel = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T
         acc = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
         q[mask] = a + np.outer(pos, b - a)
         qd[mask] = np.outer(vel, b - a)
         qdd[mask] = np.outer(acc, b - a)
-        start += T
+    past = t > total + 1e-12
+    q[past] = waypoints[-1]
     return Trajectory(t, q, qd, qdd)
