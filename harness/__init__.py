@@ -1,1 +1,86 @@
-"""kamdtw-fmu harness."""
+"""kamdtw-fmu: contact-task-aware collision detection (KA-mDTW) as FMI 2.0 Co-Simulation FMUs, with
+a harness for virtual commissioning.
+
+The package is laid out by architecture; each layer imports only from the layers before it:
+
+    fmi, model        the FMU files and how to step them; robot descriptions (DH, pinocchio, IK)
+    sim, detect       the robot in co-simulation (servo, programs, master) | the detector offline
+                      (lever lengths, matchers, the numpy twin, reference files, the C core)
+    commission        cells as scenario files, recordings, teach/calibrate/monitor/replay, reports,
+    benchmarks        packaging for other tools | figures measured against baselines
+    cli               the ``kamdtw`` command
+
+The names below are the flat API (``from harness import teach, load_scenario``); they are loaded
+on first use, so that ``import harness`` stays cheap.
+"""
+from __future__ import annotations
+
+from importlib import import_module
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING
+
+try:
+    __version__ = version("kamdtw-fmu")
+except PackageNotFoundError:        # running from a source tree that was never installed
+    __version__ = "0+unknown"
+
+_API = {
+    # FMU files and stepping them
+    "build": "fmi.build", "build_fmu": "fmi.build", "Fmu": "fmi.driver", "FmuError": "fmi.driver",
+    "run_fmu": "fmi.driver",
+    # robots
+    "load_robot": "model.robots", "Robot": "model.robots", "DhChain": "model.dh", "solve_ik": "model.ik",
+    # simulation
+    "design_gains": "sim.servo", "point_to_point": "sim.trajectory", "Program": "sim.programs",
+    "load_manipulation": "sim.programs", "snap_fit": "sim.programs", "with_collision": "sim.programs",
+    "cosimulate": "sim.cosim",
+    # detection
+    "lever_lengths": "detect.levers", "mdtw": "detect.matching", "ka_mdtw": "detect.matching",
+    "dtw": "detect.matching", "Detector": "detect.twin", "run_detector": "detect.twin",
+    "StepResult": "detect.step", "read_reference": "detect.reference", "write_reference": "detect.reference",
+    # commissioning
+    "load_scenario": "commission.scenario", "parse_scenario": "commission.scenario",
+    "Scenario": "commission.scenario", "ScenarioError": "commission.scenario",
+    "read_recording": "commission.recording", "read_rtde": "commission.recording",
+    "write_recording": "commission.recording", "RecordingError": "commission.recording",
+    "teach": "commission.workflow", "calibrate": "commission.workflow", "monitor": "commission.workflow",
+    "replay": "commission.workflow", "read_thresholds": "commission.workflow",
+    "package": "commission.export", "export_ssp": "commission.export", "run_demo": "commission.demo",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'harness' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
+if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
+    from .commission.demo import run_demo
+    from .commission.export import export_ssp, package
+    from .commission.recording import RecordingError, read_recording, read_rtde, write_recording
+    from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from .commission.workflow import calibrate, monitor, read_thresholds, replay, teach
+    from .detect.levers import lever_lengths
+    from .detect.matching import dtw, ka_mdtw, mdtw
+    from .detect.reference import read_reference, write_reference
+    from .detect.step import StepResult
+    from .detect.twin import Detector, run_detector
+    from .fmi.build import build, build_fmu
+    from .fmi.driver import Fmu, FmuError, run_fmu
+    from .model.dh import DhChain
+    from .model.ik import solve_ik
+    from .model.robots import Robot, load_robot
+    from .sim.cosim import cosimulate
+    from .sim.programs import Program, load_manipulation, snap_fit, with_collision
+    from .sim.servo import design_gains
+    from .sim.trajectory import point_to_point

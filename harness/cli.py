@@ -15,31 +15,31 @@ a cell's commissioning, step by step (SCENARIO: a file, or load-manipulation / s
 
 
 def _scenario(args):
-    from .scenario import load_scenario
+    from .commission.scenario import load_scenario
     return load_scenario(args.scenario)
 
 
 def _cmd_build(args) -> int:
-    from .build import build
+    from .fmi.build import build
     for path in build(args.out):
         print(path)
     return 0
 
 
 def _cmd_demo(args) -> int:
-    from .demo import run_demo
+    from .commission.demo import run_demo
     run_demo(out_dir=Path(args.out), seed=args.seed)
     return 0
 
 
 def _cmd_teach(args) -> int:
-    from .workflow import teach
+    from .commission.workflow import teach
     print(f"reference: {teach(_scenario(args), args.out)}")
     return 0
 
 
 def _cmd_calibrate(args) -> int:
-    from .workflow import calibrate
+    from .commission.workflow import calibrate
     result = calibrate(_scenario(args), args.reference, args.out)
     th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result["thresholds"]))
     far = result["false_alarm_rate"]
@@ -51,7 +51,7 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_monitor(args) -> int:
-    from .workflow import monitor, read_thresholds
+    from .commission.workflow import monitor, read_thresholds
     result = monitor(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out)
     print(result["report"]["summary_data"].text(), end="")
     print(f"report: {result['report']['html']}")
@@ -59,7 +59,7 @@ def _cmd_monitor(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .workflow import read_thresholds, replay
+    from .commission.workflow import read_thresholds, replay
     result = replay(args.recording, _scenario(args), args.reference, read_thresholds(args.thresholds), args.out,
                     args.format)
     print(result["report"]["summary_data"].text(), end="")
@@ -68,23 +68,25 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_package(args) -> int:
-    from .workflow import package, read_thresholds
+    from .commission.export import package
+    from .commission.workflow import read_thresholds
     print(package(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out))
     return 0
 
 
 def _cmd_export_ssp(args) -> int:
-    from .workflow import export_ssp, read_thresholds
+    from .commission.export import export_ssp
+    from .commission.workflow import read_thresholds
     print(export_ssp(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out))
     return 0
 
 
 def _cmd_bench(args) -> int:
-    from . import bench
+    from .benchmarks import detector, robot
     if args.target == "robot":
-        bench.main_robot(args.robot, repeats=args.repeats)
+        robot.main_robot(args.robot, repeats=args.repeats)
     else:
-        bench.main_detector(quick=args.quick)
+        detector.main_detector(quick=args.quick)
     return 0
 
 

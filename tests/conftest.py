@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness.build import build
-from harness.kinematics import MODIFIED, PRISMATIC, REVOLUTE, STANDARD, DhChain
+from harness.fmi.build import build
+from harness.model.dh import MODIFIED, PRISMATIC, REVOLUTE, STANDARD, DhChain
 
 PI = math.pi
 
@@ -106,7 +106,7 @@ def robot_fmu_path(fmu_dir):
 
 def raw_slave(fmu_path, messages: list, name: str = "raw"):
     """An instantiated fmpy FMU2Slave whose log messages are appended to messages (for tests that
-    call the FMI functions directly, outside harness.fmu.Fmu)."""
+    call the FMI functions directly, outside harness.fmi.driver.Fmu)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
     unzipped = extract(str(fmu_path))

@@ -4,10 +4,10 @@ collision and none before it; the taught reference was written by the FMU."""
 import numpy as np
 import pytest
 
-from harness.demo import run_demo
+from harness.commission.demo import run_demo
 
 COLLISION_TIME = 3.3   # the built-in scenario's collision
-from harness.reference import read_reference
+from harness.detect.reference import read_reference
 
 
 def test_demo_cell_claims(tmp_path, capsys):
@@ -32,12 +32,12 @@ def test_demo_cell_claims(tmp_path, capsys):
 
 def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
     # The paper's way: nominal torques from a second robot running the program without payload.
-    from harness.build import build_fmu
-    from harness.cosim import cosimulate
-    from harness.programs import load_manipulation
-    from harness.robots import load_robot
-    from harness.servo import design_gains
-    from harness.scenario import load_scenario
+    from harness.fmi.build import build_fmu
+    from harness.sim.cosim import cosimulate
+    from harness.sim.programs import load_manipulation
+    from harness.model.robots import load_robot
+    from harness.sim.servo import design_gains
+    from harness.commission.scenario import load_scenario
     cell = load_scenario("load-manipulation")
     PICK, PLACES = cell.pick, cell.targets
     robot = load_robot("vp6242")

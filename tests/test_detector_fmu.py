@@ -8,17 +8,18 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from harness import kinematics
-from harness.build import build_fmu
-from harness.detector import Detector, run_detector
-from harness.fmu import Fmu, FmuError
-from harness.matching import mdtw_matrix
-from harness.reference import read_reference, write_reference
+from harness.detect import levers
+from harness.model import dh
+from harness.fmi.build import build_fmu
+from harness.detect.twin import Detector, run_detector
+from harness.fmi.driver import Fmu, FmuError
+from harness.detect.matching import mdtw_matrix
+from harness.detect.reference import read_reference, write_reference
 from conftest import VP6242, rebuild_with_fmpy
 
 # A planar two-link arm (1 m links) in a vertical plane, gravity along -y: joint 1's lever is the
 # horizontal reach, 1 + cos(q2) with q1 = 0, so a wanted lever L is q2 = acos(L - 1).
-PLANAR = kinematics.DhChain(a=(1.0, 1.0), alpha=(0, 0), d=(0, 0), offset=(0, 0), name="planar")
+PLANAR = dh.DhChain(a=(1.0, 1.0), alpha=(0, 0), d=(0, 0), offset=(0, 0), name="planar")
 PLANAR_PARAMS = {**PLANAR.detector_parameters(), "force.x": 0.0, "force.y": -1.0, "force.z": 0.0}
 
 
@@ -27,7 +28,7 @@ def planar_samples(lever1, force, rng, noise=0.005):
     q = np.column_stack([np.zeros_like(lever1), np.arccos(np.asarray(lever1) - 1.0)])
     dev = np.empty_like(q)
     for s, qs in enumerate(q):
-        dirs, points, T = kinematics.joint_axes(PLANAR, qs)
+        dirs, points, T = dh.joint_axes(PLANAR, qs)
         r = T[:3, 3] - points
         dev[s] = force[s] * np.einsum("ij,ij->i", dirs, np.cross(r, [0.0, -1.0, 0.0]))
     return q, dev + noise * rng.normal(size=dev.shape)
@@ -43,7 +44,7 @@ def vp6242_cycle(n=240, seed=0):
     mass = np.where((t > 1 / 3) & (t < 2 / 3), 2.0, 0.0)
     dev = np.empty_like(q)
     for s in range(n):
-        dirs, points, T = kinematics.joint_axes(VP6242, q[s])
+        dirs, points, T = dh.joint_axes(VP6242, q[s])
         dev[s] = mass[s] * 9.81 * np.einsum("ij,ij->i", dirs, np.cross(T[:3, 3] - points, [0, 0, -1.0]))
     return q, dev + 0.02 * rng.normal(size=dev.shape)
 
@@ -261,7 +262,7 @@ def test_sources_rebuild_with_fmpy_compile(detector_fmu, tmp_path):
 
 def test_reference_longer_than_the_limit_is_an_error(tmp_path):
     # the FMU reads with the documented limit of 1,000,000 samples; the same parser with a small one
-    from harness import _core
+    from harness.detect import core as _core
     q, dev = vp6242_cycle(n=30)
     path = write_reference(tmp_path / "long.csv", q, dev)
     assert _core.reference_check(path, 6, 30) == 30

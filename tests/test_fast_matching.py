@@ -5,7 +5,8 @@ through the FMU."""
 import numpy as np
 import pytest
 
-from harness import _core, kinematics
+from harness.detect import core as _core, levers
+from harness.model import dh
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 
@@ -38,18 +39,18 @@ def test_fast_detector_step_equals_plain_step(signals, window, fast_matcher):
         d.set_reference(q_ref, dev_ref)
     for s in range(len(q)):
         r_fast, r_plain = fast.step(q[s], dev[s]), plain.step(q[s], dev[s])
-        assert r_fast[0] == r_plain[0]
-        np.testing.assert_array_equal(r_fast[1], r_plain[1])     # cost, bit for bit
-        np.testing.assert_array_equal(r_fast[2], r_plain[2])     # start
-        np.testing.assert_array_equal(r_fast[3], r_plain[3])     # end
-        assert r_fast[4] == r_plain[4]                            # the same cells: exact, not pruned
-        np.testing.assert_array_equal(r_fast[5], r_plain[5])     # DTW on the matched section, bit for bit
+        assert r_fast.ready == r_plain.ready
+        np.testing.assert_array_equal(r_fast.cost, r_plain.cost)                # bit for bit
+        np.testing.assert_array_equal(r_fast.match_start, r_plain.match_start)
+        np.testing.assert_array_equal(r_fast.match_end, r_plain.match_end)
+        assert r_fast.cells == r_plain.cells                                   # the same cells: exact, not pruned
+        np.testing.assert_array_equal(r_fast.raw_cost, r_plain.raw_cost)        # DTW on the matched section
 
 
 def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path):
     # the FMU runs the fast step; the straightforward numpy implementation agrees
-    from harness.detector import Detector, run_detector
-    from harness.reference import write_reference
+    from harness.detect.twin import Detector, run_detector
+    from harness.detect.reference import write_reference
     q_ref, dev_ref = vp6242_cycle(n=400, seed=3)
     q, dev = vp6242_cycle(n=120, seed=4)
     ref = write_reference(tmp_path / "r.csv", q_ref, dev_ref)
@@ -74,16 +75,16 @@ def test_fast_step_for_odd_joint_counts(n_joints, fast_matcher):
         d.set_reference(q_ref, dev_ref)
     for s in range(200, 320):
         a, b = fast.step(q_ref[s], dev_ref[s] + 0.1), plain.step(q_ref[s], dev_ref[s] + 0.1)
-        for x, y in zip(a[1:4], b[1:4]):
-            np.testing.assert_array_equal(x, y)
+        for field in ("cost", "match_start", "match_end"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
 def assert_same_steps(fast, plain, q, dev):
     for s in range(len(q)):
         a, b = fast.step(q[s], dev[s]), plain.step(q[s], dev[s])
-        assert a[0] == b[0]
-        for x, y in zip(a[1:4] + a[5:], b[1:4] + b[5:]):   # cost, start, end, realistic cost
-            np.testing.assert_array_equal(x, y)
+        assert a.ready == b.ready
+        for field in ("cost", "match_start", "match_end", "raw_cost"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
 @pytest.mark.parametrize("window", [2, 3, 8, 9, 10, 16, 17, 65, 130])
@@ -136,8 +137,8 @@ def test_auto_falls_back_to_lanes_when_the_strips_workspace_is_too_large():
 
 @pytest.mark.parametrize("matcher", [1, 2, 3, 4])
 def test_the_fmu_matcher_parameter_changes_speed_not_results(detector_fmu, tmp_path, matcher):
-    from harness.detector import run_detector
-    from harness.reference import write_reference
+    from harness.detect.twin import run_detector
+    from harness.detect.reference import write_reference
     names = {1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
     if names[matcher].startswith("strips") and not _core.strips_supported(names[matcher]):
         pytest.skip(f"this CPU lacks the instruction set of the {names[matcher]} matcher")
@@ -148,7 +149,7 @@ def test_the_fmu_matcher_parameter_changes_speed_not_results(detector_fmu, tmp_p
             for m in (0, matcher)}
     for output in ("cost", "rawCost", "matchStart", "matchEnd"):
         np.testing.assert_array_equal(runs[matcher][output], runs[0][output])
-    from harness.fmu import Fmu
+    from harness.fmi.driver import Fmu
     with Fmu(detector_fmu, start_values={"matcher": matcher}, logging_on=True) as fmu:
         said = [m.message for m in fmu.messages if m.message.startswith("matcher: ")]
     expected = {"plain": "plain", "lanes": "lanes", "strips": "strips (anti-diagonals, AVX-512)",
@@ -176,8 +177,9 @@ def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
         assert moved.matcher == ("strips-avx2" if _core.strips_supported("strips-avx2") else "lanes")
         for s in range(60, 120):
             a, b = original.step(q[s], dev[s]), moved.step(q[s], dev[s])
-            for x, y in zip(a[:4] + a[5:], b[:4] + b[5:]):
-                np.testing.assert_array_equal(x, y)
+            assert a.ready == b.ready
+            for field in ("cost", "match_start", "match_end", "raw_cost"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
         with pytest.raises(ValueError, match="no AVX-512"):    # asked for outright: refused, with the reason
             _core.CoreDetector(VP6242, window=50, capacity=400, matcher="strips")
     finally:

@@ -3,10 +3,10 @@ instances in one process without shared state, fmi2Reset, calls in the wrong sta
 import numpy as np
 import pytest
 
-from harness.build import build_fmu
-from harness.detector import run_detector
-from harness.fmu import Fmu, FmuError
-from harness.reference import write_reference
+from harness.fmi.build import build_fmu
+from harness.detect.twin import run_detector
+from harness.fmi.driver import Fmu, FmuError
+from harness.detect.reference import write_reference
 from conftest import raw_slave, rebuild_with_fmpy
 from test_detector_fmu import vp6242_cycle
 
@@ -106,7 +106,7 @@ def test_null_arrays_are_errors_not_crashes(detector_fmu):
 
 
 def test_robot_sources_rebuild_with_fmpy_compile(robot_fmu_path, tmp_path):
-    from harness.fmu import run_fmu
+    from harness.fmi.driver import run_fmu
     rebuilt = rebuild_with_fmpy(robot_fmu_path, tmp_path)
     inputs = {"joint[2].qRef": np.linspace(0, 0.5, 100), "payload.attached": np.arange(100) > 40}
     a = run_fmu(rebuilt, inputs, ["joint[2].q", "joint[2].tau"])

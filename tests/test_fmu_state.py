@@ -3,9 +3,9 @@ an instance mid-run and gets bit-identical results."""
 import numpy as np
 import pytest
 
-from harness.fmu import Fmu, FmuError
-from harness.robots import load_robot
-from harness.servo import design_gains
+from harness.fmi.driver import Fmu, FmuError
+from harness.model.robots import load_robot
+from harness.sim.servo import design_gains
 from test_detector_fmu import vp6242_cycle
 
 

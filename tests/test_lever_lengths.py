@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from harness import _core, kinematics
+from harness.detect import core as _core, levers
+from harness.model import dh
 from conftest import ARMS, VP6242, pinocchio_levers, pinocchio_tcp
 
 FORCES = [((0, 0, -1), 0), ((1, 2, -0.5), 0), ((0, 0, 1), 1), ((0.3, -1, 0.2), 1)]
@@ -17,7 +18,7 @@ def test_tcp_pose_matches_pinocchio(chain):
         q = rng.uniform(-math.pi, math.pi, chain.n_joints)
         expected = pinocchio_tcp(chain, q)
         np.testing.assert_allclose(_core.tcp_transform(chain, q), expected, atol=1e-12)
-        np.testing.assert_allclose(kinematics.tcp_transform(chain, q), expected, atol=1e-12)
+        np.testing.assert_allclose(dh.tcp_transform(chain, q), expected, atol=1e-12)
 
 
 @pytest.mark.parametrize("force,frame", FORCES, ids=lambda x: str(x))
@@ -27,13 +28,13 @@ def test_lever_lengths_match_pinocchio_jacobian(chain, force, frame):
     q = rng.uniform(-math.pi, math.pi, (30, chain.n_joints))
     expected = np.array([pinocchio_levers(chain, qk, force, frame) for qk in q])
     np.testing.assert_allclose(_core.lever_lengths(chain, q, force, frame), expected, atol=1e-12)
-    np.testing.assert_allclose(kinematics.lever_lengths(chain, q, force, frame), expected, atol=1e-12)
+    np.testing.assert_allclose(levers.lever_lengths(chain, q, force, frame), expected, atol=1e-12)
 
 
 def test_planar_arm_against_hand_calculation():
     # Two links of 0.4 m and 0.3 m in a vertical plane, force along -y (gravity in that plane):
     # the torque lever of joint 1 is the horizontal reach, of joint 2 the forearm's reach.
-    arm = kinematics.DhChain(a=(0.4, 0.3), alpha=(0, 0), d=(0, 0), offset=(0, 0))
+    arm = dh.DhChain(a=(0.4, 0.3), alpha=(0, 0), d=(0, 0), offset=(0, 0))
     for q1, q2 in [(0.0, 0.0), (0.3, -1.1), (2.0, 0.7)]:
         lever = _core.lever_lengths(arm, np.array([q1, q2]), (0, -1, 0), 0)
         reach1 = abs(0.4 * math.cos(q1) + 0.3 * math.cos(q1 + q2))
@@ -52,6 +53,6 @@ def test_vp6242_home_pose():
 
 def test_bad_force_direction_is_rejected():
     with pytest.raises(ValueError, match="force direction"):
-        kinematics.lever_lengths(VP6242, np.zeros(6), (0, 0, 0))
+        levers.lever_lengths(VP6242, np.zeros(6), (0, 0, 0))
     with pytest.raises(ValueError):
         _core.lever_lengths(VP6242, np.zeros(6), (0, 0, 0))

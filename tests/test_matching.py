@@ -4,7 +4,7 @@ import itertools
 import numpy as np
 import pytest
 
-from harness import _core, matching
+from harness.detect import core as _core, matching
 
 
 def brute_force_mdtw(a, b):

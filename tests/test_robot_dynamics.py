@@ -3,8 +3,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness import _core
-from harness.robots import load_robot
+from harness.sim import core as robot_core
+from harness.model.robots import load_robot
 
 ARMS = ["vp6242", "ur3", "ur5", "ur10", "panda"]
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -38,10 +38,10 @@ def test_rnea_and_aba_match_pinocchio(name):
         q, qd, qdd = random_state(robot, rng)
         fext = rng.normal(size=(n, 6)) * 5
         tau = pin.rnea(model, data, q, qd, qdd, pin_fext(model, fext))
-        np.testing.assert_allclose(_core.robot_rnea(n, mv, q, qd, qdd, fext), tau, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, fext),
+        np.testing.assert_allclose(robot_core.robot_rnea(n, mv, q, qd, qdd, fext), tau, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(robot_core.robot_forward_dynamics(n, mv, q, qd, tau, fext),
                                    pin.aba(model, data, q, qd, tau, pin_fext(model, fext)), rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, fext), qdd, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(robot_core.robot_forward_dynamics(n, mv, q, qd, tau, fext), qdd, rtol=1e-8, atol=1e-8)
 
 
 @pytest.mark.parametrize("name", ["vp6242", "ur5", "panda"])
@@ -58,8 +58,8 @@ def test_payload_at_tcp_matches_pinocchio(name):
     for _ in range(10):
         q, qd, qdd = random_state(robot, rng)
         tau = pin.rnea(model, data, q, qd, qdd)
-        np.testing.assert_allclose(_core.robot_rnea(n, mv, q, qd, qdd, body=body), tau, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(_core.robot_forward_dynamics(n, mv, q, qd, tau, body=body), qdd, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(robot_core.robot_rnea(n, mv, q, qd, qdd, body=body), tau, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(robot_core.robot_forward_dynamics(n, mv, q, qd, tau, body=body), qdd, rtol=1e-8, atol=1e-8)
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -70,14 +70,14 @@ def test_tcp_pose_matches_pinocchio(name):
     for _ in range(10):
         q = rng.uniform(-np.pi, np.pi, robot.n_joints)
         pin.framesForwardKinematics(robot.model, data, q)
-        np.testing.assert_allclose(_core.robot_tcp_pose(robot.n_joints, robot.model_vector(), q),
+        np.testing.assert_allclose(robot_core.robot_tcp_pose(robot.n_joints, robot.model_vector(), q),
                                    data.oMf[robot.tcp_frame].homogeneous, atol=1e-12)
 
 
 def test_vp6242_dh_and_dynamics_models_agree():
     # the detector's DH table and the dynamics model describe the same arm
-    from harness import kinematics
+    from harness.model import dh
     robot = load_robot("vp6242")
     q = np.random.default_rng(0).uniform(-1, 1, 6)
-    np.testing.assert_allclose(_core.robot_tcp_pose(6, robot.model_vector(), q),
-                               kinematics.tcp_transform(robot.dh, q), atol=1e-12)
+    np.testing.assert_allclose(robot_core.robot_tcp_pose(6, robot.model_vector(), q),
+                               dh.tcp_transform(robot.dh, q), atol=1e-12)

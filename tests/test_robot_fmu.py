@@ -8,10 +8,10 @@ import pinocchio as pin
 import pytest
 from fmpy.validation import validate_fmu
 
-from harness.fmu import Fmu, FmuError, run_fmu
-from harness.robots import load_robot
-from harness.servo import design_gains
-from harness.trajectory import point_to_point
+from harness.fmi.driver import Fmu, FmuError, run_fmu
+from harness.model.robots import load_robot
+from harness.sim.servo import design_gains
+from harness.sim.trajectory import point_to_point
 
 OUTPUTS = ("q", "qd", "qdd", "tau", "current", "tauNominal")
 

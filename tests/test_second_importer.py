@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.fmu import run_fmu
-from harness.robots import load_robot
-from harness.servo import design_gains
+from harness.fmi.driver import run_fmu
+from harness.model.robots import load_robot
+from harness.sim.servo import design_gains
 
 H = 0.008
 

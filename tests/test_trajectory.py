@@ -4,7 +4,7 @@ last sample uninitialized, which made ordinary cells stop with "the simulation d
 import numpy as np
 import pytest
 
-from harness.trajectory import point_to_point
+from harness.sim.trajectory import point_to_point
 
 
 def scalar_profile(waypoints, durations, dwell, t):

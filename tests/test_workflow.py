@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.detector import run_detector
-from harness.recording import RecordingError, read_recording, read_rtde, write_recording
-from harness.scenario import ScenarioError, load_scenario, parse_scenario
-from harness.workflow import calibrate, export_ssp, monitor, package, replay, teach
+from harness.detect.twin import run_detector
+from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
+from harness.commission.export import export_ssp, package
+from harness.commission.workflow import calibrate, monitor, replay, teach
 
 SMALL = textwrap.dedent("""
     name = "small cell"
@@ -178,7 +179,7 @@ def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
 def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
     import zipfile
     from fmpy.validation import validate_fmu
-    from harness.fmu import Fmu, FmuError
+    from harness.fmi.driver import Fmu, FmuError
     scenario, reference, thresholds, out, _ = cell
     fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
     assert validate_fmu(str(fmu)) == []

@@ -8,28 +8,17 @@ master, and so the FMU has a second implementation to be tested against.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import matching
-from .fmu import run_fmu
-from .kinematics import BASE, DhChain, lever_lengths
+from ..fmi.driver import run_fmu
+from ..fmi.variables import DETECTOR
+from ..model.dh import BASE, DhChain
+from .levers import lever_lengths
+from .step import StepResult
 
-PER_JOINT_OUTPUTS = ("lever", "deviation", "scaled", "cost", "rawCost", "matchStart", "matchEnd", "alarm")
-SCALAR_OUTPUTS = ("alarm", "ready", "referenceLength", "windowFill", "rejectedSamples")
-
-
-@dataclass
-class StepResult:
-    lever: np.ndarray
-    deviation: np.ndarray
-    scaled: np.ndarray
-    cost: np.ndarray
-    raw_cost: np.ndarray
-    match_start: np.ndarray
-    match_end: np.ndarray
-    ready: bool
+PER_JOINT_OUTPUTS = DETECTOR.joint_output
+SCALAR_OUTPUTS = DETECTOR.output
 
 
 class Detector:
@@ -82,7 +71,7 @@ class Detector:
                 match = matching.mdtw(window_scaled[:, k], self.reference_scaled[:, k])
                 cost[k], start[k], end[k] = match.cost, match.start, match.end
                 raw_cost[k] = matching.dtw(window_raw[:, k], self.reference_deviation[match.start:match.end + 1, k])
-        return StepResult(lever, deviation, scaled, cost, raw_cost, start, end, ready)
+        return StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled)
 
 
 def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, teach=None, parameters=None,
@@ -106,13 +95,12 @@ def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, tea
     params = {"nJoints": n, **(parameters or {})}
     teach = np.zeros(n_samples, dtype=bool) if teach is None else np.asarray(teach, dtype=bool)
     inputs = {"teach": teach}
-    for k in range(n):
-        inputs[f"joint[{k + 1}].q"] = q[:, k]
-        inputs[f"joint[{k + 1}].tau"] = tau[:, k]
-        inputs[f"joint[{k + 1}].tauNominal"] = tau_nominal[:, k]
-    names = [f"joint[{k + 1}].{o}" for o in outputs for k in range(n)] + list(SCALAR_OUTPUTS)
+    for name, values in (("q", q), ("tau", tau), ("tauNominal", tau_nominal)):
+        inputs.update(zip(DETECTOR.joint_names(name, n), values.T))
+    per_joint = {o: DETECTOR.joint_names(o, n) for o in outputs}
+    names = [name for joint_names in per_joint.values() for name in joint_names] + list(SCALAR_OUTPUTS)
     out = run_fmu(fmu_path, inputs, names, start_values=params, step_size=step_size, instance_name=instance_name)
-    result = {o: np.array([out[f"joint[{k + 1}].{o}"] for k in range(n)]).T for o in outputs}
+    result = {o: np.array([out[name] for name in joint_names]).T for o, joint_names in per_joint.items()}
     # The scalar "alarm" (any joint) is returned as "anyAlarm"; "alarm" is the per-joint array.
     result.update({("anyAlarm" if name == "alarm" else name): np.array(out[name]) for name in SCALAR_OUTPUTS})
     result["time"], result["messages"] = out["time"], out["messages"]

@@ -130,7 +130,7 @@ class _Reader:
 
 
 def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
-    from .robots import robot_names
+    from ..model.robots import robot_names
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -155,7 +155,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "move_time", "dwell",
                              "insertion_force", "insertion_depth", "pick_tcp", "places_tcp", "poses_tcp"})
     s.task = r.choice(task, "task", "kind", TASKS, "load-manipulation")
-    from .robots import load_robot
+    from ..model.robots import load_robot
     robot_model = load_robot(robot)
     n = robot_model.n_joints
     key = "places" if s.task == "load-manipulation" else "poses"
@@ -216,7 +216,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
 def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
     """pick_tcp / places_tcp (poses_tcp): TCP targets (x, y, z[, roll, pitch, yaw]) solved by inverse
     kinematics into the joint positions pick / places (poses), each seeded from the pick."""
-    from .ik import IkError, solve_ik
+    from ..model.ik import IkError, solve_ik
     seed = np.array(r.vector(task, "task", "pick", n)) if "pick" in task else None
     if "pick_tcp" in task:
         target = task["pick_tcp"]

@@ -2,10 +2,32 @@
 with a payload, and anomalies to inject into a program."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from .cosim import Program
+from ..fmi.variables import ROBOT
 from .trajectory import point_to_point
+
+ROBOT_EVENTS = ROBOT.input     # what a program may drive besides the joint references
+
+
+@dataclass
+class Program:
+    """What the robot does, sample by sample: joint references and event signals (robot inputs)."""
+    t: np.ndarray                        # (N,) s, end of each communication step
+    q: np.ndarray                        # (N, n) references
+    qd: np.ndarray
+    qdd: np.ndarray
+    events: dict = field(default_factory=dict)   # robot input name -> (N,) array
+    phases: list = field(default_factory=list)   # (start s, end s, label) for reports
+
+    def __post_init__(self):
+        for name, values in self.events.items():
+            if name not in ROBOT_EVENTS:
+                raise ValueError(f"Program.events: {name!r} is not a RobotDynamics input ({', '.join(ROBOT_EVENTS)})")
+            if len(values) != len(self.t):
+                raise ValueError(f"Program.events[{name!r}]: {len(values)} samples, the program has {len(self.t)}")
 
 
 def load_manipulation(pick, places, step: float = 0.008, move_time: float = 0.8, dwell: float = 0.16,
@@ -78,50 +100,3 @@ def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time: float = 0
             force[inside] = snap_profile(traj.t[inside] - start, peak, factors[i])
         phases.append((start, start + SNAP_TIME, f"insertion {i + 1}"))
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"force.tool.z": -force}, phases)
-
-
-def build_program(scenario, targets=None) -> tuple[Program, dict]:
-    """The scenario's program (targets replace its places/poses, e.g. varied ones) with its
-    anomalies, and the robot parameters the anomalies change."""
-    targets = scenario.targets if targets is None else np.asarray(targets, float)
-    overrides = {}
-    if scenario.task == "load-manipulation":
-        program = load_manipulation(scenario.pick, targets, scenario.step, scenario.move_time, scenario.dwell)
-    else:
-        factors = np.ones(len(targets))
-        missing = set()
-        for a in scenario.anomalies:
-            if a.kind == "misalignment":
-                factors[a.cycle - 1] = a.factor
-            elif a.kind == "missing-part":
-                missing.add(a.cycle)
-        program = snap_fit(scenario.pick, targets, scenario.insertion_force, scenario.step, scenario.move_time,
-                           scenario.dwell, factors, missing)
-    for a in scenario.anomalies:
-        if a.kind == "collision":
-            program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)
-        elif a.kind == "wrong-payload":
-            overrides["payload.mass"] = a.mass
-        elif a.kind == "missing-part" and scenario.task == "load-manipulation":
-            grip, release, label = program.phases[a.cycle - 1]
-            attached = program.events["payload.attached"].copy()
-            attached[(program.t > grip) & (program.t <= release)] = False
-            program = Program(program.t, program.q, program.qd, program.qdd,
-                              {**program.events, "payload.attached": attached},
-                              program.phases + [(grip, release, f"missing part in cycle {a.cycle}")])
-    return program, overrides
-
-
-def anomaly_intervals(scenario, program: Program) -> list[tuple[float, float, str]]:
-    """Where the scenario's anomalies act, for reports (detection delay, false alarms)."""
-    out = []
-    for a in scenario.anomalies:
-        if a.kind == "collision":
-            out.append((a.time, a.time + a.duration, f"collision on link {a.link}"))
-        elif a.kind in ("missing-part", "misalignment"):
-            start, end, _ = program.phases[a.cycle - 1]
-            out.append((start, end, f"{a.kind} in cycle {a.cycle}"))
-        elif a.kind == "wrong-payload":
-            carries = [p for p in program.phases if p[2].startswith("carry")]
-            out += [(s, e, f"wrong payload ({a.mass} kg)") for s, e, _ in carries]
-    return out

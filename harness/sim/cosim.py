@@ -7,39 +7,13 @@ instance running the same program without payload and contact (``nominal="twin"`
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .fmu import Fmu
+from ..fmi.driver import Fmu
+from ..fmi.variables import DETECTOR, ROBOT
+from .programs import Program
 
-ROBOT_EVENTS = ("payload.attached", "force.tool.x", "force.tool.y", "force.tool.z", "force.base.x", "force.base.y",
-                "force.base.z", "collision.link", "collision.force.x", "collision.force.y", "collision.force.z",
-                "collision.point.x", "collision.point.y", "collision.point.z")
-DETECTOR_JOINT_OUTPUTS = ("lever", "deviation", "scaled", "cost", "rawCost", "matchStart", "matchEnd", "alarm")
-
-
-@dataclass
-class Program:
-    """What the robot does, sample by sample: joint references and event signals (robot inputs)."""
-    t: np.ndarray                        # (N,) s, end of each communication step
-    q: np.ndarray                        # (N, n) references
-    qd: np.ndarray
-    qdd: np.ndarray
-    events: dict = field(default_factory=dict)   # robot input name -> (N,) array
-    phases: list = field(default_factory=list)   # (start s, end s, label) for reports
-
-    def __post_init__(self):
-        for name, values in self.events.items():
-            if name not in ROBOT_EVENTS:
-                raise ValueError(f"Program.events: {name!r} is not a RobotDynamics input ({', '.join(ROBOT_EVENTS)})")
-            if len(values) != len(self.t):
-                raise ValueError(f"Program.events[{name!r}]: {len(values)} samples, the program has {len(self.t)}")
-
-    def without(self, *names) -> "Program":
-        """The same motion without the given events (e.g. the nominal twin: no payload, no contact)."""
-        return Program(self.t, self.q, self.qd, self.qdd,
-                       {k: v for k, v in self.events.items() if k not in names}, self.phases)
+DETECTOR_JOINT_OUTPUTS = DETECTOR.joint_output
 
 
 def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict, detector_parameters: dict,
@@ -56,13 +30,12 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
     robot_params = dict(robot_parameters)
     if seed is not None:
         robot_params["noise.seed"] = int(seed)
-    robot_params.update({f"joint[{k + 1}].q0": float(program.q[0, k]) for k in range(n)})
+    robot_params.update(dict(zip(ROBOT.joint_names("q0", n), map(float, program.q[0]))))
     det_params = {"nJoints": n, **detector_parameters}
-    q_names = [f"joint[{k + 1}].q" for k in range(n)]
-    tau_names = [f"joint[{k + 1}].tau" for k in range(n)]
-    nom_names = [f"joint[{k + 1}].tauNominal" for k in range(n)]
-    cur_names = [f"joint[{k + 1}].current" for k in range(n)]
-    det_names = [f"joint[{k + 1}].{o}" for o in DETECTOR_JOINT_OUTPUTS for k in range(n)] + \
+    q_names, tau_names, nom_names, cur_names = (ROBOT.joint_names(x, n) for x in ("q", "tau", "tauNominal", "current"))
+    ref_names = {x: ROBOT.joint_names(x, n) for x in ("qRef", "qdRef", "qddRef")}
+    det_joint = {o: DETECTOR.joint_names(o, n) for o in DETECTOR_JOINT_OUTPUTS}
+    det_names = [name for names in det_joint.values() for name in names] + \
         ["alarm", "ready", "referenceLength", "rejectedSamples"]
     rec = {key: np.zeros((N, n)) for key in ("q", "tau", "tauNominal", "current", "qRef")}
     rec.update({o: np.zeros((N, n)) for o in DETECTOR_JOINT_OUTPUTS})
@@ -73,9 +46,8 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
     detector = Fmu(detector_fmu, start_values=det_params, instance_name="detector")
     try:
         for s in range(N):
-            refs = {f"joint[{k + 1}].qRef": program.q[s, k] for k in range(n)}
-            refs.update({f"joint[{k + 1}].qdRef": program.qd[s, k] for k in range(n)})
-            refs.update({f"joint[{k + 1}].qddRef": program.qdd[s, k] for k in range(n)})
+            refs = {**dict(zip(ref_names["qRef"], program.q[s])), **dict(zip(ref_names["qdRef"], program.qd[s])),
+                    **dict(zip(ref_names["qddRef"], program.qdd[s]))}
             robot.set({**refs, **{name: v[s].item() for name, v in program.events.items()}})
             robot.do_step(float(steps[s]))
             out = robot.get(q_names + tau_names + nom_names + cur_names)
@@ -95,7 +67,7 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
             rec["current"][s] = [out[x] for x in cur_names]
             rec["qRef"][s] = program.q[s]
             for o in DETECTOR_JOINT_OUTPUTS:
-                rec[o][s] = [d[f"joint[{k + 1}].{o}"] for k in range(n)]
+                rec[o][s] = [d[name] for name in det_joint[o]]
             rec["anyAlarm"][s], rec["ready"][s] = d["alarm"], d["ready"]
             rec["referenceLength"][s], rec["rejectedSamples"][s] = d["referenceLength"], d["rejectedSamples"]
             if progress is not None and (s + 1 == N or s % max(1, N // 50) == 0):

@@ -1,32 +1,22 @@
-"""ctypes binding to libkamdtw, the FMI-free C core that runs inside the FMUs.
-
-Used by the tests (C against numpy, pinocchio and brute force) and the benchmarks.
+"""ctypes binding to the detector's FMI-free C core (fmu_src/kamdtw): lever lengths, matchers, the
+whole detector. Used by the tests (C against numpy and brute force) and the benchmarks.
 """
 from __future__ import annotations
 
 import ctypes
-import os
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-from .kinematics import DhChain
+from .._native import D as _D, I as _I, core_library, dp as _dp
+from ..model.dh import DhChain
 from .matching import Match
-
-# KAMDTW_LIB_DIR points at another build's libkamdtw (e.g. the sanitizer build of .ci/sanitize).
-_LIB_DIR = Path(os.environ.get("KAMDTW_LIB_DIR") or Path(__file__).parent / "_lib")
-_D = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int)
-
+from .step import StepResult
 
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL:
-    candidates = sorted(_LIB_DIR.glob("*kamdtw*.so")) + sorted(_LIB_DIR.glob("*kamdtw*.dylib")) + \
-        sorted(_LIB_DIR.glob("*kamdtw*.dll"))
-    if not candidates:
-        raise FileNotFoundError(f"libkamdtw not found in {_LIB_DIR}: install the package with 'pip install .'")
-    lib = ctypes.CDLL(str(candidates[0]))
+    """libkamdtw with the detector core's functions typed."""
+    lib = core_library()
     lib.kamdtw_api_lever_lengths.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
                                              _D, ctypes.c_int, _D]
     lib.kamdtw_api_tcp_pose.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D]
@@ -39,9 +29,6 @@ def library() -> ctypes.CDLL:
         fn.restype = ctypes.c_int
     return lib
 
-
-def _dp(x: np.ndarray):
-    return x.ctypes.data_as(_D)
 
 
 def _chain_args(chain: DhChain):
@@ -94,55 +81,6 @@ def dtw(a, b) -> float:
     if library().kamdtw_api_dtw(_dp(a), a.size, _dp(b), b.size, ctypes.byref(cost)) != 0:
         raise ValueError("kamdtw_api_dtw: empty sequence")
     return cost.value
-
-
-# ---------------------------------------------------------------- robot dynamics (fmu_src/robot)
-
-def _robot_lib() -> ctypes.CDLL:
-    lib = library()
-    if not getattr(lib, "_robot_ready", False):
-        for fn in (lib.robot_api_rnea, lib.robot_api_forward_dynamics):
-            fn.argtypes = [ctypes.c_int, _D, _D, _D, _D, _D, _D, _D]
-            fn.restype = ctypes.c_int
-        lib.robot_api_tcp_pose.argtypes = [ctypes.c_int, _D, _D, _D, _D]
-        lib.robot_api_tcp_pose.restype = ctypes.c_int
-        lib._robot_ready = True
-    return lib
-
-
-def _optional(x):
-    return None if x is None else _dp(x)
-
-
-def _robot_call(fn, n, model_vector, body, x1, x2, x3, fext):
-    arrays = [np.ascontiguousarray(v, dtype=float) for v in (model_vector, x1, x2, x3)]
-    body = None if body is None else np.ascontiguousarray(body, dtype=float)
-    fext = None if fext is None else np.ascontiguousarray(fext, dtype=float).reshape(n, 6)
-    out = np.empty(n)
-    rc = fn(n, _dp(arrays[0]), _optional(body), _dp(arrays[1]), _dp(arrays[2]), _dp(arrays[3]), _optional(fext),
-            _dp(out))
-    if rc != 0:
-        raise ValueError(f"robot dynamics: {n} joints is outside 1..7")
-    return out
-
-
-def robot_rnea(n, model_vector, q, qd, qdd, fext=None, body=None) -> np.ndarray:
-    """tau of the C RNEA. body = (mass, com xyz, inertia xx xy xz yy yz zz) at the TCP or None."""
-    return _robot_call(_robot_lib().robot_api_rnea, n, model_vector, body, q, qd, qdd, fext)
-
-
-def robot_forward_dynamics(n, model_vector, q, qd, tau, fext=None, body=None) -> np.ndarray:
-    return _robot_call(_robot_lib().robot_api_forward_dynamics, n, model_vector, body, q, qd, tau, fext)
-
-
-def robot_tcp_pose(n, model_vector, q) -> np.ndarray:
-    mv, q = np.ascontiguousarray(model_vector, dtype=float), np.ascontiguousarray(q, dtype=float)
-    R, p = np.empty(9), np.empty(3)
-    if _robot_lib().robot_api_tcp_pose(n, _dp(mv), _dp(q), _dp(R), _dp(p)) != 0:
-        raise ValueError(f"robot dynamics: {n} joints is outside 1..7")
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R.reshape(3, 3), p
-    return T
 
 
 # ---------------------------------------------------------------- the whole detector
@@ -228,8 +166,8 @@ class CoreDetector:
         ready = _detector_lib().kamdtw_api_detector_step(self._ptr, _dp(q), _dp(d), _dp(self._cost),
                                                          self._start.ctypes.data_as(_I), self._end.ctypes.data_as(_I),
                                                          _dp(self._raw), ctypes.byref(self._cells))
-        return (bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), int(self._cells.value),
-                self._raw.copy())
+        return StepResult(bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), self._raw.copy(),
+                          deviation=d.copy(), cells=int(self._cells.value))
 
     def memory(self) -> int:
         return int(_detector_lib().kamdtw_api_detector_memory(self._ptr))

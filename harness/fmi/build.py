@@ -9,15 +9,38 @@ from __future__ import annotations
 import os
 import xml.etree.ElementTree as ET
 import zipfile
+from functools import lru_cache
+from importlib import metadata
 from pathlib import Path
 
-# KAMDTW_FMU_TREES points at another build's trees (e.g. the sanitizer build of .ci/sanitize).
-FMU_TREES = Path(os.environ.get("KAMDTW_FMU_TREES") or Path(__file__).parent / "_fmu")
+PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
 
 
+@lru_cache(maxsize=None)
+def installed_path(name: str) -> Path:
+    """``harness/<name>`` as `pip install` compiled it (``_fmu``: the FMU trees, ``_lib``: the core
+    library). Beside this package when it is the installed one; otherwise (an editable install, or
+    the source tree first on sys.path, as when running from the repository root) in the installed
+    distribution's files."""
+    here = PACKAGE / name
+    if here.exists():
+        return here
+    try:
+        there = Path(metadata.distribution("kamdtw-fmu").locate_file(f"harness/{name}"))
+    except metadata.PackageNotFoundError:
+        return here
+    return there if there.exists() else here
+
+
+def fmu_trees() -> Path:
+    """KAMDTW_FMU_TREES (another build's trees, e.g. the sanitizer build of .ci/sanitize), else the
+    installed ones."""
+    return Path(os.environ.get("KAMDTW_FMU_TREES") or installed_path("_fmu"))
+
+
 def fmu_tree(name: str) -> Path:
-    tree = FMU_TREES / name
+    tree = fmu_trees() / name
     if name not in FMU_NAMES:
         raise ValueError(f"unknown FMU {name!r}: known are {', '.join(FMU_NAMES)}")
     if not (tree / "modelDescription.xml").exists():

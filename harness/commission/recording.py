@@ -133,7 +133,7 @@ def read_rtde(path, n_joints: int = 6) -> Recording:
     path = Path(path)
     rows = _rows(path)
     header = rows[0][1]
-    kind = "current" if f"actual_current_0" in header else "moment"
+    kind = "current" if "actual_current_0" in header else "moment"
     required = ["timestamp"] + [f"actual_q_{k}" for k in range(n_joints)] + \
         [f"actual_{kind}_{k}" for k in range(n_joints)] + [f"target_{kind}_{k}" for k in range(n_joints)]
     cols, _ = _table(path, rows, required)

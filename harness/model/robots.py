@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import DhChain
+from .dh import DhChain
 
 PI = math.pi
 G = 9.81

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import rpy_matrix
+from .dh import rpy_matrix
 
 
 class IkError(ValueError):

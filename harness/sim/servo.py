@@ -14,7 +14,7 @@ import control
 import numpy as np
 import pinocchio as pin
 
-from .robots import Robot
+from ..model.robots import Robot
 
 
 @dataclass

@@ -1,0 +1,144 @@
+"""`kamdtw bench detector`: the detector step (the FMU's fast matchers) against the plain C
+recomputation, numpy and dtaidistance, in the same run. Nothing here asserts a time."""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .stats import machine, median_spread
+
+
+def cell_signals(n: int, seed: int, places: int = 6):
+    """Realistic detector input: a VP-6242 going from a pick to `places` place positions and back,
+    a 2 kg load carried on the way out, torque deviations J^T m g plus noise (n samples)."""
+    from ..model.dh import joint_axes
+    from ..model.robots import VP6242_DH
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, n)
+    segment = (t * 2 * places) % 2.0
+    phase = np.floor(t * 2 * places).astype(int) // 2
+    targets = rng.uniform(-0.6, 0.6, (places + 1, 6)) + np.array([0, 0.9, 0.6, 0, 0.9, 0])
+    s = np.where(segment < 1.0, segment, 2.0 - segment)
+    smooth = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    pick = np.array([0.0, 0.9, 0.6, 0.0, 0.9, 0.0])
+    q = pick + smooth[:, None] * (targets[np.minimum(phase, places)] - pick)
+    carrying = segment < 1.0
+    dev = np.empty_like(q)
+    for i in range(n):
+        dirs, points, T = joint_axes(VP6242_DH, q[i])
+        dev[i] = (2.0 * 9.81 * carrying[i]) * np.einsum("ij,ij->i", dirs, np.cross(T[:3, 3] - points, [0, 0, -1.0]))
+    return q, dev + 0.05 * rng.normal(size=dev.shape)
+
+
+def _time_steps(step, inputs, repeats: int) -> list[float]:
+    times = []
+    for q, d in inputs[:repeats]:
+        t0 = time.perf_counter()
+        step(q, d)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: int = 60, slow_steps: int = 3) -> list[dict]:
+    """Per-step times (6 joints) of the fast C step (the matcher the FMU picks on this CPU, through the
+    FMU's fmi2DoStep and the library directly; and the portable lanes matcher) and of the baselines:
+    the plain C O(m n) recomputation, the numpy implementation, and dtaidistance's subsequence
+    alignment; plus the memory of one detector."""
+    try:
+        from dtaidistance.subsequence.dtw import subsequence_alignment
+    except ImportError:
+        raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
+
+    from ..detect.core import CoreDetector, strips_supported
+    from ..detect.reference import write_reference
+    from ..detect.twin import Detector
+    from ..fmi.build import build_fmu
+    from ..fmi.driver import Fmu
+    from ..model.robots import VP6242_DH
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fmu_path = build_fmu("KaMdtwDetector", tmp)
+        for n in lengths:
+            q_ref, dev_ref = cell_signals(n, seed=1)
+            ref_file = write_reference(Path(tmp) / f"ref{n}.csv", q_ref, dev_ref)
+            for m in windows:
+                q, dev = cell_signals(n, seed=2)
+                start = n // 3                               # monitor in the middle of a cycle
+                warm = [(q[i], dev[i]) for i in range(start - m, start)]
+                timed = [(q[i], dev[i]) for i in range(start, start + steps)]
+                row = {"m": m, "n": n}
+                # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
+                avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
+                for matcher in ("auto", "lanes", "plain") + avx2:
+                    det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher=matcher)
+                    det.set_reference(q_ref, dev_ref)
+                    for a, b in warm:
+                        det.step(a, b)
+                    count = max(slow_steps * 3, 10) if matcher == "plain" else steps
+                    row[matcher] = median_spread(_time_steps(det.step, timed, count))
+                    if matcher == "auto":
+                        row["matcher"], row["memory"] = det.matcher, det.memory()
+                    det.close()
+                with Fmu(fmu_path, start_values={"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
+                                                 **VP6242_DH.detector_parameters()}) as fmu:
+                    names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
+                    vrs = [fmu.variables[x].valueReference for x in names]
+                    times = []
+                    for i, (a, b) in enumerate(warm + timed):
+                        fmu.slave.setReal(vrs, list(a) + list(b))
+                        t0 = time.perf_counter()
+                        fmu.slave.doStep(currentCommunicationPoint=i * 0.008, communicationStepSize=0.008)
+                        if i >= len(warm):
+                            times.append(time.perf_counter() - t0)
+                    row["fmu"] = median_spread(times)
+                twin = Detector(VP6242_DH, window=m, lever_min=0.02)
+                twin.set_reference(q_ref, dev_ref)
+                for a, b in warm[:-1]:
+                    twin._scaled.append(b)          # any values: only the timing of full steps is measured
+                    twin._raw.append(b)
+                row["numpy"] = median_spread(_time_steps(twin.step, timed, slow_steps))
+                # dtaidistance: the same subsequence search on the same scaled signals, 6 joints
+                ref_scaled = twin.reference_scaled
+                window_scaled = np.array(twin._scaled)
+
+                def dtai_step(a, b):
+                    for k in range(6):
+                        subsequence_alignment(window_scaled[:, k], ref_scaled[:, k], use_c=True).best_match()
+                row["dtaidistance"] = median_spread(_time_steps(dtai_step, timed, slow_steps))
+                rows.append(row)
+    return rows
+
+
+CYCLES = {"Franka FCI": 1e-3, "UR RTDE": 2e-3, "KUKA RSI / ABB EGM": 4e-3, "Denso b-CAP": 8e-3}
+
+
+def main_detector(quick: bool = False) -> None:
+    windows, lengths = ((64, 256), (1024, 4096)) if quick else ((64, 128, 256), (1024, 4096, 16384))
+    print_detector_rows(bench_detector(windows, lengths))
+
+
+def print_detector_rows(rows: list[dict]) -> None:
+    print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
+          "median (interquartile spread)")
+    print(f"machine: {machine()}")
+    print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
+          "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
+           f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
+           f" {'dtai/fast':>10} {'memory':>9}"
+    print(head)
+    fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)" if s else "-"
+    for r in rows:
+        f = r["auto"][0]
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r.get('strips-avx2')):>13} "
+              f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
+              f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
+              f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
+    print("controller cycles met by the median FMU doStep:")
+    for r in rows:
+        met = [name for name, cycle in CYCLES.items() if r["fmu"][0] <= cycle]
+        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {', '.join(met) if met else 'none'}")

@@ -1,0 +1,54 @@
+"""A scenario's program: its task (load manipulation or snap-fit) with its anomalies injected, and
+where those anomalies act (for scoring and reports)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..sim.programs import Program, load_manipulation, snap_fit, with_collision
+
+
+def build_program(scenario, targets=None) -> tuple[Program, dict]:
+    """The scenario's program (targets replace its places/poses, e.g. varied ones) with its
+    anomalies, and the robot parameters the anomalies change."""
+    targets = scenario.targets if targets is None else np.asarray(targets, float)
+    overrides = {}
+    if scenario.task == "load-manipulation":
+        program = load_manipulation(scenario.pick, targets, scenario.step, scenario.move_time, scenario.dwell)
+    else:
+        factors = np.ones(len(targets))
+        missing = set()
+        for a in scenario.anomalies:
+            if a.kind == "misalignment":
+                factors[a.cycle - 1] = a.factor
+            elif a.kind == "missing-part":
+                missing.add(a.cycle)
+        program = snap_fit(scenario.pick, targets, scenario.insertion_force, scenario.step, scenario.move_time,
+                           scenario.dwell, factors, missing)
+    for a in scenario.anomalies:
+        if a.kind == "collision":
+            program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)
+        elif a.kind == "wrong-payload":
+            overrides["payload.mass"] = a.mass
+        elif a.kind == "missing-part" and scenario.task == "load-manipulation":
+            grip, release, label = program.phases[a.cycle - 1]
+            attached = program.events["payload.attached"].copy()
+            attached[(program.t > grip) & (program.t <= release)] = False
+            program = Program(program.t, program.q, program.qd, program.qdd,
+                              {**program.events, "payload.attached": attached},
+                              program.phases + [(grip, release, f"missing part in cycle {a.cycle}")])
+    return program, overrides
+
+
+def anomaly_intervals(scenario, program: Program) -> list[tuple[float, float, str]]:
+    """Where the scenario's anomalies act, for reports (detection delay, false alarms)."""
+    out = []
+    for a in scenario.anomalies:
+        if a.kind == "collision":
+            out.append((a.time, a.time + a.duration, f"collision on link {a.link}"))
+        elif a.kind in ("missing-part", "misalignment"):
+            start, end, _ = program.phases[a.cycle - 1]
+            out.append((start, end, f"{a.kind} in cycle {a.cycle}"))
+        elif a.kind == "wrong-payload":
+            carries = [p for p in program.phases if p[2].startswith("carry")]
+            out += [(s, e, f"wrong payload ({a.mass} kg)") for s, e, _ in carries]
+    return out

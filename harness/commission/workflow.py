@@ -1,0 +1,167 @@
+"""Virtual commissioning, step by step (each a ``kamdtw`` subcommand):
+
+teach      run the cell's nominal cycle, store the reference the detector FMU writes
+calibrate  nominal cycles with noise and pose variation -> per-joint thresholds, false-alarm estimate
+monitor    run the scenario (its anomalies injected) with the detector in the loop -> report
+replay     feed a recording (ours, or a UR RTDE log) through the detector FMU -> report
+
+Packaging for other tools (``package``, ``export_ssp``) is in ``harness.commission.export``.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import report
+from ..detect.levers import lever_lengths
+from ..detect.matching import scale
+from ..detect.reference import read_reference
+from ..detect.twin import run_detector
+from ..fmi.build import build_fmu
+from ..model.robots import load_robot
+from .cell import Cell, make_cell, run_cell
+from .programs import anomaly_intervals, build_program
+from .recording import read_recording, read_rtde, write_recording
+from .scenario import Scenario
+
+USABLE_LEVER = 0.05   # m: a joint whose median reference lever is below this cannot see the force
+
+
+def _absolute(path) -> str:
+    """Reference paths for the FMU: a relative one would be taken relative to its resources folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"reference file '{path}' does not exist (run kamdtw teach)")
+    return str(path.resolve())
+
+
+def nominal_scenario(scenario: Scenario) -> Scenario:
+    from dataclasses import replace
+    return replace(scenario, anomalies=[])
+
+
+def teach(scenario: Scenario, out_dir) -> Path:
+    """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cell = make_cell(scenario, out_dir)
+    program, _ = build_program(nominal_scenario(scenario))
+    reference = (out_dir / "reference.csv").resolve()
+    run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
+         label="teach")
+    return reference
+
+
+def _usable_joints(cell: Cell, reference) -> np.ndarray:
+    q, _ = read_reference(reference)
+    p = cell.detector_params
+    force = (p["force.x"], p["force.y"], p["force.z"])
+    return np.median(lever_lengths(cell.robot.dh, q, force, p["force.frame"]), axis=0) > USABLE_LEVER
+
+
+def calibrate(scenario: Scenario, reference, out_dir) -> dict:
+    """Thresholds from scenario.calibrate_runs nominal cycles with noise and varied poses: margin
+    times the highest cost seen per joint; joints that cannot see the force are off. The expected
+    false-alarm rate is estimated by leaving each run out in turn: thresholds from the others,
+    alarms counted in it."""
+    out_dir = Path(out_dir)
+    cell = make_cell(scenario, out_dir)
+    usable = _usable_joints(cell, reference)
+    rng = np.random.default_rng(scenario.seed + 1000)
+    runs = []
+    for i in range(scenario.calibrate_runs):
+        varied = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation, scenario.targets.shape)
+        program, _ = build_program(nominal_scenario(scenario), varied)
+        out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
+                   label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
+        runs.append(out["cost"][out["ready"]])
+    peaks = np.array([r.max(axis=0) for r in runs])
+    thresholds = np.where(usable, scenario.margin * peaks.max(axis=0), 0.0)
+    alarm_samples = ready_samples = runs_with_alarm = 0
+    for i, costs in enumerate(runs):
+        others = np.delete(peaks, i, axis=0).max(axis=0)
+        held_out = np.where(usable, scenario.margin * others, np.inf)
+        alarms = (costs > held_out).any(axis=1)
+        alarm_samples += int(alarms.sum())
+        ready_samples += len(costs)
+        runs_with_alarm += int(alarms.any())
+    result = {"robot": scenario.robot, "scenario": scenario.name, "runs": scenario.calibrate_runs,
+              "margin": scenario.margin, "pose_variation": scenario.pose_variation,
+              "thresholds": [float(x) for x in thresholds], "monitored": [bool(u) for u in usable],
+              "peak_costs": peaks.tolist(),
+              "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
+                                   "cycles": runs_with_alarm / len(runs), "method": "leave one run out"},
+              "reference": str(Path(reference).resolve())}
+    (out_dir / "thresholds.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def read_thresholds(path) -> np.ndarray:
+    try:
+        data = json.loads(Path(path).read_text())
+        values = np.asarray(data["thresholds"], float)
+    except FileNotFoundError:
+        raise ValueError(f"thresholds file '{path}' does not exist (run kamdtw calibrate)") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"thresholds file '{path}': no list 'thresholds' of numbers ({exc})") from None
+    return values
+
+
+def threshold_params(thresholds) -> dict:
+    return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
+
+
+def _reference_view(chain, params: dict, reference):
+    """The reference's deviations unscaled and as the detector matches them, for the figures."""
+    q, dev = read_reference(reference)
+    force = (params["force.x"], params["force.y"], params["force.z"])
+    lever = lever_lengths(chain, q, force, params["force.frame"])
+    return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
+
+
+def monitor(scenario: Scenario, reference, thresholds, out_dir, targets=None, title: str | None = None,
+            seed_offset: int = 7) -> dict:
+    """The scenario with its anomalies (targets replace its places/poses), the detector in the
+    loop; recording.csv and the report in out_dir."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cell = make_cell(scenario, out_dir)
+    program, overrides = build_program(scenario, targets)
+    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference), **threshold_params(thresholds)},
+               seed=scenario.seed + seed_offset, label="monitor")
+    write_recording(out_dir / "recording.csv", rec)
+    paths = report.write_report(out_dir, rec, thresholds, anomaly_intervals(scenario, program),
+                                title or f"{scenario.name}: monitor",
+                                _reference_view(cell.robot.dh, cell.detector_params, reference),
+                                cell.detector_params["window"])
+    return {"recording": rec, "report": paths}
+
+
+def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, fmt: str = "auto") -> dict:
+    """A recorded trajectory through the detector FMU (no robot FMU); report in out_dir."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = Path(recording_path)
+    if fmt == "auto":
+        head = path.read_text(errors="replace")[:4096] if path.is_file() else ""
+        fmt = "rtde" if "actual_q_0" in head else "csv"
+    rec = read_rtde(path) if fmt == "rtde" else read_recording(path)
+    robot = load_robot(scenario.robot)
+    params = {**robot.dh_parameters(), **scenario.detector_parameters(), "referenceFile": _absolute(reference),
+              **threshold_params(thresholds)}
+    if rec.n_joints != robot.n_joints:
+        raise ValueError(f"recording '{path}' has {rec.n_joints} joints, the scenario's robot {robot.n_joints}")
+    steps = np.diff(np.r_[0.0, rec.time]) if rec.time[0] > 0 else np.r_[np.diff(rec.time)[:1], np.diff(rec.time)]
+    out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
+                       parameters=params, step_size=float(np.median(steps)))
+    out["time"] = rec.time
+    out["alarm"] = out["alarm"].astype(bool)
+    paths = report.write_report(out_dir, out, thresholds, [], f"replay of {path.name}",
+                                _reference_view(robot.dh, params, reference), params["window"])
+    return {"detector": out, "report": paths}
+
+
+def detector_fmu_for(out_dir) -> Path:
+    return build_fmu("KaMdtwDetector", Path(out_dir) / "fmus")

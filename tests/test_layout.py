@@ -1,0 +1,101 @@
+"""The package's architecture holds: each layer imports only from the layers before it, the flat
+API names what it says, and the generated variable names match the variable tables."""
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import harness
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "harness"     # the source tree, whichever copy is imported
+# a layer may import from the layers with a lower number; sim and detect know nothing of each other
+LAYERS = {"_native": 0, "fmi": 0, "model": 0, "sim": 1, "detect": 1, "commission": 2, "benchmarks": 2, "cli": 3}
+SIBLINGS_APART = {("sim", "detect"), ("detect", "sim"), ("commission", "benchmarks"), ("benchmarks", "commission")}
+
+
+def _layer_of(module_parts: list[str]) -> str:
+    return module_parts[0].removesuffix(".py")
+
+
+def _imports(path: Path, package: Path):
+    """(line, imported top-level harness part) for each harness import in a module."""
+    rel = path.relative_to(package).with_suffix("").parts
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(rel[:-node.level]) if node.level <= len(rel) else []
+                target = base + (node.module.split(".") if node.module else [])
+                if not target and node.names:       # from . import x
+                    target = [node.names[0].name]
+            elif node.module and node.module.startswith("harness"):
+                target = node.module.split(".")[1:]
+            else:
+                continue
+            if target and target[0] != "__init__":
+                yield node.lineno, target[0]
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("harness."):
+                    yield node.lineno, alias.name.split(".")[1]
+
+
+def back_imports(package: Path) -> list[str]:
+    wrong = []
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).parts
+        if rel[0] == "__init__.py":
+            continue
+        own = _layer_of(list(rel))
+        for line, target in _imports(path, package):
+            if target == own or target not in LAYERS:
+                continue
+            if LAYERS[target] > LAYERS[own] or (own, target) in SIBLINGS_APART:
+                wrong.append(f"{path.relative_to(package)}:{line} ({own}) imports {target}")
+    return wrong
+
+
+def test_no_layer_imports_from_a_later_one():
+    assert back_imports(PACKAGE) == []
+
+
+def test_the_layer_check_sees_back_and_sideways_imports(tmp_path):
+    for sub in ("model", "sim", "detect"):
+        (tmp_path / sub).mkdir()
+    (tmp_path / "model" / "robots.py").write_text("from ..commission import workflow\n")
+    (tmp_path / "sim" / "cosim.py").write_text("from harness.detect.twin import Detector\n")
+    (tmp_path / "detect" / "twin.py").write_text("from ..model.dh import DhChain\nfrom . import levers\n")
+    assert back_imports(tmp_path) == ["model/robots.py:1 (model) imports commission",
+                                      "sim/cosim.py:1 (sim) imports detect"]
+
+
+@pytest.mark.parametrize("name", sorted(n for n in harness.__all__ if n != "__version__"))
+def test_flat_api_names_resolve(name):
+    value = getattr(harness, name)
+    assert getattr(value, "__name__", name) == name
+
+
+def test_import_harness_is_cheap():
+    # the flat API loads lazily: importing the package pulls in neither pinocchio nor matplotlib nor fmpy
+    code = "import sys, harness; print(sorted(m for m in ('pinocchio', 'matplotlib', 'fmpy') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    assert out.stdout.strip() == "[]"
+
+
+def test_generated_variable_names_are_current():
+    run = subprocess.run([sys.executable, str(ROOT / "modelDescription" / "generate_python.py"), "--check"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
+def test_variable_names_come_from_the_table():
+    from harness.fmi.variables import DETECTOR, ROBOT
+    assert DETECTOR.joint_names("cost", 2) == ["joint[1].cost", "joint[2].cost"]
+    assert "payload.attached" in ROBOT.input
+    with pytest.raises(KeyError, match="joint\\[k\\].nonsense"):
+        ROBOT.joint_names("nonsense", 3)
+    with pytest.raises(ValueError, match="outside 1..7"):
+        DETECTOR.joint_names("q", 8)
