@@ -99,3 +99,9 @@ def test_variable_names_come_from_the_table():
         ROBOT.joint_names("nonsense", 3)
     with pytest.raises(ValueError, match="outside 1..7"):
         DETECTOR.joint_names("q", 8)
+
+
+def test_generated_fmu_reference_is_current():
+    run = subprocess.run([sys.executable, str(ROOT / "modelDescription" / "generate_docs.py"), "--check"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
