@@ -102,6 +102,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         c->kp[k] = v->joint_kp[k];
         c->kd[k] = v->joint_kd[k];
         c->ki[k] = v->joint_ki[k];
+        c->servo_inertia[k] = v->joint_servoInertia[k];
     }
     robot_rpy_matrix(v->tool_roll, v->tool_pitch, v->tool_yaw, c->model.tool_R);
     c->model.tool_p[0] = v->tool_x;
@@ -115,6 +116,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         fmu_log(fmu, fmi2Error, NULL, "payload.mass = %g: must be >= 0", c->payload.mass);
         return 0;
     }
+    c->servo_mode = v->servo_mode;
     c->coulomb_velocity = v->friction_coulombVelocity;
     c->step = v->stepSize;
     c->noise_std = v->noise_torque;

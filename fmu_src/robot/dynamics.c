@@ -449,6 +449,13 @@ static void cholesky_solve(int n, double *M, double *b)
     }
 }
 
+void robot_mass_matrix(const RobotModel *model, RobotData *data, const double *q, double *M)
+{
+    robot_kinematics(model, data, q);
+    base_frame_quantities(model, data);
+    mass_matrix(model, data, M);
+}
+
 void robot_forward_dynamics_at_kinematics(const RobotModel *model, RobotData *data, const double *qd,
                                           const double *tau, const double (*fext)[6], double *qdd)
 {

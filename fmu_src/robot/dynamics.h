@@ -82,6 +82,9 @@ void robot_forward_dynamics(const RobotModel *model, RobotData *data, const doub
 void robot_forward_dynamics_at_kinematics(const RobotModel *model, RobotData *data, const double *qd,
                                           const double *tau, const double (*fext)[6], double *qdd);
 
+/* The joint-space inertia matrix M(q) (n x n, row-major), armature included. Calls robot_kinematics. */
+void robot_mass_matrix(const RobotModel *model, RobotData *data, const double *q, double *M);
+
 /* The spatial force (about link k's origin, in its frame) of a force f_base (base frame) acting at
  * point (link k frame), after robot_kinematics. */
 void robot_point_force(const RobotData *data, int link, const double f_base[3], const double point[3],

@@ -60,6 +60,12 @@ int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0
             snprintf(err, err_size, "joint[%d]: link mass and armature must be >= 0", k + 1);
             return -1;
         }
+        if (config->servo_mode == ROBOT_SERVO_INERTIA_SCALED &&
+            !(config->servo_inertia[k] > 0.0 && isfinite(config->servo_inertia[k]))) {
+            snprintf(err, err_size, "joint[%d].servoInertia = %.17g: must be > 0 with servo.mode = 1", k + 1,
+                     config->servo_inertia[k]);
+            return -1;
+        }
     }
     sim->config = *config;
     sim->rng = splitmix64(config->seed);
@@ -120,7 +126,21 @@ static void dynamics(RobotSim *sim, const RobotSimInputs *in)
         external_forces(sim, in);
     for (k = 0; k < n; k++) {
         double e = in->q_ref[k] - sim->q[k], ed = in->qd_ref[k] - sim->qd[k];
-        sim->tau_motor[k] = sim->feedforward[k] + c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
+        sim->tau_motor[k] = c->kp[k] * e + c->kd[k] * ed + c->ki[k] * sim->integral[k];
+    }
+    if (c->servo_mode == ROBOT_SERVO_INERTIA_SCALED) {
+        double pid[ROBOT_MAX_JOINTS];
+        int j;
+        memcpy(pid, sim->tau_motor, sizeof pid);
+        for (k = 0; k < n; k++) {
+            double sum = 0.0;
+            for (j = 0; j < n; j++)
+                sum += sim->servo_gain[k * n + j] * pid[j];
+            sim->tau_motor[k] = sum;
+        }
+    }
+    for (k = 0; k < n; k++) {
+        sim->tau_motor[k] += sim->feedforward[k];
         net[k] = sim->tau_motor[k] - robot_sim_friction(c, k, sim->qd[k]);
     }
     robot_forward_dynamics_at_kinematics(&c->model, &sim->data, sim->qd, net, forces ? (const double (*)[6])sim->fext : NULL,
@@ -135,6 +155,14 @@ static void feedforward(RobotSim *sim, const RobotSimInputs *in)
     robot_rnea(&c->model, &sim->nominal, in->q_ref, in->qd_ref, in->qdd_ref, NULL, sim->feedforward);
     for (k = 0; k < c->model.n; k++)
         sim->feedforward[k] += robot_sim_friction(c, k, in->qd_ref[k]);
+    if (c->servo_mode == ROBOT_SERVO_INERTIA_SCALED) {
+        /* Held over the communication step, like the feedforward it goes with. */
+        int n = c->model.n, j;
+        robot_mass_matrix(&c->model, &sim->nominal, in->q_ref, sim->servo_gain);
+        for (k = 0; k < n; k++)
+            for (j = 0; j < n; j++)
+                sim->servo_gain[k * n + j] /= c->servo_inertia[j];
+    }
 }
 
 /* The outputs at the current state; feedforward_known: sim->feedforward is already that of `in`. */

@@ -13,6 +13,8 @@
 #include <stdint.h>
 #include "robot/dynamics.h"
 
+enum { ROBOT_SERVO_JOINT = 0, ROBOT_SERVO_INERTIA_SCALED = 1 };
+
 typedef struct {
     RobotModel model;
     RobotBody payload;                       /* attached at the TCP while the input says so */
@@ -23,6 +25,13 @@ typedef struct {
     double torque_constant[ROBOT_MAX_JOINTS];
     double rated_current[ROBOT_MAX_JOINTS];
     double kp[ROBOT_MAX_JOINTS], kd[ROBOT_MAX_JOINTS], ki[ROBOT_MAX_JOINTS];
+    /* ROBOT_SERVO_JOINT: each joint's PID torque acts on its own (decentralized, gains for a fixed
+     * inertia: a pose where the arm's inertia is far from the design one can destabilize it).
+     * ROBOT_SERVO_INERTIA_SCALED: the PID torques are taken as accelerations of the design inertias
+     * servo_inertia and turned into torques by the nominal mass matrix at the reference, so every
+     * joint keeps its designed bandwidth in every pose (computed-torque control). */
+    int servo_mode;
+    double servo_inertia[ROBOT_MAX_JOINTS];
     double step;                             /* longest internal integration step, s */
     double noise_std;                        /* measurement noise on the torque, N m */
     uint64_t seed;
@@ -46,6 +55,7 @@ typedef struct {
     double time;
     double q[ROBOT_MAX_JOINTS], qd[ROBOT_MAX_JOINTS], qdd[ROBOT_MAX_JOINTS], integral[ROBOT_MAX_JOINTS];
     double feedforward[ROBOT_MAX_JOINTS];
+    double servo_gain[ROBOT_MAX_JOINTS * ROBOT_MAX_JOINTS];   /* ROBOT_SERVO_INERTIA_SCALED: M_nom(q_ref) / servo_inertia */
     RobotSimInputs previous;                 /* inputs of the previous communication point */
     double previous_feedforward[ROBOT_MAX_JOINTS];
     double tau_motor[ROBOT_MAX_JOINTS];      /* servo output, joint side, N m */

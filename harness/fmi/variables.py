@@ -116,6 +116,7 @@ ROBOT = FmuVariables(
         'payload.inertia.yz',
         'payload.inertia.zz',
         'friction.coulombVelocity',
+        'servo.mode',
     ),
     input=(
         'payload.attached',
@@ -172,6 +173,7 @@ ROBOT = FmuVariables(
         'link[k].inertia.yy',
         'link[k].inertia.yz',
         'link[k].inertia.zz',
+        'servoInertia',
     ),
     joint_input=(
         'qRef',

@@ -53,11 +53,13 @@ def _margins(loop, step: float) -> tuple[float, float, float]:
 def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, integral_ratio: float = 0.1,
                  step: float = 0.001, q=None) -> tuple[dict, list[JointLoop]]:
     """PID gains {kp, kd, ki} (arrays per joint) placing each joint's closed-loop poles at
-    bandwidth_hz with the given damping (ki = integral_ratio * wn * kp), and each loop's check."""
+    bandwidth_hz with the given damping (ki = integral_ratio * wn * kp), the inertia they are
+    designed for ({servoInertia}: the RobotDynamics FMU scales the feedback by the mass matrix
+    relative to it, so the design holds in every pose), and each loop's check."""
     q = np.zeros(robot.n_joints) if q is None else np.asarray(q, float)
     M = pin.crba(robot.model, robot.model.createData(), q)
     wn = 2 * np.pi * bandwidth_hz
-    gains = {"kp": [], "kd": [], "ki": []}
+    gains = {"kp": [], "kd": [], "ki": [], "servoInertia": []}
     loops = []
     z = control.tf([1, 0], [1], step)
     for k in range(robot.n_joints):
@@ -76,6 +78,6 @@ def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, 
         stable = bool(np.all(np.abs(control.poles(closed)) < 1.0))
         loops.append(JointLoop(kp, kd, ki, J, float(20 * np.log10(gm)) if np.isfinite(gm) else float("inf"),
                                float(pm), float(wgc) / (2 * np.pi), stable))
-        for key, value in (("kp", kp), ("kd", kd), ("ki", ki)):
+        for key, value in (("kp", kp), ("kd", kd), ("ki", ki), ("servoInertia", J)):
             gains[key].append(value)
     return {k: np.array(v) for k, v in gains.items()}, loops
