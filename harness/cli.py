@@ -53,8 +53,8 @@ def _cmd_calibrate(args) -> int:
 def _cmd_monitor(args) -> int:
     from .commission.workflow import monitor, read_thresholds
     result = monitor(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out)
-    print(result["report"]["summary_data"].text(), end="")
-    print(f"report: {result['report']['html']}")
+    print(result["report"].summary_data.text(), end="")
+    print(f"report: {result['report'].html}")
     return 0
 
 
@@ -62,8 +62,8 @@ def _cmd_replay(args) -> int:
     from .commission.workflow import read_thresholds, replay
     result = replay(args.recording, _scenario(args), args.reference, read_thresholds(args.thresholds), args.out,
                     args.format)
-    print(result["report"]["summary_data"].text(), end="")
-    print(f"report: {result['report']['html']}")
+    print(result["report"].summary_data.text(), end="")
+    print(f"report: {result['report'].html}")
     return 0
 
 

@@ -86,7 +86,7 @@ def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
 def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, tmp_path):
     scenario, reference, thresholds, out, _ = cell
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"]["summary_data"]
+    summary = run["report"].summary_data
     [hit] = summary.anomalies
     assert hit["detected"] and hit["delay"] < 0.1 and summary.false_alarm_samples == 0
     rec = read_recording(tmp_path / "run" / "recording.csv")
@@ -118,7 +118,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     np.testing.assert_allclose(parsed.time, rec["time"] - rec["time"][0], atol=1e-9)
     rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
     np.testing.assert_array_equal(rtde["detector"]["cost"], rec["cost"])
-    assert rtde["report"]["summary_data"].alarm_samples.sum() == rec["alarm"].sum()
+    assert rtde["report"].summary_data.alarm_samples.sum() == rec["alarm"].sum()
 
 
 @pytest.mark.parametrize("content,message", [
@@ -154,7 +154,7 @@ def test_snap_fit_cell_flags_the_misaligned_insertion(tmp_path):
     thresholds = np.array(calibrate(scenario, reference, tmp_path)["thresholds"])
     assert thresholds.max() > 0
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"]["summary_data"]
+    summary = run["report"].summary_data
     [misaligned] = summary.anomalies
     assert misaligned["detected"] and summary.false_alarm_samples == 0
 

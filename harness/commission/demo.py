@@ -35,19 +35,19 @@ def run_demo(out_dir: Path = Path("kamdtw-demo"), seed: int = 1) -> dict:
                                                   scenario.targets.shape)
     nominal = monitor(replace(scenario, anomalies=[]), reference, thresholds, out_dir / "other-places", other_places,
                       f"{scenario.name}: other place positions", seed_offset=20)
-    other = nominal["report"]["summary_data"]
+    other = nominal["report"].summary_data
     print(f"monitor, other place positions: {other.false_alarm_samples} alarm samples "
-          f"-> {nominal['report']['html']}")
+          f"-> {nominal['report'].html}")
     hit = monitor(scenario, reference, thresholds, out_dir / "collision", title=f"{scenario.name}: collision",
                   seed_offset=30)
-    summary = hit["report"]["summary_data"]
+    summary = hit["report"].summary_data
     for a in summary.anomalies:
         if a["detected"]:
             print(f"monitor, {a['label']} at t = {a['start']} s: alarm after {1000 * a['delay']:.0f} ms on joints "
-                  f"{a['joints']} -> {hit['report']['html']}")
+                  f"{a['joints']} -> {hit['report'].html}")
         else:
-            print(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit['report']['html']}")
-    print(f"report: {hit['report']['html']} (and {nominal['report']['html']})")
+            print(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit['report'].html}")
+    print(f"report: {hit['report'].html} (and {nominal['report'].html})")
     return {"threshold": thresholds, "calibration": cal, "reference": reference,
             "other places": nominal["recording"], "other places summary": other,
             "collision": hit["recording"], "collision summary": summary, "scenario": scenario}

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_atomic
+
 GRACE = 0.5   # s after an anomaly in which its alarms still count as detections, not false alarms
 
 
@@ -72,6 +74,23 @@ def summarize(rec: dict, thresholds, anomalies=(), title: str = "kamdtw run") ->
                    int(false.sum()), [float(x) for x in t[false][:5]])
 
 
+@dataclass(frozen=True)
+class ReportFiles:
+    """What write_report wrote, and the summary it wrote."""
+    summary: Path                       # summary.txt
+    html: Path                          # report.html, self-contained
+    figures: dict                       # PNG paths by file name
+    summary_data: Summary
+
+
+def _figure(rows: int, cols: int, figsize, **kw):
+    """A figure and its axes from matplotlib's object API: no pyplot, so the caller's backend,
+    current figure and figure list stay as they were (and nothing needs closing)."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, **kw)
+
+
 def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
@@ -83,12 +102,9 @@ def _shade(ax, anomalies):
         ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 
-def figures(rec: dict, thresholds, anomalies=(), reference=None, detector_scale=None, joints=None) -> dict:
-    """PNG bytes of the report's figures, by file name."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def figures(rec: dict, thresholds, anomalies=(), reference=None, window=None, joints=None) -> dict:
+    """PNG bytes of the report's figures, by file name; match.png needs the reference (deviations
+    unscaled and scaled) and the detector's window length."""
     t = rec["time"]
     n = rec["cost"].shape[1]
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
@@ -96,7 +112,7 @@ def figures(rec: dict, thresholds, anomalies=(), reference=None, detector_scale=
     joints = joints or list(range(min(n, 3)))
     out = {}
 
-    fig, axes = plt.subplots(len(joints), 1, figsize=(10, 2.2 * len(joints)), sharex=True, squeeze=False)
+    fig, axes = _figure(len(joints), 1, figsize=(10, 2.2 * len(joints)), sharex=True, squeeze=False)
     for ax, k in zip(axes[:, 0], joints):
         ax.plot(t, rec["deviation"][:, k], color="tab:orange", lw=1, label="deviation")
         ax.set_ylabel(f"J{k + 1} deviation")
@@ -107,9 +123,8 @@ def figures(rec: dict, thresholds, anomalies=(), reference=None, detector_scale=
     axes[0, 0].set_title("Deviation and equivalent lever length (cf. the paper's Fig. 3)")
     axes[-1, 0].set_xlabel("time [s]")
     out["signals.png"] = _png(fig)
-    plt.close(fig)
 
-    fig, axes = plt.subplots(len(joints), 1, figsize=(10, 2.0 * len(joints)), sharex=True, squeeze=False)
+    fig, axes = _figure(len(joints), 1, figsize=(10, 2.0 * len(joints)), sharex=True, squeeze=False)
     for ax, k in zip(axes[:, 0], joints):
         ready = np.asarray(rec["ready"], bool)
         ax.plot(t[ready], rec["cost"][ready, k], lw=1, color="tab:green", label="cost")
@@ -123,19 +138,17 @@ def figures(rec: dict, thresholds, anomalies=(), reference=None, detector_scale=
     axes[0, 0].set_title("KA-mDTW cumulative matching error and alarms")
     axes[-1, 0].set_xlabel("time [s]")
     out["cost.png"] = _png(fig)
-    plt.close(fig)
 
-    if reference is not None and detector_scale is not None:
+    if reference is not None and window is not None:
         ref_dev, ref_scaled = reference
         any_alarm = np.asarray(rec["alarm"], bool).any(axis=1)
         ready = np.flatnonzero(np.asarray(rec["ready"], bool))
         if len(ready):
             s = int(np.flatnonzero(any_alarm)[0]) if any_alarm.any() else int(ready[len(ready) // 2])
             k = joints[0]
-            m = detector_scale
-            lo = max(0, s - m + 1)
+            lo = max(0, s - window + 1)
             start, end = int(rec["matchStart"][s, k]), int(rec["matchEnd"][s, k])
-            fig, axes = plt.subplots(2, 2, figsize=(11, 5.5))
+            fig, axes = _figure(2, 2, figsize=(11, 5.5))
             axes[0, 0].plot(ref_dev[:, k], color="tab:blue", lw=1, label="reference")
             axes[0, 0].axvspan(start, end, color="tab:red", alpha=0.2, label="matched section")
             axes[0, 0].set_title(f"J{k + 1} reference, unscaled")
@@ -155,22 +168,19 @@ def figures(rec: dict, thresholds, anomalies=(), reference=None, detector_scale=
                 ax.set_xlabel("reference sample")
             fig.tight_layout()
             out["match.png"] = _png(fig)
-            plt.close(fig)
     return out
 
 
 def write_report(out_dir, rec: dict, thresholds, anomalies=(), title: str = "kamdtw run", reference=None,
-                 window: int | None = None) -> dict:
-    """summary.txt, the figures as PNG and report.html (self-contained) in out_dir; returns paths."""
+                 window: int | None = None) -> ReportFiles:
+    """summary.txt, the figures as PNG and report.html (self-contained) in out_dir, each file
+    written whole (a reader never sees half a report)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize(rec, thresholds, anomalies, title)
-    (out_dir / "summary.txt").write_text(summary.text())
+    text = write_atomic(out_dir / "summary.txt", summary.text())
     pngs = figures(rec, thresholds, anomalies, reference, window)
-    paths = {"summary": out_dir / "summary.txt"}
-    for name, data in pngs.items():
-        (out_dir / name).write_bytes(data)
-        paths[name] = out_dir / name
+    pictures = {name: write_atomic(out_dir / name, data) for name, data in pngs.items()}
     body = [f"<h1>{html.escape(title)}</h1>", f"<pre>{html.escape(summary.text())}</pre>"]
     for name, data in pngs.items():
         body.append(f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
@@ -178,7 +188,4 @@ def write_report(out_dir, rec: dict, thresholds, anomalies=(), title: str = "kam
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>" + html.escape(title) + "</title>"
             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto}img{max-width:100%}"
             "pre{background:#f4f4f4;padding:1em}</style></head><body>" + "\n".join(body) + "</body></html>")
-    (out_dir / "report.html").write_text(page)
-    paths["html"] = out_dir / "report.html"
-    paths["summary_data"] = summary
-    return paths
+    return ReportFiles(text, write_atomic(out_dir / "report.html", page), pictures, summary)
