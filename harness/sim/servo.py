@@ -29,25 +29,24 @@ class JointLoop:
     stable: bool
 
 
-def _margins(loop, step: float) -> tuple[float, float, float]:
-    """Gain margin (ratio), phase margin (deg) and crossover (rad/s) of a discrete loop, read off its
-    frequency response at the (last) gain crossover and the phase crossovers above it. The loop
-    has three integrators, so the phase starts at -270 deg; unwrapping from the Nyquist frequency
-    down keeps the margins those of the crossover that matters."""
-    w = np.logspace(-1, np.log10(np.pi / step), 4000)
-    resp = control.frequency_response(loop, w)
-    mag, phase = np.abs(resp.complex).ravel(), np.unwrap(np.angle(resp.complex).ravel()[::-1])[::-1]
-    phase = phase - 2 * np.pi * np.round((phase[-1] + np.pi) / (2 * np.pi))   # Nyquist end near -180..-540
-    above = np.flatnonzero(mag >= 1.0)
-    if len(above) == 0:
+def _margins(loop) -> tuple[float, float, float]:
+    """Gain margin (ratio), phase margin (deg) and crossover (rad/s) of a discrete loop, from
+    python-control's stability margins: the phase margin at the (last) gain crossover, the gain
+    margin at the first phase crossover above it.
+
+    method="frd" (crossings found by root-bracketing on the frequency response): the default
+    polynomial method looks for |L| = 1 as roots of a polynomial in z whose roots cluster at z = 1
+    (the integrators), and for these loops it returns gain crossovers near 0.3-1.5 Hz where |L| is
+    in fact 30-1500, so its smallest phase margin is meaningless (-2 deg for a loop with 68).
+    The loop has three integrators, so its phase starts at -270 deg and crosses -180 deg at low
+    frequency where the gain is large: a lower gain margin (and numerical noise at ~0 Hz), which
+    is why the gain margin taken is that of the first phase crossover above the gain crossover."""
+    gm, pm, _, w_phase, w_gain, _ = control.stability_margins(loop, returnall=True, method="frd")
+    if len(w_gain) == 0:
         return float("inf"), float("inf"), 0.0
-    c = above[-1]
-    pm = 180.0 + np.degrees(phase[c])
-    pm = (pm + 180.0) % 360.0 - 180.0
-    crossings = np.flatnonzero((np.diff(np.sign(np.sin((phase + np.pi) / 2))) != 0))
-    crossings = crossings[crossings > c]
-    gm = 1.0 / mag[crossings[0]] if len(crossings) else float("inf")
-    return float(gm), float(pm), float(w[c])
+    last = int(np.argmax(w_gain))
+    above = w_phase > w_gain[last]
+    return (float(np.min(gm[above])) if above.any() else float("inf")), float(pm[last]), float(w_gain[last])
 
 
 def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, integral_ratio: float = 0.1,
@@ -71,7 +70,7 @@ def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, 
         p_v = control.c2d(control.tf([1.0], [J, float(robot.drive.viscous[k])]), step, "zoh")
         c_q = control.tf([kp, ki * step - kp], [1.0, -1.0], step)
         loop = (c_q * p_q + kd * p_v) / z
-        gm, pm, wgc = _margins(loop, step)
+        gm, pm, wgc = _margins(loop)
         closed = control.feedback(loop, 1)
         stable = bool(np.all(np.abs(control.poles(closed)) < 1.0))
         loops.append(JointLoop(kp, kd, ki, J, float(20 * np.log10(gm)) if np.isfinite(gm) else float("inf"),
