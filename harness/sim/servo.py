@@ -29,19 +29,21 @@ class JointLoop:
     stable: bool
 
 
-def _margins(loop) -> tuple[float, float, float]:
+def _margins(loop, step: float) -> tuple[float, float, float]:
     """Gain margin (ratio), phase margin (deg) and crossover (rad/s) of a discrete loop, from
     python-control's stability margins: the phase margin at the (last) gain crossover, the gain
     margin at the first phase crossover above it.
 
-    method="frd" (crossings found by root-bracketing on the frequency response): the default
-    polynomial method looks for |L| = 1 as roots of a polynomial in z whose roots cluster at z = 1
-    (the integrators), and for these loops it returns gain crossovers near 0.3-1.5 Hz where |L| is
-    in fact 30-1500, so its smallest phase margin is meaningless (-2 deg for a loop with 68).
+    On the loop's frequency response (an FRD, 200 points from 0.1 rad/s to Nyquist: its spline
+    gives the crossings to 1e-5 of a dense sweep), not on the transfer function: the polynomial
+    method looks for |L| = 1 as roots of a polynomial in z whose roots cluster at z = 1 (the
+    integrators), and for these loops it returns gain crossovers near 0.3-1.5 Hz where |L| is in
+    fact 30-1500, so its smallest phase margin is meaningless (-2 deg for a loop with 68).
     The loop has three integrators, so its phase starts at -270 deg and crosses -180 deg at low
-    frequency where the gain is large: a lower gain margin (and numerical noise at ~0 Hz), which
-    is why the gain margin taken is that of the first phase crossover above the gain crossover."""
-    gm, pm, _, w_phase, w_gain, _ = control.stability_margins(loop, returnall=True, method="frd")
+    frequency where the gain is large: a lower gain margin, which is why the gain margin taken is
+    that of the first phase crossover above the gain crossover."""
+    w = np.logspace(-1, np.log10(np.pi / step), 200)[:-1]
+    gm, pm, _, w_phase, w_gain, _ = control.stability_margins(control.FRD(loop, w, smooth=True), returnall=True)
     if len(w_gain) == 0:
         return float("inf"), float("inf"), 0.0
     last = int(np.argmax(w_gain))
@@ -70,7 +72,7 @@ def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, 
         p_v = control.c2d(control.tf([1.0], [J, float(robot.drive.viscous[k])]), step, "zoh")
         c_q = control.tf([kp, ki * step - kp], [1.0, -1.0], step)
         loop = (c_q * p_q + kd * p_v) / z
-        gm, pm, wgc = _margins(loop)
+        gm, pm, wgc = _margins(loop, step)
         closed = control.feedback(loop, 1)
         stable = bool(np.all(np.abs(control.poles(closed)) < 1.0))
         loops.append(JointLoop(kp, kd, ki, J, float(20 * np.log10(gm)) if np.isfinite(gm) else float("inf"),
