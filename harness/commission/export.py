@@ -1,48 +1,107 @@
 """A commissioned cell for other tools: a detector FMU that carries its reference and thresholds
-(``package``), and an SSP with both FMUs wired (``export_ssp``)."""
+(``package``), and an SSP with both FMUs wired (``export_ssp``).
+
+The SSP gives every parameter as an SSP parameter binding: a parameter set (``.ssv``) per
+component, beside the FMUs in the archive, so that a parameter can be changed by editing the
+``.ssv`` without rebuilding an FMU. Two layouts, because no one layout serves both importers:
+
+``flavour="fmpy"`` (fmpy's ``simulate_ssp``): the joint references and events are system inputs and
+    the alarms system outputs; ``simulate_ssp`` feeds a system only through such system-level
+    connectors. It applies no parameter bindings of its own (it reads them, then sets only the
+    ``parameter_set`` it is given), so the FMUs also carry the parameters as start values; pass
+    ``parameter_set=fmpy_parameter_set(ssp)`` to run it with the ``.ssv`` files as they are.
+``flavour="libcosim"`` (libcosim / libcosimpy, the Open Simulation Platform): only component-to-
+    component connections, since libcosim's parser requires a start and an end element on every
+    connection and refuses the system-level ones. libcosim applies the ``.ssv`` bindings, so the
+    FMUs carry no start values but the reference file the detector loads; the robot's inputs are
+    left open for the importer to drive (e.g. an override manipulator), and the step size is
+    given in an OSP annotation.
+
+Strings are not in the ``.ssv`` files (fmpy's simulate_ssp cannot set them): the detector's
+reference stays in its FMU's resources.
+"""
 from __future__ import annotations
 
+import os
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from ..fmi.build import build_fmu
+from ..fmi.build import build_fmu, fmu_tree
 from ..model.robots import load_robot
 from ..sim.servo import design_gains
+from .files import replacing
 from .scenario import Scenario
 from .workflow import threshold_params
+
+FLAVOURS = ("fmpy", "libcosim")
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+XML_HEADER = b'<?xml version="1.0" encoding="UTF-8"?>\n'
+
+
+def _detector_parameters(scenario: Scenario, thresholds) -> dict:
+    return {**load_robot(scenario.robot).dh_parameters(), **scenario.detector_parameters(),
+            **threshold_params(thresholds)}
+
+
+def _robot_parameters(scenario: Scenario) -> dict:
+    robot = load_robot(scenario.robot)
+    gains, _ = design_gains(robot, step=0.001)
+    return robot.fmu_parameters(gains, **{"payload.mass": scenario.payload_mass, "noise.torque": scenario.noise})
+
+
+def _build_into(out: Path, build) -> Path:
+    """``build(folder)`` writes an FMU in a temporary folder beside ``out``; it is renamed to ``out``
+    once whole, and the folder goes in any case."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-") as tmp:
+        os.replace(build(Path(tmp)), out)
+    return out
+
+
+def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwDetector.fmu") -> Path:
+    return build_fmu("KaMdtwDetector", folder, filename=filename, resources={"reference.csv": Path(reference)},
+                     start_values={**start, "referenceFile": "reference.csv"})
 
 
 def package(scenario: Scenario, reference, thresholds, out) -> Path:
     """A KaMdtwDetector FMU with the reference in resources/ and the cell's kinematics, force
     direction, window and thresholds as start values: ready to import elsewhere."""
     out = Path(out)
-    robot = load_robot(scenario.robot)
-    start = {**robot.dh_parameters(), **scenario.detector_parameters(), **threshold_params(thresholds),
-             "referenceFile": "reference.csv"}
-    return build_fmu("KaMdtwDetector", out.parent, filename=out.name, resources={"reference.csv": Path(reference)},
-                     start_values=start)
+    start = _detector_parameters(scenario, thresholds)
+    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name))
 
 
-SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+def _variable_types(model: str) -> dict:
+    root = ET.parse(fmu_tree(model) / "modelDescription.xml").getroot()
+    return {sv.get("name"): next(iter(sv)).tag for sv in root.iter("ScalarVariable")}
 
 
-def export_ssp(scenario: Scenario, reference, thresholds, out) -> Path:
-    """An SSP with the cell's robot FMU (its parameters as start values) and the packaged detector,
-    the robot's q, tau and tauNominal wired to the detector, the joint references and events as
-    system inputs and the alarms as system outputs."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.stem}-fmus"
-    cell_robot = load_robot(scenario.robot)
-    gains, _ = design_gains(cell_robot, step=0.001)
-    robot_fmu = build_fmu("RobotDynamics", tmp, start_values=cell_robot.fmu_parameters(
-        gains, **{"payload.mass": scenario.payload_mass, "noise.torque": scenario.noise}))
-    detector_fmu = package(scenario, reference, thresholds, tmp / "KaMdtwDetector.fmu")
-    n = cell_robot.n_joints
+def parameter_set(name: str, values: dict, model: str) -> bytes:
+    """An SSP parameter set (.ssv) with ``values`` typed as the FMU ``model`` declares them."""
+    types = _variable_types(model)
+    ET.register_namespace("ssv", SSV)
+    root = ET.Element(f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": name})
+    params = ET.SubElement(root, f"{{{SSV}}}Parameters")
+    for var, value in values.items():
+        kind = types.get(var)
+        if kind not in ("Real", "Integer"):
+            raise ValueError(f"parameter set {name}: {var} is {kind or 'not a variable of ' + model}; "
+                             "only Real and Integer parameters are bound")
+        text = repr(float(value)) if kind == "Real" else str(int(value))
+        ET.SubElement(ET.SubElement(params, f"{{{SSV}}}Parameter", {"name": var}), f"{{{SSV}}}{kind}",
+                      {"value": text})
+    return XML_HEADER + ET.tostring(root)
+
+
+def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
+    ET.register_namespace("osp", OSP)
     root = ET.Element(f"{{{SSD}}}SystemStructureDescription", {"version": "1.0", "name": scenario.name})
     system = ET.SubElement(root, f"{{{SSD}}}System", {"name": "cell"})
 
@@ -52,35 +111,86 @@ def export_ssp(scenario: Scenario, reference, thresholds, out) -> Path:
             c = ET.SubElement(conns, f"{{{SSD}}}Connector", {"name": name, "kind": kind})
             ET.SubElement(c, f"{{{SSC}}}{typ}")
 
+    def component(name, model, items):
+        el = ET.SubElement(elements, f"{{{SSD}}}Component", {"name": name, "source": f"resources/{model}.fmu",
+                                                             "type": "application/x-fmu-sharedlibrary"})
+        connectors(el, items)
+        ET.SubElement(ET.SubElement(el, f"{{{SSD}}}ParameterBindings"), f"{{{SSD}}}ParameterBinding",
+                      {"source": bindings[name]})
+
     joints = range(1, n + 1)
     sys_inputs = [(f"joint[{k}].{v}", "input", "Real") for v in ("qRef", "qdRef", "qddRef") for k in joints] + \
         [("payload.attached", "input", "Boolean")]
     sys_outputs = [("alarm", "output", "Boolean")] + [(f"joint[{k}].cost", "output", "Real") for k in joints]
-    connectors(system, sys_inputs + sys_outputs)
+    system_level = flavour == "fmpy"
+    if system_level:
+        connectors(system, sys_inputs + sys_outputs)
     elements = ET.SubElement(system, f"{{{SSD}}}Elements")
-    robot_el = ET.SubElement(elements, f"{{{SSD}}}Component", {"name": "robot", "source": "resources/RobotDynamics.fmu",
-                                                              "type": "application/x-fmu-sharedlibrary"})
     wired = [f"joint[{k}].{v}" for v in ("q", "tau", "tauNominal") for k in joints]
-    connectors(robot_el, sys_inputs + [(w, "output", "Real") for w in wired])
-    det_el = ET.SubElement(elements, f"{{{SSD}}}Component", {"name": "detector", "source": "resources/KaMdtwDetector.fmu",
-                                                            "type": "application/x-fmu-sharedlibrary"})
-    connectors(det_el, [(w, "input", "Real") for w in wired] + sys_outputs)
+    component("robot", "RobotDynamics", sys_inputs + [(w, "output", "Real") for w in wired])
+    component("detector", "KaMdtwDetector", [(w, "input", "Real") for w in wired] + sys_outputs)
     connections = ET.SubElement(system, f"{{{SSD}}}Connections")
-    for name, _, _ in sys_inputs:
-        ET.SubElement(connections, f"{{{SSD}}}Connection", {"startConnector": name, "endElement": "robot",
-                                                            "endConnector": name})
+
+    def connect(start, end):
+        attrs = {}
+        for role, (element, connector) in (("start", start), ("end", end)):
+            if element is not None:
+                attrs[f"{role}Element"] = element
+            attrs[f"{role}Connector"] = connector
+        ET.SubElement(connections, f"{{{SSD}}}Connection", attrs)
+
+    if system_level:
+        for name, _, _ in sys_inputs:
+            connect((None, name), ("robot", name))
     for w in wired:
-        ET.SubElement(connections, f"{{{SSD}}}Connection", {"startElement": "robot", "startConnector": w,
-                                                            "endElement": "detector", "endConnector": w})
-    for name, _, _ in sys_outputs:
-        ET.SubElement(connections, f"{{{SSD}}}Connection", {"startElement": "detector", "startConnector": name,
-                                                            "endConnector": name})
-    ET.SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "10.0"})
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root))
-        zf.write(robot_fmu, "resources/RobotDynamics.fmu")
-        zf.write(detector_fmu, "resources/KaMdtwDetector.fmu")
-    for f in (robot_fmu, detector_fmu):
-        f.unlink()
-    tmp.rmdir()
+        connect(("robot", w), ("detector", w))
+    if system_level:
+        for name, _, _ in sys_outputs:
+            connect(("detector", name), (None, name))
+    experiment = ET.SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "10.0"})
+    if not system_level:
+        annotation = ET.SubElement(ET.SubElement(experiment, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
+                                   {"type": "com.opensimulationplatform"})
+        ET.SubElement(ET.SubElement(annotation, f"{{{OSP}}}Algorithm"), f"{{{OSP}}}FixedStepAlgorithm",
+                      {"baseStepSize": repr(float(scenario.step))})
+    return XML_HEADER + ET.tostring(root)
+
+
+def export_ssp(scenario: Scenario, reference, thresholds, out, flavour: str = "fmpy") -> Path:
+    """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
+    and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
+    for fmpy with the joint references and events as system inputs and the alarms as system
+    outputs, for libcosim with the robot's inputs open (see the module's doc)."""
+    if flavour not in FLAVOURS:
+        raise ValueError(f"SSP flavour {flavour!r}: known are {', '.join(FLAVOURS)}")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    n = load_robot(scenario.robot).n_joints
+    robot_params, detector_params = _robot_parameters(scenario), _detector_parameters(scenario, thresholds)
+    baked = flavour == "fmpy"       # fmpy's simulate_ssp does not apply the .ssv files
+    bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:
+        robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None)
+        detector_fmu = _detector_fmu(reference, detector_params if baked else {}, Path(tmp))
+        with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings))
+            zf.write(robot_fmu, "resources/RobotDynamics.fmu")
+            zf.write(detector_fmu, "resources/KaMdtwDetector.fmu")
+            zf.writestr(bindings["robot"], parameter_set("robot", robot_params, "RobotDynamics"))
+            zf.writestr(bindings["detector"], parameter_set("detector", detector_params, "KaMdtwDetector"))
     return out
+
+
+def fmpy_parameter_set(ssp):
+    """The SSP's component parameter bindings as one fmpy ParameterSet (names prefixed with the
+    component), for ``fmpy.ssp.simulation.simulate_ssp(..., parameter_set=...)``, which does not
+    apply the bindings itself."""
+    from fmpy.ssp.ssd import ParameterSet, find_components, read_ssd
+    merged = ParameterSet(name="bindings")
+    for component in find_components(read_ssd(str(ssp)).system):
+        for binding in component.parameterBindings:
+            for values in binding.parameterValues:
+                for p in values.parameters:
+                    p.name = f"{component.name}.{p.name}"
+                    merged.parameters.append(p)
+    return merged

@@ -1,0 +1,140 @@
+"""The exported SSP in two importers: fmpy's simulate_ssp and libcosim (libcosimpy). Both give the
+same costs and alarms for the same joint references; a parameter edited in a .ssv file inside
+the SSP changes the run in both (libcosim applies the bindings itself, fmpy through
+fmpy_parameter_set); the SSP and the packaged FMU are written whole, leaving no temporary behind."""
+import re
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.ssp.simulation import simulate_ssp
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimManipulator import CosimManipulator
+from libcosimpy.CosimObserver import CosimObserver
+
+from harness.commission import export
+from harness.commission.export import export_ssp, fmpy_parameter_set, package
+from harness.commission.scenario import parse_scenario
+from harness.commission.workflow import teach
+from test_workflow import SMALL
+
+STEP, STEPS = 0.008, 50            # the scenario's communication step (the SSP's OSP annotation)
+INPUTS = {"joint[2].qRef": lambda t: 0.9 + 0.1 * np.sin(5 * t), "joint[3].qRef": lambda t: 0.6,
+          "joint[5].qRef": lambda t: 0.9}
+THRESHOLDS = np.array([0.0, 1.0, 1.0, 0.0, 1.0, 0.0])
+COSTS = [f"joint[{k}].cost" for k in range(1, 7)]
+
+
+@pytest.fixture(scope="module")
+def taught(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ssp")
+    scenario = parse_scenario(SMALL, "small.toml")
+    reference = teach(scenario, out)
+    # exported without measurement noise: the robot FMU draws its noise per communication point,
+    # and the two importers count time differently (float sums against integer nanoseconds)
+    return replace(scenario, noise=0.0), reference
+
+
+def run_fmpy(ssp, parameter_set=None):
+    result = simulate_ssp(str(ssp), stop_time=STEPS * STEP - STEP / 2, step_size=STEP, input=INPUTS,
+                          parameter_set=parameter_set)
+    assert len(result) == STEPS
+    return np.column_stack([result[c] for c in COSTS]), result["alarm"].astype(bool)
+
+
+def run_libcosim(ssp):
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_ssp_file(str(ssp))        # step size from the SSP's annotation
+    robot, detector = (execution.slave_index_from_instance_name(n) for n in ("robot", "detector"))
+    refs = {i: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for i in (robot, detector)}
+    inputs = CosimManipulator.create_override()
+    execution.add_manipulator(inputs)
+    values = CosimObserver.create_last_value()
+    execution.add_observer(values)
+    costs, alarms = [], []
+    for i in range(STEPS):
+        inputs.slave_real_values(robot, [refs[robot][n] for n in INPUTS], [f(i * STEP) for f in INPUTS.values()])
+        assert execution.step()
+        costs.append(values.last_real_values(detector, [refs[detector][c] for c in COSTS]))
+        alarms.append(values.last_boolean_values(detector, [refs[detector]["alarm"]])[0])
+    return np.array(costs), np.array(alarms, bool)
+
+
+def edited(ssp, out, member, name, value):
+    """A copy of the SSP with one parameter of one .ssv file set to value."""
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == member:
+                text, count = re.subn(rf'(name="{re.escape(name)}"><ssv:\w+ value=")[^"]*', rf"\g<1>{value}",
+                                      data.decode())
+                assert count == 1
+                data = text.encode()
+            dst.writestr(item, data)
+    return out
+
+
+def test_both_importers_run_the_ssp_alike_and_apply_edited_parameter_sets(taught, tmp_path):
+    scenario, reference = taught
+    for_fmpy = export_ssp(scenario, reference, THRESHOLDS, tmp_path / "fmpy.ssp")
+    for_libcosim = export_ssp(scenario, reference, THRESHOLDS, tmp_path / "libcosim.ssp", flavour="libcosim")
+    with zipfile.ZipFile(for_libcosim) as zf:         # the parameters are in the .ssv files only
+        assert "resources/startValues.txt" not in zipfile.ZipFile(zf.open("resources/RobotDynamics.fmu")).namelist()
+
+    cost_fmpy, alarm_fmpy = run_fmpy(for_fmpy)
+    cost_libcosim, alarm_libcosim = run_libcosim(for_libcosim)
+    assert cost_fmpy[:, 1].max() > 0 and not alarm_fmpy.any()
+    # (not bit-equal: fmpy's time is a float sum of steps, so its sin(5 t) inputs differ in the last bits)
+    np.testing.assert_allclose(cost_libcosim, cost_fmpy, rtol=1e-6, atol=1e-10)
+    np.testing.assert_array_equal(alarm_libcosim, alarm_fmpy)
+    # the bindings as exported are the start values fmpy ran with
+    np.testing.assert_array_equal(run_fmpy(for_fmpy, fmpy_parameter_set(for_fmpy))[0], cost_fmpy)
+
+    # a threshold edited in detector.ssv: J2 now alarms, alike in both
+    low = 0.5 * cost_fmpy[-1, 1]
+    cost_a, alarm_a = run_fmpy(for_fmpy, fmpy_parameter_set(
+        edited(for_fmpy, tmp_path / "a.ssp", "resources/detector.ssv", "joint[2].threshold", low)))
+    cost_b, alarm_b = run_libcosim(
+        edited(for_libcosim, tmp_path / "b.ssp", "resources/detector.ssv", "joint[2].threshold", low))
+    assert alarm_a.any() and not alarm_a[:10].any()
+    np.testing.assert_array_equal(alarm_b, alarm_a)
+    # measurement noise switched on in robot.ssv changes the costs in both
+    noisy_a, _ = run_fmpy(for_fmpy, fmpy_parameter_set(
+        edited(for_fmpy, tmp_path / "c.ssp", "resources/robot.ssv", "noise.torque", 0.05)))
+    noisy_b, _ = run_libcosim(edited(for_libcosim, tmp_path / "d.ssp", "resources/robot.ssv", "noise.torque", 0.05))
+    for noisy in (noisy_a, noisy_b):
+        assert np.abs(noisy[:, 1] - cost_fmpy[:, 1]).max() > 0.1
+
+
+def test_unknown_flavour_is_refused(taught, tmp_path):
+    scenario, reference = taught
+    with pytest.raises(ValueError, match="SSP flavour 'opensim': known are fmpy, libcosim"):
+        export_ssp(scenario, reference, THRESHOLDS, tmp_path / "cell.ssp", flavour="opensim")
+
+
+@pytest.mark.parametrize("write", ["ssp", "package"])
+def test_failed_exports_keep_the_old_file_and_leave_no_temporary(taught, tmp_path, monkeypatch, write):
+    scenario, reference = taught
+    out = tmp_path / ("cell.ssp" if write == "ssp" else "Packaged.fmu")
+    make = (lambda: export_ssp(scenario, reference, THRESHOLDS, out)) if write == "ssp" else \
+        (lambda: package(scenario, reference, THRESHOLDS, out))
+    make()
+    before = out.read_bytes()
+
+    def failing_build(name, folder, **kwargs):         # half an FMU, then the disk is full
+        (Path(folder) / "half.fmu").write_bytes(b"PK")
+        raise OSError("disk full")
+
+    def failing_parameter_set(*args):                  # the SSP's archive half-written
+        raise OSError("disk full")
+    if write == "ssp":
+        monkeypatch.setattr(export, "parameter_set", failing_parameter_set)
+    else:
+        monkeypatch.setattr(export, "build_fmu", failing_build)
+    with pytest.raises(OSError, match="disk full"):
+        make()
+    assert out.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
