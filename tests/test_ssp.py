@@ -16,6 +16,7 @@ from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
 
 from harness.commission import export
+from harness.fmi.build import build_fmu
 from harness.commission.export import export_ssp, fmpy_parameter_set, package
 from harness.commission.scenario import parse_scenario
 from harness.commission.workflow import teach
@@ -115,25 +116,29 @@ def test_unknown_flavour_is_refused(taught, tmp_path):
         export_ssp(scenario, reference, THRESHOLDS, tmp_path / "cell.ssp", flavour="opensim")
 
 
-@pytest.mark.parametrize("write", ["ssp", "package"])
-def test_failed_exports_keep_the_old_file_and_leave_no_temporary(taught, tmp_path, monkeypatch, write):
+@pytest.mark.parametrize("write,failing", [("package", "build"), ("ssp", "second build"), ("ssp", "archive")])
+def test_failed_exports_keep_the_old_file_and_leave_no_temporary(taught, tmp_path, monkeypatch, write, failing):
     scenario, reference = taught
     out = tmp_path / ("cell.ssp" if write == "ssp" else "Packaged.fmu")
     make = (lambda: export_ssp(scenario, reference, THRESHOLDS, out)) if write == "ssp" else \
         (lambda: package(scenario, reference, THRESHOLDS, out))
     make()
     before = out.read_bytes()
+    builds = []
 
-    def failing_build(name, folder, **kwargs):         # half an FMU, then the disk is full
+    def build_then_fail(name, folder, **kwargs):        # the robot FMU built, then half an FMU: disk full
+        builds.append(name)
+        if failing == "second build" and len(builds) == 1:
+            return build_fmu(name, folder, **kwargs)
         (Path(folder) / "half.fmu").write_bytes(b"PK")
         raise OSError("disk full")
 
-    def failing_parameter_set(*args):                  # the SSP's archive half-written
+    def archive_fails(*args):                            # the SSP's archive half-written
         raise OSError("disk full")
-    if write == "ssp":
-        monkeypatch.setattr(export, "parameter_set", failing_parameter_set)
+    if failing == "archive":
+        monkeypatch.setattr(export, "parameter_set", archive_fails)
     else:
-        monkeypatch.setattr(export, "build_fmu", failing_build)
+        monkeypatch.setattr(export, "build_fmu", build_then_fail)
     with pytest.raises(OSError, match="disk full"):
         make()
     assert out.read_bytes() == before
