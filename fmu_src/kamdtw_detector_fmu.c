@@ -148,9 +148,23 @@ static void write_outputs(Vars *v, const KamdtwDetector *det)
     v->windowFill = det->fill;
 }
 
+/* What is wrong with a refused sample, e.g. "joint[2].deviation = inf (tau - tauNominal) is not finite";
+ * deviation_source says where its deviation came from. */
+static void describe_rejection(const KamdtwRejection *why, const char *deviation_source, char *out, size_t size)
+{
+    const char *source = strcmp(why->value_name, "deviation") == 0 ? deviation_source
+                         : strcmp(why->value_name, "lever") == 0 ? "the lever length at q"
+                         : "deviation / max(lever, lever.min)";
+    snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source,
+             isfinite(why->value) ? "exceeds 1e+300, beyond which a matching cost could overflow" : "is not finite");
+}
+
 static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwReferenceTable *table)
 {
     KamdtwDetector *det = &data->detector;
+    Vars *v = (Vars *)fmu->variables;
+    KamdtwRejection why;
+    char reason[ERR_SIZE];
     int r, k, nj = table->n_joints;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
     for (r = 0; r < table->rows; r++) {
@@ -158,11 +172,59 @@ static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwRef
             q[k] = table->q[k * table->rows + r];
             dev[k] = table->deviation[k * table->rows + r];
         }
-        kamdtw_detector_observe(det, q, dev);
+        if (kamdtw_detector_observe(det, q, dev, &why) != 0) {
+            char column[32];
+            snprintf(column, sizeof column, "column deviation%d", why.joint + 1);
+            describe_rejection(&why, column, reason, sizeof reason);
+            fmu_log(fmu, fmi2Error, NULL, "referenceFile '%s', sample %d of %d: %s", v->referenceFile, r + 1,
+                    table->rows, reason);
+            return fmi2Error;
+        }
         kamdtw_detector_append_observed(det, q);
     }
     fmu_log(fmu, fmi2OK, "logEvents", "reference of %d samples loaded", table->rows);
     return fmi2OK;
+}
+
+static const char *first_non_finite(const Vars *v, int *joint)
+{
+    int k;
+    for (k = 0; k < v->nJoints; k++) {
+        *joint = k + 1;
+        if (!isfinite(v->joint_q[k])) return "q";
+        if (!isfinite(v->joint_tau[k])) return "tau";
+        if (!isfinite(v->joint_tauNominal[k])) return "tauNominal";
+    }
+    return NULL;
+}
+
+/* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations). A
+ * sample with a non-finite input, or whose derived values the detector refuses, is logged as a
+ * warning naming the joint and the value (counted in rejectedSamples if count) and leaves the
+ * detector and the outputs as they were; returns whether the sample was accepted. */
+static int accept_sample(FmuInstance *fmu, const char *when, double *q, double *dev, int count)
+{
+    Vars *v = (Vars *)fmu->variables;
+    DetectorData *data = (DetectorData *)fmu->data;
+    KamdtwRejection why;
+    char reason[ERR_SIZE];
+    int joint = 0;
+    const char *bad = first_non_finite(v, &joint);
+    if (bad != NULL)
+        snprintf(reason, sizeof reason, "joint[%d].%s is not finite", joint, bad);
+    else {
+        read_inputs(v, q, dev);
+        if (kamdtw_detector_observe(&data->detector, q, dev, &why) == 0)
+            return 1;
+        describe_rejection(&why, "tau - tauNominal", reason, sizeof reason);
+    }
+    if (count) {
+        v->rejectedSamples++;
+        fmu_log(fmu, fmi2Warning, NULL, "%s: %s; sample rejected (%d so far)", when, reason, v->rejectedSamples);
+    } else {
+        fmu_log(fmu, fmi2Warning, NULL, "%s: %s; sample rejected", when, reason);
+    }
+    return 0;
 }
 
 static fmi2Status initialize(FmuInstance *fmu)
@@ -218,27 +280,17 @@ static fmi2Status initialize(FmuInstance *fmu)
     fmu_log(fmu, fmi2OK, "logEvents", "matcher: %s, %.1f MB", kamdtw_matcher_name(data->detector.matcher),
             (double)kamdtw_detector_memory(&config) / 1e6);
     if (have_table) {
-        load_reference(fmu, data, &table);
+        fmi2Status loaded = load_reference(fmu, data, &table);
         kamdtw_reference_table_free(&table);
+        if (loaded != fmi2OK)
+            return loaded;
     }
     /* Initial outputs describe the current inputs; nothing enters the window before a step. */
-    read_inputs(v, q, dev);
-    kamdtw_detector_observe(&data->detector, q, dev);
+    if (!accept_sample(fmu, "at initialization", q, dev, 0))
+        status = fmi2Warning;           /* the initial outputs then describe no sample: zeros */
     write_outputs(v, &data->detector);
     v->rejectedSamples = 0;
     return status;
-}
-
-static const char *first_non_finite(const Vars *v, int *joint)
-{
-    int k;
-    for (k = 0; k < v->nJoints; k++) {
-        *joint = k + 1;
-        if (!isfinite(v->joint_q[k])) return "q";
-        if (!isfinite(v->joint_tau[k])) return "tau";
-        if (!isfinite(v->joint_tauNominal[k])) return "tauNominal";
-    }
-    return NULL;
 }
 
 static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
@@ -273,19 +325,12 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     KamdtwDetector *det = &data->detector;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
     fmi2Status status = fmi2OK;
-    const char *bad;
-    int joint = 0;
+    char when[64];
     (void)h;
 
-    bad = first_non_finite(v, &joint);
-    if (bad != NULL) {
-        /* The sample is dropped: window, reference and outputs stay as they were. */
-        v->rejectedSamples++;
-        fmu_log(fmu, fmi2Warning, NULL, "t = %g: joint[%d].%s is not finite; sample rejected (%d so far)", t,
-                joint, bad, v->rejectedSamples);
-        return fmi2Warning;
-    }
-    read_inputs(v, q, dev);
+    snprintf(when, sizeof when, "t = %g", t);
+    if (!accept_sample(fmu, when, q, dev, 1))
+        return fmi2Warning;     /* dropped before anything changed, a teach phase's start or end included */
     if (v->teach) {
         if (!data->teaching) {
             data->teaching = 1;
@@ -296,7 +341,6 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
             fmu_log(fmu, fmi2OK, "logEvents", "t = %g: teach started (%s)", t,
                     v->teachAppend ? "appending" : "new reference");
         }
-        kamdtw_detector_observe(det, q, dev);
         if (kamdtw_detector_append_observed(det, q) != 0 && !data->full_warned) {
             data->full_warned = 1;
             fmu_log(fmu, fmi2Warning, NULL, "t = %g: the reference is full (referenceCapacity = %d); further "
@@ -306,7 +350,7 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     } else {
         if (data->teaching)
             end_teach(fmu, data, &status);
-        kamdtw_detector_step(det, q, dev);
+        kamdtw_detector_push_observed(det);
     }
     write_outputs(v, det);
     return status;

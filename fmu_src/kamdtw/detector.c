@@ -179,20 +179,41 @@ void kamdtw_detector_clear_reference(KamdtwDetector *det)
     clear_results(det);
 }
 
-void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation)
+/* Fills *why for a value outside +-KAMDTW_SAMPLE_LIMIT (NaN included); returns whether it was. */
+static int out_of_range(double value, int joint, const char *name, KamdtwRejection *why)
+{
+    if (fabs(value) <= KAMDTW_SAMPLE_LIMIT)
+        return 0;
+    if (why != NULL) {
+        why->joint = joint;
+        why->value_name = name;
+        why->value = value;
+    }
+    return 1;
+}
+
+int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
 {
     const KamdtwConfig *c = &det->config;
-    int k;
-    kamdtw_lever_lengths(&c->chain, &c->force, q, det->lever);
-    for (k = 0; k < c->chain.n_joints; k++) {
-        det->deviation[k] = deviation[k];
+    double lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    int k, nj = c->chain.n_joints;
+    kamdtw_lever_lengths(&c->chain, &c->force, q, lever);
+    for (k = 0; k < nj; k++) {
         if (c->method == KAMDTW_METHOD_KA_MDTW) {
-            double l = det->lever[k] > c->lever_min ? det->lever[k] : c->lever_min;
-            det->scaled[k] = deviation[k] / l;
+            double l = lever[k] > c->lever_min ? lever[k] : c->lever_min;
+            scaled[k] = deviation[k] / l;
         } else {
-            det->scaled[k] = deviation[k];
+            scaled[k] = deviation[k];
         }
+        /* Checked before anything is kept: a refused sample leaves no trace. */
+        if (out_of_range(deviation[k], k, "deviation", why) || out_of_range(lever[k], k, "lever", why) ||
+            out_of_range(scaled[k], k, "scaled", why))
+            return -1;
     }
+    memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
+    memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
+    memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
+    return 0;
 }
 
 /* Reference sample j into the matcher's own layout, if it has one. */
@@ -227,13 +248,20 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
     return 0;
 }
 
-void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation)
+int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
+{
+    if (kamdtw_detector_observe(det, q, deviation, why) != 0)
+        return -1;
+    kamdtw_detector_push_observed(det);
+    return 0;
+}
+
+void kamdtw_detector_push_observed(KamdtwDetector *det)
 {
     const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
     const int n = det->reference_length;
     int k, slot, i;
 
-    kamdtw_detector_observe(det, q, deviation);
     /* FIFO: only the newest sample is scaled; the others keep the values they were pushed with. */
     if (det->fill < m) {
         slot = det->fill++;

@@ -65,17 +65,37 @@ const char *kamdtw_matcher_name(KamdtwMatcher matcher);
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size);
 void kamdtw_detector_free(KamdtwDetector *det);
 
-/* Lever lengths, deviation and scaled deviation of one sample, into det->lever/deviation/scaled. */
-void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation);
+/* Largest magnitude a sample's deviation, lever or scaled deviation may have. A matching cost adds
+ * one |a - b| per cell of a path through at most window + reference samples (at most 1,100,000):
+ * within this limit no cost can overflow, so every output stays finite. */
+#define KAMDTW_SAMPLE_LIMIT 1e300
+
+/* Why a sample was refused: its joint (0-based), the derived value ("deviation", "lever" or
+ * "scaled") and what it came out as (not finite, or beyond KAMDTW_SAMPLE_LIMIT). */
+typedef struct {
+    int joint;
+    const char *value_name;
+    double value;
+} KamdtwRejection;
+
+/* Lever lengths, deviation and scaled deviation of one sample, into det->lever/deviation/scaled.
+ * Returns 0, or -1 for a sample whose derived values are not all finite and within
+ * +-KAMDTW_SAMPLE_LIMIT (an overflowing deviation, a lever or scaled value that is not finite):
+ * then *why (if not NULL) says which, and the detector is left as it was. */
+int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);
 void kamdtw_detector_clear_reference(KamdtwDetector *det);
 void kamdtw_detector_clear_window(KamdtwDetector *det);
 
-/* Observes a sample, pushes it into the window and, when ready (reference of >= 2 samples and a
+/* Pushes the last observed sample into the window and, when ready (reference of >= 2 samples and a
  * full window), matches every joint: det->match[k], det->raw_cost[k]. */
-void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation);
+void kamdtw_detector_push_observed(KamdtwDetector *det);
+
+/* kamdtw_detector_observe, then kamdtw_detector_push_observed: 0, or -1 for a refused sample (the
+ * detector is then left as it was). */
+int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why);
 
 /* Snapshot of everything a detector holds (configuration, reference, window, results), for an FMU
  * state: the size, writing it, and rebuilding a detector from it (allocating as init does). */

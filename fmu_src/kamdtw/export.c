@@ -138,12 +138,14 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     return det;
 }
 
-/* Appends rows samples (row-major rows x n) to the reference; -1 if it does not fit. */
+/* Appends rows samples (row-major rows x n) to the reference; -1 if it does not fit, -2 for a sample
+ * the detector refuses (kamdtw_detector_observe). */
 KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *q, const double *deviation, int rows)
 {
     int r, n = det->config.chain.n_joints;
     for (r = 0; r < rows; r++) {
-        kamdtw_detector_observe(det, q + (size_t)r * n, deviation + (size_t)r * n);
+        if (kamdtw_detector_observe(det, q + (size_t)r * n, deviation + (size_t)r * n, NULL) != 0)
+            return -2;
         if (kamdtw_detector_append_observed(det, q + (size_t)r * n) != 0)
             return -1;
     }
@@ -152,12 +154,12 @@ KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *
 }
 
 /* One step; cost/start/end and the realistic (unscaled DTW) cost per joint, and the cells computed.
- * Returns ready. */
+ * Returns ready (a refused sample changes nothing). */
 KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, const double *deviation, double *cost,
                                         int *start, int *end, double *raw_cost, double *cells)
 {
     int k;
-    kamdtw_detector_step(det, q, deviation);
+    kamdtw_detector_step(det, q, deviation, NULL);
     for (k = 0; k < det->config.chain.n_joints; k++) {
         cost[k] = det->match[k].cost;
         start[k] = det->match[k].start;

@@ -1,0 +1,105 @@
+"""Extreme values through fmpy: derived values that overflow are refused like non-finite inputs, force
+directions of any magnitude give the same levers, and a diverging robot is stopped in the step where
+it diverges."""
+import math
+
+import numpy as np
+import pytest
+
+from harness.fmu import Fmu, FmuError
+from harness.reference import read_reference, write_reference
+from test_detector_fmu import vp6242_cycle
+
+JOINTS = range(1, 7)
+
+
+def sample(q, dev, teach=False):
+    return {**{f"joint[{k}].q": q[k - 1] for k in JOINTS}, **{f"joint[{k}].tau": dev[k - 1] for k in JOINTS},
+            **{f"joint[{k}].tauNominal": 0.0 for k in JOINTS}, "teach": teach}
+
+
+DETECTOR_OUTPUTS = [f"joint[{k}].{name}" for k in JOINTS for name in ("lever", "deviation", "scaled", "cost", "rawCost")]
+
+
+# ------------------------------------------------------------------ derived values out of range
+
+def test_overflowing_deviation_never_enters_the_taught_reference(detector_fmu, tmp_path):
+    q, dev = vp6242_cycle(n=60)
+    written = tmp_path / "taught.csv"
+    with Fmu(detector_fmu, start_values={"window": 10, "referenceOutputFile": str(written)}) as fmu:
+        for s in range(40):
+            fmu.set(sample(q[s], dev[s], teach=True))
+            if s == 20:                                   # 1e308 - (-1e308) overflows to inf
+                fmu.set({"joint[3].tau": 1e308, "joint[3].tauNominal": -1e308})
+            fmu.do_step(0.008)
+        assert fmu.get(["rejectedSamples", "referenceLength"]) == {"rejectedSamples": 1, "referenceLength": 39}
+        assert any("t = 0.16: joint[3].deviation = inf (tau - tauNominal) is not finite; sample rejected (1 so far)"
+                   in w for w in fmu.warnings())
+        fmu.set(sample(q[40], dev[40]))
+        fmu.do_step(0.008)                                # teach ends: the reference is written
+    ref_q, ref_dev = read_reference(written)
+    assert ref_q.shape == (39, 6) and np.all(np.isfinite(ref_dev))
+    np.testing.assert_array_equal(ref_dev, np.delete(dev[:40], 20, axis=0))
+    with Fmu(detector_fmu, start_values={"window": 10, "referenceFile": str(written)}) as again:
+        assert again.get(["referenceLength"]) == {"referenceLength": 39}       # and it reads back
+
+
+@pytest.mark.parametrize("change,message", [
+    # joint 1 of the VP-6242 has no lever under gravity: the floor 1e-12 makes 1e299 / 1e-12 overflow
+    ({"joint[1].tau": 1e299}, "joint[1].scaled = inf (deviation / max(lever, lever.min)) is not finite"),
+    ({"joint[1].tau": 1e295}, "joint[1].scaled = 1e+307 (deviation / max(lever, lever.min)) exceeds 1e+300"),
+    # finite, but a matching cost over the window could overflow
+    ({"joint[2].tau": 1e305}, "joint[2].deviation = 1e+305 (tau - tauNominal) exceeds 1e+300"),
+])
+def test_out_of_range_derived_values_are_rejected_in_monitoring(detector_fmu, change, message):
+    q, dev = vp6242_cycle(n=80)
+    with Fmu(detector_fmu, start_values={"window": 10, "lever.min": 1e-12}) as fmu:
+        for s in range(60):
+            fmu.set(sample(q[s], dev[s], teach=s < 40))
+            fmu.do_step(0.008)
+        before = fmu.get(DETECTOR_OUTPUTS + ["windowFill", "referenceLength"])
+        fmu.set({**sample(q[60], dev[60]), **change})
+        fmu.do_step(0.008)
+        assert any(message in w and "sample rejected (1 so far)" in w for w in fmu.warnings()), fmu.warnings()
+        after = fmu.get(DETECTOR_OUTPUTS + ["windowFill", "referenceLength", "rejectedSamples"])
+        assert after.pop("rejectedSamples") == 1
+        assert after == before                            # outputs and window as they were
+        assert before["windowFill"] == 10 and before["joint[2].cost"] > 0       # a full window, matched
+        fmu.set(sample(q[61], dev[61]))
+        fmu.do_step(0.008)                                # and it goes on
+        going_on = fmu.get(["joint[2].cost", "rejectedSamples"])
+        assert going_on["rejectedSamples"] == 1 and going_on["joint[2].cost"] != before["joint[2].cost"]
+
+
+def test_a_lever_that_is_not_finite_is_rejected(detector_fmu):
+    # A prismatic joint along z0 at d + q = 1.7e308 + 1.7e308: the TCP position, and so the lever of
+    # the revolute joint after it, is not finite.
+    arm = {"nJoints": 2, "joint[1].type": 1, "joint[1].d": 1.7e308, "joint[1].a": 0.0, "joint[1].alpha": 0.0,
+           "joint[1].offset": 0.0, "joint[2].a": 0.3, "joint[2].alpha": 0.0, "joint[2].d": 0.0,
+           "joint[2].offset": 0.0, "force.x": 1.0, "force.z": 0.0}
+    with Fmu(detector_fmu, start_values=arm) as fmu:
+        fmu.set({"joint[1].q": 0.1, "joint[2].q": 0.2, "joint[1].tau": 1.0, "teach": True})
+        fmu.do_step(0.008)
+        good = fmu.get(["joint[2].lever", "referenceLength"])
+        assert good["referenceLength"] == 1 and math.isfinite(good["joint[2].lever"])
+        fmu.set({"joint[1].q": 1.7e308})
+        fmu.do_step(0.008)
+        assert fmu.get(["joint[2].lever", "referenceLength", "rejectedSamples"]) == {**good, "rejectedSamples": 1}
+        assert any("joint[2].lever = nan (the lever length at q) is not finite" in w for w in fmu.warnings())
+
+
+def test_non_finite_inputs_at_initialization_give_no_non_finite_outputs(detector_fmu):
+    with Fmu(detector_fmu, start_values={"joint[4].q": float("nan")}) as fmu:
+        outputs = fmu.get(DETECTOR_OUTPUTS)
+        assert all(math.isfinite(value) for value in outputs.values()), outputs
+        assert any("at initialization: joint[4].q is not finite; sample rejected" in w for w in fmu.warnings())
+        assert fmu.get(["rejectedSamples"]) == {"rejectedSamples": 0}
+
+
+def test_a_reference_file_whose_scaled_values_overflow_is_an_error(detector_fmu, tmp_path):
+    q, dev = vp6242_cycle(n=30)
+    dev[12, 4] = 1e305
+    path = write_reference(tmp_path / "huge.csv", q, dev)
+    with pytest.raises(FmuError, match=r"referenceFile '.*huge.csv', sample 13 of 30: joint\[5\].deviation = 1e\+305 "
+                                       r"\(column deviation5\) exceeds 1e\+300"):
+        Fmu(detector_fmu, start_values={"window": 10, "referenceFile": str(path)})
