@@ -1,5 +1,6 @@
 /* kamdtw_detector_fmu.c: the KaMdtwDetector FMU, a thin adapter between its variables
  * (modelDescription/KaMdtwDetector.toml) and the FMI-free detector library (kamdtw/). */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -76,6 +77,13 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
         snprintf(err, sizeof err, "lever.min = %g: must be > 0", v->lever_min);
     if (err[0] == '\0' && v->force_x == 0.0 && v->force_y == 0.0 && v->force_z == 0.0)
         snprintf(err, sizeof err, "force.x/y/z = (0, 0, 0): the contact-force direction must not be zero");
+    if (err[0] == '\0') {
+        double direction[3] = {v->force_x, v->force_y, v->force_z};
+        if (!kamdtw_normalize(direction))
+            snprintf(err, sizeof err, "force.x/y/z = (%g, %g, %g): the contact-force direction is too small to "
+                     "normalize; its largest component must be at least %g in magnitude (a normal double)",
+                     v->force_x, v->force_y, v->force_z, DBL_MIN);
+    }
     for (k = 0; err[0] == '\0' && k < v->nJoints; k++) {
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1)
             snprintf(err, sizeof err, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
@@ -110,7 +118,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     c->force.direction[0] = v->force_x;
     c->force.direction[1] = v->force_y;
     c->force.direction[2] = v->force_z;
-    kamdtw_normalize(c->force.direction);
+    kamdtw_normalize(c->force.direction);          /* check_parameters made sure it can be */
     c->window = v->window;
     c->method = v->method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     c->lever_min = v->lever_min;

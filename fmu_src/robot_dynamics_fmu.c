@@ -1,5 +1,6 @@
 /* robot_dynamics_fmu.c: the RobotDynamics FMU, a thin adapter between its variables
  * (modelDescription/RobotDynamics.toml) and the FMI-free simulator (robot/). */
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -61,7 +62,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
     }
     c->model.n = n;
     for (k = 0; k < n; k++) {
-        double *ax = c->model.axis[k], norm;
+        double *ax = c->model.axis[k];
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1) {
             fmu_log(fmu, fmi2Error, NULL, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                     v->joint_type[k]);
@@ -74,14 +75,15 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         ax[0] = v->joint_axis_x[k];
         ax[1] = v->joint_axis_y[k];
         ax[2] = v->joint_axis_z[k];
-        norm = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
-        if (!(norm > 0.0)) {
+        if (ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 0.0) {
             fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (0, 0, 0): the joint axis must not be zero", k + 1);
             return 0;
         }
-        ax[0] /= norm;
-        ax[1] /= norm;
-        ax[2] /= norm;
+        if (!robot_normalize(ax)) {
+            fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (%g, %g, %g): too small to normalize; its largest "
+                    "component must be at least %g in magnitude (a normal double)", k + 1, ax[0], ax[1], ax[2], DBL_MIN);
+            return 0;
+        }
         c->model.type[k] = v->joint_type[k] ? ROBOT_PRISMATIC : ROBOT_REVOLUTE;
         c->model.mass[k] = v->link_mass[k];
         c->model.com[k][0] = v->link_com_x[k];

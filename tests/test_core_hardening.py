@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from harness.fmu import Fmu, FmuError
+from harness.detector import run_detector
+from harness.fmu import Fmu, FmuError, run_fmu
 from harness.reference import read_reference, write_reference
+from conftest import VP6242, pinocchio_levers
 from test_detector_fmu import vp6242_cycle
 
 JOINTS = range(1, 7)
@@ -103,3 +105,49 @@ def test_a_reference_file_whose_scaled_values_overflow_is_an_error(detector_fmu,
     with pytest.raises(FmuError, match=r"referenceFile '.*huge.csv', sample 13 of 30: joint\[5\].deviation = 1e\+305 "
                                        r"\(column deviation5\) exceeds 1e\+300"):
         Fmu(detector_fmu, start_values={"window": 10, "referenceFile": str(path)})
+
+
+# ------------------------------------------------------------------ force directions of any magnitude
+
+@pytest.mark.parametrize("frame", [0, 1])
+def test_levers_do_not_depend_on_the_magnitude_of_the_force_direction(detector_fmu, frame):
+    q = np.random.default_rng(5).uniform(-math.pi, math.pi, (12, 6))
+    expected = np.array([pinocchio_levers(VP6242, qk, (0, 0, -1), frame) for qk in q])
+    levers = {}
+    for z in (-1e200, -1.0, -1e-300):
+        params = {**VP6242.detector_parameters(), "force.x": 0.0, "force.y": 0.0, "force.z": z, "force.frame": frame}
+        levers[z] = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params)["lever"]
+        np.testing.assert_allclose(levers[z], expected, rtol=1e-12, atol=1e-12, err_msg=f"force.z = {z}")
+    # a power-of-two scaling is exact: (0, 0, z) normalizes to (0, 0, -1) bit for bit
+    np.testing.assert_array_equal(levers[-1e200], levers[-1.0])
+    np.testing.assert_array_equal(levers[-1e-300], levers[-1.0])
+
+
+def test_a_skewed_direction_at_extreme_magnitudes_gives_the_same_levers(detector_fmu):
+    q = np.random.default_rng(6).uniform(-math.pi, math.pi, (12, 6))
+    direction = np.array([1.0, 2.0, -0.5])
+    expected = np.array([pinocchio_levers(VP6242, qk, direction, 0) for qk in q])
+    for scale in (1e300, 1.0, 1e-305):
+        f = direction * scale
+        params = {**VP6242.detector_parameters(), "force.x": f[0], "force.y": f[1], "force.z": f[2]}
+        lever = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params)["lever"]
+        np.testing.assert_allclose(lever, expected, rtol=1e-12, atol=1e-12, err_msg=f"scale {scale}")
+
+
+@pytest.mark.parametrize("force", [(0.0, 0.0, -1e-320), (5e-324, -1e-310, 0.0)])
+def test_a_subnormal_force_direction_is_an_error(detector_fmu, force):
+    params = {"force.x": force[0], "force.y": force[1], "force.z": force[2]}
+    with pytest.raises(FmuError, match=r"force.x/y/z = \(.*\): the contact-force direction is too small to normalize"):
+        Fmu(detector_fmu, start_values=params)
+
+
+def test_robot_joint_axes_of_any_magnitude(robot_fmu_path):
+    inputs = {"joint[2].qRef": np.linspace(0, 0.3, 20)}
+    plain = run_fmu(robot_fmu_path, inputs, ["joint[2].q", "joint[3].tau", "tcp.x"])
+    for scale in (1e300, 1e-300):
+        axis = {f"joint[{k}].axis.{c}": scale * v for k in JOINTS for c, v in zip("xyz", (0.0, 0.0, 1.0))}
+        scaled = run_fmu(robot_fmu_path, inputs, ["joint[2].q", "joint[3].tau", "tcp.x"], start_values=axis)
+        for name in ("joint[2].q", "joint[3].tau", "tcp.x"):
+            np.testing.assert_array_equal(scaled[name], plain[name], err_msg=f"{name}, axes scaled by {scale}")
+    with pytest.raises(FmuError, match=r"joint\[3\].axis = \(0, 9.99989e-321, 0\): too small to normalize"):
+        Fmu(robot_fmu_path, start_values={"joint[3].axis.x": 0.0, "joint[3].axis.y": 1e-320, "joint[3].axis.z": 0.0})

@@ -1,6 +1,7 @@
 /* kinematics.c: see kinematics.h. */
 #include "kamdtw/kinematics.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -31,12 +32,19 @@ void kamdtw_pose_from_xyz_rpy(KamdtwPose *pose, double x, double y, double z,
 
 int kamdtw_normalize(double v[3])
 {
-    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(n > 0.0) || !isfinite(n))
+    double big = fmax(fabs(v[0]), fmax(fabs(v[1]), fabs(v[2]))), u[3], n;
+    int e, i;
+    if (!(big >= DBL_MIN) || !isfinite(big))
         return 0;
-    v[0] /= n;
-    v[1] /= n;
-    v[2] /= n;
+    /* Scaled by a power of two near the largest component first, so that no square overflows or
+     * underflows. Scaling by a power of two is exact: wherever the plain formula neither overflows nor
+     * underflows, the result is bit for bit what it gives. */
+    frexp(big, &e);
+    for (i = 0; i < 3; i++)
+        u[i] = ldexp(v[i], -e);
+    n = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    for (i = 0; i < 3; i++)
+        v[i] = u[i] / n;
     return 1;
 }
 

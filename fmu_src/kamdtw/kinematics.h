@@ -42,7 +42,8 @@ typedef struct {
 void kamdtw_pose_from_xyz_rpy(KamdtwPose *pose, double x, double y, double z,
                               double roll, double pitch, double yaw);
 
-/* Normalizes v in place; returns 0 (leaving v) if its norm is zero or not finite. */
+/* Normalizes v in place, at any magnitude; returns 0 (leaving v) if it is not finite or its largest
+ * component is zero or subnormal (below DBL_MIN: too few significant bits to give a direction). */
 int kamdtw_normalize(double v[3]);
 
 /* Joint axes in the base frame (unit direction and a point on it) and the TCP pose for q. */

@@ -5,6 +5,7 @@
  * an arm that is fewer operations than the articulated-body algorithm's dense 6x6 updates. */
 #include "robot/dynamics.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -103,6 +104,21 @@ static inline void body_times(const RobotInertia *I, const double x[6], double o
 }
 
 /* ---------------------------------------------------------------- algorithms */
+
+int robot_normalize(double v[3])
+{
+    double big = fmax(fabs(v[0]), fmax(fabs(v[1]), fabs(v[2]))), n;
+    int e, i;
+    if (!(big >= DBL_MIN) || !isfinite(big))
+        return 0;
+    frexp(big, &e);                         /* an exact power-of-two scaling: no square over- or underflows */
+    for (i = 0; i < 3; i++)
+        v[i] = ldexp(v[i], -e);
+    n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (i = 0; i < 3; i++)
+        v[i] /= n;
+    return 1;
+}
 
 void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9])
 {

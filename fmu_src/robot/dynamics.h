@@ -55,6 +55,10 @@ typedef struct {
     double v[ROBOT_MAX_JOINTS][6], a[ROBOT_MAX_JOINTS][6], f[ROBOT_MAX_JOINTS][6];
 } RobotData;
 
+/* Normalizes v in place, at any magnitude (bit for bit the plain formula where that works); returns 0
+ * (leaving v) if it is not finite or its largest component is zero or subnormal. */
+int robot_normalize(double v[3]);
+
 /* R = Rz(yaw) Ry(pitch) Rx(roll), row-major (URDF's rpy). */
 void robot_rpy_matrix(double roll, double pitch, double yaw, double R[9]);
 
