@@ -2,6 +2,7 @@
  * (modelDescription/RobotDynamics.toml) and the FMI-free simulator (robot/). */
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -191,6 +192,55 @@ static void write_outputs(Vars *v, const RobotSim *sim)
     matrix_rpy(sim->tcp_R, &v->tcp_roll, &v->tcp_pitch, &v->tcp_yaw);
 }
 
+/* "t = 0.5", or "at initialization" for t == NULL: where a message happened (formatted only then). */
+static const char *when(const double *t, char out[64])
+{
+    if (t == NULL)
+        return "at initialization";
+    snprintf(out, 64, "t = %g", *t);
+    return out;
+}
+
+/* Whether every input is finite; if not, an error naming the first one. t: NULL at initialization. */
+static int inputs_finite(FmuInstance *fmu, const RobotSimInputs *in, const double *t)
+{
+    char at[64];
+    int joint;
+    const char *bad = bad_input(in, ((const Vars *)fmu->variables)->nJoints, &joint);
+    if (bad == NULL)
+        return 1;
+    if (joint)
+        fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s is not finite", when(t, at), joint, bad);
+    else
+        fmu_log(fmu, fmi2Error, NULL, "%s: %s is not finite", when(t, at), bad);
+    return 0;
+}
+
+/* Whether every output of the evaluated state is finite; if not, an error naming the first one. */
+static int outputs_finite(FmuInstance *fmu, const RobotSim *sim, const double *t)
+{
+    static const char *names[] = {"q", "qd", "qdd", "tau", "current", "tauNominal"};
+    char at[64];
+    int k, i;
+    for (k = 0; k < sim->config.model.n; k++) {
+        const double values[] = {sim->q[k], sim->qd[k], sim->qdd[k], sim->tau_measured[k], sim->current_percent[k],
+                                 sim->tau_nominal[k]};
+        for (i = 0; i < 6; i++)
+            if (!isfinite(values[i])) {
+                fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s = %g is not finite: a singular mass matrix (zero "
+                        "masses, inertias and armature?) or gains so high that the torque overflows", when(t, at), k + 1,
+                        names[i], values[i]);
+                return 0;
+            }
+    }
+    for (i = 0; i < 12; i++)
+        if (!isfinite(i < 9 ? sim->tcp_R[i] : sim->tcp_p[i - 9])) {
+            fmu_log(fmu, fmi2Error, NULL, "%s: the TCP pose is not finite", when(t, at));
+            return 0;
+        }
+    return 1;
+}
+
 static fmi2Status initialize(FmuInstance *fmu)
 {
     Vars *v = (Vars *)fmu->variables;
@@ -211,9 +261,31 @@ static fmi2Status initialize(FmuInstance *fmu)
         return fmi2Error;
     }
     read_inputs(v, &in);
+    if (!inputs_finite(fmu, &in, NULL))
+        return fmi2Error;
     robot_sim_evaluate(sim, &in, 0);
+    if (!outputs_finite(fmu, sim, NULL))
+        return fmi2Error;
     write_outputs(v, sim);
     return fmi2OK;
+}
+
+/* The error for a joint that diverged (simulator.h): where, how fast, and the likely cause. */
+static void report_divergence(FmuInstance *fmu, const RobotSim *sim, const RobotSimDivergence *d, double t)
+{
+    const RobotSimConfig *c = &sim->config;
+    const char *unit = c->model.type[d->joint] == ROBOT_PRISMATIC ? "m/s" : "rad/s";
+    char all[ROBOT_MAX_JOINTS * 16] = "";
+    int k;
+    for (k = 0; k < c->model.n; k++)
+        snprintf(all + strlen(all), sizeof all - strlen(all), "%s%.3g", k ? ", " : "", sim->qd[k]);
+    fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d] diverged at t = %.9g s: qd = %g %s is %s %g %s (the larger of %g and "
+            "%g times the velocity its reference commands; qd of all joints: %s). The servo is likely unstable, its "
+            "gains too high for stepSize = %g s (joint[%d].kp = %g, kd = %g, ki = %g, or a coupled joint's), or a "
+            "force or reference drives the arm beyond what it can follow", t, d->joint + 1, d->time, d->qd, unit,
+            isfinite(d->qd) ? "beyond the limit of" : "not finite; the limit is", d->limit, unit,
+            ROBOT_SIM_SPEED_FLOOR, ROBOT_SIM_SPEED_FACTOR, all, c->step, d->joint + 1, c->kp[d->joint],
+            c->kd[d->joint], c->ki[d->joint]);
 }
 
 static fmi2Status do_step(FmuInstance *fmu, double t, double h)
@@ -222,18 +294,10 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     RobotSim *sim = (RobotSim *)fmu->data;
     RobotSimInputs in;
     RobotBody payload;
-    const char *bad;
-    int joint;
 
     read_inputs(v, &in);
-    bad = bad_input(&in, v->nJoints, &joint);
-    if (bad != NULL) {
-        if (joint)
-            fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d].%s is not finite", t, joint, bad);
-        else
-            fmu_log(fmu, fmi2Error, NULL, "t = %g: %s is not finite", t, bad);
+    if (!inputs_finite(fmu, &in, &t))
         return fmi2Error;
-    }
     if (in.collision_link < 0 || in.collision_link > v->nJoints) {
         fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force applied",
                 t, in.collision_link, v->nJoints);
@@ -253,17 +317,17 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
                 t, h, ROBOT_SIM_MAX_STEPS, sim->config.step);
         return fmi2Error;
     }
-    if (h > 0.0)
-        robot_sim_advance(sim, &in, h);
-    else
+    if (h > 0.0) {
+        RobotSimDivergence d;
+        if (robot_sim_advance(sim, &in, h, &d) != 0) {
+            report_divergence(fmu, sim, &d, t);
+            return fmi2Error;
+        }
+    } else {
         robot_sim_evaluate(sim, &in, 0);
-    for (joint = 0; joint < v->nJoints && isfinite(sim->q[joint]) && isfinite(sim->qd[joint]); joint++)
-        ;
-    if (joint < v->nJoints) {
-        fmu_log(fmu, fmi2Error, NULL, "t = %g: the simulation diverged (servo gains too high for stepSize %g?)",
-                t, sim->config.step);
-        return fmi2Error;
     }
+    if (!outputs_finite(fmu, sim, &t))
+        return fmi2Error;
     write_outputs(v, sim);
     return fmi2OK;
 }

@@ -151,3 +151,56 @@ def test_robot_joint_axes_of_any_magnitude(robot_fmu_path):
             np.testing.assert_array_equal(scaled[name], plain[name], err_msg=f"{name}, axes scaled by {scale}")
     with pytest.raises(FmuError, match=r"joint\[3\].axis = \(0, 9.99989e-321, 0\): too small to normalize"):
         Fmu(robot_fmu_path, start_values={"joint[3].axis.x": 0.0, "joint[3].axis.y": 1e-320, "joint[3].axis.z": 0.0})
+
+
+# ------------------------------------------------------------------ a diverging robot
+
+ROBOT_OUTPUTS = [f"joint[{k}].{name}" for k in JOINTS for name in ("q", "qd", "qdd", "tau", "current", "tauNominal")] + \
+    [f"tcp.{c}" for c in ("x", "y", "z", "roll", "pitch", "yaw")]
+
+
+def run_until_error(fmu, h, steps):
+    """Steps until an FmuError; returns the outputs after every successful step and the error."""
+    outputs = []
+    for s in range(steps):
+        try:
+            fmu.do_step(h)
+        except FmuError as exc:
+            return outputs, str(exc)
+        outputs.append(fmu.get(ROBOT_OUTPUTS))
+    return outputs, None
+
+
+@pytest.mark.parametrize("gains", [{"joint[2].kd": 500.0}, {"joint[2].kd": 450.0}, {"joint[5].kp": 3e5}])
+def test_an_unstable_servo_is_an_error_in_the_step_where_it_diverges(robot_fmu_path, gains):
+    # kd * stepSize beyond what the semi-implicit Euler step of the joint's inertia can damp: the
+    # joint oscillates from one internal step to the next, growing.
+    start = {**gains, "joint[2].qRef": 0.1, "joint[5].qRef": 0.1}      # held from the start
+    with Fmu(robot_fmu_path, start_values=start) as fmu:
+        outputs, error = run_until_error(fmu, 0.008, 300)
+        failed_at = fmu.time
+    assert error is not None
+    for values in outputs:                                   # every fmi2OK step: finite and plausible
+        assert all(math.isfinite(v) for v in values.values()), values
+        assert max(abs(values[f"joint[{k}].qd"]) for k in JOINTS) <= 100.0
+        assert max(abs(values[f"joint[{k}].q"]) for k in JOINTS) < math.pi
+    assert len(outputs) < 20                                 # stopped early, not at the overflow
+    diverged = float(error.split(" diverged at t = ")[1].split(" s:")[0])
+    assert failed_at < diverged <= failed_at + 0.008 + 1e-12   # within the failing step
+    assert f"t = {failed_at:g}: joint[" in error and "rad/s is beyond the limit of 1" in error
+    assert "The servo is likely unstable, its gains too high for stepSize = 0.001 s" in error
+    # the same internal steps taken one per communication step diverge at the same internal step
+    with Fmu(robot_fmu_path, start_values=start) as fmu:
+        fine, fine_error = run_until_error(fmu, 0.001, 3000)
+    assert fine_error.split(":", 1)[1] == error.split(":", 1)[1]
+
+
+def test_a_fast_commanded_motion_is_not_divergence(robot_fmu_path):
+    # joint 6 commanded at 150 rad/s, beyond the 100 rad/s floor but within 10 times the command
+    h, n = 0.008, 40
+    t = np.arange(1, n + 1) * h
+    speed = 150.0 * np.minimum(t / 0.1, 1.0)
+    position = np.cumsum(speed) * h
+    inputs = {"joint[6].qRef": position, "joint[6].qdRef": speed}
+    out = run_fmu(robot_fmu_path, inputs, ["joint[6].qd"])
+    assert np.all(np.isfinite(out["joint[6].qd"])) and np.max(np.abs(out["joint[6].qd"])) > 100.0

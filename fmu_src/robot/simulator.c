@@ -173,16 +173,28 @@ int robot_sim_steps(const RobotSimConfig *config, double h)
     return steps < 1.0 ? 1 : (int)steps;
 }
 
-void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
+/* The speed limit of each joint over a communication step (simulator.h, divergence). */
+static void speed_limits(const RobotSim *sim, const RobotSimInputs *in, double h, double *limit)
+{
+    int k;
+    for (k = 0; k < sim->config.model.n; k++) {
+        double commanded = fmax(fmax(fabs(in->qd_ref[k]), fabs(sim->previous.qd_ref[k])),
+                                fabs(in->q_ref[k] - sim->previous.q_ref[k]) / h);
+        limit[k] = fmax(ROBOT_SIM_SPEED_FLOOR, ROBOT_SIM_SPEED_FACTOR * commanded);
+    }
+}
+
+int robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h, RobotSimDivergence *divergence)
 {
     const RobotSimConfig *c = &sim->config;
     int k, s, n = c->model.n, steps = robot_sim_steps(c, h);
     RobotSimInputs now = *in;
-    double dt, ff_start[ROBOT_MAX_JOINTS], ff_end[ROBOT_MAX_JOINTS];
+    double dt, ff_start[ROBOT_MAX_JOINTS], ff_end[ROBOT_MAX_JOINTS], limit[ROBOT_MAX_JOINTS];
     if (steps < 1)
         steps = 1;
     dt = h / steps;
     set_payload(sim, in->payload_attached);
+    speed_limits(sim, in, h, limit);
     /* The model feedforward is computed at the communication points, like the references it
      * follows, and interpolated with them. */
     memcpy(ff_start, sim->previous_feedforward, sizeof ff_start);
@@ -201,8 +213,19 @@ void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h)
             sim->qd[k] += dt * sim->qdd[k];
             sim->q[k] += dt * sim->qd[k];
         }
+        for (k = 0; k < n && fabs(sim->qd[k]) <= limit[k]; k++)    /* false for NaN too */
+            ;
+        if (k < n) {
+            divergence->joint = k;
+            divergence->time = sim->time + (s + 1) * dt;
+            divergence->qd = sim->qd[k];
+            divergence->limit = limit[k];
+            sim->time = divergence->time;
+            return -1;
+        }
     }
     sim->time += h;
     memcpy(sim->feedforward, ff_end, sizeof ff_end);   /* that of `in`, as evaluate() would compute it again */
     evaluate(sim, in, 1, 1);
+    return 0;
 }

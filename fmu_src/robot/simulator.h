@@ -66,11 +66,28 @@ int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0
 /* Internal steps for a communication step h, or -1 if more than ROBOT_SIM_MAX_STEPS (or h is NaN). */
 int robot_sim_steps(const RobotSimConfig *config, double h);
 
+/* Divergence. A joint diverges when, after an internal step, its velocity is not finite or beyond
+ *     max(ROBOT_SIM_SPEED_FLOOR, ROBOT_SIM_SPEED_FACTOR * commanded)    (rad/s; m/s if prismatic),
+ * commanded being the fastest velocity the reference asks of it in that communication step: |qdRef|
+ * at either end, or the interpolated |qRef change| / h. No servoed arm moves a joint at 100 rad/s
+ * (about 950 rpm) on its own; a simulation that does has gone unstable (gains too high for the
+ * internal step, typically) and is stopped at that internal step instead of growing to overflow. */
+#define ROBOT_SIM_SPEED_FLOOR 100.0
+#define ROBOT_SIM_SPEED_FACTOR 10.0
+
+typedef struct {
+    int joint;                               /* 0-based */
+    double time;                             /* at the end of the internal step where it diverged */
+    double qd, limit;                        /* its velocity then, and the limit it broke */
+} RobotSimDivergence;
+
 /* Integrates the duration h (> 0, robot_sim_steps(h) > 0) in equal internal steps <= config.step, then evaluates the
  * outputs at the reached state. The new inputs hold for the end of the interval: the joint
  * references are interpolated linearly from the previous communication point's (as a controller's
- * fine interpolation does), the forces and the payload switch at its start. */
-void robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h);
+ * fine interpolation does), the forces and the payload switch at its start. Returns 0, or -1 when a
+ * joint diverges (see above): *divergence says where, and the state is left at that internal step,
+ * its outputs not evaluated. */
+int robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h, RobotSimDivergence *divergence);
 
 /* Outputs at the current state for the inputs (also called by robot_sim_advance); also makes
  * them the inputs the next robot_sim_advance interpolates from. */
