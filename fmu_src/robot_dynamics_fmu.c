@@ -263,7 +263,7 @@ static fmi2Status initialize(FmuInstance *fmu)
     read_inputs(v, &in);
     if (!inputs_finite(fmu, &in, NULL))
         return fmi2Error;
-    robot_sim_evaluate(sim, &in, 0);
+    robot_sim_initial_outputs(sim, &in);
     if (!outputs_finite(fmu, sim, NULL))
         return fmi2Error;
     write_outputs(v, sim);

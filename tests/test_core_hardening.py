@@ -204,3 +204,30 @@ def test_a_fast_commanded_motion_is_not_divergence(robot_fmu_path):
     inputs = {"joint[6].qRef": position, "joint[6].qdRef": speed}
     out = run_fmu(robot_fmu_path, inputs, ["joint[6].qd"])
     assert np.all(np.isfinite(out["joint[6].qd"])) and np.max(np.abs(out["joint[6].qd"])) > 100.0
+
+
+# ------------------------------------------------------------------ what a master sets when
+
+def robot_program(n=60, h=0.008):
+    t = np.arange(n) * h
+    steps = {f"joint[{k}].qRef": 0.2 + 0.3 * np.sin(3 * t + k) for k in JOINTS}
+    steps.update({f"joint[{k}].qdRef": 0.9 * np.cos(3 * t + k) for k in JOINTS})
+    steps["payload.attached"] = t > 0.2
+    steps["force.tool.z"] = np.where(t > 0.3, 12.0, 0.0)
+    return [{name: (bool(v[s]) if v.dtype == bool else float(v[s])) for name, v in steps.items()} for s in range(n)]
+
+
+def test_first_robot_step_does_not_depend_on_inputs_seen_at_initialization(robot_fmu_path):
+    program = robot_program()
+    runs = []
+    for before_exit in (True, False):               # libcosim sets inputs only after initialization
+        start = {"noise.torque": 0.05, "payload.mass": 2.0, **(program[0] if before_exit else {})}
+        with Fmu(robot_fmu_path, start_values=start) as fmu:
+            rows = []
+            for inputs in program:
+                fmu.set(inputs)
+                fmu.do_step(0.008)
+                rows.append(fmu.get(ROBOT_OUTPUTS))
+            runs.append(rows)
+    for s, (a, b) in enumerate(zip(*runs)):
+        assert a == b, f"step {s}: {[n for n in a if a[n] != b[n]]}"

@@ -151,6 +151,7 @@ static void evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise, in
     /* What the nominal model predicts for the measured motion: the detector's tauNominal. */
     robot_rnea(&c->model, &sim->nominal, sim->q, sim->qd, sim->qdd, NULL, sim->tau_nominal);
     sim->previous = *in;
+    sim->started = 1;
     for (k = 0; k < n; k++) {
         double noise = with_noise && c->noise_std > 0.0 ? c->noise_std * normal(&sim->rng) : 0.0;
         sim->tau_nominal[k] += robot_sim_friction(c, k, sim->qd[k]);
@@ -163,6 +164,12 @@ static void evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise, in
 void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise)
 {
     evaluate(sim, in, with_noise, 0);
+}
+
+void robot_sim_initial_outputs(RobotSim *sim, const RobotSimInputs *in)
+{
+    evaluate(sim, in, 0, 0);
+    sim->started = 0;
 }
 
 int robot_sim_steps(const RobotSimConfig *config, double h)
@@ -194,6 +201,12 @@ int robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h, RobotSi
         steps = 1;
     dt = h / steps;
     set_payload(sim, in->payload_attached);
+    if (!sim->started) {                    /* the first step holds its references (robot_sim_initial_outputs) */
+        sim->previous = *in;
+        feedforward(sim, in);
+        memcpy(sim->previous_feedforward, sim->feedforward, sizeof sim->feedforward);
+        sim->started = 1;
+    }
     speed_limits(sim, in, h, limit);
     /* The model feedforward is computed at the communication points, like the references it
      * follows, and interpolated with them. */

@@ -47,6 +47,7 @@ typedef struct {
     double q[ROBOT_MAX_JOINTS], qd[ROBOT_MAX_JOINTS], qdd[ROBOT_MAX_JOINTS], integral[ROBOT_MAX_JOINTS];
     double feedforward[ROBOT_MAX_JOINTS];
     RobotSimInputs previous;                 /* inputs of the previous communication point */
+    int started;                             /* a communication point has been (previous is one) */
     double previous_feedforward[ROBOT_MAX_JOINTS];
     double tau_motor[ROBOT_MAX_JOINTS];      /* servo output, joint side, N m */
     double tau_measured[ROBOT_MAX_JOINTS];   /* tau_motor + noise */
@@ -92,6 +93,12 @@ int robot_sim_advance(RobotSim *sim, const RobotSimInputs *in, double h, RobotSi
 /* Outputs at the current state for the inputs (also called by robot_sim_advance); also makes
  * them the inputs the next robot_sim_advance interpolates from. */
 void robot_sim_evaluate(RobotSim *sim, const RobotSimInputs *in, int with_noise);
+
+/* Outputs at the initial state for the inputs seen at initialization. These are no communication
+ * point: the first robot_sim_advance holds its own references over its step instead of ramping from
+ * them, so that a master that sets its inputs only after initialization gets the same first step
+ * as one that sets them before. */
+void robot_sim_initial_outputs(RobotSim *sim, const RobotSimInputs *in);
 
 /* Friction torque of joint k at velocity qd. */
 double robot_sim_friction(const RobotSimConfig *config, int k, double qd);
