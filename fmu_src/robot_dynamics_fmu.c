@@ -16,6 +16,13 @@
 
 typedef RobotDynamicsVariables Vars;
 
+/* An instance's data: the simulator, and the unknown collision.link last warned about (0: none). It
+ * holds no pointers: its snapshot (the FMU state) is the struct itself. */
+typedef struct {
+    RobotSim sim;
+    int warned_link;
+} RobotFmu;
+
 static void matrix_rpy(const double R[9], double *roll, double *pitch, double *yaw)
 {
     *pitch = atan2(-R[6], sqrt(R[0] * R[0] + R[3] * R[3]));
@@ -246,16 +253,18 @@ static fmi2Status initialize(FmuInstance *fmu)
     Vars *v = (Vars *)fmu->variables;
     RobotSimConfig config;
     RobotSimInputs in;
+    RobotFmu *data;
     RobotSim *sim;
     char err[512];
     if (!check_finite_parameters(fmu) || !make_config(fmu, v, &config))
         return fmi2Error;
-    sim = (RobotSim *)calloc(1, sizeof *sim);
-    if (sim == NULL) {
+    data = (RobotFmu *)calloc(1, sizeof *data);
+    if (data == NULL) {
         fmu_log(fmu, fmi2Error, NULL, "out of memory");
         return fmi2Error;
     }
-    fmu->data = sim;
+    fmu->data = data;
+    sim = &data->sim;
     if (robot_sim_init(sim, &config, v->joint_q0, err, sizeof err) != 0) {
         fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return fmi2Error;
@@ -291,16 +300,22 @@ static void report_divergence(FmuInstance *fmu, const RobotSim *sim, const Robot
 static fmi2Status do_step(FmuInstance *fmu, double t, double h)
 {
     Vars *v = (Vars *)fmu->variables;
-    RobotSim *sim = (RobotSim *)fmu->data;
+    RobotFmu *data = (RobotFmu *)fmu->data;
+    RobotSim *sim = &data->sim;
     RobotSimInputs in;
     RobotBody payload;
+    fmi2Status status = fmi2OK;
 
     read_inputs(v, &in);
     if (!inputs_finite(fmu, &in, &t))
         return fmi2Error;
     if (in.collision_link < 0 || in.collision_link > v->nJoints) {
-        fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force applied",
-                t, in.collision_link, v->nJoints);
+        if (in.collision_link != data->warned_link) {      /* once per unknown link, not every step */
+            fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force "
+                    "is applied while it is set", t, in.collision_link, v->nJoints);
+            data->warned_link = in.collision_link;
+            status = fmi2Warning;
+        }
         in.collision_link = 0;
     }
     payload_of(v, &payload);
@@ -329,7 +344,7 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     if (!outputs_finite(fmu, sim, &t))
         return fmi2Error;
     write_outputs(v, sim);
-    return fmi2OK;
+    return status;
 }
 
 static void release(FmuInstance *fmu)
@@ -337,20 +352,21 @@ static void release(FmuInstance *fmu)
     free(fmu->data);
 }
 
-/* The simulator holds no pointers: its snapshot is the struct itself. */
-static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(RobotSim); }
+static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(RobotFmu); }
 
-static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotSim)); }
+static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotFmu)); }
 
 static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
-    RobotSim *sim = (RobotSim *)malloc(sizeof *sim);
-    fmu->data = sim;
-    if (sim == NULL || size != sizeof *sim) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", sim ? "robot state has the wrong size" : "out of memory");
+    RobotFmu *data = (RobotFmu *)malloc(sizeof *data);
+    const RobotSim *sim;
+    fmu->data = data;
+    if (data == NULL || size != sizeof *data) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", data ? "robot state has the wrong size" : "out of memory");
         return fmi2Error;
     }
-    memcpy(sim, in, sizeof *sim);
+    memcpy(data, in, sizeof *data);
+    sim = &data->sim;
     if (sim->config.model.n != ((const Vars *)fmu->variables)->nJoints || !(sim->config.step > 0.0) ||
         !(sim->config.coulomb_velocity > 0.0) || sim->payload_on < -1 || sim->payload_on > 1) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is inconsistent (corrupt state)");

@@ -231,3 +231,22 @@ def test_first_robot_step_does_not_depend_on_inputs_seen_at_initialization(robot
             runs.append(rows)
     for s, (a, b) in enumerate(zip(*runs)):
         assert a == b, f"step {s}: {[n for n in a if a[n] != b[n]]}"
+
+
+@pytest.mark.parametrize("link", [99, 7, -1])
+def test_an_unknown_collision_link_is_a_warning_once_and_no_force(robot_fmu_path, link):
+    program = robot_program(30)
+    quiet, hit = [], []
+    with Fmu(robot_fmu_path) as clean, Fmu(robot_fmu_path) as fmu:
+        for s, inputs in enumerate(program):
+            collision = {"collision.link": link if 5 <= s < 25 else 0, "collision.force.x": 80.0}
+            clean.set(inputs)
+            fmu.set({**inputs, **collision})               # accepted at set time, whatever the table
+            clean.do_step(0.008)
+            fmu.do_step(0.008)
+            quiet.append(clean.get(ROBOT_OUTPUTS))
+            hit.append(fmu.get(ROBOT_OUTPUTS))
+        warnings = [w for w in fmu.warnings() if "collision.link" in w]
+    assert warnings == [f"t = 0.04: collision.link = {link} is not a link (0..6); no collision force is applied "
+                        "while it is set"]
+    assert hit == quiet                                    # no force: the same motion, bit for bit

@@ -159,8 +159,6 @@ def test_bad_parameters_and_inputs_are_reported(robot_fmu):
         with pytest.raises(FmuError, match=r"joint\[4\].qRef is not finite"):
             fmu.do_step(0.008)
     with Fmu(robot_fmu) as fmu:
-        with pytest.raises(FmuError, match=r"collision.link = 9 is outside \[0, 7\]"):
-            fmu.set({"collision.link": 9})                 # outside the table's range: refused
         fmu.set({"collision.link": 7})                     # a link the 6-joint arm does not have
         fmu.do_step(0.008)
         assert any("collision.link = 7 is not a link" in w for w in fmu.warnings())
