@@ -122,6 +122,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     c->window = v->window;
     c->method = v->method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     c->lever_min = v->lever_min;
+    c->lever_mode = (KamdtwLeverMode)v->lever_mode;
     c->capacity = capacity;
     c->matcher = (KamdtwMatcher)v->matcher;
 }
@@ -154,6 +155,7 @@ static void write_outputs(Vars *v, const KamdtwDetector *det)
     v->ready = det->ready;
     v->referenceLength = det->reference_length;
     v->windowFill = det->fill;
+    v->force_estimate = det->force_estimate;
 }
 
 /* What is wrong with a refused sample, e.g. "joint[2].deviation = inf (tau - tauNominal) is not finite";
@@ -162,7 +164,7 @@ static void describe_rejection(const KamdtwRejection *why, const char *deviation
 {
     const char *source = strcmp(why->value_name, "deviation") == 0 ? deviation_source
                          : strcmp(why->value_name, "lever") == 0 ? "the lever length at q"
-                         : "deviation / max(lever, lever.min)";
+                         : "the deviation as lever.mode matches it";
     snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source,
              isfinite(why->value) ? "exceeds 1e+300, beyond which a matching cost could overflow" : "is not finite");
 }

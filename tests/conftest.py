@@ -70,6 +70,11 @@ def pinocchio_model(chain: DhChain) -> tuple[pin.Model, int]:
 
 def pinocchio_levers(chain: DhChain, q: np.ndarray, force, frame: int) -> np.ndarray:
     """|J_v,k(q)^T f| with J from pinocchio (LOCAL_WORLD_ALIGNED, i.e. base-frame TCP velocity)."""
+    return np.abs(pinocchio_signed_levers(chain, q, force, frame))
+
+
+def pinocchio_signed_levers(chain: DhChain, q: np.ndarray, force, frame: int) -> np.ndarray:
+    """J_v,k(q)^T f, signed, with J from pinocchio."""
     model, fid = pinocchio_model(chain)
     data = model.createData()
     f = np.asarray(force, dtype=float) / np.linalg.norm(force)
@@ -77,7 +82,7 @@ def pinocchio_levers(chain: DhChain, q: np.ndarray, force, frame: int) -> np.nda
     if frame == 1:
         f = data.oMf[fid].rotation @ f
     J = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, model.nv))
-    return np.abs(J[:3].T @ f)
+    return J[:3].T @ f
 
 
 def pinocchio_tcp(chain: DhChain, q: np.ndarray) -> np.ndarray:

@@ -58,8 +58,11 @@ def test_the_decentralized_servo_diverges_where_the_inertia_scaled_one_holds(fmu
     programs = [random_cell(robot, rng) for _ in range(8)]
     with pytest.raises(FmuError, match="diverged"):
         run(fmus, robot, programs[7], **{"servo.mode": 0})
-    loose = run(fmus, robot, programs[3], **{"servo.mode": 0})        # not diverged yet, but lost
-    assert np.max(np.abs(loose["q"] - programs[3].q)) > 2.0
+    try:                                    # diverging too: stopped, or (by the end) far off its references
+        loose = run(fmus, robot, programs[3], **{"servo.mode": 0})
+        assert np.max(np.abs(loose["q"] - programs[3].q)) > 2.0
+    except FmuError as exc:
+        assert "diverged" in str(exc)
     for program in (programs[3], programs[7]):
         held = run(fmus, robot, program)
         assert np.max(np.abs(held["q"] - program.q)) < 1.0

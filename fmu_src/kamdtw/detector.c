@@ -84,6 +84,11 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         snprintf(err, err_size, "lever.min = %g: must be a positive number", config->lever_min);
         return -1;
     }
+    if (config->lever_mode < KAMDTW_LEVER_CLAMP || config->lever_mode > KAMDTW_LEVER_RESIDUAL) {
+        snprintf(err, err_size, "lever.mode = %d: must be 0 (clamp), 1 (regularized) or 2 (residual)",
+                 (int)config->lever_mode);
+        return -1;
+    }
     matcher = kamdtw_detector_matcher(config, err, err_size);
     if (matcher < 0)
         return -1;
@@ -195,15 +200,28 @@ static int out_of_range(double value, int joint, const char *name, KamdtwRejecti
 int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
 {
     const KamdtwConfig *c = &det->config;
-    double lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    double lever[KAMDTW_MAX_JOINTS], signed_lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    double fit = 0.0, norm = 0.0, force = 0.0;
     int k, nj = c->chain.n_joints;
-    kamdtw_lever_lengths(&c->chain, &c->force, q, lever);
+    kamdtw_signed_levers(&c->chain, &c->force, q, signed_lever);
     for (k = 0; k < nj; k++) {
-        if (c->method == KAMDTW_METHOD_KA_MDTW) {
+        lever[k] = fabs(signed_lever[k]);
+        fit += signed_lever[k] * deviation[k];
+        norm += signed_lever[k] * signed_lever[k];
+    }
+    /* The task force along the direction, least squares over the joints; none without a lever. */
+    if (norm > c->lever_min * c->lever_min && isfinite(fit))
+        force = fit / norm;
+    for (k = 0; k < nj; k++) {
+        if (c->method != KAMDTW_METHOD_KA_MDTW) {
+            scaled[k] = deviation[k];
+        } else if (c->lever_mode == KAMDTW_LEVER_REGULARIZED) {
+            scaled[k] = deviation[k] * lever[k] / (lever[k] * lever[k] + c->lever_min * c->lever_min);
+        } else if (c->lever_mode == KAMDTW_LEVER_RESIDUAL) {
+            scaled[k] = deviation[k] - signed_lever[k] * force;
+        } else {
             double l = lever[k] > c->lever_min ? lever[k] : c->lever_min;
             scaled[k] = deviation[k] / l;
-        } else {
-            scaled[k] = deviation[k];
         }
         /* Checked before anything is kept: a refused sample leaves no trace. */
         if (out_of_range(deviation[k], k, "deviation", why) || out_of_range(lever[k], k, "lever", why) ||
@@ -213,6 +231,7 @@ int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *
     memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
     memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
     memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
+    det->force_estimate = force;
     return 0;
 }
 

@@ -11,6 +11,15 @@
 
 typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
 
+/* What KA-mDTW matches of a deviation d whose signed lever is s (|s| = l, the lever length):
+ * CLAMP         d / max(l, lever_min): the paper's scaling; it jumps where a lever passes near zero;
+ * REGULARIZED   d l / (l^2 + lever_min^2): the same where l >> lever_min, going smoothly to 0
+ *               where the joint cannot see the force, so a small lever can no longer blow up;
+ * RESIDUAL      d - s F, with F = sum s_j d_j / sum s_j^2 the force along the task direction that
+ *               best explains all joints together (0 where no joint has a lever): what is left of
+ *               each joint's deviation once the task's own force is taken out, in its unit. */
+typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVER_RESIDUAL = 2 } KamdtwLeverMode;
+
 /* How a step runs its matcher; all give the same results, bit for bit. */
 typedef enum {
     KAMDTW_MATCHER_AUTO = 0,    /* strips where the CPU has them and the workspace fits, else lanes */
@@ -28,7 +37,8 @@ typedef struct {
     KamdtwForce force;        /* unit direction */
     int window;               /* m >= 2 */
     KamdtwMethod method;
-    double lever_min;         /* scaled = deviation / max(lever, lever_min) */
+    double lever_min;         /* scaled = deviation / max(lever, lever_min) (CLAMP) */
+    KamdtwLeverMode lever_mode;
     int capacity;             /* reference samples reserved */
     KamdtwMatcher matcher;    /* as asked for; the detector's `matcher` is what runs */
 } KamdtwConfig;
@@ -50,6 +60,7 @@ typedef struct {
     double *dtw_work;
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     double raw_cost[KAMDTW_MAX_JOINTS];
     int ready;

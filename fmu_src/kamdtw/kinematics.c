@@ -104,7 +104,7 @@ void kamdtw_forward(const KamdtwChain *chain, const double *q,
     compose(&frame, &chain->tool, tcp);
 }
 
-void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
+void kamdtw_signed_levers(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
 {
     double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3], f[3];
     KamdtwPose tcp;
@@ -121,13 +121,21 @@ void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, co
     for (k = 0; k < chain->n_joints; k++) {
         const double *z = dir[k];
         if (chain->type[k] == KAMDTW_PRISMATIC) {
-            lever[k] = fabs(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]);
+            lever[k] = z[0] * f[0] + z[1] * f[1] + z[2] * f[2];
         } else {
             /* Eqs. 3-10 in base coordinates: the z component (in the joint frame) of lever x force
              * is z . (r x f); the lever's component along z drops out of it, as eq. 4 drops it. */
             double r[3] = {tcp.p[0] - point[k][0], tcp.p[1] - point[k][1], tcp.p[2] - point[k][2]};
             double m[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]};
-            lever[k] = fabs(z[0] * m[0] + z[1] * m[1] + z[2] * m[2]);
+            lever[k] = z[0] * m[0] + z[1] * m[1] + z[2] * m[2];
         }
     }
+}
+
+void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
+{
+    int k;
+    kamdtw_signed_levers(chain, force, q, lever);
+    for (k = 0; k < chain->n_joints; k++)
+        lever[k] = fabs(lever[k]);
 }

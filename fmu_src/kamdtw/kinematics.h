@@ -55,4 +55,8 @@ void kamdtw_forward(const KamdtwChain *chain, const double *q,
  * force->direction must be a unit vector. */
 void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever);
 
+/* The same with its sign: J_v,k(q)^T f, the torque at joint k of a unit force f at the TCP (the
+ * force along z_k for a prismatic joint). */
+void kamdtw_signed_levers(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever);
+
 #endif

@@ -21,6 +21,11 @@ def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) 
     |z_k . f| (dimensionless) for a prismatic joint. ``frame``: 0 force fixed in the base frame,
     1 in the tool frame.
     """
+    return np.abs(signed_levers(chain, q, force, frame))
+
+
+def signed_levers(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) -> np.ndarray:
+    """J_v,k(q)^T f with its sign: the torque at each joint of a unit force f at the TCP."""
     f_unit = unit(force)
     if frame not in (BASE, TOOL):
         raise ValueError(f"frame: {frame!r} is neither 0 (base) nor 1 (tool)")
@@ -32,7 +37,7 @@ def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) 
         dirs, points, T = joint_axes(chain, qk)
         f = T[:3, :3] @ f_unit if frame == TOOL else f_unit
         r = T[:3, 3] - points
-        revolute = np.abs(np.einsum("ij,ij->i", dirs, np.cross(r, f)))
-        prismatic = np.abs(dirs @ f)
+        revolute = np.einsum("ij,ij->i", dirs, np.cross(r, f))
+        prismatic = dirs @ f
         out[s] = np.where(np.asarray(chain.joint_type) == PRISMATIC, prismatic, revolute)
     return out[0] if single else out

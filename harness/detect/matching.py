@@ -84,11 +84,33 @@ def mdtw(a, b) -> Match:
     return backtrack(mdtw_matrix(a, b))
 
 
-def scale(deviation, lever, lever_min: float = 1e-3) -> np.ndarray:
-    """KA-mDTW scaling: deviation / max(lever, lever_min), sample by sample."""
+LEVER_MODES = ("clamp", "regularized", "residual")
+
+
+def scale(deviation, lever, lever_min: float = 1e-3, mode: int = 0) -> np.ndarray:
+    """What KA-mDTW matches of each deviation sample, by the detector's ``lever.mode``: 0
+    deviation / max(lever, lever_min) (the paper's scaling); 1 deviation lever / (lever^2 +
+    lever_min^2), smooth through zero levers; 2 the residual deviation - s F, where lever holds the
+    SIGNED levers s and F is the task force fitted over the joints (``task_force``)."""
     if not lever_min > 0:
         raise ValueError(f"lever_min = {lever_min}: must be > 0")
-    return np.asarray(deviation, dtype=float) / np.maximum(np.asarray(lever, dtype=float), lever_min)
+    d, lever = np.asarray(deviation, dtype=float), np.asarray(lever, dtype=float)
+    if mode == 0:
+        return d / np.maximum(np.abs(lever), lever_min)
+    if mode == 1:
+        l = np.abs(lever)
+        return d * l / (l * l + lever_min * lever_min)
+    if mode == 2:
+        return d - lever * task_force(d, lever, lever_min)[..., None]
+    raise ValueError(f"lever mode {mode!r}: 0 (clamp), 1 (regularized) or 2 (residual)")
+
+
+def task_force(deviation, signed_lever, lever_min: float = 1e-3) -> np.ndarray:
+    """The force along the task direction that best explains all joints' deviations at once,
+    sum s_k d_k / sum s_k^2 per sample (0 where the levers' root sum of squares is below lever_min)."""
+    d, s = np.atleast_1d(np.asarray(deviation, float)), np.atleast_1d(np.asarray(signed_lever, float))
+    fit, norm = np.sum(s * d, axis=-1), np.sum(s * s, axis=-1)
+    return np.where(norm > lever_min * lever_min, fit / np.where(norm > 0, norm, 1.0), 0.0)
 
 
 def ka_mdtw(a, lever_a, b, lever_b, lever_min: float = 1e-3) -> Match:

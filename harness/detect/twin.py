@@ -14,7 +14,7 @@ from . import matching
 from ..fmi.driver import run_fmu
 from ..fmi.variables import DETECTOR
 from ..model.dh import BASE, DhChain
-from .levers import lever_lengths
+from .levers import signed_levers
 from .step import StepResult
 
 PER_JOINT_OUTPUTS = DETECTOR.joint_output
@@ -25,13 +25,15 @@ class Detector:
     """KA-mDTW (or mDTW, ``method=1``) over a reference, one sample per ``step``."""
 
     def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = BASE, window: int = 100,
-                 method: int = 0, lever_min: float = 1e-3):
+                 method: int = 0, lever_min: float = 1e-3, lever_mode: int = 0):
         if window < 2:
             raise ValueError(f"window = {window}: must be at least 2 samples")
         if method not in (0, 1):
             raise ValueError(f"method = {method}: must be 0 (KA-mDTW) or 1 (mDTW)")
         self.chain, self.force, self.frame = chain, force, frame
-        self.window, self.method, self.lever_min = window, method, lever_min
+        if lever_mode not in (0, 1, 2):
+            raise ValueError(f"lever_mode = {lever_mode}: must be 0 (clamp), 1 (regularized) or 2 (residual)")
+        self.window, self.method, self.lever_min, self.lever_mode = window, method, lever_min, lever_mode
         self.reference_q = np.zeros((0, chain.n_joints))
         self.reference_deviation = np.zeros((0, chain.n_joints))
         self.reference_scaled = np.zeros((0, chain.n_joints))
@@ -39,9 +41,9 @@ class Detector:
         self._raw = deque(maxlen=window)
 
     def _scale(self, q, deviation):
-        lever = lever_lengths(self.chain, q, self.force, self.frame)
-        scaled = deviation if self.method == 1 else matching.scale(deviation, lever, self.lever_min)
-        return lever, scaled
+        signed = signed_levers(self.chain, q, self.force, self.frame)
+        scaled = deviation if self.method == 1 else matching.scale(deviation, signed, self.lever_min, self.lever_mode)
+        return np.abs(signed), scaled
 
     def set_reference(self, q, deviation) -> None:
         """Store a reference (N, n); it is scaled once, here."""

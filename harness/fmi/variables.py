@@ -46,6 +46,7 @@ DETECTOR = FmuVariables(
         'window',
         'method',
         'lever.min',
+        'lever.mode',
         'referenceFile',
         'referenceOutputFile',
         'referenceCapacity',
@@ -61,6 +62,7 @@ DETECTOR = FmuVariables(
         'referenceLength',
         'windowFill',
         'rejectedSamples',
+        'force.estimate',
     ),
     joint_parameter=(
         'a',
