@@ -1,6 +1,8 @@
 /* robot_dynamics_fmu.c: the RobotDynamics FMU, a thin adapter between its variables
  * (modelDescription/RobotDynamics.toml) and the FMI-free simulator (robot/). */
+#include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -13,6 +15,13 @@
 #endif
 
 typedef RobotDynamicsVariables Vars;
+
+/* An instance's data: the simulator, and the unknown collision.link last warned about (0: none). It
+ * holds no pointers: its snapshot (the FMU state) is the struct itself. */
+typedef struct {
+    RobotSim sim;
+    int warned_link;
+} RobotFmu;
 
 static void matrix_rpy(const double R[9], double *roll, double *pitch, double *yaw)
 {
@@ -61,7 +70,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
     }
     c->model.n = n;
     for (k = 0; k < n; k++) {
-        double *ax = c->model.axis[k], norm;
+        double *ax = c->model.axis[k];
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1) {
             fmu_log(fmu, fmi2Error, NULL, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                     v->joint_type[k]);
@@ -74,14 +83,15 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         ax[0] = v->joint_axis_x[k];
         ax[1] = v->joint_axis_y[k];
         ax[2] = v->joint_axis_z[k];
-        norm = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
-        if (!(norm > 0.0)) {
+        if (ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 0.0) {
             fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (0, 0, 0): the joint axis must not be zero", k + 1);
             return 0;
         }
-        ax[0] /= norm;
-        ax[1] /= norm;
-        ax[2] /= norm;
+        if (!robot_normalize(ax)) {
+            fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (%g, %g, %g): too small to normalize; its largest "
+                    "component must be at least %g in magnitude (a normal double)", k + 1, ax[0], ax[1], ax[2], DBL_MIN);
+            return 0;
+        }
         c->model.type[k] = v->joint_type[k] ? ROBOT_PRISMATIC : ROBOT_REVOLUTE;
         c->model.mass[k] = v->link_mass[k];
         c->model.com[k][0] = v->link_com_x[k];
@@ -191,52 +201,123 @@ static void write_outputs(Vars *v, const RobotSim *sim)
     matrix_rpy(sim->tcp_R, &v->tcp_roll, &v->tcp_pitch, &v->tcp_yaw);
 }
 
+/* "t = 0.5", or "at initialization" for t == NULL: where a message happened (formatted only then). */
+static const char *when(const double *t, char out[64])
+{
+    if (t == NULL)
+        return "at initialization";
+    snprintf(out, 64, "t = %g", *t);
+    return out;
+}
+
+/* Whether every input is finite; if not, an error naming the first one. t: NULL at initialization. */
+static int inputs_finite(FmuInstance *fmu, const RobotSimInputs *in, const double *t)
+{
+    char at[64];
+    int joint;
+    const char *bad = bad_input(in, ((const Vars *)fmu->variables)->nJoints, &joint);
+    if (bad == NULL)
+        return 1;
+    if (joint)
+        fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s is not finite", when(t, at), joint, bad);
+    else
+        fmu_log(fmu, fmi2Error, NULL, "%s: %s is not finite", when(t, at), bad);
+    return 0;
+}
+
+/* Whether every output of the evaluated state is finite; if not, an error naming the first one. */
+static int outputs_finite(FmuInstance *fmu, const RobotSim *sim, const double *t)
+{
+    static const char *names[] = {"q", "qd", "qdd", "tau", "current", "tauNominal"};
+    char at[64];
+    int k, i;
+    for (k = 0; k < sim->config.model.n; k++) {
+        const double values[] = {sim->q[k], sim->qd[k], sim->qdd[k], sim->tau_measured[k], sim->current_percent[k],
+                                 sim->tau_nominal[k]};
+        for (i = 0; i < 6; i++)
+            if (!isfinite(values[i])) {
+                fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s = %g is not finite: a singular mass matrix (zero "
+                        "masses, inertias and armature?) or gains so high that the torque overflows", when(t, at), k + 1,
+                        names[i], values[i]);
+                return 0;
+            }
+    }
+    for (i = 0; i < 12; i++)
+        if (!isfinite(i < 9 ? sim->tcp_R[i] : sim->tcp_p[i - 9])) {
+            fmu_log(fmu, fmi2Error, NULL, "%s: the TCP pose is not finite", when(t, at));
+            return 0;
+        }
+    return 1;
+}
+
 static fmi2Status initialize(FmuInstance *fmu)
 {
     Vars *v = (Vars *)fmu->variables;
     RobotSimConfig config;
     RobotSimInputs in;
+    RobotFmu *data;
     RobotSim *sim;
     char err[512];
     if (!check_finite_parameters(fmu) || !make_config(fmu, v, &config))
         return fmi2Error;
-    sim = (RobotSim *)calloc(1, sizeof *sim);
-    if (sim == NULL) {
+    data = (RobotFmu *)calloc(1, sizeof *data);
+    if (data == NULL) {
         fmu_log(fmu, fmi2Error, NULL, "out of memory");
         return fmi2Error;
     }
-    fmu->data = sim;
+    fmu->data = data;
+    sim = &data->sim;
     if (robot_sim_init(sim, &config, v->joint_q0, err, sizeof err) != 0) {
         fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return fmi2Error;
     }
     read_inputs(v, &in);
-    robot_sim_evaluate(sim, &in, 0);
+    if (!inputs_finite(fmu, &in, NULL))
+        return fmi2Error;
+    robot_sim_initial_outputs(sim, &in);
+    if (!outputs_finite(fmu, sim, NULL))
+        return fmi2Error;
     write_outputs(v, sim);
     return fmi2OK;
+}
+
+/* The error for a joint that diverged (simulator.h): where, how fast, and the likely cause. */
+static void report_divergence(FmuInstance *fmu, const RobotSim *sim, const RobotSimDivergence *d, double t)
+{
+    const RobotSimConfig *c = &sim->config;
+    const char *unit = c->model.type[d->joint] == ROBOT_PRISMATIC ? "m/s" : "rad/s";
+    char all[ROBOT_MAX_JOINTS * 16] = "";
+    int k;
+    for (k = 0; k < c->model.n; k++)
+        snprintf(all + strlen(all), sizeof all - strlen(all), "%s%.3g", k ? ", " : "", sim->qd[k]);
+    fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d] diverged at t = %.9g s: qd = %g %s is %s %g %s (the larger of %g and "
+            "%g times the velocity its reference commands; qd of all joints: %s). The servo is likely unstable, its "
+            "gains too high for stepSize = %g s (joint[%d].kp = %g, kd = %g, ki = %g, or a coupled joint's), or a "
+            "force or reference drives the arm beyond what it can follow", t, d->joint + 1, d->time, d->qd, unit,
+            isfinite(d->qd) ? "beyond the limit of" : "not finite; the limit is", d->limit, unit,
+            ROBOT_SIM_SPEED_FLOOR, ROBOT_SIM_SPEED_FACTOR, all, c->step, d->joint + 1, c->kp[d->joint],
+            c->kd[d->joint], c->ki[d->joint]);
 }
 
 static fmi2Status do_step(FmuInstance *fmu, double t, double h)
 {
     Vars *v = (Vars *)fmu->variables;
-    RobotSim *sim = (RobotSim *)fmu->data;
+    RobotFmu *data = (RobotFmu *)fmu->data;
+    RobotSim *sim = &data->sim;
     RobotSimInputs in;
     RobotBody payload;
-    const char *bad;
-    int joint;
+    fmi2Status status = fmi2OK;
 
     read_inputs(v, &in);
-    bad = bad_input(&in, v->nJoints, &joint);
-    if (bad != NULL) {
-        if (joint)
-            fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d].%s is not finite", t, joint, bad);
-        else
-            fmu_log(fmu, fmi2Error, NULL, "t = %g: %s is not finite", t, bad);
+    if (!inputs_finite(fmu, &in, &t))
         return fmi2Error;
-    }
     if (in.collision_link < 0 || in.collision_link > v->nJoints) {
-        fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force applied",
-                t, in.collision_link, v->nJoints);
+        if (in.collision_link != data->warned_link) {      /* once per unknown link, not every step */
+            fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force "
+                    "is applied while it is set", t, in.collision_link, v->nJoints);
+            data->warned_link = in.collision_link;
+            status = fmi2Warning;
+        }
         in.collision_link = 0;
     }
     payload_of(v, &payload);
@@ -253,19 +334,19 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
                 t, h, ROBOT_SIM_MAX_STEPS, sim->config.step);
         return fmi2Error;
     }
-    if (h > 0.0)
-        robot_sim_advance(sim, &in, h);
-    else
+    if (h > 0.0) {
+        RobotSimDivergence d;
+        if (robot_sim_advance(sim, &in, h, &d) != 0) {
+            report_divergence(fmu, sim, &d, t);
+            return fmi2Error;
+        }
+    } else {
         robot_sim_evaluate(sim, &in, 0);
-    for (joint = 0; joint < v->nJoints && isfinite(sim->q[joint]) && isfinite(sim->qd[joint]); joint++)
-        ;
-    if (joint < v->nJoints) {
-        fmu_log(fmu, fmi2Error, NULL, "t = %g: the simulation diverged (servo gains too high for stepSize %g?)",
-                t, sim->config.step);
-        return fmi2Error;
     }
+    if (!outputs_finite(fmu, sim, &t))
+        return fmi2Error;
     write_outputs(v, sim);
-    return fmi2OK;
+    return status;
 }
 
 static void release(FmuInstance *fmu)
@@ -273,20 +354,21 @@ static void release(FmuInstance *fmu)
     free(fmu->data);
 }
 
-/* The simulator holds no pointers: its snapshot is the struct itself. */
-static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(RobotSim); }
+static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(RobotFmu); }
 
-static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotSim)); }
+static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotFmu)); }
 
 static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
-    RobotSim *sim = (RobotSim *)malloc(sizeof *sim);
-    fmu->data = sim;
-    if (sim == NULL || size != sizeof *sim) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", sim ? "robot state has the wrong size" : "out of memory");
+    RobotFmu *data = (RobotFmu *)malloc(sizeof *data);
+    const RobotSim *sim;
+    fmu->data = data;
+    if (data == NULL || size != sizeof *data) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", data ? "robot state has the wrong size" : "out of memory");
         return fmi2Error;
     }
-    memcpy(sim, in, sizeof *sim);
+    memcpy(data, in, sizeof *data);
+    sim = &data->sim;
     if (sim->config.model.n != ((const Vars *)fmu->variables)->nJoints || !(sim->config.step > 0.0) ||
         !(sim->config.coulomb_velocity > 0.0) || sim->payload_on < -1 || sim->payload_on > 1) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is inconsistent (corrupt state)");

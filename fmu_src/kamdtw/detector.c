@@ -84,6 +84,11 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         snprintf(err, err_size, "lever.min = %g: must be a positive number", config->lever_min);
         return -1;
     }
+    if (config->lever_mode < KAMDTW_LEVER_CLAMP || config->lever_mode > KAMDTW_LEVER_RESIDUAL) {
+        snprintf(err, err_size, "lever.mode = %d: must be 0 (clamp), 1 (regularized) or 2 (residual)",
+                 (int)config->lever_mode);
+        return -1;
+    }
     matcher = kamdtw_detector_matcher(config, err, err_size);
     if (matcher < 0)
         return -1;
@@ -179,20 +184,55 @@ void kamdtw_detector_clear_reference(KamdtwDetector *det)
     clear_results(det);
 }
 
-void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation)
+/* Fills *why for a value outside +-KAMDTW_SAMPLE_LIMIT (NaN included); returns whether it was. */
+static int out_of_range(double value, int joint, const char *name, KamdtwRejection *why)
+{
+    if (fabs(value) <= KAMDTW_SAMPLE_LIMIT)
+        return 0;
+    if (why != NULL) {
+        why->joint = joint;
+        why->value_name = name;
+        why->value = value;
+    }
+    return 1;
+}
+
+int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
 {
     const KamdtwConfig *c = &det->config;
-    int k;
-    kamdtw_lever_lengths(&c->chain, &c->force, q, det->lever);
-    for (k = 0; k < c->chain.n_joints; k++) {
-        det->deviation[k] = deviation[k];
-        if (c->method == KAMDTW_METHOD_KA_MDTW) {
-            double l = det->lever[k] > c->lever_min ? det->lever[k] : c->lever_min;
-            det->scaled[k] = deviation[k] / l;
-        } else {
-            det->scaled[k] = deviation[k];
-        }
+    double lever[KAMDTW_MAX_JOINTS], signed_lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    double fit = 0.0, norm = 0.0, force = 0.0;
+    int k, nj = c->chain.n_joints;
+    kamdtw_signed_levers(&c->chain, &c->force, q, signed_lever);
+    for (k = 0; k < nj; k++) {
+        lever[k] = fabs(signed_lever[k]);
+        fit += signed_lever[k] * deviation[k];
+        norm += signed_lever[k] * signed_lever[k];
     }
+    /* The task force along the direction, least squares over the joints; none without a lever. */
+    if (norm > c->lever_min * c->lever_min && isfinite(fit))
+        force = fit / norm;
+    for (k = 0; k < nj; k++) {
+        if (c->method != KAMDTW_METHOD_KA_MDTW) {
+            scaled[k] = deviation[k];
+        } else if (c->lever_mode == KAMDTW_LEVER_REGULARIZED) {
+            scaled[k] = deviation[k] * lever[k] / (lever[k] * lever[k] + c->lever_min * c->lever_min);
+        } else if (c->lever_mode == KAMDTW_LEVER_RESIDUAL) {
+            scaled[k] = deviation[k] - signed_lever[k] * force;
+        } else {
+            double l = lever[k] > c->lever_min ? lever[k] : c->lever_min;
+            scaled[k] = deviation[k] / l;
+        }
+        /* Checked before anything is kept: a refused sample leaves no trace. */
+        if (out_of_range(deviation[k], k, "deviation", why) || out_of_range(lever[k], k, "lever", why) ||
+            out_of_range(scaled[k], k, "scaled", why))
+            return -1;
+    }
+    memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
+    memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
+    memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
+    det->force_estimate = force;
+    return 0;
 }
 
 /* Reference sample j into the matcher's own layout, if it has one. */
@@ -227,13 +267,20 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
     return 0;
 }
 
-void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation)
+int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
+{
+    if (kamdtw_detector_observe(det, q, deviation, why) != 0)
+        return -1;
+    kamdtw_detector_push_observed(det);
+    return 0;
+}
+
+void kamdtw_detector_push_observed(KamdtwDetector *det)
 {
     const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
     const int n = det->reference_length;
     int k, slot, i;
 
-    kamdtw_detector_observe(det, q, deviation);
     /* FIFO: only the newest sample is scaled; the others keep the values they were pushed with. */
     if (det->fill < m) {
         slot = det->fill++;

@@ -11,6 +11,15 @@
 
 typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
 
+/* What KA-mDTW matches of a deviation d whose signed lever is s (|s| = l, the lever length):
+ * CLAMP         d / max(l, lever_min): the paper's scaling; it jumps where a lever passes near zero;
+ * REGULARIZED   d l / (l^2 + lever_min^2): the same where l >> lever_min, going smoothly to 0
+ *               where the joint cannot see the force, so a small lever can no longer blow up;
+ * RESIDUAL      d - s F, with F = sum s_j d_j / sum s_j^2 the force along the task direction that
+ *               best explains all joints together (0 where no joint has a lever): what is left of
+ *               each joint's deviation once the task's own force is taken out, in its unit. */
+typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVER_RESIDUAL = 2 } KamdtwLeverMode;
+
 /* How a step runs its matcher; all give the same results, bit for bit. */
 typedef enum {
     KAMDTW_MATCHER_AUTO = 0,    /* strips where the CPU has them and the workspace fits, else lanes */
@@ -28,7 +37,8 @@ typedef struct {
     KamdtwForce force;        /* unit direction */
     int window;               /* m >= 2 */
     KamdtwMethod method;
-    double lever_min;         /* scaled = deviation / max(lever, lever_min) */
+    double lever_min;         /* scaled = deviation / max(lever, lever_min) (CLAMP) */
+    KamdtwLeverMode lever_mode;
     int capacity;             /* reference samples reserved */
     KamdtwMatcher matcher;    /* as asked for; the detector's `matcher` is what runs */
 } KamdtwConfig;
@@ -50,6 +60,7 @@ typedef struct {
     double *dtw_work;
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
+    double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     double raw_cost[KAMDTW_MAX_JOINTS];
     int ready;
@@ -65,17 +76,37 @@ const char *kamdtw_matcher_name(KamdtwMatcher matcher);
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size);
 void kamdtw_detector_free(KamdtwDetector *det);
 
-/* Lever lengths, deviation and scaled deviation of one sample, into det->lever/deviation/scaled. */
-void kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation);
+/* Largest magnitude a sample's deviation, lever or scaled deviation may have. A matching cost adds
+ * one |a - b| per cell of a path through at most window + reference samples (at most 1,100,000):
+ * within this limit no cost can overflow, so every output stays finite. */
+#define KAMDTW_SAMPLE_LIMIT 1e300
+
+/* Why a sample was refused: its joint (0-based), the derived value ("deviation", "lever" or
+ * "scaled") and what it came out as (not finite, or beyond KAMDTW_SAMPLE_LIMIT). */
+typedef struct {
+    int joint;
+    const char *value_name;
+    double value;
+} KamdtwRejection;
+
+/* Lever lengths, deviation and scaled deviation of one sample, into det->lever/deviation/scaled.
+ * Returns 0, or -1 for a sample whose derived values are not all finite and within
+ * +-KAMDTW_SAMPLE_LIMIT (an overflowing deviation, a lever or scaled value that is not finite):
+ * then *why (if not NULL) says which, and the detector is left as it was. */
+int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);
 void kamdtw_detector_clear_reference(KamdtwDetector *det);
 void kamdtw_detector_clear_window(KamdtwDetector *det);
 
-/* Observes a sample, pushes it into the window and, when ready (reference of >= 2 samples and a
+/* Pushes the last observed sample into the window and, when ready (reference of >= 2 samples and a
  * full window), matches every joint: det->match[k], det->raw_cost[k]. */
-void kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation);
+void kamdtw_detector_push_observed(KamdtwDetector *det);
+
+/* kamdtw_detector_observe, then kamdtw_detector_push_observed: 0, or -1 for a refused sample (the
+ * detector is then left as it was). */
+int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why);
 
 /* Snapshot of everything a detector holds (configuration, reference, window, results), for an FMU
  * state: the size, writing it, and rebuilding a detector from it (allocating as init does). */

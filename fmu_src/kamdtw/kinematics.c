@@ -1,6 +1,7 @@
 /* kinematics.c: see kinematics.h. */
 #include "kamdtw/kinematics.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -31,12 +32,19 @@ void kamdtw_pose_from_xyz_rpy(KamdtwPose *pose, double x, double y, double z,
 
 int kamdtw_normalize(double v[3])
 {
-    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(n > 0.0) || !isfinite(n))
+    double big = fmax(fabs(v[0]), fmax(fabs(v[1]), fabs(v[2]))), u[3], n;
+    int e, i;
+    if (!(big >= DBL_MIN) || !isfinite(big))
         return 0;
-    v[0] /= n;
-    v[1] /= n;
-    v[2] /= n;
+    /* Scaled by a power of two near the largest component first, so that no square overflows or
+     * underflows. Scaling by a power of two is exact: wherever the plain formula neither overflows nor
+     * underflows, the result is bit for bit what it gives. */
+    frexp(big, &e);
+    for (i = 0; i < 3; i++)
+        u[i] = ldexp(v[i], -e);
+    n = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    for (i = 0; i < 3; i++)
+        v[i] = u[i] / n;
     return 1;
 }
 
@@ -96,7 +104,7 @@ void kamdtw_forward(const KamdtwChain *chain, const double *q,
     compose(&frame, &chain->tool, tcp);
 }
 
-void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
+void kamdtw_signed_levers(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
 {
     double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3], f[3];
     KamdtwPose tcp;
@@ -113,13 +121,21 @@ void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, co
     for (k = 0; k < chain->n_joints; k++) {
         const double *z = dir[k];
         if (chain->type[k] == KAMDTW_PRISMATIC) {
-            lever[k] = fabs(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]);
+            lever[k] = z[0] * f[0] + z[1] * f[1] + z[2] * f[2];
         } else {
             /* Eqs. 3-10 in base coordinates: the z component (in the joint frame) of lever x force
              * is z . (r x f); the lever's component along z drops out of it, as eq. 4 drops it. */
             double r[3] = {tcp.p[0] - point[k][0], tcp.p[1] - point[k][1], tcp.p[2] - point[k][2]};
             double m[3] = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]};
-            lever[k] = fabs(z[0] * m[0] + z[1] * m[1] + z[2] * m[2]);
+            lever[k] = z[0] * m[0] + z[1] * m[1] + z[2] * m[2];
         }
     }
+}
+
+void kamdtw_lever_lengths(const KamdtwChain *chain, const KamdtwForce *force, const double *q, double *lever)
+{
+    int k;
+    kamdtw_signed_levers(chain, force, q, lever);
+    for (k = 0; k < chain->n_joints; k++)
+        lever[k] = fabs(lever[k]);
 }
