@@ -121,6 +121,29 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     assert rtde["report"].summary_data.alarm_samples.sum() == rec["alarm"].sum()
 
 
+def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeypatch):
+    """Ctrl-C in the middle of a teach: the FMUs are freed without fmi2Terminate, which would end
+    the teach phase as if complete and write the partial reference over the good one."""
+    import shutil
+    from harness.fmi.driver import Fmu
+    scenario, reference, _, _, _ = cell
+    good = shutil.copy(reference, tmp_path / "reference.csv")
+    before = open(good, "rb").read()
+    do_step, calls = Fmu.do_step, []
+
+    def interrupted(self, step_size):
+        calls.append(self.instance_name)
+        if len(calls) == 2 * 500:                  # robot and detector, 500 steps each: a third of the cycle
+            raise KeyboardInterrupt
+        do_step(self, step_size)
+
+    monkeypatch.setattr(Fmu, "do_step", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        teach(scenario, tmp_path)
+    assert open(good, "rb").read() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fmus", "reference.csv"]
+
+
 @pytest.mark.parametrize("content,message", [
     ("time,q1,tau1\n0,1,2\n", "missing column(s) tauNominal1"),
     ("time,q1,tau1,tauNominal1\n0,1,2,3\n0.1,1,x,3\n", "line 3, column 3 (tau1): 'x' is not a number"),

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmi.files import atomic_write
+
 
 class RecordingError(ValueError):
     """A recording is malformed; the message names the file, line and column."""
@@ -55,13 +57,15 @@ def write_recording(path, rec: dict) -> Path:
         elif values.ndim == 1 and len(values) == len(rec["time"]):
             columns[key] = values
     names = list(columns)
-    with open(path, "w", newline="") as fh:
-        fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
-        fh.write(",".join(names) + "\n")
-        table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
-        for row in table:
-            fh.write(",".join(repr(float(v)) for v in row) + "\n")
-    return path
+    table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as fh:
+            fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
+            fh.write(",".join(names) + "\n")
+            for row in table:
+                fh.write(",".join(repr(float(v)) for v in row) + "\n")
+    return atomic_write(path, write)
 
 
 def _rows(path: Path):

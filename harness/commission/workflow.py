@@ -20,6 +20,7 @@ from ..detect.matching import scale
 from ..detect.reference import read_reference
 from ..detect.twin import run_detector
 from ..fmi.build import build_fmu
+from ..fmi.files import atomic_write
 from ..model.robots import load_robot
 from .cell import Cell, make_cell, run_cell
 from .programs import anomaly_intervals, build_program
@@ -94,7 +95,7 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
               "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
                                    "cycles": runs_with_alarm / len(runs), "method": "leave one run out"},
               "reference": str(Path(reference).resolve())}
-    (out_dir / "thresholds.json").write_text(json.dumps(result, indent=2) + "\n")
+    atomic_write(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
     return result
 
 

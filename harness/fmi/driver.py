@@ -24,6 +24,7 @@ class LogMessage:
     status: str
     category: str
     message: str
+    instance: str = ""      # the instance that logged it (cosimulate: robot, twin, detector)
 
 
 @dataclass
@@ -56,14 +57,14 @@ class Fmu:
             self.set(self.start_values)
             self.slave.exitInitializationMode()
         except Exception as exc:
-            self.close()
+            self.close(terminate=False)
             raise self._error(exc) from None
 
     # -- logging
     def _log(self, env, instance, status, category, message):
         self.messages.append(LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
                                         (category or b"").decode(errors="replace"),
-                                        (message or b"").decode(errors="replace")))
+                                        (message or b"").decode(errors="replace"), self.instance_name))
 
     def _error(self, exc: Exception) -> FmuError:
         logged = [m.message for m in self.messages if m.status in ("Error", "Fatal")]
@@ -130,12 +131,17 @@ class Fmu:
             except Exception as exc:
                 raise self._error(exc) from None
 
-    def close(self) -> None:
+    def close(self, terminate: bool = True) -> None:
+        """Free the instance, after fmi2Terminate unless terminate is False. A simulation that did
+        not run to its end (an error, Ctrl-C) must not be terminated: fmi2Terminate would finish it
+        as if it had completed (an open teach phase would write its partial reference), while
+        fmi2FreeInstance may be called in any state."""
         if getattr(self, "_instantiated", False):
-            try:
-                self.terminate()
-            except FmuError:
-                pass
+            if terminate:
+                try:
+                    self.terminate()
+                except FmuError:
+                    pass
             self.slave.freeInstance()
             self._instantiated = False
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -143,8 +149,8 @@ class Fmu:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(terminate=exc_type is None)
 
 
 def run_fmu(path, inputs: dict, outputs, *, start_values=None, step_size=0.008, step_sizes=None,

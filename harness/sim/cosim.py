@@ -40,11 +40,16 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
     rec = {key: np.zeros((N, n)) for key in ("q", "tau", "tauNominal", "current", "qRef")}
     rec.update({o: np.zeros((N, n)) for o in DETECTOR_JOINT_OUTPUTS})
     rec.update({k: np.zeros(N) for k in ("anyAlarm", "ready", "referenceLength", "rejectedSamples")})
-    robot = Fmu(robot_fmu, start_values=robot_params, instance_name="robot")
-    twin = Fmu(robot_fmu, start_values={**robot_params, "noise.torque": 0.0}, instance_name="twin") \
-        if nominal == "twin" else None
-    detector = Fmu(detector_fmu, start_values=det_params, instance_name="detector")
+    instances = []      # freed on the way out; terminated only after a complete run
+
+    def instance(path, start_values, name):
+        instances.append(Fmu(path, start_values=start_values, instance_name=name))
+        return instances[-1]
+
     try:
+        robot = instance(robot_fmu, robot_params, "robot")
+        twin = instance(robot_fmu, {**robot_params, "noise.torque": 0.0}, "twin") if nominal == "twin" else None
+        detector = instance(detector_fmu, det_params, "detector")
         for s in range(N):
             refs = {**dict(zip(ref_names["qRef"], program.q[s])), **dict(zip(ref_names["qdRef"], program.qd[s])),
                     **dict(zip(ref_names["qddRef"], program.qdd[s]))}
@@ -74,11 +79,13 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
                 progress(s + 1, N)
         detector.terminate()       # ends an open teach phase (and writes its reference file)
         messages = robot.messages + detector.messages + (twin.messages if twin else [])
-    finally:
-        robot.close()
-        detector.close()
-        if twin is not None:
-            twin.close()
+    except BaseException:
+        # an interrupted run is not ended as if it had completed: no teach phase ends, no file is written
+        for fmu in instances:
+            fmu.close(terminate=False)
+        raise
+    for fmu in instances:
+        fmu.close()
     rec["time"] = np.cumsum(steps)
     rec["messages"] = messages
     for key in ("anyAlarm", "ready"):
