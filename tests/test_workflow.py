@@ -11,7 +11,7 @@ from harness.detect.twin import run_detector
 from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
-from harness.commission.workflow import calibrate, monitor, replay, teach
+from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
 
 SMALL = textwrap.dedent("""
     name = "small cell"
@@ -142,6 +142,35 @@ def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeyp
         teach(scenario, tmp_path)
     assert open(good, "rb").read() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fmus", "reference.csv"]
+
+
+def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
+    scenario = cell[0]
+    (tmp_path / "reference.csv").mkdir()               # the FMU only warns that it cannot write there
+    with pytest.raises(TeachError, match="did not store the taught reference: cannot write reference file '.*"
+                                         "reference.csv': Is a directory"):
+        teach(scenario, tmp_path)
+
+
+@pytest.mark.parametrize("writes,message", [(None, "was not written by this run"),
+                                            (3, "holds 3 samples, the detector taught 5")])
+def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, monkeypatch, writes, message):
+    """A stale reference left in place (the FMU said nothing), or one of another length, is not
+    taken for the one just taught."""
+    from harness.commission import workflow
+    from harness.detect.reference import write_reference
+    scenario, reference, _, _, _ = cell
+    stale = tmp_path / "reference.csv"
+    stale.write_bytes(open(reference, "rb").read())
+
+    def run_cell(cell_, program, det_extra, **_):
+        if writes:
+            write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
+        return {"messages": [], "referenceLength": np.array([1.0, 5.0])}
+
+    monkeypatch.setattr(workflow, "run_cell", run_cell)
+    with pytest.raises(TeachError, match=message):
+        teach(scenario, tmp_path)
 
 
 @pytest.mark.parametrize("content,message", [

@@ -43,15 +43,44 @@ def nominal_scenario(scenario: Scenario) -> Scenario:
     return replace(scenario, anomalies=[])
 
 
+class TeachError(RuntimeError):
+    """The detector FMU did not store the taught reference; the message says why."""
+
+
+def _file_signature(path: Path):
+    """What changes when a file is written or replaced (None: no such file)."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
 def teach(scenario: Scenario, out_dir) -> Path:
-    """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv."""
+    """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv. Raises
+    TeachError unless that file was written by this run and holds the taught reference (the FMU
+    only warns when it cannot write it, and the old file would stay in place)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
     program, _ = build_program(nominal_scenario(scenario))
     reference = (out_dir / "reference.csv").resolve()
-    run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
-         label="teach")
+    before = _file_signature(reference)
+    rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
+                   label="teach")
+    failed = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"
+              and ("reference file" in m.message or str(reference) in m.message)]
+    if failed:
+        raise TeachError(f"teach: the detector FMU did not store the taught reference: {'; '.join(failed)}")
+    if not reference.is_file() or _file_signature(reference) == before:
+        raise TeachError(f"teach: the reference '{reference}' was not written by this run")
+    taught = int(rec["referenceLength"][-1])
+    try:
+        stored = len(read_reference(reference)[0])
+    except ValueError as exc:
+        raise TeachError(f"teach: the reference written is unreadable: {exc}") from None
+    if stored != taught:
+        raise TeachError(f"teach: the reference '{reference}' holds {stored} samples, the detector taught {taught}")
     return reference
 
 

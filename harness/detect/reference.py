@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmi.files import atomic_write
+
 
 class ReferenceFormatError(ValueError):
     """A reference file is malformed; the message names the file, line and column."""
@@ -27,16 +29,11 @@ def write_reference(path, q, deviation, comment: str | None = None) -> Path:
         raise ValueError(f"q has shape {q.shape} but deviation {deviation.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(deviation))):
         raise ValueError("q and deviation must be finite (a reference sample cannot be NaN or Inf)")
-    path = Path(path)
-    with open(path, "w") as fh:
-        fh.write(f"# kamdtw reference: {q.shape[0]} samples, {q.shape[1]} joints\n")
-        if comment:
-            for line in comment.splitlines():
-                fh.write(f"# {line}\n")
-        fh.write(",".join(header(q.shape[1])) + "\n")
-        for row in np.hstack([q, deviation]):
-            fh.write(",".join(repr(float(v)) for v in row) + "\n")
-    return path
+    lines = [f"# kamdtw reference: {q.shape[0]} samples, {q.shape[1]} joints"]
+    lines += [f"# {line}" for line in (comment or "").splitlines()]
+    lines.append(",".join(header(q.shape[1])))
+    lines += [",".join(repr(float(v)) for v in row) for row in np.hstack([q, deviation])]
+    return atomic_write(Path(path), "\n".join(lines) + "\n")
 
 
 def read_reference(path, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
