@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim.programs import Program, load_manipulation, snap_fit, with_collision
+from ..sim.programs import SNAP_TIME, Program, load_manipulation, snap_fit, with_collision
+
+
+def program_duration(scenario) -> float:
+    """How long the scenario's program lasts, s (its last sample is within a step of it), known
+    without building it: home -> (pick -> place) per place -> home, or pick -> poses -> pick, each
+    move followed by a dwell (at a pose: the insertion and the dwell)."""
+    cycles = len(scenario.targets)
+    if scenario.task == "load-manipulation":
+        return (2 * cycles + 1) * (scenario.move_time + scenario.dwell)
+    return (cycles + 1) * (scenario.move_time + SNAP_TIME + scenario.dwell)
 
 
 def build_program(scenario, targets=None) -> tuple[Program, dict]:

@@ -15,6 +15,12 @@ import numpy as np
 BUILT_IN = Path(__file__).parent / "scenarios"
 TASKS = ("load-manipulation", "snap-fit")
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
+# RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
+# one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
+SEED_MAX = 2**31 - 1 - 1100
+MAX_STEPS = 250_000     # communication steps of one program (at 8 ms: 33 minutes)
+MAX_CYCLES = 100        # places, or insertion poses
+MAX_ANOMALIES = 100
 
 
 class ScenarioError(ValueError):
@@ -102,7 +108,9 @@ class _Reader:
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
             self.fail(section, key, f"must be {'an integer' if integer else 'a number'}, got {value!r}", occurrence)
-        if not np.isfinite(value) or (low is not None and value < low) or (high is not None and value > high):
+        if not np.isfinite(value):
+            self.fail(section, key, f"must be a finite number, got {value!r}", occurrence)
+        if (low is not None and value < low) or (high is not None and value > high):
             self.fail(section, key, f"{value!r} is out of range [{low}, {high}]", occurrence)
         return value
 
@@ -149,8 +157,8 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     s = Scenario(name=str(data.get("name", Path(path).stem)), robot=robot, source=path)
     s.step = r.number(cell, "cell", "step", 0.008, low=1e-4, high=1.0)
     s.jitter = r.number(cell, "cell", "jitter", 0.0, low=0.0, high=s.step / 2)
-    s.seed = r.number(cell, "cell", "seed", 1, integer=True, low=0)
-    s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0)
+    s.seed = r.number(cell, "cell", "seed", 1, integer=True, low=0, high=SEED_MAX)
+    s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0, high=1e6)
     s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), "model")
     r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "move_time", "dwell",
                              "insertion_force", "insertion_depth", "pick_tcp", "places_tcp", "poses_tcp"})
@@ -162,23 +170,32 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     if "pick_tcp" in task or f"{key}_tcp" in task:
         _cartesian_targets(r, task, key, robot_model, n)      # TCP poses -> joint positions (IK)
     s.pick = np.array(r.vector(task, "task", "pick", n))
+    _within_limits(r, "pick", s.pick, robot_model)
     targets = task.get(key)
     if not isinstance(targets, list) or not targets:
         r.fail("task", key, f"is required: a list of joint positions ({n} values each)")
+    if len(targets) > MAX_CYCLES:
+        r.fail("task", key, f"{len(targets)} entries, at most {MAX_CYCLES}")
     for i, t in enumerate(targets):
         if not isinstance(t, list) or len(t) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                            for v in t):
-            r.fail("task", key, f"entry {i + 1} must be a list of {n} numbers, got {t!r}")
+                                                            and np.isfinite(v) for v in t):
+            r.fail("task", key, f"entry {i + 1} must be a list of {n} finite numbers, got {t!r}")
+        _within_limits(r, key, np.array(t, dtype=float), robot_model, f"entry {i + 1}: ")
     s.targets = np.array(targets, dtype=float)
-    s.payload_mass = r.number(task, "task", "payload_mass", 2.0, low=0.0)
-    s.move_time = r.number(task, "task", "move_time", 0.8, low=0.05)
-    s.dwell = r.number(task, "task", "dwell", 0.16, low=0.0)
-    s.insertion_force = r.number(task, "task", "insertion_force", 30.0, low=0.0)
+    s.payload_mass = r.number(task, "task", "payload_mass", 2.0, low=0.0, high=1000.0)
+    s.move_time = r.number(task, "task", "move_time", 0.8, low=0.05, high=600.0)
+    s.dwell = r.number(task, "task", "dwell", 0.16, low=0.0, high=600.0)
+    s.insertion_force = r.number(task, "task", "insertion_force", 30.0, low=0.0, high=1e5)
     s.insertion_depth = r.number(task, "task", "insertion_depth", 0.01, low=0.0, high=0.2)
+    from .programs import program_duration
+    duration = program_duration(s)
+    if duration / s.step > MAX_STEPS:
+        r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
+               f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
     r.unknown(detector, "detector", {"window", "method", "lever_min", "force", "force_frame"})
     r.number(detector, "detector", "window", 50, integer=True, low=2, high=100000)
     r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), "ka-mdtw")
-    r.number(detector, "detector", "lever_min", 0.02, low=1e-12)
+    r.number(detector, "detector", "lever_min", 0.02, low=1e-12, high=10.0)
     if "force" in detector:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
@@ -188,10 +205,12 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "margin"})
     s.calibrate_runs = r.number(calibrate, "calibrate", "runs", 3, integer=True, low=2, high=1000)
     s.pose_variation = r.number(calibrate, "calibrate", "pose_variation", 0.05, low=0.0, high=0.5)
-    s.margin = r.number(calibrate, "calibrate", "margin", 1.5, low=1.0)
+    s.margin = r.number(calibrate, "calibrate", "margin", 1.5, low=1.0, high=100.0)
     anomalies = data.get("anomaly", [])
-    if not isinstance(anomalies, list):
-        r.fail(None, "anomaly", "must be an array of tables ([[anomaly]])")
+    if not isinstance(anomalies, list) or not all(isinstance(a, dict) for a in anomalies):
+        r.fail(None, "anomaly", f"must be an array of tables ([[anomaly]]), got {anomalies!r}")
+    if len(anomalies) > MAX_ANOMALIES:
+        r.fail(None, "anomaly", f"{len(anomalies)} anomalies, at most {MAX_ANOMALIES}")
     cycles = len(s.targets)
     for i, a in enumerate(anomalies):
         r.unknown(a, "anomaly", {"kind", "time", "duration", "force", "link", "point", "cycle", "mass", "factor"}, i)
@@ -202,15 +221,39 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         an.force = r.vector(a, "anomaly", "force", 3, (0.0, 0.0, 0.0), i)
         an.link = r.number(a, "anomaly", "link", 3, integer=True, low=1, high=n, occurrence=i)
         an.point = r.vector(a, "anomaly", "point", 3, (0.0, 0.0, 0.0), i)
-        an.cycle = r.number(a, "anomaly", "cycle", 1, integer=True, low=1, high=cycles, occurrence=i)
-        an.mass = r.number(a, "anomaly", "mass", 0.0, low=0.0, occurrence=i)
-        an.factor = r.number(a, "anomaly", "factor", 2.0, low=0.0, occurrence=i)
-        if kind == "collision" and "time" not in a:
-            r.fail("anomaly", "time", "a collision needs a start time", i)
+        an.cycle = r.number(a, "anomaly", "cycle", 1, integer=True, occurrence=i)
+        an.mass = r.number(a, "anomaly", "mass", 0.0, low=0.0, high=1000.0, occurrence=i)
+        an.factor = r.number(a, "anomaly", "factor", 2.0, low=0.0, high=100.0, occurrence=i)
+        if kind == "collision":
+            # an anomaly outside the program is never injected, and would be reported as missed
+            if "time" not in a:
+                r.fail("anomaly", "time", "a collision needs a start time", i)
+            if an.time >= duration:
+                r.fail("anomaly", "time", f"{an.time:g} s is not inside the program, which lasts {duration:g} s", i)
+            if an.duration < s.step:
+                r.fail("anomaly", "duration", f"{an.duration:g} s is shorter than one communication step "
+                       f"({s.step:g} s): the collision might act on no sample", i)
+            if an.time + an.duration > duration:
+                r.fail("anomaly", "duration", f"the collision ends at {an.time + an.duration:g} s, after the program "
+                       f"({duration:g} s)", i)
+            if not any(an.force):
+                r.fail("anomaly", "force", "a collision needs a force that is not zero", i)
+        if not 1 <= an.cycle <= cycles:
+            r.fail("anomaly", "cycle", f"{an.cycle} is not a cycle of the program, which has {cycles} "
+                   f"({key}: 1..{cycles})", i)
         if kind == "wrong-payload" and "mass" not in a:
             r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
         s.anomalies.append(an)
     return s
+
+
+def _within_limits(r: _Reader, key: str, q: np.ndarray, robot, prefix: str = "") -> None:
+    """Joint positions outside the robot's limits are refused (the servo would chase them)."""
+    lower, upper = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+    for k in range(len(q)):
+        if (np.isfinite(lower[k]) and q[k] < lower[k]) or (np.isfinite(upper[k]) and q[k] > upper[k]):
+            r.fail("task", key, f"{prefix}joint {k + 1} at {q[k]:g} is outside {robot.name}'s limits "
+                   f"[{lower[k]:.4g}, {upper[k]:.4g}]")
 
 
 def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:

@@ -136,6 +136,15 @@ def read_thresholds(path) -> np.ndarray:
         raise ValueError(f"thresholds file '{path}' does not exist (run kamdtw calibrate)") from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"thresholds file '{path}': no list 'thresholds' of numbers ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"thresholds file '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    if values.ndim != 1 or len(values) == 0:
+        raise ValueError(f"thresholds file '{path}': 'thresholds' must be a flat list of numbers, one per joint")
+    for k, value in enumerate(values):
+        # a NaN threshold compares false with every cost: the joint's alarm would be off unseen
+        if not np.isfinite(value) or value < 0:
+            raise ValueError(f"thresholds file '{path}': thresholds[{k}] (joint {k + 1}) = {float(value)!r}: a threshold "
+                             "must be a finite number >= 0 (0: the joint is not monitored)")
     return values
 
 

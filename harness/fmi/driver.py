@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
+INT_MIN, INT_MAX = -2**31, 2**31 - 1      # fmi2Integer is a C int
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 
@@ -90,13 +91,22 @@ class Fmu:
                 if kind == "Real":
                     self.slave.setReal(vrs, [float(v) for v in vals])
                 elif kind in ("Integer", "Enumeration"):
-                    self.slave.setInteger(vrs, [int(v) for v in vals])
+                    self.slave.setInteger(vrs, [self._integer(vr, v) for vr, v in zip(vrs, vals)])
                 elif kind == "Boolean":
                     self.slave.setBoolean(vrs, [bool(v) for v in vals])
                 else:
                     self.slave.setString(vrs, [str(v) for v in vals])
         except Exception as exc:
             raise self._error(exc) from None
+
+    def _integer(self, vr: int, value) -> int:
+        """An fmi2Integer is a C int: a larger value would silently wrap to another one."""
+        number = int(value)
+        if not INT_MIN <= number <= INT_MAX:
+            name = next(n for n, v in self.variables.items() if v.valueReference == vr and v.type != "Real")
+            raise FmuError(f"{self.model_description.modelName}: {name} = {number} is outside the fmi2Integer "
+                           f"range [{INT_MIN}, {INT_MAX}]")
+        return number
 
     def get(self, names) -> dict:
         out = {}
