@@ -2,8 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import sys
+import traceback
+from contextlib import contextmanager
 from pathlib import Path
+
+from . import __version__
 
 EXAMPLES = """
 a cell's commissioning, step by step (SCENARIO: a file, or load-manipulation / snap-fit):
@@ -14,70 +20,147 @@ a cell's commissioning, step by step (SCENARIO: a file, or load-manipulation / s
 """
 
 
+class CommandError(Exception):
+    """A command cannot do what it was asked; the message says why (no traceback is shown)."""
+
+
+def _say(args, text: str) -> None:
+    """An informative line: not with --quiet (only errors and the result lines then)."""
+    if not args.quiet:
+        print(text)
+
+
 def _scenario(args):
     from .commission.scenario import load_scenario
     return load_scenario(args.scenario)
 
 
+def _reference(args) -> str:
+    """The --reference file, read once to check it (a malformed one is named before a long run)."""
+    from .detect.reference import read_reference
+    path = Path(args.reference)
+    if not path.is_file():
+        raise CommandError(f"reference file '{path}' does not exist (run kamdtw teach)")
+    read_reference(path)
+    return str(path)
+
+
+def _thresholds(args):
+    from .commission.workflow import read_thresholds
+    return read_thresholds(args.thresholds)
+
+
+def _output(path, folder: bool) -> Path:
+    """Where a command writes (a folder, or a file), checked before it runs: not a file where a
+    folder is needed nor a folder where a file is, nor under a file."""
+    path = Path(path)
+    try:
+        if folder and path.exists() and not path.is_dir():
+            raise CommandError(f"cannot write into '{path}': it is a file, not a folder")
+        if not folder and path.is_dir():
+            raise CommandError(f"cannot write '{path}': it is a folder (give the name of the file to write)")
+        for parent in path.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise CommandError(f"cannot write '{path}': '{parent}' is a file, not a folder")
+                break
+    except OSError as exc:
+        raise CommandError(f"cannot write '{path}': {exc.strerror or exc}") from None
+    return path
+
+
 def _cmd_build(args) -> int:
     from .fmi.build import build
-    for path in build(args.out):
+    for path in build(_output(args.out, folder=True)):
         print(path)
     return 0
 
 
 def _cmd_demo(args) -> int:
     from .commission.demo import run_demo
-    run_demo(out_dir=Path(args.out), seed=args.seed)
+    run_demo(out_dir=_output(args.out, folder=True), seed=args.seed, say=lambda text: _say(args, text))
     return 0
 
 
 def _cmd_teach(args) -> int:
     from .commission.workflow import teach
-    print(f"reference: {teach(_scenario(args), args.out)}")
+    scenario = _scenario(args)
+    print(f"reference: {teach(scenario, _output(args.out, folder=True))}")
     return 0
 
 
 def _cmd_calibrate(args) -> int:
     from .commission.workflow import calibrate
-    result = calibrate(_scenario(args), args.reference, args.out)
+    scenario, reference = _scenario(args), _reference(args)
+    result = calibrate(scenario, reference, _output(args.out, folder=True))
     th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result["thresholds"]))
     far = result["false_alarm_rate"]
     print(f"thresholds: {th}")
-    print(f"expected false alarms ({far['method']}): {100 * far['samples']:.3f} % of samples, "
-          f"{100 * far['cycles']:.0f} % of cycles")
+    _say(args, f"expected false alarms ({far['method']}): {100 * far['samples']:.3f} % of samples, "
+               f"{100 * far['cycles']:.0f} % of cycles")
     print(f"written: {Path(args.out) / 'thresholds.json'}")
     return 0
 
 
-def _cmd_monitor(args) -> int:
-    from .commission.workflow import monitor, read_thresholds
-    result = monitor(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out)
-    print(result["report"].summary_data.text(), end="")
+def _report(args, result) -> int:
+    if not args.quiet:
+        print(result["report"].summary_data.text(), end="")
     print(f"report: {result['report'].html}")
     return 0
+
+
+def _cmd_monitor(args) -> int:
+    from .commission.workflow import monitor
+    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    return _report(args, monitor(scenario, reference, thresholds, _output(args.out, folder=True)))
 
 
 def _cmd_replay(args) -> int:
-    from .commission.workflow import read_thresholds, replay
-    result = replay(args.recording, _scenario(args), args.reference, read_thresholds(args.thresholds), args.out,
-                    args.format)
-    print(result["report"].summary_data.text(), end="")
-    print(f"report: {result['report'].html}")
-    return 0
+    from .commission.workflow import replay
+    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    return _report(args, replay(args.recording, scenario, reference, thresholds, _output(args.out, folder=True),
+                                args.format))
+
+
+@contextmanager
+def _writing(out: Path, *work_folders: Path):
+    """OS errors about the file being written, a folder on its way or one it is made in, are
+    errors writing that file (the temporary file it goes through is a detail)."""
+    try:
+        yield
+    except OSError as exc:
+        about = Path(os.path.abspath(exc.filename)) if isinstance(exc.filename, (str, os.PathLike)) else None
+        target = Path(os.path.abspath(out))
+        if about is not None and (about == target or about in target.parents
+                                  or any(about == w or w in about.parents for w in map(Path, work_folders))):
+            raise CommandError(f"cannot write '{out}': {exc.strerror or exc}") from None
+        raise
 
 
 def _cmd_package(args) -> int:
     from .commission.export import package
-    from .commission.workflow import read_thresholds
-    print(package(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out))
+    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    out = _output(args.out, folder=False)
+    with _writing(out):
+        print(package(scenario, reference, thresholds, out))
     return 0
 
 
 def _cmd_export_ssp(args) -> int:
+    import shutil
     from .commission.export import export_ssp
-    from .commission.workflow import read_thresholds
-    print(export_ssp(_scenario(args), args.reference, read_thresholds(args.thresholds), args.out))
+    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    out = _output(args.out, folder=False)
+    # export_ssp builds both FMUs in this folder first and removes it only when it succeeds
+    fmus = Path(os.path.abspath(out.parent / f".{out.stem}-fmus"))
+    existed = fmus.exists()
+    try:
+        with _writing(out, fmus):
+            print(export_ssp(scenario, reference, thresholds, out))
+    except BaseException:
+        if not existed:
+            shutil.rmtree(fmus, ignore_errors=True)
+        raise
     return 0
 
 
@@ -90,14 +173,102 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _seed(text: str) -> int:
+    from .commission.scenario import SEED_MAX
+    value = int(text)
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"{value} is out of range [0, {SEED_MAX}]")
+    return value
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
+    return value
+
+
+def _show_warnings(command: str, messages) -> None:
+    """The FMUs' warnings, one line each; repeats that differ only in their numbers (times, counts)
+    are one line with their count."""
+    groups: dict[tuple, list] = {}
+    for m in messages:
+        if m.status == "Warning":
+            key = (m.instance, re.sub(r"[-+]?\d+(\.\d+)?([eE][-+]?\d+)?", "#", m.message))
+            groups.setdefault(key, []).append(m)
+    for (instance, _), same in groups.items():
+        count = f" [{len(same)} times]" if len(same) > 1 else ""
+        print(f"kamdtw {command}: warning: {_fmu_text(same[0])}{count}", file=sys.stderr)
+
+
+def _fmu_text(m) -> str:
+    text = m.message.replace("##", "#")       # FMI 2.0 messages double a literal '#'
+    return f"{m.instance}: {text}" if m.instance else text
+
+
+def _run(args) -> int:
+    """The command, its FMUs' warnings shown, its errors as one line: exit 1 for an error, 130 when
+    interrupted; a traceback only for an internal error with --verbose."""
+    from .commission import cell
+    from .fmi.driver import collect_messages
+    cell.progress_bars = False if args.quiet else None
+
+    def live(m):
+        from tqdm import tqdm
+        tqdm.write(f"kamdtw {args.command}: {m.status} [{m.category}] {_fmu_text(m)}", file=sys.stderr)
+
+    with collect_messages(logging_on=args.verbose, on_message=live if args.verbose else None) as log:
+        code, error = _outcome(args)
+    if not args.quiet and not args.verbose:     # --verbose showed them as they came
+        _show_warnings(args.command, [m for m in log.messages if error is None or m.message not in error])
+    if error is not None:
+        print(f"kamdtw {args.command}: {error}", file=sys.stderr)
+    return code
+
+
+def _outcome(args) -> tuple[int, str | None]:
+    """(exit code, error line) of the command."""
+    from .commission.scenario import ScenarioError
+    from .fmi.driver import FmuError
+    try:
+        return args.func(args), None
+    except KeyboardInterrupt:
+        return 130, "interrupted"
+    except (CommandError, ScenarioError, FmuError, ValueError, RuntimeError) as exc:
+        return 1, f"error: {exc}"
+    except MemoryError:
+        return 1, "error: out of memory"
+    except OSError as exc:
+        where = f"'{exc.filename}'" + (f" -> '{exc.filename2}'" if exc.filename2 else "") if exc.filename else ""
+        return 1, f"error: {where}: {exc.strerror}" if where and exc.strerror else f"error: {exc}"
+    except Exception as exc:            # a bug of the harness, not of the input
+        if args.verbose:
+            traceback.print_exc()
+        return 1, (f"error: internal error: {type(exc).__name__}: {exc}"
+                   + ("" if args.verbose else " (run with --verbose for the traceback)"))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"kamdtw {__version__}")
+
+    def output_flags(p, default):
+        # global flags, given before the subcommand or after it
+        p.add_argument("-q", "--quiet", action="store_true", default=default,
+                       help="only errors and the result lines (no progress bars, warnings or summaries)")
+        p.add_argument("-v", "--verbose", action="store_true", default=default,
+                       help="every log message of the FMUs, and the traceback of an internal error")
+
+    output_flags(parser, False)
+    flags = argparse.ArgumentParser(add_help=False)
+    output_flags(flags, argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", required=True)
 
     def command(name, func, help_text, description=None, aliases=()):
-        p = sub.add_parser(name, help=help_text, description=description or help_text, aliases=list(aliases))
+        p = sub.add_parser(name, help=help_text, description=description or help_text, aliases=list(aliases),
+                           parents=[flags])
         p.set_defaults(func=func)
         return p
 
@@ -117,7 +288,7 @@ def main(argv=None) -> int:
                 "teach one cycle, calibrate thresholds, monitor a cycle with other place positions and one with a "
                 "collision; write the reports.")
     p.add_argument("--out", default="kamdtw-demo", help="output folder (default: ./kamdtw-demo)")
-    p.add_argument("--seed", type=int, default=1, help="noise seed (default: 1)")
+    p.add_argument("--seed", type=_seed, default=1, help="noise seed (default: 1)")
 
     p = command("teach", _cmd_teach, "run the cell's nominal cycle and store the reference",
                 "Run the scenario's nominal cycle (no anomalies) with the detector in teach mode; the detector "
@@ -165,15 +336,16 @@ def main(argv=None) -> int:
     p.add_argument("target", choices=["robot", "detector"], help="what to benchmark")
     p.add_argument("--quick", action="store_true", help="detector: only m in {64, 256}, n in {1024, 4096}")
     p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
-    p.add_argument("--repeats", type=int, default=15, help="repetitions per figure (default: 15)")
+    p.add_argument("--repeats", type=_positive, default=15, help="repetitions per figure (default: 15)")
 
     args = parser.parse_args(argv)
+    if args.quiet and args.verbose:
+        parser.error("--quiet and --verbose exclude each other")
     try:
-        return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f"kamdtw {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
+        return _run(args)
+    except KeyboardInterrupt:           # while the harness's modules were still loading
+        print(f"kamdtw {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 if __name__ == "__main__":
     sys.exit(main())

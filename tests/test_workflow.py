@@ -224,7 +224,7 @@ def test_every_subcommand_has_help(command, capsys):
 def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(SMALL.replace("window = 40", "window = -3"))
-    assert cli.main(["teach", str(bad), "--out", str(tmp_path)]) == 2
+    assert cli.main(["teach", str(bad), "--out", str(tmp_path)]) == 1         # a runtime error; usage errors are 2
     assert "bad.toml line 11: [detector].window: -3 is out of range" in capsys.readouterr().err
 
 

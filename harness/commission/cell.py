@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from ..fmi.build import build_fmu
 from ..model.robots import load_robot
@@ -40,18 +41,23 @@ def make_cell(scenario: Scenario, work_dir) -> Cell:
                 build_fmu("KaMdtwDetector", fmus))
 
 
+# Progress bars of the runs: None shows them on a terminal only (tqdm's own choice), False never
+# (kamdtw --quiet), True always.
+progress_bars: bool | None = None
+
+
 def _progress(label: str):
-    """A progress bar on stderr when it is a terminal; silent otherwise (logs, CI)."""
-    if not sys.stderr.isatty():
-        return None
+    """A progress(done, total) callback drawing a tqdm bar on stderr."""
+    bar = None
 
     def show(done: int, total: int):
-        width = 30
-        filled = int(width * done / max(total, 1))
-        sys.stderr.write(f"\r{label:<28} [{'#' * filled}{'.' * (width - filled)}] {100 * done // max(total, 1):3d}%")
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=True,
+                       disable=None if progress_bars is None else not progress_bars)
+        bar.update(done - bar.n)
         if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+            bar.close()
     return show
 
 

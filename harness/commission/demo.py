@@ -18,16 +18,17 @@ from .scenario import load_scenario
 from .workflow import calibrate, monitor, teach
 
 
-def run_demo(out_dir: Path = Path("kamdtw-demo"), seed: int = 1) -> dict:
+def run_demo(out_dir: Path = Path("kamdtw-demo"), seed: int = 1, say=print) -> dict:
+    """The demo; say(line) tells each step (the last line, the reports' paths, is printed always)."""
     out_dir = Path(out_dir)
     scenario = load_scenario("load-manipulation")
     scenario = replace(scenario, seed=seed)
-    print(f"scenario: {scenario.source}")
+    say(f"scenario: {scenario.source}")
     reference = teach(scenario, out_dir)
-    print(f"teach: reference -> {reference}")
+    say(f"teach: reference -> {reference}")
     cal = calibrate(scenario, reference, out_dir)
     thresholds = np.array(cal["thresholds"])
-    print("calibrate: thresholds " + ", ".join(f"J{k + 1} {v:.2f}" if v > 0 else f"J{k + 1} off"
+    say("calibrate: thresholds " + ", ".join(f"J{k + 1} {v:.2f}" if v > 0 else f"J{k + 1} off"
                                                for k, v in enumerate(thresholds))
           + f"; expected false alarms {100 * cal['false_alarm_rate']['samples']:.2f} % of samples")
     rng = np.random.default_rng(seed + 2000)
@@ -36,17 +37,17 @@ def run_demo(out_dir: Path = Path("kamdtw-demo"), seed: int = 1) -> dict:
     nominal = monitor(replace(scenario, anomalies=[]), reference, thresholds, out_dir / "other-places", other_places,
                       f"{scenario.name}: other place positions", seed_offset=20)
     other = nominal["report"].summary_data
-    print(f"monitor, other place positions: {other.false_alarm_samples} alarm samples "
-          f"-> {nominal['report'].html}")
+    say(f"monitor, other place positions: {other.false_alarm_samples} alarm samples "
+        f"-> {nominal['report'].html}")
     hit = monitor(scenario, reference, thresholds, out_dir / "collision", title=f"{scenario.name}: collision",
                   seed_offset=30)
     summary = hit["report"].summary_data
     for a in summary.anomalies:
         if a["detected"]:
-            print(f"monitor, {a['label']} at t = {a['start']} s: alarm after {1000 * a['delay']:.0f} ms on joints "
-                  f"{a['joints']} -> {hit['report'].html}")
+            say(f"monitor, {a['label']} at t = {a['start']} s: alarm after {1000 * a['delay']:.0f} ms on joints "
+                f"{a['joints']} -> {hit['report'].html}")
         else:
-            print(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit['report'].html}")
+            say(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit['report'].html}")
     print(f"report: {hit['report'].html} (and {nominal['report'].html})")
     return {"threshold": thresholds, "calibration": cal, "reference": reference,
             "other places": nominal["recording"], "other places summary": other,

@@ -71,16 +71,16 @@ def teach(scenario: Scenario, out_dir) -> Path:
     failed = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"
               and ("reference file" in m.message or str(reference) in m.message)]
     if failed:
-        raise TeachError(f"teach: the detector FMU did not store the taught reference: {'; '.join(failed)}")
+        raise TeachError(f"the detector FMU did not store the taught reference: {'; '.join(failed)}")
     if not reference.is_file() or _file_signature(reference) == before:
-        raise TeachError(f"teach: the reference '{reference}' was not written by this run")
+        raise TeachError(f"the reference '{reference}' was not written by this run")
     taught = int(rec["referenceLength"][-1])
     try:
         stored = len(read_reference(reference)[0])
     except ValueError as exc:
-        raise TeachError(f"teach: the reference written is unreadable: {exc}") from None
+        raise TeachError(f"the reference written is unreadable: {exc}") from None
     if stored != taught:
-        raise TeachError(f"teach: the reference '{reference}' holds {stored} samples, the detector taught {taught}")
+        raise TeachError(f"the reference '{reference}' holds {stored} samples, the detector taught {taught}")
     return reference
 
 

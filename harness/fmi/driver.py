@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from fmpy import extract, read_model_description
@@ -26,6 +27,30 @@ class LogMessage:
     category: str
     message: str
     instance: str = ""      # the instance that logged it (cosimulate: robot, twin, detector)
+
+
+@dataclass
+class MessageCollector:
+    """What collect_messages yields: every message logged inside its block, in order."""
+    messages: list = field(default_factory=list)
+    logging_on: bool = False             # instances made inside the block log every category
+    on_message: object = None            # called with each LogMessage as it arrives
+
+
+_collectors: list[MessageCollector] = []
+
+
+@contextmanager
+def collect_messages(logging_on: bool = False, on_message=None):
+    """Collect the messages of every Fmu (whoever made it) logged inside the block, e.g. for a
+    command line to show the FMUs' warnings; logging_on turns on the log categories of the
+    instances made inside it (informative events too)."""
+    collector = MessageCollector(logging_on=logging_on, on_message=on_message)
+    _collectors.append(collector)
+    try:
+        yield collector
+    finally:
+        _collectors.remove(collector)
 
 
 @dataclass
@@ -51,7 +76,8 @@ class Fmu:
         self.time = self.start_time
         self._instantiated = False
         try:
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+            logging_on = self.logging_on or any(c.logging_on for c in _collectors)
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
             self._instantiated = True
             self.slave.setupExperiment(startTime=self.start_time)
             self.slave.enterInitializationMode()
@@ -63,9 +89,14 @@ class Fmu:
 
     # -- logging
     def _log(self, env, instance, status, category, message):
-        self.messages.append(LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
-                                        (category or b"").decode(errors="replace"),
-                                        (message or b"").decode(errors="replace"), self.instance_name))
+        logged = LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                            (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"),
+                            self.instance_name)
+        self.messages.append(logged)
+        for collector in _collectors:
+            collector.messages.append(logged)
+            if collector.on_message is not None:
+                collector.on_message(logged)
 
     def _error(self, exc: Exception) -> FmuError:
         logged = [m.message for m in self.messages if m.status in ("Error", "Fatal")]

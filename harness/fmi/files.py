@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Union
 
@@ -24,7 +25,8 @@ def atomic_write(path, content: Content) -> Path:
         raise TypeError(f"atomic_write({str(path)!r}): content must be bytes, str or a callable, "
                         f"not {type(content).__name__}")
     # the temporary name must stay a legal file name even when path's own name is near the limit
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:64]}.", suffix=".part")
+    with _naming(path):
+        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:64]}.", suffix=".part")
     tmp = Path(tmp_name)
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -35,11 +37,21 @@ def atomic_write(path, content: Content) -> Path:
         with open(tmp, "rb+") as fh:      # on disk before it takes the old file's place
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        with _naming(path):
+            os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+@contextmanager
+def _naming(path: Path):
+    """OS errors about the temporary file are errors about the file being written."""
+    try:
+        yield
+    except OSError as exc:
+        raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
 
 
 def _umask() -> int:

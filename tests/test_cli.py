@@ -1,0 +1,162 @@
+"""The kamdtw command never answers bad input with a traceback: one `kamdtw CMD: error:` line and
+exit 1 (usage errors: argparse's exit 2), nothing half-written left behind; the FMUs' warnings are
+shown; --version, --quiet, --verbose; progress bars drawn by tqdm."""
+import os
+import re
+
+import numpy as np
+import pytest
+
+import harness
+from harness import cli
+from harness.commission import cell as cell_module
+from harness.fmi.driver import LogMessage
+from test_workflow import SMALL, cell  # noqa: F401  (the taught and calibrated small cell)
+
+
+def run(capsys, *argv):
+    code = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+@pytest.fixture
+def files(cell, tmp_path):       # noqa: F811
+    scenario = tmp_path / "small.toml"
+    scenario.write_text(SMALL)
+    _, reference, _, out, _ = cell
+    return scenario, reference, out / "thresholds.json"
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.strip() == f"kamdtw {harness.__version__}"
+
+
+@pytest.mark.parametrize("change,message", [
+    (lambda t: "anomaly = [1, 2]\n" + t.split("[[anomaly]]")[0], "line 1: anomaly: must be an array of tables"),
+    (lambda t: t.replace("[detector]", "move_time = 1e7\n[detector]"), "[task].move_time: 10000000.0 is out of range"),
+    (lambda t: t.replace("noise = 0.05", "noise = 0.05\nseed = 4294967297"), "[cell].seed: 4294967297 is out of"),
+    (lambda t: t.replace("places = [[0.9,", "places = [[nan,"), "[task].places: entry 1 must be a list of 6 finite"),
+])
+def test_bad_scenarios_are_one_error_line_and_exit_1(tmp_path, capsys, change, message):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(change(SMALL))
+    code, out, err = run(capsys, "teach", bad, "--out", tmp_path / "cell")
+    assert code == 1 and out == ""
+    assert err.startswith(f"kamdtw teach: error: {bad} line ") and message in err and err.count("\n") == 1
+    assert not (tmp_path / "cell").exists()
+
+
+@pytest.mark.parametrize("command", ["package", "export-ssp"])
+@pytest.mark.parametrize("where,message", [
+    ("folder", "it is a folder (give the name of the file to write)"),
+    ("under a file", "is a file, not a folder"),
+    ("too long", "File name too long"),
+    ("unwritable", "Permission denied"),
+])
+def test_writing_where_one_cannot_is_an_error_naming_the_path(files, tmp_path, capsys, monkeypatch, command, where,
+                                                              message):
+    scenario, reference, thresholds = files
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "a file").write_text("keep me")
+    out = {"folder": target, "under a file": target / "a file" / "x.fmu", "too long": target / ("y" * 300 + ".fmu"),
+           "unwritable": target / "x.fmu"}[where]
+    if where == "unwritable":          # as root nothing is unwritable: the folder refuses new files instead
+        import tempfile
+        def refuse(*args, dir=None, **kwargs):
+            raise PermissionError(13, "Permission denied", os.path.join(dir, ".x.part"))
+        monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    code, stdout, err = run(capsys, command, scenario, "--reference", reference, "--thresholds", thresholds,
+                            "--out", out)
+    assert code == 1 and stdout == ""
+    assert err == f"kamdtw {command}: error: cannot write '{out}': {message}\n" or \
+        (where == "under a file" and f"cannot write '{out}': '{target / 'a file'}' {message}" in err)
+    assert sorted(os.listdir(target)) == ["a file"]              # no *.fmu.part, no .NAME-fmus/ left
+    assert (target / "a file").read_text() == "keep me"
+
+
+def test_usage_errors_exit_2(capsys, tmp_path):
+    for argv in (["teach"], ["teach", "x.toml", "--bogus"], ["demo", "--seed", "4294967297"],
+                 ["-q", "-v", "build"], ["bench", "robot", "--repeats", "0"]):
+        with pytest.raises(SystemExit) as info:
+            cli.main(argv)
+        assert info.value.code == 2, argv
+        assert "usage: kamdtw" in capsys.readouterr().err
+
+
+def test_teach_that_cannot_write_its_reference_fails(files, tmp_path, capsys):
+    scenario, _, _ = files
+    (tmp_path / "cell" / "reference.csv").mkdir(parents=True)
+    code, out, err = run(capsys, "teach", scenario, "--out", tmp_path / "cell")
+    assert code == 1 and "reference:" not in out
+    assert err.endswith("kamdtw teach: error: the detector FMU did not store the taught reference: cannot write "
+                        f"reference file '{tmp_path / 'cell' / 'reference.csv'}': Is a directory\n")
+
+
+def test_the_fmus_warnings_are_shown_once_each(tmp_path, capsys):
+    long_window = tmp_path / "window.toml"
+    long_window.write_text(SMALL.replace("window = 40", "window = 2000"))
+    code, out, err = run(capsys, "teach", long_window, "--out", tmp_path)
+    assert code == 0 and out == f"reference: {tmp_path / 'reference.csv'}\n"
+    assert err == ("kamdtw teach: warning: detector: the taught reference has 600 samples, fewer than window = 2000: "
+                   "the matches span less than the reference phases the window holds\n")
+    code, out, err = run(capsys, "--quiet", "teach", long_window, "--out", tmp_path)
+    assert code == 0 and out == f"reference: {tmp_path / 'reference.csv'}\n" and err == ""
+
+
+def test_repeated_warnings_are_one_line_with_their_count(capsys):
+    rejected = [LogMessage("Warning", "logStatusWarning", f"t = {t}: joint[2].q is not finite; sample rejected "
+                           f"({k + 1} so far)", "detector") for k, t in enumerate((0.008, 0.016, 1.5e-2))]
+    other = LogMessage("Warning", "logStatusWarning", "matcher = 3: not available ## here", "detector")
+    cli._show_warnings("replay", rejected + [other, LogMessage("OK", "logEvents", "teach started", "detector")])
+    assert capsys.readouterr().err == (
+        "kamdtw replay: warning: detector: t = 0.008: joint[2].q is not finite; sample rejected (1 so far) [3 times]\n"
+        "kamdtw replay: warning: detector: matcher = 3: not available # here\n")
+
+
+def test_quiet_prints_only_the_result_lines_and_verbose_every_message(files, tmp_path, capsys):
+    scenario, reference, thresholds = files
+    code, out, err = run(capsys, "monitor", scenario, "--reference", reference, "--thresholds", thresholds,
+                         "--out", tmp_path / "run", "-q")
+    assert code == 0 and out == f"report: {tmp_path / 'run' / 'report.html'}\n" and err == ""
+    code, out, err = run(capsys, "monitor", scenario, "--reference", reference, "--thresholds", thresholds,
+                         "--out", tmp_path / "run")
+    assert code == 0 and out.endswith(f"report: {tmp_path / 'run' / 'report.html'}\n") and len(out.splitlines()) > 2
+    code, out, err = run(capsys, "--verbose", "teach", scenario, "--out", tmp_path / "cell")
+    assert code == 0 and "kamdtw teach: OK [logEvents] detector: t = 0: teach started (new reference)" in err
+    assert "kamdtw teach: OK [logEvents] detector: teach ended: reference frozen with 600 samples" in err
+
+
+def test_internal_errors_and_interrupts(capsys, monkeypatch, tmp_path):
+    def broken(args):
+        raise TypeError("a bug")
+    monkeypatch.setattr(cli, "_cmd_build", broken)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 1 and err == ("kamdtw build: error: internal error: TypeError: a bug (run with --verbose for the "
+                                 "traceback)\n")
+    assert cli.main(["build", "--out", str(tmp_path), "--verbose"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and err.endswith("kamdtw build: error: internal error: TypeError: a bug\n")
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "_cmd_build", interrupted)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 130 and err == "kamdtw build: interrupted\n"
+
+
+def test_progress_bars_are_tqdms_and_off_when_quiet(capsys, monkeypatch):
+    monkeypatch.setattr(cell_module, "progress_bars", True)
+    show = cell_module._progress("calibrate 1/3")
+    for done in (1, 50, 100):
+        show(done, 100)
+    err = capsys.readouterr().err
+    assert re.search(r"calibrate 1/3: +100%\|.*\| 100/100", err)
+    monkeypatch.setattr(cell_module, "progress_bars", False)
+    show = cell_module._progress("teach")
+    show(100, 100)
+    assert capsys.readouterr().err == ""
