@@ -152,13 +152,17 @@ def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
         teach(scenario, tmp_path)
 
 
-@pytest.mark.parametrize("writes,message", [(None, "was not written by this run"),
-                                            (3, "holds 3 samples, the detector taught 5")])
-def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, monkeypatch, writes, message):
+@pytest.mark.parametrize("writes,said,message", [
+    (None, None, "was not written by this run$"),
+    (None, "cannot rename the new reference into place", r"was not written by this run \(the detector FMU warned: "
+                                                          r"cannot rename the new reference into place\)"),
+    (3, None, "holds 3 samples, the detector taught 5")])
+def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, monkeypatch, writes, said, message):
     """A stale reference left in place (the FMU said nothing), or one of another length, is not
     taken for the one just taught."""
     from harness.commission import workflow
     from harness.detect.reference import write_reference
+    from harness.fmi.driver import LogMessage
     scenario, reference, _, _, _ = cell
     stale = tmp_path / "reference.csv"
     stale.write_bytes(open(reference, "rb").read())
@@ -166,7 +170,8 @@ def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, m
     def run_cell(cell_, program, det_extra, **_):
         if writes:
             write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
-        return {"messages": [], "referenceLength": np.array([1.0, 5.0])}
+        messages = [LogMessage("Warning", "logStatusWarning", said, "detector")] if said else []
+        return {"messages": messages, "referenceLength": np.array([1.0, 5.0])}
 
     monkeypatch.setattr(workflow, "run_cell", run_cell)
     with pytest.raises(TeachError, match=message):

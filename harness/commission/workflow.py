@@ -68,12 +68,13 @@ def teach(scenario: Scenario, out_dir) -> Path:
     before = _file_signature(reference)
     rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
                    label="teach")
-    failed = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"
-              and ("reference file" in m.message or str(reference) in m.message)]
+    warned = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"]
+    failed = [w for w in warned if "reference file" in w or str(reference) in w]
     if failed:
         raise TeachError(f"the detector FMU did not store the taught reference: {'; '.join(failed)}")
     if not reference.is_file() or _file_signature(reference) == before:
-        raise TeachError(f"the reference '{reference}' was not written by this run")
+        said = f" (the detector FMU warned: {'; '.join(warned)})" if warned else ""
+        raise TeachError(f"the reference '{reference}' was not written by this run{said}")
     taught = int(rec["referenceLength"][-1])
     try:
         stored = len(read_reference(reference)[0])
