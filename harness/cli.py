@@ -35,19 +35,28 @@ def _scenario(args):
     return load_scenario(args.scenario)
 
 
-def _reference(args) -> str:
-    """The --reference file, read once to check it (a malformed one is named before a long run)."""
+def _reference(args, scenario) -> str:
+    """The --reference file, read once to check it against the scenario's robot (a malformed one
+    is named before a long run)."""
     from .detect.reference import read_reference
     path = Path(args.reference)
     if not path.is_file():
         raise CommandError(f"reference file '{path}' does not exist (run kamdtw teach)")
-    read_reference(path)
+    q, _ = read_reference(path, n_joints=scenario.targets.shape[1])
+    if len(q) < 2:
+        raise CommandError(f"reference file '{path}' has {len(q)} samples: a reference needs at least 2")
     return str(path)
 
 
-def _thresholds(args):
+def _thresholds(args, scenario):
     from .commission.workflow import read_thresholds
-    return read_thresholds(args.thresholds)
+    return read_thresholds(args.thresholds, n_joints=scenario.targets.shape[1])
+
+
+def _inputs(args):
+    """The scenario, reference and thresholds a command reads, each checked."""
+    scenario = _scenario(args)
+    return scenario, _reference(args, scenario), _thresholds(args, scenario)
 
 
 def _output(path, folder: bool) -> Path:
@@ -91,7 +100,8 @@ def _cmd_teach(args) -> int:
 
 def _cmd_calibrate(args) -> int:
     from .commission.workflow import calibrate
-    scenario, reference = _scenario(args), _reference(args)
+    scenario = _scenario(args)
+    reference = _reference(args, scenario)
     result = calibrate(scenario, reference, _output(args.out, folder=True))
     th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result["thresholds"]))
     far = result["false_alarm_rate"]
@@ -111,13 +121,13 @@ def _report(args, result) -> int:
 
 def _cmd_monitor(args) -> int:
     from .commission.workflow import monitor
-    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    scenario, reference, thresholds = _inputs(args)
     return _report(args, monitor(scenario, reference, thresholds, _output(args.out, folder=True)))
 
 
 def _cmd_replay(args) -> int:
     from .commission.workflow import replay
-    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    scenario, reference, thresholds = _inputs(args)
     return _report(args, replay(args.recording, scenario, reference, thresholds, _output(args.out, folder=True),
                                 args.format))
 
@@ -139,7 +149,7 @@ def _writing(out: Path, *work_folders: Path):
 
 def _cmd_package(args) -> int:
     from .commission.export import package
-    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    scenario, reference, thresholds = _inputs(args)
     out = _output(args.out, folder=False)
     with _writing(out):
         print(package(scenario, reference, thresholds, out))
@@ -149,7 +159,7 @@ def _cmd_package(args) -> int:
 def _cmd_export_ssp(args) -> int:
     import shutil
     from .commission.export import export_ssp
-    scenario, reference, thresholds = _scenario(args), _reference(args), _thresholds(args)
+    scenario, reference, thresholds = _inputs(args)
     out = _output(args.out, folder=False)
     # export_ssp builds both FMUs in this folder first and removes it only when it succeeds
     fmus = Path(os.path.abspath(out.parent / f".{out.stem}-fmus"))

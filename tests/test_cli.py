@@ -50,6 +50,36 @@ def test_bad_scenarios_are_one_error_line_and_exit_1(tmp_path, capsys, change, m
     assert not (tmp_path / "cell").exists()
 
 
+BAD_FILES = [
+    ("reference", "q1,deviation1\n0.1,0.2\n", "reference file '{}' line 1, column 2: header expected 'q2'"),
+    ("reference", "q1,q2,q3,q4,q5,q6,deviation1,deviation2,deviation3,deviation4,deviation5,deviation6\n",
+     "reference file '{}' has 0 samples"),
+    ("thresholds", '{"thresholds": [1.0, 2.0]}', "thresholds file '{}': 2 thresholds, the robot has 6 joints"),
+    ("thresholds", '{"thresholds": 5}', "thresholds file '{}': 'thresholds' must be a flat list"),
+    ("scenario", b"\xd6\x00\xff", "scenario '{}' cannot be read: 'utf-8' codec can't decode"),
+    ("recording", b"\xd6\x00\xff", "recording '{}' is not text"),
+]
+READS = {"calibrate": ("scenario", "reference"), "monitor": ("scenario", "reference", "thresholds"),
+         "replay": ("scenario", "reference", "thresholds", "recording"),
+         "package": ("scenario", "reference", "thresholds")}
+
+
+@pytest.mark.parametrize("command,bad,content,message", [(c, *case) for c, reads in READS.items()
+                                                         for case in BAD_FILES if case[0] in reads])
+def test_bad_input_files_are_named_before_anything_runs(files, tmp_path, capsys, command, bad, content, message):
+    scenario, reference, thresholds = files
+    given = {"scenario": scenario, "reference": reference, "thresholds": thresholds,
+             "recording": tmp_path / "recording.csv"}
+    given[bad] = tmp_path / f"bad-{bad}"
+    given[bad].write_bytes(content if isinstance(content, bytes) else content.encode())
+    argv = [command] + ([given["recording"]] if command == "replay" else []) + \
+        [given["scenario"], "--reference", given["reference"], "--out", tmp_path / "out"] + \
+        ([] if command == "calibrate" else ["--thresholds", given["thresholds"]])
+    code, out, err = run(capsys, *argv)
+    assert code == 1 and out == ""
+    assert err.startswith(f"kamdtw {command}: error: ") and message.format(given[bad]) in err and err.count("\n") == 1
+
+
 @pytest.mark.parametrize("command", ["package", "export-ssp"])
 @pytest.mark.parametrize("where,message", [
     ("folder", "it is a folder (give the name of the file to write)"),

@@ -70,9 +70,11 @@ def write_recording(path, rec: dict) -> Path:
 
 def _rows(path: Path):
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RecordingError(f"cannot open recording '{path}': {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"recording '{path}' is not text: {exc}") from None
     lines = [(i, line) for i, line in enumerate(text.splitlines(), 1) if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise RecordingError(f"recording '{path}' is empty: no header line")

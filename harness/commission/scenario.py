@@ -294,4 +294,8 @@ def load_scenario(name_or_path) -> Scenario:
     if not path.is_file():
         names = ", ".join(p.stem for p in sorted(BUILT_IN.glob("*.toml")))
         raise ScenarioError(f"scenario {name_or_path!r}: no such file or built-in scenario ({names})")
-    return parse_scenario(path.read_text(), str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    return parse_scenario(text, str(path))

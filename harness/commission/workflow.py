@@ -129,7 +129,9 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
     return result
 
 
-def read_thresholds(path) -> np.ndarray:
+def read_thresholds(path, n_joints: int | None = None) -> np.ndarray:
+    """The thresholds of a thresholds file (from calibrate), checked: one finite number >= 0 per
+    joint (n_joints of them, when given)."""
     try:
         data = json.loads(Path(path).read_text())
         values = np.asarray(data["thresholds"], float)
@@ -141,6 +143,8 @@ def read_thresholds(path) -> np.ndarray:
         raise ValueError(f"thresholds file '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
     if values.ndim != 1 or len(values) == 0:
         raise ValueError(f"thresholds file '{path}': 'thresholds' must be a flat list of numbers, one per joint")
+    if n_joints is not None and len(values) != n_joints:
+        raise ValueError(f"thresholds file '{path}': {len(values)} thresholds, the robot has {n_joints} joints")
     for k, value in enumerate(values):
         # a NaN threshold compares false with every cost: the joint's alarm would be off unseen
         if not np.isfinite(value) or value < 0:
@@ -149,7 +153,9 @@ def read_thresholds(path) -> np.ndarray:
     return values
 
 
-def threshold_params(thresholds) -> dict:
+def threshold_params(thresholds, n_joints: int | None = None) -> dict:
+    if n_joints is not None and len(thresholds) != n_joints:
+        raise ValueError(f"{len(thresholds)} thresholds for a robot of {n_joints} joints: one per joint is needed")
     return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
 
 
@@ -169,7 +175,8 @@ def monitor(scenario: Scenario, reference, thresholds, out_dir, targets=None, ti
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
     program, overrides = build_program(scenario, targets)
-    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference), **threshold_params(thresholds)},
+    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
+                                              **threshold_params(thresholds, cell.robot.n_joints)},
                seed=scenario.seed + seed_offset, label="monitor")
     write_recording(out_dir / "recording.csv", rec)
     paths = report.write_report(out_dir, rec, thresholds, anomaly_intervals(scenario, program),
@@ -190,7 +197,7 @@ def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, f
     rec = read_rtde(path) if fmt == "rtde" else read_recording(path)
     robot = load_robot(scenario.robot)
     params = {**robot.dh_parameters(), **scenario.detector_parameters(), "referenceFile": _absolute(reference),
-              **threshold_params(thresholds)}
+              **threshold_params(thresholds, robot.n_joints)}
     if rec.n_joints != robot.n_joints:
         raise ValueError(f"recording '{path}' has {rec.n_joints} joints, the scenario's robot {robot.n_joints}")
     steps = np.diff(np.r_[0.0, rec.time]) if rec.time[0] > 0 else np.r_[np.diff(rec.time)[:1], np.diff(rec.time)]
