@@ -198,13 +198,17 @@ def _positive(text: str) -> int:
     return value
 
 
+# a number in a message, but not an index (joint[2] stays apart from joint[3])
+NUMBER = re.compile(r"(?<![\[\w.])[-+]?\d+(\.\d+)?([eE][-+]?\d+)?(?!\])")
+
+
 def _show_warnings(command: str, messages) -> None:
     """The FMUs' warnings, one line each; repeats that differ only in their numbers (times, counts)
     are one line with their count."""
     groups: dict[tuple, list] = {}
     for m in messages:
         if m.status == "Warning":
-            key = (m.instance, re.sub(r"[-+]?\d+(\.\d+)?([eE][-+]?\d+)?", "#", m.message))
+            key = (m.instance, NUMBER.sub("#", m.message))
             groups.setdefault(key, []).append(m)
     for (instance, _), same in groups.items():
         count = f" [{len(same)} times]" if len(same) > 1 else ""

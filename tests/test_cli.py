@@ -141,10 +141,13 @@ def test_the_fmus_warnings_are_shown_once_each(tmp_path, capsys):
 def test_repeated_warnings_are_one_line_with_their_count(capsys):
     rejected = [LogMessage("Warning", "logStatusWarning", f"t = {t}: joint[2].q is not finite; sample rejected "
                            f"({k + 1} so far)", "detector") for k, t in enumerate((0.008, 0.016, 1.5e-2))]
+    joint3 = LogMessage("Warning", "logStatusWarning", "t = 0.5: joint[3].q is not finite; sample rejected (4 so far)",
+                        "detector")
     other = LogMessage("Warning", "logStatusWarning", "matcher = 3: not available ## here", "detector")
-    cli._show_warnings("replay", rejected + [other, LogMessage("OK", "logEvents", "teach started", "detector")])
+    cli._show_warnings("replay", rejected + [joint3, other, LogMessage("OK", "logEvents", "teach started", "detector")])
     assert capsys.readouterr().err == (
         "kamdtw replay: warning: detector: t = 0.008: joint[2].q is not finite; sample rejected (1 so far) [3 times]\n"
+        "kamdtw replay: warning: detector: t = 0.5: joint[3].q is not finite; sample rejected (4 so far)\n"
         "kamdtw replay: warning: detector: matcher = 3: not available # here\n")
 
 
