@@ -133,16 +133,19 @@ def _cmd_replay(args) -> int:
 
 
 @contextmanager
-def _writing(out: Path, *work_folders: Path):
-    """OS errors about the file being written, a folder on its way or one it is made in, are
-    errors writing that file (the temporary file it goes through is a detail)."""
+def _writing(out: Path):
+    """OS errors about the file being written, a folder on its way, or a temporary file or folder
+    beside it (where it is built before it is renamed into place) are errors writing that file."""
+    target = Path(os.path.abspath(out))
+
+    def concerns(name) -> bool:
+        about = Path(os.path.abspath(name))
+        return about == target or about in target.parents or any(
+            p.parent == target.parent and p.name.startswith(f".{target.stem}") for p in (about, *about.parents))
     try:
         yield
     except OSError as exc:
-        about = Path(os.path.abspath(exc.filename)) if isinstance(exc.filename, (str, os.PathLike)) else None
-        target = Path(os.path.abspath(out))
-        if about is not None and (about == target or about in target.parents
-                                  or any(about == w or w in about.parents for w in map(Path, work_folders))):
+        if any(isinstance(name, (str, os.PathLike)) and concerns(name) for name in (exc.filename, exc.filename2)):
             raise CommandError(f"cannot write '{out}': {exc.strerror or exc}") from None
         raise
 
@@ -157,20 +160,11 @@ def _cmd_package(args) -> int:
 
 
 def _cmd_export_ssp(args) -> int:
-    import shutil
     from .commission.export import export_ssp
     scenario, reference, thresholds = _inputs(args)
     out = _output(args.out, folder=False)
-    # export_ssp builds both FMUs in this folder first and removes it only when it succeeds
-    fmus = Path(os.path.abspath(out.parent / f".{out.stem}-fmus"))
-    existed = fmus.exists()
-    try:
-        with _writing(out, fmus):
-            print(export_ssp(scenario, reference, thresholds, out))
-    except BaseException:
-        if not existed:
-            shutil.rmtree(fmus, ignore_errors=True)
-        raise
+    with _writing(out):
+        print(export_ssp(scenario, reference, thresholds, out, flavour=args.flavour))
     return 0
 
 
@@ -341,6 +335,10 @@ def main(argv=None) -> int:
                 "the packaged detector, their connections; references and events as system inputs.")
     scenario_args(p)
     p.add_argument("--out", default="cell.ssp", help="SSP file to write")
+    p.add_argument("--flavour", choices=["fmpy", "libcosim"], default="fmpy",
+                   help="fmpy: system-level inputs and outputs, start values in the FMUs (fmpy's simulate_ssp); "
+                        "libcosim: component-to-component connections, parameters from the .ssv files only "
+                        "(default: fmpy)")
 
     p = command("bench", _cmd_bench, "benchmark an FMU against a baseline measured in the same run",
                 "Print timings side by side with baselines measured in the same run: 'robot' runs the "

@@ -95,11 +95,10 @@ def test_writing_where_one_cannot_is_an_error_naming_the_path(files, tmp_path, c
     (target / "a file").write_text("keep me")
     out = {"folder": target, "under a file": target / "a file" / "x.fmu", "too long": target / ("y" * 300 + ".fmu"),
            "unwritable": target / "x.fmu"}[where]
-    if where == "unwritable":          # as root nothing is unwritable: the folder refuses new files instead
-        import tempfile
-        def refuse(*args, dir=None, **kwargs):
-            raise PermissionError(13, "Permission denied", os.path.join(dir, ".x.part"))
-        monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    if where == "unwritable":          # as root nothing is unwritable: the folder refuses renames instead
+        def refuse(src, dst):
+            raise PermissionError(13, "Permission denied", os.fspath(src), None, os.fspath(dst))
+        monkeypatch.setattr(os, "replace", refuse)
     code, stdout, err = run(capsys, command, scenario, "--reference", reference, "--thresholds", thresholds,
                             "--out", out)
     assert code == 1 and stdout == ""
@@ -109,9 +108,22 @@ def test_writing_where_one_cannot_is_an_error_naming_the_path(files, tmp_path, c
     assert (target / "a file").read_text() == "keep me"
 
 
+def test_export_ssp_writes_either_flavour(files, tmp_path, capsys):
+    import zipfile
+    scenario, reference, thresholds = files
+    for flavour in ("fmpy", "libcosim"):
+        out = tmp_path / f"{flavour}.ssp"
+        code, stdout, err = run(capsys, "export-ssp", scenario, "--reference", reference, "--thresholds", thresholds,
+                                "--out", out, "--flavour", flavour, "-q")
+        assert code == 0 and stdout == f"{out}\n" and err == ""
+        ssd = zipfile.ZipFile(out).read("SystemStructure.ssd").decode()
+        assert ('startElement="detector" startConnector="alarm" endConnector="alarm"' in ssd) == (flavour == "fmpy")
+    assert sorted(os.listdir(tmp_path)) == ["fmpy.ssp", "libcosim.ssp", "small.toml"]
+
+
 def test_usage_errors_exit_2(capsys, tmp_path):
     for argv in (["teach"], ["teach", "x.toml", "--bogus"], ["demo", "--seed", "4294967297"],
-                 ["-q", "-v", "build"], ["bench", "robot", "--repeats", "0"]):
+                 ["-q", "-v", "build"], ["bench", "robot", "--repeats", "0"], ["export-ssp", "x", "--reference", "r", "--thresholds", "t", "--flavour", "x"]):
         with pytest.raises(SystemExit) as info:
             cli.main(argv)
         assert info.value.code == 2, argv

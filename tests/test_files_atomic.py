@@ -7,16 +7,18 @@ import zipfile
 import pytest
 
 from harness.fmi.build import build_fmu
-from harness.fmi.files import atomic_write
+from harness.fmi.files import replacing, write_atomic
 
 
-def test_atomic_write_replaces_a_file_with_bytes_text_or_a_writer(tmp_path):
+def test_a_file_is_replaced_whole_with_bytes_text_or_by_a_writer(tmp_path):
     path = tmp_path / "out.txt"
-    atomic_write(path, b"one")
+    write_atomic(path, b"one")
     assert path.read_bytes() == b"one"
-    atomic_write(path, "two \u00e9")
+    write_atomic(path, "two \u00e9")
     assert path.read_text(encoding="utf-8") == "two \u00e9"
-    atomic_write(path, lambda tmp: tmp.write_text("three"))
+    with replacing(path) as tmp:
+        tmp.write_text("three")
+        assert path.read_text(encoding="utf-8") == "two \u00e9"       # the old file until the new one is whole
     assert path.read_text() == "three"
     assert os.listdir(tmp_path) == ["out.txt"]
     umask = os.umask(0)
@@ -29,26 +31,32 @@ def test_a_failing_write_leaves_the_old_file_whole_and_no_temporary(tmp_path, fa
     path = tmp_path / "thresholds.json"
     path.write_text("old and good\n")
 
-    def half_then_fail(tmp):
-        tmp.write_text("new but half")
-        raise failure
-
     with pytest.raises(type(failure)):
-        atomic_write(path, half_then_fail)
+        with replacing(path) as tmp:
+            tmp.write_text("new but half")
+            raise failure
     assert path.read_text() == "old and good\n"
     assert os.listdir(tmp_path) == ["thresholds.json"]
 
 
-def test_a_directory_in_the_way_is_an_error_and_leaves_nothing(tmp_path):
+def test_errors_name_the_file_written_not_its_temporary_and_leave_nothing(tmp_path):
     (tmp_path / "reference.csv").mkdir()
-    with pytest.raises(IsADirectoryError):
-        atomic_write(tmp_path / "reference.csv", b"data")
+    with pytest.raises(IsADirectoryError) as info:
+        write_atomic(tmp_path / "reference.csv", b"data")
+    assert info.value.filename == str(tmp_path / "reference.csv")
     assert os.listdir(tmp_path) == ["reference.csv"]
+    with pytest.raises(FileNotFoundError) as info:
+        write_atomic(tmp_path / "no folder" / "thresholds.json", "{}")
+    assert info.value.filename == str(tmp_path / "no folder" / "thresholds.json")
+    with pytest.raises(FileNotFoundError) as info:          # an error about another file is left as it is
+        with replacing(tmp_path / "out.fmu") as tmp:
+            open(tmp_path / "missing.csv").close()
+    assert info.value.filename == str(tmp_path / "missing.csv") and os.listdir(tmp_path) == ["reference.csv"]
 
 
 def test_a_near_limit_file_name_is_written(tmp_path):
     path = tmp_path / ("x" * 250 + ".fmu")            # 254 characters: legal, though its temporary sibling is
-    atomic_write(path, b"data")                         # not allowed to add to it
+    write_atomic(path, b"data")                         # not allowed to add to it
     assert path.read_bytes() == b"data"
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.files import atomic_write
+from ..fmi.files import replacing
 
 
 class RecordingError(ValueError):
@@ -59,13 +59,12 @@ def write_recording(path, rec: dict) -> Path:
     names = list(columns)
     table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
 
-    def write(tmp: Path) -> None:
-        with open(tmp, "w", newline="") as fh:
-            fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
-            fh.write(",".join(names) + "\n")
-            for row in table:
-                fh.write(",".join(repr(float(v)) for v in row) + "\n")
-    return atomic_write(path, write)
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+        fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
+        fh.write(",".join(names) + "\n")
+        for row in table:
+            fh.write(",".join(repr(float(v)) for v in row) + "\n")
+    return path
 
 
 def _rows(path: Path):

@@ -20,7 +20,7 @@ from ..detect.matching import scale
 from ..detect.reference import read_reference
 from ..detect.twin import run_detector
 from ..fmi.build import build_fmu
-from ..fmi.files import atomic_write
+from ..fmi.files import write_atomic
 from ..model.robots import load_robot
 from .cell import Cell, make_cell, run_cell
 from .programs import anomaly_intervals, build_program
@@ -125,7 +125,7 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
               "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
                                    "cycles": runs_with_alarm / len(runs), "method": "leave one run out"},
               "reference": str(Path(reference).resolve())}
-    atomic_write(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
+    write_atomic(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
     return result
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.files import atomic_write
+from ..fmi.files import write_atomic
 
 
 class ReferenceFormatError(ValueError):
@@ -33,7 +33,7 @@ def write_reference(path, q, deviation, comment: str | None = None) -> Path:
     lines += [f"# {line}" for line in (comment or "").splitlines()]
     lines.append(",".join(header(q.shape[1])))
     lines += [",".join(repr(float(v)) for v in row) for row in np.hstack([q, deviation])]
-    return atomic_write(Path(path), "\n".join(lines) + "\n")
+    return write_atomic(Path(path), "\n".join(lines) + "\n")
 
 
 def read_reference(path, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 
-from .files import atomic_write
+from .files import replacing
 
 PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
@@ -97,22 +97,20 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
     target = out_dir / (filename or f"{name}.fmu")
     xml, start_file = _model_description(tree, start_values)
 
-    def write(tmp: Path) -> None:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            if start_file:
-                zf.writestr("resources/startValues.txt", start_file)
-            for path in sorted(tree.rglob("*")):
-                rel = path.relative_to(tree).as_posix()
-                if path.is_file() and rel != "modelDescription.xml":
-                    zf.write(path, rel)
-            for res_name, content in (resources or {}).items():
-                if isinstance(content, (bytes, bytearray)):
-                    zf.writestr(f"resources/{res_name}", bytes(content))
-                else:
-                    zf.write(Path(content), f"resources/{res_name}")
-
-    atomic_write(target, write)   # a half-written FMU is never left, under the final name or another
+    # a half-written FMU is never left, under the final name or another
+    with replacing(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("modelDescription.xml", xml)
+        if start_file:
+            zf.writestr("resources/startValues.txt", start_file)
+        for path in sorted(tree.rglob("*")):
+            rel = path.relative_to(tree).as_posix()
+            if path.is_file() and rel != "modelDescription.xml":
+                zf.write(path, rel)
+        for res_name, content in (resources or {}).items():
+            if isinstance(content, (bytes, bytearray)):
+                zf.writestr(f"resources/{res_name}", bytes(content))
+            else:
+                zf.write(Path(content), f"resources/{res_name}")
     return target
 
 

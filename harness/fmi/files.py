@@ -1,60 +1,43 @@
-"""Files written whole or not at all: a write goes to a temporary file in the target's folder,
-which replaces the target only once it is complete. An interrupted or failed write (a full disk,
-Ctrl-C, an exception in the writer) leaves the old file as it was and no temporary file behind.
+"""Files written whole or not at all: each is written under a temporary name in its own folder and
+renamed into place (a rename within one folder is atomic), so a reader, or a run that stopped
+half-way (an error, a full disk, Ctrl-C), never sees a half-written reference, recording, report,
+SSP or FMU under the final name: the old file stays as it was and no temporary file is left.
 """
 from __future__ import annotations
 
 import os
-import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Union
-
-Content = Union[bytes, str, Callable[[Path], object]]
-
-
-def atomic_write(path, content: Content) -> Path:
-    """Write path from content: bytes, str (UTF-8), or a callable that writes the temporary file
-    whose path it is given (for writers that want a path: zipfile, savefig). Returns path.
-
-    The temporary file is a sibling of path (so that the rename stays on one file system) and the
-    rename is os.replace, atomic on POSIX and Windows; the new file gets the permissions a plain
-    open() would have given it."""
-    path = Path(path)
-    if not isinstance(content, (bytes, bytearray, str)) and not callable(content):
-        raise TypeError(f"atomic_write({str(path)!r}): content must be bytes, str or a callable, "
-                        f"not {type(content).__name__}")
-    # the temporary name must stay a legal file name even when path's own name is near the limit
-    with _naming(path):
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:64]}.", suffix=".part")
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            if isinstance(content, (bytes, bytearray, str)):
-                fh.write(content.encode() if isinstance(content, str) else bytes(content))
-        if callable(content):
-            content(tmp)
-        with open(tmp, "rb+") as fh:      # on disk before it takes the old file's place
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        with _naming(path):
-            os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
 
 
 @contextmanager
-def _naming(path: Path):
-    """OS errors about the temporary file are errors about the file being written."""
+def replacing(path):
+    """Yields a fresh temporary path beside ``path`` for the caller to write; when the block ends
+    without an exception that file, flushed to disk, replaces ``path``; otherwise it is removed.
+    (Not mkstemp: the file is created by the caller, so it gets the permissions the umask gives,
+    as a plain write would.) OS errors about the temporary file name ``path`` instead."""
+    path = Path(path)
+    # the temporary name stays a legal file name even when path's own one is near the limit
+    tmp = path.with_name(f".{path.name[:64]}.{uuid.uuid4().hex[:12]}.part")
     try:
-        yield
-    except OSError as exc:
-        raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
+        try:
+            yield tmp
+            with open(tmp, "rb") as fh:     # on disk before it takes the old file's place
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except OSError as exc:
+            if exc.filename is not None and os.fspath(exc.filename) == os.fspath(tmp):
+                raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
+            raise
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def write_atomic(path, data: bytes | str) -> Path:
+    """``path`` with ``data`` (text as UTF-8), replaced whole."""
+    path = Path(path)
+    with replacing(path) as tmp, open(tmp, "xb") as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+    return path
