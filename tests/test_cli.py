@@ -123,7 +123,8 @@ def test_export_ssp_writes_either_flavour(files, tmp_path, capsys):
 
 def test_usage_errors_exit_2(capsys, tmp_path):
     for argv in (["teach"], ["teach", "x.toml", "--bogus"], ["demo", "--seed", "4294967297"],
-                 ["-q", "-v", "build"], ["bench", "robot", "--repeats", "0"], ["export-ssp", "x", "--reference", "r", "--thresholds", "t", "--flavour", "x"]):
+                 ["-q", "-v", "build"], ["bench", "robot", "--repeats", "0"],
+                 ["export-ssp", "x", "--reference", "r", "--thresholds", "t", "--flavour", "x"]):
         with pytest.raises(SystemExit) as info:
             cli.main(argv)
         assert info.value.code == 2, argv
