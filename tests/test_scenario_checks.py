@@ -94,7 +94,8 @@ FIELDS = [("cell", "step"), ("cell", "jitter"), ("cell", "seed"), ("cell", "nois
           ("detector", "lever_min"), ("detector", "force"), ("calibrate", "runs"), ("calibrate", "pose_variation"),
           ("calibrate", "margin"), ("anomaly", "time"), ("anomaly", "duration"), ("anomaly", "force"),
           ("anomaly", "link"), ("anomaly", "cycle")]
-BAD = ["nan", "inf", "-inf", "1e300", "-1e300", '"x"', "true", "[]", "[nan]", "{}", "[[1, 2], [3]]", "9223372036854775807"]
+BAD = ["nan", "inf", "-inf", "1e300", "-1e300", '"x"', "true", "[]", "[nan]", "{}", "[[1, 2], [3]]",
+       "9223372036854775807"]
 
 
 @pytest.mark.parametrize("section,key", FIELDS)

@@ -148,8 +148,8 @@ def read_thresholds(path, n_joints: int | None = None) -> np.ndarray:
     for k, value in enumerate(values):
         # a NaN threshold compares false with every cost: the joint's alarm would be off unseen
         if not np.isfinite(value) or value < 0:
-            raise ValueError(f"thresholds file '{path}': thresholds[{k}] (joint {k + 1}) = {float(value)!r}: a threshold "
-                             "must be a finite number >= 0 (0: the joint is not monitored)")
+            raise ValueError(f"thresholds file '{path}': thresholds[{k}] (joint {k + 1}) = {float(value)!r}: "
+                             "a threshold must be a finite number >= 0 (0: the joint is not monitored)")
     return values
 
 

@@ -29,6 +29,14 @@ class LogMessage:
     instance: str = ""      # the instance that logged it (cosimulate: robot, twin, detector)
 
 
+def _integer(model: str, name: str, value) -> int:
+    """An fmi2Integer is a C int: a larger value would silently wrap to another one."""
+    number = int(value)
+    if not INT_MIN <= number <= INT_MAX:
+        raise FmuError(f"{model}: {name} = {number} is outside the fmi2Integer range [{INT_MIN}, {INT_MAX}]")
+    return number
+
+
 @dataclass
 class MessageCollector:
     """What collect_messages yields: every message logged inside its block, in order."""
@@ -114,6 +122,8 @@ class Fmu:
         groups: dict[str, tuple[list, list]] = {}
         for name, value in values.items():
             vr, kind = self._vr(name)
+            if kind in ("Integer", "Enumeration"):
+                value = _integer(self.model_description.modelName, name, value)
             groups.setdefault(kind, ([], []))
             groups[kind][0].append(vr)
             groups[kind][1].append(value)
@@ -122,22 +132,13 @@ class Fmu:
                 if kind == "Real":
                     self.slave.setReal(vrs, [float(v) for v in vals])
                 elif kind in ("Integer", "Enumeration"):
-                    self.slave.setInteger(vrs, [self._integer(vr, v) for vr, v in zip(vrs, vals)])
+                    self.slave.setInteger(vrs, vals)
                 elif kind == "Boolean":
                     self.slave.setBoolean(vrs, [bool(v) for v in vals])
                 else:
                     self.slave.setString(vrs, [str(v) for v in vals])
         except Exception as exc:
             raise self._error(exc) from None
-
-    def _integer(self, vr: int, value) -> int:
-        """An fmi2Integer is a C int: a larger value would silently wrap to another one."""
-        number = int(value)
-        if not INT_MIN <= number <= INT_MAX:
-            name = next(n for n, v in self.variables.items() if v.valueReference == vr and v.type != "Real")
-            raise FmuError(f"{self.model_description.modelName}: {name} = {number} is outside the fmi2Integer "
-                           f"range [{INT_MIN}, {INT_MAX}]")
-        return number
 
     def get(self, names) -> dict:
         out = {}
