@@ -11,7 +11,7 @@ from harness.detect.twin import run_detector
 from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
-from harness.commission.workflow import calibrate, monitor, replay, teach
+from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
 
 SMALL = textwrap.dedent("""
     name = "small cell"
@@ -121,6 +121,63 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     assert rtde["report"].summary_data.alarm_samples.sum() == rec["alarm"].sum()
 
 
+def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeypatch):
+    """Ctrl-C in the middle of a teach: the FMUs are freed without fmi2Terminate, which would end
+    the teach phase as if complete and write the partial reference over the good one."""
+    import shutil
+    from harness.fmi.driver import Fmu
+    scenario, reference, _, _, _ = cell
+    good = shutil.copy(reference, tmp_path / "reference.csv")
+    before = open(good, "rb").read()
+    do_step, calls = Fmu.do_step, []
+
+    def interrupted(self, step_size):
+        calls.append(self.instance_name)
+        if len(calls) == 2 * 500:                  # robot and detector, 500 steps each: a third of the cycle
+            raise KeyboardInterrupt
+        do_step(self, step_size)
+
+    monkeypatch.setattr(Fmu, "do_step", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        teach(scenario, tmp_path)
+    assert open(good, "rb").read() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fmus", "reference.csv"]
+
+
+def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
+    scenario = cell[0]
+    (tmp_path / "reference.csv").mkdir()               # the FMU only warns that it cannot write there
+    with pytest.raises(TeachError, match="did not store the taught reference: cannot write reference file '.*"
+                                         "reference.csv': Is a directory"):
+        teach(scenario, tmp_path)
+
+
+@pytest.mark.parametrize("writes,said,message", [
+    (None, None, "was not written by this run$"),
+    (None, "cannot rename the new reference into place", r"was not written by this run \(the detector FMU warned: "
+                                                          r"cannot rename the new reference into place\)"),
+    (3, None, "holds 3 samples, the detector taught 5")])
+def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, monkeypatch, writes, said, message):
+    """A stale reference left in place (the FMU said nothing), or one of another length, is not
+    taken for the one just taught."""
+    from harness.commission import workflow
+    from harness.detect.reference import write_reference
+    from harness.fmi.driver import LogMessage
+    scenario, reference, _, _, _ = cell
+    stale = tmp_path / "reference.csv"
+    stale.write_bytes(open(reference, "rb").read())
+
+    def run_cell(cell_, program, det_extra, **_):
+        if writes:
+            write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
+        messages = [LogMessage("Warning", "logStatusWarning", said, "detector")] if said else []
+        return {"messages": messages, "referenceLength": np.array([1.0, 5.0])}
+
+    monkeypatch.setattr(workflow, "run_cell", run_cell)
+    with pytest.raises(TeachError, match=message):
+        teach(scenario, tmp_path)
+
+
 @pytest.mark.parametrize("content,message", [
     ("time,q1,tau1\n0,1,2\n", "missing column(s) tauNominal1"),
     ("time,q1,tau1,tauNominal1\n0,1,2,3\n0.1,1,x,3\n", "line 3, column 3 (tau1): 'x' is not a number"),
@@ -172,7 +229,7 @@ def test_every_subcommand_has_help(command, capsys):
 def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(SMALL.replace("window = 40", "window = -3"))
-    assert cli.main(["teach", str(bad), "--out", str(tmp_path)]) == 2
+    assert cli.main(["teach", str(bad), "--out", str(tmp_path)]) == 1         # a runtime error; usage errors are 2
     assert "bad.toml line 11: [detector].window: -3 is out of range" in capsys.readouterr().err
 
 

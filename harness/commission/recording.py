@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmi.files import replacing
+
 
 class RecordingError(ValueError):
     """A recording is malformed; the message names the file, line and column."""
@@ -55,10 +57,11 @@ def write_recording(path, rec: dict) -> Path:
         elif values.ndim == 1 and len(values) == len(rec["time"]):
             columns[key] = values
     names = list(columns)
-    with open(path, "w", newline="") as fh:
+    table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
+
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
         fh.write(",".join(names) + "\n")
-        table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
         for row in table:
             fh.write(",".join(repr(float(v)) for v in row) + "\n")
     return path
@@ -66,9 +69,11 @@ def write_recording(path, rec: dict) -> Path:
 
 def _rows(path: Path):
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RecordingError(f"cannot open recording '{path}': {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"recording '{path}' is not text: {exc}") from None
     lines = [(i, line) for i, line in enumerate(text.splitlines(), 1) if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise RecordingError(f"recording '{path}' is empty: no header line")

@@ -13,6 +13,8 @@ from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 
+from .files import replacing
+
 PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
 
@@ -93,9 +95,10 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / (filename or f"{name}.fmu")
-    tmp = target.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        xml, start_file = _model_description(tree, start_values)
+    xml, start_file = _model_description(tree, start_values)
+
+    # a half-written FMU is never left, under the final name or another
+    with replacing(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("modelDescription.xml", xml)
         if start_file:
             zf.writestr("resources/startValues.txt", start_file)
@@ -108,7 +111,6 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
                 zf.writestr(f"resources/{res_name}", bytes(content))
             else:
                 zf.write(Path(content), f"resources/{res_name}")
-    tmp.replace(target)   # a half-written FMU is never left under the final name
     return target
 
 

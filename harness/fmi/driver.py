@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
+INT_MIN, INT_MAX = -2**31, 2**31 - 1      # fmi2Integer is a C int
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 
@@ -24,6 +26,39 @@ class LogMessage:
     status: str
     category: str
     message: str
+    instance: str = ""      # the instance that logged it (cosimulate: robot, twin, detector)
+
+
+def _integer(model: str, name: str, value) -> int:
+    """An fmi2Integer is a C int: a larger value would silently wrap to another one."""
+    number = int(value)
+    if not INT_MIN <= number <= INT_MAX:
+        raise FmuError(f"{model}: {name} = {number} is outside the fmi2Integer range [{INT_MIN}, {INT_MAX}]")
+    return number
+
+
+@dataclass
+class MessageCollector:
+    """What collect_messages yields: every message logged inside its block, in order."""
+    messages: list = field(default_factory=list)
+    logging_on: bool = False             # instances made inside the block log every category
+    on_message: object = None            # called with each LogMessage as it arrives
+
+
+_collectors: list[MessageCollector] = []
+
+
+@contextmanager
+def collect_messages(logging_on: bool = False, on_message=None):
+    """Collect the messages of every Fmu (whoever made it) logged inside the block, e.g. for a
+    command line to show the FMUs' warnings; logging_on turns on the log categories of the
+    instances made inside it (informative events too)."""
+    collector = MessageCollector(logging_on=logging_on, on_message=on_message)
+    _collectors.append(collector)
+    try:
+        yield collector
+    finally:
+        _collectors.remove(collector)
 
 
 @dataclass
@@ -49,21 +84,27 @@ class Fmu:
         self.time = self.start_time
         self._instantiated = False
         try:
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+            logging_on = self.logging_on or any(c.logging_on for c in _collectors)
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
             self._instantiated = True
             self.slave.setupExperiment(startTime=self.start_time)
             self.slave.enterInitializationMode()
             self.set(self.start_values)
             self.slave.exitInitializationMode()
         except Exception as exc:
-            self.close()
+            self.close(terminate=False)
             raise self._error(exc) from None
 
     # -- logging
     def _log(self, env, instance, status, category, message):
-        self.messages.append(LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
-                                        (category or b"").decode(errors="replace"),
-                                        (message or b"").decode(errors="replace")))
+        logged = LogMessage(STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                            (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"),
+                            self.instance_name)
+        self.messages.append(logged)
+        for collector in _collectors:
+            collector.messages.append(logged)
+            if collector.on_message is not None:
+                collector.on_message(logged)
 
     def _error(self, exc: Exception) -> FmuError:
         logged = [m.message for m in self.messages if m.status in ("Error", "Fatal")]
@@ -81,6 +122,8 @@ class Fmu:
         groups: dict[str, tuple[list, list]] = {}
         for name, value in values.items():
             vr, kind = self._vr(name)
+            if kind in ("Integer", "Enumeration"):
+                value = _integer(self.model_description.modelName, name, value)
             groups.setdefault(kind, ([], []))
             groups[kind][0].append(vr)
             groups[kind][1].append(value)
@@ -89,7 +132,7 @@ class Fmu:
                 if kind == "Real":
                     self.slave.setReal(vrs, [float(v) for v in vals])
                 elif kind in ("Integer", "Enumeration"):
-                    self.slave.setInteger(vrs, [int(v) for v in vals])
+                    self.slave.setInteger(vrs, vals)
                 elif kind == "Boolean":
                     self.slave.setBoolean(vrs, [bool(v) for v in vals])
                 else:
@@ -130,12 +173,17 @@ class Fmu:
             except Exception as exc:
                 raise self._error(exc) from None
 
-    def close(self) -> None:
+    def close(self, terminate: bool = True) -> None:
+        """Free the instance, after fmi2Terminate unless terminate is False. A simulation that did
+        not run to its end (an error, Ctrl-C) must not be terminated: fmi2Terminate would finish it
+        as if it had completed (an open teach phase would write its partial reference), while
+        fmi2FreeInstance may be called in any state."""
         if getattr(self, "_instantiated", False):
-            try:
-                self.terminate()
-            except FmuError:
-                pass
+            if terminate:
+                try:
+                    self.terminate()
+                except FmuError:
+                    pass
             self.slave.freeInstance()
             self._instantiated = False
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -143,8 +191,8 @@ class Fmu:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(terminate=exc_type is None)
 
 
 def run_fmu(path, inputs: dict, outputs, *, start_values=None, step_size=0.008, step_sizes=None,
