@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import math
 import re
 import sys
 import tomllib
@@ -25,16 +26,40 @@ CAUSALITIES = {"parameter": "FMU_PARAMETER", "input": "FMU_INPUT", "output": "FM
                "calculatedParameter": "FMU_CALCULATED_PARAMETER", "local": "FMU_LOCAL"}
 VARIABILITIES = {"constant": "FMU_CONSTANT", "fixed": "FMU_FIXED", "tunable": "FMU_TUNABLE",
                  "discrete": "FMU_DISCRETE", "continuous": "FMU_CONTINUOUS"}
-# SI base-unit exponents of the units the tables may use (FMI 2.0 UnitDefinitions).
+# SI base-unit exponents of the units the tables may use (FMI 2.0 UnitDefinitions, BaseUnit). Every
+# Real of a table states its `unit`: one of these, or "" for none (a direction, a ratio, or a signal
+# whose unit is the master's, like the detector's torques or currents). A joint's position unit is
+# that of a revolute joint (rad, rad/s, N.m/rad, ...); the descriptions say what a prismatic one uses.
 UNITS = {
     "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "kg": {"kg": 1},
     "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
     "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
     "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
     "kg.m2": {"kg": 1, "m": 2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1}, "N.m/(rad.s)": {"kg": 1, "m": 2, "s": -3, "rad": -1},
     "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1}, "A": {"A": 1}, "%": {"factor": 0.01},
     "1/s": {"s": -1},
 }
+# Display units (value in display unit = factor * value in unit), given to every Real of that unit.
+DEGREES = 180.0 / math.pi
+DISPLAY_UNITS = {"rad": ("deg", DEGREES), "rad/s": ("deg/s", DEGREES), "rad/s2": ("deg/s2", DEGREES)}
+# A description that names a unit in words ("N m", "rad/s", "kg", "% of") while the table gives none
+# is a forgotten unit.
+UNIT_IN_WORDS = re.compile(r"\bN ?[.\u00b7]? ?m\b|\brad\b|\bdeg\b|\bkg\b|\bm/s|\bm\)|%")
+# ModelStructure. The knowns of an output's dependencies are the inputs at the same communication
+# point (FMI 2.0, section 2.2.8: outputs "at the current Communication Point (CoSimulation)", the
+# algebraic relationship to the inputs; "if present as empty list, the Unknown depends on none of
+# the Knowns"). Both FMUs compute their outputs in fmi2DoStep from the inputs set before it, and
+# fmi2GetXXX returns them unchanged until the next step: an input set at a communication point
+# changes no output at that point (no direct feedthrough), however much the outputs after the next
+# step depend on it. So every output declares dependencies="" (tests/test_metadata.py checks this
+# on both FMUs). The InitialUnknowns carry no dependencies attribute: they are computed at
+# fmi2ExitInitializationMode from the inputs and parameters, and "not present" declares a
+# dependency on all knowns, which is true enough and never wrong.
+OUTPUT_DEPENDENCIES = ""
+DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.008,
+                      # neither FMU has a tolerance-controlled solver; a master that asks gets this
+                      "tolerance": 1e-6}
 
 
 class TableError(ValueError):
@@ -77,8 +102,10 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
             raise TableError(f"{where}: field 'causality' must be one of {sorted(CAUSALITIES)}")
         if entry["variability"] not in VARIABILITIES:
             raise TableError(f"{where}: field 'variability' must be one of {sorted(VARIABILITIES)}")
-        if entry.get("unit") is not None and entry["unit"] not in UNITS:
-            raise TableError(f"{where}: field 'unit' {entry['unit']!r} is not among {sorted(UNITS)}")
+        if entry["type"] == "Real":
+            check_unit(where, entry)
+        elif "unit" in entry:
+            raise TableError(f"{where}: only a Real takes a 'unit'")
         if entry["type"] == "String" and entry.get("start", "") != "":
             raise TableError(f"{where}: String start values must be empty")
         per_joint = "[k]" in entry["name"]
@@ -86,7 +113,9 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
         start = entry.get("start")
         if isinstance(start, list) and (not per_joint or len(start) != max_joints):
             raise TableError(f"{where}: field 'start' must be a scalar or a list of {max_joints} values")
-        attrs = {key: entry[key] for key in ("unit", "min", "max", "nominal") if key in entry}
+        attrs = {key: entry[key] for key in ("unit", "min", "max", "nominal") if entry.get(key, "") != ""}
+        if attrs.get("unit") in DISPLAY_UNITS:
+            attrs["displayUnit"] = DISPLAY_UNITS[attrs["unit"]][0]
         for k in range(count):
             variables.append(Variable(
                 name=entry["name"].replace("[k]", f"[{k + 1}]"),
@@ -107,6 +136,19 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
         if v.causality == "output" and v.start is not None:
             raise TableError(f"{v.name}: an output is calculated and takes no 'start'")
     return model, variables, entries
+
+
+def check_unit(where: str, entry: dict) -> None:
+    """A Real's unit: given, known, and "" only where the description names none."""
+    if "unit" not in entry:
+        raise TableError(f"{where}: a Real needs a 'unit': one of {sorted(UNITS)}, or \"\" for none "
+                         "(a direction, a ratio, or a signal in the master's unit)")
+    unit = entry["unit"]
+    if unit != "" and unit not in UNITS:
+        raise TableError(f"{where}: field 'unit' {unit!r} is not among {sorted(UNITS)}")
+    words = UNIT_IN_WORDS.search(entry.get("description", ""))
+    if unit == "" and words:
+        raise TableError(f"{where}: the description names a unit ({words.group(0)!r}) but field 'unit' is empty")
 
 
 def fmt_value(v: Variable, value) -> str:
@@ -140,13 +182,17 @@ def model_description(model: dict, variables: list[Variable], guid: str) -> str:
         out.append('  <UnitDefinitions>')
         for unit in units:
             base = " ".join(f'{k}="{e}"' for k, e in UNITS[unit].items())
-            out.append(f'    <Unit name={quoteattr(unit)}><BaseUnit {base}/></Unit>')
+            display = ""
+            if unit in DISPLAY_UNITS:
+                name, factor = DISPLAY_UNITS[unit]
+                display = f'<DisplayUnit name={quoteattr(name)} factor="{factor!r}"/>'
+            out.append(f'    <Unit name={quoteattr(unit)}><BaseUnit {base}/>{display}</Unit>')
         out.append('  </UnitDefinitions>')
     if model.get("logCategories"):
         out.append('  <LogCategories>')
         out += [f'    <Category name={quoteattr(c)}/>' for c in model["logCategories"]]
         out.append('  </LogCategories>')
-    exp = model.get("defaultExperiment", {"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.008})
+    exp = {**DEFAULT_EXPERIMENT, **model.get("defaultExperiment", {})}
     out.append('  <DefaultExperiment ' + " ".join(f'{k}="{v}"' for k, v in exp.items()) + '/>')
     out.append('  <ModelVariables>')
     outputs, initial_unknowns = [], []
@@ -155,8 +201,8 @@ def model_description(model: dict, variables: list[Variable], guid: str) -> str:
         out.append(f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{v.vr}"'
                    f' causality="{v.causality}" variability="{v.variability}"'
                    f' description={quoteattr(v.description)}>')
-        attrs = "".join(f' {k}={quoteattr(fmt_value(v, val) if k != "unit" else val)}'
-                        for k, val in v.attrs.items() if not (v.type != "Real" and k == "unit"))
+        attrs = "".join(f' {k}={quoteattr(val if k in ("unit", "displayUnit") else fmt_value(v, val))}'
+                        for k, val in v.attrs.items())
         if v.start is not None:
             attrs += f' start={quoteattr(fmt_value(v, v.start))}'
         out.append(f'      <{v.type}{attrs}/>')
@@ -169,7 +215,7 @@ def model_description(model: dict, variables: list[Variable], guid: str) -> str:
     out.append('  <ModelStructure>')
     if outputs:
         out.append('    <Outputs>')
-        out += [f'      <Unknown index="{i}"/>' for i in outputs]
+        out += [f'      <Unknown index="{i}" dependencies="{OUTPUT_DEPENDENCIES}"/>' for i in outputs]
         out.append('    </Outputs>')
     if initial_unknowns:
         out.append('    <InitialUnknowns>')
