@@ -208,9 +208,9 @@ static const char *first_non_finite(const Vars *v, int *joint)
 
 /* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations). A
  * sample with a non-finite input, or whose derived values the detector refuses, is logged as a
- * warning naming the joint and the value (counted in rejectedSamples if count) and leaves the
- * detector and the outputs as they were; returns whether the sample was accepted. */
-static int accept_sample(FmuInstance *fmu, const char *when, double *q, double *dev, int count)
+ * warning naming the joint and the value and leaves the detector and the outputs as they were; a
+ * step's (t not NULL) is counted in rejectedSamples. Returns whether the sample was accepted. */
+static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *dev)
 {
     Vars *v = (Vars *)fmu->variables;
     DetectorData *data = (DetectorData *)fmu->data;
@@ -226,11 +226,11 @@ static int accept_sample(FmuInstance *fmu, const char *when, double *q, double *
             return 1;
         describe_rejection(&why, "tau - tauNominal", reason, sizeof reason);
     }
-    if (count) {
+    if (t != NULL) {
         v->rejectedSamples++;
-        fmu_log(fmu, fmi2Warning, NULL, "%s: %s; sample rejected (%d so far)", when, reason, v->rejectedSamples);
+        fmu_log(fmu, fmi2Warning, NULL, "t = %g: %s; sample rejected (%d so far)", *t, reason, v->rejectedSamples);
     } else {
-        fmu_log(fmu, fmi2Warning, NULL, "%s: %s; sample rejected", when, reason);
+        fmu_log(fmu, fmi2Warning, NULL, "at initialization: %s; sample rejected", reason);
     }
     return 0;
 }
@@ -294,7 +294,7 @@ static fmi2Status initialize(FmuInstance *fmu)
             return loaded;
     }
     /* Initial outputs describe the current inputs; nothing enters the window before a step. */
-    if (!accept_sample(fmu, "at initialization", q, dev, 0))
+    if (!accept_sample(fmu, NULL, q, dev))
         status = fmi2Warning;           /* the initial outputs then describe no sample: zeros */
     write_outputs(v, &data->detector);
     v->rejectedSamples = 0;
@@ -333,11 +333,9 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     KamdtwDetector *det = &data->detector;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
     fmi2Status status = fmi2OK;
-    char when[64];
     (void)h;
 
-    snprintf(when, sizeof when, "t = %g", t);
-    if (!accept_sample(fmu, when, q, dev, 1))
+    if (!accept_sample(fmu, &t, q, dev))
         return fmi2Warning;     /* dropped before anything changed, a teach phase's start or end included */
     if (v->teach) {
         if (!data->teaching) {
