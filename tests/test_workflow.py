@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.detector import run_detector
-from harness.recording import RecordingError, read_recording, read_rtde, write_recording
-from harness.scenario import ScenarioError, load_scenario, parse_scenario
-from harness.workflow import calibrate, export_ssp, monitor, package, replay, teach
+from harness.detect.twin import run_detector
+from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
+from harness.commission.export import export_ssp, package
+from harness.commission.workflow import calibrate, monitor, replay, teach
 
 SMALL = textwrap.dedent("""
     name = "small cell"
@@ -85,7 +86,7 @@ def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
 def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, tmp_path):
     scenario, reference, thresholds, out, _ = cell
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"]["summary_data"]
+    summary = run["report"].summary_data
     [hit] = summary.anomalies
     assert hit["detected"] and hit["delay"] < 0.1 and summary.false_alarm_samples == 0
     rec = read_recording(tmp_path / "run" / "recording.csv")
@@ -117,7 +118,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     np.testing.assert_allclose(parsed.time, rec["time"] - rec["time"][0], atol=1e-9)
     rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
     np.testing.assert_array_equal(rtde["detector"]["cost"], rec["cost"])
-    assert rtde["report"]["summary_data"].alarm_samples.sum() == rec["alarm"].sum()
+    assert rtde["report"].summary_data.alarm_samples.sum() == rec["alarm"].sum()
 
 
 @pytest.mark.parametrize("content,message", [
@@ -153,7 +154,7 @@ def test_snap_fit_cell_flags_the_misaligned_insertion(tmp_path):
     thresholds = np.array(calibrate(scenario, reference, tmp_path)["thresholds"])
     assert thresholds.max() > 0
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"]["summary_data"]
+    summary = run["report"].summary_data
     [misaligned] = summary.anomalies
     assert misaligned["detected"] and summary.false_alarm_samples == 0
 
@@ -178,7 +179,7 @@ def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
 def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
     import zipfile
     from fmpy.validation import validate_fmu
-    from harness.fmu import Fmu, FmuError
+    from harness.fmi.driver import Fmu, FmuError
     scenario, reference, thresholds, out, _ = cell
     fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
     assert validate_fmu(str(fmu)) == []
