@@ -1,7 +1,7 @@
 """Ordinary cells run to the end: random place poses within the joint limits and random move and
 dwell times, on every built-in robot, co-simulated with the default servo, finish without a
 divergence, track their references, and give identical outputs when repeated. The decentralized
-servo (servo.mode = 0), designed for the inertia of one pose, is shown to diverge on one of them."""
+servo (servo.mode = 0), designed for the inertia of one pose, is shown to diverge on two of them."""
 import numpy as np
 import pytest
 
@@ -58,8 +58,9 @@ def test_the_decentralized_servo_diverges_where_the_inertia_scaled_one_holds(fmu
     programs = [random_cell(robot, rng) for _ in range(8)]
     with pytest.raises(FmuError, match="diverged"):
         run(fmus, robot, programs[7], **{"servo.mode": 0})
-    loose = run(fmus, robot, programs[3], **{"servo.mode": 0})        # not diverged yet, but lost
-    assert np.max(np.abs(loose["q"] - programs[3].q)) > 2.0
+    # lost, 2 rad off its reference, and then stopped by the speed limit: the base joint at 144 rad/s
+    with pytest.raises(FmuError, match=r"joint\[1\] diverged at t = 5\.3"):
+        run(fmus, robot, programs[3], **{"servo.mode": 0})
     for program in (programs[3], programs[7]):
         held = run(fmus, robot, program)
         assert np.max(np.abs(held["q"] - program.q)) < 1.0

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from harness.detector import run_detector
-from harness.fmu import Fmu, FmuError, run_fmu
-from harness.reference import read_reference, write_reference
+from harness.detect.twin import run_detector
+from harness.fmi.driver import Fmu, FmuError, run_fmu
+from harness.detect.reference import read_reference, write_reference
 from conftest import VP6242, pinocchio_levers
 from test_detector_fmu import vp6242_cycle
 
@@ -171,7 +171,8 @@ def run_until_error(fmu, h, steps):
     return outputs, None
 
 
-@pytest.mark.parametrize("gains", [{"joint[2].kd": 500.0}, {"joint[2].kd": 450.0}, {"joint[5].kp": 3e5}])
+@pytest.mark.parametrize("gains", [{"joint[2].kd": 800.0}, {"joint[5].kd": 50.0}, {"joint[5].kp": 3e5},
+                                   {"joint[2].kd": 500.0, "servo.mode": 0}, {"joint[2].kd": 450.0, "servo.mode": 0}])
 def test_an_unstable_servo_is_an_error_in_the_step_where_it_diverges(robot_fmu_path, gains):
     # kd * stepSize beyond what the semi-implicit Euler step of the joint's inertia can damp: the
     # joint oscillates from one internal step to the next, growing.

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.fmu import Fmu
+from harness.fmi.driver import Fmu
 
 TABLES = Path(__file__).parents[1] / "modelDescription"
 
