@@ -48,8 +48,8 @@ def test_overflowing_deviation_never_enters_the_taught_reference(detector_fmu, t
 
 @pytest.mark.parametrize("change,message", [
     # joint 1 of the VP-6242 has no lever under gravity: the floor 1e-12 makes 1e299 / 1e-12 overflow
-    ({"joint[1].tau": 1e299}, "joint[1].scaled = inf (deviation / max(lever, lever.min)) is not finite"),
-    ({"joint[1].tau": 1e295}, "joint[1].scaled = 1e+307 (deviation / max(lever, lever.min)) exceeds 1e+300"),
+    ({"joint[1].tau": 1e299}, "joint[1].scaled = inf (the deviation as lever.mode matches it) is not finite"),
+    ({"joint[1].tau": 1e295}, "joint[1].scaled = 1e+307 (the deviation as lever.mode matches it) exceeds 1e+300"),
     # finite, but a matching cost over the window could overflow
     ({"joint[2].tau": 1e305}, "joint[2].deviation = 1e+305 (tau - tauNominal) exceeds 1e+300"),
 ])
