@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from harness.detector import run_detector
-from harness.fmu import Fmu, FmuError, run_fmu
-from harness.reference import read_reference, write_reference
+from harness.detect.twin import run_detector
+from harness.fmi.driver import Fmu, FmuError, run_fmu
+from harness.detect.reference import read_reference, write_reference
 from conftest import VP6242, pinocchio_levers
 from test_detector_fmu import vp6242_cycle
 
@@ -48,8 +48,8 @@ def test_overflowing_deviation_never_enters_the_taught_reference(detector_fmu, t
 
 @pytest.mark.parametrize("change,message", [
     # joint 1 of the VP-6242 has no lever under gravity: the floor 1e-12 makes 1e299 / 1e-12 overflow
-    ({"joint[1].tau": 1e299}, "joint[1].scaled = inf (deviation / max(lever, lever.min)) is not finite"),
-    ({"joint[1].tau": 1e295}, "joint[1].scaled = 1e+307 (deviation / max(lever, lever.min)) exceeds 1e+300"),
+    ({"joint[1].tau": 1e299}, "joint[1].scaled = inf (the deviation as lever.mode matches it) is not finite"),
+    ({"joint[1].tau": 1e295}, "joint[1].scaled = 1e+307 (the deviation as lever.mode matches it) exceeds 1e+300"),
     # finite, but a matching cost over the window could overflow
     ({"joint[2].tau": 1e305}, "joint[2].deviation = 1e+305 (tau - tauNominal) exceeds 1e+300"),
 ])
@@ -171,7 +171,8 @@ def run_until_error(fmu, h, steps):
     return outputs, None
 
 
-@pytest.mark.parametrize("gains", [{"joint[2].kd": 500.0}, {"joint[2].kd": 450.0}, {"joint[5].kp": 3e5}])
+@pytest.mark.parametrize("gains", [{"joint[2].kd": 800.0}, {"joint[5].kd": 50.0}, {"joint[5].kp": 3e5},
+                                   {"joint[2].kd": 500.0, "servo.mode": 0}, {"joint[2].kd": 450.0, "servo.mode": 0}])
 def test_an_unstable_servo_is_an_error_in_the_step_where_it_diverges(robot_fmu_path, gains):
     # kd * stepSize beyond what the semi-implicit Euler step of the joint's inertia can damp: the
     # joint oscillates from one internal step to the next, growing.
