@@ -20,6 +20,7 @@ from ..detect.matching import scale
 from ..detect.reference import read_reference
 from ..detect.twin import run_detector
 from ..fmi.build import build_fmu
+from ..fmi.files import write_atomic
 from ..model.robots import load_robot
 from .cell import Cell, make_cell, run_cell
 from .programs import anomaly_intervals, build_program
@@ -42,15 +43,45 @@ def nominal_scenario(scenario: Scenario) -> Scenario:
     return replace(scenario, anomalies=[])
 
 
+class TeachError(RuntimeError):
+    """The detector FMU did not store the taught reference; the message says why."""
+
+
+def _file_signature(path: Path):
+    """What changes when a file is written or replaced (None: no such file)."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
 def teach(scenario: Scenario, out_dir) -> Path:
-    """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv."""
+    """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv. Raises
+    TeachError unless that file was written by this run and holds the taught reference (the FMU
+    only warns when it cannot write it, and the old file would stay in place)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
     program, _ = build_program(nominal_scenario(scenario))
     reference = (out_dir / "reference.csv").resolve()
-    run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
-         label="teach")
+    before = _file_signature(reference)
+    rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
+                   label="teach")
+    warned = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"]
+    failed = [w for w in warned if "reference file" in w or str(reference) in w]
+    if failed:
+        raise TeachError(f"the detector FMU did not store the taught reference: {'; '.join(failed)}")
+    if not reference.is_file() or _file_signature(reference) == before:
+        said = f" (the detector FMU warned: {'; '.join(warned)})" if warned else ""
+        raise TeachError(f"the reference '{reference}' was not written by this run{said}")
+    taught = int(rec["referenceLength"][-1])
+    try:
+        stored = len(read_reference(reference)[0])
+    except ValueError as exc:
+        raise TeachError(f"the reference written is unreadable: {exc}") from None
+    if stored != taught:
+        raise TeachError(f"the reference '{reference}' holds {stored} samples, the detector taught {taught}")
     return reference
 
 
@@ -94,11 +125,13 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
               "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
                                    "cycles": runs_with_alarm / len(runs), "method": "leave one run out"},
               "reference": str(Path(reference).resolve())}
-    (out_dir / "thresholds.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_atomic(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
     return result
 
 
-def read_thresholds(path) -> np.ndarray:
+def read_thresholds(path, n_joints: int | None = None) -> np.ndarray:
+    """The thresholds of a thresholds file (from calibrate), checked: one finite number >= 0 per
+    joint (n_joints of them, when given)."""
     try:
         data = json.loads(Path(path).read_text())
         values = np.asarray(data["thresholds"], float)
@@ -106,10 +139,23 @@ def read_thresholds(path) -> np.ndarray:
         raise ValueError(f"thresholds file '{path}' does not exist (run kamdtw calibrate)") from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"thresholds file '{path}': no list 'thresholds' of numbers ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"thresholds file '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    if values.ndim != 1 or len(values) == 0:
+        raise ValueError(f"thresholds file '{path}': 'thresholds' must be a flat list of numbers, one per joint")
+    if n_joints is not None and len(values) != n_joints:
+        raise ValueError(f"thresholds file '{path}': {len(values)} thresholds, the robot has {n_joints} joints")
+    for k, value in enumerate(values):
+        # a NaN threshold compares false with every cost: the joint's alarm would be off unseen
+        if not np.isfinite(value) or value < 0:
+            raise ValueError(f"thresholds file '{path}': thresholds[{k}] (joint {k + 1}) = {float(value)!r}: "
+                             "a threshold must be a finite number >= 0 (0: the joint is not monitored)")
     return values
 
 
-def threshold_params(thresholds) -> dict:
+def threshold_params(thresholds, n_joints: int | None = None) -> dict:
+    if n_joints is not None and len(thresholds) != n_joints:
+        raise ValueError(f"{len(thresholds)} thresholds for a robot of {n_joints} joints: one per joint is needed")
     return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
 
 
@@ -129,7 +175,8 @@ def monitor(scenario: Scenario, reference, thresholds, out_dir, targets=None, ti
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
     program, overrides = build_program(scenario, targets)
-    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference), **threshold_params(thresholds)},
+    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
+                                              **threshold_params(thresholds, cell.robot.n_joints)},
                seed=scenario.seed + seed_offset, label="monitor")
     write_recording(out_dir / "recording.csv", rec)
     paths = report.write_report(out_dir, rec, thresholds, anomaly_intervals(scenario, program),
@@ -150,7 +197,7 @@ def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, f
     rec = read_rtde(path) if fmt == "rtde" else read_recording(path)
     robot = load_robot(scenario.robot)
     params = {**robot.dh_parameters(), **scenario.detector_parameters(), "referenceFile": _absolute(reference),
-              **threshold_params(thresholds)}
+              **threshold_params(thresholds, robot.n_joints)}
     if rec.n_joints != robot.n_joints:
         raise ValueError(f"recording '{path}' has {rec.n_joints} joints, the scenario's robot {robot.n_joints}")
     steps = np.diff(np.r_[0.0, rec.time]) if rec.time[0] > 0 else np.r_[np.diff(rec.time)[:1], np.diff(rec.time)]
