@@ -10,7 +10,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
-from ..model.robots import load_robot
+from ..model.robots import Robot, load_robot
 from ..sim.cosim import cosimulate
 from ..sim.servo import design_gains
 from .scenario import Scenario
@@ -33,12 +33,42 @@ def make_cell(scenario: Scenario, work_dir) -> Cell:
     unstable = [k + 1 for k, loop in enumerate(loops) if not loop.stable]
     if unstable:
         raise ValueError(f"servo design for {robot.name}: joints {unstable} are not stable")
-    robot_params = robot.fmu_parameters(gains, **{"payload.mass": scenario.payload_mass, "noise.torque": scenario.noise,
-                                                  "noise.seed": scenario.seed})
-    det_params = {**robot.dh_parameters(), **scenario.detector_parameters()}
+    robot_params = robot_parameters(scenario, robot, gains, seed=scenario.seed)
+    det_params = detector_parameters(scenario, robot)
     fmus = work_dir / "fmus"
     return Cell(scenario, robot, robot_params, det_params, build_fmu("RobotDynamics", fmus),
                 build_fmu("KaMdtwDetector", fmus))
+
+
+def robot_parameters(scenario: Scenario, robot: Robot, gains: dict, seed: int | None = None) -> dict:
+    """RobotDynamics' start values for the cell: the arm, its servo, the scenario's payload and noise."""
+    extra = {**scenario.payload_parameters(), "noise.torque": scenario.noise}
+    if seed is not None:
+        extra["noise.seed"] = seed
+    return robot.fmu_parameters(gains, **extra)
+
+
+def payload_point_in_dh(robot: Robot, com) -> np.ndarray:
+    """The payload's centre of mass (given in the robot's TCP frame) in the DH table's last frame:
+    both frames are fixed to the last link (Robot.dh_alignment), so the offset is a constant."""
+    _, flange = robot.dh_alignment()
+    inverse = np.linalg.inv(flange)
+    return inverse[:3, :3] @ np.asarray(com, float) + inverse[:3, 3]
+
+
+def detector_parameters(scenario: Scenario, robot: Robot) -> dict:
+    """KaMdtwDetector's start values for the cell: the arm's DH table, the scenario's settings and the
+    tool point. The tool point is [detector].tool if the file gives one; for a load task it is
+    otherwise the payload's centre of mass, where the load's weight acts (the flange would give
+    every lever the wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool
+    orientation either way."""
+    params = {**robot.dh_parameters(), **scenario.detector_parameters()}
+    tool = scenario.detector.get("tool")
+    if tool is None and scenario.task == "load-manipulation":
+        tool = tuple(payload_point_in_dh(robot, scenario.payload_com))
+    if tool is not None:
+        params.update({f"tool.{a}": float(v) for a, v in zip(("x", "y", "z", "roll", "pitch", "yaw"), tool)})
+    return params
 
 
 # Progress bars of the runs: None shows them on a terminal only (tqdm's own choice), False never

@@ -32,6 +32,7 @@ from ..fmi.build import build_fmu, fmu_tree
 from ..model.robots import load_robot
 from ..sim.servo import design_gains
 from .files import replacing
+from .cell import detector_parameters, robot_parameters
 from .scenario import Scenario
 from .workflow import threshold_params
 
@@ -44,14 +45,13 @@ XML_HEADER = b'<?xml version="1.0" encoding="UTF-8"?>\n'
 
 
 def _detector_parameters(scenario: Scenario, thresholds) -> dict:
-    return {**load_robot(scenario.robot).dh_parameters(), **scenario.detector_parameters(),
-            **threshold_params(thresholds)}
+    return {**detector_parameters(scenario, load_robot(scenario.robot)), **threshold_params(thresholds)}
 
 
 def _robot_parameters(scenario: Scenario) -> dict:
     robot = load_robot(scenario.robot)
     gains, _ = design_gains(robot, step=0.001)
-    return robot.fmu_parameters(gains, **{"payload.mass": scenario.payload_mass, "noise.torque": scenario.noise})
+    return robot_parameters(scenario, robot, gains)
 
 
 def _build_into(out: Path, build) -> Path:

@@ -12,18 +12,40 @@ def program_duration(scenario) -> float:
     without building it: home -> (pick -> place) per place -> home, or pick -> poses -> pick, each
     move followed by a dwell (at a pose: the insertion and the dwell)."""
     cycles = len(scenario.targets)
+    move = scenario.move_time / scenario.speed
     if scenario.task == "load-manipulation":
-        return (2 * cycles + 1) * (scenario.move_time + scenario.dwell)
-    return (cycles + 1) * (scenario.move_time + SNAP_TIME + scenario.dwell)
+        return (2 * cycles + 1) * (move + scenario.dwell)
+    return (cycles + 1) * (move + SNAP_TIME + scenario.dwell)
 
 
-def build_program(scenario, targets=None) -> tuple[Program, dict]:
-    """The scenario's program (targets replace its places/poses, e.g. varied ones) with its
-    anomalies, and the robot parameters the anomalies change."""
+def moves_of(scenario, targets=None) -> int:
+    """How many point-to-point moves the scenario's program makes."""
+    cycles = len(scenario.targets if targets is None else targets)
+    return 2 * cycles + 1 if scenario.task == "load-manipulation" else cycles + 1
+
+
+def varied_timing(scenario, rng: np.random.Generator, targets=None) -> tuple[np.ndarray, np.ndarray]:
+    """Move times and dwells as a cell varies them: each move's time and each dwell by up to
+    +-timing_variation (a speed override per move), and at each visit of the pick an extra wait of up
+    to `pause` s (a part that comes late)."""
+    moves = moves_of(scenario, targets)
+    v = scenario.timing_variation
+    move_times = scenario.move_time / scenario.speed * rng.uniform(1 - v, 1 + v, moves)
+    dwells = scenario.dwell * rng.uniform(1 - v, 1 + v, moves)
+    if scenario.pause > 0 and scenario.task == "load-manipulation":
+        dwells[0::2] += rng.uniform(0.0, scenario.pause, len(dwells[0::2]))   # stops at the pick (and home)
+    return move_times, dwells
+
+
+def build_program(scenario, targets=None, timing=None) -> tuple[Program, dict]:
+    """The scenario's program (targets replace its places/poses, e.g. varied ones; timing = (move
+    times, dwells) per move replaces its even timing) with its anomalies, and the robot parameters
+    the anomalies change."""
     targets = scenario.targets if targets is None else np.asarray(targets, float)
+    move_times, dwells = (scenario.move_time / scenario.speed, scenario.dwell) if timing is None else timing
     overrides = {}
     if scenario.task == "load-manipulation":
-        program = load_manipulation(scenario.pick, targets, scenario.step, scenario.move_time, scenario.dwell)
+        program = load_manipulation(scenario.pick, targets, scenario.step, move_times, dwells)
     else:
         factors = np.ones(len(targets))
         missing = set()
@@ -32,8 +54,8 @@ def build_program(scenario, targets=None) -> tuple[Program, dict]:
                 factors[a.cycle - 1] = a.factor
             elif a.kind == "missing-part":
                 missing.add(a.cycle)
-        program = snap_fit(scenario.pick, targets, scenario.insertion_force, scenario.step, scenario.move_time,
-                           scenario.dwell, factors, missing)
+        program = snap_fit(scenario.pick, targets, scenario.insertion_force, scenario.step, move_times,
+                           dwells, factors, missing)
     for a in scenario.anomalies:
         if a.kind == "collision":
             program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)

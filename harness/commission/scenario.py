@@ -14,6 +14,9 @@ import numpy as np
 
 BUILT_IN = Path(__file__).parent / "scenarios"
 TASKS = ("load-manipulation", "snap-fit")
+LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
+PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
+PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
@@ -53,24 +56,39 @@ class Scenario:
     pick: np.ndarray | None = None
     targets: np.ndarray | None = None         # places, or insertion poses
     payload_mass: float = 2.0
+    payload_com: tuple = PAYLOAD_COM          # m, tool frame
+    payload_inertia: tuple = PAYLOAD_INERTIA  # kg m^2 about the centre of mass: xx, xy, xz, yy, yz, zz
     move_time: float = 0.8
     dwell: float = 0.16
+    speed: float = 1.0                        # speed override: move times are move_time / speed
     insertion_force: float = 30.0             # N, snap-fit: peak of the ramp
-    insertion_depth: float = 0.01             # m along the tool z
     detector: dict = field(default_factory=dict)
     anomalies: list = field(default_factory=list)
-    calibrate_runs: int = 3
+    calibrate_runs: int = 10
     pose_variation: float = 0.05
-    margin: float = 1.5
+    timing_variation: float = 0.1             # each move time and dwell varied by up to this fraction
+    pause: float = 0.0                        # s, longest extra wait at the pick (waiting for a part)
+    margin: float = 2.0
     source: str = ""
 
     def detector_parameters(self) -> dict:
+        """The detector settings the file states or implies (the tool point is the cell's: see
+        harness.commission.cell.detector_parameters)."""
         d = self.detector
         force = d.get("force", (0.0, 0.0, -1.0) if self.task == "load-manipulation" else (0.0, 0.0, 1.0))
         frame = d.get("force_frame", "base" if self.task == "load-manipulation" else "tool")
         return {"window": int(d.get("window", 50)), "method": 0 if d.get("method", "ka-mdtw") == "ka-mdtw" else 1,
                 "lever.min": float(d.get("lever_min", 0.02)), "force.frame": 0 if frame == "base" else 1,
-                "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2])}
+                "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2]),
+                "lever.mode": LEVER_MODES.index(d.get("lever_mode", "clamp"))}
+
+    def payload_parameters(self) -> dict:
+        """The payload as RobotDynamics takes it."""
+        params = {"payload.mass": float(self.payload_mass)}
+        params.update({f"payload.com.{a}": float(v) for a, v in zip("xyz", self.payload_com)})
+        params.update({f"payload.inertia.{a}": float(v)
+                       for a, v in zip(("xx", "xy", "xz", "yy", "yz", "zz"), self.payload_inertia)})
+        return params
 
 
 def _line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
@@ -160,8 +178,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     s.seed = r.number(cell, "cell", "seed", 1, integer=True, low=0, high=SEED_MAX)
     s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0, high=1e6)
     s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), "model")
-    r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "move_time", "dwell",
-                             "insertion_force", "insertion_depth", "pick_tcp", "places_tcp", "poses_tcp"})
+    if "insertion_depth" in task:
+        r.fail("task", "insertion_depth", "is no longer a field: it never had an effect (an insertion is the force "
+               "profile of insertion_force, at a pose the robot holds); remove it")
+    r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "payload_com", "payload_inertia",
+                             "move_time", "dwell", "speed", "insertion_force", "pick_tcp", "places_tcp", "poses_tcp"})
     s.task = r.choice(task, "task", "kind", TASKS, "load-manipulation")
     from ..model.robots import load_robot
     robot_model = load_robot(robot)
@@ -185,14 +206,26 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     s.payload_mass = r.number(task, "task", "payload_mass", 2.0, low=0.0, high=1000.0)
     s.move_time = r.number(task, "task", "move_time", 0.8, low=0.05, high=600.0)
     s.dwell = r.number(task, "task", "dwell", 0.16, low=0.0, high=600.0)
+    s.payload_com = r.vector(task, "task", "payload_com", 3, PAYLOAD_COM)
+    if max(abs(v) for v in s.payload_com) > 5.0:
+        r.fail("task", "payload_com", f"{list(s.payload_com)}: a centre of mass more than 5 m from the TCP")
+    s.payload_inertia = r.vector(task, "task", "payload_inertia", 6, PAYLOAD_INERTIA)
+    xx, xy, xz, yy, yz, zz = s.payload_inertia
+    if np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])).min() < 0:
+        r.fail("task", "payload_inertia", f"{list(s.payload_inertia)} (xx, xy, xz, yy, yz, zz) is not a "
+               "positive semi-definite inertia")
+    s.speed = r.number(task, "task", "speed", 1.0, low=0.05, high=2.0)
     s.insertion_force = r.number(task, "task", "insertion_force", 30.0, low=0.0, high=1e5)
-    s.insertion_depth = r.number(task, "task", "insertion_depth", 0.01, low=0.0, high=0.2)
     from .programs import program_duration
     duration = program_duration(s)
     if duration / s.step > MAX_STEPS:
         r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
                f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
-    r.unknown(detector, "detector", {"window", "method", "lever_min", "force", "force_frame"})
+    r.unknown(detector, "detector", {"window", "method", "lever_min", "lever_mode", "force", "force_frame", "tool"})
+    r.choice(detector, "detector", "lever_mode", LEVER_MODES, "clamp")
+    if "tool" in detector:
+        tool = detector["tool"]
+        r.vector(detector, "detector", "tool", 6 if isinstance(tool, list) and len(tool) == 6 else 3)
     r.number(detector, "detector", "window", 50, integer=True, low=2, high=100000)
     r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), "ka-mdtw")
     r.number(detector, "detector", "lever_min", 0.02, low=1e-12, high=10.0)
@@ -202,10 +235,12 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("detector", "force", "the contact-force direction must not be zero")
     r.choice(detector, "detector", "force_frame", ("base", "tool"), "base")
     s.detector = dict(detector)
-    r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "margin"})
-    s.calibrate_runs = r.number(calibrate, "calibrate", "runs", 3, integer=True, low=2, high=1000)
+    r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "timing_variation", "pause", "margin"})
+    s.calibrate_runs = r.number(calibrate, "calibrate", "runs", 10, integer=True, low=2, high=1000)
     s.pose_variation = r.number(calibrate, "calibrate", "pose_variation", 0.05, low=0.0, high=0.5)
-    s.margin = r.number(calibrate, "calibrate", "margin", 1.5, low=1.0, high=100.0)
+    s.timing_variation = r.number(calibrate, "calibrate", "timing_variation", 0.1, low=0.0, high=0.5)
+    s.pause = r.number(calibrate, "calibrate", "pause", 0.0, low=0.0, high=60.0)
+    s.margin = r.number(calibrate, "calibrate", "margin", 2.0, low=1.0, high=100.0)
     anomalies = data.get("anomaly", [])
     if not isinstance(anomalies, list) or not all(isinstance(a, dict) for a in anomalies):
         r.fail(None, "anomaly", f"must be an array of tables ([[anomaly]]), got {anomalies!r}")

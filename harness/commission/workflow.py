@@ -22,8 +22,8 @@ from ..detect.twin import run_detector
 from ..fmi.build import build_fmu
 from ..fmi.files import write_atomic
 from ..model.robots import load_robot
-from .cell import Cell, make_cell, run_cell
-from .programs import anomaly_intervals, build_program
+from .cell import Cell, detector_parameters, make_cell, run_cell
+from .programs import anomaly_intervals, build_program, varied_timing
 from .recording import read_recording, read_rtde, write_recording
 from .scenario import Scenario
 
@@ -86,17 +86,33 @@ def teach(scenario: Scenario, out_dir) -> Path:
 
 
 def _usable_joints(cell: Cell, reference) -> np.ndarray:
+    """The joints whose costs mean something. Lever-scaled matching (lever.mode clamp or
+    regularized) sees the force only through the levers, so a joint whose median reference lever is
+    below USABLE_LEVER is switched off; mDTW and the residual match torques in N m, and every joint
+    stays on."""
     q, _ = read_reference(reference)
     p = cell.detector_params
+    if p.get("method", 0) == 1 or p.get("lever.mode", 0) == 2:
+        return np.ones(q.shape[1], bool)
     force = (p["force.x"], p["force.y"], p["force.z"])
     return np.median(lever_lengths(cell.robot.dh, q, force, p["force.frame"]), axis=0) > USABLE_LEVER
 
 
+def false_alarm_bound(cycles_with_alarm: int, cycles: int, confidence: float = 0.95) -> float:
+    """Upper confidence bound of the per-cycle false-alarm probability (Clopper-Pearson): with none
+    in N cycles, 1 - (1 - confidence)^(1/N), about 3/N at 95 %."""
+    from scipy.stats import beta
+    if cycles_with_alarm >= cycles:
+        return 1.0
+    return float(beta.ppf(confidence, cycles_with_alarm + 1, cycles - cycles_with_alarm))
+
+
 def calibrate(scenario: Scenario, reference, out_dir) -> dict:
-    """Thresholds from scenario.calibrate_runs nominal cycles with noise and varied poses: margin
-    times the highest cost seen per joint; joints that cannot see the force are off. The expected
-    false-alarm rate is estimated by leaving each run out in turn: thresholds from the others,
-    alarms counted in it."""
+    """Thresholds from scenario.calibrate_runs nominal cycles with noise, varied poses (up to
+    +-pose_variation rad) and varied timing (move times and dwells by up to +-timing_variation, waits
+    of up to `pause` s at the pick): margin times the highest cost seen per joint; joints that cannot
+    see the force are off. The expected false-alarm rate is estimated by leaving each run out in
+    turn (thresholds from the others, alarms counted in it), with its 95 % upper bound."""
     out_dir = Path(out_dir)
     cell = make_cell(scenario, out_dir)
     usable = _usable_joints(cell, reference)
@@ -104,7 +120,7 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
     runs = []
     for i in range(scenario.calibrate_runs):
         varied = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation, scenario.targets.shape)
-        program, _ = build_program(nominal_scenario(scenario), varied)
+        program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
         out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
                    label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
         runs.append(out["cost"][out["ready"]])
@@ -120,10 +136,14 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
         runs_with_alarm += int(alarms.any())
     result = {"robot": scenario.robot, "scenario": scenario.name, "runs": scenario.calibrate_runs,
               "margin": scenario.margin, "pose_variation": scenario.pose_variation,
+              "timing_variation": scenario.timing_variation, "pause": scenario.pause,
+              "lever_mode": cell.detector_params.get("lever.mode", 0),
               "thresholds": [float(x) for x in thresholds], "monitored": [bool(u) for u in usable],
               "peak_costs": peaks.tolist(),
               "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
-                                   "cycles": runs_with_alarm / len(runs), "method": "leave one run out"},
+                                   "cycles": runs_with_alarm / len(runs),
+                                   "cycles_upper_95": false_alarm_bound(runs_with_alarm, len(runs)),
+                                   "method": "leave one run out"},
               "reference": str(Path(reference).resolve())}
     write_atomic(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
     return result
@@ -196,7 +216,7 @@ def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, f
         fmt = "rtde" if "actual_q_0" in head else "csv"
     rec = read_rtde(path) if fmt == "rtde" else read_recording(path)
     robot = load_robot(scenario.robot)
-    params = {**robot.dh_parameters(), **scenario.detector_parameters(), "referenceFile": _absolute(reference),
+    params = {**detector_parameters(scenario, robot), "referenceFile": _absolute(reference),
               **threshold_params(thresholds, robot.n_joints)}
     if rec.n_joints != robot.n_joints:
         raise ValueError(f"recording '{path}' has {rec.n_joints} joints, the scenario's robot {robot.n_joints}")

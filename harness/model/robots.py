@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .dh import DhChain
+from .dh import DhChain, joint_axes
 
 PI = math.pi
 G = 9.81
@@ -90,6 +90,44 @@ class Robot:
             values += list(row["origin"]) + list(row["axis"]) + [row["type"], row["mass"]] + list(row["com"]) + \
                 list(row["inertia"]) + [armature]
         return np.array(values + list(self.tool()) + list(gravity), dtype=float)
+
+    def dh_alignment(self) -> tuple[np.ndarray, np.ndarray]:
+        """How the DH table's frames sit on this arm: (base, flange), 4x4 transforms with
+        T_dh_last(q) = base @ T_tcp(q) @ flange for every q, T_dh_last the DH chain's last frame (no
+        tool) and T_tcp the robot's TCP frame. A URDF's base frame may differ from the DH one (the UR
+        URDFs' is turned half a turn about z). ValueError if the table does not describe the arm."""
+        if self.dh is None:
+            raise ValueError(f"{self.name} has no DH table")
+        from dataclasses import replace
+        from scipy.optimize import least_squares
+        chain = replace(self.dh, tool=(0.0,) * 6)
+        data = self.model.createData()
+        qs = np.random.default_rng(0).uniform(-1.5, 1.5, (12, self.n_joints))
+        qs[0] = 0.0
+
+        def poses(q):
+            pin.framesForwardKinematics(self.model, data, q)
+            return pin.SE3(joint_axes(chain, q)[2]), data.oMf[self.tcp_frame].copy()
+        pairs = [poses(q) for q in qs]
+        # a first guess from the origins (Kabsch), then every pose exactly (least squares on SE(3))
+        a = np.array([d.translation for d, _ in pairs])
+        b = np.array([t.translation for _, t in pairs])
+        ca, cb = a.mean(0), b.mean(0)
+        u, _, vt = np.linalg.svd((b - cb).T @ (a - ca))
+        sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
+        R = vt.T @ sign @ u.T
+        base0 = pin.SE3(R, ca - R @ cb)
+        flange0 = (base0 * pairs[0][1]).inverse() * pairs[0][0]
+
+        def residual(x):
+            base, flange = pin.exp6(x[:6]) * base0, flange0 * pin.exp6(x[6:])
+            return np.concatenate([pin.log6(d.inverse() * base * t * flange).vector for d, t in pairs])
+        fit = least_squares(residual, np.zeros(12), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        if np.max(np.abs(fit.fun)) > 1e-6:
+            raise ValueError(f"{self.name}: its DH table does not describe its kinematics (a residual of "
+                             f"{np.max(np.abs(fit.fun)):.3g} m or rad)")
+        base, flange = pin.exp6(fit.x[:6]) * base0, flange0 * pin.exp6(fit.x[6:])
+        return base.homogeneous, flange.homogeneous
 
     def dh_parameters(self) -> dict:
         """Start values of the KaMdtwDetector FMU's kinematics for this arm."""

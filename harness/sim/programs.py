@@ -30,10 +30,19 @@ class Program:
                 raise ValueError(f"Program.events[{name!r}]: {len(values)} samples, the program has {len(self.t)}")
 
 
-def load_manipulation(pick, places, step: float = 0.008, move_time: float = 0.8, dwell: float = 0.16,
-                      home=None) -> Program:
+def stop_times(move_time, dwell, moves: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-move durations and dwells (scalars broadcast), and when each stop's dwell ends: move k
+    arrives at its waypoint at arrive[k] and leaves it at leave[k]."""
+    moves_t = np.broadcast_to(np.asarray(move_time, float), (moves,)).copy()
+    dwells = np.broadcast_to(np.asarray(dwell, float), (moves,)).copy()
+    leave = np.cumsum(moves_t + dwells)
+    return moves_t, dwells, leave - dwells, leave
+
+
+def load_manipulation(pick, places, step: float = 0.008, move_time=0.8, dwell=0.16, home=None) -> Program:
     """Home -> (pick -> place_i) for every place -> home. The payload is attached from the end of
-    the dwell at the pick to the end of the dwell at the place."""
+    the dwell at the pick to the end of the dwell at the place. move_time and dwell: one for all
+    moves, or one per move (2 per place, plus the move home), so that timing can vary as in a cell."""
     pick = np.asarray(pick, float)
     places = np.atleast_2d(np.asarray(places, float))
     home = pick if home is None else np.asarray(home, float)
@@ -41,15 +50,15 @@ def load_manipulation(pick, places, step: float = 0.008, move_time: float = 0.8,
     for place in places:
         waypoints += [pick, place]
     waypoints.append(home)
-    traj = point_to_point(waypoints, move_time, step, dwell=dwell)
+    moves, dwells, _, leave = stop_times(move_time, dwell, len(waypoints) - 1)
+    traj = point_to_point(waypoints, moves, step, dwell=dwells)
     attached = np.zeros(len(traj.t), bool)
     phases = []
-    segment = move_time + dwell
     for i in range(len(places)):
-        grip = (1 + 2 * i) * segment              # end of the dwell at the pick
-        release = grip + segment                  # end of the dwell at the place
+        grip = leave[2 * i]                       # end of the dwell at the pick
+        release = leave[2 * i + 1]                # end of the dwell at the place
         attached |= (traj.t > grip) & (traj.t <= release)
-        phases.append((grip, release, f"carry to place {i + 1}"))
+        phases.append((float(grip), float(release), f"carry to place {i + 1}"))
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"payload.attached": attached}, phases)
 
 
@@ -82,19 +91,21 @@ def snap_profile(t, peak: float, factor: float = 1.0) -> np.ndarray:
     return f
 
 
-def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time: float = 0.8, dwell: float = 0.3,
+def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time=0.8, dwell=0.3,
              factors=None, missing=()) -> Program:
     """Home -> each insertion pose -> home; at each pose the robot stands still while it inserts a
-    part: a tool-frame force (along -z on the robot) of the snap profile."""
+    part: a tool-frame force (along -z on the robot) of the snap profile. move_time and dwell: one
+    for all moves, or one per move (one per pose, plus the move home)."""
     poses = np.atleast_2d(np.asarray(poses, float))
     factors = np.ones(len(poses)) if factors is None else np.asarray(factors, float)
     waypoints = [np.asarray(pick, float), *poses, np.asarray(pick, float)]
-    hold = SNAP_TIME + dwell
-    traj = point_to_point(waypoints, move_time, step, dwell=hold)
+    dwells = np.broadcast_to(np.asarray(dwell, float), (len(waypoints) - 1,))
+    moves, holds, arrive, _ = stop_times(move_time, SNAP_TIME + dwells, len(waypoints) - 1)
+    traj = point_to_point(waypoints, moves, step, dwell=holds)
     force = np.zeros(len(traj.t))
     phases = []
     for i in range(len(poses)):
-        start = (i + 1) * move_time + i * hold + dwell / 2
+        start = float(arrive[i] + dwells[i] / 2)
         inside = (traj.t > start) & (traj.t <= start + SNAP_TIME)
         if i + 1 not in missing:
             force[inside] = snap_profile(traj.t[inside] - start, peak, factors[i])

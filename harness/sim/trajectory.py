@@ -14,9 +14,10 @@ class Trajectory:
     qdd: np.ndarray
 
 
-def point_to_point(waypoints, durations, step: float, dwell: float = 0.0) -> Trajectory:
+def point_to_point(waypoints, durations, step: float, dwell=0.0) -> Trajectory:
     """Through joint waypoints (K, n), move k taking durations[k] s with a quintic profile (zero
-    velocity and acceleration at both ends), resting dwell s at each waypoint, sampled every step.
+    velocity and acceleration at both ends), resting dwell s (one for all, or one per move: dwell[k]
+    after move k) at each waypoint, sampled every step.
 
     The samples are the ends of the communication steps, ``step * (1, 2, ..., N)`` with
     N = round(total / step). Where that rounds up, the samples past the last segment hold the last
@@ -32,13 +33,14 @@ def point_to_point(waypoints, durations, step: float, dwell: float = 0.0) -> Tra
         raise ValueError("durations must be finite and > 0")
     if not (np.isfinite(step) and step > 0):
         raise ValueError("step must be finite and > 0")
-    if not (np.isfinite(dwell) and dwell >= 0):
+    dwells = np.broadcast_to(np.asarray(dwell, dtype=float), (len(waypoints) - 1,))
+    if not (np.all(np.isfinite(dwells)) and np.all(dwells >= 0)):
         raise ValueError("dwell must be finite and >= 0")
     segments = []
     for k, T in enumerate(durations):
         segments.append((waypoints[k], waypoints[k + 1], float(T)))
-        if dwell > 0:
-            segments.append((waypoints[k + 1], waypoints[k + 1], float(dwell)))
+        if dwells[k] > 0:
+            segments.append((waypoints[k + 1], waypoints[k + 1], float(dwells[k])))
     starts = np.cumsum([0.0] + [T for _, _, T in segments[:-1]])
     total = starts[-1] + segments[-1][2]
     t = step * np.arange(1, max(1, int(round(total / step))) + 1)
