@@ -73,14 +73,14 @@ function(add_fmu NAME)
 endfunction()
 
 add_fmu(KaMdtwDetector
-  SOURCES ${SRC}/fmi2/fmu_layer.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
-  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
+  SOURCES ${SRC}/fmi2/fmu_layer.c ${SRC}/fmi2/fmu_start_values.c ${SRC}/fmi2/fmu_state.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
+  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_internal.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
           ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/strips.h ${SRC}/kamdtw/strips_kernel.h ${SRC}/kamdtw/detector.h
           ${SRC}/kamdtw/reference_csv.h)
 
 add_fmu(RobotDynamics
-  SOURCES ${SRC}/fmi2/fmu_layer.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c
-  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_variable.h ${SRC}/robot/dynamics.h ${SRC}/robot/simulator.h)
+  SOURCES ${SRC}/fmi2/fmu_layer.c ${SRC}/fmi2/fmu_start_values.c ${SRC}/fmi2/fmu_state.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c
+  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_internal.h ${SRC}/fmi2/fmu_variable.h ${SRC}/robot/dynamics.h ${SRC}/robot/simulator.h)
 
 # Fuzz targets (clang's libFuzzer, with ASan and UBSan): see .ci/fuzz.
 option(KAMDTW_FUZZ "Build the libFuzzer targets (needs clang)" OFF)

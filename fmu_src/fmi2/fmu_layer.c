@@ -1,5 +1,6 @@
-/* fmu_layer.c: FMI 2.0 Co-Simulation functions over one FmuModel (see fmu_layer.h). */
-#include "fmi2/fmu_layer.h"
+/* fmu_layer.c: FMI 2.0 Co-Simulation functions over one FmuModel (see fmu_layer.h): the lifecycle,
+ * the state machine, get/set dispatch and logging. Start values and FMU state: see fmu_internal.h. */
+#include "fmi2/fmu_internal.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -97,9 +98,7 @@ char *fmu_uri_to_path(const char *uri)
 
 /* ------------------------------------------------------------------ helpers */
 
-static FmuInstance *as_instance(fmi2Component c) { return (FmuInstance *)c; }
-
-static int check_state(FmuInstance *fmu, const char *function, unsigned allowed)
+int fmu_check_state(FmuInstance *fmu, const char *function, unsigned allowed)
 {
     static const char *names[] = {"instantiated", "initialization mode", "step complete", "terminated", "error"};
     if (fmu == NULL)
@@ -110,12 +109,6 @@ static int check_state(FmuInstance *fmu, const char *function, unsigned allowed)
     }
     return 1;
 }
-
-#define S_INST (1u << FMU_STATE_INSTANTIATED)
-#define S_INIT (1u << FMU_STATE_INITIALIZATION)
-#define S_STEP (1u << FMU_STATE_STEP_COMPLETE)
-#define S_TERM (1u << FMU_STATE_TERMINATED)
-#define S_ERR (1u << FMU_STATE_ERROR)
 
 static const FmuVariable *find_variable(const FmuModel *model, fmi2ValueReference vr)
 {
@@ -174,22 +167,20 @@ static int may_set(FmuInstance *fmu, const FmuVariable *v, const char *function)
     return 1;
 }
 
-static void *slot(FmuInstance *fmu, const FmuVariable *v) { return (char *)fmu->variables + v->offset; }
-
-static void free_strings(FmuInstance *fmu)
+void fmu_free_strings(FmuInstance *fmu)
 {
     size_t i;
     for (i = 0; i < fmu->model->n_variables; i++) {
         const FmuVariable *v = &fmu->model->variables[i];
         if (v->type == FMU_STRING) {
-            char **s = (char **)slot(fmu, v);
+            char **s = (char **)fmu_slot(fmu, v);
             free(*s);
             *s = NULL;
         }
     }
 }
 
-static void release_model(FmuInstance *fmu)
+void fmu_release_model(FmuInstance *fmu)
 {
     if (fmu->model->release)
         fmu->model->release(fmu);
@@ -197,7 +188,7 @@ static void release_model(FmuInstance *fmu)
 }
 
 /* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid). */
-static int in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function)
+int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function)
 {
     if ((v->has_min && !(value >= v->min)) || (v->has_max && !(value <= v->max))) {
         fmu_log(fmu, fmi2Error, NULL, "%s: %s = %g is outside [%g, %g]", function, v->name, value,
@@ -206,106 +197,6 @@ static int in_range(FmuInstance *fmu, const FmuVariable *v, double value, const 
     }
     return 1;
 }
-
-/* ------------------------------------------------------------------ packaged start values
- * A packaged FMU (kamdtw package) carries start values of its own in resources/startValues.txt,
- * one "name = value" per line ('#' starts a comment), the same values as the start attributes of
- * its modelDescription.xml. They are applied at instantiation, so an FMU behaves as its XML says
- * whether or not the master sets start values itself. */
-
-static const FmuVariable *find_by_name(const FmuModel *model, const char *name)
-{
-    size_t i;
-    for (i = 0; i < model->n_variables; i++)
-        if (strcmp(model->variables[i].name, name) == 0)
-            return &model->variables[i];
-    return NULL;
-}
-
-static char *trim_both(char *s)
-{
-    char *end;
-    while (*s == ' ' || *s == '\t')
-        s++;
-    end = s + strlen(s);
-    while (end > s && (end[-1] == ' ' || end[-1] == '\t' || end[-1] == '\r' || end[-1] == '\n'))
-        *--end = '\0';
-    return s;
-}
-
-/* Returns 0, or -1 after logging the line at fault. */
-static int apply_start_values(FmuInstance *fmu)
-{
-    char path[4096], line[4096];
-    FILE *f;
-    int line_no = 0;
-    if (fmu->resource_dir == NULL || strlen(fmu->resource_dir) + 20 >= sizeof path)
-        return 0;
-    sprintf(path, "%s/startValues.txt", fmu->resource_dir);
-    f = fopen(path, "r");
-    if (f == NULL)
-        return 0;                                /* not packaged: the table's start values hold */
-    while (fgets(line, sizeof line, f) != NULL) {
-        char *name, *value, *eq, *end;
-        const FmuVariable *v;
-        line_no++;
-        name = trim_both(line);
-        if (*name == '\0' || *name == '#')
-            continue;
-        eq = strchr(name, '=');
-        if (eq == NULL)
-            goto bad;
-        *eq = '\0';
-        name = trim_both(name);
-        value = trim_both(eq + 1);
-        v = find_by_name(fmu->model, name);
-        if (v == NULL || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) {
-            fmu_log(fmu, fmi2Error, NULL, "%s line %d: %s is not a parameter or input of %s", path, line_no, name,
-                    fmu->model->model_identifier);
-            fclose(f);
-            return -1;
-        }
-        if (v->type == FMU_REAL) {
-            double x = strtod(value, &end);
-            if (end == value || *end != '\0')
-                goto bad;
-            if (!in_range(fmu, v, x, path)) {
-                fclose(f);
-                return -1;
-            }
-            *(double *)slot(fmu, v) = x;
-        } else if (v->type == FMU_INTEGER) {
-            long x = strtol(value, &end, 10);
-            if (end == value || *end != '\0')
-                goto bad;
-            if (!in_range(fmu, v, (double)x, path)) {
-                fclose(f);
-                return -1;
-            }
-            *(int *)slot(fmu, v) = (int)x;
-        } else if (v->type == FMU_BOOLEAN) {
-            if (strcmp(value, "true") != 0 && strcmp(value, "false") != 0)
-                goto bad;
-            *(int *)slot(fmu, v) = value[0] == 't';
-        } else {
-            char **dst = (char **)slot(fmu, v), *copy = (char *)malloc(strlen(value) + 1);
-            if (copy == NULL)
-                goto bad;
-            strcpy(copy, value);
-            free(*dst);
-            *dst = copy;
-        }
-        continue;
-bad:
-        fmu_log(fmu, fmi2Error, NULL, "%s line %d: expected 'name = value' with a value of the variable's type",
-                path, line_no);
-        fclose(f);
-        return -1;
-    }
-    fclose(f);
-    return 0;
-}
-
 /* ------------------------------------------------------------------ FMI functions */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -355,7 +246,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fmu->resource_dir = fmu_uri_to_path(fmuResourceLocation);
     FMU_MODEL.set_start_values(fmu->variables);
     fmu->state = FMU_STATE_INSTANTIATED;
-    if (apply_start_values(fmu) != 0) {
+    if (fmu_apply_start_values(fmu) != 0) {
         fmi2FreeInstance(fmu);
         return NULL;
     }
@@ -364,11 +255,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     if (fmu == NULL)
         return;
-    release_model(fmu);
-    free_strings(fmu);
+    fmu_release_model(fmu);
+    fmu_free_strings(fmu);
     free(fmu->variables);
     free(fmu->resource_dir);
     free(fmu->instance_name);
@@ -378,7 +269,7 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     size_t i;
     if (fmu == NULL)
         return fmi2Error;
@@ -396,9 +287,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    if (!check_state(fmu, "fmi2SetupExperiment", S_INST))
+    if (!fmu_check_state(fmu, "fmi2SetupExperiment", S_INST))
         return fmi2Error;
     fmu->start_time = startTime;
     fmu->time = startTime;
@@ -407,8 +298,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
-    if (!check_state(fmu, "fmi2EnterInitializationMode", S_INST))
+    FmuInstance *fmu = fmu_instance(c);
+    if (!fmu_check_state(fmu, "fmi2EnterInitializationMode", S_INST))
         return fmi2Error;
     fmu->state = FMU_STATE_INITIALIZATION;
     return fmi2OK;
@@ -416,13 +307,13 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     fmi2Status status;
-    if (!check_state(fmu, "fmi2ExitInitializationMode", S_INIT))
+    if (!fmu_check_state(fmu, "fmi2ExitInitializationMode", S_INIT))
         return fmi2Error;
     status = fmu->model->initialize(fmu);
     if (status > fmi2Warning) {
-        release_model(fmu);
+        fmu_release_model(fmu);
         fmu->state = FMU_STATE_ERROR;
         return status;
     }
@@ -432,9 +323,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     fmi2Status status = fmi2OK;
-    if (!check_state(fmu, "fmi2Terminate", S_STEP | S_ERR))
+    if (!fmu_check_state(fmu, "fmi2Terminate", S_STEP | S_ERR))
         return fmi2Error;
     if (fmu->state == FMU_STATE_STEP_COMPLETE && fmu->model->terminate != NULL)
         status = fmu->model->terminate(fmu);
@@ -444,16 +335,16 @@ fmi2Status fmi2Terminate(fmi2Component c)
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     if (fmu == NULL)
         return fmi2Error;
-    release_model(fmu);
-    free_strings(fmu);
+    fmu_release_model(fmu);
+    fmu_free_strings(fmu);
     memset(fmu->variables, 0, fmu->model->variables_size);
     fmu->model->set_start_values(fmu->variables);
     fmu->time = fmu->start_time = 0.0;
     fmu->state = FMU_STATE_INSTANTIATED;
-    if (apply_start_values(fmu) != 0) {
+    if (fmu_apply_start_values(fmu) != 0) {
         fmu->state = FMU_STATE_ERROR;
         return fmi2Error;
     }
@@ -463,10 +354,10 @@ fmi2Status fmi2Reset(fmi2Component c)
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     fmi2Status status;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!check_state(fmu, "fmi2DoStep", S_STEP))
+    if (!fmu_check_state(fmu, "fmi2DoStep", S_STEP))
         return fmi2Error;
     if (!(communicationStepSize >= 0.0)) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2DoStep: communicationStepSize %g must be >= 0", communicationStepSize);
@@ -483,7 +374,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     fmu_log(fmu, fmi2Error, NULL, "fmi2CancelStep: steps run synchronously, there is none to cancel");
     return fmi2Error;
 }
@@ -497,7 +388,7 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed, size_t nvr, const void *vr,
                         const void *value)
 {
-    if (!check_state(fmu, function, allowed))
+    if (!fmu_check_state(fmu, function, allowed))
         return 0;
     if (nvr > 0 && (vr == NULL || value == NULL)) {
         fmu_log(fmu, fmi2Error, NULL, "%s: NULL array for %u values", function, (unsigned)nvr);
@@ -507,9 +398,9 @@ static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed
 }
 
 #define DEFINE_GET(FN, FMI_T, C_T, TYPE)                                                            \
-    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, FMI_T value[])       \
+    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, FMI_T value[])        \
     {                                                                                               \
-        FmuInstance *fmu = as_instance(c);                                                          \
+        FmuInstance *fmu = fmu_instance(c);                                                         \
         size_t i;                                                                                   \
         if (!begin_access(fmu, #FN, GET_ALLOWED, nvr, vr, value))                                   \
             return fmi2Error;                                                                       \
@@ -517,24 +408,24 @@ static int begin_access(FmuInstance *fmu, const char *function, unsigned allowed
             const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
             if (v == NULL)                                                                          \
                 return fmi2Error;                                                                   \
-            value[i] = (FMI_T)(*(C_T *)slot(fmu, v));                                               \
+            value[i] = (FMI_T)(*(C_T *)fmu_slot(fmu, v));                                           \
         }                                                                                           \
         return fmi2OK;                                                                              \
     }
 
 #define DEFINE_SET(FN, FMI_T, C_T, TYPE, CONVERT)                                                   \
-    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const FMI_T value[]) \
+    fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const FMI_T value[])  \
     {                                                                                               \
-        FmuInstance *fmu = as_instance(c);                                                          \
+        FmuInstance *fmu = fmu_instance(c);                                                         \
         size_t i;                                                                                   \
         if (!begin_access(fmu, #FN, SET_ALLOWED, nvr, vr, value))                                   \
             return fmi2Error;                                                                       \
         for (i = 0; i < nvr; i++) {                                                                 \
             const FmuVariable *v = lookup(fmu, vr[i], TYPE, #FN);                                   \
             if (v == NULL || !may_set(fmu, v, #FN) ||                                               \
-                (TYPE != FMU_BOOLEAN && !in_range(fmu, v, (double)value[i], #FN)))                  \
+                (TYPE != FMU_BOOLEAN && !fmu_in_range(fmu, v, (double)value[i], #FN)))              \
                 return fmi2Error;                                                                   \
-            *(C_T *)slot(fmu, v) = CONVERT(value[i]);                                               \
+            *(C_T *)fmu_slot(fmu, v) = CONVERT(value[i]);                                           \
         }                                                                                           \
         return fmi2OK;                                                                              \
     }
@@ -553,7 +444,7 @@ DEFINE_SET(fmi2SetBoolean, fmi2Boolean, int, FMU_BOOLEAN, AS_BOOL)
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     size_t i;
     if (!begin_access(fmu, "fmi2GetString", GET_ALLOWED, nvr, vr, value))
         return fmi2Error;
@@ -562,7 +453,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         char *s;
         if (v == NULL)
             return fmi2Error;
-        s = *(char **)slot(fmu, v);
+        s = *(char **)fmu_slot(fmu, v);
         value[i] = s ? s : "";
     }
     return fmi2OK;
@@ -570,7 +461,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     size_t i;
     if (!begin_access(fmu, "fmi2SetString", SET_ALLOWED, nvr, vr, value))
         return fmi2Error;
@@ -586,7 +477,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
             return fmi2Error;
         }
         strcpy(copy, src);
-        dst = (char **)slot(fmu, v);
+        dst = (char **)fmu_slot(fmu, v);
         free(*dst);
         *dst = copy;
     }
@@ -597,270 +488,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 static fmi2Status unsupported(fmi2Component c, const char *function)
 {
-    fmu_log(as_instance(c), fmi2Error, NULL, "%s is not supported by %s", function, FMU_MODEL.model_identifier);
+    fmu_log(fmu_instance(c), fmi2Error, NULL, "%s is not supported by %s", function, FMU_MODEL.model_identifier);
     return fmi2Error;
-}
-
-/* ------------------------------------------------------------------ FMU state
- * A state is one block: a header, the variables struct (string pointers zeroed), each string
- * (length, bytes), then the model's snapshot of its workspace. The same bytes are the serialized
- * form, so a state survives a round trip through a file or another process of the same binary. */
-
-#define STATE_MAGIC "KMDTWST1"
-
-typedef struct {
-    char magic[8];
-    char guid[40];
-    int fmu_state;
-    int has_model;
-    double time;
-    double start_time;
-    size_t variables_size;
-    size_t strings_size;
-    size_t model_size;
-} StateHeader;
-
-typedef struct {
-    size_t size;
-    unsigned char bytes[1];
-} StateBlob;
-
-static size_t strings_size(const FmuInstance *fmu)
-{
-    size_t i, total = 0;
-    for (i = 0; i < fmu->model->n_variables; i++) {
-        const FmuVariable *v = &fmu->model->variables[i];
-        if (v->type == FMU_STRING) {
-            const char *str = *(char *const *)((const char *)fmu->variables + v->offset);
-            total += sizeof(size_t) + (str ? strlen(str) : 0);
-        }
-    }
-    return total;
-}
-
-static int can_snapshot(FmuInstance *fmu, const char *function)
-{
-    if (fmu->model->state_save == NULL || fmu->model->state_restore == NULL || fmu->model->state_size == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "%s is not supported by %s", function, fmu->model->model_identifier);
-        return 0;
-    }
-    return 1;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    FmuInstance *fmu = as_instance(c);
-    StateHeader h;
-    StateBlob *blob;
-    unsigned char *at;
-    size_t i, total;
-    if (!check_state(fmu, "fmi2GetFMUstate", S_INST | S_INIT | S_STEP | S_TERM) || !can_snapshot(fmu, "fmi2GetFMUstate"))
-        return fmi2Error;
-    if (state == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: NULL state pointer");
-        return fmi2Error;
-    }
-    memset(&h, 0, sizeof h);
-    memcpy(h.magic, STATE_MAGIC, sizeof h.magic);
-    strncpy(h.guid, fmu->model->guid, sizeof h.guid - 1);
-    h.fmu_state = (int)fmu->state;
-    h.has_model = fmu->data != NULL;
-    h.time = fmu->time;
-    h.start_time = fmu->start_time;
-    h.variables_size = fmu->model->variables_size;
-    h.strings_size = strings_size(fmu);
-    h.model_size = h.has_model ? fmu->model->state_size(fmu) : 0;
-    total = sizeof h + h.variables_size + h.strings_size + h.model_size;
-    blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + total);
-    if (blob == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: out of memory for %u bytes", (unsigned)total);
-        return fmi2Error;
-    }
-    blob->size = total;
-    at = blob->bytes;
-    memcpy(at, &h, sizeof h);
-    at += sizeof h;
-    memcpy(at, fmu->variables, h.variables_size);
-    for (i = 0; i < fmu->model->n_variables; i++) {      /* pointers mean nothing in a snapshot */
-        const FmuVariable *v = &fmu->model->variables[i];
-        if (v->type == FMU_STRING)
-            memset(at + v->offset, 0, sizeof(char *));
-    }
-    at += h.variables_size;
-    for (i = 0; i < fmu->model->n_variables; i++) {
-        const FmuVariable *v = &fmu->model->variables[i];
-        if (v->type == FMU_STRING) {
-            const char *str = *(char **)slot(fmu, v);
-            size_t len = str ? strlen(str) : 0;
-            memcpy(at, &len, sizeof len);
-            memcpy(at + sizeof len, str ? str : "", len);
-            at += sizeof len + len;
-        }
-    }
-    if (h.has_model)
-        fmu->model->state_save(fmu, at);
-    if (*state != NULL)
-        free(*state);
-    *state = blob;
-    return fmi2OK;
-}
-
-/* Checks a block's header and sizes into *out; returns 0 (logged) when it is not a usable state. */
-static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size, const char *function, StateHeader *out)
-{
-    StateHeader h;
-    if (bytes == NULL || size < sizeof h) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state is %s", function, bytes == NULL ? "NULL" : "truncated");
-        return 0;
-    }
-    memcpy(&h, bytes, sizeof h);
-    if (memcmp(h.magic, STATE_MAGIC, sizeof h.magic) != 0 || strncmp(h.guid, fmu->model->guid, sizeof h.guid) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: not a state of %s (GUID %s)", function, fmu->model->model_identifier,
-                fmu->model->guid);
-        return 0;
-    }
-    if (h.variables_size != fmu->model->variables_size || h.fmu_state < 0 || h.fmu_state > FMU_STATE_TERMINATED ||
-        sizeof h + h.variables_size + h.strings_size + h.model_size != size) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
-        return 0;
-    }
-    /* the model's workspace exists exactly from initialization until the instance is reset or freed */
-    if (h.has_model != (h.fmu_state == FMU_STATE_STEP_COMPLETE || h.fmu_state == FMU_STATE_TERMINATED) ||
-        (h.has_model == 0 && h.model_size != 0)) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's FMI state (%d) does not match its workspace (corrupt state)",
-                function, h.fmu_state);
-        return 0;
-    }
-    *out = h;
-    return 1;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
-{
-    FmuInstance *fmu = as_instance(c);
-    const StateBlob *blob = (const StateBlob *)state;
-    StateHeader h;
-    const unsigned char *at, *end;
-    size_t i;
-    if (!check_state(fmu, "fmi2SetFMUstate", S_INST | S_INIT | S_STEP | S_TERM | S_ERR) ||
-        !can_snapshot(fmu, "fmi2SetFMUstate"))
-        return fmi2Error;
-    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, "fmi2SetFMUstate", &h))
-        return fmi2Error;
-    /* the saved values obey the table's ranges, or the state is corrupt: checked before anything changes */
-    for (i = 0; i < fmu->model->n_variables; i++) {
-        const FmuVariable *v = &fmu->model->variables[i];
-        const unsigned char *saved = blob->bytes + sizeof h + v->offset;
-        double value;
-        int iv;
-        if (v->type == FMU_REAL)
-            memcpy(&value, saved, sizeof value);
-        else if (v->type == FMU_INTEGER)
-            memcpy(&iv, saved, sizeof iv), value = iv;
-        else
-            continue;
-        if (!in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
-            return fmi2Error;
-    }
-    /* strings first, into fresh copies, so that a failure leaves the instance as it was */
-    at = blob->bytes + sizeof h + h.variables_size;
-    end = at + h.strings_size;
-    {
-        char *copies[64];
-        size_t n = 0;
-        for (i = 0; i < fmu->model->n_variables; i++) {
-            const FmuVariable *v = &fmu->model->variables[i];
-            size_t len;
-            if (v->type != FMU_STRING)
-                continue;
-            if (n >= 64 || at + sizeof len > end || (memcpy(&len, at, sizeof len), at + sizeof len + len > end) ||
-                (copies[n] = (char *)malloc(len + 1)) == NULL) {
-                while (n > 0)
-                    free(copies[--n]);
-                fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's strings are corrupt");
-                return fmi2Error;
-            }
-            memcpy(copies[n], at + sizeof len, len);
-            copies[n][len] = '\0';
-            at += sizeof len + len;
-            n++;
-        }
-        release_model(fmu);
-        free_strings(fmu);
-        memcpy(fmu->variables, blob->bytes + sizeof h, h.variables_size);
-        for (i = 0, n = 0; i < fmu->model->n_variables; i++) {
-            const FmuVariable *v = &fmu->model->variables[i];
-            if (v->type == FMU_STRING)
-                *(char **)slot(fmu, v) = copies[n++];
-        }
-    }
-    fmu->time = h.time;
-    fmu->start_time = h.start_time;
-    fmu->state = (FmuState)h.fmu_state;
-    if (h.has_model) {
-        fmi2Status status = fmu->model->state_restore(fmu, end, h.model_size);
-        if (status > fmi2Warning) {
-            release_model(fmu);
-            fmu->state = FMU_STATE_ERROR;
-            return status;
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    (void)c;
-    if (state != NULL) {
-        free(*state);
-        *state = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{
-    FmuInstance *fmu = as_instance(c);
-    if (fmu == NULL || state == NULL || size == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializedFMUstateSize: NULL argument");
-        return fmi2Error;
-    }
-    *size = ((const StateBlob *)state)->size;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-{
-    FmuInstance *fmu = as_instance(c);
-    const StateBlob *blob = (const StateBlob *)state;
-    if (fmu == NULL || blob == NULL || bytes == NULL || size < blob->size) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializeFMUstate: NULL argument or a buffer of %u bytes for %u",
-                (unsigned)size, blob ? (unsigned)blob->size : 0u);
-        return fmi2Error;
-    }
-    memcpy(bytes, blob->bytes, blob->size);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
-{
-    FmuInstance *fmu = as_instance(c);
-    StateBlob *blob;
-    StateHeader h;
-    if (fmu == NULL || state == NULL ||
-        !check_blob(fmu, (const unsigned char *)bytes, size, "fmi2DeSerializeFMUstate", &h))
-        return fmi2Error;
-    blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + size);
-    if (blob == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2DeSerializeFMUstate: out of memory for %u bytes", (unsigned)size);
-        return fmi2Error;
-    }
-    blob->size = size;
-    memcpy(blob->bytes, bytes, size);
-    if (*state != NULL)
-        free(*state);
-    *state = blob;
-    return fmi2OK;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
@@ -875,14 +504,14 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 static fmi2Status no_status(fmi2Component c, const char *function)
 {
-    fmu_log(as_instance(c), fmi2Discard, NULL, "%s: steps run synchronously, no asynchronous status", function);
+    fmu_log(fmu_instance(c), fmi2Discard, NULL, "%s: steps run synchronously, no asynchronous status", function);
     return fmi2Discard;
 }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
 { (void)k; (void)v; return no_status(c, "fmi2GetStatus"); }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
 {
-    FmuInstance *fmu = as_instance(c);
+    FmuInstance *fmu = fmu_instance(c);
     if (fmu != NULL && k == fmi2LastSuccessfulTime && v != NULL) {
         *v = fmu->time;
         return fmi2OK;

@@ -1,0 +1,268 @@
+/* fmu_state.c: FMU state, the fmi2Get/Set/Free/Serialize/DeSerializeFMUstate functions (see
+ * fmu_internal.h). */
+#include "fmi2/fmu_internal.h"
+
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* A state is one block: a header, the variables struct (string pointers zeroed), each string
+ * (length, bytes), then the model's snapshot of its workspace. The same bytes are the serialized
+ * form, so a state survives a round trip through a file or another process of the same binary. */
+
+#define STATE_MAGIC "KMDTWST1"
+
+typedef struct {
+    char magic[8];
+    char guid[40];
+    int fmu_state;
+    int has_model;
+    double time;
+    double start_time;
+    size_t variables_size;
+    size_t strings_size;
+    size_t model_size;
+} StateHeader;
+
+typedef struct {
+    size_t size;
+    unsigned char bytes[1];
+} StateBlob;
+
+static size_t strings_size(const FmuInstance *fmu)
+{
+    size_t i, total = 0;
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        if (v->type == FMU_STRING) {
+            const char *str = *(char *const *)((const char *)fmu->variables + v->offset);
+            total += sizeof(size_t) + (str ? strlen(str) : 0);
+        }
+    }
+    return total;
+}
+
+static int can_snapshot(FmuInstance *fmu, const char *function)
+{
+    if (fmu->model->state_save == NULL || fmu->model->state_restore == NULL || fmu->model->state_size == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "%s is not supported by %s", function, fmu->model->model_identifier);
+        return 0;
+    }
+    return 1;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    FmuInstance *fmu = fmu_instance(c);
+    StateHeader h;
+    StateBlob *blob;
+    unsigned char *at;
+    size_t i, total;
+    if (!fmu_check_state(fmu, "fmi2GetFMUstate", S_INST | S_INIT | S_STEP | S_TERM) || !can_snapshot(fmu, "fmi2GetFMUstate"))
+        return fmi2Error;
+    if (state == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: NULL state pointer");
+        return fmi2Error;
+    }
+    memset(&h, 0, sizeof h);
+    memcpy(h.magic, STATE_MAGIC, sizeof h.magic);
+    strncpy(h.guid, fmu->model->guid, sizeof h.guid - 1);
+    h.fmu_state = (int)fmu->state;
+    h.has_model = fmu->data != NULL;
+    h.time = fmu->time;
+    h.start_time = fmu->start_time;
+    h.variables_size = fmu->model->variables_size;
+    h.strings_size = strings_size(fmu);
+    h.model_size = h.has_model ? fmu->model->state_size(fmu) : 0;
+    total = sizeof h + h.variables_size + h.strings_size + h.model_size;
+    blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + total);
+    if (blob == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: out of memory for %u bytes", (unsigned)total);
+        return fmi2Error;
+    }
+    blob->size = total;
+    at = blob->bytes;
+    memcpy(at, &h, sizeof h);
+    at += sizeof h;
+    memcpy(at, fmu->variables, h.variables_size);
+    for (i = 0; i < fmu->model->n_variables; i++) {      /* pointers mean nothing in a snapshot */
+        const FmuVariable *v = &fmu->model->variables[i];
+        if (v->type == FMU_STRING)
+            memset(at + v->offset, 0, sizeof(char *));
+    }
+    at += h.variables_size;
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        if (v->type == FMU_STRING) {
+            const char *str = *(char **)fmu_slot(fmu, v);
+            size_t len = str ? strlen(str) : 0;
+            memcpy(at, &len, sizeof len);
+            memcpy(at + sizeof len, str ? str : "", len);
+            at += sizeof len + len;
+        }
+    }
+    if (h.has_model)
+        fmu->model->state_save(fmu, at);
+    if (*state != NULL)
+        free(*state);
+    *state = blob;
+    return fmi2OK;
+}
+
+/* Checks a block's header and sizes into *out; returns 0 (logged) when it is not a usable state. */
+static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size, const char *function, StateHeader *out)
+{
+    StateHeader h;
+    if (bytes == NULL || size < sizeof h) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state is %s", function, bytes == NULL ? "NULL" : "truncated");
+        return 0;
+    }
+    memcpy(&h, bytes, sizeof h);
+    if (memcmp(h.magic, STATE_MAGIC, sizeof h.magic) != 0 || strncmp(h.guid, fmu->model->guid, sizeof h.guid) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: not a state of %s (GUID %s)", function, fmu->model->model_identifier,
+                fmu->model->guid);
+        return 0;
+    }
+    if (h.variables_size != fmu->model->variables_size || h.fmu_state < 0 || h.fmu_state > FMU_STATE_TERMINATED ||
+        sizeof h + h.variables_size + h.strings_size + h.model_size != size) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
+        return 0;
+    }
+    /* the model's workspace exists exactly from initialization until the instance is reset or freed */
+    if (h.has_model != (h.fmu_state == FMU_STATE_STEP_COMPLETE || h.fmu_state == FMU_STATE_TERMINATED) ||
+        (h.has_model == 0 && h.model_size != 0)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state's FMI state (%d) does not match its workspace (corrupt state)",
+                function, h.fmu_state);
+        return 0;
+    }
+    *out = h;
+    return 1;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    FmuInstance *fmu = fmu_instance(c);
+    const StateBlob *blob = (const StateBlob *)state;
+    StateHeader h;
+    const unsigned char *at, *end;
+    size_t i;
+    if (!fmu_check_state(fmu, "fmi2SetFMUstate", S_INST | S_INIT | S_STEP | S_TERM | S_ERR) ||
+        !can_snapshot(fmu, "fmi2SetFMUstate"))
+        return fmi2Error;
+    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, "fmi2SetFMUstate", &h))
+        return fmi2Error;
+    /* the saved values obey the table's ranges, or the state is corrupt: checked before anything changes */
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        const unsigned char *saved = blob->bytes + sizeof h + v->offset;
+        double value;
+        int iv;
+        if (v->type == FMU_REAL)
+            memcpy(&value, saved, sizeof value);
+        else if (v->type == FMU_INTEGER)
+            memcpy(&iv, saved, sizeof iv), value = iv;
+        else
+            continue;
+        if (!fmu_in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
+            return fmi2Error;
+    }
+    /* strings first, into fresh copies, so that a failure leaves the instance as it was */
+    at = blob->bytes + sizeof h + h.variables_size;
+    end = at + h.strings_size;
+    {
+        char *copies[64];
+        size_t n = 0;
+        for (i = 0; i < fmu->model->n_variables; i++) {
+            const FmuVariable *v = &fmu->model->variables[i];
+            size_t len;
+            if (v->type != FMU_STRING)
+                continue;
+            if (n >= 64 || at + sizeof len > end || (memcpy(&len, at, sizeof len), at + sizeof len + len > end) ||
+                (copies[n] = (char *)malloc(len + 1)) == NULL) {
+                while (n > 0)
+                    free(copies[--n]);
+                fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's strings are corrupt");
+                return fmi2Error;
+            }
+            memcpy(copies[n], at + sizeof len, len);
+            copies[n][len] = '\0';
+            at += sizeof len + len;
+            n++;
+        }
+        fmu_release_model(fmu);
+        fmu_free_strings(fmu);
+        memcpy(fmu->variables, blob->bytes + sizeof h, h.variables_size);
+        for (i = 0, n = 0; i < fmu->model->n_variables; i++) {
+            const FmuVariable *v = &fmu->model->variables[i];
+            if (v->type == FMU_STRING)
+                *(char **)fmu_slot(fmu, v) = copies[n++];
+        }
+    }
+    fmu->time = h.time;
+    fmu->start_time = h.start_time;
+    fmu->state = (FmuState)h.fmu_state;
+    if (h.has_model) {
+        fmi2Status status = fmu->model->state_restore(fmu, end, h.model_size);
+        if (status > fmi2Warning) {
+            fmu_release_model(fmu);
+            fmu->state = FMU_STATE_ERROR;
+            return status;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    (void)c;
+    if (state != NULL) {
+        free(*state);
+        *state = NULL;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{
+    FmuInstance *fmu = fmu_instance(c);
+    if (fmu == NULL || state == NULL || size == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializedFMUstateSize: NULL argument");
+        return fmi2Error;
+    }
+    *size = ((const StateBlob *)state)->size;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+{
+    FmuInstance *fmu = fmu_instance(c);
+    const StateBlob *blob = (const StateBlob *)state;
+    if (fmu == NULL || blob == NULL || bytes == NULL || size < blob->size) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializeFMUstate: NULL argument or a buffer of %u bytes for %u",
+                (unsigned)size, blob ? (unsigned)blob->size : 0u);
+        return fmi2Error;
+    }
+    memcpy(bytes, blob->bytes, blob->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
+{
+    FmuInstance *fmu = fmu_instance(c);
+    StateBlob *blob;
+    StateHeader h;
+    if (fmu == NULL || state == NULL ||
+        !check_blob(fmu, (const unsigned char *)bytes, size, "fmi2DeSerializeFMUstate", &h))
+        return fmi2Error;
+    blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + size);
+    if (blob == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2DeSerializeFMUstate: out of memory for %u bytes", (unsigned)size);
+        return fmi2Error;
+    }
+    blob->size = size;
+    memcpy(blob->bytes, bytes, size);
+    if (*state != NULL)
+        free(*state);
+    *state = blob;
+    return fmi2OK;
+}
