@@ -33,10 +33,32 @@ endif()
 set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/fmu_src)
 set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(PKG harness/_fmu)
-set(KAMDTW_CORE_SOURCES ${SRC}/kamdtw/kinematics.c ${SRC}/kamdtw/matching.c ${SRC}/kamdtw/strips.c
-                        ${SRC}/kamdtw/detector.c
-                        ${SRC}/kamdtw/reference_csv.c)
-set(ROBOT_CORE_SOURCES ${SRC}/robot/dynamics.c ${SRC}/robot/simulator.c)
+
+# Each FMU's C sources are its variable table's [model].sources (the same list names the
+# SourceFiles of its modelDescription.xml, which `fmpy compile` builds); generate.py adds the
+# headers they include. Read at configure time, again whenever a table or a listed file changes.
+function(fmu_sources NAME OUT)
+  set(TABLE ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/${NAME}.toml)
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate.py ${TABLE} --cmake-sources ${SRC}
+    OUTPUT_VARIABLE LIST OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_VARIABLE ERR RESULT_VARIABLE RC)
+  if(NOT RC EQUAL 0)
+    message(FATAL_ERROR "${ERR}")
+  endif()
+  cmake_parse_arguments(LISTED "" "" "SOURCES;HEADERS" ${LIST})
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TABLE} ${LISTED_SOURCES} ${LISTED_HEADERS})
+  set(${OUT} ${LIST} PARENT_SCOPE)
+endfunction()
+fmu_sources(KaMdtwDetector DETECTOR_FILES)
+fmu_sources(RobotDynamics ROBOT_FILES)
+
+# The FMI-free cores are the FMUs' sources in kamdtw/ and robot/.
+cmake_parse_arguments(DETECTOR "" "" "SOURCES;HEADERS" ${DETECTOR_FILES})
+cmake_parse_arguments(ROBOT "" "" "SOURCES;HEADERS" ${ROBOT_FILES})
+set(KAMDTW_CORE_SOURCES ${DETECTOR_SOURCES})
+list(FILTER KAMDTW_CORE_SOURCES INCLUDE REGEX "/kamdtw/[^/]*$")
+set(ROBOT_CORE_SOURCES ${ROBOT_SOURCES})
+list(FILTER ROBOT_CORE_SOURCES INCLUDE REGEX "/robot/[^/]*$")
 
 # FMI-free cores as a plain shared library, for the Python tests and benchmarks (ctypes).
 add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c ${ROBOT_CORE_SOURCES} ${SRC}/robot/export.c)
@@ -45,7 +67,7 @@ target_link_libraries(kamdtw PRIVATE m)
 install(TARGETS kamdtw LIBRARY DESTINATION harness/_lib RUNTIME DESTINATION harness/_lib)
 
 # One FMU: generated XML + header from its table, a shared library named by its model
-# identifier, and its sources (for `fmpy compile`).
+# identifier, and its sources (for `fmpy compile`): add_fmu(NAME SOURCES ... HEADERS ...).
 function(add_fmu NAME)
   cmake_parse_arguments(FMU "" "" "SOURCES;HEADERS" ${ARGN})
   set(TABLE ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/${NAME}.toml)
@@ -72,15 +94,8 @@ function(add_fmu NAME)
   endforeach()
 endfunction()
 
-add_fmu(KaMdtwDetector
-  SOURCES ${SRC}/fmi2/fmu_layer.c ${SRC}/fmi2/fmu_start_values.c ${SRC}/fmi2/fmu_state.c ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw_detector_fmu.c
-  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_internal.h ${SRC}/fmi2/fmu_variable.h ${SRC}/kamdtw/kinematics.h
-          ${SRC}/kamdtw/matching.h ${SRC}/kamdtw/strips.h ${SRC}/kamdtw/strips_kernel.h ${SRC}/kamdtw/detector.h
-          ${SRC}/kamdtw/reference_csv.h)
-
-add_fmu(RobotDynamics
-  SOURCES ${SRC}/fmi2/fmu_layer.c ${SRC}/fmi2/fmu_start_values.c ${SRC}/fmi2/fmu_state.c ${ROBOT_CORE_SOURCES} ${SRC}/robot_dynamics_fmu.c
-  HEADERS ${SRC}/fmi2/fmu_layer.h ${SRC}/fmi2/fmu_internal.h ${SRC}/fmi2/fmu_variable.h ${SRC}/robot/dynamics.h ${SRC}/robot/simulator.h)
+add_fmu(KaMdtwDetector ${DETECTOR_FILES})
+add_fmu(RobotDynamics ${ROBOT_FILES})
 
 # Fuzz targets (clang's libFuzzer, with ASan and UBSan): see .ci/fuzz.
 option(KAMDTW_FUZZ "Build the libFuzzer targets (needs clang)" OFF)

@@ -6,11 +6,16 @@ names, value references, types, causalities, start values and units. This script
 standard library so that the C build (CMake) can run it before any of the project is installed.
 
     python generate.py KaMdtwDetector.toml --xml OUT/modelDescription.xml --header OUT/KaMdtwDetector_variables.h
+
+The table's [model].sources (C files, relative to fmu_src/) are also the build's source list:
+`--cmake-sources fmu_src` prints them for CMake, with the headers they include, as
+`SOURCES;<file.c>...;HEADERS;<file.h>...` (absolute paths).
 """
 from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import re
 import sys
 import tomllib
@@ -233,6 +238,39 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
     return "\n".join(lines)
 
 
+INCLUDE = re.compile(r'^[ \t]*#[ \t]*include[ \t]*"([^"]+)"', re.MULTILINE)
+
+
+def source_files(model: dict, root: Path) -> tuple[list[Path], list[Path]]:
+    """The table's C sources under root, and the headers under root that they include (directly or
+    through other headers), each in a stable order. A listed source that does not exist is an error."""
+    sources = []
+    for name in model.get("sources", []):
+        path = root / name
+        if not path.is_file():
+            raise TableError(f"[model].sources: {name!r} is not a file in {root}")
+        sources.append(path)
+    headers: list[Path] = []
+    pending = list(sources)
+    while pending:
+        current = pending.pop(0)
+        for name in INCLUDE.findall(current.read_text()):
+            # quote includes: the including file's folder first, then the include root (fmu_src);
+            # the rest (the FMI headers, the generated header) are found elsewhere by the compiler
+            found = next((Path(os.path.normpath(p)) for p in (current.parent / name, root / name) if p.is_file()), None)
+            if found is not None and found not in headers and found not in sources:
+                headers.append(found)
+                pending.append(found)
+    return sources, headers
+
+
+def cmake_sources(table_path: Path, root: Path) -> str:
+    with open(table_path, "rb") as fh:
+        model, _, _ = expand(tomllib.load(fh))
+    sources, headers = source_files(model, root)
+    return ";".join(["SOURCES", *map(Path.as_posix, sources), "HEADERS", *map(Path.as_posix, headers)])
+
+
 def generate(table_path: Path) -> tuple[str, str]:
     with open(table_path, "rb") as fh:
         table = tomllib.load(fh)
@@ -248,8 +286,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("table", type=Path)
     parser.add_argument("--xml", type=Path)
     parser.add_argument("--header", type=Path)
+    parser.add_argument("--cmake-sources", type=Path, metavar="SOURCE_ROOT",
+                        help="print the table's sources and the headers they include, as a CMake list")
     args = parser.parse_args(argv)
     try:
+        if args.cmake_sources is not None:
+            print(cmake_sources(args.table, args.cmake_sources))
+            return 0
         xml, header = generate(args.table)
     except (TableError, tomllib.TOMLDecodeError, OSError) as exc:
         print(f"{args.table}: {exc}", file=sys.stderr)
