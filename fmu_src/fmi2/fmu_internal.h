@@ -9,6 +9,12 @@
 
 #include "fmi2/fmu_layer.h"
 
+#define fmu_check_state FMU_SYMBOL(fmu_check_state)
+#define fmu_in_range FMU_SYMBOL(fmu_in_range)
+#define fmu_free_strings FMU_SYMBOL(fmu_free_strings)
+#define fmu_release_model FMU_SYMBOL(fmu_release_model)
+#define fmu_apply_start_values FMU_SYMBOL(fmu_apply_start_values)
+
 /* Bit masks of FmuState for fmu_check_state. */
 #define S_INST (1u << FMU_STATE_INSTANTIATED)
 #define S_INIT (1u << FMU_STATE_INITIALIZATION)

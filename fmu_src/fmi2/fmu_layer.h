@@ -12,6 +12,37 @@
 #include "fmi2Functions.h"
 #include "fmi2/fmu_variable.h"
 
+/* FMI 2.0's FMI2_FUNCTION_PREFIX: compiled with -DFMI2_FUNCTION_PREFIX=KaMdtwDetector_, the fmi2*
+ * functions are KaMdtwDetector_fmi2Instantiate etc., so that several FMUs link statically into one
+ * program. fmpy's fmi2Functions.h ignores the macro, so it is applied here. The layer's own external
+ * symbols (FMU_SYMBOL) carry the prefix too: every FMU has a copy of the layer. */
+#ifdef FMI2_FUNCTION_PREFIX
+#define FMU_PASTE_(a, b) a##b
+#define FMU_PASTE(a, b) FMU_PASTE_(a, b)
+#define FMU_SYMBOL(name) FMU_PASTE(FMI2_FUNCTION_PREFIX, name)
+#undef fmi2FullName
+#define fmi2FullName(name) FMU_SYMBOL(name)
+/* fmi2Functions.h declared the names before the prefix applied: the prefixed ones, declared here */
+#define FMU_DECLARE(f) f##TYPE f;
+FMU_DECLARE(fmi2GetTypesPlatform) FMU_DECLARE(fmi2GetVersion) FMU_DECLARE(fmi2SetDebugLogging)
+FMU_DECLARE(fmi2Instantiate) FMU_DECLARE(fmi2FreeInstance) FMU_DECLARE(fmi2SetupExperiment)
+FMU_DECLARE(fmi2EnterInitializationMode) FMU_DECLARE(fmi2ExitInitializationMode) FMU_DECLARE(fmi2Terminate)
+FMU_DECLARE(fmi2Reset) FMU_DECLARE(fmi2GetReal) FMU_DECLARE(fmi2GetInteger) FMU_DECLARE(fmi2GetBoolean)
+FMU_DECLARE(fmi2GetString) FMU_DECLARE(fmi2SetReal) FMU_DECLARE(fmi2SetInteger) FMU_DECLARE(fmi2SetBoolean)
+FMU_DECLARE(fmi2SetString) FMU_DECLARE(fmi2GetFMUstate) FMU_DECLARE(fmi2SetFMUstate) FMU_DECLARE(fmi2FreeFMUstate)
+FMU_DECLARE(fmi2SerializedFMUstateSize) FMU_DECLARE(fmi2SerializeFMUstate) FMU_DECLARE(fmi2DeSerializeFMUstate)
+FMU_DECLARE(fmi2GetDirectionalDerivative) FMU_DECLARE(fmi2SetRealInputDerivatives)
+FMU_DECLARE(fmi2GetRealOutputDerivatives) FMU_DECLARE(fmi2DoStep) FMU_DECLARE(fmi2CancelStep)
+FMU_DECLARE(fmi2GetStatus) FMU_DECLARE(fmi2GetRealStatus) FMU_DECLARE(fmi2GetIntegerStatus)
+FMU_DECLARE(fmi2GetBooleanStatus) FMU_DECLARE(fmi2GetStringStatus)
+#undef FMU_DECLARE
+#else
+#define FMU_SYMBOL(name) name
+#endif
+#define FMU_MODEL FMU_SYMBOL(FMU_MODEL)
+#define fmu_log FMU_SYMBOL(fmu_log)
+#define fmu_uri_to_path FMU_SYMBOL(fmu_uri_to_path)
+
 typedef enum {
     FMU_STATE_INSTANTIATED,
     FMU_STATE_INITIALIZATION,
