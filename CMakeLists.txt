@@ -33,6 +33,8 @@ endif()
 set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/fmu_src)
 set(GEN ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(PKG harness/_fmu)
+include(cmake/fmi2_platform.cmake)
+fmi2_platform(FMI2_PLATFORM "${CMAKE_SYSTEM_NAME}" "${CMAKE_SIZEOF_VOID_P}")   # binaries/<FMI2_PLATFORM>/
 
 # Each FMU's C sources are its variable table's [model].sources (the same list names the
 # SourceFiles of its modelDescription.xml, which `fmpy compile` builds); generate.py adds the
@@ -83,8 +85,8 @@ function(add_fmu NAME)
   set_target_properties(${NAME} PROPERTIES PREFIX "")
   target_include_directories(${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
   target_link_libraries(${NAME} PRIVATE m)
-  install(TARGETS ${NAME} LIBRARY DESTINATION ${PKG}/${NAME}/binaries/linux64
-                          RUNTIME DESTINATION ${PKG}/${NAME}/binaries/win64)
+  install(TARGETS ${NAME} LIBRARY DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM}
+                          RUNTIME DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM})
   install(FILES ${XML} DESTINATION ${PKG}/${NAME})
   install(FILES ${HEADER} DESTINATION ${PKG}/${NAME}/sources)
   foreach(FILE ${FMU_SOURCES} ${FMU_HEADERS})

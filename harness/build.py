@@ -1,7 +1,8 @@
 """Assemble .fmu archives from the FMU trees that `pip install .` compiled into this package.
 
 Each tree ``harness/_fmu/<Model>/`` holds modelDescription.xml (generated from the variable table
-in ``modelDescription/``), ``binaries/<platform>/<Model>.so`` and ``sources/`` so that
+in ``modelDescription/``), ``binaries/<platform>/<Model>.<so|dylib|dll>`` (the FMI 2.0 folder of
+the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``sources/`` so that
 ``fmpy compile`` can rebuild the binary for another platform.
 """
 from __future__ import annotations

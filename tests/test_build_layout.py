@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import fmpy
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,7 +24,7 @@ def table_sources(name: str) -> list[str]:
 def copy_project(tmp_path: Path) -> Path:
     """The files the C build reads, in a scratch folder (so that a test may edit a table)."""
     project = tmp_path / "project"
-    for part in ("fmu_src", "modelDescription", "tests/fuzz"):
+    for part in ("fmu_src", "modelDescription", "tests/fuzz", "cmake"):
         shutil.copytree(ROOT / part, project / part)
     shutil.copy(ROOT / "CMakeLists.txt", project)
     return project
@@ -80,3 +81,25 @@ def test_a_source_left_out_of_the_table_is_left_out_of_the_build(tmp_path):
     # the core library's robot part is the table's too
     core_objects = re.findall(r"build CMakeFiles/kamdtw\.dir/\S+?\.o", ninja)
     assert not any("robot/simulator.c" in o for o in core_objects)
+
+
+@pytest.mark.parametrize("system,pointer,folder", [
+    ("Linux", 8, "linux64"), ("Linux", 4, "linux32"), ("Darwin", 8, "darwin64"),
+    ("Windows", 8, "win64"), ("Windows", 4, "win32")])
+def test_binaries_go_to_the_fmi2_platform_folder(tmp_path, system, pointer, folder):
+    """FMI 2.0 names binaries/<platform> by system and pointer size; the build's rule for it, run
+    for platforms this machine is not."""
+    script = tmp_path / "platform.cmake"
+    script.write_text(f'include("{(ROOT / "cmake" / "fmi2_platform.cmake").as_posix()}")\n'
+                      f'fmi2_platform(FOLDER {system} {pointer})\nmessage("${{FOLDER}}")\n')
+    result = subprocess.run(["cmake", "-P", str(script)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == folder
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_an_fmu_holds_one_binary_in_this_platforms_folder(name, fmu_dir):
+    from fmpy import sharedLibraryExtension
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as zf:
+        binaries = [n for n in zf.namelist() if n.startswith("binaries/") and not n.endswith("/")]
+    assert binaries == [f"binaries/{fmpy.platform}/{name}{sharedLibraryExtension}"]
