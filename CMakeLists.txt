@@ -54,11 +54,11 @@ endfunction()
 fmu_sources(KaMdtwDetector DETECTOR_FILES)
 fmu_sources(RobotDynamics ROBOT_FILES)
 
-# The FMI-free cores are the FMUs' sources in kamdtw/ and robot/.
+# The FMI-free cores are the FMUs' sources in kamdtw/ and common/, and in robot/.
 cmake_parse_arguments(DETECTOR "" "" "SOURCES;HEADERS" ${DETECTOR_FILES})
 cmake_parse_arguments(ROBOT "" "" "SOURCES;HEADERS" ${ROBOT_FILES})
 set(KAMDTW_CORE_SOURCES ${DETECTOR_SOURCES})
-list(FILTER KAMDTW_CORE_SOURCES INCLUDE REGEX "/kamdtw/[^/]*$")
+list(FILTER KAMDTW_CORE_SOURCES INCLUDE REGEX "/(kamdtw|common)/[^/]*$")
 set(ROBOT_CORE_SOURCES ${ROBOT_SOURCES})
 list(FILTER ROBOT_CORE_SOURCES INCLUDE REGEX "/robot/[^/]*$")
 
@@ -103,7 +103,7 @@ add_fmu(RobotDynamics ${ROBOT_FILES})
 option(KAMDTW_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 if(KAMDTW_FUZZ)
   set(FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
-  add_executable(fuzz_reference_csv tests/fuzz/fuzz_reference_csv.c ${SRC}/kamdtw/reference_csv.c)
+  add_executable(fuzz_reference_csv tests/fuzz/fuzz_reference_csv.c ${SRC}/kamdtw/reference_csv.c ${SRC}/common/decimal.c)
   target_include_directories(fuzz_reference_csv PRIVATE ${SRC})
   foreach(NAME KaMdtwDetector RobotDynamics)
     get_target_property(MODEL_SOURCES ${NAME} SOURCES)

@@ -5,6 +5,9 @@
  * whether or not the master sets start values itself. */
 #include "fmi2/fmu_internal.h"
 
+#include "common/decimal.h"
+
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,6 +19,26 @@ static const FmuVariable *find_by_name(const FmuModel *model, const char *name)
         if (strcmp(model->variables[i].name, name) == 0)
             return &model->variables[i];
     return NULL;
+}
+
+/* An Integer's text: [+-]digits within the range of an int (strtol would take more than the
+ * decimal digits in some locales, and a long beyond INT_MAX would wrap). */
+static int parse_int(const char *text, int *value)
+{
+    const char *p = text + (*text == '+' || *text == '-');
+    long long x = 0;
+    if (*p == '\0')
+        return 0;
+    for (; *p >= '0' && *p <= '9'; p++)
+        if ((x = x * 10 + (*p - '0')) > (long long)INT_MAX + 1)
+            return 0;
+    if (*p != '\0')
+        return 0;
+    x = *text == '-' ? -x : x;
+    if (x > INT_MAX || x < INT_MIN)
+        return 0;
+    *value = (int)x;
+    return 1;
 }
 
 static char *trim_both(char *s)
@@ -41,7 +64,7 @@ int fmu_apply_start_values(FmuInstance *fmu)
     if (f == NULL)
         return 0;                                /* not packaged: the table's start values hold */
     while (fgets(line, sizeof line, f) != NULL) {
-        char *name, *value, *eq, *end;
+        char *name, *value, *eq;
         const FmuVariable *v;
         line_no++;
         name = trim_both(line);
@@ -61,8 +84,8 @@ int fmu_apply_start_values(FmuInstance *fmu)
             return -1;
         }
         if (v->type == FMU_REAL) {
-            double x = strtod(value, &end);
-            if (end == value || *end != '\0')
+            double x;                            /* inf and nan as Python writes them are values too */
+            if (decimal_parse(value, &x) == DECIMAL_NOT_A_NUMBER)
                 goto bad;
             if (!fmu_in_range(fmu, v, x, path)) {
                 fclose(f);
@@ -70,14 +93,14 @@ int fmu_apply_start_values(FmuInstance *fmu)
             }
             *(double *)fmu_slot(fmu, v) = x;
         } else if (v->type == FMU_INTEGER) {
-            long x = strtol(value, &end, 10);
-            if (end == value || *end != '\0')
+            int x;
+            if (!parse_int(value, &x))
                 goto bad;
             if (!fmu_in_range(fmu, v, (double)x, path)) {
                 fclose(f);
                 return -1;
             }
-            *(int *)fmu_slot(fmu, v) = (int)x;
+            *(int *)fmu_slot(fmu, v) = x;
         } else if (v->type == FMU_BOOLEAN) {
             if (strcmp(value, "true") != 0 && strcmp(value, "false") != 0)
                 goto bad;

@@ -1,8 +1,9 @@
 /* reference_csv.c: see reference_csv.h. */
 #include "kamdtw/reference_csv.h"
 
+#include "common/decimal.h"
+
 #include <errno.h>
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -171,7 +172,7 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         }
         for (rest = line; rest != NULL; col++) {
             char *comma = strchr(rest, ',');
-            char *end;
+            DecimalStatus status;
             double value;
             if (comma)
                 *comma = '\0';
@@ -182,14 +183,13 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
                 goto fail;
             }
             column_name(col, n_joints, name, sizeof name);
-            errno = 0;
-            value = strtod(field, &end);
-            if (*field == '\0' || *end != '\0') {
+            status = decimal_parse(field, &value);   /* strtod would follow the host's locale */
+            if (status == DECIMAL_NOT_A_NUMBER) {
                 snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not a number",
                          path, line_no, col + 1, name, field);
                 goto fail;
             }
-            if (!isfinite(value)) {
+            if (status == DECIMAL_NOT_FINITE) {
                 snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not finite",
                          path, line_no, col + 1, name, field);
                 goto fail;
@@ -256,8 +256,13 @@ void kamdtw_reference_table_free(KamdtwReferenceTable *table)
 int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
                            const double *deviation, size_t stride, char *err, size_t err_size)
 {
-    FILE *f = fopen(path, "w");
+    FILE *f;
     int r, k, ok = 1;
+    if (n_joints < 1 || n_joints > 64) {
+        snprintf(err, err_size, "reference file '%s': %d joints: out of range", path, n_joints);
+        return -1;
+    }
+    f = fopen(path, "w");
     if (f == NULL) {
         snprintf(err, err_size, "cannot write reference file '%s': %s", path, strerror(errno));
         return -1;
@@ -267,11 +272,16 @@ int kamdtw_reference_write(const char *path, int n_joints, int rows, const doubl
         fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
     fputc('\n', f);
     for (r = 0; r < rows; r++) {
-        for (k = 0; k < n_joints; k++)   /* %.17g round-trips a double exactly */
-            fprintf(f, "%s%.17g", k ? "," : "", q[(size_t)k * stride + (size_t)r]);
-        for (k = 0; k < n_joints; k++)
-            fprintf(f, ",%.17g", deviation[(size_t)k * stride + (size_t)r]);
-        fputc('\n', f);
+        char line[2 * 64 * (DECIMAL_FORMAT_SIZE + 1) + 2];
+        size_t at = 0;
+        for (k = 0; k < 2 * n_joints; k++) {   /* printf's %.17g, which reads back exactly, with a '.' */
+            const double *column = k < n_joints ? q + (size_t)k * stride : deviation + (size_t)(k - n_joints) * stride;
+            if (k > 0)
+                line[at++] = ',';
+            at += (size_t)decimal_format(column[r], 17, line + at, DECIMAL_FORMAT_SIZE);
+        }
+        line[at++] = '\n';
+        fwrite(line, 1, at, f);
     }
     if (ferror(f))
         ok = 0;
