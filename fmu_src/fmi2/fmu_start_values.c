@@ -6,11 +6,15 @@
 #include "fmi2/fmu_internal.h"
 
 #include "common/decimal.h"
+#include "common/text_file.h"
 
 #include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+/* A file of start values is a few kilobytes; far more is not one. */
+#define START_VALUES_MAX_BYTES ((size_t)16 << 20)
 
 static const FmuVariable *find_by_name(const FmuModel *model, const char *name)
 {
@@ -52,74 +56,91 @@ static char *trim_both(char *s)
     return s;
 }
 
-int fmu_apply_start_values(FmuInstance *fmu)
+/* Applies one "name = value" line (trimmed, not a comment); 0, or -1 after logging why. */
+static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *line)
 {
-    char path[4096], line[4096];
-    FILE *f;
-    int line_no = 0;
-    if (fmu->resource_dir == NULL || strlen(fmu->resource_dir) + 20 >= sizeof path)
-        return 0;
-    sprintf(path, "%s/startValues.txt", fmu->resource_dir);
-    f = fopen(path, "r");
-    if (f == NULL)
-        return 0;                                /* not packaged: the table's start values hold */
-    while (fgets(line, sizeof line, f) != NULL) {
-        char *name, *value, *eq;
-        const FmuVariable *v;
-        line_no++;
-        name = trim_both(line);
-        if (*name == '\0' || *name == '#')
-            continue;
-        eq = strchr(name, '=');
-        if (eq == NULL)
-            goto bad;
-        *eq = '\0';
-        name = trim_both(name);
-        value = trim_both(eq + 1);
-        v = find_by_name(fmu->model, name);
-        if (v == NULL || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) {
-            fmu_log(fmu, fmi2Error, NULL, "%s line %d: %s is not a parameter or input of %s", path, line_no, name,
-                    fmu->model->model_identifier);
-            fclose(f);
-            return -1;
-        }
-        if (v->type == FMU_REAL) {
-            double x;                            /* inf and nan as Python writes them are values too */
-            if (decimal_parse(value, &x) == DECIMAL_NOT_A_NUMBER)
-                goto bad;
-            if (!fmu_in_range(fmu, v, x, path)) {
-                fclose(f);
-                return -1;
-            }
-            *(double *)fmu_slot(fmu, v) = x;
-        } else if (v->type == FMU_INTEGER) {
-            int x;
-            if (!parse_int(value, &x))
-                goto bad;
-            if (!fmu_in_range(fmu, v, (double)x, path)) {
-                fclose(f);
-                return -1;
-            }
-            *(int *)fmu_slot(fmu, v) = x;
-        } else if (v->type == FMU_BOOLEAN) {
-            if (strcmp(value, "true") != 0 && strcmp(value, "false") != 0)
-                goto bad;
-            *(int *)fmu_slot(fmu, v) = value[0] == 't';
-        } else {
-            char **dst = (char **)fmu_slot(fmu, v), *copy = (char *)malloc(strlen(value) + 1);
-            if (copy == NULL)
-                goto bad;
-            strcpy(copy, value);
-            free(*dst);
-            *dst = copy;
-        }
-        continue;
-bad:
-        fmu_log(fmu, fmi2Error, NULL, "%s line %d: expected 'name = value' with a value of the variable's type",
-                path, line_no);
-        fclose(f);
+    char *eq = strchr(line, '='), *name, *value;
+    const FmuVariable *v;
+    if (eq == NULL)
+        goto bad;
+    *eq = '\0';
+    name = trim_both(line);
+    value = trim_both(eq + 1);
+    v = find_by_name(fmu->model, name);
+    if (v == NULL || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s line %ld: %s is not a parameter or input of %s", path, line_no, name,
+                fmu->model->model_identifier);
         return -1;
     }
-    fclose(f);
+    if (v->type == FMU_REAL) {
+        double x;                                /* inf and nan as Python writes them are values too */
+        if (decimal_parse(value, &x) == DECIMAL_NOT_A_NUMBER)
+            goto bad;
+        if (!fmu_in_range(fmu, v, x, path))
+            return -1;
+        *(double *)fmu_slot(fmu, v) = x;
+    } else if (v->type == FMU_INTEGER) {
+        int x;
+        if (!parse_int(value, &x))
+            goto bad;
+        if (!fmu_in_range(fmu, v, (double)x, path))
+            return -1;
+        *(int *)fmu_slot(fmu, v) = x;
+    } else if (v->type == FMU_BOOLEAN) {
+        if (strcmp(value, "true") != 0 && strcmp(value, "false") != 0)
+            goto bad;
+        *(int *)fmu_slot(fmu, v) = value[0] == 't';
+    } else {
+        char **dst = (char **)fmu_slot(fmu, v), *copy = (char *)malloc(strlen(value) + 1);
+        if (copy == NULL) {
+            fmu_log(fmu, fmi2Error, NULL, "%s line %ld: out of memory for %s", path, line_no, name);
+            return -1;
+        }
+        strcpy(copy, value);
+        free(*dst);
+        *dst = copy;
+    }
     return 0;
+bad:
+    fmu_log(fmu, fmi2Error, NULL, "%s line %ld: expected 'name = value' with a value of the variable's type",
+            path, line_no);
+    return -1;
+}
+
+int fmu_apply_start_values(FmuInstance *fmu)
+{
+    static const char name[] = "/startValues.txt";
+    char err[1024], shown[TEXT_FILE_SHOWN_SIZE], *path, *text, *line, *next;
+    size_t size;
+    long line_no = 0;
+    int missing, rc = 0;
+    if (fmu->resource_dir == NULL)
+        return 0;
+    path = (char *)malloc(strlen(fmu->resource_dir) + sizeof name);
+    if (path == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of resources/startValues.txt");
+        return -1;
+    }
+    strcpy(path, fmu->resource_dir);
+    strcat(path, name);
+    text = text_file_read(path, "start values file", START_VALUES_MAX_BYTES, &size, &missing, err, sizeof err);
+    text_file_shown(path, shown);
+    free(path);
+    if (text == NULL) {
+        if (missing)
+            return 0;                            /* not packaged: the table's start values hold */
+        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        return -1;
+    }
+    for (line = text; rc == 0 && line < text + size; line = next) {
+        next = line + strcspn(line, "\n");
+        if (*next == '\n')
+            *next++ = '\0';
+        line_no++;
+        line = trim_both(line);
+        if (*line != '\0' && *line != '#')
+            rc = apply_line(fmu, shown, line_no, line);
+    }
+    free(text);
+    return rc;
 }

@@ -2,51 +2,14 @@
 #include "kamdtw/reference_csv.h"
 
 #include "common/decimal.h"
+#include "common/text_file.h"
 
-#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 /* A whole file larger than this cannot hold a reference within the sample limit anyway. */
-#define MAX_FILE_BYTES ((long)1 << 30)
-
-static char *read_all(const char *path, long *size, char *err, size_t err_size)
-{
-    FILE *f = fopen(path, "rb");
-    char *text;
-    long n;
-    if (f == NULL) {
-        snprintf(err, err_size, "cannot open reference file '%s': %s", path, strerror(errno));
-        return NULL;
-    }
-    if (fseek(f, 0, SEEK_END) != 0 || (n = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
-        snprintf(err, err_size, "cannot read reference file '%s' (not a regular file?)", path);
-        fclose(f);
-        return NULL;
-    }
-    if (n > MAX_FILE_BYTES) {
-        snprintf(err, err_size, "reference file '%s' is larger than %ld bytes", path, MAX_FILE_BYTES);
-        fclose(f);
-        return NULL;
-    }
-    text = (char *)malloc((size_t)n + 1);
-    if (text == NULL) {
-        snprintf(err, err_size, "out of memory reading reference file '%s'", path);
-        fclose(f);
-        return NULL;
-    }
-    if (fread(text, 1, (size_t)n, f) != (size_t)n) {
-        snprintf(err, err_size, "cannot read reference file '%s': %s", path, strerror(errno));
-        free(text);
-        fclose(f);
-        return NULL;
-    }
-    fclose(f);
-    text[n] = '\0';
-    *size = n;
-    return text;
-}
+#define MAX_FILE_BYTES ((size_t)1 << 30)
 
 /* Splits text into lines in place (handling \n and \r\n); returns the next line or NULL. */
 static char *next_line(char **cursor)
@@ -97,9 +60,11 @@ static void column_name(int col, int n_joints, char *name, size_t size)
 int kamdtw_reference_parse(const char *source, size_t source_size, const char *path, int n_joints, int max_rows,
                            KamdtwReferenceTable *table, char *err, size_t err_size)
 {
-    char *text, *cursor, *line, name[32];
+    char *text, *cursor, *line, name[32], shown[TEXT_FILE_SHOWN_SIZE];
     long size = (long)source_size, line_no = 0, capacity = 0, i;
     int ncol = 2 * n_joints, rows = 0, header_seen = 0;
+
+    path = text_file_shown(path, shown);          /* a very long path must leave room for the reason */
 
     memset(table, 0, sizeof *table);
     table->n_joints = n_joints;
@@ -229,7 +194,7 @@ int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwRe
                           char *err, size_t err_size)
 {
     char *text;
-    long size;
+    size_t size;
     int rc;
     memset(table, 0, sizeof *table);
     table->n_joints = n_joints;
@@ -237,10 +202,10 @@ int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwRe
         snprintf(err, err_size, "reference file: empty path");
         return -1;
     }
-    text = read_all(path, &size, err, err_size);
+    text = text_file_read(path, "reference file", MAX_FILE_BYTES, &size, NULL, err, err_size);
     if (text == NULL)
         return -1;
-    rc = kamdtw_reference_parse(text, (size_t)size, path, n_joints, max_rows, table, err, err_size);
+    rc = kamdtw_reference_parse(text, size, path, n_joints, max_rows, table, err, err_size);
     free(text);
     return rc;
 }
@@ -257,16 +222,15 @@ int kamdtw_reference_write(const char *path, int n_joints, int rows, const doubl
                            const double *deviation, size_t stride, char *err, size_t err_size)
 {
     FILE *f;
+    char shown[TEXT_FILE_SHOWN_SIZE];
     int r, k, ok = 1;
     if (n_joints < 1 || n_joints > 64) {
-        snprintf(err, err_size, "reference file '%s': %d joints: out of range", path, n_joints);
+        snprintf(err, err_size, "reference file '%s': %d joints: out of range", text_file_shown(path, shown), n_joints);
         return -1;
     }
-    f = fopen(path, "w");
-    if (f == NULL) {
-        snprintf(err, err_size, "cannot write reference file '%s': %s", path, strerror(errno));
+    f = text_file_create(path, "reference file", err, err_size);
+    if (f == NULL)
         return -1;
-    }
     fprintf(f, "# kamdtw reference: %d samples, %d joints\n", rows, n_joints);
     for (k = 0; k < 2 * n_joints; k++)
         fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
@@ -288,7 +252,7 @@ int kamdtw_reference_write(const char *path, int n_joints, int rows, const doubl
     if (fclose(f) != 0)
         ok = 0;
     if (!ok) {
-        snprintf(err, err_size, "error writing reference file '%s'", path);
+        snprintf(err, err_size, "error writing reference file '%s'", text_file_shown(path, shown));
         return -1;
     }
     return 0;

@@ -1,0 +1,39 @@
+/* text_file.h: whole text files by path, for the FMUs' resources and reference files (plain C99,
+ * with POSIX where there is POSIX).
+ *
+ * - Any length of path: where a path is longer than the system takes at once (PATH_MAX), it is
+ *   opened one directory at a time (POSIX). An FMU's resources may sit deep in a tool's folders.
+ * - Only regular files: a FIFO would block the open (and the FMU's caller) until a writer comes,
+ *   a directory or a device is no text file. They are opened without blocking and refused by name.
+ * - Messages name what the file is for, the path (shortened in the middle when very long, so
+ *   that the reason after it still fits a message) and the reason.
+ */
+#ifndef COMMON_TEXT_FILE_H
+#define COMMON_TEXT_FILE_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#ifdef FMI2_FUNCTION_PREFIX      /* one copy per FMU when FMUs are linked statically */
+#define TEXT_FILE_PASTE_(a, b) a##b
+#define TEXT_FILE_PASTE(a, b) TEXT_FILE_PASTE_(a, b)
+#define text_file_read TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_read)
+#define text_file_create TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_create)
+#define text_file_shown TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_shown)
+#endif
+
+/* Reads the regular file at path, at most max_bytes, into a NUL-terminated buffer the caller frees
+ * (*size: its length). NULL with a message in err ("cannot open <what> '<path>': <reason>", ...);
+ * *missing (if not NULL) is 1 when there is no such file, else 0. */
+char *text_file_read(const char *path, const char *what, size_t max_bytes, size_t *size, int *missing, char *err,
+                     size_t err_size);
+
+/* Opens path for writing text, created or emptied; NULL with a message in err (also for a path
+ * that exists and is not a regular file). */
+FILE *text_file_create(const char *path, const char *what, char *err, size_t err_size);
+
+/* path for messages, into out (TEXT_FILE_SHOWN_SIZE bytes): as it is, or its start and end. */
+#define TEXT_FILE_SHOWN_SIZE 241
+const char *text_file_shown(const char *path, char *out);
+
+#endif

@@ -1,0 +1,149 @@
+"""The FMI layer and the reference files against what a host's file system may hold: resources
+deeper than PATH_MAX, FIFOs, directories and devices where a file is expected, and the messages
+that name what is wrong."""
+import os
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, sharedLibraryExtension
+from fmpy import platform as fmpy_platform
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from harness.build import build_fmu
+from harness.reference import write_reference
+
+
+def deep_folder(base: Path, length: int) -> Path:
+    """A folder whose absolute path is longer than length (beyond PATH_MAX for length >= 4096):
+    made one level at a time through directory descriptors, as no single path may be that long."""
+    name = "d" * 200
+    fd = os.open(base, os.O_RDONLY)
+    path = str(base)
+    try:
+        while len(path) <= length:
+            os.mkdir(name, dir_fd=fd)
+            inner = os.open(name, os.O_RDONLY, dir_fd=fd)
+            os.close(fd)
+            fd = inner
+            path += "/" + name
+    finally:
+        os.close(fd)
+    return Path(path)
+
+
+def open_deep(path: Path, flags=os.O_RDONLY, mode=0o644) -> int:
+    """os.open for a path of any length: one directory at a time."""
+    parts = path.parts
+    fd = os.open(parts[0], os.O_RDONLY)
+    for part in parts[1:-1]:
+        inner = os.open(part, os.O_RDONLY, dir_fd=fd)
+        os.close(fd)
+        fd = inner
+    try:
+        return os.open(parts[-1], flags, mode, dir_fd=fd)
+    finally:
+        os.close(fd)
+
+
+def extract_deep(fmu: Path, folder: Path) -> Path:
+    """The FMU unzipped into a folder of any depth (zipfile itself takes the path whole)."""
+    fd = open_deep(folder)
+    cwd = os.getcwd()
+    try:
+        os.fchdir(fd)
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall("fmu")
+    finally:
+        os.chdir(cwd)
+        os.close(fd)
+    return folder / "fmu"
+
+
+def slave_at(unzipped: Path, fmu: Path, library_copy: Path, messages: list) -> FMU2Slave:
+    """An instantiated FMU2Slave whose resources are in unzipped (of any length); its binary is
+    loaded from a copy at a short path (dlopen takes no path beyond PATH_MAX)."""
+    md = read_model_description(str(fmu))
+    name = md.coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as zf:
+        library_copy.write_bytes(zf.read(f"binaries/{fmpy_platform}/{name}{sharedLibraryExtension}"))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=name, instanceName="deep",
+                      libraryPath=str(library_copy))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: messages.append(msg.decode()))
+    slave._test_callbacks = callbacks
+    slave.instantiate(callbacks=callbacks)
+    return slave
+
+
+def vr(fmu: Path, name: str) -> int:
+    return next(v.valueReference for v in read_model_description(str(fmu)).modelVariables if v.name == name)
+
+
+def reference_samples(n=30, seed=1):
+    rng = np.random.default_rng(seed)
+    return np.cumsum(rng.normal(size=(n, 6)), axis=0) * 0.1, rng.normal(size=(n, 6))
+
+
+@pytest.fixture
+def packaged(tmp_path):
+    q, dev = reference_samples()
+    ref = write_reference(tmp_path / "reference.csv", q, dev)
+    return build_fmu("KaMdtwDetector", tmp_path, filename="Packaged.fmu", resources={"reference.csv": ref},
+                     start_values={"referenceFile": "reference.csv", "referenceOutputFile": "taught.csv",
+                                   "window": 7, "joint[3].threshold": 0.375})
+
+
+def test_start_values_and_reference_under_a_path_beyond_path_max(tmp_path, packaged):
+    folder = deep_folder(tmp_path, 4200)
+    unzipped = extract_deep(packaged, folder)
+    assert len(str(unzipped / "resources" / "startValues.txt")) > 4096
+    messages = []
+    slave = slave_at(unzipped, packaged, tmp_path / "lib.so", messages)
+    try:
+        assert slave.getInteger([vr(packaged, "window")]) == [7]
+        assert slave.getReal([vr(packaged, "joint[3].threshold")]) == [0.375]
+        slave.setupExperiment()
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()          # referenceFile, relative to the deep resources/
+        assert slave.getInteger([vr(packaged, "referenceLength")]) == [30]
+        q, dev = reference_samples(12, seed=2)
+        teach = vr(packaged, "teach")
+        for s in range(12):                      # teach, and at its end write taught.csv there too
+            slave.setReal([vr(packaged, f"joint[{k + 1}].q") for k in range(6)], list(q[s]))
+            slave.setReal([vr(packaged, f"joint[{k + 1}].tau") for k in range(6)], list(dev[s]))
+            slave.setBoolean([teach], [s < 10])
+            slave.doStep(s * 0.008, 0.008)
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+    fd = open_deep(unzipped / "resources" / "taught.csv")
+    with os.fdopen(fd) as fh:
+        assert fh.readline() == "# kamdtw reference: 10 samples, 6 joints\n"
+
+
+def test_unreadable_start_values_are_an_error_not_skipped(tmp_path, packaged):
+    """A startValues.txt that exists but cannot be read is an error naming it and the reason."""
+    unzipped = tmp_path / "unzipped"
+    with zipfile.ZipFile(packaged) as zf:
+        zf.extractall(unzipped)
+    (unzipped / "resources" / "startValues.txt").unlink()
+    (unzipped / "resources" / "startValues.txt").mkdir()
+    messages = []
+    with pytest.raises(Exception):
+        slave_at(unzipped, packaged, tmp_path / "lib.so", messages)
+    assert any("startValues.txt" in m and "is a directory" in m for m in messages), messages
+
+
+def test_a_very_long_path_in_a_message_keeps_the_reason(tmp_path):
+    """A message about a file with a path of thousands of characters shows its start and end,
+    and still says what is wrong."""
+    from harness.fmu import Fmu, FmuError
+    long_missing = "/" + "/".join(["x" * 200] * 25) + "/reference.csv"
+    with pytest.raises(FmuError) as info:
+        Fmu(build_fmu("KaMdtwDetector", tmp_path), start_values={"referenceFile": long_missing})
+    message = str(info.value)
+    assert "cannot open reference file" in message and "reference.csv'" in message
+    assert "No such file or directory" in message and len(message) < 600
