@@ -147,3 +147,62 @@ def test_a_very_long_path_in_a_message_keeps_the_reason(tmp_path):
     message = str(info.value)
     assert "cannot open reference file" in message and "reference.csv'" in message
     assert "No such file or directory" in message and len(message) < 600
+
+
+def init_in_subprocess(fmu: Path, start_values: dict, timeout=60) -> str:
+    """The FMU's initialization in a child process (so that a blocking open fails the test instead
+    of hanging it); returns the error message, or 'initialized'."""
+    import json
+    import subprocess
+    import sys
+    script = ("import json, sys\nfrom harness.fmu import Fmu, FmuError\n"
+              "try:\n    Fmu(sys.argv[1], start_values=json.loads(sys.argv[2])).close()\n    print('initialized')\n"
+              "except FmuError as exc:\n    print(exc)\n")
+    try:
+        result = subprocess.run([sys.executable, "-c", script, str(fmu), json.dumps(start_values)],
+                                capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"initialization with {start_values} did not return within {timeout} s")
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
+@pytest.fixture(scope="module")
+def plain_detector(tmp_path_factory):
+    return build_fmu("KaMdtwDetector", tmp_path_factory.mktemp("plain"))
+
+
+def test_a_fifo_as_reference_file_is_refused_without_blocking(tmp_path, plain_detector):
+    fifo = tmp_path / "reference.fifo"
+    os.mkfifo(fifo)
+    message = init_in_subprocess(plain_detector, {"referenceFile": str(fifo)})
+    assert f"reference file '{fifo}'" in message and "is a FIFO (named pipe), not a regular file" in message
+
+
+@pytest.mark.parametrize("kind,what", [("directory", "is a directory, not a regular file"),
+                                       ("device", "is a device, not a regular file")])
+def test_a_directory_or_device_as_reference_file_is_named_so(tmp_path, plain_detector, kind, what):
+    path = tmp_path if kind == "directory" else Path("/dev/zero")
+    message = init_in_subprocess(plain_detector, {"referenceFile": str(path)})
+    assert f"reference file '{path}'" in message and what in message
+    assert "larger than" not in message
+
+
+def test_a_fifo_as_reference_output_is_refused_without_blocking(tmp_path, plain_detector):
+    """Writing the taught reference into a FIFO nobody reads would block the step that ends teach."""
+    import subprocess
+    import sys
+    fifo = tmp_path / "taught.fifo"
+    os.mkfifo(fifo)
+    script = ("import sys\nfrom harness.fmu import Fmu\n"
+              "with Fmu(sys.argv[1], start_values={'referenceOutputFile': sys.argv[2], 'window': 2}) as fmu:\n"
+              "    for s in range(4):\n"
+              "        fmu.set({'teach': s < 3, 'joint[1].q': 0.1 * s}); fmu.do_step(0.008)\n"
+              "    print([w for w in fmu.warnings() if 'taught' in w or 'reference file' in w])\n")
+    try:
+        result = subprocess.run([sys.executable, "-c", script, str(plain_detector), str(fifo)], capture_output=True,
+                                text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the end of teach blocked on a FIFO")
+    assert result.returncode == 0, result.stderr
+    assert f"cannot write reference file '{fifo}'" in result.stdout and "FIFO" in result.stdout
