@@ -345,32 +345,62 @@ static void state_save(const FmuInstance *fmu, unsigned char *out)
     kamdtw_detector_save(&data->detector, out + 2 * sizeof(int));
 }
 
+/* The detector a state holds must be the one its variables configure, with a capacity that
+ * initialize gives (referenceCapacity; more only for a longer reference file): checked before the
+ * restore reserves memory by it. */
+static int state_config_matches(const Vars *v, const KamdtwConfig *saved)
+{
+    KamdtwConfig want;
+    int cap = saved->capacity, k;
+    if (cap != v->referenceCapacity && !(cap > v->referenceCapacity && cap <= KAMDTW_REFERENCE_MAX_SAMPLES &&
+                                         v->referenceFile != NULL && v->referenceFile[0] != '\0'))
+        return 0;
+    make_config(v, cap, &want);
+    for (k = 0; k < 12; k++) {      /* the tool pose: sin and cos may differ in the last bit elsewhere */
+        double got = k < 9 ? saved->chain.tool.R[k] : saved->chain.tool.p[k - 9];
+        double wanted = k < 9 ? want.chain.tool.R[k] : want.chain.tool.p[k - 9];
+        if (!(fabs(got - wanted) <= 1e-12 * (1.0 + fabs(wanted))))
+            return 0;
+    }
+    return saved->chain.n_joints == want.chain.n_joints && saved->chain.convention == want.chain.convention &&
+           memcmp(saved->chain.a, want.chain.a, sizeof want.chain.a) == 0 &&
+           memcmp(saved->chain.alpha, want.chain.alpha, sizeof want.chain.alpha) == 0 &&
+           memcmp(saved->chain.d, want.chain.d, sizeof want.chain.d) == 0 &&
+           memcmp(saved->chain.offset, want.chain.offset, sizeof want.chain.offset) == 0 &&
+           memcmp(saved->chain.type, want.chain.type, sizeof want.chain.type) == 0 &&
+           saved->force.frame == want.force.frame &&
+           memcmp(saved->force.direction, want.force.direction, sizeof want.force.direction) == 0 &&
+           saved->window == want.window && saved->method == want.method &&
+           memcmp(&saved->lever_min, &want.lever_min, sizeof want.lever_min) == 0 &&
+           (saved->matcher == want.matcher || saved->matcher == KAMDTW_MATCHER_AUTO);  /* AUTO: asked for, CPU lacked */
+}
+
 static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
     DetectorData *data = (DetectorData *)calloc(1, sizeof *data);
+    const Vars *v = (const Vars *)fmu->variables;
+    KamdtwDetector saved;
     char err[ERR_SIZE];
     fmu->data = data;
     if (data == NULL)
         return fail(fmu, "out of memory restoring a state");
-    if (size < 2 * sizeof(int)) {
+    if (size < 2 * sizeof(int) + sizeof saved) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: detector state is truncated");
         return fmi2Error;
     }
     memcpy(&data->teaching, in, sizeof(int));
     memcpy(&data->full_warned, in + sizeof(int), sizeof(int));
+    memcpy(&saved, in + 2 * sizeof(int), sizeof saved);
+    if (!state_config_matches(v, &saved.config)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's detector (%d joints, window %d, capacity %d) is not "
+                "the one its parameters configure (nJoints %d, window %d, referenceCapacity %d): corrupt state",
+                saved.config.chain.n_joints, saved.config.window, saved.config.capacity, v->nJoints, v->window,
+                v->referenceCapacity);
+        return fmi2Error;
+    }
     if (kamdtw_detector_restore(&data->detector, in + 2 * sizeof(int), size - 2 * sizeof(int), err, sizeof err) != 0) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
         return fmi2Error;
-    }
-    {
-        const Vars *v = (const Vars *)fmu->variables;
-        const KamdtwConfig *c = &data->detector.config;
-        if (c->chain.n_joints != v->nJoints || c->window != v->window) {
-            fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's detector (%d joints, window %d) does not match "
-                    "its variables (nJoints %d, window %d): corrupt state", c->chain.n_joints, c->window, v->nJoints,
-                    v->window);
-            return fmi2Error;
-        }
     }
     return fmi2OK;
 }

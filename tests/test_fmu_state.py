@@ -1,5 +1,7 @@
 """FMU state (fmi2Get/Set/Serialize/DeSerializeFMUstate) of both FMUs: a master rolls back or moves
 an instance mid-run and gets bit-identical results."""
+import zlib
+
 import numpy as np
 import pytest
 
@@ -107,8 +109,8 @@ def test_state_claiming_initialized_without_workspace_is_refused(which, detector
         blob = bytearray(fmu.slave.serializeFMUstate(state))
         fmu.slave.freeFMUstate(state)
         blob[48:52] = (2).to_bytes(4, "little")   # StateHeader.fmu_state := step complete
-        with pytest.raises(Exception):
-            fmu.slave.deSerializeFMUstate(bytes(blob))
+        with pytest.raises(Exception):             # with its checksum (the last 4 bytes) made right
+            fmu.slave.deSerializeFMUstate(bytes(blob[:-4]) + zlib.crc32(blob[:-4]).to_bytes(4, "little"))
         assert any("does not match its workspace" in m.message for m in fmu.messages)
         blob[48:52] = (0).to_bytes(4, "little")   # and the untouched state still restores
         fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(bytes(blob)))

@@ -14,6 +14,7 @@
 #define fmu_free_strings FMU_SYMBOL(fmu_free_strings)
 #define fmu_release_model FMU_SYMBOL(fmu_release_model)
 #define fmu_apply_start_values FMU_SYMBOL(fmu_apply_start_values)
+#define fmu_state_seal FMU_SYMBOL(fmu_state_seal)
 
 /* Bit masks of FmuState for fmu_check_state. */
 #define S_INST (1u << FMU_STATE_INSTANTIATED)
@@ -44,5 +45,8 @@ void fmu_release_model(FmuInstance *fmu);
 
 /* Applies resources/startValues.txt if the FMU has one. Returns 0, or -1 after logging why. */
 int fmu_apply_start_values(FmuInstance *fmu);
+
+/* Writes the checksum of a serialized state (its last bytes, over all before them). */
+void fmu_state_seal(unsigned char *bytes, size_t size);
 
 #endif

@@ -2,15 +2,21 @@
  * fmu_internal.h). */
 #include "fmi2/fmu_internal.h"
 
+#include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 /* A state is one block: a header, the variables struct (string pointers zeroed), each string
- * (length, bytes), then the model's snapshot of its workspace. The same bytes are the serialized
- * form, so a state survives a round trip through a file or another process of the same binary. */
+ * (length, bytes), the model's snapshot of its workspace, then a CRC-32 of all that. The same
+ * bytes are the serialized form, so a state survives a round trip through a file or another
+ * process of the same binary. The checksum, written when a state is serialized and checked when
+ * bytes are deserialized, refuses any corruption of up to 32 adjacent bits (every single bit
+ * flip); a forged state with a right checksum still meets every range and consistency check. */
 
-#define STATE_MAGIC "KMDTWST1"
+#define STATE_MAGIC "KMDTWST2"
+#define CHECKSUM_SIZE 4
 
 typedef struct {
     char magic[8];
@@ -28,6 +34,40 @@ typedef struct {
     size_t size;
     unsigned char bytes[1];
 } StateBlob;
+
+/* CRC-32 (IEEE 802.3, as zlib's crc32), a table of the 256 byte values built per call (1 KB on the
+ * stack, thread-safe): little next to the bytes a state holds. */
+static uint32_t crc32_of(const unsigned char *bytes, size_t size)
+{
+    uint32_t table[256], crc = 0xFFFFFFFFu;
+    unsigned i, k;
+    for (i = 0; i < 256; i++) {
+        uint32_t c = i;
+        for (k = 0; k < 8; k++)
+            c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+        table[i] = c;
+    }
+    while (size-- > 0)
+        crc = table[(crc ^ *bytes++) & 0xFF] ^ (crc >> 8);
+    return crc ^ 0xFFFFFFFFu;
+}
+
+void fmu_state_seal(unsigned char *bytes, size_t size)
+{
+    uint32_t crc = crc32_of(bytes, size - CHECKSUM_SIZE);
+    int i;
+    for (i = 0; i < CHECKSUM_SIZE; i++)        /* little-endian, whatever the machine */
+        bytes[size - CHECKSUM_SIZE + i] = (unsigned char)(crc >> (8 * i));
+}
+
+static int is_sealed(const unsigned char *bytes, size_t size)
+{
+    uint32_t crc = crc32_of(bytes, size - CHECKSUM_SIZE), stored = 0;
+    int i;
+    for (i = 0; i < CHECKSUM_SIZE; i++)
+        stored |= (uint32_t)bytes[size - CHECKSUM_SIZE + i] << (8 * i);
+    return crc == stored;
+}
 
 static size_t strings_size(const FmuInstance *fmu)
 {
@@ -74,7 +114,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     h.variables_size = fmu->model->variables_size;
     h.strings_size = strings_size(fmu);
     h.model_size = h.has_model ? fmu->model->state_size(fmu) : 0;
-    total = sizeof h + h.variables_size + h.strings_size + h.model_size;
+    total = sizeof h + h.variables_size + h.strings_size + h.model_size + CHECKSUM_SIZE;
     blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + total);
     if (blob == NULL) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: out of memory for %u bytes", (unsigned)total);
@@ -103,17 +143,21 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     }
     if (h.has_model)
         fmu->model->state_save(fmu, at);
+    memset(blob->bytes + total - CHECKSUM_SIZE, 0, CHECKSUM_SIZE);   /* written when serialized */
     if (*state != NULL)
         free(*state);
     *state = blob;
     return fmi2OK;
 }
 
-/* Checks a block's header and sizes into *out; returns 0 (logged) when it is not a usable state. */
-static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size, const char *function, StateHeader *out)
+/* Checks a block's header, sizes and (if sealed, for bytes from outside) checksum into *out;
+ * returns 0 (logged) when it is not a usable state. */
+static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size, int sealed, const char *function,
+                      StateHeader *out)
 {
     StateHeader h;
-    if (bytes == NULL || size < sizeof h) {
+    size_t rest;
+    if (bytes == NULL || size < sizeof h + CHECKSUM_SIZE) {
         fmu_log(fmu, fmi2Error, NULL, "%s: the state is %s", function, bytes == NULL ? "NULL" : "truncated");
         return 0;
     }
@@ -123,9 +167,16 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
                 fmu->model->guid);
         return 0;
     }
-    if (h.variables_size != fmu->model->variables_size || h.fmu_state < 0 || h.fmu_state > FMU_STATE_TERMINATED ||
-        sizeof h + h.variables_size + h.strings_size + h.model_size != size) {
+    rest = size - sizeof h - CHECKSUM_SIZE;   /* each size on its own first: a sum could wrap around */
+    if (h.variables_size != fmu->model->variables_size || h.variables_size > rest ||
+        h.strings_size > rest - h.variables_size || h.model_size != rest - h.variables_size - h.strings_size ||
+        h.fmu_state < 0 || h.fmu_state > FMU_STATE_TERMINATED) {
         fmu_log(fmu, fmi2Error, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
+        return 0;
+    }
+    if (sealed && !is_sealed(bytes, size)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state's checksum does not match its %lu bytes (corrupt state)", function,
+                (unsigned long)size);
         return 0;
     }
     /* the model's workspace exists exactly from initialization until the instance is reset or freed */
@@ -135,7 +186,63 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
                 function, h.fmu_state);
         return 0;
     }
+    if (!isfinite(h.time) || !isfinite(h.start_time)) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the state's time is not finite (corrupt state)", function);
+        return 0;
+    }
     *out = h;
+    return 1;
+}
+
+/* The saved variables obey the table's ranges and Booleans are 0 or 1, or the state is corrupt. */
+static int check_variables(FmuInstance *fmu, const unsigned char *saved)
+{
+    size_t i;
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        const FmuVariable *v = &fmu->model->variables[i];
+        double value;
+        int iv;
+        if (v->type == FMU_REAL) {
+            memcpy(&value, saved + v->offset, sizeof value);
+        } else if (v->type == FMU_INTEGER || v->type == FMU_BOOLEAN) {
+            memcpy(&iv, saved + v->offset, sizeof iv);
+            value = iv;
+            if (v->type == FMU_BOOLEAN && iv != 0 && iv != 1) {
+                fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s = %d is not a Boolean (corrupt state)", v->name, iv);
+                return 0;
+            }
+        } else {
+            continue;
+        }
+        if (v->type != FMU_BOOLEAN && !fmu_in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
+            return 0;
+    }
+    return 1;
+}
+
+/* The state's strings as fresh copies (n of them, into copies); 0 (logged, nothing kept) if corrupt. */
+static int copy_strings(FmuInstance *fmu, const unsigned char *at, size_t size, char **copies, size_t max)
+{
+    const unsigned char *end = at + size;
+    size_t i, n = 0;
+    for (i = 0; i < fmu->model->n_variables; i++) {
+        size_t len;
+        if (fmu->model->variables[i].type != FMU_STRING)
+            continue;
+        if (n >= max || (size_t)(end - at) < sizeof len || (memcpy(&len, at, sizeof len), len > (size_t)(end - at) - sizeof len) ||
+            (copies[n] = (char *)malloc(len + 1)) == NULL)
+            break;
+        memcpy(copies[n], at + sizeof len, len);
+        copies[n][len] = '\0';
+        at += sizeof len + len;
+        n++;
+    }
+    if (i < fmu->model->n_variables || at != end) {
+        while (n > 0)
+            free(copies[--n]);
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's strings are corrupt");
+        return 0;
+    }
     return 1;
 }
 
@@ -149,46 +256,18 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     if (!fmu_check_state(fmu, "fmi2SetFMUstate", S_INST | S_INIT | S_STEP | S_TERM | S_ERR) ||
         !can_snapshot(fmu, "fmi2SetFMUstate"))
         return fmi2Error;
-    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, "fmi2SetFMUstate", &h))
+    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, 0, "fmi2SetFMUstate", &h))
         return fmi2Error;
-    /* the saved values obey the table's ranges, or the state is corrupt: checked before anything changes */
-    for (i = 0; i < fmu->model->n_variables; i++) {
-        const FmuVariable *v = &fmu->model->variables[i];
-        const unsigned char *saved = blob->bytes + sizeof h + v->offset;
-        double value;
-        int iv;
-        if (v->type == FMU_REAL)
-            memcpy(&value, saved, sizeof value);
-        else if (v->type == FMU_INTEGER)
-            memcpy(&iv, saved, sizeof iv), value = iv;
-        else
-            continue;
-        if (!fmu_in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
-            return fmi2Error;
-    }
-    /* strings first, into fresh copies, so that a failure leaves the instance as it was */
+    /* checked before anything changes, so that a refused state leaves the instance as it was */
+    if (!check_variables(fmu, blob->bytes + sizeof h))
+        return fmi2Error;
     at = blob->bytes + sizeof h + h.variables_size;
     end = at + h.strings_size;
     {
         char *copies[64];
-        size_t n = 0;
-        for (i = 0; i < fmu->model->n_variables; i++) {
-            const FmuVariable *v = &fmu->model->variables[i];
-            size_t len;
-            if (v->type != FMU_STRING)
-                continue;
-            if (n >= 64 || at + sizeof len > end || (memcpy(&len, at, sizeof len), at + sizeof len + len > end) ||
-                (copies[n] = (char *)malloc(len + 1)) == NULL) {
-                while (n > 0)
-                    free(copies[--n]);
-                fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's strings are corrupt");
-                return fmi2Error;
-            }
-            memcpy(copies[n], at + sizeof len, len);
-            copies[n][len] = '\0';
-            at += sizeof len + len;
-            n++;
-        }
+        size_t n;
+        if (!copy_strings(fmu, at, h.strings_size, copies, 64))
+            return fmi2Error;
         fmu_release_model(fmu);
         fmu_free_strings(fmu);
         memcpy(fmu->variables, blob->bytes + sizeof h, h.variables_size);
@@ -243,6 +322,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
         return fmi2Error;
     }
     memcpy(bytes, blob->bytes, blob->size);
+    fmu_state_seal((unsigned char *)bytes, blob->size);
     return fmi2OK;
 }
 
@@ -252,7 +332,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     StateBlob *blob;
     StateHeader h;
     if (fmu == NULL || state == NULL ||
-        !check_blob(fmu, (const unsigned char *)bytes, size, "fmi2DeSerializeFMUstate", &h))
+        !check_blob(fmu, (const unsigned char *)bytes, size, 1, "fmi2DeSerializeFMUstate", &h))
         return fmi2Error;
     blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + size);
     if (blob == NULL) {

@@ -95,8 +95,8 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     det->ref_deviation = (double *)malloc(ref_bytes);
     det->ref_lever = (double *)malloc(ref_bytes);
     det->ref_scaled = (double *)malloc(ref_bytes);
-    det->win_scaled = (double *)malloc(win_bytes);
-    det->win_deviation = (double *)malloc(win_bytes);
+    det->win_scaled = (double *)calloc(1, win_bytes);      /* zeroed: a snapshot holds the whole window */
+    det->win_deviation = (double *)calloc(1, win_bytes);
     det->ordered_scaled = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
     det->ordered_deviation = (double *)malloc(sizeof(double) * (size_t)nj * (size_t)m);
     det->mdtw_work = calloc(1, matcher_workspace(det->matcher, config));      /* the strips want it zeroed */

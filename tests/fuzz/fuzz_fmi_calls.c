@@ -3,10 +3,11 @@
  * ones mixed in. Whatever the order and values, every call must return a status and leave the
  * instance usable or in error: never a crash, an invalid access or a leak. */
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_layer.h"
+#include "fmi2/fmu_internal.h"           /* fmu_state_seal: forged states with a valid checksum */
 
 typedef struct {
     const uint8_t *data;
@@ -51,9 +52,11 @@ static fmi2ValueReference pick_vr(Bytes *b, FmuType *type)
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
 {
-    (void)env; (void)name; (void)status; (void)category;
+    (void)env; (void)name; (void)category;
     if (message == NULL || message[0] == '\0')
         __builtin_trap();                     /* every message says something */
+    if (getenv("FUZZ_PRINT_LOG") != NULL)     /* to see which check an input reaches */
+        fprintf(stderr, "[%d] %s\n", (int)status, message);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -123,6 +126,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                     fmi2Byte flip = (fmi2Byte)take(&b);           /* in this order: inputs mean one thing */
                     size_t at = take(&b) % n;
                     bytes[at] ^= flip;
+                    if ((flip & 1) == 0)      /* resealed: a forged state, for the checks beyond the checksum */
+                        fmu_state_seal((unsigned char *)bytes, n);
                 }
                 fmi2DeSerializeFMUstate(c, bytes, n - (take(&b) % 2), &copy);
                 if (copy) {
