@@ -1,6 +1,7 @@
 """The FMI layer and the reference files against what a host's file system may hold: resources
 deeper than PATH_MAX, FIFOs, directories and devices where a file is expected, and the messages
 that name what is wrong."""
+import math
 import os
 import shutil
 import zipfile
@@ -206,3 +207,37 @@ def test_a_fifo_as_reference_output_is_refused_without_blocking(tmp_path, plain_
         pytest.fail("the end of teach blocked on a FIFO")
     assert result.returncode == 0, result.stderr
     assert f"cannot write reference file '{fifo}'" in result.stdout and "FIFO" in result.stdout
+
+
+@pytest.mark.parametrize("fmu_name,name,value,message", [
+    ("KaMdtwDetector", "referenceCapacity", 1000001, "referenceCapacity = 1000001 is outside [2, 1000000]"),
+    ("KaMdtwDetector", "window", 1, "window = 1 is outside [2, 100000]"),
+    ("KaMdtwDetector", "lever.min", math.nextafter(1e-12, 0), "lever.min = 9.999999999999998e-13 is below its minimum 1e-12"),
+    ("RobotDynamics", "stepSize", math.nextafter(1e-6, 0), "stepSize = 9.999999999999997e-07 is below its minimum 1e-06"),
+    ("RobotDynamics", "collision.link", 8, "collision.link = 8 is outside [0, 7]"),
+])
+def test_range_messages_tell_a_value_from_its_bound(tmp_path, fmu_name, name, value, message):
+    """A value just beyond a bound is printed with the digits that tell it apart (the shortest that
+    read back exactly), Integers as integers."""
+    from harness.fmu import Fmu, FmuError
+    with pytest.raises(FmuError) as info:
+        Fmu(build_fmu(fmu_name, tmp_path), start_values={name: value})
+    assert message in str(info.value)
+
+
+HEADER6 = "q1,q2,q3,q4,q5,q6,deviation1,deviation2,deviation3,deviation4,deviation5,deviation6"
+
+
+@pytest.mark.parametrize("content,message", [
+    ("q1,q2,q3,deviation1,deviation2,deviation3\n1,2,3,4,5,6\n",
+     "line 1: the header is that of a reference of 3 joints (q1..q3,deviation1..deviation3), but nJoints = 6"),
+    ("q1\n1\n", "line 1: header has 1 column, expected 12 for nJoints = 6 (q1..q6,deviation1..deviation6)"),
+    ("# taught\n0.1,0.2,0.3,0.4,0.5,0.6,1,2,3,4,5,6\n",
+     "line 2, column 1: header expected 'q1', found '0.1' (for nJoints = 6 the header is q1..q6,deviation1..deviation6; "
+     "is the header line missing?)"),
+    (HEADER6 + ",time\n", "line 1: header has 13 columns, more than the 12 for nJoints = 6"),
+])
+def test_reference_header_messages_say_what_was_expected(tmp_path, plain_detector, content, message):
+    path = tmp_path / "ref.csv"
+    path.write_text(content)
+    assert message in init_in_subprocess(plain_detector, {"referenceFile": str(path)})

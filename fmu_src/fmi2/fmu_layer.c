@@ -2,8 +2,9 @@
  * the state machine, get/set dispatch and logging. Start values and FMU state: see fmu_internal.h. */
 #include "fmi2/fmu_internal.h"
 
+#include "common/decimal.h"
+
 #include <ctype.h>
-#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -187,12 +188,22 @@ void fmu_release_model(FmuInstance *fmu)
     fmu->data = NULL;
 }
 
-/* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid). */
+/* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid). The
+ * numbers are printed with the fewest digits that read back exactly, so that a value just beyond
+ * a bound does not look equal to it (Integers have no other digits than their own). */
 int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function)
 {
+    char shown[DECIMAL_FORMAT_SIZE], low[DECIMAL_FORMAT_SIZE], high[DECIMAL_FORMAT_SIZE];
     if ((v->has_min && !(value >= v->min)) || (v->has_max && !(value <= v->max))) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: %s = %g is outside [%g, %g]", function, v->name, value,
-                v->has_min ? v->min : -HUGE_VAL, v->has_max ? v->max : HUGE_VAL);
+        decimal_format(value, 0, shown, sizeof shown);
+        decimal_format(v->min, 0, low, sizeof low);
+        decimal_format(v->max, 0, high, sizeof high);
+        if (v->has_min && v->has_max)
+            fmu_log(fmu, fmi2Error, NULL, "%s: %s = %s is outside [%s, %s]", function, v->name, shown, low, high);
+        else if (v->has_min)
+            fmu_log(fmu, fmi2Error, NULL, "%s: %s = %s is below its minimum %s", function, v->name, shown, low);
+        else
+            fmu_log(fmu, fmi2Error, NULL, "%s: %s = %s is above its maximum %s", function, v->name, shown, high);
         return 0;
     }
     return 1;

@@ -57,6 +57,70 @@ static void column_name(int col, int n_joints, char *name, size_t size)
         snprintf(name, size, "deviation%d", col - n_joints + 1);
 }
 
+/* n if fields[0..count) are the header of a reference of n joints, else 0. */
+static int header_joints(char **fields, int count)
+{
+    char name[32];
+    int col;
+    if (count < 2 || count % 2 != 0)
+        return 0;
+    for (col = 0; col < count; col++) {
+        column_name(col, count / 2, name, sizeof name);
+        if (strcmp(fields[col], name) != 0)
+            return 0;
+    }
+    return count / 2;
+}
+
+/* Checks the header line (split in place) against q1..qN,deviation1..deviationN. 0, or -1 with a
+ * message that says what was expected for nJoints = N and what the file holds instead. */
+static int check_header(char *line, int n_joints, const char *path, long line_no, char *err, size_t err_size)
+{
+    char name[32], **fields, *at;
+    int count = 1, col, other, ncol = 2 * n_joints;
+    for (at = line; *at != '\0'; at++)
+        count += *at == ',';
+    fields = (char **)malloc(sizeof *fields * (size_t)count);
+    if (fields == NULL) {
+        snprintf(err, err_size, "out of memory for reference file '%s'", path);
+        return -1;
+    }
+    for (col = 0, at = line; col < count; col++) {
+        char *comma = strchr(at, ',');
+        if (comma != NULL)
+            *comma = '\0';
+        fields[col] = trim(at);
+        at = comma != NULL ? comma + 1 : at;
+    }
+    other = header_joints(fields, count);
+    for (col = 0; col < count && col < ncol; col++) {
+        column_name(col, n_joints, name, sizeof name);
+        if (strcmp(fields[col], name) != 0)
+            break;
+    }
+    if (other == n_joints) {
+        free(fields);
+        return 0;
+    }
+    if (other > 0) {
+        snprintf(err, err_size, "reference file '%s' line %ld: the header is that of a reference of %d joint%s "
+                 "(q1..q%d,deviation1..deviation%d), but nJoints = %d", path, line_no, other, other == 1 ? "" : "s",
+                 other, other, n_joints);
+    } else if (col < count && col < ncol) {
+        double value;
+        snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', found '%.40s' "
+                 "(for nJoints = %d the header is q1..q%d,deviation1..deviation%d%s)", path, line_no, col + 1, name,
+                 fields[col], n_joints, n_joints, n_joints,
+                 decimal_parse(fields[col], &value) == DECIMAL_OK ? "; is the header line missing?" : "");
+    } else {
+        snprintf(err, err_size, "reference file '%s' line %ld: header has %d column%s, %s %d for nJoints = %d "
+                 "(q1..q%d,deviation1..deviation%d)", path, line_no, count, count == 1 ? "" : "s",
+                 count < ncol ? "expected" : "more than the", ncol, n_joints, n_joints, n_joints);
+    }
+    free(fields);
+    return -1;
+}
+
 int kamdtw_reference_parse(const char *source, size_t source_size, const char *path, int n_joints, int max_rows,
                            KamdtwReferenceTable *table, char *err, size_t err_size)
 {
@@ -104,29 +168,8 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         if (is_skipped(line))
             continue;
         if (!header_seen) {
-            for (rest = line; rest != NULL; col++) {
-                char *comma = strchr(rest, ',');
-                if (comma)
-                    *comma = '\0';
-                field = trim(rest);
-                rest = comma ? comma + 1 : NULL;
-                if (col >= ncol) {
-                    snprintf(err, err_size, "reference file '%s' line %ld: header has more than the %d columns "
-                             "q1..q%d,deviation1..deviation%d", path, line_no, ncol, n_joints, n_joints);
-                    goto fail;
-                }
-                column_name(col, n_joints, name, sizeof name);
-                if (strcmp(field, name) != 0) {
-                    snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', "
-                             "found '%.40s'", path, line_no, col + 1, name, field);
-                    goto fail;
-                }
-            }
-            if (col != ncol) {
-                snprintf(err, err_size, "reference file '%s' line %ld: header has %d columns, expected %d "
-                         "(q1..q%d,deviation1..deviation%d)", path, line_no, col, ncol, n_joints, n_joints);
+            if (check_header(line, n_joints, path, line_no, err, err_size) != 0)
                 goto fail;
-            }
             header_seen = 1;
             continue;
         }
