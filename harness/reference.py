@@ -1,14 +1,19 @@
 """The reference CSV: one row per sample, header q1..qN,deviation1..deviationN.
 
 The same format is read by the KaMdtwDetector FMU (parameter ``referenceFile``) and written by it
-(``referenceOutputFile``) at the end of a teach phase. Lines starting with '#' are comments.
+(``referenceOutputFile``) at the end of a teach phase. Lines starting with '#' are comments; the
+whole format is defined at the top of fmu_src/kamdtw/reference_csv.h.
 """
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
+
+
+MAX_SAMPLES = 1_000_000      # the FMU's limit (KAMDTW_REFERENCE_MAX_SAMPLES)
 
 
 class ReferenceFormatError(ValueError):
@@ -40,48 +45,76 @@ def write_reference(path, q, deviation, comment: str | None = None) -> Path:
 
 
 def read_reference(path, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Read a reference file; returns (q, deviation), each (N, n)."""
+    """Read a reference file; returns (q, deviation), each (N, n). The format is defined at the top
+    of fmu_src/kamdtw/reference_csv.h; this reader refuses what the FMU's parser refuses, with the
+    same messages. n_joints None takes the joint count from the header."""
+    number = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
     path = Path(path)
+    where = f"reference file '{path}'"
     try:
-        lines = path.read_text().splitlines()
+        raw = path.read_bytes()
     except OSError as exc:
-        raise ReferenceFormatError(f"cannot open reference file '{path}': {exc.strerror}") from exc
+        raise ReferenceFormatError(f"cannot open {where}: {exc.strerror}") from exc
+    if b"\0" in raw:
+        raise ReferenceFormatError(f"{where} is not text (it contains a NUL byte)")
+
+    def header_joints(fields):
+        n = len(fields) // 2
+        return n if len(fields) >= 2 and len(fields) % 2 == 0 and fields == header(n) else 0
+
+    def header_error(fields, n, line_no):
+        other, expected = header_joints(fields), header(n)
+        pattern = f"q1..q{n},deviation1..deviation{n}"
+        if other:
+            return (f"{where} line {line_no}: the header is that of a reference of {other} joint"
+                    f"{'' if other == 1 else 's'} (q1..q{other},deviation1..deviation{other}), but nJoints = {n}")
+        for col, (want, got) in enumerate(zip(expected, fields), 1):
+            if want != got:
+                missing = "; is the header line missing?" if number.fullmatch(got) and math.isfinite(float(got)) else ""
+                return (f"{where} line {line_no}, column {col}: header expected '{want}', found '{got[:40]}' "
+                        f"(for nJoints = {n} the header is {pattern}{missing})")
+        count = len(fields)
+        return (f"{where} line {line_no}: header has {count} column{'' if count == 1 else 's'}, "
+                f"{'expected' if count < len(expected) else 'more than the'} {len(expected)} for nJoints = {n} ({pattern})")
+
+    pieces = raw.decode("latin-1").split("\n")          # bytes as they are; lines end with LF or CRLF
     names = None
     rows = []
-    for line_no, line in enumerate(lines, 1):
-        text = line.strip()
-        if not text or text.startswith("#"):
+    for line_no, line in enumerate(pieces, 1):
+        if line_no < len(pieces) and line.endswith("\r"):
+            line = line[:-1]
+        if "\r" in line:
+            raise ReferenceFormatError(f"{where} line {line_no}: a carriage return not followed by a line feed "
+                                       "(lines end with LF or CRLF)")
+        if not line.strip(" \t") or line.lstrip(" \t").startswith("#"):
             continue
-        fields = [f.strip() for f in text.split(",")]
+        fields = [f.strip(" \t") for f in line.split(",")]
         if names is None:
-            n = n_joints if n_joints is not None else len(fields) // 2
-            expected = header(n)
-            for col, (want, got) in enumerate(zip(expected, fields), 1):
-                if want != got:
-                    raise ReferenceFormatError(
-                        f"reference file '{path}' line {line_no}, column {col}: header expected '{want}', found '{got}'")
-            if len(fields) != len(expected):
-                raise ReferenceFormatError(
-                    f"reference file '{path}' line {line_no}: header has {len(fields)} columns, expected {len(expected)}")
-            names = expected
+            n = n_joints if n_joints is not None else header_joints(fields)
+            if not n:
+                raise ReferenceFormatError(f"{where} line {line_no}: the header is not q1..qN,deviation1..deviationN "
+                                           "for any number of joints N")
+            if fields != header(n):
+                raise ReferenceFormatError(header_error(fields, n, line_no))
+            names = header(n)
             continue
+        if len(rows) >= MAX_SAMPLES:
+            raise ReferenceFormatError(f"{where} line {line_no}: more than {MAX_SAMPLES} samples (the limit)")
         if len(fields) != len(names):
-            raise ReferenceFormatError(
-                f"reference file '{path}' line {line_no}: {len(fields)} values, expected {len(names)}")
+            raise ReferenceFormatError(f"{where} line {line_no}: {len(fields)} value{'' if len(fields) == 1 else 's'}, "
+                                       f"expected {len(names)}")
         row = []
         for col, (name, field) in enumerate(zip(names, fields), 1):
-            try:
-                value = float(field)
-            except ValueError:
-                raise ReferenceFormatError(
-                    f"reference file '{path}' line {line_no}, column {col} ({name}): '{field}' is not a number") from None
-            if not math.isfinite(value):
-                raise ReferenceFormatError(
-                    f"reference file '{path}' line {line_no}, column {col} ({name}): '{field}' is not finite")
+            word = field[1:] if field[:1] in "+-" else field
+            finite = number.fullmatch(field) is not None and math.isfinite(value := float(field))
+            if not finite:
+                what = "finite" if number.fullmatch(field) or word.lower() in ("inf", "infinity", "nan") else "a number"
+                raise ReferenceFormatError(f"{where} line {line_no}, column {col} ({name}): '{field[:40]}' is not {what}")
             row.append(value)
         rows.append(row)
     if names is None:
-        raise ReferenceFormatError(f"reference file '{path}' is empty: no header line")
+        pattern = f" q1..q{n_joints},deviation1..deviation{n_joints}" if n_joints is not None else ""
+        raise ReferenceFormatError(f"{where} is empty: no header line{pattern}")
     data = np.array(rows, dtype=float).reshape(-1, len(names))
     n = len(names) // 2
     return data[:, :n], data[:, n:]

@@ -11,12 +11,13 @@
 /* A whole file larger than this cannot hold a reference within the sample limit anyway. */
 #define MAX_FILE_BYTES ((size_t)1 << 30)
 
-/* Splits text into lines in place (handling \n and \r\n); returns the next line or NULL. */
-static char *next_line(char **cursor)
+/* Splits text into lines in place, each ended by LF or CRLF (or the end of the text); returns the
+ * next line or NULL. *lone_cr: the line holds a CR that ends no line (CR-only line ends). */
+static char *next_line(char **cursor, int *lone_cr)
 {
     char *line = *cursor, *nl;
     size_t len;
-    if (line == NULL || *line == '\0')
+    if (*line == '\0')
         return NULL;
     nl = strchr(line, '\n');
     if (nl != NULL) {
@@ -26,8 +27,9 @@ static char *next_line(char **cursor)
         *cursor = line + strlen(line);
     }
     len = strlen(line);
-    if (len > 0 && line[len - 1] == '\r')
-        line[len - 1] = '\0';
+    if (nl != NULL && len > 0 && line[len - 1] == '\r')
+        line[--len] = '\0';
+    *lone_cr = memchr(line, '\r', len) != NULL;
     return line;
 }
 
@@ -126,7 +128,7 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
 {
     char *text, *cursor, *line, name[32], shown[TEXT_FILE_SHOWN_SIZE];
     long size = (long)source_size, line_no = 0, capacity = 0, i;
-    int ncol = 2 * n_joints, rows = 0, header_seen = 0;
+    int ncol = 2 * n_joints, rows = 0, header_seen = 0, lone_cr;
 
     path = text_file_shown(path, shown);          /* a very long path must leave room for the reason */
 
@@ -161,10 +163,15 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         goto fail;
     }
     cursor = text;
-    while ((line = next_line(&cursor)) != NULL) {
+    while ((line = next_line(&cursor, &lone_cr)) != NULL) {
         char *field, *rest;
-        int col = 0;
+        int col = 0, count = 1;
         line_no++;
+        if (lone_cr) {
+            snprintf(err, err_size, "reference file '%s' line %ld: a carriage return not followed by a line feed "
+                     "(lines end with LF or CRLF)", path, line_no);
+            goto fail;
+        }
         if (is_skipped(line))
             continue;
         if (!header_seen) {
@@ -178,6 +185,13 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
                      path, line_no, max_rows);
             goto fail;
         }
+        for (rest = line; *rest != '\0'; rest++)
+            count += *rest == ',';
+        if (count != ncol) {
+            snprintf(err, err_size, "reference file '%s' line %ld: %d value%s, expected %d", path, line_no, count,
+                     count == 1 ? "" : "s", ncol);
+            goto fail;
+        }
         for (rest = line; rest != NULL; col++) {
             char *comma = strchr(rest, ',');
             DecimalStatus status;
@@ -186,31 +200,17 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
                 *comma = '\0';
             field = trim(rest);
             rest = comma ? comma + 1 : NULL;
-            if (col >= ncol) {
-                snprintf(err, err_size, "reference file '%s' line %ld: more than %d values", path, line_no, ncol);
-                goto fail;
-            }
             column_name(col, n_joints, name, sizeof name);
             status = decimal_parse(field, &value);   /* strtod would follow the host's locale */
-            if (status == DECIMAL_NOT_A_NUMBER) {
-                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not a number",
-                         path, line_no, col + 1, name, field);
-                goto fail;
-            }
-            if (status == DECIMAL_NOT_FINITE) {
-                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not finite",
-                         path, line_no, col + 1, name, field);
+            if (status != DECIMAL_OK) {
+                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not %s", path,
+                         line_no, col + 1, name, field, status == DECIMAL_NOT_FINITE ? "finite" : "a number");
                 goto fail;
             }
             if (col < n_joints)
                 table->q[(size_t)col * (size_t)capacity + (size_t)rows] = value;
             else
                 table->deviation[(size_t)(col - n_joints) * (size_t)capacity + (size_t)rows] = value;
-        }
-        if (col != ncol) {
-            snprintf(err, err_size, "reference file '%s' line %ld: %d values, expected %d (truncated row?)",
-                     path, line_no, col, ncol);
-            goto fail;
         }
         rows++;
     }

@@ -1,11 +1,29 @@
 /* reference_csv.h: the reference file, one row per sample (plain C99, no FMI).
  *
- *   # comment lines start with '#' (allowed before the header and between rows)
- *   q1,q2,...,qN,deviation1,...,deviationN
- *   0.10,-0.52,...,0.0,1.25,...
+ *   # kamdtw reference: 1200 samples, 6 joints
+ *   q1,q2,q3,q4,q5,q6,deviation1,deviation2,deviation3,deviation4,deviation5,deviation6
+ *   0.10,-0.52,0.0,1.25e-3,...
  *
- * N is the detector's nJoints; the header must name exactly these 2N columns in this order. Values
- * are finite decimal numbers (q in rad or m, deviations in the torque/current unit of the monitor).
+ * The format, which this parser and harness/reference.py (read_reference) both follow, refusing
+ * the same files with the same messages:
+ * - Bytes, read as they are (no encoding, no byte order mark); a NUL byte anywhere is refused.
+ * - Lines end with LF or CRLF; the last one may end without. A CR that is not directly before an LF
+ *   (CR-only line ends, or a stray CR) is refused, naming the line.
+ * - Lines that are empty or hold only spaces and tabs, and comment lines, whose first character
+ *   other than a space or tab is '#', are skipped anywhere in the file.
+ * - The first other line is the header: exactly the 2N names q1..qN,deviation1..deviationN, in this
+ *   order, N the detector's nJoints, separated by commas. Every later line is one sample: 2N values
+ *   separated by commas. Spaces and tabs around a name or a value do not count; nothing else may
+ *   stand there (no trailing comma, no comment after the values).
+ * - A value is a decimal number: [+-]digits[.digits][(e|E)[+-]digits], with a digit before or after
+ *   the point ("1", "-0.5", ".5", "2.", "1e-3"). Not: hex floats, digit separators ("1_0", "1,5"),
+ *   inf/infinity/nan, or a number beyond the range of a double ("1e999"), which are not finite.
+ *   The value is the double nearest to the decimal number (ties to even), whatever the C locale.
+ * - At most KAMDTW_REFERENCE_MAX_SAMPLES samples; a file with a header and no sample holds none.
+ * q is in rad (revolute) or m (prismatic), deviations in the torque or current unit of the monitor.
+ * Written files (kamdtw_reference_write) have this header comment, the header, and values with
+ * 17 significant digits, which read back to exactly the values written.
+ *
  * Arrays are joint-major: element (row r, joint k) is at [k * stride + r].
  */
 #ifndef KAMDTW_REFERENCE_CSV_H

@@ -1,0 +1,41 @@
+/* reference_dump.c: the FMU's reference parser (fmu_src/kamdtw/reference_csv.c) on one file, for
+ * tests/test_reference_format.py to compare with harness/reference.py.
+ *
+ *   reference_dump FILE N_JOINTS
+ *
+ * Prints "ok ROWS" and then one line per sample, q1..qN then deviation1..deviationN as the hex bits
+ * of each double; or "error MESSAGE". */
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kamdtw/reference_csv.h"
+
+int main(int argc, char **argv)
+{
+    KamdtwReferenceTable table;
+    char err[2048];
+    int n, r, k;
+    if (argc < 3) {
+        fprintf(stderr, "usage: reference_dump FILE N_JOINTS\n");
+        return 64;
+    }
+    n = atoi(argv[2]);
+    if (kamdtw_reference_read(argv[1], n, KAMDTW_REFERENCE_MAX_SAMPLES, &table, err, sizeof err) != 0) {
+        printf("error %s\n", err);
+        return 0;
+    }
+    printf("ok %d\n", table.rows);
+    for (r = 0; r < table.rows; r++) {
+        for (k = 0; k < 2 * n; k++) {
+            double x = k < n ? table.q[k * table.rows + r] : table.deviation[(k - n) * table.rows + r];
+            uint64_t bits;
+            memcpy(&bits, &x, sizeof bits);
+            printf("%s%016llx", k ? " " : "", (unsigned long long)bits);
+        }
+        printf("\n");
+    }
+    kamdtw_reference_table_free(&table);
+    return 0;
+}
