@@ -29,8 +29,3 @@ def build_german_locale(folder: Path) -> dict:
         # localedef exits 1 for mere warnings; the compiled locale is what counts
         assert (folder / NAME / "LC_NUMERIC").exists(), result.stderr
     return {"LOCPATH": str(folder), "LC_ALL": NAME}
-
-
-@pytest.fixture(scope="session")
-def german_locale(tmp_path_factory) -> dict:
-    return build_german_locale(tmp_path_factory.mktemp("locale"))

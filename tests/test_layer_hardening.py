@@ -3,7 +3,6 @@ deeper than PATH_MAX, FIFOs, directories and devices where a file is expected, a
 that name what is wrong."""
 import math
 import os
-import shutil
 import zipfile
 from pathlib import Path
 

@@ -7,7 +7,15 @@ import subprocess
 import sys
 import textwrap
 
-from locale_de import german_locale  # noqa: F401  (fixture)
+import pytest
+
+from locale_de import build_german_locale
+
+
+@pytest.fixture(scope="module")
+def german_locale(tmp_path_factory):
+    return build_german_locale(tmp_path_factory.mktemp("locale"))
+
 
 HOST = textwrap.dedent("""
     import ctypes, json, locale, sys

@@ -65,28 +65,22 @@ static fmi2Component start(const Api *api, const char *name, const char *guid, c
     return c;
 }
 
-static void print_reals(const Api *api, fmi2Component c, const char *name, fmi2ValueReference first)
+/* Prints joint[1..N].name, Reals with 17 significant digits (they read back exactly), or Integers. */
+static void print_joints(const Api *api, fmi2Component c, const char *name, fmi2ValueReference first, int integer)
 {
     fmi2ValueReference vr[N];
-    fmi2Real value[N];
+    fmi2Real real[N];
+    fmi2Integer whole[N];
     int k;
     for (k = 0; k < N; k++)
         vr[k] = first + (fmi2ValueReference)k;
-    EXPECT(api->get_real(c, vr, N, value) == fmi2OK);
-    for (k = 0; k < N; k++)
-        printf("joint[%d].%s %.17g\n", k + 1, name, value[k]);
-}
-
-static void print_integers(const Api *api, fmi2Component c, const char *name, fmi2ValueReference first)
-{
-    fmi2ValueReference vr[N];
-    fmi2Integer value[N];
-    int k;
-    for (k = 0; k < N; k++)
-        vr[k] = first + (fmi2ValueReference)k;
-    EXPECT(api->get_integer(c, vr, N, value) == fmi2OK);
-    for (k = 0; k < N; k++)
-        printf("joint[%d].%s %d\n", k + 1, name, value[k]);
+    EXPECT(integer ? api->get_integer(c, vr, N, whole) == fmi2OK : api->get_real(c, vr, N, real) == fmi2OK);
+    for (k = 0; k < N; k++) {
+        if (integer)
+            printf("joint[%d].%s %d\n", k + 1, name, whole[k]);
+        else
+            printf("joint[%d].%s %.17g\n", k + 1, name, real[k]);
+    }
 }
 
 int main(int argc, char **argv)
@@ -133,12 +127,12 @@ int main(int argc, char **argv)
         EXPECT(detector.set_boolean(det, &teach_vr, 1, &teach) == fmi2OK);
         EXPECT(detector.do_step(det, s * 0.008, 0.008, fmi2True) <= fmi2Warning);
     }
-    print_reals(&robot, rob, "q", ROBOTDYNAMICS_VR_joint_q);
-    print_reals(&robot, rob, "tau", ROBOTDYNAMICS_VR_joint_tau);
-    print_reals(&detector, det, "cost", KAMDTWDETECTOR_VR_joint_cost);
-    print_reals(&detector, det, "rawCost", KAMDTWDETECTOR_VR_joint_rawCost);
-    print_integers(&detector, det, "matchStart", KAMDTWDETECTOR_VR_joint_matchStart);
-    print_integers(&detector, det, "matchEnd", KAMDTWDETECTOR_VR_joint_matchEnd);
+    print_joints(&robot, rob, "q", ROBOTDYNAMICS_VR_joint_q, 0);
+    print_joints(&robot, rob, "tau", ROBOTDYNAMICS_VR_joint_tau, 0);
+    print_joints(&detector, det, "cost", KAMDTWDETECTOR_VR_joint_cost, 0);
+    print_joints(&detector, det, "rawCost", KAMDTWDETECTOR_VR_joint_rawCost, 0);
+    print_joints(&detector, det, "matchStart", KAMDTWDETECTOR_VR_joint_matchStart, 1);
+    print_joints(&detector, det, "matchEnd", KAMDTWDETECTOR_VR_joint_matchEnd, 1);
     EXPECT(detector.get_integer(det, &length_vr, 1, &length) == fmi2OK);
     printf("referenceLength %d\n", length);
     EXPECT(detector.terminate(det) == fmi2OK && robot.terminate(rob) == fmi2OK);
