@@ -51,7 +51,7 @@ def test_bad_scenarios_are_one_error_line_and_exit_1(tmp_path, capsys, change, m
 
 
 BAD_FILES = [
-    ("reference", "q1,deviation1\n0.1,0.2\n", "reference file '{}' line 1, column 2: header expected 'q2'"),
+    ("reference", "q1,deviation1\n0.1,0.2\n", "reference file '{}' line 1: the header is that of a reference of 1 joint"),
     ("reference", "q1,q2,q3,q4,q5,q6,deviation1,deviation2,deviation3,deviation4,deviation5,deviation6\n",
      "reference file '{}' has 0 samples"),
     ("thresholds", '{"thresholds": [1.0, 2.0]}', "thresholds file '{}': 2 thresholds, the robot has 6 joints"),

@@ -1,58 +1,23 @@
 /* reference_csv.c: see reference_csv.h. */
 #include "kamdtw/reference_csv.h"
 
-#include <errno.h>
-#include <math.h>
+#include "common/decimal.h"
+#include "common/text_file.h"
+
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 /* A whole file larger than this cannot hold a reference within the sample limit anyway. */
-#define MAX_FILE_BYTES ((long)1 << 30)
+#define MAX_FILE_BYTES ((size_t)1 << 30)
 
-static char *read_all(const char *path, long *size, char *err, size_t err_size)
-{
-    FILE *f = fopen(path, "rb");
-    char *text;
-    long n;
-    if (f == NULL) {
-        snprintf(err, err_size, "cannot open reference file '%s': %s", path, strerror(errno));
-        return NULL;
-    }
-    if (fseek(f, 0, SEEK_END) != 0 || (n = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
-        snprintf(err, err_size, "cannot read reference file '%s' (not a regular file?)", path);
-        fclose(f);
-        return NULL;
-    }
-    if (n > MAX_FILE_BYTES) {
-        snprintf(err, err_size, "reference file '%s' is larger than %ld bytes", path, MAX_FILE_BYTES);
-        fclose(f);
-        return NULL;
-    }
-    text = (char *)malloc((size_t)n + 1);
-    if (text == NULL) {
-        snprintf(err, err_size, "out of memory reading reference file '%s'", path);
-        fclose(f);
-        return NULL;
-    }
-    if (fread(text, 1, (size_t)n, f) != (size_t)n) {
-        snprintf(err, err_size, "cannot read reference file '%s': %s", path, strerror(errno));
-        free(text);
-        fclose(f);
-        return NULL;
-    }
-    fclose(f);
-    text[n] = '\0';
-    *size = n;
-    return text;
-}
-
-/* Splits text into lines in place (handling \n and \r\n); returns the next line or NULL. */
-static char *next_line(char **cursor)
+/* Splits text into lines in place, each ended by LF or CRLF (or the end of the text); returns the
+ * next line or NULL. *lone_cr: the line holds a CR that ends no line (CR-only line ends). */
+static char *next_line(char **cursor, int *lone_cr)
 {
     char *line = *cursor, *nl;
     size_t len;
-    if (line == NULL || *line == '\0')
+    if (*line == '\0')
         return NULL;
     nl = strchr(line, '\n');
     if (nl != NULL) {
@@ -62,8 +27,9 @@ static char *next_line(char **cursor)
         *cursor = line + strlen(line);
     }
     len = strlen(line);
-    if (len > 0 && line[len - 1] == '\r')
-        line[len - 1] = '\0';
+    if (nl != NULL && len > 0 && line[len - 1] == '\r')
+        line[--len] = '\0';
+    *lone_cr = memchr(line, '\r', len) != NULL;
     return line;
 }
 
@@ -93,12 +59,78 @@ static void column_name(int col, int n_joints, char *name, size_t size)
         snprintf(name, size, "deviation%d", col - n_joints + 1);
 }
 
+/* n if fields[0..count) are the header of a reference of n joints, else 0. */
+static int header_joints(char **fields, int count)
+{
+    char name[32];
+    int col;
+    if (count < 2 || count % 2 != 0)
+        return 0;
+    for (col = 0; col < count; col++) {
+        column_name(col, count / 2, name, sizeof name);
+        if (strcmp(fields[col], name) != 0)
+            return 0;
+    }
+    return count / 2;
+}
+
+/* Checks the header line (split in place) against q1..qN,deviation1..deviationN. 0, or -1 with a
+ * message that says what was expected for nJoints = N and what the file holds instead. */
+static int check_header(char *line, int n_joints, const char *path, long line_no, char *err, size_t err_size)
+{
+    char name[32], **fields, *at;
+    int count = 1, col, other, ncol = 2 * n_joints;
+    for (at = line; *at != '\0'; at++)
+        count += *at == ',';
+    fields = (char **)malloc(sizeof *fields * (size_t)count);
+    if (fields == NULL) {
+        snprintf(err, err_size, "out of memory for reference file '%s'", path);
+        return -1;
+    }
+    for (col = 0, at = line; col < count; col++) {
+        char *comma = strchr(at, ',');
+        if (comma != NULL)
+            *comma = '\0';
+        fields[col] = trim(at);
+        at = comma != NULL ? comma + 1 : at;
+    }
+    other = header_joints(fields, count);
+    for (col = 0; col < count && col < ncol; col++) {
+        column_name(col, n_joints, name, sizeof name);
+        if (strcmp(fields[col], name) != 0)
+            break;
+    }
+    if (other == n_joints) {
+        free(fields);
+        return 0;
+    }
+    if (other > 0) {
+        snprintf(err, err_size, "reference file '%s' line %ld: the header is that of a reference of %d joint%s "
+                 "(q1..q%d,deviation1..deviation%d), but nJoints = %d", path, line_no, other, other == 1 ? "" : "s",
+                 other, other, n_joints);
+    } else if (col < count && col < ncol) {
+        double value;
+        snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', found '%.40s' "
+                 "(for nJoints = %d the header is q1..q%d,deviation1..deviation%d%s)", path, line_no, col + 1, name,
+                 fields[col], n_joints, n_joints, n_joints,
+                 decimal_parse(fields[col], &value) == DECIMAL_OK ? "; is the header line missing?" : "");
+    } else {
+        snprintf(err, err_size, "reference file '%s' line %ld: header has %d column%s, %s %d for nJoints = %d "
+                 "(q1..q%d,deviation1..deviation%d)", path, line_no, count, count == 1 ? "" : "s",
+                 count < ncol ? "expected" : "more than the", ncol, n_joints, n_joints, n_joints);
+    }
+    free(fields);
+    return -1;
+}
+
 int kamdtw_reference_parse(const char *source, size_t source_size, const char *path, int n_joints, int max_rows,
                            KamdtwReferenceTable *table, char *err, size_t err_size)
 {
-    char *text, *cursor, *line, name[32];
+    char *text, *cursor, *line, name[32], shown[TEXT_FILE_SHOWN_SIZE];
     long size = (long)source_size, line_no = 0, capacity = 0, i;
-    int ncol = 2 * n_joints, rows = 0, header_seen = 0;
+    int ncol = 2 * n_joints, rows = 0, header_seen = 0, lone_cr;
+
+    path = text_file_shown(path, shown);          /* a very long path must leave room for the reason */
 
     memset(table, 0, sizeof *table);
     table->n_joints = n_joints;
@@ -131,36 +163,20 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         goto fail;
     }
     cursor = text;
-    while ((line = next_line(&cursor)) != NULL) {
+    while ((line = next_line(&cursor, &lone_cr)) != NULL) {
         char *field, *rest;
-        int col = 0;
+        int col = 0, count = 1;
         line_no++;
+        if (lone_cr) {
+            snprintf(err, err_size, "reference file '%s' line %ld: a carriage return not followed by a line feed "
+                     "(lines end with LF or CRLF)", path, line_no);
+            goto fail;
+        }
         if (is_skipped(line))
             continue;
         if (!header_seen) {
-            for (rest = line; rest != NULL; col++) {
-                char *comma = strchr(rest, ',');
-                if (comma)
-                    *comma = '\0';
-                field = trim(rest);
-                rest = comma ? comma + 1 : NULL;
-                if (col >= ncol) {
-                    snprintf(err, err_size, "reference file '%s' line %ld: header has more than the %d columns "
-                             "q1..q%d,deviation1..deviation%d", path, line_no, ncol, n_joints, n_joints);
-                    goto fail;
-                }
-                column_name(col, n_joints, name, sizeof name);
-                if (strcmp(field, name) != 0) {
-                    snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', "
-                             "found '%.40s'", path, line_no, col + 1, name, field);
-                    goto fail;
-                }
-            }
-            if (col != ncol) {
-                snprintf(err, err_size, "reference file '%s' line %ld: header has %d columns, expected %d "
-                         "(q1..q%d,deviation1..deviation%d)", path, line_no, col, ncol, n_joints, n_joints);
+            if (check_header(line, n_joints, path, line_no, err, err_size) != 0)
                 goto fail;
-            }
             header_seen = 1;
             continue;
         }
@@ -169,40 +185,32 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
                      path, line_no, max_rows);
             goto fail;
         }
+        for (rest = line; *rest != '\0'; rest++)
+            count += *rest == ',';
+        if (count != ncol) {
+            snprintf(err, err_size, "reference file '%s' line %ld: %d value%s, expected %d", path, line_no, count,
+                     count == 1 ? "" : "s", ncol);
+            goto fail;
+        }
         for (rest = line; rest != NULL; col++) {
             char *comma = strchr(rest, ',');
-            char *end;
+            DecimalStatus status;
             double value;
             if (comma)
                 *comma = '\0';
             field = trim(rest);
             rest = comma ? comma + 1 : NULL;
-            if (col >= ncol) {
-                snprintf(err, err_size, "reference file '%s' line %ld: more than %d values", path, line_no, ncol);
-                goto fail;
-            }
             column_name(col, n_joints, name, sizeof name);
-            errno = 0;
-            value = strtod(field, &end);
-            if (*field == '\0' || *end != '\0') {
-                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not a number",
-                         path, line_no, col + 1, name, field);
-                goto fail;
-            }
-            if (!isfinite(value)) {
-                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not finite",
-                         path, line_no, col + 1, name, field);
+            status = decimal_parse(field, &value);   /* strtod would follow the host's locale */
+            if (status != DECIMAL_OK) {
+                snprintf(err, err_size, "reference file '%s' line %ld, column %d (%s): '%.40s' is not %s", path,
+                         line_no, col + 1, name, field, status == DECIMAL_NOT_FINITE ? "finite" : "a number");
                 goto fail;
             }
             if (col < n_joints)
                 table->q[(size_t)col * (size_t)capacity + (size_t)rows] = value;
             else
                 table->deviation[(size_t)(col - n_joints) * (size_t)capacity + (size_t)rows] = value;
-        }
-        if (col != ncol) {
-            snprintf(err, err_size, "reference file '%s' line %ld: %d values, expected %d (truncated row?)",
-                     path, line_no, col, ncol);
-            goto fail;
         }
         rows++;
     }
@@ -229,7 +237,7 @@ int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwRe
                           char *err, size_t err_size)
 {
     char *text;
-    long size;
+    size_t size;
     int rc;
     memset(table, 0, sizeof *table);
     table->n_joints = n_joints;
@@ -237,10 +245,10 @@ int kamdtw_reference_read(const char *path, int n_joints, int max_rows, KamdtwRe
         snprintf(err, err_size, "reference file: empty path");
         return -1;
     }
-    text = read_all(path, &size, err, err_size);
+    text = text_file_read(path, "reference file", MAX_FILE_BYTES, &size, NULL, err, err_size);
     if (text == NULL)
         return -1;
-    rc = kamdtw_reference_parse(text, (size_t)size, path, n_joints, max_rows, table, err, err_size);
+    rc = kamdtw_reference_parse(text, size, path, n_joints, max_rows, table, err, err_size);
     free(text);
     return rc;
 }
@@ -256,29 +264,38 @@ void kamdtw_reference_table_free(KamdtwReferenceTable *table)
 int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
                            const double *deviation, size_t stride, char *err, size_t err_size)
 {
-    FILE *f = fopen(path, "w");
+    FILE *f;
+    char shown[TEXT_FILE_SHOWN_SIZE];
     int r, k, ok = 1;
-    if (f == NULL) {
-        snprintf(err, err_size, "cannot write reference file '%s': %s", path, strerror(errno));
+    if (n_joints < 1 || n_joints > 64) {
+        snprintf(err, err_size, "reference file '%s': %d joints: out of range", text_file_shown(path, shown), n_joints);
         return -1;
     }
+    f = text_file_create(path, "reference file", err, err_size);
+    if (f == NULL)
+        return -1;
     fprintf(f, "# kamdtw reference: %d samples, %d joints\n", rows, n_joints);
     for (k = 0; k < 2 * n_joints; k++)
         fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
     fputc('\n', f);
     for (r = 0; r < rows; r++) {
-        for (k = 0; k < n_joints; k++)   /* %.17g round-trips a double exactly */
-            fprintf(f, "%s%.17g", k ? "," : "", q[(size_t)k * stride + (size_t)r]);
-        for (k = 0; k < n_joints; k++)
-            fprintf(f, ",%.17g", deviation[(size_t)k * stride + (size_t)r]);
-        fputc('\n', f);
+        char line[2 * 64 * (DECIMAL_FORMAT_SIZE + 1) + 2];
+        size_t at = 0;
+        for (k = 0; k < 2 * n_joints; k++) {   /* printf's %.17g, which reads back exactly, with a '.' */
+            const double *column = k < n_joints ? q + (size_t)k * stride : deviation + (size_t)(k - n_joints) * stride;
+            if (k > 0)
+                line[at++] = ',';
+            at += (size_t)decimal_format(column[r], 17, line + at, DECIMAL_FORMAT_SIZE);
+        }
+        line[at++] = '\n';
+        fwrite(line, 1, at, f);
     }
     if (ferror(f))
         ok = 0;
     if (fclose(f) != 0)
         ok = 0;
     if (!ok) {
-        snprintf(err, err_size, "error writing reference file '%s'", path);
+        snprintf(err, err_size, "error writing reference file '%s'", text_file_shown(path, shown));
         return -1;
     }
     return 0;
