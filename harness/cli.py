@@ -90,6 +90,11 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_bench_detect(args) -> int:
+    from .benchmarks.detection.command import main
+    return main(args)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs",
@@ -166,6 +171,12 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="detector: only m in {64, 256}, n in {1024, 4096}")
     p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
     p.add_argument("--repeats", type=int, default=15, help="repetitions per figure (default: 15)")
+
+    from .benchmarks.detection.command import add_arguments
+    add_arguments(command("bench-detect", _cmd_bench_detect, "compare collision detectors on generated cells",
+                          "Generate cycles from a spec (robots, tasks, variation, anomalies, seeds), co-simulate "
+                          "each once, replay six detectors on the same samples, calibrate them by one rule, and "
+                          "write rates, delays, false alarms and figures; on a Dask cluster."))
 
     args = parser.parse_args(argv)
     try:

@@ -33,11 +33,12 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
     robot_params.update(dict(zip(ROBOT.joint_names("q0", n), map(float, program.q[0]))))
     det_params = {"nJoints": n, **detector_parameters}
     q_names, tau_names, nom_names, cur_names = (ROBOT.joint_names(x, n) for x in ("q", "tau", "tauNominal", "current"))
+    qd_names = ROBOT.joint_names("qd", n)
     ref_names = {x: ROBOT.joint_names(x, n) for x in ("qRef", "qdRef", "qddRef")}
     det_joint = {o: DETECTOR.joint_names(o, n) for o in DETECTOR_JOINT_OUTPUTS}
     det_names = [name for names in det_joint.values() for name in names] + \
         ["alarm", "ready", "referenceLength", "rejectedSamples"]
-    rec = {key: np.zeros((N, n)) for key in ("q", "tau", "tauNominal", "current", "qRef")}
+    rec = {key: np.zeros((N, n)) for key in ("q", "qd", "tau", "tauNominal", "current", "qRef")}
     rec.update({o: np.zeros((N, n)) for o in DETECTOR_JOINT_OUTPUTS})
     rec.update({k: np.zeros(N) for k in ("anyAlarm", "ready", "referenceLength", "rejectedSamples")})
     robot = Fmu(robot_fmu, start_values=robot_params, instance_name="robot")
@@ -50,7 +51,7 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
                     **dict(zip(ref_names["qddRef"], program.qdd[s]))}
             robot.set({**refs, **{name: v[s].item() for name, v in program.events.items()}})
             robot.do_step(float(steps[s]))
-            out = robot.get(q_names + tau_names + nom_names + cur_names)
+            out = robot.get(q_names + qd_names + tau_names + nom_names + cur_names)
             q = [out[x] for x in q_names]
             tau = [out[x] for x in tau_names]
             if twin is not None:
@@ -65,6 +66,7 @@ def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict
             d = detector.get(det_names)
             rec["q"][s], rec["tau"][s], rec["tauNominal"][s] = q, tau, tau_nominal
             rec["current"][s] = [out[x] for x in cur_names]
+            rec["qd"][s] = [out[x] for x in qd_names]
             rec["qRef"][s] = program.q[s]
             for o in DETECTOR_JOINT_OUTPUTS:
                 rec[o][s] = [d[name] for name in det_joint[o]]

@@ -100,3 +100,32 @@ def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time: float = 0
             force[inside] = snap_profile(traj.t[inside] - start, peak, factors[i])
         phases.append((start, start + SNAP_TIME, f"insertion {i + 1}"))
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"force.tool.z": -force}, phases)
+
+
+DRILL_RAMP = 0.05   # s for the feed force to build up when the drill touches, and to fall when it leaves
+
+
+def drilling(pick, poses, feed: float, step: float = 0.008, move_time: float = 0.8, dwell: float = 0.2,
+             drill_time: float = 0.5, factors=None, missing=()) -> Program:
+    """Home -> each hole's pose -> home; at each pose the robot stands still while it drills: a
+    constant feed force along the tool z (on the robot, -z: the workpiece pushes back) for
+    drill_time s, ramped up and down in DRILL_RAMP s. factor > 1 is a blunt drill or harder material
+    (more force); a missing workpiece (missing, 1-based) leaves no force."""
+    poses = np.atleast_2d(np.asarray(poses, float))
+    factors = np.ones(len(poses)) if factors is None else np.asarray(factors, float)
+    if not (np.isfinite(drill_time) and drill_time > 2 * DRILL_RAMP):
+        raise ValueError(f"drilling: drill_time = {drill_time} s must be longer than two ramps ({2 * DRILL_RAMP} s)")
+    waypoints = [np.asarray(pick, float), *poses, np.asarray(pick, float)]
+    hold = drill_time + dwell
+    traj = point_to_point(waypoints, move_time, step, dwell=hold)
+    force = np.zeros(len(traj.t))
+    phases = []
+    for i in range(len(poses)):
+        start = (i + 1) * move_time + i * hold + dwell / 2
+        inside = (traj.t > start) & (traj.t <= start + drill_time)
+        if i + 1 not in missing:
+            local = traj.t[inside] - start
+            ramp = np.clip(np.minimum(local, drill_time - local) / DRILL_RAMP, 0.0, 1.0)
+            force[inside] = feed * factors[i] * ramp
+        phases.append((start, start + drill_time, f"drilling {i + 1}"))
+    return Program(traj.t, traj.q, traj.qd, traj.qdd, {"force.tool.z": -force}, phases)

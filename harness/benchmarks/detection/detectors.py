@@ -1,0 +1,98 @@
+"""The detectors compared, each replayed offline on the same recorded samples (q, qd, tau,
+tauNominal of one co-simulated cycle). Each gives a score per sample and joint (N, n) and where
+it is valid; an alarm is a valid score above the joint's threshold.
+
+threshold   |tau - tauNominal|
+lowpass     the same residual through a causal second-order Butterworth low-pass (scipy.signal),
+            cut-off ``lowpass_hz``, designed for the nominal step
+observer    the generalized-momentum observer (De Luca et al. 2003, 2006):
+            r = K_O (p(t) - p(0) - integral(tau_m + C(q, qd)^T qd - g(q) + r) dt), p = M(q) qd,
+            the nominal model from pinocchio (with the drives' armature) and tau_m the measured
+            torque less the drives' nominal friction; |r| is the score. It starts at
+            ``observer_start`` s, once the servo's start-up transient (faster than the 8 ms
+            samples can integrate) has passed; the arm stands still until then
+same-index  |deviation - reference deviation at the same sample index|
+mdtw        the detector FMU's cost with method = 1, against the taught reference
+ka-mdtw     the detector FMU's cost with method = 0 (KA-mDTW)
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy import signal
+
+from ...detect.twin import run_detector
+
+DETECTORS = ("threshold", "lowpass", "observer", "same-index", "mdtw", "ka-mdtw")
+MATCHERS = {"mdtw": 1, "ka-mdtw": 0}
+
+
+def residual(rec) -> np.ndarray:
+    return rec["tau"] - rec["tauNominal"]
+
+
+def lowpass(deviation, step: float, cutoff_hz: float) -> np.ndarray:
+    """Second-order Butterworth, causal, started at rest on the first sample (no start transient)."""
+    b, a = signal.butter(2, cutoff_hz, fs=1.0 / step)
+    zi = signal.lfilter_zi(b, a)[:, None] * deviation[0]
+    return signal.lfilter(b, a, deviation, axis=0, zi=zi)[0]
+
+
+def momentum_observer(model: pin.Model, q, qd, tau, dt, gain: float, start: int = 0) -> np.ndarray:
+    """The observer's residual r (N, n), started at sample `start` (zero before), the integral by
+    the trapezoidal rule over the recorded steps dt (N,): at 125 Hz Euler's error is of the order
+    of the torques of a fast move."""
+    data = model.createData()
+    n = q.shape[1]
+    out = np.zeros_like(q)
+    r, integral, p0, before = np.zeros(n), np.zeros(n), None, None
+    for s in range(start, len(q)):
+        M = pin.crba(model, data, q[s])
+        M = np.triu(M) + np.triu(M, 1).T
+        p = M @ qd[s]
+        C = pin.computeCoriolisMatrix(model, data, q[s], qd[s])
+        g = pin.computeGeneralizedGravity(model, data, q[s])
+        known = tau[s] + C.T @ qd[s] - g
+        if p0 is None:
+            p0 = p
+        else:
+            integral += (0.5 * (before + known) + r) * dt[s]
+        before = known
+        r = gain * (p - p0 - integral)
+        out[s] = r
+    return out
+
+
+def scores(rec, reference: dict, context, detectors=DETECTORS) -> dict:
+    """{detector: {"score": (N, n), "valid": (N,) bool, ...}} for one recorded cycle. reference:
+    the taught cycle's {"q", "deviation", "file"}; context: the cell (models, parameters, FMU)."""
+    d = context.detector_settings
+    dev = residual(rec)
+    n_samples = len(dev)
+    always = np.ones(n_samples, bool)
+    out = {}
+    for name in detectors:
+        if name == "threshold":
+            out[name] = {"score": np.abs(dev), "valid": always}
+        elif name == "lowpass":
+            out[name] = {"score": np.abs(lowpass(dev, context.step, d["lowpass_hz"])), "valid": always}
+        elif name == "observer":
+            tau_m = rec["tau"] - context.friction(rec["qd"])
+            dt = np.diff(np.r_[0.0, rec["time"]])
+            start = int(np.searchsorted(rec["time"], d["observer_start"]))
+            r = momentum_observer(context.observer_model, rec["q"], rec["qd"], tau_m, dt, d["observer_gain"], start)
+            out[name] = {"score": np.abs(r), "valid": np.arange(n_samples) >= start}
+        elif name == "same-index":
+            ref = reference["deviation"]
+            aligned = ref[np.minimum(np.arange(n_samples), len(ref) - 1)]
+            out[name] = {"score": np.abs(dev - aligned), "valid": always}
+        elif name in MATCHERS:
+            params = {**context.detector_parameters, "method": MATCHERS[name], "referenceFile": reference["file"]}
+            res = run_detector(context.detector_fmu, rec["q"], dev, parameters=params,
+                               outputs=("cost", "matchStart", "matchEnd"), step_size=context.step)
+            ready = res["ready"].astype(bool)
+            out[name] = {"score": np.where(ready[:, None], res["cost"], 0.0), "valid": ready,
+                         "start": res["matchStart"].astype(int), "end": res["matchEnd"].astype(int)}
+        else:
+            raise ValueError(f"detector {name!r}: one of {', '.join(DETECTORS)}")
+    return out

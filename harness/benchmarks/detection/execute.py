@@ -1,0 +1,181 @@
+"""One benchmark run on a worker: co-simulate its cycle once (robot FMU, detector FMU in the loop
+without a reference), replay every detector on the recorded samples, and return what the
+benchmark keeps of it: a reference, a calibration cycle's peak scores, or a scored cycle's
+alarms. Everything a worker needs is built from the spec and cached per process."""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ...detect.levers import lever_lengths
+from ...detect.reference import write_reference
+from ...fmi.build import build_fmu
+from ...model.robots import load_robot
+from ...sim.cosim import cosimulate
+from ...sim.servo import design_gains
+from .cycles import Run, generate, task_phases
+from .detectors import MATCHERS, scores
+from .spec import Spec
+
+BASE_FRAME_TASKS = ("load-manipulation",)
+
+
+@dataclass
+class Context:
+    """A cell on this worker: the robot, both FMUs' parameters and files, the observer's model."""
+    robot: object
+    robot_parameters: dict
+    detector_parameters: dict
+    detector_settings: dict
+    robot_fmu: Path
+    detector_fmu: Path
+    observer_model: object
+    coulomb_velocity: float
+    step: float
+    work_dir: Path
+
+    def friction(self, qd) -> np.ndarray:
+        d = self.robot.drive
+        return d.viscous * qd + d.coulomb * np.tanh(qd / self.coulomb_velocity)
+
+
+@lru_cache(maxsize=1)
+def _work_dir() -> Path:
+    return Path(tempfile.mkdtemp(prefix="kamdtw-bench-detect-"))
+
+
+@lru_cache(maxsize=None)
+def _fmus() -> tuple[Path, Path]:
+    return build_fmu("RobotDynamics", _work_dir()), build_fmu("KaMdtwDetector", _work_dir())
+
+
+@lru_cache(maxsize=None)
+def _robot(name: str):
+    import pinocchio as pin
+    robot = load_robot(name)
+    gains, loops = design_gains(robot, step=0.001)
+    unstable = [k + 1 for k, loop in enumerate(loops) if not loop.stable]
+    if unstable:
+        raise ValueError(f"servo design for {name}: joints {unstable} are not stable")
+    model = pin.Model(robot.model)
+    model.armature = robot.drive.armature.copy()
+    return robot, gains, model
+
+
+@lru_cache(maxsize=None)
+def _coulomb_velocity(robot_fmu: Path) -> float:
+    from fmpy import read_model_description
+    variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
+    return float(variables["friction.coulombVelocity"].start)
+
+
+def context(spec: Spec, robot_name: str, task: str) -> Context:
+    robot, gains, model = _robot(robot_name)
+    robot_fmu, detector_fmu = _fmus()
+    d = spec.detectors
+    base = task in BASE_FRAME_TASKS
+    det = {**robot.dh_parameters(), "window": int(d["window"]), "lever.min": float(d["lever_min"]),
+           "force.frame": 0 if base else 1, "force.x": 0.0, "force.y": 0.0, "force.z": -1.0 if base else 1.0}
+    return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
+                   _coulomb_velocity(robot_fmu), spec.step, _work_dir())
+
+
+def _cycle(spec: Spec, run: Run, ctx: Context):
+    robot = ctx.robot
+    n = robot.n_joints
+    link_points = [np.array(robot.model.inertias[k + 1].lever) for k in range(n)]
+    cycle = generate(spec, run, n, robot.tool()[:3], link_points, robot.lower, robot.upper)
+    det = {k: v for k, v in ctx.detector_parameters.items()}
+    rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, cycle.program, {**ctx.robot_parameters, **cycle.robot_overrides},
+                     det, step_sizes=cycle.step_sizes)
+    return cycle, rec
+
+
+def reference_run(spec: Spec, run: Run) -> dict:
+    """The taught cycle: nominal poses and timing; its q and deviation are the matchers'
+    reference, its phases say where each task phase lies in it, its levers which joints see the
+    task's force."""
+    ctx = context(spec, run.robot, run.task)
+    cycle, rec = _cycle(spec, run, ctx)
+    p = ctx.detector_parameters
+    lever = lever_lengths(ctx.robot.dh, rec["q"], (p["force.x"], p["force.y"], p["force.z"]), p["force.frame"])
+    median_lever = np.median(lever, axis=0)
+    monitored = median_lever >= spec.detectors["usable_lever"] if spec.detectors["joints"] == "lever" \
+        else np.ones(len(median_lever), bool)
+    return {"run": run, "q": rec["q"], "deviation": rec["tau"] - rec["tauNominal"], "phases": task_phases(cycle.program),
+            "median_lever": median_lever, "monitored": monitored}
+
+
+def _with_reference_file(reference: dict, ctx: Context, run: Run) -> dict:
+    path = ctx.work_dir / f"reference-{reference['run'].index}.csv"
+    if not path.exists():
+        tmp = path.with_suffix(f".{run.index}.tmp")
+        write_reference(tmp, reference["q"], reference["deviation"])
+        tmp.replace(path)
+    return {**reference, "file": str(path)}
+
+
+def calibration_run(spec: Spec, run: Run, reference: dict) -> dict:
+    """A nominal cycle that is never scored: each detector's highest valid score per joint."""
+    ctx = context(spec, run.robot, run.task)
+    _, rec = _cycle(spec, run, ctx)
+    out = scores(rec, _with_reference_file(reference, ctx, run), ctx)
+    peaks = {}
+    for name, s in out.items():
+        valid = s["score"][s["valid"]]
+        peaks[name] = valid.max(axis=0) if len(valid) else np.zeros(s["score"].shape[1])
+    return {"run": run, "peaks": peaks}
+
+
+def _in_phase(s: dict, phases, reference_phases, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint: how many samples whose window lies inside a task phase have their matched
+    section inside a reference phase of the same kind (within a quarter window), and of how many."""
+    n = s["start"].shape[1]
+    hits, total = np.zeros(n, int), np.zeros(n, int)
+    tol = window // 4
+    for first, last, kind in phases:
+        samples = np.arange(first + window - 1, last + 1)
+        samples = samples[s["valid"][samples]] if len(samples) else samples
+        if not len(samples):
+            continue
+        start, end = s["start"][samples], s["end"][samples]
+        inside = np.zeros(start.shape, bool)
+        for r_first, r_last, r_kind in reference_phases:
+            if r_kind == kind:
+                inside |= (start >= r_first - tol) & (end <= r_last + tol)
+        hits += inside.sum(axis=0)
+        total += len(samples)
+    return hits, total
+
+
+def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict) -> dict:
+    """A scored cycle: per detector, its alarms against the thresholds the calibration set."""
+    ctx = context(spec, run.robot, run.task)
+    cycle, rec = _cycle(spec, run, ctx)
+    out = scores(rec, _with_reference_file(reference, ctx, run), ctx)
+    time = rec["time"]
+    grace = int(round(spec.collision["grace"] / spec.step))
+    window = int(spec.detectors["window"])
+    phases = task_phases(cycle.program)
+    result = {"run": run, "pose_level": cycle.pose_level, "timing_level": cycle.timing_level, "force": cycle.force,
+              "location": cycle.location, "duration_s": float(time[-1]), "notes": cycle.notes, "detectors": {}}
+    for name, s in out.items():
+        alarm = s["valid"] & (s["score"] > thresholds[name]).any(axis=1)
+        onsets = int(np.count_nonzero(alarm[1:] & ~alarm[:-1]) + alarm[0])
+        row = {"alarm_cycle": bool(alarm.any()), "alarms": onsets}
+        if cycle.anomaly is not None:
+            first, last = cycle.anomaly
+            hits = np.flatnonzero(alarm[first:min(last + grace, len(alarm) - 1) + 1])
+            row["early_alarm"] = bool(alarm[:first].any())
+            row["detected"] = bool(len(hits))
+            row["delay_samples"] = int(hits[0]) if len(hits) else -1
+            row["delay_ms"] = float(1000 * (time[first + hits[0]] - time[first])) if len(hits) else float("nan")
+        if name in MATCHERS:
+            hits_in, total = _in_phase(s, phases, reference["phases"], window)
+            row["in_phase"], row["in_phase_of"] = hits_in, total
+        result["detectors"][name] = row
+    return result

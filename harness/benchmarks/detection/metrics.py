@@ -1,0 +1,227 @@
+"""What a benchmark measured, per detector, task type and anomaly class: detection rate per force
+bin and the smallest force detected at >= 95 %, delays, false alarms against the variation, and
+for the matchers whether the matched section lies in the true task phase. Written as CSV, a
+Markdown table and figures (matplotlib's Figure API, no pyplot state)."""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .detectors import DETECTORS, MATCHERS
+
+RATE_FOR_FORCE = 0.95
+ALL = "all"
+
+
+def run_rows(result: dict) -> list[dict]:
+    """One row per scored run and detector, in run-index order."""
+    rows = []
+    for s in result["scored"]:
+        run = s["run"]
+        monitored = result["references"][(run.robot, run.task)]["monitored"]
+        for name in DETECTORS:
+            d = s["detectors"][name]
+            row = {"run": run.index, "robot": run.robot, "task": run.task, "class": run.role, "detector": name,
+                   "pose_level": s["pose_level"], "timing_level": s["timing_level"], "force_N": round(s["force"], 3),
+                   "location": s["location"], "duration_s": round(s["duration_s"], 4),
+                   "alarm_cycle": int(d["alarm_cycle"]), "alarms": d["alarms"],
+                   "detected": "" if "detected" not in d else int(d["detected"]),
+                   "delay_samples": "" if "detected" not in d else d["delay_samples"],
+                   "delay_ms": "" if "detected" not in d or not d["detected"] else round(d["delay_ms"], 3),
+                   "early_alarm": "" if "early_alarm" not in d else int(d["early_alarm"]),
+                   "in_phase": "", "in_phase_of": ""}
+            if name in MATCHERS:
+                row["in_phase"] = int(d["in_phase"][monitored].sum())
+                row["in_phase_of"] = int(d["in_phase_of"][monitored].sum())
+            rows.append(row)
+    return rows
+
+
+def _select(rows, robot, task, detector, klass=None):
+    return [r for r in rows if (robot == ALL or r["robot"] == robot) and r["task"] == task and
+            r["detector"] == detector and (klass is None or r["class"] == klass)]
+
+
+def _delays(rows):
+    samples = [r["delay_samples"] for r in rows if r["detected"] == 1]
+    ms = [r["delay_ms"] for r in rows if r["detected"] == 1]
+    if not samples:
+        return {"delay_median_samples": "", "delay_worst_samples": "", "delay_median_ms": "", "delay_worst_ms": ""}
+    return {"delay_median_samples": float(np.median(samples)), "delay_worst_samples": int(max(samples)),
+            "delay_median_ms": round(float(np.median(ms)), 1), "delay_worst_ms": round(float(max(ms)), 1)}
+
+
+def force_rates(rows, bins) -> list[tuple[int, int]]:
+    """(detected, of) per force bin."""
+    out = []
+    for lo, hi in zip(bins[:-1], bins[1:]):
+        inside = [r for r in rows if lo <= r["force_N"] < hi or (hi == bins[-1] and r["force_N"] == hi)]
+        out.append((sum(r["detected"] for r in inside), len(inside)))
+    return out
+
+
+def smallest_force(rates, bins) -> float | None:
+    """The lower edge of the lightest force bin from which every heavier bin (with samples) is
+    detected at >= 95 %; None if even the heaviest is not."""
+    edge = None
+    for (hit, of), lo in reversed(list(zip(rates, bins[:-1]))):
+        if of == 0:
+            continue
+        if hit / of < RATE_FOR_FORCE:
+            break
+        edge = lo
+    return edge
+
+
+def summary(result: dict, rows=None) -> list[dict]:
+    """Per robot (and all robots), task and detector: every metric, one row."""
+    spec = result["spec"]
+    rows = run_rows(result) if rows is None else rows
+    bins = spec.collision["bins"]
+    out = []
+    for robot in [*spec.robots, ALL] if len(spec.robots) > 1 else list(spec.robots):
+        for task in spec.tasks:
+            for name in DETECTORS:
+                row = {"robot": robot, "task": task, "detector": name}
+                hits = _select(rows, robot, task, name, "collision")
+                rates = force_rates(hits, bins)
+                row["collisions"] = len(hits)
+                row["collision_rate"] = round(sum(r["detected"] for r in hits) / len(hits), 3) if hits else ""
+                for (hit, of), lo, hi in zip(rates, bins[:-1], bins[1:]):
+                    row[f"rate_{lo:g}-{hi:g}N"] = f"{hit}/{of}"
+                edge = smallest_force(rates, bins)
+                row["force_95_N"] = "" if edge is None else edge
+                row.update(_delays(hits))
+                for klass in ("missing-part", "wrong-payload", "misalignment"):
+                    these = _select(rows, robot, task, name, klass)
+                    row[klass] = f"{sum(r['detected'] for r in these)}/{len(these)}" if these else ""
+                    row[f"{klass}_delay_median_ms"] = _delays(these)["delay_median_ms"] if these else ""
+                nominal = _select(rows, robot, task, name, "nominal")
+                hours = sum(r["duration_s"] for r in nominal) / 3600
+                row["nominal_cycles"] = len(nominal)
+                row["false_alarm_cycles"] = sum(r["alarm_cycle"] for r in nominal)
+                row["false_alarms_per_hour"] = round(sum(r["alarms"] for r in nominal) / hours, 1) if hours else ""
+                for key in ("pose_level", "timing_level"):
+                    for level in spec.variation[key.split("_")[0]]:
+                        at = [r for r in nominal if r[key] == level]
+                        row[f"fa_{key.split('_')[0]}_{level:g}"] = f"{sum(r['alarm_cycle'] for r in at)}/{len(at)}"
+                if name in MATCHERS:
+                    of = sum(r["in_phase_of"] for r in nominal)
+                    row["in_phase"] = round(sum(r["in_phase"] for r in nominal) / of, 3) if of else ""
+                else:
+                    row["in_phase"] = ""
+                out.append(row)
+    return out
+
+
+def write_csv(path, rows) -> Path:
+    path = Path(path)
+    if not rows:
+        path.write_text("")
+        return path
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def markdown(result: dict, table=None) -> str:
+    """The all-robots summary (or the one robot's) as Markdown: detection, delay, false alarms and
+    matching per task and detector; then false-alarm cycles against each variation level."""
+    spec = result["spec"]
+    table = summary(result) if table is None else table
+    robot = ALL if len(spec.robots) > 1 else spec.robots[0]
+    rows = [r for r in table if r["robot"] == robot]
+    bins = spec.collision["bins"]
+    bin_keys = [f"rate_{lo:g}-{hi:g}N" for lo, hi in zip(bins[:-1], bins[1:])]
+    head = ["task", "detector", *[k[5:] for k in bin_keys], "F95 N", "delay med/worst ms", "missing part",
+            "wrong payload", "misalign.", "FA cycles", "FA/h", "in phase"]
+    lines = [f"Detection benchmark '{spec.name}' ({', '.join(spec.robots)}; seed {spec.seed}): collisions "
+             "detected per force bin, the smallest force from which every bin is detected at >= 95 % (F95), "
+             "delay of the detected collisions, other anomalies detected, false-alarm cycles among the scored "
+             "nominal cycles and false alarms per hour, and for the matchers the share of samples whose "
+             "matched section lies in the true task phase.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        delay = f"{r['delay_median_ms']}/{r['delay_worst_ms']}" if r["delay_median_ms"] != "" else "-"
+        fa = f"{r['false_alarm_cycles']}/{r['nominal_cycles']}"
+        cells = [r["task"], r["detector"], *[r[k] for k in bin_keys], r["force_95_N"] if r["force_95_N"] != "" else "-",
+                 delay, r["missing-part"] or "-", r["wrong-payload"] or "-", r["misalignment"] or "-", fa,
+                 r["false_alarms_per_hour"], f"{100 * r['in_phase']:.0f} %" if r["in_phase"] != "" else "-"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    levels = [f"fa_pose_{v:g}" for v in spec.variation["pose"]] + [f"fa_timing_{v:g}" for v in spec.variation["timing"]]
+    lines += ["", "False-alarm cycles against the variation (pose: rad on every target joint; timing: speed "
+              "override and dwell factor range, with pauses):", "",
+              "| task | detector | " + " | ".join(k[3:].replace("_", " ") for k in levels) + " |",
+              "|" + "---|" * (2 + len(levels))]
+    for r in rows:
+        lines.append(f"| {r['task']} | {r['detector']} | " + " | ".join(r[k] for k in levels) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _fraction(text: str) -> float:
+    hit, of = (int(x) for x in text.split("/"))
+    return hit / of if of else math.nan
+
+
+def plots(result: dict, out_dir, table=None) -> list[Path]:
+    """detection-vs-force.png and false-alarms-vs-variation.png, one panel per task."""
+    from matplotlib.figure import Figure
+    spec = result["spec"]
+    table = summary(result) if table is None else table
+    robot = ALL if len(spec.robots) > 1 else spec.robots[0]
+    rows = [r for r in table if r["robot"] == robot]
+    bins = np.asarray(spec.collision["bins"], float)
+    centers = 0.5 * (bins[:-1] + bins[1:])
+    out_dir = Path(out_dir)
+    paths = []
+    fig = Figure(figsize=(4.2 * len(spec.tasks), 3.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(spec.tasks), sharey=True))
+    for ax, task in zip(axes, spec.tasks):
+        for r in (r for r in rows if r["task"] == task):
+            rates = [_fraction(r[f"rate_{lo:g}-{hi:g}N"]) for lo, hi in zip(bins[:-1], bins[1:])]
+            ax.plot(centers, rates, marker="o", label=r["detector"])
+        ax.axhline(RATE_FOR_FORCE, color="0.6", lw=0.8, ls="--")
+        ax.set(title=task, xlabel="collision force, N", xscale="log", ylim=(-0.03, 1.03))
+    axes[0].set_ylabel("detection rate")
+    axes[-1].legend(fontsize=7)
+    paths.append(out_dir / "detection-vs-force.png")
+    fig.savefig(paths[-1], dpi=110)
+    fig = Figure(figsize=(4.2 * len(spec.tasks), 6.4), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(2, len(spec.tasks), sharey=True)).reshape(2, len(spec.tasks))
+    for col, task in enumerate(spec.tasks):
+        for row_i, key in enumerate(("pose", "timing")):
+            ax = axes[row_i, col]
+            levels = spec.variation[key]
+            for r in (r for r in rows if r["task"] == task):
+                ax.plot(levels, [_fraction(r[f"fa_{key}_{v:g}"]) for v in levels], marker="o", label=r["detector"])
+            ax.set(title=task, xlabel=f"{key} variation level" + (", rad" if key == "pose" else ""),
+                   ylim=(-0.03, 1.03))
+        axes[0, col].set_ylabel("false-alarm cycles")
+        axes[1, col].set_ylabel("false-alarm cycles")
+    axes[0, -1].legend(fontsize=7)
+    paths.append(out_dir / "false-alarms-vs-variation.png")
+    fig.savefig(paths[-1], dpi=110)
+    return paths
+
+
+def write_outputs(result: dict, out_dir) -> dict:
+    """runs.csv, summary.csv, summary.md, thresholds.csv and the figures in out_dir."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = run_rows(result)
+    table = summary(result, rows)
+    text = markdown(result, table)
+    (out_dir / "summary.md").write_text(text)
+    thresholds = []
+    for (robot, task), per in result["thresholds"].items():
+        for name, values in per.items():
+            thresholds.append({"robot": robot, "task": task, "detector": name,
+                               **{f"J{k + 1}": ("off" if not np.isfinite(v) else f"{v:.6g}") for k, v in enumerate(values)}})
+    return {"runs": write_csv(out_dir / "runs.csv", rows), "summary": write_csv(out_dir / "summary.csv", table),
+            "thresholds": write_csv(out_dir / "thresholds.csv", thresholds), "markdown": out_dir / "summary.md",
+            "figures": plots(result, out_dir, table), "text": text}

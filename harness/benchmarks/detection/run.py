@@ -1,0 +1,93 @@
+"""Run a benchmark on a Dask cluster: a LocalCluster on this machine's cores, or an existing
+scheduler. Three rounds, each over all cells at once: the taught references, the calibration
+cycles (thresholds), the scored cycles. Each run is seeded by its index and the results are put
+back in index order, so they depend neither on the number of workers nor on which run finishes
+first."""
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import contextmanager
+
+import numpy as np
+
+from .cycles import plan
+from .detectors import DETECTORS
+from .execute import calibration_run, reference_run, scored_run
+from .spec import Spec
+
+
+@contextmanager
+def _client(workers: int | None, scheduler: str | None, processes: bool):
+    from dask.distributed import Client, LocalCluster
+    if scheduler:
+        with Client(scheduler) as client:
+            yield client
+        return
+    import os
+    n = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def _progress(label: str, show: bool):
+    """A bar on stderr while futures complete (as_completed); silent when show is False."""
+    def run(client, futures):
+        from dask.distributed import as_completed
+        total, done, t0 = len(futures), 0, time.perf_counter()
+        for _ in as_completed(futures):
+            done += 1
+            if show:
+                width = 30
+                filled = width * done // max(total, 1)
+                sys.stderr.write(f"\r{label:<12} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} "
+                                 f"{time.perf_counter() - t0:5.0f} s")
+                sys.stderr.flush()
+        if show:
+            sys.stderr.write("\n")
+        return client.gather(futures)
+    return run
+
+
+def thresholds_of(spec: Spec, calibration: list[dict], reference: dict) -> dict:
+    """The same rule for every detector: margin x the highest score per joint over the cell's
+    calibration cycles; joints the rule switched off (no lever for the task's force) never alarm."""
+    margin = spec.detectors["margin"]
+    out = {}
+    for name in DETECTORS:
+        peak = np.max([c["peaks"][name] for c in calibration], axis=0)
+        out[name] = np.where(reference["monitored"], margin * peak, np.inf)
+    return out
+
+
+def run_benchmark(spec: Spec, workers: int | None = None, scheduler: str | None = None, processes: bool = True,
+                  progress: bool | None = None) -> dict:
+    """Run every cycle of the spec; returns {"spec", "runs" (the plan), "references", "thresholds",
+    "calibrated" (calibration run indices), "scored" (results in run-index order), "seconds"}."""
+    show = sys.stderr.isatty() if progress is None else progress
+    runs = plan(spec)
+    t0 = time.perf_counter()
+    with _client(workers, scheduler, processes) as client:
+        def submit(fn, items, label, *extra):
+            futures = [client.submit(fn, spec, run, *(e(run) for e in extra), pure=False,
+                                     key=f"{fn.__name__}-{run.index}") for run in items]
+            return _progress(label, show)(client, futures)
+
+        cells = spec.cells()
+        refs = submit(reference_run, [r for r in runs if r.role == "reference"], "references")
+        references = {(r["run"].robot, r["run"].task): r for r in refs}
+        calibrate = [r for r in runs if r.role == "calibrate"]
+        calibration = submit(calibration_run, calibrate, "calibration",
+                             lambda run: references[(run.robot, run.task)])
+        thresholds = {}
+        for cell in cells:
+            mine = [c for c in calibration if (c["run"].robot, c["run"].task) == cell]
+            thresholds[cell] = thresholds_of(spec, mine, references[cell])
+        scored_runs = [r for r in runs if r.role not in ("reference", "calibrate")]
+        scored = submit(scored_run, scored_runs, "scored", lambda run: references[(run.robot, run.task)],
+                        lambda run: thresholds[(run.robot, run.task)])
+    scored.sort(key=lambda s: s["run"].index)
+    return {"spec": spec, "runs": runs, "references": references, "thresholds": thresholds,
+            "calibrated": sorted(c["run"].index for c in calibration), "scored": scored,
+            "seconds": time.perf_counter() - t0}
