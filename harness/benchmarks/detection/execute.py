@@ -4,6 +4,7 @@ benchmark keeps of it: a reference, a calibration cycle's peak scores, or a scor
 alarms. Everything a worker needs is built from the spec and cached per process."""
 from __future__ import annotations
 
+import hashlib
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -111,7 +112,11 @@ def reference_run(spec: Spec, run: Run) -> dict:
 
 
 def _with_reference_file(reference: dict, ctx: Context, run: Run) -> dict:
-    path = ctx.work_dir / f"reference-{reference['run'].index}.csv"
+    """The reference as the detector FMU reads it: a file in this worker's folder, named by its
+    content (a worker may serve several benchmarks)."""
+    digest = hashlib.sha256(np.ascontiguousarray(reference["q"]).tobytes() +
+                            np.ascontiguousarray(reference["deviation"]).tobytes()).hexdigest()[:20]
+    path = ctx.work_dir / f"reference-{digest}.csv"
     if not path.exists():
         tmp = path.with_suffix(f".{run.index}.tmp")
         write_reference(tmp, reference["q"], reference["deviation"])
@@ -131,25 +136,33 @@ def calibration_run(spec: Spec, run: Run, reference: dict) -> dict:
     return {"run": run, "peaks": peaks}
 
 
-def _in_phase(s: dict, phases, reference_phases, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per joint: how many samples whose window lies inside a task phase have their matched
-    section inside a reference phase of the same kind (within a quarter window), and of how many."""
+def _in_phase(s: dict, phases, reference_phases, window: int) -> dict:
+    """Per joint, over the samples whose window lies inside a task phase: how many have their
+    matched section inside a reference phase of the same kind ("in_phase", within a quarter
+    window), and how many of those also end where the window's end is in its phase, at the same
+    fraction of the phase within half a window ("aligned": the same point of the task, e.g. the
+    stand-still before the release rather than the release); and of how many ("in_phase_of")."""
     n = s["start"].shape[1]
-    hits, total = np.zeros(n, int), np.zeros(n, int)
-    tol = window // 4
+    counts = {key: np.zeros(n, int) for key in ("in_phase", "aligned", "in_phase_of")}
+    quarter, half = window // 4, window // 2
     for first, last, kind in phases:
         samples = np.arange(first + window - 1, last + 1)
         samples = samples[s["valid"][samples]] if len(samples) else samples
         if not len(samples):
             continue
         start, end = s["start"][samples], s["end"][samples]
-        inside = np.zeros(start.shape, bool)
+        where = ((samples - first) / max(last - first, 1))[:, None]
+        inside, aligned = np.zeros(start.shape, bool), np.zeros(start.shape, bool)
         for r_first, r_last, r_kind in reference_phases:
-            if r_kind == kind:
-                inside |= (start >= r_first - tol) & (end <= r_last + tol)
-        hits += inside.sum(axis=0)
-        total += len(samples)
-    return hits, total
+            if r_kind != kind:
+                continue
+            here = (start >= r_first - quarter) & (end <= r_last + quarter)
+            inside |= here
+            aligned |= here & (np.abs(end - (r_first + where * (r_last - r_first))) <= half)
+        counts["in_phase"] += inside.sum(axis=0)
+        counts["aligned"] += aligned.sum(axis=0)
+        counts["in_phase_of"] += len(samples)
+    return counts
 
 
 def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict) -> dict:
@@ -175,7 +188,6 @@ def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict) -> dict:
             row["delay_samples"] = int(hits[0]) if len(hits) else -1
             row["delay_ms"] = float(1000 * (time[first + hits[0]] - time[first])) if len(hits) else float("nan")
         if name in MATCHERS:
-            hits_in, total = _in_phase(s, phases, reference["phases"], window)
-            row["in_phase"], row["in_phase_of"] = hits_in, total
+            row.update(_in_phase(s, phases, reference["phases"], window))
         result["detectors"][name] = row
     return result

@@ -32,10 +32,10 @@ def run_rows(result: dict) -> list[dict]:
                    "delay_samples": "" if "detected" not in d else d["delay_samples"],
                    "delay_ms": "" if "detected" not in d or not d["detected"] else round(d["delay_ms"], 3),
                    "early_alarm": "" if "early_alarm" not in d else int(d["early_alarm"]),
-                   "in_phase": "", "in_phase_of": ""}
+                   "in_phase": "", "aligned": "", "in_phase_of": ""}
             if name in MATCHERS:
-                row["in_phase"] = int(d["in_phase"][monitored].sum())
-                row["in_phase_of"] = int(d["in_phase_of"][monitored].sum())
+                for key in ("in_phase", "aligned", "in_phase_of"):
+                    row[key] = int(d[key][monitored].sum())
             rows.append(row)
     return rows
 
@@ -108,11 +108,9 @@ def summary(result: dict, rows=None) -> list[dict]:
                     for level in spec.variation[key.split("_")[0]]:
                         at = [r for r in nominal if r[key] == level]
                         row[f"fa_{key.split('_')[0]}_{level:g}"] = f"{sum(r['alarm_cycle'] for r in at)}/{len(at)}"
-                if name in MATCHERS:
-                    of = sum(r["in_phase_of"] for r in nominal)
-                    row["in_phase"] = round(sum(r["in_phase"] for r in nominal) / of, 3) if of else ""
-                else:
-                    row["in_phase"] = ""
+                of = sum(r["in_phase_of"] for r in nominal) if name in MATCHERS else 0
+                for key in ("in_phase", "aligned"):
+                    row[key] = round(sum(r[key] for r in nominal) / of, 3) if of else ""
                 out.append(row)
     return out
 
@@ -139,19 +137,21 @@ def markdown(result: dict, table=None) -> str:
     bins = spec.collision["bins"]
     bin_keys = [f"rate_{lo:g}-{hi:g}N" for lo, hi in zip(bins[:-1], bins[1:])]
     head = ["task", "detector", *[k[5:] for k in bin_keys], "F95 N", "delay med/worst ms", "missing part",
-            "wrong payload", "misalign.", "FA cycles", "FA/h", "in phase"]
+            "wrong payload", "misalign.", "FA cycles", "FA/h", "in phase / aligned"]
     lines = [f"Detection benchmark '{spec.name}' ({', '.join(spec.robots)}; seed {spec.seed}): collisions "
              "detected per force bin, the smallest force from which every bin is detected at >= 95 % (F95), "
              "delay of the detected collisions, other anomalies detected, false-alarm cycles among the scored "
-             "nominal cycles and false alarms per hour, and for the matchers the share of samples whose "
-             "matched section lies in the true task phase.", "",
+             "nominal cycles and false alarms per hour, and for the matchers the share of samples (window inside a "
+             "task phase, monitored joints, nominal cycles) whose matched section lies in a reference phase of the "
+             "same kind, and lies there at the same point of the phase (aligned).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         delay = f"{r['delay_median_ms']}/{r['delay_worst_ms']}" if r["delay_median_ms"] != "" else "-"
         fa = f"{r['false_alarm_cycles']}/{r['nominal_cycles']}"
         cells = [r["task"], r["detector"], *[r[k] for k in bin_keys], r["force_95_N"] if r["force_95_N"] != "" else "-",
                  delay, r["missing-part"] or "-", r["wrong-payload"] or "-", r["misalignment"] or "-", fa,
-                 r["false_alarms_per_hour"], f"{100 * r['in_phase']:.0f} %" if r["in_phase"] != "" else "-"]
+                 r["false_alarms_per_hour"],
+                 f"{100 * r['in_phase']:.0f} / {100 * r['aligned']:.0f} %" if r["in_phase"] != "" else "-"]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     levels = [f"fa_pose_{v:g}" for v in spec.variation["pose"]] + [f"fa_timing_{v:g}" for v in spec.variation["timing"]]
     lines += ["", "False-alarm cycles against the variation (pose: rad on every target joint; timing: speed "

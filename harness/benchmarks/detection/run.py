@@ -18,7 +18,7 @@ from .spec import Spec
 
 
 @contextmanager
-def _client(workers: int | None, scheduler: str | None, processes: bool):
+def _client(workers: int | None, scheduler: str | None):
     from dask.distributed import Client, LocalCluster
     if scheduler:
         with Client(scheduler) as client:
@@ -26,7 +26,9 @@ def _client(workers: int | None, scheduler: str | None, processes: bool):
         return
     import os
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None) as cluster, \
+    # One process per worker: fmpy changes the working directory while it loads an FMU, so FMUs must
+    # not be instantiated by two threads of one process at once.
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         yield client
 
@@ -61,14 +63,14 @@ def thresholds_of(spec: Spec, calibration: list[dict], reference: dict) -> dict:
     return out
 
 
-def run_benchmark(spec: Spec, workers: int | None = None, scheduler: str | None = None, processes: bool = True,
+def run_benchmark(spec: Spec, workers: int | None = None, scheduler: str | None = None,
                   progress: bool | None = None) -> dict:
     """Run every cycle of the spec; returns {"spec", "runs" (the plan), "references", "thresholds",
     "calibrated" (calibration run indices), "scored" (results in run-index order), "seconds"}."""
     show = sys.stderr.isatty() if progress is None else progress
     runs = plan(spec)
     t0 = time.perf_counter()
-    with _client(workers, scheduler, processes) as client:
+    with _client(workers, scheduler) as client:
         def submit(fn, items, label, *extra):
             futures = [client.submit(fn, spec, run, *(e(run) for e in extra), pure=False,
                                      key=f"{fn.__name__}-{run.index}") for run in items]

@@ -1,0 +1,243 @@
+"""`kamdtw bench-detect`: cycles generated from a spec and its seed, detectors replayed on the same
+samples and calibrated by one rule on cycles that are never scored, results that do not depend on
+the Dask cluster, and the paper's claims on simulated VP-6242 cells (numbers recorded, orderings
+asserted)."""
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from harness.benchmarks.detection import execute, metrics
+from harness.benchmarks.detection.cycles import generate, plan
+from harness.benchmarks.detection.detectors import momentum_observer
+from harness.benchmarks.detection.run import run_benchmark
+from harness.benchmarks.detection.spec import SpecError, load_spec, parse_spec
+from harness.detect.levers import lever_lengths
+from harness.model.robots import VP6242_DH
+from harness.sim.cosim import cosimulate
+from harness.sim.programs import DRILL_RAMP, Program, drilling
+from harness.sim.trajectory import point_to_point
+
+# Short cycles, one target per task, a handful of runs: enough for orderings, quick to run.
+TINY = """
+name = "tiny"
+seed = 11
+robots = ["vp6242"]
+tasks = ["load-manipulation", "snap-fit"]
+[cycle]
+move_time = 0.4
+dwell = 0.12
+[variation]
+pose = [0.0, 0.15]
+timing = [0.0, 0.15]
+[runs]
+calibrate = 3
+nominal = 2
+collision = 8
+missing-part = 1
+wrong-payload = 1
+misalignment = 1
+[collision]
+bins = [5.0, 25.0, 100.0]
+[poses.vp6242.load-manipulation]
+pick = [0.0, 0.9, 0.6, 0.0, 0.9, 0.0]
+targets = [[0.9, 0.7, 0.9, 0.0, 0.8, 0.0]]
+[poses.vp6242.snap-fit]
+pick = [0.0, 0.8, 0.7, 0.0, 0.9, 0.0]
+targets = [[0.6, 0.7, 0.9, 0.0, 0.8, 0.0]]
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return parse_spec(TINY, "tiny.toml")
+
+
+@pytest.fixture(scope="module")
+def two_workers(tiny):
+    return run_benchmark(tiny, workers=2, progress=False)
+
+
+def test_built_in_specs_load_and_bad_specs_are_named():
+    default, full = load_spec(), load_spec(full=True)
+    assert default.name == "default" and full.name == "full"
+    assert len(plan(full)) > 5 * len(plan(default))
+    for text, message in (("robots = ['panda']", "no DH table"), ("colour = 1", "colour: unknown key"),
+                          ("[runs]\ncollisions = 3", "runs.collisions: unknown key"),
+                          ("robots = ['ur10']", "poses.ur10.load-manipulation: missing"),
+                          ("[variation]\npose = [-0.1]", "variation.pose[0]"),
+                          ("[collision]\nbins = [10.0, 5.0]", "increasing")):
+        with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
+            parse_spec(text, "bad.toml")
+    with pytest.raises(SpecError, match="no such file or built-in spec"):
+        load_spec("nonexistent")
+
+
+def test_a_cycle_is_its_spec_seed_and_run_index(tiny):
+    robot = execute.context(tiny, "vp6242", "load-manipulation").robot
+    args = (6, robot.tool()[:3], [np.zeros(3)] * 6, robot.lower, robot.upper)
+    runs = [r for r in plan(tiny) if r.role == "collision"]
+    a, b = generate(tiny, runs[0], *args), generate(tiny, runs[0], *args)
+    assert np.array_equal(a.program.q, b.program.q) and a.force == b.force and a.anomaly == b.anomaly
+    for name in a.program.events:
+        assert np.array_equal(a.program.events[name], b.program.events[name])
+    other = generate(tiny, runs[1], *args)
+    assert other.force != a.force
+    reseeded = generate(replace(tiny, seed=12), runs[0], *args)
+    assert reseeded.force != a.force
+    first, last = a.anomaly       # the collision acts exactly on its labelled samples
+    hit = np.flatnonzero(a.program.events["collision.link"])
+    assert (hit[0], hit[-1]) == (first, last)
+
+
+def test_drilling_feeds_a_constant_force_along_the_tool_z():
+    pick, poses = np.zeros(6), [[0.3] * 6, [-0.3] * 6]
+    program = drilling(pick, poses, feed=40.0, step=0.004, move_time=0.5, dwell=0.2, drill_time=0.6,
+                       factors=[1.0, 2.0], missing=())
+    force = -program.events["force.tool.z"]
+    for (start, end, label), factor in zip(program.phases, (1.0, 2.0)):
+        assert label.startswith("drilling")
+        steady = (program.t > start + DRILL_RAMP + 1e-9) & (program.t <= end - DRILL_RAMP - 1e-9)
+        assert np.allclose(force[steady], 40.0 * factor)
+        assert np.all(np.abs(program.qd[(program.t > start) & (program.t <= end)]) < 1e-12)   # at rest
+    outside = np.ones(len(program.t), bool)
+    for start, end, _ in program.phases:
+        outside &= ~((program.t > start) & (program.t <= end))
+    assert np.all(force[outside] == 0)
+    missing = drilling(pick, poses, 40.0, 0.004, 0.5, 0.2, 0.6, missing=(2,))
+    start, end, _ = missing.phases[1]
+    assert np.all(missing.events["force.tool.z"][program.t > start] == 0)
+    with pytest.raises(ValueError, match="drill_time"):
+        drilling(pick, poses, 40.0, drill_time=0.05)
+
+
+def test_momentum_observer_gives_the_external_torque(tiny):
+    # The arm holds a pose while a constant force pushes its TCP; in steady state the observer's
+    # residual is J(q)^T F, the Jacobian from pinocchio (an oracle independent of the FMU).
+    ctx = execute.context(tiny, "vp6242", "load-manipulation")
+    q0 = np.array([0.3, 0.9, 0.6, 0.4, 0.9, 0.2])
+    traj = point_to_point([q0, q0], 1.2, 0.008)
+    force = np.array([20.0, -10.0, 15.0])
+    on = traj.t > 0.4
+    events = {f"force.base.{axis}": np.where(on, f, 0.0) for axis, f in zip("xyz", force)}
+    program = Program(traj.t, traj.q, traj.qd, traj.qdd, events)
+    rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, program, {**ctx.robot_parameters, "noise.torque": 0.0},
+                     ctx.detector_parameters)
+    r = momentum_observer(ctx.observer_model, rec["q"], rec["qd"], rec["tau"] - ctx.friction(rec["qd"]),
+                          np.diff(np.r_[0.0, rec["time"]]), 40.0, start=25)
+    model = ctx.robot.model
+    data = model.createData()
+    J = pin.computeFrameJacobian(model, data, rec["q"][-1], ctx.robot.tcp_frame, pin.LOCAL_WORLD_ALIGNED)
+    expected = J[:3].T @ force
+    assert np.allclose(r[-1], expected, atol=0.02 * np.abs(expected).max())
+    assert np.abs(r[40:50]).max() < 0.05 * np.abs(expected).max()      # no force yet: no residual
+
+
+def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(tiny, two_workers):
+    runs = {r.index: r for r in two_workers["runs"]}
+    calibrated = set(two_workers["calibrated"])
+    scored = {s["run"].index for s in two_workers["scored"]}
+    assert calibrated and scored and not calibrated & scored
+    assert {runs[i].role for i in calibrated} == {"calibrate"}
+    assert len(calibrated) == tiny.runs["calibrate"] * len(tiny.cells())
+    # every detector's threshold follows from its own peak scores on those cycles, by one rule
+    for cell, thresholds in two_workers["thresholds"].items():
+        monitored = two_workers["references"][cell]["monitored"]
+        assert monitored.any() and not monitored.all()
+        for name, values in thresholds.items():
+            assert np.all(np.isinf(values[~monitored])) and np.all(np.isfinite(values[monitored]))
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tiny, two_workers):
+    one = run_benchmark(tiny, workers=1, progress=False)
+    assert metrics.run_rows(one) == metrics.run_rows(two_workers)
+    assert metrics.markdown(one) == metrics.markdown(two_workers)
+
+
+def test_ka_mdtw_detects_lighter_collisions_than_the_residual_threshold(two_workers, tmp_path):
+    rows = [r for r in metrics.run_rows(two_workers) if r["class"] == "collision"]
+    detected = {name: sorted(r["force_N"] for r in rows if r["detector"] == name and r["detected"])
+                for name in ("threshold", "ka-mdtw")}
+    print("lightest detected collision, N:", {k: v[:1] for k, v in detected.items()})
+    assert detected["ka-mdtw"], "KA-mDTW detected no collision"
+    assert not detected["threshold"] or detected["ka-mdtw"][0] < detected["threshold"][0]
+    assert len(detected["ka-mdtw"]) > len(detected["threshold"])
+    written = metrics.write_outputs(two_workers, tmp_path)
+    assert written["markdown"].read_text().startswith("Detection benchmark 'tiny'")
+    assert "| snap-fit | ka-mdtw |" in written["text"]
+    assert all(p.stat().st_size > 1000 for p in written["figures"])
+    header = written["runs"].read_text().splitlines()[0]
+    assert header.startswith("run,robot,task,class,detector,pose_level")
+
+
+# the paper's cells' timing: phases long enough against the window to tell where a match lies
+CLAIMS_CYCLE = {**load_spec().cycle, "move_time": 0.8, "dwell": 0.16}
+
+
+def _aligned(spec, measurement_spec=None, count=3):
+    """Per matcher and joint, the share of in-phase samples matched at the true point of the phase,
+    over `count` pose-varied nominal cycles; the reference taught from spec's nominal cycle."""
+    measurement_spec = measurement_spec or spec
+    runs = plan(measurement_spec)
+    reference = execute.reference_run(spec, next(r for r in plan(spec) if r.role == "reference"))
+    nominal = [r for r in runs if r.role == "nominal" and r.task == spec.tasks[0]][:count]
+    zero = {name: np.zeros(6) for name in ("threshold", "lowpass", "observer", "same-index", "mdtw", "ka-mdtw")}
+    out = {}
+    for run in nominal:
+        result = execute.scored_run(measurement_spec, run, reference, zero)
+        for name in ("mdtw", "ka-mdtw"):
+            d = result["detectors"][name]
+            total = out.setdefault(name, np.zeros((2, 6)))
+            total += [d["aligned"], d["in_phase_of"]]
+    return {k: v[0] / np.maximum(v[1], 1) for k, v in out.items()}, reference
+
+
+@pytest.mark.parametrize("task", ["load-manipulation", "snap-fit"])
+def test_ka_mdtw_finds_the_phase_where_mdtw_does_not_when_poses_differ(tiny, task, record_property):
+    # base-frame force (the load's weight) and tool-frame force (the insertion), measured at poses
+    # up to 0.4 rad from the taught ones
+    spec = replace(tiny, tasks=(task,), cycle=CLAIMS_CYCLE,
+                   variation={**tiny.variation, "pose": [0.4], "timing": [0.0], "jitter": 0.0})
+    aligned, reference = _aligned(spec)
+    monitored = reference["monitored"]
+    ka, plain = aligned["ka-mdtw"][monitored].mean(), aligned["mdtw"][monitored].mean()
+    record_property(f"aligned_{task}", {"ka-mdtw": round(ka, 3), "mdtw": round(plain, 3)})
+    print(task, "matched at the true point of the phase: KA-mDTW", round(ka, 3), "mDTW", round(plain, 3))
+    assert ka > plain
+
+
+def test_a_zero_lever_joint_in_the_reference_breaks_the_match(tiny, record_property):
+    # Places with the wrist turned give joint 4 a lever for the load's weight; a reference taught
+    # at places with the wrist straight has none there, and joint 4's match falls apart. lever_min
+    # as small as the paper's (no clamp to hide the zero): the reference's noise is scaled up.
+    places = np.array([[0.5, 0.9, 0.5, 0.9, 0.7, 0.3]])
+    turned = replace(tiny, tasks=("load-manipulation",), cycle=CLAIMS_CYCLE, detectors={**tiny.detectors, "lever_min": 1e-3},
+                     variation={**tiny.variation, "pose": [0.1], "timing": [0.0], "jitter": 0.0},
+                     poses={"vp6242": {"load-manipulation": {**tiny.poses["vp6242"]["load-manipulation"],
+                                                            "targets": places}}})
+    straight = replace(turned, poses={"vp6242": {"load-manipulation": {
+        **turned.poses["vp6242"]["load-manipulation"], "targets": places * [1, 1, 1, 0, 1, 0]}}})
+    with_lever, ref_turned = _aligned(turned)
+    without, ref_straight = _aligned(straight, measurement_spec=turned)
+    lever = {name: lever_lengths(VP6242_DH, ref["q"])[:, 3].max() for name, ref in
+             (("straight", ref_straight), ("turned", ref_turned))}
+    assert lever["straight"] < 1e-3 < turned.detectors["lever_min"] * 5 < lever["turned"]
+    record_property("joint4_aligned", {"lever in reference": round(with_lever["ka-mdtw"][3], 3),
+                                       "zero lever in reference": round(without["ka-mdtw"][3], 3)})
+    print("joint 4 KA-mDTW matched at the true point: reference with lever", round(with_lever["ka-mdtw"][3], 3),
+          "zero-lever reference", round(without["ka-mdtw"][3], 3))
+    assert without["ka-mdtw"][3] < with_lever["ka-mdtw"][3]
+
+
+def test_cli_runs_a_spec_file(tmp_path, capsys):
+    from harness.cli import main
+    spec = tmp_path / "one.toml"
+    spec.write_text(TINY.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]')
+                    .replace("collision = 8", "collision = 1").replace("calibrate = 3", "calibrate = 1")
+                    .replace("nominal = 2", "nominal = 1"))
+    assert main(["bench-detect", str(spec), "--workers", "1", "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert "| snap-fit | ka-mdtw |" in out and (tmp_path / "out" / "summary.csv").is_file()
+    assert main(["bench-detect", str(tmp_path / "missing.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
