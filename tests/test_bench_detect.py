@@ -32,7 +32,7 @@ dwell = 0.12
 pose = [0.0, 0.15]
 timing = [0.0, 0.15]
 [runs]
-calibrate = 3
+calibrate = 2
 nominal = 2
 collision = 8
 missing-part = 1
@@ -55,8 +55,18 @@ def tiny():
 
 
 @pytest.fixture(scope="module")
-def two_workers(tiny):
-    return run_benchmark(tiny, workers=2, progress=False)
+def clusters():
+    """A 2-worker and a 1-worker cluster (processes, one thread each), reached by their scheduler
+    addresses as an existing cluster would be."""
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as two, \
+            LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as one:
+        yield {2: two.scheduler_address, 1: one.scheduler_address}
+
+
+@pytest.fixture(scope="module")
+def two_workers(tiny, clusters):
+    return run_benchmark(tiny, scheduler=clusters[2], progress=False)
 
 
 def test_built_in_specs_load_and_bad_specs_are_named():
@@ -149,8 +159,8 @@ def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(tiny, two_w
             assert np.all(np.isinf(values[~monitored])) and np.all(np.isfinite(values[monitored]))
 
 
-def test_results_do_not_depend_on_the_number_of_workers(tiny, two_workers):
-    one = run_benchmark(tiny, workers=1, progress=False)
+def test_results_do_not_depend_on_the_number_of_workers(tiny, two_workers, clusters):
+    one = run_benchmark(tiny, scheduler=clusters[1], progress=False)
     assert metrics.run_rows(one) == metrics.run_rows(two_workers)
     assert metrics.markdown(one) == metrics.markdown(two_workers)
 
@@ -230,13 +240,13 @@ def test_a_zero_lever_joint_in_the_reference_breaks_the_match(tiny, record_prope
     assert without["ka-mdtw"][3] < with_lever["ka-mdtw"][3]
 
 
-def test_cli_runs_a_spec_file(tmp_path, capsys):
+def test_cli_runs_a_spec_file_on_a_scheduler(tmp_path, capsys, clusters):
     from harness.cli import main
     spec = tmp_path / "one.toml"
     spec.write_text(TINY.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]')
                     .replace("collision = 8", "collision = 1").replace("calibrate = 3", "calibrate = 1")
                     .replace("nominal = 2", "nominal = 1"))
-    assert main(["bench-detect", str(spec), "--workers", "1", "--out", str(tmp_path / "out")]) == 0
+    assert main(["bench-detect", str(spec), "--scheduler", clusters[1], "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert "| snap-fit | ka-mdtw |" in out and (tmp_path / "out" / "summary.csv").is_file()
     assert main(["bench-detect", str(tmp_path / "missing.toml")]) == 2

@@ -28,7 +28,7 @@ def _client(workers: int | None, scheduler: str | None):
     n = workers or os.cpu_count() or 1
     # One process per worker: fmpy changes the working directory while it loads an FMU, so FMUs must
     # not be instantiated by two threads of one process at once.
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         yield client
 
