@@ -4,7 +4,9 @@ benchmark keeps of it: a reference, a calibration cycle's peak scores, or a scor
 alarms. Everything a worker needs is built from the spec and cached per process."""
 from __future__ import annotations
 
+import atexit
 import hashlib
+import shutil
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,7 +48,10 @@ class Context:
 
 @lru_cache(maxsize=1)
 def _work_dir() -> Path:
-    return Path(tempfile.mkdtemp(prefix="kamdtw-bench-detect-"))
+    """This process's folder for the FMUs and reference files, removed when it exits."""
+    path = Path(tempfile.mkdtemp(prefix="kamdtw-bench-detect-"))
+    atexit.register(shutil.rmtree, path, True)
+    return path
 
 
 @lru_cache(maxsize=None)
@@ -90,9 +95,8 @@ def _cycle(spec: Spec, run: Run, ctx: Context):
     n = robot.n_joints
     link_points = [np.array(robot.model.inertias[k + 1].lever) for k in range(n)]
     cycle = generate(spec, run, n, robot.tool()[:3], link_points, robot.lower, robot.upper)
-    det = {k: v for k, v in ctx.detector_parameters.items()}
     rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, cycle.program, {**ctx.robot_parameters, **cycle.robot_overrides},
-                     det, step_sizes=cycle.step_sizes)
+                     ctx.detector_parameters, step_sizes=cycle.step_sizes)
     return cycle, rec
 
 

@@ -27,6 +27,8 @@ def run_rows(result: dict) -> list[dict]:
             row = {"run": run.index, "robot": run.robot, "task": run.task, "class": run.role, "detector": name,
                    "pose_level": s["pose_level"], "timing_level": s["timing_level"], "force_N": round(s["force"], 3),
                    "location": s["location"], "duration_s": round(s["duration_s"], 4),
+                   "speed": round(s["notes"]["speed"], 4), "dwell_factor": round(s["notes"]["dwell_factor"], 4),
+                   "pause_s": round(s["notes"].get("pause_s", 0.0), 4), "noise_Nm": round(s["notes"]["noise"], 4),
                    "alarm_cycle": int(d["alarm_cycle"]), "alarms": d["alarms"],
                    "detected": "" if "detected" not in d else int(d["detected"]),
                    "delay_samples": "" if "detected" not in d else d["delay_samples"],
