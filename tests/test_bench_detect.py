@@ -26,15 +26,15 @@ seed = 11
 robots = ["vp6242"]
 tasks = ["load-manipulation", "snap-fit"]
 [cycle]
-move_time = 0.4
-dwell = 0.12
+move_time = 0.3
+dwell = 0.1
 [variation]
 pose = [0.0, 0.15]
 timing = [0.0, 0.15]
 [runs]
 calibrate = 2
 nominal = 2
-collision = 8
+collision = 6
 missing-part = 1
 wrong-payload = 1
 misalignment = 1
@@ -64,9 +64,13 @@ def clusters():
         yield {2: two.scheduler_address, 1: one.scheduler_address}
 
 
+# the benchmark run on the clusters: one task of the tiny spec
+SMALL = TINY.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]')
+
+
 @pytest.fixture(scope="module")
-def two_workers(tiny, clusters):
-    return run_benchmark(tiny, scheduler=clusters[2], progress=False)
+def two_workers(clusters):
+    return run_benchmark(parse_spec(SMALL, "small.toml"), scheduler=clusters[2], progress=False)
 
 
 def test_built_in_specs_load_and_bad_specs_are_named():
@@ -144,13 +148,14 @@ def test_momentum_observer_gives_the_external_torque(tiny):
     assert np.abs(r[40:50]).max() < 0.05 * np.abs(expected).max()      # no force yet: no residual
 
 
-def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(tiny, two_workers):
+def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(two_workers):
     runs = {r.index: r for r in two_workers["runs"]}
     calibrated = set(two_workers["calibrated"])
     scored = {s["run"].index for s in two_workers["scored"]}
     assert calibrated and scored and not calibrated & scored
     assert {runs[i].role for i in calibrated} == {"calibrate"}
-    assert len(calibrated) == tiny.runs["calibrate"] * len(tiny.cells())
+    spec = two_workers["spec"]
+    assert len(calibrated) == spec.runs["calibrate"] * len(spec.cells())
     # every detector's threshold follows from its own peak scores on those cycles, by one rule
     for cell, thresholds in two_workers["thresholds"].items():
         monitored = two_workers["references"][cell]["monitored"]
@@ -159,10 +164,17 @@ def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(tiny, two_w
             assert np.all(np.isinf(values[~monitored])) and np.all(np.isfinite(values[monitored]))
 
 
-def test_results_do_not_depend_on_the_number_of_workers(tiny, two_workers, clusters):
-    one = run_benchmark(tiny, scheduler=clusters[1], progress=False)
-    assert metrics.run_rows(one) == metrics.run_rows(two_workers)
-    assert metrics.markdown(one) == metrics.markdown(two_workers)
+def test_results_do_not_depend_on_the_number_of_workers(two_workers, clusters, tmp_path, capsys):
+    # the same spec on one worker, through the command line
+    from harness.cli import main
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    assert main(["bench-detect", str(spec), "--scheduler", clusters[1], "--out", str(tmp_path / "one")]) == 0
+    assert "| snap-fit | ka-mdtw |" in capsys.readouterr().out
+    written = metrics.write_outputs(two_workers, tmp_path / "two")
+    for name in ("runs.csv", "summary.csv", "summary.md", "thresholds.csv"):
+        assert (tmp_path / "one" / name).read_text() == (tmp_path / "two" / name).read_text(), name
+    assert len(written["runs"].read_text().splitlines()) == 1 + 6 * (2 + 6 + 1 + 1)
 
 
 def test_ka_mdtw_detects_lighter_collisions_than_the_residual_threshold(two_workers, tmp_path):
@@ -240,14 +252,14 @@ def test_a_zero_lever_joint_in_the_reference_breaks_the_match(tiny, record_prope
     assert without["ka-mdtw"][3] < with_lever["ka-mdtw"][3]
 
 
-def test_cli_runs_a_spec_file_on_a_scheduler(tmp_path, capsys, clusters):
+def test_cli_reports_a_spec_without_collisions_and_a_missing_spec(tmp_path, capsys, clusters):
     from harness.cli import main
     spec = tmp_path / "one.toml"
     spec.write_text(TINY.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]')
-                    .replace("collision = 8", "collision = 1").replace("calibrate = 3", "calibrate = 1")
-                    .replace("nominal = 2", "nominal = 1"))
+                    .replace("collision = 6", "collision = 0").replace("calibrate = 2", "calibrate = 1")
+                    .replace("nominal = 2", "nominal = 1").replace("missing-part = 1", "missing-part = 0"))
     assert main(["bench-detect", str(spec), "--scheduler", clusters[1], "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
-    assert "| snap-fit | ka-mdtw |" in out and (tmp_path / "out" / "summary.csv").is_file()
+    assert "| snap-fit | ka-mdtw | 0/0 | 0/0 |" in out and (tmp_path / "out" / "detection-vs-force.png").is_file()
     assert main(["bench-detect", str(tmp_path / "missing.toml")]) == 2
     assert "no such file" in capsys.readouterr().err

@@ -107,9 +107,13 @@ def summary(result: dict, rows=None) -> list[dict]:
                 row["false_alarm_cycles"] = sum(r["alarm_cycle"] for r in nominal)
                 row["false_alarms_per_hour"] = round(sum(r["alarms"] for r in nominal) / hours, 1) if hours else ""
                 for key in ("pose_level", "timing_level"):
-                    for level in spec.variation[key.split("_")[0]]:
+                    kind = key.split("_")[0]
+                    for level in spec.variation[kind]:
                         at = [r for r in nominal if r[key] == level]
-                        row[f"fa_{key.split('_')[0]}_{level:g}"] = f"{sum(r['alarm_cycle'] for r in at)}/{len(at)}"
+                        row[f"fa_{kind}_{level:g}"] = f"{sum(r['alarm_cycle'] for r in at)}/{len(at)}"
+                        at_hours = sum(r["duration_s"] for r in at) / 3600
+                        row[f"fa_per_hour_{kind}_{level:g}"] = \
+                            round(sum(r["alarms"] for r in at) / at_hours, 1) if at_hours else ""
                 of = sum(r["in_phase_of"] for r in nominal) if name in MATCHERS else 0
                 for key in ("in_phase", "aligned"):
                     row[key] = round(sum(r[key] for r in nominal) / of, 3) if of else ""
@@ -138,7 +142,7 @@ def markdown(result: dict, table=None) -> str:
     rows = [r for r in table if r["robot"] == robot]
     bins = spec.collision["bins"]
     bin_keys = [f"rate_{lo:g}-{hi:g}N" for lo, hi in zip(bins[:-1], bins[1:])]
-    head = ["task", "detector", *[k[5:] for k in bin_keys], "F95 N", "delay med/worst ms", "missing part",
+    head = ["task", "detector", *[k[5:] for k in bin_keys], "F95 N", "delay med/worst ms (samples)", "missing part",
             "wrong payload", "misalign.", "FA cycles", "FA/h", "in phase / aligned"]
     lines = [f"Detection benchmark '{spec.name}' ({', '.join(spec.robots)}; seed {spec.seed}): collisions "
              "detected per force bin, the smallest force from which every bin is detected at >= 95 % (F95), "
@@ -148,7 +152,8 @@ def markdown(result: dict, table=None) -> str:
              "same kind, and lies there at the same point of the phase (aligned).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        delay = f"{r['delay_median_ms']}/{r['delay_worst_ms']}" if r["delay_median_ms"] != "" else "-"
+        delay = f"{r['delay_median_ms']}/{r['delay_worst_ms']} ({r['delay_median_samples']:g}/{r['delay_worst_samples']})" \
+            if r["delay_median_ms"] != "" else "-"
         fa = f"{r['false_alarm_cycles']}/{r['nominal_cycles']}"
         cells = [r["task"], r["detector"], *[r[k] for k in bin_keys], r["force_95_N"] if r["force_95_N"] != "" else "-",
                  delay, r["missing-part"] or "-", r["wrong-payload"] or "-", r["misalignment"] or "-", fa,
@@ -188,7 +193,7 @@ def plots(result: dict, out_dir, table=None) -> list[Path]:
             rates = [_fraction(r[f"rate_{lo:g}-{hi:g}N"]) for lo, hi in zip(bins[:-1], bins[1:])]
             ax.plot(centers, rates, marker="o", label=r["detector"])
         ax.axhline(RATE_FOR_FORCE, color="0.6", lw=0.8, ls="--")
-        ax.set(title=task, xlabel="collision force, N", xscale="log", ylim=(-0.03, 1.03))
+        ax.set(title=task, xlabel="collision force, N", xscale="log", xlim=(bins[0], bins[-1]), ylim=(-0.03, 1.03))
     axes[0].set_ylabel("detection rate")
     axes[-1].legend(fontsize=7)
     paths.append(out_dir / "detection-vs-force.png")
