@@ -10,7 +10,7 @@ import pytest
 
 from harness.benchmarks.detection import execute, metrics
 from harness.benchmarks.detection.cycles import generate, plan
-from harness.benchmarks.detection.detectors import momentum_observer
+from harness.benchmarks.detection.detectors import DETECTORS, momentum_observer
 from harness.benchmarks.detection.run import run_benchmark
 from harness.benchmarks.detection.spec import SpecError, load_spec, parse_spec
 from harness.detect.levers import lever_lengths
@@ -174,7 +174,7 @@ def test_results_do_not_depend_on_the_number_of_workers(two_workers, clusters, t
     written = metrics.write_outputs(two_workers, tmp_path / "two")
     for name in ("runs.csv", "summary.csv", "summary.md", "thresholds.csv"):
         assert (tmp_path / "one" / name).read_text() == (tmp_path / "two" / name).read_text(), name
-    assert len(written["runs"].read_text().splitlines()) == 1 + 6 * (2 + 6 + 1 + 1)
+    assert len(written["runs"].read_text().splitlines()) == 1 + len(DETECTORS) * (2 + 6 + 1 + 1)
 
 
 def test_ka_mdtw_detects_lighter_collisions_than_the_residual_threshold(two_workers, tmp_path):
@@ -204,7 +204,7 @@ def _aligned(spec, measurement_spec=None, count=3):
     runs = plan(measurement_spec)
     reference = execute.reference_run(spec, next(r for r in plan(spec) if r.role == "reference"))
     nominal = [r for r in runs if r.role == "nominal" and r.task == spec.tasks[0]][:count]
-    zero = {name: np.zeros(6) for name in ("threshold", "lowpass", "observer", "same-index", "mdtw", "ka-mdtw")}
+    zero = {name: np.zeros(6) for name in DETECTORS}
     out = {}
     for run in nominal:
         result = execute.scored_run(measurement_spec, run, reference, zero)

@@ -13,7 +13,10 @@ observer    the generalized-momentum observer (De Luca et al. 2003, 2006):
             samples can integrate) has passed; the arm stands still until then
 same-index  |deviation - reference deviation at the same sample index|
 mdtw        the detector FMU's cost with method = 1, against the taught reference
-ka-mdtw     the detector FMU's cost with method = 0 (KA-mDTW)
+ka-mdtw     the detector FMU's cost with method = 0 (KA-mDTW), lever.mode 0: the paper's clamp
+ka-mdtw-regularized, ka-mdtw-residual
+            the same with lever.mode 1 (d l / (l^2 + lever_min^2)) and 2 (the residual after the
+            task force fitted over the joints): the variants of docs/method.md, as named options
 """
 from __future__ import annotations
 
@@ -23,8 +26,10 @@ from scipy import signal
 
 from ...detect.twin import run_detector
 
-DETECTORS = ("threshold", "lowpass", "observer", "same-index", "mdtw", "ka-mdtw")
-MATCHERS = {"mdtw": 1, "ka-mdtw": 0}
+# the matchers: detector FMU parameters of each
+MATCHERS = {"mdtw": {"method": 1}, "ka-mdtw": {"method": 0, "lever.mode": 0},
+            "ka-mdtw-regularized": {"method": 0, "lever.mode": 1}, "ka-mdtw-residual": {"method": 0, "lever.mode": 2}}
+DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS)
 
 
 def residual(rec) -> np.ndarray:
@@ -87,7 +92,7 @@ def scores(rec, reference: dict, context, detectors=DETECTORS) -> dict:
             aligned = ref[np.minimum(np.arange(n_samples), len(ref) - 1)]
             out[name] = {"score": np.abs(dev - aligned), "valid": always}
         elif name in MATCHERS:
-            params = {**context.detector_parameters, "method": MATCHERS[name], "referenceFile": reference["file"]}
+            params = {**context.detector_parameters, **MATCHERS[name], "referenceFile": reference["file"]}
             res = run_detector(context.detector_fmu, rec["q"], dev, parameters=params,
                                outputs=("cost", "matchStart", "matchEnd"), step_size=context.step)
             ready = res["ready"].astype(bool)
