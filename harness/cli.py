@@ -209,7 +209,7 @@ def _show_warnings(command: str, messages) -> None:
         if m.status == "Warning":
             key = (m.instance, NUMBER.sub("#", m.message))
             groups.setdefault(key, []).append(m)
-    for (instance, _), same in groups.items():
+    for (_instance, _), same in groups.items():
         count = f" [{len(same)} times]" if len(same) > 1 else ""
         print(f"kamdtw {command}: warning: {_fmu_text(same[0])}{count}", file=sys.stderr)
 

@@ -160,7 +160,7 @@ def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(two_workers
     for cell, thresholds in two_workers["thresholds"].items():
         monitored = two_workers["references"][cell]["monitored"]
         assert monitored.any() and not monitored.all()
-        for name, values in thresholds.items():
+        for _name, values in thresholds.items():
             assert np.all(np.isinf(values[~monitored])) and np.all(np.isfinite(values[monitored]))
 
 

@@ -4,7 +4,6 @@ shown; --version, --quiet, --verbose; progress bars drawn by tqdm."""
 import os
 import re
 
-import numpy as np
 import pytest
 
 import harness

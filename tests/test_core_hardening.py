@@ -162,7 +162,7 @@ ROBOT_OUTPUTS = [f"joint[{k}].{name}" for k in JOINTS for name in ("q", "qd", "q
 def run_until_error(fmu, h, steps):
     """Steps until an FmuError; returns the outputs after every successful step and the error."""
     outputs = []
-    for s in range(steps):
+    for _s in range(steps):
         try:
             fmu.do_step(h)
         except FmuError as exc:

@@ -131,7 +131,7 @@ NOT_FINITE = ["inf", "-inf", "+INF", "Infinity", "-infinity", "nan", "NaN", "-na
 def test_parsing_rounds_correctly_and_follows_the_grammar(checker):
     rng = random.Random(2)
     xs = random_doubles(rng, 5000)
-    texts = (["%.17g" % x for x in xs] + [repr(x) for x in xs] + midpoints(rng, 1500) + random_texts(rng, 6000)
+    texts = ([f"{x:.17g}" for x in xs] + [repr(x) for x in xs] + midpoints(rng, 1500) + random_texts(rng, 6000)
              + NOT_NUMBERS + NOT_FINITE + ["1.7976931348623157e308", "2.4703282292062328e-324", "2.4703282292062327e-324",
                                            "4.9406564584124654e-324", "1e-400", "0.0", "-0", "0e999999999999999999"])
     answers = ask(checker, [f"p {t}" for t in texts])
@@ -147,7 +147,7 @@ def test_answers_do_not_depend_on_the_host_locale(checker, german_locale):
     """The same commands in a process whose C library formats with a decimal comma."""
     rng = random.Random(3)
     xs = random_doubles(rng, 300)
-    commands = [f"f {bits(x):016x} {d}" for x in xs for d in (0, 17)] + ["p %.17g" % x for x in xs] + \
+    commands = [f"f {bits(x):016x} {d}" for x in xs for d in (0, 17)] + [f"p {x:.17g}" for x in xs] + \
                [f"p {t}" for t in NOT_NUMBERS] + ["p 1,5", "p -2,32e-20"]
     plain = ask(checker, ["l"] + commands, "--host-locale", env={**os.environ, "LC_ALL": "C"})
     german = ask(checker, ["l"] + commands, "--host-locale", env={**os.environ, **german_locale})

@@ -6,8 +6,9 @@ import pytest
 
 from harness.commission.demo import run_demo
 
-COLLISION_TIME = 3.3   # the built-in scenario's collision
 from harness.detect.reference import read_reference
+
+COLLISION_TIME = 3.3   # the built-in scenario's collision
 
 
 def test_demo_cell_claims(tmp_path, capsys):

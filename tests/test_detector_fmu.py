@@ -5,10 +5,10 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from harness.detect import levers
 from harness.model import dh
 from harness.fmi.build import build_fmu
 from harness.detect.twin import Detector, run_detector
@@ -246,7 +246,7 @@ def test_wrong_state_and_unknown_references_are_errors(detector_fmu):
         fmu.set({"joint[1].threshold": 2.0})               # tunable: allowed
         with pytest.raises(FmuError, match="cannot set joint\\[1\\].cost"):
             fmu.set({"joint[1].cost": 1.0})
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException):
             fmu.slave.getReal([99999])
         assert any("unknown value reference 99999" in m.message for m in fmu.messages)
 

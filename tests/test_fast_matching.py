@@ -5,8 +5,7 @@ through the FMU."""
 import numpy as np
 import pytest
 
-from harness.detect import core as _core, levers
-from harness.model import dh
+from harness.detect import core as _core
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 

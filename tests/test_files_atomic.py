@@ -49,7 +49,7 @@ def test_errors_name_the_file_written_not_its_temporary_and_leave_nothing(tmp_pa
         write_atomic(tmp_path / "no folder" / "thresholds.json", "{}")
     assert info.value.filename == str(tmp_path / "no folder" / "thresholds.json")
     with pytest.raises(FileNotFoundError) as info:          # an error about another file is left as it is
-        with replacing(tmp_path / "out.fmu") as tmp:
+        with replacing(tmp_path / "out.fmu"):
             open(tmp_path / "missing.csv").close()
     assert info.value.filename == str(tmp_path / "missing.csv") and os.listdir(tmp_path) == ["reference.csv"]
 

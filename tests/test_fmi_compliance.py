@@ -2,10 +2,11 @@
 instances in one process without shared state, fmi2Reset, calls in the wrong state."""
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from harness.fmi.build import build_fmu
 from harness.detect.twin import run_detector
-from harness.fmi.driver import Fmu, FmuError
+from harness.fmi.driver import Fmu
 from harness.detect.reference import write_reference
 from conftest import raw_slave, rebuild_with_fmpy
 from test_detector_fmu import vp6242_cycle
@@ -85,9 +86,9 @@ def test_reset_returns_to_start_values(detector_fmu):
 def test_calls_in_the_wrong_state_are_errors(detector_fmu):
     messages = []
     slave = raw_slave(detector_fmu, messages, "state")
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         slave.doStep(0.0, 0.008)                # before initialization
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         slave.exitInitializationMode()          # not in initialization mode
     assert "fmi2DoStep is not allowed in state 'instantiated'" in messages
     assert "fmi2ExitInitializationMode is not allowed in state 'instantiated'" in messages

@@ -4,8 +4,9 @@ import zlib
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
-from harness.fmi.driver import Fmu, FmuError
+from harness.fmi.driver import Fmu
 from harness.model.robots import load_robot
 from harness.sim.servo import design_gains
 from test_detector_fmu import vp6242_cycle
@@ -94,7 +95,7 @@ def test_corrupt_states_are_refused(detector_fmu):
         fmu.slave.freeFMUstate(state)
         for bad, message in ((bytes(blob[:20]), "truncated"), (b"X" * len(blob), "not a state of KaMdtwDetector"),
                              (bytes(blob) + b"\0", "sizes are inconsistent")):
-            with pytest.raises(Exception):
+            with pytest.raises(FMICallException):
                 fmu.slave.deSerializeFMUstate(bad)
             assert any(message in m.message for m in fmu.messages), message
 
@@ -109,7 +110,7 @@ def test_state_claiming_initialized_without_workspace_is_refused(which, detector
         blob = bytearray(fmu.slave.serializeFMUstate(state))
         fmu.slave.freeFMUstate(state)
         blob[48:52] = (2).to_bytes(4, "little")   # StateHeader.fmu_state := step complete
-        with pytest.raises(Exception):             # with its checksum (the last 4 bytes) made right
+        with pytest.raises(FMICallException):             # with its checksum (the last 4 bytes) made right
             fmu.slave.deSerializeFMUstate(bytes(blob[:-4]) + zlib.crc32(blob[:-4]).to_bytes(4, "little"))
         assert any("does not match its workspace" in m.message for m in fmu.messages)
         blob[48:52] = (0).to_bytes(4, "little")   # and the untouched state still restores

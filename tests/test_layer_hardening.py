@@ -132,7 +132,7 @@ def test_unreadable_start_values_are_an_error_not_skipped(tmp_path, packaged):
     (unzipped / "resources" / "startValues.txt").unlink()
     (unzipped / "resources" / "startValues.txt").mkdir()
     messages = []
-    with pytest.raises(Exception):
+    with pytest.raises(Exception, match="instantiate"):      # fmpy's own, for a failed fmi2Instantiate
         slave_at(unzipped, packaged, tmp_path / "lib.so", messages)
     assert any("startValues.txt" in m and "is a directory" in m for m in messages), messages
 

@@ -1,5 +1,4 @@
 """mDTW / KA-mDTW / DTW: C core (both variants) against the numpy twin, brute force and dtw-python."""
-import itertools
 
 import numpy as np
 import pytest

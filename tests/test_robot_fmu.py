@@ -60,7 +60,7 @@ def test_outputs_satisfy_the_equations_of_motion(robot_fmu, name):
     the true model while attached; tauNominal = RNEA_nominal + friction. Oracle: pinocchio."""
     robot = load_robot(name)
     traj = pick_and_place(robot)
-    N, n = len(traj.t), robot.n_joints
+    N, _n = len(traj.t), robot.n_joints
     attached = (traj.t > 1.0) & (traj.t < 2.2)
     f_tool = np.where(((traj.t > 1.3) & (traj.t < 1.6))[:, None], [5.0, -3.0, 20.0], 0.0)
     hit = (traj.t > 2.5) & (traj.t < 2.7)

@@ -6,6 +6,7 @@ import zlib
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from harness.fmi.driver import Fmu
 from harness.detect.reference import write_reference
@@ -62,11 +63,13 @@ def test_every_single_bit_flip_is_refused_or_harmless(which, detector_fmu, robot
     if which == "detector":
         fmu = Fmu(detector_fmu, start_values={"window": 4, "referenceCapacity": 16})
         detector_steps(fmu, 10, seed=1, teach_until=8)
-        run = lambda: detector_steps(fmu, 6, seed=2)
+        def run():
+            return detector_steps(fmu, 6, seed=2)
     else:
         fmu = Fmu(robot_fmu_path)
         robot_steps(fmu, 5, seed=1)
-        run = lambda: robot_steps(fmu, 4, seed=2)
+        def run():
+            return robot_steps(fmu, 4, seed=2)
     with fmu:
         blob = serialized(fmu)
         state = fmu.slave.deSerializeFMUstate(blob)
@@ -112,7 +115,7 @@ def test_a_forged_detector_capacity_is_refused(detector_fmu, capacity):
         assert found > at
         blob[found:found + 4] = struct.pack("<i", capacity)
         copy = fmu.slave.deSerializeFMUstate(reseal(blob))   # the checksum is right: the bytes pass
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException):
             fmu.slave.setFMUstate(copy)
         fmu.slave.freeFMUstate(copy)
     assert any(f"capacity {capacity}" in m.message and "referenceCapacity 12345" in m.message for m in fmu.messages)

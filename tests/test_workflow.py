@@ -1,14 +1,13 @@
 """The commissioning workflow: scenario files with clear errors, recordings, teach / calibrate /
 monitor / replay / package / export-ssp, and the CLI."""
 import textwrap
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from harness import cli
 from harness.detect.twin import run_detector
-from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.recording import RecordingError, read_recording, read_rtde
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
 from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
@@ -236,7 +235,7 @@ def test_cli_reports_bad_scenarios_clearly(tmp_path, capsys):
 def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
     import zipfile
     from fmpy.validation import validate_fmu
-    from harness.fmi.driver import Fmu, FmuError
+    from harness.fmi.driver import Fmu
     scenario, reference, thresholds, out, _ = cell
     fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
     assert validate_fmu(str(fmu)) == []

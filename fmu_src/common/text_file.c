@@ -169,6 +169,62 @@ FILE *text_file_create(const char *path, const char *what, char *err, size_t err
     return f;
 }
 
+int text_file_replace(const char *path, const char *what, int (*write_text)(FILE *f, void *context, char *err, size_t err_size),
+                      void *context, char *err, size_t err_size)
+{
+    char shown[TEXT_FILE_SHOWN_SIZE], *temporary;
+    struct stat st;
+    const char *why;
+    FILE *f;
+    int fd, status;
+    if (strlen(path) >= 4096) {           /* no rename takes it at once: in place */
+        if ((f = text_file_create(path, what, err, err_size)) == NULL)
+            return -1;
+        status = write_text(f, context, err, err_size);
+        if (fclose(f) != 0 && status == 0) {
+            snprintf(err, err_size, "error writing %s '%s': %s", what, text_file_shown(path, shown), strerror(errno));
+            status = -1;
+        }
+        return status;
+    }
+    fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd >= 0) {
+        why = not_regular(fd, &st);
+        close(fd);
+        if (why != NULL) {
+            snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown), why);
+            return -1;
+        }
+    }
+    temporary = (char *)malloc(strlen(path) + 32);
+    if (temporary == NULL) {
+        snprintf(err, err_size, "cannot write %s '%s': out of memory", what, text_file_shown(path, shown));
+        return -1;
+    }
+    sprintf(temporary, "%s.part-%ld", path, (long)getpid());
+    if ((f = text_file_create(temporary, what, err, err_size)) == NULL) {
+        free(temporary);
+        return -1;
+    }
+    status = write_text(f, context, err, err_size);
+    if (status == 0 && (fflush(f) != 0 || fsync(fileno(f)) != 0)) {
+        snprintf(err, err_size, "error writing %s '%s': %s", what, text_file_shown(path, shown), strerror(errno));
+        status = -1;
+    }
+    if (fclose(f) != 0 && status == 0) {
+        snprintf(err, err_size, "error writing %s '%s': %s", what, text_file_shown(path, shown), strerror(errno));
+        status = -1;
+    }
+    if (status == 0 && rename(temporary, path) != 0) {
+        snprintf(err, err_size, "cannot replace %s '%s': %s", what, text_file_shown(path, shown), strerror(errno));
+        status = -1;
+    }
+    if (status != 0)
+        remove(temporary);
+    free(temporary);
+    return status;
+}
+
 #else   /* plain C99: no path walking, no file types beyond what fopen and fseek tell */
 
 char *text_file_read(const char *path, const char *what, size_t max_bytes, size_t *size, int *missing, char *err,
@@ -215,6 +271,37 @@ FILE *text_file_create(const char *path, const char *what, char *err, size_t err
     if (f == NULL)
         snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown), strerror(errno));
     return f;
+}
+
+int text_file_replace(const char *path, const char *what, int (*write_text)(FILE *f, void *context, char *err, size_t err_size),
+                      void *context, char *err, size_t err_size)
+{
+    char shown[TEXT_FILE_SHOWN_SIZE], *temporary = (char *)malloc(strlen(path) + 16);
+    FILE *f;
+    int status;
+    if (temporary == NULL) {
+        snprintf(err, err_size, "cannot write %s '%s': out of memory", what, text_file_shown(path, shown));
+        return -1;
+    }
+    sprintf(temporary, "%s.part", path);
+    if ((f = text_file_create(temporary, what, err, err_size)) == NULL) {
+        free(temporary);
+        return -1;
+    }
+    status = write_text(f, context, err, err_size);
+    if (fclose(f) != 0 && status == 0) {
+        snprintf(err, err_size, "error writing %s '%s'", what, text_file_shown(path, shown));
+        status = -1;
+    }
+    /* C99's rename need not replace an existing file (Windows' does not): the old one goes first */
+    if (status == 0 && rename(temporary, path) != 0 && (remove(path) != 0 || rename(temporary, path) != 0)) {
+        snprintf(err, err_size, "cannot replace %s '%s'", what, text_file_shown(path, shown));
+        status = -1;
+    }
+    if (status != 0)
+        remove(temporary);
+    free(temporary);
+    return status;
 }
 
 #endif

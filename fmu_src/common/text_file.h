@@ -20,6 +20,7 @@
 #define text_file_read TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_read)
 #define text_file_create TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_create)
 #define text_file_shown TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_shown)
+#define text_file_replace TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_file_replace)
 #endif
 
 /* Reads the regular file at path, at most max_bytes, into a NUL-terminated buffer the caller frees
@@ -31,6 +32,14 @@ char *text_file_read(const char *path, const char *what, size_t max_bytes, size_
 /* Opens path for writing text, created or emptied; NULL with a message in err (also for a path
  * that exists and is not a regular file). */
 FILE *text_file_create(const char *path, const char *what, char *err, size_t err_size);
+
+/* Replaces the file at path with what write_text(f, context) writes (it returns 0, or -1 with a message
+ * in err), whole or not at all: the text goes to a temporary file beside path, flushed to disk and
+ * renamed over it once complete, so that an interrupted or failed write leaves the old file as it
+ * was and no temporary behind. A path that exists and is not a regular file is refused. A path
+ * longer than the system renames at once (PATH_MAX) is written in place. Returns 0 or -1. */
+int text_file_replace(const char *path, const char *what, int (*write_text)(FILE *f, void *context, char *err, size_t err_size),
+                      void *context, char *err, size_t err_size);
 
 /* path for messages, into out (TEXT_FILE_SHOWN_SIZE bytes): as it is, or its start and end. */
 #define TEXT_FILE_SHOWN_SIZE 241

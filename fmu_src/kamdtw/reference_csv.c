@@ -261,28 +261,28 @@ void kamdtw_reference_table_free(KamdtwReferenceTable *table)
     table->rows = 0;
 }
 
-int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
-                           const double *deviation, size_t stride, char *err, size_t err_size)
+typedef struct {
+    int n_joints, rows;
+    const double *q, *deviation;
+    size_t stride;
+    const char *path;
+} ReferenceText;
+
+static int write_reference_text(FILE *f, void *context, char *err, size_t err_size)
 {
-    FILE *f;
+    const ReferenceText *t = (const ReferenceText *)context;
     char shown[TEXT_FILE_SHOWN_SIZE];
-    int r, k, ok = 1;
-    if (n_joints < 1 || n_joints > 64) {
-        snprintf(err, err_size, "reference file '%s': %d joints: out of range", text_file_shown(path, shown), n_joints);
-        return -1;
-    }
-    f = text_file_create(path, "reference file", err, err_size);
-    if (f == NULL)
-        return -1;
-    fprintf(f, "# kamdtw reference: %d samples, %d joints\n", rows, n_joints);
+    int r, k, n_joints = t->n_joints;
+    fprintf(f, "# kamdtw reference: %d samples, %d joints\n", t->rows, n_joints);
     for (k = 0; k < 2 * n_joints; k++)
         fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
     fputc('\n', f);
-    for (r = 0; r < rows; r++) {
+    for (r = 0; r < t->rows; r++) {
         char line[2 * 64 * (DECIMAL_FORMAT_SIZE + 1) + 2];
         size_t at = 0;
         for (k = 0; k < 2 * n_joints; k++) {   /* printf's %.17g, which reads back exactly, with a '.' */
-            const double *column = k < n_joints ? q + (size_t)k * stride : deviation + (size_t)(k - n_joints) * stride;
+            const double *column = k < n_joints ? t->q + (size_t)k * t->stride
+                                                : t->deviation + (size_t)(k - n_joints) * t->stride;
             if (k > 0)
                 line[at++] = ',';
             at += (size_t)decimal_format(column[r], 17, line + at, DECIMAL_FORMAT_SIZE);
@@ -290,13 +290,28 @@ int kamdtw_reference_write(const char *path, int n_joints, int rows, const doubl
         line[at++] = '\n';
         fwrite(line, 1, at, f);
     }
-    if (ferror(f))
-        ok = 0;
-    if (fclose(f) != 0)
-        ok = 0;
-    if (!ok) {
-        snprintf(err, err_size, "error writing reference file '%s'", text_file_shown(path, shown));
+    if (ferror(f)) {
+        snprintf(err, err_size, "error writing reference file '%s'", text_file_shown(t->path, shown));
         return -1;
     }
     return 0;
+}
+
+int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
+                           const double *deviation, size_t stride, char *err, size_t err_size)
+{
+    char shown[TEXT_FILE_SHOWN_SIZE];
+    ReferenceText text;
+    if (n_joints < 1 || n_joints > 64) {
+        snprintf(err, err_size, "reference file '%s': %d joints: out of range", text_file_shown(path, shown), n_joints);
+        return -1;
+    }
+    text.n_joints = n_joints;
+    text.rows = rows;
+    text.q = q;
+    text.deviation = deviation;
+    text.stride = stride;
+    text.path = path;
+    /* whole or not at all: a failed or interrupted write leaves the previous reference as it was */
+    return text_file_replace(path, "reference file", write_reference_text, &text, err, err_size);
 }

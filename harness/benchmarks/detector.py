@@ -97,7 +97,7 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                     row["fmu"] = median_spread(times)
                 twin = Detector(VP6242_DH, window=m, lever_min=0.02)
                 twin.set_reference(q_ref, dev_ref)
-                for a, b in warm[:-1]:
+                for _, b in warm[:-1]:
                     twin._scaled.append(b)          # any values: only the timing of full steps is measured
                     twin._raw.append(b)
                 row["numpy"] = median_spread(_time_steps(twin.step, timed, slow_steps))
@@ -105,7 +105,7 @@ def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: i
                 ref_scaled = twin.reference_scaled
                 window_scaled = np.array(twin._scaled)
 
-                def dtai_step(a, b):
+                def dtai_step(a, b, window_scaled=window_scaled, ref_scaled=ref_scaled):
                     for k in range(6):
                         subsequence_alignment(window_scaled[:, k], ref_scaled[:, k], use_c=True).best_match()
                 row["dtaidistance"] = median_spread(_time_steps(dtai_step, timed, slow_steps))
@@ -131,7 +131,8 @@ def print_detector_rows(rows: list[dict]) -> None:
            f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
            f" {'dtai/fast':>10} {'memory':>9}"
     print(head)
-    fmt = lambda s: f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)" if s else "-"
+    def fmt(s):
+        return f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)" if s else "-"
     for r in rows:
         f = r["auto"][0]
         print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r.get('strips-avx2')):>13} "

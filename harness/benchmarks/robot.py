@@ -36,7 +36,7 @@ def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int
 
     def pinocchio_loop():
         q, v = np.zeros(n), np.zeros(n)
-        for s in range(int(round(simulated / 1e-3))):
+        for _s in range(int(round(simulated / 1e-3))):
             tau = pin.rnea(model, data, q, np.zeros(n), np.zeros(n)) + kp * (target - q) - kd * v
             a = pin.aba(model, data, q, v, tau)
             v += 1e-3 * a
@@ -44,7 +44,7 @@ def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int
 
     def pinocchio_aba_only():
         q, v, tau = np.zeros(n), np.zeros(n), np.zeros(n)
-        for s in range(int(round(simulated / 1e-3))):
+        for _s in range(int(round(simulated / 1e-3))):
             a = pin.aba(model, data, q, v, tau)
             v += 1e-3 * a
             q += 1e-3 * v

@@ -127,7 +127,8 @@ def read_recording(path) -> Recording:
     required = ["time"] + [f"{b}{k + 1}" for b in ("q", "tau", "tauNominal") for k in range(n)]
     cols, header = _table(path, rows, required)
     _check_time(path, cols["time"])
-    stack = lambda base: np.column_stack([cols[f"{base}{k + 1}"] for k in range(n)])
+    def stack(base):
+        return np.column_stack([cols[f"{base}{k + 1}"] for k in range(n)])
     extra = {c: v for c, v in cols.items() if c not in required}
     return Recording(cols["time"], stack("q"), stack("tau"), stack("tauNominal"), extra, str(path))
 
@@ -144,7 +145,8 @@ def read_rtde(path, n_joints: int = 6) -> Recording:
     cols, _ = _table(path, rows, required)
     time = cols["timestamp"] - cols["timestamp"][0]
     _check_time(path, time)
-    stack = lambda fmt: np.column_stack([cols[fmt.format(k)] for k in range(n_joints)])
+    def stack(fmt):
+        return np.column_stack([cols[fmt.format(k)] for k in range(n_joints)])
     extra = {c: v for c, v in cols.items() if c not in required}
     return Recording(time, stack("actual_q_{}"), stack(f"actual_{kind}_{{}}"), stack(f"target_{kind}_{{}}"),
                      extra, str(path))

@@ -98,7 +98,7 @@ def _png(fig) -> bytes:
 
 
 def _shade(ax, anomalies):
-    for start, end, label in anomalies:
+    for start, end, _label in anomalies:
         ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 

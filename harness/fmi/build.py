@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import xml.etree.ElementTree as ET
 import zipfile
-from functools import lru_cache
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
 
 
-@lru_cache(maxsize=None)
+@cache
 def installed_path(name: str) -> Path:
     """``harness/<name>`` as `pip install` compiled it (``_fmu``: the FMU trees, ``_lib``: the core
     library). Beside this package when it is the installed one; otherwise (an editable install, or

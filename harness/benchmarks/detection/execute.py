@@ -9,7 +9,7 @@ import hashlib
 import shutil
 import tempfile
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, cache
 from pathlib import Path
 
 import numpy as np
@@ -54,12 +54,12 @@ def _work_dir() -> Path:
     return path
 
 
-@lru_cache(maxsize=None)
+@cache
 def _fmus() -> tuple[Path, Path]:
     return build_fmu("RobotDynamics", _work_dir()), build_fmu("KaMdtwDetector", _work_dir())
 
 
-@lru_cache(maxsize=None)
+@cache
 def _robot(name: str):
     import pinocchio as pin
     robot = load_robot(name)
@@ -72,7 +72,7 @@ def _robot(name: str):
     return robot, gains, model
 
 
-@lru_cache(maxsize=None)
+@cache
 def _coulomb_velocity(robot_fmu: Path) -> float:
     from fmpy import read_model_description
     variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
