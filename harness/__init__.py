@@ -15,9 +15,10 @@ on first use, so that ``import harness`` stays cheap.
 """
 from __future__ import annotations
 
-from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING
+
+from ._lazy import lazy_getattr
 
 try:
     __version__ = version("kamdtw-fmu")
@@ -51,13 +52,7 @@ _API = {
 __all__ = ["__version__", *_API]
 
 
-def __getattr__(name: str):
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError(f"module 'harness' has no attribute {name!r}")
-    value = getattr(import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _API, globals())
 
 
 def __dir__() -> list[str]:

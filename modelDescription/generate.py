@@ -258,7 +258,8 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
             continue
         fields_done.add(v.field)
         dim = f"[{upper}_MAX_JOINTS]" if v.index is not None else ""
-        lines.append(f"    {TYPES[v.type]}{'' if v.type == 'String' else ' '}{v.field}{dim}; /* {v.name.replace('[1]', '[k]')} */")
+        space = "" if v.type == "String" else " "
+        lines.append(f"    {TYPES[v.type]}{space}{v.field}{dim}; /* {v.name.replace('[1]', '[k]')} */")
     lines += [f"}} {name}Variables;", "", "/* Value references (per-joint ones: first joint; joint k adds k - 1). */", "enum {"]
     for entry in entries:
         lines.append(f"    {upper}_VR_{c_field(entry['name'])} = {int(entry['vr'])},")

@@ -10,10 +10,11 @@ A test checks that the committed module is the one this script writes.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import tomllib
 from pathlib import Path
+
+from generated_file import write_or_check
 
 HERE = Path(__file__).resolve().parent
 TARGET = HERE.parent / "harness" / "fmi" / "variables.py"
@@ -64,19 +65,7 @@ def render() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="exit 1 if the module is out of date")
-    args = parser.parse_args(argv)
-    text = render()
-    current = TARGET.read_text() if TARGET.exists() else ""
-    if args.check:
-        if current != text:
-            print(f"{TARGET} is out of date: run modelDescription/generate_python.py", file=sys.stderr)
-            return 1
-        return 0
-    if current != text:
-        TARGET.write_text(text)
-    return 0
+    return write_or_check(__doc__.splitlines()[0], TARGET, render, argv)
 
 
 if __name__ == "__main__":

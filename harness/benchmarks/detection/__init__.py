@@ -14,17 +14,11 @@ scored on the rest. Runs spread over a Dask cluster (a LocalCluster by default).
 """
 from __future__ import annotations
 
-from importlib import import_module
+from ..._lazy import lazy_getattr
 
 _API = {"load_spec": "spec", "parse_spec": "spec", "Spec": "spec", "SpecError": "spec", "run_benchmark": "run",
         "write_outputs": "metrics", "summary": "metrics", "markdown": "metrics"}
 __all__ = list(_API)
 
 
-def __getattr__(name: str):
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _API, globals())
