@@ -108,14 +108,14 @@ def robot_fmu_path(fmu_dir):
     return fmu_dir / "RobotDynamics.fmu"
 
 
-def raw_slave(fmu_path, messages: list, name: str = "raw"):
+def raw_slave(fmu_path, messages: list, name: str = "raw", guid: str | None = None):
     """An instantiated fmpy FMU2Slave whose log messages are appended to messages (for tests that
-    call the FMI functions directly, outside harness.fmi.driver.Fmu)."""
+    call the FMI functions directly, outside harness.fmi.driver.Fmu); guid: another than the XML's."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
     unzipped = extract(str(fmu_path))
     md = read_model_description(unzipped)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+    slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=name)
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: messages.append(msg.decode()))

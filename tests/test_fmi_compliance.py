@@ -113,3 +113,28 @@ def test_robot_sources_rebuild_with_fmpy_compile(robot_fmu_path, tmp_path):
     a = run_fmu(rebuilt, inputs, ["joint[2].q", "joint[2].tau"])
     b = run_fmu(robot_fmu_path, inputs, ["joint[2].q", "joint[2].tau"])
     np.testing.assert_allclose(a["joint[2].tau"], b["joint[2].tau"], rtol=1e-12, atol=1e-12)
+
+
+def test_a_packaged_fmu_has_its_own_guid_and_runs(tmp_path):
+    # other start values make another FMU: its own GUID, which the same binary accepts as its variant
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from fmpy import simulate_fmu
+    from fmpy.validation import validate_fmu
+    plain = build_fmu("KaMdtwDetector", tmp_path / "plain")
+    packaged = build_fmu("KaMdtwDetector", tmp_path / "packaged", start_values={"window": 7})
+    other = build_fmu("KaMdtwDetector", tmp_path / "other", start_values={"window": 8})
+
+    def guid(fmu):
+        return ET.fromstring(zipfile.ZipFile(fmu).read("modelDescription.xml")).get("guid")
+    assert guid(packaged).startswith(guid(plain) + "+") and len(guid(packaged)) == len(guid(plain)) + 17
+    assert guid(packaged) != guid(other)
+    assert validate_fmu(str(packaged)) == []
+    simulate_fmu(str(packaged), stop_time=0.04, output_interval=0.008)
+    # a GUID that is neither the binary's nor a variant of it is refused, naming both forms
+    for wrong in (guid(plain) + "+zz", guid(plain)[:-2] + "0}", guid(packaged) + "0"):
+        messages = []
+        with pytest.raises(Exception, match="instantiate"):
+            raw_slave(plain, messages, "wrong", guid=wrong)
+        assert any("nor a packaged variant" in m for m in messages), messages

@@ -147,7 +147,7 @@ def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
     scenario = cell[0]
     (tmp_path / "reference.csv").mkdir()               # the FMU only warns that it cannot write there
     with pytest.raises(TeachError, match="did not store the taught reference: cannot write reference file '.*"
-                                         "reference.csv': Is a directory"):
+                                         "reference.csv': it is a directory"):
         teach(scenario, tmp_path)
 
 

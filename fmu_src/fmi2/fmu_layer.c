@@ -213,6 +213,18 @@ int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const cha
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* The binary's GUID, or that of a packaged variant (the same binary with its own start values or
+ * resources, whose modelDescription.xml the harness gives the GUID "<binary's>+<16 hex digits>"). */
+static int guid_matches(const char *guid)
+{
+    size_t n = strlen(FMU_MODEL.guid);
+    if (guid == NULL || strncmp(guid, FMU_MODEL.guid, n) != 0)
+        return 0;
+    if (guid[n] == '\0')
+        return 1;
+    return guid[n] == '+' && strspn(guid + n + 1, "0123456789abcdef") == 16 && guid[n + 17] == '\0';
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
@@ -232,9 +244,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         fmu_log(&probe, fmi2Error, NULL, "%s supports Co-Simulation only", FMU_MODEL.model_identifier);
         return NULL;
     }
-    if (fmuGUID == NULL || strcmp(fmuGUID, FMU_MODEL.guid) != 0) {
-        fmu_log(&probe, fmi2Error, NULL, "GUID %s does not match this binary's %s (modelDescription.xml "
-                "and binary from different builds)", fmuGUID ? fmuGUID : "(null)", FMU_MODEL.guid);
+    if (!guid_matches(fmuGUID)) {
+        fmu_log(&probe, fmi2Error, NULL, "GUID %s does not match this binary's %s, nor a packaged variant of it "
+                "(%s+ and 16 hex digits): modelDescription.xml and binary from different builds",
+                fmuGUID ? fmuGUID : "(null)", FMU_MODEL.guid, FMU_MODEL.guid);
         return NULL;
     }
     fmu = (FmuInstance *)calloc(1, sizeof *fmu);

@@ -7,6 +7,7 @@ the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``s
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import xml.etree.ElementTree as ET
 import zipfile
@@ -85,6 +86,20 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
     return xml, "\n".join(lines) + "\n"
 
 
+def _variant_guid(xml: bytes, start_file: str, resources: dict) -> bytes:
+    """A packaged FMU is another FMU than the plain one (other start values, other resources): its
+    GUID is the binary's with "+" and 16 hex digits of a hash of what it adds, which the binary
+    accepts as its own variant."""
+    digest = hashlib.sha256(start_file.encode())
+    for res_name in sorted(resources):
+        content = resources[res_name]
+        digest.update(res_name.encode() + b"\0")
+        digest.update(bytes(content) if isinstance(content, (bytes, bytearray)) else Path(content).read_bytes())
+    root = ET.fromstring(xml)
+    root.set("guid", f"{root.get('guid')}+{digest.hexdigest()[:16]}")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
 def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dict | None = None,
               start_values: dict | None = None) -> Path:
     """Write ``out_dir/<name>.fmu``.
@@ -97,6 +112,8 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / (filename or f"{name}.fmu")
     xml, start_file = _model_description(tree, start_values)
+    if start_file or resources:
+        xml = _variant_guid(xml, start_file, resources or {})
 
     # a half-written FMU is never left, under the final name or another
     with replacing(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
