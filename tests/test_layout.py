@@ -1,5 +1,6 @@
 """The package's architecture holds: each layer imports only from the layers before it, the flat
-API names what it says, and the generated variable names match the variable tables."""
+API names what it says, every public name is documented and annotated, and the generated variable
+names match the variable tables."""
 import ast
 import subprocess
 import sys
@@ -83,6 +84,60 @@ def test_import_harness_is_cheap():
     code = "import sys, harness; print(sorted(m for m in ('pinocchio', 'matplotlib', 'fmpy') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
     assert out.stdout.strip() == "[]"
+
+
+GENERATED = {"fmi/variables.py"}     # written by modelDescription/generate_python.py
+
+
+def _undocumented(body: list[ast.stmt], where: str) -> list[str]:
+    """Public functions, methods and classes in `body` lacking a docstring or an annotation (of
+    a parameter other than self/cls, or of the return); nested functions are private to theirs."""
+    missing = []
+    for node in body:
+        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            continue
+        if not node.name.startswith("_"):
+            lacks = [] if ast.get_docstring(node) else ["a docstring"]
+            if not isinstance(node, ast.ClassDef):
+                a = node.args
+                params = [*a.posonlyargs, *a.args, *a.kwonlyargs, *(p for p in (a.vararg, a.kwarg) if p)]
+                lacks += [f"an annotation of {p.arg}" for p in params
+                          if p.annotation is None and p.arg not in ("self", "cls")]
+                if node.returns is None:
+                    lacks.append("a return annotation")
+            if lacks:
+                missing.append(f"{where}:{node.lineno} {node.name} lacks {', '.join(lacks)}")
+        if isinstance(node, ast.ClassDef):
+            missing += _undocumented(node.body, where)
+    return missing
+
+
+def undocumented(package: Path) -> list[str]:
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).as_posix()
+        if rel not in GENERATED:
+            missing += _undocumented(ast.parse(path.read_text(), str(path)).body, rel)
+    return missing
+
+
+def test_public_names_have_docstrings_and_annotations():
+    missing = undocumented(PACKAGE)
+    assert not missing, "\n".join(missing)
+
+
+def test_the_docstring_check_sees_what_is_missing(tmp_path):
+    (tmp_path / "m.py").write_text(
+        'def shown(x: int) -> int:\n    """Shown."""\n    def inner(y): return y\n    return x\n\n\n'
+        'def bare(x, *rest: int, **extra):\n    return x\n\n\n'
+        'class Thing:\n    def method(self, y: int):\n        """M."""\n\n    def _private(self, z): pass\n\n\n'
+        'class _Hidden:\n    def open(self) -> None:\n        pass\n')
+    (tmp_path / "fmi").mkdir()
+    (tmp_path / "fmi" / "variables.py").write_text("def generated(x): pass\n")
+    assert undocumented(tmp_path) == [
+        "m.py:7 bare lacks a docstring, an annotation of x, an annotation of extra, a return annotation",
+        "m.py:11 Thing lacks a docstring", "m.py:12 method lacks a return annotation",
+        "m.py:19 open lacks a docstring"]
 
 
 def test_generated_variable_names_are_current():
