@@ -1,10 +1,12 @@
 """Names of a flat API loaded on first use, so that importing a package stays cheap."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import import_module
+from typing import Any
 
 
-def lazy_getattr(package: str, api: dict, namespace: dict):
+def lazy_getattr(package: str, api: dict[str, str], namespace: dict[str, Any]) -> Callable[[str], Any]:
     """A module __getattr__ for `package` that imports api[name] (a submodule, relative to it) on
     first use of name and keeps the value in the package's namespace."""
     def __getattr__(name: str):

@@ -18,7 +18,7 @@ D = ctypes.POINTER(ctypes.c_double)
 I = ctypes.POINTER(ctypes.c_int)  # noqa: E741 (ctypes' own naming)
 
 
-def dp(x: np.ndarray):
+def dp(x: np.ndarray) -> ctypes._Pointer:
     """A float64 array's data as a C double pointer."""
     return x.ctypes.data_as(D)
 
@@ -30,6 +30,7 @@ def library_dir() -> Path:
 
 @lru_cache(maxsize=1)
 def core_library() -> ctypes.CDLL:
+    """libkamdtw, loaded from library_dir() (the first match, once)."""
     lib_dir = library_dir()
     candidates = sorted(lib_dir.glob("*kamdtw*.so")) + sorted(lib_dir.glob("*kamdtw*.dylib")) + \
         sorted(lib_dir.glob("*kamdtw*.dll"))

@@ -4,9 +4,11 @@ whole detector. Used by the tests (C against numpy and brute force) and the benc
 from __future__ import annotations
 
 import ctypes
+import os
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._native import D as _D, I as _I, core_library, dp as _dp
 from ..model.dh import DhChain
@@ -39,7 +41,8 @@ def _chain_args(chain: DhChain):
     return keep, [chain.n_joints, int(chain.convention)] + [_dp(x) for x in arrays] + [types.ctypes.data_as(_I), _dp(tool)]
 
 
-def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = 0) -> np.ndarray:
+def lever_lengths(chain: DhChain, q: ArrayLike, force: ArrayLike = (0.0, 0.0, -1.0), frame: int = 0) -> np.ndarray:
+    """The C core's lever lengths (as harness.detect.levers.lever_lengths) for q, shape (n,) or (N, n)."""
     single = np.ndim(q) == 1
     q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
     out = np.empty_like(q)
@@ -51,7 +54,8 @@ def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = 0) -> 
     return out[0] if single else out
 
 
-def tcp_transform(chain: DhChain, q) -> np.ndarray:
+def tcp_transform(chain: DhChain, q: ArrayLike) -> np.ndarray:
+    """The C core's TCP 4x4 transform in the base frame at joint positions q."""
     q = np.ascontiguousarray(q, dtype=float)
     R, p = np.empty(9), np.empty(3)
     keep, args = _chain_args(chain)
@@ -63,7 +67,9 @@ def tcp_transform(chain: DhChain, q) -> np.ndarray:
     return T
 
 
-def mdtw(a, b, full: bool = False) -> Match:
+def mdtw(a: ArrayLike, b: ArrayLike, full: bool = False) -> Match:
+    """The C core's mDTW of window a against reference b; full: by the stored m x n matrix rather
+    than the O(n) procedure the FMU runs."""
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     cost, start, end = ctypes.c_double(), ctypes.c_int(), ctypes.c_int()
@@ -74,7 +80,8 @@ def mdtw(a, b, full: bool = False) -> Match:
     return Match(cost.value, start.value, end.value)
 
 
-def dtw(a, b) -> float:
+def dtw(a: ArrayLike, b: ArrayLike) -> float:
+    """The C core's classical DTW cost of a against b."""
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     cost = ctypes.c_double()
@@ -154,13 +161,15 @@ class CoreDetector:
         self._raw = np.zeros(self.n)
         self._cells = ctypes.c_double()
 
-    def set_reference(self, q, deviation) -> None:
+    def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
+        """Store a reference, q and deviation (N, n); ValueError if it exceeds the capacity."""
         q = np.ascontiguousarray(q, dtype=float)
         d = np.ascontiguousarray(deviation, dtype=float)
         if _detector_lib().kamdtw_api_detector_reference(self._ptr, _dp(q), _dp(d), q.shape[0]) != 0:
             raise ValueError("the reference does not fit the detector's capacity")
 
-    def step(self, q, deviation):
+    def step(self, q: ArrayLike, deviation: ArrayLike) -> StepResult:
+        """Feed one sample (q and deviation, (n,) each) and match the window against the reference."""
         q = np.ascontiguousarray(q, dtype=float)
         d = np.ascontiguousarray(deviation, dtype=float)
         ready = _detector_lib().kamdtw_api_detector_step(self._ptr, _dp(q), _dp(d), _dp(self._cost),
@@ -170,6 +179,7 @@ class CoreDetector:
                           deviation=d.copy(), cells=int(self._cells.value))
 
     def memory(self) -> int:
+        """Bytes the C detector allocated."""
         return int(_detector_lib().kamdtw_api_detector_memory(self._ptr))
 
     def save(self) -> bytes:
@@ -192,6 +202,7 @@ class CoreDetector:
         return MATCHERS[_detector_lib().kamdtw_api_detector_matcher(self._ptr)]
 
     def close(self) -> None:
+        """Free the C detector (again: nothing)."""
         if self._ptr:
             _detector_lib().kamdtw_api_detector_free(self._ptr)
             self._ptr = None
@@ -200,7 +211,7 @@ class CoreDetector:
         self.close()
 
 
-def reference_check(path, n_joints: int, max_rows: int) -> int:
+def reference_check(path: os.PathLike | str, n_joints: int, max_rows: int) -> int:
     """The C reference parser on a file with a row limit: the row count, or ValueError(message)."""
     lib = library()
     rows, err = ctypes.c_int(), ctypes.create_string_buffer(1024)

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.dh import BASE, PRISMATIC, TOOL, DhChain, joint_axes
 
 
-def unit(direction) -> np.ndarray:
+def unit(direction: ArrayLike) -> np.ndarray:
+    """direction (3,) scaled to length 1; ValueError for a zero or non-finite vector."""
     f = np.asarray(direction, dtype=float).reshape(3)
     norm = np.linalg.norm(f)
     if not np.isfinite(norm) or norm == 0.0:
@@ -14,7 +16,7 @@ def unit(direction) -> np.ndarray:
     return f / norm
 
 
-def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) -> np.ndarray:
+def lever_lengths(chain: DhChain, q: ArrayLike, force: ArrayLike = (0.0, 0.0, -1.0), frame: int = BASE) -> np.ndarray:
     """Equivalent lever length of every joint (eq. 10) for configurations q, shape (n,) or (N, n).
 
     |z_k . (r_k x f)| for a revolute joint, r_k from its axis to the TCP; this is |J_v,k(q)^T f|.
@@ -24,7 +26,7 @@ def lever_lengths(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) 
     return np.abs(signed_levers(chain, q, force, frame))
 
 
-def signed_levers(chain: DhChain, q, force=(0.0, 0.0, -1.0), frame: int = BASE) -> np.ndarray:
+def signed_levers(chain: DhChain, q: ArrayLike, force: ArrayLike = (0.0, 0.0, -1.0), frame: int = BASE) -> np.ndarray:
     """J_v,k(q)^T f with its sign: the torque at each joint of a unit force f at the TCP."""
     f_unit = unit(force)
     if frame not in (BASE, TOOL):

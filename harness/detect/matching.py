@@ -9,10 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
 class Match:
+    """The best subsequence match of a window in a reference: its cost and where it lies."""
     cost: float   # min over the last row of d
     start: int    # 0-based reference index where the optimal path leaves the first row
     end: int      # 0-based reference index of the last-row minimum
@@ -47,7 +49,7 @@ def _row(c: np.ndarray, prev: np.ndarray) -> np.ndarray:
         d[1:][better] = left[better]
 
 
-def mdtw_matrix(a, b) -> np.ndarray:
+def mdtw_matrix(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """The m x n matrix d of eqs. 13-16."""
     a, b = _check(a, b)
     m, n = a.size, b.size
@@ -79,7 +81,7 @@ def backtrack(d: np.ndarray) -> Match:
     return Match(float(d[-1, end]), int(j), end)
 
 
-def mdtw(a, b) -> Match:
+def mdtw(a: ArrayLike, b: ArrayLike) -> Match:
     """Match measurement vector a (oldest first) against the best subsequence of reference b."""
     return backtrack(mdtw_matrix(a, b))
 
@@ -87,7 +89,7 @@ def mdtw(a, b) -> Match:
 LEVER_MODES = ("clamp", "regularized", "residual")
 
 
-def scale(deviation, lever, lever_min: float = 1e-3, mode: int = 0) -> np.ndarray:
+def scale(deviation: ArrayLike, lever: ArrayLike, lever_min: float = 1e-3, mode: int = 0) -> np.ndarray:
     """What KA-mDTW matches of each deviation sample, by the detector's ``lever.mode``: 0
     deviation / max(lever, lever_min) (the paper's scaling); 1 deviation lever / (lever^2 +
     lever_min^2), smooth through zero levers; 2 the residual deviation - s F, where lever holds the
@@ -105,7 +107,7 @@ def scale(deviation, lever, lever_min: float = 1e-3, mode: int = 0) -> np.ndarra
     raise ValueError(f"lever mode {mode!r}: 0 (clamp), 1 (regularized) or 2 (residual)")
 
 
-def task_force(deviation, signed_lever, lever_min: float = 1e-3) -> np.ndarray:
+def task_force(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: float = 1e-3) -> np.ndarray:
     """The force along the task direction that best explains all joints' deviations at once,
     sum s_k d_k / sum s_k^2 per sample (0 where the levers' root sum of squares is below lever_min)."""
     d, s = np.atleast_1d(np.asarray(deviation, float)), np.atleast_1d(np.asarray(signed_lever, float))
@@ -113,12 +115,12 @@ def task_force(deviation, signed_lever, lever_min: float = 1e-3) -> np.ndarray:
     return np.where(norm > lever_min * lever_min, fit / np.where(norm > 0, norm, 1.0), 0.0)
 
 
-def ka_mdtw(a, lever_a, b, lever_b, lever_min: float = 1e-3) -> Match:
+def ka_mdtw(a: ArrayLike, lever_a: ArrayLike, b: ArrayLike, lever_b: ArrayLike, lever_min: float = 1e-3) -> Match:
     """KA-mDTW (eqs. 19-24): mDTW of the lever-scaled measurement against the lever-scaled reference."""
     return mdtw(scale(a, lever_a, lever_min), scale(b, lever_b, lever_min))
 
 
-def dtw(a, b) -> float:
+def dtw(a: ArrayLike, b: ArrayLike) -> float:
     """Classical DTW cost with absolute differences, d(1,1) to d(m,n)."""
     a, b = _check(a, b, min_len=1)
     prev = np.cumsum(np.abs(a[0] - b))

@@ -7,10 +7,12 @@ whole format is defined at the top of fmu_src/kamdtw/reference_csv.h.
 from __future__ import annotations
 
 import math
+import os
 import re
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..fmi.files import write_atomic
 
@@ -23,10 +25,11 @@ class ReferenceFormatError(ValueError):
 
 
 def header(n_joints: int) -> list[str]:
+    """The column names of a reference file for n_joints joints: q1..qn, deviation1..deviationn."""
     return [f"q{k + 1}" for k in range(n_joints)] + [f"deviation{k + 1}" for k in range(n_joints)]
 
 
-def write_reference(path, q, deviation, comment: str | None = None) -> Path:
+def write_reference(path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike, comment: str | None = None) -> Path:
     """Write samples q (N, n) and deviation (N, n) as a reference file."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
@@ -41,7 +44,7 @@ def write_reference(path, q, deviation, comment: str | None = None) -> Path:
     return write_atomic(Path(path), "\n".join(lines) + "\n")
 
 
-def read_reference(path, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Read a reference file; returns (q, deviation), each (N, n). The format is defined at the top
     of fmu_src/kamdtw/reference_csv.h; this reader refuses what the FMU's parser refuses, with the
     same messages. n_joints None takes the joint count from the header."""

@@ -7,8 +7,11 @@ master, and so the FMU has a second implementation to be tested against.
 """
 from __future__ import annotations
 
+import os
 from collections import deque
+from collections.abc import Iterable
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import matching
 from ..fmi.driver import run_fmu
@@ -45,7 +48,7 @@ class Detector:
         scaled = deviation if self.method == 1 else matching.scale(deviation, signed, self.lever_min, self.lever_mode)
         return np.abs(signed), scaled
 
-    def set_reference(self, q, deviation) -> None:
+    def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
         """Store a reference (N, n); it is scaled once, here."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
@@ -54,10 +57,12 @@ class Detector:
         self.clear_window()
 
     def clear_window(self) -> None:
+        """Forget the window (the reference stays): the next steps fill it anew."""
         self._scaled.clear()
         self._raw.clear()
 
-    def step(self, q, deviation) -> StepResult:
+    def step(self, q: ArrayLike, deviation: ArrayLike) -> StepResult:
+        """Feed one sample (q and deviation, (n,) each) and match the window against the reference."""
         q = np.asarray(q, dtype=float)
         deviation = np.asarray(deviation, dtype=float)
         lever, scaled = self._scale(q, deviation)
@@ -76,8 +81,10 @@ class Detector:
         return StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled)
 
 
-def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, teach=None, parameters=None,
-                 step_size: float = 0.008, outputs=PER_JOINT_OUTPUTS, instance_name: str = "detector") -> dict:
+def run_detector(fmu_path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike | None = None, *,
+                 tau: ArrayLike | None = None, tau_nominal: ArrayLike | None = None, teach: ArrayLike | None = None,
+                 parameters: dict | None = None, step_size: float = 0.008, outputs: Iterable[str] = PER_JOINT_OUTPUTS,
+                 instance_name: str = "detector") -> dict:
     """Feed samples through a KaMdtwDetector FMU, one doStep per sample.
 
     Give either ``deviation`` (N, n) or ``tau`` and ``tau_nominal``; ``teach`` is an optional

@@ -11,6 +11,7 @@ import hashlib
 import os
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Iterable
 from functools import cache
 from importlib import metadata
 from pathlib import Path
@@ -44,6 +45,7 @@ def fmu_trees() -> Path:
 
 
 def fmu_tree(name: str) -> Path:
+    """The unpacked tree of FMU `name` (its modelDescription.xml and binaries) to zip into a file."""
     tree = fmu_trees() / name
     if name not in FMU_NAMES:
         raise ValueError(f"unknown FMU {name!r}: known are {', '.join(FMU_NAMES)}")
@@ -100,7 +102,7 @@ def _variant_guid(xml: bytes, start_file: str, resources: dict) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dict | None = None,
+def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = None, resources: dict | None = None,
               start_values: dict | None = None) -> Path:
     """Write ``out_dir/<name>.fmu``.
 
@@ -132,6 +134,6 @@ def build_fmu(name: str, out_dir, *, filename: str | None = None, resources: dic
     return target
 
 
-def build(out_dir, names=FMU_NAMES) -> list[Path]:
+def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES) -> list[Path]:
     """Build every FMU of the project into out_dir."""
     return [build_fmu(name, out_dir) for name in names]

@@ -7,11 +7,18 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+if TYPE_CHECKING:
+    import os
+
+    from numpy.typing import ArrayLike
 
 INT_MIN, INT_MAX = -2**31, 2**31 - 1      # fmi2Integer is a C int
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -23,6 +30,7 @@ class FmuError(RuntimeError):
 
 @dataclass
 class LogMessage:
+    """One message an FMU logged: its status (OK, Warning, ...), category and text, and who logged it."""
     status: str
     category: str
     message: str
@@ -49,7 +57,8 @@ _collectors: list[MessageCollector] = []
 
 
 @contextmanager
-def collect_messages(logging_on: bool = False, on_message=None):
+def collect_messages(logging_on: bool = False,
+                     on_message: Callable[[LogMessage], object] | None = None) -> Iterator[MessageCollector]:
     """Collect the messages of every Fmu (whoever made it) logged inside the block, e.g. for a
     command line to show the FMUs' warnings; logging_on turns on the log categories of the
     instances made inside it (informative events too)."""
@@ -119,6 +128,7 @@ class Fmu:
         return v.valueReference, v.type
 
     def set(self, values: dict) -> None:
+        """Set variables by name ({name: value}), each kind in one call."""
         groups: dict[str, tuple[list, list]] = {}
         for name, value in values.items():
             vr, kind = self._vr(name)
@@ -140,7 +150,8 @@ class Fmu:
         except Exception as exc:
             raise self._error(exc) from None
 
-    def get(self, names) -> dict:
+    def get(self, names: Iterable[str]) -> dict:
+        """{name: value} of the named variables now."""
         out = {}
         by_kind: dict[str, list] = {}
         for name in names:
@@ -155,6 +166,7 @@ class Fmu:
         return out
 
     def do_step(self, step_size: float) -> None:
+        """One fmi2DoStep of step_size s from the current time; FmuError (with the log) if it fails."""
         try:
             self.slave.doStep(currentCommunicationPoint=self.time, communicationStepSize=step_size)
         except Exception as exc:
@@ -162,6 +174,7 @@ class Fmu:
         self.time += step_size
 
     def warnings(self) -> list[str]:
+        """The warnings this instance logged, in order."""
         return [m.message for m in self.messages if m.status == "Warning"]
 
     def terminate(self) -> None:
@@ -195,7 +208,8 @@ class Fmu:
         self.close(terminate=exc_type is None)
 
 
-def run_fmu(path, inputs: dict, outputs, *, start_values=None, step_size=0.008, step_sizes=None,
+def run_fmu(path: os.PathLike | str, inputs: dict[str, ArrayLike], outputs: Iterable[str], *,
+            start_values: dict | None = None, step_size: float = 0.008, step_sizes: ArrayLike | None = None,
             instance_name: str = "instance") -> dict:
     """Step an FMU through a table of inputs: one doStep per row.
 

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import os
 import uuid
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 
 @contextmanager
-def replacing(path):
+def replacing(path: os.PathLike | str) -> Iterator[Path]:
     """Yields a fresh temporary path beside ``path`` for the caller to write; when the block ends
     without an exception that file, flushed to disk, replaces ``path``; otherwise it is removed.
     (Not mkstemp: the file is created by the caller, so it gets the permissions the umask gives,
@@ -35,7 +36,7 @@ def replacing(path):
         raise
 
 
-def write_atomic(path, data: bytes | str) -> Path:
+def write_atomic(path: os.PathLike | str, data: bytes | str) -> Path:
     """``path`` with ``data`` (text as UTF-8), replaced whole."""
     path = Path(path)
     with replacing(path) as tmp, open(tmp, "xb") as fh:

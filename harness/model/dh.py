@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 STANDARD, MODIFIED = 0, 1
 REVOLUTE, PRISMATIC = 0, 1
@@ -76,9 +77,11 @@ class DhChain:
 
     @property
     def n_joints(self) -> int:
+        """How many joints the chain has."""
         return len(self.a)
 
     def tool_transform(self) -> np.ndarray:
+        """The tool's 4x4 transform in the last DH frame."""
         x, y, z, roll, pitch, yaw = self.tool
         return _homogeneous(rpy_matrix(roll, pitch, yaw), (x, y, z))
 
@@ -97,7 +100,7 @@ class DhChain:
         return params
 
 
-def joint_axes(chain: DhChain, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def joint_axes(chain: DhChain, q: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Axis directions (n, 3), points on the axes (n, 3) in the base frame, and the TCP transform."""
     q = np.asarray(q, dtype=float)
     if q.shape != (chain.n_joints,):
@@ -120,5 +123,6 @@ def joint_axes(chain: DhChain, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return dirs, points, T @ chain.tool_transform()
 
 
-def tcp_transform(chain: DhChain, q) -> np.ndarray:
+def tcp_transform(chain: DhChain, q: ArrayLike) -> np.ndarray:
+    """The TCP's 4x4 transform in the base frame at joint positions q."""
     return joint_axes(chain, q)[2]

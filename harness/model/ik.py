@@ -2,17 +2,24 @@
 squares on the 6-D pose error, or on the 3-D position only), within the joint limits."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .dh import rpy_matrix
+
+if TYPE_CHECKING:
+    from .robots import Robot
 
 
 class IkError(ValueError):
     """The target cannot be reached (within the joint limits) from the given start."""
 
 
-def solve_ik(robot, target, q0=None, tol: float = 1e-9, max_iterations: int = 500, damping: float = 1e-4) -> np.ndarray:
+def solve_ik(robot: Robot, target: ArrayLike, q0: ArrayLike | None = None, tol: float = 1e-9, max_iterations: int = 500,
+             damping: float = 1e-4) -> np.ndarray:
     """Joint positions for a TCP target (x, y, z) or (x, y, z, roll, pitch, yaw) in the base frame,
     R = Rz(yaw) Ry(pitch) Rx(roll); q0 seeds the search (default: the middle of the limits)."""
     target = np.asarray(target, dtype=float)

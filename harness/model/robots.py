@@ -8,11 +8,13 @@ user's URDF. Every arm is reduced to its actuated serial chain (grippers' finger
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .dh import DhChain, joint_axes
 
@@ -41,6 +43,8 @@ class Drive:
 
 @dataclass
 class Robot:
+    """An arm: its actuated pinocchio model and TCP frame, drive train, joint limits, DH table where
+    one exists, where it came from and which of its figures are estimates."""
     name: str
     model: pin.Model              # the actuated chain, one 1-DoF joint per robot joint
     tcp_frame: int
@@ -57,6 +61,7 @@ class Robot:
 
     @property
     def n_joints(self) -> int:
+        """How many joints the arm has."""
         return self.model.nq
 
     # ---------------------------------------------------------------- tables
@@ -83,7 +88,7 @@ class Robot:
             raise ValueError(f"{self.name}: TCP frame is not on the last joint")
         return np.r_[frame.placement.translation, pin.rpy.matrixToRpy(frame.placement.rotation)]
 
-    def model_vector(self, gravity=(0.0, 0.0, -G)) -> np.ndarray:
+    def model_vector(self, gravity: ArrayLike = (0.0, 0.0, -G)) -> np.ndarray:
         """The flat model array of the C dynamics' test API (see fmu_src/robot/export.c)."""
         values = []
         for row, armature in zip(self.joint_table(), self.drive.armature):
@@ -135,7 +140,7 @@ class Robot:
             raise ValueError(f"{self.name} has no DH table; give the detector one (DhChain)")
         return self.dh.detector_parameters()
 
-    def fmu_parameters(self, gains: dict | None = None, **extra) -> dict:
+    def fmu_parameters(self, gains: dict | None = None, **extra: float) -> dict:
         """Start values of the RobotDynamics FMU for this arm (gains: {kp, kd, ki} arrays)."""
         params = {"nJoints": self.n_joints}
         for k, row in enumerate(self.joint_table(), 1):
@@ -164,7 +169,7 @@ class Robot:
         return params
 
     # ---------------------------------------------------------------- pinocchio helpers
-    def with_payload(self, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> pin.Model:
+    def with_payload(self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> pin.Model:
         """A copy of the model with a rigid body at the TCP (com in the tool frame)."""
         model = pin.Model(self.model)
         frame = model.frames[self.tcp_frame]
@@ -196,7 +201,7 @@ def _default_drive(n: int, rated_torque) -> Drive:
                  torque_constant=kt, rated_current=np.asarray(rated_torque, float) / (gear * kt))
 
 
-def model_from_dh(chain: DhChain, masses, radius: float = 0.04) -> tuple[pin.Model, int]:
+def model_from_dh(chain: DhChain, masses: ArrayLike, radius: float = 0.04) -> tuple[pin.Model, int]:
     """A pinocchio model of a DH arm; each link a solid rod between its joint axes (mass estimates)."""
     model = pin.Model()
     parent, after = 0, pin.SE3.Identity()
@@ -224,6 +229,7 @@ def model_from_dh(chain: DhChain, masses, radius: float = 0.04) -> tuple[pin.Mod
 
 
 def example_robot_data_dir() -> Path:
+    """The robots/ folder of the example-robot-data package (its URDFs and meshes)."""
     import cmeel
     root = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
     if not root.is_dir():
@@ -246,10 +252,11 @@ UR_DH = {
 
 
 def robot_names() -> list[str]:
+    """The built-in robots load_robot knows by name."""
     return ["vp6242", *URDF_ROBOTS]
 
 
-def load_urdf(path, tcp_frame: str | None = None, name: str | None = None) -> Robot:
+def load_urdf(path: os.PathLike | str, tcp_frame: str | None = None, name: str | None = None) -> Robot:
     """A robot from a URDF file: its revolute/prismatic chain, other moving joints (fingers) locked."""
     path = Path(path)
     if not path.is_file():

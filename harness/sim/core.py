@@ -6,6 +6,7 @@ import ctypes
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._native import D as _D, core_library, dp as _dp
 
@@ -37,16 +38,20 @@ def _robot_call(fn, n, model_vector, body, x1, x2, x3, fext):
     return out
 
 
-def robot_rnea(n, model_vector, q, qd, qdd, fext=None, body=None) -> np.ndarray:
+def robot_rnea(n: int, model_vector: ArrayLike, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+               fext: ArrayLike | None = None, body: ArrayLike | None = None) -> np.ndarray:
     """tau of the C RNEA. body = (mass, com xyz, inertia xx xy xz yy yz zz) at the TCP or None."""
     return _robot_call(_robot_lib().robot_api_rnea, n, model_vector, body, q, qd, qdd, fext)
 
 
-def robot_forward_dynamics(n, model_vector, q, qd, tau, fext=None, body=None) -> np.ndarray:
+def robot_forward_dynamics(n: int, model_vector: ArrayLike, q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+                           fext: ArrayLike | None = None, body: ArrayLike | None = None) -> np.ndarray:
+    """qdd of the C forward dynamics (ABA) for torques tau; fext and body as in robot_rnea."""
     return _robot_call(_robot_lib().robot_api_forward_dynamics, n, model_vector, body, q, qd, tau, fext)
 
 
-def robot_tcp_pose(n, model_vector, q) -> np.ndarray:
+def robot_tcp_pose(n: int, model_vector: ArrayLike, q: ArrayLike) -> np.ndarray:
+    """The TCP's 4x4 transform in the base frame, from the C kinematics."""
     mv, q = np.ascontiguousarray(model_vector, dtype=float), np.ascontiguousarray(q, dtype=float)
     R, p = np.empty(9), np.empty(3)
     if _robot_lib().robot_api_tcp_pose(n, _dp(mv), _dp(q), _dp(R), _dp(p)) != 0:

@@ -7,7 +7,11 @@ instance running the same program without payload and contact (``nominal="twin"`
 """
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..fmi.driver import Fmu
 from ..fmi.variables import DETECTOR, ROBOT
@@ -16,8 +20,10 @@ from .programs import Program
 DETECTOR_JOINT_OUTPUTS = DETECTOR.joint_output
 
 
-def cosimulate(robot_fmu, detector_fmu, program: Program, robot_parameters: dict, detector_parameters: dict,
-               teach=None, nominal: str = "model", step_sizes=None, seed: int | None = None, progress=None) -> dict:
+def cosimulate(robot_fmu: os.PathLike | str, detector_fmu: os.PathLike | str, program: Program,
+               robot_parameters: dict, detector_parameters: dict, teach: ArrayLike | None = None,
+               nominal: str = "model", step_sizes: ArrayLike | None = None, seed: int | None = None,
+               progress: Callable[[int, int], object] | None = None) -> dict[str, np.ndarray]:
     """Run a program on the robot FMU with the detector in the loop; returns every signal as
     arrays with one row per communication step. progress(done, total) is called now and then."""
     if nominal not in ("model", "twin"):

@@ -2,9 +2,11 @@
 with a payload, and anomalies to inject into a program."""
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..fmi.variables import ROBOT
 from .trajectory import point_to_point
@@ -30,7 +32,7 @@ class Program:
                 raise ValueError(f"Program.events[{name!r}]: {len(values)} samples, the program has {len(self.t)}")
 
 
-def stop_times(move_time, dwell, moves: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def stop_times(move_time: ArrayLike, dwell: ArrayLike, moves: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-move durations and dwells (scalars broadcast), and when each stop's dwell ends: move k
     arrives at its waypoint at arrive[k] and leaves it at leave[k]."""
     moves_t = np.broadcast_to(np.asarray(move_time, float), (moves,)).copy()
@@ -39,7 +41,8 @@ def stop_times(move_time, dwell, moves: int) -> tuple[np.ndarray, np.ndarray, np
     return moves_t, dwells, leave - dwells, leave
 
 
-def load_manipulation(pick, places, step: float = 0.008, move_time=0.8, dwell=0.16, home=None) -> Program:
+def load_manipulation(pick: ArrayLike, places: ArrayLike, step: float = 0.008, move_time: ArrayLike = 0.8,
+                      dwell: ArrayLike = 0.16, home: ArrayLike | None = None) -> Program:
     """Home -> (pick -> place_i) for every place -> home. The payload is attached from the end of
     the dwell at the pick to the end of the dwell at the place. move_time and dwell: one for all
     moves, or one per move (2 per place, plus the move home), so that timing can vary as in a cell."""
@@ -62,7 +65,8 @@ def load_manipulation(pick, places, step: float = 0.008, move_time=0.8, dwell=0.
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"payload.attached": attached}, phases)
 
 
-def with_collision(program: Program, time: float, duration: float, force, link: int, point=(0.0, 0.0, 0.0)) -> Program:
+def with_collision(program: Program, time: float, duration: float, force: ArrayLike, link: int,
+                   point: ArrayLike = (0.0, 0.0, 0.0)) -> Program:
     """The program with a collision: a base-frame force on a link (at a point in its frame)."""
     hit = (program.t > time) & (program.t <= time + duration)
     events = dict(program.events)
@@ -77,7 +81,7 @@ def with_collision(program: Program, time: float, duration: float, force, link: 
 SNAP_TIME = 0.7     # s of one insertion: ramp, snap, settle, bottoming spike, release
 
 
-def snap_profile(t, peak: float, factor: float = 1.0) -> np.ndarray:
+def snap_profile(t: ArrayLike, peak: float, factor: float = 1.0) -> np.ndarray:
     """Insertion force over t in [0, SNAP_TIME): a ramp to the peak while the part is pushed in, a
     drop when it snaps, a bottoming spike, then release. factor > 1 is a misaligned insertion: more
     force, and the snap comes later."""
@@ -91,8 +95,8 @@ def snap_profile(t, peak: float, factor: float = 1.0) -> np.ndarray:
     return f
 
 
-def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time=0.8, dwell=0.3,
-             factors=None, missing=()) -> Program:
+def snap_fit(pick: ArrayLike, poses: ArrayLike, peak: float, step: float = 0.008, move_time: ArrayLike = 0.8,
+             dwell: ArrayLike = 0.3, factors: ArrayLike | None = None, missing: Collection[int] = ()) -> Program:
     """Home -> each insertion pose -> home; at each pose the robot stands still while it inserts a
     part: a tool-frame force (along -z on the robot) of the snap profile. move_time and dwell: one
     for all moves, or one per move (one per pose, plus the move home)."""
@@ -116,8 +120,9 @@ def snap_fit(pick, poses, peak: float, step: float = 0.008, move_time=0.8, dwell
 DRILL_RAMP = 0.05   # s for the feed force to build up when the drill touches, and to fall when it leaves
 
 
-def drilling(pick, poses, feed: float, step: float = 0.008, move_time: float = 0.8, dwell: float = 0.2,
-             drill_time: float = 0.5, factors=None, missing=()) -> Program:
+def drilling(pick: ArrayLike, poses: ArrayLike, feed: float, step: float = 0.008, move_time: ArrayLike = 0.8,
+             dwell: ArrayLike = 0.2, drill_time: float = 0.5, factors: ArrayLike | None = None,
+             missing: Collection[int] = ()) -> Program:
     """Home -> each hole's pose -> home; at each pose the robot stands still while it drills: a
     constant feed force along the tool z (on the robot, -z: the workpiece pushes back) for
     drill_time s, ramped up and down in DRILL_RAMP s. factor > 1 is a blunt drill or harder material

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 import pinocchio as pin
 
 from ..model.robots import Robot
@@ -19,6 +20,8 @@ from ..model.robots import Robot
 
 @dataclass
 class JointLoop:
+    """One joint's designed servo loop: its gains, the inertia they were designed for, and the
+    loop's margins, crossover and stability."""
     kp: float
     kd: float
     ki: float
@@ -52,7 +55,7 @@ def _margins(loop, step: float) -> tuple[float, float, float]:
 
 
 def design_gains(robot: Robot, bandwidth_hz: float = 8.0, damping: float = 1.0, integral_ratio: float = 0.1,
-                 step: float = 0.001, q=None) -> tuple[dict, list[JointLoop]]:
+                 step: float = 0.001, q: ArrayLike | None = None) -> tuple[dict, list[JointLoop]]:
     """PID gains {kp, kd, ki} (arrays per joint) placing each joint's closed-loop poles at
     bandwidth_hz with the given damping (ki = integral_ratio * wn * kp), the inertia they are
     designed for ({servoInertia}: the RobotDynamics FMU scales the feedback by the mass matrix

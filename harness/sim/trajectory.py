@@ -4,17 +4,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass
 class Trajectory:
+    """Joint positions, velocities and accelerations sampled at times t."""
     t: np.ndarray     # (N,) s, sample times (the end of each communication step)
     q: np.ndarray     # (N, n)
     qd: np.ndarray
     qdd: np.ndarray
 
 
-def point_to_point(waypoints, durations, step: float, dwell=0.0) -> Trajectory:
+def point_to_point(waypoints: ArrayLike, durations: ArrayLike, step: float, dwell: ArrayLike = 0.0) -> Trajectory:
     """Through joint waypoints (K, n), move k taking durations[k] s with a quintic profile (zero
     velocity and acceleration at both ends), resting dwell s (one for all, or one per move: dwell[k]
     after move k) at each waypoint, sampled every step.
