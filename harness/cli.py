@@ -6,6 +6,7 @@ import os
 import re
 import sys
 import traceback
+from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -261,7 +262,8 @@ def _outcome(args) -> tuple[int, str | None]:
                    + ("" if args.verbose else " (run with --verbose for the traceback)"))
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """The kamdtw command on argv (default: sys.argv[1:]); its exit status."""
     parser = argparse.ArgumentParser(
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -2,31 +2,37 @@
 runs on it (co-simulation with the scenario's timing jitter, noise seed and nominal model)."""
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
 from ..model.robots import Robot, load_robot
 from ..sim.cosim import cosimulate
+from ..sim.programs import Program
 from ..sim.servo import design_gains
 from .scenario import Scenario
 
 
 @dataclass
 class Cell:
+    """A scenario's cell: its robot, both FMUs' start values and files."""
     scenario: Scenario
-    robot: object
+    robot: Robot
     robot_params: dict
     detector_params: dict
     robot_fmu: Path
     detector_fmu: Path
 
 
-def make_cell(scenario: Scenario, work_dir) -> Cell:
+def make_cell(scenario: Scenario, work_dir: os.PathLike | str) -> Cell:
+    """The scenario's cell, its servo designed (ValueError if a joint's loop is unstable) and both
+    FMUs built in work_dir/fmus."""
     work_dir = Path(work_dir)
     robot = load_robot(scenario.robot)
     gains, loops = design_gains(robot, step=0.001)
@@ -48,7 +54,7 @@ def robot_parameters(scenario: Scenario, robot: Robot, gains: dict, seed: int | 
     return robot.fmu_parameters(gains, **extra)
 
 
-def payload_point_in_dh(robot: Robot, com) -> np.ndarray:
+def payload_point_in_dh(robot: Robot, com: ArrayLike) -> np.ndarray:
     """The payload's centre of mass (given in the robot's TCP frame) in the DH table's last frame:
     both frames are fixed to the last link (Robot.dh_alignment), so the offset is a constant."""
     _, flange = robot.dh_alignment()
@@ -98,7 +104,11 @@ def _steps(scenario: Scenario, n: int, seed: int):
     return np.clip(scenario.step + scenario.jitter * rng.normal(size=n), scenario.step / 4, 2 * scenario.step)
 
 
-def run_cell(cell: Cell, program, overrides=None, det_extra=None, teach=None, seed=None, label="run"):
+def run_cell(cell: Cell, program: Program, overrides: dict | None = None, det_extra: dict | None = None,
+             teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> dict[str, np.ndarray]:
+    """One program co-simulated on the cell (cosimulate's signals): overrides and det_extra add to
+    the robot's and the detector's start values; seed (default: the scenario's) seeds the noise and
+    the step jitter; label names the progress bar."""
     seed = cell.scenario.seed if seed is None else seed
     return cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, **(overrides or {})},
                       {**cell.detector_params, **(det_extra or {})}, teach=teach, nominal=cell.scenario.nominal,

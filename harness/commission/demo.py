@@ -9,6 +9,8 @@ and the scenario's cycle with a collision (an alarm expected, and its delay repo
 """
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,7 +20,8 @@ from .scenario import load_scenario
 from .workflow import calibrate, monitor, teach
 
 
-def run_demo(out_dir: Path = Path("kamdtw-demo"), seed: int = 1, say=print) -> dict:
+def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
+             say: Callable[[str], object] = print) -> dict:
     """The demo; say(line) tells each step (the last line, the reports' paths, is printed always)."""
     out_dir = Path(out_dir)
     scenario = load_scenario("load-manipulation")

@@ -27,6 +27,9 @@ import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from numpy.typing import ArrayLike
 
 from ..fmi.build import build_fmu, fmu_tree
 from ..model.robots import load_robot
@@ -35,6 +38,9 @@ from .files import replacing
 from .cell import detector_parameters, robot_parameters
 from .scenario import Scenario
 from .workflow import threshold_params
+
+if TYPE_CHECKING:
+    from fmpy.ssp.ssd import ParameterSet
 
 FLAVOURS = ("fmpy", "libcosim")
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -68,7 +74,7 @@ def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwD
                      start_values={**start, "referenceFile": "reference.csv"})
 
 
-def package(scenario: Scenario, reference, thresholds, out) -> Path:
+def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str) -> Path:
     """A KaMdtwDetector FMU with the reference in resources/ and the cell's kinematics, force
     direction, window and thresholds as start values: ready to import elsewhere."""
     out = Path(out)
@@ -156,7 +162,8 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
     return XML_HEADER + ET.tostring(root)
 
 
-def export_ssp(scenario: Scenario, reference, thresholds, out, flavour: str = "fmpy") -> Path:
+def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str,
+               flavour: str = "fmpy") -> Path:
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
     for fmpy with the joint references and events as system inputs and the alarms as system
@@ -181,7 +188,7 @@ def export_ssp(scenario: Scenario, reference, thresholds, out, flavour: str = "f
     return out
 
 
-def fmpy_parameter_set(ssp):
+def fmpy_parameter_set(ssp: os.PathLike | str) -> ParameterSet:
     """The SSP's component parameter bindings as one fmpy ParameterSet (names prefixed with the
     component), for ``fmpy.ssp.simulation.simulate_ssp(..., parameter_set=...)``, which does not
     apply the bindings itself."""

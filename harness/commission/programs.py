@@ -2,12 +2,18 @@
 where those anomalies act (for scoring and reports)."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..sim.programs import SNAP_TIME, Program, load_manipulation, snap_fit, with_collision
 
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
-def program_duration(scenario) -> float:
+
+def program_duration(scenario: Scenario) -> float:
     """How long the scenario's program lasts, s (its last sample is within a step of it), known
     without building it: home -> (pick -> place) per place -> home, or pick -> poses -> pick, each
     move followed by a dwell (at a pose: the insertion and the dwell)."""
@@ -18,13 +24,14 @@ def program_duration(scenario) -> float:
     return (cycles + 1) * (move + SNAP_TIME + scenario.dwell)
 
 
-def moves_of(scenario, targets=None) -> int:
+def moves_of(scenario: Scenario, targets: ArrayLike | None = None) -> int:
     """How many point-to-point moves the scenario's program makes."""
     cycles = len(scenario.targets if targets is None else targets)
     return 2 * cycles + 1 if scenario.task == "load-manipulation" else cycles + 1
 
 
-def varied_timing(scenario, rng: np.random.Generator, targets=None) -> tuple[np.ndarray, np.ndarray]:
+def varied_timing(scenario: Scenario, rng: np.random.Generator,
+                  targets: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Move times and dwells as a cell varies them: each move's time and each dwell by up to
     +-timing_variation (a speed override per move), and at each visit of the pick an extra wait of up
     to `pause` s (a part that comes late)."""
@@ -37,7 +44,8 @@ def varied_timing(scenario, rng: np.random.Generator, targets=None) -> tuple[np.
     return move_times, dwells
 
 
-def build_program(scenario, targets=None, timing=None) -> tuple[Program, dict]:
+def build_program(scenario: Scenario, targets: ArrayLike | None = None,
+                  timing: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Program, dict]:
     """The scenario's program (targets replace its places/poses, e.g. varied ones; timing = (move
     times, dwells) per move replaces its even timing) with its anomalies, and the robot parameters
     the anomalies change."""
@@ -71,7 +79,7 @@ def build_program(scenario, targets=None, timing=None) -> tuple[Program, dict]:
     return program, overrides
 
 
-def anomaly_intervals(scenario, program: Program) -> list[tuple[float, float, str]]:
+def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float, float, str]]:
     """Where the scenario's anomalies act, for reports (detection delay, false alarms)."""
     out = []
     for a in scenario.anomalies:

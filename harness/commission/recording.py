@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,8 @@ class RecordingError(ValueError):
 
 @dataclass
 class Recording:
+    """A recorded trajectory as the detector reads it: times, joint positions, measured and nominal
+    torques (or currents), any other columns, and the file it came from."""
     time: np.ndarray          # (N,) s
     q: np.ndarray             # (N, n)
     tau: np.ndarray           # (N, n) measured torque or current
@@ -36,10 +39,11 @@ class Recording:
 
     @property
     def n_joints(self) -> int:
+        """How many joints were recorded."""
         return self.q.shape[1]
 
 
-def write_recording(path, rec: dict) -> Path:
+def write_recording(path: os.PathLike | str, rec: dict[str, np.ndarray]) -> Path:
     """Write a co-simulation result (harness.cosim.cosimulate) as a recording CSV."""
     path = Path(path)
     n = rec["q"].shape[1]
@@ -115,7 +119,7 @@ def _check_time(path, time):
                              f"({time[bad]!r} then {time[bad + 1]!r})")
 
 
-def read_recording(path) -> Recording:
+def read_recording(path: os.PathLike | str) -> Recording:
     """Read a recording in our CSV format."""
     path = Path(path)
     rows = _rows(path)
@@ -133,7 +137,7 @@ def read_recording(path) -> Recording:
     return Recording(cols["time"], stack("q"), stack("tau"), stack("tauNominal"), extra, str(path))
 
 
-def read_rtde(path, n_joints: int = 6) -> Recording:
+def read_rtde(path: os.PathLike | str, n_joints: int = 6) -> Recording:
     """Read a Universal Robots RTDE log: measured against the controller's target currents (or
     moments) are the deviations the detector sees."""
     path = Path(path)

@@ -7,10 +7,13 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .files import write_atomic
 
@@ -19,6 +22,8 @@ GRACE = 0.5   # s after an anomaly in which its alarms still count as detections
 
 @dataclass
 class Summary:
+    """What a run shows per joint (threshold, highest cost, alarms) and per anomaly (detected, delay),
+    and its false alarms."""
     title: str
     samples: int
     duration: float
@@ -31,6 +36,7 @@ class Summary:
     false_alarm_times: list = field(default_factory=list)
 
     def text(self) -> str:
+        """The summary as the plain-text table of summary.txt."""
         lines = [self.title, f"{self.samples} samples, {self.duration:.2f} s", "",
                  "joint  threshold  max cost  alarm samples  first alarm"]
         for k, th in enumerate(self.thresholds):
@@ -49,7 +55,10 @@ class Summary:
         return "\n".join(lines) + "\n"
 
 
-def summarize(rec: dict, thresholds, anomalies=(), title: str = "kamdtw run") -> Summary:
+def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies: Sequence[tuple[float, float, str]] = (),
+              title: str = "kamdtw run") -> Summary:
+    """The summary of a run's signals against its thresholds and the (start, end, label) intervals where
+    anomalies act: an alarm inside one (or up to GRACE s after it) detects it, any other is a false alarm."""
     t = rec["time"]
     alarm = np.asarray(rec["alarm"], bool)
     any_alarm = alarm.any(axis=1)
@@ -102,7 +111,9 @@ def _shade(ax, anomalies):
         ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 
-def figures(rec: dict, thresholds, anomalies=(), reference=None, window=None, joints=None) -> dict:
+def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies: Sequence[tuple[float, float, str]] = (),
+            reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None,
+            joints: Sequence[int] | None = None) -> dict[str, bytes]:
     """PNG bytes of the report's figures, by file name; match.png needs the reference (deviations
     unscaled and scaled) and the detector's window length."""
     t = rec["time"]
@@ -171,8 +182,9 @@ def figures(rec: dict, thresholds, anomalies=(), reference=None, window=None, jo
     return out
 
 
-def write_report(out_dir, rec: dict, thresholds, anomalies=(), title: str = "kamdtw run", reference=None,
-                 window: int | None = None) -> ReportFiles:
+def write_report(out_dir: os.PathLike | str, rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+                 anomalies: Sequence[tuple[float, float, str]] = (), title: str = "kamdtw run",
+                 reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None) -> ReportFiles:
     """summary.txt, the figures as PNG and report.html (self-contained) in out_dir, each file
     written whole (a reader never sees half a report)."""
     out_dir = Path(out_dir)

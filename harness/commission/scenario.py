@@ -5,10 +5,13 @@ section 4 cells, ``load-manipulation`` and ``snap-fit``.
 """
 from __future__ import annotations
 
+import os
 import re
 import tomllib
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -32,6 +35,8 @@ class ScenarioError(ValueError):
 
 @dataclass
 class Anomaly:
+    """One anomaly of a scenario: its kind (collision, missing-part, misalignment, wrong-payload) and
+    the fields that kind uses."""
     kind: str
     time: float = 0.0            # s, start (collision)
     duration: float = 0.2        # s (collision)
@@ -45,6 +50,8 @@ class Anomaly:
 
 @dataclass
 class Scenario:
+    """A cell as a scenario file describes it: robot, timing, noise, task and poses, payload,
+    detector settings, calibration and anomalies."""
     name: str
     robot: str = "vp6242"
     step: float = 0.008
@@ -115,12 +122,15 @@ class _Reader:
     def __init__(self, text: str, path: str):
         self.text, self.path = text, path
 
-    def fail(self, section, key, message, occurrence=0):
+    def fail(self, section: str | None, key: str, message: str, occurrence: int = 0) -> NoReturn:
+        """Raise ScenarioError naming the file, the line of the key's occurrence-th section, and the field."""
         where = f"[{section}]." if section else ""
         raise ScenarioError(f"{self.path} line {_line_of(self.text, key, section, occurrence)}: "
                             f"{where}{key}: {message}")
 
-    def number(self, table, section, key, default, *, integer=False, low=None, high=None, occurrence=0):
+    def number(self, table: dict, section: str | None, key: str, default: Any, *, integer: bool = False,
+               low: float | None = None, high: float | None = None, occurrence: int = 0) -> Any:
+        """table[key], a finite number (an integer with integer=True) in [low, high]; default if absent."""
         if key not in table:
             return default
         value = table[key]
@@ -132,7 +142,9 @@ class _Reader:
             self.fail(section, key, f"{value!r} is out of range [{low}, {high}]", occurrence)
         return value
 
-    def vector(self, table, section, key, length, default=None, occurrence=0):
+    def vector(self, table: dict, section: str | None, key: str, length: int, default: tuple | None = None,
+               occurrence: int = 0) -> tuple[float, ...] | None:
+        """table[key], a list of `length` finite numbers, as a tuple; default if absent (required if None)."""
         if key not in table:
             if default is None:
                 self.fail(section, key, "is required", occurrence)
@@ -143,19 +155,24 @@ class _Reader:
             self.fail(section, key, f"must be a list of {length} numbers, got {value!r}", occurrence)
         return tuple(float(v) for v in value)
 
-    def choice(self, table, section, key, options, default, occurrence=0):
+    def choice(self, table: dict, section: str | None, key: str, options: Sequence[str], default: str,
+               occurrence: int = 0) -> str:
+        """table[key] (default if absent), one of options."""
         value = table.get(key, default)
         if value not in options:
             self.fail(section, key, f"{value!r} is not one of {', '.join(options)}", occurrence)
         return value
 
-    def unknown(self, table, section, allowed, occurrence=0):
+    def unknown(self, table: dict, section: str | None, allowed: Collection[str], occurrence: int = 0) -> None:
+        """Fail on the first key of table that is not allowed."""
         for key in table:
             if key not in allowed:
                 self.fail(section, key, f"unknown field (known: {', '.join(sorted(allowed))})", occurrence)
 
 
 def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
+    """The scenario a TOML text describes, checked field by field; ScenarioError names the file
+    (path), line and field of what is wrong."""
     from ..model.robots import robot_names
     try:
         data = tomllib.loads(text)
@@ -321,7 +338,7 @@ def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
         task[key] = solved
 
 
-def load_scenario(name_or_path) -> Scenario:
+def load_scenario(name_or_path: os.PathLike | str) -> Scenario:
     """A built-in scenario by name, or a scenario file."""
     path = Path(name_or_path)
     if not path.suffix and (BUILT_IN / f"{name_or_path}.toml").exists():

@@ -10,9 +10,11 @@ Packaging for other tools (``package``, ``export_ssp``) is in ``harness.commissi
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import report
 from ..detect.levers import lever_lengths
@@ -39,6 +41,7 @@ def _absolute(path) -> str:
 
 
 def nominal_scenario(scenario: Scenario) -> Scenario:
+    """The scenario without its anomalies."""
     from dataclasses import replace
     return replace(scenario, anomalies=[])
 
@@ -56,7 +59,7 @@ def _file_signature(path: Path):
     return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
 
 
-def teach(scenario: Scenario, out_dir) -> Path:
+def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
     """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv. Raises
     TeachError unless that file was written by this run and holds the taught reference (the FMU
     only warns when it cannot write it, and the old file would stay in place)."""
@@ -107,7 +110,7 @@ def false_alarm_bound(cycles_with_alarm: int, cycles: int, confidence: float = 0
     return float(beta.ppf(confidence, cycles_with_alarm + 1, cycles - cycles_with_alarm))
 
 
-def calibrate(scenario: Scenario, reference, out_dir) -> dict:
+def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.PathLike | str) -> dict:
     """Thresholds from scenario.calibrate_runs nominal cycles with noise, varied poses (up to
     +-pose_variation rad) and varied timing (move times and dwells by up to +-timing_variation, waits
     of up to `pause` s at the pick): margin times the highest cost seen per joint; joints that cannot
@@ -149,7 +152,7 @@ def calibrate(scenario: Scenario, reference, out_dir) -> dict:
     return result
 
 
-def read_thresholds(path, n_joints: int | None = None) -> np.ndarray:
+def read_thresholds(path: os.PathLike | str, n_joints: int | None = None) -> np.ndarray:
     """The thresholds of a thresholds file (from calibrate), checked: one finite number >= 0 per
     joint (n_joints of them, when given)."""
     try:
@@ -173,7 +176,8 @@ def read_thresholds(path, n_joints: int | None = None) -> np.ndarray:
     return values
 
 
-def threshold_params(thresholds, n_joints: int | None = None) -> dict:
+def threshold_params(thresholds: ArrayLike, n_joints: int | None = None) -> dict:
+    """The detector's joint[k].threshold start values; ValueError unless one per joint (n_joints, when given)."""
     if n_joints is not None and len(thresholds) != n_joints:
         raise ValueError(f"{len(thresholds)} thresholds for a robot of {n_joints} joints: one per joint is needed")
     return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
@@ -187,8 +191,8 @@ def _reference_view(chain, params: dict, reference):
     return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
 
 
-def monitor(scenario: Scenario, reference, thresholds, out_dir, targets=None, title: str | None = None,
-            seed_offset: int = 7) -> dict:
+def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out_dir: os.PathLike | str,
+            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7) -> dict:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
     loop; recording.csv and the report in out_dir."""
     out_dir = Path(out_dir)
@@ -206,7 +210,8 @@ def monitor(scenario: Scenario, reference, thresholds, out_dir, targets=None, ti
     return {"recording": rec, "report": paths}
 
 
-def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, fmt: str = "auto") -> dict:
+def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike,
+           out_dir: os.PathLike | str, fmt: str = "auto") -> dict:
     """A recorded trajectory through the detector FMU (no robot FMU); report in out_dir."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -230,5 +235,6 @@ def replay(recording_path, scenario: Scenario, reference, thresholds, out_dir, f
     return {"detector": out, "report": paths}
 
 
-def detector_fmu_for(out_dir) -> Path:
+def detector_fmu_for(out_dir: os.PathLike | str) -> Path:
+    """The KaMdtwDetector FMU, built in out_dir/fmus."""
     return build_fmu("KaMdtwDetector", Path(out_dir) / "fmus")
