@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import numpy as np
 from .stats import machine, median_spread
 
 
-def cell_signals(n: int, seed: int, places: int = 6):
+def cell_signals(n: int, seed: int, places: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """Realistic detector input: a VP-6242 going from a pick to `places` place positions and back,
     a 2 kg load carried on the way out, torque deviations J^T m g plus noise (n samples)."""
     from ..model.dh import joint_axes
@@ -42,7 +43,8 @@ def _time_steps(step, inputs, repeats: int) -> list[float]:
     return times
 
 
-def bench_detector(windows=(64, 128, 256), lengths=(1024, 4096, 16384), steps: int = 60, slow_steps: int = 3) -> list[dict]:
+def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[int] = (1024, 4096, 16384), steps: int = 60,
+                   slow_steps: int = 3) -> list[dict]:
     """Per-step times (6 joints) of the fast C step (the matcher the FMU picks on this CPU, through the
     FMU's fmi2DoStep and the library directly; and the portable lanes matcher) and of the baselines:
     the plain C O(m n) recomputation, the numpy implementation, and dtaidistance's subsequence
@@ -117,11 +119,13 @@ CYCLES = {"Franka FCI": 1e-3, "UR RTDE": 2e-3, "KUKA RSI / ABB EGM": 4e-3, "Dens
 
 
 def main_detector(quick: bool = False) -> None:
+    """Measure and print the detector step table (quick: fewer sizes)."""
     windows, lengths = ((64, 256), (1024, 4096)) if quick else ((64, 128, 256), (1024, 4096, 16384))
     print_detector_rows(bench_detector(windows, lengths))
 
 
 def print_detector_rows(rows: list[dict]) -> None:
+    """bench_detector's rows as a table of per-step times and ratios."""
     print("KaMdtwDetector step, 6 joints, realistic signals (VP-6242 load manipulation); per-step times in ms, "
           "median (interquartile spread)")
     print(f"machine: {machine()}")

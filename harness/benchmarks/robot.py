@@ -87,6 +87,7 @@ def bench_robot(robot_name: str = "vp6242", simulated: float = 5.0, repeats: int
 
 
 def print_rows(title: str, rows: list[dict], baseline: int) -> None:
+    """bench_robot's rows as a table, each against rows[baseline]."""
     print(f"{title}\nmachine: {machine()}")
     base = rows[baseline]["median_s"]
     width = max(len(r["label"]) for r in rows)
@@ -99,5 +100,6 @@ def print_rows(title: str, rows: list[dict], baseline: int) -> None:
 
 
 def main_robot(robot: str = "vp6242", repeats: int = 15) -> None:
+    """Measure and print the robot dynamics table."""
     rows = bench_robot(robot, repeats=repeats)
     print_rows(f"RobotDynamics ({robot}, 6 joints, 1 ms internal step): 5 s of motion", rows, baseline=2)

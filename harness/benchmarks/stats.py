@@ -7,10 +7,11 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 
-def median_spread(times) -> tuple[float, float]:
+def median_spread(times: Sequence[float]) -> tuple[float, float]:
     """The median and the interquartile range over the median (the full range below 4 samples)."""
     med = statistics.median(times)
     if len(times) >= 4:
@@ -32,6 +33,7 @@ def interleaved(workloads: dict, repeats: int) -> dict:
 
 
 def machine() -> str:
+    """This machine in one line: CPU model, cores, Python version."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

@@ -202,7 +202,7 @@ class CoreDetector:
         return MATCHERS[_detector_lib().kamdtw_api_detector_matcher(self._ptr)]
 
     def close(self) -> None:
-        """Free the C detector (again: nothing)."""
+        """Free the C detector; closing it again does nothing."""
         if self._ptr:
             _detector_lib().kamdtw_api_detector_free(self._ptr)
             self._ptr = None

@@ -1,10 +1,12 @@
 """The `kamdtw bench-detect` subcommand: its arguments and what it prints."""
 from __future__ import annotations
 
+import argparse
 import time
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The subcommand's arguments, added to its parser."""
     p.add_argument("spec", nargs="?", default=None,
                    help="benchmark spec (TOML), or a built-in one: default, full (default: default)")
     p.add_argument("--full", action="store_true", help="the built-in full spec (for a cluster) when no SPEC is given")
@@ -14,7 +16,8 @@ def add_arguments(p) -> None:
     p.add_argument("--out", default="bench-detect", help="output folder (default: ./bench-detect)")
 
 
-def main(args) -> int:
+def main(args: argparse.Namespace) -> int:
+    """Run the benchmark the arguments name, write its outputs and print where; the exit status."""
     from .metrics import write_outputs
     from .run import run_benchmark
     from .spec import load_spec

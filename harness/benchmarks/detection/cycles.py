@@ -3,9 +3,11 @@ numpy Generator from SeedSequence((spec seed, run index)) draws its variation an
 a cycle is the same on any worker, in any order."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...sim.programs import Program, drilling, load_manipulation, snap_fit, with_collision
 from .spec import TASK_ANOMALIES, Spec
@@ -15,6 +17,7 @@ ROLES_UNSCORED = ("reference", "calibrate")
 
 @dataclass(frozen=True)
 class Run:
+    """One run of a benchmark: which cell (robot, task) and role, and its place among them."""
     index: int          # global, the seed of everything random in the cycle
     robot: str
     task: str
@@ -24,6 +27,8 @@ class Run:
 
 @dataclass
 class Cycle:
+    """A run's cycle: its program, the robot FMU's overrides and steps, its variation levels and its
+    anomaly (where, how strong)."""
     run: Run
     program: Program
     robot_overrides: dict
@@ -51,6 +56,7 @@ def plan(spec: Spec) -> list[Run]:
 
 
 def rng_of(spec: Spec, run: Run) -> np.random.Generator:
+    """The run's own generator: the same for the same spec seed and run index, wherever it runs."""
     return np.random.default_rng(np.random.SeedSequence((spec.seed, run.index)))
 
 
@@ -96,7 +102,8 @@ def _task_program(spec: Spec, task: str, pick, targets, move_time, dwell, factor
     return drilling(pick, targets, c["feed_force"], spec.step, move_time, dwell, c["drill_time"], factors, missing)
 
 
-def generate(spec: Spec, run: Run, n_joints: int, tool_point, link_points, lower, upper) -> Cycle:
+def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_points: Sequence[ArrayLike],
+             lower: ArrayLike, upper: ArrayLike) -> Cycle:
     """The cycle of a run: the program with its variation and anomaly, and what the robot FMU
     needs beyond the cell's parameters (noise, seed, payload mass)."""
     rng = rng_of(spec, run)

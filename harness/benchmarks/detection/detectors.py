@@ -20,11 +20,18 @@ ka-mdtw-regularized, ka-mdtw-residual
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 import pinocchio as pin
 from scipy import signal
 
 from ...detect.twin import run_detector
+
+if TYPE_CHECKING:
+    from .execute import Context
 
 # the matchers: detector FMU parameters of each
 MATCHERS = {"mdtw": {"method": 1}, "ka-mdtw": {"method": 0, "lever.mode": 0},
@@ -32,18 +39,20 @@ MATCHERS = {"mdtw": {"method": 1}, "ka-mdtw": {"method": 0, "lever.mode": 0},
 DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS)
 
 
-def residual(rec) -> np.ndarray:
+def residual(rec: dict[str, np.ndarray]) -> np.ndarray:
+    """tau - tauNominal of a recorded cycle, (N, n)."""
     return rec["tau"] - rec["tauNominal"]
 
 
-def lowpass(deviation, step: float, cutoff_hz: float) -> np.ndarray:
+def lowpass(deviation: ArrayLike, step: float, cutoff_hz: float) -> np.ndarray:
     """Second-order Butterworth, causal, started at rest on the first sample (no start transient)."""
     b, a = signal.butter(2, cutoff_hz, fs=1.0 / step)
     zi = signal.lfilter_zi(b, a)[:, None] * deviation[0]
     return signal.lfilter(b, a, deviation, axis=0, zi=zi)[0]
 
 
-def momentum_observer(model: pin.Model, q, qd, tau, dt, gain: float, start: int = 0) -> np.ndarray:
+def momentum_observer(model: pin.Model, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: np.ndarray, gain: float,
+                      start: int = 0) -> np.ndarray:
     """The observer's residual r (N, n), started at sample `start` (zero before), the integral by
     the trapezoidal rule over the recorded steps dt (N,): at 125 Hz Euler's error is of the order
     of the torques of a fast move."""
@@ -68,7 +77,7 @@ def momentum_observer(model: pin.Model, q, qd, tau, dt, gain: float, start: int 
     return out
 
 
-def scores(rec, reference: dict, context, detectors=DETECTORS) -> dict:
+def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detectors: Iterable[str] = DETECTORS) -> dict:
     """{detector: {"score": (N, n), "valid": (N,) bool, ...}} for one recorded cycle. reference:
     the taught cycle's {"q", "deviation", "file"}; context: the cell (models, parameters, FMU)."""
     d = context.detector_settings

@@ -41,7 +41,8 @@ class Context:
     step: float
     work_dir: Path
 
-    def friction(self, qd) -> np.ndarray:
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        """The drives' nominal friction torque at joint velocities qd (viscous, and Coulomb smoothed by tanh)."""
         d = self.robot.drive
         return d.viscous * qd + d.coulomb * np.tanh(qd / self.coulomb_velocity)
 
@@ -80,6 +81,7 @@ def _coulomb_velocity(robot_fmu: Path) -> float:
 
 
 def context(spec: Spec, robot_name: str, task: str) -> Context:
+    """The cell (robot, task) of the spec on this worker, its FMUs built once per process."""
     robot, gains, model = _robot(robot_name)
     robot_fmu, detector_fmu = _fmus()
     d = spec.detectors

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +58,7 @@ def _delays(rows):
             "delay_median_ms": round(float(np.median(ms)), 1), "delay_worst_ms": round(float(max(ms)), 1)}
 
 
-def force_rates(rows, bins) -> list[tuple[int, int]]:
+def force_rates(rows: list[dict], bins: Sequence[float]) -> list[tuple[int, int]]:
     """(detected, of) per force bin."""
     out = []
     for lo, hi in zip(bins[:-1], bins[1:]):
@@ -65,7 +67,7 @@ def force_rates(rows, bins) -> list[tuple[int, int]]:
     return out
 
 
-def smallest_force(rates, bins) -> float | None:
+def smallest_force(rates: list[tuple[int, int]], bins: Sequence[float]) -> float | None:
     """The lower edge of the lightest force bin from which every heavier bin (with samples) is
     detected at >= 95 %; None if even the heaviest is not."""
     edge = None
@@ -78,7 +80,7 @@ def smallest_force(rates, bins) -> float | None:
     return edge
 
 
-def summary(result: dict, rows=None) -> list[dict]:
+def summary(result: dict, rows: list[dict] | None = None) -> list[dict]:
     """Per robot (and all robots), task and detector: every metric, one row."""
     spec = result["spec"]
     rows = run_rows(result) if rows is None else rows
@@ -121,7 +123,8 @@ def summary(result: dict, rows=None) -> list[dict]:
     return out
 
 
-def write_csv(path, rows) -> Path:
+def write_csv(path: os.PathLike | str, rows: list[dict]) -> Path:
+    """rows as CSV, their keys the header (an empty file for no rows)."""
     path = Path(path)
     if not rows:
         path.write_text("")
@@ -133,7 +136,7 @@ def write_csv(path, rows) -> Path:
     return path
 
 
-def markdown(result: dict, table=None) -> str:
+def markdown(result: dict, table: list[dict] | None = None) -> str:
     """The all-robots summary (or the one robot's) as Markdown: detection, delay, false alarms and
     matching per task and detector; then false-alarm cycles against each variation level."""
     spec = result["spec"]
@@ -175,7 +178,7 @@ def _fraction(text: str) -> float:
     return hit / of if of else math.nan
 
 
-def plots(result: dict, out_dir, table=None) -> list[Path]:
+def plots(result: dict, out_dir: os.PathLike | str, table: list[dict] | None = None) -> list[Path]:
     """detection-vs-force.png and false-alarms-vs-variation.png, one panel per task."""
     from matplotlib.figure import Figure
     spec = result["spec"]
@@ -216,7 +219,7 @@ def plots(result: dict, out_dir, table=None) -> list[Path]:
     return paths
 
 
-def write_outputs(result: dict, out_dir) -> dict:
+def write_outputs(result: dict, out_dir: os.PathLike | str) -> dict:
     """runs.csv, summary.csv, summary.md, thresholds.csv and the figures in out_dir."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

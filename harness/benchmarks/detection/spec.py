@@ -8,6 +8,7 @@ Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores
 from __future__ import annotations
 
 import copy
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,8 @@ class SpecError(ValueError):
 
 @dataclass(frozen=True)
 class Spec:
+    """A benchmark: its robots, tasks, cycle, detectors, variation, runs per role, collisions,
+    anomalies and poses, and the seed of everything random."""
     name: str
     seed: int
     robots: tuple
@@ -45,6 +48,7 @@ class Spec:
     source: str = ""
 
     def cells(self) -> list[tuple[str, str]]:
+        """Every (robot, task) the benchmark runs."""
         return [(robot, task) for robot in self.robots for task in self.tasks]
 
 
@@ -160,7 +164,7 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
                 step=float(step), poses=poses, source=path, **merged)
 
 
-def load_spec(name_or_path=None, full: bool = False) -> Spec:
+def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False) -> Spec:
     """A spec file, or a built-in one by name (``default``, ``full``); None: the default (or the
     full one with full=True)."""
     if name_or_path is None:
