@@ -1,9 +1,12 @@
 """The C rigid-body dynamics (RNEA, ABA, kinematics) against pinocchio on several arms."""
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from harness.sim import core as robot_core
+from harness.model import robots
 from harness.model.robots import load_robot
 
 ARMS = ["vp6242", "ur3", "ur5", "ur10", "panda"]
@@ -81,3 +84,34 @@ def test_vp6242_dh_and_dynamics_models_agree():
     q = np.random.default_rng(0).uniform(-1, 1, 6)
     np.testing.assert_allclose(robot_core.robot_tcp_pose(6, robot.model_vector(), q),
                                dh.tcp_transform(robot.dh, q), atol=1e-12)
+
+
+def test_example_robot_data_is_found_through_its_distribution():
+    from importlib.metadata import distribution
+    root = robots.example_robot_data_dir()
+    assert (root / "ur_description" / "urdf" / "ur5_robot.urdf").is_file()
+    assert any(Path(distribution("example-robot-data").locate_file(f)) == root / "panda_description" / "urdf" / "panda.urdf"
+               for f in distribution("example-robot-data").files)
+
+
+class _Distribution:
+    def __init__(self, files):
+        self.files = files
+
+    def locate_file(self, path):
+        return Path("/nonexistent") / path
+
+
+def test_example_robot_data_missing_is_a_clear_error(monkeypatch):
+    from importlib.metadata import PackageNotFoundError, PackagePath
+
+    def not_installed(name):
+        raise PackageNotFoundError(name)
+    monkeypatch.setattr(robots, "distribution", not_installed)
+    with pytest.raises(FileNotFoundError, match="example-robot-data is not installed .*pip install example-robot-data"):
+        robots.load_robot("ur5")
+    for files in (None, [PackagePath("other/share/readme.md")],
+                  [PackagePath("prefix/share/example-robot-data/robots/ur_description/x.urdf")]):
+        monkeypatch.setattr(robots, "distribution", lambda name, files=files: _Distribution(files))
+        with pytest.raises(FileNotFoundError, match="lists no folder example-robot-data/robots"):
+            robots.example_robot_data_dir()

@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
+from importlib.metadata import PackageNotFoundError, distribution
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 import pinocchio as pin
@@ -228,13 +229,27 @@ def model_from_dh(chain: DhChain, masses: ArrayLike, radius: float = 0.04) -> tu
     return model, tcp
 
 
+ROBOT_DATA = "example-robot-data"     # the distribution that ships the URDFs, and its folder's name
+
+
 def example_robot_data_dir() -> Path:
-    """The robots/ folder of the example-robot-data package (its URDFs and meshes)."""
-    import cmeel
-    root = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
-    if not root.is_dir():
-        raise FileNotFoundError(f"example-robot-data not found at {root}: pip install example-robot-data")
-    return root
+    """The robots/ folder of the installed example-robot-data distribution (its URDFs and meshes),
+    found among the files the distribution records (wherever its build put them: share/ of a
+    prefix inside site-packages, today); FileNotFoundError if it is not installed or has none."""
+    try:
+        dist = distribution(ROBOT_DATA)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f"{ROBOT_DATA} is not installed (needed for the built-in "
+                                f"{', '.join(URDF_ROBOTS)}): pip install {ROBOT_DATA}") from None
+    for file in dist.files or ():       # None: installed without a record of its files
+        parts = file.parts
+        for i in range(len(parts) - 2):
+            if parts[i:i + 2] == (ROBOT_DATA, "robots"):
+                root = Path(dist.locate_file(PurePosixPath(*parts[:i + 2])))
+                if root.is_dir():
+                    return root
+    raise FileNotFoundError(f"the installed {ROBOT_DATA} lists no folder {ROBOT_DATA}/robots among its "
+                            "files: reinstall it (pip install --force-reinstall example-robot-data)")
 
 
 URDF_ROBOTS = {
