@@ -46,7 +46,9 @@ _API = {
     "write_recording": "commission.recording", "RecordingError": "commission.recording",
     "teach": "commission.workflow", "calibrate": "commission.workflow", "monitor": "commission.workflow",
     "replay": "commission.workflow", "read_thresholds": "commission.workflow",
+    "Calibration": "commission.workflow", "FalseAlarmRate": "commission.workflow", "Run": "commission.workflow",
     "package": "commission.export", "export_ssp": "commission.export", "run_demo": "commission.demo",
+    "Demo": "commission.demo",
 }
 
 __all__ = ["__version__", *_API]
@@ -60,11 +62,12 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
-    from .commission.demo import run_demo
+    from .commission.demo import Demo, run_demo
     from .commission.export import export_ssp, package
     from .commission.recording import RecordingError, read_recording, read_rtde, write_recording
     from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-    from .commission.workflow import calibrate, monitor, read_thresholds, replay, teach
+    from .commission.workflow import (Calibration, FalseAlarmRate, Run, calibrate, monitor, read_thresholds, replay,
+                                      teach)
     from .detect.levers import lever_lengths
     from .detect.matching import dtw, ka_mdtw, mdtw
     from .detect.reference import read_reference, write_reference

@@ -104,19 +104,19 @@ def _cmd_calibrate(args) -> int:
     scenario = _scenario(args)
     reference = _reference(args, scenario)
     result = calibrate(scenario, reference, _output(args.out, folder=True))
-    th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result["thresholds"]))
-    far = result["false_alarm_rate"]
+    th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result.thresholds))
+    far = result.false_alarm_rate
     print(f"thresholds: {th}")
-    _say(args, f"expected false alarms ({far['method']}): {100 * far['samples']:.3f} % of samples, "
-               f"{100 * far['cycles']:.0f} % of cycles")
+    _say(args, f"expected false alarms ({far.method}): {100 * far.samples:.3f} % of samples, "
+               f"{100 * far.cycles:.0f} % of cycles")
     print(f"written: {Path(args.out) / 'thresholds.json'}")
     return 0
 
 
-def _report(args, result) -> int:
+def _report(args, run) -> int:
     if not args.quiet:
-        print(result["report"].summary_data.text(), end="")
-    print(f"report: {result['report'].html}")
+        print(run.report.summary_data.text(), end="")
+    print(f"report: {run.report.html}")
     return 0
 
 

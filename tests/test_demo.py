@@ -12,16 +12,18 @@ COLLISION_TIME = 3.3   # the built-in scenario's collision
 
 
 def test_demo_cell_claims(tmp_path, capsys):
-    results = run_demo(out_dir=tmp_path, seed=1)
-    q, dev = read_reference(tmp_path / "reference.csv")
+    demo = run_demo(out_dir=tmp_path, seed=1)
+    assert demo.reference == tmp_path / "reference.csv" and demo.scenario.seed == 1
+    q, dev = read_reference(demo.reference)
     assert len(q) == 1560                                                   # the whole taught cycle
-    assert results["threshold"][1] > 0 and results["threshold"][0] == 0     # J2 monitored, J1 cannot see a load
-    assert not results["other places"]["anyAlarm"].any()
-    assert results["other places summary"].false_alarm_samples == 0
-    out = results["collision"]
+    thresholds = demo.calibration.thresholds
+    assert thresholds[1] > 0 and thresholds[0] == 0                         # J2 monitored, J1 cannot see a load
+    assert not demo.other_places.recording["anyAlarm"].any()
+    assert demo.other_places.report.summary_data.false_alarm_samples == 0
+    out = demo.collision.recording
     alarm_times = out["time"][out["anyAlarm"]]
     assert len(alarm_times) > 0 and alarm_times.min() > COLLISION_TIME     # nothing before the hit
-    [hit] = results["collision summary"].anomalies
+    [hit] = demo.collision.report.summary_data.anomalies
     assert hit["detected"] and hit["delay"] < 0.1                          # detected within 100 ms
     for run in ("collision", "other-places"):
         for name in ("report.html", "summary.txt", "signals.png", "cost.png", "match.png", "recording.csv"):

@@ -1,5 +1,6 @@
 """The commissioning workflow: scenario files with clear errors, recordings, teach / calibrate /
 monitor / replay / package / export-ssp, and the CLI."""
+import json
 import textwrap
 
 import numpy as np
@@ -41,7 +42,7 @@ def cell(tmp_path_factory):
     scenario = parse_scenario(SMALL, "small.toml")
     reference = teach(scenario, out)
     result = calibrate(scenario, reference, out)
-    return scenario, reference, np.array(result["thresholds"]), out, result
+    return scenario, reference, np.array(result.thresholds), out, result
 
 
 # ---------------------------------------------------------------- scenario files
@@ -76,34 +77,42 @@ def test_built_in_scenarios_load():
 def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
     scenario, reference, thresholds, out, result = cell
     assert thresholds[0] == 0 and thresholds[1] > 0             # J1 cannot see the load; J2 can
-    peaks = np.array(result["peak_costs"])
+    peaks = np.array(result.peak_costs)
     np.testing.assert_allclose(thresholds[1], scenario.margin * peaks[:, 1].max())
-    assert 0.0 <= result["false_alarm_rate"]["samples"] <= 1.0
-    assert (out / "thresholds.json").exists()
+    assert 0.0 <= result.false_alarm_rate.samples <= 1.0
+    assert result.false_alarm_rate.method == "leave one run out"
+    written = json.loads((out / "thresholds.json").read_text())
+    # thresholds.json holds the calibration field for field, in this order (what its readers rely on)
+    assert list(written) == ["robot", "scenario", "runs", "margin", "pose_variation", "timing_variation", "pause",
+                             "lever_mode", "thresholds", "monitored", "peak_costs", "false_alarm_rate", "reference"]
+    assert list(written["false_alarm_rate"]) == ["samples", "cycles", "cycles_upper_95", "method"]
+    assert written["thresholds"] == result.thresholds and written["peak_costs"] == result.peak_costs
+    assert written["false_alarm_rate"]["cycles_upper_95"] == result.false_alarm_rate.cycles_upper_95
+    assert written["reference"] == str(reference.resolve()) and written["robot"] == scenario.robot
 
 
 def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, tmp_path):
     scenario, reference, thresholds, out, _ = cell
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"].summary_data
+    summary = run.report.summary_data
     [hit] = summary.anomalies
     assert hit["detected"] and hit["delay"] < 0.1 and summary.false_alarm_samples == 0
     rec = read_recording(tmp_path / "run" / "recording.csv")
-    np.testing.assert_array_equal(rec.q, run["recording"]["q"])          # the recording round-trips exactly
-    np.testing.assert_array_equal(rec.extra["cost2"], run["recording"]["cost"][:, 1])
+    np.testing.assert_array_equal(rec.q, run.recording["q"])          # the recording round-trips exactly
+    np.testing.assert_array_equal(rec.extra["cost2"], run.recording["cost"][:, 1])
     # the packaged detector, run alone by fmpy on the recorded signals, gives the same outputs
     fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
     alone = run_detector(fmu, rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal)
-    np.testing.assert_array_equal(alone["cost"], run["recording"]["cost"])
-    np.testing.assert_array_equal(alone["alarm"].astype(bool), run["recording"]["alarm"])
+    np.testing.assert_array_equal(alone["cost"], run.recording["cost"])
+    np.testing.assert_array_equal(alone["alarm"].astype(bool), run.recording["alarm"])
 
 
 def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     scenario, reference, thresholds, out, _ = cell
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    rec = run["recording"]
+    rec = run.recording
     ours = replay(tmp_path / "run" / "recording.csv", scenario, reference, thresholds, tmp_path / "replay")
-    np.testing.assert_array_equal(ours["detector"]["cost"], rec["cost"])
+    np.testing.assert_array_equal(ours.recording["cost"], rec["cost"])
     # the same signals as a UR RTDE log (space separated, record.py's column names)
     log = tmp_path / "robot_data.csv"
     with open(log, "w") as fh:
@@ -116,8 +125,8 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     parsed = read_rtde(log)
     np.testing.assert_allclose(parsed.time, rec["time"] - rec["time"][0], atol=1e-9)
     rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
-    np.testing.assert_array_equal(rtde["detector"]["cost"], rec["cost"])
-    assert rtde["report"].summary_data.alarm_samples.sum() == rec["alarm"].sum()
+    np.testing.assert_array_equal(rtde.recording["cost"], rec["cost"])
+    assert rtde.report.summary_data.alarm_samples.sum() == rec["alarm"].sum()
 
 
 def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeypatch):
@@ -207,10 +216,10 @@ def test_export_ssp_simulates_in_fmpy(cell, tmp_path):
 def test_snap_fit_cell_flags_the_misaligned_insertion(tmp_path):
     scenario = load_scenario("snap-fit")
     reference = teach(scenario, tmp_path)
-    thresholds = np.array(calibrate(scenario, reference, tmp_path)["thresholds"])
+    thresholds = np.array(calibrate(scenario, reference, tmp_path).thresholds)
     assert thresholds.max() > 0
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
-    summary = run["report"].summary_data
+    summary = run.report.summary_data
     [misaligned] = summary.anomalies
     assert misaligned["detected"] and summary.false_alarm_samples == 0
 

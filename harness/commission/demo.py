@@ -11,17 +11,27 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .scenario import load_scenario
-from .workflow import calibrate, monitor, teach
+from .scenario import Scenario, load_scenario
+from .workflow import Calibration, Run, calibrate, monitor, teach
+
+
+@dataclass(frozen=True)
+class Demo:
+    """What the demo did: its scenario, the taught reference, the calibration, and the two monitored runs."""
+    scenario: Scenario
+    reference: Path
+    calibration: Calibration
+    other_places: Run       # the nominal cycle at other place positions: no alarm expected
+    collision: Run          # the scenario's cycle with its collision: an alarm expected
 
 
 def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
-             say: Callable[[str], object] = print) -> dict:
+             say: Callable[[str], object] = print) -> Demo:
     """The demo; say(line) tells each step (the last line, the reports' paths, is printed always)."""
     out_dir = Path(out_dir)
     scenario = load_scenario("load-manipulation")
@@ -30,28 +40,26 @@ def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
     reference = teach(scenario, out_dir)
     say(f"teach: reference -> {reference}")
     cal = calibrate(scenario, reference, out_dir)
-    thresholds = np.array(cal["thresholds"])
+    thresholds = np.array(cal.thresholds)
     say("calibrate: thresholds " + ", ".join(f"J{k + 1} {v:.2f}" if v > 0 else f"J{k + 1} off"
                                                for k, v in enumerate(thresholds))
-          + f"; expected false alarms {100 * cal['false_alarm_rate']['samples']:.2f} % of samples")
+          + f"; expected false alarms {100 * cal.false_alarm_rate.samples:.2f} % of samples")
     rng = np.random.default_rng(seed + 2000)
     other_places = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation,
                                                   scenario.targets.shape)
     nominal = monitor(replace(scenario, anomalies=[]), reference, thresholds, out_dir / "other-places", other_places,
                       f"{scenario.name}: other place positions", seed_offset=20)
-    other = nominal["report"].summary_data
+    other = nominal.report.summary_data
     say(f"monitor, other place positions: {other.false_alarm_samples} alarm samples "
-        f"-> {nominal['report'].html}")
+        f"-> {nominal.report.html}")
     hit = monitor(scenario, reference, thresholds, out_dir / "collision", title=f"{scenario.name}: collision",
                   seed_offset=30)
-    summary = hit["report"].summary_data
+    summary = hit.report.summary_data
     for a in summary.anomalies:
         if a["detected"]:
             say(f"monitor, {a['label']} at t = {a['start']} s: alarm after {1000 * a['delay']:.0f} ms on joints "
-                f"{a['joints']} -> {hit['report'].html}")
+                f"{a['joints']} -> {hit.report.html}")
         else:
-            say(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit['report'].html}")
-    print(f"report: {hit['report'].html} (and {nominal['report'].html})")
-    return {"threshold": thresholds, "calibration": cal, "reference": reference,
-            "other places": nominal["recording"], "other places summary": other,
-            "collision": hit["recording"], "collision summary": summary, "scenario": scenario}
+            say(f"monitor, {a['label']} at t = {a['start']} s: NOT detected -> {hit.report.html}")
+    print(f"report: {hit.report.html} (and {nominal.report.html})")
+    return Demo(scenario, reference, cal, nominal, hit)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +28,48 @@ from ..model.robots import load_robot
 from .cell import Cell, detector_parameters, make_cell, run_cell
 from .programs import anomaly_intervals, build_program, varied_timing
 from .recording import read_recording, read_rtde, write_recording
+from .report import ReportFiles
 from .scenario import Scenario
 
 USABLE_LEVER = 0.05   # m: a joint whose median reference lever is below this cannot see the force
+
+
+@dataclass(frozen=True)
+class FalseAlarmRate:
+    """The false alarms a calibration expects, estimated by leaving each run out in turn."""
+    samples: float              # fraction of the held-out runs' ready samples with an alarm
+    cycles: float               # fraction of the runs with an alarm
+    cycles_upper_95: float      # 95 % upper confidence bound of that (Clopper-Pearson)
+    method: str = "leave one run out"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What calibrate found, field for field as thresholds.json holds it."""
+    robot: str
+    scenario: str
+    runs: int
+    margin: float
+    pose_variation: float
+    timing_variation: float
+    pause: float
+    lever_mode: int
+    thresholds: list[float]         # per joint; 0: the joint is not monitored
+    monitored: list[bool]
+    peak_costs: list[list[float]]   # per run, per joint
+    false_alarm_rate: FalseAlarmRate
+    reference: str                  # the reference file, absolute
+
+    def to_json(self) -> str:
+        """The text of thresholds.json."""
+        return json.dumps(asdict(self), indent=2) + "\n"
+
+
+@dataclass(frozen=True)
+class Run:
+    """A monitored or replayed run: its signals and the report written of them."""
+    recording: dict[str, np.ndarray]    # one row per step: monitor's co-simulation, replay's detector outputs
+    report: ReportFiles
 
 
 def _absolute(path) -> str:
@@ -110,12 +150,13 @@ def false_alarm_bound(cycles_with_alarm: int, cycles: int, confidence: float = 0
     return float(beta.ppf(confidence, cycles_with_alarm + 1, cycles - cycles_with_alarm))
 
 
-def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.PathLike | str) -> dict:
+def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.PathLike | str) -> Calibration:
     """Thresholds from scenario.calibrate_runs nominal cycles with noise, varied poses (up to
     +-pose_variation rad) and varied timing (move times and dwells by up to +-timing_variation, waits
     of up to `pause` s at the pick): margin times the highest cost seen per joint; joints that cannot
     see the force are off. The expected false-alarm rate is estimated by leaving each run out in
-    turn (thresholds from the others, alarms counted in it), with its 95 % upper bound."""
+    turn (thresholds from the others, alarms counted in it), with its 95 % upper bound. Written to
+    out_dir/thresholds.json."""
     out_dir = Path(out_dir)
     cell = make_cell(scenario, out_dir)
     usable = _usable_joints(cell, reference)
@@ -137,18 +178,16 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         alarm_samples += int(alarms.sum())
         ready_samples += len(costs)
         runs_with_alarm += int(alarms.any())
-    result = {"robot": scenario.robot, "scenario": scenario.name, "runs": scenario.calibrate_runs,
-              "margin": scenario.margin, "pose_variation": scenario.pose_variation,
-              "timing_variation": scenario.timing_variation, "pause": scenario.pause,
-              "lever_mode": cell.detector_params.get("lever.mode", 0),
-              "thresholds": [float(x) for x in thresholds], "monitored": [bool(u) for u in usable],
-              "peak_costs": peaks.tolist(),
-              "false_alarm_rate": {"samples": alarm_samples / max(ready_samples, 1),
-                                   "cycles": runs_with_alarm / len(runs),
-                                   "cycles_upper_95": false_alarm_bound(runs_with_alarm, len(runs)),
-                                   "method": "leave one run out"},
-              "reference": str(Path(reference).resolve())}
-    write_atomic(out_dir / "thresholds.json", json.dumps(result, indent=2) + "\n")
+    result = Calibration(
+        robot=scenario.robot, scenario=scenario.name, runs=scenario.calibrate_runs, margin=scenario.margin,
+        pose_variation=scenario.pose_variation, timing_variation=scenario.timing_variation, pause=scenario.pause,
+        lever_mode=cell.detector_params.get("lever.mode", 0), thresholds=[float(x) for x in thresholds],
+        monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(),
+        false_alarm_rate=FalseAlarmRate(samples=alarm_samples / max(ready_samples, 1),
+                                        cycles=runs_with_alarm / len(runs),
+                                        cycles_upper_95=false_alarm_bound(runs_with_alarm, len(runs))),
+        reference=str(Path(reference).resolve()))
+    write_atomic(out_dir / "thresholds.json", result.to_json())
     return result
 
 
@@ -192,9 +231,9 @@ def _reference_view(chain, params: dict, reference):
 
 
 def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out_dir: os.PathLike | str,
-            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7) -> dict:
+            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
-    loop; recording.csv and the report in out_dir."""
+    loop: its signals and report, written to out_dir (recording.csv and the report)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
@@ -207,12 +246,13 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
                                 title or f"{scenario.name}: monitor",
                                 _reference_view(cell.robot.dh, cell.detector_params, reference),
                                 cell.detector_params["window"])
-    return {"recording": rec, "report": paths}
+    return Run(rec, paths)
 
 
 def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike,
-           out_dir: os.PathLike | str, fmt: str = "auto") -> dict:
-    """A recorded trajectory through the detector FMU (no robot FMU); report in out_dir."""
+           out_dir: os.PathLike | str, fmt: str = "auto") -> Run:
+    """A recorded trajectory through the detector FMU (no robot FMU): the detector's outputs and the
+    report, written to out_dir."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = Path(recording_path)
@@ -232,7 +272,7 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
     out["alarm"] = out["alarm"].astype(bool)
     paths = report.write_report(out_dir, out, thresholds, [], f"replay of {path.name}",
                                 _reference_view(robot.dh, params, reference), params["window"])
-    return {"detector": out, "report": paths}
+    return Run(out, paths)
 
 
 def detector_fmu_for(out_dir: os.PathLike | str) -> Path:
