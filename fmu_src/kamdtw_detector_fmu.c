@@ -151,6 +151,15 @@ static void write_outputs(Vars *v, const KamdtwDetector *det)
         v->joint_alarm[k] = alarm;
         any |= alarm;
     }
+    {   /* the task force's channel (lever.mode 2) */
+        int force_alarm = det->ready && det->ref_force != NULL && v->force_threshold > 0.0 &&
+                          det->force_match.cost > v->force_threshold;
+        v->force_cost = det->force_match.cost;
+        v->force_matchStart = det->force_match.start;
+        v->force_matchEnd = det->force_match.end;
+        v->force_alarm = force_alarm;
+        any |= force_alarm;
+    }
     v->alarm = any;
     v->ready = det->ready;
     v->referenceLength = det->reference_length;

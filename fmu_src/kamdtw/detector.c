@@ -114,6 +114,18 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     if (strips)
         det->ref_phased = (double *)calloc((size_t)nj * kamdtw_strips_reference_size(cap), sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
+    if (config->lever_mode == KAMDTW_LEVER_RESIDUAL) {     /* the task force's own channel */
+        det->ref_force = (double *)malloc(sizeof(double) * (size_t)cap);
+        det->win_force = (double *)calloc((size_t)m, sizeof(double));
+        det->ordered_force = (double *)malloc(sizeof(double) * (size_t)m);
+        det->force_work = calloc(1, kamdtw_mdtw_workspace_size(cap));
+        if (!det->ref_force || !det->win_force || !det->ordered_force || !det->force_work) {
+            kamdtw_detector_free(det);
+            snprintf(err, err_size, "out of memory for a reference of %d samples", cap);
+            return -1;
+        }
+    }
+    det->force_match.start = det->force_match.end = -1;
     if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
         !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
         !det->dtw_work || (lanes && (!det->ref_lanes || !det->ordered_lanes)) || (strips && !det->ref_phased)) {
@@ -138,7 +150,9 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
     if (matcher < 0)
         return 0;
     return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
-           matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap;  /* matcher, DTW rows */
+           matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap +  /* matcher, DTW rows */
+           (c->lever_mode == KAMDTW_LEVER_RESIDUAL                               /* the task force's channel */
+                ? sizeof(double) * (cap + 2 * m) + kamdtw_mdtw_workspace_size(c->capacity) : 0);
 }
 
 void kamdtw_detector_free(KamdtwDetector *det)
@@ -156,6 +170,10 @@ void kamdtw_detector_free(KamdtwDetector *det)
     free(det->ref_lanes);
     free(det->ordered_lanes);
     free(det->ref_phased);
+    free(det->ref_force);
+    free(det->win_force);
+    free(det->ordered_force);
+    free(det->force_work);
     memset(det, 0, sizeof *det);
 }
 
@@ -169,6 +187,8 @@ static void clear_results(KamdtwDetector *det)
         det->match[k].end = -1;
         det->raw_cost[k] = 0.0;
     }
+    det->force_match.cost = 0.0;
+    det->force_match.start = det->force_match.end = -1;
 }
 
 void kamdtw_detector_clear_window(KamdtwDetector *det)
@@ -262,6 +282,8 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
         det->ref_lever[k * cap + j] = det->lever[k];
         det->ref_scaled[k * cap + j] = det->scaled[k];
     }
+    if (det->ref_force != NULL)
+        det->ref_force[j] = det->force_estimate;
     put_layouts(det, j);
     det->reference_length = j + 1;
     return 0;
@@ -292,6 +314,8 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
         det->win_scaled[k * m + slot] = det->scaled[k];
         det->win_deviation[k * m + slot] = det->deviation[k];
     }
+    if (det->win_force != NULL)
+        det->win_force[slot] = det->force_estimate;
     det->ready = det->fill == m && n >= 2;
     det->cells = 0;
     if (!det->ready)
@@ -328,6 +352,12 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
         break;
     }
     det->cells = (size_t)m * (size_t)n * (size_t)nj;
+    if (det->ref_force != NULL) {               /* the task force, one more channel (plain matcher) */
+        for (i = 0; i < m; i++)
+            det->ordered_force[i] = det->win_force[det->head + i < m ? det->head + i : det->head + i - m];
+        kamdtw_mdtw(det->ordered_force, m, det->ref_force, n, det->force_work, &det->force_match);
+        det->cells += (size_t)m * (size_t)n;
+    }
     for (k = 0; k < nj; k++) {
         /* The paper's "realistic error": unscaled window against the unscaled matched section. */
         KamdtwMatch *match = &det->match[k];
@@ -365,6 +395,10 @@ static size_t walk(const KamdtwDetector *det, unsigned char *out, const unsigned
         at = move(det->ref_deviation + (size_t)k * cap, out, in, at, len);
         at = move(det->ref_lever + (size_t)k * cap, out, in, at, len);
         at = move(det->ref_scaled + (size_t)k * cap, out, in, at, len);
+    }
+    if (det->config.lever_mode == KAMDTW_LEVER_RESIDUAL) {
+        at = move(det->ref_force, out, in, at, len);
+        at = move(det->win_force, out, in, at, sizeof(double) * (size_t)m);
     }
     at = move(det->win_scaled, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
     return move(det->win_deviation, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
@@ -423,6 +457,10 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->ref_lanes = fresh.ref_lanes;
         det->ordered_lanes = fresh.ordered_lanes;
         det->ref_phased = fresh.ref_phased;
+        det->ref_force = fresh.ref_force;
+        det->win_force = fresh.win_force;
+        det->ordered_force = fresh.ordered_force;
+        det->force_work = fresh.force_work;
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);

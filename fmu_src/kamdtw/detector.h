@@ -17,7 +17,10 @@ typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
  *               where the joint cannot see the force, so a small lever can no longer blow up;
  * RESIDUAL      d - s F, with F = sum s_j d_j / sum s_j^2 the force along the task direction that
  *               best explains all joints together (0 where no joint has a lever): what is left of
- *               each joint's deviation once the task's own force is taken out, in its unit. */
+ *               each joint's deviation once the task's own force is taken out, in its unit. The
+ *               task force F itself, which the residuals no longer hold (a missing part, a wrong
+ *               payload, a misaligned insertion act along it), is matched as a channel of its own:
+ *               force_match, against the reference's F. */
 typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVER_RESIDUAL = 2 } KamdtwLeverMode;
 
 /* How a step runs its matcher; all give the same results, bit for bit. */
@@ -50,18 +53,21 @@ typedef struct {
     double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
     double *ref_lanes;        /* lanes matcher: ref_scaled interleaved, [j * KAMDTW_LANES + k] */
     double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h) */
+    double *ref_force;        /* RESIDUAL: the task force of each reference sample (else NULL) */
     KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;
     double *win_scaled, *win_deviation;
+    double *win_force;        /* RESIDUAL: the window's task forces, [slot] (else NULL) */
     /* workspace */
-    double *ordered_scaled, *ordered_deviation, *ordered_lanes;
-    void *mdtw_work;
+    double *ordered_scaled, *ordered_deviation, *ordered_lanes, *ordered_force;
+    void *mdtw_work, *force_work;
     double *dtw_work;
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
+    KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
     double raw_cost[KAMDTW_MAX_JOINTS];
     int ready;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */

@@ -20,3 +20,4 @@ class StepResult:
     deviation: np.ndarray | None = None
     scaled: np.ndarray | None = None
     cells: int = -1
+    force_match: object = None     # lever mode 2 (residual), once ready: the task force's Match

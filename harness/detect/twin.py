@@ -37,32 +37,37 @@ class Detector:
         self.reference_q = np.zeros((0, chain.n_joints))
         self.reference_deviation = np.zeros((0, chain.n_joints))
         self.reference_scaled = np.zeros((0, chain.n_joints))
+        self.reference_force = np.zeros(0)
         self._scaled = deque(maxlen=window)
         self._raw = deque(maxlen=window)
+        self._force = deque(maxlen=window)
 
     def _scale(self, q, deviation):
         signed = signed_levers(self.chain, q, self.force, self.frame)
         scaled = deviation if self.method == 1 else matching.scale(deviation, signed, self.lever_min, self.lever_mode)
-        return np.abs(signed), scaled
+        return np.abs(signed), scaled, matching.task_force(deviation, signed, self.lever_min)
 
     def set_reference(self, q, deviation) -> None:
         """Store a reference (N, n); it is scaled once, here."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
-        _, scaled = self._scale(q, deviation)
+        _, scaled, force = self._scale(q, deviation)
         self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, np.atleast_2d(scaled)
+        self.reference_force = np.atleast_1d(force)
         self.clear_window()
 
     def clear_window(self) -> None:
         self._scaled.clear()
         self._raw.clear()
+        self._force.clear()
 
     def step(self, q, deviation) -> StepResult:
         q = np.asarray(q, dtype=float)
         deviation = np.asarray(deviation, dtype=float)
-        lever, scaled = self._scale(q, deviation)
+        lever, scaled, force = self._scale(q, deviation)
         self._scaled.append(scaled)
         self._raw.append(deviation)
+        self._force.append(float(np.asarray(force).reshape(-1)[0]))
         n = self.chain.n_joints
         cost, raw_cost = np.zeros(n), np.zeros(n)
         start, end = -np.ones(n, dtype=int), -np.ones(n, dtype=int)
@@ -73,7 +78,10 @@ class Detector:
                 match = matching.mdtw(window_scaled[:, k], self.reference_scaled[:, k])
                 cost[k], start[k], end[k] = match.cost, match.start, match.end
                 raw_cost[k] = matching.dtw(window_raw[:, k], self.reference_deviation[match.start:match.end + 1, k])
-        return StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled)
+        result = StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled)
+        if ready and self.method == 0 and self.lever_mode == 2:     # the task force's own channel
+            result.force_match = matching.mdtw(np.array(self._force), self.reference_force)
+        return result
 
 
 def run_detector(fmu_path, q, deviation=None, *, tau=None, tau_nominal=None, teach=None, parameters=None,

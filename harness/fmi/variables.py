@@ -46,6 +46,7 @@ DETECTOR = FmuVariables(
         'window',
         'method',
         'lever.min',
+        'force.threshold',
         'lever.mode',
         'referenceFile',
         'referenceOutputFile',
@@ -63,6 +64,10 @@ DETECTOR = FmuVariables(
         'windowFill',
         'rejectedSamples',
         'force.estimate',
+        'force.cost',
+        'force.matchStart',
+        'force.matchEnd',
+        'force.alarm',
     ),
     joint_parameter=(
         'a',

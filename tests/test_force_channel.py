@@ -1,0 +1,104 @@
+"""lever.mode 2 matches the task force as a channel of its own: the residuals no longer hold an
+anomaly of the task itself (it acts along the task direction), the force channel does."""
+import numpy as np
+import pytest
+
+from conftest import VP6242, pinocchio_signed_levers
+from harness.detect.reference import read_reference, write_reference
+from harness.detect.twin import Detector, run_detector
+from test_detector_fmu import vp6242_cycle
+
+
+def task_cycle(n: int, scale: float, seed: int):
+    """Deviations that are exactly the torques of a task force along -z (pinocchio's J^T f), with a
+    force profile that ramps and holds, times scale, plus noise."""
+    rng = np.random.default_rng(seed)
+    q, _ = vp6242_cycle(n=n, seed=seed)
+    t = np.linspace(0.0, 1.0, n)
+    profile = scale * 20.0 * np.clip(np.sin(3 * np.pi * t), 0.0, None)
+    dev = np.array([profile[s] * pinocchio_signed_levers(VP6242, q[s], (0, 0, -1.0), 0) for s in range(n)])
+    return q, dev + 0.01 * rng.normal(size=dev.shape)
+
+
+def test_fmu_force_channel_equals_the_numpy_twin(detector_fmu, tmp_path):
+    q_ref, dev_ref = task_cycle(300, 1.0, seed=1)
+    ref = write_reference(tmp_path / "ref.csv", q_ref, dev_ref)
+    q, dev = task_cycle(120, 1.3, seed=2)
+    params = {"window": 25, "referenceFile": str(ref), "lever.mode": 2, "lever.min": 0.02}
+    out = run_detector(detector_fmu, q, dev, parameters=params, outputs=("scaled", "cost"))
+    twin = Detector(VP6242, window=25, lever_min=0.02, lever_mode=2)
+    twin.set_reference(*read_reference(ref))
+    for s in range(len(q)):
+        r = twin.step(q[s], dev[s])
+        assert bool(out["ready"][s]) == r.ready
+        if r.ready:
+            assert out["force.cost"][s] == pytest.approx(r.force_match.cost, rel=1e-9, abs=1e-9)
+            assert (out["force.matchStart"][s], out["force.matchEnd"][s]) == (r.force_match.start, r.force_match.end)
+        else:
+            assert out["force.cost"][s] == 0 and out["force.matchStart"][s] == -1
+
+
+def test_a_task_anomaly_is_seen_by_the_force_channel_not_the_residuals(detector_fmu, tmp_path):
+    q_ref, dev_ref = task_cycle(300, 1.0, seed=1)
+    ref = write_reference(tmp_path / "ref.csv", q_ref, dev_ref)
+    params = {"window": 25, "referenceFile": str(ref), "lever.mode": 2, "lever.min": 0.02}
+    runs = {}
+    for label, scale in (("nominal", 1.0), ("twice the force", 2.0)):
+        q, dev = task_cycle(300, scale, seed=3)
+        runs[label] = run_detector(detector_fmu, q, dev, parameters=params, outputs=("cost",))
+    ready = runs["nominal"]["ready"].astype(bool)
+    residual = {k: v["cost"][ready].max() for k, v in runs.items()}
+    force = {k: v["force.cost"][ready].max() for k, v in runs.items()}
+    assert force["twice the force"] > 10 * force["nominal"]                    # the force channel sees it
+    assert residual["twice the force"] < 2 * residual["nominal"] + 1e-6        # the residuals hardly do
+
+
+def test_the_force_threshold_raises_the_alarm(detector_fmu, tmp_path):
+    q_ref, dev_ref = task_cycle(300, 1.0, seed=1)
+    ref = write_reference(tmp_path / "ref.csv", q_ref, dev_ref)
+    q, dev = task_cycle(300, 2.0, seed=3)
+    base = {"window": 25, "referenceFile": str(ref), "lever.mode": 2, "lever.min": 0.02}
+    quiet = run_detector(detector_fmu, q, dev, parameters=base, outputs=("cost",))
+    assert not quiet["force.alarm"].any() and not quiet["anyAlarm"].any()       # threshold 0: off
+    limit = 0.5 * quiet["force.cost"].max()
+    loud = run_detector(detector_fmu, q, dev, parameters={**base, "force.threshold": limit}, outputs=("cost",))
+    np.testing.assert_array_equal(loud["force.alarm"], loud["force.cost"] > limit)
+    assert loud["anyAlarm"][loud["force.alarm"].astype(bool)].all()
+
+
+def test_other_lever_modes_have_no_force_channel(detector_fmu, tmp_path):
+    q_ref, dev_ref = vp6242_cycle(n=100, seed=1)
+    ref = write_reference(tmp_path / "ref.csv", q_ref, dev_ref)
+    out = run_detector(detector_fmu, *vp6242_cycle(n=40, seed=2), parameters={"window": 10, "referenceFile": str(ref)})
+    assert not out["force.cost"].any() and (out["force.matchStart"] == -1).all()
+
+
+def test_the_force_channel_rolls_back_and_moves_with_the_state(detector_fmu):
+    # taught in lever mode 2, the state carries the reference's task forces and the window's
+    from harness.fmi.driver import Fmu
+    from test_fmu_state import detector_inputs
+    q, dev = task_cycle(200, 1.0, seed=5)
+    names = ["force.cost", "force.matchStart", "force.matchEnd", "joint[2].cost", "ready"]
+
+    def steps(fmu, span):
+        rows = []
+        for s in span:
+            fmu.set(detector_inputs(q, dev, s, s < 120))
+            fmu.do_step(0.008)
+            rows.append(fmu.get(names))
+        return rows
+    params = {"window": 30, "lever.mode": 2, "lever.min": 0.02}
+    with Fmu(detector_fmu, start_values=params) as fmu, Fmu(detector_fmu, start_values=params) as moved:
+        steps(fmu, range(0, 150))
+        state = fmu.slave.getFMUstate()
+        blob = fmu.slave.serializeFMUstate(state)
+        first = steps(fmu, range(150, 200))
+        fmu.slave.setFMUstate(state)
+        again = steps(fmu, range(150, 200))
+        fmu.slave.freeFMUstate(state)
+        steps(moved, range(0, 3))
+        copy = moved.slave.deSerializeFMUstate(blob)
+        moved.slave.setFMUstate(copy)
+        elsewhere = steps(moved, range(150, 200))
+        moved.slave.freeFMUstate(copy)
+    assert first == again == elsewhere and first[-1]["ready"] and first[-1]["force.cost"] > 0
