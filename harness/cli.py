@@ -60,6 +60,11 @@ def _inputs(args):
     return scenario, _reference(args, scenario), _thresholds(args, scenario)
 
 
+def _force_threshold(args) -> float:
+    from .commission.workflow import read_force_threshold
+    return read_force_threshold(args.thresholds)
+
+
 def _output(path, folder: bool) -> Path:
     """Where a command writes (a folder, or a file), checked before it runs: not a file where a
     folder is needed nor a folder where a file is, nor under a file."""
@@ -123,14 +128,15 @@ def _report(args, run) -> int:
 def _cmd_monitor(args) -> int:
     from .commission.workflow import monitor
     scenario, reference, thresholds = _inputs(args)
-    return _report(args, monitor(scenario, reference, thresholds, _output(args.out, folder=True)))
+    return _report(args, monitor(scenario, reference, thresholds, _output(args.out, folder=True),
+                                 force_threshold=_force_threshold(args)))
 
 
 def _cmd_replay(args) -> int:
     from .commission.workflow import replay
     scenario, reference, thresholds = _inputs(args)
     return _report(args, replay(args.recording, scenario, reference, thresholds, _output(args.out, folder=True),
-                                args.format))
+                                args.format, force_threshold=_force_threshold(args)))
 
 
 @contextmanager
@@ -156,7 +162,7 @@ def _cmd_package(args) -> int:
     scenario, reference, thresholds = _inputs(args)
     out = _output(args.out, folder=False)
     with _writing(out):
-        print(package(scenario, reference, thresholds, out))
+        print(package(scenario, reference, thresholds, out, force_threshold=_force_threshold(args)))
     return 0
 
 
@@ -165,7 +171,7 @@ def _cmd_export_ssp(args) -> int:
     scenario, reference, thresholds = _inputs(args)
     out = _output(args.out, folder=False)
     with _writing(out):
-        print(export_ssp(scenario, reference, thresholds, out, flavour=args.flavour))
+        print(export_ssp(scenario, reference, thresholds, out, flavour=args.flavour, force_threshold=_force_threshold(args)))
     return 0
 
 

@@ -102,3 +102,22 @@ def test_the_force_channel_rolls_back_and_moves_with_the_state(detector_fmu):
         elsewhere = steps(moved, range(150, 200))
         moved.slave.freeFMUstate(copy)
     assert first == again == elsewhere and first[-1]["ready"] and first[-1]["force.cost"] > 0
+
+
+def test_residual_mode_calibrates_the_force_channel_and_finds_the_misaligned_insertion(tmp_path):
+    # the built-in snap-fit cell with lever mode 2: the residuals alone miss its misaligned insertion
+    from dataclasses import replace
+
+    from harness import calibrate, load_scenario, monitor, teach
+    from harness.commission.workflow import read_force_threshold
+    base = load_scenario("snap-fit")
+    scenario = replace(base, detector={**base.detector, "lever_mode": "residual"}, calibrate_runs=4)
+    reference = teach(scenario, tmp_path)
+    cal = calibrate(scenario, reference, tmp_path)
+    assert cal.force_threshold > 0 and read_force_threshold(tmp_path / "thresholds.json") == cal.force_threshold
+    run = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "run", force_threshold=cal.force_threshold)
+    [misaligned] = run.report.summary_data.anomalies
+    assert misaligned["detected"]
+    assert run.recording["forceAlarm"].any() and run.report.summary_data.false_alarm_samples == 0
+    without = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "without")      # the residuals alone
+    assert not without.report.summary_data.anomalies[0]["detected"]

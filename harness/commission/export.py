@@ -50,8 +50,8 @@ OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 XML_HEADER = b'<?xml version="1.0" encoding="UTF-8"?>\n'
 
 
-def _detector_parameters(scenario: Scenario, thresholds) -> dict:
-    return {**detector_parameters(scenario, load_robot(scenario.robot)), **threshold_params(thresholds)}
+def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0) -> dict:
+    return {**detector_parameters(scenario, load_robot(scenario.robot)), **threshold_params(thresholds, None, force_threshold)}
 
 
 def _robot_parameters(scenario: Scenario) -> dict:
@@ -74,11 +74,12 @@ def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwD
                      start_values={**start, "referenceFile": "reference.csv"})
 
 
-def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str) -> Path:
+def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str,
+            force_threshold: float = 0.0) -> Path:
     """A KaMdtwDetector FMU with the reference in resources/ and the cell's kinematics, force
     direction, window and thresholds as start values: ready to import elsewhere."""
     out = Path(out)
-    start = _detector_parameters(scenario, thresholds)
+    start = _detector_parameters(scenario, thresholds, force_threshold)
     return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name))
 
 
@@ -163,7 +164,7 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
 
 
 def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str,
-               flavour: str = "fmpy") -> Path:
+               flavour: str = "fmpy", force_threshold: float = 0.0) -> Path:
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
     for fmpy with the joint references and events as system inputs and the alarms as system
@@ -173,7 +174,7 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = load_robot(scenario.robot).n_joints
-    robot_params, detector_params = _robot_parameters(scenario), _detector_parameters(scenario, thresholds)
+    robot_params, detector_params = _robot_parameters(scenario), _detector_parameters(scenario, thresholds, force_threshold)
     baked = flavour == "fmpy"       # fmpy's simulate_ssp does not apply the .ssv files
     bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:

@@ -61,7 +61,8 @@ def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalie
     anomalies act: an alarm inside one (or up to GRACE s after it) detects it, any other is a false alarm."""
     t = rec["time"]
     alarm = np.asarray(rec["alarm"], bool)
-    any_alarm = alarm.any(axis=1)
+    # the joints' alarms, or the detector's own "any" (which lever mode 2's task force channel raises too)
+    any_alarm = alarm.any(axis=1) | np.asarray(rec.get("anyAlarm", np.zeros(len(t))), bool)
     n = alarm.shape[1]
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
     first = [float(t[np.flatnonzero(alarm[:, k])[0]]) if alarm[:, k].any() else None for k in range(n)]
@@ -72,7 +73,7 @@ def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalie
         explained |= window
         hits = np.flatnonzero(any_alarm & window)
         if len(hits):
-            joints = [k + 1 for k in range(n) if alarm[hits[0], k]]
+            joints = [k + 1 for k in range(n) if alarm[hits[0], k]]      # none: the task force's channel
             found.append({"label": label, "start": start, "end": end, "detected": True,
                           "delay": float(t[hits[0]] - start), "joints": joints})
         else:

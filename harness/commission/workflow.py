@@ -55,6 +55,7 @@ class Calibration:
     pause: float
     lever_mode: int
     thresholds: list[float]         # per joint; 0: the joint is not monitored
+    force_threshold: float          # the task force's channel (lever mode 2); 0: off
     monitored: list[bool]
     peak_costs: list[list[float]]   # per run, per joint
     false_alarm_rate: FalseAlarmRate
@@ -160,6 +161,7 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     out_dir = Path(out_dir)
     cell = make_cell(scenario, out_dir)
     usable = _usable_joints(cell, reference)
+    force_channel = int(cell.detector_params.get("lever.mode", 0) == 2 and cell.detector_params.get("method", 0) == 0)
     rng = np.random.default_rng(scenario.seed + 1000)
     runs = []
     for i in range(scenario.calibrate_runs):
@@ -167,13 +169,17 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
         out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
                    label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
-        runs.append(out["cost"][out["ready"]])
+        # lever mode 2 has one more channel, the task force's; it is thresholded by the same rule
+        channels = [out["cost"]] + ([out["forceCost"][:, None]] if force_channel else [])
+        runs.append(np.hstack(channels)[out["ready"]])
     peaks = np.array([r.max(axis=0) for r in runs])
-    thresholds = np.where(usable, scenario.margin * peaks.max(axis=0), 0.0)
+    watched = np.r_[usable, [True] * force_channel]
+    limits = np.where(watched, scenario.margin * peaks.max(axis=0), 0.0)
+    thresholds, force_threshold = limits[:len(usable)], float(limits[len(usable)]) if force_channel else 0.0
     alarm_samples = ready_samples = runs_with_alarm = 0
     for i, costs in enumerate(runs):
         others = np.delete(peaks, i, axis=0).max(axis=0)
-        held_out = np.where(usable, scenario.margin * others, np.inf)
+        held_out = np.where(watched, scenario.margin * others, np.inf)
         alarms = (costs > held_out).any(axis=1)
         alarm_samples += int(alarms.sum())
         ready_samples += len(costs)
@@ -182,6 +188,7 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         robot=scenario.robot, scenario=scenario.name, runs=scenario.calibrate_runs, margin=scenario.margin,
         pose_variation=scenario.pose_variation, timing_variation=scenario.timing_variation, pause=scenario.pause,
         lever_mode=cell.detector_params.get("lever.mode", 0), thresholds=[float(x) for x in thresholds],
+        force_threshold=force_threshold,
         monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(),
         false_alarm_rate=FalseAlarmRate(samples=alarm_samples / max(ready_samples, 1),
                                         cycles=runs_with_alarm / len(runs),
@@ -215,11 +222,25 @@ def read_thresholds(path: os.PathLike | str, n_joints: int | None = None) -> np.
     return values
 
 
-def threshold_params(thresholds: ArrayLike, n_joints: int | None = None) -> dict:
-    """The detector's joint[k].threshold start values; ValueError unless one per joint (n_joints, when given)."""
+def read_force_threshold(path: os.PathLike | str) -> float:
+    """The task force channel's threshold of a thresholds file (lever mode 2), 0 where it has none."""
+    try:
+        value = json.loads(Path(path).read_text()).get("force_threshold", 0.0)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as exc:
+        raise ValueError(f"thresholds file '{path}' cannot be read: {exc}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+        raise ValueError(f"thresholds file '{path}': force_threshold = {value!r}: a threshold must be a finite "
+                         "number >= 0 (0: off)")
+    return float(value)
+
+
+def threshold_params(thresholds: ArrayLike, n_joints: int | None = None, force_threshold: float = 0.0) -> dict:
+    """The detector's joint[k].threshold (and force.threshold) start values; ValueError unless one
+    per joint (n_joints, when given)."""
     if n_joints is not None and len(thresholds) != n_joints:
         raise ValueError(f"{len(thresholds)} thresholds for a robot of {n_joints} joints: one per joint is needed")
-    return {f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)}
+    return {**{f"joint[{k + 1}].threshold": float(v) for k, v in enumerate(thresholds)},
+            "force.threshold": float(force_threshold)}
 
 
 def _reference_view(chain, params: dict, reference):
@@ -231,7 +252,8 @@ def _reference_view(chain, params: dict, reference):
 
 
 def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out_dir: os.PathLike | str,
-            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7) -> Run:
+            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7,
+            force_threshold: float = 0.0) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
     loop: its signals and report, written to out_dir (recording.csv and the report)."""
     out_dir = Path(out_dir)
@@ -239,7 +261,7 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     cell = make_cell(scenario, out_dir)
     program, overrides = build_program(scenario, targets)
     rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
-                                              **threshold_params(thresholds, cell.robot.n_joints)},
+                                              **threshold_params(thresholds, cell.robot.n_joints, force_threshold)},
                seed=scenario.seed + seed_offset, label="monitor")
     write_recording(out_dir / "recording.csv", rec)
     paths = report.write_report(out_dir, rec, thresholds, anomaly_intervals(scenario, program),
@@ -250,7 +272,7 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
 
 
 def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike,
-           out_dir: os.PathLike | str, fmt: str = "auto") -> Run:
+           out_dir: os.PathLike | str, fmt: str = "auto", force_threshold: float = 0.0) -> Run:
     """A recorded trajectory through the detector FMU (no robot FMU): the detector's outputs and the
     report, written to out_dir."""
     out_dir = Path(out_dir)
@@ -262,7 +284,7 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
     rec = read_rtde(path) if fmt == "rtde" else read_recording(path)
     robot = load_robot(scenario.robot)
     params = {**detector_parameters(scenario, robot), "referenceFile": _absolute(reference),
-              **threshold_params(thresholds, robot.n_joints)}
+              **threshold_params(thresholds, robot.n_joints, force_threshold)}
     if rec.n_joints != robot.n_joints:
         raise ValueError(f"recording '{path}' has {rec.n_joints} joints, the scenario's robot {robot.n_joints}")
     steps = np.diff(np.r_[0.0, rec.time]) if rec.time[0] > 0 else np.r_[np.diff(rec.time)[:1], np.diff(rec.time)]
