@@ -94,7 +94,7 @@ def test_new_fields_are_read():
     assert s.detector_parameters()["lever.mode"] == 0
     assert parse_scenario(CELL.replace("[task]", "[detector]\nlever_mode = \"residual\"\n[task]"),
                           "c.toml").detector_parameters()["lever.mode"] == 2
-    assert parse_scenario(CELL, "c.toml").detector_parameters()["lever.mode"] == 0      # the paper's by default
+    assert parse_scenario(CELL, "c.toml").detector_parameters()["lever.mode"] == 2      # the residuals by default
     with pytest.raises(ScenarioError, match=r"lever_mode: 'loose' is not one of"):
         parse_scenario(CELL + "[detector]\nlever_mode = \"loose\"\n", "c.toml")
 

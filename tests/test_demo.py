@@ -17,7 +17,7 @@ def test_demo_cell_claims(tmp_path, capsys):
     q, dev = read_reference(demo.reference)
     assert len(q) == 1560                                                   # the whole taught cycle
     thresholds = demo.calibration.thresholds
-    assert thresholds[1] > 0 and thresholds[0] == 0                         # J2 monitored, J1 cannot see a load
+    assert min(thresholds) > 0 and demo.calibration.force_threshold > 0    # residuals and task force, all watched
     assert not demo.other_places.recording["anyAlarm"].any()
     assert demo.other_places.report.summary_data.false_alarm_samples == 0
     out = demo.collision.recording

@@ -76,7 +76,7 @@ def test_built_in_scenarios_load():
 
 def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
     scenario, reference, thresholds, out, result = cell
-    assert thresholds[0] == 0 and thresholds[1] > 0             # J1 cannot see the load; J2 can
+    assert (thresholds > 0).all() and result.force_threshold > 0     # the residuals watch every joint, and the force
     peaks = np.array(result.peak_costs)
     np.testing.assert_allclose(thresholds[1], scenario.margin * peaks[:, 1].max())
     assert 0.0 <= result.false_alarm_rate.samples <= 1.0
@@ -217,9 +217,9 @@ def test_export_ssp_simulates_in_fmpy(cell, tmp_path):
 def test_snap_fit_cell_flags_the_misaligned_insertion(tmp_path):
     scenario = load_scenario("snap-fit")
     reference = teach(scenario, tmp_path)
-    thresholds = np.array(calibrate(scenario, reference, tmp_path).thresholds)
-    assert thresholds.max() > 0
-    run = monitor(scenario, reference, thresholds, tmp_path / "run")
+    calibration = calibrate(scenario, reference, tmp_path)
+    assert max(calibration.thresholds) > 0 and calibration.force_threshold > 0
+    run = monitor(scenario, reference, calibration, tmp_path / "run")         # the joints' and the force's
     summary = run.report.summary_data
     [misaligned] = summary.anomalies
     assert misaligned["detected"] and summary.false_alarm_samples == 0

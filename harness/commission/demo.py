@@ -43,6 +43,7 @@ def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
     thresholds = np.array(cal.thresholds)
     say("calibrate: thresholds " + ", ".join(f"J{k + 1} {v:.2f}" if v > 0 else f"J{k + 1} off"
                                                for k, v in enumerate(thresholds))
+          + (f", task force {cal.force_threshold:.2f}" if cal.force_threshold > 0 else "")
           + f"; expected false alarms {100 * cal.false_alarm_rate.samples:.2f} % of samples")
     rng = np.random.default_rng(seed + 2000)
     other_places = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation,

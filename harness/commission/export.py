@@ -37,7 +37,7 @@ from ..sim.servo import design_gains
 from .files import replacing
 from .cell import detector_parameters, robot_parameters
 from .scenario import Scenario
-from .workflow import threshold_params
+from .workflow import Calibration, split_thresholds, threshold_params
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet
@@ -51,6 +51,7 @@ XML_HEADER = b'<?xml version="1.0" encoding="UTF-8"?>\n'
 
 
 def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0) -> dict:
+    thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     return {**detector_parameters(scenario, load_robot(scenario.robot)), **threshold_params(thresholds, None, force_threshold)}
 
 
@@ -74,7 +75,7 @@ def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwD
                      start_values={**start, "referenceFile": "reference.csv"})
 
 
-def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str,
+def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
             force_threshold: float = 0.0) -> Path:
     """A KaMdtwDetector FMU with the reference in resources/ and the cell's kinematics, force
     direction, window and thresholds as start values: ready to import elsewhere."""
@@ -163,7 +164,7 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
     return XML_HEADER + ET.tostring(root)
 
 
-def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out: os.PathLike | str,
+def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
                flavour: str = "fmpy", force_threshold: float = 0.0) -> Path:
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;

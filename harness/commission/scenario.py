@@ -87,7 +87,7 @@ class Scenario:
         return {"window": int(d.get("window", 50)), "method": 0 if d.get("method", "ka-mdtw") == "ka-mdtw" else 1,
                 "lever.min": float(d.get("lever_min", 0.02)), "force.frame": 0 if frame == "base" else 1,
                 "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2]),
-                "lever.mode": LEVER_MODES.index(d.get("lever_mode", "clamp"))}
+                "lever.mode": LEVER_MODES.index(d.get("lever_mode", "residual"))}
 
     def payload_parameters(self) -> dict:
         """The payload as RobotDynamics takes it."""
@@ -239,7 +239,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
                f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
     r.unknown(detector, "detector", {"window", "method", "lever_min", "lever_mode", "force", "force_frame", "tool"})
-    r.choice(detector, "detector", "lever_mode", LEVER_MODES, "clamp")
+    r.choice(detector, "detector", "lever_mode", LEVER_MODES, "residual")
     if "tool" in detector:
         tool = detector["tool"]
         r.vector(detector, "detector", "tool", 6 if isinstance(tool, list) and len(tool) == 6 else 3)

@@ -222,6 +222,14 @@ def read_thresholds(path: os.PathLike | str, n_joints: int | None = None) -> np.
     return values
 
 
+def split_thresholds(thresholds: ArrayLike | Calibration, force_threshold: float = 0.0) -> tuple[np.ndarray, float]:
+    """The joints' thresholds and the task force's: from a Calibration (both), or an array of the
+    joints' and force_threshold as given."""
+    if isinstance(thresholds, Calibration):
+        return np.asarray(thresholds.thresholds, float), float(thresholds.force_threshold)
+    return np.asarray(thresholds, float), float(force_threshold)
+
+
 def read_force_threshold(path: os.PathLike | str) -> float:
     """The task force channel's threshold of a thresholds file (lever mode 2), 0 where it has none."""
     try:
@@ -251,11 +259,13 @@ def _reference_view(chain, params: dict, reference):
     return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
 
 
-def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike, out_dir: os.PathLike | str,
+def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
             targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7,
             force_threshold: float = 0.0) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
-    loop: its signals and report, written to out_dir (recording.csv and the report)."""
+    loop: its signals and report, written to out_dir (recording.csv and the report). thresholds:
+    the joints' (and force_threshold the task force's), or a Calibration, which holds both."""
+    thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
@@ -271,10 +281,12 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     return Run(rec, paths)
 
 
-def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike,
-           out_dir: os.PathLike | str, fmt: str = "auto", force_threshold: float = 0.0) -> Run:
+def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
+           thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str, fmt: str = "auto",
+           force_threshold: float = 0.0) -> Run:
     """A recorded trajectory through the detector FMU (no robot FMU): the detector's outputs and the
-    report, written to out_dir."""
+    report, written to out_dir. thresholds as for monitor."""
+    thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = Path(recording_path)
