@@ -15,6 +15,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from .._builtin import builtin_or_path
+
 BUILT_IN = Path(__file__).parent / "scenarios"
 TASKS = ("load-manipulation", "snap-fit")
 LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
@@ -340,12 +342,9 @@ def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
 
 def load_scenario(name_or_path: os.PathLike | str) -> Scenario:
     """A built-in scenario by name, or a scenario file."""
-    path = Path(name_or_path)
-    if not path.suffix and (BUILT_IN / f"{name_or_path}.toml").exists():
-        path = BUILT_IN / f"{name_or_path}.toml"
-    if not path.is_file():
-        names = ", ".join(p.stem for p in sorted(BUILT_IN.glob("*.toml")))
-        raise ScenarioError(f"scenario {name_or_path!r}: no such file or built-in scenario ({names})")
+    path, names = builtin_or_path(name_or_path, BUILT_IN)
+    if path is None:
+        raise ScenarioError(f"scenario {name_or_path!r}: no such file or built-in scenario ({', '.join(names)})")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._builtin import builtin_or_path
+
 BUILT_IN = Path(__file__).parent / "specs"
 TASKS = ("load-manipulation", "snap-fit", "drilling")
 # which anomaly classes a task can have, besides collisions
@@ -169,10 +171,7 @@ def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False)
     full one with full=True)."""
     if name_or_path is None:
         name_or_path = "full" if full else "default"
-    path = Path(name_or_path)
-    if not path.suffix and (BUILT_IN / f"{name_or_path}.toml").exists():
-        path = BUILT_IN / f"{name_or_path}.toml"
-    if not path.is_file():
-        names = ", ".join(p.stem for p in sorted(BUILT_IN.glob("*.toml")))
-        raise SpecError(f"benchmark spec {str(name_or_path)!r}: no such file or built-in spec ({names})")
+    path, names = builtin_or_path(name_or_path, BUILT_IN)
+    if path is None:
+        raise SpecError(f"benchmark spec {str(name_or_path)!r}: no such file or built-in spec ({', '.join(names)})")
     return parse_spec(path.read_text(), str(path))

@@ -1,0 +1,14 @@
+"""Files given by path or by the name of one the package ships (built-in scenarios, benchmark specs)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def builtin_or_path(name_or_path: os.PathLike | str, folder: Path) -> tuple[Path | None, list[str]]:
+    """The file name_or_path names: folder/<name>.toml for a bare built-in name, else the path as
+    given; None if there is no such file. Also the built-in names, for the message that says so."""
+    path = Path(name_or_path)
+    if not path.suffix and (folder / f"{name_or_path}.toml").exists():
+        path = folder / f"{name_or_path}.toml"
+    return (path if path.is_file() else None), [p.stem for p in sorted(folder.glob("*.toml"))]
