@@ -161,7 +161,9 @@ def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(two_workers
         monitored = two_workers["references"][cell]["monitored"]
         assert monitored.any() and not monitored.all()
         for _name, values in thresholds.items():
-            assert np.all(np.isinf(values[~monitored])) and np.all(np.isfinite(values[monitored]))
+            joints, beyond = values[:len(monitored)], values[len(monitored):]     # beyond: the task force's channel
+            assert np.all(np.isinf(joints[~monitored])) and np.all(np.isfinite(joints[monitored]))
+            assert np.all(np.isfinite(beyond))
 
 
 def test_results_do_not_depend_on_the_number_of_workers(two_workers, clusters, tmp_path, capsys):
@@ -204,7 +206,7 @@ def _aligned(spec, measurement_spec=None, count=3):
     runs = plan(measurement_spec)
     reference = execute.reference_run(spec, next(r for r in plan(spec) if r.role == "reference"))
     nominal = [r for r in runs if r.role == "nominal" and r.task == spec.tasks[0]][:count]
-    zero = {name: np.zeros(6) for name in DETECTORS}
+    zero = {name: 0.0 for name in DETECTORS}
     out = {}
     for run in nominal:
         result = execute.scored_run(measurement_spec, run, reference, zero)

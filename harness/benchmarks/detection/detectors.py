@@ -16,7 +16,8 @@ mdtw        the detector FMU's cost with method = 1, against the taught referenc
 ka-mdtw     the detector FMU's cost with method = 0 (KA-mDTW), lever.mode 0: the paper's clamp
 ka-mdtw-regularized, ka-mdtw-residual
             the same with lever.mode 1 (d l / (l^2 + lever_min^2)) and 2 (the residual after the
-            task force fitted over the joints): the variants of docs/method.md, as named options
+            task force fitted over the joints, with the task force's own channel as one more score
+            column after the joints'): the variants of docs/method.md, as named options
 """
 from __future__ import annotations
 
@@ -105,7 +106,10 @@ def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detect
             res = run_detector(context.detector_fmu, rec["q"], dev, parameters=params,
                                outputs=("cost", "matchStart", "matchEnd"), step_size=context.step)
             ready = res["ready"].astype(bool)
-            out[name] = {"score": np.where(ready[:, None], res["cost"], 0.0), "valid": ready,
+            cost = res["cost"]
+            if MATCHERS[name].get("lever.mode") == 2:     # the task force's channel: one more score column
+                cost = np.column_stack([cost, res["force.cost"]])
+            out[name] = {"score": np.where(ready[:, None], cost, 0.0), "valid": ready,
                          "start": res["matchStart"].astype(int), "end": res["matchEnd"].astype(int)}
         else:
             raise ValueError(f"detector {name!r}: one of {', '.join(DETECTORS)}")

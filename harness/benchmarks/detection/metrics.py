@@ -229,9 +229,12 @@ def write_outputs(result: dict, out_dir: os.PathLike | str) -> dict:
     (out_dir / "summary.md").write_text(text)
     thresholds = []
     for (robot, task), per in result["thresholds"].items():
+        n = len(result["references"][(robot, task)]["monitored"])
         for name, values in per.items():
+            # the joints' thresholds, then the task force's channel (F) where the detector has one
+            shown = ["off" if not np.isfinite(v) else f"{v:.6g}" for v in values]
             thresholds.append({"robot": robot, "task": task, "detector": name,
-                               **{f"J{k + 1}": ("off" if not np.isfinite(v) else f"{v:.6g}") for k, v in enumerate(values)}})
+                               **{f"J{k + 1}": v for k, v in enumerate(shown[:n])}, "F": "".join(shown[n:])})
     return {"runs": write_csv(out_dir / "runs.csv", rows), "summary": write_csv(out_dir / "summary.csv", table),
             "thresholds": write_csv(out_dir / "thresholds.csv", thresholds), "markdown": out_dir / "summary.md",
             "figures": plots(result, out_dir, table), "text": text}

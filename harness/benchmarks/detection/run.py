@@ -59,7 +59,9 @@ def thresholds_of(spec: Spec, calibration: list[dict], reference: dict) -> dict:
     out = {}
     for name in DETECTORS:
         peak = np.max([c["peaks"][name] for c in calibration], axis=0)
-        out[name] = np.where(reference["monitored"], margin * peak, np.inf)
+        monitored = np.asarray(reference["monitored"], bool)
+        extra = len(peak) - len(monitored)          # a channel beyond the joints (the task force) is always on
+        out[name] = np.where(np.r_[monitored, np.ones(extra, bool)], margin * peak, np.inf)
     return out
 
 
