@@ -22,6 +22,8 @@ TASKS = ("load-manipulation", "snap-fit")
 LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
 PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
+# [detector] fields a file may leave out (the others default by task: force, force_frame, tool)
+DETECTOR_DEFAULTS = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
@@ -86,10 +88,11 @@ class Scenario:
         d = self.detector
         force = d.get("force", (0.0, 0.0, -1.0) if self.task == "load-manipulation" else (0.0, 0.0, 1.0))
         frame = d.get("force_frame", "base" if self.task == "load-manipulation" else "tool")
-        return {"window": int(d.get("window", 50)), "method": 0 if d.get("method", "ka-mdtw") == "ka-mdtw" else 1,
-                "lever.min": float(d.get("lever_min", 0.02)), "force.frame": 0 if frame == "base" else 1,
+        d = {**DETECTOR_DEFAULTS, **d}
+        return {"window": int(d["window"]), "method": 0 if d["method"] == "ka-mdtw" else 1,
+                "lever.min": float(d["lever_min"]), "force.frame": 0 if frame == "base" else 1,
                 "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2]),
-                "lever.mode": LEVER_MODES.index(d.get("lever_mode", "residual"))}
+                "lever.mode": LEVER_MODES.index(d["lever_mode"])}
 
     def payload_parameters(self) -> dict:
         """The payload as RobotDynamics takes it."""
@@ -188,21 +191,21 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if not isinstance(table, dict):
             r.fail(None, name, "must be a table")
     r.unknown(cell, "cell", {"robot", "step", "jitter", "seed", "noise", "nominal"})
-    robot = cell.get("robot", "vp6242")
+    robot = cell.get("robot", Scenario.robot)
     if not isinstance(robot, str) or (robot not in robot_names() and not robot.endswith(".urdf")):
         r.fail("cell", "robot", f"{robot!r} is neither a built-in robot ({', '.join(robot_names())}) nor a .urdf path")
     s = Scenario(name=str(data.get("name", Path(path).stem)), robot=robot, source=path)
-    s.step = r.number(cell, "cell", "step", 0.008, low=1e-4, high=1.0)
-    s.jitter = r.number(cell, "cell", "jitter", 0.0, low=0.0, high=s.step / 2)
-    s.seed = r.number(cell, "cell", "seed", 1, integer=True, low=0, high=SEED_MAX)
-    s.noise = r.number(cell, "cell", "noise", 0.05, low=0.0, high=1e6)
-    s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), "model")
+    s.step = r.number(cell, "cell", "step", s.step, low=1e-4, high=1.0)
+    s.jitter = r.number(cell, "cell", "jitter", s.jitter, low=0.0, high=s.step / 2)
+    s.seed = r.number(cell, "cell", "seed", s.seed, integer=True, low=0, high=SEED_MAX)
+    s.noise = r.number(cell, "cell", "noise", s.noise, low=0.0, high=1e6)
+    s.nominal = r.choice(cell, "cell", "nominal", ("model", "twin"), s.nominal)
     if "insertion_depth" in task:
         r.fail("task", "insertion_depth", "is no longer a field: it never had an effect (an insertion is the force "
                "profile of insertion_force, at a pose the robot holds); remove it")
     r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "payload_com", "payload_inertia",
                              "move_time", "dwell", "speed", "insertion_force", "pick_tcp", "places_tcp", "poses_tcp"})
-    s.task = r.choice(task, "task", "kind", TASKS, "load-manipulation")
+    s.task = r.choice(task, "task", "kind", TASKS, s.task)
     from ..model.robots import load_robot
     robot_model = load_robot(robot)
     n = robot_model.n_joints
@@ -222,32 +225,32 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("task", key, f"entry {i + 1} must be a list of {n} finite numbers, got {t!r}")
         _within_limits(r, key, np.array(t, dtype=float), robot_model, f"entry {i + 1}: ")
     s.targets = np.array(targets, dtype=float)
-    s.payload_mass = r.number(task, "task", "payload_mass", 2.0, low=0.0, high=1000.0)
-    s.move_time = r.number(task, "task", "move_time", 0.8, low=0.05, high=600.0)
-    s.dwell = r.number(task, "task", "dwell", 0.16, low=0.0, high=600.0)
-    s.payload_com = r.vector(task, "task", "payload_com", 3, PAYLOAD_COM)
+    s.payload_mass = r.number(task, "task", "payload_mass", s.payload_mass, low=0.0, high=1000.0)
+    s.move_time = r.number(task, "task", "move_time", s.move_time, low=0.05, high=600.0)
+    s.dwell = r.number(task, "task", "dwell", s.dwell, low=0.0, high=600.0)
+    s.payload_com = r.vector(task, "task", "payload_com", 3, s.payload_com)
     if max(abs(v) for v in s.payload_com) > 5.0:
         r.fail("task", "payload_com", f"{list(s.payload_com)}: a centre of mass more than 5 m from the TCP")
-    s.payload_inertia = r.vector(task, "task", "payload_inertia", 6, PAYLOAD_INERTIA)
+    s.payload_inertia = r.vector(task, "task", "payload_inertia", 6, s.payload_inertia)
     xx, xy, xz, yy, yz, zz = s.payload_inertia
     if np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])).min() < 0:
         r.fail("task", "payload_inertia", f"{list(s.payload_inertia)} (xx, xy, xz, yy, yz, zz) is not a "
                "positive semi-definite inertia")
-    s.speed = r.number(task, "task", "speed", 1.0, low=0.05, high=2.0)
-    s.insertion_force = r.number(task, "task", "insertion_force", 30.0, low=0.0, high=1e5)
+    s.speed = r.number(task, "task", "speed", s.speed, low=0.05, high=2.0)
+    s.insertion_force = r.number(task, "task", "insertion_force", s.insertion_force, low=0.0, high=1e5)
     from .programs import program_duration
     duration = program_duration(s)
     if duration / s.step > MAX_STEPS:
         r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
                f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
     r.unknown(detector, "detector", {"window", "method", "lever_min", "lever_mode", "force", "force_frame", "tool"})
-    r.choice(detector, "detector", "lever_mode", LEVER_MODES, "residual")
+    r.choice(detector, "detector", "lever_mode", LEVER_MODES, DETECTOR_DEFAULTS["lever_mode"])
     if "tool" in detector:
         tool = detector["tool"]
         r.vector(detector, "detector", "tool", 6 if isinstance(tool, list) and len(tool) == 6 else 3)
-    r.number(detector, "detector", "window", 50, integer=True, low=2, high=100000)
-    r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), "ka-mdtw")
-    r.number(detector, "detector", "lever_min", 0.02, low=1e-12, high=10.0)
+    r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=2, high=100000)
+    r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
+    r.number(detector, "detector", "lever_min", DETECTOR_DEFAULTS["lever_min"], low=1e-12, high=10.0)
     if "force" in detector:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
@@ -255,11 +258,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     r.choice(detector, "detector", "force_frame", ("base", "tool"), "base")
     s.detector = dict(detector)
     r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "timing_variation", "pause", "margin"})
-    s.calibrate_runs = r.number(calibrate, "calibrate", "runs", 10, integer=True, low=2, high=1000)
-    s.pose_variation = r.number(calibrate, "calibrate", "pose_variation", 0.05, low=0.0, high=0.5)
-    s.timing_variation = r.number(calibrate, "calibrate", "timing_variation", 0.1, low=0.0, high=0.5)
-    s.pause = r.number(calibrate, "calibrate", "pause", 0.0, low=0.0, high=60.0)
-    s.margin = r.number(calibrate, "calibrate", "margin", 2.0, low=1.0, high=100.0)
+    s.calibrate_runs = r.number(calibrate, "calibrate", "runs", s.calibrate_runs, integer=True, low=2, high=1000)
+    s.pose_variation = r.number(calibrate, "calibrate", "pose_variation", s.pose_variation, low=0.0, high=0.5)
+    s.timing_variation = r.number(calibrate, "calibrate", "timing_variation", s.timing_variation, low=0.0, high=0.5)
+    s.pause = r.number(calibrate, "calibrate", "pause", s.pause, low=0.0, high=60.0)
+    s.margin = r.number(calibrate, "calibrate", "margin", s.margin, low=1.0, high=100.0)
     anomalies = data.get("anomaly", [])
     if not isinstance(anomalies, list) or not all(isinstance(a, dict) for a in anomalies):
         r.fail(None, "anomaly", f"must be an array of tables ([[anomaly]]), got {anomalies!r}")
