@@ -31,6 +31,9 @@ VP6242_MASSES = (2.5, 3.0, 1.6, 1.2, 0.5, 0.2)
 VP6242_LIMITS = np.radians([[-160, 160], [-120, 120], [-70, 71], [-160, 160], [-120, 120], [-360, 360]])
 
 
+_DH_ALIGNMENTS: dict = {}     # Robot.dh_alignment, per arm description
+
+
 @dataclass
 class Drive:
     """Per-joint drive train: what turns a joint torque into a motor current."""
@@ -101,9 +104,19 @@ class Robot:
         """How the DH table's frames sit on this arm: (base, flange), 4x4 transforms with
         T_dh_last(q) = base @ T_tcp(q) @ flange for every q, T_dh_last the DH chain's last frame (no
         tool) and T_tcp the robot's TCP frame. A URDF's base frame may differ from the DH one (the UR
-        URDFs' is turned half a turn about z). ValueError if the table does not describe the arm."""
+        URDFs' is turned half a turn about z). ValueError if the table does not describe the arm.
+        Fitted once per arm description (a least-squares fit over a dozen poses takes a good part of
+        a second), whichever Robot instance asks."""
         if self.dh is None:
             raise ValueError(f"{self.name} has no DH table")
+        key = (self.name, self.source, repr(self.dh), self.tcp_frame, self.n_joints)
+        if key not in _DH_ALIGNMENTS:
+            _DH_ALIGNMENTS[key] = self._fit_dh_alignment()
+        base, flange = _DH_ALIGNMENTS[key]
+        return base.copy(), flange.copy()
+
+    def _fit_dh_alignment(self) -> tuple[np.ndarray, np.ndarray]:
+        """dh_alignment computed: a first guess from the origins (Kabsch), then a least-squares fit on SE(3)."""
         from dataclasses import replace
         from scipy.optimize import least_squares
         chain = replace(self.dh, tool=(0.0,) * 6)
