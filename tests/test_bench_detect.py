@@ -77,15 +77,89 @@ def test_built_in_specs_load_and_bad_specs_are_named():
     default, full = load_spec(), load_spec(full=True)
     assert default.name == "default" and full.name == "full"
     assert len(plan(full)) > 5 * len(plan(default))
-    for text, message in (("robots = ['kr6']", "unknown robot 'kr6'"), ("colour = 1", "colour: unknown key"),
-                          ("[runs]\ncollisions = 3", "runs.collisions: unknown key"),
-                          ("robots = ['ur10']", "poses.ur10.load-manipulation: missing"),
-                          ("[variation]\npose = [-0.1]", "variation.pose[0]"),
-                          ("[collision]\nbins = [10.0, 5.0]", "increasing")):
+    for text, message in (("robots = ['kr6']", "line 1: robots: unknown robot 'kr6'"),
+                          ("colour = 1", "line 1: colour: unknown field"),
+                          ("[runs]\ncollisions = 3", "line 2: [runs].collisions: unknown field"),
+                          ("robots = ['ur10']", "bad.toml: [poses.ur10].load-manipulation: is missing"),
+                          ("[variation]\npose = [-0.1]", "line 2: [variation].pose: entry 1: -0.1 is out of range"),
+                          ("[collision]\nbins = [10.0, 5.0]", "must increase")):
         with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
             parse_spec(text, "bad.toml")
     with pytest.raises(SpecError, match="no such file or built-in spec"):
         load_spec("nonexistent")
+
+
+# Every field of a spec is checked when it is read, before any work goes to the cluster: a string
+# where a number belongs, a link the arms do not have, a typo, a number out of its range or against
+# another field; each names the file, the line and the field.
+BAD_SPECS = [
+    ('[detectors]\nwindow = "40"', "line 2: [detectors].window: must be an integer, got '40'"),
+    ('[cycle]\nmove_time = "0.6"', "line 2: [cycle].move_time: must be a number, got '0.6'"),
+    ('[collision]\nduration = "0.15"', "line 2: [collision].duration: must be a number, got '0.15'"),
+    ("[collision]\nlinks = [100]", "line 2: [collision].links: link 100 is not a link of vp6242 (links 1..6)"),
+    ('[collision]\nlinks = [2, "3"]', "line 2: [collision].links: entry 2: must be an integer, got '3'"),
+    ("[collision]\nlinks = [0]", "line 2: [collision].links: entry 1: 0 is out of range"),
+    ("[poses.vp6242.snap-fit]\npick = [0.0, 0.8, 0.7, 0.0, 0.9, 0.0]\ntargets = [[0.6, 0.7, 0.9, 0.0, 0.8, 0.0]]\n"
+     "tragets = 1", "line 4: [poses.vp6242.snap-fit].tragets: unknown field (known: pick, targets)"),
+    ('[poses.vp6242.snap-fit]\npick = [0.0, 0.8, 0.7, 0.0, 0.9, 0.0]\ntargets = [[0.6, 0.7, "x", 0.0, 0.8, 0.0]]',
+     "line 3: [poses.vp6242.snap-fit].targets: target 1, joint 3: must be a number, got 'x'"),
+    ("[poses.ur10.snap-fit]\npick = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\ntargets = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]",
+     "line 1: [poses].ur10: poses of 'ur10', which the spec does not run"),
+    ("[poses.vp6242.welding]\npick = [0.0]", "line 1: [poses.vp6242].welding: 'welding' is not a task"),
+    ("[poses]\nvp6242 = 3", "line 2: [poses].vp6242: must be a table, got 3"),
+    ("name = 3", "line 1: name: must be a string"),
+    ('robots = ["ur5", "ur5"]', "line 1: robots: 'ur5' is given 2 times"),
+    ('[detectors]\nonly = "ka-mdtw"', "line 2: [detectors].only: must be a list of names"),
+    ("[detectors]\nprofile_bin = 0", "line 2: [detectors].profile_bin: 0 is out of range"),
+    ("[detectors]\nlowpass_hz = 100.0", "line 2: [detectors].lowpass_hz: 100 Hz is not below the Nyquist frequency"),
+    ("[detectors]\nobserver_gain = 200.0", "line 2: [detectors].observer_gain: 200 1/s times the 0.008 s step is 1.6"),
+    ("[variation]\nnoise = [0.1, 0.01]", "line 2: [variation].noise: [0.1, 0.01]: [low, high] of a uniform draw"),
+    ("[variation]\njitter = 0.01", "line 2: [variation].jitter: 0.01 s is more than half the 0.008 s step"),
+    ("[variation]\npause_probability = 3.0", "line 2: [variation].pause_probability: 3.0 is out of range [0.0, 1.0]"),
+    ("[cycle]\nmove_time = 0.0", "line 2: [cycle].move_time: 0.0 is out of range [0.05, 600.0]"),
+    ("[cycle]\ndrill_time = 0.05", "line 2: [cycle].drill_time: 0.05 s: a drilling must outlast"),
+    ("[collision]\nduration = 0.001", "line 2: [collision].duration: 0.001 s is shorter than one step"),
+    ("[runs]\ncollision = 1e3", "line 2: [runs].collision: must be an integer, got 1000.0"),
+    ("step = 0", "line 1: step: 0 is out of range"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_SPECS)
+def test_a_spec_is_checked_field_by_field_when_it_is_read(text, message):
+    with pytest.raises(SpecError) as error:
+        parse_spec(text, "bad.toml")
+    assert str(error.value).startswith("bad.toml") and message in str(error.value)
+
+
+def test_collisions_hit_only_the_links_the_spec_names(tiny):
+    """links = [2] on a 6-joint arm: every collision on link 2 (never 'any link', as a link out of
+    range once became)."""
+    spec = parse_spec(TINY.replace("bins = [5.0, 25.0, 100.0]", "bins = [5.0, 25.0, 100.0]\nlinks = [2]"), "two.toml")
+    robot = execute.context(spec, "vp6242", "load-manipulation").robot
+    args = (6, robot.tool()[:3], [np.zeros(3)] * 6, robot.lower, robot.upper)
+    runs = [r for r in plan(spec) if r.role == "collision"]
+    assert {generate(spec, run, *args).location for run in runs} == {"link 2"}
+
+
+def test_cli_refuses_a_bad_spec_in_one_line_before_starting_a_cluster(tmp_path, capsys):
+    """Through the CLI: exit 1, one error line naming the file, line and field, no traceback and no
+    'internal error' (a string where a number belongs once ended in a TypeError), and no cluster
+    started (it would take seconds and print its own lines)."""
+    from harness.cli import main
+    for text, message in (('[detectors]\nwindow = "40"', "[detectors].window: must be an integer"),
+                          ("[collision]\nlinks = [100]", "[collision].links: link 100 is not a link of vp6242"),
+                          ("[detectors]\ncolour = 1", "[detectors].colour: unknown field")):
+        spec = tmp_path / "bad.toml"
+        spec.write_text(text)
+        assert main(["-q", "bench-detect", str(spec), "--out", str(tmp_path / "out")]) == 1
+        captured = capsys.readouterr()
+        assert captured.out == ""
+        assert captured.err.splitlines() == [f"kamdtw bench-detect: error: {spec} line 2: {message}"
+                                             + captured.err.split(message, 1)[1].rstrip("\n")]
+        assert not (tmp_path / "out").exists()
+    spec.write_bytes(b"\xff\xfe name")
+    assert main(["bench-detect", str(spec)]) == 1
+    assert capsys.readouterr().err.startswith(f"kamdtw bench-detect: error: benchmark spec '{spec}' cannot be read")
 
 
 def test_a_cycle_is_its_spec_seed_and_run_index(tiny):

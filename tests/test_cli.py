@@ -39,6 +39,8 @@ def test_version(capsys):
     (lambda t: t.replace("[detector]", "move_time = 1e7\n[detector]"), "[task].move_time: 10000000.0 is out of range"),
     (lambda t: t.replace("noise = 0.05", "noise = 0.05\nseed = 4294967297"), "[cell].seed: 4294967297 is out of"),
     (lambda t: t.replace("places = [[0.9,", "places = [[nan,"), "[task].places: entry 1 must be a list of 6 finite"),
+    (lambda t: t.replace("window = 40", 'window = "1e-9 s"'), "[detector].window: '1e-9 s' is 0 samples at the cell's "
+                                                             "step of 0.008 s: the detector's window is 2 to 100000"),
 ])
 def test_bad_scenarios_are_one_error_line_and_exit_1(tmp_path, capsys, change, message):
     bad = tmp_path / "bad.toml"

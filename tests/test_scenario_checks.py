@@ -83,6 +83,31 @@ def test_programs_too_long_to_hold_are_refused(change, where):
     assert where in refused(SMALL.replace(*change))
 
 
+@pytest.mark.parametrize("window,samples", [("1e-9 s", 0), ("0.01 s", 1), ("4 ms", 0), ("1000 s", 125000)])
+def test_a_window_in_seconds_outside_the_detectors_range_is_refused(window, samples):
+    """A window given as a duration is its samples at the cell's step; too few or too many for the
+    detector (its variable table's min and max) is an error naming the value and the samples, never
+    silently the minimum, as "1e-9 s" once became 2."""
+    text = SMALL.replace("window = 40", f'window = "{window}"')
+    assert (f"small.toml line 11: [detector].window: '{window}' is {samples} samples at the cell's step of 0.008 s: "
+            "the detector's window is 2 to 100000 samples (0.016 s to 800 s at this step)") in refused(text)
+
+
+@pytest.mark.parametrize("window,samples", [("16 ms", 2), ("0.4 s", 50), ("800 s", 100000)])
+def test_a_window_in_seconds_is_its_samples_at_the_cells_step(window, samples):
+    scenario = parse_scenario(SMALL.replace("window = 40", f'window = "{window}"'), "small.toml")
+    assert scenario.detector_parameters()["window"] == samples
+
+
+def test_the_window_range_is_the_detectors_own():
+    import tomllib
+    from pathlib import Path
+    from harness.commission.scenario import WINDOW_MAX, WINDOW_MIN
+    table = tomllib.loads((Path(__file__).parents[1] / "modelDescription" / "KaMdtwDetector.toml").read_text())
+    window = next(v for v in table["variable"] if v["name"] == "window")
+    assert (window["min"], window["max"]) == (WINDOW_MIN, WINDOW_MAX)
+
+
 @pytest.mark.parametrize("anomalies", ["[1, 2]", '"collision"', "{ kind = 'collision', time = 1.0 }", "[[1], {}]"])
 def test_anomalies_that_are_not_tables_are_refused(anomalies):
     text = f"anomaly = {anomalies}\n" + SMALL.split("[[anomaly]]")[0]

@@ -7,16 +7,16 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tomllib
-from collections.abc import Collection, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._builtin import builtin_or_path
+from .._fields import FieldReader, line_of
 
 if TYPE_CHECKING:
     from .robot_table import RobotSpec
@@ -33,6 +33,8 @@ ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
 SEED_MAX = 2**31 - 1 - 1100
+# the detector's window (samples): its variable table's min and max (modelDescription/KaMdtwDetector.toml)
+WINDOW_MIN, WINDOW_MAX = 2, 100_000
 MAX_STEPS = 250_000     # communication steps of one program (at 8 ms: 33 minutes)
 MAX_CYCLES = 100        # places, or insertion poses
 MAX_ANOMALIES = 100
@@ -133,75 +135,14 @@ def _force_mode_parameters(force_mode: str, step: float) -> dict:
 
 
 def _line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
-    """Best line for a key inside a [section] (or the occurrence-th [[section]]); 1-based."""
-    lines = text.splitlines()
-    start, seen = 0, -1
-    if section:
-        pattern = re.compile(r"^\s*\[\[?\s*" + re.escape(section) + r"\s*\]\]?\s*(#.*)?$")
-        for i, line in enumerate(lines):
-            if pattern.match(line):
-                seen += 1
-                if seen == occurrence:
-                    start = i
-                    break
-    for i in range(start, len(lines)):
-        if i > start and section and lines[i].lstrip().startswith("["):
-            break
-        if re.match(r"^\s*" + re.escape(key) + r"\s*=", lines[i]):
-            return i + 1
-    return start + 1
+    """Best line for a key inside a [section] (or the occurrence-th [[section]]); 1-based (1 where
+    the file has no such section)."""
+    return line_of(text, key, section, occurrence) or 1
 
 
-class _Reader:
-    def __init__(self, text: str, path: str):
-        self.text, self.path = text, path
-
-    def fail(self, section: str | None, key: str, message: str, occurrence: int = 0) -> NoReturn:
-        """Raise ScenarioError naming the file, the line of the key's occurrence-th section, and the field."""
-        where = f"[{section}]." if section else ""
-        raise ScenarioError(f"{self.path} line {_line_of(self.text, key, section, occurrence)}: "
-                            f"{where}{key}: {message}")
-
-    def number(self, table: dict, section: str | None, key: str, default: Any, *, integer: bool = False,
-               low: float | None = None, high: float | None = None, occurrence: int = 0) -> Any:
-        """table[key], a finite number (an integer with integer=True) in [low, high]; default if absent."""
-        if key not in table:
-            return default
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-            self.fail(section, key, f"must be {'an integer' if integer else 'a number'}, got {value!r}", occurrence)
-        if not np.isfinite(value):
-            self.fail(section, key, f"must be a finite number, got {value!r}", occurrence)
-        if (low is not None and value < low) or (high is not None and value > high):
-            self.fail(section, key, f"{value!r} is out of range [{low}, {high}]", occurrence)
-        return value
-
-    def vector(self, table: dict, section: str | None, key: str, length: int, default: tuple | None = None,
-               occurrence: int = 0) -> tuple[float, ...] | None:
-        """table[key], a list of `length` finite numbers, as a tuple; default if absent (required if None)."""
-        if key not in table:
-            if default is None:
-                self.fail(section, key, "is required", occurrence)
-            return default
-        value = table[key]
-        if not isinstance(value, list) or len(value) != length or \
-                not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value):
-            self.fail(section, key, f"must be a list of {length} numbers, got {value!r}", occurrence)
-        return tuple(float(v) for v in value)
-
-    def choice(self, table: dict, section: str | None, key: str, options: Sequence[str], default: str,
-               occurrence: int = 0) -> str:
-        """table[key] (default if absent), one of options."""
-        value = table.get(key, default)
-        if value not in options:
-            self.fail(section, key, f"{value!r} is not one of {', '.join(options)}", occurrence)
-        return value
-
-    def unknown(self, table: dict, section: str | None, allowed: Collection[str], occurrence: int = 0) -> None:
-        """Fail on the first key of table that is not allowed."""
-        for key in table:
-            if key not in allowed:
-                self.fail(section, key, f"unknown field (known: {', '.join(sorted(allowed))})", occurrence)
+class _Reader(FieldReader):
+    """The checked-field reader of cell and scenario files: its errors are ScenarioErrors."""
+    error = ScenarioError
 
 
 def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
@@ -285,11 +226,16 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     if isinstance(detector.get("window"), str):      # a duration: samples at the recording's (or the cell's) step
         from .recording_layout import parse_duration
         s.window_seconds = parse_duration(detector["window"])
-        if s.window_seconds is None or not 0 < s.window_seconds <= 600:
+        if s.window_seconds is None:
             r.fail("detector", "window", f"{detector['window']!r}: a window is a number of samples or a duration "
-                   "in s (\"0.4 s\", \"400 ms\") up to 600 s")
-        detector = {**detector, "window": max(2, round(s.window_seconds / s.step))}
-    r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=2, high=100000)
+                   "in s (\"0.4 s\", \"400 ms\")")
+        samples = round(s.window_seconds / s.step)
+        if not WINDOW_MIN <= samples <= WINDOW_MAX:
+            r.fail("detector", "window", f"{detector['window']!r} is {samples} samples at the cell's step of "
+                   f"{s.step:g} s: the detector's window is {WINDOW_MIN} to {WINDOW_MAX} samples "
+                   f"({WINDOW_MIN * s.step:g} s to {WINDOW_MAX * s.step:g} s at this step)")
+        detector = {**detector, "window": samples}
+    r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=WINDOW_MIN, high=WINDOW_MAX)
     r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
     r.number(detector, "detector", "lever_min", DETECTOR_DEFAULTS["lever_min"], low=1e-12, high=10.0)
     if "force" in detector:

@@ -144,7 +144,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
         force = float(rng.uniform(bins[b], bins[b + 1]))
         direction = rng.normal(size=3)
         direction /= np.linalg.norm(direction)
-        links = [k for k in spec.collision["links"] if k <= n_joints]
+        links = spec.collision["links"]      # each a link of every robot of the spec (parse_spec checks)
         # links 1..n, or n + 1: the TCP; or one of the spec's links
         where = int(links[rng.integers(len(links))]) - 1 if links else int(rng.integers(n_joints + 1))
         link, point = (n_joints, tool_point) if where == n_joints else (where + 1, link_points[where])

@@ -1,6 +1,7 @@
 """A detection benchmark as data: a TOML spec names the robots, the tasks and their poses, the
 variation, the anomalies and how many cycles of each. Keys a spec leaves out take the built-in
-default spec's values (so a small spec only says what differs). Errors name the file and the key.
+default spec's values (so a small spec only says what differs). Every field is checked when the
+spec is read; errors name the file, the line and the field.
 
 Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores) and ``full``
 (for a cluster).
@@ -16,6 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ..._builtin import builtin_or_path
+from ..._fields import FieldReader
+from ...commission.scenario import WINDOW_MAX, WINDOW_MIN
 
 BUILT_IN = Path(__file__).parent / "specs"
 TASKS = ("load-manipulation", "snap-fit", "drilling")
@@ -58,118 +61,154 @@ def _default_data() -> dict:
     return tomllib.loads((BUILT_IN / "default.toml").read_text())
 
 
-def _fail(path, key, message):
-    raise SpecError(f"{path}: {key}: {message}")
+class _SpecReader(FieldReader):
+    """The checked-field reader of benchmark specs: its errors are SpecErrors."""
+    error = SpecError
 
 
-def _number(path, key, value, low=None, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        _fail(path, key, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
-    if not np.isfinite(value) or (low is not None and value < low):
-        _fail(path, key, f"{value!r} must be finite and >= {low}")
-    return value
+# The numbers of the spec's tables: (lowest, highest, integer?). Rules between fields (a cut-off
+# below the Nyquist frequency, the jitter below half a step, ...) are checked after them.
+NUMBERS = {
+    "cycle": {"move_time": (0.05, 600.0, False), "dwell": (0.0, 600.0, False), "payload_mass": (0.0, 1000.0, False),
+              "insertion_force": (0.0, 1e5, False), "feed_force": (0.0, 1e5, False), "drill_time": (0.0, 600.0, False)},
+    "detectors": {"window": (WINDOW_MIN, WINDOW_MAX, True), "lever_min": (1e-12, 10.0, False),
+                  "lowpass_hz": (1e-3, 1e4, False), "observer_gain": (1e-3, 1e6, False),
+                  "observer_start": (0.0, 600.0, False), "margin": (1.0, 100.0, False), "usable_lever": (0.0, 10.0, False),
+                  "profile_bin": (1, WINDOW_MAX, True), "profile_spread": (0, WINDOW_MAX, True),
+                  "profile_floor": (0.0, 1.0, False)},
+    "variation": {"pause_probability": (0.0, 1.0, False), "pause": (0.0, 60.0, False), "jitter": (0.0, 1.0, False)},
+    "runs": {key: (0, 100_000, True) for key in ("calibrate", "nominal", *ANOMALIES)},
+    "collision": {"duration": (0.0, 10.0, False), "grace": (0.0, 60.0, False)},
+}
 
 
-def _numbers(path, key, value, length=None, low=None):
-    if not isinstance(value, list) or not value or (length is not None and len(value) != length):
-        _fail(path, key, f"must be a list of {length or 'one or more'} numbers, got {value!r}")
-    return [_number(path, f"{key}[{i}]", v, low) for i, v in enumerate(value)]
+def _numbers_of(r: _SpecReader, table: dict, section: str, defaults: dict) -> dict:
+    """The section's numbers, each the table's (checked) or the default spec's."""
+    return {key: r.number(table, section, key, defaults[key], low=low, high=high, integer=integer)
+            for key, (low, high, integer) in NUMBERS[section].items()}
+
+
+def _low_high(r: _SpecReader, table: dict, section: str, key: str, default: list, high: float) -> list:
+    """[low, high] of a uniform draw: two numbers in [0, high], the first not above the second."""
+    pair = r.numbers(table, section, key, default, length=2, low=0.0, high=high)
+    if pair[0] > pair[1]:
+        r.fail(section, key, f"{pair}: [low, high] of a uniform draw, low not above high")
+    return pair
 
 
 def parse_spec(text: str, path: str = "<spec>") -> Spec:
-    """Read a spec from TOML text; missing keys come from the built-in default spec."""
+    """Read a spec from TOML text; missing keys come from the built-in default spec. Every field is
+    checked here (type, range, the robots' joints and limits), before any cycle runs; SpecError
+    names the file, the line and the field."""
     from ...model.robots import load_robot
+    from ...sim.programs import DRILL_RAMP
+    from .detectors import DETECTORS
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: {exc}") from None
     base = _default_data()
-    known = {"name", "seed", "robots", "tasks", "step", "poses", *SECTIONS}
-    for key in data:
-        if key not in known:
-            _fail(path, key, f"unknown key (known: {', '.join(sorted(known))})")
-    merged = {}
-    for section in SECTIONS:
-        table = data.get(section, {})
-        if not isinstance(table, dict):
-            _fail(path, section, "must be a table")
-        for key in table:
-            if key not in base[section]:
-                _fail(path, f"{section}.{key}", f"unknown key (known: {', '.join(base[section])})")
-        merged[section] = {**copy.deepcopy(base[section]), **table}
-    for section in ("cycle", "detectors", "collision"):
-        for key, value in merged[section].items():
-            if not isinstance(value, (str, list)):
-                _number(path, f"{section}.{key}", value, low=0.0, integer=key == "window")
-    det = merged["detectors"]
-    if det["joints"] not in ("lever", "all"):
-        _fail(path, "detectors.joints", f"{det['joints']!r} is neither 'lever' nor 'all'")
-    if det["window"] < 2 or det["margin"] < 1.0 or det["lever_min"] <= 0 or det["lowpass_hz"] <= 0:
-        _fail(path, "detectors", "window >= 2, margin >= 1, lever_min > 0 and lowpass_hz > 0 are needed")
-    from .detectors import DETECTORS
-    if not isinstance(det["only"], list) or any(name not in DETECTORS for name in det["only"]):
-        _fail(path, "detectors.only", f"{det['only']!r}: a list of detectors ({', '.join(DETECTORS)}), empty for all")
-    var = merged["variation"]
-    for key in ("pose", "timing", "noise"):
-        _numbers(path, f"variation.{key}", var[key], 2 if key == "noise" else None, low=0.0)
+    r = _SpecReader(text, path)
+    r.unknown(data, None, {"name", "seed", "robots", "tasks", "step", "poses", *SECTIONS})
+    tables = {section: r.table(data, None, section) for section in SECTIONS}
+    for section, table in tables.items():
+        r.unknown(table, section, base[section])
+    name = r.string(data, None, "name", Path(path).stem)
+    seed = r.number(data, None, "seed", base["seed"], integer=True, low=0)
+    step = r.number(data, None, "step", base["step"], low=1e-4, high=1.0)
+    robots = r.names(data, None, "robots", base["robots"])
+    tasks = r.names(data, None, "tasks", base["tasks"], options=TASKS)
+
+    cycle = _numbers_of(r, tables["cycle"], "cycle", base["cycle"])
+    if cycle["drill_time"] <= 2 * DRILL_RAMP:
+        r.fail("cycle", "drill_time", f"{cycle['drill_time']:g} s: a drilling must outlast the feed force's two "
+               f"ramps ({2 * DRILL_RAMP:g} s)")
+
+    t, d = tables["detectors"], base["detectors"]
+    det = {**_numbers_of(r, t, "detectors", d), "joints": r.choice(t, "detectors", "joints", ("lever", "all"), d["joints"]),
+           "only": r.names(t, "detectors", "only", d["only"], options=DETECTORS, least=0)}
+    if det["lowpass_hz"] >= 0.5 / step:
+        r.fail("detectors", "lowpass_hz", f"{det['lowpass_hz']:g} Hz is not below the Nyquist frequency of the "
+               f"{step:g} s step ({0.5 / step:g} Hz)")
+    if det["observer_gain"] * step >= 1.0:
+        r.fail("detectors", "observer_gain", f"{det['observer_gain']:g} 1/s times the {step:g} s step is "
+               f"{det['observer_gain'] * step:g}: the sampled observer diverges unless it is below 1 "
+               f"(a gain below {1 / step:g} 1/s)")
+
+    t, d = tables["variation"], base["variation"]
+    var = {**_numbers_of(r, t, "variation", d), "pose": r.numbers(t, "variation", "pose", d["pose"], low=0.0, high=np.pi),
+           "timing": r.numbers(t, "variation", "timing", d["timing"], low=0.0, high=1.0),
+           "noise": _low_high(r, t, "variation", "noise", d["noise"], 1e3)}
     if max(var["timing"]) >= 1.0:
-        _fail(path, "variation.timing", "levels must be below 1 (a speed override of 1/(1-l))")
-    for key in ("pause_probability", "pause", "jitter"):
-        _number(path, f"variation.{key}", var[key], low=0.0)
-    for key, value in merged["runs"].items():
-        _number(path, f"runs.{key}", value, low=0, integer=True)
-    if merged["runs"]["calibrate"] < 1:
-        _fail(path, "runs.calibrate", "at least one calibration cycle is needed")
-    links = merged["collision"]["links"]
-    if not isinstance(links, list) or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in links):
-        _fail(path, "collision.links", f"{links!r}: must be a list of link numbers (1-based), empty for any")
-    bins = _numbers(path, "collision.bins", merged["collision"]["bins"], low=0.0)
-    if len(bins) < 2 or np.any(np.diff(bins) <= 0):
-        _fail(path, "collision.bins", f"{bins}: at least two increasing force edges")
-    _numbers(path, "anomaly.payload_factors", merged["anomaly"]["payload_factors"], low=0.0)
-    _numbers(path, "anomaly.misalignment", merged["anomaly"]["misalignment"], 2, low=0.0)
-    step = _number(path, "step", data.get("step", base["step"]), low=1e-4)
-    seed = _number(path, "seed", data.get("seed", base["seed"]), low=0, integer=True)
-    robots = data.get("robots", base["robots"])
-    tasks = data.get("tasks", base["tasks"])
-    for key, values, options in (("robots", robots, None), ("tasks", tasks, TASKS)):
-        if not isinstance(values, list) or not values or not all(isinstance(v, str) for v in values):
-            _fail(path, key, f"must be a list of names, got {values!r}")
-        for v in values:
-            if options and v not in options:
-                _fail(path, key, f"{v!r} is not one of {', '.join(options)}")
+        r.fail("variation", "timing", f"{var['timing']}: levels must be below 1 (a speed override of 1/(1-l))")
+    if var["jitter"] > step / 2:
+        r.fail("variation", "jitter", f"{var['jitter']:g} s is more than half the {step:g} s step")
+
+    runs = _numbers_of(r, tables["runs"], "runs", base["runs"])
+    if runs["calibrate"] < 1:
+        r.fail("runs", "calibrate", "at least one calibration cycle is needed")
+
+    t, d = tables["collision"], base["collision"]
+    collision = {**_numbers_of(r, t, "collision", d), "bins": r.numbers(t, "collision", "bins", d["bins"], least=2,
+                                                                        low=0.0, high=1e5),
+                 "links": r.numbers(t, "collision", "links", d["links"], least=0, integer=True, low=1)}
+    if np.any(np.diff(collision["bins"]) <= 0):
+        r.fail("collision", "bins", f"{collision['bins']}: force edges (N) must increase")
+    if collision["duration"] < step:
+        r.fail("collision", "duration", f"{collision['duration']:g} s is shorter than one step ({step:g} s): the "
+               "collision might act on no sample")
+
+    t, d = tables["anomaly"], base["anomaly"]
+    anomaly = {"payload_factors": r.numbers(t, "anomaly", "payload_factors", d["payload_factors"], low=0.0, high=100.0),
+               "misalignment": _low_high(r, t, "anomaly", "misalignment", d["misalignment"], 100.0)}
+
     poses_data = copy.deepcopy(base["poses"])
-    user_poses = data.get("poses", {})
-    if not isinstance(user_poses, dict):
-        _fail(path, "poses", "must be a table [poses.ROBOT.TASK]")
-    for robot, table in user_poses.items():
-        poses_data.setdefault(robot, {}).update(table)
+    user_poses = r.table(data, None, "poses")
+    for robot in user_poses:
+        if robot not in robots:
+            r.fail("poses", robot, f"poses of {robot!r}, which the spec does not run (robots: {', '.join(robots)})")
+        for task, table in r.table(user_poses, "poses", robot).items():
+            if task not in TASKS:
+                r.fail(f"poses.{robot}", task, f"{task!r} is not a task ({', '.join(TASKS)})")
+            r.unknown(r.table(user_poses[robot], f"poses.{robot}", task), f"poses.{robot}.{task}", ("pick", "targets"))
+            poses_data.setdefault(robot, {})[task] = table
     poses = {}
     for robot in robots:
         try:
             model = load_robot(robot)
-        except (ValueError, FileNotFoundError) as exc:
-            _fail(path, "robots", str(exc))
+        except (ValueError, RuntimeError, OSError) as exc:
+            r.fail(None, "robots", str(exc))
         if model.dh is None:
-            _fail(path, "robots", f"{robot!r} has no DH table (robot.dh): the lever-based detectors need one")
+            r.fail(None, "robots", f"{robot!r} has no DH table (robot.dh): the lever-based detectors need one")
         n = model.n_joints
+        for link in collision["links"]:
+            if link > n:
+                r.fail("collision", "links", f"link {link} is not a link of {robot} (links 1..{n})")
         poses[robot] = {}
         for task in tasks:
-            key = f"poses.{robot}.{task}"
+            section = f"poses.{robot}.{task}"
             table = poses_data.get(robot, {}).get(task)
-            if not isinstance(table, dict) or "pick" not in table or "targets" not in table:
-                _fail(path, key, "missing: give pick = [...] and targets = [[...], ...] (joint positions, rad)")
-            pick = np.array(_numbers(path, f"{key}.pick", table["pick"], n), float)
-            targets = table["targets"]
+            if table is None:
+                r.fail(f"poses.{robot}", task, "is missing: give [poses.ROBOT.TASK] pick = [...] and "
+                       "targets = [[...], ...] (joint positions, rad)")
+            pick = np.array(r.numbers(table, section, "pick", None, length=n), float)
+            targets = table.get("targets")
             if not isinstance(targets, list) or not targets:
-                _fail(path, f"{key}.targets", "must be a list of joint positions")
-            targets = np.array([_numbers(path, f"{key}.targets[{i}]", t, n) for i, t in enumerate(targets)], float)
-            for q in (pick, *targets):
-                if np.any(q < model.lower) or np.any(q > model.upper):
-                    _fail(path, key, f"{q.tolist()} is outside the joint limits of {robot}")
+                r.fail(section, "targets", f"is required: a list of joint positions ({n} values each), got {targets!r}")
+            for i, target in enumerate(targets):
+                if not isinstance(target, list) or len(target) != n:
+                    r.fail(section, "targets", f"target {i + 1} must be a list of {n} numbers, got {target!r}")
+                for k, v in enumerate(target):
+                    r.check_number(section, "targets", v, what=f"target {i + 1}, joint {k + 1}: ")
+            targets = np.array(targets, float)
+            for key, what, q in (("pick", "", pick), *(("targets", f"target {i + 1}: ", t) for i, t in enumerate(targets))):
+                for k in range(n):
+                    if not model.lower[k] <= q[k] <= model.upper[k]:
+                        r.fail(section, key, f"{what}joint {k + 1} at {q[k]:g} is outside {robot}'s limits "
+                               f"[{model.lower[k]:.4g}, {model.upper[k]:.4g}]")
             poses[robot][task] = {"pick": pick, "targets": targets}
-    return Spec(name=str(data.get("name", Path(path).stem)), seed=int(seed), robots=tuple(robots), tasks=tuple(tasks),
-                step=float(step), poses=poses, source=path, **merged)
+    return Spec(name=name, seed=int(seed), robots=tuple(robots), tasks=tuple(tasks), step=float(step), poses=poses,
+                source=path, cycle=cycle, detectors=det, variation=var, runs=runs, collision=collision, anomaly=anomaly)
 
 
 def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False) -> Spec:
@@ -180,4 +219,8 @@ def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False)
     path, names = builtin_or_path(name_or_path, BUILT_IN)
     if path is None:
         raise SpecError(f"benchmark spec {str(name_or_path)!r}: no such file or built-in spec ({', '.join(names)})")
-    return parse_spec(path.read_text(), str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"benchmark spec '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    return parse_spec(text, str(path))
