@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import sys
@@ -346,6 +347,18 @@ def _seed(text: str) -> int:
     return value
 
 
+def _number_in(low: float, high: float, unit: str):
+    """An argparse type: a finite number in [low, high] (unit: how the message names it)."""
+    def number(text: str) -> float:
+        value = float(text)
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text} is out of range [{low:g}, {high:g}] {unit}")
+        return value
+    return number
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -392,11 +405,12 @@ def _run(args) -> int:
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RecordingWarning)
         code, error = _outcome(args)
-    for w in caught:
-        if not issubclass(w.category, RecordingWarning):
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-        elif not args.quiet:
+    for w in caught if not args.quiet else ():      # --quiet: errors and results only
+        if issubclass(w.category, RecordingWarning):
             print(f"kamdtw {args.command}: warning: {w.message}", file=sys.stderr)
+        else:       # a library's (numpy's "invalid value", ...): one line, and where it came from
+            print(f"kamdtw {args.command}: warning: {w.category.__name__}: {w.message} "
+                  f"({Path(w.filename).name}:{w.lineno})", file=sys.stderr)
     if not args.quiet and not args.verbose:     # --verbose showed them as they came
         _show_warnings(args.command, [m for m in log.messages if error is None or m.message not in error])
     if error is not None:
@@ -567,16 +581,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("robot", nargs="?", help="the robot to move: vp6242, ur3, ur5, ur10, panda, a .urdf path, or a "
                                             "scenario file (its [cell].robot); with --recording, its joint types")
     p.add_argument("--recording", help="a recording of single-axis moves instead of moving the robot")
-    p.add_argument("--noise", type=float, default=0.0, help="Gaussian TCP position noise added, mm (default: 0)")
+    p.add_argument("--noise", type=_number_in(0.0, 100.0, "mm"), default=0.0,
+                   help="Gaussian TCP position noise added, mm (default: 0)")
     p.add_argument("--convention", choices=["standard", "modified"], default="standard",
                    help="the DH convention of the table (default: standard)")
     p.add_argument("--positions-only", action="store_true", help="fit the TCP positions alone (no orientations)")
-    p.add_argument("--marker", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--marker", type=_number_in(-10.0, 10.0, "m"), nargs=3, metavar=("X", "Y", "Z"),
                    help="measure this point (m, in the TCP frame) instead of the TCP: with --positions-only, a "
                         "point off every joint axis")
     p.add_argument("--fmu", action="store_true", help="run the moves on the RobotDynamics FMU (servoed)")
-    p.add_argument("--span", type=float, default=0.6, help="how far each joint moves each way, rad (default: 0.6)")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    p.add_argument("--span", type=_number_in(0.05, math.pi, "rad"), default=0.6,
+                   help="how far each joint moves each way, rad (default: 0.6)")
+    p.add_argument("--seed", type=_seed, default=0, help="noise seed (default: 0)")
     p.add_argument("--out", default="robot.toml", help="the [robot] table to write (default: ./robot.toml)")
 
     p = command("commission", _cmd_commission, "commission a cell in one go: identify, teach, check, calibrate, package",

@@ -39,7 +39,9 @@ def render() -> str:
              '    """One FMU\'s variable names by causality; ``joint_*`` are the per-joint ones."""',
              "    model: str", "    max_joints: int", "    parameter: tuple[str, ...]", "    input: tuple[str, ...]",
              "    output: tuple[str, ...]", "    joint_parameter: tuple[str, ...]", "    joint_input: tuple[str, ...]",
-             "    joint_output: tuple[str, ...]", "",
+             "    joint_output: tuple[str, ...]",
+             "    ranges: dict[str, tuple[float | None, float | None]]   # (min, max) of the variables that have them",
+             "",
              "    def joint_names(self, name: str, n: int) -> list[str]:",
              '        """["joint[1].name", ..., "joint[n].name"] for a per-joint variable of this FMU."""',
              "        if name not in self.joint_parameter + self.joint_input + self.joint_output:",
@@ -60,6 +62,10 @@ def render() -> str:
             lines.append(f"    {key}=(")
             lines += [f"        {name!r}," for name in names]
             lines.append("    ),")
+        lines.append("    ranges={")
+        lines += [f"        {entry['name']!r}: ({entry.get('min')!r}, {entry.get('max')!r}),"
+                  for entry in table["variable"] if "min" in entry or "max" in entry]
+        lines.append("    },")
         lines += [")", "", ""]
     return "\n".join(lines).rstrip() + "\n"
 

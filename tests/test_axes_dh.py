@@ -133,14 +133,46 @@ def test_given_base_frame_is_used_and_checked():
 
 
 @pytest.mark.parametrize("bad, match", [
-    (dict(directions=np.zeros((2, 3))), "directions"),
+    (dict(directions=np.zeros((2, 3))), r"joint 1's axis: its direction \(0, 0, 0\) has no length"),
+    (dict(directions=[[0, 0, 1.0], [np.nan, 0, 1]]), r"joint 2's axis: its direction \(nan, 0, 1\) is not finite"),
+    (dict(directions=[[0, 0, 1.0], [0, 1e-300, 0]]), r"joint 2's axis: its direction .* has no length"),
+    (dict(points=[[0, 0, 0], [0, 1e300, 0]]), r"joint 2's axis passes through \(0, 1e\+300, 0\): more than 1000 m"),
+    (dict(points=[[0, 0, 0], [0, np.inf, 0]]), r"joint 2's axis passes through \(0, inf, 0\): not a finite point"),
     (dict(joint_types=[0, 2]), "joint_types"),
-    (dict(tcp=np.diag([1.0, 1.0, -1.0, 1.0])), "tcp"),
+    (dict(tcp=np.diag([1.0, 1.0, -1.0, 1.0])), "the TCP pose: its rotation is not a proper rotation"),
+    (dict(tcp=np.full((4, 4), np.nan)), "the TCP pose: expected a finite 4x4 transform, got one that is not finite"),
     (dict(convention=2), "convention"),
     (dict(points=np.zeros((3, 3))), "points"),
 ])
 def test_bad_input_is_refused(bad, match):
+    """Degenerate numbers (a zero or NaN axis, a point at 1e300 m) are a ValueError naming the joint,
+    never numpy's "Singular matrix" from a frame's inverse."""
     args = dict(directions=np.eye(3)[:2], points=np.zeros((2, 3)), joint_types=[0, 0], tcp=np.eye(4))
     args.update(bad)
     with pytest.raises(ValueError, match=match):
         dh_from_axes(**args)
+
+
+@pytest.mark.parametrize("tilt", [1.01e-9, 3e-9, 1e-8, 2.7e-8, 1e-6])
+@pytest.mark.parametrize("convention", [STANDARD, MODIFIED])
+def test_axes_a_hair_from_parallel_give_the_exact_table_or_say_why_not(tilt, convention):
+    """Axes tilted by 1e-9..1e-6 rad (a URDF's pi/2 rounded to 8 digits is 2.7e-8 off) are not
+    parallel, and their common normal lies 0.4 m / tilt away: the exact table, where doubles hold it
+    to 1e-8 m, else a ValueError naming the joints. Never a ZeroDivisionError (1 - cos^2 of the angle
+    rounded to zero), numpy's "Singular matrix" or an internal ArithmeticError."""
+    dirs = np.array([[0, 0, 1.0], [0, 1, 0], [0, 1, tilt], [1, 0, 0]])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    points = np.array([[0, 0, 0], [0, 0, 0.3], [0, 0, 0.7], [0, 0.1, 0.7]])
+    tcp = np.eye(4)
+    tcp[:3, 3] = [0.2, 0.1, 0.8]
+    try:
+        chain, B = dh_from_axes(dirs, points, [0] * 4, tcp, convention)
+    except ValueError as exc:
+        assert tilt < 1e-7 and str(exc).startswith(f"joints 2 and 3: their axes are {tilt:.3g} rad from parallel")
+        return
+    assert max(abs(v) for v in chain.d) > 0.4 / tilt / 2          # the common normal, far along the axes
+    model, frame = pinocchio_arm(dirs, points, [0] * 4, tcp)
+    data = model.createData()
+    for q in np.random.default_rng(0).uniform(-2.5, 2.5, (5, 4)):
+        pin.framesForwardKinematics(model, data, q)
+        assert np.abs(B @ joint_axes(chain, q)[2] - data.oMf[frame].homogeneous).max() < 1e-6

@@ -89,6 +89,16 @@ def test_built_in_specs_load_and_bad_specs_are_named():
         load_spec("nonexistent")
 
 
+def test_a_failing_run_is_raised_in_the_client_without_the_workers_traceback(capfd):
+    """A task's exception comes back to the client (the command's one error line); the worker does
+    not log it with its traceback on stderr as well."""
+    from harness.benchmarks.detection.run import _client
+    with _client(1, None) as client:
+        with pytest.raises(ValueError, match="invalid literal for int"):
+            client.gather([client.submit(int, "x", pure=False)])
+    assert "Compute Failed" not in capfd.readouterr().err
+
+
 # Every field of a spec is checked when it is read, before any work goes to the cluster: a string
 # where a number belongs, a link the arms do not have, a typo, a number out of its range or against
 # another field; each names the file, the line and the field.

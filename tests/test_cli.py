@@ -165,6 +165,27 @@ def test_repeated_warnings_are_one_line_with_their_count(capsys):
         "kamdtw replay: warning: detector: matcher = 3: not available # here\n")
 
 
+def test_library_warnings_are_one_line_and_none_with_quiet(capsys, monkeypatch, tmp_path):
+    """A numpy warning (a degenerate computation the harness does not foresee) is one `warning:` line
+    naming where it came from; --quiet shows none of them (it once showed Python's two-line form),
+    but still the error."""
+    import numpy as np
+
+    def degenerate(args):
+        np.divide(np.ones(2), np.zeros(2))
+        if args.out == "fail":
+            raise ValueError("the result is degenerate")
+        return 0
+    monkeypatch.setattr(cli, "_cmd_build", degenerate)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 0 and re.fullmatch(r"kamdtw build: warning: RuntimeWarning: divide by zero encountered in divide "
+                                      r"\(test_cli.py:\d+\)\n", err)
+    code, out, err = run(capsys, "-q", "build", "--out", tmp_path)
+    assert code == 0 and err == ""
+    code, out, err = run(capsys, "-q", "build", "--out", "fail")
+    assert code == 1 and err == "kamdtw build: error: the result is degenerate\n"
+
+
 def test_quiet_prints_only_the_result_lines_and_verbose_every_message(files, tmp_path, capsys):
     scenario, reference, thresholds = files
     code, out, err = run(capsys, "monitor", scenario, "--reference", reference, "--thresholds", thresholds,

@@ -282,3 +282,110 @@ def test_cli_identifies_the_robot_of_a_cell_file(tmp_path, capsys):
     assert identified.dh.joint_type == original.dh.joint_type
     for q in _random_q(original, 10):
         np.testing.assert_allclose(tcp_transform(identified.dh, q), tcp_transform(original.dh, q), atol=1e-9)
+
+
+# ------------------------------------------------------------------ degenerate input
+def _degenerate_recordings(tmp_path):
+    """Recordings of a UR5's single-axis moves made degenerate one way each, and the error each gives."""
+    rec = measure_kinematically(load_robot("ur5"), samples=21)
+    n, move = len(rec.q), slice(1 + 2 * 21, 1 + 3 * 21)         # joint 3's move
+    same_pose = np.tile(rec.position[0], (n, 1)), np.tile(rec.rotation[0], (n, 1, 1))
+    frozen_position, frozen_rotation = rec.position.copy(), rec.rotation.copy()
+    frozen_position[move], frozen_rotation[move] = rec.position[0], rec.rotation[0]
+    still = rec.q.copy()
+    still[:, 2] = still[0, 2]
+    degrees = rec.q.copy()
+    degrees[:, 1] = np.degrees(degrees[:, 1])
+    cases = {
+        "same-pose": (TcpRecording(rec.q, *same_pose, "x"),
+                      "joint 1: its moves turn the TCP by 0.0 mrad while the joint turns 1.2 rad"),
+        "same-position": (TcpRecording(rec.q, same_pose[0], None, "x"),
+                          "joint 1: its moves trace no circle: the TCP moved 0.0 mm while the joint turned 1.2 rad"),
+        "joint-3-tcp-frozen": (TcpRecording(rec.q, frozen_position, frozen_rotation, "x"),
+                               "joint 3: its moves turn the TCP by 0.0 mrad"),
+        "joint-3-never-moves": (TcpRecording(still, rec.position, rec.rotation, "x"), "joint 3 never moves alone"),
+        "degrees": (TcpRecording(degrees, rec.position, rec.rotation, "x"),
+                    "joint 2: it moved 68.8 rad, more than a turn: is q in degrees?"),
+    }
+    return {name: (write_tcp_recording(tmp_path / f"{name}.csv", r), message) for name, (r, message) in cases.items()}
+
+
+def test_degenerate_recordings_name_the_joint_and_what_is_degenerate(tmp_path):
+    """A TCP that does not move or turn while a joint does, a joint that never moves, q in degrees:
+    an IdentificationError naming the file, the joint and what is degenerate, where numpy once
+    said "SVD did not converge" (after LAPACK's own lines and a RuntimeWarning on stderr)."""
+    for name, (path, message) in _degenerate_recordings(tmp_path).items():
+        positions_only_ = name == "same-position"
+        with pytest.raises(IdentificationError) as error:
+            rec = read_tcp_recording(path)
+            identify_recording(positions_only(rec) if positions_only_ else rec)
+        assert str(error.value).startswith(f"{path}: ") and message in str(error.value), name
+
+
+def test_cli_on_degenerate_recordings_is_one_error_line_and_quiet(tmp_path, capfd):
+    """Through the command: exit 1, one `kamdtw identify-dh: error:` line and nothing else on
+    stderr with --quiet (capfd: LAPACK's messages are written by C, past Python's sys.stderr)."""
+    from harness.cli import main
+    for name, (path, message) in _degenerate_recordings(tmp_path).items():
+        args = ["-q", "identify-dh", "ur5", "--recording", str(path), "--out", str(tmp_path / "robot.toml")]
+        assert main(args + (["--positions-only"] if name == "same-position" else [])) == 1, name
+        out, err = capfd.readouterr()
+        assert out == "" and err.count("\n") == 1 and err.startswith(f"kamdtw identify-dh: error: {path}: "), err
+        assert message in err, name
+    assert not (tmp_path / "robot.toml").exists()
+
+
+def test_a_rotation_vector_of_a_thousand_radians_is_refused(tmp_path):
+    header = [f"actual_q_{k}" for k in range(6)] + [f"actual_TCP_pose_{k}" for k in range(6)]
+    path = tmp_path / "rtde.csv"
+    path.write_text(" ".join(header) + "\n" + " ".join(["0"] * 9 + ["1e300", "0", "0"]) + "\n" + " ".join(["0"] * 12) + "\n")
+    with pytest.raises(RecordingError, match=r"rtde.csv' line 2: actual_TCP_pose_3..5 \(1e\+300, 0, 0\) is no rotation"):
+        read_tcp_recording(path)
+
+
+DEGENERATE_URDF = """<?xml version="1.0"?>
+<robot name="two">
+  <link name="base"/>
+  <link name="l1"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <link name="l2"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="{origin}"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="50" velocity="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/><axis xyz="{axis}"/>
+    <limit lower="-3" upper="3" effort="50" velocity="3"/></joint>
+  <joint name="jt" type="fixed"><parent link="l2"/><child link="tool"/><origin xyz="0.4 0 0"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("origin, axis, message", [
+    ("0 0 0", "0 0 0", "joint 2's axis: its direction (0, 0, 0) has no length (a zero axis)"),
+    ("0 0 0", "0 1e-300 0", "joint 2's axis: its direction (0, 1e-300, 0) has no length (a zero axis)"),
+    ("0 1e300 0", "0 1 0", "joint 1's axis passes through (0, 1e+300, 0): more than 1000 m from the base frame's origin"),
+])
+def test_degenerate_urdfs_are_refused_naming_the_file_and_joint(tmp_path, capsys, origin, axis, message):
+    """A zero axis, a joint 1e300 m away: an error naming the URDF and the joint, where numpy once
+    said "Singular matrix" or a message named neither."""
+    from harness.cli import main
+    urdf = tmp_path / "two.urdf"
+    urdf.write_text(DEGENERATE_URDF.format(origin=origin, axis=axis))
+    assert main(["-q", "identify-dh", str(urdf), "--out", str(tmp_path / "robot.toml")]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and err == f"kamdtw identify-dh: error: URDF '{urdf}': {message}\n"
+
+
+@pytest.mark.parametrize("option, message", [
+    (["--noise", "-1"], "argument --noise: -1 is out of range [0, 100] mm"),
+    (["--noise", "nan"], "argument --noise: nan is not a finite number"),
+    (["--span", "0"], "argument --span: 0 is out of range [0.05, 3.14159] rad"),
+    (["--span", "inf"], "argument --span: inf is not a finite number"),
+    (["--marker", "0", "nan", "0"], "argument --marker: nan is not a finite number"),
+    (["--seed", "-3"], "argument --seed: -3 is out of range"),
+])
+def test_degenerate_options_are_usage_errors(tmp_path, capsys, option, message):
+    from harness.cli import main
+    with pytest.raises(SystemExit) as exit_:
+        main(["identify-dh", "ur5", *option, "--out", str(tmp_path / "robot.toml")])
+    assert exit_.value.code == 2 and f"kamdtw identify-dh: error: {message}" in capsys.readouterr().err

@@ -105,7 +105,7 @@ def test_the_window_range_is_the_detectors_own():
     from harness.commission.scenario import WINDOW_MAX, WINDOW_MIN
     table = tomllib.loads((Path(__file__).parents[1] / "modelDescription" / "KaMdtwDetector.toml").read_text())
     window = next(v for v in table["variable"] if v["name"] == "window")
-    assert (window["min"], window["max"]) == (WINDOW_MIN, WINDOW_MAX)
+    assert (window["min"], window["max"]) == (WINDOW_MIN, WINDOW_MAX) == (2, 100000)
 
 
 @pytest.mark.parametrize("anomalies", ["[1, 2]", '"collision"', "{ kind = 'collision', time = 1.0 }", "[[1], {}]"])

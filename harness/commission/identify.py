@@ -182,7 +182,13 @@ def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None) -> 
         pose_names = [f"actual_TCP_pose_{k}" for k in range(6)]
         cols, _ = _table(path, rows, q_names + pose_names)
         position = np.column_stack([cols[c] for c in pose_names[:3]])
-        rotation = Rotation.from_rotvec(np.column_stack([cols[c] for c in pose_names[3:]])).as_matrix()
+        rotvec = np.column_stack([cols[c] for c in pose_names[3:]])
+        far = np.flatnonzero(np.max(np.abs(rotvec), axis=1) > 1e3)       # a turn of 1000 rad is no pose
+        if len(far):
+            raise RecordingError(f"recording '{path}' line {rows[1 + far[0]][0]}: actual_TCP_pose_3..5 "
+                                 f"({', '.join(f'{v:.6g}' for v in rotvec[far[0]])}) is no rotation vector (rad, at most a "
+                                 "turn long)")
+        rotation = Rotation.from_rotvec(rotvec).as_matrix()
     else:
         n = n_joints or sum(1 for c in header if c.startswith("q") and c[1:].isdigit())
         if n == 0:
@@ -233,8 +239,11 @@ def identify_recording(recording: TcpRecording, joint_types: ArrayLike | None = 
     joint_types default to all revolute; base as in dh_from_axes."""
     moves, home = split_moves(recording, home)
     types = [0] * recording.q.shape[1] if joint_types is None else [int(t) for t in joint_types]
-    axes = fit_axes(moves, home, types, min_radius)
-    chain, B = identify_chain(axes, home, convention, base, name=name)
+    try:
+        axes = fit_axes(moves, home, types, min_radius)
+        chain, B = identify_chain(axes, home, convention, base, name=name)
+    except ValueError as exc:      # IdentificationError, or a degenerate axis: say whose moves
+        raise IdentificationError(f"{recording.source or 'recording'}: {exc}") from None
     return Identification(chain, B, home, axes)
 
 

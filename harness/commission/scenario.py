@@ -17,6 +17,7 @@ import numpy as np
 
 from .._builtin import builtin_or_path
 from .._fields import FieldReader, line_of
+from ..fmi.variables import DETECTOR
 
 if TYPE_CHECKING:
     from .robot_table import RobotSpec
@@ -33,8 +34,8 @@ ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
 SEED_MAX = 2**31 - 1 - 1100
-# the detector's window (samples): its variable table's min and max (modelDescription/KaMdtwDetector.toml)
-WINDOW_MIN, WINDOW_MAX = 2, 100_000
+# the detector's window (samples): its variable table's min and max
+WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]
 MAX_STEPS = 250_000     # communication steps of one program (at 8 ms: 33 minutes)
 MAX_CYCLES = 100        # places, or insertion poses
 MAX_ANOMALIES = 100

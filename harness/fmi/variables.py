@@ -17,6 +17,7 @@ class FmuVariables:
     joint_parameter: tuple[str, ...]
     joint_input: tuple[str, ...]
     joint_output: tuple[str, ...]
+    ranges: dict[str, tuple[float | None, float | None]]   # (min, max) of the variables that have them
 
     def joint_names(self, name: str, n: int) -> list[str]:
         """["joint[1].name", ..., "joint[n].name"] for a per-joint variable of this FMU."""
@@ -100,6 +101,23 @@ DETECTOR = FmuVariables(
         'matchEnd',
         'alarm',
     ),
+    ranges={
+        'nJoints': (1, 7),
+        'dh.convention': (0, 1),
+        'joint[k].type': (0, 1),
+        'force.frame': (0, 1),
+        'window': (2, 100000),
+        'method': (0, 1),
+        'lever.min': (1e-12, None),
+        'lever.mode': (0, 2),
+        'referenceCapacity': (2, 1000000),
+        'matcher': (0, 4),
+        'force.mode': (0, 1),
+        'force.gravity': (1e-12, None),
+        'velocity.source': (0, 1),
+        'velocity.window': (3, 16),
+        'velocity.sampleTime': (1e-12, None),
+    },
 )
 
 
@@ -203,4 +221,14 @@ ROBOT = FmuVariables(
         'current',
         'tauNominal',
     ),
+    ranges={
+        'nJoints': (1, 7),
+        'stepSize': (1e-06, None),
+        'noise.torque': (0, None),
+        'payload.mass': (0, None),
+        'friction.coulombVelocity': (1e-09, None),
+        'joint[k].type': (0, 1),
+        'servo.mode': (0, 1),
+        'joint[k].servoInertia': (0.0, None),
+    },
 )

@@ -39,13 +39,28 @@ from .dh import MODIFIED, PRISMATIC, REVOLUTE, STANDARD, DhChain
 
 PARALLEL_TOL = 1e-9      # |z_k x z_k+1| below this: parallel axes
 DISTANCE_TOL = 1e-9      # m: lines closer than this meet
+# m: no axis or TCP of an arm lies further from its base frame's origin (a km is far beyond any cell;
+# much further and the table's 1e-8 m checks are below what doubles hold)
+MAX_DISTANCE = 1000.0
+
+
+def _vector_text(v) -> str:
+    return "(" + ", ".join(f"{float(x):.6g}" for x in v) + ")"
 
 
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
     norm = np.linalg.norm(v)
-    if not np.isfinite(norm) or norm < 1e-12:
-        raise ValueError(f"{what}: must be a finite non-zero vector, got {tuple(v)}")
+    if not np.all(np.isfinite(v)) or not np.isfinite(norm) or norm < 1e-12:
+        raise ValueError(f"{what}: its direction {_vector_text(v)} "
+                         + ("is not finite" if not np.all(np.isfinite(v)) else "has no length (a zero axis)"))
     return v / norm
+
+
+def _near(point: np.ndarray, what: str) -> None:
+    if not np.all(np.isfinite(point)):
+        raise ValueError(f"{what} {_vector_text(point)}: not a finite point")
+    if np.max(np.abs(point)) > MAX_DISTANCE:
+        raise ValueError(f"{what} {_vector_text(point)}: more than {MAX_DISTANCE:g} m from the base frame's origin")
 
 
 def _foot(point: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -85,7 +100,7 @@ def _common_normal(p1, z1, p2, z2, entry, x_prev):
     # closest points: p1 + t1 z1, p2 + t2 z2
     b = float(z1 @ z2)
     d, e = float(z1 @ w), float(z2 @ w)
-    denom = 1.0 - b * b
+    denom = s * s                              # 1 - b², without its cancellation near parallel
     t1 = (d - b * e) / denom
     t2 = (b * d - e) / denom
     start, end = p1 + t1 * z1, p2 + t2 * z2
@@ -130,7 +145,8 @@ def dh_from_axes(directions: ArrayLike, points: ArrayLike, joint_types: Sequence
     B @ tcp_transform(chain, q) is the TCP in the base frame at every q, and joint k's axis of
     ``joint_axes(chain, q)`` is B's rotation times the arm's. ``base``: the DH base frame wanted (its
     z along the first axis and its origin on it; ValueError otherwise); None chooses it (see the
-    module's notes). ValueError for inconsistent shapes, zero directions or an improper TCP pose."""
+    module's notes). ValueError, naming the joint, for inconsistent shapes, a zero or non-finite
+    direction, a point or TCP more than MAX_DISTANCE from the origin, or an improper TCP pose."""
     z_all = np.asarray(directions, dtype=float)
     p_all = np.asarray(points, dtype=float)
     n = len(z_all)
@@ -141,10 +157,11 @@ def dh_from_axes(directions: ArrayLike, points: ArrayLike, joint_types: Sequence
         raise ValueError(f"joint_types: {n} values of 0 (revolute) or 1 (prismatic), got {tuple(joint_types)}")
     if convention not in (STANDARD, MODIFIED):
         raise ValueError(f"convention: {convention!r} is neither 0 (standard) nor 1 (modified)")
-    if not (np.all(np.isfinite(z_all)) and np.all(np.isfinite(p_all))):
-        raise ValueError("directions and points: must be finite")
-    z_all = np.array([_unit(z, f"directions[{k}]") for k, z in enumerate(z_all)])
-    tcp = _proper_pose(tcp, "tcp")
+    z_all = np.array([_unit(z, f"joint {k + 1}'s axis") for k, z in enumerate(z_all)])
+    for k, point in enumerate(p_all):
+        _near(point, f"joint {k + 1}'s axis passes through")
+    tcp = _proper_pose(tcp, "the TCP pose")
+    _near(tcp[:3, 3], "the TCP at")
     # frame 0, on the first axis
     if base is None:
         x0 = _perpendicular(np.array([1.0, 0, 0]), z_all[0])
@@ -153,6 +170,7 @@ def dh_from_axes(directions: ArrayLike, points: ArrayLike, joint_types: Sequence
         F0 = _frame(x0, z_all[0], _foot(np.zeros(3), p_all[0], z_all[0]))
     else:
         F0 = _proper_pose(base, "base")
+        _near(F0[:3, 3], "base: its origin")
         if np.linalg.norm(F0[:3, 2] - z_all[0]) > 1e-9 or \
                 np.linalg.norm(F0[:3, 3] - _foot(F0[:3, 3], p_all[0], z_all[0])) > DISTANCE_TOL:
             raise ValueError("base: its z axis must lie on the first joint's axis, pointing the same way")
@@ -169,17 +187,36 @@ def dh_from_axes(directions: ArrayLike, points: ArrayLike, joint_types: Sequence
     if convention == STANDARD:   # frame k on axis k+1 (k = 1..n-1), frame n on axis n
         frames = [F0] + [_frame(xs[k], z_all[k + 1], ends[k]) for k in range(n - 1)]
         frames.append(_frame(x_prev, z_all[-1], last_origin))
-        rows = [_standard_row(np.linalg.inv(frames[k]) @ frames[k + 1]) for k in range(n)]
+        rows = [_standard_row(_inverse(frames[k]) @ frames[k + 1]) for k in range(n)]
     else:                        # frame k on axis k (k = 1..n)
         frames = [F0] + [_frame(xs[k], z_all[k], starts[k]) for k in range(n - 1)]
         frames.append(_frame(x_prev, z_all[-1], last_origin))
-        rows = [_modified_row(np.linalg.inv(frames[k]) @ frames[k + 1]) for k in range(n)]
-    tool_T = np.linalg.inv(frames[-1]) @ tcp
+        rows = [_modified_row(_inverse(frames[k]) @ frames[k + 1]) for k in range(n)]
+    tool_T = _inverse(frames[-1]) @ tcp
     chain = DhChain(a=_clean(r[2] for r in rows), alpha=_clean(r[3] for r in rows), d=_clean(r[1] for r in rows),
                     offset=_clean(r[0] for r in rows), joint_type=types, convention=convention,
                     tool=_clean((*tool_T[:3, 3], *_rpy(tool_T[:3, :3]))), name=name)
-    _check(chain, frames, tcp)
+    try:
+        _check(chain, frames, tcp)
+    except ArithmeticError:
+        # axes a hair from parallel: their exact common normal so far away that doubles lose the arm
+        far = max(range(n - 1), key=lambda k: np.linalg.norm(starts[k] - p_all[k]))
+        reach = float(np.linalg.norm(starts[far] - p_all[far]))
+        if reach <= MAX_DISTANCE:
+            raise
+        angle = float(np.arcsin(min(1.0, np.linalg.norm(np.cross(z_all[far], z_all[far + 1])))))
+        raise ValueError(f"joints {far + 1} and {far + 2}: their axes are {angle:.3g} rad from parallel, so their "
+                         f"common normal lies {reach:.3g} m away, and a DH table that far out cannot hold the arm "
+                         "to 1e-8 m; make the axes parallel (an exact pi/2, not a rounded one) or turn them apart") from None
     return chain, F0
+
+
+def _inverse(T: np.ndarray) -> np.ndarray:
+    """The inverse of a rigid transform (never singular, unlike a general 4x4's)."""
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
 
 
 def _clean(values) -> tuple[float, ...]:
@@ -190,7 +227,8 @@ def _clean(values) -> tuple[float, ...]:
 def _proper_pose(T: ArrayLike, what: str) -> np.ndarray:
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ValueError(f"{what}: expected a finite 4x4 transform, got shape {T.shape}")
+        raise ValueError(f"{what}: expected a finite 4x4 transform, got "
+                         + ("one that is not finite" if T.shape == (4, 4) else f"shape {T.shape}"))
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
         raise ValueError(f"{what}: its rotation is not a proper rotation matrix")

@@ -56,13 +56,21 @@ def _perpendicular_basis(z: np.ndarray) -> np.ndarray:
     return np.array([e1, np.cross(z, e1)])
 
 
-def _points(points: ArrayLike, least: int) -> np.ndarray:
+def _points(points: ArrayLike, least: int, joint: int | None = None) -> np.ndarray:
     p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or len(p) < least:
-        raise ValueError(f"points: expected an (N, 3) array with N >= {least}, got shape {p.shape}")
+    whose = "points" if joint is None else f"joint {joint + 1}'s TCP positions"
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"{whose}: expected an (N, 3) array, got shape {p.shape}")
+    if len(p) < least:
+        raise IdentificationError(f"{whose}: {len(p)} samples, at least {least} are needed")
     if not np.all(np.isfinite(p)):
-        raise ValueError("points: must be finite")
+        raise ValueError(f"{whose}: must be finite")
     return p
+
+
+def _travel(p: np.ndarray, ref: int) -> float:
+    """How far the TCP got from where it was at sample ref (m)."""
+    return float(np.max(np.linalg.norm(p - p[ref], axis=1)))
 
 
 def fit_line(points: ArrayLike) -> Line:
@@ -142,13 +150,11 @@ def fit_revolute_axis(dq: ArrayLike, positions: ArrayLike, rotations: ArrayLike 
     must have at least min_radius (m): IdentificationError otherwise (joint is 0-based, for the
     message)."""
     dq = np.asarray(dq, dtype=float)
-    p = _points(positions, 3)
+    p = _points(positions, 3, joint)
     R = _rotations(rotations, len(p))
     if dq.shape != (len(p),):
         raise ValueError(f"dq: expected ({len(p)},), got {dq.shape}")
-    if np.ptp(dq) < 0.05:
-        raise IdentificationError(f"joint {joint + 1}: it moved {np.ptp(dq):.3g} rad only; move it by more than "
-                                  "0.05 rad (the further, the better the axis)")
+    _check_span(dq, joint, REVOLUTE)
     ref = int(np.argmin(np.abs(dq)))
     if R is not None:
         # the rotations' axis: R_i R_ref^T = Rot(z, dq_i - dq_ref), its rotation vector is z (dq_i - dq_ref)
@@ -156,6 +162,13 @@ def fit_revolute_axis(dq: ArrayLike, positions: ArrayLike, rotations: ArrayLike 
         step = dq - dq[ref]
         within = np.abs(step) < 2.5                  # a rotation vector wraps past half a turn
         z = rel[within].T @ step[within]
+        # a joint's turn turns the TCP as much: a turn under a tenth of it is no rotation of this joint
+        if np.linalg.norm(z) < 0.1 * float(step[within] @ step[within]):
+            turned = float(np.max(np.linalg.norm(rel, axis=1)))
+            raise IdentificationError(
+                f"joint {joint + 1}: its moves turn the TCP by {turned * 1e3:.1f} mrad while the joint turns "
+                f"{np.ptp(dq):.3g} rad: the recorded TCP orientations do not follow this joint (orientation columns "
+                "that do not change, or another joint's q in its column?)")
         z /= np.linalg.norm(z)
         # a point on it from the rigid motion: (I - R_i) c = p_i - R_i p_ref
         Rrel = Rotation.from_rotvec(np.outer(step, z)).as_matrix()
@@ -167,6 +180,13 @@ def fit_revolute_axis(dq: ArrayLike, positions: ArrayLike, rotations: ArrayLike 
             circle = fit_circle(p)
         except ValueError:
             circle = None
+        travel = _travel(p, ref)
+        if travel < 1e-6:
+            raise IdentificationError(
+                f"joint {joint + 1}: its moves trace no circle: the TCP moved {travel * 1e3:.1f} mm while the joint "
+                f"turned {np.ptp(dq):.3g} rad: it is on the joint's axis (or the positions do not come from this "
+                "joint's moves). Measure the TCP's orientation too (a pose), measure a point off the axis, or choose "
+                "a home pose where another joint moves the TCP off it")
         if circle is None or circle.radius < min_radius:
             radius = 0.0 if circle is None else circle.radius
             raise IdentificationError(
@@ -179,6 +199,22 @@ def fit_revolute_axis(dq: ArrayLike, positions: ArrayLike, rotations: ArrayLike 
         if np.polyfit(dq, angle, 1)[0] < 0:       # positive q turns the TCP counter-clockwise about z
             z = -z
     return _refine_revolute(dq, p, R, z, c, joint)
+
+
+def _check_span(dq: np.ndarray, joint: int, joint_type: int) -> None:
+    """A move long enough to show the axis, and no longer than a turn (revolute) or 10 m (prismatic):
+    more is a recording in other units, and its rotations wrap."""
+    span = float(np.ptp(dq))
+    if joint_type == REVOLUTE and span < 0.05:
+        raise IdentificationError(f"joint {joint + 1}: it moved {span:.3g} rad only; move it by more than "
+                                  "0.05 rad (the further, the better the axis)")
+    if joint_type == REVOLUTE and span > 2 * np.pi:
+        raise IdentificationError(f"joint {joint + 1}: it moved {span:.3g} rad, more than a turn: is q in degrees?")
+    if joint_type == PRISMATIC and span < 1e-3:
+        raise IdentificationError(f"joint {joint + 1}: it moved {span * 1000:.3g} mm only; move it by more "
+                                  "than 1 mm (the further, the better the axis)")
+    if joint_type == PRISMATIC and span > 10.0:
+        raise IdentificationError(f"joint {joint + 1}: it moved {span:.3g} m, more than 10 m: is q in mm?")
 
 
 def _rodrigues(w: np.ndarray) -> np.ndarray:
@@ -257,16 +293,19 @@ def fit_prismatic_axis(dq: ArrayLike, positions: ArrayLike, rotations: ArrayLike
     """The axis of a prismatic joint moved alone by dq (N,) (m): p_i = p_home + z dq_i by least
     squares (the line fit's direction with the sign of the motion); the point is the TCP at home."""
     dq = np.asarray(dq, dtype=float)
-    p = _points(positions, 2)
+    p = _points(positions, 2, joint)
     R = _rotations(rotations, len(p))
     if dq.shape != (len(p),):
         raise ValueError(f"dq: expected ({len(p)},), got {dq.shape}")
-    if np.ptp(dq) < 1e-3:
-        raise IdentificationError(f"joint {joint + 1}: it moved {np.ptp(dq) * 1000:.3g} mm only; move it by more "
-                                  "than 1 mm (the further, the better the axis)")
+    _check_span(dq, joint, PRISMATIC)
     line = fit_line(p)
     A = np.column_stack([np.ones_like(dq), dq])
     (home, velocity), *_ = np.linalg.lstsq(A, p, rcond=None)
+    if np.linalg.norm(velocity) < 0.1:      # the TCP moves as far as the joint: a tenth of it is not this joint
+        raise IdentificationError(
+            f"joint {joint + 1}: its moves trace no line: the TCP moved {_travel(p, int(np.argmin(np.abs(dq)))) * 1e3:.1f}"
+            f" mm while the joint moved {np.ptp(dq) * 1e3:.3g} mm (TCP positions that do not change, or another "
+            "joint's q in its column?)")
     z = line.direction * np.sign(line.direction @ velocity)
     home_rotation = None
     if R is not None:

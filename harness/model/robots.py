@@ -402,7 +402,10 @@ def load_urdf(path: os.PathLike | str, tcp_frame: str | None = None, name: str |
                          "prismatic one (a continuous joint, a floating base?)")
     effort = np.where(np.isfinite(model.effortLimit) & (model.effortLimit > 0), model.effortLimit, 50.0)
     label = name or path.stem
-    dh, dh_base = dh_from_model(model, tcp, dh_convention, name=label)
+    try:
+        dh, dh_base = dh_from_model(model, tcp, dh_convention, name=label)
+    except ValueError as exc:       # a degenerate axis or point of the file's chain
+        raise ValueError(f"URDF '{path}': {exc}") from None
     return Robot(name=label, model=model, tcp_frame=tcp, drive=_default_drive(model.nq, effort / 2),
                  lower=np.array(model.lowerPositionLimit), upper=np.array(model.upperPositionLimit), dh=dh,
                  source=str(path), estimates="drive train (gear, motor, friction, armature)", dh_base=dh_base)

@@ -5,6 +5,7 @@ back in index order, so they depend neither on the number of workers nor on whic
 first."""
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from contextlib import contextmanager
@@ -28,9 +29,11 @@ def _client(workers: int | None, scheduler: str | None):
     import os
     n = workers or os.cpu_count() or 1
     # One process per worker: fmpy changes the working directory while it loads an FMU, so FMUs must
-    # not be instantiated by two threads of one process at once.
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
+    # not be instantiated by two threads of one process at once. A task's exception is raised again
+    # here (client.gather), where the command reports it in one line: the workers' own log of it (a
+    # traceback on stderr) is silenced.
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         yield client
 
 

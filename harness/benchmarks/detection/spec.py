@@ -18,9 +18,10 @@ import numpy as np
 
 from ..._builtin import builtin_or_path
 from ..._fields import FieldReader
-from ...commission.scenario import WINDOW_MAX, WINDOW_MIN
+from ...fmi.variables import DETECTOR
 
 BUILT_IN = Path(__file__).parent / "specs"
+WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]      # samples: the detector's variable table's
 TASKS = ("load-manipulation", "snap-fit", "drilling")
 # which anomaly classes a task can have, besides collisions
 TASK_ANOMALIES = {"load-manipulation": ("missing-part", "wrong-payload"),
