@@ -420,12 +420,15 @@ def _run(args) -> int:
 
 def _outcome(args) -> tuple[int, str | None]:
     """(exit code, error line) of the command."""
+    from numpy.linalg import LinAlgError
     from .commission.scenario import ScenarioError
     from .fmi.driver import FmuError
     try:
         return args.func(args), None
     except KeyboardInterrupt:
         return 130, "interrupted"
+    except LinAlgError as exc:          # numpy's words ("Singular matrix"): input the harness did not check
+        return _internal_error(args, exc)
     except (CommandError, ScenarioError, FmuError, ValueError, RuntimeError) as exc:
         return 1, f"error: {exc}"
     except MemoryError:
@@ -434,10 +437,15 @@ def _outcome(args) -> tuple[int, str | None]:
         where = f"'{exc.filename}'" + (f" -> '{exc.filename2}'" if exc.filename2 else "") if exc.filename else ""
         return 1, f"error: {where}: {exc.strerror}" if where and exc.strerror else f"error: {exc}"
     except Exception as exc:            # a bug of the harness, not of the input
-        if args.verbose:
-            traceback.print_exc()
-        return 1, (f"error: internal error: {type(exc).__name__}: {exc}"
-                   + ("" if args.verbose else " (run with --verbose for the traceback)"))
+        return _internal_error(args, exc)
+
+
+def _internal_error(args, exc: BaseException) -> tuple[int, str]:
+    """A bug of the harness: its exception named as one (the traceback with --verbose)."""
+    if args.verbose:
+        traceback.print_exc()
+    return 1, (f"error: internal error: {type(exc).__name__}: {exc}"
+               + ("" if args.verbose else " (run with --verbose for the traceback)"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

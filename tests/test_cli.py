@@ -210,6 +210,14 @@ def test_internal_errors_and_interrupts(capsys, monkeypatch, tmp_path):
     err = capsys.readouterr().err
     assert err.startswith("Traceback") and err.endswith("kamdtw build: error: internal error: TypeError: a bug\n")
 
+    def singular(args):     # numpy's own words are no input error: a check the harness lacks
+        import numpy as np
+        np.linalg.inv(np.zeros((2, 2)))
+    monkeypatch.setattr(cli, "_cmd_build", singular)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 1 and err == ("kamdtw build: error: internal error: LinAlgError: Singular matrix (run with --verbose "
+                                 "for the traceback)\n")
+
     def interrupted(args):
         raise KeyboardInterrupt
     monkeypatch.setattr(cli, "_cmd_build", interrupted)

@@ -89,8 +89,17 @@ def test_a_window_in_seconds_outside_the_detectors_range_is_refused(window, samp
     detector (its variable table's min and max) is an error naming the value and the samples, never
     silently the minimum, as "1e-9 s" once became 2."""
     text = SMALL.replace("window = 40", f'window = "{window}"')
-    assert (f"small.toml line 11: [detector].window: '{window}' is {samples} samples at the cell's step of 0.008 s: "
+    assert (f"small.toml line 11: [detector].window: '{window}' is {samples} sample{'' if samples == 1 else 's'} at "
+            "the cell's step of 0.008 s: "
             "the detector's window is 2 to 100000 samples (0.016 s to 800 s at this step)") in refused(text)
+
+
+def test_a_window_in_seconds_too_short_for_a_logs_cell_says_which_step_converts_it():
+    cell = '[cell]\nrobot = "vp6242"\n[detector]\nwindow = "10 ms"\n[recording]\npreset = "kamdtw"\n'
+    assert refused(cell).endswith("is 1 sample at the cell's step of 0.008 s: the detector's window is 2 to 100000 "
+                                  "samples (0.016 s to 800 s at this step); [cell].step is the step it is converted "
+                                  "at: give it the logs' sample step")
+    assert parse_scenario(cell.replace("[detector]", "step = 0.002\n[detector]")).detector["window"] == 5
 
 
 @pytest.mark.parametrize("window,samples", [("16 ms", 2), ("0.4 s", 50), ("800 s", 100000)])

@@ -232,9 +232,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                    "in s (\"0.4 s\", \"400 ms\")")
         samples = round(s.window_seconds / s.step)
         if not WINDOW_MIN <= samples <= WINDOW_MAX:
-            r.fail("detector", "window", f"{detector['window']!r} is {samples} samples at the cell's step of "
-                   f"{s.step:g} s: the detector's window is {WINDOW_MIN} to {WINDOW_MAX} samples "
-                   f"({WINDOW_MIN * s.step:g} s to {WINDOW_MAX * s.step:g} s at this step)")
+            r.fail("detector", "window", f"{detector['window']!r} is {samples} sample{'' if samples == 1 else 's'} at "
+                   f"the cell's step of {s.step:g} s: the detector's window is {WINDOW_MIN} to {WINDOW_MAX} samples "
+                   f"({WINDOW_MIN * s.step:g} s to {WINDOW_MAX * s.step:g} s at this step)"
+                   + ("; [cell].step is the step it is converted at: give it the logs' sample step"
+                      if "recording" in data and "step" not in cell else ""))
         detector = {**detector, "window": samples}
     r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=WINDOW_MIN, high=WINDOW_MAX)
     r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
