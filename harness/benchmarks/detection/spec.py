@@ -21,7 +21,7 @@ from ..._fields import FieldReader
 from ...fmi.variables import DETECTOR
 
 BUILT_IN = Path(__file__).parent / "specs"
-WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]      # samples: the detector's variable table's
+WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]      # samples, from the detector's variable table
 TASKS = ("load-manipulation", "snap-fit", "drilling")
 # which anomaly classes a task can have, besides collisions
 TASK_ANOMALIES = {"load-manipulation": ("missing-part", "wrong-payload"),
@@ -131,10 +131,12 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     if det["lowpass_hz"] >= 0.5 / step:
         r.fail("detectors", "lowpass_hz", f"{det['lowpass_hz']:g} Hz is not below the Nyquist frequency of the "
                f"{step:g} s step ({0.5 / step:g} Hz)")
+    # the sampled observer's residual follows r_k = (1 - K dt) r_k-1 + ...: it alternates in sign from
+    # sample to sample above K dt = 1 and diverges from 2 on, which a jittered step (up to 2 steps) reaches
     if det["observer_gain"] * step >= 1.0:
         r.fail("detectors", "observer_gain", f"{det['observer_gain']:g} 1/s times the {step:g} s step is "
-               f"{det['observer_gain'] * step:g}: the sampled observer diverges unless it is below 1 "
-               f"(a gain below {1 / step:g} 1/s)")
+               f"{det['observer_gain'] * step:g}: it must be below 1 (a gain below {1 / step:g} 1/s), else the "
+               "sampled observer rings from sample to sample, and diverges at a jittered step")
 
     t, d = tables["variation"], base["variation"]
     var = {**_numbers_of(r, t, "variation", d), "pose": r.numbers(t, "variation", "pose", d["pose"], low=0.0, high=np.pi),
