@@ -39,6 +39,8 @@ def test_version(capsys):
     (lambda t: t.replace("[detector]", "move_time = 1e7\n[detector]"), "[task].move_time: 10000000.0 is out of range"),
     (lambda t: t.replace("noise = 0.05", "noise = 0.05\nseed = 4294967297"), "[cell].seed: 4294967297 is out of"),
     (lambda t: t.replace("places = [[0.9,", "places = [[nan,"), "[task].places: entry 1 must be a list of 6 finite"),
+    (lambda t: t.replace("window = 40", 'window = "1e-9 s"'), "[detector].window: '1e-9 s' is 0 samples at the cell's "
+                                                             "step of 0.008 s: the detector's window is 2 to 100000"),
 ])
 def test_bad_scenarios_are_one_error_line_and_exit_1(tmp_path, capsys, change, message):
     bad = tmp_path / "bad.toml"
@@ -163,6 +165,27 @@ def test_repeated_warnings_are_one_line_with_their_count(capsys):
         "kamdtw replay: warning: detector: matcher = 3: not available # here\n")
 
 
+def test_library_warnings_are_one_line_and_none_with_quiet(capsys, monkeypatch, tmp_path):
+    """A numpy warning (a degenerate computation the harness does not foresee) is one `warning:` line
+    naming where it came from; --quiet shows none of them (it once showed Python's two-line form),
+    but still the error."""
+    import numpy as np
+
+    def degenerate(args):
+        np.divide(np.ones(2), np.zeros(2))
+        if args.out == "fail":
+            raise ValueError("the result is degenerate")
+        return 0
+    monkeypatch.setattr(cli, "_cmd_build", degenerate)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 0 and re.fullmatch(r"kamdtw build: warning: RuntimeWarning: divide by zero encountered in divide "
+                                      r"\(test_cli.py:\d+\)\n", err)
+    code, out, err = run(capsys, "-q", "build", "--out", tmp_path)
+    assert code == 0 and err == ""
+    code, out, err = run(capsys, "-q", "build", "--out", "fail")
+    assert code == 1 and err == "kamdtw build: error: the result is degenerate\n"
+
+
 def test_quiet_prints_only_the_result_lines_and_verbose_every_message(files, tmp_path, capsys):
     scenario, reference, thresholds = files
     code, out, err = run(capsys, "monitor", scenario, "--reference", reference, "--thresholds", thresholds,
@@ -186,6 +209,14 @@ def test_internal_errors_and_interrupts(capsys, monkeypatch, tmp_path):
     assert cli.main(["build", "--out", str(tmp_path), "--verbose"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("Traceback") and err.endswith("kamdtw build: error: internal error: TypeError: a bug\n")
+
+    def singular(args):     # numpy's own words are no input error: a check the harness lacks
+        import numpy as np
+        np.linalg.inv(np.zeros((2, 2)))
+    monkeypatch.setattr(cli, "_cmd_build", singular)
+    code, out, err = run(capsys, "build", "--out", tmp_path)
+    assert code == 1 and err == ("kamdtw build: error: internal error: LinAlgError: Singular matrix (run with --verbose "
+                                 "for the traceback)\n")
 
     def interrupted(args):
         raise KeyboardInterrupt
