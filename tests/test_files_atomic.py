@@ -7,7 +7,7 @@ import zipfile
 import pytest
 
 from harness.fmi.build import build_fmu
-from harness.fmi.files import replacing, write_atomic
+from harness.fmi.files import replacing, replacing_folder, write_atomic
 
 
 def test_a_file_is_replaced_whole_with_bytes_text_or_by_a_writer(tmp_path):
@@ -70,3 +70,50 @@ def test_a_failed_fmu_build_leaves_the_old_fmu_and_no_part_file(tmp_path):
     with pytest.raises(ValueError, match="unknown variables: noSuchVariable"):
         build_fmu("KaMdtwDetector", tmp_path, start_values={"noSuchVariable": 1})
     assert os.listdir(tmp_path) == ["KaMdtwDetector.fmu"]
+
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+def test_a_folder_is_replaced_whole_or_left_as_it_was(tmp_path):
+    run = tmp_path / "run"
+    with replacing_folder(run) as folder:
+        (folder / "recording.csv").write_text("one")
+        (folder / "fmus").mkdir()
+        (folder / "fmus" / "x.fmu").write_text("fmu")
+        assert not run.exists()                        # nothing under the name until it is whole
+    assert _tree(run) == {"recording.csv": b"one", "fmus": None, "fmus/x.fmu": b"fmu"}
+    for failure in (KeyboardInterrupt(), OSError(28, "No space left on device")):
+        with pytest.raises(type(failure)):
+            with replacing_folder(run) as folder:
+                (folder / "recording.csv").write_text("two, and no report yet")
+                raise failure
+        assert _tree(run) == {"recording.csv": b"one", "fmus": None, "fmus/x.fmu": b"fmu"}
+        assert os.listdir(tmp_path) == ["run"]
+    with replacing_folder(run) as folder:               # the old folder's files do not linger in the new one
+        (folder / "summary.txt").write_text("three")
+    assert _tree(run) == {"summary.txt": b"three"} and os.listdir(tmp_path) == ["run"]
+
+
+def test_a_failing_folder_swap_puts_the_old_folder_back_and_errors_name_the_folder(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.txt").write_text("old")
+    real_rename = os.rename
+
+    def refuse_the_new_one(src, dst):
+        if str(src).endswith(".part"):
+            raise PermissionError(13, "Permission denied", os.fspath(src), None, os.fspath(dst))
+        real_rename(src, dst)
+    monkeypatch.setattr(os, "rename", refuse_the_new_one)
+    with pytest.raises(PermissionError) as info:
+        with replacing_folder(run) as folder:
+            (folder / "summary.txt").write_text("new")
+    assert info.value.filename == str(run)
+    assert _tree(run) == {"summary.txt": b"old"} and os.listdir(tmp_path) == ["run"]
+    monkeypatch.undo()
+    with pytest.raises(FileNotFoundError) as info:        # about a file inside: named where it was to be
+        with replacing_folder(run) as folder:
+            write_atomic(folder / "no such folder" / "summary.txt", "x")
+    assert info.value.filename == str(run / "no such folder" / "summary.txt")
