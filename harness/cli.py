@@ -87,11 +87,13 @@ def _segments(args) -> list[tuple[float | None, float | None]]:
 
 
 def _inputs(args):
-    """The scenario, reference and thresholds a command reads, each checked; the scenario with the
-    force direction calibrate estimated, where the thresholds file holds one."""
-    from .commission.workflow import with_calibrated_force
+    """The scenario, reference and thresholds a command reads, each checked, the thresholds against
+    the reference they were calibrated on; the scenario with the force direction calibrate
+    estimated, where the thresholds file holds one."""
+    from .commission.workflow import check_calibrated_on, with_calibrated_force
     scenario = _scenario(args)
     reference, thresholds = _reference(args, scenario), _thresholds(args, scenario)
+    check_calibrated_on(args.thresholds, reference)
     return with_calibrated_force(scenario, args.thresholds), reference, thresholds
 
 
@@ -161,7 +163,7 @@ def _cmd_calibrate(args) -> int:
     if args.recording:
         from .commission.from_recordings import calibrate_from_recordings
         result = calibrate_from_recordings(scenario, reference, args.recording, _output(args.out, folder=True),
-                                           args.layout)
+                                           args.layout, estimate_force=args.estimate_force)
     elif scenario.targets is None:
         raise _no_task(scenario)
     else:
@@ -211,17 +213,20 @@ def _cmd_monitor(args) -> int:
     if scenario.targets is None:
         raise CommandError(f"{scenario.source}: this cell has no [task] to simulate: replay a recording of it "
                            "(kamdtw replay)")
-    return _report(args, monitor(scenario, reference, thresholds, _output(args.out, folder=True),
-                                 force_threshold=_force_threshold(args), profile=_profile(args)))
+    out = _output(args.out, folder=True)
+    with _writing(out):
+        run = monitor(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args))
+    return _report(args, run)
 
 
 def _cmd_replay(args) -> int:
     from .commission.from_recordings import replay_recording
     scenario, reference, thresholds = _inputs(args)
     layout = args.layout or {"auto": None, "csv": "kamdtw", "rtde": "rtde"}[args.format]
-    result = replay_recording(args.recording, scenario, reference, thresholds, _output(args.out, folder=True),
-                              args.events, layout, force_threshold=_force_threshold(args),
-                              profile=_profile(args))
+    out = _output(args.out, folder=True)
+    with _writing(out):
+        result = replay_recording(args.recording, scenario, reference, thresholds, out, args.events, layout,
+                                  force_threshold=_force_threshold(args), profile=_profile(args))
     if args.events:
         found = sum(e["detected"] for e in result.events)
         print(f"events: {found} of {len(result.events)} detected, {result.false_alarm_samples} false-alarm samples "
@@ -381,6 +386,7 @@ def _run(args) -> int:
     import warnings
     from .commission import cell
     from .commission.recording_layout import RecordingWarning
+    from .commission.workflow import ThresholdsWarning
     from .fmi.driver import collect_messages
     cell.progress_bars = False if args.quiet else None
 
@@ -391,9 +397,10 @@ def _run(args) -> int:
     with collect_messages(logging_on=args.verbose, on_message=live if args.verbose else None) as log, \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RecordingWarning)
+        warnings.simplefilter("always", ThresholdsWarning)
         code, error = _outcome(args)
     for w in caught:
-        if not issubclass(w.category, RecordingWarning):
+        if not issubclass(w.category, (RecordingWarning, ThresholdsWarning)):
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         elif not args.quiet:
             print(f"kamdtw {args.command}: warning: {w.message}", file=sys.stderr)
@@ -410,8 +417,8 @@ def _outcome(args) -> tuple[int, str | None]:
     from .fmi.driver import FmuError
     try:
         return args.func(args), None
-    except KeyboardInterrupt:
-        return 130, "interrupted"
+    except KeyboardInterrupt as exc:     # its message, if any, says where (kamdtw commission's step)
+        return 130, f"interrupted {exc}" if str(exc) else "interrupted"
     except (CommandError, ScenarioError, FmuError, ValueError, RuntimeError) as exc:
         return 1, f"error: {exc}"
     except MemoryError:

@@ -8,10 +8,11 @@ import pinocchio as pin
 import pytest
 
 from harness import load_robot, load_scenario, parse_scenario
-from harness.commission.cell import Cell, detector_parameters, payload_point_in_dh
+from harness.commission.cell import detector_parameters, payload_point_in_dh
+from harness.commission.check import review_reference
 from harness.commission.programs import build_program, moves_of, program_duration, varied_timing
 from harness.commission.scenario import ScenarioError
-from harness.commission.workflow import _usable_joints, false_alarm_bound
+from harness.commission.workflow import false_alarm_bound
 from harness.detect.reference import write_reference
 from harness.model.dh import DhChain, tcp_transform
 
@@ -108,7 +109,7 @@ def test_only_lever_scaled_matching_switches_joints_off(tmp_path, method, lever_
     ref = write_reference(tmp_path / "r.csv", q, np.zeros_like(q))
     params = {"method": method, "lever.mode": lever_mode, "force.x": 0.0, "force.y": 0.0, "force.z": -1.0,
               "force.frame": 0}
-    usable = _usable_joints(Cell(None, robot, {}, params, None, None), ref)
+    usable = np.array(review_reference(robot.dh, params, q, np.zeros_like(q), str(ref)).monitored)   # calibrate's
     assert usable.all() == all_on and usable[1]
 
 

@@ -107,6 +107,107 @@ def test_writing_where_one_cannot_is_an_error_naming_the_path(files, tmp_path, c
     assert (target / "a file").read_text() == "keep me"
 
 
+def _another_reference(reference, folder):
+    """A reference of the same cell taught again: the same samples with other deviations."""
+    from harness.detect.reference import read_reference, write_reference
+    q, deviation = read_reference(reference)
+    return write_reference(folder / "reference.csv", q, 1.01 * deviation)
+
+
+@pytest.mark.parametrize("command", ["monitor", "replay", "package", "export-ssp"])
+def test_thresholds_calibrated_on_another_reference_are_refused_naming_both(files, tmp_path, capsys, command):
+    scenario, reference, thresholds = files
+    other = _another_reference(reference, tmp_path)
+    argv = [command] + ([tmp_path / "run.csv"] if command == "replay" else []) + \
+        [scenario, "--reference", other, "--thresholds", thresholds, "--out", tmp_path / "out"]
+    code, out, err = run(capsys, *argv)
+    assert code == 1 and out == ""
+    assert err.startswith(f"kamdtw {command}: error: thresholds file '{thresholds}' was calibrated on another "
+                          f"reference ('{reference}') than '{other}': its reference_sha256 is ") and err.count("\n") == 1
+    assert "calibrate again on this reference" in err and not (tmp_path / "out").exists()
+
+
+def test_the_python_api_refuses_a_calibration_of_another_reference(cell, tmp_path):   # noqa: F811
+    from harness.commission.export import package
+    from harness.commission.workflow import monitor
+    scenario, reference, _, _, calibration = cell
+    other = _another_reference(reference, tmp_path)
+    for write in (lambda: package(scenario, other, calibration, tmp_path / "x.fmu"),
+                  lambda: monitor(scenario, other, calibration, tmp_path / "run")):
+        with pytest.raises(ValueError, match="the calibration was calibrated on another reference"):
+            write()
+    assert os.listdir(tmp_path) == ["reference.csv"]
+
+
+def test_thresholds_that_name_no_reference_hash_are_warned_of_and_used(files, tmp_path, capsys):
+    import json
+    scenario, reference, thresholds = files
+    older = tmp_path / "thresholds.json"            # as calibrate wrote it before it recorded the hash
+    older.write_text(json.dumps({k: v for k, v in json.loads(thresholds.read_text()).items() if k != "reference_sha256"}))
+    code, out, err = run(capsys, "package", scenario, "--reference", reference, "--thresholds", older,
+                         "--out", tmp_path / "x.fmu")
+    assert code == 0 and out == f"{tmp_path / 'x.fmu'}\n"
+    assert err == (f"kamdtw package: warning: thresholds file '{older}' does not record the reference it was "
+                   f"calibrated on (no reference_sha256: an older calibrate); it is taken to belong with '{reference}': "
+                   "calibrate again to be sure\n")
+
+
+def _snapshot(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+@pytest.mark.parametrize("command", ["monitor", "replay"])
+def test_a_run_stopped_after_its_recording_leaves_the_previous_run_folder_as_it_was(files, tmp_path, capsys,
+                                                                                    monkeypatch, command):
+    from pathlib import Path
+    from harness.commission import report
+    scenario, reference, thresholds = files
+    other_seed = tmp_path / "seed7.toml"            # another run of the cell: another recording
+    other_seed.write_text(SMALL.replace("noise = 0.05", "noise = 0.05\nseed = 7"))
+    for cell_file, out in ((scenario, "monitored"), (other_seed, "monitored7")):
+        code, _, err = run(capsys, "-q", "monitor", cell_file, "--reference", reference, "--thresholds", thresholds,
+                           "--out", tmp_path / out)
+        assert code == 0, err
+
+    def argv(which):            # the first run, or the other one
+        cell_file, monitored = (scenario, "monitored") if which == 0 else (other_seed, "monitored7")
+        return [command] + ([tmp_path / monitored / "recording.csv"] if command == "replay" else []) + \
+            [cell_file, "--reference", reference, "--thresholds", thresholds, "--out", tmp_path / "run", "-q"]
+    code, _, err = run(capsys, *argv(0))
+    assert code == 0, err
+    before = _snapshot(tmp_path / "run")
+    assert {"recording.csv", "summary.txt", "report.html", "cost.png"} <= set(before)
+    written = []
+
+    def killed(out_dir, *args, **kwargs):            # the recording written, the report not
+        written.append((Path(out_dir) / "recording.csv").read_bytes())
+        raise KeyboardInterrupt
+    monkeypatch.setattr(report, "write_report", killed)
+    code, _, err = run(capsys, *argv(1))
+    assert code == 130 and err == f"kamdtw {command}: interrupted\n"
+    assert written[0] != before["recording.csv"]             # the new run's, not yet in place
+    assert _snapshot(tmp_path / "run") == before
+    assert sorted(os.listdir(tmp_path)) == ["monitored", "monitored7", "run", "seed7.toml", "small.toml"]   # no temporary
+
+
+@pytest.mark.parametrize("command", ["monitor", "replay"])
+def test_a_run_is_not_written_over_a_folder_of_other_files(files, tmp_path, capsys, command):
+    scenario, reference, thresholds = files
+    folder = tmp_path / "cell"
+    folder.mkdir()
+    for name in ("reference.csv", "thresholds.json"):
+        (folder / name).write_bytes((reference.parent / name).read_bytes())
+    before = _snapshot(folder)
+    argv = [command] + ([tmp_path / "run.csv"] if command == "replay" else []) + \
+        [scenario, "--reference", folder / "reference.csv", "--thresholds", folder / "thresholds.json", "--out", folder]
+    code, out, err = run(capsys, *argv)
+    assert code == 1 and out == ""
+    assert err == (f"kamdtw {command}: error: cannot write the run into '{folder}': it holds files a run does not write "
+                   "(reference.csv, thresholds.json), and a run replaces its folder whole: give the run a folder of its "
+                   f"own, e.g. '{folder / 'run1'}'\n")
+    assert _snapshot(folder) == before
+
+
 def test_export_ssp_writes_either_flavour(files, tmp_path, capsys):
     import zipfile
     scenario, reference, thresholds = files

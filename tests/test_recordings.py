@@ -349,7 +349,8 @@ def test_the_older_25_column_ur_layout_and_rtde_joint_torques(runs, tmp_path):
 def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
-    (tmp_path / "th.json").write_text('{"thresholds": [1, 1, 1, 1, 1, 1]}')
+    from harness.commission.workflow import file_sha256
+    (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     log = write(tmp_path, "\n".join(UR_ROWS) + "\n")
     cell = replay_only_cell(tmp_path / "cell.toml", "rtde")
     assert cli.main(["replay", str(log), str(cell), "--reference", str(reference), "--thresholds",
@@ -386,3 +387,59 @@ def test_nominal_from_the_model_with_the_logs_own_derivatives_is_the_robot_fmus(
     cell_file = parse_scenario('[cell]\nrobot = "vp6242"\n[recording]\nnominal = "model"\nqd = "qd{k}"\nqdd = "qdd{k}"\n')
     log = load_recording(path, cell_file)
     np.testing.assert_allclose(log.tau_nominal, fmu["tauNominal"], rtol=0, atol=1e-9)
+
+
+def test_calibrate_from_logs_writes_the_profile_the_cell_asks_for_and_replay_applies_it(runs, tmp_path, capsys):
+    """[calibrate] profile = true holds for calibrate --recording as for simulated calibration: the
+    same rule (workflow.calibrated_thresholds) writes threshold-profile.csv, thresholds.json names it,
+    and replay runs the detector with it."""
+    import json
+    from harness.detect.profile import profile_limits, read_profile
+    recs, [event], robot = runs
+    logs = {name: write_recording(tmp_path / f"{name}.csv", rec) for name, rec in recs.items()}
+    cell = replay_only_cell(tmp_path / "cell.toml", "kamdtw")
+    cell.write_text(cell.read_text() + "[calibrate]\nprofile = true\n")
+    out_dir = tmp_path / "commissioned"
+    kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    printed, _ = kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
+                        logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)
+    assert printed.splitlines()[-1] == (f"written: {out_dir / 'thresholds.json'}, "
+                                        f"{(out_dir / 'threshold-profile.csv').resolve()}")
+    written = json.loads((out_dir / "thresholds.json").read_text())
+    assert written["profile"] == "threshold-profile.csv" and written["reference"] == "reference.csv"
+    assert written["recordings"] == [f"../nominal{i}.csv" for i in (1, 2, 3)]
+    assert written["false_alarm_rate"]["method"] == "leave one recording out"
+    profile = read_profile(out_dir / "threshold-profile.csv", 6)
+    on = np.r_[written["thresholds"], written["force_threshold"]] > 0
+    constant = np.r_[written["thresholds"], written["force_threshold"]]
+    table = np.column_stack([profile.joints, profile.force])
+    assert np.all(table[:, on] <= constant[on] + 1e-12) and np.any(table[:, on] < 0.9 * constant[on])
+    kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv", "--thresholds",
+           out_dir / "thresholds.json", "--out", out_dir / "replay", capsys=capsys)
+    replayed = read_recording(out_dir / "replay" / "recording.csv")
+    ends = np.column_stack([replayed.extra[f"matchEnd{k}"] for k in range(1, 7)]).astype(int)
+    limits = profile_limits(profile, ends)
+    cost = np.column_stack([replayed.extra[f"cost{k}"] for k in range(1, 7)])
+    alarm = np.column_stack([replayed.extra[f"alarm{k}"] for k in range(1, 7)]) > 0
+    ready = replayed.extra["ready"] > 0
+    np.testing.assert_array_equal(alarm, ready[:, None] & on[:6] & (cost > limits))
+    assert alarm.any()
+
+
+def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_path, capsys):
+    import json
+    from harness.commission.check import check_reference, estimated_direction
+    recs, _, robot = runs
+    logs = {name: write_recording(tmp_path / f"{name}.csv", rec) for name, rec in recs.items() if name != "collision"}
+    cell = replay_only_cell(tmp_path / "cell.toml", "kamdtw")
+    out_dir = tmp_path / "commissioned"
+    kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    printed, _ = kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording", logs["nominal1"],
+                        logs["nominal2"], "--out", out_dir, "--estimate-force", capsys=capsys)
+    direction, frame = estimated_direction(check_reference(parse_scenario(cell.read_text(), str(cell)),
+                                                           out_dir / "reference.csv"))
+    written = json.loads((out_dir / "thresholds.json").read_text())
+    assert written["force_estimated"] and written["force_frame"] == frame
+    np.testing.assert_allclose(written["force"], direction, atol=1e-9)
+    assert printed.startswith(f"force: [{', '.join(f'{v:.3f}' for v in written['force'])}] ({frame} frame, estimated "
+                              "from the reference)")

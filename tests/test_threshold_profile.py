@@ -5,6 +5,7 @@ own outputs and against the numpy twin); state save/restore keeps the profile; c
 profile above margin x every nominal run's cost at that bin; package carries it into the FMU."""
 import json
 import os
+import shutil
 import struct
 import subprocess
 import zipfile
@@ -300,7 +301,8 @@ def profiled_cell(tmp_path_factory):
 def test_calibrate_writes_a_profile_above_margin_times_every_nominal_cost_at_its_bin(profiled_cell):
     scenario, reference, result, out, seen = profiled_cell
     written = json.loads((out / "thresholds.json").read_text())
-    assert written["profile"] == str((out / "threshold-profile.csv").resolve()) == result.profile
+    assert written["profile"] == "threshold-profile.csv"           # relative to the thresholds file's folder
+    assert result.profile == str((out / "threshold-profile.csv").resolve())
     assert read_profile_path(out / "thresholds.json") == Path(result.profile)
     profile = read_profile(result.profile, 6)
     assert profile.force is not None                  # lever_mode residual: the force channel's column too
@@ -362,3 +364,46 @@ def test_thresholds_naming_a_missing_profile_is_an_error(tmp_path):
         read_profile_path(path)
     path.write_text(json.dumps({"thresholds": [1.0] * 6}))
     assert read_profile_path(path) is None
+
+
+def test_a_copied_cell_folder_runs_with_its_own_profile_and_survives_the_original_moving(profiled_cell, tmp_path,
+                                                                                          capsys):
+    """thresholds.json names its profile relative to itself: kamdtw package of a backup copy carries
+    the copy's profile (here a tenth of the original's), and still does once the original is gone."""
+    from harness import cli
+    scenario, reference, result, out, _ = profiled_cell
+    original = tmp_path / "cell"
+    shutil.copytree(out, original)
+    backup = tmp_path / "backup"
+    shutil.copytree(original, backup)
+    profile = read_profile(backup / "threshold-profile.csv", 6)
+    write_profile(backup / "threshold-profile.csv",
+                  ThresholdProfile(profile.starts, profile.joints / 10, profile.force / 10))
+    cell_file = tmp_path / "profiled.toml"
+    cell_file.write_text(PROFILED)
+
+    def package_backup(name: str) -> bytes:
+        fmu = tmp_path / name
+        code = cli.main(["-q", "package", str(cell_file), "--reference", str(backup / "reference.csv"),
+                         "--thresholds", str(backup / "thresholds.json"), "--out", str(fmu)])
+        assert code == 0, capsys.readouterr().err
+        return zipfile.ZipFile(fmu).read("resources/threshold-profile.csv")
+
+    assert package_backup("Backup.fmu") == (backup / "threshold-profile.csv").read_bytes()
+    original.rename(tmp_path / "moved")
+    assert package_backup("Moved.fmu") == (backup / "threshold-profile.csv").read_bytes()
+
+
+def test_an_absolute_profile_path_of_an_older_calibrate_is_the_file_of_that_name_beside_it(tmp_path):
+    """Older calibrates stored the profile's absolute path, always beside thresholds.json: a copy of
+    such a folder takes its own profile; where there is none beside it, the path as written."""
+    elsewhere = tmp_path / "original"
+    elsewhere.mkdir()
+    (elsewhere / "threshold-profile.csv").write_text("from_index,threshold_J1\n0,27.3\n")
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    path = copy / "thresholds.json"
+    path.write_text(json.dumps({"thresholds": [1.0], "profile": str(elsewhere / "threshold-profile.csv")}))
+    assert read_profile_path(path) == (elsewhere / "threshold-profile.csv").resolve()
+    (copy / "threshold-profile.csv").write_text("from_index,threshold_J1\n0,2.73\n")
+    assert read_profile_path(path) == (copy / "threshold-profile.csv").resolve()

@@ -1,5 +1,6 @@
 """The commissioning workflow: scenario files with clear errors, recordings, teach / calibrate /
 monitor / replay / package / export-ssp, and the CLI."""
+import hashlib
 import json
 import textwrap
 
@@ -86,11 +87,14 @@ def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
     assert list(written) == ["robot", "scenario", "runs", "margin", "pose_variation", "timing_variation", "pause",
                              "lever_mode", "thresholds", "force_threshold", "monitored", "peak_costs",
                              "false_alarm_rate", "reference", "force", "force_frame", "force_estimated", "advice",
-                             "profile"]
+                             "profile", "reference_sha256"]
     assert list(written["false_alarm_rate"]) == ["samples", "cycles", "cycles_upper_95", "method"]
     assert written["thresholds"] == result.thresholds and written["peak_costs"] == result.peak_costs
     assert written["false_alarm_rate"]["cycles_upper_95"] == result.false_alarm_rate.cycles_upper_95
-    assert written["reference"] == str(reference.resolve()) and written["robot"] == scenario.robot
+    assert written["robot"] == scenario.robot
+    # the reference by its path relative to the thresholds file's folder, and by its content
+    assert written["reference"] == "reference.csv" and result.reference == str(reference.resolve())
+    assert written["reference_sha256"] == hashlib.sha256(reference.read_bytes()).hexdigest() == result.reference_sha256
 
 
 def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, tmp_path):

@@ -37,7 +37,8 @@ from .files import replacing
 from .robot_table import scenario_robot
 from .cell import detector_parameters, robot_parameters
 from .scenario import Scenario
-from .workflow import Calibration, profile_params, split_thresholds, threshold_params, with_calibrated_force
+from .workflow import (Calibration, check_calibrated_on, profile_params, split_thresholds, threshold_params,
+                       with_calibrated_force)
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet
@@ -88,7 +89,9 @@ def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
             force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Path:
     """A KaMdtwDetector FMU with the reference (and a threshold profile, given or the Calibration's)
     in resources/ and the cell's kinematics, force direction, window and thresholds as start
-    values: ready to import elsewhere."""
+    values: ready to import elsewhere. A Calibration of another reference is refused
+    (workflow.check_calibrated_on)."""
+    check_calibrated_on(thresholds, reference)
     out = Path(out)
     start = _detector_parameters(scenario, thresholds, force_threshold)
     profiled = profile_params(thresholds, profile)
@@ -182,9 +185,11 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
     for fmpy with the joint references and events as system inputs and the alarms as system
-    outputs, for libcosim with the robot's inputs open (see the module's doc)."""
+    outputs, for libcosim with the robot's inputs open (see the module's doc). A Calibration of
+    another reference is refused (workflow.check_calibrated_on)."""
     if flavour not in FLAVOURS:
         raise ValueError(f"SSP flavour {flavour!r}: known are {', '.join(FLAVOURS)}")
+    check_calibrated_on(thresholds, reference)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = scenario_robot(scenario).n_joints

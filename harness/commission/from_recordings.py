@@ -17,7 +17,7 @@ import csv
 import os
 import tomllib
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,17 +26,17 @@ from numpy.typing import ArrayLike
 from . import report
 from ..detect.reference import read_reference, write_reference
 from ..detect.twin import run_detector
-from ..fmi.files import write_atomic
 from ..model.robots import Robot
-from .cell import Cell, detector_parameters
+from .cell import detector_parameters
 from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches)
 from .scenario import Scenario
-from .workflow import (Calibration, FalseAlarmRate, Run, _absolute, _reference_view, _usable_joints, _with_profile_thresholds,
-                       detector_fmu_for, false_alarm_bound, profile_params, split_thresholds, threshold_params,
-                       with_calibrated_force)
+from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
+                       check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256, has_force_channel,
+                       profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
+                       with_estimated_force)
 
 Segment = tuple[float | None, float | None]
 
@@ -156,65 +156,41 @@ def _check_joints(reference: os.PathLike | str, robot: Robot) -> None:
 
 
 def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, recordings: Sequence[os.PathLike | str],
-                              out_dir: os.PathLike | str, layout: Layout | str | None = None) -> Calibration:
-    """Thresholds from nominal recordings (each one run, at least 2): margin × the highest cost seen
-    per channel ([calibrate].margin), joints that cannot see the force off; the false-alarm rate
-    estimated leaving one recording out in turn. Written to out_dir/thresholds.json."""
+                              out_dir: os.PathLike | str, layout: Layout | str | None = None,
+                              estimate_force: bool = False) -> Calibration:
+    """Thresholds from nominal recordings (each one run, at least 2) by the rule of simulated
+    calibration (workflow.calibrated_thresholds): margin × the highest cost seen per channel
+    ([calibrate].margin), joints that cannot see the force off, a threshold profile with
+    [calibrate] profile = true; the false-alarm rate estimated leaving one recording out in turn.
+    estimate_force: the detector takes the force direction the reference shows, as for calibrate.
+    Written to out_dir/thresholds.json, which also lists the recordings."""
     recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
     if len(recordings) < 2:
         raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal recordings "
                          "(one is left out in turn to estimate the false alarms)")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    digest = file_sha256(_absolute(reference))
+    scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
-    runs = []
+    runs, ends = [], []
     params: dict = {}
     for path in recordings:
         rec = load_recording(path, scenario, layout, robot)
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)
-        if not out["ready"].any():
+        ready = out["ready"].astype(bool)
+        if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({params['window']}): no cost to calibrate on")
-        force_channel = int(params.get("lever.mode", 0) == 2 and params.get("method", 0) == 0)
-        channels = [out["cost"]] + ([out["forceCost"][:, None]] if force_channel else [])
-        runs.append(np.hstack(channels)[out["ready"].astype(bool)])
-    usable = _usable_joints(Cell(scenario, robot, {}, params, Path(), Path()), reference)
-    force_channel = runs[0].shape[1] - len(usable)
-    watched = np.r_[usable, [True] * force_channel]
-    limits, rate, peaks = thresholds_from_costs(runs, watched, scenario.margin)
-    result = Calibration(
-        robot=scenario.robot, scenario=scenario.name, runs=len(runs), margin=scenario.margin, pose_variation=0.0,
-        timing_variation=0.0, pause=0.0, lever_mode=params.get("lever.mode", 0),
-        thresholds=[float(x) for x in limits[:len(usable)]],
-        force_threshold=float(limits[len(usable)]) if force_channel else 0.0,
-        monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(), false_alarm_rate=rate,
-        reference=str(Path(reference).resolve()))
-    document = {**asdict(result), "recordings": [str(Path(p).resolve()) for p in recordings]}
-    import json
-    write_atomic(out_dir / "thresholds.json", json.dumps(document, indent=2) + "\n")
-    return result
-
-
-def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margin: float
-                          ) -> tuple[np.ndarray, FalseAlarmRate, np.ndarray]:
-    """Each watched channel's threshold, margin × its highest cost over the runs (costs of ready
-    samples, one array (samples, channels) per run); the false-alarm rate leaving each run out in
-    turn; and the peaks (runs, channels)."""
-    peaks = np.array([r.max(axis=0) for r in runs])
-    limits = np.where(watched, margin * peaks.max(axis=0), 0.0)
-    alarm_samples = ready = with_alarm = 0
-    for i, costs in enumerate(runs):
-        held_out = np.where(watched, margin * np.delete(peaks, i, axis=0).max(axis=0), np.inf)
-        alarms = (costs > held_out).any(axis=1)
-        alarm_samples += int(alarms.sum())
-        ready += len(costs)
-        with_alarm += int(alarms.any())
-    rate = FalseAlarmRate(samples=alarm_samples / max(ready, 1), cycles=with_alarm / len(runs),
-                          cycles_upper_95=false_alarm_bound(with_alarm, len(runs)), method="leave one recording out")
-    return limits, rate, peaks
+        force_channel = has_force_channel(params)
+        runs.append(np.hstack([out["cost"]] + ([out["forceCost"][:, None]] if force_channel else []))[ready])
+        ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
+                    [ready].astype(int))
+    return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
+                                 method="leave one recording out", recordings=recordings)
 
 
 def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
@@ -297,11 +273,12 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     inside an event or up to report.GRACE s after it detects it, any other is a false alarm.
     thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
     differ from the recording's. profile: a threshold profile (default: the Calibration's, if any)."""
+    check_run_folder(out_dir)
+    check_calibrated_on(thresholds, reference)
     scenario = with_calibrated_force(scenario, thresholds)
     profiled = profile_params(thresholds, profile)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     robot = scenario_robot(scenario)
     rec = load_recording(recording, scenario, layout, robot)
     _check_joints(reference, robot)
@@ -314,11 +291,13 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
                              "recording's own time)")
     params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference),
               **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled}
-    out = _replay_detector(rec, params, out_dir)
-    _with_profile_thresholds(out, thresholds, profiled)
-    signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
-    written = write_recording(out_dir / "recording.csv", signals)
-    paths = report.write_report(out_dir, out, thresholds, intervals, f"replay of {Path(recording).name}",
-                                _reference_view(robot.dh, params, reference), params["window"])
+    with run_folder(out_dir) as folder:
+        out = _replay_detector(rec, params, folder)
+        _with_profile_thresholds(out, thresholds, profiled)
+        signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
+        written = write_recording(folder / "recording.csv", signals)
+        paths = report.write_report(folder, out, thresholds, intervals, f"replay of {Path(recording).name}",
+                                    _reference_view(robot.dh, params, reference), params["window"])
     summary = paths.summary_data
-    return Replay(Run(signals, paths), summary.anomalies, summary.false_alarm_samples, written)
+    return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
+                  out_dir / written.name)

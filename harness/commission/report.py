@@ -9,7 +9,7 @@ import html
 import io
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +18,8 @@ from numpy.typing import ArrayLike
 from .files import write_atomic
 
 GRACE = 0.5   # s after an anomaly in which its alarms still count as detections, not false alarms
+# the files write_report writes (match.png where the run has ready samples)
+REPORT_FILES = ("summary.txt", "report.html", "signals.png", "cost.png", "match.png")
 
 
 @dataclass
@@ -93,6 +95,12 @@ class ReportFiles:
     html: Path                          # report.html, self-contained
     figures: dict                       # PNG paths by file name
     summary_data: Summary
+
+    def moved_to(self, folder: os.PathLike | str) -> ReportFiles:
+        """The same files in another folder (where the folder they were written in was moved)."""
+        folder = Path(folder)
+        return replace(self, summary=folder / self.summary.name, html=folder / self.html.name,
+                       figures={name: folder / Path(path).name for name, path in self.figures.items()})
 
 
 def _figure(rows: int, cols: int, figsize, **kw):

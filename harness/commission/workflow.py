@@ -9,9 +9,12 @@ Packaging for other tools (``package``, ``export_ssp``) is in ``harness.commissi
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
-from collections.abc import Iterable
+import warnings
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -26,13 +29,15 @@ from ..detect.profile import (ThresholdProfile, bin_peaks, bin_starts, calibrate
                               write_profile)
 from ..detect.reference import read_reference
 from ..fmi.build import build_fmu
-from ..fmi.files import write_atomic
-from .cell import Cell, make_cell, run_cell
+from ..model.robots import Robot
+from ..fmi.files import replacing_folder, write_atomic
+from .cell import make_cell, run_cell
 from .programs import anomaly_intervals, build_program, varied_timing
 from .recording import write_recording
 from .report import ReportFiles
 from .scenario import Scenario
 
+THRESHOLDS_FILE = "thresholds.json"
 PROFILE_FILE = "threshold-profile.csv"   # beside thresholds.json, with [calibrate] profile = true
 PROFILE_FLOOR = 0.25  # no bin of a profile below this fraction of the channel's constant threshold
 
@@ -48,7 +53,8 @@ class FalseAlarmRate:
 
 @dataclass(frozen=True)
 class Calibration:
-    """What calibrate found, field for field as thresholds.json holds it."""
+    """What calibrate found, field for field as thresholds.json holds it (which holds the paths
+    relative to its own folder: to_json)."""
     robot: str
     scenario: str
     runs: int
@@ -62,16 +68,49 @@ class Calibration:
     monitored: list[bool]
     peak_costs: list[list[float]]   # per run, per joint
     false_alarm_rate: FalseAlarmRate
-    reference: str                  # the reference file, absolute
+    reference: str                  # the reference file calibrated on, absolute
     force: list[float] | None = None    # the detector's force direction calibrated with
     force_frame: str = "base"
     force_estimated: bool = False       # estimated from the reference (calibrate --estimate-force)
     advice: list[str] = field(default_factory=list)     # what the reference check advises
     profile: str = ""               # the threshold profile file, absolute ("": the constant thresholds)
+    reference_sha256: str = ""      # the reference file's SHA-256 ("": not known, an older thresholds.json)
 
-    def to_json(self) -> str:
-        """The text of thresholds.json."""
-        return json.dumps(asdict(self), indent=2) + "\n"
+    def to_json(self, folder: os.PathLike | str | None = None, **extra: Sequence[os.PathLike | str]) -> str:
+        """The text of thresholds.json in folder: the reference's and the profile's paths (and
+        those of extra's lists of paths, e.g. the recordings) relative to it, so that a copy of
+        the cell folder finds its own files."""
+        document = asdict(self)
+        if folder is not None:
+            document["reference"] = stored_path(self.reference, folder)
+            document["profile"] = stored_path(self.profile, folder) if self.profile else ""
+        for key, paths in extra.items():
+            document[key] = [stored_path(p, folder) if folder is not None else str(p) for p in paths]
+        return json.dumps(document, indent=2) + "\n"
+
+
+class ThresholdsWarning(UserWarning):
+    """A thresholds file cannot show that it belongs with the files it is used with (an older
+    thresholds.json): the run goes on."""
+
+
+def stored_path(path: os.PathLike | str, folder: os.PathLike | str) -> str:
+    """path as a cell file in folder stores it: relative to the folder (POSIX separators), so that
+    the folder copied or moved whole still names its own files; absolute only where no relative
+    path leads there (another drive)."""
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()
+    except ValueError:
+        return str(Path(path).resolve())
+
+
+def file_sha256(path: os.PathLike | str) -> str:
+    """The SHA-256 of a file's bytes, hex (as sha256sum prints it)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -138,11 +177,11 @@ def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
     return reference
 
 
-def _reference_check(cell: Cell, reference) -> reference_check.ReferenceCheck:
-    """The reference judged for the cell's detector (harness.commission.check): which joints to
-    monitor, and what to do where the levers cannot see the force."""
+def _reference_check(robot: Robot, params: dict, reference) -> reference_check.ReferenceCheck:
+    """The reference judged for the robot's detector with these start values (harness.commission.check):
+    which joints to monitor, and what to do where the levers cannot see the force."""
     q, deviation = read_reference(reference)
-    return reference_check.review_reference(cell.robot.dh, cell.detector_params, q, deviation, str(reference))
+    return reference_check.review_reference(robot.dh, params, q, deviation, str(reference))
 
 
 def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
@@ -153,14 +192,6 @@ def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
     q, deviation = read_reference(reference)
     write_reference(reference, q, deviation,
                     reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"))
-
-
-def _usable_joints(cell: Cell, reference) -> np.ndarray:
-    """The joints whose costs mean something: the reference check's recommendation. Lever-scaled
-    matching (lever.mode clamp or regularized) switches off a joint whose median lever where the
-    force acts is below check.USABLE_LEVER, but never every joint; mDTW and the residual match
-    torques in N m, and every joint stays on."""
-    return np.array(_reference_check(cell, reference).monitored)
 
 
 def false_alarm_bound(cycles_with_alarm: int, cycles: int, confidence: float = 0.95) -> float:
@@ -182,15 +213,13 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     others, alarms counted in it), with its 95 % upper bound. estimate_force: the detector takes the
     force direction and frame the reference shows (check.estimated_direction) instead of the
     scenario's; thresholds.json records the direction either way, and monitor, replay, package and
-    export-ssp take an estimated one from it. Written to out_dir/thresholds.json."""
+    export-ssp take an estimated one from it. Written to out_dir/thresholds.json (and, with
+    [calibrate] profile = true, out_dir/threshold-profile.csv): calibrated_thresholds."""
     out_dir = Path(out_dir)
-    if estimate_force:
-        estimated = reference_check.estimated_direction(reference_check.check_reference(scenario, reference))
-        scenario = reference_check.with_force_direction(scenario, *estimated)
+    digest = file_sha256(_absolute(reference))      # the reference as the runs read it
+    scenario = with_estimated_force(scenario, reference, estimate_force)
     cell = make_cell(scenario, out_dir)
-    checked = _reference_check(cell, reference)
-    usable = np.array(checked.monitored)
-    force_channel = int(cell.detector_params.get("lever.mode", 0) == 2 and cell.detector_params.get("method", 0) == 0)
+    force_channel = has_force_channel(cell.detector_params)
     rng = np.random.default_rng(scenario.seed + 1000)
     runs, ends = [], []
     for i in range(scenario.calibrate_runs):
@@ -203,37 +232,82 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         runs.append(np.hstack(channels)[out["ready"]])
         ends.append(np.column_stack([out["matchEnd"]] + ([out["forceMatchEnd"]] if force_channel else []))
                     [out["ready"]].astype(int))
+    return calibrated_thresholds(scenario, cell.robot, cell.detector_params, reference, digest, runs, ends, out_dir,
+                                 estimate_force, variation=(scenario.pose_variation, scenario.timing_variation,
+                                                            scenario.pause))
+
+
+def has_force_channel(params: dict) -> bool:
+    """Whether the detector with these start values has the task force's channel (lever mode 2, KA-mDTW)."""
+    return params.get("lever.mode", 0) == 2 and params.get("method", 0) == 0
+
+
+def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estimate_force: bool) -> Scenario:
+    """The scenario with the force direction and frame the reference shows (check.estimated_direction)
+    where estimate_force, else as it is."""
+    if not estimate_force:
+        return scenario
+    estimated = reference_check.estimated_direction(reference_check.check_reference(scenario, reference))
+    return reference_check.with_force_direction(scenario, *estimated)
+
+
+def calibrated_thresholds(scenario: Scenario, robot: Robot, params: dict, reference: os.PathLike | str, reference_sha256: str,
+                          runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
+                          variation: tuple[float, float, float] = (0.0, 0.0, 0.0), method: str = "leave one run out",
+                          recordings: Sequence[os.PathLike | str] | None = None) -> Calibration:
+    """The calibration rule, one for simulated runs and recordings alike: from each nominal run's
+    costs and matched ends at its ready samples ((samples, channels): the joints', then the task
+    force's where the detector has that channel), each watched channel's threshold is margin x its
+    highest cost (the joints the reference check recommends, the force channel always); with
+    [calibrate] profile = true a threshold profile too (docs/method.md). The false-alarm rate leaves
+    one run out in turn (method names it). Writes out_dir/threshold-profile.csv (with a profile) and
+    out_dir/thresholds.json, which names the reference (relative to it) and its reference_sha256
+    (recordings: the recordings calibrated on, listed too)."""
+    checked = _reference_check(robot, params, reference)
+    usable = np.array(checked.monitored)
+    watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
+    rule = _profile_rule(len(read_reference(reference)[0]), int(params["window"]), robot.n_joints, scenario.margin,
+                         watched, runs, ends) if scenario.profile else None
+    limits, rate, peaks = thresholds_from_costs(runs, watched, scenario.margin, ends, rule, method)
+    pose_variation, timing_variation, pause = variation
+    result = Calibration(
+        robot=scenario.robot, scenario=scenario.name, runs=len(runs), margin=scenario.margin,
+        pose_variation=pose_variation, timing_variation=timing_variation, pause=pause,
+        lever_mode=params.get("lever.mode", 0), thresholds=[float(x) for x in limits[:len(usable)]],
+        force_threshold=float(limits[len(usable)]) if len(watched) > len(usable) else 0.0,
+        monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(), false_alarm_rate=rate,
+        reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
+        force_estimated=estimate_force, advice=checked.advice,
+        profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if rule is not None:
+        write_profile(out_dir / PROFILE_FILE, rule.make(range(len(runs))))
+    extra = {"recordings": recordings} if recordings is not None else {}
+    write_atomic(out_dir / THRESHOLDS_FILE, result.to_json(out_dir, **extra))
+    return result
+
+
+def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margin: float,
+                          ends: Sequence[np.ndarray] | None = None, profile_rule: _ProfileRule | None = None,
+                          method: str = "leave one run out") -> tuple[np.ndarray, FalseAlarmRate, np.ndarray]:
+    """Each watched channel's threshold, margin x its highest cost over the runs (costs of ready
+    samples, one array (samples, channels) per run); the false-alarm rate leaving each run out in
+    turn (with a profile rule: each run against the profile from the others, at its matched ends);
+    and the peaks (runs, channels)."""
     peaks = np.array([r.max(axis=0) for r in runs])
-    watched = np.r_[usable, [True] * force_channel]
-    limits = np.where(watched, scenario.margin * peaks.max(axis=0), 0.0)
-    thresholds, force_threshold = limits[:len(usable)], float(limits[len(usable)]) if force_channel else 0.0
-    profile_rule = _profile_rule(scenario, cell, reference, watched, runs, ends) if scenario.profile else None
+    limits = np.where(watched, margin * peaks.max(axis=0), 0.0)
     alarm_samples = ready_samples = runs_with_alarm = 0
     for i, costs in enumerate(runs):
-        others = np.delete(peaks, i, axis=0).max(axis=0)
-        held_out = np.where(watched, scenario.margin * others, np.inf)
+        held_out = np.where(watched, margin * np.delete(peaks, i, axis=0).max(axis=0), np.inf)
         if profile_rule is not None:      # the profile from the other runs, at this run's matched ends
             held_out = profile_rule.limits_at(profile_rule.make([j for j in range(len(runs)) if j != i]), ends[i])
         alarms = (costs > held_out).any(axis=1)
         alarm_samples += int(alarms.sum())
         ready_samples += len(costs)
         runs_with_alarm += int(alarms.any())
-    result = Calibration(
-        robot=scenario.robot, scenario=scenario.name, runs=scenario.calibrate_runs, margin=scenario.margin,
-        pose_variation=scenario.pose_variation, timing_variation=scenario.timing_variation, pause=scenario.pause,
-        lever_mode=cell.detector_params.get("lever.mode", 0), thresholds=[float(x) for x in thresholds],
-        force_threshold=force_threshold,
-        monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(),
-        false_alarm_rate=FalseAlarmRate(samples=alarm_samples / max(ready_samples, 1),
-                                        cycles=runs_with_alarm / len(runs),
-                                        cycles_upper_95=false_alarm_bound(runs_with_alarm, len(runs))),
-        reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
-        force_estimated=estimate_force, advice=checked.advice,
-        profile=str((out_dir / PROFILE_FILE).resolve()) if profile_rule is not None else "")
-    if profile_rule is not None:
-        write_profile(out_dir / PROFILE_FILE, profile_rule.make(range(len(runs))))
-    write_atomic(out_dir / "thresholds.json", result.to_json())
-    return result
+    rate = FalseAlarmRate(samples=alarm_samples / max(ready_samples, 1), cycles=runs_with_alarm / len(runs),
+                          cycles_upper_95=false_alarm_bound(runs_with_alarm, len(runs)), method=method)
+    return limits, rate, peaks
 
 
 @dataclass(frozen=True)
@@ -263,16 +337,15 @@ class _ProfileRule:
         return np.where(self.watched & (limits > 0), limits, np.inf)
 
 
-def _profile_rule(scenario: Scenario, cell: Cell, reference, watched: np.ndarray, runs: list, ends: list) -> _ProfileRule:
-    """The profile's rule for this cell: bins of a fifth of the window; each bin covers the peaks
-    within half a window either side, since under timing variation the same phase of the task ends
-    its match up to about that far apart along the reference (a window's content is warped onto
-    it, and the end moves with the free start); see docs/method.md."""
-    length = len(read_reference(reference)[0])
-    window = int(cell.detector_params["window"])
+def _profile_rule(length: int, window: int, n_joints: int, margin: float, watched: np.ndarray, runs: Sequence,
+                  ends: Sequence) -> _ProfileRule:
+    """The profile's rule for a reference of length samples and a detector of this window: bins of a
+    fifth of the window; each bin covers the peaks within half a window either side, since under
+    timing variation the same phase of the task ends its match up to about that far apart along the
+    reference (a window's content is warped onto it, and the end moves with the free start); see
+    docs/method.md."""
     per_run = [bin_peaks(c, e, np.ones(len(c), bool), length) for c, e in zip(runs, ends)]
-    return _ProfileRule(per_run, watched, cell.robot.n_joints,
-                        scenario.margin, max(window // 5, 1), window // 2)
+    return _ProfileRule(per_run, watched, n_joints, margin, max(window // 5, 1), window // 2)
 
 
 def read_thresholds(path: os.PathLike | str, n_joints: int | None = None) -> np.ndarray:
@@ -346,21 +419,73 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     return reference_check.with_force_direction(scenario, force, frame)
 
 
-def read_profile_path(path: os.PathLike | str) -> Path | None:
-    """The threshold profile a thresholds file names ("profile"; relative to the file's folder), or
-    None where it names none; ValueError if the profile file is not there."""
+def _thresholds_document(path: os.PathLike | str) -> dict:
     try:
-        value = json.loads(Path(path).read_text()).get("profile", "")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as exc:
-        raise ValueError(f"thresholds file '{path}' cannot be read: {exc}") from None
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"thresholds file '{path}' does not exist (run kamdtw calibrate)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"thresholds file '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"thresholds file '{path}': not a JSON object (run kamdtw calibrate)")
+    return data
+
+
+def stored_file(thresholds: os.PathLike | str, value: str) -> Path:
+    """A file a thresholds file names (its "profile"): relative to the thresholds file's folder. An
+    absolute path (older calibrates wrote them) is the file of that name in that folder where there
+    is one, since calibrate wrote it there: a copy of the folder takes its own file, not the
+    original's; else the path as written."""
+    stored = Path(value)
+    folder = Path(thresholds).parent
+    if stored.is_absolute() and (folder / stored.name).is_file():
+        return folder / stored.name
+    return folder / stored
+
+
+def read_profile_path(path: os.PathLike | str) -> Path | None:
+    """The threshold profile a thresholds file names ("profile"; relative to the file's folder, see
+    stored_file), or None where it names none; ValueError if the profile file is not there."""
+    value = _thresholds_document(path).get("profile", "")
     if not isinstance(value, str):
         raise ValueError(f"thresholds file '{path}': profile = {value!r}: must be a file name, or \"\" for none")
     if not value:
         return None
-    profile = Path(path).parent / value
+    profile = stored_file(path, value)
     if not profile.is_file():
         raise ValueError(f"thresholds file '{path}': profile '{profile}' does not exist (run kamdtw calibrate)")
     return profile.resolve()
+
+
+def check_calibrated_on(thresholds: ArrayLike | Calibration | os.PathLike | str, reference: os.PathLike | str) -> None:
+    """ValueError unless the thresholds (a Calibration, or a thresholds file's path) were calibrated
+    on this reference: the SHA-256 they record ("reference_sha256") against the reference file's,
+    so that the files of two commissionings are never run together. Thresholds that record none
+    (a thresholds.json of an older calibrate) are warned of (ThresholdsWarning); thresholds given
+    as numbers are taken as they are."""
+    if isinstance(thresholds, Calibration):
+        recorded, source, named = thresholds.reference_sha256, "the calibration", thresholds.reference
+    elif isinstance(thresholds, (str, os.PathLike)):
+        data = _thresholds_document(thresholds)
+        recorded, source, named = data.get("reference_sha256", ""), f"thresholds file '{thresholds}'", data.get("reference")
+        named = str(Path(thresholds).parent / named) if isinstance(named, str) and named else ""
+        if not isinstance(recorded, str):
+            raise ValueError(f"{source}: reference_sha256 = {recorded!r}: must be the reference's SHA-256 (64 hex "
+                             "digits)")
+    else:
+        return
+    if not recorded:
+        if not isinstance(thresholds, Calibration):
+            warnings.warn(f"{source} does not record the reference it was calibrated on (no reference_sha256: an "
+                          f"older calibrate); it is taken to belong with '{reference}': calibrate again to be sure",
+                          ThresholdsWarning, stacklevel=2)
+        return
+    actual = file_sha256(reference)
+    if actual != recorded:
+        was = f" ('{named}')" if named else ""
+        raise ValueError(f"{source} was calibrated on another reference{was} than '{reference}': its reference_sha256 "
+                         f"is {recorded[:16]}..., the reference's {actual[:16]}...; calibrate again on this reference, "
+                         "or give the one the thresholds were calibrated on")
 
 
 def profile_params(thresholds: ArrayLike | Calibration, profile: os.PathLike | str | None = None) -> dict:
@@ -391,33 +516,66 @@ def _reference_view(chain, params: dict, reference):
     return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
 
 
+RUN_FILES = ("recording.csv", *report.REPORT_FILES, "fmus")     # what a run folder holds
+
+
+@contextmanager
+def run_folder(out_dir: os.PathLike | str) -> Iterator[Path]:
+    """The folder a run (monitor, replay) is written into, whole or not at all: the run fills a
+    temporary folder beside out_dir, which takes out_dir's place once the run is done
+    (fmi.files.replacing_folder); until then the previous run's folder stays as it was, and if the
+    run stops it stays so. Since the folder is replaced whole, out_dir must hold nothing but a
+    run's files (RUN_FILES): ValueError before anything runs, so that a run never takes the place
+    of a cell's reference or thresholds."""
+    check_run_folder(out_dir)
+    with replacing_folder(out_dir) as folder:
+        yield folder
+
+
+def check_run_folder(out_dir: os.PathLike | str) -> None:
+    """ValueError unless out_dir can take a run (run_folder): a folder holding only a run's files, or nothing there."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"cannot write the run into '{out_dir}': it is a file, not a folder")
+    if out_dir.is_dir():
+        foreign = sorted(name for name in os.listdir(out_dir)
+                         if name not in RUN_FILES and not (name.startswith(".") and name.endswith(".part")))
+        if foreign:
+            listed = ", ".join(foreign[:4]) + (f" and {len(foreign) - 4} more" if len(foreign) > 4 else "")
+            raise ValueError(f"cannot write the run into '{out_dir}': it holds files a run does not write ({listed}), "
+                             "and a run replaces its folder whole: give the run a folder of its own, e.g. "
+                             f"'{out_dir / 'run1'}'")
+
+
 def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
             targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7,
             force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
-    loop: its signals and report, written to out_dir (recording.csv and the report). thresholds:
-    the joints' (and force_threshold the task force's, profile a threshold profile file), or a
-    Calibration, which holds them (and the force direction, where calibrate estimated it)."""
+    loop: its signals and report, written to out_dir (recording.csv and the report), whole
+    (run_folder). thresholds: the joints' (and force_threshold the task force's, profile a
+    threshold profile file), or a Calibration, which holds them (and the force direction, where
+    calibrate estimated it); a Calibration of another reference is refused (check_calibrated_on)."""
+    check_calibrated_on(thresholds, reference)
     scenario = with_calibrated_force(scenario, thresholds)
     profiled = profile_params(thresholds, profile)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cell = make_cell(scenario, out_dir)
-    program, overrides = build_program(scenario, targets)
-    from .recording_layout import warn_mismatches
-    warn_mismatches(reference, scenario.step, "N·m", f"the simulated cell '{scenario.name}'")
-    rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
-                                              **threshold_params(thresholds, cell.robot.n_joints, force_threshold),
-                                              **profiled},
-               seed=scenario.seed + seed_offset, label="monitor")
-    _with_profile_thresholds(rec, thresholds, profiled)
-    write_recording(out_dir / "recording.csv", rec)
-    paths = report.write_report(out_dir, rec, thresholds, anomaly_intervals(scenario, program),
-                                title or f"{scenario.name}: monitor",
-                                _reference_view(cell.robot.dh, cell.detector_params, reference),
-                                cell.detector_params["window"])
-    return Run(rec, paths)
+    with run_folder(out_dir) as folder:
+        cell = make_cell(scenario, folder)
+        program, overrides = build_program(scenario, targets)
+        from .recording_layout import warn_mismatches
+        warn_mismatches(reference, scenario.step, "N·m", f"the simulated cell '{scenario.name}'")
+        rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
+                                                  **threshold_params(thresholds, cell.robot.n_joints, force_threshold),
+                                                  **profiled},
+                       seed=scenario.seed + seed_offset, label="monitor")
+        _with_profile_thresholds(rec, thresholds, profiled)
+        write_recording(folder / "recording.csv", rec)
+        paths = report.write_report(folder, rec, thresholds, anomaly_intervals(scenario, program),
+                                    title or f"{scenario.name}: monitor",
+                                    _reference_view(cell.robot.dh, cell.detector_params, reference),
+                                    cell.detector_params["window"])
+    return Run(rec, paths.moved_to(out_dir))
 
 
 def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
