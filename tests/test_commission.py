@@ -2,7 +2,12 @@
 the first failing check stops the run with one error line, and --identify commissions the
 detector with a table identified on the arm."""
 import json
+import os
 import re
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +17,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from harness import cli
+from harness.commission import guided
 from harness.commission.cell import detector_parameters
 from harness.commission.check import detector_chain
 from harness.commission.guided import IDENTIFY_TOLERANCE, STEPS, commission_cell
@@ -111,9 +117,26 @@ def test_the_report_covers_every_step_and_the_package_carries_the_thresholds(com
     assert float(start["force.threshold"]) == pytest.approx(thresholds["force_threshold"], rel=1e-12)
 
 
+# what a previous commissioning of another cell left in the folder (and a robot.toml, which stays)
+STALE = {"robot.toml": "[robot]\n", "thresholds.json": '{"thresholds": [27.3, 1, 1, 1, 1, 1]}\n',
+         "threshold-profile.csv": "from_index,threshold_J1\n0,27.3\n", "calibration.png": "old",
+         "reference-check.json": "{}\n", "KaMdtwDetector.fmu": "old FMU",
+         "commissioning.md": "**Commissioned:** every step run passed its check.\n"}
+
+
+def stale_folder(out: Path) -> Path:
+    out.mkdir(parents=True)
+    for name, text in STALE.items():
+        (out / name).write_text(text)
+    (out / "run1").mkdir()                      # a monitored run: not the commissioning's
+    (out / "run1" / "summary.txt").write_text("kept")
+    return out
+
+
 def test_a_failing_check_stops_at_its_step_with_one_error_line_and_the_partial_report(tmp_path, capsys):
     cell = tmp_path / "upright.toml"
     cell.write_text(UPRIGHT)
+    stale_folder(tmp_path / "out")
     code, out, err = run(capsys, "-q", "commission", cell, "--out", tmp_path / "out")
     assert code == 1
     (line,) = err.strip().splitlines()
@@ -125,6 +148,69 @@ def test_a_failing_check_stops_at_its_step_with_one_error_line_and_the_partial_r
         ("4", "check-reference", "failed")]
     assert "**Stopped at step 4 (check-reference):**" in report and "calibrate, package" in report
     assert (tmp_path / "out" / "reference.csv").is_file() and not (tmp_path / "out" / "thresholds.json").exists()
+    # no file of the previous commissioning stands beside this one's
+    assert sorted(os.listdir(tmp_path / "out")) == ["commissioning.md", "fmus", "reference-check.json", "reference.csv",
+                                                    "reference.png", "robot.toml", "run1"]
+    assert (tmp_path / "out" / "run1" / "summary.txt").read_text() == "kept"
+
+
+def test_an_interrupted_commission_says_where_and_leaves_no_file_of_the_previous_one(cell, tmp_path, capsys,
+                                                                                    monkeypatch):
+    out = stale_folder(tmp_path / "out")
+    seen = []
+
+    def interrupted(*args, **kwargs):
+        seen.append((out / "commissioning.md").read_text())       # what a run killed here would leave
+        raise KeyboardInterrupt
+    monkeypatch.setattr(guided, "calibrate", interrupted)
+    code, stdout, err = run(capsys, "commission", cell, "--out", out)
+    assert code == 130
+    assert err.splitlines()[-1] == (f"kamdtw commission: interrupted at step 5 (calibrate); {out / 'commissioning.md'} "
+                                    "says so: the folder is not a commissioned cell")
+    assert "**Running step 5 (calibrate):** the files in this folder are not a commissioned cell" in seen[0]
+    report = (out / "commissioning.md").read_text()
+    assert re.findall(r"^## Step (\d): ([\w-]+) \((\w+)\)$", report, re.M) == [
+        ("1", "identify", "skipped"), ("2", "teach", "passed"), ("3", "force", "passed"),
+        ("4", "check-reference", "passed"), ("5", "calibrate", "interrupted")]
+    assert "**Interrupted at step 5 (calibrate):** the files in this folder are not a commissioned cell" in report
+    assert "Commissioned" not in report and "package (the run was interrupted)" in report
+    assert sorted(os.listdir(out)) == ["commissioning.md", "fmus", "reference-check.json", "reference.csv",
+                                       "reference.png", "robot.toml", "run1"]
+    # nothing to package: the thresholds of the previous commissioning are gone, not paired with the new reference
+    code, _, err = run(capsys, "package", cell, "--reference", out / "reference.csv", "--thresholds",
+                       out / "thresholds.json", "--out", out / "KaMdtwDetector.fmu")
+    assert code == 1 and "does not exist (run kamdtw calibrate)" in err
+
+
+def test_ctrl_c_to_a_running_commission_is_reported(cell, tmp_path):
+    """A real SIGINT to `kamdtw commission` while it calibrates (many runs, so it is still at it)."""
+    many = tmp_path / "many.toml"
+    many.write_text(Path(cell).read_text().replace("runs = 2", "runs = 50"))
+    out = stale_folder(tmp_path / "out")
+    process = subprocess.Popen([sys.executable, "-m", "harness.cli", "commission", str(many), "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(6000):           # a guard, no timing: the step shows after teach
+            if "**Running step 5 (calibrate)" in _text(out / "commissioning.md"):
+                break
+            assert process.poll() is None, process.communicate()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=600)
+    finally:
+        process.kill()
+    assert process.returncode == 130, err
+    assert err.splitlines()[-1].startswith("kamdtw commission: interrupted at step 5 (calibrate)")
+    report = (out / "commissioning.md").read_text()
+    assert "**Interrupted at step 5 (calibrate):**" in report and "## Step 5: calibrate (interrupted)" in report
+    assert not {"thresholds.json", "threshold-profile.csv", "KaMdtwDetector.fmu"} & set(os.listdir(out))
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        return ""
 
 
 def test_an_identification_too_noisy_stops_at_step_1(cell, tmp_path, capsys):

@@ -3,6 +3,13 @@ estimation, check-reference, calibrate and package in order, each step the harne
 (harness.commission.identify, .workflow, .check, .export), each with a check. The first step that
 fails its check stops the run; commissioning.md reports every step done so far either way.
 
+The folder never mixes two commissionings: the run starts by removing the files a previous one left
+there (OUTPUTS; robot.toml stays, see remove_outputs), so that an old FMU or thresholds.json never
+stands beside a new reference, and
+commissioning.md is rewritten before every step, saying which step is running. A run stopped by
+Ctrl-C (or by an error) reports the step it stopped in and that the folder is not a commissioned
+cell; one killed outright leaves the report saying which step was running.
+
 The steps and their checks (also in docs/user-guide.md, "One command: kamdtw commission"):
 
 1. identify         only with identify=True, or for an arm without a DH table: identify-dh on the
@@ -40,12 +47,17 @@ from .identify import Identification, comparison_lines, identify_dh, write_robot
 from .cell import detector_parameters
 from .robot_table import RobotSpec, scenario_robot
 from .scenario import Scenario
-from .workflow import Calibration, calibrate, teach
+from .workflow import PROFILE_FILE, THRESHOLDS_FILE, Calibration, calibrate, teach
 
 IDENTIFY_TOLERANCE = 1e-3       # m: the largest rms TCP residual of a joint axis's fit that passes
 MAX_FALSE_ALARM_CYCLES = 0.2    # the largest share of held-out nominal cycles with a false alarm that passes
 STEPS = ("identify", "teach", "force", "check-reference", "calibrate", "package")
-PASSED, FAILED, SKIPPED = "passed", "failed", "skipped"
+PASSED, FAILED, SKIPPED, INTERRUPTED = "passed", "failed", "skipped", "interrupted"
+REPORT_FILE = "commissioning.md"
+# the files each step writes into the folder; a commissioning removes those of teach on first
+OUTPUTS = {"identify": ("robot.toml",), "teach": ("reference.csv",), "force": (),
+           "check-reference": ("reference-check.json", "reference.png"),
+           "calibrate": (THRESHOLDS_FILE, PROFILE_FILE, "calibration.png"), "package": ("KaMdtwDetector.fmu",)}
 
 
 @dataclass(frozen=True)
@@ -76,16 +88,22 @@ class Commissioning:
     calibration: Calibration | None = None
     fmu: Path | None = None
     report: Path | None = None
+    running: str | None = None      # the step under way (the report says so until it ends)
+    finished: bool = False          # every step run, or stopped by its check (not by an interrupt or an error)
 
     @property
     def failed(self) -> CommissioningStep | None:
-        """The step whose check failed, if one did."""
-        return next((s for s in self.steps if s.status == FAILED), None)
+        """The step whose check failed, or that an interrupt or an error stopped, if one did."""
+        return next((s for s in self.steps if s.status in (FAILED, INTERRUPTED)), None)
 
     @property
     def ok(self) -> bool:
         """Whether every step passed (or was skipped)."""
         return self.failed is None
+
+
+class CommissioningInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a commissioning: the message says in which step, and that the report says so."""
 
 
 class _Stop(Exception):
@@ -279,11 +297,14 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
     (estimate_force: the detector takes the estimated direction), check-reference, calibrate and
     package (unless package=False), each the harness's own function, each checked (see the module's
     notes). The first failing check stops the run: the result's ``failed`` step says why.
-    out_dir/commissioning.md reports every step done, whether the run stopped or not."""
+    out_dir/commissioning.md reports every step done, whether the run stopped or not. The files a
+    previous commissioning left in out_dir are removed first (remove_outputs). Ctrl-C in a step raises
+    CommissioningInterrupted once the report says where; another error is reported and raised."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = Commissioning(scenario=scenario, out_dir=out_dir)
     judged = scenario
+    remove_outputs(out_dir)
 
     def run(name: str, work, skipped: str | None = None) -> bool:
         number = STEPS.index(name) + 1
@@ -291,12 +312,24 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
             result.steps.append(CommissioningStep(number, name, SKIPPED, DID[name], skipped))
             return True
         status, verdict = PASSED, _VERDICT[name].format(limit=max_false_alarm_cycles)
+        result.running = name
+        write_report(result)
         try:
             figures = work()
         except _Stop as stop:
             status, verdict, figures = FAILED, stop.verdict, stop.figures
         except (ValueError, RuntimeError) as exc:      # TeachError, IdentificationError, a servo that is unstable
             status, verdict, figures = FAILED, str(exc), []
+        except KeyboardInterrupt:
+            result.steps.append(CommissioningStep(number, name, INTERRUPTED, DID[name], "interrupted (Ctrl-C)"))
+            result.running = None
+            raise CommissioningInterrupted(f"at step {number} ({name}); {out_dir / REPORT_FILE} says so: the folder "
+                                           "is not a commissioned cell") from None
+        except BaseException as exc:        # a full disk, a bug: reported, then raised as it is
+            result.steps.append(CommissioningStep(number, name, FAILED, DID[name], f"stopped by an error: {exc}"))
+            result.running = None
+            raise
+        result.running = None
         files = [f.removeprefix("files: ") for f in figures if f.startswith("files: ")]
         figures = [f for f in figures if not f.startswith("files: ")]
         result.steps.append(CommissioningStep(number, name, status, DID[name], verdict, figures, files))
@@ -324,6 +357,7 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
         for name, work, skipped in steps:
             if not run(name, work, skipped):
                 break
+        result.finished = True
     finally:
         result.report = write_report(result)
     return result
@@ -339,15 +373,45 @@ _VERDICT = {
 }
 
 
+def remove_outputs(out_dir: Path) -> None:
+    """Remove the files a previous commissioning left in out_dir (OUTPUTS from teach on, and its
+    report), so that none of them stands beside this one's as if they belonged together. robot.toml
+    stays: it may be a table identified by hand (kamdtw identify-dh), no later step reads it, and
+    identify replaces it when it runs."""
+    later = [name for step in STEPS[STEPS.index("teach"):] for name in OUTPUTS[step]]
+    for name in (REPORT_FILE, *later):
+        path = out_dir / name
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+
+
+NOT_A_CELL = "the files in this folder are not a commissioned cell"
+
+
+def _headline(result: Commissioning) -> str:
+    failed = result.failed
+    if result.running is not None:
+        number = STEPS.index(result.running) + 1
+        return (f"**Running step {number} ({result.running}):** {NOT_A_CELL} until this report says the "
+                "commissioning ended (a run killed outright leaves this line)")
+    if failed is not None and failed.status == INTERRUPTED:
+        return (f"**Interrupted at step {failed.number} ({failed.name}):** {NOT_A_CELL}: they are those of the "
+                "steps reported below; run kamdtw commission again")
+    if failed is not None:
+        return f"**Stopped at step {failed.number} ({failed.name}):** {failed.verdict}"
+    if not result.finished:
+        return (f"**Interrupted:** {NOT_A_CELL}: they are those of the steps reported below; run kamdtw "
+                "commission again")
+    return "**Commissioned:** every step run passed its check."
+
+
 def report_text(result: Commissioning) -> str:
     """commissioning.md's text: a section per step done, what it did, its figures, its check's verdict
     and the files it wrote."""
     failed = result.failed
     lines = [f"# Commissioning of {result.scenario.name}", "",
              f"Cell: `{result.scenario.source or result.scenario.name}`; robot: {result.scenario.robot}; "
-             f"output folder: `{result.out_dir}`.", "",
-             (f"**Stopped at step {failed.number} ({failed.name}):** {failed.verdict}" if failed else
-              "**Commissioned:** every step run passed its check."), ""]
+             f"output folder: `{result.out_dir}`.", "", _headline(result), ""]
     for step in result.steps:
         lines += [f"## Step {step.number}: {step.name} ({step.status})", ""]
         if step.status == SKIPPED:
@@ -356,17 +420,23 @@ def report_text(result: Commissioning) -> str:
         lines += [step.did, ""]
         if step.figures:
             lines += ["```", *step.figures, "```", ""]
-        lines += [f"Check: {step.verdict if step.status == PASSED else 'failed: ' + step.verdict}", ""]
+        check = {PASSED: step.verdict, INTERRUPTED: f"not reached: {step.verdict}"}.get(step.status,
+                                                                                        f"failed: {step.verdict}")
+        lines += [f"Check: {check}", ""]
         if step.files:
             lines += ["Files: " + ", ".join(f"`{Path(f).name}`" for f in step.files), ""]
         lines += [f"![{Path(f).stem}]({Path(f).name})\n" for f in step.files if f.endswith(".png")]
     done = {s.name for s in result.steps}
     left = [name for name in STEPS if name not in done]
     if left:
-        lines += ["## Not run", "", ", ".join(left) + " (an earlier step failed its check)", ""]
+        why = ("running or still to run" if result.running is not None else
+               "an earlier step failed its check" if result.finished else
+               "an error stopped the run" if failed is not None and failed.status == FAILED else
+               "the run was interrupted")
+        lines += ["## Not run", "", ", ".join(left) + f" ({why})", ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
 def write_report(result: Commissioning) -> Path:
     """Write out_dir/commissioning.md (atomically)."""
-    return write_atomic(result.out_dir / "commissioning.md", report_text(result))
+    return write_atomic(result.out_dir / REPORT_FILE, report_text(result))
