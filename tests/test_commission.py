@@ -154,15 +154,26 @@ def test_a_failing_check_stops_at_its_step_with_one_error_line_and_the_partial_r
     assert (tmp_path / "out" / "run1" / "summary.txt").read_text() == "kept"
 
 
+@pytest.mark.parametrize("when", ["in its work", "as it starts"])
 def test_an_interrupted_commission_says_where_and_leaves_no_file_of_the_previous_one(cell, tmp_path, capsys,
-                                                                                    monkeypatch):
+                                                                                    monkeypatch, when):
     out = stale_folder(tmp_path / "out")
     seen = []
+    if when == "in its work":
+        def interrupted(*args, **kwargs):
+            seen.append((out / "commissioning.md").read_text())       # what a run killed here would leave
+            raise KeyboardInterrupt
+        monkeypatch.setattr(guided, "calibrate", interrupted)
+    else:                   # Ctrl-C just after the report says the step runs
+        real_write_report = guided.write_report
 
-    def interrupted(*args, **kwargs):
-        seen.append((out / "commissioning.md").read_text())       # what a run killed here would leave
-        raise KeyboardInterrupt
-    monkeypatch.setattr(guided, "calibrate", interrupted)
+        def write_report(result):
+            written = real_write_report(result)
+            if result.running == "calibrate":
+                seen.append(written.read_text())
+                raise KeyboardInterrupt
+            return written
+        monkeypatch.setattr(guided, "write_report", write_report)
     code, stdout, err = run(capsys, "commission", cell, "--out", out)
     assert code == 130
     assert err.splitlines()[-1] == (f"kamdtw commission: interrupted at step 5 (calibrate); {out / 'commissioning.md'} "

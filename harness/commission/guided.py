@@ -312,9 +312,9 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
             result.steps.append(CommissioningStep(number, name, SKIPPED, DID[name], skipped))
             return True
         status, verdict = PASSED, _VERDICT[name].format(limit=max_false_alarm_cycles)
-        result.running = name
-        write_report(result)
         try:
+            result.running = name
+            write_report(result)
             figures = work()
         except _Stop as stop:
             status, verdict, figures = FAILED, stop.verdict, stop.figures
@@ -322,14 +322,12 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
             status, verdict, figures = FAILED, str(exc), []
         except KeyboardInterrupt:
             result.steps.append(CommissioningStep(number, name, INTERRUPTED, DID[name], "interrupted (Ctrl-C)"))
-            result.running = None
-            raise CommissioningInterrupted(f"at step {number} ({name}); {out_dir / REPORT_FILE} says so: the folder "
-                                           "is not a commissioned cell") from None
+            raise
         except BaseException as exc:        # a full disk, a bug: reported, then raised as it is
             result.steps.append(CommissioningStep(number, name, FAILED, DID[name], f"stopped by an error: {exc}"))
-            result.running = None
             raise
-        result.running = None
+        finally:
+            result.running = None
         files = [f.removeprefix("files: ") for f in figures if f.startswith("files: ")]
         figures = [f for f in figures if not f.startswith("files: ")]
         result.steps.append(CommissioningStep(number, name, status, DID[name], verdict, figures, files))
@@ -358,6 +356,9 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
             if not run(name, work, skipped):
                 break
         result.finished = True
+    except KeyboardInterrupt:           # in a step, or between two
+        raise CommissioningInterrupted(f"{_where(result)}; {out_dir / REPORT_FILE} says so: the folder is not a "
+                                       "commissioned cell") from None
     finally:
         result.report = write_report(result)
     return result
@@ -388,6 +389,14 @@ def remove_outputs(out_dir: Path) -> None:
 NOT_A_CELL = "the files in this folder are not a commissioned cell"
 
 
+def _where(result: Commissioning) -> str:
+    """Where an interrupted commissioning stopped: in its interrupted step, or after the last step done."""
+    last = result.steps[-1] if result.steps else None
+    if last is None:
+        return "before step 1"
+    return f"{'at' if last.status == INTERRUPTED else 'after'} step {last.number} ({last.name})"
+
+
 def _headline(result: Commissioning) -> str:
     failed = result.failed
     if result.running is not None:
@@ -400,8 +409,8 @@ def _headline(result: Commissioning) -> str:
     if failed is not None:
         return f"**Stopped at step {failed.number} ({failed.name}):** {failed.verdict}"
     if not result.finished:
-        return (f"**Interrupted:** {NOT_A_CELL}: they are those of the steps reported below; run kamdtw "
-                "commission again")
+        return (f"**Interrupted {_where(result)}:** {NOT_A_CELL}: they are those of the steps reported below; run "
+                "kamdtw commission again")
     return "**Commissioned:** every step run passed its check."
 
 
