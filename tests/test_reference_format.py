@@ -109,6 +109,35 @@ def test_both_parsers_agree(name, c_parser, tmp_path):
         assert same_bits(from_c, from_python)
 
 
+NO_TEXT_FILE = ["fifo", "device", "folder", "too large"]
+
+
+def no_text_file(kind: str, tmp_path: Path, limit: int) -> Path:
+    """A FIFO (opening it for reading blocks until a writer comes), /dev/zero (no end), a folder, or
+    a sparse file one byte beyond the readers' limit."""
+    path = {"fifo": tmp_path / "pipe", "device": Path("/dev/zero"), "folder": tmp_path, "too large": tmp_path / "big"}[kind]
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "too large":
+        with open(path, "wb") as fh:
+            fh.truncate(limit + 1)
+    return path
+
+
+@pytest.mark.parametrize("kind", NO_TEXT_FILE)
+def test_both_parsers_refuse_what_is_no_regular_file_unread(kind, c_parser, tmp_path):
+    """The Python reader read whole whatever it was given (/dev/zero until the memory ran out) and a
+    FIFO blocked it: now it refuses what the FMU's does, with its message, in a bounded child."""
+    from bounded import GIB, run_bounded
+    from harness.detect.reference import MAX_FILE_BYTES
+    path = no_text_file(kind, tmp_path, MAX_FILE_BYTES)
+    done = run_bounded("import sys\nfrom harness.detect.reference import read_reference\ntry:\n"
+                       "    read_reference(sys.argv[1], n_joints=2)\nexcept ValueError as exc:\n    print(exc)\n",
+                       str(path), memory=GIB, timeout=60)
+    assert done.stdout.strip() == read_with_c(c_parser, path), done.stderr
+    assert done.stdout.startswith(f"cannot read reference file '{path}': it is ")
+
+
 REFUSED = ["cr only", "stray cr in a row", "cr at the very end", "cr in a comment", "hex float", "hex integer",
            "digit separator", "decimal comma", "inf", "nan", "signed infinity", "overflow",
            "just beyond the largest double", "form feed", "vertical tab", "no-break space", "empty field",

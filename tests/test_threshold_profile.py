@@ -26,6 +26,7 @@ from harness.detect.reference import write_reference
 from harness.model.dh import BASE
 from conftest import VP6242
 from test_detector_fmu import vp6242_cycle
+from test_reference_format import NO_TEXT_FILE, no_text_file
 from test_workflow import SMALL
 
 HERE = Path(__file__).parent
@@ -105,6 +106,18 @@ def test_both_parsers_agree(name, c_parser, tmp_path):
     else:
         assert isinstance(c, list) and [[struct.pack("<d", x) for x in r] for r in c] == \
             [[struct.pack("<d", float(x)) for x in r] for r in py]
+
+
+@pytest.mark.parametrize("kind", NO_TEXT_FILE)
+def test_both_parsers_refuse_what_is_no_regular_file_unread(kind, c_parser, tmp_path):
+    from bounded import GIB, run_bounded
+    from harness.detect.profile import MAX_FILE_BYTES
+    path = no_text_file(kind, tmp_path, MAX_FILE_BYTES)
+    done = run_bounded("import sys\nfrom harness.detect.profile import read_profile\ntry:\n"
+                       "    read_profile(sys.argv[1], 2)\nexcept ValueError as exc:\n    print(exc)\n",
+                       str(path), memory=GIB, timeout=60)
+    assert done.stdout.strip() == read_with_c(c_parser, path), done.stderr
+    assert done.stdout.startswith(f"cannot read threshold profile file '{path}': it is ")
 
 
 def test_malformed_files_name_the_line_and_field(tmp_path):

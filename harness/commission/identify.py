@@ -27,7 +27,7 @@ from ..model.identify import ORIENTATION_LENGTH, AxisMove, IdentificationError, 
 from ..model.robots import Robot
 from ..sim.servo import design_gains
 from ..sim.trajectory import point_to_point
-from .recording import RecordingError, _rows, _table
+from .recording import RecordingError, _header, _table, limits_fault
 
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 PRISMATIC_SPAN = 0.05       # m: how far a prismatic joint moves each way, where span is in rad
@@ -168,33 +168,38 @@ def split_moves(recording: TcpRecording, home: ArrayLike | None = None, toleranc
     return moves, home
 
 
-def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None) -> TcpRecording:
+def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None, robot: Robot | None = None) -> TcpRecording:
     """A recording of TCP poses with joint positions: an RTDE log (``actual_q_0..``,
     ``actual_TCP_pose_0..5``, the rotation as an axis-angle vector) or our CSV (``q1..qN``,
-    ``tcp_x, tcp_y, tcp_z`` and optionally ``tcp_roll, tcp_pitch, tcp_yaw``). RecordingError
-    names the file, line and column of what is wrong."""
+    ``tcp_x, tcp_y, tcp_z`` and optionally ``tcp_roll, tcp_pitch, tcp_yaw``), its joint positions
+    within the robot's limits where a robot is given. RecordingError names the file, line and
+    column of what is wrong."""
     path = Path(path)
-    rows = _rows(path)
-    header = rows[0][1]
+    header_line, header, rows = _header(path)
     if "actual_TCP_pose_0" in header or "actual_q_0" in header:
         n = n_joints or sum(1 for c in header if c.startswith("actual_q_") and c[9:].isdigit())
         q_names = [f"actual_q_{k}" for k in range(n)]
         pose_names = [f"actual_TCP_pose_{k}" for k in range(6)]
-        cols, _ = _table(path, rows, q_names + pose_names)
+        cols, lines, _ = _table(path, header_line, header, rows, q_names + pose_names)
         position = np.column_stack([cols[c] for c in pose_names[:3]])
         rotation = Rotation.from_rotvec(np.column_stack([cols[c] for c in pose_names[3:]])).as_matrix()
     else:
         n = n_joints or sum(1 for c in header if c.startswith("q") and c[1:].isdigit())
         if n == 0:
-            raise RecordingError(f"recording '{path}' line {rows[0][0]}: no joint columns q1..qN or actual_q_0..")
+            raise RecordingError(f"recording '{path}' line {header_line}: no joint columns q1..qN or actual_q_0..")
         q_names = [f"q{k + 1}" for k in range(n)]
         angles = [f"tcp_{c}" for c in POSE[3:]]
         has_rotation = any(c in header for c in angles)
         pose_names = [f"tcp_{c}" for c in POSE[:3]] + (angles if has_rotation else [])
-        cols, _ = _table(path, rows, q_names + pose_names)
+        cols, lines, _ = _table(path, header_line, header, rows, q_names + pose_names)
         position = np.column_stack([cols[c] for c in pose_names[:3]])
         rotation = np.array([rpy_matrix(*a) for a in zip(*(cols[c] for c in angles))]) if has_rotation else None
     q = np.column_stack([cols[c] for c in q_names])
+    fault = None if robot is None or q.shape[1] != robot.n_joints else limits_fault(q, robot)
+    if fault is not None:
+        i, k, why = fault
+        raise RecordingError(f"recording '{path}' line {lines[i]}, column {header.index(q_names[k]) + 1} "
+                             f"({q_names[k]}): {why}")
     return TcpRecording(q, position, rotation, str(path))
 
 

@@ -7,18 +7,35 @@ outputs). Lines starting with '#' are comments.
 Other layouts (Universal Robots RTDE ``record.py`` logs, UR's header-less CSV, any other through
 a cell's ``[recording]`` table) are read by harness.commission.recording_layout; ``read_rtde``
 reads RTDE logs with it.
+
+Every recording is read line by line (recording_lines): a regular file of at most MAX_BYTES, UTF-8
+text (a byte order mark at its start, which Excel writes, is skipped), lines that end with LF,
+CRLF or CR, each at most MAX_LINE_BYTES, at most MAX_SAMPLES samples; numbers in the syntax the
+FMUs read (harness.fmi.text). A FIFO, a device, a binary file is refused by name, before it can
+fill the memory.
 """
 from __future__ import annotations
 
 import csv
 import math
 import os
+from collections.abc import Callable, Container, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, BinaryIO, NoReturn
 
 import numpy as np
 
+from ..detect.reference import MAX_SAMPLES as REFERENCE_MAX_SAMPLES
 from ..fmi.files import replacing
+from ..fmi.text import NotADecimal, decimals, open_regular
+
+MAX_BYTES = 1 << 32           # a recording larger than this is refused before it is read
+MAX_LINE_BYTES = 1 << 20      # a longer line is no line of a log (a binary file, a file without line ends)
+MAX_SAMPLES = REFERENCE_MAX_SAMPLES   # one run: a reference taught from it holds as many at most
+BOM = b"\xef\xbb\xbf"
+_CHUNK = 1 << 20              # bytes read at a time
+_CHUNK_LINES = 1 << 16        # lines kept as text before their columns are turned into numbers
 
 
 class RecordingError(ValueError):
@@ -40,6 +57,28 @@ class Recording:
     def n_joints(self) -> int:
         """How many joints were recorded."""
         return self.q.shape[1]
+
+
+def limits_fault(q: np.ndarray, robot: Any, hint: bool = True) -> tuple[int, int, str] | None:
+    """The first sample and joint of q (N, n; rad or m) outside the robot's limits (its lower and
+    upper, a harness.model.robots.Robot's), and what is wrong, as a cell file's [task] refuses a
+    pose: None if every sample lies within them. hint: say so when the joint's values look like
+    degrees (or millimetres) and the recording was read without q_scale."""
+    lower, upper = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+    outside = ((q < lower) & np.isfinite(lower)) | ((q > upper) & np.isfinite(upper))
+    if not outside.any():
+        return None
+    i, k = (int(x) for x in np.argwhere(outside)[0])
+    why = f"q of joint {k + 1} = {q[i, k]:.10g} is outside {robot.name}'s limits [{lower[k]:.4g}, {upper[k]:.4g}]"
+    prismatic = int(robot.joint_table()[k]["type"]) == 1
+    unit, factor, text = ("m", 1e-3, "millimetres") if prismatic else ("rad", math.pi / 180, "degrees")
+    # in that unit every value would lie within the limits, and some are beyond any plausible in rad (m)
+    converted, beyond = q[:, k] * factor, 1.0 if prismatic else 2 * math.pi
+    if hint and np.all((converted >= lower[k]) & (converted <= upper[k])) and np.max(np.abs(q[:, k])) > beyond:
+        return i, k, (f"{why} ({unit}); the joint's values look like {text}: give the cell file a [recording] table "
+                      f"with q_scale = {factor:.9g} ({'mm to m' if prismatic else 'degrees to radians'}; one factor per "
+                      "joint where they differ)")
+    return i, k, f"{why} ({unit})"
 
 
 def write_recording(path: os.PathLike | str, rec: dict[str, np.ndarray]) -> Path:
@@ -70,72 +109,185 @@ def write_recording(path: os.PathLike | str, rec: dict[str, np.ndarray]) -> Path
     return path
 
 
-def _rows(path: Path):
+def recording_lines(path: os.PathLike | str) -> Iterator[tuple[int, str]]:
+    """(line number, text) of each line of a recording that is neither blank nor a comment ('#'),
+    read as they are asked for (see the module's notes); RecordingError names the file and the line
+    of what is not a recording's text. More than MAX_SAMPLES + 1 such lines (a header and the
+    samples) are refused."""
+    where = f"recording '{path}'"
+    with open_regular(path, where, RecordingError, MAX_BYTES) as fh:
+        line_no = kept = 0
+        for block in _raw_lines(fh):
+            if line_no == 0 and block:
+                if block[0].startswith((b"\xff\xfe", b"\xfe\xff")):
+                    raise RecordingError(f"{where} is UTF-16 text: save it as UTF-8 (or ASCII)")
+                block[0] = block[0].removeprefix(BOM)
+            joined = b"\n".join(block)
+            try:
+                if b"\0" in joined or max(map(len, block), default=0) > MAX_LINE_BYTES:
+                    raise ValueError
+                text = joined.decode("utf-8")
+            except ValueError:          # UnicodeDecodeError too: which line, and why
+                _refuse_line(where, line_no, block)
+            for line in text.split("\n"):
+                line_no += 1
+                stripped = line.strip()
+                if not stripped or stripped[0] == "#":
+                    continue
+                kept += 1
+                if kept > MAX_SAMPLES + 1:
+                    raise RecordingError(f"{where} line {line_no}: more than {MAX_SAMPLES} samples (the limit: a log "
+                                         "of several runs? split it into files, one run each)")
+                yield line_no, line
+
+
+def _refuse_line(where: str, before: int, block: list[bytes]) -> NoReturn:
+    """RecordingError for the first line of block (line numbers from before + 1) that is no text."""
+    for line_no, raw in enumerate(block, before + 1):
+        if b"\0" in raw:
+            raise RecordingError(f"{where} is not text (line {line_no} holds a NUL byte)")
+        if len(raw) > MAX_LINE_BYTES:
+            raise RecordingError(f"{where} line {line_no} is longer than {MAX_LINE_BYTES} bytes: no line of a log "
+                                 "(is it text?)")
+        try:
+            raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise RecordingError(f"{where} is not text (line {line_no}, byte {exc.start + 1} of the line is not "
+                                 "UTF-8)") from None
+    raise AssertionError("no line of the block is at fault")
+
+
+def _raw_lines(fh: BinaryIO) -> Iterator[list[bytes]]:
+    """The lines of a binary file without their ends (LF, CRLF or CR), a block at a time; a line that
+    grows beyond MAX_LINE_BYTES is given as far as it was read, and is the last."""
+    rest = b""
+    while chunk := fh.read(_CHUNK):
+        data = rest + chunk
+        lines = data.splitlines()           # at LF, CRLF and CR only
+        # the last line may go on in the next chunk (a CR there may be the first half of a CRLF)
+        rest = b"" if data.endswith(b"\n") else lines.pop() + (b"\r" if data.endswith(b"\r") else b"")
+        if len(rest) > MAX_LINE_BYTES:
+            yield lines + [rest]
+            return
+        if lines:
+            yield lines
+    if rest:
+        yield rest.splitlines()
+
+
+def _column(texts: Sequence[str], finite: bool) -> tuple[np.ndarray, int | None, str]:
+    """A column's values, and the first of them that is not a number (or, if finite, not finite):
+    its index and which ("a number", "finite"); None if there is none."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RecordingError(f"cannot open recording '{path}': {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise RecordingError(f"recording '{path}' is not text: {exc}") from None
-    lines = [(i, line) for i, line in enumerate(text.splitlines(), 1) if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
+        values, first, what = decimals(texts), None, ""
+    except NotADecimal as exc:
+        values, first, what = decimals(texts[:exc.index]), exc.index, "a number"
+    infinite = np.flatnonzero(~np.isfinite(values)) if finite else []
+    if len(infinite):
+        return values, int(infinite[0]), "finite"
+    return values, first, what
+
+
+def numeric_columns(path: Path, rows: Iterable[tuple[int, list[str]]], width: int, used: Sequence[int],
+                    label: Callable[[int], str], finite: Container[int] = (), keep_text: Sequence[int] = (),
+                    width_note: str = "", signal_of: Mapping[int, str] | None = None
+                    ) -> tuple[dict[int, np.ndarray], np.ndarray, dict[int, list[str]]]:
+    """The columns `used` (0-based) of a recording's rows (line number, fields) as numbers, turned into
+    numbers a chunk of lines at a time, only they kept (a log of an hour at 500 Hz has millions of
+    cells); the line of each row; the texts of the columns keep_text as written. RecordingError
+    names the line of a row whose width is not `width`, and the line and column (label(c), and the
+    signal it holds, signal_of[c]) of the first text in a chunk that is not a number, or, in a
+    column of `finite`, not finite."""
+    parts: dict[int, list[np.ndarray]] = {c: [] for c in used}
+    texts: dict[int, list[str]] = {c: [] for c in keep_text}
+    line_numbers: list[int] = []
+    chunk: list[list[str]] = []
+    chunk_lines: list[int] = []
+
+    def convert() -> None:
+        columns = list(zip(*chunk)) if chunk else [()] * width
+        faults = []
+        for c in used:
+            values, bad, what = _column(columns[c], c in finite)
+            parts[c].append(values)
+            if bad is not None:
+                faults.append((bad, c, what))
+        if faults:
+            i, c, what = min(faults)
+            signal = f" ({signal_of[c]})" if signal_of else ""
+            raise RecordingError(f"recording '{path}' line {chunk_lines[i]}, {label(c)}: '{columns[c][i][:40]}' is not "
+                                 f"{what}{signal}")
+        line_numbers.extend(chunk_lines)
+        for c in keep_text:
+            texts[c].extend(columns[c])
+
+    for line_no, fields in rows:
+        if len(fields) != width:
+            raise RecordingError(f"recording '{path}' line {line_no}: {len(fields)} values, expected {width}{width_note}")
+        chunk.append(fields)
+        chunk_lines.append(line_no)
+        if len(chunk_lines) == _CHUNK_LINES:
+            convert()
+            chunk, chunk_lines = [], []
+    convert()
+    return {c: np.concatenate(parts[c]) for c in used}, np.array(line_numbers, int), texts
+
+
+def _header(path: Path) -> tuple[int, list[str], Iterator[tuple[int, list[str]]]]:
+    """A recording of ours, a header line and rows: the header's line and names, and the rows
+    (line number, fields) as they are read. Comma-separated (CSV, quotes allowed) when the header
+    holds a comma, else blank-separated."""
+    lines = recording_lines(path)
+    first = next(lines, None)
+    if first is None:
         raise RecordingError(f"recording '{path}' is empty: no header line")
-    delimiter = "," if "," in lines[0][1] else None
-    parsed = []
-    for line_no, line in lines:
-        fields = next(csv.reader([line])) if delimiter else line.split()
-        parsed.append((line_no, [f.strip() for f in fields]))
-    return parsed
+
+    def split(line: str) -> list[str]:
+        return [f.strip() for f in (next(csv.reader([line])) if comma else line.split())]
+    comma = "," in first[1]
+    return first[0], split(first[1]), ((line_no, split(line)) for line_no, line in lines)
 
 
-def _table(path: Path, rows, required: list[str]) -> tuple[dict, list[str]]:
-    header_line, header = rows[0]
+def _table(path: Path, header_line: int, header: list[str], rows: Iterable[tuple[int, list[str]]],
+           required: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray, list[str]]:
+    """Every column of a recording of ours by name (the required ones present and finite), the
+    line of each sample, and the times as written (if there is a time column)."""
     missing = [c for c in required if c not in header]
     if missing:
         raise RecordingError(f"recording '{path}' line {header_line}: missing column(s) {', '.join(missing)}")
-    data = np.empty((len(rows) - 1, len(header)))
-    for r, (line_no, fields) in enumerate(rows[1:]):
-        if len(fields) != len(header):
-            raise RecordingError(f"recording '{path}' line {line_no}: {len(fields)} values, expected {len(header)}")
-        for c, value in enumerate(fields):
-            try:
-                data[r, c] = float(value)
-            except ValueError:
-                raise RecordingError(f"recording '{path}' line {line_no}, column {c + 1} ({header[c]}): "
-                                     f"'{value}' is not a number") from None
-            if not math.isfinite(data[r, c]) and header[c] in required:
-                raise RecordingError(f"recording '{path}' line {line_no}, column {c + 1} ({header[c]}): "
-                                     f"'{value}' is not finite")
-    if len(data) < 2:
-        raise RecordingError(f"recording '{path}': {len(data)} samples, at least 2 needed")
-    return {name: data[:, i] for i, name in enumerate(header)}, header
+    time = [header.index("time")] if "time" in header else []
+    columns, lines, texts = numeric_columns(path, rows, len(header), range(len(header)),
+                                            lambda c: f"column {c + 1} ({header[c]})",
+                                            finite={c for c, name in enumerate(header) if name in required},
+                                            keep_text=time)
+    if len(lines) < 2:
+        raise RecordingError(f"recording '{path}': {len(lines)} samples, at least 2 needed")
+    return {name: columns[i] for i, name in enumerate(header)}, lines, texts[time[0]] if time else []
 
 
-def _check_time(path, time, rows, column: int):
+def _check_time(path: Path, time: np.ndarray, lines: np.ndarray, texts: list[str], column: int) -> None:
     """Times must increase; the error names the file's lines and the times as written there."""
     if np.any(np.diff(time) <= 0):
         bad = int(np.flatnonzero(np.diff(time) <= 0)[0])
-        (before, earlier), (line, later) = rows[1 + bad], rows[2 + bad]
         how = "repeats" if time[bad + 1] == time[bad] else "goes back"
-        raise RecordingError(f"recording '{path}' line {line}, column {column + 1} (time): time '{later[column]}' {how} "
-                             f"after '{earlier[column]}' on line {before}: the time must increase")
+        raise RecordingError(f"recording '{path}' line {lines[bad + 1]}, column {column + 1} (time): time "
+                             f"'{texts[bad + 1]}' {how} after '{texts[bad]}' on line {lines[bad]}: the time must increase")
 
 
 def read_recording(path: os.PathLike | str) -> Recording:
     """Read a recording in our CSV format."""
     path = Path(path)
-    rows = _rows(path)
-    header = rows[0][1]
+    header_line, header, rows = _header(path)
     n = sum(1 for c in header if c.startswith("q") and c[1:].isdigit())
     if n == 0:
-        raise RecordingError(f"recording '{path}' line {rows[0][0]}: no joint columns q1..qN (our layout: "
+        raise RecordingError(f"recording '{path}' line {header_line}: no joint columns q1..qN (our layout: "
                              "time,q1..qN,tau1..tauN,tauNominal1..tauNominalN with a header line). For another "
                              "layout give the cell a [recording] table, or --layout rtde (RTDE record.py) or "
                              "--layout ur-csv (UR's header-less CSV: time, q, qd, current, target current, target "
                              "moment)")
     required = ["time"] + [f"{b}{k + 1}" for b in ("q", "tau", "tauNominal") for k in range(n)]
-    cols, header = _table(path, rows, required)
-    _check_time(path, cols["time"], rows, header.index("time"))
+    cols, lines, times = _table(path, header_line, header, rows, required)
+    _check_time(path, cols["time"], lines, times, header.index("time"))
     def stack(base):
         return np.column_stack([cols[f"{base}{k + 1}"] for k in range(n)])
     extra = {c: v for c, v in cols.items() if c not in required}

@@ -18,6 +18,7 @@ writes them, for messages; every error names the file, its line and column and t
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
@@ -28,7 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .recording import Recording, RecordingError
+from ..fmi.text import DECIMAL, decimal, open_regular
+from .recording import (MAX_BYTES, MAX_LINE_BYTES, Recording, RecordingError, limits_fault, numeric_columns,
+                        recording_lines)
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 DELIMITERS = {"auto": None, ",": ",", ";": ";", "tab": "\t", "\t": "\t", "space": " ", " ": " "}
@@ -280,56 +283,41 @@ def _split(line: str, delimiter: str) -> list[str]:
     return [f.strip().strip('"') for f in line.split(delimiter)]
 
 
-def _lines(path: Path) -> list[tuple[int, str]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordingError(f"recording '{path}' does not exist") from None
-    except OSError as exc:
-        raise RecordingError(f"cannot open recording '{path}': {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise RecordingError(f"recording '{path}' is not text (byte {exc.start} is not UTF-8)") from None
-    lines = [(i, line) for i, line in enumerate(text.splitlines(), 1) if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise RecordingError(f"recording '{path}' is empty: no samples")
-    return lines
-
-
 def _looks_numeric(fields: list[str]) -> bool:
-    def number(f):
-        try:
-            float(f)
-            return True
-        except ValueError:
-            return False
-    return bool(fields) and all(number(f) for f in fields)
+    return bool(fields) and all(DECIMAL.fullmatch(f) for f in fields)
 
 
-def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints: int = 6) -> LogRecording:
+def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints: int = 6,
+             robot: Any = None) -> LogRecording:
     """Read a robot's log through a layout (a Layout or a preset's name) for an arm of n_joints;
-    RecordingError names the file, line, column and the text at fault."""
+    RecordingError names the file, line, column and the text at fault. With robot (a
+    harness.model.robots.Robot) every joint position must lie within its limits, as in a cell
+    file's [task] (q in degrees without q_scale is told so)."""
     path = Path(path)
     layout = preset(layout) if isinstance(layout, str) else layout
-    lines = _lines(path)
+    lines = recording_lines(path)
+    first = next(lines, None)
+    if first is None:
+        raise RecordingError(f"recording '{path}' is empty: no samples")
     delimiter = layout.delimiter
     if delimiter == "auto":
-        first = lines[0][1]
-        delimiter = next((d for d in (",", ";", "\t") if d in first), " ")
+        delimiter = next((d for d in (",", ";", "\t") if d in first[1]), " ")
     header: list[str] | None = None
     header_line = 0
     if layout.header:
-        header_line, text = lines[0]
+        header_line, text = first
         header = _split(text, delimiter)
         if _looks_numeric(header):
             raise RecordingError(
                 f"recording '{path}' line {header_line}: numbers where a header line is expected (layout "
                 f"{layout.name}: {layout.doc}). For a file without a header give the cell a [recording] table "
                 "(preset = \"ur-csv\" for UR's header-less layout: time, q, qd, current, target current, target moment)")
-        lines = lines[1:]
-    if len(lines) < 2:
-        raise RecordingError(f"recording '{path}': {len(lines)} samples, at least 2 needed")
-    width = len(header) if header is not None else len(_split(lines[0][1], delimiter))
-    where = f"line {header_line}" if header is not None else f"line {lines[0][0]}"
+        first = next(lines, None)
+    second = next(lines, None) if first is not None else None
+    if second is None:
+        raise RecordingError(f"recording '{path}': {0 if first is None else 1} samples, at least 2 needed")
+    width = len(header) if header is not None else len(_split(first[1], delimiter))
+    where = f"line {header_line}" if header is not None else f"line {first[0]}"
 
     def columns(signal: str, spec: Spec, count: int) -> list[int]:
         """0-based columns of a signal, or RecordingError naming what the layout expects."""
@@ -366,27 +354,6 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     def name(c: int) -> str:
         return f"column {c + 1} ({header[c]})" if header is not None else f"column {c + 1}"
 
-    def values(signal: str, cols: list[int]) -> np.ndarray:
-        out = np.empty((len(lines), len(cols)))
-        for j, c in enumerate(cols):
-            texts = text_of[c]
-            try:
-                out[:, j] = np.array(texts, dtype=float)
-            except ValueError:
-                out[:, j] = np.nan
-                for i, t in enumerate(texts):
-                    try:
-                        out[i, j] = float(t)
-                    except ValueError:
-                        raise RecordingError(f"recording '{path}' line {lines[i][0]}, {name(c)}: '{t[:40]}' is not a "
-                                             f"number ({signal})") from None
-            bad = np.flatnonzero(~np.isfinite(out[:, j]))
-            if len(bad):
-                i = int(bad[0])
-                raise RecordingError(f"recording '{path}' line {lines[i][0]}, {name(c)}: '{texts[i][:40]}' is not "
-                                     f"finite ({signal})")
-        return out
-
     def scaled(signal: str, data: np.ndarray, factors: tuple) -> np.ndarray:
         if len(factors) not in (1, data.shape[1]):
             raise RecordingError(f"recording '{path}': {signal}_scale has {len(factors)} factors for {data.shape[1]} joints")
@@ -402,32 +369,41 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     if layout.nominal_source != "columns":
         wanted["nominal"] = None        # "model" is filled in by nominal_from_model, "zero" stays zero
     where_is = {signal: columns(signal, spec, n) for signal, spec in wanted.items() if spec is not None}
-    # only the columns used are kept, column by column (a log of an hour at 500 Hz has millions of cells)
-    used = sorted({time_col, *(c for cols in where_is.values() for c in cols)})
-    text_of: dict[int, list[str]] = {c: [] for c in used}
-    for line_no, text in lines:
-        fields = _split(text, delimiter)
-        if len(fields) != width:
-            raise RecordingError(f"recording '{path}' line {line_no}: {len(fields)} values, expected {width} "
-                                 f"(as {'the header' if header is not None else f'line {lines[0][0]}'} has)")
-        for c in used:
-            text_of[c].append(fields[c])
-    time = values("time", [time_col])[:, 0] * TIME_UNITS[layout.time_unit]
-    time_text = text_of[time_col]
+    # only the columns used are kept, as numbers; the times also as written, for messages
+    signal_of: dict[int, str] = {time_col: "time"}
+    for signal, cols in where_is.items():
+        for c in cols:
+            signal_of.setdefault(c, signal)
+    rows = ((line_no, _split(text, delimiter)) for line_no, text in itertools.chain([first, second], lines))
+    column, line_numbers, texts = numeric_columns(
+        path, rows, width, sorted(signal_of), name, finite=signal_of, keep_text=[time_col],
+        width_note=f" (as {'the header' if header is not None else f'line {first[0]}'} has)", signal_of=signal_of)
+    time_text = texts[time_col]
+
+    def values(cols: list[int]) -> np.ndarray:
+        return np.column_stack([column[c] for c in cols])
+
+    time = column[time_col] * TIME_UNITS[layout.time_unit]
     steps = np.diff(time)
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0])
         how = "repeats" if steps[i] == 0 else "goes back"
-        raise RecordingError(f"recording '{path}' line {lines[i + 1][0]}, {name(time_col)}: time '{time_text[i + 1]}' "
-                             f"{how} after '{time_text[i]}' on line {lines[i][0]}: the time must increase "
+        raise RecordingError(f"recording '{path}' line {line_numbers[i + 1]}, {name(time_col)}: time '{time_text[i + 1]}' "
+                             f"{how} after '{time_text[i]}' on line {line_numbers[i]}: the time must increase "
                              "(a log of several runs? split it into files, one run each)")
-    q = scaled("q", values("q", where_is["q"]), layout.q_scale)
-    measured = scaled("measured", values("measured", where_is["measured"]), layout.measured_scale)
-    nominal = scaled("nominal", values("nominal", where_is["nominal"]), layout.nominal_scale) \
+    q = scaled("q", values(where_is["q"]), layout.q_scale)
+    if robot is not None:
+        fault = limits_fault(q, robot, hint=layout.q_scale == (1.0,))
+        if fault is not None:
+            i, k, why = fault
+            c = where_is["q"][k]
+            raise RecordingError(f"recording '{path}' line {line_numbers[i]}, {name(c)}: {why}")
+    measured = scaled("measured", values(where_is["measured"]), layout.measured_scale)
+    nominal = scaled("nominal", values(where_is["nominal"]), layout.nominal_scale) \
         if "nominal" in where_is else np.zeros_like(measured)
-    qd = values("qd", where_is["qd"]) * np.asarray(layout.q_scale) if "qd" in where_is else None
-    qdd = values("qdd", where_is["qdd"]) * np.asarray(layout.q_scale) if "qdd" in where_is else None
-    return LogRecording(time, q, measured, nominal, {}, str(path), np.array([ln for ln, _ in lines]), time_text,
+    qd = values(where_is["qd"]) * np.asarray(layout.q_scale) if "qd" in where_is else None
+    qdd = values(where_is["qdd"]) * np.asarray(layout.q_scale) if "qdd" in where_is else None
+    return LogRecording(time, q, measured, nominal, {}, str(path), line_numbers, time_text,
                         qd, qdd, layout.unit, layout.name)
 
 
@@ -435,9 +411,10 @@ def sniff_layout(path: os.PathLike | str) -> Layout:
     """The preset a log is most likely in, for replay without a [recording] table: rtde if its
     header names actual_q_0, else ours."""
     try:
-        head = Path(path).read_text(encoding="utf-8", errors="replace")[:8192]
-    except OSError:
-        return PRESETS["kamdtw"]
+        with open_regular(path, f"recording '{path}'", RecordingError, MAX_BYTES) as fh:
+            head = fh.read(8192).decode("utf-8", errors="replace")
+    except (RecordingError, OSError):
+        return PRESETS["kamdtw"]      # read_log says what is wrong with it
     if "actual_q_0" in head:
         return PRESETS["rtde-torque"] if "actual_current_as_torque_0" in head and "actual_current_0" not in head \
             else PRESETS["rtde"]
@@ -490,19 +467,18 @@ def reference_info(path: os.PathLike | str) -> tuple[float | None, str | None]:
     """The sample step (s) and unit a reference's header comment states (None where it states none)."""
     step = unit = None
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            for line in fh:
-                if not line.lstrip().startswith("#"):
-                    break
+        with open_regular(path, f"reference file '{path}'", RecordingError, MAX_BYTES) as fh:
+            while (line := fh.readline(MAX_LINE_BYTES).decode("utf-8", errors="replace")).lstrip().startswith("#"):
                 body = line.lstrip()[1:].strip()
                 if body.startswith("sample step:"):
                     try:
-                        step = float(body.split(":", 1)[1].split()[0])
+                        value = decimal(body.split(":", 1)[1].split()[0])
+                        step = value if math.isfinite(value) and value > 0 else None
                     except (ValueError, IndexError):
                         pass
                 elif body.startswith("unit:"):
                     unit = body.split(":", 1)[1].strip() or None
-    except OSError:
+    except (RecordingError, OSError):
         pass
     return step, unit
 

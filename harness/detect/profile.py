@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,10 +28,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..fmi.files import write_atomic
+from ..fmi.text import NotADecimal, decimal
 from .reference import csv_fields
 
 MAX_ROWS = 1_000_000          # the FMU's limit (KAMDTW_PROFILE_MAX_ROWS), the reference's sample limit
-_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+MAX_FILE_BYTES = 1 << 28      # the FMU's (threshold_profile.c)
 
 
 class ProfileFormatError(ValueError):
@@ -74,7 +74,7 @@ def read_profile(path: os.PathLike | str, n_joints: int) -> ThresholdProfile:
     same messages (ProfileFormatError naming the file, line and column)."""
     path = Path(path)
     where = f"threshold profile file '{path}'"
-    lines = csv_fields(path, where, ProfileFormatError)
+    lines = csv_fields(path, where, ProfileFormatError, MAX_FILE_BYTES)
     names, rows = None, []
     for line_no, fields in lines:
         if names is None:
@@ -93,9 +93,12 @@ def read_profile(path: os.PathLike | str, n_joints: int) -> ThresholdProfile:
         row = []
         for col, (name, field) in enumerate(zip(names, fields), 1):
             at = f"{where} line {line_no}, column {col} ({name})"
-            word = field[1:] if field[:1] in "+-" else field
-            if not (_NUMBER.fullmatch(field) and math.isfinite(value := float(field))):
-                what = "finite" if _NUMBER.fullmatch(field) or word.lower() in ("inf", "infinity", "nan") else "a number"
+            try:
+                value = decimal(field)
+            except NotADecimal:
+                value = None
+            if value is None or not math.isfinite(value):
+                what = "a number" if value is None else "finite"
                 raise ProfileFormatError(f"{at}: '{field[:40]}' is not {what}")
             if value < 0:
                 raise ProfileFormatError(f"{at}: {field[:40]} is negative (thresholds and indices are >= 0)")

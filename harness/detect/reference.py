@@ -10,16 +10,17 @@ from collections.abc import Iterator
 
 import math
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..fmi.files import write_atomic
+from ..fmi.text import NotADecimal, decimal, is_finite_decimal, open_regular
 
 
 MAX_SAMPLES = 1_000_000      # the FMU's limit (KAMDTW_REFERENCE_MAX_SAMPLES)
+MAX_FILE_BYTES = 1 << 30     # the FMU's (reference_csv.c): larger cannot hold MAX_SAMPLES samples anyway
 
 
 class ReferenceFormatError(ValueError):
@@ -46,16 +47,19 @@ def write_reference(path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike,
     return write_atomic(Path(path), "\n".join(lines) + "\n")
 
 
-def csv_fields(path: Path, where: str, error: type[ValueError]) -> Iterator[tuple[int, list[str]]]:
+def csv_fields(path: Path, where: str, error: type[ValueError],
+               max_bytes: int = MAX_FILE_BYTES) -> Iterator[tuple[int, list[str]]]:
     """(line number, comma-separated fields with blanks trimmed) of each line of the file at path
     that is not blank nor a comment ('#'): the line syntax of the reference and the threshold
-    profile, as fmu_src/common/text_file.c reads it. The file is read here, whole (error, naming
-    `where`, if it cannot be, or holds a NUL byte); its lines are split as they are asked for. Lines
-    end with LF or CRLF; any other CR is refused (error, naming `where` and the line)."""
+    profile, as fmu_src/common/text_file.c reads it. The file is read here, whole, if it is a
+    regular file of at most max_bytes (error, naming `where`, if it cannot be, or holds a NUL byte);
+    its lines are split as they are asked for. Lines end with LF or CRLF; any other CR is refused
+    (error, naming `where` and the line)."""
     try:
-        raw = path.read_bytes()
+        with open_regular(path, where, error, max_bytes) as fh:
+            raw = fh.read()
     except OSError as exc:
-        raise error(f"cannot open {where}: {exc.strerror}") from exc
+        raise error(f"cannot read {where}: {exc.strerror}") from exc
     if b"\0" in raw:
         raise error(f"{where} is not text (it contains a NUL byte)")
     return _fields(raw, where, error)
@@ -78,7 +82,6 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
     """Read a reference file; returns (q, deviation), each (N, n). The format is defined at the top
     of fmu_src/kamdtw/reference_csv.h; this reader refuses what the FMU's parser refuses, with the
     same messages. n_joints None takes the joint count from the header."""
-    number = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
     path = Path(path)
     where = f"reference file '{path}'"
     lines = csv_fields(path, where, ReferenceFormatError)
@@ -95,7 +98,7 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
                     f"{'' if other == 1 else 's'} (q1..q{other},deviation1..deviation{other}), but nJoints = {n}")
         for col, (want, got) in enumerate(zip(expected, fields), 1):
             if want != got:
-                missing = "; is the header line missing?" if number.fullmatch(got) and math.isfinite(float(got)) else ""
+                missing = "; is the header line missing?" if is_finite_decimal(got) else ""
                 return (f"{where} line {line_no}, column {col}: header expected '{want}', found '{got[:40]}' "
                         f"(for nJoints = {n} the header is {pattern}{missing})")
         count = len(fields)
@@ -121,10 +124,12 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
                                        f"expected {len(names)}")
         row = []
         for col, (name, field) in enumerate(zip(names, fields), 1):
-            word = field[1:] if field[:1] in "+-" else field
-            finite = number.fullmatch(field) is not None and math.isfinite(value := float(field))
-            if not finite:
-                what = "finite" if number.fullmatch(field) or word.lower() in ("inf", "infinity", "nan") else "a number"
+            try:
+                value = decimal(field)
+            except NotADecimal:
+                value = None
+            if value is None or not math.isfinite(value):
+                what = "a number" if value is None else "finite"
                 raise ReferenceFormatError(f"{where} line {line_no}, column {col} ({name}): '{field[:40]}' is not {what}")
             row.append(value)
         rows.append(row)

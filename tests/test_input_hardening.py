@@ -1,0 +1,213 @@
+"""Inputs that were taken without a word, or took the host down: recordings that are no text (a
+byte order mark, a device, a FIFO, a sparse file, numbers only Python's float() reads), joint
+angles outside the robot's limits (a log in degrees), references that every later step refuses,
+and URDF arms longer than the FMUs take. Each is refused by name (file, line, column) before
+anything is written, through the command as a user meets it, in a child process with a bounded
+address space and a timeout where the old behaviour was to block or fill the memory."""
+import math
+import os
+import random
+import textwrap
+
+import numpy as np
+import pytest
+
+from bounded import GIB, kamdtw_bounded, run_bounded
+from harness import cli
+from harness.commission import recording
+from harness.commission.identify import read_tcp_recording
+from harness.commission.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, read_recording
+from harness.commission.recording_layout import read_log
+from harness.fmi.text import NotADecimal, decimal, decimals
+from test_decimal import NOT_FINITE, NOT_NUMBERS, bits, expected_parse, midpoints, random_doubles, random_texts
+CELL = textwrap.dedent("""
+    name = "from logs"
+    [cell]
+    robot = "vp6242"
+    [detector]
+    window = "0.32 s"
+""")
+N = 120
+STEP = 0.008
+
+
+def run(capsys, *argv):
+    code = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+def motion(n=N):
+    """A nominal log of the VP-6242 well within its limits: q (rad), measured and nominal torques."""
+    t = STEP * np.arange(n)
+    q = np.column_stack([0.3 * np.sin((k + 1) * t) for k in range(6)])
+    tau = np.column_stack([np.cos((k + 1) * t) for k in range(6)])
+    return t, q, tau, 0.98 * tau
+
+
+def log_text(t, q, tau, nominal, cell=None) -> str:
+    """Our CSV; cell(i, name, text) may replace the text of a cell."""
+    names = ["time"] + [f"{b}{k + 1}" for b in ("q", "tau", "tauNominal") for k in range(q.shape[1])]
+    lines = [",".join(names)]
+    for i in range(len(t)):
+        values = [repr(float(v)) for v in (t[i], *q[i], *tau[i], *nominal[i])]
+        lines.append(",".join(cell(i, name, v) if cell else v for name, v in zip(names, values)))
+    return "\n".join(lines) + "\n"
+
+
+def write_log(path, *signals, cell=None):
+    path.write_text(log_text(*(signals or motion()), cell=cell))
+    return path
+
+
+@pytest.fixture
+def cell_file(tmp_path):
+    path = tmp_path / "cell.toml"
+    path.write_text(CELL)
+    return path
+
+
+def one_error_line(err: str, command: str) -> str:
+    [line] = err.splitlines()
+    assert line.startswith(f"kamdtw {command}: error: ")
+    return line
+
+
+# ------------------------------------------------------------------------------ numbers
+def test_the_python_readers_number_syntax_is_the_fmus():
+    """decimal() and decimals() against the oracle that fmu_src/common/decimal.c is tested on
+    (tests/test_decimal.py): the same verdict for every text, the same double, bit for bit."""
+    rng = random.Random(7)
+    texts = ([repr(x) for x in random_doubles(rng, 2000)] + midpoints(rng, 300) + random_texts(rng, 3000)
+             + NOT_NUMBERS + NOT_FINITE + ["1", "١", "１", "1\u00a0", "+.5", "5.", "0e999999999999999999"])
+    for text in texts:
+        status, want = expected_parse(text)
+        if status == 1:
+            with pytest.raises(NotADecimal):
+                decimal(text)
+            continue
+        value = decimal(text)
+        assert math.isfinite(value) == (status == 0), text
+        if not math.isnan(value):
+            assert bits(value) == want, text
+    numbers = [t for t in texts if expected_parse(t)[0] == 0]
+    assert [bits(v) for v in decimals(numbers)] == [bits(decimal(t)) for t in numbers]
+    for bad in NOT_NUMBERS:                  # found at its place, however the column is read
+        with pytest.raises(NotADecimal) as info:
+            decimals(numbers[:50] + [bad] + numbers[50:60])
+        assert info.value.index == 50
+
+
+@pytest.mark.parametrize("text", ["1_0", "\uff11", "\u0663", "0x10", "1,5", "1d5"])
+def test_a_number_only_python_reads_is_refused_in_every_recording_reader(tmp_path, text):
+    """float() reads 1_0 as 10, and full-width and Arabic-Indic digits: not numbers to the FMUs."""
+    def put(i, name, v):
+        return text if (i, name) == (2, "q2") else v
+    path = write_log(tmp_path / "log.csv", cell=put)
+    if "," in text:       # a decimal comma is a field more
+        with pytest.raises(RecordingError, match=r"log.csv' line 4: 20 values, expected 19"):
+            read_log(path)
+        return
+    where = rf"log.csv' line 4, column 3 \(q2\): '{text}' is not a number"
+    with pytest.raises(RecordingError, match=where + r" \(q\)"):
+        read_log(path)
+    with pytest.raises(RecordingError, match=where):
+        read_recording(path)
+    tcp = tmp_path / "tcp.csv"
+    tcp.write_text(f"q1,q2,tcp_x,tcp_y,tcp_z\n0,0,0.1,0.2,0.3\n0,{text},0.1,0.2,0.3\n")
+    with pytest.raises(RecordingError, match=rf"tcp.csv' line 3, column 2 \(q2\): '{text}' is not a number"):
+        read_tcp_recording(tcp)
+
+
+# ------------------------------------------------------------------------------ text
+@pytest.mark.parametrize("bom", [True, False])
+@pytest.mark.parametrize("end", [b"\n", b"\r\n", b"\r"])
+def test_a_byte_order_mark_and_any_line_end_read_as_the_plain_file(tmp_path, bom, end):
+    """Excel writes a UTF-8 byte order mark: it is skipped (it used to hide the 'time' column)."""
+    plain = write_log(tmp_path / "plain.csv").read_bytes()
+    path = tmp_path / "other.csv"
+    path.write_bytes((b"\xef\xbb\xbf" if bom else b"") + plain.replace(b"\n", end))
+    for read in (read_log, read_recording):
+        a, b = read(tmp_path / "plain.csv"), read(path)
+        for name in ("time", "q", "tau", "tau_nominal"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert list(read_log(path).lines) == list(range(2, N + 2))
+
+
+def test_a_log_with_a_byte_order_mark_teaches(tmp_path, cell_file, capsys):
+    path = tmp_path / "excel.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + write_log(tmp_path / "plain.csv").read_bytes())
+    code, out, err = run(capsys, "teach", cell_file, "--recording", path, "--out", tmp_path / "cell")
+    assert code == 0, err
+    assert (tmp_path / "cell" / "reference.csv").is_file()
+
+
+@pytest.mark.parametrize("content,message", [
+    (b"time,q1\n0,0\n\xff\xfe,1\n", "is not text (line 3, byte 1 of the line is not UTF-8)"),
+    (b"time,q1\n0,0\n1,\x001\n", "is not text (line 3 holds a NUL byte)"),
+    ("time,q1\n0,0\n".encode("utf-16"), "is UTF-16 text: save it as UTF-8"),
+    (b"0," * (MAX_LINE_BYTES // 2 + 10), f"line 1 is longer than {MAX_LINE_BYTES} bytes"),
+])
+def test_what_is_no_text_is_named_with_its_line(tmp_path, content, message):
+    path = tmp_path / "log.csv"
+    path.write_bytes(content)
+    for read in (read_log, read_recording):
+        with pytest.raises(RecordingError) as info:
+            read(path)
+        assert f"recording '{path}' {message}" in str(info.value)
+
+
+def test_more_samples_than_the_limit_are_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(recording, "MAX_SAMPLES", N - 2)
+    path = write_log(tmp_path / "log.csv")
+    with pytest.raises(RecordingError, match=rf"log.csv' line {N}: more than {N - 2} samples \(the limit"):
+        read_log(path)
+
+
+READ = "import sys\nfrom harness.commission.recording_layout import read_log\ntry:\n    read_log(sys.argv[1])\n" \
+       "except ValueError as exc:\n    print(exc)\n"
+
+
+@pytest.mark.parametrize("kind,message", [
+    ("device", "cannot read recording '/dev/zero': it is a device, not a regular file"),
+    ("fifo", "cannot read recording '{}': it is a FIFO (named pipe), not a regular file"),
+    ("folder", "cannot read recording '{}': it is a directory, not a regular file"),
+])
+def test_no_regular_file_is_read(tmp_path, cell_file, kind, message):
+    """/dev/zero was read until the memory ran out, a FIFO blocked the command forever."""
+    path = {"device": "/dev/zero", "fifo": tmp_path / "pipe", "folder": tmp_path}[kind]
+    if kind == "fifo":
+        os.mkfifo(path)
+    done = run_bounded(READ, str(path), memory=GIB, timeout=60)
+    assert done.stdout.strip() == message.format(path), done.stderr
+    out = tmp_path / "out"
+    done = kamdtw_bounded("teach", cell_file, "--recording", path, "--out", out, timeout=120)
+    assert done.returncode == 1 and one_error_line(done.stderr, "teach") == f"kamdtw teach: error: {message.format(path)}"
+    assert not out.exists()
+
+
+def test_replay_names_a_device_too(tmp_path, cell_file):
+    """replay first looks at a log's head for its layout: that read is bounded too."""
+    from harness.detect.reference import write_reference
+    reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
+    (tmp_path / "th.json").write_text('{"thresholds": [1, 1, 1, 1, 1, 1]}')
+    done = kamdtw_bounded("replay", "/dev/zero", cell_file, "--reference", reference, "--thresholds",
+                          tmp_path / "th.json", "--out", tmp_path / "run", timeout=120)
+    assert done.returncode == 1, done.stderr
+    assert one_error_line(done.stderr, "replay").endswith("cannot read recording '/dev/zero': it is a device, "
+                                                          "not a regular file")
+
+
+def test_a_sparse_file_is_refused_at_its_first_line_and_a_larger_one_unread(tmp_path):
+    """A 2 GB sparse file was read whole (4.4 GB) before a wrong message: now its first line's NUL
+    bytes refuse it, in a child that may not take 1 GiB; one beyond MAX_BYTES is not opened."""
+    sparse = tmp_path / "sparse.csv"
+    with open(sparse, "wb") as fh:
+        fh.truncate(2 * GIB)
+    done = run_bounded(READ, str(sparse), memory=GIB, timeout=60)
+    assert done.stdout.strip() == f"recording '{sparse}' is not text (line 1 holds a NUL byte)", done.stderr
+    with open(sparse, "wb") as fh:
+        fh.truncate(MAX_BYTES + 1)
+    done = run_bounded(READ, str(sparse), memory=GIB, timeout=60)
+    assert done.stdout.strip() == f"cannot read recording '{sparse}': it is larger than {MAX_BYTES} bytes", done.stderr
