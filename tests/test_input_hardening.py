@@ -15,10 +15,11 @@ import pytest
 from bounded import GIB, kamdtw_bounded, run_bounded
 from harness import cli
 from harness.commission import recording
-from harness.commission.identify import read_tcp_recording
-from harness.commission.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, read_recording
+from harness.commission.identify import measure_kinematically, read_tcp_recording, write_tcp_recording
+from harness.commission.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, limits_fault, read_recording
 from harness.commission.recording_layout import read_log
 from harness.fmi.text import NotADecimal, decimal, decimals
+from harness.model.robots import load_robot
 from test_decimal import NOT_FINITE, NOT_NUMBERS, bits, expected_parse, midpoints, random_doubles, random_texts
 CELL = textwrap.dedent("""
     name = "from logs"
@@ -211,3 +212,68 @@ def test_a_sparse_file_is_refused_at_its_first_line_and_a_larger_one_unread(tmp_
         fh.truncate(MAX_BYTES + 1)
     done = run_bounded(READ, str(sparse), memory=GIB, timeout=60)
     assert done.stdout.strip() == f"cannot read recording '{sparse}': it is larger than {MAX_BYTES} bytes", done.stderr
+
+
+# ------------------------------------------------------------------------------ joint limits
+def degrees_log(tmp_path):
+    t, q, tau, nominal = motion()
+    return write_log(tmp_path / "degrees.csv", t, np.degrees(q), tau, nominal), np.degrees(q)
+
+
+def first_outside(q, robot):
+    """(line, column) of our CSV's first q outside the robot's limits, sample by sample, joint by joint."""
+    outside = (q < robot.lower) | (q > robot.upper)
+    i, k = np.argwhere(outside)[0]
+    return i + 2, k + 2
+
+
+@pytest.mark.parametrize("command", ["teach", "calibrate", "replay"])
+def test_a_log_in_degrees_is_refused_with_a_hint(tmp_path, cell_file, capsys, command):
+    """Read as radians it gave thresholds about 25 times too high, and missed a collision."""
+    path, q = degrees_log(tmp_path)
+    line, column = first_outside(q, load_robot("vp6242"))
+    from harness.detect.reference import write_reference
+    reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
+    (tmp_path / "th.json").write_text('{"thresholds": [1, 1, 1, 1, 1, 1]}')
+    argv = {"teach": ["teach", cell_file, "--recording", path],
+            "calibrate": ["calibrate", cell_file, "--reference", reference, "--recording", path, path],
+            "replay": ["replay", path, cell_file, "--reference", reference, "--thresholds", tmp_path / "th.json"]}
+    code, out, err = run(capsys, *argv[command], "--out", tmp_path / "out")
+    assert code == 1 and out == ""
+    line_text = one_error_line(err, command)
+    assert f"recording '{path}' line {line}, column {column} (q{column - 1}): q of joint {column - 1} = " in line_text
+    assert "is outside vp6242's limits" in line_text and "look like degrees" in line_text
+    assert "[recording] table with q_scale = 0.0174532925" in line_text
+    if command == "teach":
+        assert not (tmp_path / "out").exists()
+
+
+def test_the_log_in_degrees_with_q_scale_teaches_its_radians(tmp_path, capsys):
+    path, _ = degrees_log(tmp_path)
+    cell = tmp_path / "cell.toml"
+    cell.write_text(CELL + f"[recording]\nq_scale = {math.pi / 180!r}\n")
+    code, _, err = run(capsys, "teach", cell, "--recording", path, "--out", tmp_path / "cell")
+    assert code == 0, err
+    from harness.detect.reference import read_reference
+    np.testing.assert_allclose(read_reference(tmp_path / "cell" / "reference.csv")[0], motion()[1], rtol=1e-12)
+
+
+def test_limits_fault_gives_no_degrees_hint_for_radians_just_beyond():
+    robot = load_robot("vp6242")
+    q = np.zeros((5, 6))
+    q[3, 1] = robot.upper[1] + 0.1
+    i, k, why = limits_fault(q, robot)
+    assert (i, k) == (3, 1) and why.endswith(f"is outside vp6242's limits [{robot.lower[1]:.4g}, {robot.upper[1]:.4g}] (rad)")
+    assert limits_fault(np.clip(q, robot.lower, robot.upper), robot) is None
+
+
+def test_a_tcp_recording_in_degrees_is_refused(tmp_path, capsys):
+    robot = load_robot("vp6242")
+    moves = measure_kinematically(robot, samples=9)
+    moves.q[:] = np.degrees(moves.q)
+    path = write_tcp_recording(tmp_path / "moves.csv", moves)
+    code, _, err = run(capsys, "identify-dh", "vp6242", "--recording", path, "--out", tmp_path / "robot.toml")
+    assert code == 1
+    line = one_error_line(err, "identify-dh")
+    assert f"recording '{path}' line " in line and "look like degrees" in line
+    assert not (tmp_path / "robot.toml").exists()

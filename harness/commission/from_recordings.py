@@ -66,11 +66,12 @@ def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os
 
 def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout | str | None = None,
                    robot: Robot | None = None) -> LogRecording:
-    """A log of the cell's robot, read through its layout, with tau_nominal from the robot's model
-    where the layout says nominal = "model" (zero for "zero")."""
+    """A log of the cell's robot, read through its layout, its joint positions within the robot's
+    limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
+    for "zero")."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
-    rec = read_log(path, lay, robot.n_joints)
+    rec = read_log(path, lay, robot.n_joints, robot)
     if lay.nominal_source == "model":
         rec.tau_nominal = nominal_from_model(rec, robot, lay.filter_window)
     return rec

@@ -356,7 +356,7 @@ def identify_dh(robot: Robot | str | None = None, recording: os.PathLike | str |
     from ..model.robots import load_robot
     arm = load_robot(robot) if isinstance(robot, (str, os.PathLike)) else robot
     if recording is not None:
-        measured = read_tcp_recording(recording, arm.n_joints if arm is not None else None)
+        measured = read_tcp_recording(recording, arm.n_joints if arm is not None else None, arm)
     elif arm is None:
         raise ValueError("identify_dh: give a robot to move or a recording of its single-axis moves")
     elif use_fmu:
