@@ -277,3 +277,51 @@ def test_a_tcp_recording_in_degrees_is_refused(tmp_path, capsys):
     line = one_error_line(err, "identify-dh")
     assert f"recording '{path}' line " in line and "look like degrees" in line
     assert not (tmp_path / "robot.toml").exists()
+
+
+# ------------------------------------------------------------------------------ teach
+def taught(tmp_path, capsys, cell, signals, out):
+    path = write_log(tmp_path / "log.csv", *signals)
+    return run(capsys, "teach", cell, "--recording", path, "--out", out), path
+
+
+@pytest.mark.parametrize("case", ["deviation overflow", "deviation of 1e300", "q of 1e300"])
+def test_teach_refuses_what_every_later_step_refuses_and_writes_nothing(tmp_path, capsys, case):
+    """It wrote such references and exited 0 (calibrate, replay, monitor then refused them); an
+    overflow gave an error naming no file and left an empty folder. Now teach names the recording's
+    line, and leaves no folder, no file."""
+    cell = tmp_path / "cell.toml"
+    cell.write_text(CELL.replace('window = "0.32 s"', 'window = "0.32 s"\nlever_mode = "clamp"'))
+    t, q, tau, nominal = motion()
+    if case == "deviation overflow":
+        tau[50, 2], nominal[50, 2] = 1.7e308, -1.7e308
+        expected = "line 52 (time 0.4): the deviation of joint 3, measured 1.7e+308 - nominal -1.7e+308, is not finite"
+    elif case == "deviation of 1e300":
+        tau[50, 2], nominal[50, 2] = 1e300, 0.0
+        expected = "line 52 (time 0.4): the detector refuses this sample of a reference: joint[3].scaled = "
+    else:
+        q[50, 2] = 1e300
+        expected = "line 52, column 4 (q3): q of joint 3 = 1e+300 is outside vp6242's limits"
+    (code, out, err), path = taught(tmp_path, capsys, cell, (t, q, tau, nominal), tmp_path / "new" / "cell")
+    assert code == 1 and out == ""
+    assert f"recording '{path}' {expected}" in one_error_line(err, "teach")
+    assert not (tmp_path / "new").exists()
+    if case != "deviation overflow":        # the same samples as a reference: calibrate refuses sample 51
+        from harness.detect.reference import write_reference
+        reference = write_reference(tmp_path / "reference.csv", q, tau - nominal)
+        nominal_log = write_log(tmp_path / "nominal.csv")
+        code, _, err = run(capsys, "calibrate", cell, "--reference", reference, "--recording", nominal_log, nominal_log,
+                           "--out", tmp_path / "calibrated")
+        assert code == 1 and f"sample 51 of {N}: joint[" in one_error_line(err, "calibrate")
+
+
+def test_a_failed_teach_leaves_the_old_reference_whole(tmp_path, capsys, cell_file):
+    out = tmp_path / "cell"
+    (code, _, err), _ = taught(tmp_path, capsys, cell_file, motion(), out)
+    assert code == 0, err
+    before = (out / "reference.csv").read_bytes()
+    t, q, tau, nominal = motion()
+    tau[10, 0], nominal[10, 0] = 1.7e308, -1.7e308
+    (code, _, err), _ = taught(tmp_path, capsys, cell_file, (t, q, tau, nominal), out)
+    assert code == 1 and "is not finite" in err
+    assert (out / "reference.csv").read_bytes() == before and sorted(os.listdir(out)) == ["reference.csv"]

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import report
-from ..detect.reference import read_reference, write_reference
+from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
 from ..fmi.files import write_atomic
 from ..model.robots import Robot
@@ -121,15 +121,59 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
                              "holds one")
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
-    deviation = np.vstack([p.tau - p.tau_nominal for p in pieces])
+    deviation = np.vstack([_deviation(p) for p in pieces])
     window = _window(scenario, step)
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
+    if len(q) > MAX_SAMPLES:
+        raise RecordingError(f"the reference would have {len(q)} samples, more than a reference holds ({MAX_SAMPLES}): "
+                             "teach from shorter segments (--from, --to)")
     source = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
+    comment = reference_comment(step, pieces[0].unit, f"recorded: {source}")
+    _refuse_what_the_detector_refuses(pieces, q, deviation, _parameters(scenario, robot, step), comment)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return write_reference(out_dir / "reference.csv", q, deviation,
-                           reference_comment(step, pieces[0].unit, f"recorded: {source}"))
+    return write_reference(out_dir / "reference.csv", q, deviation, comment)
+
+
+def _deviation(rec: LogRecording) -> np.ndarray:
+    """measured - nominal of a log; RecordingError naming the line where it is not finite (overflows)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        deviation = rec.tau - rec.tau_nominal
+    bad = np.argwhere(~np.isfinite(deviation))
+    if len(bad):
+        i, k = (int(x) for x in bad[0])
+        raise RecordingError(f"recording '{rec.source}' {rec.where(i)}: the deviation of joint {k + 1}, measured "
+                             f"{rec.tau[i, k]:g} - nominal {rec.tau_nominal[i, k]:g}, is not finite")
+    return deviation
+
+
+def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray, deviation: np.ndarray, params: dict,
+                                      comment: str) -> None:
+    """The reference loaded into the detector FMU with the parameters calibrate and replay give it, before
+    it is written: a sample the detector refuses (a deviation, lever or scaled deviation beyond 1e300)
+    is a RecordingError naming the recording and its line, not an error of every later step."""
+    import re
+    import tempfile
+    from ..fmi.build import build_fmu
+    from ..fmi.driver import Fmu, FmuError
+    with tempfile.TemporaryDirectory(prefix="kamdtw-teach-") as tmp:
+        reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment)
+        try:
+            with Fmu(build_fmu("KaMdtwDetector", tmp), start_values={**params, "referenceFile": str(reference)},
+                     instance_name="detector"):
+                pass
+        except FmuError as exc:
+            found = re.search(r"sample (\d+) of \d+: ([^;]*)", str(exc))
+            if found is None:
+                raise RecordingError(f"the detector refuses the reference taught from the recordings: {exc}") from None
+            i = int(found.group(1)) - 1
+            for piece in pieces:
+                if i < len(piece.time):
+                    break
+                i -= len(piece.time)
+            raise RecordingError(f"recording '{piece.source}' {piece.where(i)}: the detector refuses this sample of a "
+                                 f"reference: {found.group(2)}") from None
 
 
 def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
