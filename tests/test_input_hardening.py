@@ -18,9 +18,11 @@ from harness.commission import recording
 from harness.commission.identify import measure_kinematically, read_tcp_recording, write_tcp_recording
 from harness.commission.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, limits_fault, read_recording
 from harness.commission.recording_layout import read_log
+from harness.commission.scenario import ScenarioError, parse_scenario
 from harness.fmi.text import NotADecimal, decimal, decimals
-from harness.model.robots import load_robot
+from harness.model.robots import MAX_JOINTS, example_robot_data_dir, load_robot, load_urdf
 from test_decimal import NOT_FINITE, NOT_NUMBERS, bits, expected_parse, midpoints, random_doubles, random_texts
+
 CELL = textwrap.dedent("""
     name = "from logs"
     [cell]
@@ -325,3 +327,72 @@ def test_a_failed_teach_leaves_the_old_reference_whole(tmp_path, capsys, cell_fi
     (code, _, err), _ = taught(tmp_path, capsys, cell_file, (t, q, tau, nominal), out)
     assert code == 1 and "is not finite" in err
     assert (out / "reference.csv").read_bytes() == before and sorted(os.listdir(out)) == ["reference.csv"]
+
+
+# ------------------------------------------------------------------------------ URDF arms
+def chain_urdf(path, n, fixed_tip=False):
+    """A URDF of n revolute joints in a chain (links l0..ln), and a fixed tool link if fixed_tip."""
+    out = ['<?xml version="1.0"?>', '<robot name="long">', '<link name="l0"/>']
+    for k in range(1, n + 1):
+        out.append(f'<link name="l{k}"><inertial><mass value="1"/><origin xyz="0 0 0.05"/><inertia ixx="0.01" '
+                   'ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
+        out.append(f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
+                   f'<origin xyz="0 0 0.1"/><axis xyz="{"0 0 1" if k % 2 else "0 1 0"}"/>'
+                   '<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>')
+    if fixed_tip:
+        out += ['<link name="tool"/>', f'<joint name="mount" type="fixed"><parent link="l{n}"/><child link="tool"/>'
+                '</joint>']
+    path.write_text("\n".join(out + ["</robot>"]))
+    return path
+
+
+def test_a_urdf_arm_of_more_joints_than_the_fmus_take_is_refused_naming_the_file(tmp_path, capsys):
+    assert load_urdf(chain_urdf(tmp_path / "seven.urdf", MAX_JOINTS)).n_joints == MAX_JOINTS
+    path = chain_urdf(tmp_path / "eight.urdf", MAX_JOINTS + 1, fixed_tip=True)
+    for tcp in (None, "tool", f"j{MAX_JOINTS + 1}"):
+        with pytest.raises(ValueError, match=rf"URDF '{path}': the chain from the base to '(tool|l8|j8)' has "
+                                             rf"{MAX_JOINTS + 1} moving joints \(j1, j2, .*j8\); the FMUs take arms of "
+                                             rf"1..{MAX_JOINTS} joints"):
+            load_urdf(path, tcp)
+    assert load_urdf(path, "l7").n_joints == 7            # a shorter chain of the same tree is an arm
+    with pytest.raises(ValueError, match="to 'l0' has no moving joint"):
+        load_urdf(path, "l0")
+    cell = tmp_path / "cell.toml"
+    cell.write_text(CELL.replace('robot = "vp6242"', 'robot = "eight.urdf"'))
+    code, _, err = run(capsys, "teach", cell, "--recording", write_log(tmp_path / "log.csv"), "--out", tmp_path / "o")
+    assert code == 1
+    assert one_error_line(err, "teach") == (f"kamdtw teach: error: {cell} line 4: [cell].robot: URDF '{path}': the chain "
+                                            "from the base to 'tool' has 8 moving joints (j1, j2, j3, j4, j5, j6, j7, "
+                                            "j8); the FMUs take arms of 1..7 joints")
+
+
+def test_the_pandas_tree_of_nine_moving_joints_is_an_arm_of_seven():
+    """Its fingers are on chains of 8 moving joints; its default TCP frame (panda_hand_tcp) on one of 7."""
+    try:
+        path = example_robot_data_dir() / "panda_description/urdf/panda.urdf"
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
+    assert load_urdf(path).n_joints == 7
+    with pytest.raises(ValueError, match="to 'panda_leftfinger' has 8 moving joints"):
+        load_urdf(path, "panda_leftfinger")
+
+
+def test_a_chain_of_a_hundred_thousand_joints_is_refused_before_pinocchio_reads_it(tmp_path):
+    """1000 joints were killed by the kernel's out-of-memory killer (and took the machine's memory);
+    pinocchio's parser itself crashes on some thousands. In a child that may not take 1.5 GiB."""
+    path = chain_urdf(tmp_path / "long.urdf", 100_000)
+    done = kamdtw_bounded("identify-dh", path, "--out", tmp_path / "robot.toml", memory=3 * GIB // 2, timeout=300)
+    assert done.returncode == 1, done.stderr
+    assert one_error_line(done.stderr, "identify-dh") == (
+        f"kamdtw identify-dh: error: URDF '{path}': more than 1000 joints from the base to link 'l1001' (the FMUs "
+        "take arms of 1..7 joints)")
+    path = chain_urdf(tmp_path / "thousand.urdf", 1000)
+    done = kamdtw_bounded("identify-dh", path, "--out", tmp_path / "robot.toml", memory=3 * GIB // 2, timeout=300)
+    assert done.returncode == 1 and "has 1000 moving joints (j1, j2, j3, ..., j1000)" in done.stderr, done.stderr
+
+
+def test_a_dh_table_of_more_joints_than_the_fmus_take_is_refused():
+    rows = ", ".join(["0.1"] * (MAX_JOINTS + 1))
+    with pytest.raises(ScenarioError, match=rf"cell.toml line 3: \[robot\].dh.a: {MAX_JOINTS + 1} link lengths: the "
+                                            rf"FMUs take arms of 1..{MAX_JOINTS} joints"):
+        parse_scenario(f'name = "x"\n[robot]\ndh = {{ a = [{rows}], alpha = [{rows}], d = [{rows}] }}\n', "cell.toml")

@@ -202,7 +202,7 @@ def test_a_missing_urdf_or_frame_is_named(tmp_path):
     with pytest.raises(ScenarioError, match=r"line 4: \[robot\]\.tcp_frame: .*no frame named 'gripper'"):
         parse_scenario(text.replace('"flange"', '"gripper"'), str(path))
     (tmp_path / "robots" / "three.urdf").write_text("<robot name='x'><link name='a'>")
-    with pytest.raises(ScenarioError, match=r"line 4: \[robot\]\.tcp_frame: .*cannot be loaded"):
+    with pytest.raises(ScenarioError, match=r"line 4: \[robot\]\.tcp_frame: URDF '.*three.urdf' is not well-formed XML"):
         parse_scenario(text, str(path))
 
 

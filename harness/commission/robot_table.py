@@ -26,13 +26,12 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from ..model.dh import MODIFIED, PRISMATIC, REVOLUTE, STANDARD, DhChain
-from ..model.robots import Robot, _default_drive, load_robot, load_urdf, model_from_dh, robot_names
+from ..model.robots import MAX_JOINTS, Robot, _default_drive, load_robot, load_urdf, model_from_dh, robot_names
 from .scenario import ScenarioError, _line_of, _Reader
 
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-MAX_JOINTS = 12                 # the FMUs' ROBOT_MAX_JOINTS
 CONVENTIONS = {"standard": STANDARD, "modified": MODIFIED}
 JOINT_TYPES = {"revolute": REVOLUTE, "prismatic": PRISMATIC}
 DEFAULT_MASS = 1.5              # kg per link, an estimate where the file gives no masses
@@ -147,7 +146,8 @@ def _load(r: _Reader, spec: RobotSpec, section: str, field: str) -> Robot:
     try:
         return robot_from_spec(spec)
     except Exception as exc:    # pinocchio's URDF parser raises plain RuntimeErrors
-        r.fail(section, field, f"{spec.label()!r} cannot be loaded: {exc}")
+        named = spec.urdf is not None and f"'{spec.urdf}'" in str(exc)     # our own refusals name the file
+        r.fail(section, field, str(exc) if named else f"{spec.label()!r} cannot be loaded: {exc}")
 
 
 def _urdf_spec(r: _Reader, table: dict, path: str) -> RobotSpec:
@@ -182,8 +182,10 @@ def _dh_spec(r: _Reader, table: dict) -> RobotSpec:
     outer, r, where = r, _DhReader(r.text, r.path), "robot.dh"
     r.unknown(dh, where, {"convention", "a", "alpha", "d", "offset", "joint_types", "tool", "name"})
     a = dh.get("a")
-    if not isinstance(a, list) or not 1 <= len(a) <= MAX_JOINTS:
+    if not isinstance(a, list) or not a:
         r.fail(where, "a", f"is required: the link lengths, one per joint (1 to {MAX_JOINTS}), got {a!r}")
+    if len(a) > MAX_JOINTS:
+        r.fail(where, "a", f"{len(a)} link lengths: the FMUs take arms of 1..{MAX_JOINTS} joints, one length per joint")
     n = len(a)
     rows = {key: r.vector(dh, where, key, n) for key in ("a", "alpha", "d")}
     offset = r.vector(dh, where, "offset", n, (0.0,) * n)

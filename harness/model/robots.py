@@ -20,11 +20,16 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..fmi.variables import DETECTOR, ROBOT
 from .axes_dh import dh_from_axes
 from .dh import MODIFIED, STANDARD, DhChain, joint_axes
 
 PI = math.pi
 G = 9.81
+MAX_JOINTS = min(DETECTOR.max_joints, ROBOT.max_joints)    # the FMUs take arms of 1..MAX_JOINTS joints
+# joints of any kind from a URDF's root to a link: pinocchio's parser recurses once per joint, and a
+# chain of a few thousand overflows its stack (the process dies); a robot cell has tens
+MAX_URDF_DEPTH = 1000
 
 # Denso VP-6242, standard DH (offset, d, a, alpha) as published; see shared facts in the README.
 VP6242_DH = DhChain(a=(0, 0.210, -0.075, 0, 0, 0), alpha=(PI / 2, 0, -PI / 2, PI / 2, -PI / 2, 0),
@@ -377,13 +382,85 @@ def ur_e_series(name: str) -> Robot:
                  estimates="link inertias (solid rods), drive train", dh_base=np.eye(4))
 
 
+def _shown(names: list[str]) -> str:
+    return ", ".join(names if len(names) <= 8 else names[:3] + ["...", names[-1]])
+
+
+def _joints_out_of_range(path: Path, to: str, names: list[str]) -> ValueError:
+    count = f"{len(names)} moving joints ({_shown(names)})" if names else "no moving joint"
+    return ValueError(f"URDF '{path}': the chain from the base to {to!r} has {count}; the FMUs take arms of "
+                      f"1..{MAX_JOINTS} joints")
+
+
+def _check_urdf_chains(path: Path, tcp_frame: str | None) -> None:
+    """Refuse, from the URDF's XML alone (a streamed parse, before pinocchio builds anything), a tree
+    deeper than MAX_URDF_DEPTH joints and an arm the FMUs do not take: the chain to tcp_frame (a
+    link's or a joint's name) with other than 1..MAX_JOINTS moving joints, or, without tcp_frame,
+    every chain to a tip with more (pinocchio's default TCP frame is on one of them; which, the
+    model says, and load_urdf checks it there)."""
+    import xml.etree.ElementTree as ET
+    up: dict[str, tuple[str, str, bool]] = {}        # child link -> (joint, parent link, moving)
+    links: list[str] = []
+    try:
+        for _, element in ET.iterparse(path, events=("end",)):
+            if element.tag == "link" and element.get("name") is not None:
+                links.append(element.get("name"))
+            elif element.tag == "joint" and element.find("child") is not None and element.find("parent") is not None:
+                up[element.find("child").get("link", "")] = (element.get("name", ""), element.find("parent").get("link", ""),
+                                                             element.get("type", "fixed") != "fixed")
+            if element.tag in ("link", "joint"):
+                element.clear()          # its children are read: memory stays small on a large file
+    except ET.ParseError as exc:
+        raise ValueError(f"URDF '{path}' is not well-formed XML: {exc}") from None
+    reach: dict[str, tuple[int, int]] = {}     # link -> (joints, moving joints) from the root to it
+
+    def joints_to(link: str) -> tuple[int, int]:
+        walk, at = [], link
+        while at not in reach and at in up:
+            if len(walk) > len(up):
+                raise ValueError(f"URDF '{path}': its joints make a loop through link {link!r}")
+            walk.append(at)
+            at = up[at][1]
+        joints, moving = reach.setdefault(at, (0, 0))     # the root's, or a link's already known
+        for name in reversed(walk):
+            joints, moving = joints + 1, moving + up[name][2]
+            reach[name] = (joints, moving)
+        return reach[link]
+
+    def moving_names(link: str) -> list[str]:
+        names = []
+        while link in up:
+            joint, link, moving = up[link]
+            names += [joint] if moving else []
+        return names[::-1]
+
+    for link in links:
+        if joints_to(link)[0] > MAX_URDF_DEPTH:
+            raise ValueError(f"URDF '{path}': more than {MAX_URDF_DEPTH} joints from the base to link {link!r} (the "
+                             f"FMUs take arms of 1..{MAX_JOINTS} joints)")
+    if tcp_frame is not None:
+        by_joint = {joint: child for child, (joint, _, _) in up.items()}
+        link = tcp_frame if tcp_frame in reach else by_joint.get(tcp_frame)
+        if link is not None and not 1 <= joints_to(link)[1] <= MAX_JOINTS:
+            raise _joints_out_of_range(path, tcp_frame, moving_names(link))
+        return
+    parents = {parent for _, parent, _ in up.values()}
+    tips = [link for link in links if link not in parents]
+    if tips and all(joints_to(t)[1] > MAX_JOINTS for t in tips):
+        shortest = min(tips, key=lambda t: joints_to(t)[1])
+        raise _joints_out_of_range(path, shortest, moving_names(shortest))
+
+
 def load_urdf(path: os.PathLike | str, tcp_frame: str | None = None, name: str | None = None,
               dh_convention: int = STANDARD) -> Robot:
     """A robot from a URDF file: its revolute/prismatic chain, other moving joints (fingers) locked,
-    and its DH table (dh_convention) derived exactly from the chain's joint axes (dh_from_model)."""
+    and its DH table (dh_convention) derived exactly from the chain's joint axes (dh_from_model).
+    ValueError naming the file for an arm the FMUs do not take (other than 1..MAX_JOINTS joints
+    from the base to the TCP frame), refused before the model is built where the XML tells."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"URDF {path} does not exist")
+    _check_urdf_chains(path, tcp_frame)
     full = pin.buildModelFromUrdf(str(path))
     # keep the chain from the base to the TCP frame; lock everything else
     frame_name = tcp_frame or full.frames[-1].name
@@ -394,6 +471,8 @@ def load_urdf(path: os.PathLike | str, tcp_frame: str | None = None, name: str |
     while tip > 0:
         chain.add(tip)
         tip = full.parents[tip]
+    if not 1 <= len(chain) <= MAX_JOINTS:
+        raise _joints_out_of_range(path, frame_name, [full.names[j] for j in sorted(chain)])
     locked = [j for j in range(1, full.njoints) if j not in chain]
     model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
     tcp = model.getFrameId(frame_name)
