@@ -166,7 +166,9 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
         except FmuError as exc:
             found = re.search(r"sample (\d+) of \d+: ([^;]*)", str(exc))
             if found is None:
-                raise RecordingError(f"the detector refuses the reference taught from the recordings: {exc}") from None
+                sources = ", ".join(dict.fromkeys(f"'{piece.source}'" for piece in pieces))
+                raise RecordingError(f"the detector refuses the reference taught from {sources}: "
+                                     f"{str(exc).replace(str(reference), 'reference.csv')}") from None
             i = int(found.group(1)) - 1
             for piece in pieces:
                 if i < len(piece.time):
