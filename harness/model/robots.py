@@ -394,21 +394,25 @@ def _joints_out_of_range(path: Path, to: str, names: list[str]) -> ValueError:
 
 def _check_urdf_chains(path: Path, tcp_frame: str | None) -> None:
     """Refuse, from the URDF's XML alone (a streamed parse, before pinocchio builds anything), a tree
-    deeper than MAX_URDF_DEPTH joints and an arm the FMUs do not take: the chain to tcp_frame (a
-    link's or a joint's name) with other than 1..MAX_JOINTS moving joints, or, without tcp_frame,
-    every chain to a tip with more (pinocchio's default TCP frame is on one of them; which, the
-    model says, and load_urdf checks it there)."""
+    deeper than MAX_URDF_DEPTH joints and an arm the FMUs do not take: a chain to tcp_frame (a link's
+    or a joint's name) of other than 1..MAX_JOINTS moving joints, or, without tcp_frame, a tree whose
+    every chain to a tip has more. (pinocchio's default TCP frame, its last, is on one of those
+    chains; which one, only the built model tells: load_urdf checks that one.)"""
     import xml.etree.ElementTree as ET
     up: dict[str, tuple[str, str, bool]] = {}        # child link -> (joint, parent link, moving)
     links: list[str] = []
+    def tag(element) -> str:                   # without a namespace, where the file declares one
+        return element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else ""
+
     try:
         for _, element in ET.iterparse(path, events=("end",)):
-            if element.tag == "link" and element.get("name") is not None:
+            kind = tag(element)
+            ends = {tag(e): e.get("link", "") for e in element if tag(e) in ("parent", "child")}
+            if kind == "link" and element.get("name") is not None:
                 links.append(element.get("name"))
-            elif element.tag == "joint" and element.find("child") is not None and element.find("parent") is not None:
-                up[element.find("child").get("link", "")] = (element.get("name", ""), element.find("parent").get("link", ""),
-                                                             element.get("type", "fixed") != "fixed")
-            if element.tag in ("link", "joint"):
+            elif kind == "joint" and len(ends) == 2:     # not a <transmission>'s <joint>
+                up[ends["child"]] = (element.get("name", ""), ends["parent"], element.get("type", "fixed") != "fixed")
+            if kind in ("link", "joint"):
                 element.clear()          # its children are read: memory stays small on a large file
     except ET.ParseError as exc:
         raise ValueError(f"URDF '{path}' is not well-formed XML: {exc}") from None
