@@ -26,13 +26,14 @@ from typing import Any, BinaryIO, NoReturn
 
 import numpy as np
 
-from ..detect.reference import MAX_SAMPLES as REFERENCE_MAX_SAMPLES
 from ..fmi.files import replacing
 from ..fmi.text import NotADecimal, decimals, open_regular
 
 MAX_BYTES = 1 << 32           # a recording larger than this is refused before it is read
 MAX_LINE_BYTES = 1 << 20      # a longer line is no line of a log (a binary file, a file without line ends)
-MAX_SAMPLES = REFERENCE_MAX_SAMPLES   # one run: a reference taught from it holds as many at most
+# A replayed log may be hours long (5.5 h at UR RTDE's 500 Hz); the numbers kept are about 1.5 GB
+# then. A reference taught from one holds at most 1,000,000 samples, which teach checks.
+MAX_SAMPLES = 10_000_000
 BOM = b"\xef\xbb\xbf"
 _CHUNK = 1 << 20              # bytes read at a time
 _CHUNK_LINES = 1 << 16        # lines kept as text before their columns are turned into numbers
@@ -136,8 +137,8 @@ def recording_lines(path: os.PathLike | str) -> Iterator[tuple[int, str]]:
                     continue
                 kept += 1
                 if kept > MAX_SAMPLES + 1:
-                    raise RecordingError(f"{where} line {line_no}: more than {MAX_SAMPLES} samples (the limit: a log "
-                                         "of several runs? split it into files, one run each)")
+                    raise RecordingError(f"{where} line {line_no}: more than {MAX_SAMPLES} samples (the limit: "
+                                         "split the log into files)")
                 yield line_no, line
 
 
