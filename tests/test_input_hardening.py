@@ -269,6 +269,18 @@ def test_limits_fault_gives_no_degrees_hint_for_radians_just_beyond():
     assert limits_fault(np.clip(q, robot.lower, robot.upper), robot) is None
 
 
+def test_limits_a_dh_table_does_not_state_are_named_as_its_defaults():
+    from harness.commission.robot_table import RobotSpec, robot_from_spec
+    chain = load_robot("vp6242").dh
+    stated = robot_from_spec(RobotSpec(dh=chain, limits=((-4.0, 4.0),) * 6))
+    unstated = robot_from_spec(RobotSpec(dh=chain))
+    q = np.zeros((3, 6))
+    q[1, 4] = 3.5
+    assert limits_fault(q, stated) is None
+    _, k, why = limits_fault(q, unstated)
+    assert k == 4 and "the default of a DH table without limits" in why
+
+
 def test_a_tcp_recording_in_degrees_is_refused(tmp_path, capsys):
     robot = load_robot("vp6242")
     moves = measure_kinematically(robot, samples=9)

@@ -71,6 +71,8 @@ def limits_fault(q: np.ndarray, robot: Any, hint: bool = True) -> tuple[int, int
         return None
     i, k = (int(x) for x in np.argwhere(outside)[0])
     why = f"q of joint {k + 1} = {q[i, k]:.10g} is outside {robot.name}'s limits [{lower[k]:.4g}, {upper[k]:.4g}]"
+    if "joint limits" in getattr(robot, "estimates", ""):   # a DH table's defaults, not the arm's own
+        why += " (the default of a DH table without limits: give the [robot] table the arm's limits)"
     prismatic = int(robot.joint_table()[k]["type"]) == 1
     unit, factor, text = ("m", 1e-3, "millimetres") if prismatic else ("rad", math.pi / 180, "degrees")
     # in that unit every value would lie within the limits, and some are beyond any plausible in rad (m)

@@ -84,7 +84,8 @@ def _described_robot(spec: RobotSpec) -> Robot:
     masses = spec.masses or (DEFAULT_MASS,) * n
     limits = np.array(spec.limits if spec.limits else [DEFAULT_LIMITS[t] for t in chain.joint_type], float)
     model, tcp = model_from_dh(chain, masses)
-    estimates = "link inertias, drive train" + ("" if spec.masses else ", link masses")
+    estimates = "link inertias, drive train" + ("" if spec.masses else ", link masses") + \
+        ("" if spec.limits else ", joint limits")
     return Robot(name=chain.name, model=model, tcp_frame=tcp, drive=_default_drive(n, np.full(n, DH_RATED_TORQUE)),
                  lower=limits[:, 0].copy(), upper=limits[:, 1].copy(), dh=chain, source="DH table of the cell file",
                  estimates=estimates, dh_base=np.eye(4))
