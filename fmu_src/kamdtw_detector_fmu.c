@@ -223,8 +223,13 @@ static void describe_rejection(const KamdtwRejection *why, const char *deviation
     const char *source = strcmp(why->value_name, "deviation") == 0 ? deviation_source
                          : strcmp(why->value_name, "lever") == 0 ? "the lever length at q"
                          : "the deviation as lever.mode matches it";
-    snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source,
-             isfinite(why->value) ? "exceeds 1e+300, beyond which a matching cost could overflow" : "is not finite");
+    const char *verdict = isfinite(why->value) ? "exceeds 1e+300, beyond which a matching cost could overflow"
+                                               : "is not finite";
+    if (why->joint < 0)         /* lever.mode 2: the task force, which the force channel matches */
+        snprintf(out, size, "force.estimate = %g (the task force that best explains the deviations) %s", why->value,
+                 verdict);
+    else
+        snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source, verdict);
 }
 
 static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwReferenceTable *table)
@@ -575,6 +580,15 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     memcpy(&data->teaching, in, sizeof(int));
     memcpy(&data->full_warned, in + sizeof(int), sizeof(int));
     memcpy(&saved, in + 2 * sizeof(int), sizeof saved);
+    if (!check_parameters(fmu, v))          /* the state's parameters meet what initialize asks of them */
+        return fmi2Error;
+    /* a teach phase starts with an empty window, and nothing enters it until the phase ends */
+    if ((data->teaching != 0 && data->teaching != 1) || (data->full_warned != 0 && data->full_warned != 1) ||
+        (data->teaching && saved.fill != 0)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's teach phase (teaching %d, full warned %d, window "
+                "holding %d samples) is not one a run has: corrupt state", data->teaching, data->full_warned, saved.fill);
+        return fmi2Error;
+    }
     if (!state_config_matches(v, &saved.config)) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's detector (%d joints, window %d, capacity %d) is not "
                 "the one its parameters configure (nJoints %d, window %d, referenceCapacity %d): corrupt state",

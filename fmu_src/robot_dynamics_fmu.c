@@ -358,10 +358,76 @@ static size_t state_size(const FmuInstance *fmu) { (void)fmu; return sizeof(Robo
 
 static void state_save(const FmuInstance *fmu, unsigned char *out) { memcpy(out, fmu->data, sizeof(RobotFmu)); }
 
+/* Whether n values are all finite. */
+static int all_finite(const double *values, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++)
+        if (!isfinite(values[i]))
+            return 0;
+    return 1;
+}
+
+#define SAME(field) (memcmp(&a->field, &b->field, sizeof a->field) == 0)
+
+/* Whether two configurations are the same, field by field (padding aside), the payload apart: it
+ * is tunable, the latest step's. */
+static int same_config_but_payload(const RobotSimConfig *a, const RobotSimConfig *b)
+{
+    return SAME(model.n) && SAME(model.origin_R) && SAME(model.origin_p) && SAME(model.axis) && SAME(model.type) &&
+           SAME(model.mass) && SAME(model.com) && SAME(model.inertia) && SAME(model.armature) && SAME(model.tool_R) &&
+           SAME(model.tool_p) && SAME(model.gravity) && SAME(viscous) && SAME(coulomb) && SAME(coulomb_velocity) &&
+           SAME(gear) && SAME(torque_constant) && SAME(rated_current) && SAME(kp) && SAME(kd) && SAME(ki) &&
+           SAME(servo_mode) && SAME(servo_inertia) && SAME(step) && SAME(noise_std) && SAME(seed);
+}
+
+#undef SAME
+
+/* What in a restored simulator is not what a run leaves, or NULL: the state is the outputs of finite
+ * inputs (a step that is not finite stops the run with an error, and no state is taken of it). */
+static const char *sim_state_fault(const RobotSim *sim)
+{
+    const RobotSimInputs *p = &sim->previous;
+    const int n = sim->config.model.n;
+    const double *joint_values[] = {sim->q, sim->qd, sim->qdd, sim->integral, sim->feedforward,
+                                    sim->previous_feedforward, sim->tau_motor, sim->tau_measured,
+                                    sim->current_percent, sim->tau_nominal, p->q_ref, p->qd_ref, p->qdd_ref};
+    const char *names[] = {"q", "qd", "qdd", "the servo's integral", "the feedforward", "the previous feedforward",
+                           "the motor torque", "tau", "current", "tauNominal", "the previous qRef",
+                           "the previous qdRef", "the previous qddRef"};
+    size_t i;
+    for (i = 0; i < sizeof joint_values / sizeof joint_values[0]; i++)
+        if (!all_finite(joint_values[i], ROBOT_MAX_JOINTS))
+            return names[i];
+    if (!all_finite(sim->servo_gain, ROBOT_MAX_JOINTS * ROBOT_MAX_JOINTS))
+        return "the servo gains";
+    if (!all_finite(sim->tcp_R, 9) || !all_finite(sim->tcp_p, 3))
+        return "the TCP pose";
+    if (!all_finite(&sim->fext[0][0], ROBOT_MAX_JOINTS * 6))
+        return "the external forces";
+    if (!all_finite(p->force_tool, 3) || !all_finite(p->force_base, 3) || !all_finite(p->collision_force, 3) ||
+        !all_finite(p->collision_point, 3))
+        return "the previous forces";
+    if ((p->payload_attached != 0 && p->payload_attached != 1) || p->collision_link < 0 || p->collision_link > n)
+        return "the previous payload.attached or collision.link";    /* a link beyond the arm is passed on as 0 */
+    if (!isfinite(sim->time))
+        return "the time";
+    if ((sim->started != 0 && sim->started != 1) || sim->payload_on < -1 || sim->payload_on > 1)
+        return "its step counters";
+    if (!all_finite(&sim->config.payload.mass, 1) || !(sim->config.payload.mass >= 0.0) ||
+        !all_finite(sim->config.payload.com, 3) || !all_finite(sim->config.payload.inertia, 6))
+        return "the payload";
+    return NULL;
+}
+
 static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
     RobotFmu *data = (RobotFmu *)malloc(sizeof *data);
-    const RobotSim *sim;
+    const Vars *v = (const Vars *)fmu->variables;
+    RobotSimConfig want;
+    RobotSim *sim;
+    const char *fault;
+    char err[512];
     fmu->data = data;
     if (data == NULL || size != sizeof *data) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", data ? "robot state has the wrong size" : "out of memory");
@@ -369,11 +435,30 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     }
     memcpy(data, in, sizeof *data);
     sim = &data->sim;
-    if (sim->config.model.n != ((const Vars *)fmu->variables)->nJoints || !(sim->config.step > 0.0) ||
-        !(sim->config.coulomb_velocity > 0.0) || sim->payload_on < -1 || sim->payload_on > 1) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is inconsistent (corrupt state)");
+    /* the state's parameters meet what initialize asks of them, and configure the state's simulator */
+    if (!check_finite_parameters(fmu) || !make_config(fmu, v, &want))
+        return fmi2Error;
+    if (robot_sim_check(&want, err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
         return fmi2Error;
     }
+    if (!same_config_but_payload(&sim->config, &want)) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's robot is not the one its parameters configure "
+                "(corrupt state)");
+        return fmi2Error;
+    }
+    fault = sim_state_fault(sim);
+    if (fault != NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state's %s is not what a run leaves (corrupt state)",
+                fault);
+        return fmi2Error;
+    }
+    /* the links' inertias are derived from the configuration (and the payload, while attached): made
+     * anew, not taken from the bytes; the kinematics are recomputed before each use */
+    memset(&sim->data, 0, sizeof sim->data);
+    memset(&sim->nominal, 0, sizeof sim->nominal);
+    robot_set_inertias(&sim->config.model, &sim->nominal, NULL);
+    robot_set_inertias(&sim->config.model, &sim->data, sim->payload_on == 1 ? &sim->config.payload : NULL);
     return fmi2OK;
 }
 

@@ -2,6 +2,7 @@
 #include "kamdtw/detector.h"
 #include "kamdtw/strips.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -235,17 +236,41 @@ void kamdtw_detector_clear_reference(KamdtwDetector *det)
     clear_results(det);
 }
 
-/* Fills *why for a value outside +-KAMDTW_SAMPLE_LIMIT (NaN included); returns whether it was. */
-static int out_of_range(double value, int joint, const char *name, KamdtwRejection *why)
+/* Fills *why (if not NULL) for a refused value; returns 1. */
+static int refuse(double value, int joint, const char *name, KamdtwRejection *why)
 {
-    if (fabs(value) <= KAMDTW_SAMPLE_LIMIT)
-        return 0;
     if (why != NULL) {
         why->joint = joint;
         why->value_name = name;
         why->value = value;
     }
     return 1;
+}
+
+/* Whether a value lies outside +-KAMDTW_SAMPLE_LIMIT (NaN included), filling *why if so. */
+static int out_of_range(double value, int joint, const char *name, KamdtwRejection *why)
+{
+    return fabs(value) <= KAMDTW_SAMPLE_LIMIT ? 0 : refuse(value, joint, name, why);
+}
+
+/* What every sample the detector keeps meets (kamdtw_detector_observe refuses the others, and a
+ * restored snapshot is refused unless its samples meet it too): its deviation, lever and scaled
+ * deviation of each joint (arrays of stride `stride`), checked joint by joint in that order, and in
+ * lever.mode RESIDUAL its task force, which the force channel matches, within +-KAMDTW_SAMPLE_LIMIT;
+ * a lever, a length, not negative. Returns 0, or -1 with *why (the force's joint is -1). */
+static int check_sample(const KamdtwConfig *c, const double *deviation, const double *lever, const double *scaled,
+                        size_t stride, double force, KamdtwRejection *why)
+{
+    int k;
+    for (k = 0; k < c->chain.n_joints; k++) {
+        size_t at = (size_t)k * stride;
+        if (out_of_range(deviation[at], k, "deviation", why) || out_of_range(lever[at], k, "lever", why) ||
+            (lever[at] < 0.0 && refuse(lever[at], k, "lever", why)) || out_of_range(scaled[at], k, "scaled", why))
+            return -1;
+    }
+    if (c->lever_mode == KAMDTW_LEVER_RESIDUAL && out_of_range(force, -1, "force", why))
+        return -1;
+    return 0;
 }
 
 /* The rest of an observation once the signed levers are known. */
@@ -275,11 +300,9 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
             double l = lever[k] > c->lever_min ? lever[k] : c->lever_min;
             scaled[k] = deviation[k] / l;
         }
-        /* Checked before anything is kept: a refused sample leaves no trace. */
-        if (out_of_range(deviation[k], k, "deviation", why) || out_of_range(lever[k], k, "lever", why) ||
-            out_of_range(scaled[k], k, "scaled", why))
-            return -1;
     }
+    if (check_sample(c, deviation, lever, scaled, 1, force, why) != 0)
+        return -1;                              /* checked before anything is kept: no trace */
     memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
     memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
     memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
@@ -462,38 +485,143 @@ void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out)
     walk(det, out, NULL);
 }
 
+/* "joint[2].scaled = nan is not finite": a value of a snapshot that no sample the detector keeps has. */
+static void describe_refused(const KamdtwRejection *why, char *out, size_t size)
+{
+    char name[32];
+    if (why->joint < 0)
+        snprintf(name, sizeof name, "force.estimate");
+    else
+        snprintf(name, sizeof name, "joint[%d].%s", why->joint + 1, why->value_name);
+    snprintf(out, size, "%s = %g %s", name, why->value,
+             !isfinite(why->value) ? "is not finite" : why->value < 0.0 && strcmp(why->value_name, "lever") == 0
+             ? "is negative" : "exceeds 1e+300");
+}
+
+/* A match as the detector leaves it: one within the reference of n samples while ready, none
+ * (cost 0, start and end -1) otherwise. */
+static int match_is_real(const KamdtwMatch *match, int ready, int n)
+{
+    if (!ready)
+        return match->cost == 0.0 && match->start == -1 && match->end == -1;
+    return match->cost >= 0.0 && match->cost <= DBL_MAX && match->start >= 0 && match->start <= match->end &&
+           match->end < n;
+}
+
+/* The snapshot's scalars (before anything is reserved by them): what a detector that ran can hold. */
+static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err_size)
+{
+    const KamdtwConfig *c = &s->config;
+    const int nj = c->chain.n_joints, n = s->reference_length, m = c->window;
+    const int residual = c->lever_mode == KAMDTW_LEVER_RESIDUAL;
+    const KamdtwMotionFilter *filters[2] = {&s->motion, &s->ref_motion};
+    KamdtwRejection why;
+    char value[96];
+    int k, f, i;
+    /* the window fills from slot 0 and wraps only when full; ready exactly when a match can run */
+    if (nj < 1 || nj > KAMDTW_MAX_JOINTS || m < 2 || c->capacity < 2 || n < 0 || n > c->capacity || s->fill < 0 ||
+        s->fill > m || s->head < 0 || s->head >= m || (s->fill < m && s->head != 0) ||
+        s->ready != (s->fill == m && n >= 2)) {
+        snprintf(err, err_size, "detector state is corrupt: %d joints, window %d, capacity %d, a reference of %d "
+                 "samples, a window holding %d from slot %d, ready = %d", nj, m, c->capacity, n, s->fill, s->head,
+                 s->ready);
+        return -1;
+    }
+    for (f = 0; f < 2; f++) {   /* the motion filters index their rings by fill and head, newest last */
+        const KamdtwMotionFilter *mf = filters[f];
+        if (mf->window != c->filter_window || mf->fill < 0 || mf->fill > mf->window || mf->head < 0 ||
+            (mf->window > 0 && mf->head >= mf->window) ||
+            (mf->fill < mf->window && mf->head != (mf->fill > 0 ? mf->fill - 1 : 0)) ||
+            memcmp(&mf->sample_time, &c->sample_time, sizeof mf->sample_time) != 0 ||
+            (c->force_mode == KAMDTW_FORCE_PAYLOAD && mf->window < KAMDTW_FILTER_MIN_WINDOW)) {
+            snprintf(err, err_size, "detector state is corrupt (motion filter)");
+            return -1;
+        }
+        for (i = 0; i < KAMDTW_FILTER_MAX_WINDOW; i++)
+            for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
+                if (!isfinite(mf->q[i][k])) {   /* it holds only inputs q, which are finite */
+                    snprintf(err, err_size, "detector state is corrupt (motion filter): joint[%d].q = %g is not finite",
+                             k + 1, mf->q[i][k]);
+                    return -1;
+                }
+    }
+    /* the last sample: one the detector accepted (or none: zeros); its force is not finite only where
+     * no channel matches it */
+    if (check_sample(c, s->deviation, s->lever, s->scaled, 1, s->force_estimate, &why) != 0) {
+        describe_refused(&why, value, sizeof value);
+        snprintf(err, err_size, "detector state is corrupt: the last sample's %s", value);
+        return -1;
+    }
+    if (isnan(s->force_estimate)) {
+        snprintf(err, err_size, "detector state is corrupt: force.estimate = %g", s->force_estimate);
+        return -1;
+    }
+    for (k = 0; k < nj; k++) {
+        const KamdtwMatch *match = &s->match[k];
+        if (!match_is_real(match, s->ready, n) ||
+            !(s->ready ? s->raw_cost[k] >= 0.0 && s->raw_cost[k] <= DBL_MAX : s->raw_cost[k] == 0.0)) {
+            snprintf(err, err_size, "detector state is corrupt: joint[%d]'s match (reference samples %d..%d, cost %g, "
+                     "raw cost %g) is not one %s", k + 1, match->start, match->end, match->cost, s->raw_cost[k],
+                     s->ready ? "in the reference" : "of a detector that is not ready (none)");
+            return -1;
+        }
+    }
+    if (!match_is_real(&s->force_match, s->ready && residual, n)) {
+        snprintf(err, err_size, "detector state is corrupt: the force channel's match (reference samples %d..%d, "
+                 "cost %g) is not one %s", s->force_match.start, s->force_match.end, s->force_match.cost,
+                 s->ready && residual ? "in the reference" : "of a channel that does not match (none)");
+        return -1;
+    }
+    return 0;
+}
+
+/* The snapshot's reference and window, restored into det: samples the detector kept. */
+static int check_snapshot_arrays(const KamdtwDetector *det, char *err, size_t err_size)
+{
+    const KamdtwConfig *c = &det->config;
+    const int nj = c->chain.n_joints, cap = c->capacity, m = c->window, n = det->reference_length;
+    KamdtwRejection why;
+    char value[96];
+    int j, k;
+    for (j = 0; j < n; j++) {
+        for (k = 0; k < nj; k++)
+            if (!isfinite(det->ref_q[(size_t)k * cap + j])) {    /* an input, which is finite */
+                snprintf(err, err_size, "detector state is corrupt: reference sample %d of %d: joint[%d].q = %g is "
+                         "not finite", j + 1, n, k + 1, det->ref_q[(size_t)k * cap + j]);
+                return -1;
+            }
+        if (check_sample(c, det->ref_deviation + j, det->ref_lever + j, det->ref_scaled + j, (size_t)cap,
+                         det->ref_force != NULL ? det->ref_force[j] : 0.0, &why) != 0) {
+            describe_refused(&why, value, sizeof value);
+            snprintf(err, err_size, "detector state is corrupt: reference sample %d of %d: %s", j + 1, n, value);
+            return -1;
+        }
+    }
+    for (j = 0; j < m; j++) {                   /* every slot: a sample pushed, or zero */
+        for (k = 0; k < nj; k++)
+            if (out_of_range(det->win_deviation[(size_t)k * m + j], k, "deviation", &why) ||
+                out_of_range(det->win_scaled[(size_t)k * m + j], k, "scaled", &why))
+                break;
+        if (k == nj && (det->win_force == NULL || !out_of_range(det->win_force[j], -1, "force", &why)))
+            continue;
+        describe_refused(&why, value, sizeof value);
+        snprintf(err, err_size, "detector state is corrupt: window slot %d of %d: %s", j + 1, m, value);
+        return -1;
+    }
+    return 0;
+}
+
 int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size)
 {
     KamdtwDetector saved;
     size_t need;
-    int nj, cap, m;
     if (size < sizeof saved) {
         snprintf(err, err_size, "detector state of %u bytes is truncated", (unsigned)size);
         return -1;
     }
     memcpy(&saved, in, sizeof saved);
-    nj = saved.config.chain.n_joints;
-    cap = saved.config.capacity;
-    m = saved.config.window;
-    if (nj < 1 || nj > KAMDTW_MAX_JOINTS || m < 2 || cap < 2 || saved.reference_length < 0 ||
-        saved.reference_length > cap || saved.fill < 0 || saved.fill > m || saved.head < 0 || saved.head >= m) {
-        snprintf(err, err_size, "detector state is corrupt");
+    if (check_snapshot_scalars(&saved, err, err_size) != 0)
         return -1;
-    }
-    {   /* the motion filters index their rings by fill and head: both must fit the configured window */
-        const KamdtwMotionFilter *filters[2] = {&saved.motion, &saved.ref_motion};
-        int f;
-        for (f = 0; f < 2; f++) {
-            const KamdtwMotionFilter *mf = filters[f];
-            if (mf->window != saved.config.filter_window || mf->fill < 0 || mf->fill > mf->window ||
-                mf->head < 0 || (mf->window > 0 && mf->head >= mf->window) ||
-                memcmp(&mf->sample_time, &saved.config.sample_time, sizeof mf->sample_time) != 0 ||
-                (saved.config.force_mode == KAMDTW_FORCE_PAYLOAD && mf->window < KAMDTW_FILTER_MIN_WINDOW)) {
-                snprintf(err, err_size, "detector state is corrupt (motion filter)");
-                return -1;
-            }
-        }
-    }
     need = walk(&saved, NULL, NULL);            /* sizes only: the pointers are not touched */
     if (size != need) {
         snprintf(err, err_size, "detector state has %u bytes, expected %u", (unsigned)size, (unsigned)need);
@@ -528,6 +656,10 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);
+    if (check_snapshot_arrays(det, err, err_size) != 0) {
+        kamdtw_detector_free(det);              /* nothing of a refused snapshot is kept */
+        return -1;
+    }
     {   /* the matcher's layout of the reference is derived, not stored */
         int j;
         for (j = 0; j < det->reference_length; j++)

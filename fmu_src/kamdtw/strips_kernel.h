@@ -181,12 +181,14 @@ static KERNEL_TARGET int KERNEL(first_row_lanes)(const double *a, const double *
 }
 
 /* The smallest column holding the row's minimum (the tie rule of matching.h): the minimum, then
- * the first column equal to it. */
+ * the first column equal to it. A row with a NaN (which samples within KAMDTW_SAMPLE_LIMIT never
+ * give) may have a minimum that no column equals: then kamdtw_mdtw's scan decides, so that the
+ * column is never one beyond the row. */
 static KERNEL_TARGET int KERNEL(first_minimum_lanes)(const double *row, int n)
 {
     VEC least = V_SET1(INFINITY);
     double value;
-    int j;
+    int j, least_column;
     for (j = 0; j + W <= n; j += W)
         least = V_MIN(least, V_LOAD(row + j));
     value = V_REDUCE_MIN(least);
@@ -197,9 +199,14 @@ static KERNEL_TARGET int KERNEL(first_minimum_lanes)(const double *row, int n)
         if (equal)
             return j + __builtin_ctz(equal);
     }
-    while (row[j] != value)
+    while (j < n && row[j] != value)
         j++;
-    return j;
+    if (j < n)
+        return j;
+    for (least_column = 0, j = 1; j < n; j++)
+        if (row[j] < row[least_column])
+            least_column = j;
+    return least_column;
 }
 
 #undef K_HEIGHT

@@ -35,10 +35,9 @@ double robot_sim_friction(const RobotSimConfig *c, int k, double qd)
     return c->viscous[k] * qd + c->coulomb[k] * tanh(qd / c->coulomb_velocity);
 }
 
-int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size)
+int robot_sim_check(const RobotSimConfig *config, char *err, size_t err_size)
 {
     int k, n = config->model.n;
-    memset(sim, 0, sizeof *sim);
     if (n < 1 || n > ROBOT_MAX_JOINTS) {
         snprintf(err, err_size, "nJoints = %d: must be 1..%d", n, ROBOT_MAX_JOINTS);
         return -1;
@@ -67,6 +66,15 @@ int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0
             return -1;
         }
     }
+    return 0;
+}
+
+int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size)
+{
+    int k, n = config->model.n;
+    memset(sim, 0, sizeof *sim);
+    if (robot_sim_check(config, err, err_size) != 0)
+        return -1;
     sim->config = *config;
     sim->rng = splitmix64(config->seed);
     robot_set_inertias(&sim->config.model, &sim->data, NULL);

@@ -68,6 +68,9 @@ typedef struct {
     uint64_t rng;
 } RobotSim;
 
+/* 0 for a usable configuration, or -1 with a message in err saying what is wrong with it. */
+int robot_sim_check(const RobotSimConfig *config, char *err, size_t err_size);
+
 /* Starts at rest at q0. Returns 0, or -1 with a message in err for an unusable configuration. */
 int robot_sim_init(RobotSim *sim, const RobotSimConfig *config, const double *q0, char *err, size_t err_size);
 
