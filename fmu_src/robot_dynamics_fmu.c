@@ -383,8 +383,8 @@ static int same_config_but_payload(const RobotSimConfig *a, const RobotSimConfig
 
 #undef SAME
 
-/* What in a restored simulator is not what a run leaves, or NULL: the state is the outputs of finite
- * inputs (a step that is not finite stops the run with an error, and no state is taken of it). */
+/* What in a restored simulator is not what a run leaves, or NULL: a run holds the outputs of finite
+ * inputs (a step that is not finite stops it with an error, and no state is taken of that). */
 static const char *sim_state_fault(const RobotSim *sim)
 {
     const RobotSimInputs *p = &sim->previous;
@@ -392,31 +392,34 @@ static const char *sim_state_fault(const RobotSim *sim)
     const double *joint_values[] = {sim->q, sim->qd, sim->qdd, sim->integral, sim->feedforward,
                                     sim->previous_feedforward, sim->tau_motor, sim->tau_measured,
                                     sim->current_percent, sim->tau_nominal, p->q_ref, p->qd_ref, p->qdd_ref};
-    const char *names[] = {"q", "qd", "qdd", "the servo's integral", "the feedforward", "the previous feedforward",
-                           "the motor torque", "tau", "current", "tauNominal", "the previous qRef",
-                           "the previous qdRef", "the previous qddRef"};
+    const char *faults[] = {"q is not finite", "qd is not finite", "qdd is not finite",
+                            "the servo's integral is not finite", "the feedforward is not finite",
+                            "the previous feedforward is not finite", "the motor torque is not finite",
+                            "tau is not finite", "current is not finite", "tauNominal is not finite",
+                            "the previous qRef is not finite", "the previous qdRef is not finite",
+                            "the previous qddRef is not finite"};
     size_t i;
     for (i = 0; i < sizeof joint_values / sizeof joint_values[0]; i++)
         if (!all_finite(joint_values[i], ROBOT_MAX_JOINTS))
-            return names[i];
+            return faults[i];
     if (!all_finite(sim->servo_gain, ROBOT_MAX_JOINTS * ROBOT_MAX_JOINTS))
-        return "the servo gains";
+        return "the servo gains are not finite";
     if (!all_finite(sim->tcp_R, 9) || !all_finite(sim->tcp_p, 3))
-        return "the TCP pose";
+        return "the TCP pose is not finite";
     if (!all_finite(&sim->fext[0][0], ROBOT_MAX_JOINTS * 6))
-        return "the external forces";
+        return "the external forces are not finite";
     if (!all_finite(p->force_tool, 3) || !all_finite(p->force_base, 3) || !all_finite(p->collision_force, 3) ||
         !all_finite(p->collision_point, 3))
-        return "the previous forces";
+        return "the previous forces are not finite";
     if ((p->payload_attached != 0 && p->payload_attached != 1) || p->collision_link < 0 || p->collision_link > n)
-        return "the previous payload.attached or collision.link";    /* a link beyond the arm is passed on as 0 */
+        return "the previous payload.attached or collision.link is out of range";  /* a link beyond the arm is 0 */
     if (!isfinite(sim->time))
-        return "the time";
+        return "the time is not finite";
     if ((sim->started != 0 && sim->started != 1) || sim->payload_on < -1 || sim->payload_on > 1)
-        return "its step counters";
-    if (!all_finite(&sim->config.payload.mass, 1) || !(sim->config.payload.mass >= 0.0) ||
+        return "its step flags are out of range";
+    if (!(sim->config.payload.mass >= 0.0) || !isfinite(sim->config.payload.mass) ||
         !all_finite(sim->config.payload.com, 3) || !all_finite(sim->config.payload.inertia, 6))
-        return "the payload";
+        return "the payload's mass, centre or inertia is not finite (or the mass negative)";
     return NULL;
 }
 
@@ -449,8 +452,7 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     }
     fault = sim_state_fault(sim);
     if (fault != NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state's %s is not what a run leaves (corrupt state)",
-                fault);
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is corrupt: %s", fault);
         return fmi2Error;
     }
     /* the links' inertias are derived from the configuration (and the payload, while attached): made

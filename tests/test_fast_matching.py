@@ -183,3 +183,38 @@ def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
             _core.CoreDetector(VP6242, window=50, capacity=400, matcher="strips")
     finally:
         _core.strips_hide()
+
+
+NAN_CASES = """
+import json, sys
+import numpy as np
+from harness.detect import core
+rng = np.random.default_rng(9)
+out = []
+for where, at in (("window", 0), ("window", 20), ("window", 39), ("reference", 0), ("reference", 50),
+                  ("reference", 99)):
+    a, b = rng.normal(size=40), rng.normal(size=100)
+    (a if where == "window" else b)[at] = np.nan
+    match = core.mdtw_strips(a, b, sys.argv[1])
+    out.append([where, at, match.start, match.end])
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("strips", ["strips", "strips-avx2"])
+def test_a_nan_in_the_matrix_leaves_the_strips_match_inside_the_reference(strips):
+    """Samples within the detector's limit never make a cost NaN (kamdtw_detector_observe, and a
+    restored state, refuse the others); were one NaN all the same, the strips' last-row minimum is a
+    column of the row: it used to search past the row's end until the host crashed. In a child
+    process, so that a crash fails this test only."""
+    import json
+    import subprocess
+    import sys
+    if not _core.strips_supported(strips):
+        pytest.skip(f"this CPU lacks the instruction set of the {strips} matcher")
+    child = subprocess.run([sys.executable, "-c", NAN_CASES, strips], capture_output=True, text=True, timeout=120)
+    assert child.returncode == 0, child.stderr[-2000:]
+    cases = json.loads(child.stdout)
+    assert len(cases) == 6
+    for where, at, start, end in cases:
+        assert 0 <= start <= end < 100, (where, at, start, end)

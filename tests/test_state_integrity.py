@@ -1,6 +1,7 @@
 """Serialized FMU states from outside: every single bit flip is refused (a CRC-32 over the bytes, the
 same as zlib's), and a forged state with a right checksum still meets the instance's own
 parameters (a detector capacity beyond referenceCapacity is refused before anything is reserved)."""
+import math
 import struct
 import zlib
 
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from harness.fmi.driver import Fmu
+from harness.detect.core import strips_supported
 from harness.detect.reference import write_reference
+from harness.fmi.driver import Fmu, FmuError
 
 HEADER = 96          # StateHeader: magic, GUID, FMI state, has_model, time, start time, three sizes
 SIZES = struct.Struct("<3Q")
@@ -137,3 +139,222 @@ def test_a_capacity_from_a_longer_reference_file_still_restores(detector_fmu, tm
         other.slave.freeFMUstate(state)
         assert detector_steps(other, 8, seed=5) == expected
     assert expected[-1]["referenceLength"] == 30
+
+
+# ---------------------------------------------------------------- forged states with a right checksum
+# A forger can rewrite any value and the checksum after it. A restored state must hold only what a
+# run of the detector can: samples it accepted (finite, within its limit of 1e300, levers not
+# negative), matches inside the reference. Anything else is refused by fmi2SetFMUstate, naming what
+# is wrong, and the instance never steps on it (a NaN reference crashed the strips matchers).
+
+N_JOINTS, WINDOW, TAUGHT = 6, 4, 10
+FORGED_MATCHERS = {0: "auto", 1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
+
+
+class DetectorState:
+    """A serialized detector state, its parts found by the sizes the header gives and by values the
+    outputs show (the last sample and the matches lie in the detector struct as doubles and ints)."""
+
+    def __init__(self, blob: bytes, outputs: dict, residual: bool):
+        self.blob = bytearray(blob)
+        self.outputs = outputs
+        self.model = model_part(blob)
+        model_size = SIZES.unpack_from(blob, HEADER - SIZES.size)[2]
+        n, m, nj = TAUGHT, WINDOW, N_JOINTS
+        arrays = 8 * (4 * nj * n + (n + m if residual else 0) + 2 * nj * m)
+        self.arrays = self.model + model_size - arrays            # after the two ints and the struct
+        self.ref_force = self.arrays + 8 * 4 * nj * n
+        self.win_force = self.ref_force + 8 * n
+        self.window = self.arrays + 8 * (4 * nj * n + (n + m if residual else 0))
+
+    def put(self, at: int, fmt: str, *values) -> None:
+        struct.pack_into(fmt, self.blob, at, *values)
+
+    def find(self, fmt: str, *values) -> int:
+        """Offset of these values in the detector struct (exactly once)."""
+        packed = struct.pack(fmt, *values)
+        at = self.blob.find(packed, self.model, self.arrays)
+        assert at > 0 and self.blob.find(packed, at + 1, self.arrays) < 0, (fmt, values)
+        return at
+
+    def reference(self, what: str, sample: int, joint: int, value: float) -> None:
+        """Reference array what (q, deviation, lever, scaled) at a sample and joint (1-based)."""
+        column = ("q", "deviation", "lever", "scaled").index(what)
+        self.put(self.arrays + 8 * ((4 * (joint - 1) + column) * TAUGHT + sample - 1), "<d", value)
+
+    def window_value(self, what: str, slot: int, joint: int, value: float) -> None:
+        base = self.window + (8 * N_JOINTS * WINDOW if what == "deviation" else 0)
+        self.put(base + 8 * ((joint - 1) * WINDOW + slot - 1), "<d", value)
+
+    def match(self, joint: int, start=None, end=None, cost=None) -> None:
+        o = self.outputs
+        old = (o[f"joint[{joint}].cost"], o[f"joint[{joint}].matchStart"], o[f"joint[{joint}].matchEnd"])
+        at = self.find("<dii", *old)
+        self.put(at, "<dii", old[0] if cost is None else cost, old[1] if start is None else start,
+                 old[2] if end is None else end)
+
+    def last_sample(self, what: str, joint: int, value: float) -> None:
+        values = [self.outputs[f"joint[{k}].{what}"] for k in range(1, N_JOINTS + 1)]
+        self.put(self.find(f"<{N_JOINTS}d", *values) + 8 * (joint - 1), "<d", value)
+
+    def sealed(self) -> bytes:
+        return reseal(self.blob)
+
+
+FORGERIES = {
+    "reference scaled NaN": (lambda s: s.reference("scaled", 4, 2, math.nan),
+                             "reference sample 4 of 10: joint[2].scaled = nan is not finite"),
+    "reference scaled huge": (lambda s: s.reference("scaled", 10, 6, 1e301),
+                              "reference sample 10 of 10: joint[6].scaled = 1e+301 exceeds 1e+300"),
+    "reference lever inf": (lambda s: s.reference("lever", 1, 1, math.inf),
+                            "reference sample 1 of 10: joint[1].lever = inf is not finite"),
+    "reference lever negative": (lambda s: s.reference("lever", 2, 3, -0.5),
+                                 "reference sample 2 of 10: joint[3].lever = -0.5 is negative"),
+    "reference deviation -inf": (lambda s: s.reference("deviation", 7, 6, -math.inf),
+                                 "reference sample 7 of 10: joint[6].deviation = -inf is not finite"),
+    "reference q NaN": (lambda s: s.reference("q", 3, 3, math.nan),
+                        "reference sample 3 of 10: joint[3].q = nan is not finite"),
+    "window scaled NaN": (lambda s: s.window_value("scaled", 3, 4, math.nan),
+                          "window slot 3 of 4: joint[4].scaled = nan is not finite"),
+    "window deviation huge": (lambda s: s.window_value("deviation", 1, 1, 1e305),
+                              "window slot 1 of 4: joint[1].deviation = 1e+305 exceeds 1e+300"),
+    "match end past the reference": (lambda s: s.match(2, end=TAUGHT), "joint[2]'s match"),
+    "match start before it": (lambda s: s.match(5, start=-7), "joint[5]'s match"),
+    "match start after its end": (lambda s: s.match(1, start=TAUGHT - 1, end=0), "joint[1]'s match"),
+    "match cost NaN": (lambda s: s.match(3, cost=math.nan), "joint[3]'s match"),
+    "last lever NaN": (lambda s: s.last_sample("lever", 2, math.nan),
+                       "the last sample's joint[2].lever = nan is not finite"),
+    "last scaled inf": (lambda s: s.last_sample("scaled", 6, -math.inf),
+                        "the last sample's joint[6].scaled = -inf is not finite"),
+    "teaching not a Boolean": (lambda s: s.put(s.model, "<i", 2), "the state's teach phase (teaching 2"),
+}
+
+
+def taught_detector(fmu):
+    """A detector taught TAUGHT samples and ready, with a full window that has wrapped around."""
+    detector_steps(fmu, TAUGHT + WINDOW + 3, seed=1, teach_until=TAUGHT)
+    names = [f"joint[{k}].{o}" for o in ("cost", "matchStart", "matchEnd", "lever", "scaled") for k in range(1, 7)]
+    outputs = fmu.get(names + ["ready", "referenceLength"])
+    assert outputs["ready"] and outputs["referenceLength"] == TAUGHT
+    return outputs
+
+
+def assert_refused_and_harmless(fmu, forged: bytes, genuine: bytes, message: str):
+    """The forged state passes its checksum, is refused naming what is wrong, and the instance
+    neither steps on it nor crashes: it goes on from a genuine state exactly as that state does."""
+    copy = fmu.slave.deSerializeFMUstate(forged)
+    with pytest.raises(FMICallException):
+        fmu.slave.setFMUstate(copy)
+    fmu.slave.freeFMUstate(copy)
+    errors = [m.message for m in fmu.messages if m.status == "Error"]
+    assert any(message in e and e.startswith("fmi2SetFMUstate: ") for e in errors), errors
+    with pytest.raises(FmuError):
+        fmu.do_step(0.008)                   # an instance whose state was refused does not step
+    state = fmu.slave.deSerializeFMUstate(genuine)
+    fmu.slave.setFMUstate(state)
+    fmu.slave.freeFMUstate(state)
+    return detector_steps(fmu, 3, seed=7)
+
+
+@pytest.mark.parametrize("forgery", list(FORGERIES))
+@pytest.mark.parametrize("matcher", list(FORGED_MATCHERS))
+def test_a_forged_detector_state_is_refused_naming_what_is_wrong(detector_fmu, matcher, forgery):
+    name = FORGED_MATCHERS[matcher]
+    if name.startswith("strips") and not strips_supported(name):
+        pytest.skip(f"this CPU lacks the instruction set of the {name} matcher")
+    forge, message = FORGERIES[forgery]
+    params = {"window": WINDOW, "referenceCapacity": 16, "matcher": matcher}
+    with Fmu(detector_fmu, start_values=params) as fmu:
+        outputs = taught_detector(fmu)
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=False)
+        forge(state)
+        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+
+
+RESIDUAL_FORGERIES = {
+    "reference force NaN": (lambda s: s.put(s.ref_force + 8, "<d", math.nan),
+                            "reference sample 2 of 10: force.estimate = nan is not finite"),
+    "window force inf": (lambda s: s.put(s.win_force, "<d", math.inf),
+                         "window slot 1 of 4: force.estimate = inf is not finite"),
+    "window force huge": (lambda s: s.put(s.win_force + 24, "<d", -2e300),
+                          "window slot 4 of 4: force.estimate = -2e+300 exceeds 1e+300"),
+}
+
+
+@pytest.mark.parametrize("forgery", list(RESIDUAL_FORGERIES))
+def test_a_forged_task_force_is_refused(detector_fmu, forgery):
+    """lever.mode 2 keeps the task force of each sample for its own channel: the same rules."""
+    forge, message = RESIDUAL_FORGERIES[forgery]
+    params = {"window": WINDOW, "referenceCapacity": 16, "lever.mode": 2, "lever.min": 0.02}
+    with Fmu(detector_fmu, start_values=params) as fmu:
+        outputs = taught_detector(fmu)
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=True)
+        forge(state)
+        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+
+
+def test_the_forgery_helpers_change_nothing_unforged(detector_fmu):
+    """The helpers above find the values they forge: a state resealed unchanged restores exactly."""
+    with Fmu(detector_fmu, start_values={"window": WINDOW, "referenceCapacity": 16}) as fmu:
+        outputs = taught_detector(fmu)
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=False)
+        state.reference("scaled", 4, 2, struct.unpack_from("<d", state.blob, state.arrays + 8 * (7 * TAUGHT + 3))[0])
+        state.match(2)
+        assert state.sealed() == genuine
+        copy = fmu.slave.deSerializeFMUstate(state.sealed())
+        fmu.slave.setFMUstate(copy)
+        fmu.slave.freeFMUstate(copy)
+        assert detector_steps(fmu, 3, seed=7) == expected
+
+
+def robot_forge_by_value(blob: bytearray, fmt: str, old, new) -> None:
+    """Replaces values of the robot's state, found where they lie (exactly once)."""
+    at, packed = model_part(blob), struct.pack(fmt, *old)
+    found = blob.find(packed, at)
+    assert found > 0 and blob.find(packed, found + 1) < 0, (fmt, old)
+    struct.pack_into(fmt, blob, found, *new)
+
+
+ROBOT_FORGERIES = {
+    "q NaN": ("q", 3, math.nan, "the robot state is corrupt: q is not finite"),
+    "qd inf": ("qd", 1, math.inf, "the robot state is corrupt: qd is not finite"),
+    "current NaN": ("current", 6, math.nan, "the robot state is corrupt: current is not finite"),
+    "previous qRef NaN": ("qRef", 2, math.nan, "the robot state is corrupt: the previous qRef is not finite"),
+    "a gain not the parameter's": ("kp", 4, 1.0, "the state's robot is not the one its parameters configure"),
+}
+
+
+@pytest.mark.parametrize("forgery", list(ROBOT_FORGERIES))
+def test_a_forged_robot_state_is_refused_naming_what_is_wrong(robot_fmu_path, forgery):
+    what, joint, value, message = ROBOT_FORGERIES[forgery]
+    with Fmu(robot_fmu_path) as fmu:
+        robot_steps(fmu, 5, seed=1)
+        if what == "qRef":
+            current = fmu.get([f"joint[{k}].qRef" for k in range(1, 7)])
+        else:
+            current = fmu.get([f"joint[{k}].{what}" for k in range(1, 7)])
+        genuine = serialized(fmu)
+        expected = robot_steps(fmu, 4, seed=2)
+        old = [current[f"joint[{k}].{what}"] for k in range(1, 7)]
+        new = list(old)
+        new[joint - 1] = value
+        blob = bytearray(genuine)
+        robot_forge_by_value(blob, "<6d", old, new)
+        copy = fmu.slave.deSerializeFMUstate(reseal(blob))
+        with pytest.raises(FMICallException):
+            fmu.slave.setFMUstate(copy)
+        fmu.slave.freeFMUstate(copy)
+        errors = [m.message for m in fmu.messages if m.status == "Error"]
+        assert any(message in e and e.startswith("fmi2SetFMUstate: ") for e in errors), errors
+        with pytest.raises(FmuError):
+            fmu.do_step(0.008)                   # an instance whose state was refused does not step
+        state = fmu.slave.deSerializeFMUstate(genuine)
+        fmu.slave.setFMUstate(state)
+        fmu.slave.freeFMUstate(state)
+        assert robot_steps(fmu, 4, seed=2) == expected

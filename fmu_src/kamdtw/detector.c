@@ -598,15 +598,17 @@ static int check_snapshot_arrays(const KamdtwDetector *det, char *err, size_t er
         }
     }
     for (j = 0; j < m; j++) {                   /* every slot: a sample pushed, or zero */
-        for (k = 0; k < nj; k++)
-            if (out_of_range(det->win_deviation[(size_t)k * m + j], k, "deviation", &why) ||
-                out_of_range(det->win_scaled[(size_t)k * m + j], k, "scaled", &why))
-                break;
-        if (k == nj && (det->win_force == NULL || !out_of_range(det->win_force[j], -1, "force", &why)))
-            continue;
-        describe_refused(&why, value, sizeof value);
-        snprintf(err, err_size, "detector state is corrupt: window slot %d of %d: %s", j + 1, m, value);
-        return -1;
+        int refused = 0;
+        for (k = 0; !refused && k < nj; k++)
+            refused = out_of_range(det->win_deviation[(size_t)k * m + j], k, "deviation", &why) ||
+                      out_of_range(det->win_scaled[(size_t)k * m + j], k, "scaled", &why);
+        if (!refused && det->win_force != NULL)
+            refused = out_of_range(det->win_force[j], -1, "force", &why);
+        if (refused) {
+            describe_refused(&why, value, sizeof value);
+            snprintf(err, err_size, "detector state is corrupt: window slot %d of %d: %s", j + 1, m, value);
+            return -1;
+        }
     }
     return 0;
 }

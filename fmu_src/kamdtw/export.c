@@ -136,6 +136,31 @@ KAMDTW_API int kamdtw_api_mdtw(const double *a, int m, const double *b, int n, i
     return 0;
 }
 
+/* The same by the strips (isa: 1 AVX2, 2 AVX-512, KamdtwStripsIsa); -1 where this CPU lacks them. */
+KAMDTW_API int kamdtw_api_mdtw_strips(int isa, const double *a, int m, const double *b, int n, double *cost,
+                                      int *start, int *end)
+{
+    KamdtwMatch match;
+    double *stored;
+    void *work;
+    int j;
+    if (m < 2 || n < 2 || !kamdtw_strips_supported((KamdtwStripsIsa)isa))
+        return -1;
+    stored = (double *)calloc(kamdtw_strips_reference_size(n), sizeof(double));
+    work = calloc(1, kamdtw_strips_workspace_size(m, n));
+    if (stored != NULL && work != NULL) {
+        for (j = 0; j < n; j++)
+            kamdtw_strips_reference_put(stored, n, j, b[j]);
+        kamdtw_mdtw_strips((KamdtwStripsIsa)isa, &a, m, &b, (const double *const *)&stored, n, n, 1, work, &match);
+        *cost = match.cost;
+        *start = match.start;
+        *end = match.end;
+    }
+    free(stored);
+    free(work);
+    return stored != NULL && work != NULL ? 0 : -1;
+}
+
 KAMDTW_API int kamdtw_api_dtw(const double *a, int m, const double *b, int n, double *cost)
 {
     double *work;

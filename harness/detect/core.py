@@ -23,14 +23,16 @@ def library() -> ctypes.CDLL:
                                              _D, ctypes.c_int, _D]
     lib.kamdtw_api_tcp_pose.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D]
     lib.kamdtw_api_mdtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, _D, _I, _I]
+    lib.kamdtw_api_mdtw_strips.argtypes = [ctypes.c_int, _D, ctypes.c_int, _D, ctypes.c_int, _D, _I, _I]
     lib.kamdtw_api_dtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, _D]
     lib.kamdtw_api_reference_check.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, _I, ctypes.c_char_p,
                                                ctypes.c_int]
     lib.kamdtw_api_payload_levers.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, ctypes.c_double,
                                               _D, _D, _D, ctypes.c_int, _D, _D]
     lib.kamdtw_api_motion_filter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, _D, ctypes.c_int, _D, _D]
-    for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_dtw,
-               lib.kamdtw_api_reference_check, lib.kamdtw_api_payload_levers, lib.kamdtw_api_motion_filter):
+    for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_mdtw_strips,
+               lib.kamdtw_api_dtw, lib.kamdtw_api_reference_check, lib.kamdtw_api_payload_levers,
+               lib.kamdtw_api_motion_filter):
         fn.restype = ctypes.c_int
     return lib
 
@@ -109,6 +111,19 @@ def mdtw(a: ArrayLike, b: ArrayLike, full: bool = False) -> Match:
                                    ctypes.byref(start), ctypes.byref(end))
     if rc != 0:
         raise ValueError(f"kamdtw_api_mdtw: window {a.size} and reference {b.size} need at least 2 samples each")
+    return Match(cost.value, start.value, end.value)
+
+
+def mdtw_strips(a: ArrayLike, b: ArrayLike, matcher: str = "strips") -> Match:
+    """The same by the strips matcher ("strips": AVX-512, or "strips-avx2"), where this CPU runs it."""
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    cost, start, end = ctypes.c_double(), ctypes.c_int(), ctypes.c_int()
+    rc = library().kamdtw_api_mdtw_strips(2 if matcher == "strips" else 1, _dp(a), a.size, _dp(b), b.size,
+                                          ctypes.byref(cost), ctypes.byref(start), ctypes.byref(end))
+    if rc != 0:
+        raise ValueError(f"kamdtw_api_mdtw_strips: window {a.size} and reference {b.size} need at least 2 samples "
+                         f"each, and a CPU that runs the {matcher} matcher")
     return Match(cost.value, start.value, end.value)
 
 
