@@ -2,6 +2,7 @@
 directions of any magnitude give the same levers, and a diverging robot is stopped in the step where
 it diverges."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ import pytest
 from harness.detect.twin import run_detector
 from harness.fmi.driver import Fmu, FmuError, run_fmu
 from harness.detect.reference import read_reference, write_reference
-from conftest import VP6242, pinocchio_levers
+from conftest import VP6242, pinocchio_levers, pinocchio_signed_levers
 from test_detector_fmu import vp6242_cycle
 
 JOINTS = range(1, 7)
@@ -71,6 +72,28 @@ def test_out_of_range_derived_values_are_rejected_in_monitoring(detector_fmu, ch
         fmu.do_step(0.008)                                # and it goes on
         going_on = fmu.get(["joint[2].cost", "rejectedSamples"])
         assert going_on["rejectedSamples"] == 1 and going_on["joint[2].cost"] != before["joint[2].cost"]
+
+
+def test_a_task_force_beyond_the_limit_is_rejected_in_residual_mode(detector_fmu):
+    """lever.mode 2 matches the task force F = sum s d / sum s^2 as a channel of its own. Deviations
+    along levers shorter than 1 m make F larger than any of them: one each within 1e300 can give an F
+    beyond it, which is refused like a deviation beyond it (the force channel's cost overflowed)."""
+    q, dev = vp6242_cycle(n=80)
+    with Fmu(detector_fmu, start_values={"window": 10, "lever.mode": 2}) as fmu:
+        for s in range(60):
+            fmu.set(sample(q[s], dev[s], teach=s < 40))
+            fmu.do_step(0.008)
+        before = fmu.get(DETECTOR_OUTPUTS + ["force.cost", "force.estimate", "windowFill"])
+        levers = pinocchio_signed_levers(VP6242, q[60], (0.0, 0.0, -1.0), 0)
+        assert np.max(np.abs(levers)) < 0.9
+        force = 0.99e300 / np.max(np.abs(levers))            # every deviation within 1e300, F beyond it
+        fmu.set(sample(q[60], force * levers))
+        fmu.do_step(0.008)
+        assert any(re.search(r"force\.estimate = [0-9.]+e\+300 \(the task force that best explains the "
+                             r"deviations\) exceeds 1e\+300.*sample rejected \(1 so far\)", w)
+                   for w in fmu.warnings()), fmu.warnings()
+        assert fmu.get(DETECTOR_OUTPUTS + ["force.cost", "force.estimate", "windowFill"]) == before
+        assert before["windowFill"] == 10 and before["force.cost"] > 0
 
 
 def test_a_lever_that_is_not_finite_is_rejected(detector_fmu):
