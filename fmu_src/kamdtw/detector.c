@@ -447,14 +447,15 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
  * Layout: the detector struct itself (its pointers are meaningless in a snapshot and are replaced on
  * restore), then the reference arrays (reference_length samples per joint) and the window arrays. */
 
-/* Copies n bytes between a detector's buffer and a snapshot at offset at: to out when saving,
- * from in when restoring, neither when only measuring. */
-static size_t move(void *buffer, unsigned char *out, const unsigned char *in, size_t at, size_t n)
+/* Copies n bytes between a detector's array (from element first) and a snapshot at offset at: to
+ * out when saving, from in when restoring, neither when only measuring (then the array is not
+ * touched: a snapshot's own pointers mean nothing). */
+static size_t move(double *array, size_t first, unsigned char *out, const unsigned char *in, size_t at, size_t n)
 {
     if (out != NULL)
-        memcpy(out + at, buffer, n);
+        memcpy(out + at, array + first, n);
     if (in != NULL)
-        memcpy(buffer, in + at, n);
+        memcpy(array + first, in + at, n);
     return at + n;
 }
 
@@ -464,17 +465,17 @@ static size_t walk(const KamdtwDetector *det, unsigned char *out, const unsigned
     int nj = det->config.chain.n_joints, cap = det->config.capacity, m = det->config.window, k;
     size_t at = sizeof *det, len = sizeof(double) * (size_t)det->reference_length;
     for (k = 0; k < nj; k++) {
-        at = move(det->ref_q + (size_t)k * cap, out, in, at, len);
-        at = move(det->ref_deviation + (size_t)k * cap, out, in, at, len);
-        at = move(det->ref_lever + (size_t)k * cap, out, in, at, len);
-        at = move(det->ref_scaled + (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_q, (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_deviation, (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_lever, (size_t)k * cap, out, in, at, len);
+        at = move(det->ref_scaled, (size_t)k * cap, out, in, at, len);
     }
     if (det->config.lever_mode == KAMDTW_LEVER_RESIDUAL) {
-        at = move(det->ref_force, out, in, at, len);
-        at = move(det->win_force, out, in, at, sizeof(double) * (size_t)m);
+        at = move(det->ref_force, 0, out, in, at, len);
+        at = move(det->win_force, 0, out, in, at, sizeof(double) * (size_t)m);
     }
-    at = move(det->win_scaled, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
-    return move(det->win_deviation, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
+    at = move(det->win_scaled, 0, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
+    return move(det->win_deviation, 0, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
 }
 
 size_t kamdtw_detector_state_size(const KamdtwDetector *det) { return walk(det, NULL, NULL); }
@@ -534,14 +535,17 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
             (mf->fill < mf->window && mf->head != (mf->fill > 0 ? mf->fill - 1 : 0)) ||
             memcmp(&mf->sample_time, &c->sample_time, sizeof mf->sample_time) != 0 ||
             (c->force_mode == KAMDTW_FORCE_PAYLOAD && mf->window < KAMDTW_FILTER_MIN_WINDOW)) {
-            snprintf(err, err_size, "detector state is corrupt (motion filter)");
+            snprintf(err, err_size, "detector state is corrupt: %s motion filter (window %d, sample time %g s, holding %d "
+                     "samples, the newest in slot %d) is not one of velocity.window = %d, velocity.sampleTime = %g s",
+                     f == 0 ? "the" : "the reference's", mf->window, mf->sample_time, mf->fill, mf->head,
+                     c->filter_window, c->sample_time);
             return -1;
         }
         for (i = 0; i < KAMDTW_FILTER_MAX_WINDOW; i++)
             for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
                 if (!isfinite(mf->q[i][k])) {   /* it holds only inputs q, which are finite */
-                    snprintf(err, err_size, "detector state is corrupt (motion filter): joint[%d].q = %g is not finite",
-                             k + 1, mf->q[i][k]);
+                    snprintf(err, err_size, "detector state is corrupt: %s motion filter's joint[%d].q = %g is not "
+                             "finite", f == 0 ? "the" : "the reference's", k + 1, mf->q[i][k]);
                     return -1;
                 }
     }
