@@ -358,3 +358,28 @@ def test_a_forged_robot_state_is_refused_naming_what_is_wrong(robot_fmu_path, fo
         fmu.slave.setFMUstate(state)
         fmu.slave.freeFMUstate(state)
         assert robot_steps(fmu, 4, seed=2) == expected
+
+
+def test_a_refused_library_snapshot_leaves_the_detector_as_it_was():
+    """The detector library's own restore (what the FMU state holds, without the FMI layer) refuses a
+    forged snapshot before it changes anything: the detector goes on exactly as its twin does."""
+    from harness.detect.core import CoreDetector
+    from conftest import VP6242
+    from test_detector_fmu import vp6242_cycle
+    q, dev = vp6242_cycle(n=120, seed=21)
+    source, target, twin = (CoreDetector(VP6242, window=WINDOW, capacity=16, lever_min=0.02) for _ in range(3))
+    for d in (source, target, twin):
+        d.set_reference(q[:TAUGHT], dev[:TAUGHT])
+    for s in range(TAUGHT, TAUGHT + 6):
+        for d in (source, target, twin):
+            d.step(q[s], dev[s])
+    snapshot = bytearray(source.save())
+    arrays = len(snapshot) - 8 * (4 * N_JOINTS * TAUGHT + 2 * N_JOINTS * WINDOW)
+    struct.pack_into("<d", snapshot, arrays + 8 * ((4 * 2 + 3) * TAUGHT + 5), math.nan)   # joint 3's scaled, sample 6
+    with pytest.raises(ValueError, match=r"reference sample 6 of 10: joint\[3\]\.scaled = nan is not finite"):
+        target.restore(bytes(snapshot))
+    for s in range(TAUGHT + 6, TAUGHT + 20):
+        a, b = target.step(q[s], dev[s]), twin.step(q[s], dev[s])
+        assert a.ready and b.ready
+        for field in ("cost", "match_start", "match_end", "raw_cost"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

@@ -579,23 +579,43 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
     return 0;
 }
 
-/* The snapshot's reference and window, restored into det: samples the detector kept. */
-static int check_snapshot_arrays(const KamdtwDetector *det, char *err, size_t err_size)
+/* Element i of the array that starts at offset at of a snapshot (whose arrays are not aligned). */
+static double snapshot_value(const unsigned char *in, size_t at, size_t i)
 {
-    const KamdtwConfig *c = &det->config;
-    const int nj = c->chain.n_joints, cap = c->capacity, m = c->window, n = det->reference_length;
+    double value;
+    memcpy(&value, in + at + i * sizeof value, sizeof value);
+    return value;
+}
+
+/* The snapshot's reference and window (laid out as walk lays them out after the struct s): samples
+ * the detector kept. Checked in the bytes, before anything is reserved or replaced. */
+static int check_snapshot_arrays(const KamdtwDetector *s, const unsigned char *in, char *err, size_t err_size)
+{
+    const KamdtwConfig *c = &s->config;
+    const int nj = c->chain.n_joints, m = c->window, n = s->reference_length;
+    const size_t row = sizeof(double) * (size_t)n, per_joint = 4 * row;     /* q, deviation, lever, scaled */
+    const size_t reference = sizeof *s, forces = reference + (size_t)nj * per_joint;
+    const size_t window = forces + (c->lever_mode == KAMDTW_LEVER_RESIDUAL ? row + sizeof(double) * (size_t)m : 0);
+    const size_t window_deviation = window + sizeof(double) * (size_t)nj * (size_t)m;
+    double deviation[KAMDTW_MAX_JOINTS], lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     KamdtwRejection why;
     char value[96];
     int j, k;
     for (j = 0; j < n; j++) {
-        for (k = 0; k < nj; k++)
-            if (!isfinite(det->ref_q[(size_t)k * cap + j])) {    /* an input, which is finite */
+        for (k = 0; k < nj; k++) {
+            const size_t at = reference + (size_t)k * per_joint;
+            double q = snapshot_value(in, at, (size_t)j);
+            if (!isfinite(q)) {                 /* an input, which is finite */
                 snprintf(err, err_size, "detector state is corrupt: reference sample %d of %d: joint[%d].q = %g is "
-                         "not finite", j + 1, n, k + 1, det->ref_q[(size_t)k * cap + j]);
+                         "not finite", j + 1, n, k + 1, q);
                 return -1;
             }
-        if (check_sample(c, det->ref_deviation + j, det->ref_lever + j, det->ref_scaled + j, (size_t)cap,
-                         det->ref_force != NULL ? det->ref_force[j] : 0.0, &why) != 0) {
+            deviation[k] = snapshot_value(in, at + row, (size_t)j);
+            lever[k] = snapshot_value(in, at + 2 * row, (size_t)j);
+            scaled[k] = snapshot_value(in, at + 3 * row, (size_t)j);
+        }
+        if (check_sample(c, deviation, lever, scaled, 1, window > forces ? snapshot_value(in, forces, (size_t)j) : 0.0,
+                         &why) != 0) {
             describe_refused(&why, value, sizeof value);
             snprintf(err, err_size, "detector state is corrupt: reference sample %d of %d: %s", j + 1, n, value);
             return -1;
@@ -603,11 +623,13 @@ static int check_snapshot_arrays(const KamdtwDetector *det, char *err, size_t er
     }
     for (j = 0; j < m; j++) {                   /* every slot: a sample pushed, or zero */
         int refused = 0;
-        for (k = 0; !refused && k < nj; k++)
-            refused = out_of_range(det->win_deviation[(size_t)k * m + j], k, "deviation", &why) ||
-                      out_of_range(det->win_scaled[(size_t)k * m + j], k, "scaled", &why);
-        if (!refused && det->win_force != NULL)
-            refused = out_of_range(det->win_force[j], -1, "force", &why);
+        for (k = 0; !refused && k < nj; k++) {
+            const size_t i = (size_t)k * (size_t)m + (size_t)j;
+            refused = out_of_range(snapshot_value(in, window_deviation, i), k, "deviation", &why) ||
+                      out_of_range(snapshot_value(in, window, i), k, "scaled", &why);
+        }
+        if (!refused && window > forces)
+            refused = out_of_range(snapshot_value(in, forces + row, (size_t)j), -1, "force", &why);
         if (refused) {
             describe_refused(&why, value, sizeof value);
             snprintf(err, err_size, "detector state is corrupt: window slot %d of %d: %s", j + 1, m, value);
@@ -633,14 +655,16 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         snprintf(err, err_size, "detector state has %u bytes, expected %u", (unsigned)size, (unsigned)need);
         return -1;
     }
+    if (check_snapshot_arrays(&saved, in, err, err_size) != 0)
+        return -1;
     if ((saved.config.matcher == KAMDTW_MATCHER_STRIPS || saved.config.matcher == KAMDTW_MATCHER_STRIPS_AVX2) &&
         !kamdtw_strips_supported(strips_isa(saved.config.matcher)))
         saved.config.matcher = KAMDTW_MATCHER_AUTO;    /* saved on a CPU with other instructions: same results */
-    kamdtw_detector_free(det);
-    if (kamdtw_detector_init(det, &saved.config, err, err_size) != 0)
-        return -1;
-    {   /* scalars and results from the snapshot, buffers from init */
-        KamdtwDetector fresh = *det;
+    {   /* scalars and results from the snapshot, buffers from init; det is replaced only now */
+        KamdtwDetector fresh;
+        if (kamdtw_detector_init(&fresh, &saved.config, err, err_size) != 0)
+            return -1;
+        kamdtw_detector_free(det);
         *det = saved;
         det->ref_q = fresh.ref_q;
         det->ref_deviation = fresh.ref_deviation;
@@ -662,10 +686,6 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);
-    if (check_snapshot_arrays(det, err, err_size) != 0) {
-        kamdtw_detector_free(det);              /* nothing of a refused snapshot is kept */
-        return -1;
-    }
     {   /* the matcher's layout of the reference is derived, not stored */
         int j;
         for (j = 0; j < det->reference_length; j++)

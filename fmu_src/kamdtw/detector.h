@@ -141,7 +141,11 @@ void kamdtw_detector_push_observed(KamdtwDetector *det);
 int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why);
 
 /* Snapshot of everything a detector holds (configuration, reference, window, results), for an FMU
- * state: the size, writing it, and rebuilding a detector from it (allocating as init does). */
+ * state: the size, writing it, and rebuilding a detector from it (allocating as init does). A
+ * snapshot from outside may be forged: the restore refuses (-1, saying what in err, det left as it
+ * was) one that holds what no run of a detector does: reference and window samples that observe
+ * would refuse (and a reference q that is not finite), a window or motion filter whose counters do
+ * not fit, matches outside the reference or while not ready. */
 size_t kamdtw_detector_state_size(const KamdtwDetector *det);
 void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out);
 int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t size, char *err, size_t err_size);
