@@ -330,8 +330,11 @@ def test_cli_on_degenerate_recordings_is_one_error_line_and_quiet(tmp_path, capf
         args = ["-q", "identify-dh", "ur5", "--recording", str(path), "--out", str(tmp_path / "robot.toml")]
         assert main(args + (["--positions-only"] if name == "same-position" else [])) == 1, name
         out, err = capfd.readouterr()
-        assert out == "" and err.count("\n") == 1 and err.startswith(f"kamdtw identify-dh: error: {path}: "), err
-        assert message in err, name
+        assert out == "" and err.count("\n") == 1, err
+        if name == "degrees":       # with a robot given, its limits refuse the recording as it is read
+            assert err.startswith(f"kamdtw identify-dh: error: recording '{path}' line ") and "look like degrees" in err
+        else:
+            assert err.startswith(f"kamdtw identify-dh: error: {path}: ") and message in err, name
     assert not (tmp_path / "robot.toml").exists()
 
 

@@ -185,7 +185,7 @@ def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None, rob
         rotvec = np.column_stack([cols[c] for c in pose_names[3:]])
         far = np.flatnonzero(np.max(np.abs(rotvec), axis=1) > 1e3)       # a turn of 1000 rad is no pose
         if len(far):
-            raise RecordingError(f"recording '{path}' line {rows[1 + far[0]][0]}: actual_TCP_pose_3..5 "
+            raise RecordingError(f"recording '{path}' line {lines[far[0]]}: actual_TCP_pose_3..5 "
                                  f"({', '.join(f'{v:.6g}' for v in rotvec[far[0]])}) is no rotation vector (rad, at most a "
                                  "turn long)")
         rotation = Rotation.from_rotvec(rotvec).as_matrix()
