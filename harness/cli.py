@@ -50,9 +50,9 @@ def _reference(args, scenario) -> str:
     is named before a long run)."""
     from .detect.reference import read_reference
     path = Path(args.reference)
-    if not path.is_file():
+    if not path.exists():
         raise CommandError(f"reference file '{path}' does not exist (run kamdtw teach)")
-    q, _ = read_reference(path, n_joints=_n_joints(scenario))
+    q, _ = read_reference(path, n_joints=_n_joints(scenario))    # a FIFO, a device, a folder: named by the reader
     if len(q) < 2:
         raise CommandError(f"reference file '{path}' has {len(q)} samples: a reference needs at least 2")
     return str(path)

@@ -190,6 +190,20 @@ def test_no_regular_file_is_read(tmp_path, cell_file, kind, message):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("kind", ["fifo", "folder"])
+def test_a_reference_that_is_no_regular_file_is_named_as_such(tmp_path, kind):
+    """monitor once said a FIFO given as --reference "does not exist"."""
+    path = tmp_path / "pipe" if kind == "fifo" else tmp_path
+    if kind == "fifo":
+        os.mkfifo(path)
+    what = "a FIFO (named pipe)" if kind == "fifo" else "a directory"
+    done = kamdtw_bounded("monitor", "load-manipulation", "--reference", path, "--thresholds", tmp_path / "th.json",
+                          "--out", tmp_path / "run", timeout=120)
+    assert done.returncode == 1
+    assert one_error_line(done.stderr, "monitor").endswith(f"cannot read reference file '{path}': it is {what}, "
+                                                           "not a regular file")
+
+
 def test_replay_names_a_device_too(tmp_path, cell_file):
     """replay first looks at a log's head for its layout: that read is bounded too."""
     from harness.detect.reference import write_reference
