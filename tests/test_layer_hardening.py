@@ -240,3 +240,40 @@ def test_reference_header_messages_say_what_was_expected(tmp_path, plain_detecto
     path = tmp_path / "ref.csv"
     path.write_text(content)
     assert message in init_in_subprocess(plain_detector, {"referenceFile": str(path)})
+
+
+def with_resource(fmu: Path, out: Path, name: str, content: bytes | None) -> Path:
+    """A copy of fmu at out whose resources/<name> holds content (None: without that file)."""
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.infolist():
+            if item.filename != f"resources/{name}":
+                zout.writestr(item, zin.read(item.filename))
+        if content is not None:
+            zout.writestr(f"resources/{name}", content)
+    return out
+
+
+@pytest.mark.parametrize("fmu_name", ["KaMdtwDetector", "RobotDynamics"])
+@pytest.mark.parametrize("nul_at", [0, 4, -1])           # the first byte, inside a name, the last byte
+def test_a_nul_byte_in_start_values_is_refused_not_looped_on(tmp_path, fmu_name, nul_at):
+    """The line loop once stopped at a NUL without advancing: fmi2Instantiate never returned."""
+    packaged = build_fmu(fmu_name, tmp_path, start_values={"nJoints": 5})
+    with zipfile.ZipFile(packaged) as zf:
+        text = bytearray(zf.read("resources/startValues.txt"))
+    text[nul_at] = 0
+    broken = with_resource(packaged, tmp_path / "Nul.fmu", "startValues.txt", bytes(text))
+    message = init_in_subprocess(broken, {})
+    assert "start values file '" in message and "startValues.txt' is not text (it contains a NUL byte)" in message
+
+
+def test_start_values_lines_follow_the_text_files_rules(tmp_path):
+    """Blank and comment lines are skipped, CRLF ends a line; a lone CR is refused, naming the line."""
+    from harness.fmi.driver import Fmu
+    packaged = build_fmu("KaMdtwDetector", tmp_path, start_values={"window": 7})
+    good = with_resource(packaged, tmp_path / "Crlf.fmu", "startValues.txt",
+                         b"# start values\r\n\r\n  \t\r\nwindow = 9\r\n  # indented comment\r\nnJoints = 4")
+    with Fmu(good) as fmu:
+        assert fmu.get(["window", "nJoints"]) == {"window": 9, "nJoints": 4}
+    lone_cr = with_resource(packaged, tmp_path / "Cr.fmu", "startValues.txt", b"# start values\nwindow = 9\rnJoints = 4\n")
+    message = init_in_subprocess(lone_cr, {})
+    assert "startValues.txt line 2: a carriage return not followed by a line feed (lines end with LF or CRLF)" in message

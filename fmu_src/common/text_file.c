@@ -306,7 +306,15 @@ int text_file_replace(const char *path, const char *what, int (*write_text)(FILE
 
 #endif
 
-/* ---------------------------------------------------------------- the CSV files' line syntax */
+/* ---------------------------------------------------------------- the text files' line syntax */
+
+int text_refuse_nul(const char *text, size_t size, const char *what, const char *path, char *err, size_t err_size)
+{
+    if (memchr(text, '\0', size) == NULL)
+        return 0;
+    snprintf(err, err_size, "%s '%s' is not text (it contains a NUL byte)", what, path);
+    return -1;
+}
 
 /* Splits text into lines in place, each ended by LF or CRLF (or the end of the text); returns the
  * next line or NULL. *lone_cr: the line holds a CR that ends no line (CR-only line ends). */

@@ -24,6 +24,7 @@
 #define text_next_line TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_next_line)
 #define text_trim TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_trim)
 #define text_is_skipped TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_is_skipped)
+#define text_refuse_nul TEXT_FILE_PASTE(FMI2_FUNCTION_PREFIX, text_refuse_nul)
 #endif
 
 /* Reads the regular file at path, at most max_bytes, into a NUL-terminated buffer the caller frees
@@ -49,7 +50,12 @@ int text_file_replace(const char *path, const char *what, int (*write_text)(FILE
 const char *text_file_shown(const char *path, char *out);
 
 
-/* The line syntax the project's CSV files share (the reference, the threshold profile). */
+/* The line syntax the project's text files share (the reference, the threshold profile, the
+ * packaged start values). */
+
+/* 0 if text (size bytes) holds no NUL byte; else -1 with "<what> '<path>' is not text (it contains a
+ * NUL byte)" in err. A NUL would end a line early, where the line functions below stop. */
+int text_refuse_nul(const char *text, size_t size, const char *what, const char *path, char *err, size_t err_size);
 
 /* Splits text into lines in place, each ended by LF or CRLF (or the end of the text); returns the
  * next line or NULL. *lone_cr: the line holds a CR that ends no line (CR-only line ends). */

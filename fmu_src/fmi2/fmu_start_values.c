@@ -1,8 +1,9 @@
 /* fmu_start_values.c: the packaged start values (see fmu_internal.h).
  * A packaged FMU (kamdtw package) carries start values of its own in resources/startValues.txt,
- * one "name = value" per line ('#' starts a comment), the same values as the start attributes of
- * its modelDescription.xml. They are applied at instantiation, so an FMU behaves as its XML says
- * whether or not the master sets start values itself. */
+ * one "name = value" per line, the same values as the start attributes of its modelDescription.xml.
+ * Its lines follow the project's text files (common/text_file.h): LF or CRLF line ends, blank lines
+ * and '#' comment lines skipped, a NUL byte refused. They are applied at instantiation, so an FMU
+ * behaves as its XML says whether or not the master sets start values itself. */
 #include "fmi2/fmu_internal.h"
 
 #include "common/decimal.h"
@@ -45,18 +46,7 @@ static int parse_int(const char *text, int *value)
     return 1;
 }
 
-static char *trim_both(char *s)
-{
-    char *end;
-    while (*s == ' ' || *s == '\t')
-        s++;
-    end = s + strlen(s);
-    while (end > s && (end[-1] == ' ' || end[-1] == '\t' || end[-1] == '\r' || end[-1] == '\n'))
-        *--end = '\0';
-    return s;
-}
-
-/* Applies one "name = value" line (trimmed, not a comment); 0, or -1 after logging why. */
+/* Applies one "name = value" line (not blank, not a comment); 0, or -1 after logging why. */
 static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *line)
 {
     char *eq = strchr(line, '='), *name, *value;
@@ -64,8 +54,8 @@ static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *li
     if (eq == NULL)
         goto bad;
     *eq = '\0';
-    name = trim_both(line);
-    value = trim_both(eq + 1);
+    name = text_trim(line);
+    value = text_trim(eq + 1);
     v = find_by_name(fmu->model, name);
     if (v == NULL || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) {
         fmu_log(fmu, fmi2Error, NULL, "%s line %ld: %s is not a parameter or input of %s", path, line_no, name,
@@ -110,10 +100,10 @@ bad:
 int fmu_apply_start_values(FmuInstance *fmu)
 {
     static const char name[] = "/startValues.txt";
-    char err[1024], shown[TEXT_FILE_SHOWN_SIZE], *path, *text, *line, *next;
+    char err[1024], shown[TEXT_FILE_SHOWN_SIZE], *path, *text, *line, *cursor;
     size_t size;
     long line_no = 0;
-    int missing, rc = 0;
+    int missing, lone_cr, rc = 0;
     if (fmu->resource_dir == NULL)
         return 0;
     path = (char *)malloc(strlen(fmu->resource_dir) + sizeof name);
@@ -132,14 +122,21 @@ int fmu_apply_start_values(FmuInstance *fmu)
         fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return -1;
     }
-    for (line = text; rc == 0 && line < text + size; line = next) {
-        next = line + strcspn(line, "\n");
-        if (*next == '\n')
-            *next++ = '\0';
+    if (text_refuse_nul(text, size, "start values file", shown, err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        free(text);
+        return -1;
+    }
+    cursor = text;
+    while (rc == 0 && (line = text_next_line(&cursor, &lone_cr)) != NULL) {
         line_no++;
-        line = trim_both(line);
-        if (*line != '\0' && *line != '#')
+        if (lone_cr) {
+            fmu_log(fmu, fmi2Error, NULL, "%s line %ld: a carriage return not followed by a line feed (lines end "
+                    "with LF or CRLF)", shown, line_no);
+            rc = -1;
+        } else if (!text_is_skipped(line)) {
             rc = apply_line(fmu, shown, line_no, line);
+        }
     }
     free(text);
     return rc;

@@ -98,6 +98,8 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         snprintf(err, err_size, "reference file '%s': %d joints, at most %d rows: out of range", path, n_joints, max_rows);
         return -1;
     }
+    if (text_refuse_nul(source, source_size, "reference file", path, err, err_size) != 0)
+        return -1;
     text = (char *)malloc(source_size + 1);      /* parsed in place: a private, terminated copy */
     if (text == NULL) {
         snprintf(err, err_size, "out of memory reading reference file '%s'", path);
@@ -105,11 +107,6 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
     }
     memcpy(text, source, source_size);
     text[source_size] = '\0';
-    if (memchr(source, '\0', source_size) != NULL) {
-        snprintf(err, err_size, "reference file '%s' is not text (it contains a NUL byte)", path);
-        free(text);
-        return -1;
-    }
     for (i = 0; i < size; i++)
         if (text[i] == '\n')
             capacity++;

@@ -72,10 +72,8 @@ int kamdtw_profile_parse(const char *source, size_t source_size, const char *pat
         snprintf(err, err_size, WHAT " '%s': %d joints: out of range", path, n_joints);
         return -1;
     }
-    if (memchr(source, '\0', source_size) != NULL) {
-        snprintf(err, err_size, WHAT " '%s' is not text (it contains a NUL byte)", path);
+    if (text_refuse_nul(source, source_size, WHAT, path, err, err_size) != 0)
         return -1;
-    }
     text = (char *)malloc(source_size + 1);       /* parsed in place: a private, terminated copy */
     fields = (char **)malloc(sizeof *fields * (size_t)max_fields);
     for (i = 0; text != NULL && i < source_size; i++)

@@ -78,8 +78,8 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
                 value = repr(float(value))
             elif elem.tag == "Integer":
                 value = str(int(value))
-            elif "\n" in str(value):
-                raise ValueError(f"start value for {name}: a string start value cannot span lines")
+            elif any(c in str(value) for c in "\n\r\0"):      # the FMU reads startValues.txt line by line
+                raise ValueError(f"start value for {name}: a string start value cannot span lines or hold a NUL byte")
             elem.set("start", str(value))
             lines.append(f"{name} = {value}")
     if remaining:
