@@ -61,13 +61,7 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
 {
     char err[ERR_SIZE];
     int k;
-    const double reals[] = {v->tool_x, v->tool_y, v->tool_z, v->tool_roll, v->tool_pitch, v->tool_yaw,
-                            v->force_x, v->force_y, v->force_z, v->lever_min, v->force_gravity,
-                            v->velocity_sampleTime};
-    const char *real_names[] = {"tool.x", "tool.y", "tool.z", "tool.roll", "tool.pitch", "tool.yaw",
-                                "force.x", "force.y", "force.z", "lever.min", "force.gravity",
-                                "velocity.sampleTime"};
-    err[0] = '\0';
+    err[0] = '\0';             /* the Reals are finite: the variable table says so, the layer refuses others */
     if (v->nJoints < 1 || v->nJoints > KAMDTW_MAX_JOINTS)
         snprintf(err, sizeof err, "nJoints = %d: must be 1..%d", v->nJoints, KAMDTW_MAX_JOINTS);
     else if (v->dh_convention != 0 && v->dh_convention != 1)
@@ -93,9 +87,6 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
     else if (v->referenceCapacity < 2 || v->referenceCapacity > KAMDTW_REFERENCE_MAX_SAMPLES)
         snprintf(err, sizeof err, "referenceCapacity = %d: must be 2..%d", v->referenceCapacity,
                  KAMDTW_REFERENCE_MAX_SAMPLES);
-    for (k = 0; err[0] == '\0' && k < (int)(sizeof reals / sizeof reals[0]); k++)
-        if (!isfinite(reals[k]))
-            snprintf(err, sizeof err, "%s = %g: must be finite", real_names[k], reals[k]);
     if (err[0] == '\0' && !(v->lever_min > 0.0))
         snprintf(err, sizeof err, "lever.min = %g: must be > 0", v->lever_min);
     if (err[0] == '\0' && v->force_mode == 1 && !(v->force_gravity > 0.0))
@@ -111,14 +102,10 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
                      "normalize; its largest component must be at least %g in magnitude (a normal double)",
                      v->force_x, v->force_y, v->force_z, DBL_MIN);
     }
-    for (k = 0; err[0] == '\0' && k < v->nJoints; k++) {
+    for (k = 0; err[0] == '\0' && k < v->nJoints; k++)
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1)
             snprintf(err, sizeof err, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                      v->joint_type[k]);
-        else if (!isfinite(v->joint_a[k]) || !isfinite(v->joint_alpha[k]) || !isfinite(v->joint_d[k]) ||
-                 !isfinite(v->joint_offset[k]))
-            snprintf(err, sizeof err, "joint[%d].a/alpha/d/offset: must be finite", k + 1);
-    }
     if (err[0] != '\0') {
         fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return 0;

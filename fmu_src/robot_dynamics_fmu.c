@@ -44,22 +44,6 @@ static void payload_of(const Vars *v, RobotBody *body)
     body->inertia[5] = v->payload_inertia_zz;
 }
 
-/* Every Real parameter must be finite: a NaN in a table row is caught here, by name. */
-static int check_finite_parameters(FmuInstance *fmu)
-{
-    const FmuModel *m = fmu->model;
-    size_t i;
-    for (i = 0; i < m->n_variables; i++) {
-        const FmuVariable *var = &m->variables[i];
-        if (var->type == FMU_REAL && var->causality == FMU_PARAMETER &&
-            !isfinite(*(const double *)((const char *)fmu->variables + var->offset))) {
-            fmu_log(fmu, fmi2Error, NULL, "%s is not finite", var->name);
-            return 0;
-        }
-    }
-    return 1;
-}
-
 static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
 {
     int k, n = v->nJoints;
@@ -163,27 +147,6 @@ static void read_inputs(const Vars *v, RobotSimInputs *in)
     in->collision_point[2] = v->collision_point_z;
 }
 
-/* The first non-finite input, by name, or NULL. */
-static const char *bad_input(const RobotSimInputs *in, int n, int *joint)
-{
-    int k, i;
-    *joint = 0;
-    for (k = 0; k < n; k++) {
-        *joint = k + 1;
-        if (!isfinite(in->q_ref[k])) return "qRef";
-        if (!isfinite(in->qd_ref[k])) return "qdRef";
-        if (!isfinite(in->qdd_ref[k])) return "qddRef";
-    }
-    *joint = 0;
-    for (i = 0; i < 3; i++) {
-        if (!isfinite(in->force_tool[i])) return "force.tool";
-        if (!isfinite(in->force_base[i])) return "force.base";
-        if (!isfinite(in->collision_force[i])) return "collision.force";
-        if (!isfinite(in->collision_point[i])) return "collision.point";
-    }
-    return NULL;
-}
-
 static void write_outputs(Vars *v, const RobotSim *sim)
 {
     int k;
@@ -208,21 +171,6 @@ static const char *when(const double *t, char out[64])
         return "at initialization";
     snprintf(out, 64, "t = %g", *t);
     return out;
-}
-
-/* Whether every input is finite; if not, an error naming the first one. t: NULL at initialization. */
-static int inputs_finite(FmuInstance *fmu, const RobotSimInputs *in, const double *t)
-{
-    char at[64];
-    int joint;
-    const char *bad = bad_input(in, ((const Vars *)fmu->variables)->nJoints, &joint);
-    if (bad == NULL)
-        return 1;
-    if (joint)
-        fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s is not finite", when(t, at), joint, bad);
-    else
-        fmu_log(fmu, fmi2Error, NULL, "%s: %s is not finite", when(t, at), bad);
-    return 0;
 }
 
 /* Whether every output of the evaluated state is finite; if not, an error naming the first one. */
@@ -258,7 +206,7 @@ static fmi2Status initialize(FmuInstance *fmu)
     RobotFmu *data;
     RobotSim *sim;
     char err[512];
-    if (!check_finite_parameters(fmu) || !make_config(fmu, v, &config))
+    if (!make_config(fmu, v, &config))        /* its Reals are finite: the variable table says so */
         return fmi2Error;
     data = (RobotFmu *)calloc(1, sizeof *data);
     if (data == NULL) {
@@ -272,8 +220,6 @@ static fmi2Status initialize(FmuInstance *fmu)
         return fmi2Error;
     }
     read_inputs(v, &in);
-    if (!inputs_finite(fmu, &in, NULL))
-        return fmi2Error;
     robot_sim_initial_outputs(sim, &in);
     if (!outputs_finite(fmu, sim, NULL))
         return fmi2Error;
@@ -309,8 +255,6 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     fmi2Status status = fmi2OK;
 
     read_inputs(v, &in);
-    if (!inputs_finite(fmu, &in, &t))
-        return fmi2Error;
     if (in.collision_link < 0 || in.collision_link > v->nJoints) {
         if (in.collision_link != data->warned_link) {      /* once per unknown link, not every step */
             fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force "

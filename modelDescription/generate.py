@@ -83,6 +83,7 @@ class Variable:
     start: object = None
     attrs: dict = field(default_factory=dict)
     description: str = ""
+    finite: bool = False  # a Real whose sets refuse NaN and +-inf (FmuVariable.finite)
 
 
 def c_field(name: str) -> str:
@@ -113,6 +114,7 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
             raise TableError(f"{where}: only a Real takes a 'unit'")
         if entry["type"] == "String" and entry.get("start", "") != "":
             raise TableError(f"{where}: String start values must be empty")
+        finite = takes_finite_only(where, entry)
         per_joint = "[k]" in entry["name"]
         count = max_joints if per_joint else 1
         start = entry.get("start")
@@ -129,7 +131,7 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
                 vr=int(entry["vr"]) + k,
                 type=entry["type"], causality=entry["causality"], variability=entry["variability"],
                 start=start[k] if isinstance(start, list) else start,
-                attrs=attrs, description=entry.get("description", "")))
+                attrs=attrs, description=entry.get("description", ""), finite=finite))
     seen: dict[int, str] = {}
     for v in variables:
         if v.vr in seen:
@@ -140,7 +142,25 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
             raise TableError(f"{v.name}: field 'start' is required for a {v.causality}")
         if v.causality == "output" and v.start is not None:
             raise TableError(f"{v.name}: an output is calculated and takes no 'start'")
+        if v.type == "Real" and v.start is not None and not math.isfinite(float(v.start)):
+            raise TableError(f"{v.name}: field 'start' = {v.start} is not finite")   # nor valid in the XML and C
     return model, variables, entries
+
+
+def takes_finite_only(where: str, entry: dict) -> bool:
+    """Whether the FMU refuses NaN and +-inf for this variable (on every set, in startValues.txt and
+    in a restored state). Every Real parameter and input does, unless its entry says `finite = false`:
+    a NaN that slips into a parameter or an input silently disables or corrupts what uses it (a NaN
+    threshold is never exceeded), so only a variable whose description says what a non-finite value
+    does (the detector's measurements: a dropped sample) may take one."""
+    settable_real = entry["type"] == "Real" and entry["causality"] in ("parameter", "input")
+    if "finite" not in entry:
+        return settable_real
+    if not settable_real:
+        raise TableError(f"{where}: only a Real parameter or input takes 'finite'")
+    if not isinstance(entry["finite"], bool):
+        raise TableError(f"{where}: field 'finite' must be true or false")
+    return entry["finite"]
 
 
 def check_unit(where: str, entry: dict) -> None:
@@ -272,7 +292,7 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
         lo, hi = v.attrs.get("min"), v.attrs.get("max")
         bounds = f"{int(lo is not None)}, {int(hi is not None)}, {float(lo or 0.0)!r}, {float(hi or 0.0)!r}"
         lines.append(f'    {{ {v.vr}u, {TYPE_ENUM[v.type]}, {CAUSALITIES[v.causality]}, '
-                     f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}", {bounds} }},')
+                     f'{VARIABILITIES[v.variability]}, {offset}, "{v.name}", {bounds}, {int(v.finite)} }},')
     lines += ["};", f"#define {upper}_N_VARIABLES (sizeof({name}_variables) / sizeof({name}_variables[0]))", "",
               "/* Start values of the table. Strings start NULL, which reads as \"\". */",
               f"static inline void {name}_set_start_values({name}Variables *v)", "{"]

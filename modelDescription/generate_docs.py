@@ -37,9 +37,10 @@ def _cell(text: str) -> str:
 
 def _range(entry: dict) -> str:
     lo, hi = entry.get("min"), entry.get("max")
-    if lo is None and hi is None:
-        return ""
-    return f"[{'' if lo is None else _value(lo)}, {'' if hi is None else _value(hi)}]"
+    bounds = "" if lo is None and hi is None else f"[{'' if lo is None else _value(lo)}, {'' if hi is None else _value(hi)}]"
+    if entry.get("finite", True) is False:
+        return (bounds + " " if bounds else "") + "NaN, ±inf too"
+    return bounds
 
 
 def render() -> str:
@@ -47,7 +48,9 @@ def render() -> str:
            "Generated from `modelDescription/*.toml` by `modelDescription/generate_docs.py`; do not edit.",
            "`joint[k].…` exists for k = 1 … maxJoints; a list of start values gives one per joint (the",
            "built-in Denso VP-6242 where the FMU describes a robot). Value references are part of the",
-           "contract and never change.", ""]
+           "contract and never change. A Real parameter or input takes finite numbers only: a NaN or ±inf",
+           "is an `fmi2Error` naming the variable, whether it comes from `fmi2SetReal`, `startValues.txt`",
+           "or a restored FMU state, except where its range says \"NaN, ±inf too\".", ""]
     for model in MODELS:
         with open(HERE / f"{model}.toml", "rb") as fh:
             table = tomllib.load(fh)

@@ -181,3 +181,35 @@ def test_generator_accepts_a_unitless_real_that_says_none():
     assert "unit" not in variables[0].attrs
     _, variables, _ = generate.expand(table(unit="rad/s", description="Joint velocity"))
     assert variables[0].attrs == {"unit": "rad/s", "displayUnit": "deg/s"}
+
+
+def settable(**real):
+    """table(**real), where a None drops the field (an output takes no start)."""
+    t = table(**real)
+    t["variable"][0] = {k: v for k, v in t["variable"][0].items() if v is not None}
+    return t
+
+
+@pytest.mark.parametrize("entry,message", [
+    ({"causality": "output", "start": None, "finite": True}, "only a Real parameter or input takes 'finite'"),
+    ({"type": "Integer", "start": 0, "finite": False}, "only a Real parameter or input takes 'finite'"),
+    ({"finite": "yes"}, "field 'finite' must be true or false"),
+    ({"start": math.inf}, "x: field 'start' = inf is not finite"),
+    ({"start": math.nan, "finite": False}, "x: field 'start' = nan is not finite"),
+])
+def test_generator_refuses_a_misplaced_finite_or_a_non_finite_start(entry, message):
+    generate = load_generate()
+    with pytest.raises(generate.TableError, match=re.escape(message)):
+        generate.expand(settable(unit="" if entry.get("type") != "Integer" else None, **entry))
+
+
+@pytest.mark.parametrize("entry,finite", [
+    ({}, True), ({"causality": "input", "variability": "continuous"}, True), ({"finite": False}, False),
+    ({"causality": "output", "variability": "discrete", "start": None}, False),
+    ({"type": "Integer", "start": 0, "unit": None}, False)])
+def test_generator_makes_settable_reals_finite_unless_the_table_says_otherwise(entry, finite):
+    generate = load_generate()
+    model, variables, entries = generate.expand(settable(**{"unit": "", **entry}))
+    assert variables[0].finite is finite
+    header = generate.c_header(model, variables, entries, "{guid}")
+    assert re.search(rf'"x", 0, 0, 0\.0, 0\.0, {int(finite)} \}}', header)

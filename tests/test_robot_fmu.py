@@ -152,12 +152,12 @@ def test_table_defaults_are_the_harness_vp6242():
 def test_bad_parameters_and_inputs_are_reported(robot_fmu):
     with pytest.raises(FmuError, match=r"joint\[2\].axis = \(0, 0, 0\)"):
         Fmu(robot_fmu, start_values={"joint[2].axis.x": 0.0, "joint[2].axis.y": 0.0, "joint[2].axis.z": 0.0})
-    with pytest.raises(FmuError, match=r"link\[3\].mass is not finite"):
+    with pytest.raises(FmuError, match=r"fmi2SetReal: link\[3\].mass = nan is not finite"):
         Fmu(robot_fmu, start_values={"link[3].mass": float("nan")})
     with Fmu(robot_fmu) as fmu:
-        fmu.set({"joint[4].qRef": float("inf")})
-        with pytest.raises(FmuError, match=r"joint\[4\].qRef is not finite"):
-            fmu.do_step(0.008)
+        with pytest.raises(FmuError, match=r"fmi2SetReal: joint\[4\].qRef = inf is not finite"):
+            fmu.set({"joint[4].qRef": float("inf")})
+        fmu.do_step(0.008)                                 # the value was refused: the arm runs on
     with Fmu(robot_fmu) as fmu:
         fmu.set({"collision.link": 7})                     # a link the 6-joint arm does not have
         fmu.do_step(0.008)

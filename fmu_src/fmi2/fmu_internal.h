@@ -34,7 +34,8 @@ static inline void *fmu_slot(const FmuInstance *fmu, const FmuVariable *v)
 /* 1 if fmu is not NULL and its state is one of allowed (S_* bits); else logs why, 0. */
 int fmu_check_state(FmuInstance *fmu, const char *function, unsigned allowed);
 
-/* 1 if value lies within v's min/max from the table; else logs it (naming function), 0. */
+/* 1 if value lies within v's min/max from the table, and is finite where the table says so; else
+ * logs it (naming function), 0. */
 int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function);
 
 /* Frees every String variable (they read as "" afterwards). */

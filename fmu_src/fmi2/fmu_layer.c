@@ -5,6 +5,7 @@
 #include "common/decimal.h"
 
 #include <ctype.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -188,12 +189,18 @@ void fmu_release_model(FmuInstance *fmu)
     fmu->data = NULL;
 }
 
-/* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid). The
+/* The table's min/max hold for every value set (FMI 2.0: values outside them are invalid), and so
+ * does its 'finite' (a NaN compares false with everything: a NaN threshold is never exceeded). The
  * numbers are printed with the fewest digits that read back exactly, so that a value just beyond
  * a bound does not look equal to it (Integers have no other digits than their own). */
 int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function)
 {
     char shown[DECIMAL_FORMAT_SIZE], low[DECIMAL_FORMAT_SIZE], high[DECIMAL_FORMAT_SIZE];
+    if (v->finite && !isfinite(value)) {
+        decimal_format(value, 0, shown, sizeof shown);
+        fmu_log(fmu, fmi2Error, NULL, "%s: %s = %s is not finite", function, v->name, shown);
+        return 0;
+    }
     if ((v->has_min && !(value >= v->min)) || (v->has_max && !(value <= v->max))) {
         decimal_format(value, 0, shown, sizeof shown);
         decimal_format(v->min, 0, low, sizeof low);

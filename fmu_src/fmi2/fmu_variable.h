@@ -17,6 +17,7 @@ typedef struct {
     const char *name;           /* for messages */
     int has_min, has_max;       /* the table's min/max (Real, Integer), enforced on every set */
     double min, max;
+    int finite;                 /* a Real that refuses NaN and +-inf on every set (the table's 'finite') */
 } FmuVariable;
 
 #endif

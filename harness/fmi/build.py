@@ -8,6 +8,7 @@ the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``s
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import xml.etree.ElementTree as ET
 import zipfile
@@ -75,6 +76,8 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
             if elem.tag == "Boolean":
                 value = "true" if value else "false"
             elif elem.tag == "Real":
+                if not math.isfinite(float(value)):      # the FMU takes finite Reals only, and so does the XML
+                    raise ValueError(f"start value for {name}: {float(value)!r} is not finite")
                 value = repr(float(value))
             elif elem.tag == "Integer":
                 value = str(int(value))
