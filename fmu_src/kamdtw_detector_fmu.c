@@ -40,19 +40,23 @@ static fmi2Status fail(FmuInstance *fmu, const char *message)
     return fmi2Error;
 }
 
-/* Absolute paths are used as they are, others are taken relative to the resources folder. */
-static char *resolve_path(FmuInstance *fmu, const char *path)
+/* The file a parameter names (name = path): an absolute path as it is, another relative to the
+ * resources folder. NULL after logging why (no resources folder to be relative to, out of memory). */
+static char *resolve_path(FmuInstance *fmu, const char *name, const char *path)
 {
     char *full;
     int absolute = path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
-    if (absolute || fmu->resource_dir == NULL) {
-        full = (char *)malloc(strlen(path) + 1);
-        if (full)
-            strcpy(full, path);
-        return full;
+    if (!absolute && fmu->resource_dir == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "%s '%s' is relative to the resources folder, but this instance has none: %s",
+                name, path, fmu->no_resources);
+        return NULL;
     }
-    full = (char *)malloc(strlen(fmu->resource_dir) + strlen(path) + 2);
-    if (full)
+    full = (char *)malloc((absolute ? 0 : strlen(fmu->resource_dir) + 1) + strlen(path) + 1);
+    if (full == NULL)
+        fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of %s", name);
+    else if (absolute)
+        strcpy(full, path);
+    else
         sprintf(full, "%s/%s", fmu->resource_dir, path);
     return full;
 }
@@ -251,9 +255,9 @@ static fmi2Status load_profile(FmuInstance *fmu, DetectorData *data)
     int rc;
     if (v->thresholdProfileFile == NULL || v->thresholdProfileFile[0] == '\0')
         return fmi2OK;
-    path = resolve_path(fmu, v->thresholdProfileFile);
+    path = resolve_path(fmu, "thresholdProfileFile", v->thresholdProfileFile);
     if (path == NULL)
-        return fail(fmu, "out of memory");
+        return fmi2Error;
     rc = kamdtw_profile_read(path, v->nJoints, &data->profile, err, sizeof err);
     free(path);
     if (rc != 0)
@@ -355,10 +359,10 @@ static fmi2Status initialize(FmuInstance *fmu)
         return fmi2Error;
     memset(&table, 0, sizeof table);
     if (v->referenceFile != NULL && v->referenceFile[0] != '\0') {
-        char *path = resolve_path(fmu, v->referenceFile);
+        char *path = resolve_path(fmu, "referenceFile", v->referenceFile);
         int rc;
         if (path == NULL)
-            return fail(fmu, "out of memory");
+            return fmi2Error;
         rc = kamdtw_reference_read(path, v->nJoints, KAMDTW_REFERENCE_MAX_SAMPLES, &table, err, sizeof err);
         free(path);
         if (rc != 0)
@@ -414,7 +418,7 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
 {
     Vars *v = (Vars *)fmu->variables;
     KamdtwDetector *det = &data->detector;
-    char err[ERR_SIZE];
+    char err[ERR_SIZE] = "";
     data->teaching = 0;
     kamdtw_detector_clear_window(det);
     fmu_log(fmu, fmi2OK, "logEvents", "teach ended: reference frozen with %d samples", det->reference_length);
@@ -424,13 +428,13 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
         *status = fmi2Warning;
     }
     if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0') {
-        char *path = resolve_path(fmu, v->referenceOutputFile);
-        if (path == NULL || kamdtw_reference_write(path, v->nJoints, det->reference_length, det->ref_q,
+        char *path = resolve_path(fmu, "referenceOutputFile", v->referenceOutputFile);
+        if (path != NULL && kamdtw_reference_write(path, v->nJoints, det->reference_length, det->ref_q,
                                                    det->ref_deviation, (size_t)det->config.capacity, err,
-                                                   sizeof err) != 0) {
-            fmu_log(fmu, fmi2Warning, NULL, "%s", path ? err : "out of memory");
+                                                   sizeof err) != 0)
+            fmu_log(fmu, fmi2Warning, NULL, "%s", err);
+        if (path == NULL || err[0] != '\0')
             *status = fmi2Warning;
-        }
         free(path);
     }
 }

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, sharedLibraryExtension
 from fmpy import platform as fmpy_platform
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from harness.fmi.build import build_fmu
@@ -277,3 +278,122 @@ def test_start_values_lines_follow_the_text_files_rules(tmp_path):
     lone_cr = with_resource(packaged, tmp_path / "Cr.fmu", "startValues.txt", b"# start values\nwindow = 9\rnJoints = 4\n")
     message = init_in_subprocess(lone_cr, {})
     assert "startValues.txt line 2: a carriage return not followed by a line feed (lines end with LF or CRLF)" in message
+
+
+def instantiate_with_location(fmu: Path, unzipped: Path, location: bytes | None, messages: list):
+    """fmi2Instantiate of the FMU unzipped there, given fmuResourceLocation as it is (fmpy would make
+    a file: URI of unzipped/resources); the slave, with .component None if it failed."""
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CoSimulation
+    md = read_model_description(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="where")
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, n, status, cat, msg: messages.append(msg.decode()))
+    slave.callbacks = callbacks
+    slave.component = slave.fmi2Instantiate(b"where", fmi2CoSimulation, md.guid.encode(), location, byref(callbacks),
+                                            False, False)
+    return slave
+
+
+@pytest.fixture(params=["KaMdtwDetector", "RobotDynamics"])
+def packaged_and_plain(request, tmp_path):
+    """A packaged variant (start value nJoints = 5) and the plain FMU, each unzipped."""
+    out = []
+    for label, start in (("packaged", {"nJoints": 5}), ("plain", None)):
+        fmu = build_fmu(request.param, tmp_path / label, start_values=start)
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(tmp_path / label / "unzipped")
+        out.append((fmu, tmp_path / label / "unzipped"))
+    return out
+
+
+def resources_uri(unzipped: Path) -> bytes:
+    return (unzipped / "resources").as_uri().encode()
+
+
+@pytest.mark.parametrize("location,why", [
+    (None, "fmuResourceLocation is NULL"),
+    (b"", "fmuResourceLocation is empty"),
+    (b"http://example.com/fmu/resources", "fmuResourceLocation is a URI of another scheme than file:, not a local "
+                                          "folder ('http://example.com/fmu/resources')"),
+    (b"http:resources", "fmuResourceLocation is a URI of another scheme than file:"),
+    (b"file://fileserver/fmu/resources", "fmuResourceLocation names another host (file://host/...), not a local folder"),
+    (b"file:///tmp/a%00b", "fmuResourceLocation holds %00, a NUL byte no path can hold"),
+])
+def test_a_packaged_variant_without_a_local_resources_folder_is_an_error(packaged_and_plain, location, why):
+    (packaged, unzipped), (plain, plain_unzipped) = packaged_and_plain
+    messages = []
+    slave = instantiate_with_location(packaged, unzipped, location, messages)
+    assert slave.component is None
+    guid = read_model_description(str(packaged)).guid
+    assert len(messages) == 1 and f"is a packaged variant (GUID {guid}) whose start values and files are in its " \
+                                  f"resources folder, but {why}" in messages[0], messages
+    messages = []                                        # the plain FMU needs no resources: it works on
+    slave = instantiate_with_location(plain, plain_unzipped, location, messages)
+    assert slave.component is not None and messages == []
+    slave.setupExperiment()
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 0.008)
+    slave.terminate()
+    slave.freeInstance()
+
+
+@pytest.mark.parametrize("spoil", ["no folder", "empty folder", "no startValues.txt"])
+def test_a_packaged_variant_whose_resources_are_gone_is_an_error_naming_what_is_missing(packaged_and_plain, spoil):
+    (packaged, unzipped), _ = packaged_and_plain
+    resources = unzipped / "resources"
+    if spoil == "no startValues.txt":
+        (resources / "startValues.txt").unlink()
+    else:
+        for path in resources.iterdir():
+            path.unlink()
+        if spoil == "no folder":
+            resources.rmdir()
+    messages = []
+    slave = instantiate_with_location(packaged, unzipped, resources_uri(unzipped), messages)
+    assert slave.component is None
+    assert len(messages) == 1 and "is a packaged variant whose start values are in its resources folder, but cannot " \
+        f"open start values file '{resources}/startValues.txt': No such file or directory" in messages[0], messages
+
+
+@pytest.mark.parametrize("scheme", ["FILE", "File", "fIlE"])
+def test_a_file_uri_in_any_case_finds_the_resources(packaged_and_plain, scheme):
+    """URI schemes (and the host localhost) are case-insensitive (RFC 3986)."""
+    (packaged, unzipped), _ = packaged_and_plain
+    md = read_model_description(str(packaged))
+    n_joints = next(v.valueReference for v in md.modelVariables if v.name == "nJoints")
+    path = str(unzipped / "resources")
+    for location in (f"{scheme}://{path}", f"{scheme}://LocalHost{path}", f"{scheme}:{path}"):
+        messages = []
+        slave = instantiate_with_location(packaged, unzipped, location.encode(), messages)
+        assert slave.component is not None, messages
+        assert slave.getInteger([n_joints]) == [5]           # its startValues.txt was applied
+        slave.freeInstance()
+
+
+def test_a_variant_with_resources_and_no_start_values_still_carries_start_values_txt(tmp_path):
+    q, dev = reference_samples()
+    fmu = build_fmu("KaMdtwDetector", tmp_path, resources={"cell.csv": write_reference(tmp_path / "c.csv", q, dev)})
+    assert "+" in read_model_description(str(fmu)).guid
+    with zipfile.ZipFile(fmu) as zf:
+        assert zf.read("resources/startValues.txt").startswith(b"# start values of this packaged FMU")
+
+
+def test_a_relative_reference_file_without_a_resources_folder_is_an_error(tmp_path, plain_detector):
+    """Relative to the resources folder, as documented: not silently to the process's folder."""
+    with zipfile.ZipFile(plain_detector) as zf:
+        zf.extractall(tmp_path / "unzipped")
+    messages = []
+    slave = instantiate_with_location(plain_detector, tmp_path / "unzipped", b"http://example.com/r", messages)
+    vr_ref = vr(plain_detector, "referenceFile")
+    slave.setString([vr_ref], ["reference.csv"])
+    slave.setupExperiment()
+    slave.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        slave.exitInitializationMode()
+    slave.freeInstance()
+    assert messages[-1] == ("referenceFile 'reference.csv' is relative to the resources folder, but this instance has "
+                            "none: fmuResourceLocation is a URI of another scheme than file:, not a local folder")

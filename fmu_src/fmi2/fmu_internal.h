@@ -44,7 +44,8 @@ void fmu_free_strings(FmuInstance *fmu);
 /* The model's release hook; fmu->data is NULL afterwards. */
 void fmu_release_model(FmuInstance *fmu);
 
-/* Applies resources/startValues.txt if the FMU has one. Returns 0, or -1 after logging why. */
+/* Applies resources/startValues.txt: a packaged variant's must be there, a plain FMU may have one.
+ * Returns 0, or -1 after logging why. */
 int fmu_apply_start_values(FmuInstance *fmu);
 
 /* Writes the checksum of a serialized state (its last bytes, over all before them). */

@@ -58,31 +58,71 @@ static int hex_value(int c)
     return -1;
 }
 
-char *fmu_uri_to_path(const char *uri)
+/* ASCII only, whatever the locale: URI schemes and hosts ignore case (a Turkish tolower('I') is no 'i'). */
+static int ascii_lower(int c)
+{
+    return c >= 'A' && c <= 'Z' ? c - 'A' + 'a' : c;
+}
+
+static int starts_with_ignoring_case(const char *s, const char *prefix)
+{
+    for (; *prefix != '\0'; s++, prefix++)
+        if (ascii_lower((unsigned char)*s) != *prefix)
+            return 0;
+    return 1;
+}
+
+/* The length of the URI's scheme (RFC 3986: a letter, then letters, digits, '+', '-' or '.',
+ * before a ':'), or 0 if it has none. */
+static size_t scheme_length(const char *uri)
+{
+    size_t n = 0;
+    if (!((uri[0] >= 'a' && uri[0] <= 'z') || (uri[0] >= 'A' && uri[0] <= 'Z')))
+        return 0;
+    while (uri[n] != '\0' && uri[n] != ':' &&
+           (isalnum((unsigned char)uri[n]) || uri[n] == '+' || uri[n] == '-' || uri[n] == '.'))
+        n++;
+    return uri[n] == ':' ? n : 0;
+}
+
+char *fmu_uri_to_path(const char *uri, const char **why)
 {
     const char *p = uri;
     char *path, *out;
+    size_t scheme = uri != NULL ? scheme_length(uri) : 0;
 
-    if (uri == NULL || *uri == '\0')
+    *why = NULL;
+    if (uri == NULL || *uri == '\0') {
+        *why = uri == NULL ? "fmuResourceLocation is NULL" : "fmuResourceLocation is empty";
         return NULL;
-    if (strncmp(p, "file:", 5) == 0) {
+    }
+    if (scheme == 4 && starts_with_ignoring_case(p, "file:")) {
         p += 5;
         if (strncmp(p, "///", 3) == 0) {
             p += 2;                              /* file:///path -> /path */
-        } else if (strncmp(p, "//localhost/", 12) == 0) {
+        } else if (strncmp(p, "//", 2) == 0 && starts_with_ignoring_case(p + 2, "localhost/")) {
             p += 11;
         } else if (strncmp(p, "//", 2) == 0) {
-            return NULL;                         /* file://host/...: not a local folder */
+            *why = "fmuResourceLocation names another host (file://host/...), not a local folder";
+            return NULL;
         }                                        /* file:/path is used by some masters */
-    } else if (strstr(p, "://") != NULL) {
-        return NULL;                             /* another scheme */
+    } else if (scheme > 1) {                     /* one letter: a Windows drive, C:/dir */
+        *why = "fmuResourceLocation is a URI of another scheme than file:, not a local folder";
+        return NULL;
     }
     path = (char *)malloc(strlen(p) + 1);
-    if (path == NULL)
+    if (path == NULL) {
+        *why = "out of memory for the path of the resources folder";
         return NULL;
+    }
     for (out = path; *p; p++) {
         int hi, lo;
         if (*p == '%' && (hi = hex_value(p[1])) >= 0 && (lo = hex_value(p[2])) >= 0) {
+            if (hi == 0 && lo == 0) {
+                free(path);
+                *why = "fmuResourceLocation holds %00, a NUL byte no path can hold";
+                return NULL;
+            }
             *out++ = (char)(hi * 16 + lo);
             p += 2;
         } else {
@@ -220,8 +260,9 @@ int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const cha
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
-/* The binary's GUID, or that of a packaged variant (the same binary with its own start values or
- * resources, whose modelDescription.xml the harness gives the GUID "<binary's>+<16 hex digits>"). */
+/* 1 for the binary's GUID, 2 for that of a packaged variant (the same binary with its own start
+ * values and resources, whose modelDescription.xml the harness gives the GUID "<binary's>+<16 hex
+ * digits>"), else 0. */
 static int guid_matches(const char *guid)
 {
     size_t n = strlen(FMU_MODEL.guid);
@@ -229,7 +270,7 @@ static int guid_matches(const char *guid)
         return 0;
     if (guid[n] == '\0')
         return 1;
-    return guid[n] == '+' && strspn(guid + n + 1, "0123456789abcdef") == 16 && guid[n + 17] == '\0';
+    return guid[n] == '+' && strspn(guid + n + 1, "0123456789abcdef") == 16 && guid[n + 17] == '\0' ? 2 : 0;
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -238,6 +279,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 {
     FmuInstance *fmu;
     FmuInstance probe;
+    int guid_kind;
     (void)visible;
 
     memset(&probe, 0, sizeof probe);
@@ -251,7 +293,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         fmu_log(&probe, fmi2Error, NULL, "%s supports Co-Simulation only", FMU_MODEL.model_identifier);
         return NULL;
     }
-    if (!guid_matches(fmuGUID)) {
+    guid_kind = guid_matches(fmuGUID);
+    if (guid_kind == 0) {
         fmu_log(&probe, fmi2Error, NULL, "GUID %s does not match this binary's %s, nor a packaged variant of it "
                 "(%s+ and 16 hex digits): modelDescription.xml and binary from different builds",
                 fmuGUID ? fmuGUID : "(null)", FMU_MODEL.guid, FMU_MODEL.guid);
@@ -274,7 +317,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     strcpy(fmu->instance_name, probe.instance_name);
-    fmu->resource_dir = fmu_uri_to_path(fmuResourceLocation);
+    fmu->packaged = guid_kind == 2;
+    fmu->resource_dir = fmu_uri_to_path(fmuResourceLocation, &fmu->no_resources);
+    if (fmu->packaged && fmu->resource_dir == NULL) {     /* a plain FMU needs none */
+        fmu_log(fmu, fmi2Error, NULL, "%s is a packaged variant (GUID %s) whose start values and files are in its "
+                "resources folder, but %s%s%s%s", FMU_MODEL.model_identifier, fmuGUID, fmu->no_resources,
+                fmuResourceLocation != NULL && fmuResourceLocation[0] != '\0' ? " ('" : "",
+                fmuResourceLocation != NULL ? fmuResourceLocation : "",
+                fmuResourceLocation != NULL && fmuResourceLocation[0] != '\0' ? "')" : "");
+        fmi2FreeInstance(fmu);
+        return NULL;
+    }
     FMU_MODEL.set_start_values(fmu->variables);
     fmu->state = FMU_STATE_INSTANTIATED;
     if (fmu_apply_start_values(fmu) != 0) {

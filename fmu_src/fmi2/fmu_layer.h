@@ -86,6 +86,8 @@ struct FmuInstance {
     double time;
     double start_time;
     char *resource_dir;                 /* decoded local path of the resources folder, or NULL */
+    const char *no_resources;           /* why resource_dir is NULL (a constant text), for messages */
+    int packaged;                       /* a packaged variant (its GUID says so): it needs its resources */
     void *variables;                    /* the model's generated variables struct */
     void *data;                         /* the model's workspace, owned by initialize/release */
 };
@@ -100,7 +102,8 @@ void fmu_log(const FmuInstance *fmu, fmi2Status status, const char *category, co
 #endif
     ;
 
-/* "file:///a%20b/resources" -> "/a b/resources"; NULL for a non-local URI. Caller frees. */
-char *fmu_uri_to_path(const char *uri);
+/* "file:///a%20b/resources" -> "/a b/resources" (the scheme and "localhost" in any case; a plain
+ * path as it is). NULL for NULL, "", another host or scheme, with *why saying so. Caller frees. */
+char *fmu_uri_to_path(const char *uri, const char **why);
 
 #endif

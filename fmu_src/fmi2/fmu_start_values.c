@@ -105,7 +105,7 @@ int fmu_apply_start_values(FmuInstance *fmu)
     long line_no = 0;
     int missing, lone_cr, rc = 0;
     if (fmu->resource_dir == NULL)
-        return 0;
+        return 0;                                /* a plain FMU: instantiate refuses a packaged one */
     path = (char *)malloc(strlen(fmu->resource_dir) + sizeof name);
     if (path == NULL) {
         fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of resources/startValues.txt");
@@ -117,9 +117,13 @@ int fmu_apply_start_values(FmuInstance *fmu)
     text_file_shown(path, shown);
     free(path);
     if (text == NULL) {
+        if (missing && !fmu->packaged)
+            return 0;                            /* a plain FMU: the table's start values hold */
         if (missing)
-            return 0;                            /* not packaged: the table's start values hold */
-        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+            fmu_log(fmu, fmi2Error, NULL, "%s is a packaged variant whose start values are in its resources "
+                    "folder, but %s", fmu->model->model_identifier, err);
+        else
+            fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return -1;
     }
     if (text_refuse_nul(text, size, "start values file", shown, err, sizeof err) != 0) {

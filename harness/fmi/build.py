@@ -118,6 +118,8 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     target = out_dir / (filename or f"{name}.fmu")
     xml, start_file = _model_description(tree, start_values)
     if start_file or resources:
+        # a packaged variant always carries startValues.txt: the FMU tells by it that its resources are there
+        start_file = start_file or "# start values of this packaged FMU: those of modelDescription.xml\n"
         xml = _variant_guid(xml, start_file, resources or {})
 
     # a half-written FMU is never left, under the final name or another
