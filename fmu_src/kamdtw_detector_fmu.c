@@ -40,12 +40,18 @@ static fmi2Status fail(FmuInstance *fmu, const char *message)
     return fmi2Error;
 }
 
-/* The file a parameter names (name = path): an absolute path as it is, another relative to the
- * resources folder. NULL after logging why (no resources folder to be relative to, out of memory). */
+static int is_absolute(const char *path)
+{
+    return path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
+}
+
+/* The file an input parameter names (name = path): an absolute path as it is, another relative to
+ * the resources folder, where a packaged FMU carries its files. NULL after logging why (no
+ * resources folder to be relative to, out of memory). */
 static char *resolve_path(FmuInstance *fmu, const char *name, const char *path)
 {
     char *full;
-    int absolute = path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
+    int absolute = is_absolute(path);
     if (!absolute && fmu->resource_dir == NULL) {
         fmu_log(fmu, fmi2Error, NULL, "%s '%s' is relative to the resources folder, but this instance has none: %s",
                 name, path, fmu->no_resources);
@@ -414,11 +420,12 @@ static fmi2Status initialize(FmuInstance *fmu)
     return status;
 }
 
-static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
+/* when: where the teach phase ended, for messages ("t = 1.2", "at fmi2Terminate"). */
+static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, fmi2Status *status)
 {
     Vars *v = (Vars *)fmu->variables;
     KamdtwDetector *det = &data->detector;
-    char err[ERR_SIZE] = "";
+    char err[ERR_SIZE];
     data->teaching = 0;
     kamdtw_detector_clear_window(det);
     fmu_log(fmu, fmi2OK, "logEvents", "teach ended: reference frozen with %d samples", det->reference_length);
@@ -427,15 +434,16 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
                 "matches span less than the reference phases the window holds", det->reference_length, v->window);
         *status = fmi2Warning;
     }
-    if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0') {
-        char *path = resolve_path(fmu, "referenceOutputFile", v->referenceOutputFile);
-        if (path != NULL && kamdtw_reference_write(path, v->nJoints, det->reference_length, det->ref_q,
-                                                   det->ref_deviation, (size_t)det->config.capacity, err,
-                                                   sizeof err) != 0)
-            fmu_log(fmu, fmi2Warning, NULL, "%s", err);
-        if (path == NULL || err[0] != '\0')
-            *status = fmi2Warning;
-        free(path);
+    /* An output file is the importer's, not the FMU's: a relative path is taken, as a path typed on a
+     * command line, relative to the process's working directory (the resources folder may be a
+     * temporary copy, removed after the run). A reference that cannot be stored is an error. */
+    if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0' &&
+        kamdtw_reference_write(v->referenceOutputFile, v->nJoints, det->reference_length, det->ref_q,
+                               det->ref_deviation, (size_t)det->config.capacity, err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the taught reference (%d samples) was not stored: %s%s", when,
+                det->reference_length, err, is_absolute(v->referenceOutputFile) ? "" :
+                " (referenceOutputFile is relative to the working directory of the importing process)");
+        *status = fmi2Error;
     }
 }
 
@@ -474,8 +482,11 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
             status = fmi2Warning;
         }
     } else {
-        if (data->teaching)
-            end_teach(fmu, data, &status);
+        if (data->teaching) {
+            char when[64];
+            snprintf(when, sizeof when, "t = %g", t);
+            end_teach(fmu, data, when, &status);
+        }
         kamdtw_detector_push_observed(det);
     }
     write_outputs(v, data);
@@ -488,7 +499,7 @@ static fmi2Status terminate(FmuInstance *fmu)
     DetectorData *data = (DetectorData *)fmu->data;
     fmi2Status status = fmi2OK;
     if (data != NULL && data->teaching)
-        end_teach(fmu, data, &status);
+        end_teach(fmu, data, "at fmi2Terminate", &status);
     return status;
 }
 

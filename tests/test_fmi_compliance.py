@@ -133,7 +133,8 @@ def test_a_packaged_fmu_has_its_own_guid_and_runs(tmp_path):
     assert validate_fmu(str(packaged)) == []
     simulate_fmu(str(packaged), stop_time=0.04, output_interval=0.008)
     # a GUID that is neither the binary's nor a variant of it is refused, naming both forms
-    for wrong in (guid(plain) + "+zz", guid(plain)[:-2] + "0}", guid(packaged) + "0"):
+    last_digit_changed = guid(plain)[:-2] + ("1" if guid(plain)[-2] == "0" else "0") + "}"
+    for wrong in (guid(plain) + "+zz", last_digit_changed, guid(packaged) + "0"):
         messages = []
         with pytest.raises(Exception, match="instantiate"):
             raw_slave(plain, messages, "wrong", guid=wrong)

@@ -93,8 +93,7 @@ def packaged(tmp_path):
     q, dev = reference_samples()
     ref = write_reference(tmp_path / "reference.csv", q, dev)
     return build_fmu("KaMdtwDetector", tmp_path, filename="Packaged.fmu", resources={"reference.csv": ref},
-                     start_values={"referenceFile": "reference.csv", "referenceOutputFile": "taught.csv",
-                                   "window": 7, "joint[3].threshold": 0.375})
+                     start_values={"referenceFile": "reference.csv", "window": 7, "joint[3].threshold": 0.375})
 
 
 def test_start_values_and_reference_under_a_path_beyond_path_max(tmp_path, packaged):
@@ -106,13 +105,14 @@ def test_start_values_and_reference_under_a_path_beyond_path_max(tmp_path, packa
     try:
         assert slave.getInteger([vr(packaged, "window")]) == [7]
         assert slave.getReal([vr(packaged, "joint[3].threshold")]) == [0.375]
+        slave.setString([vr(packaged, "referenceOutputFile")], [str(unzipped / "taught.csv")])
         slave.setupExperiment()
         slave.enterInitializationMode()
         slave.exitInitializationMode()          # referenceFile, relative to the deep resources/
         assert slave.getInteger([vr(packaged, "referenceLength")]) == [30]
         q, dev = reference_samples(12, seed=2)
         teach = vr(packaged, "teach")
-        for s in range(12):                      # teach, and at its end write taught.csv there too
+        for s in range(12):                      # teach, and at its end write taught.csv beside resources/
             slave.setReal([vr(packaged, f"joint[{k + 1}].q") for k in range(6)], list(q[s]))
             slave.setReal([vr(packaged, f"joint[{k + 1}].tau") for k in range(6)], list(dev[s]))
             slave.setBoolean([teach], [s < 10])
@@ -120,7 +120,7 @@ def test_start_values_and_reference_under_a_path_beyond_path_max(tmp_path, packa
         slave.terminate()
     finally:
         slave.freeInstance()
-    fd = open_deep(unzipped / "resources" / "taught.csv")
+    fd = open_deep(unzipped / "taught.csv")
     with os.fdopen(fd) as fh:
         assert fh.readline() == "# kamdtw reference: 10 samples, 6 joints\n"
 
@@ -195,11 +195,13 @@ def test_a_fifo_as_reference_output_is_refused_without_blocking(tmp_path, plain_
     import sys
     fifo = tmp_path / "taught.fifo"
     os.mkfifo(fifo)
-    script = ("import sys\nfrom harness.fmi.driver import Fmu\n"
+    script = ("import sys\nfrom harness.fmi.driver import Fmu, FmuError\n"
               "with Fmu(sys.argv[1], start_values={'referenceOutputFile': sys.argv[2], 'window': 2}) as fmu:\n"
-              "    for s in range(4):\n"
-              "        fmu.set({'teach': s < 3, 'joint[1].q': 0.1 * s}); fmu.do_step(0.008)\n"
-              "    print([w for w in fmu.warnings() if 'taught' in w or 'reference file' in w])\n")
+              "    try:\n"
+              "        for s in range(4):\n"
+              "            fmu.set({'teach': s < 3, 'joint[1].q': 0.1 * s}); fmu.do_step(0.008)\n"
+              "    except FmuError as exc:\n"
+              "        print(exc)\n")
     try:
         result = subprocess.run([sys.executable, "-c", script, str(plain_detector), str(fifo)], capture_output=True,
                                 text=True, timeout=60)

@@ -2,11 +2,15 @@
 the target, renamed over it once complete. A write that fails leaves the old reference as it was
 and no temporary behind."""
 import os
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from harness.detect.reference import read_reference, write_reference
 from harness.detect.twin import run_detector
+from harness.fmi.build import build_fmu
+from harness.fmi.driver import Fmu, FmuError
 from test_detector_fmu import vp6242_cycle
 
 
@@ -29,9 +33,53 @@ def test_a_failed_write_keeps_the_old_reference(detector_fmu, tmp_path):
     blocker = tmp_path / f"reference.csv.part-{os.getpid()}"     # where the FMU (in this process) writes first
     blocker.mkdir()
     q, dev = vp6242_cycle(n=60, seed=2)
-    out = run_detector(detector_fmu, q, dev, teach=np.arange(60) < 50,      # the teach phase ends at sample 50
-                       parameters={"window": 5, "referenceOutputFile": str(target)})
-    assert any("cannot write reference file" in m.message for m in out["messages"])
+    with pytest.raises(FmuError) as info:                          # the teach phase ends at sample 50
+        run_detector(detector_fmu, q, dev, teach=np.arange(60) < 50,
+                     parameters={"window": 5, "referenceOutputFile": str(target)})
+    assert str(info.value) == (f"t = 0.4: the taught reference (50 samples) was not stored: cannot write reference "
+                               f"file '{target}': Is a directory")
     assert target.read_bytes() == before
     blocker.rmdir()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reference.csv"]
+
+
+def test_a_relative_output_path_is_relative_to_the_working_directory(detector_fmu, tmp_path, monkeypatch):
+    """Not to the resources folder: the importer may unpack the FMU into a temporary folder and
+    remove it after the run, and a packaged FMU's resources are its own, not the user's."""
+    q, dev = vp6242_cycle(n=30, seed=3)
+    packaged = build_fmu("KaMdtwDetector", tmp_path / "fmu", filename="Packaged.fmu",
+                         start_values={"referenceOutputFile": "taught/packaged.csv"})
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "taught").mkdir()
+    run_detector(detector_fmu, q, dev, teach=np.arange(30) < 20, parameters={"window": 5,
+                                                                            "referenceOutputFile": "taught/plain.csv"})
+    run_detector(packaged, q, dev, teach=np.ones(30, bool), parameters={"window": 5})     # ends at fmi2Terminate
+    assert len(read_reference(tmp_path / "taught" / "plain.csv")[0]) == 20
+    assert len(read_reference(tmp_path / "taught" / "packaged.csv")[0]) == 30
+
+
+@pytest.mark.parametrize("given", ["absolute", "relative"])
+def test_a_reference_that_cannot_be_stored_is_an_error_naming_path_and_reason(detector_fmu, tmp_path, monkeypatch,
+                                                                             given):
+    """At the end of teach (here at fmi2Terminate, the teach phase still open) the FMU cannot write the
+    file: an fmi2Error, never a warning the end of the run would pass over."""
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "no such folder" / "reference.csv" if given == "absolute" else Path("no such folder/ref.csv")
+    q, dev = vp6242_cycle(n=30, seed=4)
+    with pytest.raises(FmuError) as info:
+        run_detector(detector_fmu, q, dev, teach=np.ones(30, bool),
+                     parameters={"window": 5, "referenceOutputFile": str(target)})
+    relative = "" if given == "absolute" else \
+        " (referenceOutputFile is relative to the working directory of the importing process)"
+    assert str(info.value) == (f"at fmi2Terminate: the taught reference (30 samples) was not stored: cannot write "
+                               f"reference file '{target}': No such file or directory{relative}")
+
+
+def test_a_reference_not_stored_at_the_end_of_a_with_block_is_raised(detector_fmu, tmp_path):
+    """Leaving a with block ends the run (fmi2Terminate): its error is raised, not swallowed."""
+    target = tmp_path / "missing" / "reference.csv"
+    with pytest.raises(FmuError, match="the taught reference \\(3 samples\\) was not stored"):
+        with Fmu(detector_fmu, start_values={"window": 2, "referenceOutputFile": str(target)}) as fmu:
+            for s in range(3):
+                fmu.set({"teach": True, "joint[1].q": 0.1 * s})
+                fmu.do_step(0.008)

@@ -166,9 +166,9 @@ def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeyp
 
 def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
     scenario = cell[0]
-    (tmp_path / "reference.csv").mkdir()               # the FMU only warns that it cannot write there
-    with pytest.raises(TeachError, match="did not store the taught reference: cannot write reference file '.*"
-                                         "reference.csv': it is a directory"):
+    (tmp_path / "reference.csv").mkdir()               # the FMU cannot write there: an fmi2Error
+    with pytest.raises(TeachError, match=r"^detector: at fmi2Terminate: the taught reference \(\d+ samples\) was not "
+                                         "stored: cannot write reference file '.*reference.csv': it is a directory"):
         teach(scenario, tmp_path)
 
 

@@ -143,29 +143,34 @@ char *text_file_read(const char *path, const char *what, size_t max_bytes, size_
     return text;
 }
 
-FILE *text_file_create(const char *path, const char *what, char *err, size_t err_size)
+/* path opened for writing text, created or emptied; NULL with *why the reason. */
+static FILE *create_text(const char *path, const char **why)
 {
-    char shown[TEXT_FILE_SHOWN_SIZE];
-    const char *why = NULL;
     struct stat st;
     FILE *f = NULL;
     /* not truncated before it is known to be a regular file; O_NONBLOCK: a FIFO must not block */
     int fd = open_path(path, O_WRONLY | O_CREAT | O_NONBLOCK | O_NOCTTY | O_CLOEXEC, 0666);
     if (fd < 0) {
-        snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown),
-                 errno == ENXIO ? "it is a FIFO (named pipe) or a device, not a regular file" : strerror(errno));
+        *why = errno == ENXIO ? "it is a FIFO (named pipe) or a device, not a regular file" : strerror(errno);
         return NULL;
     }
-    why = not_regular(fd, &st);
-    if (why == NULL && (ftruncate(fd, 0) != 0 || fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) & ~O_NONBLOCK) != 0))
-        why = strerror(errno);
-    if (why == NULL && (f = fdopen(fd, "w")) == NULL)
-        why = strerror(errno);
-    if (why != NULL) {
-        snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown), why);
+    *why = not_regular(fd, &st);
+    if (*why == NULL && (ftruncate(fd, 0) != 0 || fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) & ~O_NONBLOCK) != 0))
+        *why = strerror(errno);
+    if (*why == NULL && (f = fdopen(fd, "w")) == NULL)
+        *why = strerror(errno);
+    if (*why != NULL)
         close(fd);
-        return NULL;
-    }
+    return f;
+}
+
+FILE *text_file_create(const char *path, const char *what, char *err, size_t err_size)
+{
+    char shown[TEXT_FILE_SHOWN_SIZE];
+    const char *why;
+    FILE *f = create_text(path, &why);
+    if (f == NULL)
+        snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown), why);
     return f;
 }
 
@@ -202,7 +207,8 @@ int text_file_replace(const char *path, const char *what, int (*write_text)(FILE
         return -1;
     }
     sprintf(temporary, "%s.part-%ld", path, (long)getpid());
-    if ((f = text_file_create(temporary, what, err, err_size)) == NULL) {
+    if ((f = create_text(temporary, &why)) == NULL) {      /* named by the file it is for */
+        snprintf(err, err_size, "cannot write %s '%s': %s", what, text_file_shown(path, shown), why);
         free(temporary);
         return -1;
     }

@@ -26,6 +26,7 @@ from ..detect.profile import (ThresholdProfile, bin_peaks, bin_starts, calibrate
                               write_profile)
 from ..detect.reference import read_reference
 from ..fmi.build import build_fmu
+from ..fmi.driver import FmuError
 from ..fmi.files import write_atomic
 from .cell import Cell, make_cell, run_cell
 from .programs import anomaly_intervals, build_program, varied_timing
@@ -110,16 +111,21 @@ def _file_signature(path: Path):
 
 def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
     """The nominal cycle with teach on; the detector FMU writes out_dir/reference.csv. Raises
-    TeachError unless that file was written by this run and holds the taught reference (the FMU
-    only warns when it cannot write it, and the old file would stay in place)."""
+    TeachError unless that file was written by this run and holds the taught reference (an FMU
+    that cannot write it says so with fmi2Error, and the old file stays in place)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cell = make_cell(scenario, out_dir)
     program, _ = build_program(nominal_scenario(scenario))
     reference = (out_dir / "reference.csv").resolve()
     before = _file_signature(reference)
-    rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)}, teach=np.ones(len(program.t), bool),
-                   label="teach")
+    try:
+        rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)},
+                       teach=np.ones(len(program.t), bool), label="teach")
+    except FmuError as exc:
+        if str(reference) in str(exc):
+            raise TeachError(f"detector: {exc}") from None     # "... the taught reference was not stored: ..."
+        raise
     warned = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"]
     failed = [w for w in warned if "reference file" in w or str(reference) in w]
     if failed:

@@ -191,15 +191,14 @@ class Fmu:
         not run to its end (an error, Ctrl-C) must not be terminated: fmi2Terminate would finish it
         as if it had completed (an open teach phase would write its partial reference), while
         fmi2FreeInstance may be called in any state."""
-        if getattr(self, "_instantiated", False):
-            if terminate:
-                try:
-                    self.terminate()
-                except FmuError:
-                    pass
-            self.slave.freeInstance()
-            self._instantiated = False
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        try:
+            if terminate and getattr(self, "_instantiated", False):
+                self.terminate()        # its error (a taught reference not stored) is raised, not hidden
+        finally:
+            if getattr(self, "_instantiated", False):
+                self.slave.freeInstance()
+                self._instantiated = False
+            shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self):
         return self
@@ -235,6 +234,7 @@ def run_fmu(path: os.PathLike | str, inputs: dict[str, ArrayLike], outputs: Iter
             times.append(fmu.time)
             for name, value in fmu.get(outputs).items():
                 table[name].append(value)
+        fmu.terminate()             # what the end of the run finishes (an open teach phase) is in the messages
         messages = list(fmu.messages)
     result = {name: np.array(values) for name, values in table.items()}
     result["time"] = np.array(times)
