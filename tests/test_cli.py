@@ -135,8 +135,9 @@ def test_teach_that_cannot_write_its_reference_fails(files, tmp_path, capsys):
     (tmp_path / "cell" / "reference.csv").mkdir(parents=True)
     code, out, err = run(capsys, "teach", scenario, "--out", tmp_path / "cell")
     assert code == 1 and "reference:" not in out
-    assert err.endswith("kamdtw teach: error: the detector FMU did not store the taught reference: cannot write "
-                        f"reference file '{tmp_path / 'cell' / 'reference.csv'}': it is a directory, not a regular file\n")
+    assert re.search(r"kamdtw teach: error: detector: at fmi2Terminate: the taught reference \(\d+ samples\) was not "
+                     f"stored: cannot write reference file '{re.escape(str(tmp_path / 'cell' / 'reference.csv'))}': "
+                     "it is a directory, not a regular file\n$", err), err
 
 
 def test_the_fmus_warnings_are_shown_once_each(tmp_path, capsys):
