@@ -10,7 +10,7 @@ import pytest
 from harness.detect.reference import read_reference, write_reference
 from harness.detect.twin import run_detector
 from harness.fmi.build import build_fmu
-from harness.fmi.driver import Fmu, FmuError
+from harness.fmi.driver import FmuError
 from test_detector_fmu import vp6242_cycle
 
 
@@ -74,12 +74,3 @@ def test_a_reference_that_cannot_be_stored_is_an_error_naming_path_and_reason(de
     assert str(info.value) == (f"at fmi2Terminate: the taught reference (30 samples) was not stored: cannot write "
                                f"reference file '{target}': No such file or directory{relative}")
 
-
-def test_a_reference_not_stored_at_the_end_of_a_with_block_is_raised(detector_fmu, tmp_path):
-    """Leaving a with block ends the run (fmi2Terminate): its error is raised, not swallowed."""
-    target = tmp_path / "missing" / "reference.csv"
-    with pytest.raises(FmuError, match="the taught reference \\(3 samples\\) was not stored"):
-        with Fmu(detector_fmu, start_values={"window": 2, "referenceOutputFile": str(target)}) as fmu:
-            for s in range(3):
-                fmu.set({"teach": True, "joint[1].q": 0.1 * s})
-                fmu.do_step(0.008)

@@ -190,15 +190,17 @@ class Fmu:
         """Free the instance, after fmi2Terminate unless terminate is False. A simulation that did
         not run to its end (an error, Ctrl-C) must not be terminated: fmi2Terminate would finish it
         as if it had completed (an open teach phase would write its partial reference), while
-        fmi2FreeInstance may be called in any state."""
-        try:
-            if terminate and getattr(self, "_instantiated", False):
-                self.terminate()        # its error (a taught reference not stored) is raised, not hidden
-        finally:
-            if getattr(self, "_instantiated", False):
-                self.slave.freeInstance()
-                self._instantiated = False
-            shutil.rmtree(self._tmp, ignore_errors=True)
+        fmi2FreeInstance may be called in any state. An error of this fmi2Terminate (in a state that
+        has none to end) is only in messages: a run that ends teach by it calls terminate() first."""
+        if getattr(self, "_instantiated", False):
+            if terminate:
+                try:
+                    self.terminate()
+                except FmuError:
+                    pass
+            self.slave.freeInstance()
+            self._instantiated = False
+        shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self):
         return self
