@@ -77,10 +77,10 @@ static int starts_with_ignoring_case(const char *s, const char *prefix)
 static size_t scheme_length(const char *uri)
 {
     size_t n = 0;
-    if (!((uri[0] >= 'a' && uri[0] <= 'z') || (uri[0] >= 'A' && uri[0] <= 'Z')))
+    if (!(ascii_lower((unsigned char)uri[0]) >= 'a' && ascii_lower((unsigned char)uri[0]) <= 'z'))
         return 0;
-    while (uri[n] != '\0' && uri[n] != ':' &&
-           (isalnum((unsigned char)uri[n]) || uri[n] == '+' || uri[n] == '-' || uri[n] == '.'))
+    while ((ascii_lower((unsigned char)uri[n]) >= 'a' && ascii_lower((unsigned char)uri[n]) <= 'z') ||
+           (uri[n] >= '0' && uri[n] <= '9') || uri[n] == '+' || uri[n] == '-' || uri[n] == '.')
         n++;
     return uri[n] == ':' ? n : 0;
 }
