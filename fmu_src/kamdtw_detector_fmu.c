@@ -40,19 +40,29 @@ static fmi2Status fail(FmuInstance *fmu, const char *message)
     return fmi2Error;
 }
 
-/* Absolute paths are used as they are, others are taken relative to the resources folder. */
-static char *resolve_path(FmuInstance *fmu, const char *path)
+static int is_absolute(const char *path)
+{
+    return path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
+}
+
+/* The file an input parameter names (name = path): an absolute path as it is, another relative to
+ * the resources folder, where a packaged FMU carries its files. NULL after logging why (no
+ * resources folder to be relative to, out of memory). */
+static char *resolve_path(FmuInstance *fmu, const char *name, const char *path)
 {
     char *full;
-    int absolute = path[0] == '/' || path[0] == '\\' || (path[0] && path[1] == ':');
-    if (absolute || fmu->resource_dir == NULL) {
-        full = (char *)malloc(strlen(path) + 1);
-        if (full)
-            strcpy(full, path);
-        return full;
+    int absolute = is_absolute(path);
+    if (!absolute && fmu->resource_dir == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "%s '%s' is relative to the resources folder, but this instance has none: %s",
+                name, path, fmu->no_resources);
+        return NULL;
     }
-    full = (char *)malloc(strlen(fmu->resource_dir) + strlen(path) + 2);
-    if (full)
+    full = (char *)malloc((absolute ? 0 : strlen(fmu->resource_dir) + 1) + strlen(path) + 1);
+    if (full == NULL)
+        fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of %s", name);
+    else if (absolute)
+        strcpy(full, path);
+    else
         sprintf(full, "%s/%s", fmu->resource_dir, path);
     return full;
 }
@@ -61,13 +71,7 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
 {
     char err[ERR_SIZE];
     int k;
-    const double reals[] = {v->tool_x, v->tool_y, v->tool_z, v->tool_roll, v->tool_pitch, v->tool_yaw,
-                            v->force_x, v->force_y, v->force_z, v->lever_min, v->force_gravity,
-                            v->velocity_sampleTime};
-    const char *real_names[] = {"tool.x", "tool.y", "tool.z", "tool.roll", "tool.pitch", "tool.yaw",
-                                "force.x", "force.y", "force.z", "lever.min", "force.gravity",
-                                "velocity.sampleTime"};
-    err[0] = '\0';
+    err[0] = '\0';             /* the Reals are finite: the variable table says so, the layer refuses others */
     if (v->nJoints < 1 || v->nJoints > KAMDTW_MAX_JOINTS)
         snprintf(err, sizeof err, "nJoints = %d: must be 1..%d", v->nJoints, KAMDTW_MAX_JOINTS);
     else if (v->dh_convention != 0 && v->dh_convention != 1)
@@ -93,9 +97,6 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
     else if (v->referenceCapacity < 2 || v->referenceCapacity > KAMDTW_REFERENCE_MAX_SAMPLES)
         snprintf(err, sizeof err, "referenceCapacity = %d: must be 2..%d", v->referenceCapacity,
                  KAMDTW_REFERENCE_MAX_SAMPLES);
-    for (k = 0; err[0] == '\0' && k < (int)(sizeof reals / sizeof reals[0]); k++)
-        if (!isfinite(reals[k]))
-            snprintf(err, sizeof err, "%s = %g: must be finite", real_names[k], reals[k]);
     if (err[0] == '\0' && !(v->lever_min > 0.0))
         snprintf(err, sizeof err, "lever.min = %g: must be > 0", v->lever_min);
     if (err[0] == '\0' && v->force_mode == 1 && !(v->force_gravity > 0.0))
@@ -111,14 +112,10 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
                      "normalize; its largest component must be at least %g in magnitude (a normal double)",
                      v->force_x, v->force_y, v->force_z, DBL_MIN);
     }
-    for (k = 0; err[0] == '\0' && k < v->nJoints; k++) {
+    for (k = 0; err[0] == '\0' && k < v->nJoints; k++)
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1)
             snprintf(err, sizeof err, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                      v->joint_type[k]);
-        else if (!isfinite(v->joint_a[k]) || !isfinite(v->joint_alpha[k]) || !isfinite(v->joint_d[k]) ||
-                 !isfinite(v->joint_offset[k]))
-            snprintf(err, sizeof err, "joint[%d].a/alpha/d/offset: must be finite", k + 1);
-    }
     if (err[0] != '\0') {
         fmu_log(fmu, fmi2Error, NULL, "%s", err);
         return 0;
@@ -269,9 +266,9 @@ static fmi2Status load_profile(FmuInstance *fmu, DetectorData *data)
     int rc;
     if (v->thresholdProfileFile == NULL || v->thresholdProfileFile[0] == '\0')
         return fmi2OK;
-    path = resolve_path(fmu, v->thresholdProfileFile);
+    path = resolve_path(fmu, "thresholdProfileFile", v->thresholdProfileFile);
     if (path == NULL)
-        return fail(fmu, "out of memory");
+        return fmi2Error;
     rc = kamdtw_profile_read(path, v->nJoints, &data->profile, err, sizeof err);
     free(path);
     if (rc != 0)
@@ -373,10 +370,10 @@ static fmi2Status initialize(FmuInstance *fmu)
         return fmi2Error;
     memset(&table, 0, sizeof table);
     if (v->referenceFile != NULL && v->referenceFile[0] != '\0') {
-        char *path = resolve_path(fmu, v->referenceFile);
+        char *path = resolve_path(fmu, "referenceFile", v->referenceFile);
         int rc;
         if (path == NULL)
-            return fail(fmu, "out of memory");
+            return fmi2Error;
         rc = kamdtw_reference_read(path, v->nJoints, KAMDTW_REFERENCE_MAX_SAMPLES, &table, err, sizeof err);
         free(path);
         if (rc != 0)
@@ -428,7 +425,8 @@ static fmi2Status initialize(FmuInstance *fmu)
     return status;
 }
 
-static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
+/* when: where the teach phase ended, for messages ("t = 1.2", "at fmi2Terminate"). */
+static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, fmi2Status *status)
 {
     Vars *v = (Vars *)fmu->variables;
     KamdtwDetector *det = &data->detector;
@@ -441,15 +439,16 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, fmi2Status *status)
                 "matches span less than the reference phases the window holds", det->reference_length, v->window);
         *status = fmi2Warning;
     }
-    if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0') {
-        char *path = resolve_path(fmu, v->referenceOutputFile);
-        if (path == NULL || kamdtw_reference_write(path, v->nJoints, det->reference_length, det->ref_q,
-                                                   det->ref_deviation, (size_t)det->config.capacity, err,
-                                                   sizeof err) != 0) {
-            fmu_log(fmu, fmi2Warning, NULL, "%s", path ? err : "out of memory");
-            *status = fmi2Warning;
-        }
-        free(path);
+    /* An output file is the importer's, not the FMU's: a relative path is taken, as a path typed on a
+     * command line, relative to the process's working directory (the resources folder may be a
+     * temporary copy, removed after the run). A reference that cannot be stored is an error. */
+    if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0' &&
+        kamdtw_reference_write(v->referenceOutputFile, v->nJoints, det->reference_length, det->ref_q,
+                               det->ref_deviation, (size_t)det->config.capacity, err, sizeof err) != 0) {
+        fmu_log(fmu, fmi2Error, NULL, "%s: the taught reference (%d samples) was not stored: %s%s", when,
+                det->reference_length, err, is_absolute(v->referenceOutputFile) ? "" :
+                " (referenceOutputFile is relative to the working directory of the importing process)");
+        *status = fmi2Error;
     }
 }
 
@@ -488,8 +487,11 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
             status = fmi2Warning;
         }
     } else {
-        if (data->teaching)
-            end_teach(fmu, data, &status);
+        if (data->teaching) {
+            char when[64];
+            snprintf(when, sizeof when, "t = %g", t);
+            end_teach(fmu, data, when, &status);
+        }
         kamdtw_detector_push_observed(det);
     }
     write_outputs(v, data);
@@ -502,7 +504,7 @@ static fmi2Status terminate(FmuInstance *fmu)
     DetectorData *data = (DetectorData *)fmu->data;
     fmi2Status status = fmi2OK;
     if (data != NULL && data->teaching)
-        end_teach(fmu, data, &status);
+        end_teach(fmu, data, "at fmi2Terminate", &status);
     return status;
 }
 

@@ -34,7 +34,8 @@ static inline void *fmu_slot(const FmuInstance *fmu, const FmuVariable *v)
 /* 1 if fmu is not NULL and its state is one of allowed (S_* bits); else logs why, 0. */
 int fmu_check_state(FmuInstance *fmu, const char *function, unsigned allowed);
 
-/* 1 if value lies within v's min/max from the table; else logs it (naming function), 0. */
+/* 1 if value lies within v's min/max from the table, and is finite where the table says so; else
+ * logs it (naming function), 0. */
 int fmu_in_range(FmuInstance *fmu, const FmuVariable *v, double value, const char *function);
 
 /* Frees every String variable (they read as "" afterwards). */
@@ -43,7 +44,8 @@ void fmu_free_strings(FmuInstance *fmu);
 /* The model's release hook; fmu->data is NULL afterwards. */
 void fmu_release_model(FmuInstance *fmu);
 
-/* Applies resources/startValues.txt if the FMU has one. Returns 0, or -1 after logging why. */
+/* Applies resources/startValues.txt: a packaged variant's must be there, a plain FMU may have one.
+ * Returns 0, or -1 after logging why. */
 int fmu_apply_start_values(FmuInstance *fmu);
 
 /* Writes the checksum of a serialized state (its last bytes, over all before them). */

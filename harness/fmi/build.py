@@ -8,6 +8,7 @@ the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``s
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import xml.etree.ElementTree as ET
 import zipfile
@@ -75,11 +76,13 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
             if elem.tag == "Boolean":
                 value = "true" if value else "false"
             elif elem.tag == "Real":
+                if not math.isfinite(float(value)):      # the FMU takes finite Reals only, and so does the XML
+                    raise ValueError(f"start value for {name}: {float(value)!r} is not finite")
                 value = repr(float(value))
             elif elem.tag == "Integer":
                 value = str(int(value))
-            elif "\n" in str(value):
-                raise ValueError(f"start value for {name}: a string start value cannot span lines")
+            elif any(c in str(value) for c in "\n\r\0"):      # the FMU reads startValues.txt line by line
+                raise ValueError(f"start value for {name}: a string start value cannot span lines or hold a NUL byte")
             elem.set("start", str(value))
             lines.append(f"{name} = {value}")
     if remaining:
@@ -115,6 +118,8 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     target = out_dir / (filename or f"{name}.fmu")
     xml, start_file = _model_description(tree, start_values)
     if start_file or resources:
+        # a packaged variant always carries startValues.txt: the FMU tells by it that its resources are there
+        start_file = start_file or "# start values of this packaged FMU: those of modelDescription.xml\n"
         xml = _variant_guid(xml, start_file, resources or {})
 
     # a half-written FMU is never left, under the final name or another

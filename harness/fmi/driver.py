@@ -190,7 +190,8 @@ class Fmu:
         """Free the instance, after fmi2Terminate unless terminate is False. A simulation that did
         not run to its end (an error, Ctrl-C) must not be terminated: fmi2Terminate would finish it
         as if it had completed (an open teach phase would write its partial reference), while
-        fmi2FreeInstance may be called in any state."""
+        fmi2FreeInstance may be called in any state. An error of this fmi2Terminate (in a state that
+        has none to end) is only in messages: a run that ends teach by it calls terminate() first."""
         if getattr(self, "_instantiated", False):
             if terminate:
                 try:
@@ -235,6 +236,7 @@ def run_fmu(path: os.PathLike | str, inputs: dict[str, ArrayLike], outputs: Iter
             times.append(fmu.time)
             for name, value in fmu.get(outputs).items():
                 table[name].append(value)
+        fmu.terminate()             # what the end of the run finishes (an open teach phase) is in the messages
         messages = list(fmu.messages)
     result = {name: np.array(values) for name, values in table.items()}
     result["time"] = np.array(times)
