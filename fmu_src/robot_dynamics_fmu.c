@@ -382,8 +382,9 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     }
     memcpy(data, in, sizeof *data);
     sim = &data->sim;
-    /* the state's parameters meet what initialize asks of them, and configure the state's simulator */
-    if (!check_finite_parameters(fmu) || !make_config(fmu, v, &want))
+    /* the state's parameters meet what initialize asks of them (the layer has checked their ranges and
+     * that its Reals are finite, as on every set), and configure the state's simulator */
+    if (!make_config(fmu, v, &want))
         return fmi2Error;
     if (robot_sim_check(&want, err, sizeof err) != 0) {
         fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);

@@ -443,3 +443,19 @@ def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_
     np.testing.assert_allclose(written["force"], direction, atol=1e-9)
     assert printed.startswith(f"force: [{', '.join(f'{v:.3f}' for v in written['force'])}] ({frame} frame, estimated "
                               "from the reference)")
+
+
+@pytest.mark.parametrize("window, samples", [("1e-9 s", 1), ("10 s", 1251)])
+def test_a_filter_window_beyond_what_the_log_allows_is_refused(window, samples):
+    """A [recording] filter_window that rounds to fewer than 5 samples at the log's step, or to more
+    than the log holds, was widened or narrowed without a word."""
+    from harness.commission.recording_layout import LogRecording, derivatives
+    cell = parse_scenario(f'[cell]\nrobot = "vp6242"\n[recording]\nnominal = "model"\nfilter_window = "{window}"\n',
+                          "model.toml")
+    time = np.arange(200) * 0.008
+    log = LogRecording(time=time, q=np.sin(time)[:, None] * np.ones(6), tau=np.zeros((200, 6)),
+                       tau_nominal=np.zeros((200, 6)), source="run.csv")
+    with pytest.raises(RecordingError, match=rf"recording 'run.csv': \[recording\] filter_window = .* is {samples} samples "
+                                             r"at the log's step of 0.008 s: the filter of q takes 5 to the log's 200"):
+        derivatives(log, cell.recording.filter_window)
+    assert derivatives(log, None)[2] == 7          # the default: 0.05 s at 8 ms, odd

@@ -64,7 +64,7 @@ class Layout:
     measured_scale: tuple = (1.0,)
     nominal_scale: tuple = (1.0,)
     unit: str = "N·m"                   # the measured and nominal signals' unit after scaling
-    filter_window: float = 0.05         # s, the Savitzky-Golay window of nominal = "model"
+    filter_window: float | None = None  # s, the Savitzky-Golay window of nominal = "model" (None: the default)
     teach: tuple = ()                   # ((t0, t1), ...): the segments teach takes, in the file's time (s)
     doc: str = ""                       # what the preset's columns are, for messages
 
@@ -422,23 +422,35 @@ def sniff_layout(path: os.PathLike | str) -> Layout:
 
 
 # ------------------------------------------------------------------------------ nominal from a model
-def derivatives(rec: LogRecording, window: float) -> tuple[np.ndarray, np.ndarray, int]:
+DEFAULT_FILTER_WINDOW = 0.05   # s; at least FILTER_MIN_SAMPLES of a log's step, at most the log
+FILTER_MIN_SAMPLES = 5         # a cubic's second derivative needs more than four
+
+
+def derivatives(rec: LogRecording, window: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """qd and qdd of a log (its own where it has them), else from q by a Savitzky-Golay filter:
     cubic, centred (no delay: the log is offline), `window` s long rounded to an odd number of
-    samples of the median step (at least 5). Returns (qd, qdd, samples in the window)."""
+    samples of the median step. None: DEFAULT_FILTER_WINDOW, widened to FILTER_MIN_SAMPLES and
+    narrowed to the log; a window the cell file gives must come to FILTER_MIN_SAMPLES.. the log's
+    samples at its step (RecordingError). Returns (qd, qdd, samples in the window)."""
     from scipy.signal import savgol_filter
     step = rec.step
-    samples = max(5, int(round(window / step)) | 1)
+    given = window is not None
+    samples = int(round((window if given else DEFAULT_FILTER_WINDOW) / step)) | 1
+    if given and not FILTER_MIN_SAMPLES <= samples <= len(rec.time):
+        raise RecordingError(f"recording '{rec.source}': [recording] filter_window = {window:g} s is {samples} samples at "
+                             f"the log's step of {step:.6g} s: the filter of q takes {FILTER_MIN_SAMPLES} to the log's "
+                             f"{len(rec.time)} samples ({FILTER_MIN_SAMPLES * step:.6g} s to {len(rec.time) * step:.6g} s)")
+    samples = max(FILTER_MIN_SAMPLES, samples)
     if samples > len(rec.time):
         samples = len(rec.time) if len(rec.time) % 2 else len(rec.time) - 1
-    if samples < 5:
+    if samples < FILTER_MIN_SAMPLES:
         raise RecordingError(f"recording '{rec.source}': {len(rec.time)} samples, too few to differentiate q")
     qd = rec.qd if rec.qd is not None else savgol_filter(rec.q, samples, 3, deriv=1, delta=step, axis=0)
     qdd = rec.qdd if rec.qdd is not None else savgol_filter(rec.q, samples, 3, deriv=2, delta=step, axis=0)
     return qd, qdd, samples
 
 
-def nominal_from_model(rec: LogRecording, robot: Any, window: float, coulomb_velocity: float = 0.01) -> np.ndarray:
+def nominal_from_model(rec: LogRecording, robot: Any, window: float | None, coulomb_velocity: float = 0.01) -> np.ndarray:
     """tau_nominal of a log from the robot's model (N·m): pinocchio's RNEA on the measured q and the
     filtered qd, qdd (derivatives), plus the drive's armature (armature·qdd), viscous (viscous·qd)
     and Coulomb friction (coulomb·tanh(qd / coulomb_velocity)), as RobotDynamics' nominal model."""
