@@ -118,6 +118,6 @@ def test_residual_mode_calibrates_the_force_channel_and_finds_the_misaligned_ins
     run = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "run", force_threshold=cal.force_threshold)
     [misaligned] = run.report.summary_data.anomalies
     assert misaligned["detected"]
-    assert run.recording["forceAlarm"].any() and run.report.summary_data.false_alarm_samples == 0
+    assert run.recording["force.alarm"].any() and run.report.summary_data.false_alarm_samples == 0
     without = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "without")      # the residuals alone
     assert not without.report.summary_data.anomalies[0]["detected"]

@@ -241,7 +241,7 @@ def carrying(tmp_path_factory):
                         "inputs": {"force.mode": 1, "velocity.source": 1}}.items():
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},
                          {**cell.detector_params, "lever.mode": 2, "velocity.sampleTime": scenario.step, **extra})
-        force = np.abs(rec["forceEstimate"][carried]) / weight - 1
+        force = np.abs(rec["force.estimate"][carried]) / weight - 1
         levered = carried[:, None] & (rec["lever"] > 0.15)
         joints = np.abs(rec["deviation"][levered]) / rec["lever"][levered] / weight - 1
         runs[name] = (np.abs(force), np.abs(joints))

@@ -15,6 +15,7 @@ from harness.commission.from_recordings import read_events
 from harness.commission.programs import anomaly_intervals, build_program, varied_timing
 from harness.commission.recording import RecordingError, read_recording, write_recording
 from harness.commission.recording_layout import read_log
+from harness.commission.report import GRACE
 from harness.commission.scenario import ScenarioError, parse_scenario
 from harness.commission.workflow import nominal_scenario
 
@@ -133,6 +134,84 @@ def test_teach_calibrate_replay_from_logs_through_the_cli(runs, preset, tmp_path
     assert {"cost1", "alarm6", "anyAlarm", "ready", "line"} <= set(replayed.extra)
     hits = replayed.time[replayed.extra["anyAlarm"] > 0]
     assert hits.min() > t0 + start and hits.max() <= t0 + end + 0.5
+
+
+@pytest.fixture(scope="module")
+def commissioned(runs, tmp_path_factory):
+    """The runs as our CSV logs, and a cell (window in seconds, no [task]) taught on one of them and
+    calibrated on the three nominal ones through the CLI: (logs, cell file, cell folder)."""
+    recs, _, _ = runs
+    work = tmp_path_factory.mktemp("commissioned")
+    logs = {name: write_recording(work / f"{name}.csv", rec) for name, rec in recs.items()}
+    cell = replay_only_cell(work / "cell.toml", "kamdtw")
+    out_dir = work / "cell"
+    for argv in (["teach", cell, "--recording", logs["teach"], "--out", out_dir],
+                 ["calibrate", cell, "--reference", out_dir / "reference.csv", "--recording", logs["nominal1"],
+                  logs["nominal2"], logs["nominal3"], "--out", out_dir]):
+        assert cli.main(["-q", *map(str, argv)]) == 0
+    return logs, cell, out_dir
+
+
+def replay_through_the_cli(commissioned, out, capsys, *options):
+    """kamdtw replay of the collision log on the commissioned cell: (printed, summary.txt, recording.csv)."""
+    logs, cell, cell_dir = commissioned
+    printed, _ = kamdtw("replay", logs["collision"], cell, "--reference", cell_dir / "reference.csv", "--thresholds",
+                        cell_dir / "thresholds.json", "--out", out, *options, capsys=capsys)
+    return printed, (out / "summary.txt").read_text(), read_recording(out / "recording.csv")
+
+
+FORCE_COLUMNS = {"force.estimate", "force.cost", "force.matchStart", "force.matchEnd", "force.alarm"}
+
+
+def test_the_summary_shows_the_task_force_channel_and_calls_alarms_without_events_alarms(commissioned, tmp_path,
+                                                                                          capsys):
+    """The collision alarms the task force's channel (lever mode residual) too: summary.txt, the
+    printed summary and report.html list it beside the joints with its threshold, highest cost and
+    alarm samples as recording.csv has them; without --events nothing says which alarms are false,
+    so they are "alarms". recording.csv names the channel's columns as the FMU does, as monitor's
+    (the co-simulated log) does."""
+    import html
+    import json
+    logs, _, cell_dir = commissioned
+    printed, summary, replayed = replay_through_the_cli(commissioned, tmp_path / "replay", capsys)
+    assert FORCE_COLUMNS <= set(replayed.extra)
+    assert {c for c in replayed.extra if c.startswith("force")} == FORCE_COLUMNS
+    assert {c for c in read_recording(logs["collision"]).extra if c.lower().startswith("force")} == FORCE_COLUMNS
+    force_alarms = int((replayed.extra["force.alarm"] > 0).sum())
+    assert force_alarms > 0
+    row = re.search(r"^force +([\d.]+) +([\d.]+) +(\d+) +([\d.]+) s$", summary, re.M)
+    assert row, summary
+    assert float(row[1]) == pytest.approx(json.loads((cell_dir / "thresholds.json").read_text())["force_threshold"],
+                                          abs=5e-4)
+    assert float(row[2]) == pytest.approx(replayed.extra["force.cost"].max(), abs=5e-4)
+    assert int(row[3]) == force_alarms
+    assert float(row[4]) == pytest.approx(replayed.time[replayed.extra["force.alarm"] > 0][0], abs=5e-4)
+    alarms = replayed.extra["anyAlarm"] > 0
+    assert summary.splitlines()[-1] == f"alarms: {int(alarms.sum())} samples, first at {replayed.time[alarms][0]:.3f} s"
+    assert "false alarm" not in summary and summary in printed
+    assert html.escape(summary) in (tmp_path / "replay" / "report.html").read_text()
+
+
+def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_channels_alarming_there(
+        commissioned, tmp_path, capsys):
+    """An alarm at the very sample an event starts detects it, with a delay of 0 (it was a false
+    alarm, and the event detected one sample later); the detection names the joints and the task
+    force's channel that alarm there. With events, the alarms outside them are false alarms."""
+    _, _, replayed = replay_through_the_cli(commissioned, tmp_path / "plain", capsys)
+    force = replayed.extra["force.alarm"] > 0
+    alarm = np.column_stack([replayed.extra[f"alarm{k}"] for k in range(1, 7)]) > 0
+    first = int(np.flatnonzero(force)[0])
+    start = float(replayed.time[first])
+    events = tmp_path / "events.csv"
+    events.write_text(f"start,end,label\n{start!r},{start + 0.1!r},pushed\n")
+    printed, summary, _ = replay_through_the_cli(commissioned, tmp_path / "scored", capsys, "--events", events)
+    joints = [k + 1 for k in range(6) if alarm[first, k]]
+    assert joints, "the joints alarm there too"
+    assert f"pushed at {start:.3f} s: detected after 0 ms on joints {joints} and the task force" in summary, summary
+    outside = (replayed.extra["anyAlarm"] > 0) & ((replayed.time < start) | (replayed.time > start + 0.1 + GRACE))
+    assert f"events: 1 of 1 detected, {int(outside.sum())} false-alarm samples outside them" in printed
+    assert summary.splitlines()[-1].startswith(f"false alarms: {int(outside.sum())} samples")
+    assert outside.any()
 
 
 def test_uneven_sampling_of_another_rate_is_stepped_as_it_is_and_warned_of(runs, tmp_path, capsys):
@@ -424,6 +503,10 @@ def test_calibrate_from_logs_writes_the_profile_the_cell_asks_for_and_replay_app
     ready = replayed.extra["ready"] > 0
     np.testing.assert_array_equal(alarm, ready[:, None] & on[:6] & (cost > limits))
     assert alarm.any()
+    # the task force's threshold in force at each sample (the report's cost figure draws it), as the FMU applies it
+    force_limits = profile.force[profile.at(replayed.extra["force.matchEnd"].astype(int))]
+    np.testing.assert_array_equal(replayed.extra["force.thresholdNow"], force_limits)
+    np.testing.assert_array_equal(replayed.extra["force.alarm"] > 0, ready & (replayed.extra["force.cost"] > force_limits))
 
 
 def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_path, capsys):

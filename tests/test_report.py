@@ -78,3 +78,50 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
     assert target.read_text() == "old\n" and os.listdir(tmp_path) == ["summary.txt"]
     write_atomic(target, b"new\n")
     assert target.read_text() == "new\n" and os.listdir(tmp_path) == ["summary.txt"]
+
+
+def _png_height(data: bytes) -> int:
+    import io
+    from PIL import Image
+    with Image.open(io.BytesIO(data)) as image:
+        return image.size[1]
+
+
+def test_cost_figure_and_summary_show_the_task_force_channel_where_the_run_has_one():
+    """Lever mode 2's task force channel (force.cost, force.alarm, its threshold constant or a
+    profile's force.thresholdNow) is a panel of cost.png below the joints' and a row of the summary;
+    a run without the channel (force_threshold None) has neither."""
+    rec, thresholds, anomalies, reference, window = synthetic_run()
+    rec["force.cost"] = rec["cost"][:, 1] * 3.0
+    rec["force.alarm"] = rec["force.cost"] > 9.0
+    without = report.figures(rec, thresholds, anomalies, reference, window)
+    constant = report.figures(rec, thresholds, anomalies, reference, window, force_threshold=9.0)
+    rec["force.thresholdNow"] = np.linspace(5.0, 12.0, len(rec["time"]))
+    profiled = report.figures(rec, thresholds, anomalies, reference, window, force_threshold=9.0)
+    joints_only = _png_height(without["cost.png"])      # J2 and J3, the joints with a threshold
+    assert _png_height(constant["cost.png"]) > joints_only * 1.3
+    assert _png_height(profiled["cost.png"]) == _png_height(constant["cost.png"])
+    assert profiled["cost.png"] != constant["cost.png"]     # the profile's line, not the constant's
+    assert without["signals.png"] == constant["signals.png"]
+    summary = report.summarize(rec, thresholds, anomalies, force_threshold=9.0)
+    assert summary.force.alarm_samples == int(rec["force.alarm"].sum()) > 0
+    row = next(line for line in summary.text().splitlines() if line.startswith("force "))
+    assert row.split()[:4] == ["force", "9.000", f"{rec['force.cost'].max():.3f}", str(int(rec["force.alarm"].sum()))]
+    assert report.summarize(rec, thresholds, anomalies).force is None
+    assert not any(line.startswith("force") for line in report.summarize(rec, thresholds, anomalies).text().splitlines())
+
+
+def test_an_anomaly_detected_by_the_task_force_alone_says_so():
+    rec, thresholds, _, _, _ = synthetic_run()
+    rec["alarm"][:] = False
+    start = float(rec["time"][210])
+    rec["force.cost"] = np.where(rec["time"] >= start, 20.0, 1.0)
+    rec["force.alarm"] = rec["force.cost"] > 9.0
+    summary = report.summarize(rec, thresholds, [(start, start + 0.05, "pushed")], force_threshold=9.0)
+    assert f"pushed at {start:.3f} s: detected after 0 ms on the task force" in summary.text()
+    late = rec["force.alarm"] & (rec["time"] > start + 0.05 + report.GRACE)
+    assert summary.text().splitlines()[-1] == (f"false alarms: {int(late.sum())} samples, first at "
+                                               f"{rec['time'][late][0]:.3f} s")
+    unknown = report.summarize(rec, thresholds, None, force_threshold=9.0)     # no events known: alarms
+    assert unknown.text().splitlines()[-1] == (f"alarms: {int(rec['force.alarm'].sum())} samples, first at "
+                                               f"{start:.3f} s")

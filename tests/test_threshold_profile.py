@@ -311,8 +311,8 @@ def test_calibrate_writes_a_profile_above_margin_times_every_nominal_cost_at_its
     assert len(seen) == scenario.calibrate_runs
     for rec in seen:               # every ready sample's cost is within the profile at its matched end / margin
         ready = rec["ready"].astype(bool)
-        limits = profile_limits(profile, rec["matchEnd"][ready].astype(int), rec["forceMatchEnd"][ready].astype(int))
-        costs = np.column_stack([rec["cost"][ready], rec["forceCost"][ready]])
+        limits = profile_limits(profile, rec["matchEnd"][ready].astype(int), rec["force.matchEnd"][ready].astype(int))
+        costs = np.column_stack([rec["cost"][ready], rec["force.cost"][ready]])
         assert np.all(limits[:, on] >= scenario.margin * costs[:, on] - 1e-12)
     # the profile is tighter than the constant thresholds somewhere, and never above them
     constant = np.r_[result.thresholds, result.force_threshold]
@@ -346,7 +346,7 @@ def test_monitor_applies_the_profile_and_the_packaged_fmu_alarms_identically(pro
     alone = run_detector(fmu, saved.q, tau=saved.tau, tau_nominal=saved.tau_nominal, **motion)
     np.testing.assert_array_equal(alone["cost"], rec["cost"])
     np.testing.assert_array_equal(alone["alarm"].astype(bool), rec["alarm"])
-    np.testing.assert_array_equal(alone["force.alarm"].astype(bool), rec["forceAlarm"].astype(bool))
+    np.testing.assert_array_equal(alone["force.alarm"].astype(bool), rec["force.alarm"].astype(bool))
     replayed = replay(tmp_path / "run" / "recording.csv", scenario, reference, result, tmp_path / "replay")
     np.testing.assert_array_equal(replayed.recording["alarm"], rec["alarm"])
     np.testing.assert_array_equal(replayed.recording["thresholdNow"], rec["thresholdNow"])

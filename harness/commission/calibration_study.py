@@ -55,8 +55,8 @@ def record(name: str, nominal: int, collisions: int, pose: float, timing: float,
         rec = run_cell(cell, program, overrides, {"referenceFile": str(reference.resolve())}, seed=scenario.seed + 100 + i,
                        label=f"{name} {i + 1}/{nominal + collisions}")
         seconds.append(time.perf_counter() - t0)
-        runs.append({"cost": np.column_stack([rec["cost"], rec["forceCost"]]),
-                     "end": np.column_stack([rec["matchEnd"], rec["forceMatchEnd"]]).astype(int),
+        runs.append({"cost": np.column_stack([rec["cost"], rec["force.cost"]]),
+                     "end": np.column_stack([rec["matchEnd"], rec["force.matchEnd"]]).astype(int),
                      "ready": rec["ready"].astype(bool), "time": rec["time"], "collision": window})
     return {"scenario": scenario, "cell": cell, "reference": reference, "runs": runs, "nominal": nominal,
             "seconds_per_run": float(np.median(seconds))}

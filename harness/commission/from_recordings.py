@@ -44,9 +44,10 @@ Segment = tuple[float | None, float | None]
 @dataclass(frozen=True)
 class Replay:
     """A replayed recording: its run (signals, report) and, per known event, whether it was
-    detected and how late; the alarms outside every event are false alarms."""
+    detected, how late and on which channels; the alarms outside every event are false alarms
+    (without events: every alarm, which the report then calls alarms)."""
     run: Run
-    events: list          # dicts: label, start, end, detected, delay (s), joints
+    events: list          # dicts: label, start, end, detected, delay (s), joints, force (the task force's channel)
     false_alarm_samples: int
     recording_csv: Path
 
@@ -141,11 +142,10 @@ def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
             params = {**params, "velocity.source": 0}
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
                        parameters=params, step_sizes=rec.steps, **motion)
-    # the names cosimulate gives them (monitor's recording.csv)
-    out["forceCost"], out["forceAlarm"] = out.pop("force.cost"), out.pop("force.alarm")
     out["fmuTime"] = out["time"]      # the FMU's communication points: the log's steps added up
     out["time"] = rec.time
     out["alarm"] = out["alarm"].astype(bool)
+    out["force.alarm"] = out["force.alarm"].astype(bool)
     return out
 
 
@@ -186,7 +186,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({params['window']}): no cost to calibrate on")
         force_channel = has_force_channel(params)
-        runs.append(np.hstack([out["cost"]] + ([out["forceCost"][:, None]] if force_channel else []))[ready])
+        runs.append(np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force_channel else []))[ready])
         ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
                     [ready].astype(int))
     return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
@@ -270,7 +270,8 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     """A recording through the detector FMU (no robot FMU), each sample stepped with its own step
     size: out_dir/recording.csv with every input and output signal, the report, and the scores
     against known events (a file for read_events, or (start, end, label) intervals): an alarm
-    inside an event or up to report.GRACE s after it detects it, any other is a false alarm.
+    from an event's start to report.GRACE s after its end detects it, any other is a false alarm
+    (without events, None, the report calls them alarms: nothing says they are false).
     thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
     differ from the recording's. profile: a threshold profile (default: the Calibration's, if any)."""
     check_run_folder(out_dir)
@@ -293,11 +294,13 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
               **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled}
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, params, folder)
-        _with_profile_thresholds(out, thresholds, profiled)
+        _with_profile_thresholds(out, thresholds, profiled, force_threshold)
         signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
         written = write_recording(folder / "recording.csv", signals)
-        paths = report.write_report(folder, out, thresholds, intervals, f"replay of {Path(recording).name}",
-                                    _reference_view(robot.dh, params, reference), params["window"])
+        # without events nothing says which alarms are false: the report calls them alarms
+        paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
+                                    f"replay of {Path(recording).name}", _reference_view(robot.dh, params, reference),
+                                    params["window"], force_threshold if has_force_channel(params) else None)
     summary = paths.summary_data
     return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)

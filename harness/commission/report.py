@@ -15,17 +15,31 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..detect.events import first_detection, within_event
 from .files import write_atomic
 
 GRACE = 0.5   # s after an anomaly in which its alarms still count as detections, not false alarms
 # the files write_report writes (match.png where the run has ready samples)
 REPORT_FILES = ("summary.txt", "report.html", "signals.png", "cost.png", "match.png")
+FORCE = "the task force"     # how the summary names the task force's channel (lever mode 2)
+
+
+@dataclass
+class ForceChannel:
+    """What a run shows on the task force's channel (lever mode 2: the recording's force.cost,
+    force.alarm): its threshold (0: off), highest cost, alarm samples and first alarm."""
+    threshold: float
+    max_cost: float
+    alarm_samples: int
+    first_alarm: float | None
 
 
 @dataclass
 class Summary:
-    """What a run shows per joint (threshold, highest cost, alarms) and per anomaly (detected, delay),
-    and its false alarms."""
+    """What a run shows per joint (threshold, highest cost, alarms), on the task force's channel
+    where the detector has one, per anomaly (detected, delay, on which channels), and its alarms
+    outside every anomaly: false alarms where the run's anomalies are known (scored, even if there
+    were none), else just alarms."""
     title: str
     samples: int
     duration: float
@@ -33,59 +47,86 @@ class Summary:
     max_cost: np.ndarray
     alarm_samples: np.ndarray           # per joint
     first_alarm: list                   # per joint: time or None
-    anomalies: list = field(default_factory=list)   # dicts: label, start, end, detected, delay, joints
-    false_alarm_samples: int = 0
+    anomalies: list = field(default_factory=list)   # dicts: label, start, end, detected, delay, joints, force
+    false_alarm_samples: int = 0        # samples with an alarm on any channel outside every anomaly
     false_alarm_times: list = field(default_factory=list)
+    force: ForceChannel | None = None   # the task force's channel; None: the detector has none
+    scored: bool = True                 # the anomalies are all the run had: an alarm outside them is false
 
     def text(self) -> str:
         """The summary as the plain-text table of summary.txt."""
         lines = [self.title, f"{self.samples} samples, {self.duration:.2f} s", "",
-                 "joint  threshold  max cost  alarm samples  first alarm"]
-        for k, th in enumerate(self.thresholds):
-            first = "-" if self.first_alarm[k] is None else f"{self.first_alarm[k]:.3f} s"
-            lines.append(f"J{k + 1:<5} {('off' if th <= 0 else f'{th:9.3f}'):>9}  {self.max_cost[k]:8.3f}  "
-                         f"{int(self.alarm_samples[k]):13d}  {first}")
+                 "channel  threshold  max cost  alarm samples  first alarm"]
+        rows = [(f"J{k + 1}", th, self.max_cost[k], self.alarm_samples[k], self.first_alarm[k])
+                for k, th in enumerate(self.thresholds)]
+        if self.force is not None:
+            f = self.force
+            rows.append(("force", f.threshold, f.max_cost, f.alarm_samples, f.first_alarm))
+        for name, th, peak, count, first in rows:
+            first = "-" if first is None else f"{first:.3f} s"
+            lines.append(f"{name:<7} {('off' if th <= 0 else f'{th:9.3f}'):>10}  {peak:8.3f}  {int(count):13d}  {first}")
         lines.append("")
         for a in self.anomalies:
             if a["detected"]:
-                lines.append(f"{a['label']} at {a['start']:.3f} s: detected after {1000 * a['delay']:.0f} ms on joints "
-                             f"{a['joints']}")
+                lines.append(f"{a['label']} at {a['start']:.3f} s: detected after {1000 * a['delay']:.0f} ms on "
+                             f"{channels_text(a['joints'], a.get('force', False))}")
             else:
                 lines.append(f"{a['label']} at {a['start']:.3f} s: NOT detected")
-        lines.append(f"false alarms: {self.false_alarm_samples} samples"
+        what = "false alarms" if self.scored else "alarms"
+        lines.append(f"{what}: {self.false_alarm_samples} samples"
                      + (f", first at {self.false_alarm_times[0]:.3f} s" if self.false_alarm_times else ""))
         return "\n".join(lines) + "\n"
 
 
-def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies: Sequence[tuple[float, float, str]] = (),
-              title: str = "kamdtw run") -> Summary:
+def channels_text(joints: Sequence[int], force: bool) -> str:
+    """The channels an alarm came on, as the summary names them: "joints [1, 3]", "joints [1] and
+    the task force", "the task force"."""
+    named = ([f"joints {list(joints)}"] if joints else []) + ([FORCE] if force else [])
+    return " and ".join(named) or "no channel"
+
+
+def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+              anomalies: Sequence[tuple[float, float, str]] | None = (), title: str = "kamdtw run",
+              force_threshold: float | None = None) -> Summary:
     """The summary of a run's signals against its thresholds and the (start, end, label) intervals where
-    anomalies act: an alarm inside one (or up to GRACE s after it) detects it, any other is a false alarm."""
+    anomalies act: an alarm inside one (from its start, up to GRACE s after its end:
+    detect.events.within_event) detects it, any other is a false alarm. anomalies None: the run's
+    are not known (a log replayed without events), and its alarms are just alarms. force_threshold:
+    the task force's channel's (the recording's force.cost and force.alarm), None where the detector
+    has no such channel."""
+    scored = anomalies is not None
+    anomalies = anomalies or ()
     t = rec["time"]
     alarm = np.asarray(rec["alarm"], bool)
-    # the joints' alarms, or the detector's own "any" (which lever mode 2's task force channel raises too)
-    any_alarm = alarm.any(axis=1) | np.asarray(rec.get("anyAlarm", np.zeros(len(t))), bool)
     n = alarm.shape[1]
+    force_alarm = np.asarray(rec["force.alarm"], bool) if force_threshold is not None else np.zeros(len(t), bool)
+    # the detector's own "any" too (the joints' and the task force's channel)
+    any_alarm = alarm.any(axis=1) | force_alarm | np.asarray(rec.get("anyAlarm", np.zeros(len(t))), bool)
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
     first = [float(t[np.flatnonzero(alarm[:, k])[0]]) if alarm[:, k].any() else None for k in range(n)]
     explained = np.zeros(len(t), bool)
     found = []
     for start, end, label in anomalies:
-        window = (t > start) & (t <= end + GRACE)
-        explained |= window
-        hits = np.flatnonzero(any_alarm & window)
-        if len(hits):
-            joints = [k + 1 for k in range(n) if alarm[hits[0], k]]      # none: the task force's channel
+        explained |= within_event(t, start, end, GRACE)
+        hit = first_detection(any_alarm, t, start, end, GRACE)
+        if hit is not None:
+            joints = [k + 1 for k in range(n) if alarm[hit, k]]
             found.append({"label": label, "start": start, "end": end, "detected": True,
-                          "delay": float(t[hits[0]] - start), "joints": joints})
+                          "delay": float(t[hit] - start), "joints": joints, "force": bool(force_alarm[hit])})
         else:
-            found.append({"label": label, "start": start, "end": end, "detected": False, "delay": None, "joints": []})
+            found.append({"label": label, "start": start, "end": end, "detected": False, "delay": None, "joints": [],
+                          "force": False})
     false = any_alarm & ~explained
     cost = np.asarray(rec["cost"])
+    force = None
+    if force_threshold is not None:
+        force_cost = np.asarray(rec["force.cost"], float)
+        force = ForceChannel(float(force_threshold), float(force_cost.max()) if len(force_cost) else 0.0,
+                             int(force_alarm.sum()), float(t[np.flatnonzero(force_alarm)[0]]) if force_alarm.any() else None)
     # the span the samples cover (a log's clock need not start at zero): one step more than first to last
     duration = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
     return Summary(title, len(t), duration, thresholds, cost.max(axis=0), alarm.sum(axis=0), first, found,
-                   int(false.sum()), [float(x) for x in t[false][:5]])
+                   int(false.sum()), [float(x) for x in t[false][:5]], force, scored)
 
 
 @dataclass(frozen=True)
@@ -118,15 +159,17 @@ def _png(fig) -> bytes:
 
 
 def _shade(ax, anomalies):
-    for start, end, _label in anomalies:
+    for start, end, _label in anomalies or ():
         ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 
-def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies: Sequence[tuple[float, float, str]] = (),
+def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+            anomalies: Sequence[tuple[float, float, str]] | None = (),
             reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None,
-            joints: Sequence[int] | None = None) -> dict[str, bytes]:
+            joints: Sequence[int] | None = None, force_threshold: float | None = None) -> dict[str, bytes]:
     """PNG bytes of the report's figures, by file name; match.png needs the reference (deviations
-    unscaled and scaled) and the detector's window length."""
+    unscaled and scaled) and the detector's window length. force_threshold: the task force's
+    channel's (None: the detector has none), which cost.png then shows below the joints'."""
     t = rec["time"]
     n = rec["cost"].shape[1]
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
@@ -146,20 +189,27 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies:
     axes[-1, 0].set_xlabel("time [s]")
     out["signals.png"] = _png(fig)
 
-    fig, axes = _figure(len(joints), 1, figsize=(10, 2.0 * len(joints)), sharex=True, squeeze=False)
-    for ax, k in zip(axes[:, 0], joints):
-        ready = np.asarray(rec["ready"], bool)
-        ax.plot(t[ready], rec["cost"][ready, k], lw=1, color="tab:green", label="cost")
-        if "thresholdNow" in rec and thresholds[k] > 0:      # a threshold profile: the one at each sample
-            ax.plot(t[ready], rec["thresholdNow"][ready, k], color="k", ls="--", lw=1, label="threshold (profile)")
-        elif thresholds[k] > 0:
-            ax.axhline(thresholds[k], color="k", ls="--", lw=1, label="threshold")
-        alarms = np.asarray(rec["alarm"], bool)[:, k]
-        ax.plot(t[alarms], rec["cost"][alarms, k], "r.", ms=3, label="alarm")
-        ax.set_ylabel(f"J{k + 1} cost")
+    ready = np.asarray(rec["ready"], bool)
+    # each panel: (label, cost, threshold (constant), threshold at each sample (a profile's) or None, alarms)
+    panels = [(f"J{k + 1}", rec["cost"][:, k], thresholds[k],
+               rec["thresholdNow"][:, k] if "thresholdNow" in rec else None, np.asarray(rec["alarm"], bool)[:, k])
+              for k in joints]
+    if force_threshold is not None:
+        panels.append(("force", np.asarray(rec["force.cost"], float), force_threshold, rec.get("force.thresholdNow"),
+                       np.asarray(rec["force.alarm"], bool)))
+    fig, axes = _figure(len(panels), 1, figsize=(10, 2.0 * len(panels)), sharex=True, squeeze=False)
+    for ax, (label, cost, threshold, threshold_now, alarms) in zip(axes[:, 0], panels):
+        ax.plot(t[ready], cost[ready], lw=1, color="tab:green", label="cost")
+        if threshold_now is not None and threshold > 0:      # a threshold profile: the one at each sample
+            ax.plot(t[ready], np.asarray(threshold_now)[ready], color="k", ls="--", lw=1, label="threshold (profile)")
+        elif threshold > 0:
+            ax.axhline(threshold, color="k", ls="--", lw=1, label="threshold")
+        ax.plot(t[alarms], cost[alarms], "r.", ms=3, label="alarm")
+        ax.set_ylabel(f"{label} cost")
         _shade(ax, anomalies)
     axes[0, 0].legend(loc="upper right", fontsize=8)
-    axes[0, 0].set_title("KA-mDTW cumulative matching error and alarms")
+    axes[0, 0].set_title("KA-mDTW cumulative matching error and alarms"
+                         + (" (the joints', then the task force's channel)" if force_threshold is not None else ""))
     axes[-1, 0].set_xlabel("time [s]")
     out["cost.png"] = _png(fig)
 
@@ -196,15 +246,16 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None, anomalies:
 
 
 def write_report(out_dir: os.PathLike | str, rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
-                 anomalies: Sequence[tuple[float, float, str]] = (), title: str = "kamdtw run",
-                 reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None) -> ReportFiles:
+                 anomalies: Sequence[tuple[float, float, str]] | None = (), title: str = "kamdtw run",
+                 reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None,
+                 force_threshold: float | None = None) -> ReportFiles:
     """summary.txt, the figures as PNG and report.html (self-contained) in out_dir, each file
-    written whole (a reader never sees half a report)."""
+    written whole (a reader never sees half a report). anomalies and force_threshold as for summarize."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = summarize(rec, thresholds, anomalies, title)
+    summary = summarize(rec, thresholds, anomalies, title, force_threshold)
     text = write_atomic(out_dir / "summary.txt", summary.text())
-    pngs = figures(rec, thresholds, anomalies, reference, window)
+    pngs = figures(rec, thresholds, anomalies, reference, window, force_threshold=force_threshold)
     pictures = {name: write_atomic(out_dir / name, data) for name, data in pngs.items()}
     body = [f"<h1>{html.escape(title)}</h1>", f"<pre>{html.escape(summary.text())}</pre>"]
     for name, data in pngs.items():

@@ -228,9 +228,9 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
                    label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
         # lever mode 2 has one more channel, the task force's; it is thresholded by the same rule
-        channels = [out["cost"]] + ([out["forceCost"][:, None]] if force_channel else [])
+        channels = [out["cost"]] + ([out["force.cost"][:, None]] if force_channel else [])
         runs.append(np.hstack(channels)[out["ready"]])
-        ends.append(np.column_stack([out["matchEnd"]] + ([out["forceMatchEnd"]] if force_channel else []))
+        ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
                     [out["ready"]].astype(int))
     return calibrated_thresholds(scenario, cell.robot, cell.detector_params, reference, digest, runs, ends, out_dir,
                                  estimate_force, variation=(scenario.pose_variation, scenario.timing_variation,
@@ -569,12 +569,14 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
                                                   **threshold_params(thresholds, cell.robot.n_joints, force_threshold),
                                                   **profiled},
                        seed=scenario.seed + seed_offset, label="monitor")
-        _with_profile_thresholds(rec, thresholds, profiled)
+        _with_profile_thresholds(rec, thresholds, profiled, force_threshold)
         write_recording(folder / "recording.csv", rec)
+        # the scenario names every anomaly it injects: an alarm outside them is a false alarm
         paths = report.write_report(folder, rec, thresholds, anomaly_intervals(scenario, program),
                                     title or f"{scenario.name}: monitor",
                                     _reference_view(cell.robot.dh, cell.detector_params, reference),
-                                    cell.detector_params["window"])
+                                    cell.detector_params["window"],
+                                    force_threshold if has_force_channel(cell.detector_params) else None)
     return Run(rec, paths.moved_to(out_dir))
 
 
@@ -592,12 +594,16 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
                             force_threshold=force_threshold, profile=profile).run
 
 
-def _with_profile_thresholds(rec: dict, thresholds: np.ndarray, profiled: dict) -> None:
-    """With a threshold profile, the joints' thresholds in force at each sample ("thresholdNow",
-    0 where a joint is off), for the recording and the report's cost figure."""
+def _with_profile_thresholds(rec: dict, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
+    """With a threshold profile, the thresholds in force at each sample, as the FMU applies them,
+    for the recording and the report's cost figure: the joints' ("thresholdNow", 0 where a joint is
+    off) and, where the profile has a force column and the channel is on, the task force's
+    ("force.thresholdNow", at force.matchEnd)."""
     if profiled:
         profile = read_profile(profiled["thresholdProfileFile"], len(thresholds))
         rec["thresholdNow"] = np.where(np.asarray(thresholds) > 0, profile_limits(profile, rec["matchEnd"].astype(int)), 0.0)
+        if profile.force is not None and force_threshold > 0:
+            rec["force.thresholdNow"] = profile.force[profile.at(np.asarray(rec["force.matchEnd"], int))]
 
 
 def detector_fmu_for(out_dir: os.PathLike | str) -> Path:

@@ -45,13 +45,13 @@ def cosimulate(robot_fmu: os.PathLike | str, detector_fmu: os.PathLike | str, pr
     motion_inputs = det_params.get("force.mode", 0) == 1 and det_params.get("velocity.source", 0) == 1
     ref_names = {x: ROBOT.joint_names(x, n) for x in ("qRef", "qdRef", "qddRef")}
     det_joint = {o: DETECTOR.joint_names(o, n) for o in DETECTOR_JOINT_OUTPUTS}
-    det_names = [name for names in det_joint.values() for name in names] + \
-        ["alarm", "ready", "referenceLength", "rejectedSamples", "force.cost", "force.alarm", "force.estimate",
-         "force.matchEnd"]
+    # the detector's scalar outputs under the FMU's names (its "alarm", any channel's, as "anyAlarm":
+    # "alarm" is the joints' array), as run_detector returns them
+    scalar_outputs = {("anyAlarm" if name == "alarm" else name): name for name in DETECTOR.output}
+    det_names = [name for names in det_joint.values() for name in names] + list(scalar_outputs.values())
     rec = {key: np.zeros((N, n)) for key in ("q", "qd", "qdd", "tau", "tauNominal", "current", "qRef")}
     rec.update({o: np.zeros((N, n)) for o in DETECTOR_JOINT_OUTPUTS})
-    rec.update({k: np.zeros(N) for k in ("anyAlarm", "ready", "referenceLength", "rejectedSamples", "forceCost",
-                                         "forceAlarm", "forceEstimate", "forceMatchEnd")})
+    rec.update({key: np.zeros(N) for key in scalar_outputs})
     instances = []      # freed on the way out; terminated only after a complete run
 
     def instance(path, start_values, name):
@@ -88,11 +88,8 @@ def cosimulate(robot_fmu: os.PathLike | str, detector_fmu: os.PathLike | str, pr
             rec["qRef"][s] = program.q[s]
             for o in DETECTOR_JOINT_OUTPUTS:
                 rec[o][s] = [d[name] for name in det_joint[o]]
-            rec["anyAlarm"][s], rec["ready"][s] = d["alarm"], d["ready"]
-            rec["referenceLength"][s], rec["rejectedSamples"][s] = d["referenceLength"], d["rejectedSamples"]
-            rec["forceCost"][s], rec["forceAlarm"][s] = d["force.cost"], d["force.alarm"]     # lever.mode 2
-            rec["forceEstimate"][s] = d["force.estimate"]
-            rec["forceMatchEnd"][s] = d["force.matchEnd"]
+            for key, name in scalar_outputs.items():
+                rec[key][s] = d[name]
             if progress is not None and (s + 1 == N or s % max(1, N // 50) == 0):
                 progress(s + 1, N)
         detector.terminate()       # ends an open teach phase (and writes its reference file)
@@ -106,7 +103,7 @@ def cosimulate(robot_fmu: os.PathLike | str, detector_fmu: os.PathLike | str, pr
         fmu.close()
     rec["time"] = np.cumsum(steps)
     rec["messages"] = messages
-    for key in ("anyAlarm", "ready", "forceAlarm"):
+    for key in ("anyAlarm", "ready", "force.alarm"):
         rec[key] = rec[key].astype(bool)
     rec["alarm"] = rec["alarm"].astype(bool)
     return rec

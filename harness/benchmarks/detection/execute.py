@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...detect.events import first_detection
 from ...detect.levers import lever_lengths
 from ...detect.reference import write_reference
 from ...fmi.build import build_fmu
@@ -203,12 +204,12 @@ def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict, profiles
         onsets = int(np.count_nonzero(alarm[1:] & ~alarm[:-1]) + alarm[0])
         row = {"alarm_cycle": bool(alarm.any()), "alarms": onsets}
         if cycle.anomaly is not None:
-            first, last = cycle.anomaly
-            hits = np.flatnonzero(alarm[first:min(last + grace, len(alarm) - 1) + 1])
+            first, last = cycle.anomaly     # sample indices: the anomaly's first and last sample
+            hit = first_detection(alarm, np.arange(len(alarm)), first, last, grace)
             row["early_alarm"] = bool(alarm[:first].any())
-            row["detected"] = bool(len(hits))
-            row["delay_samples"] = int(hits[0]) if len(hits) else -1
-            row["delay_ms"] = float(1000 * (time[first + hits[0]] - time[first])) if len(hits) else float("nan")
+            row["detected"] = hit is not None
+            row["delay_samples"] = int(hit - first) if hit is not None else -1
+            row["delay_ms"] = float(1000 * (time[hit] - time[first])) if hit is not None else float("nan")
         if name in MATCHERS:
             row.update(_in_phase(s, phases, reference["phases"], window))
         result["detectors"][name] = row
