@@ -439,6 +439,38 @@ def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     assert "preset = \"ur-csv\"" in line and "actual_current_0..5" in line
 
 
+def still_log(path, step, samples=20):
+    """Our CSV of an arm standing still at the home pose, sampled every `step` s."""
+    zeros = np.zeros((samples, 6))
+    return write_recording(path, {"time": step * np.arange(1, samples + 1), "q": zeros, "tau": zeros,
+                                  "tauNominal": zeros})
+
+
+@pytest.mark.parametrize("window,step,samples", [("0.012 s", 0.016, 1), ("800 s", 0.004, 200000)])
+def test_a_window_in_seconds_outside_the_detectors_range_at_the_logs_step_is_refused(tmp_path, capsys, window, step,
+                                                                                    samples):
+    """[detector].window in seconds is taken at the logs' step: "0.012 s" is 2 samples at the cell's
+    8 ms but 1 at a log's 16 ms (once silently 2), "800 s" 100000 at 8 ms but 200000 at 4 ms. Each
+    is refused, naming the cell file's field, the value, its samples and the recording."""
+    from harness.detect.reference import write_reference
+    cell = tmp_path / "cell.toml"
+    cell.write_text(f'[cell]\nrobot = "vp6242"\n[detector]\nwindow = "{window}"\n[recording]\npreset = "kamdtw"\n')
+    reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
+    logs = [still_log(tmp_path / f"run{i}.csv", step) for i in (1, 2)]
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(reference), "--recording", *map(str, logs),
+                     "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    low, high = 2 * step, 100000 * step
+    assert line == (f"kamdtw calibrate: error: {cell} line 4: [detector].window: '{window}' is {samples} "
+                    f"sample{'' if samples == 1 else 's'} at the sample step of the recording '{logs[0]}' of {step:g} s: "
+                    f"the detector's window is 2 to 100000 samples ({low:g} s to {high:g} s at this step)")
+    assert not (tmp_path / "cell" / "thresholds.json").exists()
+    assert cli.main(["-q", "teach", str(cell), "--recording", str(logs[0]), "--out", str(tmp_path / "taught")]) == 1
+    assert f"'{window}' is {samples} sample" in capsys.readouterr().err
+    assert not (tmp_path / "taught" / "reference.csv").exists()
+
+
 def test_nominal_from_the_model_with_the_logs_own_derivatives_is_the_robot_fmus(tmp_path):
     """With qd and qdd columns, nominal = "model" is exactly the robot FMU's own nominal model:
     pinocchio's RNEA plus the drive's armature, viscous and Coulomb terms, against the C RNEA."""

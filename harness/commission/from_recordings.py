@@ -32,7 +32,7 @@ from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches)
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
                        check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256, has_force_channel,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
@@ -84,16 +84,41 @@ def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecord
     return [rec.segment(t0, t1) for t0, t1 in segments]
 
 
-def _window(scenario: Scenario, step: float) -> int:
-    """The detector's window in samples: [detector].window, or a duration in s at the recording's step."""
+def _window(scenario: Scenario, step: float, whose: str = "the recordings' sample step") -> int:
+    """The detector's window in samples: [detector].window, or a duration in s at the recording's
+    step (whose: which step that is, for the error); ScenarioError naming the cell file's field, its
+    value and its samples where these are outside the detector's range (scenario.window_problem)."""
     seconds = getattr(scenario, "window_seconds", None)
-    if seconds:
-        return max(2, int(round(seconds / step)))
-    return int(scenario.detector_parameters()["window"])
+    if not seconds:
+        return int(scenario.detector_parameters()["window"])
+    samples = window_samples(seconds, step)
+    if window_problem(seconds, samples, step, whose) is None:
+        return samples
+    where, written = _written_window(scenario)
+    raise ScenarioError(f"{where}: [detector].window: {window_problem(written, samples, step, whose)}")
 
 
-def _parameters(scenario: Scenario, robot: Robot, step: float) -> dict:
-    params = {**detector_parameters(scenario, robot), "window": _window(scenario, step)}
+def _written_window(scenario: Scenario) -> tuple[str, object]:
+    """Where the cell file gives its [detector].window ("cell.toml line 7") and the window as written
+    there, for an error found once the file was read; the file's name and the duration the scenario
+    holds where the file no longer says so."""
+    from .._fields import line_of
+    from .recording_layout import parse_duration
+    where, held = scenario.source or scenario.name, f"{scenario.window_seconds:g} s"
+    try:
+        text = Path(where).read_text(encoding="utf-8")
+        written = tomllib.loads(text)["detector"]["window"]
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
+        return where, held
+    if not isinstance(written, str) or parse_duration(written) != scenario.window_seconds:
+        return where, held
+    line = line_of(text, "window", "detector")
+    return (f"{where} line {line}" if line else where), written
+
+
+def _parameters(scenario: Scenario, robot: Robot, step: float, recording: os.PathLike | str) -> dict:
+    params = {**detector_parameters(scenario, robot),
+              "window": _window(scenario, step, f"the sample step of the recording '{recording}'")}
     # the payload's levers: q's derivatives estimated at the log's step (the cell's where they agree,
     # so that a log of the cell's own run replays as it ran: a median of time differences is off
     # by rounding)
@@ -179,7 +204,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     for path in recordings:
         rec = load_recording(path, scenario, layout, robot)
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
-        params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference)}
+        params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)
         ready = out["ready"].astype(bool)
         if not ready.any():
@@ -290,7 +315,7 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
             raise ValueError(f"event '{label}' ({start:g} to {end:g} s) is outside the recording '{recording}', "
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
-    params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference),
+    params = {**_parameters(scenario, robot, rec.step, recording), "referenceFile": _absolute(reference),
               **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled}
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, params, folder)

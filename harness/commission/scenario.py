@@ -135,6 +135,22 @@ def _force_mode_parameters(force_mode: str, step: float) -> dict:
     return {"force.mode": 1, "velocity.source": 1, "velocity.sampleTime": float(step)}
 
 
+def window_samples(seconds: float, step: float) -> int:
+    """A window given as a duration ([detector].window = "0.4 s"), in samples at a sample step: the nearest."""
+    return round(seconds / step)
+
+
+def window_problem(value: Any, samples: int, step: float, whose: str) -> str | None:
+    """What is wrong with a window of `samples` samples at `step` (value: the window as the cell file
+    gives it; whose: the step's, "the cell's step"), or None where the detector takes it (its
+    variable table's range, WINDOW_MIN to WINDOW_MAX)."""
+    if WINDOW_MIN <= samples <= WINDOW_MAX:
+        return None
+    return (f"{value!r} is {samples} sample{'' if samples == 1 else 's'} at {whose} of {step:g} s: the detector's "
+            f"window is {WINDOW_MIN} to {WINDOW_MAX} samples ({WINDOW_MIN * step:g} s to {WINDOW_MAX * step:g} s at "
+            "this step)")
+
+
 def _line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
     """Best line for a key inside a [section] (or the occurrence-th [[section]]); 1-based (1 where
     the file has no such section)."""
@@ -230,13 +246,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if s.window_seconds is None:
             r.fail("detector", "window", f"{detector['window']!r}: a window is a number of samples or a duration "
                    "in s (\"0.4 s\", \"400 ms\")")
-        samples = round(s.window_seconds / s.step)
-        if not WINDOW_MIN <= samples <= WINDOW_MAX:
-            r.fail("detector", "window", f"{detector['window']!r} is {samples} sample{'' if samples == 1 else 's'} at "
-                   f"the cell's step of {s.step:g} s: the detector's window is {WINDOW_MIN} to {WINDOW_MAX} samples "
-                   f"({WINDOW_MIN * s.step:g} s to {WINDOW_MAX * s.step:g} s at this step)"
-                   + ("; [cell].step is the step it is converted at: give it the logs' sample step"
-                      if "recording" in data and "step" not in cell else ""))
+        samples = window_samples(s.window_seconds, s.step)
+        problem = window_problem(detector["window"], samples, s.step, "the cell's step")
+        if problem is not None:
+            r.fail("detector", "window", problem + ("; [cell].step is the step it is converted at: give it the logs' "
+                                                    "sample step" if "recording" in data and "step" not in cell else ""))
         detector = {**detector, "window": samples}
     r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=WINDOW_MIN, high=WINDOW_MAX)
     r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
