@@ -364,6 +364,11 @@ def _number_in(low: float, high: float, unit: str):
     return number
 
 
+# TCP position noise added to an identification's measurement, mm: identify-dh's --noise,
+# commission's --identify-noise
+_tcp_noise = _number_in(0.0, 100.0, "mm")
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -596,7 +601,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("robot", nargs="?", help="the robot to move: vp6242, ur3, ur5, ur10, panda, a .urdf path, or a "
                                             "scenario file (its [cell].robot); with --recording, its joint types")
     p.add_argument("--recording", help="a recording of single-axis moves instead of moving the robot")
-    p.add_argument("--noise", type=_number_in(0.0, 100.0, "mm"), default=0.0,
+    p.add_argument("--noise", type=_tcp_noise, default=0.0,
                    help="Gaussian TCP position noise added, mm (default: 0)")
     p.add_argument("--convention", choices=["standard", "modified"], default="standard",
                    help="the DH convention of the table (default: standard)")
@@ -618,8 +623,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default="cell", help="output folder (default: ./cell)")
     p.add_argument("--identify", action="store_true",
                    help="identify the arm's DH table on the robot FMU and commission the detector with it")
-    p.add_argument("--identify-noise", type=float, default=0.0, metavar="MM",
-                   help="Gaussian TCP noise added to the identification's measurement, mm (default: 0)")
+    p.add_argument("--identify-noise", type=_tcp_noise, default=0.0, metavar="MM",
+                   help="Gaussian TCP noise added to the identification's measurement, mm (default: 0; as "
+                        "identify-dh's --noise)")
     p.add_argument("--estimate-force", action="store_true",
                    help="the detector takes the force direction the reference shows (as calibrate --estimate-force)")
     p.add_argument("--no-package", action="store_true", help="stop after calibrate (no KaMdtwDetector.fmu)")

@@ -236,6 +236,24 @@ def test_an_identification_too_noisy_stops_at_step_1(cell, tmp_path, capsys):
     assert not (tmp_path / "out" / "robot.toml").exists() and not (tmp_path / "out" / "reference.csv").exists()
 
 
+@pytest.mark.parametrize("noise,message", [("-1", "-1 is out of range [0, 100] mm"),
+                                           ("nan", "nan is not a finite number"),
+                                           ("1e9", "1e9 is out of range [0, 100] mm")])
+def test_an_identify_noise_out_of_range_is_a_usage_error_in_the_unit_typed(cell, tmp_path, capsys, noise, message):
+    """--identify-noise is checked as identify-dh's --noise is, in mm as typed, before anything runs:
+    the folder's previous commissioning stays (it was removed, then step 1 failed naming the noise
+    in metres: "-0.001 m")."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "commissioning.md").write_text("the previous commissioning\n")
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["commission", str(cell), "--out", str(out), "--identify", "--identify-noise", noise])
+    assert exit_.value.code == 2
+    assert f"kamdtw commission: error: argument --identify-noise: {message}" in capsys.readouterr().err
+    assert os.listdir(out) == ["commissioning.md"]
+    assert (out / "commissioning.md").read_text() == "the previous commissioning\n"
+
+
 def _true_levers(q: np.ndarray, com) -> np.ndarray:
     """Pinocchio's |J_v^T f| of the VP-6242 at the payload's centre of mass for its weight."""
     robot = load_robot("vp6242")
