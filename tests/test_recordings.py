@@ -214,6 +214,59 @@ def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_chan
     assert outside.any()
 
 
+def shifted_copy(log, path, seconds):
+    """The log's samples with its clock moved on: another file, the same run."""
+    rec = read_recording(log)
+    return write_recording(path, {"time": rec.time + seconds, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal})
+
+
+@pytest.mark.parametrize("second,message", [
+    (lambda logs, tmp: logs["nominal1"], "calibration recordings: '{first}' is given twice"),
+    (lambda logs, tmp: (tmp / "link.csv").symlink_to(logs["nominal1"]) or tmp / "link.csv",
+     "calibration recordings: '{first}' and '{second}' are one file"),
+    (lambda logs, tmp: shifted_copy(logs["nominal1"], tmp / "copy.csv", 100.0),
+     "calibration recordings '{first}' and '{second}' hold the same samples (q, measured and nominal; one run's log "
+     "twice)"),
+])
+def test_calibrate_refuses_a_run_given_twice(commissioned, tmp_path, capsys, second, message):
+    """One run twice (the same file, a link to it, a copy with another clock) would count as two: the
+    thresholds and the leave-one-out estimate would say what the runs do not. Refused before anything
+    is written, naming the files."""
+    logs, cell, cell_dir = commissioned
+    twice = second(logs, tmp_path)
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(cell_dir / "reference.csv"), "--recording",
+                     str(logs["nominal1"]), str(twice), str(logs["nominal2"]), "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    assert line == (f"kamdtw calibrate: error: {message.format(first=logs['nominal1'], second=twice)}: calibration "
+                    "needs each nominal run once (each is left out in turn to estimate the false alarms)")
+    assert not (tmp_path / "cell").exists()
+
+
+@pytest.mark.parametrize("others", [["teach"], ["nominal1"], ["nominal1", "nominal2"]], ids=str)
+def test_calibrate_refuses_the_log_the_reference_was_taught_from(commissioned, tmp_path, capsys, others):
+    """The teach log matched against its own samples shows none of the variation between runs (with
+    force_mode "fixed" every cost is 0: the log and a copy of it set every threshold to 0, every
+    channel off, and exited 0); beside other runs it counts as one that hardly alarms. An error
+    naming it and why."""
+    logs, cell, cell_dir = commissioned
+    taught = shifted_copy(logs["teach"], tmp_path / "teach-copy.csv", 0.0)
+    recordings = [taught] + [logs[name] for name in others]
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(cell_dir / "reference.csv"), "--recording",
+                     *map(str, recordings), "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    if others == ["teach"]:         # its copy: the same samples, named first
+        assert "hold the same samples" in line
+        return
+    assert line == (f"kamdtw calibrate: error: calibration recording '{taught}' holds every sample of the reference "
+                    f"'{cell_dir / 'reference.csv'}': it is the log the reference was taught from, and against its own "
+                    "samples it shows none of the variation between nominal runs the thresholds are for (with "
+                    "force_mode \"fixed\" every cost is 0: thresholds of 0, every channel off): calibrate on nominal "
+                    "runs other than the taught one")
+    assert not (tmp_path / "cell").exists()
+
+
 def test_uneven_sampling_of_another_rate_is_stepped_as_it_is_and_warned_of(runs, tmp_path, capsys):
     """A log at half the reference's rate, its clock jittering: each sample is stepped with its own
     step, and the rate mismatch is warned of."""
@@ -439,10 +492,10 @@ def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     assert "preset = \"ur-csv\"" in line and "actual_current_0..5" in line
 
 
-def still_log(path, step, samples=20):
-    """Our CSV of an arm standing still at the home pose, sampled every `step` s."""
+def still_log(path, step, torque=0.0, samples=20):
+    """Our CSV of an arm standing still at the home pose, sampled every `step` s, measuring `torque`."""
     zeros = np.zeros((samples, 6))
-    return write_recording(path, {"time": step * np.arange(1, samples + 1), "q": zeros, "tau": zeros,
+    return write_recording(path, {"time": step * np.arange(1, samples + 1), "q": zeros, "tau": zeros + torque,
                                   "tauNominal": zeros})
 
 
@@ -456,7 +509,7 @@ def test_a_window_in_seconds_outside_the_detectors_range_at_the_logs_step_is_ref
     cell = tmp_path / "cell.toml"
     cell.write_text(f'[cell]\nrobot = "vp6242"\n[detector]\nwindow = "{window}"\n[recording]\npreset = "kamdtw"\n')
     reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
-    logs = [still_log(tmp_path / f"run{i}.csv", step) for i in (1, 2)]
+    logs = [still_log(tmp_path / f"run{i}.csv", step, torque=0.01 * i) for i in (1, 2)]
     code = cli.main(["-q", "calibrate", str(cell), "--reference", str(reference), "--recording", *map(str, logs),
                      "--out", str(tmp_path / "cell")])
     assert code == 1

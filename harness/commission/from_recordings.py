@@ -14,6 +14,7 @@ warn (RecordingWarning) when a recording's differ.
 from __future__ import annotations
 
 import csv
+import hashlib
 import os
 import tomllib
 from collections.abc import Sequence
@@ -194,15 +195,16 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal recordings "
                          "(one is left out in turn to estimate the false alarms)")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     digest = file_sha256(_absolute(reference))
     scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
+    logs = [load_recording(path, scenario, layout, robot) for path in recordings]
+    check_calibration_runs(recordings, logs, reference)
+    out_dir.mkdir(parents=True, exist_ok=True)
     runs, ends = [], []
     params: dict = {}
-    for path in recordings:
-        rec = load_recording(path, scenario, layout, robot)
+    for path, rec in zip(recordings, logs):
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)
@@ -216,6 +218,45 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
                     [ready].astype(int))
     return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
                                  method="leave one recording out", recordings=recordings)
+
+
+def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
+    """The samples (q, deviation) as rows of bytes, one per sample, to compare logs and references
+    exactly (-0.0 as 0.0, which a file may write either way)."""
+    rows = np.ascontiguousarray(np.hstack([q, deviation]) + 0.0)
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+
+
+def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequence[LogRecording],
+                           reference: os.PathLike | str) -> None:
+    """ValueError unless each calibration recording (logs: as read) is a nominal run of its own: no
+    file given twice, no two holding the same samples (q, measured, nominal: a copy of one log), and
+    none holding every sample of the reference (the log it was taught from, or a copy). A run
+    counted twice, or one matched against its own samples (which shows none of the variation
+    between runs: with force_mode "fixed" every cost is 0, and the teach log given twice set every
+    threshold to 0, every channel off), makes the thresholds and the leave-one-out false-alarm
+    estimate say what the runs do not."""
+    once = "calibration needs each nominal run once (each is left out in turn to estimate the false alarms)"
+    seen: dict[str, os.PathLike | str] = {}
+    for path, log in zip(recordings, logs):
+        same = next((earlier for earlier in seen.values() if os.path.samefile(earlier, path)), None)
+        if same is not None:
+            twice = f"'{path}' is given twice" if str(same) == str(path) else f"'{same}' and '{path}' are one file"
+            raise ValueError(f"calibration recordings: {twice}: {once}")
+        digest = hashlib.sha256(b"".join(np.ascontiguousarray(a + 0.0).tobytes()
+                                         for a in (log.q, log.tau, log.tau_nominal))).hexdigest()
+        if digest in seen:
+            raise ValueError(f"calibration recordings '{seen[digest]}' and '{path}' hold the same samples (q, measured "
+                             f"and nominal; one run's log twice): {once}")
+        seen[digest] = path
+    taught = _sample_rows(*read_reference(reference))
+    for path, log in zip(recordings, logs):
+        if np.isin(taught, _sample_rows(log.q, log.tau - log.tau_nominal)).all():
+            raise ValueError(f"calibration recording '{path}' holds every sample of the reference '{reference}': it is "
+                             "the log the reference was taught from, and against its own samples it shows none of the "
+                             "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "
+                             "cost is 0: thresholds of 0, every channel off): calibrate on nominal runs other than the "
+                             "taught one")
 
 
 def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
