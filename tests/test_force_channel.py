@@ -119,5 +119,15 @@ def test_residual_mode_calibrates_the_force_channel_and_finds_the_misaligned_ins
     [misaligned] = run.report.summary_data.anomalies
     assert misaligned["detected"]
     assert run.recording["force.alarm"].any() and run.report.summary_data.false_alarm_samples == 0
+    # monitor's report shows the channel: its row in summary.txt, and among the channels of the detection
+    force = run.report.summary_data.force
+    assert force.threshold == cal.force_threshold and force.alarm_samples == int(run.recording["force.alarm"].sum())
+    lines = run.report.summary.read_text().splitlines()
+    [row] = [line.split() for line in lines if line.startswith("force ")]
+    assert row[:2] == ["force", f"{cal.force_threshold:.3f}"] and row[3] == str(force.alarm_samples)
+    assert lines[-1] == "false alarms: 0 samples"
+    # the residuals alone miss it: the task force's channel detected it, and the summary says so
+    assert misaligned["force"] and not misaligned["joints"]
+    assert any(line.endswith(f"detected after {1000 * misaligned['delay']:.0f} ms on the task force") for line in lines)
     without = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "without")      # the residuals alone
     assert not without.report.summary_data.anomalies[0]["detected"]

@@ -82,7 +82,7 @@ def channels_text(joints: Sequence[int], force: bool) -> str:
     """The channels an alarm came on, as the summary names them: "joints [1, 3]", "joints [1] and
     the task force", "the task force"."""
     named = ([f"joints {list(joints)}"] if joints else []) + ([FORCE] if force else [])
-    return " and ".join(named) or "no channel"
+    return " and ".join(named) or "the detector's alarm"
 
 
 def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
