@@ -15,6 +15,7 @@ from harness.commission.from_recordings import read_events
 from harness.commission.programs import anomaly_intervals, build_program, varied_timing
 from harness.commission.recording import RecordingError, read_recording, write_recording
 from harness.commission.recording_layout import read_log
+from harness.commission.report import GRACE
 from harness.commission.scenario import ScenarioError, parse_scenario
 from harness.commission.workflow import nominal_scenario
 
@@ -133,6 +134,137 @@ def test_teach_calibrate_replay_from_logs_through_the_cli(runs, preset, tmp_path
     assert {"cost1", "alarm6", "anyAlarm", "ready", "line"} <= set(replayed.extra)
     hits = replayed.time[replayed.extra["anyAlarm"] > 0]
     assert hits.min() > t0 + start and hits.max() <= t0 + end + 0.5
+
+
+@pytest.fixture(scope="module")
+def commissioned(runs, tmp_path_factory):
+    """The runs as our CSV logs, and a cell (window in seconds, no [task]) taught on one of them and
+    calibrated on the three nominal ones through the CLI: (logs, cell file, cell folder)."""
+    recs, _, _ = runs
+    work = tmp_path_factory.mktemp("commissioned")
+    logs = {name: write_recording(work / f"{name}.csv", rec) for name, rec in recs.items()}
+    cell = replay_only_cell(work / "cell.toml", "kamdtw")
+    out_dir = work / "cell"
+    for argv in (["teach", cell, "--recording", logs["teach"], "--out", out_dir],
+                 ["calibrate", cell, "--reference", out_dir / "reference.csv", "--recording", logs["nominal1"],
+                  logs["nominal2"], logs["nominal3"], "--out", out_dir]):
+        assert cli.main(["-q", *map(str, argv)]) == 0
+    return logs, cell, out_dir
+
+
+def replay_through_the_cli(commissioned, out, capsys, *options):
+    """kamdtw replay of the collision log on the commissioned cell: (printed, summary.txt, recording.csv)."""
+    logs, cell, cell_dir = commissioned
+    printed, _ = kamdtw("replay", logs["collision"], cell, "--reference", cell_dir / "reference.csv", "--thresholds",
+                        cell_dir / "thresholds.json", "--out", out, *options, capsys=capsys)
+    return printed, (out / "summary.txt").read_text(), read_recording(out / "recording.csv")
+
+
+FORCE_COLUMNS = {"force.estimate", "force.cost", "force.matchStart", "force.matchEnd", "force.alarm"}
+
+
+def test_the_summary_shows_the_task_force_channel_and_calls_alarms_without_events_alarms(commissioned, tmp_path,
+                                                                                          capsys):
+    """The collision alarms the task force's channel (lever mode residual) too: summary.txt, the
+    printed summary and report.html list it beside the joints with its threshold, highest cost and
+    alarm samples as recording.csv has them; without --events nothing says which alarms are false,
+    so they are "alarms". recording.csv names the channel's columns as the FMU does, as monitor's
+    (the co-simulated log) does."""
+    import html
+    import json
+    logs, _, cell_dir = commissioned
+    printed, summary, replayed = replay_through_the_cli(commissioned, tmp_path / "replay", capsys)
+    assert FORCE_COLUMNS <= set(replayed.extra)
+    assert {c for c in replayed.extra if c.startswith("force")} == FORCE_COLUMNS
+    assert {c for c in read_recording(logs["collision"]).extra if c.lower().startswith("force")} == FORCE_COLUMNS
+    force_alarms = int((replayed.extra["force.alarm"] > 0).sum())
+    assert force_alarms > 0
+    row = re.search(r"^force +([\d.]+) +([\d.]+) +(\d+) +([\d.]+) s$", summary, re.M)
+    assert row, summary
+    assert float(row[1]) == pytest.approx(json.loads((cell_dir / "thresholds.json").read_text())["force_threshold"],
+                                          abs=5e-4)
+    assert float(row[2]) == pytest.approx(replayed.extra["force.cost"].max(), abs=5e-4)
+    assert int(row[3]) == force_alarms
+    assert float(row[4]) == pytest.approx(replayed.time[replayed.extra["force.alarm"] > 0][0], abs=5e-4)
+    alarms = replayed.extra["anyAlarm"] > 0
+    assert summary.splitlines()[-1] == f"alarms: {int(alarms.sum())} samples, first at {replayed.time[alarms][0]:.3f} s"
+    assert "false alarm" not in summary and summary in printed
+    assert html.escape(summary) in (tmp_path / "replay" / "report.html").read_text()
+
+
+def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_channels_alarming_there(
+        commissioned, tmp_path, capsys):
+    """An alarm at the very sample an event starts detects it, with a delay of 0 (it was a false
+    alarm, and the event detected one sample later); the detection names the joints and the task
+    force's channel that alarm there. With events, the alarms outside them are false alarms."""
+    _, _, replayed = replay_through_the_cli(commissioned, tmp_path / "plain", capsys)
+    force = replayed.extra["force.alarm"] > 0
+    alarm = np.column_stack([replayed.extra[f"alarm{k}"] for k in range(1, 7)]) > 0
+    first = int(np.flatnonzero(force)[0])
+    start = float(replayed.time[first])
+    events = tmp_path / "events.csv"
+    events.write_text(f"start,end,label\n{start!r},{start + 0.1!r},pushed\n")
+    printed, summary, _ = replay_through_the_cli(commissioned, tmp_path / "scored", capsys, "--events", events)
+    joints = [k + 1 for k in range(6) if alarm[first, k]]
+    assert joints, "the joints alarm there too"
+    assert f"pushed at {start:.3f} s: detected after 0 ms on joints {joints} and the task force" in summary, summary
+    outside = (replayed.extra["anyAlarm"] > 0) & ((replayed.time < start) | (replayed.time > start + 0.1 + GRACE))
+    assert f"events: 1 of 1 detected, {int(outside.sum())} false-alarm samples outside them" in printed
+    assert summary.splitlines()[-1].startswith(f"false alarms: {int(outside.sum())} samples")
+    assert outside.any()
+
+
+def shifted_copy(log, path, seconds):
+    """The log's samples with its clock moved on: another file, the same run."""
+    rec = read_recording(log)
+    return write_recording(path, {"time": rec.time + seconds, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal})
+
+
+@pytest.mark.parametrize("second,message", [
+    (lambda logs, tmp: logs["nominal1"], "calibration recordings: '{first}' is given twice"),
+    (lambda logs, tmp: (tmp / "link.csv").symlink_to(logs["nominal1"]) or tmp / "link.csv",
+     "calibration recordings: '{first}' and '{second}' are one file"),
+    (lambda logs, tmp: shifted_copy(logs["nominal1"], tmp / "copy.csv", 100.0),
+     "calibration recordings '{first}' and '{second}' hold the same samples (q, measured and nominal; one run's log "
+     "twice)"),
+])
+def test_calibrate_refuses_a_run_given_twice(commissioned, tmp_path, capsys, second, message):
+    """One run twice (the same file, a link to it, a copy with another clock) would count as two: the
+    thresholds and the leave-one-out estimate would say what the runs do not. Refused before anything
+    is written, naming the files."""
+    logs, cell, cell_dir = commissioned
+    twice = second(logs, tmp_path)
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(cell_dir / "reference.csv"), "--recording",
+                     str(logs["nominal1"]), str(twice), str(logs["nominal2"]), "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    assert line == (f"kamdtw calibrate: error: {message.format(first=logs['nominal1'], second=twice)}: calibration "
+                    "needs each nominal run once (each is left out in turn to estimate the false alarms)")
+    assert not (tmp_path / "cell").exists()
+
+
+@pytest.mark.parametrize("others", [["teach"], ["nominal1"], ["nominal1", "nominal2"]], ids=str)
+def test_calibrate_refuses_the_log_the_reference_was_taught_from(commissioned, tmp_path, capsys, others):
+    """The teach log matched against its own samples shows none of the variation between runs (with
+    force_mode "fixed" every cost is 0: the log and a copy of it set every threshold to 0, every
+    channel off, and exited 0); beside other runs it counts as one that hardly alarms. An error
+    naming it and why."""
+    logs, cell, cell_dir = commissioned
+    taught = shifted_copy(logs["teach"], tmp_path / "teach-copy.csv", 0.0)
+    recordings = [taught] + [logs[name] for name in others]
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(cell_dir / "reference.csv"), "--recording",
+                     *map(str, recordings), "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    if others == ["teach"]:         # its copy: the same samples, named first
+        assert "hold the same samples" in line
+        return
+    assert line == (f"kamdtw calibrate: error: calibration recording '{taught}' holds every sample of the reference "
+                    f"'{cell_dir / 'reference.csv'}': it is the log the reference was taught from, and against its own "
+                    "samples it shows none of the variation between nominal runs the thresholds are for (with "
+                    "force_mode \"fixed\" every cost is 0: thresholds of 0, every channel off): calibrate on nominal "
+                    "runs other than the taught one")
+    assert not (tmp_path / "cell").exists()
 
 
 def test_uneven_sampling_of_another_rate_is_stepped_as_it_is_and_warned_of(runs, tmp_path, capsys):
@@ -360,6 +492,38 @@ def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     assert "preset = \"ur-csv\"" in line and "actual_current_0..5" in line
 
 
+def still_log(path, step, torque=0.0, samples=20):
+    """Our CSV of an arm standing still at the home pose, sampled every `step` s, measuring `torque`."""
+    zeros = np.zeros((samples, 6))
+    return write_recording(path, {"time": step * np.arange(1, samples + 1), "q": zeros, "tau": zeros + torque,
+                                  "tauNominal": zeros})
+
+
+@pytest.mark.parametrize("window,step,samples", [("0.012 s", 0.016, 1), ("800 s", 0.004, 200000)])
+def test_a_window_in_seconds_outside_the_detectors_range_at_the_logs_step_is_refused(tmp_path, capsys, window, step,
+                                                                                    samples):
+    """[detector].window in seconds is taken at the logs' step: "0.012 s" is 2 samples at the cell's
+    8 ms but 1 at a log's 16 ms (once silently 2), "800 s" 100000 at 8 ms but 200000 at 4 ms. Each
+    is refused, naming the cell file's field, the value, its samples and the recording."""
+    from harness.detect.reference import write_reference
+    cell = tmp_path / "cell.toml"
+    cell.write_text(f'[cell]\nrobot = "vp6242"\n[detector]\nwindow = "{window}"\n[recording]\npreset = "kamdtw"\n')
+    reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
+    logs = [still_log(tmp_path / f"run{i}.csv", step, torque=0.01 * i) for i in (1, 2)]
+    code = cli.main(["-q", "calibrate", str(cell), "--reference", str(reference), "--recording", *map(str, logs),
+                     "--out", str(tmp_path / "cell")])
+    assert code == 1
+    [line] = capsys.readouterr().err.splitlines()
+    low, high = 2 * step, 100000 * step
+    assert line == (f"kamdtw calibrate: error: {cell} line 4: [detector].window: '{window}' is {samples} "
+                    f"sample{'' if samples == 1 else 's'} at the sample step of the recording '{logs[0]}' of {step:g} s: "
+                    f"the detector's window is 2 to 100000 samples ({low:g} s to {high:g} s at this step)")
+    assert not (tmp_path / "cell" / "thresholds.json").exists()
+    assert cli.main(["-q", "teach", str(cell), "--recording", str(logs[0]), "--out", str(tmp_path / "taught")]) == 1
+    assert f"'{window}' is {samples} sample" in capsys.readouterr().err
+    assert not (tmp_path / "taught" / "reference.csv").exists()
+
+
 def test_nominal_from_the_model_with_the_logs_own_derivatives_is_the_robot_fmus(tmp_path):
     """With qd and qdd columns, nominal = "model" is exactly the robot FMU's own nominal model:
     pinocchio's RNEA plus the drive's armature, viscous and Coulomb terms, against the C RNEA."""
@@ -424,6 +588,10 @@ def test_calibrate_from_logs_writes_the_profile_the_cell_asks_for_and_replay_app
     ready = replayed.extra["ready"] > 0
     np.testing.assert_array_equal(alarm, ready[:, None] & on[:6] & (cost > limits))
     assert alarm.any()
+    # the task force's threshold in force at each sample (the report's cost figure draws it), as the FMU applies it
+    force_limits = profile.force[profile.at(replayed.extra["force.matchEnd"].astype(int))]
+    np.testing.assert_array_equal(replayed.extra["force.thresholdNow"], force_limits)
+    np.testing.assert_array_equal(replayed.extra["force.alarm"] > 0, ready & (replayed.extra["force.cost"] > force_limits))
 
 
 def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_path, capsys):

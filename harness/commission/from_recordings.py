@@ -14,6 +14,7 @@ warn (RecordingWarning) when a recording's differ.
 from __future__ import annotations
 
 import csv
+import hashlib
 import os
 import tomllib
 from collections.abc import Sequence
@@ -32,7 +33,7 @@ from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches)
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
                        check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256, has_force_channel,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
@@ -44,9 +45,10 @@ Segment = tuple[float | None, float | None]
 @dataclass(frozen=True)
 class Replay:
     """A replayed recording: its run (signals, report) and, per known event, whether it was
-    detected and how late; the alarms outside every event are false alarms."""
+    detected, how late and on which channels; the alarms outside every event are false alarms
+    (without events: every alarm, which the report then calls alarms)."""
     run: Run
-    events: list          # dicts: label, start, end, detected, delay (s), joints
+    events: list          # dicts: label, start, end, detected, delay (s), joints, force (the task force's channel)
     false_alarm_samples: int
     recording_csv: Path
 
@@ -84,16 +86,41 @@ def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecord
     return [rec.segment(t0, t1) for t0, t1 in segments]
 
 
-def _window(scenario: Scenario, step: float) -> int:
-    """The detector's window in samples: [detector].window, or a duration in s at the recording's step."""
+def _window(scenario: Scenario, step: float, whose: str = "the recordings' sample step") -> int:
+    """The detector's window in samples: [detector].window, or a duration in s at the recording's
+    step (whose: which step that is, for the error); ScenarioError naming the cell file's field, its
+    value and its samples where these are outside the detector's range (scenario.window_problem)."""
     seconds = getattr(scenario, "window_seconds", None)
-    if seconds:
-        return max(2, int(round(seconds / step)))
-    return int(scenario.detector_parameters()["window"])
+    if not seconds:
+        return int(scenario.detector_parameters()["window"])
+    samples = window_samples(seconds, step)
+    if window_problem(seconds, samples, step, whose) is None:
+        return samples
+    where, written = _written_window(scenario)
+    raise ScenarioError(f"{where}: [detector].window: {window_problem(written, samples, step, whose)}")
 
 
-def _parameters(scenario: Scenario, robot: Robot, step: float) -> dict:
-    params = {**detector_parameters(scenario, robot), "window": _window(scenario, step)}
+def _written_window(scenario: Scenario) -> tuple[str, object]:
+    """Where the cell file gives its [detector].window ("cell.toml line 7") and the window as written
+    there, for an error found once the file was read; the file's name and the duration the scenario
+    holds where the file no longer says so."""
+    from .._fields import line_of
+    from .recording_layout import parse_duration
+    where, held = scenario.source or scenario.name, f"{scenario.window_seconds:g} s"
+    try:
+        text = Path(where).read_text(encoding="utf-8")
+        written = tomllib.loads(text)["detector"]["window"]
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
+        return where, held
+    if not isinstance(written, str) or parse_duration(written) != scenario.window_seconds:
+        return where, held
+    line = line_of(text, "window", "detector")
+    return (f"{where} line {line}" if line else where), written
+
+
+def _parameters(scenario: Scenario, robot: Robot, step: float, recording: os.PathLike | str) -> dict:
+    params = {**detector_parameters(scenario, robot),
+              "window": _window(scenario, step, f"the sample step of the recording '{recording}'")}
     # the payload's levers: q's derivatives estimated at the log's step (the cell's where they agree,
     # so that a log of the cell's own run replays as it ran: a median of time differences is off
     # by rounding)
@@ -188,11 +215,10 @@ def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
             params = {**params, "velocity.source": 0}
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
                        parameters=params, step_sizes=rec.steps, **motion)
-    # the names cosimulate gives them (monitor's recording.csv)
-    out["forceCost"], out["forceAlarm"] = out.pop("force.cost"), out.pop("force.alarm")
     out["fmuTime"] = out["time"]      # the FMU's communication points: the log's steps added up
     out["time"] = rec.time
     out["alarm"] = out["alarm"].astype(bool)
+    out["force.alarm"] = out["force.alarm"].astype(bool)
     return out
 
 
@@ -216,28 +242,68 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal recordings "
                          "(one is left out in turn to estimate the false alarms)")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     digest = file_sha256(_absolute(reference))
     scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
+    logs = [load_recording(path, scenario, layout, robot) for path in recordings]
+    check_calibration_runs(recordings, logs, reference)
+    out_dir.mkdir(parents=True, exist_ok=True)
     runs, ends = [], []
     params: dict = {}
-    for path in recordings:
-        rec = load_recording(path, scenario, layout, robot)
+    for path, rec in zip(recordings, logs):
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
-        params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference)}
+        params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)
         ready = out["ready"].astype(bool)
         if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({params['window']}): no cost to calibrate on")
         force_channel = has_force_channel(params)
-        runs.append(np.hstack([out["cost"]] + ([out["forceCost"][:, None]] if force_channel else []))[ready])
+        runs.append(np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force_channel else []))[ready])
         ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
                     [ready].astype(int))
     return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
                                  method="leave one recording out", recordings=recordings)
+
+
+def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
+    """The samples (q, deviation) as rows of bytes, one per sample, to compare logs and references
+    exactly (-0.0 as 0.0, which a file may write either way)."""
+    rows = np.ascontiguousarray(np.hstack([q, deviation]) + 0.0)
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+
+
+def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequence[LogRecording],
+                           reference: os.PathLike | str) -> None:
+    """ValueError unless each calibration recording (logs: as read) is a nominal run of its own: no
+    file given twice, no two holding the same samples (q, measured, nominal: a copy of one log), and
+    none holding every sample of the reference (the log it was taught from, or a copy). A run
+    counted twice, or one matched against its own samples (which shows none of the variation
+    between runs: with force_mode "fixed" every cost is 0, and the teach log given twice set every
+    threshold to 0, every channel off), makes the thresholds and the leave-one-out false-alarm
+    estimate say what the runs do not."""
+    once = "calibration needs each nominal run once (each is left out in turn to estimate the false alarms)"
+    seen: dict[str, os.PathLike | str] = {}
+    for path, log in zip(recordings, logs):
+        same = next((earlier for earlier in seen.values() if os.path.samefile(earlier, path)), None)
+        if same is not None:
+            twice = f"'{path}' is given twice" if str(same) == str(path) else f"'{same}' and '{path}' are one file"
+            raise ValueError(f"calibration recordings: {twice}: {once}")
+        digest = hashlib.sha256(b"".join(np.ascontiguousarray(a + 0.0).tobytes()
+                                         for a in (log.q, log.tau, log.tau_nominal))).hexdigest()
+        if digest in seen:
+            raise ValueError(f"calibration recordings '{seen[digest]}' and '{path}' hold the same samples (q, measured "
+                             f"and nominal; one run's log twice): {once}")
+        seen[digest] = path
+    taught = _sample_rows(*read_reference(reference))
+    for path, log in zip(recordings, logs):
+        if np.isin(taught, _sample_rows(log.q, log.tau - log.tau_nominal)).all():
+            raise ValueError(f"calibration recording '{path}' holds every sample of the reference '{reference}': it is "
+                             "the log the reference was taught from, and against its own samples it shows none of the "
+                             "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "
+                             "cost is 0: thresholds of 0, every channel off): calibrate on nominal runs other than the "
+                             "taught one")
 
 
 def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
@@ -317,7 +383,8 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     """A recording through the detector FMU (no robot FMU), each sample stepped with its own step
     size: out_dir/recording.csv with every input and output signal, the report, and the scores
     against known events (a file for read_events, or (start, end, label) intervals): an alarm
-    inside an event or up to report.GRACE s after it detects it, any other is a false alarm.
+    from an event's start to report.GRACE s after its end detects it, any other is a false alarm
+    (without events, None, the report calls them alarms: nothing says they are false).
     thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
     differ from the recording's. profile: a threshold profile (default: the Calibration's, if any)."""
     check_run_folder(out_dir)
@@ -336,15 +403,17 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
             raise ValueError(f"event '{label}' ({start:g} to {end:g} s) is outside the recording '{recording}', "
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
-    params = {**_parameters(scenario, robot, rec.step), "referenceFile": _absolute(reference),
+    params = {**_parameters(scenario, robot, rec.step, recording), "referenceFile": _absolute(reference),
               **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled}
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, params, folder)
-        _with_profile_thresholds(out, thresholds, profiled)
+        _with_profile_thresholds(out, thresholds, profiled, force_threshold)
         signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
         written = write_recording(folder / "recording.csv", signals)
-        paths = report.write_report(folder, out, thresholds, intervals, f"replay of {Path(recording).name}",
-                                    _reference_view(robot.dh, params, reference), params["window"])
+        # without events nothing says which alarms are false: the report calls them alarms
+        paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
+                                    f"replay of {Path(recording).name}", _reference_view(robot.dh, params, reference),
+                                    params["window"], force_threshold if has_force_channel(params) else None)
     summary = paths.summary_data
     return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)
