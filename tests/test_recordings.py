@@ -459,6 +459,19 @@ def test_events_files_csv_and_toml(tmp_path):
         read_events(write(tmp_path, "start,end\n1,2\n3,x\n", "bad.csv"))
 
 
+def test_an_events_file_is_read_as_the_other_files_are(tmp_path):
+    """float() read '1_0' as 10 in an events file; a FIFO blocked the command."""
+    import os
+    with pytest.raises(ValueError, match="line 2, column 1 \\(start\\): '1_0' is not a number"):
+        read_events(write(tmp_path, "start,end\n1_0,12\n", "underscore.csv"))
+    with pytest.raises(ValueError, match="is not text: it holds a NUL byte"):
+        read_events(write(tmp_path, "start,end\n1,2\0\n", "nul.csv"))
+    os.mkfifo(tmp_path / "pipe.csv")
+    with pytest.raises(ValueError, match="it is a FIFO"):
+        read_events(tmp_path / "pipe.csv")
+    assert read_events(write(tmp_path, "\ufeffstart,end\n1,2\n", "bom.csv")) == [(1.0, 2.0, "event 1")]
+
+
 def test_the_older_25_column_ur_layout_and_rtde_joint_torques(runs, tmp_path):
     recs, _, robot = runs
     rec = recs["nominal2"]

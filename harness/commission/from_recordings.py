@@ -306,17 +306,25 @@ def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequen
                              "taught one")
 
 
+EVENTS_MAX_BYTES = 16 << 20     # a list of events; far more is not one
+
+
 def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
     """Known event intervals (start, end, label), s in the recording's own time: a CSV with a header
     ``start,end[,label]``, or TOML with ``[[event]]`` tables (start, end, label). Errors name the
     file, line and field."""
+    from ..fmi.text import NotADecimal, decimal, open_regular
     path = Path(path)
+    if not path.exists():
+        raise ValueError(f"events file '{path}' does not exist")
+    with open_regular(path, f"events file '{path}'", ValueError, EVENTS_MAX_BYTES) as fh:   # no FIFO, no device
+        raw = fh.read()
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ValueError(f"events file '{path}' does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"events file '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+        if b"\0" in raw:
+            raise ValueError("it holds a NUL byte")
+        text = raw.removeprefix(b"\xef\xbb\xbf").decode("utf-8")
+    except ValueError as exc:
+        raise ValueError(f"events file '{path}' is not text: {exc}") from None
     events = []
     if path.suffix.lower() == ".toml":
         from .scenario import _line_of
@@ -360,8 +368,8 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
         times = []
         for col, (name, value) in enumerate(zip(("start", "end"), fields[:2]), 1):
             try:
-                times.append(float(value))
-            except ValueError:
+                times.append(decimal(value))        # the FMUs' syntax: not 1_0, nor full-width digits
+            except NotADecimal:
                 raise ValueError(f"events file '{path}' line {line_no}, column {col} ({name}): '{value[:40]}' is not "
                                  "a number") from None
             if not np.isfinite(times[-1]):
