@@ -6,6 +6,7 @@ anything is written, through the command as a user meets it, in a child process 
 address space and a timeout where the old behaviour was to block or fill the memory."""
 import math
 import os
+import re
 import random
 import textwrap
 
@@ -392,6 +393,24 @@ def test_a_urdf_arm_of_more_joints_than_the_fmus_take_is_refused_naming_the_file
     assert one_error_line(err, "teach") == (f"kamdtw teach: error: {cell} line 4: [cell].robot: URDF '{path}': the chain "
                                             "from the base to 'tool' has 8 moving joints (j1, j2, j3, j4, j5, j6, j7, "
                                             "j8); the FMUs take arms of 1..7 joints")
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('<mass value="1"/>', '<mass value="nan"/>', "link 'l2': <mass value=\"nan\"> is not a finite number"),
+    ('<mass value="1"/>', '<mass value="-1"/>', "link 'l2': <mass value=\"-1\"> is negative"),
+    ('ixx="0.01"', 'ixx="-0.01"', "link 'l2': <inertia ixx=\"-0.01\"> is negative"),
+    ('<origin xyz="0 0 0.1"/>', '<origin xyz="0 nan 0.1"/>', "joint 'j2': <origin xyz=\"0 nan 0.1\"> is not a finite"),
+    ('effort="10"', 'effort="inf"', "joint 'j2': <limit effort=\"inf\"> is not a finite number"),
+])
+def test_a_urdf_number_that_no_arm_has_is_refused_naming_its_link_or_joint(tmp_path, old, new, message):
+    """urdfdom dropped an <inertial> of mass "nan" or -1 without a word: the link weighed nothing."""
+    path = chain_urdf(tmp_path / "arm.urdf", 3)
+    lines = path.read_text().splitlines()
+    index = next(i for i, line in enumerate(lines) if ('name="l2"' in line or 'name="j2"' in line) and old in line)
+    lines[index] = lines[index].replace(old, new, 1)
+    path.write_text("\n".join(lines))
+    with pytest.raises(ValueError, match=re.escape(f"URDF '{path}': {message}")):
+        load_urdf(path)
 
 
 def test_the_pandas_tree_of_nine_moving_joints_is_an_arm_of_seven():

@@ -392,6 +392,37 @@ def _joints_out_of_range(path: Path, to: str, names: list[str]) -> ValueError:
                       f"1..{MAX_JOINTS} joints")
 
 
+# The numbers a link or joint of a URDF gives, by element: urdfdom drops an <inertial> whose mass is
+# "nan" or negative without a word (the link then weighs nothing), and a NaN origin or limit would
+# reach the dynamics unseen.
+_URDF_NUMBERS = {"origin": ("xyz", "rpy"), "axis": ("xyz",), "mass": ("value",),
+                 "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), "limit": ("lower", "upper", "effort", "velocity")}
+_URDF_NOT_NEGATIVE = {"mass": ("value",), "inertia": ("ixx", "iyy", "izz"), "limit": ("effort", "velocity")}
+
+
+def _check_urdf_numbers(path: Path, kind: str, element, tag) -> None:
+    """ValueError naming the file, the link or joint and the attribute of a number in it that is not
+    finite, or negative where a mass, a principal moment of inertia or a limit of effort or velocity
+    cannot be."""
+    name = element.get("name", "?")
+    for child in element.iter():
+        child_tag = tag(child)
+        for attribute in _URDF_NUMBERS.get(child_tag, ()):
+            text = child.get(attribute)
+            if text is None:
+                continue
+            try:
+                values = [float(v) for v in text.split()]
+            except ValueError:
+                values = [math.nan]
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError(f"URDF '{path}': {kind} {name!r}: <{child_tag} {attribute}=\"{text[:40]}\"> is not "
+                                 "a finite number")
+            if attribute in _URDF_NOT_NEGATIVE.get(child_tag, ()) and any(v < 0 for v in values):
+                raise ValueError(f"URDF '{path}': {kind} {name!r}: <{child_tag} {attribute}=\"{text[:40]}\"> is "
+                                 "negative")
+
+
 def _check_urdf_chains(path: Path, tcp_frame: str | None) -> None:
     """Refuse, from the URDF's XML alone (a streamed parse, before pinocchio builds anything), a tree
     deeper than MAX_URDF_DEPTH joints and an arm the FMUs do not take: a chain to tcp_frame (a link's
@@ -408,6 +439,8 @@ def _check_urdf_chains(path: Path, tcp_frame: str | None) -> None:
         for _, element in ET.iterparse(path, events=("end",)):
             kind = tag(element)
             ends = {tag(e): e.get("link", "") for e in element if tag(e) in ("parent", "child")}
+            if kind in ("link", "joint"):
+                _check_urdf_numbers(path, kind, element, tag)
             if kind == "link" and element.get("name") is not None:
                 links.append(element.get("name"))
             elif kind == "joint" and len(ends) == 2:     # not a <transmission>'s <joint>
