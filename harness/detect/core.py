@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._native import D as _D, I as _I, core_library, dp as _dp
+from ..fmi.variables import DETECTOR
 from ..model.dh import DhChain
 from .matching import Match
 from .step import StepResult
@@ -84,7 +85,7 @@ def motion_filter(q: ArrayLike, window: int = 3, sample_time: float = 0.008) -> 
     if library().kamdtw_api_motion_filter(q.shape[1], int(window), float(sample_time), _dp(q), q.shape[0], _dp(qd),
                                           _dp(qdd)) != 0:
         raise ValueError(f"kamdtw_api_motion_filter: window {window} (3..16), sample time {sample_time} (> 0), "
-                         f"{q.shape[1]} joints (1..7)")
+                         f"{q.shape[1]} joints (1..{DETECTOR.max_joints})")
     return qd, qdd
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._native import D as _D, core_library, dp as _dp
+from ..fmi.variables import ROBOT
 
 
 @lru_cache(maxsize=1)
@@ -34,7 +35,7 @@ def _robot_call(fn, n, model_vector, body, x1, x2, x3, fext):
     rc = fn(n, _dp(arrays[0]), _optional(body), _dp(arrays[1]), _dp(arrays[2]), _dp(arrays[3]), _optional(fext),
             _dp(out))
     if rc != 0:
-        raise ValueError(f"robot dynamics: {n} joints is outside 1..7")
+        raise ValueError(f"robot dynamics: {n} joints is outside 1..{ROBOT.max_joints}")
     return out
 
 
@@ -55,7 +56,7 @@ def robot_tcp_pose(n: int, model_vector: ArrayLike, q: ArrayLike) -> np.ndarray:
     mv, q = np.ascontiguousarray(model_vector, dtype=float), np.ascontiguousarray(q, dtype=float)
     R, p = np.empty(9), np.empty(3)
     if _robot_lib().robot_api_tcp_pose(n, _dp(mv), _dp(q), _dp(R), _dp(p)) != 0:
-        raise ValueError(f"robot dynamics: {n} joints is outside 1..7")
+        raise ValueError(f"robot dynamics: {n} joints is outside 1..{ROBOT.max_joints}")
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R.reshape(3, 3), p
     return T
