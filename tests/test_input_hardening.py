@@ -340,8 +340,9 @@ def test_teach_refuses_what_every_later_step_refuses_and_writes_nothing(tmp_path
     if case != "deviation overflow":        # the same samples as a reference: calibrate refuses sample 51
         from harness.detect.reference import write_reference
         reference = write_reference(tmp_path / "reference.csv", q, tau - nominal)
-        nominal_log = write_log(tmp_path / "nominal.csv")
-        code, _, err = run(capsys, "calibrate", cell, "--reference", reference, "--recording", nominal_log, nominal_log,
+        t, q0, tau0, nominal0 = motion()
+        runs = [write_log(tmp_path / "nominal1.csv"), write_log(tmp_path / "nominal2.csv", t, q0, tau0 + 0.01, nominal0)]
+        code, _, err = run(capsys, "calibrate", cell, "--reference", reference, "--recording", *runs,
                            "--out", tmp_path / "calibrated")
         assert code == 1 and f"sample 51 of {N}: joint[" in one_error_line(err, "calibrate")
 
