@@ -17,8 +17,11 @@ def run_bounded(code: str, *args: str, memory: int = 2 * GIB, timeout: float = 1
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    # AddressSanitizer (preloaded by .ci/sanitize) reserves terabytes of address space for its shadow
+    # memory and cannot start under RLIMIT_AS: there the timeout alone bounds the child
+    sanitized = "libasan" in env.get("LD_PRELOAD", "")
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=timeout,
-                          preexec_fn=limit, env=env)
+                          preexec_fn=None if sanitized else limit, env=env)
 
 
 def kamdtw_bounded(*argv: object, memory: int = 2 * GIB, timeout: float = 120) -> subprocess.CompletedProcess:

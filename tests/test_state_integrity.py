@@ -239,9 +239,10 @@ def taught_detector(fmu):
     return outputs
 
 
-def assert_refused_and_harmless(fmu, forged: bytes, genuine: bytes, message: str):
+def assert_refused_and_harmless(fmu, forged: bytes, genuine: bytes, message: str, steps=None):
     """The forged state passes its checksum, is refused naming what is wrong, and the instance
-    neither steps on it nor crashes: it goes on from a genuine state exactly as that state does."""
+    neither steps on it nor crashes: it goes on from a genuine state exactly as that state does
+    (returns what steps(fmu) gives then; the detector's three steps by default)."""
     copy = fmu.slave.deSerializeFMUstate(forged)
     with pytest.raises(FMICallException):
         fmu.slave.setFMUstate(copy)
@@ -253,7 +254,7 @@ def assert_refused_and_harmless(fmu, forged: bytes, genuine: bytes, message: str
     state = fmu.slave.deSerializeFMUstate(genuine)
     fmu.slave.setFMUstate(state)
     fmu.slave.freeFMUstate(state)
-    return detector_steps(fmu, 3, seed=7)
+    return steps(fmu) if steps is not None else detector_steps(fmu, 3, seed=7)
 
 
 @pytest.mark.parametrize("forgery", list(FORGERIES))
@@ -346,18 +347,8 @@ def test_a_forged_robot_state_is_refused_naming_what_is_wrong(robot_fmu_path, fo
         new[joint - 1] = value
         blob = bytearray(genuine)
         robot_forge_by_value(blob, "<6d", old, new)
-        copy = fmu.slave.deSerializeFMUstate(reseal(blob))
-        with pytest.raises(FMICallException):
-            fmu.slave.setFMUstate(copy)
-        fmu.slave.freeFMUstate(copy)
-        errors = [m.message for m in fmu.messages if m.status == "Error"]
-        assert any(message in e and e.startswith("fmi2SetFMUstate: ") for e in errors), errors
-        with pytest.raises(FmuError):
-            fmu.do_step(0.008)                   # an instance whose state was refused does not step
-        state = fmu.slave.deSerializeFMUstate(genuine)
-        fmu.slave.setFMUstate(state)
-        fmu.slave.freeFMUstate(state)
-        assert robot_steps(fmu, 4, seed=2) == expected
+        assert assert_refused_and_harmless(fmu, reseal(blob), genuine, message,
+                                           steps=lambda f: robot_steps(f, 4, seed=2)) == expected
 
 
 def test_a_refused_library_snapshot_leaves_the_detector_as_it_was():

@@ -8,16 +8,7 @@
 #include <string.h>
 
 #include "fmi2/fmu_internal.h"           /* fmu_state_seal: forged states with a valid checksum */
-
-typedef struct {
-    const uint8_t *data;
-    size_t size, at;
-} Bytes;
-
-static unsigned take(Bytes *b)
-{
-    return b->at < b->size ? b->data[b->at++] : 0u;
-}
+#include "fuzz_support.h"
 
 static double take_double(Bytes *b)
 {
@@ -47,16 +38,6 @@ static fmi2ValueReference pick_vr(Bytes *b, FmuType *type)
     i %= (unsigned)FMU_MODEL.n_variables;
     *type = FMU_MODEL.variables[i].type;
     return FMU_MODEL.variables[i].vr;
-}
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env; (void)name; (void)category;
-    if (message == NULL || message[0] == '\0')
-        __builtin_trap();                     /* every message says something */
-    if (getenv("FUZZ_PRINT_LOG") != NULL)     /* to see which check an input reaches */
-        fprintf(stderr, "[%d] %s\n", (int)status, message);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

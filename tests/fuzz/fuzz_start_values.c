@@ -10,16 +10,7 @@
 #include <string.h>
 
 #include "fmi2/fmu_layer.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env; (void)name; (void)category;
-    if (message == NULL || message[0] == '\0')
-        __builtin_trap();                     /* every message says something */
-    if (getenv("FUZZ_PRINT_LOG") != NULL)     /* to see which check an input reaches */
-        fprintf(stderr, "[%d] %s\n", (int)status, message);
-}
+#include "fuzz_support.h"
 
 static char folder[] = "/tmp/fuzz_start_values_XXXXXX";
 

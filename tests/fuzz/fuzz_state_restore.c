@@ -14,26 +14,7 @@
 #include <string.h>
 
 #include "fmi2/fmu_internal.h"           /* fmu_state_seal, and the model's state size */
-
-typedef struct {
-    const uint8_t *data;
-    size_t size, at;
-} Bytes;
-
-static unsigned take(Bytes *b)
-{
-    return b->at < b->size ? b->data[b->at++] : 0u;
-}
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env; (void)name; (void)category;
-    if (message == NULL || message[0] == '\0')
-        __builtin_trap();                     /* every message says something */
-    if (getenv("FUZZ_PRINT_LOG") != NULL)     /* to see which check an input reaches */
-        fprintf(stderr, "[%d] %s\n", (int)status, message);
-}
+#include "fuzz_support.h"
 
 static const FmuVariable *variable(const char *name)
 {
