@@ -1,14 +1,19 @@
-"""The exported SSP in two importers: fmpy's simulate_ssp and libcosim (libcosimpy). Both give the
-same costs and alarms for the same joint references; a parameter edited in a .ssv file inside
-the SSP changes the run in both (libcosim applies the bindings itself, fmpy through
-fmpy_parameter_set); the SSP and the packaged FMU are written whole, leaving no temporary behind."""
+"""The exported SSP in three importers: fmpy's simulate_ssp, libcosim (libcosimpy) and Ecos (ecospy).
+Driven with the cell's program, each gives monitor's alarms one communication step later (the
+coupling lag), and no other; fmpy and libcosim give the same costs and alarms for the same joint
+references; a parameter edited in a .ssv file inside the SSP changes the run in both (libcosim
+applies the bindings itself, fmpy through fmpy_parameter_set); the SSP and the packaged FMU are
+written whole, leaving no temporary behind."""
 import re
 import zipfile
 from dataclasses import replace
 from pathlib import Path
 
+import xml.etree.ElementTree as ET
+
 import numpy as np
 import pytest
+from ecospy import EcosLib, EcosSimulation
 from fmpy.ssp.simulation import simulate_ssp
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -17,9 +22,10 @@ from libcosimpy.CosimObserver import CosimObserver
 
 from harness.commission import export
 from harness.fmi.build import build_fmu
-from harness.commission.export import export_ssp, fmpy_parameter_set, package
+from harness.commission.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
+from harness.commission.programs import build_program
 from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import teach
+from harness.commission.workflow import calibrate, monitor, teach
 from test_workflow import SMALL
 
 STEP, STEPS = 0.008, 50            # the scenario's communication step (the SSP's OSP annotation)
@@ -143,3 +149,100 @@ def test_failed_exports_keep_the_old_file_and_leave_no_temporary(taught, tmp_pat
         make()
     assert out.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+# ---------------------------------------------------------------- the SSP runs the cell as monitor does
+
+@pytest.fixture(scope="module")
+def monitored(tmp_path_factory):
+    """The small cell (noise on, a collision) with a threshold profile, calibrated and monitored."""
+    out = tmp_path_factory.mktemp("monitored")
+    scenario = parse_scenario(SMALL.replace("runs = 3", "runs = 3\nprofile = true"), "small.toml")
+    reference = teach(scenario, out)
+    calibration = calibrate(scenario, reference, out)
+    run = monitor(scenario, reference, calibration, out / "monitor")
+    return scenario, reference, calibration, run.recording, out
+
+
+def program_inputs(scenario):
+    """The robot's inputs as monitor sets them, one row per step: the references and events."""
+    program, _ = build_program(scenario)
+    inputs = {f"joint[{k + 1}].{name}": values[:, k] for name, values in
+              (("qRef", program.q), ("qdRef", program.qd), ("qddRef", program.qdd)) for k in range(program.q.shape[1])}
+    return {**inputs, **program.events}
+
+
+def drive_fmpy(ssp, inputs, step):
+    """simulate_ssp passes a system input on to the robot one step late: it is given the next step's sample."""
+    n = len(next(iter(inputs.values())))
+
+    def at(values):
+        return lambda t: values[min(n - 1, round(t / step) + 1)].item()
+    result = simulate_ssp(str(ssp), stop_time=(n - 0.5) * step, step_size=step, input={k: at(v) for k, v in inputs.items()},
+                          parameter_set=fmpy_parameter_set(ssp))
+    assert len(result) == n
+    return result["alarm"].astype(bool)
+
+
+def drive_libcosim(ssp, inputs):
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_ssp_file(str(ssp))
+    robot, detector = (execution.slave_index_from_instance_name(n) for n in ("robot", "detector"))
+    refs = {i: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for i in (robot, detector)}
+    manipulator = CosimManipulator.create_override()
+    execution.add_manipulator(manipulator)
+    values = CosimObserver.create_last_value()
+    execution.add_observer(values)
+    setters = {np.dtype(bool): manipulator.slave_boolean_values, np.dtype(int): manipulator.slave_integer_values}
+    alarms = []
+    for s in range(len(next(iter(inputs.values())))):
+        for name, v in inputs.items():
+            setters.get(v.dtype, manipulator.slave_real_values)(robot, [refs[robot][name]], [v[s].item()])
+        assert execution.step()
+        alarms.append(values.last_boolean_values(detector, [refs[detector]["alarm"]])[0])
+    return np.array(alarms, bool)
+
+
+def drive_ecos(ssp, inputs, step):
+    EcosLib.set_log_level("warn")
+    simulation = EcosSimulation(ssp_path=str(ssp), step_size=step)
+    simulation.init(parameter_set="monitor")
+    setters = {np.dtype(bool): simulation.set_bool, np.dtype(int): simulation.set_integer}
+    alarms = []
+    try:
+        for s in range(len(next(iter(inputs.values())))):
+            for name, v in inputs.items():
+                setters.get(v.dtype, simulation.set_real)(f"robot::{name}", v[s].item())
+            simulation.step()
+            alarms.append(simulation.get_bool("detector::alarm"))
+    finally:
+        simulation.terminate()
+    return np.array(alarms, bool)
+
+
+def test_fmpy_libcosim_and_ecos_give_monitors_alarms_one_step_later(monitored, tmp_path):
+    scenario, reference, calibration, recording, _ = monitored
+    expected = recording["anyAlarm"]
+    assert expected.any() and calibration.profile       # the collision is found; the cell is profiled
+    inputs = program_inputs(scenario)
+    assert {"collision.link", "collision.force.y"} <= set(inputs)       # the anomaly is driven through them
+    for_fmpy = export_ssp(scenario, reference, calibration, tmp_path / "fmpy.ssp")
+    for_libcosim = export_ssp(scenario, reference, calibration, tmp_path / "libcosim.ssp", flavour="libcosim")
+    lag = COUPLING_LAG_STEPS
+    for importer, alarms in (("fmpy", drive_fmpy(for_fmpy, inputs, scenario.step)),
+                             ("libcosim", drive_libcosim(for_libcosim, inputs)),
+                             ("Ecos", drive_ecos(for_libcosim, inputs, scenario.step))):
+        # the same alarm samples, each one step later, and none in the first step (no false alarm)
+        np.testing.assert_array_equal(alarms[lag:], expected[:-lag], err_msg=importer)
+        assert not alarms[:lag].any(), importer
+
+
+def test_the_ssp_names_its_parameter_sets_alike_and_lasts_the_cycle(monitored, tmp_path):
+    scenario, reference, calibration, recording, _ = monitored
+    ssp = export_ssp(scenario, reference, calibration, tmp_path / "cell.ssp")
+    with zipfile.ZipFile(ssp) as zf:
+        names = {ET.fromstring(zf.read(f"resources/{c}.ssv")).get("name") for c in ("robot", "detector")}
+        experiment = ET.fromstring(zf.read("SystemStructure.ssd")).find(
+            "{http://ssp-standard.org/SSP1/SystemStructureDescription}DefaultExperiment")
+    assert names == {"monitor"}
+    assert float(experiment.get("stopTime")) == pytest.approx(recording["time"][-1])

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
+from ..fmi.variables import ROBOT
 from ..model.robots import Robot
 from ..sim.cosim import cosimulate
 from ..sim.programs import Program
@@ -34,17 +35,33 @@ class Cell:
 def make_cell(scenario: Scenario, work_dir: os.PathLike | str) -> Cell:
     """The scenario's cell, its servo designed (ValueError if a joint's loop is unstable) and both
     FMUs built in work_dir/fmus."""
-    work_dir = Path(work_dir)
+    robot, robot_params, det_params = cell_parameters(scenario)
+    fmus = Path(work_dir) / "fmus"
+    return Cell(scenario, robot, robot_params, det_params, build_fmu("RobotDynamics", fmus),
+                build_fmu("KaMdtwDetector", fmus))
+
+
+def cell_parameters(scenario: Scenario) -> tuple[Robot, dict, dict]:
+    """The scenario's robot and both FMUs' start values, as make_cell gives them to every run (its
+    servo designed: ValueError if a joint's loop is unstable)."""
     robot = scenario_robot(scenario)
     gains, loops = design_gains(robot, step=0.001)
     unstable = [k + 1 for k, loop in enumerate(loops) if not loop.stable]
     if unstable:
         raise ValueError(f"servo design for {robot.name}: joints {unstable} are not stable")
-    robot_params = robot_parameters(scenario, robot, gains, seed=scenario.seed)
-    det_params = detector_parameters(scenario, robot)
-    fmus = work_dir / "fmus"
-    return Cell(scenario, robot, robot_params, det_params, build_fmu("RobotDynamics", fmus),
-                build_fmu("KaMdtwDetector", fmus))
+    return robot, robot_parameters(scenario, robot, gains, seed=scenario.seed), detector_parameters(scenario, robot)
+
+
+def run_robot_parameters(robot_params: dict, program: Program, overrides: dict | None = None,
+                         seed: int | None = None) -> dict:
+    """The robot's start values of one run of program (run_cell's): the cell's, with the parameters
+    the program's anomalies change (overrides), the run's noise seed and the program's first pose
+    as joint[k].q0, so that the robot starts where the program does."""
+    params = {**robot_params, **(overrides or {})}
+    if seed is not None:
+        params["noise.seed"] = int(seed)
+    params.update(dict(zip(ROBOT.joint_names("q0", program.q.shape[1]), map(float, program.q[0]))))
+    return params
 
 
 def robot_parameters(scenario: Scenario, robot: Robot, gains: dict, seed: int | None = None) -> dict:
@@ -120,6 +137,7 @@ def run_cell(cell: Cell, program: Program, overrides: dict | None = None, det_ex
     the robot's and the detector's start values; seed (default: the scenario's) seeds the noise and
     the step jitter; label names the progress bar."""
     seed = cell.scenario.seed if seed is None else seed
-    return cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, **(overrides or {})},
-                      {**cell.detector_params, **(det_extra or {})}, teach=teach, nominal=cell.scenario.nominal,
+    robot_params = run_robot_parameters(cell.robot_params, program, overrides, seed)
+    return cosimulate(cell.robot_fmu, cell.detector_fmu, program, robot_params, {**cell.detector_params, **(det_extra or {})},
+                      teach=teach, nominal=cell.scenario.nominal,
                       step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label))

@@ -5,17 +5,23 @@ The SSP gives every parameter as an SSP parameter binding: a parameter set (``.s
 component, beside the FMUs in the archive, so that a parameter can be changed by editing the
 ``.ssv`` without rebuilding an FMU. Two layouts, because no one layout serves both importers:
 
-``flavour="fmpy"`` (fmpy's ``simulate_ssp``): the joint references and events are system inputs and
-    the alarms system outputs; ``simulate_ssp`` feeds a system only through such system-level
-    connectors. It applies no parameter bindings of its own (it reads them, then sets only the
-    ``parameter_set`` it is given), so the FMUs also carry the parameters as start values; pass
+``flavour="fmpy"`` (fmpy's ``simulate_ssp``): every robot input (joint references, events, the
+    collision and force inputs of anomalies) is a system input and the alarms system outputs;
+    ``simulate_ssp`` feeds a system only through such system-level connectors. It applies no
+    parameter bindings of its own (it reads them, then sets only the ``parameter_set`` it is
+    given), so the FMUs also carry the parameters as start values; pass
     ``parameter_set=fmpy_parameter_set(ssp)`` to run it with the ``.ssv`` files as they are.
-``flavour="libcosim"`` (libcosim / libcosimpy, the Open Simulation Platform): only component-to-
+``flavour="libcosim"`` (libcosim / libcosimpy, the Open Simulation Platform; Ecos): only component-to-
     component connections, since libcosim's parser requires a start and an end element on every
     connection and refuses the system-level ones. libcosim applies the ``.ssv`` bindings, so the
     FMUs carry no start values but the reference file the detector loads; the robot's inputs are
     left open for the importer to drive (e.g. an override manipulator), and the step size is
     given in an OSP annotation.
+
+The parameter sets hold the start values ``kamdtw monitor`` runs the cell with (monitor_start_values),
+so that an SSP run driven with the program's references and events gives monitor's alarms, each
+COUPLING_LAG_STEPS communication steps later: an SSP master passes the robot's outputs to the
+detector after the step, where monitor passes them within it (docs/user-guide.md, "Coupling lag").
 
 Strings are not in the ``.ssv`` files (fmpy's simulate_ssp cannot set them): the detector's
 reference stays in its FMU's resources.
@@ -32,13 +38,14 @@ from typing import TYPE_CHECKING
 from numpy.typing import ArrayLike
 
 from ..fmi.build import build_fmu, fmu_tree
-from ..sim.servo import design_gains
+from ..fmi.variables import ROBOT
 from .files import replacing
 from .robot_table import scenario_robot
-from .cell import detector_parameters, robot_parameters
+from .cell import cell_parameters, detector_parameters, run_robot_parameters
+from .programs import build_program
 from .scenario import Scenario
-from .workflow import (Calibration, check_calibrated_on, profile_params, split_thresholds, threshold_params,
-                       with_calibrated_force)
+from .workflow import (MONITOR_SEED_OFFSET, Calibration, check_calibrated_on, profile_params, split_thresholds,
+                       threshold_params, with_calibrated_force)
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet
@@ -49,6 +56,11 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 XML_HEADER = b'<?xml version="1.0" encoding="UTF-8"?>\n'
+# One name for the parameter sets of all components: an importer that applies the parameter sets of
+# one name (Ecos: init(parameter_set=...)) applies both components' together.
+PARAMETER_SET = "monitor"
+COUPLING_LAG_STEPS = 1      # an SSP master's detector sees the robot's outputs this many steps after monitor's
+DEFAULT_STOP_TIME = 10.0    # s, a cell without a program (from recordings): no cycle to fit
 
 
 def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0) -> dict:
@@ -57,10 +69,23 @@ def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float 
     return {**detector_parameters(scenario, scenario_robot(scenario)), **threshold_params(thresholds, None, force_threshold)}
 
 
-def _robot_parameters(scenario: Scenario) -> dict:
-    robot = scenario_robot(scenario)
-    gains, _ = design_gains(robot, step=0.001)
-    return robot_parameters(scenario, robot, gains)
+def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration,
+                         force_threshold: float = 0.0) -> tuple[dict, dict, float | None]:
+    """Both FMUs' start values as ``kamdtw monitor`` runs the cell (workflow.monitor), taken where
+    monitor takes them: the cell's (cell.cell_parameters, with a calibrated force direction), the
+    robot's for the program's run (cell.run_robot_parameters: first pose q0, the anomalies'
+    parameters such as a wrong payload, monitor's noise seed) and the thresholds; and the length of
+    the program (None for a cell without a [task], whose robot then starts at its q0 defaults)."""
+    scenario = with_calibrated_force(scenario, thresholds)
+    thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
+    robot, robot_params, det_params = cell_parameters(scenario)
+    seed = scenario.seed + MONITOR_SEED_OFFSET
+    if scenario.targets is None:
+        robot_params, length = {**robot_params, "noise.seed": seed}, None
+    else:
+        program, overrides = build_program(scenario)
+        robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), float(program.t[-1])
+    return robot_params, {**det_params, **threshold_params(thresholds, robot.n_joints, force_threshold)}, length
 
 
 def _build_into(out: Path, build) -> Path:
@@ -120,7 +145,7 @@ def parameter_set(name: str, values: dict, model: str) -> bytes:
     return XML_HEADER + ET.tostring(root)
 
 
-def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
+def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: float) -> bytes:
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("osp", OSP)
@@ -141,8 +166,10 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
                       {"source": bindings[name]})
 
     joints = range(1, n + 1)
-    sys_inputs = [(f"joint[{k}].{v}", "input", "Real") for v in ("qRef", "qdRef", "qddRef") for k in joints] + \
-        [("payload.attached", "input", "Boolean")]
+    # every input of the robot, the events an anomaly drives (collision.*, force.*, payload.attached) too
+    robot_types = _variable_types("RobotDynamics")
+    sys_inputs = [(f"joint[{k}].{v}", "input", "Real") for v in ROBOT.joint_input for k in joints] + \
+        [(name, "input", robot_types[name]) for name in ROBOT.input]
     sys_outputs = [("alarm", "output", "Boolean")] + [(f"joint[{k}].cost", "output", "Real") for k in joints]
     system_level = flavour == "fmpy"
     if system_level:
@@ -171,7 +198,7 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict) -> bytes:
     if system_level:
         for name, _, _ in sys_outputs:
             connect(("detector", name), (None, name))
-    experiment = ET.SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": "0.0", "stopTime": "10.0"})
+    experiment = ET.SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": "0.0", "stopTime": repr(float(stop_time))})
     if not system_level:
         annotation = ET.SubElement(ET.SubElement(experiment, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
                                    {"type": "com.opensimulationplatform"})
@@ -193,7 +220,7 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = scenario_robot(scenario).n_joints
-    robot_params, detector_params = _robot_parameters(scenario), _detector_parameters(scenario, thresholds, force_threshold)
+    robot_params, detector_params, length = monitor_start_values(scenario, thresholds, force_threshold)
     baked = flavour == "fmpy"       # fmpy's simulate_ssp does not apply the .ssv files
     bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:
@@ -202,11 +229,11 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
         detector_fmu = _detector_fmu(reference, detector_params if baked else {}, Path(tmp),
                                      profile=profile_params(thresholds, profile))
         with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings))
+            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, length or DEFAULT_STOP_TIME))
             zf.write(robot_fmu, "resources/RobotDynamics.fmu")
             zf.write(detector_fmu, "resources/KaMdtwDetector.fmu")
-            zf.writestr(bindings["robot"], parameter_set("robot", robot_params, "RobotDynamics"))
-            zf.writestr(bindings["detector"], parameter_set("detector", detector_params, "KaMdtwDetector"))
+            zf.writestr(bindings["robot"], parameter_set(PARAMETER_SET, robot_params, "RobotDynamics"))
+            zf.writestr(bindings["detector"], parameter_set(PARAMETER_SET, detector_params, "KaMdtwDetector"))
     return out
 
 

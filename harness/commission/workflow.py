@@ -40,6 +40,7 @@ from .scenario import Scenario
 
 THRESHOLDS_FILE = "thresholds.json"
 PROFILE_FILE = "threshold-profile.csv"   # beside thresholds.json, with [calibrate] profile = true
+MONITOR_SEED_OFFSET = 7    # monitor's noise seed is the scenario's plus this (the calibration runs' are +100...)
 PROFILE_FLOOR = 0.25  # no bin of a profile below this fraction of the channel's constant threshold
 
 
@@ -554,7 +555,7 @@ def check_run_folder(out_dir: os.PathLike | str) -> None:
 
 
 def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
-            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = 7,
+            targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = MONITOR_SEED_OFFSET,
             force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
     loop: its signals and report, written to out_dir (recording.csv and the report), whole
