@@ -23,7 +23,8 @@ from libcosimpy.CosimObserver import CosimObserver
 from harness.commission import export
 from harness.fmi.build import build_fmu
 from harness.commission.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
-from harness.commission.programs import build_program
+from harness.commission.programs import anomaly_intervals, build_program
+from harness.commission.report import GRACE
 from harness.commission.scenario import parse_scenario
 from harness.commission.workflow import calibrate, monitor, teach
 from test_workflow import SMALL
@@ -161,6 +162,7 @@ def monitored(tmp_path_factory):
     reference = teach(scenario, out)
     calibration = calibrate(scenario, reference, out)
     run = monitor(scenario, reference, calibration, out / "monitor")
+    assert run.report.summary_data.false_alarm_samples == 0 and run.report.summary_data.anomalies[0]["detected"]
     return scenario, reference, calibration, run.recording, out
 
 
@@ -229,12 +231,17 @@ def test_fmpy_libcosim_and_ecos_give_monitors_alarms_one_step_later(monitored, t
     for_fmpy = export_ssp(scenario, reference, calibration, tmp_path / "fmpy.ssp")
     for_libcosim = export_ssp(scenario, reference, calibration, tmp_path / "libcosim.ssp", flavour="libcosim")
     lag = COUPLING_LAG_STEPS
+    # where the collision explains an alarm (report.summarize's rule), one step later
+    explained = np.zeros(len(expected), bool)
+    for start, end, _ in anomaly_intervals(scenario, build_program(scenario)[0]):
+        explained |= (recording["time"] > start + lag * scenario.step) & (recording["time"] <= end + GRACE + lag * scenario.step)
     for importer, alarms in (("fmpy", drive_fmpy(for_fmpy, inputs, scenario.step)),
                              ("libcosim", drive_libcosim(for_libcosim, inputs)),
                              ("Ecos", drive_ecos(for_libcosim, inputs, scenario.step))):
-        # the same alarm samples, each one step later, and none in the first step (no false alarm)
+        # the same alarm samples, each one step later, and none in the first step
         np.testing.assert_array_equal(alarms[lag:], expected[:-lag], err_msg=importer)
         assert not alarms[:lag].any(), importer
+        assert alarms.any() and not (alarms & ~explained).any(), importer       # the collision found, no false alarm
 
 
 def test_the_ssp_names_its_parameter_sets_alike_and_lasts_the_cycle(monitored, tmp_path):
