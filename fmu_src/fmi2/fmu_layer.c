@@ -23,6 +23,24 @@ static const char *status_category(fmi2Status status)
     }
 }
 
+/* The log categories of modelDescription.xml's LogCategories (both FMUs'), one per kind of status:
+ * a message goes to the master while its status's category is on. */
+static const struct { const char *name; unsigned flag; } LOG_CATEGORIES[] = {
+    {"logEvents", FMU_LOG_EVENTS}, {"logStatusWarning", FMU_LOG_WARNINGS}, {"logStatusError", FMU_LOG_ERRORS},
+};
+#define N_LOG_CATEGORIES (sizeof LOG_CATEGORIES / sizeof LOG_CATEGORIES[0])
+
+static unsigned status_flag(fmi2Status status)
+{
+    switch (status) {
+    case fmi2OK:
+    case fmi2Pending: return FMU_LOG_EVENTS;
+    case fmi2Warning:
+    case fmi2Discard: return FMU_LOG_WARNINGS;
+    default: return FMU_LOG_ERRORS;
+    }
+}
+
 void fmu_log(const FmuInstance *fmu, fmi2Status status, const char *category, const char *format, ...)
 {
     char raw[FMU_MESSAGE_MAX];
@@ -32,8 +50,8 @@ void fmu_log(const FmuInstance *fmu, fmi2Status status, const char *category, co
 
     if (fmu == NULL || fmu->logger == NULL)
         return;
-    /* Warnings and errors always reach the master; informative events only with logging on. */
-    if (status == fmi2OK && !(fmu->logging_on && fmu->log_events))
+    /* Each message goes out only while its status's category is on (fmi2SetDebugLogging). */
+    if (!(fmu->log_categories & status_flag(status)))
         return;
     va_start(args, format);
     vsnprintf(raw, sizeof raw, format, args);
@@ -285,6 +303,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     memset(&probe, 0, sizeof probe);
     probe.model = &FMU_MODEL;
     probe.instance_name = (char *)(instanceName ? instanceName : "?");
+    probe.log_categories = loggingOn ? FMU_LOG_ALL : FMU_LOG_DEFAULT;
     if (functions != NULL) {
         probe.logger = functions->logger;
         probe.environment = functions->componentEnvironment;
@@ -306,8 +325,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fmu->model = &FMU_MODEL;
     fmu->logger = probe.logger;
     fmu->environment = probe.environment;
-    fmu->logging_on = loggingOn ? 1 : 0;
-    fmu->log_events = 1;
+    /* logging off: no events, but the warnings and errors a master needs to know why a call failed */
+    fmu->log_categories = probe.log_categories;
     fmu->instance_name = (char *)malloc(strlen(probe.instance_name) + 1);
     fmu->variables = calloc(1, FMU_MODEL.variables_size);
     if (fmu->instance_name == NULL || fmu->variables == NULL) {
@@ -354,18 +373,39 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[])
 {
     FmuInstance *fmu = fmu_instance(c);
-    size_t i;
+    unsigned listed = 0, flag;
+    fmi2Status status = fmi2OK;
+    size_t i, j;
     if (fmu == NULL)
         return fmi2Error;
-    fmu->logging_on = loggingOn ? 1 : 0;
-    fmu->log_events = 1;
-    if (nCategories > 0 && categories != NULL) {
-        fmu->log_events = 0;
-        for (i = 0; i < nCategories; i++)
-            if (categories[i] != NULL && strcmp(categories[i], "logEvents") == 0)
-                fmu->log_events = 1;
+    if (nCategories > 0 && categories == NULL) {
+        fmu_log(fmu, fmi2Error, NULL, "fmi2SetDebugLogging: nCategories = %lu but categories is NULL",
+                (unsigned long)nCategories);
+        return fmi2Error;
     }
-    return fmi2OK;
+    for (i = 0; i < nCategories; i++) {
+        for (j = 0, flag = 0; j < N_LOG_CATEGORIES && flag == 0; j++)
+            if (categories[i] != NULL && strcmp(categories[i], LOG_CATEGORIES[j].name) == 0)
+                flag = LOG_CATEGORIES[j].flag;
+        if (flag == 0) {
+            /* said whatever the categories: a misspelt one would otherwise silence what was asked for */
+            unsigned now = fmu->log_categories;
+            fmu->log_categories |= FMU_LOG_WARNINGS;
+            fmu_log(fmu, fmi2Warning, NULL, "fmi2SetDebugLogging: categories[%lu] = '%s' is not a log category of "
+                    "%s (logEvents, logStatusWarning, logStatusError): ignored", (unsigned long)i,
+                    categories[i] != NULL ? categories[i] : "(null)", fmu->model->model_identifier);
+            fmu->log_categories = now;
+            status = fmi2Warning;
+        }
+        listed |= flag;
+    }
+    /* loggingOn: the categories listed, or all of them where none is; off: the categories listed go off,
+     * or with none listed, logging is back to instantiate's with loggingOn = fmi2False */
+    if (loggingOn)
+        fmu->log_categories = nCategories > 0 ? listed : FMU_LOG_ALL;
+    else
+        fmu->log_categories = nCategories > 0 ? fmu->log_categories & ~listed : FMU_LOG_DEFAULT;
+    return status;
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,

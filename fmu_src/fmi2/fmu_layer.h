@@ -80,8 +80,7 @@ struct FmuInstance {
     char *instance_name;
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment environment;
-    int logging_on;
-    int log_events;
+    unsigned log_categories;            /* FMU_LOG_* of the categories on (fmi2SetDebugLogging) */
     FmuState state;
     double time;
     double start_time;
@@ -91,6 +90,11 @@ struct FmuInstance {
     void *variables;                    /* the model's generated variables struct */
     void *data;                         /* the model's workspace, owned by initialize/release */
 };
+
+/* Log categories as bits of FmuInstance.log_categories: OK messages, warnings (and discards), errors. */
+enum { FMU_LOG_EVENTS = 1u, FMU_LOG_WARNINGS = 2u, FMU_LOG_ERRORS = 4u };
+#define FMU_LOG_ALL (FMU_LOG_EVENTS | FMU_LOG_WARNINGS | FMU_LOG_ERRORS)
+#define FMU_LOG_DEFAULT (FMU_LOG_WARNINGS | FMU_LOG_ERRORS)     /* loggingOn = fmi2False */
 
 /* Each FMU defines exactly one model. */
 extern const FmuModel FMU_MODEL;
