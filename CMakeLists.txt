@@ -81,13 +81,21 @@ function(add_fmu NAME)
             --xml ${XML} --header ${HEADER}
     DEPENDS ${TABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate.py
     COMMENT "Generating ${NAME} modelDescription.xml and C header")
-  add_library(${NAME} SHARED ${FMU_SOURCES} ${HEADER})
+  # documentation/index.html (FMI 2.0, 2.2.7): the variable reference of the same table
+  set(DOC ${GEN}/${NAME}/documentation/index.html)
+  add_custom_command(
+    OUTPUT ${DOC}
+    COMMAND "${Python_EXECUTABLE}" ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate_docs.py --html ${NAME} ${DOC}
+    DEPENDS ${TABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modelDescription/generate_docs.py
+    COMMENT "Generating ${NAME} documentation/index.html")
+  add_library(${NAME} SHARED ${FMU_SOURCES} ${HEADER} ${DOC})
   set_target_properties(${NAME} PROPERTIES PREFIX "")
   target_include_directories(${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
   target_link_libraries(${NAME} PRIVATE m)
   install(TARGETS ${NAME} LIBRARY DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM}
                           RUNTIME DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM})
   install(FILES ${XML} DESTINATION ${PKG}/${NAME})
+  install(FILES ${DOC} DESTINATION ${PKG}/${NAME}/documentation)
   install(FILES ${HEADER} DESTINATION ${PKG}/${NAME}/sources)
   foreach(FILE ${FMU_SOURCES} ${FMU_HEADERS})
     file(RELATIVE_PATH REL ${SRC} ${FILE})
