@@ -244,12 +244,24 @@ def test_fmpy_libcosim_and_ecos_give_monitors_alarms_one_step_later(monitored, t
         assert alarms.any() and not (alarms & ~explained).any(), importer       # the collision found, no false alarm
 
 
-def test_the_ssp_names_its_parameter_sets_alike_and_lasts_the_cycle(monitored, tmp_path):
+def fmu_experiment(fmu) -> dict:
+    with zipfile.ZipFile(fmu) as zf:
+        element = ET.fromstring(zf.read("modelDescription.xml")).find("DefaultExperiment")
+    return {key: float(element.get(key)) for key in ("stopTime", "stepSize")}
+
+
+def test_the_ssp_names_its_parameter_sets_alike_and_it_and_its_fmus_last_the_cycle(monitored, tmp_path):
     scenario, reference, calibration, recording, _ = monitored
+    cycle = {"stopTime": pytest.approx(recording["time"][-1]), "stepSize": scenario.step}
+    assert recording["time"][-1] > 10.0 / 4         # not the table's 10 s
     ssp = export_ssp(scenario, reference, calibration, tmp_path / "cell.ssp")
     with zipfile.ZipFile(ssp) as zf:
         names = {ET.fromstring(zf.read(f"resources/{c}.ssv")).get("name") for c in ("robot", "detector")}
         experiment = ET.fromstring(zf.read("SystemStructure.ssd")).find(
             "{http://ssp-standard.org/SSP1/SystemStructureDescription}DefaultExperiment")
+        for model in ("RobotDynamics", "KaMdtwDetector"):
+            zf.extract(f"resources/{model}.fmu", tmp_path)
+            assert fmu_experiment(tmp_path / "resources" / f"{model}.fmu") == cycle
     assert names == {"monitor"}
     assert float(experiment.get("stopTime")) == pytest.approx(recording["time"][-1])
+    assert fmu_experiment(package(scenario, reference, calibration, tmp_path / "Packaged.fmu")) == cycle

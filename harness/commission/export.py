@@ -84,7 +84,7 @@ def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration
         robot_params, length = {**robot_params, "noise.seed": seed}, None
     else:
         program, overrides = build_program(scenario)
-        robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), float(program.t[-1])
+        robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), program_length(scenario)
     return robot_params, {**det_params, **threshold_params(thresholds, robot.n_joints, force_threshold)}, length
 
 
@@ -100,14 +100,26 @@ def _build_into(out: Path, build) -> Path:
 PROFILE_RESOURCE = "threshold-profile.csv"
 
 
+def experiment(scenario: Scenario, length: float | None) -> dict:
+    """The DefaultExperiment of a cell's FMUs and SSP: its program's length (DEFAULT_STOP_TIME for a
+    cell without a program) at its communication step."""
+    return {"stopTime": DEFAULT_STOP_TIME if length is None else length, "stepSize": scenario.step}
+
+
+def program_length(scenario: Scenario) -> float | None:
+    """How long the scenario's program runs (s), None for a cell without a [task]."""
+    return None if scenario.targets is None else float(build_program(scenario)[0].t[-1])
+
+
 def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwDetector.fmu",
-                  profile: dict | None = None) -> Path:
+                  profile: dict | None = None, default_experiment: dict | None = None) -> Path:
     """profile: profile_params' {"thresholdProfileFile": path}, carried into resources/ ({}: none)."""
     resources, files = {"reference.csv": Path(reference)}, {"referenceFile": "reference.csv"}
     if profile:
         resources[PROFILE_RESOURCE] = Path(profile["thresholdProfileFile"])
         files["thresholdProfileFile"] = PROFILE_RESOURCE
-    return build_fmu("KaMdtwDetector", folder, filename=filename, resources=resources, start_values={**start, **files})
+    return build_fmu("KaMdtwDetector", folder, filename=filename, resources=resources, start_values={**start, **files},
+                     experiment=default_experiment)
 
 
 def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
@@ -120,7 +132,8 @@ def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     out = Path(out)
     start = _detector_parameters(scenario, thresholds, force_threshold)
     profiled = profile_params(thresholds, profile)
-    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled))
+    cycle = experiment(scenario, program_length(scenario))
+    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle))
 
 
 def _variable_types(model: str) -> dict:
@@ -224,12 +237,13 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     baked = flavour == "fmpy"       # fmpy's simulate_ssp does not apply the .ssv files
     bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:
-        robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None)
+        cycle = experiment(scenario, length)
+        robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None, experiment=cycle)
         # the profile is a file (a string parameter, which no .ssv holds): carried in the FMU, as the reference
         detector_fmu = _detector_fmu(reference, detector_params if baked else {}, Path(tmp),
-                                     profile=profile_params(thresholds, profile))
+                                     profile=profile_params(thresholds, profile), default_experiment=cycle)
         with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, length or DEFAULT_STOP_TIME))
+            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, cycle["stopTime"]))
             zf.write(robot_fmu, "resources/RobotDynamics.fmu")
             zf.write(detector_fmu, "resources/KaMdtwDetector.fmu")
             zf.writestr(bindings["robot"], parameter_set(PARAMETER_SET, robot_params, "RobotDynamics"))

@@ -105,12 +105,23 @@ def _variant_guid(xml: bytes, start_file: str, resources: dict) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
+def _with_experiment(xml: bytes, experiment: dict) -> bytes:
+    root = ET.fromstring(xml)
+    element = root.find("DefaultExperiment")
+    if element is None:
+        element = ET.SubElement(root, "DefaultExperiment")
+    for key, value in experiment.items():
+        element.set(key, repr(float(value)))
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
 def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = None, resources: dict | None = None,
-              start_values: dict | None = None) -> Path:
+              start_values: dict | None = None, experiment: dict | None = None) -> Path:
     """Write ``out_dir/<name>.fmu``.
 
     resources: {name in resources/: path or bytes} bundled with the FMU (e.g. a taught reference);
-    start_values: {variable name: value} replacing the table's start values (e.g. thresholds).
+    start_values: {variable name: value} replacing the table's start values (e.g. thresholds);
+    experiment: DefaultExperiment attributes replacing the table's (e.g. {"stopTime": a cycle's length}).
     """
     tree = fmu_tree(name)
     out_dir = Path(out_dir)
@@ -121,6 +132,8 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
         # a packaged variant always carries startValues.txt: the FMU tells by it that its resources are there
         start_file = start_file or "# start values of this packaged FMU: those of modelDescription.xml\n"
         xml = _variant_guid(xml, start_file, resources or {})
+    if experiment:
+        xml = _with_experiment(xml, experiment)
 
     # a half-written FMU is never left, under the final name or another
     with replacing(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
