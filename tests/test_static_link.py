@@ -28,18 +28,19 @@ def defined_globals(obj: Path) -> list[str]:
 def host(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("static")
     cc = os.environ.get("CC", "cc")
-    trees, objects, layer_symbols = {}, [], {}
+    trees, objects, layer_symbols, all_symbols = {}, [], {}, {}
     for name in FMUS:
         tree = Path(extract(str(fmu_dir / f"{name}.fmu"), str(out / name)))
         trees[name] = tree
         sources = [f.get("name") for f in ET.parse(tree / "modelDescription.xml").iter("File")]
-        layer_symbols[name] = []
+        layer_symbols[name], all_symbols[name] = [], []
         for source in sources:
             obj = out / f"{name}-{source.replace('/', '_')}.o"
             subprocess.run([cc, "-std=c99", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter", "-c",
                             f"-DFMI2_FUNCTION_PREFIX={name}_", "-I", str(tree / "sources"), "-I", str(HEADERS),
                             str(tree / "sources" / source), "-o", str(obj)], check=True)
             objects.append(obj)
+            all_symbols[name] += defined_globals(obj)
             if source.startswith("fmi2/") or source.endswith("_fmu.c"):
                 layer_symbols[name] += defined_globals(obj)
     exe = out / "two_fmus_host"
@@ -47,20 +48,33 @@ def host(fmu_dir, tmp_path_factory):
                            "-I", str(HEADERS), "-I", str(trees["KaMdtwDetector"] / "sources"),
                            "-I", str(trees["RobotDynamics"] / "sources"), *map(str, objects), "-lm", "-o", str(exe)],
                           capture_output=True, text=True)
-    return exe, trees, layer_symbols, link
+    return exe, trees, layer_symbols, link, all_symbols
 
 
 def test_the_layers_external_symbols_carry_the_prefix(host):
     """Each FMU has its own copy of the FMI layer: every symbol it defines for the linker is
     prefixed, the fmi2 functions and the layer's internal ones alike."""
-    _, _, layer_symbols, _ = host
+    _, _, layer_symbols, _, _ = host
     for name, symbols in layer_symbols.items():
         assert f"{name}_fmi2Instantiate" in symbols and f"{name}_fmi2DoStep" in symbols
         assert [s for s in symbols if not s.startswith(f"{name}_")] == []
 
 
+@pytest.mark.parametrize("name", [
+    "RobotDynamics",
+    pytest.param("KaMdtwDetector", marks=pytest.mark.xfail(
+        strict=True, reason="the kamdtw/ core's kamdtw_* functions are not mapped through the prefix yet")),
+])
+def test_every_global_symbol_of_an_fmu_carries_the_prefix(host, name):
+    """Not only the layer: the FMU's cores too (robot/, kamdtw/, common/), whose functions would
+    otherwise clash with a host's of the same name."""
+    symbols = host[4][name]
+    assert len(symbols) > 30
+    assert [s for s in symbols if not s.startswith(f"{name}_")] == []
+
+
 def test_both_fmus_link_into_one_program(host):
-    _, _, _, link = host
+    _, _, _, link, _ = host
     assert link.returncode == 0, link.stderr
 
 
@@ -89,7 +103,7 @@ def fmpy_run() -> dict:
 
 
 def test_statically_linked_fmus_give_the_shared_libraries_results(host):
-    exe, trees, _, link = host
+    exe, trees, _, link, _ = host
     assert link.returncode == 0, link.stderr
     result = subprocess.run([str(exe), (trees["KaMdtwDetector"] / "resources").as_uri(),
                              (trees["RobotDynamics"] / "resources").as_uri(), str(STEPS)],

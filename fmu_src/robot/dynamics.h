@@ -12,6 +12,22 @@
 #ifndef ROBOT_DYNAMICS_H
 #define ROBOT_DYNAMICS_H
 
+/* Compiled into an FMU for static linking (FMI2_FUNCTION_PREFIX), each FMU has its own copy. */
+#ifdef FMI2_FUNCTION_PREFIX
+#define ROBOT_PASTE_(a, b) a##b
+#define ROBOT_PASTE(a, b) ROBOT_PASTE_(a, b)
+#define robot_forward_dynamics ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_forward_dynamics)
+#define robot_forward_dynamics_at_kinematics ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_forward_dynamics_at_kinematics)
+#define robot_kinematics ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_kinematics)
+#define robot_mass_matrix ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_mass_matrix)
+#define robot_normalize ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_normalize)
+#define robot_point_force ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_point_force)
+#define robot_rnea ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_rnea)
+#define robot_rpy_matrix ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_rpy_matrix)
+#define robot_set_inertias ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_set_inertias)
+#define robot_tcp_pose ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_tcp_pose)
+#endif
+
 #define ROBOT_MAX_JOINTS 7
 
 typedef enum { ROBOT_REVOLUTE = 0, ROBOT_PRISMATIC = 1 } RobotJointType;

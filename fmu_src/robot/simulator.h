@@ -13,6 +13,16 @@
 #include <stdint.h>
 #include "robot/dynamics.h"
 
+#ifdef FMI2_FUNCTION_PREFIX     /* as in dynamics.h */
+#define robot_sim_advance ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_advance)
+#define robot_sim_check ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_check)
+#define robot_sim_evaluate ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_evaluate)
+#define robot_sim_friction ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_friction)
+#define robot_sim_init ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_init)
+#define robot_sim_initial_outputs ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_initial_outputs)
+#define robot_sim_steps ROBOT_PASTE(FMI2_FUNCTION_PREFIX, robot_sim_steps)
+#endif
+
 enum { ROBOT_SERVO_JOINT = 0, ROBOT_SERVO_INERTIA_SCALED = 1 };
 
 typedef struct {
