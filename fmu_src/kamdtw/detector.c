@@ -8,6 +8,14 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* Channels the matcher runs: the joints, and in lever.mode RESIDUAL the task force after them
+ * (channel n_joints: lane n_joints of the lanes, the last stored reference of the strips). */
+static int channels_of(const KamdtwConfig *c)
+{
+    return c->chain.n_joints + (c->lever_mode == KAMDTW_LEVER_RESIDUAL);
+}
+typedef char kamdtw_force_lane_fits[KAMDTW_MAX_JOINTS + 1 <= KAMDTW_LANES ? 1 : -1];
+
 static size_t matcher_workspace(KamdtwMatcher matcher, const KamdtwConfig *c)
 {
     switch (matcher) {
@@ -142,14 +150,17 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         det->ordered_lanes = (double *)calloc((size_t)m * KAMDTW_LANES, sizeof(double));
     }
     if (strips)
-        det->ref_phased = (double *)calloc((size_t)nj * kamdtw_strips_reference_size(cap), sizeof(double));
+        det->ref_phased = (double *)calloc((size_t)channels_of(config) * kamdtw_strips_reference_size(cap),
+                                           sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
     if (config->lever_mode == KAMDTW_LEVER_RESIDUAL) {     /* the task force's own channel */
         det->ref_force = (double *)malloc(sizeof(double) * (size_t)cap);
         det->win_force = (double *)calloc((size_t)m, sizeof(double));
         det->ordered_force = (double *)malloc(sizeof(double) * (size_t)m);
-        det->force_work = calloc(1, kamdtw_mdtw_workspace_size(cap));
-        if (!det->ref_force || !det->win_force || !det->ordered_force || !det->force_work) {
+        if (det->matcher == KAMDTW_MATCHER_PLAIN)        /* the others match it beside the joints */
+            det->force_work = calloc(1, kamdtw_mdtw_workspace_size(cap));
+        if (!det->ref_force || !det->win_force || !det->ordered_force ||
+            (det->matcher == KAMDTW_MATCHER_PLAIN && !det->force_work)) {
             kamdtw_detector_free(det);
             snprintf(err, err_size, "out of memory for a reference of %d samples", cap);
             return -1;
@@ -177,14 +188,16 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
     int matcher = kamdtw_detector_matcher(c, err, sizeof err);
     size_t layout = matcher == KAMDTW_MATCHER_LANES ? KAMDTW_LANES * sizeof(double) * (cap + m)   /* interleaved */
                   : strips_isa((KamdtwMatcher)matcher) != KAMDTW_STRIPS_NONE
-                      ? sizeof(double) * nj * kamdtw_strips_reference_size(c->capacity)
+                      ? sizeof(double) * (size_t)channels_of(c) * kamdtw_strips_reference_size(c->capacity)
                   : 0;
     if (matcher < 0)
         return 0;
     return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
            matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap +  /* matcher, DTW rows */
            (c->lever_mode == KAMDTW_LEVER_RESIDUAL                               /* the task force's channel */
-                ? sizeof(double) * (cap + 2 * m) + kamdtw_mdtw_workspace_size(c->capacity) : 0);
+                ? sizeof(double) * (cap + 2 * m) +
+                      (matcher == KAMDTW_MATCHER_PLAIN ? kamdtw_mdtw_workspace_size(c->capacity) : 0)
+                : 0);
 }
 
 void kamdtw_detector_free(KamdtwDetector *det)
@@ -328,12 +341,13 @@ int kamdtw_detector_observe_motion(KamdtwDetector *det, const double *q, const d
     return observe_levers(det, signed_lever, deviation, why);
 }
 
-/* Reference sample j into the matcher's own layout, if it has one. */
+/* Reference sample j into the matcher's own layout, if it has one: each joint's scaled deviation,
+ * then (RESIDUAL) the task force. */
 static void put_layouts(KamdtwDetector *det, int j)
 {
-    int k, cap = det->config.capacity;
-    for (k = 0; k < det->config.chain.n_joints; k++) {
-        double value = det->ref_scaled[(size_t)k * cap + j];
+    int k, cap = det->config.capacity, nj = det->config.chain.n_joints;
+    for (k = 0; k < channels_of(&det->config); k++) {
+        double value = k < nj ? det->ref_scaled[(size_t)k * cap + j] : det->ref_force[j];
         if (det->ref_lanes != NULL)
             det->ref_lanes[(size_t)j * KAMDTW_LANES + k] = value;
         if (det->ref_phased != NULL) {
@@ -373,7 +387,7 @@ int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *dev
 void kamdtw_detector_push_observed(KamdtwDetector *det)
 {
     const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
-    const int n = det->reference_length;
+    const int n = det->reference_length, channels = channels_of(&det->config);
     int k, slot, i;
 
     /* FIFO: only the newest sample is scaled; the others keep the values they were pushed with. */
@@ -393,6 +407,13 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
     det->cells = 0;
     if (!det->ready)
         return;
+    if (det->ref_force != NULL) {               /* the task force's window in time order (and as a lane) */
+        for (i = 0; i < m; i++) {
+            det->ordered_force[i] = det->win_force[det->head + i < m ? det->head + i : det->head + i - m];
+            if (det->ordered_lanes != NULL)
+                det->ordered_lanes[(size_t)i * KAMDTW_LANES + nj] = det->ordered_force[i];
+        }
+    }
     for (k = 0; k < nj; k++) {                  /* the window in time order, joint-major (and as lanes) */
         const double *ws = det->win_scaled + k * m, *wd = det->win_deviation + k * m;
         for (i = 0; i < m; i++) {
@@ -403,34 +424,41 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
                 det->ordered_lanes[(size_t)i * KAMDTW_LANES + k] = ws[s];
         }
     }
+    /* The task force is one more channel of the same matcher, channel nj (channels_of): every matcher
+     * gives each channel exactly kamdtw_mdtw's result, so its match is the plain matcher's. */
     switch (det->matcher) {
     case KAMDTW_MATCHER_PLAIN:                  /* the baseline: one joint after the other */
         for (k = 0; k < nj; k++)
             kamdtw_mdtw(det->ordered_scaled + k * m, m, det->ref_scaled + (size_t)k * cap, n, det->mdtw_work,
                         &det->match[k]);
+        if (det->ref_force != NULL)
+            kamdtw_mdtw(det->ordered_force, m, det->ref_force, n, det->force_work, &det->force_match);
         break;
     case KAMDTW_MATCHER_STRIPS:
     case KAMDTW_MATCHER_STRIPS_AVX2: {
-        const double *a[KAMDTW_MAX_JOINTS], *b[KAMDTW_MAX_JOINTS], *stored[KAMDTW_MAX_JOINTS];
-        for (k = 0; k < nj; k++) {
-            a[k] = det->ordered_scaled + (size_t)k * m;
-            b[k] = det->ref_scaled + (size_t)k * cap;
+        const double *a[KAMDTW_LANES], *b[KAMDTW_LANES], *stored[KAMDTW_LANES];
+        KamdtwMatch match[KAMDTW_LANES];
+        for (k = 0; k < channels; k++) {
+            a[k] = k < nj ? det->ordered_scaled + (size_t)k * m : det->ordered_force;
+            b[k] = k < nj ? det->ref_scaled + (size_t)k * cap : det->ref_force;
             stored[k] = det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap);
         }
-        kamdtw_mdtw_strips(strips_isa(det->matcher), a, m, b, stored, cap, n, nj, det->mdtw_work, det->match);
+        kamdtw_mdtw_strips(strips_isa(det->matcher), a, m, b, stored, cap, n, channels, det->mdtw_work, match);
+        memcpy(det->match, match, sizeof(KamdtwMatch) * (size_t)nj);
+        if (det->ref_force != NULL)
+            det->force_match = match[nj];
         break;
     }
-    default:
-        kamdtw_mdtw_lanes(det->ordered_lanes, m, det->ref_lanes, n, nj, det->mdtw_work, det->match);
+    default: {
+        KamdtwMatch match[KAMDTW_LANES];
+        kamdtw_mdtw_lanes(det->ordered_lanes, m, det->ref_lanes, n, channels, det->mdtw_work, match);
+        memcpy(det->match, match, sizeof(KamdtwMatch) * (size_t)nj);
+        if (det->ref_force != NULL)
+            det->force_match = match[nj];
         break;
     }
-    det->cells = (size_t)m * (size_t)n * (size_t)nj;
-    if (det->ref_force != NULL) {               /* the task force, one more channel (plain matcher) */
-        for (i = 0; i < m; i++)
-            det->ordered_force[i] = det->win_force[det->head + i < m ? det->head + i : det->head + i - m];
-        kamdtw_mdtw(det->ordered_force, m, det->ref_force, n, det->force_work, &det->force_match);
-        det->cells += (size_t)m * (size_t)n;
     }
+    det->cells = (size_t)m * (size_t)n * (size_t)channels;
     for (k = 0; k < nj; k++) {
         /* The paper's "realistic error": unscaled window against the unscaled matched section. */
         KamdtwMatch *match = &det->match[k];
