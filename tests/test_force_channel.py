@@ -9,6 +9,15 @@ from harness.detect.twin import Detector, run_detector
 from test_detector_fmu import vp6242_cycle
 
 
+MATCHERS = {0: "auto", 1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
+
+
+def skip_unless_runs(matcher: int):
+    from harness.detect.core import strips_supported
+    if MATCHERS[matcher].startswith("strips") and not strips_supported(MATCHERS[matcher]):
+        pytest.skip(f"this CPU lacks the instruction set of the {MATCHERS[matcher]} matcher")
+
+
 def task_cycle(n: int, scale: float, seed: int):
     """Deviations that are exactly the torques of a task force along -z (pinocchio's J^T f), with a
     force profile that ramps and holds, times scale, plus noise."""
@@ -73,9 +82,12 @@ def test_other_lever_modes_have_no_force_channel(detector_fmu, tmp_path):
     assert not out["force.cost"].any() and (out["force.matchStart"] == -1).all()
 
 
-def test_the_force_channel_rolls_back_and_moves_with_the_state(detector_fmu):
-    # taught in lever mode 2, the state carries the reference's task forces and the window's
+@pytest.mark.parametrize("matcher", [0, 1, 2, 3, 4])
+def test_the_force_channel_rolls_back_and_moves_with_the_state(detector_fmu, matcher):
+    # taught in lever mode 2, the state carries the reference's task forces and the window's; the
+    # matcher's own layout of the forces is derived again on restore
     from harness.fmi.driver import Fmu
+    skip_unless_runs(matcher)
     from test_fmu_state import detector_inputs
     q, dev = task_cycle(200, 1.0, seed=5)
     names = ["force.cost", "force.matchStart", "force.matchEnd", "joint[2].cost", "ready"]
@@ -87,7 +99,7 @@ def test_the_force_channel_rolls_back_and_moves_with_the_state(detector_fmu):
             fmu.do_step(0.008)
             rows.append(fmu.get(names))
         return rows
-    params = {"window": 30, "lever.mode": 2, "lever.min": 0.02}
+    params = {"window": 30, "lever.mode": 2, "lever.min": 0.02, "matcher": matcher}
     with Fmu(detector_fmu, start_values=params) as fmu, Fmu(detector_fmu, start_values=params) as moved:
         steps(fmu, range(0, 150))
         state = fmu.slave.getFMUstate()
@@ -121,3 +133,40 @@ def test_residual_mode_calibrates_the_force_channel_and_finds_the_misaligned_ins
     assert run.recording["forceAlarm"].any() and run.report.summary_data.false_alarm_samples == 0
     without = monitor(scenario, reference, np.array(cal.thresholds), tmp_path / "without")      # the residuals alone
     assert not without.report.summary_data.anomalies[0]["detected"]
+
+
+@pytest.mark.parametrize("force_mode", [0, 1])
+@pytest.mark.parametrize("signals", ["random-walk", "realistic"])
+@pytest.mark.parametrize("matcher", [0, 1, 2, 3, 4])
+def test_every_matcher_matches_the_force_channel_as_the_plain_matcher_does(detector_fmu, matcher, signals, force_mode):
+    # The force channel runs through each matcher beside the joints: its cost must be the plain
+    # matcher's over the same forces bit for bit, its section and alarm the same. The reference is
+    # taught in the same run (growing between steps), so the forces the FMU reports while teaching
+    # are the reference's and the last `window` it reports are the window's.
+    from harness.detect.core import mdtw
+    skip_unless_runs(matcher)
+    taught, window = 150, 40
+    if signals == "realistic":
+        q, dev = task_cycle(taught + 120, 1.0, seed=7)
+        dev[taught + 60:] *= 1.4                              # the task goes wrong on the way
+    else:
+        rng = np.random.default_rng(3)
+        q = np.clip(np.cumsum(rng.normal(0, 0.02, (taught + 120, 6)), axis=0), -2.5, 2.5)
+        dev = rng.normal(0, 2.0, q.shape)
+    teach = np.arange(len(q)) < taught
+    params = {"window": window, "lever.mode": 2, "lever.min": 0.02, "force.mode": force_mode,
+              "force.threshold": 1.0, "velocity.window": 5}
+    runs = {m: run_detector(detector_fmu, q, dev, teach=teach, parameters={**params, "matcher": m},
+                            outputs=("cost", "rawCost", "matchStart", "matchEnd", "alarm")) for m in {1, matcher}}
+    for name in ("force.cost", "force.matchStart", "force.matchEnd", "force.alarm", "force.estimate",
+                 "cost", "rawCost", "matchStart", "matchEnd", "alarm"):
+        np.testing.assert_array_equal(runs[matcher][name], runs[1][name], err_msg=name)
+    out = runs[matcher]
+    forces = out["force.estimate"]
+    ready = np.flatnonzero(out["ready"])
+    assert len(ready) > 50 and out["force.alarm"].any()
+    for s in ready:
+        n = min(s + 1, taught)                                # the reference so far
+        plain = mdtw(forces[s + 1 - window:s + 1], forces[:n])
+        assert out["force.cost"][s] == plain.cost
+        assert (out["force.matchStart"][s], out["force.matchEnd"][s]) == (plain.start, plain.end)
