@@ -34,6 +34,11 @@ def cell_signals(n: int, seed: int, places: int = 6) -> tuple[np.ndarray, np.nda
     return q, dev + 0.05 * rng.normal(size=dev.shape)
 
 
+# The cell files' default for a load: the residual channels and the task force's (lever.mode 2), the
+# payload's levers from the motion (force.mode 1); the paper's mode is lever.mode 0, force.mode 0.
+DEFAULT_LOAD = {"lever.mode": 2, "force.mode": 1}
+
+
 def _time_steps(step, inputs, repeats: int) -> list[float]:
     times = []
     for q, d in inputs[:repeats]:
@@ -46,9 +51,11 @@ def _time_steps(step, inputs, repeats: int) -> list[float]:
 def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[int] = (1024, 4096, 16384), steps: int = 60,
                    slow_steps: int = 3) -> list[dict]:
     """Per-step times (6 joints) of the fast C step (the matcher the FMU picks on this CPU, through the
-    FMU's fmi2DoStep and the library directly; and the portable lanes matcher) and of the baselines:
-    the plain C O(m n) recomputation, the numpy implementation, and dtaidistance's subsequence
-    alignment; plus the memory of one detector."""
+    FMU's fmi2DoStep in the paper's mode and in the default load configuration, and the library
+    directly; and the portable lanes matcher) and of the baselines: the plain C O(m n)
+    recomputation, the numpy implementation, and dtaidistance's subsequence alignment; plus the
+    memory of one detector. The fast C step and the two FMUs run in turns, sample by sample, so
+    that a slow spell of a shared machine falls on all three alike."""
     try:
         from dtaidistance.subsequence.dtw import subsequence_alignment
     except ImportError:
@@ -75,28 +82,37 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                 row = {"m": m, "n": n}
                 # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
                 avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
-                for matcher in ("auto", "lanes", "plain") + avx2:
+                for matcher in ("lanes", "plain") + avx2:
                     det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher=matcher)
                     det.set_reference(q_ref, dev_ref)
                     for a, b in warm:
                         det.step(a, b)
                     count = max(slow_steps * 3, 10) if matcher == "plain" else steps
                     row[matcher] = median_spread(_time_steps(det.step, timed, count))
-                    if matcher == "auto":
-                        row["matcher"], row["memory"] = det.matcher, det.memory()
                     det.close()
-                with Fmu(fmu_path, start_values={"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
-                                                 **VP6242_DH.detector_parameters()}) as fmu:
+                det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher="auto")
+                det.set_reference(q_ref, dev_ref)
+                row["matcher"], row["memory"] = det.matcher, det.memory()
+                common = {"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
+                          **VP6242_DH.detector_parameters()}
+                with Fmu(fmu_path, start_values=common) as paper, \
+                        Fmu(fmu_path, start_values={**common, **DEFAULT_LOAD}) as default:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
-                    vrs = [fmu.variables[x].valueReference for x in names]
-                    times = []
+                    vrs = [paper.variables[x].valueReference for x in names]
+                    times = {"auto": [], "fmu": [], "fmu default": []}
                     for i, (a, b) in enumerate(warm + timed):
-                        fmu.slave.setReal(vrs, list(a) + list(b))
-                        t0 = time.perf_counter()
-                        fmu.slave.doStep(currentCommunicationPoint=i * 0.008, communicationStepSize=0.008)
-                        if i >= len(warm):
-                            times.append(time.perf_counter() - t0)
-                    row["fmu"] = median_spread(times)
+                        for name, fmu in (("auto", None), ("fmu", paper), ("fmu default", default)):
+                            if fmu is not None:
+                                fmu.slave.setReal(vrs, list(a) + list(b))
+                            t0 = time.perf_counter()
+                            if fmu is None:
+                                det.step(a, b)
+                            else:
+                                fmu.slave.doStep(currentCommunicationPoint=i * 0.008, communicationStepSize=0.008)
+                            if i >= len(warm):
+                                times[name].append(time.perf_counter() - t0)
+                    row.update({name: median_spread(t) for name, t in times.items()})
+                det.close()
                 twin = Detector(VP6242_DH, window=m, lever_min=0.02)
                 twin.set_reference(q_ref, dev_ref)
                 for _, b in warm[:-1]:
@@ -131,7 +147,10 @@ def print_detector_rows(rows: list[dict]) -> None:
     print(f"machine: {machine()}")
     print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
           "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
-    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
+    print("FMU doStep: the paper's mode (lever.mode 0, force.mode 0); FMU default: the cell files' default for a "
+          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two (fast C and both FMUs in turns)")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'FMU default':>13} {'default/paper':>13}" \
+           f" {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
            f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
            f" {'dtai/fast':>10} {'memory':>9}"
     print(head)
@@ -139,11 +158,13 @@ def print_detector_rows(rows: list[dict]) -> None:
         return f"{1000 * s[0]:7.3f} ({100 * s[1]:3.0f}%)" if s else "-"
     for r in rows:
         f = r["auto"][0]
-        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r.get('strips-avx2')):>13} "
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r['fmu default']):>13} "
+              f"{r['fmu default'][0] / r['fmu'][0]:13.2f} {fmt(r.get('strips-avx2')):>13} "
               f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
               f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
               f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
-    print("controller cycles met by the median FMU doStep:")
+    print("controller cycles met by the median FMU doStep (paper's mode; default load configuration):")
     for r in rows:
-        met = [name for name, cycle in CYCLES.items() if r["fmu"][0] <= cycle]
-        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {', '.join(met) if met else 'none'}")
+        met = [", ".join(name for name, cycle in CYCLES.items() if r[key][0] <= cycle) or "none"
+               for key in ("fmu", "fmu default")]
+        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {met[0]}; {met[1]}")
