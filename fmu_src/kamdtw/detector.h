@@ -68,8 +68,10 @@ typedef struct {
     /* reference, joint-major with stride capacity: element (sample j, joint k) at [k*capacity + j] */
     int reference_length;
     double *ref_q, *ref_deviation, *ref_lever, *ref_scaled;
-    double *ref_lanes;        /* lanes matcher: ref_scaled interleaved, [j * KAMDTW_LANES + k] */
-    double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h) */
+    double *ref_lanes;        /* lanes matcher: ref_scaled interleaved, [j * KAMDTW_LANES + k]; RESIDUAL:
+                               * ref_force in lane k = n_joints */
+    double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h);
+                               * RESIDUAL: ref_force so stored after the joints */
     double *ref_force;        /* RESIDUAL: the task force of each reference sample (else NULL) */
     KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
@@ -78,7 +80,7 @@ typedef struct {
     double *win_force;        /* RESIDUAL: the window's task forces, [slot] (else NULL) */
     /* workspace */
     double *ordered_scaled, *ordered_deviation, *ordered_lanes, *ordered_force;
-    void *mdtw_work, *force_work;
+    void *mdtw_work, *force_work;   /* force_work: the plain matcher's for the task force (else NULL) */
     double *dtw_work;
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
