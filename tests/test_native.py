@@ -1,6 +1,7 @@
 """The FMU binaries in a C importer under valgrind (memcheck): many instantiate/free cycles and a
-long teach/monitor run with non-finite samples, FMU state round trips and a reset must report no
-invalid access and no leak."""
+long teach/monitor run with non-finite samples, FMU state round trips and a reset (the detector's
+second round in lever.mode 2 and force.mode 1, the default for a load) must report no invalid
+access and no leak."""
 import os
 import subprocess
 from pathlib import Path

@@ -116,6 +116,11 @@ int main(int argc, char **argv)
                         EXPECT(fmi2SetString(m, &sv, 1, &out_file) == fmi2OK);
                     else if (argc > 7)
                         EXPECT(fmi2SetString(m, &rv, 1, &out_file) == fmi2OK);   /* load what round 0 taught */
+                    if (round == 1) {           /* the default for a load: the task force's channel too */
+                        fmi2ValueReference modes[2] = {KAMDTWDETECTOR_VR_lever_mode, KAMDTWDETECTOR_VR_force_mode};
+                        fmi2Integer values[2] = {2, 1};
+                        EXPECT(fmi2SetInteger(m, modes, 2, values) == fmi2OK);
+                    }
                 } else {
                     fmi2ValueReference vr = ROBOTDYNAMICS_VR_noise_torque;
                     fmi2Real noise = 0.05;
