@@ -1,0 +1,249 @@
+"""What a real controller's log does to the samples it records, added to simulated recordings so that
+the tests and the detection benchmark see it: one-sample glitches in the nominal (target) signal,
+transients where a run starts and stops, dropped and duplicated samples, timestamp jitter, a change
+of the sampling rate, and friction drifting with the joints' temperature.
+
+`apply(samples, settings, rng, rated)` is pure: the samples are a recording's signals by name, a
+"time" column (N,) and per-joint columns (N, n) (any other value passes through). It returns new
+samples, every artefact injected (its kind, its samples in the new recording, its joints and size),
+and for each new sample the recorded one it comes from, so that a scorer can tell an artefact's
+samples from an anomaly's. With the settings' defaults (every artefact off) the samples come back
+unchanged, bit for bit.
+
+Magnitudes are relative to the signal: a size k adds k times the joint's rated value of each signal
+it touches (rated: signal -> (n,) values, e.g. the rated torque for "tau" and "tauNominal", 100 for
+"current" in % of the rated current), so the same artefact is consistent across a joint's torque and
+current columns, as a controller's target moment and target current jump together.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+NOMINAL_SIGNALS = ("tauNominal",)           # the controller's target (nominal) torque: glitches
+MEASURED_SIGNALS = ("tau", "current")       # the measured torque and current: transients, friction drift
+GLITCH_PLACES = ("ends", "rest", "any")
+REST_SPEED = 0.01        # rad/s: a joint slower than this is at rest (a measured qd is never exactly 0)
+KINDS = ("glitch", "start-transient", "stop-transient", "drift", "rate", "dropped", "duplicated", "jitter")
+
+
+@dataclass(frozen=True)
+class Artefacts:
+    """Which artefacts a recording gets and how strong; every one off by default.
+
+    glitches        one-sample glitches per recording in the nominal signals (tauNominal): the
+                    sample's value jumps by glitch_size x the joint's rated value, with a random sign,
+                    for that one sample (a controller logging a stale or corrupt target)
+    glitch_size     times the joint's rated torque (and current)
+    glitch_at       where: "ends" (the arm at rest at the recording's start or end: the start/stop
+                    pose), "rest" (any sample where every joint is at rest), "any"
+    glitch_joints   which joints (1-based) may glitch; empty: any joint, one drawn per glitch
+    start_transient, stop_transient
+                    a transient of the measured signals (tau, current) over the recording's first and
+                    last transient_time s (the drives enabling, the brakes engaging): per joint, size
+                    x rated with a random sign, times (1 - s/T) sin(4 pi s / T) at s s into it (two
+                    oscillations fading to zero)
+    transient_time  s
+    drift           friction's relative change per hour with the joints' temperature (e.g. -0.2: warmed
+                    up, 20 % less friction after an hour): the measured torque gets
+                    drift x (hours + t / 3600) x friction(qd), its current the same relative to rated
+    drift_hours     the recording starts U(0, drift_hours) hours after the reference was taught
+    rate            the sampling rate from rate_from on, relative to the recorded one (0.909: 100 Hz
+                    becomes 90.9 Hz); every column is interpolated linearly at the new instants (flags
+                    and counters: the sample before), so the step changes at that sample
+    rate_from       where the rate changes, as a fraction of the recording (0: all of it)
+    drop            probability of a sample being missing (its row removed: the step doubles there)
+    duplicate       probability of a sample being logged twice (an exact copy, time included,
+                    right after it)
+    jitter          s, standard deviation of the logged timestamps' error (values are not moved),
+                    clipped to 0.45 of the step so that the timestamps stay increasing
+    """
+    glitches: int = 0
+    glitch_size: float = 0.0
+    glitch_at: str = "ends"
+    glitch_joints: tuple[int, ...] = ()
+    start_transient: float = 0.0
+    stop_transient: float = 0.0
+    transient_time: float = 0.3
+    drift: float = 0.0
+    drift_hours: float = 0.0
+    rate: float = 1.0
+    rate_from: float = 0.0
+    drop: float = 0.0
+    duplicate: float = 0.0
+    jitter: float = 0.0
+
+    def __post_init__(self):
+        if self.glitch_at not in GLITCH_PLACES:
+            raise ValueError(f"Artefacts.glitch_at = {self.glitch_at!r}: one of {', '.join(GLITCH_PLACES)}")
+        if not self.rate > 0:
+            raise ValueError(f"Artefacts.rate = {self.rate!r}: a rate factor above 0")
+        for name in ("drop", "duplicate"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"Artefacts.{name} = {getattr(self, name)!r}: a probability in [0, 1)")
+
+    @property
+    def active(self) -> bool:
+        """Whether any artefact is on."""
+        return bool((self.glitches > 0 and self.glitch_size > 0) or self.start_transient > 0 or
+                    self.stop_transient > 0 or self.drift != 0 or self.rate != 1.0 or self.drop > 0 or
+                    self.duplicate > 0 or self.jitter > 0)
+
+
+@dataclass(frozen=True)
+class Injected:
+    """One artefact put into a recording: its kind, its first and last sample in the new recording,
+    the joints it acts on (0-based; empty: the whole row) and its size (x rated, or s, or a factor)."""
+    kind: str
+    first: int
+    last: int
+    joints: tuple[int, ...] = ()
+    size: float = 0.0
+
+
+def _is_row_signal(value, n_rows: int) -> bool:
+    return isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == n_rows
+
+
+def _rows(samples: dict, index: np.ndarray, n_rows: int) -> dict:
+    """Every row-aligned column taken at the row indices; anything else as it is."""
+    return {k: (v[index] if _is_row_signal(v, n_rows) else v) for k, v in samples.items()}
+
+
+def _resampled(samples: dict, n_rows: int, t_old: np.ndarray, t_new: np.ndarray) -> dict:
+    """Every row-aligned column at the new instants: floats linearly, flags and counters held."""
+    held = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, n_rows - 1)
+    out = {}
+    for key, value in samples.items():
+        if not _is_row_signal(value, n_rows):
+            out[key] = value
+        elif key == "time":
+            out[key] = t_new
+        elif np.issubdtype(value.dtype, np.floating):
+            flat = value.reshape(n_rows, -1)
+            out[key] = np.column_stack([np.interp(t_new, t_old, flat[:, j]) for j in range(flat.shape[1])]) \
+                .reshape((len(t_new),) + value.shape[1:])
+        else:
+            out[key] = value[held]
+    return out
+
+
+def _at_rest(samples: dict, n_rows: int) -> np.ndarray:
+    qd = samples.get("qd")
+    if qd is None:
+        return np.ones(n_rows, bool)
+    return np.all(np.abs(qd) < REST_SPEED, axis=1)
+
+
+def _glitch_candidates(samples: dict, n_rows: int, where: str) -> np.ndarray:
+    if where == "any":
+        return np.arange(n_rows)
+    rest = _at_rest(samples, n_rows)
+    if where == "rest":
+        candidates = np.flatnonzero(rest)
+    else:       # the stand-still at the start and at the end
+        moving = np.flatnonzero(~rest)
+        candidates = np.flatnonzero(rest) if not len(moving) else \
+            np.r_[np.arange(moving[0]), np.arange(moving[-1] + 1, n_rows)]
+    return candidates if len(candidates) else np.arange(n_rows)
+
+
+def _add(samples: dict, signals, rated: Mapping[str, ArrayLike], rows, joints, size) -> None:
+    """signal[rows, joints] += size (x rated) for every given signal that has a rated value."""
+    for key in signals:
+        if key in samples and key in rated:
+            samples[key][rows, joints] += size * np.asarray(rated[key], float)[joints]
+
+
+def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Generator,
+          rated: Mapping[str, ArrayLike] | None = None,
+          friction: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[dict, list[Injected], np.ndarray]:
+    """The samples with the settings' artefacts, what was injected where, and for each new sample the
+    index of the recorded sample it comes from (for a resampled one: the sample before it).
+
+    samples: "time" (N,) s and per-joint columns (N, n), floats; "qd" (if present) says where the arm
+    is at rest. rated: per signal its joints' rated values, the unit of every size (a signal without
+    one gets no value artefact). friction(qd) -> (N, n) N m: the drives' nominal friction, needed for
+    drift. The row artefacts come first (rate, dropped, duplicated, jitter), then the value ones on
+    the rows as logged, so every Injected's samples are those of the new recording."""
+    rated = {} if rated is None else rated
+    time = np.asarray(samples["time"], float)
+    n_rows = len(time)
+    out = dict(samples)
+    source = np.arange(n_rows)
+    injected: list[Injected] = []
+    if not settings.active or n_rows == 0:
+        return out, injected, source
+    if settings.drift and friction is None:
+        raise ValueError("artefacts: drift needs the drives' friction")
+    step = float(np.median(np.diff(time))) if n_rows > 1 else float(time[0])
+    out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
+
+    if settings.rate != 1.0 and n_rows > 1:
+        at = min(int(settings.rate_from * n_rows), n_rows - 1)
+        t_change = time[at]
+        after = t_change + (step / settings.rate) * np.arange(1, int((time[-1] - t_change) * settings.rate / step) + 1)
+        t_new = np.r_[time[:at + 1], after]
+        out = _resampled(out, n_rows, time, t_new)
+        source = np.clip(np.searchsorted(time, t_new, side="right") - 1, 0, n_rows - 1)
+        injected.append(Injected("rate", at + 1, len(t_new) - 1, (), settings.rate))
+    if settings.drop > 0:
+        keep = rng.uniform(size=len(source)) >= settings.drop
+        keep[0] = True                       # a recording keeps its first sample
+        gone = np.flatnonzero(~keep)
+        out, source = _rows(out, np.flatnonzero(keep), len(keep)), source[keep]
+        for k in gone:                       # the sample after the gap, in the new recording
+            at = int(k - np.count_nonzero(~keep[:k]))
+            injected.append(Injected("dropped", max(at - 1, 0), min(at, len(source) - 1)))
+    if settings.duplicate > 0:
+        twice = rng.uniform(size=len(source)) < settings.duplicate
+        index = np.repeat(np.arange(len(source)), np.where(twice, 2, 1))
+        out, source = _rows(out, index, len(twice)), source[index]
+        for k in np.flatnonzero(twice):
+            at = int(k + np.count_nonzero(twice[:k]))
+            injected.append(Injected("duplicated", at, at + 1))
+    if settings.jitter > 0:
+        t = np.asarray(out["time"], float)
+        out["time"] = t + np.clip(settings.jitter * rng.normal(size=len(t)), -0.45 * step, 0.45 * step)
+        injected.append(Injected("jitter", 0, len(t) - 1, (), settings.jitter))
+
+    rows = len(source)
+    t = np.asarray(out["time"], float)
+    n = next((v.shape[1] for k, v in out.items() if k in NOMINAL_SIGNALS + MEASURED_SIGNALS), 0)
+    if settings.glitches > 0 and n:
+        candidates = _glitch_candidates(out, rows, settings.glitch_at)
+        allowed = [j - 1 for j in settings.glitch_joints] or list(range(n))
+        for _ in range(settings.glitches):
+            at = int(candidates[rng.integers(len(candidates))])
+            joint = int(allowed[rng.integers(len(allowed))])
+            size = settings.glitch_size * (1.0 if rng.uniform() < 0.5 else -1.0)
+            _add(out, NOMINAL_SIGNALS, rated, at, joint, size)
+            injected.append(Injected("glitch", at, at, (joint,), size))
+    span = int(round(settings.transient_time / step)) if step > 0 else 0
+    for kind, size, first in (("start-transient", settings.start_transient, 0),
+                              ("stop-transient", settings.stop_transient, max(rows - span, 0))):
+        if size > 0 and span > 0 and n:
+            length = min(span, rows - first)
+            s = (t[first:first + length] - t[first]) / settings.transient_time
+            shape = np.where(s < 1.0, (1.0 - s) * np.sin(4 * np.pi * s), 0.0)
+            signs = np.where(rng.uniform(size=n) < 0.5, -1.0, 1.0)
+            for key in MEASURED_SIGNALS:
+                if key in out and key in rated:
+                    out[key][first:first + length] += np.outer(shape, size * signs * np.asarray(rated[key], float))
+            injected.append(Injected(kind, first, first + length - 1, tuple(range(n)), size))
+    if settings.drift and n:
+        hours = float(rng.uniform(0.0, settings.drift_hours)) if settings.drift_hours > 0 else 0.0
+        extra = settings.drift * (hours + t / 3600.0)[:, None] * np.asarray(friction(np.asarray(out["qd"])), float)
+        rated_tau = rated.get("tau")
+        for key in MEASURED_SIGNALS:
+            if key not in out:
+                continue
+            if key == "tau":
+                out[key] += extra
+            elif key in rated and rated_tau is not None:
+                out[key] += extra * (np.asarray(rated[key], float) / np.asarray(rated_tau, float))
+        injected.append(Injected("drift", 0, rows - 1, tuple(range(n)), settings.drift))
+    return out, injected, source
