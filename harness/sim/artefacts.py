@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._fields import FieldReader
+
 NOMINAL_SIGNALS = ("tauNominal",)           # the controller's target (nominal) torque: glitches
 MEASURED_SIGNALS = ("tau", "current")       # the measured torque and current: transients, friction drift
 GLITCH_PLACES = ("ends", "rest", "any")
@@ -55,6 +57,8 @@ class Artefacts:
                     becomes 90.9 Hz); every column is interpolated linearly at the new instants (flags
                     and counters: the sample before), so the step changes at that sample
     rate_from       where the rate changes, as a fraction of the recording (0: all of it)
+    rate_probability
+                    the share of recordings whose rate changes (one log among several at another rate)
     drop            probability of a sample being missing (its row removed: the step doubles there)
     duplicate       probability of a sample being logged twice (an exact copy, time included,
                     right after it)
@@ -72,6 +76,7 @@ class Artefacts:
     drift_hours: float = 0.0
     rate: float = 1.0
     rate_from: float = 0.0
+    rate_probability: float = 1.0
     drop: float = 0.0
     duplicate: float = 0.0
     jitter: float = 0.0
@@ -81,15 +86,16 @@ class Artefacts:
             raise ValueError(f"Artefacts.glitch_at = {self.glitch_at!r}: one of {', '.join(GLITCH_PLACES)}")
         if not self.rate > 0:
             raise ValueError(f"Artefacts.rate = {self.rate!r}: a rate factor above 0")
-        for name in ("drop", "duplicate"):
-            if not 0.0 <= getattr(self, name) < 1.0:
-                raise ValueError(f"Artefacts.{name} = {getattr(self, name)!r}: a probability in [0, 1)")
+        for name, high in (("drop", 0.5), ("duplicate", 0.5), ("rate_probability", 1.0)):
+            if not 0.0 <= getattr(self, name) <= high:
+                raise ValueError(f"Artefacts.{name} = {getattr(self, name)!r}: a probability in [0, {high:g}]")
 
     @property
     def active(self) -> bool:
         """Whether any artefact is on."""
         return bool((self.glitches > 0 and self.glitch_size > 0) or self.start_transient > 0 or
-                    self.stop_transient > 0 or self.drift != 0 or self.rate != 1.0 or self.drop > 0 or
+                    self.stop_transient > 0 or self.drift != 0 or (self.rate != 1.0 and self.rate_probability > 0)
+                    or self.drop > 0 or
                     self.duplicate > 0 or self.jitter > 0)
 
 
@@ -182,7 +188,8 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
     step = float(np.median(np.diff(time))) if n_rows > 1 else float(time[0])
     out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
 
-    if settings.rate != 1.0 and n_rows > 1:
+    if settings.rate != 1.0 and n_rows > 1 and (settings.rate_probability >= 1.0 or
+                                                 rng.uniform() < settings.rate_probability):
         at = min(int(settings.rate_from * n_rows), n_rows - 1)
         t_change = time[at]
         after = t_change + (step / settings.rate) * np.arange(1, int((time[-1] - t_change) * settings.rate / step) + 1)
@@ -247,3 +254,33 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
                 out[key] += extra * (np.asarray(rated[key], float) / np.asarray(rated_tau, float))
         injected.append(Injected("drift", 0, rows - 1, tuple(range(n)), settings.drift))
     return out, injected, source
+
+
+# The [artefacts] table of a benchmark spec or a cell file: each field's (lowest, highest, integer?)
+NUMBERS = {"glitches": (0, 10_000, True), "glitch_size": (0.0, 100.0, False), "start_transient": (0.0, 100.0, False),
+           "stop_transient": (0.0, 100.0, False), "transient_time": (0.0, 600.0, False), "drift": (-10.0, 10.0, False),
+           "drift_hours": (0.0, 1e4, False), "rate": (0.1, 10.0, False), "rate_from": (0.0, 1.0, False),
+           "rate_probability": (0.0, 1.0, False), "drop": (0.0, 0.5, False), "duplicate": (0.0, 0.5, False),
+           "jitter": (0.0, 1.0, False)}
+FIELDS = (*NUMBERS, "glitch_at", "glitch_joints")
+
+
+def read_table(reader: FieldReader, table: dict, section: str, step: float) -> Artefacts:
+    """The artefacts of a checked-field reader's [section] table (every field optional, off by
+    default); the reader's error names the file, the line and the field of a bad one. step: the
+    recording's sampling step, which jitter must stay below half of and a transient must last."""
+    reader.unknown(table, section, FIELDS)
+    default = Artefacts()
+    values = {key: reader.number(table, section, key, getattr(default, key), integer=integer, low=low, high=high)
+              for key, (low, high, integer) in NUMBERS.items()}
+    values["glitch_at"] = reader.choice(table, section, "glitch_at", GLITCH_PLACES, default.glitch_at)
+    values["glitch_joints"] = tuple(reader.numbers(table, section, "glitch_joints", [], least=0, integer=True, low=1))
+    if values["jitter"] > step / 2:
+        reader.fail(section, "jitter", f"{values['jitter']:g} s is more than half the {step:g} s step")
+    if (values["start_transient"] > 0 or values["stop_transient"] > 0) and values["transient_time"] < step:
+        reader.fail(section, "transient_time", f"{values['transient_time']:g} s is shorter than one step ({step:g} s): "
+                    "the transient would act on no sample")
+    if values["glitches"] > 0 and values["glitch_size"] == 0:
+        reader.fail(section, "glitch_size", f"is 0 with glitches = {values['glitches']}: give the glitch's size "
+                    "(times the joint's rated torque)")
+    return Artefacts(**values)

@@ -8,7 +8,8 @@ import time
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The subcommand's arguments, added to its parser."""
     p.add_argument("spec", nargs="?", default=None,
-                   help="benchmark spec (TOML), or a built-in one: default, full (default: default)")
+                   help="benchmark spec (TOML), or a built-in one: default, full, goals, artefacts "
+                        "(default: default)")
     p.add_argument("--full", action="store_true", help="the built-in full spec (for a cluster) when no SPEC is given")
     p.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://host:port "
                                                       "(default: a LocalCluster on this machine's cores)")

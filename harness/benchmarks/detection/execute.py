@@ -18,6 +18,7 @@ from ...detect.levers import lever_lengths
 from ...detect.reference import write_reference
 from ...fmi.build import build_fmu
 from ...model.robots import load_robot
+from ...sim.artefacts import apply as apply_artefacts
 from ...sim.cosim import cosimulate
 from ...sim.servo import design_gains
 from .cycles import Run, generate, task_phases
@@ -185,31 +186,92 @@ def _limits(s: dict, threshold: np.ndarray, profile: ThresholdProfile | None) ->
     return np.where(np.isfinite(threshold), profile_limits(profile, s["end"][:, :n], force_end), np.inf)
 
 
-def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict, profiles: dict | None = None) -> dict:
-    """A scored cycle: per detector, its alarms against the thresholds the calibration set (for the
-    profiled detectors, their profiles' at the matched section's end)."""
-    ctx = context(spec, run.robot, run.task)
-    cycle, rec = _cycle(spec, run, ctx)
-    out = scores(rec, _with_reference_file(reference, ctx, run), ctx, detectors_of(spec))
-    time = rec["time"]
+# which artefact an alarm sample is put down to when several reach it: the most local first
+ATTRIBUTION = ("glitch", "start-transient", "stop-transient", "dropped", "duplicated", "rate", "jitter", "drift")
+
+
+def with_artefacts(spec: Spec, run: Run, ctx: Context, rec: dict) -> tuple[dict, list, np.ndarray]:
+    """The recording with the spec's artefacts, from the run's own random stream (apart from its
+    cycle's, so that the cycle is the same with and without them): (recording, injected, for each
+    sample the recorded one it comes from). Sizes are relative to the drives' rated torque (tau,
+    tauNominal) and rated current (current, in %)."""
+    rng = np.random.default_rng(np.random.SeedSequence((spec.seed, run.index), spawn_key=(1,)))
+    d = ctx.robot.drive
+    rated_torque = d.rated_current * d.torque_constant * d.gear
+    rated = {"tau": rated_torque, "tauNominal": rated_torque, "current": np.full(len(rated_torque), 100.0)}
+    return apply_artefacts(rec, spec.artefacts, rng, rated, ctx.friction)
+
+
+def alarms_by_artefact(alarm: np.ndarray, injected: list, reach: int, n_joints: int) -> dict:
+    """{artefact kind: {channel: alarm samples}} of a cycle's per-channel alarms (N, channels;
+    channels J1..Jn, then F for the task force's): each alarm sample goes to the first artefact, in
+    ATTRIBUTION's order, whose samples extended by `reach` after them (a matcher's window) contain
+    it; "none" where none does."""
+    n_rows = len(alarm)
+    owner = np.full(n_rows, "none", dtype=object)
+    for kind in reversed(ATTRIBUTION):
+        for item in (i for i in injected if i.kind == kind):
+            owner[item.first:min(item.last + reach, n_rows - 1) + 1] = kind
+    out: dict = {}
+    for row, col in zip(*np.nonzero(alarm)):
+        label = f"J{col + 1}" if col < n_joints else "F"
+        out.setdefault(str(owner[row]), {}).setdefault(label, 0)
+        out[str(owner[row])][label] += 1
+    return out
+
+
+def _detector_rows(spec: Spec, out: dict, thresholds: dict, profiles: dict | None, time: np.ndarray,
+                   anomaly: tuple | None, n_joints: int, injected: list | None = None) -> dict:
+    """Per detector, a cycle's alarms against the thresholds (onsets, samples, whether and when the
+    anomaly was detected), and with artefacts the alarm samples by artefact and channel."""
     grace = int(round(spec.collision["grace"] / spec.step))
-    window = int(spec.detectors["window"])
-    phases = task_phases(cycle.program)
-    result = {"run": run, "pose_level": cycle.pose_level, "timing_level": cycle.timing_level, "force": cycle.force,
-              "location": cycle.location, "duration_s": float(time[-1]), "notes": cycle.notes, "detectors": {}}
+    rows = {}
     for name, s in out.items():
         limits = _limits(s, thresholds[name], (profiles or {}).get(name))
-        alarm = s["valid"] & (s["score"] > limits).any(axis=1)
+        channels = s["valid"][:, None] & (s["score"] > limits)
+        alarm = channels.any(axis=1)
         onsets = int(np.count_nonzero(alarm[1:] & ~alarm[:-1]) + alarm[0])
-        row = {"alarm_cycle": bool(alarm.any()), "alarms": onsets}
-        if cycle.anomaly is not None:
-            first, last = cycle.anomaly
+        row = {"alarm_cycle": bool(alarm.any()), "alarms": onsets, "alarm_samples": int(np.count_nonzero(alarm))}
+        if anomaly is not None:
+            first, last = anomaly
             hits = np.flatnonzero(alarm[first:min(last + grace, len(alarm) - 1) + 1])
             row["early_alarm"] = bool(alarm[:first].any())
             row["detected"] = bool(len(hits))
             row["delay_samples"] = int(hits[0]) if len(hits) else -1
             row["delay_ms"] = float(1000 * (time[first + hits[0]] - time[first])) if len(hits) else float("nan")
+        if injected is not None:
+            row["by_artefact"] = alarms_by_artefact(channels, injected, int(spec.detectors["window"]), n_joints)
+        rows[name] = row
+    return rows
+
+
+def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict, profiles: dict | None = None) -> dict:
+    """A scored cycle: per detector, its alarms against the thresholds the calibration set (for the
+    profiled detectors, their profiles' at the matched section's end); with the spec's artefacts,
+    the same cycle's recording with them scored against the same thresholds as well."""
+    ctx = context(spec, run.robot, run.task)
+    cycle, rec = _cycle(spec, run, ctx)
+    ref = _with_reference_file(reference, ctx, run)
+    out = scores(rec, ref, ctx, detectors_of(spec))
+    time = rec["time"]
+    window = int(spec.detectors["window"])
+    phases = task_phases(cycle.program)
+    n = ctx.robot.n_joints
+    result = {"run": run, "pose_level": cycle.pose_level, "timing_level": cycle.timing_level, "force": cycle.force,
+              "location": cycle.location, "duration_s": float(time[-1]), "notes": cycle.notes,
+              "detectors": _detector_rows(spec, out, thresholds, profiles, time, cycle.anomaly, n)}
+    for name, s in out.items():
         if name in MATCHERS:
-            row.update(_in_phase(s, phases, reference["phases"], window))
-        result["detectors"][name] = row
+            result["detectors"][name].update(_in_phase(s, phases, reference["phases"], window))
+    if spec.artefacts.active:
+        logged, injected, source = with_artefacts(spec, run, ctx, rec)
+        anomaly = None
+        if cycle.anomaly is not None:      # the anomaly's samples as logged
+            first = int(np.searchsorted(source, cycle.anomaly[0], side="left"))
+            last = max(int(np.searchsorted(source, cycle.anomaly[1], side="right")) - 1, first)
+            anomaly = (min(first, len(source) - 1), min(last, len(source) - 1))
+        logged_out = scores(logged, ref, ctx, detectors_of(spec))
+        result["artefacts"] = {"injected": injected, "duration_s": float(logged["time"][-1]),
+                               "detectors": _detector_rows(spec, logged_out, thresholds, profiles, logged["time"],
+                                                           anomaly, n, injected)}
     return result

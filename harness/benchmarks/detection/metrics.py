@@ -40,8 +40,41 @@ def run_rows(result: dict) -> list[dict]:
             if name in MATCHERS:
                 for key in ("in_phase", "aligned", "in_phase_of"):
                     row[key] = int(d[key][monitored].sum())
+            if "artefacts" in s:
+                row.update(_artefact_columns(s, name, d))
             rows.append(row)
     return rows
+
+
+def _by_artefact_text(by: dict) -> str:
+    """{kind: {channel: samples}} as "glitch: F 12, J2 3; stop-transient: J3 2" (kinds and channels in order)."""
+    from .execute import ATTRIBUTION
+    kinds = [k for k in (*ATTRIBUTION, "none") if k in by]
+    return "; ".join(f"{k}: " + ", ".join(f"{c} {by[k][c]}" for c in sorted(by[k], key=_channel_order))
+                     for k in kinds)
+
+
+def _channel_order(label: str) -> tuple:
+    return (1, 0) if label == "F" else (0, int(label[1:]))
+
+
+def _artefact_columns(scored: dict, name: str, clean: dict) -> dict:
+    """A run row's columns of the same cycle with the spec's artefacts (art_*), beside the clean ones."""
+    a = scored["artefacts"]["detectors"][name]
+    injected = scored["artefacts"]["injected"]
+    kinds = []
+    for item in injected:
+        text = item.kind + (f" J{item.joints[0] + 1}@{item.first}" if item.kind == "glitch" else "")
+        if text not in kinds:
+            kinds.append(text)
+    return {"alarm_samples": clean["alarm_samples"], "artefacts": "; ".join(kinds),
+            "art_duration_s": round(scored["artefacts"]["duration_s"], 4), "art_alarm_cycle": int(a["alarm_cycle"]),
+            "art_alarms": a["alarms"], "art_alarm_samples": a["alarm_samples"],
+            "art_detected": "" if "detected" not in a else int(a["detected"]),
+            "art_delay_samples": "" if "detected" not in a else a["delay_samples"],
+            "art_delay_ms": "" if "detected" not in a or not a["detected"] else round(a["delay_ms"], 3),
+            "art_early_alarm": "" if "early_alarm" not in a else int(a["early_alarm"]),
+            "art_alarms_by_artefact": _by_artefact_text(a["by_artefact"]), "_by_artefact": a["by_artefact"]}
 
 
 def _select(rows, robot, task, detector, klass=None):
@@ -119,8 +152,70 @@ def summary(result: dict, rows: list[dict] | None = None) -> list[dict]:
                 of = sum(r["in_phase_of"] for r in nominal) if name in MATCHERS else 0
                 for key in ("in_phase", "aligned"):
                     row[key] = round(sum(r[key] for r in nominal) / of, 3) if of else ""
+                if spec.artefacts.active:
+                    row.update(_artefact_summary(hits, nominal))
                 out.append(row)
     return out
+
+
+def _artefact_summary(hits: list[dict], nominal: list[dict]) -> dict:
+    """A summary row's columns of the scored cycles with artefacts beside the same cycles without."""
+    art_delays = _delays([{**r, "detected": r["art_detected"], "delay_samples": r["art_delay_samples"],
+                           "delay_ms": r["art_delay_ms"]} for r in hits])
+    by: dict = {}
+    for r in nominal:
+        for kind, channels in r["_by_artefact"].items():
+            for channel, count in channels.items():
+                by.setdefault(kind, {}).setdefault(channel, 0)
+                by[kind][channel] += count
+    hours = sum(r["art_duration_s"] for r in nominal) / 3600
+    return {"false_alarm_samples": sum(r["alarm_samples"] for r in nominal),
+            "art_collision_rate": round(sum(r["art_detected"] for r in hits) / len(hits), 3) if hits else "",
+            "art_collisions_detected": sum(r["art_detected"] for r in hits),
+            "collisions_detected": sum(r["detected"] for r in hits),
+            **{f"art_{k}": v for k, v in art_delays.items()},
+            "art_false_alarm_cycles": sum(r["art_alarm_cycle"] for r in nominal),
+            "art_false_alarm_samples": sum(r["art_alarm_samples"] for r in nominal),
+            "art_false_alarms_per_hour": round(sum(r["art_alarms"] for r in nominal) / hours, 1) if hours else "",
+            "art_false_alarms_by_artefact": _by_artefact_text(by)}
+
+
+def artefacts_markdown(result: dict, table: list[dict]) -> str:
+    """The scored cycles without and with the spec's artefacts, side by side (the same cycles, the
+    same thresholds): false-alarm cycles and samples, collisions detected and their delay, and the
+    false-alarm samples with artefacts put down to each artefact, per channel."""
+    spec = result["spec"]
+    robot = ALL if len(spec.robots) > 1 else spec.robots[0]
+    a = spec.artefacts
+    on = [f"{a.glitches} glitch(es) of {a.glitch_size:g} x rated on the nominal at {a.glitch_at}" +
+          (f" (joints {', '.join(map(str, a.glitch_joints))})" if a.glitch_joints else "")
+          if a.glitches and a.glitch_size else "",
+          f"start/stop transients {a.start_transient:g}/{a.stop_transient:g} x rated over {a.transient_time:g} s"
+          if a.start_transient or a.stop_transient else "",
+          f"friction drift {a.drift:g}/h ({a.drift_hours:g} h)" if a.drift else "",
+          f"rate x{a.rate:g} from {a.rate_from:g} of the log in {a.rate_probability:g} of the logs"
+          if a.rate != 1.0 and a.rate_probability else "",
+          f"{a.drop:g} dropped" if a.drop else "", f"{a.duplicate:g} duplicated" if a.duplicate else "",
+          f"{1000 * a.jitter:g} ms timestamp jitter" if a.jitter else ""]
+    head = ["task", "detector", "FA cycles", "FA samples", "collisions detected", "delay med/worst ms",
+            "FA samples with artefacts, by artefact: channel"]
+    lines = ["Without -> with the artefacts (" + "; ".join(x for x in on if x) + "): the same scored cycles "
+             "against the same thresholds (calibrated without artefacts). False alarms on the nominal cycles; "
+             "each false-alarm sample put down to the artefact whose samples, or the matcher's window after "
+             "them, hold it (none: no artefact's).", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def delay(r, prefix):
+        return f"{r[prefix + 'delay_median_ms']}/{r[prefix + 'delay_worst_ms']}" if r[prefix + "delay_median_ms"] != "" \
+            else "-"
+    for r in (r for r in table if r["robot"] == robot):
+        cells = [r["task"], r["detector"],
+                 f"{r['false_alarm_cycles']}/{r['nominal_cycles']} -> {r['art_false_alarm_cycles']}/{r['nominal_cycles']}",
+                 f"{r['false_alarm_samples']} -> {r['art_false_alarm_samples']}",
+                 f"{r['collisions_detected']}/{r['collisions']} -> {r['art_collisions_detected']}/{r['collisions']}",
+                 f"{delay(r, '')} -> {delay(r, 'art_')}", r["art_false_alarms_by_artefact"] or "-"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def write_csv(path: os.PathLike | str, rows: list[dict]) -> Path:
@@ -130,7 +225,7 @@ def write_csv(path: os.PathLike | str, rows: list[dict]) -> Path:
         path.write_text("")
         return path
     with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(fh, fieldnames=[k for k in rows[0] if not k.startswith("_")], extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
     return path
@@ -170,6 +265,8 @@ def markdown(result: dict, table: list[dict] | None = None) -> str:
               "|" + "---|" * (2 + len(levels))]
     for r in rows:
         lines.append(f"| {r['task']} | {r['detector']} | " + " | ".join(r[k] for k in levels) + " |")
+    if spec.artefacts.active:
+        lines += ["", artefacts_markdown(result, table).rstrip("\n")]
     return "\n".join(lines) + "\n"
 
 

@@ -3,8 +3,9 @@ variation, the anomalies and how many cycles of each. Keys a spec leaves out tak
 default spec's values (so a small spec only says what differs). Every field is checked when the
 spec is read; errors name the file, the line and the field.
 
-Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores) and ``full``
-(for a cluster).
+Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores), ``full``
+(for a cluster), ``goals`` and ``artefacts`` (a controller log's artefacts on the scored cycles,
+scored with and without them).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ import numpy as np
 from ..._builtin import builtin_or_path
 from ..._fields import FieldReader
 from ...fmi.variables import DETECTOR
+from ...sim.artefacts import Artefacts, read_table as read_artefacts
 
 BUILT_IN = Path(__file__).parent / "specs"
 WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]      # samples, from the detector's variable table
@@ -28,7 +30,7 @@ TASK_ANOMALIES = {"load-manipulation": ("missing-part", "wrong-payload"),
                   "snap-fit": ("missing-part", "misalignment"),
                   "drilling": ("missing-part", "misalignment")}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
-SECTIONS = ("cycle", "detectors", "variation", "runs", "collision", "anomaly")
+SECTIONS = ("cycle", "detectors", "variation", "runs", "collision", "anomaly", "artefacts")
 
 
 class SpecError(ValueError):
@@ -52,6 +54,7 @@ class Spec:
     anomaly: dict
     poses: dict          # robot -> task -> {"pick": array (n,), "targets": array (k, n)}
     source: str = ""
+    artefacts: Artefacts = Artefacts()   # a controller log's artefacts on the scored cycles' recordings
 
     def cells(self) -> list[tuple[str, str]]:
         """Every (robot, task) the benchmark runs."""
@@ -113,7 +116,8 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     r.unknown(data, None, {"name", "seed", "robots", "tasks", "step", "poses", *SECTIONS})
     tables = {section: r.table(data, None, section) for section in SECTIONS}
     for section, table in tables.items():
-        r.unknown(table, section, base[section])
+        if section != "artefacts":      # its reader knows its fields
+            r.unknown(table, section, base[section])
     name = r.string(data, None, "name", Path(path).stem)
     seed = r.number(data, None, "seed", base["seed"], integer=True, low=0)
     step = r.number(data, None, "step", base["step"], low=1e-4, high=1.0)
@@ -165,6 +169,8 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     anomaly = {"payload_factors": r.numbers(t, "anomaly", "payload_factors", d["payload_factors"], low=0.0, high=100.0),
                "misalignment": _low_high(r, t, "anomaly", "misalignment", d["misalignment"], 100.0)}
 
+    artefacts = read_artefacts(r, tables["artefacts"], "artefacts", step)
+
     poses_data = copy.deepcopy(base["poses"])
     user_poses = r.table(data, None, "poses")
     for robot in user_poses:
@@ -187,6 +193,9 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
         for link in collision["links"]:
             if link > n:
                 r.fail("collision", "links", f"link {link} is not a link of {robot} (links 1..{n})")
+        for joint in artefacts.glitch_joints:
+            if joint > n:
+                r.fail("artefacts", "glitch_joints", f"joint {joint} is not a joint of {robot} (joints 1..{n})")
         poses[robot] = {}
         for task in tasks:
             section = f"poses.{robot}.{task}"
@@ -211,7 +220,8 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
                                f"[{model.lower[k]:.4g}, {model.upper[k]:.4g}]")
             poses[robot][task] = {"pick": pick, "targets": targets}
     return Spec(name=name, seed=int(seed), robots=tuple(robots), tasks=tuple(tasks), step=float(step), poses=poses,
-                source=path, cycle=cycle, detectors=det, variation=var, runs=runs, collision=collision, anomaly=anomaly)
+                source=path, cycle=cycle, detectors=det, variation=var, runs=runs, collision=collision, anomaly=anomaly,
+                artefacts=artefacts)
 
 
 def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False) -> Spec:
