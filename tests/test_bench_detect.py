@@ -131,6 +131,22 @@ BAD_SPECS = [
     ("[collision]\nduration = 0.001", "line 2: [collision].duration: 0.001 s is shorter than one step"),
     ("[runs]\ncollision = 1e3", "line 2: [runs].collision: must be an integer, got 1000.0"),
     ("step = 0", "line 1: step: 0 is out of range"),
+    # the [artefacts] table (harness.sim.artefacts.read_table)
+    ("artefacts = 3", "line 1: artefacts: must be a table, got 3"),
+    ("[artefacts]\nglitchs = 1", "line 2: [artefacts].glitchs: unknown field (known: drift, drift_hours, drop,"),
+    ("[artefacts]\nglitches = 1", "line 1: [artefacts].glitch_size: is 0 with glitches = 1"),
+    ("[artefacts]\nglitches = 1.5", "line 2: [artefacts].glitches: must be an integer, got 1.5"),
+    ("[artefacts]\nglitch_size = -1.0", "line 2: [artefacts].glitch_size: -1.0 is out of range [0.0, 100.0]"),
+    ('[artefacts]\nglitch_at = "middle"', "line 2: [artefacts].glitch_at: 'middle' is not one of ends, rest, any"),
+    ("[artefacts]\nglitch_joints = [7]", "line 2: [artefacts].glitch_joints: joint 7 is not a joint of vp6242 "
+     "(joints 1..6)"),
+    ("[artefacts]\nglitch_joints = [0]", "line 2: [artefacts].glitch_joints: entry 1: 0 is out of range"),
+    ("[artefacts]\njitter = 0.005", "line 2: [artefacts].jitter: 0.005 s is more than half the 0.008 s step"),
+    ("[artefacts]\ndrop = 0.9", "line 2: [artefacts].drop: 0.9 is out of range [0.0, 0.5]"),
+    ('[artefacts]\nrate = "0.9"', "line 2: [artefacts].rate: must be a number, got '0.9'"),
+    ("[artefacts]\nrate = 0.0", "line 2: [artefacts].rate: 0.0 is out of range [0.1, 10.0]"),
+    ("[artefacts]\nstop_transient = 0.1\ntransient_time = 0.001",
+     "line 3: [artefacts].transient_time: 0.001 s is shorter than one step (0.008 s)"),
 ]
 
 
@@ -139,6 +155,52 @@ def test_a_spec_is_checked_field_by_field_when_it_is_read(text, message):
     with pytest.raises(SpecError) as error:
         parse_spec(text, "bad.toml")
     assert str(error.value).startswith("bad.toml") and message in str(error.value)
+
+
+def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle_beside_it(tiny):
+    """One nominal cycle, scored without and with one glitch of J2's nominal torque: the clean
+    cycle does not alarm, the glitched one alarms at the glitch's sample on J2 (the threshold
+    detector: that sample alone), and the alarms are put down to the glitch."""
+    from harness.benchmarks.detection.run import thresholds_of
+    text = TINY.replace("[collision]", "[artefacts]\nglitches = 1\nglitch_size = 0.5\nglitch_joints = [2]\n"
+                        "[detectors]\nonly = ['threshold', 'ka-mdtw']\njoints = 'all'\n[collision]")
+    spec = parse_spec(text.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]'), "glitch.toml")
+    runs = plan(spec)
+    reference = execute.reference_run(spec, next(r for r in runs if r.role == "reference"))
+    calibration = [execute.calibration_run(spec, r, reference) for r in runs if r.role == "calibrate"]
+    thresholds = thresholds_of(spec, calibration, reference)
+    nominal = next(r for r in runs if r.role == "nominal")
+    result = execute.scored_run(spec, nominal, reference, thresholds)
+    (glitch,) = result["artefacts"]["injected"]
+    assert glitch.kind == "glitch" and glitch.joints == (1,)
+    clean, glitched = result["detectors"]["threshold"], result["artefacts"]["detectors"]["threshold"]
+    assert not clean["alarm_cycle"] and clean["alarm_samples"] == 0
+    assert glitched["alarm_samples"] == 1 and glitched["by_artefact"] == {"glitch": {"J2": 1}}
+    # a matcher's window carries the glitch: J2 alarms over the samples after it
+    matcher = result["artefacts"]["detectors"]["ka-mdtw"]
+    assert matcher["alarm_samples"] > result["detectors"]["ka-mdtw"]["alarm_samples"]
+    assert matcher["by_artefact"]["glitch"]["J2"] > 1
+    # the run's rows and the summary say so, beside the clean figures
+    bench = {"spec": spec, "references": {(nominal.robot, nominal.task): reference}, "scored": [result],
+             "thresholds": {(nominal.robot, nominal.task): thresholds}}
+    rows = {r["detector"]: r for r in metrics.run_rows(bench)}
+    assert rows["threshold"]["art_alarms_by_artefact"] == "glitch: J2 1"
+    assert rows["threshold"]["artefacts"] == f"glitch J2@{glitch.first}"
+    text = metrics.markdown(bench)
+    assert "| snap-fit | threshold | 0/1 -> 1/1 | 0 -> 1 | 0/0 -> 0/0 | - -> - | glitch: J2 1 |" in text
+
+
+def test_without_artefacts_the_outputs_have_no_artefact_columns(two_workers):
+    """The built-in specs other than 'artefacts' have none on (their figures are those of before the
+    table existed), and a run without them writes the same columns as before."""
+    for name in ("default", "full", "goals"):
+        assert not load_spec(name).artefacts.active
+    assert load_spec("artefacts").artefacts.active
+    rows = metrics.run_rows(two_workers)
+    assert "artefacts" not in two_workers["scored"][0]
+    assert not [k for k in rows[0] if k.startswith("art") or k == "alarm_samples"]
+    assert not [k for k in metrics.summary(two_workers)[0] if k.startswith("art") or k == "false_alarm_samples"]
+    assert "Without -> with the artefacts" not in metrics.markdown(two_workers)
 
 
 def test_collisions_hit_only_the_links_the_spec_names(tiny):

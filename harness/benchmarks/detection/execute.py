@@ -186,8 +186,9 @@ def _limits(s: dict, threshold: np.ndarray, profile: ThresholdProfile | None) ->
     return np.where(np.isfinite(threshold), profile_limits(profile, s["end"][:, :n], force_end), np.inf)
 
 
-# which artefact an alarm sample is put down to when several reach it: the most local first
-ATTRIBUTION = ("glitch", "start-transient", "stop-transient", "dropped", "duplicated", "rate", "jitter", "drift")
+# which artefact an alarm sample is put down to when several reach it: the most local first. Jitter
+# and drift act on every sample: an alarm no other artefact reaches is put down to "elsewhere"
+ATTRIBUTION = ("glitch", "start-transient", "stop-transient", "dropped", "duplicated", "rate")
 
 
 def with_artefacts(spec: Spec, run: Run, ctx: Context, rec: dict) -> tuple[dict, list, np.ndarray]:
@@ -206,9 +207,9 @@ def alarms_by_artefact(alarm: np.ndarray, injected: list, reach: int, n_joints: 
     """{artefact kind: {channel: alarm samples}} of a cycle's per-channel alarms (N, channels;
     channels J1..Jn, then F for the task force's): each alarm sample goes to the first artefact, in
     ATTRIBUTION's order, whose samples extended by `reach` after them (a matcher's window) contain
-    it; "none" where none does."""
+    it; "elsewhere" where none does (with jitter or drift on: theirs, or the detector's own)."""
     n_rows = len(alarm)
-    owner = np.full(n_rows, "none", dtype=object)
+    owner = np.full(n_rows, "elsewhere", dtype=object)
     for kind in reversed(ATTRIBUTION):
         for item in (i for i in injected if i.kind == kind):
             owner[item.first:min(item.last + reach, n_rows - 1) + 1] = kind

@@ -49,7 +49,7 @@ def run_rows(result: dict) -> list[dict]:
 def _by_artefact_text(by: dict) -> str:
     """{kind: {channel: samples}} as "glitch: F 12, J2 3; stop-transient: J3 2" (kinds and channels in order)."""
     from .execute import ATTRIBUTION
-    kinds = [k for k in (*ATTRIBUTION, "none") if k in by]
+    kinds = [k for k in (*ATTRIBUTION, "elsewhere") if k in by]
     return "; ".join(f"{k}: " + ", ".join(f"{c} {by[k][c]}" for c in sorted(by[k], key=_channel_order))
                      for k in kinds)
 
@@ -202,7 +202,7 @@ def artefacts_markdown(result: dict, table: list[dict]) -> str:
     lines = ["Without -> with the artefacts (" + "; ".join(x for x in on if x) + "): the same scored cycles "
              "against the same thresholds (calibrated without artefacts). False alarms on the nominal cycles; "
              "each false-alarm sample put down to the artefact whose samples, or the matcher's window after "
-             "them, hold it (none: no artefact's).", "",
+             "them, hold it (elsewhere: no such artefact's; jitter and drift act everywhere).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def delay(r, prefix):
