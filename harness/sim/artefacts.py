@@ -183,8 +183,8 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
     injected: list[Injected] = []
     if not settings.active or n_rows == 0:
         return out, injected, source
-    if settings.drift and friction is None:
-        raise ValueError("artefacts: drift needs the drives' friction")
+    if settings.drift and (friction is None or "qd" not in samples):
+        raise ValueError("artefacts: drift needs the drives' friction and the recording's joint velocities (qd)")
     step = float(np.median(np.diff(time))) if n_rows > 1 else float(time[0])
     out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
 
