@@ -60,11 +60,7 @@ def test_the_layers_external_symbols_carry_the_prefix(host):
         assert [s for s in symbols if not s.startswith(f"{name}_")] == []
 
 
-@pytest.mark.parametrize("name", [
-    "RobotDynamics",
-    pytest.param("KaMdtwDetector", marks=pytest.mark.xfail(
-        strict=True, reason="the kamdtw/ core's kamdtw_* functions are not mapped through the prefix yet")),
-])
+@pytest.mark.parametrize("name", ["RobotDynamics", "KaMdtwDetector"])
 def test_every_global_symbol_of_an_fmu_carries_the_prefix(host, name):
     """Not only the layer: the FMU's cores too (robot/, kamdtw/, common/), whose functions would
     otherwise clash with a host's of the same name."""

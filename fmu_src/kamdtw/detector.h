@@ -5,6 +5,8 @@
 #ifndef KAMDTW_DETECTOR_H
 #define KAMDTW_DETECTOR_H
 
+#include "kamdtw/prefix.h"
+
 #include <stddef.h>
 #include "kamdtw/kinematics.h"
 #include "kamdtw/matching.h"

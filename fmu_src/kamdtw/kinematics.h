@@ -4,6 +4,8 @@
 #ifndef KAMDTW_KINEMATICS_H
 #define KAMDTW_KINEMATICS_H
 
+#include "kamdtw/prefix.h"
+
 #define KAMDTW_MAX_JOINTS 7
 
 typedef enum { KAMDTW_DH_STANDARD = 0, KAMDTW_DH_MODIFIED = 1 } KamdtwDhConvention;

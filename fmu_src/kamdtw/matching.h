@@ -10,6 +10,8 @@
 #ifndef KAMDTW_MATCHING_H
 #define KAMDTW_MATCHING_H
 
+#include "kamdtw/prefix.h"
+
 #include <stddef.h>
 
 typedef struct {

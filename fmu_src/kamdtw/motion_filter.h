@@ -12,6 +12,8 @@
 #ifndef KAMDTW_MOTION_FILTER_H
 #define KAMDTW_MOTION_FILTER_H
 
+#include "kamdtw/prefix.h"
+
 #include "kamdtw/kinematics.h"
 
 #define KAMDTW_FILTER_MIN_WINDOW 3

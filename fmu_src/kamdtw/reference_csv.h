@@ -29,6 +29,8 @@
 #ifndef KAMDTW_REFERENCE_CSV_H
 #define KAMDTW_REFERENCE_CSV_H
 
+#include "kamdtw/prefix.h"
+
 #include <stddef.h>
 
 #define KAMDTW_REFERENCE_MAX_SAMPLES 1000000

@@ -21,6 +21,8 @@
 #ifndef KAMDTW_STRIPS_H
 #define KAMDTW_STRIPS_H
 
+#include "kamdtw/prefix.h"
+
 #include <stddef.h>
 #include "kamdtw/matching.h"
 

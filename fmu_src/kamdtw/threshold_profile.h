@@ -24,6 +24,8 @@
 #ifndef KAMDTW_THRESHOLD_PROFILE_H
 #define KAMDTW_THRESHOLD_PROFILE_H
 
+#include "kamdtw/prefix.h"
+
 #include <stddef.h>
 
 #define KAMDTW_PROFILE_MAX_ROWS 1000000
