@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..fmi.files import write_atomic
-from ..fmi.text import NotADecimal, decimal
+from ..fmi.text import finite_decimal
 from .reference import csv_fields
 
 MAX_ROWS = 1_000_000          # the FMU's limit (KAMDTW_PROFILE_MAX_ROWS), the reference's sample limit
@@ -93,13 +93,9 @@ def read_profile(path: os.PathLike | str, n_joints: int) -> ThresholdProfile:
         row = []
         for col, (name, field) in enumerate(zip(names, fields), 1):
             at = f"{where} line {line_no}, column {col} ({name})"
-            try:
-                value = decimal(field)
-            except NotADecimal:
-                value = None
-            if value is None or not math.isfinite(value):
-                what = "a number" if value is None else "finite"
-                raise ProfileFormatError(f"{at}: '{field[:40]}' is not {what}")
+            value, why = finite_decimal(field)
+            if why is not None:
+                raise ProfileFormatError(f"{at}: '{field[:40]}' is {why}")
             if value < 0:
                 raise ProfileFormatError(f"{at}: {field[:40]} is negative (thresholds and indices are >= 0)")
             if col == 1:

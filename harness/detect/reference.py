@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import math
 import os
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..fmi.files import write_atomic
-from ..fmi.text import NotADecimal, decimal, is_finite_decimal, open_regular
+from ..fmi.text import finite_decimal, is_finite_decimal, open_regular
 
 
 MAX_SAMPLES = 1_000_000      # the FMU's limit (KAMDTW_REFERENCE_MAX_SAMPLES)
@@ -124,13 +123,9 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
                                        f"expected {len(names)}")
         row = []
         for col, (name, field) in enumerate(zip(names, fields), 1):
-            try:
-                value = decimal(field)
-            except NotADecimal:
-                value = None
-            if value is None or not math.isfinite(value):
-                what = "a number" if value is None else "finite"
-                raise ReferenceFormatError(f"{where} line {line_no}, column {col} ({name}): '{field[:40]}' is not {what}")
+            value, why = finite_decimal(field)
+            if why is not None:
+                raise ReferenceFormatError(f"{where} line {line_no}, column {col} ({name}): '{field[:40]}' is {why}")
             row.append(value)
         rows.append(row)
     if names is None:

@@ -45,6 +45,16 @@ def decimal(text: str) -> float:
     return float(text)
 
 
+def finite_decimal(text: str) -> tuple[float, str | None]:
+    """(decimal(text), None) where text is a finite number in the FMUs' syntax; else (nan, why it is
+    not one: "not a number" or "not finite"), for a reader's error naming the line and column."""
+    try:
+        value = decimal(text)
+    except NotADecimal:
+        return math.nan, "not a number"
+    return (value, None) if math.isfinite(value) else (math.nan, "not finite")
+
+
 def is_finite_decimal(text: str) -> bool:
     """Whether text is a number in the FMUs' syntax and its value finite."""
     return DECIMAL.fullmatch(text) is not None and math.isfinite(float(text))
