@@ -35,7 +35,8 @@ from .recording_layout import (Layout, LogRecording, nominal_from_model, preset,
                                sniff_layout, warn_mismatches)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
-                       check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256, has_force_channel,
+                       calibration_channels, check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256,
+                       has_force_channel,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
                        with_estimated_force)
 
@@ -260,10 +261,9 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({params['window']}): no cost to calibrate on")
-        force_channel = has_force_channel(params)
-        runs.append(np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force_channel else []))[ready])
-        ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
-                    [ready].astype(int))
+        costs, matched = calibration_channels(out, params)
+        runs.append(costs)
+        ends.append(matched)
     return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
                                  method="leave one recording out", recordings=recordings)
 

@@ -226,7 +226,6 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     digest = file_sha256(_absolute(reference))      # the reference as the runs read it
     scenario = with_estimated_force(scenario, reference, estimate_force)
     cell = make_cell(scenario, out_dir)
-    force_channel = has_force_channel(cell.detector_params)
     rng = np.random.default_rng(scenario.seed + 1000)
     runs, ends = [], []
     for i in range(scenario.calibrate_runs):
@@ -234,11 +233,9 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
         out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
                    label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
-        # lever mode 2 has one more channel, the task force's; it is thresholded by the same rule
-        channels = [out["cost"]] + ([out["force.cost"][:, None]] if force_channel else [])
-        runs.append(np.hstack(channels)[out["ready"]])
-        ends.append(np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force_channel else []))
-                    [out["ready"]].astype(int))
+        costs, matched = calibration_channels(out, cell.detector_params)
+        runs.append(costs)
+        ends.append(matched)
     return calibrated_thresholds(scenario, cell.robot, cell.detector_params, reference, digest, runs, ends, out_dir,
                                  estimate_force, variation=(scenario.pose_variation, scenario.timing_variation,
                                                             scenario.pause))
@@ -247,6 +244,17 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
 def has_force_channel(params: dict) -> bool:
     """Whether the detector with these start values has the task force's channel (lever mode 2, KA-mDTW)."""
     return params.get("lever.mode", 0) == 2 and params.get("method", 0) == 0
+
+
+def calibration_channels(out: dict, params: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A nominal run's costs and matched ends at its ready samples, (samples, channels) each, as
+    calibrated_thresholds takes them: the joints', then the task force's where the detector with
+    these start values has that channel (lever mode 2), thresholded by the same rule."""
+    ready = np.asarray(out["ready"], bool)
+    force = has_force_channel(params)
+    costs = np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force else []))
+    ends = np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force else []))
+    return costs[ready], ends[ready].astype(int)
 
 
 def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estimate_force: bool) -> Scenario:
