@@ -257,6 +257,18 @@ def assert_refused_and_harmless(fmu, forged: bytes, genuine: bytes, message: str
     return steps(fmu) if steps is not None else detector_steps(fmu, 3, seed=7)
 
 
+def assert_forgery_refused(detector_fmu, params: dict, forge, message: str, residual: bool):
+    """A taught detector's genuine state, forged by forge and sealed again, is refused naming what is
+    wrong (message), and the instance goes on from the genuine state as that state does."""
+    with Fmu(detector_fmu, start_values={"window": WINDOW, "referenceCapacity": 16, **params}) as fmu:
+        outputs = taught_detector(fmu)
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=residual)
+        forge(state)
+        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+
+
 @pytest.mark.parametrize("forgery", list(FORGERIES))
 @pytest.mark.parametrize("matcher", list(FORGED_MATCHERS))
 def test_a_forged_detector_state_is_refused_naming_what_is_wrong(detector_fmu, matcher, forgery):
@@ -264,14 +276,7 @@ def test_a_forged_detector_state_is_refused_naming_what_is_wrong(detector_fmu, m
     if name.startswith("strips") and not strips_supported(name):
         pytest.skip(f"this CPU lacks the instruction set of the {name} matcher")
     forge, message = FORGERIES[forgery]
-    params = {"window": WINDOW, "referenceCapacity": 16, "matcher": matcher}
-    with Fmu(detector_fmu, start_values=params) as fmu:
-        outputs = taught_detector(fmu)
-        genuine = serialized(fmu)
-        expected = detector_steps(fmu, 3, seed=7)
-        state = DetectorState(genuine, outputs, residual=False)
-        forge(state)
-        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+    assert_forgery_refused(detector_fmu, {"matcher": matcher}, forge, message, residual=False)
 
 
 RESIDUAL_FORGERIES = {
@@ -288,14 +293,7 @@ RESIDUAL_FORGERIES = {
 def test_a_forged_task_force_is_refused(detector_fmu, forgery):
     """lever.mode 2 keeps the task force of each sample for its own channel: the same rules."""
     forge, message = RESIDUAL_FORGERIES[forgery]
-    params = {"window": WINDOW, "referenceCapacity": 16, "lever.mode": 2, "lever.min": 0.02}
-    with Fmu(detector_fmu, start_values=params) as fmu:
-        outputs = taught_detector(fmu)
-        genuine = serialized(fmu)
-        expected = detector_steps(fmu, 3, seed=7)
-        state = DetectorState(genuine, outputs, residual=True)
-        forge(state)
-        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+    assert_forgery_refused(detector_fmu, {"lever.mode": 2, "lever.min": 0.02}, forge, message, residual=True)
 
 
 def test_the_forgery_helpers_change_nothing_unforged(detector_fmu):
