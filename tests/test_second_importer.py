@@ -27,13 +27,13 @@ def fmi_sim() -> str:
     return exe
 
 
-def write_held(path, inputs: dict, n: int):
+def write_held(path, inputs: dict, n: int, step: float = H):
     names = list(inputs)
     with open(path, "w") as fh:
         fh.write("time," + ",".join(names) + "\n")
         for i in range(n):
             row = ",".join(str(int(inputs[k][i])) if inputs[k].dtype == bool else repr(float(inputs[k][i])) for k in names)
-            for t in (max(0.0, i * H - H / 4), i * H + H / 4):
+            for t in (max(0.0, i * step - step / 4), i * step + step / 4):
                 fh.write(f"{t!r},{row}\n")
 
 
