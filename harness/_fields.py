@@ -15,7 +15,8 @@ def line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> in
     own line, else the header of a table under it ([section.key...]), else the section's header;
     None if the file has none of them."""
     lines = text.splitlines()
-    start, seen = 0, -1
+    start: int | None = 0
+    seen = -1
     if section:
         pattern = re.compile(r"^\s*\[\[?\s*" + re.escape(section) + r"\s*\]\]?\s*(#.*)?$")
         for i, line in enumerate(lines):
@@ -107,7 +108,7 @@ class FieldReader:
                                   what=f"entry {i + 1}: ") for i, v in enumerate(value)]
 
     def vector(self, table: dict, section: str | None, key: str, length: int, default: tuple | None = None,
-               occurrence: int = 0) -> tuple[float, ...] | None:
+               occurrence: int = 0) -> tuple[float, ...]:
         """table[key], a list of `length` finite numbers, as a tuple; default if absent (required if None)."""
         if key not in table:
             if default is None:
@@ -119,9 +120,9 @@ class FieldReader:
             self.fail(section, key, f"must be a list of {length} numbers, got {value!r}", occurrence)
         return tuple(float(v) for v in value)
 
-    def choice(self, table: dict, section: str | None, key: str, options: Sequence[str], default: str,
+    def choice(self, table: dict, section: str | None, key: str, options: Sequence[str], default: str | None,
                occurrence: int = 0) -> str:
-        """table[key] (default if absent), one of options."""
+        """table[key] (default if absent; required if None), one of options."""
         value = table.get(key, default)
         if not isinstance(value, str) or value not in options:
             self.fail(section, key, f"{value!r} is not one of {', '.join(options)}", occurrence)

@@ -172,7 +172,7 @@ def _cmd_calibrate(args) -> int:
     if not args.quiet:
         for advice in getattr(result, "advice", ()):
             print(f"kamdtw calibrate: warning: {advice}", file=sys.stderr)
-    if getattr(result, "force_estimated", False):
+    if getattr(result, "force_estimated", False) and result.force is not None:
         print(f"force: [{', '.join(f'{v:.3f}' for v in result.force)}] ({result.force_frame} frame, estimated from "
               "the reference)")
     th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result.thresholds))
@@ -306,7 +306,11 @@ def _cmd_identify_dh(args) -> int:
     if robot is not None and args.recording is None:
         for line in comparison_lines(result, robot, args.marker):
             _say(args, line)
-    source = args.recording or f"{robot.name} ({'RobotDynamics FMU' if args.fmu else 'kinematics'})"
+    if args.recording:
+        source = args.recording
+    else:
+        assert robot is not None        # refused above: neither a robot nor a recording
+        source = f"{robot.name} ({'RobotDynamics FMU' if args.fmu else 'kinematics'})"
     comment = (f"Identified by kamdtw identify-dh from single-axis moves of {source}, TCP noise {args.noise} mm"
                f"{', positions only' if args.positions_only else ''}.")
     with _writing(out):

@@ -79,7 +79,7 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                 start = n // 3                               # monitor in the middle of a cycle
                 warm = [(q[i], dev[i]) for i in range(start - m, start)]
                 timed = [(q[i], dev[i]) for i in range(start, start + steps)]
-                row = {"m": m, "n": n}
+                row: dict = {"m": m, "n": n}
                 # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
                 avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
                 for matcher in ("lanes", "plain") + avx2:

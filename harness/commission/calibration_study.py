@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .cell import make_cell, run_cell
-from .programs import build_program, varied_timing
+from .programs import build_program, program_targets, varied_timing
 from .scenario import Anomaly, load_scenario
 from .workflow import PROFILE_FLOOR, _ProfileRule, nominal_scenario, teach
 
@@ -35,9 +35,10 @@ def record(name: str, nominal: int, collisions: int, pose: float, timing: float,
     reference = teach(scenario, out)
     cell = make_cell(scenario, out)
     rng = np.random.default_rng(seed)
+    places = program_targets(scenario)
     runs, seconds = [], []
     for i in range(nominal + collisions):
-        targets = scenario.targets + rng.uniform(-pose, pose, scenario.targets.shape)
+        targets = places + rng.uniform(-pose, pose, places.shape)
         timing_i = varied_timing(scenario, rng)
         s = nominal_scenario(scenario)
         window = None
@@ -86,7 +87,8 @@ def study(recorded: dict, sizes: tuple[int, ...], splits: int = 20, seed: int = 
     for size in sizes:
         if size >= nominal:
             continue
-        counts = {rule: {"fa": 0, "of": 0, "hit": 0, "hits_of": 0, "delays": []} for rule in ("constant", "profile")}
+        counts: dict[str, dict] = {rule: {"fa": 0, "of": 0, "hit": 0, "hits_of": 0, "delays": []}
+                                   for rule in ("constant", "profile")}
         for _ in range(splits):
             chosen = rng.choice(nominal, size, replace=False)
             held = [i for i in range(nominal) if i not in set(chosen)]
@@ -96,7 +98,7 @@ def study(recorded: dict, sizes: tuple[int, ...], splits: int = 20, seed: int = 
             constant = scenario.margin * np.max([c.max(axis=0) for c in costs], axis=0)
             rule = _profile_rule_for(recorded, costs, ends, watched, spread, floor)
             profile = rule.make(range(size))
-            limits = {"constant": lambda r, c=constant: c,
+            limits: dict = {"constant": lambda r, c=constant: c,
                       "profile": lambda r, rule=rule, p=profile: rule.limits_at(p, r["end"])}
             for name, limit_of in limits.items():
                 c = counts[name]

@@ -178,7 +178,7 @@ def review_reference(chain: DhChain, params: dict, q: ArrayLike, deviation: Arra
     uncovered = [p + 1 for p in range(len(phases)) if not any(j.phases_covered[p] for j in joints if j.monitored)]
     check = ReferenceCheck(
         reference=reference, method=("ka-mdtw", "mdtw")[method], lever_mode=LEVER_MODES[mode], lever_min=lever_min,
-        force=tuple(float(v) for v in force), force_frame=FRAMES[frame], samples=len(q),
+        force=(float(force[0]), float(force[1]), float(force[2])), force_frame=FRAMES[frame], samples=len(q),
         loaded_samples=int(loaded.sum()), phases=phases, noise=[float(v) for v in noise], joints=joints,
         monitored=[bool(m) for m in monitored], sees_force=bool(sees.any()), recommended_lever_min=recommended,
         uncovered_phases=uncovered, estimate=estimate,
@@ -258,6 +258,8 @@ def check_reference(scenario: Scenario, reference: os.PathLike | str) -> Referen
     q, d = read_reference(reference, n_joints=robot.n_joints)
     if len(q) < 2:
         raise ValueError(f"reference file '{reference}' has {len(q)} samples: a reference needs at least 2")
+    if robot.dh is None:
+        raise ValueError(f"{robot.name} has no DH table; give the detector one (DhChain)")
     return review_reference(robot.dh, detector_parameters(scenario, robot), q, d, str(Path(reference).resolve()))
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .scenario import Scenario, load_scenario
+from .programs import program_targets
 from .workflow import Calibration, Run, calibrate, monitor, teach
 
 
@@ -46,8 +47,8 @@ def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
           + (f", task force {cal.force_threshold:.2f}" if cal.force_threshold > 0 else "")
           + f"; expected false alarms {100 * cal.false_alarm_rate.samples:.2f} % of samples")
     rng = np.random.default_rng(seed + 2000)
-    other_places = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation,
-                                                  scenario.targets.shape)
+    places = program_targets(scenario)
+    other_places = places + rng.uniform(-scenario.pose_variation, scenario.pose_variation, places.shape)
     nominal = monitor(replace(scenario, anomalies=[]), reference, thresholds, out_dir / "other-places", other_places,
                       f"{scenario.name}: other place positions", seed_offset=20, force_threshold=cal.force_threshold)
     other = nominal.report.summary_data

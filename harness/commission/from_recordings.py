@@ -209,7 +209,7 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
 
 def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
     """The detector FMU on a recording's samples, each stepped with its own step size."""
-    motion = {}
+    motion: dict = {}
     if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd, qdd, else estimated from q
         if rec.qd is not None and rec.qdd is not None:
             motion = {"qd": rec.qd, "qdd": rec.qdd}

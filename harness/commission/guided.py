@@ -131,6 +131,8 @@ def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     robot = scenario_robot(scenario)
     params = detector_parameters(scenario, robot)
     q, deviation = read_reference(reference)
+    if robot.dh is None:
+        raise ValueError(f"{robot.name} has no DH table; give the detector one (DhChain)")
     levers = lever_lengths(checking.detector_chain(robot.dh, params), q,
                            [params["force.x"], params["force.y"], params["force.z"]], params["force.frame"])
     fig = Figure(figsize=(10, 1.6 * q.shape[1]))
@@ -197,9 +199,16 @@ def _identify(result: Commissioning, noise: float, forced: bool) -> list[str]:
     return figures + [f"files: {out}"]
 
 
+def _taught(result: Commissioning) -> Path:
+    """The reference the teach step wrote, which the later steps take."""
+    if result.reference is None:
+        raise _Stop("no reference: the teach step has not written one")
+    return result.reference
+
+
 def _force(result: Commissioning, estimate_force: bool) -> tuple[list[str], Scenario]:
     """The force step's figures and the scenario with the direction the detector will use."""
-    check = checking.check_reference(result.scenario, result.reference)
+    check = checking.check_reference(result.scenario, _taught(result))
     result.force_check = check
     figures = [f"the cell's direction (as the detector takes it): {_vector(check.force)} in the {check.force_frame} "
                f"frame, explains R² {check.detector_direction_r2:.3f} of the loaded deviation"]
@@ -232,10 +241,10 @@ def _force(result: Commissioning, estimate_force: bool) -> tuple[list[str], Scen
 
 
 def _check_reference(result: Commissioning, judged: Scenario) -> list[str]:
-    check = checking.check_reference(judged, result.reference)
+    check = checking.check_reference(judged, _taught(result))
     result.reference_check = check
     out = write_atomic(result.out_dir / "reference-check.json", check.to_json())
-    figure = _reference_figure(judged, result.reference, result.out_dir / "reference.png")
+    figure = _reference_figure(judged, _taught(result), result.out_dir / "reference.png")
     figures = check.text().splitlines()[1:] + [f"files: {out}", f"files: {figure}"]
     scaled = check.method == "ka-mdtw" and check.lever_mode in ("clamp", "regularized")
     if scaled and not check.sees_force:
@@ -250,7 +259,7 @@ def _check_reference(result: Commissioning, judged: Scenario) -> list[str]:
 def _calibrate(result: Commissioning, estimate_force: bool, max_false_alarm_cycles: float) -> list[str]:
     # with estimate_force, calibrate estimates the direction itself and records it in
     # thresholds.json, as kamdtw calibrate --estimate-force does
-    cal = calibrate(result.scenario, result.reference, result.out_dir, estimate_force=estimate_force)
+    cal = calibrate(result.scenario, _taught(result), result.out_dir, estimate_force=estimate_force)
     result.calibration = cal
     far = cal.false_alarm_rate
     th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(cal.thresholds))
@@ -270,7 +279,9 @@ def _calibrate(result: Commissioning, estimate_force: bool, max_false_alarm_cycl
 
 def _package(result: Commissioning) -> list[str]:
     from fmpy.validation import validate_fmu
-    out = package_fmu(result.scenario, result.reference, result.calibration, result.out_dir / "KaMdtwDetector.fmu")
+    if result.calibration is None:
+        raise _Stop("no calibration: the calibrate step has not run")
+    out = package_fmu(result.scenario, _taught(result), result.calibration, result.out_dir / "KaMdtwDetector.fmu")
     result.fmu = out
     problems = validate_fmu(str(out))
     figures = [f"fmpy validate_fmu: {len(problems)} problem{'' if len(problems) == 1 else 's'}", f"files: {out}"]

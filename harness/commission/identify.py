@@ -214,11 +214,11 @@ def write_tcp_recording(path: os.PathLike | str, recording: TcpRecording) -> Pat
     path = Path(path)
     n = recording.q.shape[1]
     names = [f"q{k + 1}" for k in range(n)] + [f"tcp_{c}" for c in POSE[:3]]
-    table = [recording.q, recording.position]
+    columns: list = [recording.q, recording.position]
     if recording.rotation is not None:
         names += [f"tcp_{c}" for c in POSE[3:]]
-        table.append([pin.rpy.matrixToRpy(R) for R in recording.rotation])   # roll, pitch, yaw
-    table = np.hstack(table)
+        columns.append([pin.rpy.matrixToRpy(R) for R in recording.rotation])   # roll, pitch, yaw
+    table = np.hstack(columns)
     with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         fh.write(f"# kamdtw TCP recording: {len(table)} samples, {n} joints ({recording.source})\n")
         fh.write(",".join(names) + "\n")

@@ -13,11 +13,22 @@ if TYPE_CHECKING:
     from .scenario import Scenario
 
 
+def program_targets(scenario: Scenario, targets: ArrayLike | None = None) -> np.ndarray:
+    """The places (or insertion poses) a program visits: targets where given, else the scenario's;
+    ValueError for a cell without a [task], which has no program to simulate."""
+    if targets is not None:
+        return np.asarray(targets, float)
+    if scenario.targets is None:
+        raise ValueError(f"{scenario.source or scenario.name}: this cell has no [task], so it has no program to "
+                         "simulate: teach and calibrate it from recordings (give --recording)")
+    return scenario.targets
+
+
 def program_duration(scenario: Scenario) -> float:
     """How long the scenario's program lasts, s (its last sample is within a step of it), known
     without building it: home -> (pick -> place) per place -> home, or pick -> poses -> pick, each
     move followed by a dwell (at a pose: the insertion and the dwell)."""
-    cycles = len(scenario.targets)
+    cycles = len(program_targets(scenario))
     move = scenario.move_time / scenario.speed
     if scenario.task == "load-manipulation":
         return (2 * cycles + 1) * (move + scenario.dwell)
@@ -26,7 +37,7 @@ def program_duration(scenario: Scenario) -> float:
 
 def moves_of(scenario: Scenario, targets: ArrayLike | None = None) -> int:
     """How many point-to-point moves the scenario's program makes."""
-    cycles = len(scenario.targets if targets is None else targets)
+    cycles = len(program_targets(scenario, targets))
     return 2 * cycles + 1 if scenario.task == "load-manipulation" else cycles + 1
 
 
@@ -49,10 +60,7 @@ def build_program(scenario: Scenario, targets: ArrayLike | None = None,
     """The scenario's program (targets replace its places/poses, e.g. varied ones; timing = (move
     times, dwells) per move replaces its even timing) with its anomalies, and the robot parameters
     the anomalies change."""
-    if scenario.targets is None and targets is None:
-        raise ValueError(f"{scenario.source or scenario.name}: this cell has no [task], so it has no program to "
-                         "simulate: teach and calibrate it from recordings (give --recording)")
-    targets = scenario.targets if targets is None else np.asarray(targets, float)
+    targets = program_targets(scenario, targets)
     move_times, dwells = (scenario.move_time / scenario.speed, scenario.dwell) if timing is None else timing
     overrides = {}
     if scenario.task == "load-manipulation":

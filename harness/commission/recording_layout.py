@@ -25,7 +25,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -116,7 +116,7 @@ def parse_duration(value: Any) -> float | None:
     return None
 
 
-def parse_layout_table(table: Any, fail: Callable[[str, str], Any]) -> Layout:
+def parse_layout_table(table: Any, fail: Callable[[str, str], NoReturn]) -> Layout:
     """A cell file's [recording] table as a Layout; fail(key, message) reports a bad field (it must
     raise: the scenario reader names the file and line)."""
     if not isinstance(table, dict):
@@ -185,10 +185,10 @@ def parse_layout_table(table: Any, fail: Callable[[str, str], Any]) -> Layout:
             fail("teach", "must be a list of [from, to] times (s, in the file's time)")
         pairs = []
         for i, pair in enumerate(segments):
-            times = [parse_duration(v) for v in pair] if isinstance(pair, list) and len(pair) == 2 else [None]
-            if None in times or times[0] >= times[1]:
+            start, end = [parse_duration(v) for v in pair] if isinstance(pair, list) and len(pair) == 2 else [None, None]
+            if start is None or end is None or start >= end:
                 fail("teach", f"entry {i + 1} must be [from, to] with from < to, got {pair!r}")
-            pairs.append((times[0], times[1]))
+            pairs.append((start, end))
         changes["teach"] = tuple(pairs)
     unit = changes.get("unit", layout.unit)
     if changes.get("nominal") == "model" and not same_unit(unit, "N·m"):
@@ -314,7 +314,7 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
                 "(preset = \"ur-csv\" for UR's header-less layout: time, q, qd, current, target current, target moment)")
         first = next(lines, None)
     second = next(lines, None) if first is not None else None
-    if second is None:
+    if first is None or second is None:
         raise RecordingError(f"recording '{path}': {0 if first is None else 1} samples, at least 2 needed")
     width = len(header) if header is not None else len(_split(first[1], delimiter))
     where = f"line {header_line}" if header is not None else f"line {first[0]}"
@@ -435,7 +435,7 @@ def derivatives(rec: LogRecording, window: float | None) -> tuple[np.ndarray, np
     from scipy.signal import savgol_filter
     step = rec.step
     given = window is not None
-    samples = int(round((window if given else DEFAULT_FILTER_WINDOW) / step)) | 1
+    samples = int(round((DEFAULT_FILTER_WINDOW if window is None else window) / step)) | 1
     if given and not FILTER_MIN_SAMPLES <= samples <= len(rec.time):
         raise RecordingError(f"recording '{rec.source}': [recording] filter_window = {window:g} s is {samples} samples at "
                              f"the log's step of {step:.6g} s: the filter of q takes {FILTER_MIN_SAMPLES} to the log's "

@@ -57,7 +57,7 @@ class Summary:
         """The summary as the plain-text table of summary.txt."""
         lines = [self.title, f"{self.samples} samples, {self.duration:.2f} s", "",
                  "channel  threshold  max cost  alarm samples  first alarm"]
-        rows = [(f"J{k + 1}", th, self.max_cost[k], self.alarm_samples[k], self.first_alarm[k])
+        rows: list[tuple] = [(f"J{k + 1}", th, self.max_cost[k], self.alarm_samples[k], self.first_alarm[k])
                 for k, th in enumerate(self.thresholds)]
         if self.force is not None:
             f = self.force

@@ -80,6 +80,8 @@ def _described_robot(spec: RobotSpec) -> Robot:
     if spec.urdf:
         return load_urdf(spec.urdf, spec.tcp_frame, dh_convention=spec.convention)
     chain = spec.dh
+    if chain is None:
+        raise ValueError("a robot spec names a built-in robot, a URDF or a DH table; this one none")
     n = chain.n_joints
     masses = spec.masses or (DEFAULT_MASS,) * n
     limits = np.array(spec.limits if spec.limits else [DEFAULT_LIMITS[t] for t in chain.joint_type], float)

@@ -29,13 +29,22 @@ FORCE_MODES = ("fixed", "payload")                     # the detector's force.mo
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
 PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
 # [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode, tool)
-DETECTOR_DEFAULTS = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
+DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
 SEED_MAX = 2**31 - 1 - 1100
 # the detector's window (samples): its variable table's min and max
-WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]
+
+
+def _window_range() -> tuple[int, int]:
+    low, high = DETECTOR.ranges["window"]
+    if low is None or high is None:
+        raise ValueError("the detector's variable table gives window no min or no max")
+    return int(low), int(high)
+
+
+WINDOW_MIN, WINDOW_MAX = _window_range()
 MAX_STEPS = 250_000     # communication steps of one program (at 8 ms: 33 minutes)
 MAX_CYCLES = 100        # places, or insertion poses
 MAX_ANOMALIES = 100
@@ -280,7 +289,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         r.fail(None, "anomaly", f"{len(anomalies)} anomalies, at most {MAX_ANOMALIES}")
     if anomalies and not has_task:
         r.fail(None, "anomaly", "anomalies are injected into the [task]'s program, and this cell has no [task]")
-    cycles = len(s.targets) if has_task else 0
+    cycles = len(s.targets) if s.targets is not None else 0      # the [task]'s
     for i, a in enumerate(anomalies):
         r.unknown(a, "anomaly", {"kind", "time", "duration", "force", "link", "point", "cycle", "mass", "factor"}, i)
         kind = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)

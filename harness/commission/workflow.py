@@ -33,7 +33,7 @@ from ..fmi.driver import FmuError
 from ..fmi.files import replacing_folder, write_atomic
 from ..model.robots import Robot
 from .cell import make_cell, run_cell
-from .programs import anomaly_intervals, build_program, varied_timing
+from .programs import anomaly_intervals, build_program, program_targets, varied_timing
 from .recording import write_recording
 from .report import ReportFiles
 from .scenario import Scenario
@@ -188,6 +188,8 @@ def _reference_check(robot: Robot, params: dict, reference) -> reference_check.R
     """The reference judged for the robot's detector with these start values (harness.commission.check):
     which joints to monitor, and what to do where the levers cannot see the force."""
     q, deviation = read_reference(reference)
+    if robot.dh is None:
+        raise ValueError(f"{robot.name} has no DH table; give the detector one (DhChain)")
     return reference_check.review_reference(robot.dh, params, q, deviation, str(reference))
 
 
@@ -223,13 +225,14 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     export-ssp take an estimated one from it. Written to out_dir/thresholds.json (and, with
     [calibrate] profile = true, out_dir/threshold-profile.csv): calibrated_thresholds."""
     out_dir = Path(out_dir)
+    places = program_targets(scenario)              # ValueError for a cell without a [task]
     digest = file_sha256(_absolute(reference))      # the reference as the runs read it
     scenario = with_estimated_force(scenario, reference, estimate_force)
     cell = make_cell(scenario, out_dir)
     rng = np.random.default_rng(scenario.seed + 1000)
     runs, ends = [], []
     for i in range(scenario.calibrate_runs):
-        varied = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation, scenario.targets.shape)
+        varied = places + rng.uniform(-scenario.pose_variation, scenario.pose_variation, places.shape)
         program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
         out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
                    label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
@@ -315,6 +318,8 @@ def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margi
     for i, costs in enumerate(runs):
         held_out = np.where(watched, margin * np.delete(peaks, i, axis=0).max(axis=0), np.inf)
         if profile_rule is not None:      # the profile from the other runs, at this run's matched ends
+            if ends is None:
+                raise ValueError("thresholds_from_costs: a profile rule needs each run's matched ends (ends)")
             held_out = profile_rule.limits_at(profile_rule.make([j for j in range(len(runs)) if j != i]), ends[i])
         alarms = (costs > held_out).any(axis=1)
         alarm_samples += int(alarms.sum())
@@ -411,6 +416,7 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     """The scenario with the force direction calibrate estimated from the reference (estimate_force),
     where thresholds (a Calibration, or a thresholds file's path) hold one; else the scenario as it
     is. The thresholds were set with that direction, so the detector must run with it too."""
+    frame: str | None
     if isinstance(thresholds, Calibration):
         if not thresholds.force_estimated:
             return scenario
@@ -482,8 +488,8 @@ def check_calibrated_on(thresholds: ArrayLike | Calibration | os.PathLike | str,
         recorded, source, named = thresholds.reference_sha256, "the calibration", thresholds.reference
     elif isinstance(thresholds, (str, os.PathLike)):
         data = _thresholds_document(thresholds)
-        recorded, source, named = data.get("reference_sha256", ""), f"thresholds file '{thresholds}'", data.get("reference")
-        named = str(Path(thresholds).parent / named) if isinstance(named, str) and named else ""
+        recorded, source, stated = data.get("reference_sha256", ""), f"thresholds file '{thresholds}'", data.get("reference")
+        named = str(Path(thresholds).parent / stated) if isinstance(stated, str) and stated else ""
         if not isinstance(recorded, str):
             raise ValueError(f"{source}: reference_sha256 = {recorded!r}: must be the reference's SHA-256 (64 hex "
                              "digits)")

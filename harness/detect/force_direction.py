@@ -194,7 +194,8 @@ def _fit(rows: np.ndarray, deviation: np.ndarray) -> tuple[np.ndarray, float, fl
 
 def _unit(f: np.ndarray) -> tuple[float, float, float]:
     norm = float(np.linalg.norm(f))
-    return tuple(float(v) for v in (f / norm if norm > 0 else np.zeros(3)))
+    x, y, z = (float(v) for v in (f / norm if norm > 0 else np.zeros(3)))
+    return x, y, z
 
 
 def _r2(ss_res: float, ss_tot: float) -> float:

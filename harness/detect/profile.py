@@ -113,8 +113,8 @@ def read_profile(path: os.PathLike | str, n_joints: int) -> ThresholdProfile:
     if not rows:
         raise ProfileFormatError(f"{where} has a header and no row: a profile needs at least one")
     data = np.array(rows, float)
-    force = data[:, 1 + n_joints] if len(names) == n_joints + 2 else None
-    return ThresholdProfile(data[:, 0].astype(int), data[:, 1:1 + n_joints], force)
+    force_column = data[:, 1 + n_joints] if len(names) == n_joints + 2 else None
+    return ThresholdProfile(data[:, 0].astype(int), data[:, 1:1 + n_joints], force_column)
 
 
 def profile_limits(profile: ThresholdProfile, end: ArrayLike, force_end: ArrayLike | None = None) -> np.ndarray:

@@ -33,7 +33,7 @@ def installed_path(name: str) -> Path:
     if here.exists():
         return here
     try:
-        there = Path(metadata.distribution("kamdtw-fmu").locate_file(f"harness/{name}"))
+        there = Path(str(metadata.distribution("kamdtw-fmu").locate_file(f"harness/{name}")))
     except metadata.PackageNotFoundError:
         return here
     return there if there.exists() else here

@@ -50,7 +50,7 @@ class MessageCollector:
     """What collect_messages yields: every message logged inside its block, in order."""
     messages: list = field(default_factory=list)
     logging_on: bool = False             # instances made inside the block log every category
-    on_message: object = None            # called with each LogMessage as it arrives
+    on_message: Callable[[LogMessage], object] | None = None     # called with each LogMessage as it arrives
 
 
 _collectors: list[MessageCollector] = []
@@ -73,7 +73,7 @@ def collect_messages(logging_on: bool = False,
 @dataclass
 class Fmu:
     """One instance of an FMU file, ready to step after construction."""
-    path: str
+    path: os.PathLike | str
     start_values: dict = field(default_factory=dict)
     instance_name: str = "instance"
     start_time: float = 0.0

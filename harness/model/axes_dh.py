@@ -68,7 +68,7 @@ def _foot(point: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.nd
     return origin + direction * float(direction @ (point - origin))
 
 
-def _perpendicular(v: np.ndarray, z: np.ndarray) -> np.ndarray:
+def _perpendicular(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
     """v's component normal to the unit z, made unit length (None if v is along z)."""
     p = v - z * float(z @ v)
     n = np.linalg.norm(p)
@@ -167,6 +167,7 @@ def dh_from_axes(directions: ArrayLike, points: ArrayLike, joint_types: Sequence
         x0 = _perpendicular(np.array([1.0, 0, 0]), z_all[0])
         if x0 is None:
             x0 = _perpendicular(np.array([0, 1.0, 0]), z_all[0])
+            assert x0 is not None       # a unit z is not along both x and y
         F0 = _frame(x0, z_all[0], _foot(np.zeros(3), p_all[0], z_all[0]))
     else:
         F0 = _proper_pose(base, "base")

@@ -87,7 +87,7 @@ class DhChain:
 
     def detector_parameters(self) -> dict:
         """Start values of the KaMdtwDetector FMU's kinematic parameters for this arm."""
-        params = {"nJoints": self.n_joints, "dh.convention": int(self.convention)}
+        params: dict[str, float] = {"nJoints": self.n_joints, "dh.convention": int(self.convention)}
         for k in range(self.n_joints):
             j = f"joint[{k + 1}]"
             params[f"{j}.a"] = float(self.a[k])

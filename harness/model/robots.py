@@ -135,6 +135,8 @@ class Robot:
         chain has no base transform, so the base rotation between the two is folded into the force
         here (a direction only: where the chain's base sits does not change a lever)."""
         f = np.asarray(force, dtype=float).reshape(3)
+        if self.dh is None:
+            raise ValueError(f"{self.name} has no DH table")
         base, flange = self.dh_alignment()
         if frame == 0:
             return base[:3, :3] @ f
@@ -146,6 +148,8 @@ class Robot:
         """dh_alignment computed: a first guess from the origins (Kabsch), then a least-squares fit on SE(3)."""
         from dataclasses import replace
         from scipy.optimize import least_squares
+        if self.dh is None:
+            raise ValueError(f"{self.name} has no DH table")
         chain = replace(self.dh, tool=(0.0,) * 6)
         data = self.model.createData()
         qs = np.random.default_rng(0).uniform(-1.5, 1.5, (12, self.n_joints))
@@ -183,7 +187,7 @@ class Robot:
 
     def fmu_parameters(self, gains: dict | None = None, **extra: float) -> dict:
         """Start values of the RobotDynamics FMU for this arm (gains: {kp, kd, ki} arrays)."""
-        params = {"nJoints": self.n_joints}
+        params: dict[str, float] = {"nJoints": self.n_joints}
         for k, row in enumerate(self.joint_table(), 1):
             j, l = f"joint[{k}]", f"link[{k}]"
             for name, value in zip(("x", "y", "z", "roll", "pitch", "yaw"), row["origin"]):
@@ -313,7 +317,7 @@ def example_robot_data_dir() -> Path:
         parts = file.parts
         for i in range(len(parts) - 2):
             if parts[i:i + 2] == (ROBOT_DATA, "robots"):
-                root = Path(dist.locate_file(PurePosixPath(*parts[:i + 2])))
+                root = Path(str(dist.locate_file(PurePosixPath(*parts[:i + 2]))))
                 if root.is_dir():
                     return root
     raise FileNotFoundError(f"the installed {ROBOT_DATA} lists no folder {ROBOT_DATA}/robots among its "
@@ -477,9 +481,9 @@ def _check_urdf_chains(path: Path, tcp_frame: str | None) -> None:
                              f"FMUs take arms of 1..{MAX_JOINTS} joints)")
     if tcp_frame is not None:
         by_joint = {joint: child for child, (joint, _, _) in up.items()}
-        link = tcp_frame if tcp_frame in reach else by_joint.get(tcp_frame)
-        if link is not None and not 1 <= joints_to(link)[1] <= MAX_JOINTS:
-            raise _joints_out_of_range(path, tcp_frame, moving_names(link))
+        tcp_link = tcp_frame if tcp_frame in reach else by_joint.get(tcp_frame)
+        if tcp_link is not None and not 1 <= joints_to(tcp_link)[1] <= MAX_JOINTS:
+            raise _joints_out_of_range(path, tcp_frame, moving_names(tcp_link))
         return
     parents = {parent for _, parent, _ in up.values()}
     tips = [link for link in links if link not in parents]
@@ -538,9 +542,9 @@ def load_robot(name_or_path: str) -> Robot:
     if key in UR_E_SERIES:
         return ur_e_series(key)
     if key in URDF_ROBOTS:
-        rel, tcp = URDF_ROBOTS[key]
+        rel, tcp_link = URDF_ROBOTS[key]
         # the Panda's axes meet or cross at right angles: the modified convention gives its usual table
-        robot = load_urdf(example_robot_data_dir() / rel, tcp, name=key,
+        robot = load_urdf(example_robot_data_dir() / rel, tcp_link, name=key,
                           dh_convention=MODIFIED if key == "panda" else STANDARD)
         if key in UR_DH:     # UR's published table (the same levers: tests/test_urdf_dh.py), its base fitted
             a, d = UR_DH[key]

@@ -178,7 +178,7 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
     rated = {} if rated is None else rated
     time = np.asarray(samples["time"], float)
     n_rows = len(time)
-    out = dict(samples)
+    out: dict = dict(samples)
     source = np.arange(n_rows)
     injected: list[Injected] = []
     if not settings.active or n_rows == 0:
@@ -242,6 +242,7 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
                     out[key][first:first + length] += np.outer(shape, size * signs * np.asarray(rated[key], float))
             injected.append(Injected(kind, first, first + length - 1, tuple(range(n)), size))
     if settings.drift and n:
+        assert friction is not None         # refused above: drift without the drives' friction
         hours = float(rng.uniform(0.0, settings.drift_hours)) if settings.drift_hours > 0 else 0.0
         extra = settings.drift * (hours + t / 3600.0)[:, None] * np.asarray(friction(np.asarray(out["qd"])), float)
         rated_tau = rated.get("tau")

@@ -112,7 +112,7 @@ def snap_fit(pick: ArrayLike, poses: ArrayLike, peak: float, step: float = 0.008
         start = float(arrive[i] + dwells[i] / 2)
         inside = (traj.t > start) & (traj.t <= start + SNAP_TIME)
         if i + 1 not in missing:
-            force[inside] = snap_profile(traj.t[inside] - start, peak, factors[i])
+            force[inside] = snap_profile(traj.t[inside] - start, peak, float(factors[i]))
         phases.append((start, start + SNAP_TIME, f"insertion {i + 1}"))
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"force.tool.z": -force}, phases)
 

@@ -122,7 +122,7 @@ def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detect
             out[name] = {"score": np.abs(dev - aligned), "valid": always}
         elif name in MATCHERS:
             params = {**context.detector_parameters, **MATCHERS[name], "referenceFile": reference["file"]}
-            motion = {}
+            motion: dict = {}
             if params.get("force.mode") == 1 and params["force.frame"] != 0:     # payload levers: base-frame tasks only
                 params = {**params, "force.mode": 0}
             elif params.get("force.mode") == 1:

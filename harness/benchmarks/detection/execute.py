@@ -233,7 +233,7 @@ def _detector_rows(spec: Spec, out: dict, thresholds: dict, profiles: dict | Non
         channels = s["valid"][:, None] & (s["score"] > limits)
         alarm = channels.any(axis=1)
         onsets = int(np.count_nonzero(alarm[1:] & ~alarm[:-1]) + alarm[0])
-        row = {"alarm_cycle": bool(alarm.any()), "alarms": onsets, "alarm_samples": int(np.count_nonzero(alarm))}
+        row: dict = {"alarm_cycle": bool(alarm.any()), "alarms": onsets, "alarm_samples": int(np.count_nonzero(alarm))}
         if anomaly is not None:
             first, last = anomaly     # sample indices: the anomaly's first and last sample
             hit = first_detection(alarm, np.arange(len(alarm)), first, last, grace)
