@@ -80,6 +80,8 @@ def fmi_sim_cell(text: str, kind: str) -> str:
 def test_the_inputs_are_the_scripts(trace, fmu_dir, tmp_path):
     """The committed inputs and reference are what `python -m tests.golden --update` writes today: the
     script and the files do not drift apart."""
+    if not exact_here():
+        pytest.skip("another platform's sin and tanh may round an input's last decimal otherwise")
     for name, writer in trace.resources.items():
         assert writer(tmp_path / name).read_bytes() == (HERE / name).read_bytes(), f"{name}: run `{REGENERATE}`"
     written = write_table(tmp_path / trace.in_path.name, input_cells(trace, variable_types(fmu_of(trace, fmu_dir))))

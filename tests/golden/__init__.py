@@ -51,10 +51,11 @@ REAL_TOLERANCE = {"rtol": 1e-9, "atol": 1e-12}
 # ---------------------------------------------------------------- the detector's run
 # A VP-6242 (the detector's default DH table) moves a 2 kg load between two poses. The reference is
 # that move (80 samples); the monitored run is the same move 10 % slower, between dwells, with
-# measurement noise, a collision on joints 2 and 3 (steps 40-47: the joints' channels alarm) and a
-# load 60 % heavier (steps 70-85: its weight is explained by the task force, so only the force
-# channel alarms). lever.mode 2 (the residuals and the task force's channel) with force.mode 1 (the
-# payload's levers, q-dot and q-ddot estimated from q): a cell file's default for a carried load.
+# measurement noise, a collision on joints 2 and 3 (steps 40-47: those joints' channels alarm, and the
+# force's, whose estimate the hit disturbs) and a load 60 % heavier (steps 70-85: its weight is
+# explained by the task force, so only the force channel alarms). lever.mode 2 (the residuals and the
+# task force's channel) with force.mode 1 (the payload's levers), as a cell file sets them for a
+# carried load, here with q-dot and q-ddot estimated from q (velocity.source 0, a master that gives q only).
 DETECTOR_POSES = (np.array([0.0, 0.3, 1.2, 0.0, 0.8, 0.0]), np.array([0.9, 0.6, 0.9, 0.4, 0.5, -0.5]))
 LOAD_WEIGHT = 2.0 * 9.81                                        # N: the task force
 FRICTION = np.array([0.3, 0.4, 0.3, 0.15, 0.1, 0.08])           # N m: unmodelled Coulomb friction
