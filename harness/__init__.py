@@ -3,9 +3,12 @@ a harness for virtual commissioning.
 
 The package is laid out by architecture; each layer imports only from the layers before it:
 
-    fmi, model        the FMU files and how to step them; robot descriptions (DH, pinocchio, IK)
+    fmi, model        the FMU files and how to step them; robot descriptions (DH, pinocchio, IK,
+                      the robot tables of the built-in arms)
     sim, detect       the robot in co-simulation (servo, programs, master) | the detector offline
                       (lever lengths, matchers, the numpy twin, reference files, the C core)
+    tasks             the contact tasks (load manipulation, snap-fit, drilling): programs,
+                      anomalies, [task] fields, the detector's defaults for each
     commission        cells as scenario files, recordings, teach/calibrate/monitor/replay, reports,
     benchmarks        packaging for other tools | figures measured against baselines
     cli               the ``kamdtw`` command
@@ -35,8 +38,10 @@ _API = {
     "scenario_robot": "commission.robot_table",
     # simulation
     "design_gains": "sim.servo", "point_to_point": "sim.trajectory", "Program": "sim.programs",
-    "load_manipulation": "sim.programs", "snap_fit": "sim.programs", "with_collision": "sim.programs",
-    "cosimulate": "sim.cosim",
+    "with_collision": "sim.programs", "cosimulate": "sim.cosim",
+    # contact tasks
+    "task": "tasks", "Task": "tasks", "load_manipulation": "tasks.load_manipulation", "snap_fit": "tasks.snap_fit",
+    "drilling": "tasks.drilling",
     # detection
     "lever_lengths": "detect.levers", "mdtw": "detect.matching", "ka_mdtw": "detect.matching",
     "dtw": "detect.matching", "Detector": "detect.twin", "run_detector": "detect.twin",
@@ -104,6 +109,10 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .model.ik import solve_ik
     from .model.robots import Robot, load_robot, load_urdf, robot_names
     from .sim.cosim import cosimulate
-    from .sim.programs import Program, load_manipulation, snap_fit, with_collision
+    from .sim.programs import Program, with_collision
     from .sim.servo import design_gains
     from .sim.trajectory import point_to_point
+    from .tasks import Task, task
+    from .tasks.drilling import drilling
+    from .tasks.load_manipulation import load_manipulation
+    from .tasks.snap_fit import snap_fit

@@ -16,7 +16,8 @@ from harness.benchmarks.detection.spec import SpecError, load_spec, parse_spec
 from harness.detect.levers import lever_lengths
 from harness.model.robots import VP6242_DH
 from harness.sim.cosim import cosimulate
-from harness.sim.programs import DRILL_RAMP, Program, drilling
+from harness.sim.programs import Program
+from harness.tasks.drilling import DRILL_RAMP, drilling
 from harness.sim.trajectory import point_to_point
 
 # Short cycles, one target per task, a handful of runs: enough for orderings, quick to run.

@@ -8,7 +8,8 @@ import pinocchio as pin
 import pytest
 
 from harness import load_robot, load_scenario, parse_scenario
-from harness.commission.cell import detector_parameters, payload_point_in_dh
+from harness.commission.cell import detector_parameters
+from harness.tasks.load_manipulation import payload_point_in_dh
 from harness.commission.check import review_reference
 from harness.commission.programs import build_program, moves_of, program_duration, varied_timing
 from harness.commission.scenario import ScenarioError

@@ -37,7 +37,7 @@ def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
     # The paper's way: nominal torques from a second robot running the program without payload.
     from harness.fmi.build import build_fmu
     from harness.sim.cosim import cosimulate
-    from harness.sim.programs import load_manipulation
+    from harness.tasks.load_manipulation import load_manipulation
     from harness.model.robots import load_robot
     from harness.sim.servo import design_gains
     from harness.commission.scenario import load_scenario

@@ -230,7 +230,7 @@ def carrying(tmp_path_factory):
     from harness.commission.cell import make_cell
     from harness.commission.scenario import load_scenario
     from harness.sim.cosim import cosimulate
-    from harness.sim.programs import load_manipulation
+    from harness.tasks.load_manipulation import load_manipulation
     scenario = load_scenario("load-manipulation")
     cell = make_cell(scenario, tmp_path_factory.mktemp("cell"))
     program = load_manipulation(scenario.pick, scenario.targets[:2], scenario.step, move_time=0.4, dwell=0.16)

@@ -149,7 +149,7 @@ def test_every_bad_value_of_every_field_is_a_scenario_error(section, key):
         assert f"[{section}].{key}:" in message, (bad, message)
 
 
-@pytest.mark.parametrize("name", ["load-manipulation", "snap-fit"])
+@pytest.mark.parametrize("name", ["load-manipulation", "snap-fit", "drilling"])
 def test_the_program_duration_is_the_built_programs(name):
     scenario = load_scenario(name)
     program, _ = build_program(scenario)

@@ -17,6 +17,7 @@ from ..model.robots import Robot
 from ..sim.cosim import cosimulate
 from ..sim.programs import Program
 from ..sim.servo import design_gains
+from ..tasks import task
 from .robot_table import scenario_robot
 from .scenario import Scenario
 
@@ -72,14 +73,6 @@ def robot_parameters(scenario: Scenario, robot: Robot, gains: dict, seed: int | 
     return robot.fmu_parameters(gains, **extra)
 
 
-def payload_point_in_dh(robot: Robot, com: ArrayLike) -> np.ndarray:
-    """The payload's centre of mass (given in the robot's TCP frame) in the DH table's last frame:
-    both frames are fixed to the last link (Robot.dh_alignment), so the offset is a constant."""
-    _, flange = robot.dh_alignment()
-    inverse = np.linalg.inv(flange)
-    return inverse[:3, :3] @ np.asarray(com, float) + inverse[:3, 3]
-
-
 def detector_parameters(scenario: Scenario, robot: Robot) -> dict:
     """KaMdtwDetector's start values for the cell: the arm's DH table, the scenario's settings and the
     tool point. The tool point is [detector].tool if the file gives one; for a load task it is
@@ -92,8 +85,8 @@ def detector_parameters(scenario: Scenario, robot: Robot) -> dict:
     with a [detector].tool that gives its orientation, which is in that tool frame already."""
     params = {**robot.dh_parameters(), **scenario.detector_parameters()}
     tool = scenario.detector.get("tool")
-    if tool is None and scenario.task == "load-manipulation":
-        tool = tuple(payload_point_in_dh(robot, scenario.payload_com))
+    if tool is None:
+        tool = task(scenario.task).tool_point(robot, scenario.payload_com)
     if tool is not None:
         params.update({f"tool.{a}": float(v) for a, v in zip(("x", "y", "z", "roll", "pitch", "yaw"), tool)})
     frame = params["force.frame"]

@@ -32,7 +32,7 @@ def task_positions(robot: Robot, seed: int = 0) -> np.ndarray:
     taught program, for another arm a pick and six places drawn within 80 % of its limits."""
     from .programs import build_program
     from .scenario import load_scenario
-    from ..sim.programs import load_manipulation
+    from ..tasks.load_manipulation import load_manipulation
     if robot.name == "vp6242":
         return build_program(load_scenario("load-manipulation"))[0].q
     rng = np.random.default_rng(seed)

@@ -1,5 +1,5 @@
-"""A scenario's program: its task (load manipulation or snap-fit) with its anomalies injected, and
-where those anomalies act (for scoring and reports)."""
+"""A scenario's program: its task (harness.tasks) with its anomalies injected, and where those
+anomalies act (for scoring and reports)."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..sim.programs import SNAP_TIME, Program, load_manipulation, snap_fit, with_collision
+from ..sim.programs import Program, with_collision
+from ..tasks import task
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -15,32 +16,28 @@ if TYPE_CHECKING:
 
 def program_duration(scenario: Scenario) -> float:
     """How long the scenario's program lasts, s (its last sample is within a step of it), known
-    without building it: home -> (pick -> place) per place -> home, or pick -> poses -> pick, each
-    move followed by a dwell (at a pose: the insertion and the dwell)."""
-    cycles = len(scenario.targets)
-    move = scenario.move_time / scenario.speed
-    if scenario.task == "load-manipulation":
-        return (2 * cycles + 1) * (move + scenario.dwell)
-    return (cycles + 1) * (move + SNAP_TIME + scenario.dwell)
+    without building it: each move followed by its stop (the dwell, and the task's work there)."""
+    return task(scenario.task).duration(len(scenario.targets), scenario.move_time / scenario.speed, scenario.dwell,
+                                        scenario.task_settings)
 
 
 def moves_of(scenario: Scenario, targets: ArrayLike | None = None) -> int:
     """How many point-to-point moves the scenario's program makes."""
-    cycles = len(scenario.targets if targets is None else targets)
-    return 2 * cycles + 1 if scenario.task == "load-manipulation" else cycles + 1
+    return task(scenario.task).moves(len(scenario.targets if targets is None else targets))
 
 
 def varied_timing(scenario: Scenario, rng: np.random.Generator,
                   targets: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Move times and dwells as a cell varies them: each move's time and each dwell by up to
-    +-timing_variation (a speed override per move), and at each visit of the pick an extra wait of up
-    to `pause` s (a part that comes late)."""
+    +-timing_variation (a speed override per move), and at each stop where the task waits for a
+    part an extra wait of up to `pause` s (a part that comes late)."""
     moves = moves_of(scenario, targets)
     v = scenario.timing_variation
     move_times = scenario.move_time / scenario.speed * rng.uniform(1 - v, 1 + v, moves)
     dwells = scenario.dwell * rng.uniform(1 - v, 1 + v, moves)
-    if scenario.pause > 0 and scenario.task == "load-manipulation":
-        dwells[0::2] += rng.uniform(0.0, scenario.pause, len(dwells[0::2]))   # stops at the pick (and home)
+    stops = task(scenario.task).part_stops
+    if scenario.pause > 0 and stops is not None:
+        dwells[stops] += rng.uniform(0.0, scenario.pause, len(dwells[stops]))
     return move_times, dwells
 
 
@@ -54,36 +51,26 @@ def build_program(scenario: Scenario, targets: ArrayLike | None = None,
                          "simulate: teach and calibrate it from recordings (give --recording)")
     targets = scenario.targets if targets is None else np.asarray(targets, float)
     move_times, dwells = (scenario.move_time / scenario.speed, scenario.dwell) if timing is None else timing
+    factors, missing = np.ones(len(targets)), set()
+    for a in scenario.anomalies:
+        if a.kind == "misalignment":
+            factors[a.cycle - 1] = a.factor
+        elif a.kind == "missing-part":
+            missing.add(a.cycle)
+    program = task(scenario.task).program(scenario.pick, targets, scenario.step, move_times, dwells,
+                                          scenario.task_settings, factors, missing)
     overrides = {}
-    if scenario.task == "load-manipulation":
-        program = load_manipulation(scenario.pick, targets, scenario.step, move_times, dwells)
-    else:
-        factors = np.ones(len(targets))
-        missing = set()
-        for a in scenario.anomalies:
-            if a.kind == "misalignment":
-                factors[a.cycle - 1] = a.factor
-            elif a.kind == "missing-part":
-                missing.add(a.cycle)
-        program = snap_fit(scenario.pick, targets, scenario.insertion_force, scenario.step, move_times,
-                           dwells, factors, missing)
     for a in scenario.anomalies:
         if a.kind == "collision":
             program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)
         elif a.kind == "wrong-payload":
             overrides["payload.mass"] = a.mass
-        elif a.kind == "missing-part" and scenario.task == "load-manipulation":
-            grip, release, label = program.phases[a.cycle - 1]
-            attached = program.events["payload.attached"].copy()
-            attached[(program.t > grip) & (program.t <= release)] = False
-            program = Program(program.t, program.q, program.qd, program.qdd,
-                              {**program.events, "payload.attached": attached},
-                              program.phases + [(grip, release, f"missing part in cycle {a.cycle}")])
     return program, overrides
 
 
 def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float, float, str]]:
-    """Where the scenario's anomalies act, for reports (detection delay, false alarms)."""
+    """Where the scenario's anomalies act, for reports (detection delay, false alarms): a cycle's
+    anomaly in its phase (the task's phases come first, one per cycle), a wrong payload in every one."""
     out = []
     for a in scenario.anomalies:
         if a.kind == "collision":
@@ -92,6 +79,5 @@ def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float,
             start, end, _ = program.phases[a.cycle - 1]
             out.append((start, end, f"{a.kind} in cycle {a.cycle}"))
         elif a.kind == "wrong-payload":
-            carries = [p for p in program.phases if p[2].startswith("carry")]
-            out += [(s, e, f"wrong payload ({a.mass} kg)") for s, e, _ in carries]
+            out += [(s, e, f"wrong payload ({a.mass} kg)") for s, e, _ in program.phases[:len(scenario.targets)]]
     return out

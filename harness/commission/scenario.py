@@ -1,11 +1,12 @@
 """Cell scenarios as data: a TOML file says which robot, what task, which detector settings and
 which anomalies to inject. ``load_scenario(path or built-in name)`` reads and checks one; errors
-name the file, the line and the field at fault. Built in (harness/scenarios/): the paper's
-section 4 cells, ``load-manipulation`` and ``snap-fit``.
+name the file, the line and the field at fault. Built in (harness/commission/scenarios/,
+``scenario_names()``): the paper's section 4 cells, ``load-manipulation`` and ``snap-fit``, and a
+``drilling`` cell. What a task is (its program, anomalies, [task] fields and detector defaults)
+is harness.tasks'.
 """
 from __future__ import annotations
 
-import math
 import os
 import tomllib
 from collections.abc import Sequence
@@ -15,15 +16,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._builtin import builtin_or_path
+from .._builtin import builtin_names, builtin_or_path
 from .._fields import FieldReader, line_of
 from ..fmi.variables import DETECTOR
+from ..tasks import task as task_named
+from ..tasks import task_names
 
 if TYPE_CHECKING:
     from .robot_table import RobotSpec
 
 BUILT_IN = Path(__file__).parent / "scenarios"
-TASKS = ("load-manipulation", "snap-fit")
 LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
 FORCE_MODES = ("fixed", "payload")                     # the detector's force.mode 0, 1
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
@@ -80,7 +82,7 @@ class Scenario:
     move_time: float = 0.8
     dwell: float = 0.16
     speed: float = 1.0                        # speed override: move times are move_time / speed
-    insertion_force: float = 30.0             # N, snap-fit: peak of the ramp
+    task_settings: Any = None                 # the task's own [task] fields (its Task.settings_type; None: defaults)
     detector: dict = field(default_factory=dict)
     anomalies: list = field(default_factory=list)
     # 25 runs: at +-0.15 rad of pose variation 10 runs left 5.8 % of nominal cycles with a false
@@ -100,8 +102,8 @@ class Scenario:
         """The detector settings the file states or implies (the tool point is the cell's: see
         harness.commission.cell.detector_parameters)."""
         d = self.detector
-        force = d.get("force", (0.0, 0.0, -1.0) if self.task == "load-manipulation" else (0.0, 0.0, 1.0))
-        frame = d.get("force_frame", "base" if self.task == "load-manipulation" else "tool")
+        force = d.get("force", task_named(self.task).force)
+        frame = d.get("force_frame", task_named(self.task).force_frame)
         d = {**DETECTOR_DEFAULTS, "force_mode": default_force_mode(self.task, frame, force), **d}
         return {"window": int(d["window"]), "method": 0 if d["method"] == "ka-mdtw" else 1,
                 "lever.min": float(d["lever_min"]), "force.frame": 0 if frame == "base" else 1,
@@ -118,12 +120,9 @@ class Scenario:
 
 
 def default_force_mode(task: str, frame: str, force: Sequence[float]) -> str:
-    """force_mode where a file gives none: "payload" for a load carried in the base frame with the
-    force along gravity (the load's weight; measured: thresholds up to 6 times lower than with the
-    fixed direction at the same false-alarm rate, docs/method.md), else "fixed" (the paper's)."""
-    x, y, z = (float(v) for v in force)
-    vertical = z < 0 and math.hypot(x, y) <= 1e-9 * abs(z)
-    return "payload" if task == "load-manipulation" and frame == "base" and vertical else "fixed"
+    """force_mode where a file gives none: the task's (Task.default_force_mode: "payload" for a
+    load's weight, else "fixed", the paper's)."""
+    return task_named(task).default_force_mode(frame, force)
 
 
 def _force_mode_parameters(force_mode: str, step: float) -> dict:
@@ -188,13 +187,14 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     if "insertion_depth" in task:
         r.fail("task", "insertion_depth", "is no longer a field: it never had an effect (an insertion is the force "
                "profile of insertion_force, at a pose the robot holds); remove it")
-    r.unknown(task, "task", {"kind", "pick", "places", "poses", "payload_mass", "payload_com", "payload_inertia",
-                             "move_time", "dwell", "speed", "insertion_force", "pick_tcp", "places_tcp", "poses_tcp"})
-    s.task = r.choice(task, "task", "kind", TASKS, s.task)
+    s.task = r.choice(task, "task", "kind", task_names(), s.task)
+    kind = task_named(s.task)
+    key = kind.targets_key
+    r.unknown(task, "task", {"kind", "pick", key, "payload_mass", "payload_com", "payload_inertia", "move_time",
+                             "dwell", "speed", "pick_tcp", f"{key}_tcp", *kind.fields})
     n = robot_model.n_joints
     has_task = "task" in data        # without one the cell is commissioned from recordings only
     if has_task:
-        key = "places" if s.task == "load-manipulation" else "poses"
         if "pick_tcp" in task or f"{key}_tcp" in task:
             _cartesian_targets(r, task, key, robot_model, n)      # TCP poses -> joint positions (IK)
         s.pick = np.array(r.vector(task, "task", "pick", n))
@@ -222,14 +222,14 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("task", "payload_inertia", f"{list(s.payload_inertia)} (xx, xy, xz, yy, yz, zz) is not a "
                    "positive semi-definite inertia")
         s.speed = r.number(task, "task", "speed", s.speed, low=0.05, high=2.0)
-        s.insertion_force = r.number(task, "task", "insertion_force", s.insertion_force, low=0.0, high=1e5)
+        s.task_settings = kind.read_settings(r, task)
         from .programs import program_duration
         duration = program_duration(s)
         if duration / s.step > MAX_STEPS:
             r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
                    f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
     else:
-        key, duration = "places", 0.0
+        duration = 0.0
     if "recording" in data:
         from .recording_layout import parse_layout_table
         s.recording = parse_layout_table(data["recording"], lambda k, m: r.fail("recording", k, m))
@@ -259,7 +259,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
             r.fail("detector", "force", "the contact-force direction must not be zero")
-    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), "base" if s.task == "load-manipulation" else "tool")
+    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), kind.force_frame)
     if force_mode == "payload" and frame != "base":
         r.fail("detector", "force_mode", "\"payload\" needs force_frame = \"base\" (force is then where gravity "
                f"points); this detector's force frame is \"{frame}\"")
@@ -283,8 +283,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     cycles = len(s.targets) if has_task else 0
     for i, a in enumerate(anomalies):
         r.unknown(a, "anomaly", {"kind", "time", "duration", "force", "link", "point", "cycle", "mass", "factor"}, i)
-        kind = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)
-        an = Anomaly(kind=kind)
+        anomaly = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)
+        if anomaly != "collision" and anomaly not in kind.anomalies:
+            r.fail("anomaly", "kind", f"{anomaly!r} is not an anomaly of a {kind.name} task (its anomalies: "
+                   f"{', '.join(('collision', *kind.anomalies))})", i)
+        an = Anomaly(kind=anomaly)
         an.time = r.number(a, "anomaly", "time", 0.0, low=0.0, occurrence=i)
         an.duration = r.number(a, "anomaly", "duration", 0.2, low=0.0, occurrence=i)
         an.force = r.vector(a, "anomaly", "force", 3, (0.0, 0.0, 0.0), i)
@@ -293,7 +296,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         an.cycle = r.number(a, "anomaly", "cycle", 1, integer=True, occurrence=i)
         an.mass = r.number(a, "anomaly", "mass", 0.0, low=0.0, high=1000.0, occurrence=i)
         an.factor = r.number(a, "anomaly", "factor", 2.0, low=0.0, high=100.0, occurrence=i)
-        if kind == "collision":
+        if anomaly == "collision":
             # an anomaly outside the program is never injected, and would be reported as missed
             if "time" not in a:
                 r.fail("anomaly", "time", "a collision needs a start time", i)
@@ -310,7 +313,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if not 1 <= an.cycle <= cycles:
             r.fail("anomaly", "cycle", f"{an.cycle} is not a cycle of the program, which has {cycles} "
                    f"({key}: 1..{cycles})", i)
-        if kind == "wrong-payload" and "mass" not in a:
+        if anomaly == "wrong-payload" and "mass" not in a:
             r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
         s.anomalies.append(an)
     return s
@@ -353,6 +356,11 @@ def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
             except (IkError, ValueError) as exc:
                 r.fail("task", name, f"entry {i + 1}: {exc}")
         task[key] = solved
+
+
+def scenario_names() -> list[str]:
+    """The built-in scenarios load_scenario knows by name."""
+    return builtin_names(BUILT_IN)
 
 
 def load_scenario(name_or_path: os.PathLike | str) -> Scenario:

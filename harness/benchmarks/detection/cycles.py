@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...sim.programs import Program, drilling, load_manipulation, snap_fit, with_collision
-from .spec import TASK_ANOMALIES, Spec
+from ...sim.programs import Program, with_collision
+from ...tasks import task
+from .spec import Spec
 
 ROLES_UNSCORED = ("reference", "calibrate")
 
@@ -45,13 +46,13 @@ def plan(spec: Spec) -> list[Run]:
     """Every run of the benchmark, in index order: per cell its reference cycle, its calibration
     cycles, then the scored ones."""
     runs = []
-    for robot, task in spec.cells():
+    for robot, task_name in spec.cells():
         roles = [("reference", 1), ("calibrate", spec.runs["calibrate"]), ("nominal", spec.runs["nominal"]),
                  ("collision", spec.runs["collision"])]
-        roles += [(kind, spec.runs[kind]) for kind in TASK_ANOMALIES[task]]
+        roles += [(kind, spec.runs[kind]) for kind in task(task_name).anomalies]
         for role, count in roles:
             for k in range(count):
-                runs.append(Run(len(runs), robot, task, role, k))
+                runs.append(Run(len(runs), robot, task_name, role, k))
     return runs
 
 
@@ -93,15 +94,6 @@ def with_pause(program: Program, at: int, samples: int) -> Program:
     return Program(t, program.q[repeat], qd, qdd, events, phases)
 
 
-def _task_program(spec: Spec, task: str, pick, targets, move_time, dwell, factors=None, missing=()) -> Program:
-    c = spec.cycle
-    if task == "load-manipulation":
-        return load_manipulation(pick, targets, spec.step, move_time, dwell)
-    if task == "snap-fit":
-        return snap_fit(pick, targets, c["insertion_force"], spec.step, move_time, dwell, factors, missing)
-    return drilling(pick, targets, c["feed_force"], spec.step, move_time, dwell, c["drill_time"], factors, missing)
-
-
 def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_points: Sequence[ArrayLike],
              lower: ArrayLike, upper: ArrayLike) -> Cycle:
     """The cycle of a run: the program with its variation and anomaly, and what the robot FMU
@@ -122,9 +114,10 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
     factors, missing, which = np.ones(cycles), set(), int(rng.integers(cycles))
     if run.role == "misalignment":
         factors[which] = rng.uniform(*spec.anomaly["misalignment"])
-    elif run.role == "missing-part" and run.task != "load-manipulation":
+    elif run.role == "missing-part":
         missing.add(which + 1)
-    program = _task_program(spec, run.task, poses["pick"], targets, move_time, dwell, factors, missing)
+    kind = task(run.task)
+    program = kind.program(poses["pick"], targets, spec.step, move_time, dwell, kind.settings_from(c), factors, missing)
     notes = {"speed": speed, "dwell_factor": dwell_factor, "noise": noise}
     if timing_level > 0 and rng.uniform() < var["pause_probability"]:
         at_rest = np.flatnonzero(np.all(program.qd == 0.0, axis=1))
@@ -157,11 +150,6 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
     elif run.role in ("missing-part", "misalignment"):
         start, end, _ = task_phases[which]
         anomaly = phase_samples(program, start, end)
-        if run.task == "load-manipulation":       # the gripper closes on nothing: no payload on this carry
-            attached = program.events["payload.attached"].copy()
-            attached[anomaly[0]:anomaly[1] + 1] = False
-            program = Program(program.t, program.q, program.qd, program.qdd,
-                              {**program.events, "payload.attached": attached}, program.phases)
     elif run.role == "wrong-payload":
         factor = float(spec.anomaly["payload_factors"][rng.integers(len(spec.anomaly["payload_factors"]))])
         overrides["payload.mass"] = factor * c["payload_mass"]

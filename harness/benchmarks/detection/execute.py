@@ -26,8 +26,7 @@ from .cycles import Run, generate, task_phases
 from ...detect.profile import bin_peaks, profile_limits, ThresholdProfile
 from .detectors import MATCHERS, PROFILED, detectors_of, scores
 from .spec import Spec
-
-BASE_FRAME_TASKS = ("load-manipulation",)
+from ...tasks import task as task_named
 
 
 @dataclass
@@ -88,9 +87,10 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
     robot, gains, model = _robot(robot_name)
     robot_fmu, detector_fmu = _fmus()
     d = spec.detectors
-    base = task in BASE_FRAME_TASKS
+    kind = task_named(task)
     det = {**robot.dh_parameters(), "window": int(d["window"]), "lever.min": float(d["lever_min"]),
-           "force.frame": 0 if base else 1, "force.x": 0.0, "force.y": 0.0, "force.z": -1.0 if base else 1.0}
+           "force.frame": 0 if kind.force_frame == "base" else 1,
+           "force.x": kind.force[0], "force.y": kind.force[1], "force.z": kind.force[2]}
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir())
 

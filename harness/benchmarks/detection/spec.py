@@ -21,14 +21,11 @@ from ..._builtin import builtin_or_path
 from ..._fields import FieldReader
 from ...fmi.variables import DETECTOR
 from ...sim.artefacts import Artefacts, read_table as read_artefacts
+from ...tasks import task_names
 
 BUILT_IN = Path(__file__).parent / "specs"
 WINDOW_MIN, WINDOW_MAX = DETECTOR.ranges["window"]      # samples, from the detector's variable table
-TASKS = ("load-manipulation", "snap-fit", "drilling")
-# which anomaly classes a task can have, besides collisions
-TASK_ANOMALIES = {"load-manipulation": ("missing-part", "wrong-payload"),
-                  "snap-fit": ("missing-part", "misalignment"),
-                  "drilling": ("missing-part", "misalignment")}
+TASKS = task_names()        # which anomaly classes each can have besides collisions: its Task.anomalies
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 SECTIONS = ("cycle", "detectors", "variation", "runs", "collision", "anomaly", "artefacts")
 
@@ -105,7 +102,7 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     checked here (type, range, the robots' joints and limits), before any cycle runs; SpecError
     names the file, the line and the field."""
     from ...model.robots import load_robot
-    from ...sim.programs import DRILL_RAMP
+    from ...tasks.drilling import drill_time_problem
     from .detectors import DETECTORS
     try:
         data = tomllib.loads(text)
@@ -125,9 +122,8 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     tasks = r.names(data, None, "tasks", base["tasks"], options=TASKS)
 
     cycle = _numbers_of(r, tables["cycle"], "cycle", base["cycle"])
-    if cycle["drill_time"] <= 2 * DRILL_RAMP:
-        r.fail("cycle", "drill_time", f"{cycle['drill_time']:g} s: a drilling must outlast the feed force's two "
-               f"ramps ({2 * DRILL_RAMP:g} s)")
+    if drill_time_problem(cycle["drill_time"]) is not None:
+        r.fail("cycle", "drill_time", drill_time_problem(cycle["drill_time"]))
 
     t, d = tables["detectors"], base["detectors"]
     det = {**_numbers_of(r, t, "detectors", d), "joints": r.choice(t, "detectors", "joints", ("lever", "all"), d["joints"]),
