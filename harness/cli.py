@@ -14,7 +14,7 @@ from pathlib import Path
 from . import __version__
 
 EXAMPLES = """
-a cell's commissioning, step by step (SCENARIO: a file, or load-manipulation / snap-fit):
+a cell's commissioning, step by step (SCENARIO: a file, or a built-in one: {scenarios}):
   kamdtw teach SCENARIO --out cell
   kamdtw check-reference SCENARIO --reference cell/reference.csv
   kamdtw calibrate SCENARIO --reference cell/reference.csv --out cell
@@ -462,9 +462,13 @@ def _internal_error(args, exc: BaseException) -> tuple[int, str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The kamdtw command on argv (default: sys.argv[1:]); its exit status."""
+    from .commission.scenario import scenario_names
+    from .model.robot_table import robot_names
+    scenarios, robots = ", ".join(scenario_names()), ", ".join(robot_names())
     parser = argparse.ArgumentParser(
         prog="kamdtw", description="Contact-task-aware collision detection (KA-mDTW) as FMI 2.0 FMUs",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=EXAMPLES.format(scenarios=" / ".join(scenario_names())),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"kamdtw {__version__}")
 
     def output_flags(p, default):
@@ -496,7 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                        help="the logs' layout, a preset (instead of the cell's [recording] table)")
 
     def scenario_args(p, reference=True, thresholds=True):
-        p.add_argument("scenario", help="scenario file (TOML), or a built-in one: load-manipulation, snap-fit")
+        p.add_argument("scenario", help=f"scenario file (TOML), or a built-in one: {scenarios}")
         if reference:
             p.add_argument("--reference", required=True, help="reference CSV (from kamdtw teach)")
         if thresholds:
@@ -589,7 +593,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "dtaidistance, for windows m of 64..256 and references n of 1024..16384.")
     p.add_argument("target", choices=["robot", "detector"], help="what to benchmark")
     p.add_argument("--quick", action="store_true", help="detector: only m in {64, 256}, n in {1024, 4096}")
-    p.add_argument("--robot", default="vp6242", help="robot for 'robot' (default: vp6242)")
+    p.add_argument("--robot", default="vp6242", help=f"robot for 'robot': {robots}, or a .urdf path (default: vp6242)")
     p.add_argument("--repeats", type=_positive, default=15, help="repetitions per figure (default: 15)")
 
     p = command("identify-dh", _cmd_identify_dh, "identify a robot's DH table from single-axis moves",
@@ -598,8 +602,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "RTDE log with actual_q_k and actual_TCP_pose_0..5, or a CSV with q1..qN and tcp_x..tcp_yaw); fit "
                 "each joint's axis and write the DH table as a cell file's [robot] table. Prints the errors against "
                 "the robot's exact table when the robot is known.")
-    p.add_argument("robot", nargs="?", help="the robot to move: vp6242, ur3, ur5, ur10, panda, a .urdf path, or a "
-                                            "scenario file (its [cell].robot); with --recording, its joint types")
+    p.add_argument("robot", nargs="?", help=f"the robot to move: {robots}, a .urdf path, or a scenario file (its "
+                                            "[robot] or [cell].robot); with --recording, its joint types")
     p.add_argument("--recording", help="a recording of single-axis moves instead of moving the robot")
     p.add_argument("--noise", type=_tcp_noise, default=0.0,
                    help="Gaussian TCP position noise added, mm (default: 0)")

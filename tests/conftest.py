@@ -13,7 +13,7 @@ from harness.model.robots import VP6242_DH
 
 PI = math.pi
 
-VP6242 = VP6242_DH  # Denso VP-6242, standard DH (shared/robots/vp6242.md), stated once in harness.model.robots
+VP6242 = VP6242_DH  # Denso VP-6242, standard DH (shared/robots/vp6242.md), stated once: harness/model/robot_tables/vp6242.toml
 UR5 = DhChain(  # Universal Robots UR5, standard DH as published by the maker
     a=(0, -0.425, -0.39225, 0, 0, 0), alpha=(PI / 2, 0, 0, PI / 2, -PI / 2, 0),
     d=(0.089159, 0, 0, 0.10915, 0.09465, 0.0823), offset=(0,) * 6, name="ur5")

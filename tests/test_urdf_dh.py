@@ -9,9 +9,33 @@ import pytest
 
 from harness.detect.levers import lever_lengths
 from harness.model.dh import MODIFIED, STANDARD, joint_axes
-from harness.model.robots import UR_E_SERIES, dh_from_model, load_robot, load_urdf, robot_names
+from harness.model.robots import dh_from_model, load_robot, load_urdf, robot_names
 
 TOL = 1e-9
+# Universal Robots e-series, from UR's page "DH parameters for calculations of kinematics and
+# dynamics": standard DH (a, d; alpha (90°, 0, 0, 90°, -90°, 0), offsets 0), link masses (kg),
+# centres of mass (m, in DH frame k) and maximum joint torques (N m)
+UR_E_SERIES = {
+    "ur3e": {"a": (0, -0.24355, -0.2132, 0, 0, 0), "d": (0.15185, 0, 0, 0.13105, 0.08535, 0.0921),
+             "masses": (1.98, 3.4445, 1.437, 0.871, 0.805, 0.261),
+             "coms": ((0, -0.02, 0), (0.13, 0, 0.1157), (0.05, 0, 0.0238), (0, 0, 0.01), (0, 0, 0.01), (0, 0, -0.02)),
+             "torques": (54, 54, 28, 9, 9, 9)},
+    "ur5e": {"a": (0, -0.425, -0.3922, 0, 0, 0), "d": (0.1625, 0, 0, 0.1333, 0.0997, 0.0996),
+             "masses": (3.761, 8.058, 2.846, 1.37, 1.3, 0.365),
+             "coms": ((0, -0.02561, 0.00193), (0.2125, 0, 0.11336), (0.15, 0, 0.0265), (0, -0.0018, 0.01634),
+                      (0, 0.0018, 0.01634), (0, 0, -0.001159)),
+             "torques": (150, 150, 150, 28, 28, 28)},
+    "ur10e": {"a": (0, -0.6127, -0.57155, 0, 0, 0), "d": (0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
+              "masses": (7.369, 13.051, 3.989, 2.1, 1.98, 0.615),
+              "coms": ((0.021, 0, 0.027), (0.38, 0, 0.158), (0.24, 0, 0.068), (0, 0.007, 0.018), (0, 0.007, 0.018),
+                       (0, 0, -0.026)),
+              "torques": (330, 330, 150, 54, 54, 54)},
+    "ur16e": {"a": (0, -0.4784, -0.36, 0, 0, 0), "d": (0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
+              "masses": (7.369, 10.45, 4.321, 2.18, 2.033, 0.907),
+              "coms": ((0, -0.016, 0.03), (0.302, 0, 0.16), (0.194, 0, 0.065), (0, -0.009, 0.011), (0, 0.018, 0.012),
+                       (0, 0, -0.044)),
+              "torques": (330, 330, 150, 54, 54, 54)},
+}
 FORCES = [(0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.3, -0.8, 0.5)]
 
 

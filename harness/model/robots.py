@@ -1,12 +1,15 @@
 """Robot models for the harness: a pinocchio model, a DH table where one exists, and the start
 values of both FMUs.
 
+Every arm is described by a robot table (harness.model.robot_table, the [robot] format of a cell
+file) and built from it by robot_from_spec. The built-in robots are such tables, one file each:
 ``load_robot("vp6242")`` gives the Denso VP-6242 of the paper; ``load_robot("ur5")`` (ur3, ur10,
-panda) loads the URDF shipped in the example-robot-data package; ``load_robot("ur5e")`` (ur3e, ur10e,
-ur16e) builds a UR e-series arm from Universal Robots' published DH table, link masses and centres of
-mass; ``load_robot("arm.urdf")`` loads a user's URDF. Every arm is reduced to its actuated serial chain
-(grippers' finger joints locked), and every arm has a DH table: published where the maker gives one
-(VP-6242, UR), otherwise derived exactly from the URDF's joint axes (harness.model.axes_dh).
+panda) the URDF shipped in the example-robot-data package; ``load_robot("ur5e")`` (ur3e, ur10e,
+ur16e) a UR e-series arm built from Universal Robots' published DH table, link masses and centres
+of mass (robot_names() lists them all); ``load_robot("arm.urdf")`` loads a user's URDF. Every arm
+is reduced to its actuated serial chain (grippers' finger joints locked), and every arm has a DH
+table: published where the maker gives one (VP-6242, UR), otherwise derived exactly from the
+URDF's joint axes (harness.model.axes_dh).
 """
 from __future__ import annotations
 
@@ -20,24 +23,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..fmi.variables import DETECTOR, ROBOT
 from .axes_dh import dh_from_axes
-from .dh import MODIFIED, STANDARD, DhChain, joint_axes
+from .dh import STANDARD, DhChain, joint_axes
+from .robot_table import (DEFAULT_LIMITS, DEFAULT_MASS, DH_RATED_TORQUE, MAX_JOINTS, PACKAGE, RobotSpec, builtin_spec,
+                          robot_names)
 
 PI = math.pi
 G = 9.81
-MAX_JOINTS = min(DETECTOR.max_joints, ROBOT.max_joints)    # the FMUs take arms of 1..MAX_JOINTS joints
 # joints of any kind from a URDF's root to a link: pinocchio's parser recurses once per joint, and a
 # chain of a few thousand overflows its stack (the process dies); a robot cell has tens
 MAX_URDF_DEPTH = 1000
 
-# Denso VP-6242, standard DH (offset, d, a, alpha) as published; see shared facts in the README.
-VP6242_DH = DhChain(a=(0, 0.210, -0.075, 0, 0, 0), alpha=(PI / 2, 0, -PI / 2, PI / 2, -PI / 2, 0),
-                    d=(0.280, 0, 0, 0.210, 0, 0.070), offset=(0, PI / 2, -PI, 0, 0, 0), name="vp6242")
-# ESTIMATES, not identified values (the maker publishes no masses): scaled from the UR3 of
-# example-robot-data to the VP-6242's link lengths. Replace with identified values where known.
-VP6242_MASSES = (2.5, 3.0, 1.6, 1.2, 0.5, 0.2)
-VP6242_LIMITS = np.radians([[-160, 160], [-120, 120], [-70, 71], [-160, 160], [-120, 120], [-360, 360]])
+# Denso VP-6242, standard DH as published (its robot table, robot_tables/vp6242.toml)
+VP6242_DH = builtin_spec("vp6242").dh
 
 
 _DH_ALIGNMENTS: dict = {}     # Robot.dh_alignment, per arm description
@@ -307,8 +305,9 @@ def example_robot_data_dir() -> Path:
     try:
         dist = distribution(ROBOT_DATA)
     except PackageNotFoundError:
+        uses = [name for name in robot_names() if (builtin_spec(name).urdf or "").startswith(f"{PACKAGE}{ROBOT_DATA}/")]
         raise FileNotFoundError(f"{ROBOT_DATA} is not installed (needed for the built-in "
-                                f"{', '.join(URDF_ROBOTS)}): pip install {ROBOT_DATA}") from None
+                                f"{', '.join(uses)}): pip install {ROBOT_DATA}") from None
     for file in dist.files or ():       # None: installed without a record of its files
         parts = file.parts
         for i in range(len(parts) - 2):
@@ -318,68 +317,6 @@ def example_robot_data_dir() -> Path:
                     return root
     raise FileNotFoundError(f"the installed {ROBOT_DATA} lists no folder {ROBOT_DATA}/robots among its "
                             "files: reinstall it (pip install --force-reinstall example-robot-data)")
-
-
-URDF_ROBOTS = {
-    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0"),
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
-    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0"),
-    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),
-}
-# Universal Robots' published DH tables (standard convention) for the detector.
-UR_DH = {
-    "ur3": ((0, -0.24365, -0.21325, 0, 0, 0), (0.1519, 0, 0, 0.11235, 0.08535, 0.0819)),
-    "ur5": ((0, -0.425, -0.39225, 0, 0, 0), (0.089159, 0, 0, 0.10915, 0.09465, 0.0823)),
-    "ur10": ((0, -0.612, -0.5723, 0, 0, 0), (0.1273, 0, 0, 0.163941, 0.1157, 0.0922)),
-}
-
-
-# Universal Robots e-series, from UR's page "DH parameters for calculations of kinematics and
-# dynamics": standard DH (a, d; alpha as the UR_ALPHA row, offsets 0), link masses (kg) and centres of
-# mass (m, in DH frame k). UR publishes no inertias for these arms (negligible on the UR3e and
-# UR5e, in its words): the links' inertias are ESTIMATES (solid rods, model_from_dh).
-UR_ALPHA = (PI / 2, 0, 0, PI / 2, -PI / 2, 0)
-UR_E_SERIES = {
-    "ur3e": {"a": (0, -0.24355, -0.2132, 0, 0, 0), "d": (0.15185, 0, 0, 0.13105, 0.08535, 0.0921),
-             "masses": (1.98, 3.4445, 1.437, 0.871, 0.805, 0.261),
-             "coms": ((0, -0.02, 0), (0.13, 0, 0.1157), (0.05, 0, 0.0238), (0, 0, 0.01), (0, 0, 0.01), (0, 0, -0.02)),
-             "torques": (54, 54, 28, 9, 9, 9)},
-    "ur5e": {"a": (0, -0.425, -0.3922, 0, 0, 0), "d": (0.1625, 0, 0, 0.1333, 0.0997, 0.0996),
-             "masses": (3.761, 8.058, 2.846, 1.37, 1.3, 0.365),
-             "coms": ((0, -0.02561, 0.00193), (0.2125, 0, 0.11336), (0.15, 0, 0.0265), (0, -0.0018, 0.01634),
-                      (0, 0.0018, 0.01634), (0, 0, -0.001159)),
-             "torques": (150, 150, 150, 28, 28, 28)},
-    "ur10e": {"a": (0, -0.6127, -0.57155, 0, 0, 0), "d": (0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
-              "masses": (7.369, 13.051, 3.989, 2.1, 1.98, 0.615),
-              "coms": ((0.021, 0, 0.027), (0.38, 0, 0.158), (0.24, 0, 0.068), (0, 0.007, 0.018), (0, 0.007, 0.018),
-                       (0, 0, -0.026)),
-              "torques": (330, 330, 150, 54, 54, 54)},
-    "ur16e": {"a": (0, -0.4784, -0.36, 0, 0, 0), "d": (0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
-              "masses": (7.369, 10.45, 4.321, 2.18, 2.033, 0.907),
-              "coms": ((0, -0.016, 0.03), (0.302, 0, 0.16), (0.194, 0, 0.065), (0, -0.009, 0.011), (0, 0.018, 0.012),
-                       (0, 0, -0.044)),
-              "torques": (330, 330, 150, 54, 54, 54)},
-}
-# +-2 turns on every joint but the elbow (+-1 turn, where the arm would hit itself)
-UR_E_LIMITS = np.radians([[-360, 360], [-360, 360], [-180, 180], [-360, 360], [-360, 360], [-360, 360]])
-
-
-def robot_names() -> list[str]:
-    """The built-in robots load_robot knows by name."""
-    return ["vp6242", *URDF_ROBOTS, *UR_E_SERIES]
-
-
-def ur_e_series(name: str) -> Robot:
-    """A UR e-series arm (ur3e, ur5e, ur10e, ur16e) built from UR's published DH table, link masses
-    and centres of mass; the TCP is the flange (DH frame 6)."""
-    spec = UR_E_SERIES[name]
-    chain = DhChain(a=spec["a"], alpha=UR_ALPHA, d=spec["d"], offset=(0,) * 6, name=name)
-    model, tcp = model_from_dh(chain, spec["masses"], radius=0.045, coms=spec["coms"])
-    # the rated torque of a joint: half its peak (UR's maximum joint torques)
-    return Robot(name=name, model=model, tcp_frame=tcp, drive=_default_drive(6, np.asarray(spec["torques"]) / 2),
-                 lower=UR_E_LIMITS[:, 0].copy(), upper=UR_E_LIMITS[:, 1].copy(), dh=chain,
-                 source="built in: Universal Robots' published DH, masses and centres of mass",
-                 estimates="link inertias (solid rods), drive train", dh_base=np.eye(4))
 
 
 def _shown(names: list[str]) -> str:
@@ -527,26 +464,56 @@ def load_urdf(path: os.PathLike | str, tcp_frame: str | None = None, name: str |
                  source=str(path), estimates="drive train (gear, motor, friction, armature)", dh_base=dh_base)
 
 
-def load_robot(name_or_path: str) -> Robot:
-    """A built-in robot by name (see robot_names()) or a URDF by path."""
-    key = str(name_or_path).lower()
-    if key == "vp6242":
-        model, tcp = model_from_dh(VP6242_DH, VP6242_MASSES)
-        return Robot(name="vp6242", model=model, tcp_frame=tcp, drive=_default_drive(6, [20, 30, 15, 5, 5, 3]),
-                     lower=VP6242_LIMITS[:, 0], upper=VP6242_LIMITS[:, 1], dh=VP6242_DH, source="built in",
-                     estimates="link masses and inertias, drive train", dh_base=np.eye(4))
-    if key in UR_E_SERIES:
-        return ur_e_series(key)
-    if key in URDF_ROBOTS:
-        rel, tcp = URDF_ROBOTS[key]
-        # the Panda's axes meet or cross at right angles: the modified convention gives its usual table
-        robot = load_urdf(example_robot_data_dir() / rel, tcp, name=key,
-                          dh_convention=MODIFIED if key == "panda" else STANDARD)
-        if key in UR_DH:     # UR's published table (the same levers: tests/test_urdf_dh.py), its base fitted
-            a, d = UR_DH[key]
-            robot.dh = DhChain(a=a, alpha=UR_ALPHA, d=d, offset=(0,) * 6, name=key)
-            robot.dh_base = None
+def urdf_file(urdf: str) -> Path:
+    """The file a robot table's urdf names: a path, or a package:// URL of example-robot-data's files
+    (package://example-robot-data/robots/..., as its URDFs name their meshes); FileNotFoundError if
+    the distribution is not installed."""
+    if not urdf.startswith(PACKAGE):
+        return Path(urdf)
+    package, _, rest = urdf[len(PACKAGE):].partition("/")
+    if package != ROBOT_DATA:
+        raise ValueError(f"{urdf!r}: the package:// URDFs known are {ROBOT_DATA}'s")
+    return example_robot_data_dir().parent / rest
+
+
+def robot_from_spec(spec: RobotSpec) -> Robot:
+    """The Robot a robot table describes (harness.model.robot_table: a cell file's [robot], or a
+    built-in's), with its identified DH table where it has one."""
+    robot = _described_robot(spec)
+    if spec.identified_dh is None:
         return robot
+    from dataclasses import replace
+    return replace(robot, dh=spec.identified_dh, dh_base=np.array(spec.identified_base, float).reshape(4, 4),
+                   source=f"{robot.source}; DH table identified on the arm")
+
+
+def _described_robot(spec: RobotSpec) -> Robot:
+    if spec.name:
+        return load_robot(spec.name)
+    if spec.urdf:
+        robot = load_urdf(urdf_file(spec.urdf), spec.tcp_frame, name=spec.robot_name, dh_convention=spec.convention)
+        if spec.dh is not None:     # the maker's table (the UR arms': the same levers, tests/test_urdf_dh.py), its base fitted
+            robot.dh, robot.dh_base = spec.dh, None
+        return robot
+    chain = spec.dh
+    n = chain.n_joints
+    masses = spec.masses or (DEFAULT_MASS,) * n
+    limits = np.array(spec.limits if spec.limits else [DEFAULT_LIMITS[t] for t in chain.joint_type], float)
+    model, tcp = model_from_dh(chain, masses, radius=spec.link_radius, coms=spec.coms)
+    estimates = spec.estimates or ("link inertias, drive train" + ("" if spec.masses else ", link masses") +
+                                   ("" if spec.limits else ", joint limits"))
+    rated = spec.rated_torques or np.full(n, DH_RATED_TORQUE)
+    return Robot(name=spec.robot_name or chain.name, model=model, tcp_frame=tcp, drive=_default_drive(n, rated),
+                 lower=limits[:, 0].copy(), upper=limits[:, 1].copy(), dh=chain,
+                 source=spec.source or "DH table of the cell file", estimates=estimates, dh_base=np.eye(4))
+
+
+def load_robot(name_or_path: str) -> Robot:
+    """A built-in robot by name (see robot_names(): each a robot table, built by robot_from_spec) or
+    a URDF by path."""
+    key = str(name_or_path).lower()
+    if key in robot_names():
+        return robot_from_spec(builtin_spec(key))
     if key.endswith(".urdf") or Path(name_or_path).is_file():
         return load_urdf(name_or_path)
     raise ValueError(f"unknown robot {name_or_path!r}: give one of {', '.join(robot_names())} or a URDF path")
