@@ -318,7 +318,7 @@ def _pose(T: np.ndarray) -> tuple[float, ...]:
 
 def robot_table(identification: Identification, limits: ArrayLike | None = None, comment: str = "") -> str:
     """The identified arm as a cell file's [robot] table (TOML, the DH form of
-    harness.commission.robot_table): ``dh = {convention, a, alpha, d, offset, joint_types, tool,
+    harness.model.robot_table): ``dh = {convention, a, alpha, d, offset, joint_types, tool,
     name}`` (m, rad; tool (x, y, z, roll, pitch, yaw) in the last DH frame) and ``limits`` where
     given ((n, 2), rad or m). The DH base frame's pose in the measurement's frame goes into a comment:
     a cell built from the table has its base frame there (the same frame up to the noise when the

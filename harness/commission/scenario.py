@@ -188,10 +188,10 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         r.fail("task", "insertion_depth", "is no longer a field: it never had an effect (an insertion is the force "
                "profile of insertion_force, at a pose the robot holds); remove it")
     s.task = r.choice(task, "task", "kind", task_names(), s.task)
-    kind = task_named(s.task)
-    key = kind.targets_key
+    cell_task = task_named(s.task)
+    key = cell_task.targets_key
     r.unknown(task, "task", {"kind", "pick", key, "payload_mass", "payload_com", "payload_inertia", "move_time",
-                             "dwell", "speed", "pick_tcp", f"{key}_tcp", *kind.fields})
+                             "dwell", "speed", "pick_tcp", f"{key}_tcp", *cell_task.fields})
     n = robot_model.n_joints
     has_task = "task" in data        # without one the cell is commissioned from recordings only
     if has_task:
@@ -222,7 +222,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("task", "payload_inertia", f"{list(s.payload_inertia)} (xx, xy, xz, yy, yz, zz) is not a "
                    "positive semi-definite inertia")
         s.speed = r.number(task, "task", "speed", s.speed, low=0.05, high=2.0)
-        s.task_settings = kind.read_settings(r, task)
+        s.task_settings = cell_task.read_settings(r, task)
         from .programs import program_duration
         duration = program_duration(s)
         if duration / s.step > MAX_STEPS:
@@ -259,7 +259,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
             r.fail("detector", "force", "the contact-force direction must not be zero")
-    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), kind.force_frame)
+    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), cell_task.force_frame)
     if force_mode == "payload" and frame != "base":
         r.fail("detector", "force_mode", "\"payload\" needs force_frame = \"base\" (force is then where gravity "
                f"points); this detector's force frame is \"{frame}\"")
@@ -283,11 +283,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     cycles = len(s.targets) if has_task else 0
     for i, a in enumerate(anomalies):
         r.unknown(a, "anomaly", {"kind", "time", "duration", "force", "link", "point", "cycle", "mass", "factor"}, i)
-        anomaly = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)
-        if anomaly != "collision" and anomaly not in kind.anomalies:
-            r.fail("anomaly", "kind", f"{anomaly!r} is not an anomaly of a {kind.name} task (its anomalies: "
-                   f"{', '.join(('collision', *kind.anomalies))})", i)
-        an = Anomaly(kind=anomaly)
+        kind = r.choice(a, "anomaly", "kind", ANOMALIES, None, i)
+        if kind != "collision" and kind not in cell_task.anomalies:
+            r.fail("anomaly", "kind", f"{kind!r} is not an anomaly of a {cell_task.name} task (its anomalies: "
+                   f"{', '.join(('collision', *cell_task.anomalies))})", i)
+        an = Anomaly(kind=kind)
         an.time = r.number(a, "anomaly", "time", 0.0, low=0.0, occurrence=i)
         an.duration = r.number(a, "anomaly", "duration", 0.2, low=0.0, occurrence=i)
         an.force = r.vector(a, "anomaly", "force", 3, (0.0, 0.0, 0.0), i)
@@ -296,7 +296,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         an.cycle = r.number(a, "anomaly", "cycle", 1, integer=True, occurrence=i)
         an.mass = r.number(a, "anomaly", "mass", 0.0, low=0.0, high=1000.0, occurrence=i)
         an.factor = r.number(a, "anomaly", "factor", 2.0, low=0.0, high=100.0, occurrence=i)
-        if anomaly == "collision":
+        if kind == "collision":
             # an anomaly outside the program is never injected, and would be reported as missed
             if "time" not in a:
                 r.fail("anomaly", "time", "a collision needs a start time", i)
@@ -313,7 +313,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if not 1 <= an.cycle <= cycles:
             r.fail("anomaly", "cycle", f"{an.cycle} is not a cycle of the program, which has {cycles} "
                    f"({key}: 1..{cycles})", i)
-        if anomaly == "wrong-payload" and "mass" not in a:
+        if kind == "wrong-payload" and "mass" not in a:
             r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
         s.anomalies.append(an)
     return s
