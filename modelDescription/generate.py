@@ -115,6 +115,7 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
         if entry["type"] == "String" and entry.get("start", "") != "":
             raise TableError(f"{where}: String start values must be empty")
         finite = takes_finite_only(where, entry)
+        entry = with_choice_range(where, entry)
         per_joint = "[k]" in entry["name"]
         count = max_joints if per_joint else 1
         start = entry.get("start")
@@ -145,6 +146,44 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
         if v.type == "Real" and v.start is not None and not math.isfinite(float(v.start)):
             raise TableError(f"{v.name}: field 'start' = {v.start} is not finite")   # nor valid in the XML and C
     return model, variables, entries
+
+
+CHOICE_WORD = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
+
+
+def choices_of(entry: dict) -> list[str] | None:
+    """The words of an enumerated Integer's values 0, 1, ... (its `choices`), or None."""
+    return entry.get("choices")
+
+
+def with_choice_range(where: str, entry: dict) -> dict:
+    """The entry with the range its `choices` imply, min 0 and max the last index (an enumerated
+    Integer states no min or max of its own: one source). The choices are checked: a list of at
+    least two distinct lower-case words (letters, digits, single hyphens), and the start among them."""
+    choices = choices_of(entry)
+    if choices is None:
+        return entry
+    if entry["type"] != "Integer":
+        raise TableError(f"{where}: only an Integer takes 'choices'")
+    if not isinstance(choices, list) or len(choices) < 2 or not all(isinstance(c, str) for c in choices):
+        raise TableError(f"{where}: field 'choices' must be a list of at least two words")
+    bad = [c for c in choices if not CHOICE_WORD.match(c)]
+    if bad:
+        raise TableError(f"{where}: choice {bad[0]!r} is not a lower-case word (letters, digits, single hyphens)")
+    if len(set(choices)) != len(choices):
+        raise TableError(f"{where}: field 'choices' names a word twice")
+    for key in ("min", "max"):
+        if key in entry:
+            raise TableError(f"{where}: an Integer with 'choices' takes no '{key}': its range is 0..{len(choices) - 1}")
+    start = entry.get("start")
+    if not isinstance(start, int) or isinstance(start, bool) or not 0 <= start < len(choices):
+        raise TableError(f"{where}: field 'start' = {start!r} is not one of the choices' values 0..{len(choices) - 1}")
+    return {**entry, "min": 0, "max": len(choices) - 1}
+
+
+def choice_constant(prefix: str, name: str, word: str) -> str:
+    """The C enumerator of an enumerated parameter's choice, e.g. KAMDTWDETECTOR_LEVER_MODE_RESIDUAL."""
+    return f"{prefix}_{c_field(name).upper()}_{re.sub(r'[^0-9A-Za-z]', '_', word).upper()}"
 
 
 def takes_finite_only(where: str, entry: dict) -> bool:
@@ -283,7 +322,16 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
     lines += [f"}} {name}Variables;", "", "/* Value references (per-joint ones: first joint; joint k adds k - 1). */", "enum {"]
     for entry in entries:
         lines.append(f"    {upper}_VR_{c_field(entry['name'])} = {int(entry['vr'])},")
-    lines += ["};", "", "/* Sorted by value reference for the layer's binary search. */",
+    lines += ["};", ""]
+    for entry in entries:
+        choices = choices_of(entry)
+        if choices is None:
+            continue
+        lines.append(f"/* {entry['name']}: the table's choices, value = index; _CHOICES is how many there are. */")
+        lines.append("enum {")
+        lines += [f"    {choice_constant(upper, entry['name'], word)} = {value}," for value, word in enumerate(choices)]
+        lines += [f"    {upper}_{c_field(entry['name']).upper()}_CHOICES = {len(choices)}", "};", ""]
+    lines += ["/* Sorted by value reference for the layer's binary search. */",
               f"static const FmuVariable {name}_variables[] = {{"]
     for v in sorted(variables, key=lambda v: v.vr):
         offset = f"offsetof({name}Variables, {v.field})"

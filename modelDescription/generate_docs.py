@@ -33,11 +33,21 @@ def _value(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
+def _start(entry: dict) -> str:
+    if "start" not in entry:
+        return ""
+    if entry.get("choices"):
+        return f"{entry['start']} (`{entry['choices'][entry['start']]}`)"
+    return _value(entry["start"])
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
 def _range(entry: dict) -> str:
+    if entry.get("choices"):        # an enumerated Integer: its values' words
+        return ", ".join(f"{value} `{word}`" for value, word in enumerate(entry["choices"]))
     lo, hi = entry.get("min"), entry.get("max")
     bounds = "" if lo is None and hi is None else f"[{'' if lo is None else _value(lo)}, {'' if hi is None else _value(hi)}]"
     if entry.get("finite", True) is False:
@@ -70,7 +80,7 @@ def _groups(table: dict):
         group = [e for e in entries if e["causality"] == causality]
         if group:
             yield causality, [(e["name"], str(e["vr"]), e["type"], e["variability"], e.get("unit", ""),
-                               _value(e["start"]) if "start" in e else "", _range(e), e.get("description", ""))
+                               _start(e), _range(e), e.get("description", ""))
                               for e in group]
 
 

@@ -14,6 +14,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+from generate import with_choice_range
 from generated_file import write_or_check
 
 HERE = Path(__file__).resolve().parent
@@ -63,8 +64,9 @@ def render() -> str:
             lines += [f"        {name!r}," for name in names]
             lines.append("    ),")
         lines.append("    ranges={")
+        ranged = [with_choice_range(entry["name"], entry) for entry in table["variable"]]
         lines += [f"        {entry['name']!r}: ({entry.get('min')!r}, {entry.get('max')!r}),"
-                  for entry in table["variable"] if "min" in entry or "max" in entry]
+                  for entry in ranged if "min" in entry or "max" in entry]
         lines.append("    },")
         lines += [")", "", ""]
     return "\n".join(lines).rstrip() + "\n"

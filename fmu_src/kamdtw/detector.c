@@ -93,7 +93,7 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         snprintf(err, err_size, "lever.min = %g: must be a positive number", config->lever_min);
         return -1;
     }
-    if (config->lever_mode < KAMDTW_LEVER_CLAMP || config->lever_mode > KAMDTW_LEVER_RESIDUAL) {
+    if (config->lever_mode < KAMDTW_LEVER_CLAMP || config->lever_mode >= KAMDTW_LEVER_MODES) {
         snprintf(err, err_size, "lever.mode = %d: must be 0 (clamp), 1 (regularized) or 2 (residual)",
                  (int)config->lever_mode);
         return -1;

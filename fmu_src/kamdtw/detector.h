@@ -12,7 +12,11 @@
 #include "kamdtw/matching.h"
 #include "kamdtw/motion_filter.h"
 
+/* Each enum here is one of the FMU's enumerated parameters (method, lever.mode, force.mode,
+ * velocity.source, matcher), and its count define the number of its values: the FMU checks both
+ * against the choices of its variable table (kamdtw_detector_fmu.c), so that they cannot disagree. */
 typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
+#define KAMDTW_METHODS 2
 
 /* What KA-mDTW matches of a deviation d whose signed lever is s (|s| = l, the lever length):
  * CLAMP         d / max(l, lever_min): the paper's scaling; it jumps where a lever passes near zero;
@@ -25,6 +29,7 @@ typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
  *               payload, a misaligned insertion act along it), is matched as a channel of its own:
  *               force_match, against the reference's F. */
 typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVER_RESIDUAL = 2 } KamdtwLeverMode;
+#define KAMDTW_LEVER_MODES 3
 
 /* Which force the levers are measured for:
  * FIXED    a unit force of constant direction (force.direction, base or tool frame): the paper's;
@@ -33,9 +38,11 @@ typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVE
  *          from q, qd, qdd (kamdtw_payload_levers). A payload of mass m then gives deviations
  *          m * gravity * s_k however the arm accelerates, so deviation / lever stays its weight. */
 typedef enum { KAMDTW_FORCE_FIXED = 0, KAMDTW_FORCE_PAYLOAD = 1 } KamdtwForceMode;
+#define KAMDTW_FORCE_MODES 2
 
 /* Where force.mode PAYLOAD takes qd and qdd from (the FMU's velocity.source). */
 typedef enum { KAMDTW_MOTION_ESTIMATE = 0, KAMDTW_MOTION_INPUTS = 1 } KamdtwMotionSource;
+#define KAMDTW_MOTION_SOURCES 2
 
 /* How a step runs its matcher; all give the same results, bit for bit. */
 typedef enum {
@@ -45,6 +52,7 @@ typedef enum {
     KAMDTW_MATCHER_STRIPS = 3,  /* anti-diagonal strips in AVX-512 registers (strips.h) */
     KAMDTW_MATCHER_STRIPS_AVX2 = 4  /* the same strips in AVX2 registers */
 } KamdtwMatcher;
+#define KAMDTW_MATCHERS 5
 
 /* Workspace the strips matcher may take before AUTO falls back to lanes. */
 #define KAMDTW_STRIPS_BUDGET ((size_t)64 << 20)

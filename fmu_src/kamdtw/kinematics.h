@@ -8,9 +8,13 @@
 
 #define KAMDTW_MAX_JOINTS 7
 
+/* Each enum's count (the _S define) is the number of its values: the FMU checks both against the
+ * choices of its variable table (kamdtw_detector_fmu.c). */
 typedef enum { KAMDTW_DH_STANDARD = 0, KAMDTW_DH_MODIFIED = 1 } KamdtwDhConvention;
+#define KAMDTW_DH_CONVENTIONS 2
 typedef enum { KAMDTW_REVOLUTE = 0, KAMDTW_PRISMATIC = 1 } KamdtwJointType;
 typedef enum { KAMDTW_FORCE_BASE = 0, KAMDTW_FORCE_TOOL = 1 } KamdtwForceFrame;
+#define KAMDTW_FORCE_FRAMES 2
 
 /* Rigid transform: p + R x, R row-major. */
 typedef struct {
