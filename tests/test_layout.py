@@ -87,7 +87,8 @@ def test_import_harness_is_cheap():
     assert out.stdout.strip() == "[]"
 
 
-GENERATED = {"fmi/variables.py"}     # written by modelDescription/generate_python.py
+GENERATED = {"fmi/variables.py",      # written by modelDescription/generate_python.py
+             "fmi/detector_settings.py"}   # and by modelDescription/generate_settings.py
 
 
 def _undocumented(body: list[ast.stmt], where: str) -> list[str]:
@@ -143,6 +144,12 @@ def test_the_docstring_check_sees_what_is_missing(tmp_path):
 
 def test_generated_variable_names_are_current():
     run = subprocess.run([sys.executable, str(ROOT / "modelDescription" / "generate_python.py"), "--check"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
+def test_generated_detector_settings_are_current():
+    run = subprocess.run([sys.executable, str(ROOT / "modelDescription" / "generate_settings.py"), "--check"],
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
 
