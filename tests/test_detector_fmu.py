@@ -9,6 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
+from harness.fmi.detector_settings import DetectorSettings
 from harness.model import dh
 from harness.fmi.build import build_fmu
 from harness.detect.twin import Detector, run_detector
@@ -83,7 +84,7 @@ def test_fmu_equals_numpy_twin_step_by_step(detector_fmu, tmp_path):
     q2, dev2 = vp6242_cycle(n=200, seed=2)
     params = {"window": 30, "referenceFile": str(ref_path), "lever.min": 0.01}
     out = run_detector(detector_fmu, q2, dev2, parameters=params)
-    twin = Detector(VP6242, window=30, lever_min=0.01)
+    twin = Detector(DetectorSettings.for_chain(VP6242, window=30, lever_min=0.01))
     twin.set_reference(*read_reference(ref_path))
     near_ties = 0
     for s in range(len(q2)):

@@ -5,6 +5,7 @@ through the FMU."""
 import numpy as np
 import pytest
 
+from harness.fmi.detector_settings import DetectorSettings
 from harness.detect import core as _core
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
@@ -31,8 +32,10 @@ def test_fast_detector_step_equals_plain_step(signals, window, fast_matcher):
         dev_ref = np.cumsum(rng.normal(size=(900, 6)), axis=0)
         q = q_ref[300:600] + 0.01 * rng.normal(size=(300, 6))
         dev = dev_ref[300:600] + 0.5 * rng.normal(size=(300, 6))
-    fast = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000, matcher=fast_matcher)
-    plain = _core.CoreDetector(VP6242, window=window, lever_min=0.01, capacity=1000, matcher="plain")
+    fast = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=window, lever_min=0.01, reference_capacity=1000,
+                                                         matcher=fast_matcher))
+    plain = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=window, lever_min=0.01, reference_capacity=1000,
+                                                          matcher="plain"))
     assert (fast.matcher, plain.matcher) == (fast_matcher, "plain")
     for d in (fast, plain):
         d.set_reference(q_ref, dev_ref)
@@ -54,7 +57,7 @@ def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path)
     q, dev = vp6242_cycle(n=120, seed=4)
     ref = write_reference(tmp_path / "r.csv", q_ref, dev_ref)
     out = run_detector(detector_fmu, q, dev, parameters={"window": 30, "referenceFile": str(ref)})
-    twin = Detector(VP6242, window=30)
+    twin = Detector(DetectorSettings.for_chain(VP6242, window=30))
     twin.set_reference(q_ref, dev_ref)
     for s in range(len(q)):
         r = twin.step(q[s], dev[s])
@@ -68,8 +71,10 @@ def test_fast_step_for_odd_joint_counts(n_joints, fast_matcher):
     rng = np.random.default_rng(40 + n_joints)
     q_ref = rng.uniform(-1, 1, (500, n_joints))
     dev_ref = np.cumsum(rng.normal(size=(500, n_joints)), axis=0)
-    fast = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, matcher=fast_matcher)
-    plain = _core.CoreDetector(chain, window=25, lever_min=0.01, capacity=600, matcher="plain")
+    fast = _core.CoreDetector(DetectorSettings.for_chain(chain, window=25, lever_min=0.01, reference_capacity=600,
+                                                         matcher=fast_matcher))
+    plain = _core.CoreDetector(DetectorSettings.for_chain(chain, window=25, lever_min=0.01, reference_capacity=600,
+                                                          matcher="plain"))
     for d in (fast, plain):
         d.set_reference(q_ref, dev_ref)
     for s in range(200, 320):
@@ -98,7 +103,8 @@ def test_strip_and_chunk_boundaries(window, length, fast_matcher):
     dev_ref = rng.integers(0, 3, (length, 3)).astype(float)
     q = rng.uniform(-1, 1, (window + 30, 3))
     dev = rng.integers(0, 3, (window + 30, 3)).astype(float)
-    fast, plain = (_core.CoreDetector(chain, window=window, method=1, capacity=length + 11, matcher=name)
+    fast, plain = (_core.CoreDetector(DetectorSettings.for_chain(chain, window=window, method="mdtw",
+                                                                 reference_capacity=length + 11, matcher=name))
                    for name in (fast_matcher, "plain"))
     for d in (fast, plain):
         d.set_reference(q_ref, dev_ref)
@@ -109,7 +115,8 @@ def test_reference_growing_between_steps(fast_matcher):
     """Teaching appends to the reference while the window slides: each step sees a longer one."""
     rng = np.random.default_rng(7)
     q_ref, dev_ref = vp6242_cycle(n=400, seed=5)
-    fast, plain = (_core.CoreDetector(VP6242, window=40, lever_min=0.01, capacity=400, matcher=name)
+    fast, plain = (_core.CoreDetector(DetectorSettings.for_chain(VP6242, window=40, lever_min=0.01, reference_capacity=400,
+                                                                 matcher=name))
                    for name in (fast_matcher, "plain"))
     for part in range(0, 400, 37):
         for d in (fast, plain):
@@ -119,17 +126,17 @@ def test_reference_growing_between_steps(fast_matcher):
 
 
 def test_auto_runs_the_fastest_matcher_this_cpu_has():
-    d = _core.CoreDetector(VP6242, window=256, capacity=4096)
+    d = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=256, reference_capacity=4096))
     expected = ("strips" if _core.strips_supported("strips") else
                 "strips-avx2" if _core.strips_supported("strips-avx2") else "lanes")
     assert d.matcher == expected
     with pytest.raises(ValueError, match="matcher = 'columns'"):
-        _core.CoreDetector(VP6242, matcher="columns")
+        _core.CoreDetector(DetectorSettings.for_chain(VP6242, matcher="columns"))
 
 
 def test_auto_falls_back_to_lanes_when_the_strips_workspace_is_too_large():
     # strips need about 0.8 m n bytes; above 64 MB the detector takes the O(n) lanes instead
-    big = _core.CoreDetector(VP6242, window=2000, capacity=60000)
+    big = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=2000, reference_capacity=60000))
     assert big.matcher == "lanes"
     assert big.memory() < 64 * 2 ** 20
 
@@ -164,14 +171,16 @@ def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
         pytest.skip("this CPU has no AVX-512F/DQ to save a snapshot with")
     q_ref, dev_ref = vp6242_cycle(n=400, seed=11)
     q, dev = vp6242_cycle(n=120, seed=12)
-    original = _core.CoreDetector(VP6242, window=50, lever_min=0.01, capacity=400, matcher="strips")
+    original = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=50, lever_min=0.01, reference_capacity=400,
+                                                             matcher="strips"))
     original.set_reference(q_ref, dev_ref)
     for s in range(60):
         original.step(q[s], dev[s])
     snapshot = original.save()
     try:
         _core.strips_hide("strips")
-        moved = _core.CoreDetector(VP6242, window=50, lever_min=0.01, capacity=400, matcher="plain")
+        moved = _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=50, lever_min=0.01, reference_capacity=400,
+                                                              matcher="plain"))
         moved.restore(snapshot)
         assert moved.matcher == ("strips-avx2" if _core.strips_supported("strips-avx2") else "lanes")
         for s in range(60, 120):
@@ -180,7 +189,7 @@ def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
             for field in ("cost", "match_start", "match_end", "raw_cost"):
                 np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
         with pytest.raises(ValueError, match="no AVX-512"):    # asked for outright: refused, with the reason
-            _core.CoreDetector(VP6242, window=50, capacity=400, matcher="strips")
+            _core.CoreDetector(DetectorSettings.for_chain(VP6242, window=50, reference_capacity=400, matcher="strips"))
     finally:
         _core.strips_hide()
 

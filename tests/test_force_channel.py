@@ -3,6 +3,7 @@ anomaly of the task itself (it acts along the task direction), the force channel
 import numpy as np
 import pytest
 
+from harness.fmi.detector_settings import DetectorSettings
 from conftest import VP6242, pinocchio_signed_levers
 from harness.detect.reference import read_reference, write_reference
 from harness.detect.twin import Detector, run_detector
@@ -35,7 +36,7 @@ def test_fmu_force_channel_equals_the_numpy_twin(detector_fmu, tmp_path):
     q, dev = task_cycle(120, 1.3, seed=2)
     params = {"window": 25, "referenceFile": str(ref), "lever.mode": 2, "lever.min": 0.02}
     out = run_detector(detector_fmu, q, dev, parameters=params, outputs=("scaled", "cost"))
-    twin = Detector(VP6242, window=25, lever_min=0.02, lever_mode=2)
+    twin = Detector(DetectorSettings.for_chain(VP6242, window=25, lever_min=0.02, lever_mode="residual"))
     twin.set_reference(*read_reference(ref))
     for s in range(len(q)):
         r = twin.step(q[s], dev[s])

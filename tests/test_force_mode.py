@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from harness.fmi.detector_settings import DetectorSettings
 from conftest import ARMS, UR5, VP6242, pinocchio_model
 from harness.detect import core
 from harness.detect.matching import mdtw_matrix
@@ -129,8 +130,7 @@ def test_fmu_equals_numpy_twin_step_by_step_in_force_mode_1(detector_fmu, tmp_pa
     params = {**mode1_params(ref_path, source, 5), "lever.mode": lever_mode}
     out = run_detector(detector_fmu, q2, dev2, parameters=params, qd=qd2, qdd=qdd2,
                        outputs=("lever", "scaled", "cost", "matchStart", "matchEnd"))
-    twin = Detector(VP6242, window=30, lever_min=0.01, lever_mode=lever_mode, force_mode=1, velocity_source=source,
-                    velocity_window=5)
+    twin = Detector(DetectorSettings.for_chain(VP6242).with_params(params))
     twin.set_reference(*read_reference(ref_path))
     for s in range(len(q2)):
         r = twin.step(q2[s], dev2[s], qd2[s], qdd2[s])

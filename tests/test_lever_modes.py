@@ -4,6 +4,7 @@ the property each mode is for."""
 import numpy as np
 import pytest
 
+from harness.fmi.detector_settings import DetectorSettings
 from conftest import ARMS, PANDA, VP6242, pinocchio_signed_levers
 from harness.detect.levers import signed_levers
 from harness.detect.matching import scale, task_force
@@ -29,7 +30,7 @@ def test_fmu_equals_numpy_twin_in_every_lever_mode(detector_fmu, tmp_path, mode)
     q2, dev2 = vp6242_cycle(n=150, seed=2)
     params = {"window": 30, "referenceFile": str(ref_path), "lever.min": 0.03, "lever.mode": mode}
     out = run_detector(detector_fmu, q2, dev2, parameters=params, outputs=("lever", "scaled", "cost"))
-    twin = Detector(VP6242, window=30, lever_min=0.03, lever_mode=mode)
+    twin = Detector(DetectorSettings.for_chain(VP6242).with_params(params))
     twin.set_reference(*read_reference(ref_path))
     for s in range(len(q2)):
         r = twin.step(q2[s], dev2[s])
@@ -56,7 +57,7 @@ def test_a_pure_task_force_is_found_and_leaves_no_residual(detector_fmu):
 def test_the_regularized_quotient_stays_bounded_through_a_zero_lever():
     lever = np.linspace(-0.2, 0.2, 4001)           # a lever passing through zero
     d = np.full_like(lever, 5.0)
-    clamp, smooth = scale(d, lever, 0.01, 0), scale(d, lever, 0.01, 1)
+    clamp, smooth = scale(d, lever, 0.01, "clamp"), scale(d, lever, 0.01, "regularized")
     assert clamp.max() == pytest.approx(5.0 / 0.01)                  # the paper's scaling jumps to d / lever.min
     assert smooth.max() <= 5.0 / (2 * 0.01) + 1e-9                  # bounded by d / (2 eps), reached at |l| = eps
     assert smooth[np.argmin(np.abs(lever))] == pytest.approx(0.0, abs=1e-9)   # and 0 where nothing is seen

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from harness.fmi.detector_settings import DetectorSettings
 from harness.detect.core import strips_supported
 from harness.detect.reference import write_reference
 from harness.fmi.driver import Fmu, FmuError
@@ -356,7 +357,8 @@ def test_a_refused_library_snapshot_leaves_the_detector_as_it_was():
     from conftest import VP6242
     from test_detector_fmu import vp6242_cycle
     q, dev = vp6242_cycle(n=120, seed=21)
-    source, target, twin = (CoreDetector(VP6242, window=WINDOW, capacity=16, lever_min=0.02) for _ in range(3))
+    source, target, twin = (CoreDetector(DetectorSettings.for_chain(VP6242, window=WINDOW, reference_capacity=16,
+                                                                    lever_min=0.02)) for _ in range(3))
     for d in (source, target, twin):
         d.set_reference(q[:TAUGHT], dev[:TAUGHT])
     for s in range(TAUGHT, TAUGHT + 6):

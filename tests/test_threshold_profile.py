@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.fmi.detector_settings import DetectorSettings
 from harness.detect.profile import (ProfileFormatError, ThresholdProfile, bin_peaks, calibrate_profile, profile_limits,
                                     read_profile, write_profile)
 from harness.commission import workflow
@@ -24,7 +25,6 @@ from harness.commission.workflow import calibrate, false_alarm_bound, monitor, r
 from harness.detect.twin import Detector, run_detector, step_alarms
 from harness.fmi.driver import Fmu, FmuError
 from harness.detect.reference import write_reference
-from harness.model.dh import BASE
 from conftest import VP6242
 from test_detector_fmu import vp6242_cycle
 from test_reference_format import NO_TEXT_FILE, no_text_file
@@ -203,7 +203,8 @@ def test_twin_gives_the_fmu_alarms_step_by_step(detector_fmu, cell):
     fmu = run_detector(detector_fmu, cell["q"], cell["dev"], outputs=("cost", "matchEnd", "alarm"),
                        parameters={**params, "thresholdProfileFile": str(path), "force.threshold": 1.0,
                                    **{f"joint[{k + 1}].threshold": 1.0 for k in range(6)}})
-    twin = Detector(VP6242, force=(0.0, 0.0, -1.0), frame=BASE, window=WINDOW, lever_mode=2, lever_min=0.02)
+    twin = Detector(DetectorSettings.for_chain(VP6242, force_x=0.0, force_y=0.0, force_z=-1.0, force_frame="base",
+                                               window=WINDOW, lever_mode="residual", lever_min=0.02))
     twin.set_reference(q, dev)
     read_back = read_profile(path, 6)
     for s in range(len(cell["q"])):

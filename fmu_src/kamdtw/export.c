@@ -175,10 +175,14 @@ KAMDTW_API int kamdtw_api_dtw(const double *a, int m, const double *b, int n, do
 }
 
 /* A whole detector, for benchmarks and tests of the step without the FMI layer. */
+/* A detector of the FMU's configuration: every parameter that kamdtw_detector_init takes (the
+ * enumerated ones as the FMU's numbers); NULL for one it refuses. */
 KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const double *a, const double *alpha,
                                                    const double *d, const double *offset, const int *type,
                                                    const double *tool_xyz_rpy, int force_frame, const double *force,
-                                                   int window, int method, double lever_min, int capacity, int matcher)
+                                                   int window, int method, double lever_min, int lever_mode,
+                                                   int capacity, int matcher, int force_mode, double gravity,
+                                                   int motion_source, int filter_window, double sample_time)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -193,8 +197,16 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     config.window = window;
     config.method = method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     config.lever_min = lever_min;
+    config.lever_mode = (KamdtwLeverMode)lever_mode;
     config.capacity = capacity;
     config.matcher = (KamdtwMatcher)matcher;
+    config.force_mode = (KamdtwForceMode)force_mode;
+    if (config.force_mode == KAMDTW_FORCE_PAYLOAD) {     /* unused otherwise: kept zero, as the FMU does */
+        config.gravity = gravity;
+        config.motion_source = (KamdtwMotionSource)motion_source;
+        config.filter_window = filter_window;
+        config.sample_time = sample_time;
+    }
     det = (KamdtwDetector *)calloc(1, sizeof *det);
     if (det == NULL || kamdtw_detector_init(det, &config, err, sizeof err) != 0) {
         free(det);
@@ -204,12 +216,16 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
 }
 
 /* Appends rows samples (row-major rows x n) to the reference; -1 if it does not fit, -2 for a sample
- * the detector refuses (kamdtw_detector_observe). */
+ * the detector refuses (kamdtw_detector_observe). With the payload's levers each sample's qd and qdd
+ * are estimated from the reference's q, as the FMU does for a reference file. */
 KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *q, const double *deviation, int rows)
 {
     int r, n = det->config.chain.n_joints;
+    double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
     for (r = 0; r < rows; r++) {
-        if (kamdtw_detector_observe(det, q + (size_t)r * n, deviation + (size_t)r * n, NULL) != 0)
+        if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD)
+            kamdtw_motion_filter_push(&det->ref_motion, n, q + (size_t)r * n, qd, qdd);
+        if (kamdtw_detector_observe_motion(det, q + (size_t)r * n, qd, qdd, deviation + (size_t)r * n, NULL) != 0)
             return -2;
         if (kamdtw_detector_append_observed(det, q + (size_t)r * n) != 0)
             return -1;
@@ -218,19 +234,42 @@ KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *
     return 0;
 }
 
-/* One step; cost/start/end and the realistic (unscaled DTW) cost per joint, and the cells computed.
- * Returns ready (a refused sample changes nothing). */
-KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, const double *deviation, double *cost,
-                                        int *start, int *end, double *raw_cost, double *cells)
+/* One step, as the FMU's: with the payload's levers, qd and qdd are the given ones where the
+ * detector takes them (velocity.source 1; qd, qdd not NULL), else estimated from q by the live
+ * motion filter, which keeps the sample only if it is accepted. Out: per joint cost/start/end, the
+ * realistic (unscaled DTW) cost, lever and scaled deviation; force[4] the task force, its channel's
+ * cost, start and end; the cells computed. Returns ready (a refused sample changes nothing: the
+ * outputs are then the last accepted sample's). */
+KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, const double *qd, const double *qdd,
+                                        const double *deviation, double *cost, int *start, int *end,
+                                        double *raw_cost, double *lever, double *scaled, double *force, double *cells)
 {
-    int k;
-    kamdtw_detector_step(det, q, deviation, NULL);
-    for (k = 0; k < det->config.chain.n_joints; k++) {
+    int k, n = det->config.chain.n_joints;
+    double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS];
+    KamdtwMotionFilter motion = det->motion;
+    if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD) {
+        kamdtw_motion_filter_push(&motion, n, q, est_qd, est_qdd);
+        if (det->config.motion_source != KAMDTW_MOTION_INPUTS || qd == NULL || qdd == NULL) {
+            qd = est_qd;
+            qdd = est_qdd;
+        }
+    }
+    if (kamdtw_detector_observe_motion(det, q, qd, qdd, deviation, NULL) == 0) {
+        det->motion = motion;
+        kamdtw_detector_push_observed(det);
+    }
+    for (k = 0; k < n; k++) {
         cost[k] = det->match[k].cost;
         start[k] = det->match[k].start;
         end[k] = det->match[k].end;
         raw_cost[k] = det->raw_cost[k];
+        lever[k] = det->lever[k];
+        scaled[k] = det->scaled[k];
     }
+    force[0] = det->force_estimate;
+    force[1] = det->force_match.cost;
+    force[2] = det->force_match.start;
+    force[3] = det->force_match.end;
     *cells = (double)det->cells;
     return det->ready;
 }

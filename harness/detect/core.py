@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._native import D as _D, I as _I, core_library, dp as _dp
+from ..fmi.detector_settings import MATCHERS as DETECTOR_MATCHERS, DetectorSettings
 from ..fmi.variables import DETECTOR
 from ..model.dh import DhChain
 from .matching import Match
@@ -144,11 +145,13 @@ def _detector_lib() -> ctypes.CDLL:
     lib = library()
     if not getattr(lib, "_detector_ready", False):
         lib.kamdtw_api_detector_new.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
-                                                ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int]
+                                                ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
+                                                ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
+                                                ctypes.c_double]
         lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
         lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
         lib.kamdtw_api_detector_reference.restype = ctypes.c_int
-        lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _I, _I, _D, _D]
+        lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _D, _D, _I, _I, _D, _D, _D, _D, _D]
         lib.kamdtw_api_detector_step.restype = ctypes.c_int
         lib.kamdtw_api_detector_memory.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_memory.restype = ctypes.c_double
@@ -169,7 +172,7 @@ def _detector_lib() -> ctypes.CDLL:
     return lib
 
 
-MATCHERS = ("auto", "plain", "lanes", "strips", "strips-avx2")     # KamdtwMatcher, in its order
+MATCHERS = DETECTOR_MATCHERS       # the table's choices of matcher: KamdtwMatcher, in its order
 
 
 def strips_supported(matcher: str = "strips") -> bool:
@@ -184,47 +187,59 @@ def strips_hide(*matchers: str) -> None:
 
 
 class CoreDetector:
-    """The C detector without the FMI layer (benchmarks, tests). matcher: "auto" (what the FMU runs:
-    strips where the CPU has AVX-512 or AVX2, else lanes), "plain" (one joint after the other, row by
-    row: the baseline), "lanes" (all joints at once, SSE2), "strips" (anti-diagonal strips, AVX-512) or
-    "strips-avx2" (the same, AVX2)."""
+    """The C detector without the FMI layer (benchmarks, tests), configured as the FMU is by the same
+    settings: every mode it has (method, lever.mode, force.mode with velocity.source, window and
+    sampleTime, force.frame), its DH table and tool point, window, lever.min, referenceCapacity and
+    matcher: "auto" (what the FMU runs: strips where the CPU has AVX-512 or AVX2, else lanes),
+    "plain" (one joint after the other, row by row: the baseline), "lanes" (all joints at once,
+    SSE2), "strips" (anti-diagonal strips, AVX-512) or "strips-avx2" (the same, AVX2)."""
 
-    def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = 0, window: int = 100, method: int = 0,
-                 lever_min: float = 1e-3, capacity: int = 20000, matcher: str = "auto"):
+    def __init__(self, settings: DetectorSettings):
         self._ptr = None
-        if matcher not in MATCHERS:
-            raise ValueError(f"matcher = {matcher!r}: must be one of {', '.join(MATCHERS)}")
+        matcher = settings.matcher
         if matcher.startswith("strips") and not strips_supported(matcher):
             raise ValueError(f"matcher = {matcher!r}: this CPU has no {'AVX-512F/DQ' if matcher == 'strips' else 'AVX2'}")
-        self._keep, args = _chain_args(chain)
-        f = np.ascontiguousarray(force, dtype=float)
+        self.settings = settings
+        p = settings.to_params()
+        self._keep, args = _chain_args(settings.chain())
+        f = np.ascontiguousarray(settings.force, dtype=float)
         self._keep.append(f)
-        self.n = chain.n_joints
-        self._ptr = _detector_lib().kamdtw_api_detector_new(*args, int(frame), _dp(f), int(window), int(method),
-                                                            float(lever_min), int(capacity),
-                                                            MATCHERS.index(matcher))
+        self.n = settings.n_joints
+        self._ptr = _detector_lib().kamdtw_api_detector_new(
+            *args, p["force.frame"], _dp(f), p["window"], p["method"], p["lever.min"], p["lever.mode"],
+            p["referenceCapacity"], p["matcher"], p["force.mode"], p["force.gravity"], p["velocity.source"],
+            p["velocity.window"], p["velocity.sampleTime"])
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
-        self._raw = np.zeros(self.n)
+        self._raw, self._lever, self._scaled, self._force = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n), np.zeros(4)
         self._cells = ctypes.c_double()
 
     def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
-        """Store a reference, q and deviation (N, n); ValueError if it exceeds the capacity."""
+        """Store a reference, q and deviation (N, n); ValueError if it exceeds the capacity. With the
+        payload's levers its qd and qdd are estimated from its q, as the FMU does for a reference file."""
         q = np.ascontiguousarray(q, dtype=float)
         d = np.ascontiguousarray(deviation, dtype=float)
         if _detector_lib().kamdtw_api_detector_reference(self._ptr, _dp(q), _dp(d), q.shape[0]) != 0:
             raise ValueError("the reference does not fit the detector's capacity")
 
-    def step(self, q: ArrayLike, deviation: ArrayLike) -> StepResult:
-        """Feed one sample (q and deviation, (n,) each) and match the window against the reference."""
+    def step(self, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
+             qdd: ArrayLike | None = None) -> StepResult:
+        """Feed one sample (q and deviation, (n,) each; qd and qdd, where the settings take the
+        robot's, else estimated from q) and match the window against the reference."""
         q = np.ascontiguousarray(q, dtype=float)
         d = np.ascontiguousarray(deviation, dtype=float)
-        ready = _detector_lib().kamdtw_api_detector_step(self._ptr, _dp(q), _dp(d), _dp(self._cost),
-                                                         self._start.ctypes.data_as(_I), self._end.ctypes.data_as(_I),
-                                                         _dp(self._raw), ctypes.byref(self._cells))
-        return StepResult(bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), self._raw.copy(),
-                          deviation=d.copy(), cells=int(self._cells.value))
+        motion = [np.ascontiguousarray(x, dtype=float) if x is not None else None for x in (qd, qdd)]
+        ready = _detector_lib().kamdtw_api_detector_step(
+            self._ptr, _dp(q), *(None if x is None else _dp(x) for x in motion), _dp(d), _dp(self._cost),
+            self._start.ctypes.data_as(_I), self._end.ctypes.data_as(_I), _dp(self._raw), _dp(self._lever),
+            _dp(self._scaled), _dp(self._force), ctypes.byref(self._cells))
+        result = StepResult(bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), self._raw.copy(),
+                            lever=self._lever.copy(), deviation=d.copy(), scaled=self._scaled.copy(),
+                            cells=int(self._cells.value), force_estimate=float(self._force[0]))
+        if ready and self.settings.has_force_channel:
+            result.force_match = Match(float(self._force[1]), int(self._force[2]), int(self._force[3]))
+        return result
 
     def memory(self) -> int:
         """Bytes the C detector allocated."""

@@ -86,25 +86,24 @@ def mdtw(a: ArrayLike, b: ArrayLike) -> Match:
     return backtrack(mdtw_matrix(a, b))
 
 
-LEVER_MODES = ("clamp", "regularized", "residual")
-
-
-def scale(deviation: ArrayLike, lever: ArrayLike, lever_min: float = 1e-3, mode: int = 0) -> np.ndarray:
-    """What KA-mDTW matches of each deviation sample, by the detector's ``lever.mode``: 0
-    deviation / max(lever, lever_min) (the paper's scaling); 1 deviation lever / (lever^2 +
-    lever_min^2), smooth through zero levers; 2 the residual deviation - s F, where lever holds the
-    SIGNED levers s and F is the task force fitted over the joints (``task_force``)."""
+def scale(deviation: ArrayLike, lever: ArrayLike, lever_min: float = 1e-3, mode: str = "clamp") -> np.ndarray:
+    """What KA-mDTW matches of each deviation sample, by the detector's ``lever.mode`` (a word of
+    harness.fmi.detector_settings.LEVER_MODES): "clamp" deviation / max(lever, lever_min) (the
+    paper's scaling); "regularized" deviation lever / (lever^2 + lever_min^2), smooth through zero
+    levers; "residual" the residual deviation - s F, where lever holds the SIGNED levers s and F is
+    the task force fitted over the joints (``task_force``). The one place in Python that computes
+    the scaled values (harness.detect.matched and the numpy twin take them from here)."""
     if not lever_min > 0:
         raise ValueError(f"lever_min = {lever_min}: must be > 0")
     d, lever = np.asarray(deviation, dtype=float), np.asarray(lever, dtype=float)
-    if mode == 0:
+    if mode == "clamp":
         return d / np.maximum(np.abs(lever), lever_min)
-    if mode == 1:
+    if mode == "regularized":
         l = np.abs(lever)
         return d * l / (l * l + lever_min * lever_min)
-    if mode == 2:
+    if mode == "residual":
         return d - lever * task_force(d, lever, lever_min)[..., None]
-    raise ValueError(f"lever mode {mode!r}: 0 (clamp), 1 (regularized) or 2 (residual)")
+    raise ValueError(f"lever mode {mode!r}: clamp, regularized or residual")
 
 
 def task_force(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: float = 1e-3) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 class StepResult:
     """One sample's matching, per joint. ``ready``: the window is full and the reference long enough,
     so the costs mean something. ``cells``: DTW cells the C core computed (-1 from the numpy twin);
-    ``lever`` and ``scaled`` come from the numpy twin only (None from the C core)."""
+    ``lever`` and ``scaled`` come from the numpy twin and the C core alike."""
     ready: bool
     cost: np.ndarray
     match_start: np.ndarray
@@ -20,4 +20,5 @@ class StepResult:
     deviation: np.ndarray | None = None
     scaled: np.ndarray | None = None
     cells: int = -1
-    force_match: object = None     # lever mode 2 (residual), once ready: the task force's Match
+    force_match: object = None     # lever mode residual, once ready: the task force's Match
+    force_estimate: float | None = None     # the task force of the sample (force.estimate)

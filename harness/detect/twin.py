@@ -1,6 +1,6 @@
 """The KA-mDTW detector offline: a numpy twin of the KaMdtwDetector FMU, and a runner for the FMU.
 
-``Detector`` follows the FMU's step semantics (FIFO window of the last m scaled samples, matched
+``Detector`` (DetectorSettings) follows the FMU's step semantics (FIFO window of the last m scaled samples, matched
 against the reference once the window is full) so recordings can be analysed without an FMI
 master, and so the FMU has a second implementation to be tested against.
 ``run_detector`` feeds arrays through the real FMU with fmpy and returns its outputs as arrays.
@@ -14,11 +14,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import matching
+from ..fmi.detector_settings import DetectorSettings
 from ..fmi.driver import run_fmu
 from ..fmi.variables import DETECTOR
-from ..model.dh import BASE, DhChain
-from .levers import signed_levers
-from .motion import MotionFilter, payload_levers
+from .matched import scaled_from_levers, signed_levers_of
+from .motion import MotionFilter
 from .profile import ThresholdProfile
 from .step import StepResult
 
@@ -27,55 +27,41 @@ SCALAR_OUTPUTS = DETECTOR.output
 
 
 class Detector:
-    """KA-mDTW (or mDTW, ``method=1``) over a reference, one sample per ``step``.
+    """The detector FMU with these settings (method, lever mode, force mode, force direction and
+    frame, DH table and tool point, window, lever.min, velocity source, window and sample time)
+    over a reference, one sample per ``step``.
 
-    ``force_mode=1`` (payload) measures the levers for a carried payload, J_v,k^T (g - a_c) / |g|
-    with g = ``gravity`` along ``force`` (base frame): from the qd, qdd given to ``step`` when
-    ``velocity_source=1``, else (and always for the reference) estimated from q by a
-    ``MotionFilter(velocity_window, sample_time)``, as the FMU does."""
+    With payload levers (force_mode "payload") the levers are a carried payload's,
+    J_v,k^T (g - a_c) / |g| with g along the force direction (base frame): from the qd, qdd given
+    to ``step`` when the settings take the robot's (velocity_source "inputs"), else (and always
+    for the reference) estimated from q by a ``MotionFilter(velocity_window, velocity_sample_time)``,
+    as the FMU does."""
 
-    def __init__(self, chain: DhChain, force=(0.0, 0.0, -1.0), frame: int = BASE, window: int = 100,
-                 method: int = 0, lever_min: float = 1e-3, lever_mode: int = 0, force_mode: int = 0,
-                 gravity: float = 9.81, velocity_source: int = 0, velocity_window: int = 3, sample_time: float = 0.008):
-        if window < 2:
-            raise ValueError(f"window = {window}: must be at least 2 samples")
-        if method not in (0, 1):
-            raise ValueError(f"method = {method}: must be 0 (KA-mDTW) or 1 (mDTW)")
-        self.chain, self.force, self.frame = chain, force, frame
-        if lever_mode not in (0, 1, 2):
-            raise ValueError(f"lever_mode = {lever_mode}: must be 0 (clamp), 1 (regularized) or 2 (residual)")
-        self.window, self.method, self.lever_min, self.lever_mode = window, method, lever_min, lever_mode
-        if force_mode not in (0, 1):
-            raise ValueError(f"force_mode = {force_mode}: must be 0 (fixed direction) or 1 (payload)")
-        if force_mode == 1 and frame != BASE:
-            raise ValueError("force_mode = 1 (payload) needs frame = 0 (base): force is where gravity points")
-        if velocity_source not in (0, 1):
-            raise ValueError(f"velocity_source = {velocity_source}: must be 0 (estimate from q) or 1 (given qd, qdd)")
-        self.force_mode, self.gravity, self.velocity_source = force_mode, gravity, velocity_source
-        self._motion = MotionFilter(chain.n_joints, velocity_window, sample_time)
-        self._reference_motion = MotionFilter(chain.n_joints, velocity_window, sample_time)
-        self.reference_q = np.zeros((0, chain.n_joints))
-        self.reference_deviation = np.zeros((0, chain.n_joints))
-        self.reference_scaled = np.zeros((0, chain.n_joints))
+    def __init__(self, settings: DetectorSettings):
+        self.settings = settings
+        self.chain = settings.chain()
+        n = settings.n_joints
+        self._motion = MotionFilter(n, settings.velocity_window, settings.velocity_sample_time)
+        self._reference_motion = MotionFilter(n, settings.velocity_window, settings.velocity_sample_time)
+        self.reference_q = np.zeros((0, n))
+        self.reference_deviation = np.zeros((0, n))
+        self.reference_scaled = np.zeros((0, n))
         self.reference_force = np.zeros(0)
-        self._scaled = deque(maxlen=window)
-        self._raw = deque(maxlen=window)
-        self._force = deque(maxlen=window)
+        self._scaled = deque(maxlen=settings.window)
+        self._raw = deque(maxlen=settings.window)
+        self._force = deque(maxlen=settings.window)
 
     def _scale(self, q, deviation, qd=None, qdd=None):
-        if self.force_mode == 1:
-            signed = payload_levers(self.chain, q, qd, qdd, self.force, self.gravity)
-        else:
-            signed = signed_levers(self.chain, q, self.force, self.frame)
-        scaled = deviation if self.method == 1 else matching.scale(deviation, signed, self.lever_min, self.lever_mode)
-        return np.abs(signed), scaled, matching.task_force(deviation, signed, self.lever_min)
+        signed = signed_levers_of(self.settings, q, qd, qdd, self.chain)
+        scaled, force = scaled_from_levers(self.settings, signed, deviation)
+        return np.abs(signed), scaled, force
 
     def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
         """Store a reference (N, n); it is scaled once, here."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
         qd = qdd = None
-        if self.force_mode == 1:        # a reference holds no qd, qdd: estimated from its q, from its first row
+        if self.settings.uses_payload_levers:   # a reference holds no qd, qdd: estimated from its q, from its first row
             self._reference_motion.reset()
             qd, qdd = self._reference_motion.run(q)
         _, scaled, force = self._scale(q, deviation, qd, qdd)
@@ -91,15 +77,15 @@ class Detector:
 
     def step(self, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
              qdd: ArrayLike | None = None) -> StepResult:
-        """Feed one sample (q and deviation, (n,) each; qd and qdd too for force_mode 1 with
-        velocity_source 1) and match the window against the reference."""
+        """Feed one sample (q and deviation, (n,) each; qd and qdd too where the settings take the
+        robot's) and match the window against the reference."""
         q = np.asarray(q, dtype=float)
         deviation = np.asarray(deviation, dtype=float)
-        if self.force_mode == 1:
+        if self.settings.uses_payload_levers:
             estimate = self._motion.push(q)
-            if self.velocity_source == 1:
+            if self.settings.takes_motion_inputs:
                 if qd is None or qdd is None:
-                    raise ValueError("velocity_source = 1: give qd and qdd to step")
+                    raise ValueError("velocity_source = 'inputs': give qd and qdd to step")
             else:
                 qd, qdd = estimate
         lever, scaled, force = self._scale(q, deviation, qd, qdd)
@@ -109,15 +95,15 @@ class Detector:
         n = self.chain.n_joints
         cost, raw_cost = np.zeros(n), np.zeros(n)
         start, end = -np.ones(n, dtype=int), -np.ones(n, dtype=int)
-        ready = len(self._scaled) == self.window and self.reference_scaled.shape[0] >= 2
+        ready = len(self._scaled) == self.settings.window and self.reference_scaled.shape[0] >= 2
         if ready:
             window_scaled, window_raw = np.array(self._scaled), np.array(self._raw)
             for k in range(n):
                 match = matching.mdtw(window_scaled[:, k], self.reference_scaled[:, k])
                 cost[k], start[k], end[k] = match.cost, match.start, match.end
                 raw_cost[k] = matching.dtw(window_raw[:, k], self.reference_deviation[match.start:match.end + 1, k])
-        result = StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled)
-        if ready and self.method == 0 and self.lever_mode == 2:     # the task force's own channel
+        result = StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled, force_estimate=self._force[-1])
+        if ready and self.settings.has_force_channel:     # the task force's own channel
             result.force_match = matching.mdtw(np.array(self._force), self.reference_force)
         return result
 

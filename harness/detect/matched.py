@@ -1,0 +1,74 @@
+"""What the detector matches, in numpy: for settings and samples (q, deviation), each joint's lever,
+its deviation as the detector matches it (the FMU's ``joint[k].scaled``) and the task force that best
+explains all joints (``force.estimate``), in every mode the FMU has (method, lever.mode, force.mode
+with its velocity source, force.frame) and with the settings' own DH table and tool point. The
+reference check and the report's figures take it from here; the numpy twin steps through the same
+functions, and a test holds them to the FMU's outputs."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..fmi.detector_settings import DetectorSettings
+from ..model.dh import DhChain
+from .levers import signed_levers
+from .matching import scale, task_force
+from .motion import MotionFilter, payload_levers
+
+
+@dataclass(frozen=True)
+class Matched:
+    """What the detector makes of samples, (N, n) per joint or (N,)."""
+    signed_lever: np.ndarray    # J_v,k^T f with its sign (force.mode payload: the payload's)
+    lever: np.ndarray           # its magnitude: joint[k].lever
+    scaled: np.ndarray          # what is matched: joint[k].scaled
+    force: np.ndarray           # the task force along the direction: force.estimate
+
+
+def signed_levers_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
+                     qdd: ArrayLike | None = None, chain: DhChain | None = None) -> np.ndarray:
+    """The signed levers the detector with these settings measures at q ((n,) or (N, n)): for the
+    force direction in its frame, or (force.mode payload) a carried payload's from q, qd and qdd.
+    qd and qdd are needed for the payload's; chain: settings.chain(), given where it is at hand."""
+    chain = settings.chain() if chain is None else chain
+    if settings.uses_payload_levers:
+        return payload_levers(chain, q, qd, qdd, settings.force, settings.force_gravity)
+    return signed_levers(chain, q, settings.force, settings.frame)
+
+
+def scaled_from_levers(settings: DetectorSettings, signed: ArrayLike, deviation: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """What the detector matches of deviations with these signed levers, and the task force: the
+    deviation itself for mDTW, else harness.detect.matching.scale by the lever mode."""
+    deviation = np.asarray(deviation, dtype=float)
+    scaled = deviation if settings.method == "mdtw" else scale(deviation, signed, settings.lever_min, settings.lever_mode)
+    return scaled, task_force(deviation, signed, settings.lever_min)
+
+
+def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
+              qdd: ArrayLike | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The qd and qdd the detector's payload levers take for samples q (N, n) seen from the first:
+    the given ones where it takes the robot's (velocity.source inputs), else estimated from q as
+    the FMU does (a reference's always are: give none); (None, None) where the levers need none."""
+    if not settings.uses_payload_levers:
+        return None, None
+    if settings.takes_motion_inputs and qd is not None and qdd is not None:
+        return np.atleast_2d(np.asarray(qd, float)), np.atleast_2d(np.asarray(qdd, float))
+    q = np.atleast_2d(np.asarray(q, float))
+    return MotionFilter(q.shape[1], settings.velocity_window, settings.velocity_sample_time).run(q)
+
+
+def matched(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
+            qdd: ArrayLike | None = None) -> Matched:
+    """What the detector with these settings matches of samples q, deviation (N, n), seen one after
+    the other from the first: levers, scaled deviations and task forces (see Matched). qd, qdd: the
+    robot's (N, n), used where the detector takes them (motion_of)."""
+    q = np.atleast_2d(np.asarray(q, float))
+    deviation = np.atleast_2d(np.asarray(deviation, float))
+    if q.shape != deviation.shape or q.shape[1] != settings.n_joints:
+        raise ValueError(f"q {q.shape} and deviation {deviation.shape} must be (samples, {settings.n_joints} joints)")
+    qd, qdd = motion_of(settings, q, qd, qdd)
+    signed = np.atleast_2d(signed_levers_of(settings, q, qd, qdd))
+    scaled, force = scaled_from_levers(settings, signed, deviation)
+    return Matched(signed, np.abs(signed), scaled, np.atleast_1d(force))
