@@ -52,8 +52,8 @@ def record(name: str, nominal: int, collisions: int, pose: float, timing: float,
             window = (at, at + COLLISION_DURATION)
         program, overrides = build_program(s, targets, timing_i)
         t0 = time.perf_counter()
-        rec = run_cell(cell, program, overrides, {"referenceFile": str(reference.resolve())}, seed=scenario.seed + 100 + i,
-                       label=f"{name} {i + 1}/{nominal + collisions}")
+        rec = run_cell(cell, program, overrides, cell.detector.replace(reference_file=str(reference.resolve())),
+                       seed=scenario.seed + 100 + i, label=f"{name} {i + 1}/{nominal + collisions}")
         seconds.append(time.perf_counter() - t0)
         runs.append({"cost": np.column_stack([rec["cost"], rec["force.cost"]]),
                      "end": np.column_stack([rec["matchEnd"], rec["force.matchEnd"]]).astype(int),
@@ -121,7 +121,7 @@ def _profile_rule_for(recorded: dict, costs: list, ends: list, watched: np.ndarr
     from ..detect.profile import bin_peaks
     from ..detect.reference import read_reference
     length = len(read_reference(recorded["reference"])[0])
-    window = int(recorded["cell"].detector_params["window"])
+    window = recorded["cell"].detector.window
     per_run = [bin_peaks(c, e, np.ones(len(c), bool), length) for c, e in zip(costs, ends)]
     return _ProfileRule(per_run, watched, recorded["cell"].robot.n_joints, recorded["scenario"].margin,
                         max(window // 5, 1), int(round(spread * window)), floor)
@@ -131,7 +131,7 @@ def load_recorded(name: str, out: Path, nominal: int, pose: float, timing: float
     """What record() kept in out (runs.npz, reference.csv), for other rules offline."""
     from types import SimpleNamespace
     from ..model.robots import load_robot
-    from .cell import detector_parameters
+    from .cell import detector_settings
     scenario = replace(load_scenario(name), pose_variation=pose, timing_variation=timing, anomalies=[])
     saved = np.load(out / "runs.npz")
     count = len([k for k in saved.files if k.startswith("cost")])
@@ -139,7 +139,7 @@ def load_recorded(name: str, out: Path, nominal: int, pose: float, timing: float
              "time": saved[f"time{i}"], "collision": tuple(saved[f"collision{i}"]) if saved[f"collision{i}"].size else None}
             for i in range(count)]
     robot = load_robot(scenario.robot)
-    cell = SimpleNamespace(robot=robot, detector_params=detector_parameters(scenario, robot))
+    cell = SimpleNamespace(robot=robot, detector=detector_settings(scenario, robot))
     return {"scenario": scenario, "cell": cell, "reference": out / "reference.csv", "runs": runs, "nominal": nominal}
 
 

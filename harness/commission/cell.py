@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -12,22 +12,23 @@ from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
+from ..fmi.detector_settings import FORCE_FRAMES, DetectorSettings
 from ..fmi.variables import ROBOT
 from ..model.robots import Robot
 from ..sim.cosim import cosimulate
 from ..sim.programs import Program
 from ..sim.servo import design_gains
 from .robot_table import scenario_robot
-from .scenario import Scenario
+from .scenario import DETECTOR_DEFAULTS, Scenario, task_force, window_samples
 
 
 @dataclass
 class Cell:
-    """A scenario's cell: its robot, both FMUs' start values and files."""
+    """A scenario's cell: its robot, the robot FMU's start values, the detector's settings and both FMUs' files."""
     scenario: Scenario
     robot: Robot
     robot_params: dict
-    detector_params: dict
+    detector: DetectorSettings
     robot_fmu: Path
     detector_fmu: Path
 
@@ -41,15 +42,15 @@ def make_cell(scenario: Scenario, work_dir: os.PathLike | str) -> Cell:
                 build_fmu("KaMdtwDetector", fmus))
 
 
-def cell_parameters(scenario: Scenario) -> tuple[Robot, dict, dict]:
-    """The scenario's robot and both FMUs' start values, as make_cell gives them to every run (its
-    servo designed: ValueError if a joint's loop is unstable)."""
+def cell_parameters(scenario: Scenario) -> tuple[Robot, dict, DetectorSettings]:
+    """The scenario's robot, the robot FMU's start values and the detector's settings, as make_cell
+    gives them to every run (its servo designed: ValueError if a joint's loop is unstable)."""
     robot = scenario_robot(scenario)
     gains, loops = design_gains(robot, step=0.001)
     unstable = [k + 1 for k, loop in enumerate(loops) if not loop.stable]
     if unstable:
         raise ValueError(f"servo design for {robot.name}: joints {unstable} are not stable")
-    return robot, robot_parameters(scenario, robot, gains, seed=scenario.seed), detector_parameters(scenario, robot)
+    return robot, robot_parameters(scenario, robot, gains, seed=scenario.seed), detector_settings(scenario, robot)
 
 
 def run_robot_parameters(robot_params: dict, program: Program, overrides: dict | None = None,
@@ -80,28 +81,38 @@ def payload_point_in_dh(robot: Robot, com: ArrayLike) -> np.ndarray:
     return inverse[:3, :3] @ np.asarray(com, float) + inverse[:3, 3]
 
 
-def detector_parameters(scenario: Scenario, robot: Robot) -> dict:
-    """KaMdtwDetector's start values for the cell: the arm's DH table, the scenario's settings and the
-    tool point. The tool point is [detector].tool if the file gives one; for a load task it is
-    otherwise the payload's centre of mass, where the load's weight acts (the flange would give
-    every lever the wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool
-    orientation either way.
-    The force direction is the file's, in the robot's base frame or TCP frame, turned into the DH
-    table's base or tool frame (Robot.dh_force: the detector's chain has no base transform, and a
-    URDF's base may be turned against the DH one, as the UR URDFs' is), except a tool-frame force
-    with a [detector].tool that gives its orientation, which is in that tool frame already."""
-    params = {**robot.dh_parameters(), **scenario.detector_parameters()}
+def detector_settings(scenario: Scenario, robot: Robot, sample_step: float | None = None) -> DetectorSettings:
+    """KaMdtwDetector's settings for the cell, built here and only here: the arm's DH table, the
+    scenario's [detector] settings (the file's, the defaults of DETECTOR_DEFAULTS and of its task,
+    scenario.task_force) and the tool point. sample_step: the step of the samples the detector
+    sees (a recording's), where it is not the cell's: a window given as a duration is that many
+    samples at it, and the payload levers' estimates of qd, qdd assume it.
+    The tool point is [detector].tool if the file gives one; for a load task it is otherwise the
+    payload's centre of mass, where the load's weight acts (the flange would give every lever the
+    wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool orientation either
+    way. The force direction is the file's, in the robot's base frame or TCP frame, turned into the
+    DH table's base or tool frame (Robot.dh_force: the detector's chain has no base transform, and
+    a URDF's base may be turned against the DH one, as the UR URDFs' is), except a tool-frame force
+    with a [detector].tool that gives its orientation, which is in that tool frame already.
+    force_mode "payload" takes the robot's qd, qdd (velocity.source inputs: harness.sim.cosim
+    connects them)."""
+    d = {**DETECTOR_DEFAULTS, **scenario.detector}
+    force, frame, force_mode = task_force(scenario.task, scenario.detector)
+    step = scenario.step if sample_step is None else float(sample_step)
+    seconds = getattr(scenario, "window_seconds", None)
+    window = window_samples(seconds, step) if seconds else int(d["window"])
     tool = scenario.detector.get("tool")
     if tool is None and scenario.task == "load-manipulation":
         tool = tuple(payload_point_in_dh(robot, scenario.payload_com))
-    if tool is not None:
-        params.update({f"tool.{a}": float(v) for a, v in zip(("x", "y", "z", "roll", "pitch", "yaw"), tool)})
-    frame = params["force.frame"]
-    if frame == 0 or tool is None or len(tool) != 6:
-        force = robot.dh_force([params["force.x"], params["force.y"], params["force.z"]], frame)
+    chain = robot.dh if tool is None else replace(robot.dh, tool=tuple(
+        float(v) for v in (*tool, *robot.dh.tool[len(tool):])))
+    if frame == "base" or tool is None or len(tool) != 6:
+        force = robot.dh_force(force, FORCE_FRAMES.index(frame))
         force = np.where(np.abs(force) < 1e-12, 0.0, force)      # a fitted alignment's rounding noise
-        params.update({"force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2])})
-    return params
+    payload = {"velocity_source": "inputs", "velocity_sample_time": step} if force_mode == "payload" else {}
+    return DetectorSettings.for_chain(chain, window=window, method=d["method"], lever_min=float(d["lever_min"]),
+                                      lever_mode=d["lever_mode"], force_frame=frame, force_x=float(force[0]),
+                                      force_y=float(force[1]), force_z=float(force[2]), force_mode=force_mode, **payload)
 
 
 # Progress bars of the runs: None shows them on a terminal only (tqdm's own choice), False never
@@ -131,13 +142,15 @@ def _steps(scenario: Scenario, n: int, seed: int):
     return np.clip(scenario.step + scenario.jitter * rng.normal(size=n), scenario.step / 4, 2 * scenario.step)
 
 
-def run_cell(cell: Cell, program: Program, overrides: dict | None = None, det_extra: dict | None = None,
+def run_cell(cell: Cell, program: Program, overrides: dict | None = None, detector: DetectorSettings | None = None,
              teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> dict[str, np.ndarray]:
-    """One program co-simulated on the cell (cosimulate's signals): overrides and det_extra add to
-    the robot's and the detector's start values; seed (default: the scenario's) seeds the noise and
-    the step jitter; label names the progress bar."""
+    """One program co-simulated on the cell (cosimulate's signals): overrides add to the robot's
+    start values; detector: the detector's settings for this run (default the cell's, e.g. with
+    its reference file or thresholds); seed (default: the scenario's) seeds the noise and the step
+    jitter; label names the progress bar."""
     seed = cell.scenario.seed if seed is None else seed
     robot_params = run_robot_parameters(cell.robot_params, program, overrides, seed)
-    return cosimulate(cell.robot_fmu, cell.detector_fmu, program, robot_params, {**cell.detector_params, **(det_extra or {})},
+    detector = cell.detector if detector is None else detector
+    return cosimulate(cell.robot_fmu, cell.detector_fmu, program, robot_params, detector.to_params(),
                       teach=teach, nominal=cell.scenario.nominal,
                       step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label))

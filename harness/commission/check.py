@@ -10,8 +10,9 @@ The rules (also in docs/user-guide.md):
   (``loaded_samples``); a *loaded phase* is a stretch of them.
 - A joint *sees* the force where its lever is above USABLE_LEVER; it *covers* a loaded phase when
   its median lever over that phase is.
-- Lever-scaled matching (KA-mDTW with ``lever_mode`` clamp or regularized) monitors the joints
-  whose median lever over the loaded samples is above USABLE_LEVER. mDTW and the residual match
+- Lever-scaled matching (DetectorSettings.is_lever_scaled: KA-mDTW with ``lever_mode`` clamp or
+  regularized) monitors the joints whose median lever over the loaded samples is above
+  USABLE_LEVER (ReferenceCheck.monitored; the detection benchmark takes its joints from it too). mDTW and the residual match
   torques in N m: every joint stays on. When no joint sees the force, no joint is switched off
   either: every joint stays on and the advice says what works instead.
 - The recommended ``lever.min`` keeps the torque noise, divided by it, below NOISE_SHARE of the
@@ -30,13 +31,14 @@ from numpy.typing import ArrayLike
 
 from ..detect.force_direction import (FRAMES, ForceEstimate, angle_between_lines, direction_r2, estimate_force,
                                       jacobians, loaded_phases, loaded_samples, noise_levels)
-from ..detect.matching import scale
+from ..detect.matched import matched
 from ..detect.reference import read_reference
+from ..fmi.detector_settings import DetectorSettings
 from ..fmi.files import write_atomic
 from ..model.dh import DhChain
-from .cell import detector_parameters
+from .cell import detector_settings
 from .robot_table import scenario_robot
-from .scenario import LEVER_MODES, Scenario
+from .scenario import Scenario
 
 USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is below this cannot see it
 SHARE_FLAG = 0.5       # a joint whose lever is below lever.min in more of the loaded samples is flagged
@@ -132,53 +134,46 @@ def _angle_to(check: ReferenceCheck, fit) -> float:
     return angle_between_lines(check.force, fit.direction) if fit.frame == check.force_frame else 90.0
 
 
-def detector_chain(chain: DhChain, params: dict) -> DhChain:
-    """The arm's DH chain with the detector's tool point (params' tool.x .. tool.yaw where given)."""
-    if all(f"tool.{a}" in params for a in TOOL_AXES):
-        return replace(chain, tool=tuple(float(params[f"tool.{a}"]) for a in TOOL_AXES))
-    return chain
-
-
-def review_reference(chain: DhChain, params: dict, q: ArrayLike, deviation: ArrayLike,
-                     reference: str = "<reference>") -> ReferenceCheck:
-    """The check of a reference (q, deviation: (N, n) each) for a detector with start values params
-    (method, lever.mode, lever.min, force.x/y/z, force.frame, tool.*) on the chain."""
+def review_reference(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, reference: str = "<reference>",
+                     usable_lever: float = USABLE_LEVER) -> ReferenceCheck:
+    """The check of a reference (q, deviation: (N, n) each) for the detector with these settings
+    (its method, lever mode, lever.min, force direction, frame and mode, DH table and tool point):
+    its levers and what it matches are harness.detect.matched's. usable_lever: the lever a joint
+    must exceed where the force acts to see it (USABLE_LEVER unless a benchmark says otherwise)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     d = np.atleast_2d(np.asarray(deviation, dtype=float))
-    chain = detector_chain(chain, params)
-    method, mode = int(params.get("method", 0)), int(params.get("lever.mode", 0))
-    lever_min = float(params.get("lever.min", 0.02))
-    frame = int(params.get("force.frame", 0))
-    force = np.array([params.get("force.x", 0.0), params.get("force.y", 0.0), params.get("force.z", -1.0)], float)
+    chain = settings.chain()
+    seen = matched(settings, q, d)
+    lever_min = settings.lever_min
+    frame = settings.frame
+    force = np.array(settings.force, float)
     force /= np.linalg.norm(force)
     rows, rotations = jacobians(chain, q)
     frame_rows = rows if frame == 0 else rows @ rotations
-    signed = frame_rows @ force                         # (N, n): J_v^T f_hat, the signed levers
-    lever = np.abs(signed)
+    lever = seen.lever
     loaded = loaded_samples(d)
     phases = loaded_phases(loaded)
     where = loaded if loaded.any() else np.ones(len(q), bool)
-    matched = d if method == 1 else scale(d, signed, lever_min, mode)
-    scaled_mode = method == 0 and mode in (0, 1)
+    scaled_mode = settings.is_lever_scaled
     medians = np.median(lever[where], axis=0)
-    sees = medians > USABLE_LEVER
+    sees = medians > usable_lever
     monitored = sees if scaled_mode and sees.any() else np.ones(len(sees), bool)
     joints = []
     for k in range(chain.n_joints):
-        peak = int(np.argmax(np.abs(matched[:, k])))
-        covered = [bool(np.median(lever[a:b + 1, k]) > USABLE_LEVER) for a, b in phases]
+        peak = int(np.argmax(np.abs(seen.scaled[:, k])))
+        covered = [bool(np.median(lever[a:b + 1, k]) > usable_lever) for a, b in phases]
         joints.append(JointCheck(k + 1, float(medians[k]), float(np.mean(lever[where, k] < lever_min)), peak,
-                                 float(matched[peak, k]), float(lever[peak, k]), covered, bool(monitored[k])))
+                                 float(seen.scaled[peak, k]), float(lever[peak, k]), covered, bool(monitored[k])))
     estimate = estimate_force(chain, q, d, loaded, (rows, rotations)) if phases else None
     noise = noise_levels(d)
     recommended = lever_min
-    if estimate is not None and method == 0 and estimate.best.magnitude > 0:
+    if estimate is not None and settings.method == "ka-mdtw" and estimate.best.magnitude > 0:
         recommended = float(np.clip(math.ceil(1000 * noise.max() / (NOISE_SHARE * estimate.best.magnitude)) / 1000,
                                     0.001, USABLE_LEVER))
     uncovered = [p + 1 for p in range(len(phases)) if not any(j.phases_covered[p] for j in joints if j.monitored)]
     check = ReferenceCheck(
-        reference=reference, method=("ka-mdtw", "mdtw")[method], lever_mode=LEVER_MODES[mode], lever_min=lever_min,
-        force=tuple(float(v) for v in force), force_frame=FRAMES[frame], samples=len(q),
+        reference=reference, method=settings.method, lever_mode=settings.lever_mode, lever_min=lever_min,
+        force=tuple(float(v) for v in force), force_frame=settings.force_frame, samples=len(q),
         loaded_samples=int(loaded.sum()), phases=phases, noise=[float(v) for v in noise], joints=joints,
         monitored=[bool(m) for m in monitored], sees_force=bool(sees.any()), recommended_lever_min=recommended,
         uncovered_phases=uncovered, estimate=estimate,
@@ -258,7 +253,7 @@ def check_reference(scenario: Scenario, reference: os.PathLike | str) -> Referen
     q, d = read_reference(reference, n_joints=robot.n_joints)
     if len(q) < 2:
         raise ValueError(f"reference file '{reference}' has {len(q)} samples: a reference needs at least 2")
-    return review_reference(robot.dh, detector_parameters(scenario, robot), q, d, str(Path(reference).resolve()))
+    return review_reference(detector_settings(scenario, robot), q, d, str(Path(reference).resolve()))
 
 
 def estimated_direction(check: ReferenceCheck) -> tuple[tuple[float, float, float], str]:

@@ -41,7 +41,7 @@ from ..fmi.build import build_fmu, fmu_tree
 from ..fmi.variables import ROBOT
 from .files import replacing
 from .robot_table import scenario_robot
-from .cell import cell_parameters, detector_parameters, run_robot_parameters
+from .cell import cell_parameters, detector_settings, run_robot_parameters
 from .programs import build_program
 from .scenario import Scenario
 from .workflow import (MONITOR_SEED_OFFSET, Calibration, check_calibrated_on, profile_params, split_thresholds,
@@ -66,7 +66,8 @@ DEFAULT_STOP_TIME = 10.0    # s, a cell without a program (from recordings): no 
 def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0) -> dict:
     scenario = with_calibrated_force(scenario, thresholds)      # an estimated direction goes with its thresholds
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
-    return {**detector_parameters(scenario, scenario_robot(scenario)), **threshold_params(thresholds, None, force_threshold)}
+    settings = detector_settings(scenario, scenario_robot(scenario))
+    return settings.with_params(threshold_params(thresholds, None, force_threshold)).to_params()
 
 
 def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration,
@@ -78,14 +79,14 @@ def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration
     the program (None for a cell without a [task], whose robot then starts at its q0 defaults)."""
     scenario = with_calibrated_force(scenario, thresholds)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
-    robot, robot_params, det_params = cell_parameters(scenario)
+    robot, robot_params, settings = cell_parameters(scenario)
     seed = scenario.seed + MONITOR_SEED_OFFSET
     if scenario.targets is None:
         robot_params, length = {**robot_params, "noise.seed": seed}, None
     else:
         program, overrides = build_program(scenario)
         robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), program_length(scenario)
-    return robot_params, {**det_params, **threshold_params(thresholds, robot.n_joints, force_threshold)}, length
+    return robot_params, settings.with_params(threshold_params(thresholds, robot.n_joints, force_threshold)).to_params(), length
 
 
 def _build_into(out: Path, build) -> Path:
@@ -189,7 +190,7 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: fl
         connectors(system, sys_inputs + sys_outputs)
     elements = ET.SubElement(system, f"{{{SSD}}}Elements")
     # force.mode 1 with velocity.source 1 (a scenario's force_mode = "payload"): the robot's qd, qdd wired too
-    motion = ("qd", "qdd") if scenario.detector_parameters().get("velocity.source", 0) == 1 else ()
+    motion = ("qd", "qdd") if detector_settings(scenario, scenario_robot(scenario)).takes_motion_inputs else ()
     wired = [f"joint[{k}].{v}" for v in ("q", "tau", "tauNominal", *motion) for k in joints]
     component("robot", "RobotDynamics", sys_inputs + [(w, "output", "Real") for w in wired])
     component("detector", "KaMdtwDetector", [(w, "input", "Real") for w in wired] + sys_outputs)

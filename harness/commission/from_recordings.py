@@ -28,7 +28,8 @@ from . import report
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
 from ..model.robots import Robot
-from .cell import detector_parameters
+from ..fmi.detector_settings import DetectorSettings
+from .cell import detector_settings
 from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
@@ -36,7 +37,6 @@ from .recording_layout import (Layout, LogRecording, nominal_from_model, preset,
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
                        calibration_channels, check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256,
-                       has_force_channel,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
                        with_estimated_force)
 
@@ -87,16 +87,16 @@ def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecord
     return [rec.segment(t0, t1) for t0, t1 in segments]
 
 
-def _window(scenario: Scenario, step: float, whose: str = "the recordings' sample step") -> int:
-    """The detector's window in samples: [detector].window, or a duration in s at the recording's
-    step (whose: which step that is, for the error); ScenarioError naming the cell file's field, its
-    value and its samples where these are outside the detector's range (scenario.window_problem)."""
+def _check_window(scenario: Scenario, step: float, whose: str = "the recordings' sample step") -> None:
+    """A [detector].window given as a duration in s, at the recording's step (whose: which step that
+    is, for the error): ScenarioError naming the cell file's field, its value and its samples where
+    these are outside the detector's range (scenario.window_problem)."""
     seconds = getattr(scenario, "window_seconds", None)
     if not seconds:
-        return int(scenario.detector_parameters()["window"])
+        return
     samples = window_samples(seconds, step)
     if window_problem(seconds, samples, step, whose) is None:
-        return samples
+        return
     where, written = _written_window(scenario)
     raise ScenarioError(f"{where}: [detector].window: {window_problem(written, samples, step, whose)}")
 
@@ -119,15 +119,13 @@ def _written_window(scenario: Scenario) -> tuple[str, object]:
     return (f"{where} line {line}" if line else where), written
 
 
-def _parameters(scenario: Scenario, robot: Robot, step: float, recording: os.PathLike | str) -> dict:
-    params = {**detector_parameters(scenario, robot),
-              "window": _window(scenario, step, f"the sample step of the recording '{recording}'")}
-    # the payload's levers: q's derivatives estimated at the log's step (the cell's where they agree,
-    # so that a log of the cell's own run replays as it ran: a median of time differences is off
-    # by rounding)
-    if params.get("force.mode", 0) == 1 and abs(step - scenario.step) > 1e-9 * scenario.step:
-        params["velocity.sampleTime"] = float(step)
-    return params
+def _settings(scenario: Scenario, robot: Robot, step: float, recording: os.PathLike | str) -> DetectorSettings:
+    """The cell's detector settings for samples at a recording's step: a window given as a duration
+    is that many samples at it, and the payload levers' estimates of qd, qdd assume it (the cell's
+    step where they agree, so that a log of the cell's own run replays as it ran: a median of time
+    differences is off by rounding)."""
+    _check_window(scenario, step, f"the sample step of the recording '{recording}'")
+    return detector_settings(scenario, robot, step if abs(step - scenario.step) > 1e-9 * scenario.step else None)
 
 
 def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike | str], out_dir: os.PathLike | str,
@@ -150,7 +148,9 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
     deviation = np.vstack([_deviation(p) for p in pieces])
-    window = _window(scenario, step)
+    _check_window(scenario, step)
+    settings = _settings(scenario, robot, step, "', '".join(str(path) for path in recordings))
+    window = settings.window
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
     if len(q) > MAX_SAMPLES:
@@ -158,8 +158,7 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
                              "teach from shorter segments (--from, --to)")
     source = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
     comment = reference_comment(step, pieces[0].unit, f"recorded: {source}")
-    params = _parameters(scenario, robot, step, "', '".join(str(path) for path in recordings))
-    _refuse_what_the_detector_refuses(pieces, q, deviation, params, comment)
+    _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return write_reference(out_dir / "reference.csv", q, deviation, comment)
@@ -177,9 +176,9 @@ def _deviation(rec: LogRecording) -> np.ndarray:
     return deviation
 
 
-def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray, deviation: np.ndarray, params: dict,
-                                      comment: str) -> None:
-    """The reference loaded into the detector FMU with the parameters calibrate and replay give it, before
+def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray, deviation: np.ndarray,
+                                      settings: DetectorSettings, comment: str) -> None:
+    """The reference loaded into the detector FMU with the settings calibrate and replay give it, before
     it is written: a sample the detector refuses (a deviation, lever or scaled deviation beyond 1e300)
     is a RecordingError naming the recording and its line, not an error of every later step."""
     import re
@@ -189,7 +188,7 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
     with tempfile.TemporaryDirectory(prefix="kamdtw-teach-") as tmp:
         reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment)
         try:
-            with Fmu(build_fmu("KaMdtwDetector", tmp), start_values={**params, "referenceFile": str(reference)},
+            with Fmu(build_fmu("KaMdtwDetector", tmp), start_values=settings.replace(reference_file=str(reference)).to_params(),
                      instance_name="detector"):
                 pass
         except FmuError as exc:
@@ -207,16 +206,16 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
                                  f"reference: {found.group(2)}") from None
 
 
-def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
+def _replay_detector(rec: LogRecording, settings: DetectorSettings, out_dir: Path) -> dict:
     """The detector FMU on a recording's samples, each stepped with its own step size."""
     motion = {}
-    if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd, qdd, else estimated from q
+    if settings.takes_motion_inputs:   # force_mode "payload": the log's qd, qdd, else estimated from q
         if rec.qd is not None and rec.qdd is not None:
             motion = {"qd": rec.qd, "qdd": rec.qdd}
         else:
-            params = {**params, "velocity.source": 0}
+            settings = settings.replace(velocity_source="estimate")
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
-                       parameters=params, step_sizes=rec.steps, **motion)
+                       parameters=settings.to_params(), step_sizes=rec.steps, **motion)
     out["fmuTime"] = out["time"]      # the FMU's communication points: the log's steps added up
     out["time"] = rec.time
     out["alarm"] = out["alarm"].astype(bool)
@@ -252,19 +251,19 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     check_calibration_runs(recordings, logs, reference)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs, ends = [], []
-    params: dict = {}
+    settings = DetectorSettings()
     for path, rec in zip(recordings, logs):
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
-        params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
-        out = _replay_detector(rec, params, out_dir)
+        settings = _settings(scenario, robot, rec.step, path).replace(reference_file=_absolute(reference))
+        out = _replay_detector(rec, settings, out_dir)
         ready = out["ready"].astype(bool)
         if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
-                                 f"({params['window']}): no cost to calibrate on")
-        costs, matched = calibration_channels(out, params)
+                                 f"({settings.window}): no cost to calibrate on")
+        costs, matched_ends = calibration_channels(out, settings)
         runs.append(costs)
-        ends.append(matched)
-    return calibrated_thresholds(scenario, robot, params, reference, digest, runs, ends, out_dir, estimate_force,
+        ends.append(matched_ends)
+    return calibrated_thresholds(scenario, robot, settings, reference, digest, runs, ends, out_dir, estimate_force,
                                  method="leave one recording out", recordings=recordings)
 
 
@@ -412,17 +411,17 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
             raise ValueError(f"event '{label}' ({start:g} to {end:g} s) is outside the recording '{recording}', "
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
-    params = {**_parameters(scenario, robot, rec.step, recording), "referenceFile": _absolute(reference),
-              **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled}
+    settings = _settings(scenario, robot, rec.step, recording).with_params({
+        "referenceFile": _absolute(reference), **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled})
     with run_folder(out_dir) as folder:
-        out = _replay_detector(rec, params, folder)
+        out = _replay_detector(rec, settings, folder)
         _with_profile_thresholds(out, thresholds, profiled, force_threshold)
         signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
         written = write_recording(folder / "recording.csv", signals)
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
-                                    f"replay of {Path(recording).name}", _reference_view(robot.dh, params, reference),
-                                    params["window"], force_threshold if has_force_channel(params) else None)
+                                    f"replay of {Path(recording).name}", _reference_view(settings, reference),
+                                    settings.window, force_threshold if settings.has_force_channel else None)
     summary = paths.summary_data
     return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)

@@ -38,13 +38,13 @@ from pathlib import Path
 import numpy as np
 
 from ..detect.force_direction import angle_between_lines
-from ..detect.levers import lever_lengths
+from ..detect.matched import matched
 from ..detect.reference import read_reference
 from ..fmi.files import write_atomic
 from . import check as checking
 from .export import package as package_fmu
 from .identify import Identification, comparison_lines, identify_dh, write_robot_table
-from .cell import detector_parameters
+from .cell import detector_settings
 from .robot_table import RobotSpec, scenario_robot
 from .scenario import Scenario
 from .workflow import PROFILE_FILE, THRESHOLDS_FILE, Calibration, calibrate, teach
@@ -126,13 +126,10 @@ def _png(fig, path: Path) -> Path:
 
 
 def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
-    """The taught reference: each joint's deviation, and its lever for the detector's force direction."""
+    """The taught reference: each joint's deviation, and its lever as the detector measures it."""
     from matplotlib.figure import Figure
-    robot = scenario_robot(scenario)
-    params = detector_parameters(scenario, robot)
     q, deviation = read_reference(reference)
-    levers = lever_lengths(checking.detector_chain(robot.dh, params), q,
-                           [params["force.x"], params["force.y"], params["force.z"]], params["force.frame"])
+    levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation).lever
     fig = Figure(figsize=(10, 1.6 * q.shape[1]))
     axes = fig.subplots(q.shape[1], 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):
@@ -237,8 +234,7 @@ def _check_reference(result: Commissioning, judged: Scenario) -> list[str]:
     out = write_atomic(result.out_dir / "reference-check.json", check.to_json())
     figure = _reference_figure(judged, result.reference, result.out_dir / "reference.png")
     figures = check.text().splitlines()[1:] + [f"files: {out}", f"files: {figure}"]
-    scaled = check.method == "ka-mdtw" and check.lever_mode in ("clamp", "regularized")
-    if scaled and not check.sees_force:
+    if detector_settings(judged, scenario_robot(judged)).is_lever_scaled and not check.sees_force:
         largest = max(check.joints, key=lambda j: j.median_lever)
         raise _Stop(f"no joint can see the task's force with lever_mode = \"{check.lever_mode}\": no lever reaches "
                     f"{checking.USABLE_LEVER} m where it acts (the largest median: J{largest.joint}, "

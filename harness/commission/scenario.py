@@ -17,6 +17,7 @@ import numpy as np
 
 from .._builtin import builtin_or_path
 from .._fields import FieldReader, line_of
+from ..fmi.detector_settings import FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ..fmi.variables import DETECTOR
 
 if TYPE_CHECKING:
@@ -24,11 +25,11 @@ if TYPE_CHECKING:
 
 BUILT_IN = Path(__file__).parent / "scenarios"
 TASKS = ("load-manipulation", "snap-fit")
-LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
-FORCE_MODES = ("fixed", "payload")                     # the detector's force.mode 0, 1
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
 PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
-# [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode, tool)
+# [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode
+# (task_force), tool (harness.commission.cell.detector_settings)); the words are the detector's
+# choices (harness.fmi.detector_settings)
 DETECTOR_DEFAULTS = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
@@ -96,18 +97,6 @@ class Scenario:
     recording: Any = None                     # the [recording] table: a recording_layout.Layout (None: absent)
     window_seconds: float | None = None       # [detector].window given as a duration ("0.4 s")
 
-    def detector_parameters(self) -> dict:
-        """The detector settings the file states or implies (the tool point is the cell's: see
-        harness.commission.cell.detector_parameters)."""
-        d = self.detector
-        force = d.get("force", (0.0, 0.0, -1.0) if self.task == "load-manipulation" else (0.0, 0.0, 1.0))
-        frame = d.get("force_frame", "base" if self.task == "load-manipulation" else "tool")
-        d = {**DETECTOR_DEFAULTS, "force_mode": default_force_mode(self.task, frame, force), **d}
-        return {"window": int(d["window"]), "method": 0 if d["method"] == "ka-mdtw" else 1,
-                "lever.min": float(d["lever_min"]), "force.frame": 0 if frame == "base" else 1,
-                "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2]),
-                "lever.mode": LEVER_MODES.index(d["lever_mode"]), **_force_mode_parameters(d["force_mode"], self.step)}
-
     def payload_parameters(self) -> dict:
         """The payload as RobotDynamics takes it."""
         params = {"payload.mass": float(self.payload_mass)}
@@ -117,6 +106,18 @@ class Scenario:
         return params
 
 
+def task_force(task: str, detector: dict) -> tuple[tuple[float, float, float], str, str]:
+    """The detector's force direction, frame and force mode for a task: those the [detector] table
+    gives, the task's defaults for the others. The one place that knows the tasks' defaults: a load
+    is carried in the base frame with the force along gravity, (0, 0, -1); an insertion pushes
+    along the tool's z, (0, 0, 1) in the tool frame. force_mode where the table gives none is
+    default_force_mode's."""
+    load = task == "load-manipulation"
+    force = tuple(float(v) for v in detector.get("force", (0.0, 0.0, -1.0) if load else (0.0, 0.0, 1.0)))
+    frame = detector.get("force_frame", "base" if load else "tool")
+    return force, frame, detector.get("force_mode", default_force_mode(task, frame, force))
+
+
 def default_force_mode(task: str, frame: str, force: Sequence[float]) -> str:
     """force_mode where a file gives none: "payload" for a load carried in the base frame with the
     force along gravity (the load's weight; measured: thresholds up to 6 times lower than with the
@@ -124,15 +125,6 @@ def default_force_mode(task: str, frame: str, force: Sequence[float]) -> str:
     x, y, z = (float(v) for v in force)
     vertical = z < 0 and math.hypot(x, y) <= 1e-9 * abs(z)
     return "payload" if task == "load-manipulation" and frame == "base" and vertical else "fixed"
-
-
-def _force_mode_parameters(force_mode: str, step: float) -> dict:
-    """The detector's force.mode; "payload" levers for the payload's weight and inertia, with the
-    robot's qd, qdd connected to the detector (velocity.source 1, harness.sim.cosim does it) and the
-    estimate's sample time the cell's step (used for the reference's qd, qdd)."""
-    if force_mode == "fixed":
-        return {"force.mode": 0}
-    return {"force.mode": 1, "velocity.source": 1, "velocity.sampleTime": float(step)}
 
 
 def window_samples(seconds: float, step: float) -> int:
@@ -253,13 +245,13 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                                                     "sample step" if "recording" in data and "step" not in cell else ""))
         detector = {**detector, "window": samples}
     r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=WINDOW_MIN, high=WINDOW_MAX)
-    r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
+    r.choice(detector, "detector", "method", METHODS, DETECTOR_DEFAULTS["method"])
     r.number(detector, "detector", "lever_min", DETECTOR_DEFAULTS["lever_min"], low=1e-12, high=10.0)
     if "force" in detector:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
             r.fail("detector", "force", "the contact-force direction must not be zero")
-    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), "base" if s.task == "load-manipulation" else "tool")
+    frame = r.choice(detector, "detector", "force_frame", FORCE_FRAMES, task_force(s.task, {})[1])
     if force_mode == "payload" and frame != "base":
         r.fail("detector", "force_mode", "\"payload\" needs force_frame = \"base\" (force is then where gravity "
                f"points); this detector's force frame is \"{frame}\"")

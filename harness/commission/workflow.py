@@ -22,13 +22,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import check as reference_check, report
-from ..detect.levers import lever_lengths
-from ..detect.matching import scale
-from ..detect.motion import MotionFilter, payload_levers
+from ..detect.matched import matched
 from ..detect.profile import (ThresholdProfile, bin_peaks, bin_starts, calibrate_profile, profile_limits, read_profile,
                               write_profile)
 from ..detect.reference import read_reference
 from ..fmi.build import build_fmu
+from ..fmi.detector_settings import DetectorSettings
 from ..fmi.driver import FmuError
 from ..fmi.files import replacing_folder, write_atomic
 from ..model.robots import Robot
@@ -160,7 +159,7 @@ def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
     reference = (out_dir / "reference.csv").resolve()
     before = _file_signature(reference)
     try:
-        rec = run_cell(cell, program, det_extra={"referenceOutputFile": str(reference)},
+        rec = run_cell(cell, program, detector=cell.detector.replace(reference_output_file=str(reference)),
                        teach=np.ones(len(program.t), bool), label="teach")
     except FmuError as exc:
         if str(reference) in str(exc):
@@ -184,11 +183,11 @@ def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
     return reference
 
 
-def _reference_check(robot: Robot, params: dict, reference) -> reference_check.ReferenceCheck:
-    """The reference judged for the robot's detector with these start values (harness.commission.check):
-    which joints to monitor, and what to do where the levers cannot see the force."""
+def _reference_check(settings: DetectorSettings, reference) -> reference_check.ReferenceCheck:
+    """The reference judged for the detector with these settings (harness.commission.check): which
+    joints to monitor, and what to do where the levers cannot see the force."""
     q, deviation = read_reference(reference)
-    return reference_check.review_reference(robot.dh, params, q, deviation, str(reference))
+    return reference_check.review_reference(settings, q, deviation, str(reference))
 
 
 def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
@@ -231,27 +230,22 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     for i in range(scenario.calibrate_runs):
         varied = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation, scenario.targets.shape)
         program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
-        out = run_cell(cell, program, det_extra={"referenceFile": _absolute(reference)}, seed=scenario.seed + 100 + i,
-                   label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
-        costs, matched = calibration_channels(out, cell.detector_params)
+        out = run_cell(cell, program, detector=cell.detector.replace(reference_file=_absolute(reference)),
+                       seed=scenario.seed + 100 + i, label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
+        costs, matched_ends = calibration_channels(out, cell.detector)
         runs.append(costs)
-        ends.append(matched)
-    return calibrated_thresholds(scenario, cell.robot, cell.detector_params, reference, digest, runs, ends, out_dir,
+        ends.append(matched_ends)
+    return calibrated_thresholds(scenario, cell.robot, cell.detector, reference, digest, runs, ends, out_dir,
                                  estimate_force, variation=(scenario.pose_variation, scenario.timing_variation,
                                                             scenario.pause))
 
 
-def has_force_channel(params: dict) -> bool:
-    """Whether the detector with these start values has the task force's channel (lever mode 2, KA-mDTW)."""
-    return params.get("lever.mode", 0) == 2 and params.get("method", 0) == 0
-
-
-def calibration_channels(out: dict, params: dict) -> tuple[np.ndarray, np.ndarray]:
+def calibration_channels(out: dict, settings: DetectorSettings) -> tuple[np.ndarray, np.ndarray]:
     """A nominal run's costs and matched ends at its ready samples, (samples, channels) each, as
     calibrated_thresholds takes them: the joints', then the task force's where the detector with
-    these start values has that channel (lever mode 2), thresholded by the same rule."""
+    these settings has that channel (DetectorSettings.has_force_channel), thresholded by the same rule."""
     ready = np.asarray(out["ready"], bool)
-    force = has_force_channel(params)
+    force = settings.has_force_channel
     costs = np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force else []))
     ends = np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force else []))
     return costs[ready], ends[ready].astype(int)
@@ -266,7 +260,8 @@ def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estim
     return reference_check.with_force_direction(scenario, *estimated)
 
 
-def calibrated_thresholds(scenario: Scenario, robot: Robot, params: dict, reference: os.PathLike | str, reference_sha256: str,
+def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSettings, reference: os.PathLike | str,
+                          reference_sha256: str,
                           runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
                           variation: tuple[float, float, float] = (0.0, 0.0, 0.0), method: str = "leave one run out",
                           recordings: Sequence[os.PathLike | str] | None = None) -> Calibration:
@@ -278,17 +273,17 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, params: dict, refere
     one run out in turn (method names it). Writes out_dir/threshold-profile.csv (with a profile) and
     out_dir/thresholds.json, which names the reference (relative to it) and its reference_sha256
     (recordings: the recordings calibrated on, listed too)."""
-    checked = _reference_check(robot, params, reference)
+    checked = _reference_check(settings, reference)
     usable = np.array(checked.monitored)
     watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
-    rule = _profile_rule(len(read_reference(reference)[0]), int(params["window"]), robot.n_joints, scenario.margin,
+    rule = _profile_rule(len(read_reference(reference)[0]), settings.window, robot.n_joints, scenario.margin,
                          watched, runs, ends) if scenario.profile else None
     limits, rate, peaks = thresholds_from_costs(runs, watched, scenario.margin, ends, rule, method)
     pose_variation, timing_variation, pause = variation
     result = Calibration(
         robot=scenario.robot, scenario=scenario.name, runs=len(runs), margin=scenario.margin,
         pose_variation=pose_variation, timing_variation=timing_variation, pause=pause,
-        lever_mode=params.get("lever.mode", 0), thresholds=[float(x) for x in limits[:len(usable)]],
+        lever_mode=settings.to_params()["lever.mode"], thresholds=[float(x) for x in limits[:len(usable)]],
         force_threshold=float(limits[len(usable)]) if len(watched) > len(usable) else 0.0,
         monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(), false_alarm_rate=rate,
         reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
@@ -519,16 +514,11 @@ def threshold_params(thresholds: ArrayLike, n_joints: int | None = None, force_t
             "force.threshold": float(force_threshold)}
 
 
-def _reference_view(chain, params: dict, reference):
-    """The reference's deviations unscaled and as the detector matches them, for the figures."""
+def _reference_view(settings: DetectorSettings, reference) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's deviations unscaled and as the detector with these settings matches them
+    (harness.detect.matched: its lever mode, force mode, frame and tool point), for the figures."""
     q, dev = read_reference(reference)
-    force = (params["force.x"], params["force.y"], params["force.z"])
-    if params.get("force.mode", 0) == 1:        # the payload's levers, q's derivatives estimated as the FMU does
-        qd, qdd = MotionFilter(q.shape[1], params.get("velocity.window", 3), params.get("velocity.sampleTime", 0.008)).run(q)
-        lever = np.abs(payload_levers(chain, q, qd, qdd, force, params.get("force.gravity", 9.81)))
-    else:
-        lever = lever_lengths(chain, q, force, params["force.frame"])
-    return dev, dev if params.get("method", 0) == 1 else scale(dev, lever, params["lever.min"])
+    return dev, matched(settings, q, dev).scaled
 
 
 RUN_FILES = ("recording.csv", *report.REPORT_FILES, "fmus")     # what a run folder holds
@@ -580,18 +570,17 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
         program, overrides = build_program(scenario, targets)
         from .recording_layout import warn_mismatches
         warn_mismatches(reference, scenario.step, "N·m", f"the simulated cell '{scenario.name}'")
-        rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
-                                                  **threshold_params(thresholds, cell.robot.n_joints, force_threshold),
-                                                  **profiled},
+        rec = run_cell(cell, program, overrides, cell.detector.with_params({
+                           "referenceFile": _absolute(reference),
+                           **threshold_params(thresholds, cell.robot.n_joints, force_threshold), **profiled}),
                        seed=scenario.seed + seed_offset, label="monitor")
         _with_profile_thresholds(rec, thresholds, profiled, force_threshold)
         write_recording(folder / "recording.csv", rec)
         # the scenario names every anomaly it injects: an alarm outside them is a false alarm
         paths = report.write_report(folder, rec, thresholds, anomaly_intervals(scenario, program),
                                     title or f"{scenario.name}: monitor",
-                                    _reference_view(cell.robot.dh, cell.detector_params, reference),
-                                    cell.detector_params["window"],
-                                    force_threshold if has_force_channel(cell.detector_params) else None)
+                                    _reference_view(cell.detector, reference), cell.detector.window,
+                                    force_threshold if cell.detector.has_force_channel else None)
     return Run(rec, paths.moved_to(out_dir))
 
 
