@@ -283,7 +283,7 @@ def test_momentum_observer_gives_the_external_torque(tiny):
     events = {f"force.base.{axis}": np.where(on, f, 0.0) for axis, f in zip("xyz", force)}
     program = Program(traj.t, traj.q, traj.qd, traj.qdd, events)
     rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, program, {**ctx.robot_parameters, "noise.torque": 0.0},
-                     ctx.detector_parameters)
+                     ctx.detector.to_params())
     r = momentum_observer(ctx.observer_model, rec["q"], rec["qd"], rec["tau"] - ctx.friction(rec["qd"]),
                           np.diff(np.r_[0.0, rec["time"]]), 40.0, start=25)
     model = ctx.robot.model

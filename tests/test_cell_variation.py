@@ -8,7 +8,9 @@ import pinocchio as pin
 import pytest
 
 from harness import load_robot, load_scenario, parse_scenario
-from harness.commission.cell import detector_parameters, payload_point_in_dh
+from harness.commission.cell import detector_settings, payload_point_in_dh
+from harness.commission.robot_table import scenario_robot
+from harness.fmi.detector_settings import DetectorSettings
 from harness.commission.check import review_reference
 from harness.commission.programs import build_program, moves_of, program_duration, varied_timing
 from harness.commission.scenario import ScenarioError
@@ -22,9 +24,9 @@ def test_the_detector_tool_point_is_the_payload_centre_of_mass(name):
     # the detector's DH TCP and pinocchio's payload centre of mass are the same point in every pose
     robot = load_robot(name)
     scenario = replace(load_scenario("load-manipulation"), robot=name, payload_com=(0.01, -0.02, 0.07))
-    params = detector_parameters(scenario, robot)
+    settings = detector_settings(scenario, robot)
     chain = DhChain(robot.dh.a, robot.dh.alpha, robot.dh.d, robot.dh.offset, robot.dh.joint_type, robot.dh.convention,
-                    tool=tuple(params[f"tool.{a}"] for a in ("x", "y", "z", "roll", "pitch", "yaw")))
+                    tool=settings.tool)
     data = robot.model.createData()
     base, _ = robot.dh_alignment()      # the DH base frame in the URDF's (UR: half a turn about z)
     for q in np.random.default_rng(1).uniform(-2, 2, (5, robot.n_joints)):
@@ -39,9 +41,9 @@ def test_a_tool_given_in_the_file_wins_and_tool_frame_tasks_keep_the_tcp():
     robot = load_robot("vp6242")
     cell = load_scenario("load-manipulation")
     given = replace(cell, detector={**cell.detector, "tool": [0.0, 0.0, 0.12]})
-    assert detector_parameters(given, robot)["tool.z"] == 0.12
+    assert detector_settings(given, robot).tool_z == 0.12
     snap = load_scenario("snap-fit")
-    assert detector_parameters(snap, robot)["tool.z"] == robot.dh_parameters()["tool.z"]
+    assert detector_settings(snap, robot).tool_z == robot.dh_parameters()["tool.z"]
     assert payload_point_in_dh(robot, (0, 0, 0)) == pytest.approx(np.zeros(3), abs=1e-12)   # VP-6242: TCP = DH frame
 
 
@@ -92,10 +94,11 @@ def test_new_fields_are_read():
     s = parse_scenario(CELL + "payload_com = [0.0, 0.01, 0.1]\nspeed = 0.5\n[detector]\nlever_mode = \"clamp\"\n"
                        "tool = [0.0, 0.0, 0.2]\n[calibrate]\ntiming_variation = 0.2\npause = 1.0\n", "c.toml")
     assert s.payload_com == (0.0, 0.01, 0.1) and s.speed == 0.5 and s.timing_variation == 0.2 and s.pause == 1.0
-    assert s.detector_parameters()["lever.mode"] == 0
-    assert parse_scenario(CELL.replace("[task]", "[detector]\nlever_mode = \"residual\"\n[task]"),
-                          "c.toml").detector_parameters()["lever.mode"] == 2
-    assert parse_scenario(CELL, "c.toml").detector_parameters()["lever.mode"] == 2      # the residuals by default
+    assert detector_settings(s, scenario_robot(s)).lever_mode == "clamp"
+    residual = parse_scenario(CELL.replace("[task]", "[detector]\nlever_mode = \"residual\"\n[task]"), "c.toml")
+    assert detector_settings(residual, scenario_robot(residual)).lever_mode == "residual"
+    default = parse_scenario(CELL, "c.toml")
+    assert detector_settings(default, scenario_robot(default)).lever_mode == "residual"      # the residuals by default
     with pytest.raises(ScenarioError, match=r"lever_mode: 'loose' is not one of"):
         parse_scenario(CELL + "[detector]\nlever_mode = \"loose\"\n", "c.toml")
 
@@ -109,7 +112,8 @@ def test_only_lever_scaled_matching_switches_joints_off(tmp_path, method, lever_
     ref = write_reference(tmp_path / "r.csv", q, np.zeros_like(q))
     params = {"method": method, "lever.mode": lever_mode, "force.x": 0.0, "force.y": 0.0, "force.z": -1.0,
               "force.frame": 0}
-    usable = np.array(review_reference(robot.dh, params, q, np.zeros_like(q), str(ref)).monitored)   # calibrate's
+    settings = DetectorSettings.for_chain(robot.dh).with_params(params)
+    usable = np.array(review_reference(settings, q, np.zeros_like(q), str(ref)).monitored)   # calibrate's
     assert usable.all() == all_on and usable[1]
 
 

@@ -7,18 +7,26 @@ import numpy as np
 import pytest
 
 from harness import cli
+from harness.commission.cell import detector_settings
 from harness.commission.check import USABLE_LEVER, check_reference, review_reference
+from harness.commission.robot_table import scenario_robot
 from harness.commission.export import _detector_parameters
 from harness.commission.scenario import parse_scenario
 from harness.commission.workflow import calibrate, teach, with_calibrated_force
 from harness.detect.force_direction import angle_between_lines
 from harness.detect.levers import signed_levers
+from harness.fmi.detector_settings import DetectorSettings
 from harness.model.robots import load_robot
 
 # degrees: one carry's direction (the payload's inertial forces while it moves tilt it; 9.3 degrees
 # measured on this cell, within 0.2 degrees of -z where it stands still)
 ONE_CARRY_ANGLE = 12.0
 VERTICAL = {"force.x": 0.0, "force.y": 0.0, "force.z": -1.0, "force.frame": 0, "lever.min": 0.02}
+
+
+def settings_for(robot, params: dict) -> DetectorSettings:
+    """The robot's detector with these start values, the others the FMU's."""
+    return DetectorSettings.for_chain(robot.dh).with_params(params)
 # a VP-6242 working near upright: its tool point stays almost above every joint axis, so a vertical
 # force has levers of a few millimetres on every joint
 UPRIGHT = np.array([0.0, 0.02, 1.19, -0.13, 0.37, 0.0])
@@ -61,7 +69,7 @@ def test_a_joint_whose_lever_sits_below_lever_min_is_flagged():
     watched = levers.min(axis=0) > USABLE_LEVER
     k = int(np.flatnonzero(watched)[np.argmin(levers.max(axis=0)[watched])])      # the smallest seeing joint
     lever_min = 1.2 * levers[:, k].max()                                            # above its lever everywhere
-    check = review_reference(robot.dh, {**VERTICAL, "lever.mode": 0, "lever.min": lever_min}, q, synthetic(robot, q))
+    check = review_reference(settings_for(robot, {**VERTICAL, "lever.mode": 0, "lever.min": lever_min}), q, synthetic(robot, q))
     joint = check.joints[k]
     assert joint.share_below_lever_min == 1.0 and joint.monitored
     assert any(a.startswith(f"J{k + 1}: its lever is below lever.min in 100 %") for a in check.advice)
@@ -76,7 +84,7 @@ def test_mdtw_and_the_residual_never_switch_joints_off(method, mode):
     robot = load_robot("vp6242")
     for q in (sweep([0.0, 0.9, 0.6, 0.0, 0.9, 0.0], [0.9, 0.7, 0.9, 0.0, 0.8, 0.0]),
               sweep(UPRIGHT, UPRIGHT + [0.6, 0.03, -0.04, 0.03, -0.02, 0.3])):
-        check = review_reference(robot.dh, {**VERTICAL, "method": method, "lever.mode": mode}, q, synthetic(robot, q))
+        check = review_reference(settings_for(robot, {**VERTICAL, "method": method, "lever.mode": mode}), q, synthetic(robot, q))
         assert all(check.monitored) and all(j.monitored for j in check.joints)
         assert not any("What works" in a for a in check.advice)
 
@@ -86,7 +94,7 @@ def test_near_upright_it_recommends_what_works_instead_of_switching_every_joint_
     q = sweep(UPRIGHT, UPRIGHT + [0.6, 0.03, -0.04, 0.03, -0.02, 0.3])
     deviation = synthetic(robot, q, mass=20.0)            # a heavy load, so that its tiny torques show
     assert np.abs(signed_levers(robot.dh, q, (0, 0, -1), 0)).max() < USABLE_LEVER
-    check = review_reference(robot.dh, {**VERTICAL, "lever.mode": 0}, q, deviation)
+    check = review_reference(settings_for(robot, {**VERTICAL, "lever.mode": 0}), q, deviation)
     assert not check.sees_force
     assert all(check.monitored)                           # the old rule switched every joint off here
     (said,) = [a for a in check.advice if "What works" in a]
@@ -161,8 +169,8 @@ def test_calibrate_estimate_force_records_the_direction_and_the_others_use_it(ti
     assert saved["force_estimated"] and saved["force_frame"] == "base"
     assert angle_between_lines(saved["force"], (0, 0, -1)) < ONE_CARRY_ANGLE
     # monitor, replay (the same function) and package take the estimated direction with the thresholds
-    used = with_calibrated_force(scenario, out / "thresholds.json").detector_parameters()
-    assert angle_between_lines([used["force.x"], used["force.y"], used["force.z"]], saved["force"]) < 1e-9
+    used = with_calibrated_force(scenario, out / "thresholds.json")
+    assert angle_between_lines(detector_settings(used, scenario_robot(used)).force, saved["force"]) < 1e-9
     start = _detector_parameters(scenario, np.array(saved["thresholds"]))
     assert start["force.x"] == 1.0                         # an array of thresholds carries no direction
     assert with_calibrated_force(scenario, np.array(saved["thresholds"])) is scenario

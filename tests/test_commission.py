@@ -18,8 +18,7 @@ from fmpy.validation import validate_fmu
 
 from harness import cli
 from harness.commission import guided
-from harness.commission.cell import detector_parameters
-from harness.commission.check import detector_chain
+from harness.commission.cell import detector_settings
 from harness.commission.guided import IDENTIFY_TOLERANCE, STEPS, commission_cell
 from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import load_scenario
@@ -277,11 +276,11 @@ def test_identify_commissions_the_detector_with_a_table_whose_levers_are_the_arm
     # the detector's table is the identified one, not the published one ...
     robot = scenario_robot(result.scenario)
     assert robot.dh == result.identification.chain and robot.dh != load_robot("vp6242").dh
-    params = detector_parameters(result.scenario, robot)
-    assert params != detector_parameters(scenario, scenario_robot(scenario))
+    settings = detector_settings(result.scenario, robot)
+    assert settings != detector_settings(scenario, scenario_robot(scenario))
     # ... and its levers at the payload along the taught cycle are the arm's
     q, _ = read_reference(result.reference)
-    levers = lever_lengths(detector_chain(robot.dh, params), q, [params[f"force.{c}"] for c in "xyz"], 0)
+    levers = lever_lengths(settings.chain(), q, settings.force, 0)
     true = _true_levers(q, scenario.payload_com)
     assert np.abs(levers - true).max() < IDENTIFY_TOLERANCE and true.max() > 0.2
     assert len(json.loads((tmp_path / "thresholds.json").read_text())["thresholds"]) == 6

@@ -6,8 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness.commission.cell import detector_parameters
-from harness.commission.check import detector_chain
+from harness.commission.cell import detector_settings
 from harness.commission.scenario import load_scenario
 from harness.commission.workflow import teach
 from harness.detect.force_direction import (angle_between_lines, estimate_force, jacobians, loaded_phases,
@@ -129,7 +128,7 @@ def taught(tmp_path_factory):
         scenario = load_scenario(name)
         scenario = replace(scenario, targets=scenario.targets[keep], anomalies=[])
         robot = load_robot(scenario.robot)
-        chain = detector_chain(robot.dh, detector_parameters(scenario, robot))
+        chain = detector_settings(scenario, robot).chain()
         cells[name] = scenario, chain, teach(scenario, tmp_path_factory.mktemp(name))
     return cells
 

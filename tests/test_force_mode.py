@@ -240,7 +240,8 @@ def carrying(tmp_path_factory):
     for name, extra in {"fixed": {"force.mode": 0}, "estimated": {"force.mode": 1, "velocity.source": 0},
                         "inputs": {"force.mode": 1, "velocity.source": 1}}.items():
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},
-                         {**cell.detector_params, "lever.mode": 2, "velocity.sampleTime": scenario.step, **extra})
+                         cell.detector.with_params({"lever.mode": 2, "velocity.sampleTime": scenario.step,
+                                                    **extra}).to_params())
         force = np.abs(rec["force.estimate"][carried]) / weight - 1
         levered = carried[:, None] & (rec["lever"] > 0.15)
         joints = np.abs(rec["deviation"][levered]) / rec["lever"][levered] / weight - 1
@@ -265,20 +266,26 @@ def test_deviation_over_payload_lever_stays_the_payload_weight_through_fast_move
 # ---------------------------------------------------------------- scenarios
 
 def test_scenario_force_mode_payload_sets_the_detector_and_is_refused_in_the_tool_frame():
+    from harness.commission.cell import detector_settings
+    from harness.commission.robot_table import scenario_robot
     from harness.commission.scenario import BUILT_IN, ScenarioError, parse_scenario
+
+    def settings_of(text):
+        s = parse_scenario(text)
+        return detector_settings(s, scenario_robot(s))
     text = re.sub(r"(?m)^force_mode = .*$", "", (BUILT_IN / "load-manipulation.toml").read_text())
-    default = parse_scenario(text).detector_parameters()      # a load's weight: the payload's levers by default
-    fixed = parse_scenario(text.replace("[detector]\n", '[detector]\nforce_mode = "fixed"\n', 1)).detector_parameters()
-    assert fixed["force.mode"] == 0 and "velocity.source" not in fixed
-    payload = parse_scenario(text.replace("[detector]\n", '[detector]\nforce_mode = "payload"\n', 1)).detector_parameters()
+    default = settings_of(text)      # a load's weight: the payload's levers by default
+    fixed = settings_of(text.replace("[detector]\n", '[detector]\nforce_mode = "fixed"\n', 1))
+    assert fixed.force_mode == "fixed" and fixed.velocity_source == "estimate"    # the FMU's default: unused
+    payload = settings_of(text.replace("[detector]\n", '[detector]\nforce_mode = "payload"\n', 1))
     assert default == payload
     # a force that is not the weight (another direction, the tool frame) keeps the paper's fixed direction
     sideways = parse_scenario(re.sub(r"(?m)^force = \[0\.0, 0\.0, -1\.0\]", "force = [1.0, 0.0, -1.0]", text))
     assert sideways.detector["force"] == [1.0, 0.0, -1.0]
-    assert sideways.detector_parameters()["force.mode"] == 0
-    assert parse_scenario((BUILT_IN / "snap-fit.toml").read_text()).detector_parameters()["force.mode"] == 0
-    assert parse_scenario((BUILT_IN / "load-manipulation.toml").read_text()).detector_parameters() == payload
-    assert (payload["force.mode"], payload["velocity.source"], payload["velocity.sampleTime"]) == (1, 1, 0.008)
+    assert detector_settings(sideways, scenario_robot(sideways)).force_mode == "fixed"
+    assert settings_of((BUILT_IN / "snap-fit.toml").read_text()).force_mode == "fixed"
+    assert settings_of((BUILT_IN / "load-manipulation.toml").read_text()) == payload
+    assert (payload.force_mode, payload.velocity_source, payload.velocity_sample_time) == ("payload", "inputs", 0.008)
     snap = (BUILT_IN / "snap-fit.toml").read_text().replace("[detector]\n", '[detector]\nforce_mode = "payload"\n', 1)
     with pytest.raises(ScenarioError, match=r"line \d+.*force_mode.*needs force_frame = \"base\""):
         parse_scenario(snap, "snap.toml")

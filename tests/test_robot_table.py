@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from harness import cli
-from harness.commission.cell import detector_parameters
+from harness.commission.cell import detector_settings
 from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, parse_scenario
 from harness.commission.workflow import calibrate, monitor, teach
@@ -118,13 +118,13 @@ def test_a_urdf_relative_to_the_cell_file(tmp_path):
     assert robot.n_joints == 3 and robot.dh.convention == MODIFIED
     assert robot.model.frames[robot.tcp_frame].name == "flange"
     # the detector's force, in the DH base frame: the URDF's x is turned a quarter turn in it
-    params = detector_parameters(replace(s, detector={**s.detector, "force": [1.0, 0.0, 0.0]}), robot)
-    f = np.array([params["force.x"], params["force.y"], params["force.z"]])
+    settings = detector_settings(replace(s, detector={**s.detector, "force": [1.0, 0.0, 0.0]}), robot)
+    f = np.array(settings.force)
     q = np.array([0.3, 0.4, 0.5])
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q)
     J = pin.computeFrameJacobian(robot.model, data, q, robot.tcp_frame, pin.LOCAL_WORLD_ALIGNED)
-    chain = replace(robot.dh, tool=tuple(params[f"tool.{a}"] for a in ("x", "y", "z", "roll", "pitch", "yaw")))
+    chain = replace(robot.dh, tool=settings.tool)
     # the tool point is the payload's centre of mass (0.05 m along the TCP's z): the Jacobian there
     com_offset = data.oMf[robot.tcp_frame].rotation @ np.array([0, 0, 0.05])
     Jv = J[:3] - np.cross(com_offset, J[3:].T).T
@@ -135,14 +135,14 @@ def test_panda_and_a_urdf_path_in_the_cell_table_have_detector_parameters(tmp_pa
     """The Panda and [cell].robot = "x.urdf" had no DH table: both get one, and the detector its start values."""
     text = '[cell]\nrobot = "panda"\n' + TASK.format(pick="[0, 0, 0, -1.5, 0, 1.5, 0]", places="[[0.3, 0, 0, -1.5, 0, 1.5, 0]]")
     s = parse_scenario(text, "panda.toml")
-    params = detector_parameters(s, scenario_robot(s))
-    assert params["nJoints"] == 7 and params["dh.convention"] == MODIFIED
+    settings = detector_settings(s, scenario_robot(s))
+    assert settings.n_joints == 7 and settings.dh_convention == "modified" and settings.chain().convention == MODIFIED
     path = urdf_cell(tmp_path)
     text = path.read_text().replace('[robot]\nurdf = "robots/three.urdf"\ntcp_frame = "flange"',
                                     '[cell]\nrobot = "robots/three.urdf"')
     path.write_text(text)
     s = parse_scenario(text, str(path))                 # found beside the cell file
-    assert detector_parameters(s, scenario_robot(s))["nJoints"] == 3
+    assert detector_settings(s, scenario_robot(s)).n_joints == 3
 
 
 # ---------------------------------------------------------------- errors name line and field

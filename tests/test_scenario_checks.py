@@ -105,7 +105,9 @@ def test_a_window_in_seconds_too_short_for_a_logs_cell_says_which_step_converts_
 @pytest.mark.parametrize("window,samples", [("16 ms", 2), ("0.4 s", 50), ("800 s", 100000)])
 def test_a_window_in_seconds_is_its_samples_at_the_cells_step(window, samples):
     scenario = parse_scenario(SMALL.replace("window = 40", f'window = "{window}"'), "small.toml")
-    assert scenario.detector_parameters()["window"] == samples
+    from harness.commission.cell import detector_settings
+    from harness.commission.robot_table import scenario_robot
+    assert detector_settings(scenario, scenario_robot(scenario)).window == samples
 
 
 def test_the_window_range_is_the_detectors_own():

@@ -9,7 +9,9 @@ import pytest
 
 from harness import cli
 from harness.detect.twin import run_detector
+from harness.commission.cell import detector_settings
 from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
 from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
@@ -139,7 +141,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     # our recording without its qd, qdd columns
     write_recording(tmp_path / "no-motion.csv", {k: v for k, v in rec.items() if k not in ("qd", "qdd")})
     estimated = replay(tmp_path / "no-motion.csv", scenario, reference, thresholds, tmp_path / "replay-estimated")
-    assert scenario.detector_parameters()["force.mode"] == 1
+    assert detector_settings(scenario, scenario_robot(scenario)).takes_motion_inputs
     np.testing.assert_array_equal(rtde.recording["cost"], estimated.recording["cost"])
     assert rtde.report.summary_data.alarm_samples.sum() == estimated.report.summary_data.alarm_samples.sum()
     assert rtde.report.summary_data.alarm_samples.sum() > 0           # the 60 N collision, found either way
@@ -191,9 +193,9 @@ def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, m
     stale = tmp_path / "reference.csv"
     stale.write_bytes(open(reference, "rb").read())
 
-    def run_cell(cell_, program, det_extra, **_):
+    def run_cell(cell_, program, detector, **_):
         if writes:
-            write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
+            write_reference(detector.reference_output_file, np.zeros((writes, 6)), np.zeros((writes, 6)))
         messages = [LogMessage("Warning", "logStatusWarning", said, "detector")] if said else []
         return {"messages": messages, "referenceLength": np.array([1.0, 5.0])}
 

@@ -36,7 +36,7 @@ def cell_signals(n: int, seed: int, places: int = 6) -> tuple[np.ndarray, np.nda
 
 # The cell files' default for a load: the residual channels and the task force's (lever.mode 2), the
 # payload's levers from the motion (force.mode 1); the paper's mode is lever.mode 0, force.mode 0.
-DEFAULT_LOAD = {"lever.mode": 2, "force.mode": 1}
+DEFAULT_LOAD = {"lever_mode": "residual", "force_mode": "payload"}
 
 
 def _time_steps(step, inputs, repeats: int) -> list[float]:
@@ -65,6 +65,7 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
     from ..detect.reference import write_reference
     from ..detect.twin import Detector
     from ..fmi.build import build_fmu
+    from ..fmi.detector_settings import DetectorSettings
     from ..fmi.driver import Fmu
     from ..model.robots import VP6242_DH
 
@@ -82,26 +83,26 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                 row = {"m": m, "n": n}
                 # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
                 avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
+                paper = DetectorSettings.for_chain(VP6242_DH, window=m, lever_min=0.02)
                 for matcher in ("lanes", "plain") + avx2:
-                    det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher=matcher)
+                    det = CoreDetector(paper.replace(reference_capacity=n, matcher=matcher))
                     det.set_reference(q_ref, dev_ref)
                     for a, b in warm:
                         det.step(a, b)
                     count = max(slow_steps * 3, 10) if matcher == "plain" else steps
                     row[matcher] = median_spread(_time_steps(det.step, timed, count))
                     det.close()
-                det = CoreDetector(VP6242_DH, window=m, lever_min=0.02, capacity=n, matcher="auto")
+                det = CoreDetector(paper.replace(reference_capacity=n))
                 det.set_reference(q_ref, dev_ref)
                 row["matcher"], row["memory"] = det.matcher, det.memory()
-                common = {"window": m, "lever.min": 0.02, "referenceFile": str(ref_file),
-                          **VP6242_DH.detector_parameters()}
-                with Fmu(fmu_path, start_values=common) as paper, \
-                        Fmu(fmu_path, start_values={**common, **DEFAULT_LOAD}) as default:
+                common = paper.replace(reference_file=str(ref_file))
+                with Fmu(fmu_path, start_values=common.to_params()) as paper_fmu, \
+                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD).to_params()) as default:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
-                    vrs = [paper.variables[x].valueReference for x in names]
+                    vrs = [paper_fmu.variables[x].valueReference for x in names]
                     times = {"auto": [], "fmu": [], "fmu default": []}
                     for i, (a, b) in enumerate(warm + timed):
-                        for name, fmu in (("auto", None), ("fmu", paper), ("fmu default", default)):
+                        for name, fmu in (("auto", None), ("fmu", paper_fmu), ("fmu default", default)):
                             if fmu is not None:
                                 fmu.slave.setReal(vrs, list(a) + list(b))
                             t0 = time.perf_counter()
@@ -113,7 +114,7 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                                 times[name].append(time.perf_counter() - t0)
                     row.update({name: median_spread(t) for name, t in times.items()})
                 det.close()
-                twin = Detector(VP6242_DH, window=m, lever_min=0.02)
+                twin = Detector(paper)
                 twin.set_reference(q_ref, dev_ref)
                 for _, b in warm[:-1]:
                     twin._scaled.append(b)          # any values: only the timing of full steps is measured

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +12,8 @@ from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
-from ..fmi.detector_settings import FORCE_FRAMES, DetectorSettings
+from ..detect.cell_detector import cell_detector_settings
+from ..fmi.detector_settings import DetectorSettings
 from ..fmi.variables import ROBOT
 from ..model.robots import Robot
 from ..sim.cosim import cosimulate
@@ -84,35 +85,25 @@ def payload_point_in_dh(robot: Robot, com: ArrayLike) -> np.ndarray:
 def detector_settings(scenario: Scenario, robot: Robot, sample_step: float | None = None) -> DetectorSettings:
     """KaMdtwDetector's settings for the cell, built here and only here: the arm's DH table, the
     scenario's [detector] settings (the file's, the defaults of DETECTOR_DEFAULTS and of its task,
-    scenario.task_force) and the tool point. sample_step: the step of the samples the detector
-    sees (a recording's), where it is not the cell's: a window given as a duration is that many
-    samples at it, and the payload levers' estimates of qd, qdd assume it.
-    The tool point is [detector].tool if the file gives one; for a load task it is otherwise the
-    payload's centre of mass, where the load's weight acts (the flange would give every lever the
-    wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool orientation either
-    way. The force direction is the file's, in the robot's base frame or TCP frame, turned into the
-    DH table's base or tool frame (Robot.dh_force: the detector's chain has no base transform, and
-    a URDF's base may be turned against the DH one, as the UR URDFs' is), except a tool-frame force
-    with a [detector].tool that gives its orientation, which is in that tool frame already.
-    force_mode "payload" takes the robot's qd, qdd (velocity.source inputs: harness.sim.cosim
-    connects them)."""
+    scenario.task_force) and the tool point, by harness.detect.cell_detector.cell_detector_settings
+    (the force direction in the DH table's frames, the payload levers' inputs). sample_step: the
+    step of the samples the detector sees (a recording's), where it is not the cell's: a window
+    given as a duration is that many samples at it, and the payload levers' estimates of qd, qdd
+    assume it. The tool point is [detector].tool if the file gives one; for a load task it is
+    otherwise the payload's centre of mass, where the load's weight acts (the flange would give
+    every lever the wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool
+    orientation either way."""
     d = {**DETECTOR_DEFAULTS, **scenario.detector}
     force, frame, force_mode = task_force(scenario.task, scenario.detector)
     step = scenario.step if sample_step is None else float(sample_step)
     seconds = getattr(scenario, "window_seconds", None)
-    window = window_samples(seconds, step) if seconds else int(d["window"])
     tool = scenario.detector.get("tool")
     if tool is None and scenario.task == "load-manipulation":
         tool = tuple(payload_point_in_dh(robot, scenario.payload_com))
-    chain = robot.dh if tool is None else replace(robot.dh, tool=tuple(
-        float(v) for v in (*tool, *robot.dh.tool[len(tool):])))
-    if frame == "base" or tool is None or len(tool) != 6:
-        force = robot.dh_force(force, FORCE_FRAMES.index(frame))
-        force = np.where(np.abs(force) < 1e-12, 0.0, force)      # a fitted alignment's rounding noise
-    payload = {"velocity_source": "inputs", "velocity_sample_time": step} if force_mode == "payload" else {}
-    return DetectorSettings.for_chain(chain, window=window, method=d["method"], lever_min=float(d["lever_min"]),
-                                      lever_mode=d["lever_mode"], force_frame=frame, force_x=float(force[0]),
-                                      force_y=float(force[1]), force_z=float(force[2]), force_mode=force_mode, **payload)
+    return cell_detector_settings(robot, force=force, force_frame=frame, tool=tool, sample_step=step,
+                                  window=window_samples(seconds, step) if seconds else int(d["window"]),
+                                  method=d["method"], lever_min=float(d["lever_min"]), lever_mode=d["lever_mode"],
+                                  force_mode=force_mode)
 
 
 # Progress bars of the runs: None shows them on a terminal only (tqdm's own choice), False never

@@ -12,7 +12,7 @@ The rules (also in docs/user-guide.md):
   its median lever over that phase is.
 - Lever-scaled matching (DetectorSettings.is_lever_scaled: KA-mDTW with ``lever_mode`` clamp or
   regularized) monitors the joints whose median lever over the loaded samples is above
-  USABLE_LEVER (ReferenceCheck.monitored; the detection benchmark takes its joints from it too). mDTW and the residual match
+  USABLE_LEVER (harness.detect.cell_detector.monitored_of, which the detection benchmark applies too). mDTW and the residual match
   torques in N m: every joint stays on. When no joint sees the force, no joint is switched off
   either: every joint stays on and the advice says what works instead.
 - The recommended ``lever.min`` keeps the torque noise, divided by it, below NOISE_SHARE of the
@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike
 
 from ..detect.force_direction import (FRAMES, ForceEstimate, angle_between_lines, direction_r2, estimate_force,
                                       jacobians, loaded_phases, loaded_samples, noise_levels)
+from ..detect.cell_detector import USABLE_LEVER, median_levers, monitored_of
 from ..detect.matched import matched
 from ..detect.reference import read_reference
 from ..fmi.detector_settings import DetectorSettings
@@ -40,7 +41,6 @@ from .cell import detector_settings
 from .robot_table import scenario_robot
 from .scenario import Scenario
 
-USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is below this cannot see it
 SHARE_FLAG = 0.5       # a joint whose lever is below lever.min in more of the loaded samples is flagged
 NOISE_SHARE = 0.1      # recommended lever.min: noise / lever.min at most this share of the task force
 FRAME_ANGLE = 15.0     # degrees: an estimated direction this far from the detector's is worth a note
@@ -155,9 +155,9 @@ def review_reference(settings: DetectorSettings, q: ArrayLike, deviation: ArrayL
     phases = loaded_phases(loaded)
     where = loaded if loaded.any() else np.ones(len(q), bool)
     scaled_mode = settings.is_lever_scaled
-    medians = np.median(lever[where], axis=0)
+    medians = median_levers(lever, loaded)
     sees = medians > usable_lever
-    monitored = sees if scaled_mode and sees.any() else np.ones(len(sees), bool)
+    monitored = monitored_of(settings, medians, usable_lever)    # the rule the detection benchmark applies too
     joints = []
     for k in range(chain.n_joints):
         peak = int(np.argmax(np.abs(seen.scaled[:, k])))

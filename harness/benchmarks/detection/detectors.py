@@ -39,18 +39,34 @@ import pinocchio as pin
 from scipy import signal
 
 from ...detect.twin import run_detector
+from ...fmi.detector_settings import DetectorSettings
 
 if TYPE_CHECKING:
     from .execute import Context
     from .spec import Spec
 
-# the matchers: detector FMU parameters of each
-MATCHERS = {"mdtw": {"method": 1}, "ka-mdtw": {"method": 0, "lever.mode": 0},
-            "ka-mdtw-regularized": {"method": 0, "lever.mode": 1}, "ka-mdtw-residual": {"method": 0, "lever.mode": 2},
-            "ka-mdtw-payload": {"method": 0, "lever.mode": 2, "force.mode": 1, "velocity.source": 1}}
+# the matchers: how each one's settings differ from the cell's detector (the paper's KA-mDTW)
+MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_mode": "clamp"},
+            "ka-mdtw-regularized": {"method": "ka-mdtw", "lever_mode": "regularized"},
+            "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
+            "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
+                                "velocity_source": "inputs"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
 DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
+
+
+def matcher_settings(detector: DetectorSettings, name: str, step: float) -> DetectorSettings:
+    """The settings a matcher runs with: the cell's detector as MATCHERS[name] changes it. The
+    payload's levers apply to base-frame tasks only: a tool-frame task keeps the fixed direction
+    (ka-mdtw-payload is then ka-mdtw-residual); their estimates assume samples `step` apart."""
+    changes = dict(MATCHERS[name])
+    if changes.get("force_mode") == "payload":
+        if detector.force_frame != "base":
+            changes = {k: v for k, v in changes.items() if k not in ("force_mode", "velocity_source")}
+        else:
+            changes["velocity_sample_time"] = float(step)
+    return detector.replace(**changes)
 
 
 def detectors_of(spec: Spec) -> tuple[str, ...]:
@@ -121,21 +137,15 @@ def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detect
             aligned = ref[np.minimum(np.arange(n_samples), len(ref) - 1)]
             out[name] = {"score": np.abs(dev - aligned), "valid": always}
         elif name in MATCHERS:
-            params = {**context.detector_parameters, **MATCHERS[name], "referenceFile": reference["file"]}
-            motion = {}
-            if params.get("force.mode") == 1 and params["force.frame"] != 0:     # payload levers: base-frame tasks only
-                params = {**params, "force.mode": 0}
-            elif params.get("force.mode") == 1:
-                params["velocity.sampleTime"] = context.step
-                motion = {"qd": rec["qd"], "qdd": rec["qdd"]}
-            res = run_detector(context.detector_fmu, rec["q"], dev, parameters=params,
+            settings = matcher_settings(context.detector, name, context.step).replace(reference_file=reference["file"])
+            motion = {"qd": rec["qd"], "qdd": rec["qdd"]} if settings.takes_motion_inputs else {}
+            res = run_detector(context.detector_fmu, rec["q"], dev, parameters=settings.to_params(),
                                outputs=("cost", "matchStart", "matchEnd"), step_size=context.step, **motion)
             ready = res["ready"].astype(bool)
             cost = res["cost"]
-            if MATCHERS[name].get("lever.mode") == 2:     # the task force's channel: one more score column
-                cost = np.column_stack([cost, res["force.cost"]])
             end = res["matchEnd"].astype(int)
-            if MATCHERS[name].get("lever.mode") == 2:     # the force channel's matched end beside the joints'
+            if settings.has_force_channel:     # the task force's channel: one more score column, its matched end too
+                cost = np.column_stack([cost, res["force.cost"]])
                 end = np.column_stack([end, res["force.matchEnd"].astype(int)])
             out[name] = {"score": np.where(ready[:, None], cost, 0.0), "valid": ready,
                          "start": res["matchStart"].astype(int), "end": end}

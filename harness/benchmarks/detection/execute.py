@@ -15,9 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from ...detect.events import first_detection
-from ...detect.levers import lever_lengths
+from ...detect.cell_detector import cell_detector_settings, median_levers, monitored_of
+from ...detect.force_direction import loaded_samples
+from ...detect.matched import matched
 from ...detect.reference import write_reference
 from ...fmi.build import build_fmu
+from ...fmi.detector_settings import DetectorSettings
 from ...model.robots import load_robot
 from ...sim.artefacts import apply as apply_artefacts
 from ...sim.cosim import cosimulate
@@ -35,8 +38,8 @@ class Context:
     """A cell on this worker: the robot, both FMUs' parameters and files, the observer's model."""
     robot: object
     robot_parameters: dict
-    detector_parameters: dict
-    detector_settings: dict
+    detector: DetectorSettings      # the paper's KA-mDTW (clamp, fixed direction): the matchers vary it
+    detector_settings: dict         # the spec's [detectors] table
     robot_fmu: Path
     detector_fmu: Path
     observer_model: object
@@ -89,8 +92,11 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
     robot_fmu, detector_fmu = _fmus()
     d = spec.detectors
     base = task in BASE_FRAME_TASKS
-    det = {**robot.dh_parameters(), "window": int(d["window"]), "lever.min": float(d["lever_min"]),
-           "force.frame": 0 if base else 1, "force.x": 0.0, "force.y": 0.0, "force.z": -1.0 if base else 1.0}
+    # the cells' detector as commissioning builds one (cell_detector_settings), at the DH table's TCP
+    det = cell_detector_settings(robot, force=(0.0, 0.0, -1.0 if base else 1.0), force_frame="base" if base else "tool",
+                                 tool=robot.dh.tool, sample_step=spec.step, window=int(d["window"]),
+                                 lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
+                                 force_mode="fixed")
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir())
 
@@ -101,22 +107,23 @@ def _cycle(spec: Spec, run: Run, ctx: Context):
     link_points = [np.array(robot.model.inertias[k + 1].lever) for k in range(n)]
     cycle = generate(spec, run, n, robot.tool()[:3], link_points, robot.lower, robot.upper)
     rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, cycle.program, {**ctx.robot_parameters, **cycle.robot_overrides},
-                     ctx.detector_parameters, step_sizes=cycle.step_sizes)
+                     ctx.detector.to_params(), step_sizes=cycle.step_sizes)
     return cycle, rec
 
 
 def reference_run(spec: Spec, run: Run) -> dict:
     """The taught cycle: nominal poses and timing; its q and deviation are the matchers'
     reference, its phases say where each task phase lies in it, its levers which joints see the
-    task's force."""
+    task's force: with joints = "lever" the joints the reference check of commissioning monitors
+    for the paper's KA-mDTW (harness.detect.cell_detector.monitored_joints: median lever over the
+    loaded samples above usable_lever), the same for every detector; "all": every joint."""
     ctx = context(spec, run.robot, run.task)
     cycle, rec = _cycle(spec, run, ctx)
-    p = ctx.detector_parameters
-    lever = lever_lengths(ctx.robot.dh, rec["q"], (p["force.x"], p["force.y"], p["force.z"]), p["force.frame"])
-    median_lever = np.median(lever, axis=0)
-    monitored = median_lever >= spec.detectors["usable_lever"] if spec.detectors["joints"] == "lever" \
-        else np.ones(len(median_lever), bool)
-    return {"run": run, "q": rec["q"], "deviation": rec["tau"] - rec["tauNominal"], "phases": task_phases(cycle.program),
+    q, deviation = rec["q"], rec["tau"] - rec["tauNominal"]
+    median_lever = median_levers(matched(ctx.detector, q, deviation).lever, loaded_samples(deviation))
+    monitored = monitored_of(ctx.detector, median_lever, spec.detectors["usable_lever"]) \
+        if spec.detectors["joints"] == "lever" else np.ones(len(median_lever), bool)
+    return {"run": run, "q": q, "deviation": deviation, "phases": task_phases(cycle.program),
             "median_lever": median_lever, "monitored": monitored}
 
 
