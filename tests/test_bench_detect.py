@@ -411,3 +411,34 @@ def test_cli_reports_a_spec_without_collisions_and_a_missing_spec(tmp_path, caps
     assert "| snap-fit | ka-mdtw | 0/0 | 0/0 |" in out and (tmp_path / "out" / "detection-vs-force.png").is_file()
     assert main(["bench-detect", str(tmp_path / "missing.toml")]) != 0
     assert "no such file" in capsys.readouterr().err
+
+
+def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_does(tiny, monkeypatch):
+    """The benchmark's joints off for lever-scaled matching are those kamdtw check-reference and
+    calibrate switch off: the median lever over the loaded samples, where the task's force acts,
+    above usable_lever (not over every sample, nor at or above it). A reference held 60 % of the
+    time at a pose where J2 and J5 have levers, unloaded, and loaded at one where they have none:
+    over every sample their median lever is the unloaded pose's, over the loaded ones it is ~0."""
+    from harness.commission.check import review_reference
+    from harness.detect.levers import signed_levers
+    unloaded = np.array([0.0, 0.9, 0.6, 0.0, 0.9, 0.0])
+    loaded = np.array([1.19, 1.15, -0.779, 0.634, 1.107, 0.978])
+    real_cycle = execute._cycle
+
+    def held_poses(spec, run, ctx):
+        cycle, rec = real_cycle(spec, run, ctx)
+        n = len(rec["q"])
+        carrying = np.arange(n) >= int(0.6 * n)
+        q = np.where(carrying[:, None], loaded, unloaded)
+        noise = 0.01 * np.random.default_rng(5).normal(size=q.shape)
+        deviation = carrying[:, None] * 20.0 * signed_levers(VP6242_DH, q, (0.0, 0.0, -1.0), 0) + noise
+        return cycle, {**rec, "q": q, "tau": deviation, "tauNominal": np.zeros_like(q)}
+
+    monkeypatch.setattr(execute, "_cycle", held_poses)
+    run = next(r for r in plan(tiny) if r.role == "reference" and r.task == "load-manipulation")
+    reference = execute.reference_run(tiny, run)
+    ctx = execute.context(tiny, run.robot, run.task)
+    assert ctx.detector.is_lever_scaled         # the paper's KA-mDTW: the joints it cannot see the force with are off
+    checked = review_reference(ctx.detector, reference["q"], reference["deviation"])
+    np.testing.assert_array_equal(reference["monitored"], checked.monitored)
+    assert list(reference["monitored"]) == [False, False, True, False, False, False]

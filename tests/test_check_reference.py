@@ -8,7 +8,7 @@ import pytest
 
 from harness import cli
 from harness.commission.cell import detector_settings
-from harness.commission.check import USABLE_LEVER, check_reference, review_reference
+from harness.commission.check import USABLE_LEVER, check_reference, loaded_samples_of, review_reference
 from harness.commission.robot_table import scenario_robot
 from harness.commission.export import _detector_parameters
 from harness.commission.scenario import parse_scenario
@@ -203,3 +203,17 @@ def test_a_missing_or_malformed_reference_is_one_error_line(capsys, tmp_path, co
     assert code == 1 and out == ""
     assert err.count("\n") == 1 and err.startswith("kamdtw check-reference: error: ")
     assert message.format(path=path) in err
+
+
+def test_the_check_takes_lever_min_from_the_detector_settings():
+    # a detector left at the FMU's own lever.min (0.001 m) is judged with it, not with 0.02 m
+    robot = load_robot("vp6242")
+    q = sweep([0.0, 0.9, 0.6, 0.0, 0.9, 0.0], [0.9, 0.7, 0.9, 0.0, 0.8, 0.0])
+    settings = DetectorSettings.for_chain(robot.dh)
+    assert settings.lever_min == 0.001
+    check = review_reference(settings, q, synthetic(robot, q))
+    assert check.lever_min == 0.001
+    lever = np.abs(signed_levers(robot.dh, q, (0, 0, -1), 0))
+    loaded = loaded_samples_of(check)
+    for j in check.joints:
+        assert j.share_below_lever_min == pytest.approx(np.mean(lever[loaded, j.joint - 1] < 0.001))

@@ -280,3 +280,34 @@ def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
     with pytest.raises(Exception) as info:
         Fmu(broken)
     assert "startValues.txt line" in str(info.value) and "expected 'name = value'" in str(info.value)
+
+
+def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, tmp_path, monkeypatch, capsys,
+                                                                          detector_fmu):
+    """kamdtw monitor's match.png draws the reference as the FMU holds it: in the cell's lever mode
+    (the residual by default: torques in N m left by the task force), with its payload levers and
+    its tool point (the payload's centre of mass), not divided by unsigned flange levers."""
+    from harness.commission import report
+    from harness.detect.reference import read_reference
+    scenario, reference, _, out, _ = cell
+    drawn = {}
+    figures = report.figures
+
+    def drawing(rec, thresholds, anomalies=(), reference=None, window=None, **kw):
+        drawn["reference"] = reference
+        return figures(rec, thresholds, anomalies, reference, window, **kw)
+
+    monkeypatch.setattr(report, "figures", drawing)
+    (tmp_path / "small.toml").write_text(SMALL)
+    code = cli.main(["--quiet", "monitor", str(tmp_path / "small.toml"), "--reference", str(reference),
+                     "--thresholds", str(out / "thresholds.json"), "--out", str(tmp_path / "run")])
+    capsys.readouterr()
+    assert code == 0 and (tmp_path / "run" / "match.png").is_file()
+    settings = detector_settings(scenario, scenario_robot(scenario))
+    assert settings.lever_mode == "residual" and settings.force_mode == "payload"
+    q, deviation = read_reference(reference)
+    # the FMU's own: the reference taught again, each sample's scaled deviation as it stores it
+    held = run_detector(detector_fmu, q, deviation, parameters=settings.to_params(), teach=np.ones(len(q), bool),
+                        outputs=("scaled",))["scaled"]
+    np.testing.assert_array_equal(drawn["reference"][0], deviation)
+    np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

@@ -67,7 +67,7 @@ def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float 
     scenario = with_calibrated_force(scenario, thresholds)      # an estimated direction goes with its thresholds
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     settings = detector_settings(scenario, scenario_robot(scenario))
-    return settings.with_params(threshold_params(thresholds, None, force_threshold)).to_params()
+    return settings.with_params(threshold_params(thresholds, None, force_threshold)).to_params(only_changed=True)
 
 
 def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration,
@@ -86,7 +86,8 @@ def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration
     else:
         program, overrides = build_program(scenario)
         robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), program_length(scenario)
-    return robot_params, settings.with_params(threshold_params(thresholds, robot.n_joints, force_threshold)).to_params(), length
+    detector = settings.with_params(threshold_params(thresholds, robot.n_joints, force_threshold))
+    return robot_params, detector.to_params(only_changed=True), length
 
 
 def _build_into(out: Path, build) -> Path:

@@ -133,16 +133,19 @@ class DetectorRules:
                 values[p.field] = value
         return cls(**values)
 
-    def to_params(self) -> dict[str, Any]:
+    def to_params(self, only_changed: bool = False) -> dict[str, Any]:
         """Every parameter as the FMU takes it: {FMU name: number, bool or str}, enumerated ones as
-        their numbers, per-joint ones for joints 1..n_joints."""
+        their numbers, per-joint ones for joints 1..n_joints. only_changed: only those that differ
+        from the table's start values, which the FMU has of its own (nJoints always), e.g. for a
+        parameter set of an SSP."""
         out: dict[str, Any] = {}
         for p in self.PARAMETERS:
             value = getattr(self, p.field)
             if p.per_joint:
-                out.update({p.name.replace("[k]", f"[{k + 1}]"): p.number(v) if p.choices else v
-                            for k, v in enumerate(value)})
-            else:
+                for k, v in enumerate(value):
+                    if not only_changed or v != p.start[k]:
+                        out[p.name.replace("[k]", f"[{k + 1}]")] = p.number(v) if p.choices else v
+            elif not only_changed or value != p.start or p.name == "nJoints":
                 out[p.name] = p.number(value) if p.choices else value
         return out
 

@@ -1,0 +1,81 @@
+"""harness.detect.matched says what the detector matches: held to the FMU's own joint[k].scaled,
+joint[k].lever and force.estimate in every mode combination (lever modes x force modes x frames,
+both methods), with the built-in load cell's tool point (the payload's centre of mass, not the DH
+flange); the C core's binding (CoreDetector), which takes the same settings, gives the FMU's
+outputs too, and so does the numpy twin."""
+import itertools
+
+import numpy as np
+import pytest
+
+from harness.commission.cell import detector_settings
+from harness.commission.robot_table import scenario_robot
+from harness.commission.scenario import load_scenario
+from harness.detect.core import CoreDetector
+from harness.detect.matched import matched
+from harness.detect.reference import write_reference
+from harness.detect.twin import Detector, run_detector
+from harness.fmi.detector_settings import LEVER_MODES, METHODS, VELOCITY_SOURCES
+from test_force_mode import payload_cycle
+
+# force mode and frame: the payload's levers are a base-frame load's only (the FMU refuses a tool frame)
+FORCES = [("fixed", "base"), ("fixed", "tool"), ("payload", "base")]
+COMBINATIONS = [(method, lever, force, frame, source)
+                for method, lever, (force, frame), source in itertools.product(METHODS, LEVER_MODES, FORCES,
+                                                                                VELOCITY_SOURCES)
+                if not (force == "fixed" and source == "inputs")]     # velocity.source matters to the payload only
+
+
+@pytest.fixture(scope="module")
+def load_cell():
+    scenario = load_scenario("load-manipulation")
+    return detector_settings(scenario, scenario_robot(scenario))
+
+
+def settings_for(cell, method, lever, force, frame, source):
+    direction = {"base": (0.0, 0.0, -1.0), "tool": (0.0, 0.3, 1.0)}[frame]
+    return cell.replace(method=method, lever_mode=lever, force_mode=force, force_frame=frame, force_x=direction[0],
+                        force_y=direction[1], force_z=direction[2], velocity_source=source, window=20,
+                        lever_min=0.02)
+
+
+def test_the_cell_has_its_own_tool_point(load_cell):
+    # the load cell's detector measures the levers at the payload's centre of mass, not at the flange
+    assert load_cell.tool_z != scenario_robot(load_scenario("load-manipulation")).dh.tool[2]
+    assert (load_cell.force_mode, load_cell.lever_mode) == ("payload", "residual")     # the cell files' default
+
+
+@pytest.mark.parametrize("method,lever,force,frame,source", COMBINATIONS)
+def test_matched_is_what_the_fmu_matches(detector_fmu, tmp_path, load_cell, method, lever, force, frame, source):
+    settings = settings_for(load_cell, method, lever, force, frame, source)
+    q_ref, _, _, dev_ref = payload_cycle(n=80, seed=3)
+    q, qd, qdd, dev = payload_cycle(n=50, seed=4)
+    reference = write_reference(tmp_path / "reference.csv", q_ref, dev_ref)
+    settings = settings.replace(reference_file=str(reference))
+    out = run_detector(detector_fmu, q, dev, parameters=settings.to_params(), qd=qd, qdd=qdd,
+                       outputs=("lever", "scaled", "cost", "matchEnd"))
+    seen = matched(settings, q, dev, qd, qdd)
+    np.testing.assert_allclose(seen.lever, out["lever"], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(seen.scaled, out["scaled"], rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(seen.force, out["force.estimate"], rtol=1e-8, atol=1e-9)
+    # a reference (no qd, qdd: estimated from its q) is matched as the FMU holds it: its window's
+    # costs against it are the FMU's where the twin stepped through the same samples
+    twin, core = Detector(settings), CoreDetector(settings.replace(reference_capacity=200))
+    twin.set_reference(q_ref, dev_ref)
+    core.set_reference(q_ref, dev_ref)
+    np.testing.assert_allclose(twin.reference_scaled, matched(settings, q_ref, dev_ref).scaled, rtol=1e-12, atol=1e-12)
+    for s in range(len(q)):
+        a, b = twin.step(q[s], dev[s], qd[s], qdd[s]), core.step(q[s], dev[s], qd[s], qdd[s])
+        for r in (a, b):
+            np.testing.assert_allclose(r.scaled, out["scaled"][s], rtol=1e-8, atol=1e-9)
+            np.testing.assert_allclose(r.lever, out["lever"][s], rtol=1e-9, atol=1e-12)
+            assert r.force_estimate == pytest.approx(out["force.estimate"][s], rel=1e-8, abs=1e-9)
+            assert r.ready == bool(out["ready"][s])
+            np.testing.assert_allclose(r.cost, out["cost"][s], rtol=1e-6, atol=1e-7)
+        # the C core is the FMU's own code: its matches and its force channel are the FMU's exactly
+        np.testing.assert_array_equal(b.cost, out["cost"][s])
+        np.testing.assert_array_equal(b.match_end, out["matchEnd"][s])
+        assert (b.force_match is not None) == (settings.has_force_channel and b.ready)
+        if b.force_match is not None:
+            assert (b.force_match.cost, b.force_match.end) == (out["force.cost"][s], out["force.matchEnd"][s])
+    core.close()
