@@ -42,7 +42,7 @@ _API = {
     "dtw": "detect.matching", "Detector": "detect.twin", "run_detector": "detect.twin",
     "StepResult": "detect.step", "read_reference": "detect.reference", "write_reference": "detect.reference",
     "estimate_force": "detect.force_direction", "ForceEstimate": "detect.force_direction",
-    "ForceFit": "detect.force_direction",
+    "ForceFit": "detect.force_direction", "DetectorSettings": "fmi.detector_settings", "matched": "detect.matched",
     # commissioning
     "load_scenario": "commission.scenario", "parse_scenario": "commission.scenario",
     "Scenario": "commission.scenario", "ScenarioError": "commission.scenario",
@@ -93,11 +93,13 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
                                       teach)
     from .detect.force_direction import ForceEstimate, ForceFit, estimate_force
     from .detect.levers import lever_lengths
+    from .detect.matched import matched
     from .detect.matching import dtw, ka_mdtw, mdtw
     from .detect.reference import read_reference, write_reference
     from .detect.step import StepResult
     from .detect.twin import Detector, run_detector
     from .fmi.build import build, build_fmu
+    from .fmi.detector_settings import DetectorSettings
     from .fmi.driver import Fmu, FmuError, run_fmu
     from .model.axes_dh import dh_from_axes
     from .model.dh import DhChain

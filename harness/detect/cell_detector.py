@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -21,7 +22,7 @@ USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is b
 
 
 def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame: str, tool: Sequence[float] | None,
-                           sample_step: float, **fields) -> DetectorSettings:
+                           sample_step: float, **fields: Any) -> DetectorSettings:
     """The detector's settings for a cell of this robot: its DH table, the tool point (x, y, z[,
     roll, pitch, yaw] in the DH table's last frame; None: the table's own, whose orientation is also
     kept where only a point is given) and fields (window, method, lever_min, lever_mode, force_mode,
