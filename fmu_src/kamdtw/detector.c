@@ -8,11 +8,19 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Channels the matcher runs: the joints, and in lever.mode RESIDUAL the task force after them
+/* Whether the task force is matched as a channel of its own: KA-mDTW in lever.mode RESIDUAL (mDTW
+ * matches the deviations as they are, whatever the lever mode; the harness's
+ * DetectorSettings.has_force_channel is this rule). */
+static int has_force_channel(const KamdtwConfig *c)
+{
+    return c->method == KAMDTW_METHOD_KA_MDTW && c->lever_mode == KAMDTW_LEVER_RESIDUAL;
+}
+
+/* Channels the matcher runs: the joints, and with the force channel the task force after them
  * (channel n_joints: lane n_joints of the lanes, the last stored reference of the strips). */
 static int channels_of(const KamdtwConfig *c)
 {
-    return c->chain.n_joints + (c->lever_mode == KAMDTW_LEVER_RESIDUAL);
+    return c->chain.n_joints + has_force_channel(c);
 }
 typedef char kamdtw_force_lane_fits[KAMDTW_MAX_JOINTS + 1 <= KAMDTW_LANES ? 1 : -1];
 
@@ -153,7 +161,7 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         det->ref_phased = (double *)calloc((size_t)channels_of(config) * kamdtw_strips_reference_size(cap),
                                            sizeof(double));
     det->dtw_work = (double *)malloc(sizeof(double) * 2 * (size_t)cap);
-    if (config->lever_mode == KAMDTW_LEVER_RESIDUAL) {     /* the task force's own channel */
+    if (has_force_channel(config)) {     /* the task force's own channel */
         det->ref_force = (double *)malloc(sizeof(double) * (size_t)cap);
         det->win_force = (double *)calloc((size_t)m, sizeof(double));
         det->ordered_force = (double *)malloc(sizeof(double) * (size_t)m);
@@ -194,7 +202,7 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
         return 0;
     return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
            matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap +  /* matcher, DTW rows */
-           (c->lever_mode == KAMDTW_LEVER_RESIDUAL                               /* the task force's channel */
+           (has_force_channel(c)                                                 /* the task force's channel */
                 ? sizeof(double) * (cap + 2 * m) +
                       (matcher == KAMDTW_MATCHER_PLAIN ? kamdtw_mdtw_workspace_size(c->capacity) : 0)
                 : 0);
@@ -281,7 +289,7 @@ static int check_sample(const KamdtwConfig *c, const double *deviation, const do
             (lever[at] < 0.0 && refuse(lever[at], k, "lever", why)) || out_of_range(scaled[at], k, "scaled", why))
             return -1;
     }
-    if (c->lever_mode == KAMDTW_LEVER_RESIDUAL && out_of_range(force, -1, "force", why))
+    if (has_force_channel(c) && out_of_range(force, -1, "force", why))
         return -1;
     return 0;
 }
@@ -498,7 +506,7 @@ static size_t walk(const KamdtwDetector *det, unsigned char *out, const unsigned
         at = move(det->ref_lever, (size_t)k * cap, out, in, at, len);
         at = move(det->ref_scaled, (size_t)k * cap, out, in, at, len);
     }
-    if (det->config.lever_mode == KAMDTW_LEVER_RESIDUAL) {
+    if (has_force_channel(&det->config)) {
         at = move(det->ref_force, 0, out, in, at, len);
         at = move(det->win_force, 0, out, in, at, sizeof(double) * (size_t)m);
     }
@@ -542,7 +550,7 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
 {
     const KamdtwConfig *c = &s->config;
     const int nj = c->chain.n_joints, n = s->reference_length, m = c->window;
-    const int residual = c->lever_mode == KAMDTW_LEVER_RESIDUAL;
+    const int residual = has_force_channel(c);
     const KamdtwMotionFilter *filters[2] = {&s->motion, &s->ref_motion};
     KamdtwRejection why;
     char value[96];
@@ -623,7 +631,7 @@ static int check_snapshot_arrays(const KamdtwDetector *s, const unsigned char *i
     const int nj = c->chain.n_joints, m = c->window, n = s->reference_length;
     const size_t row = sizeof(double) * (size_t)n, per_joint = 4 * row;     /* q, deviation, lever, scaled */
     const size_t reference = sizeof *s, forces = reference + (size_t)nj * per_joint;
-    const size_t window = forces + (c->lever_mode == KAMDTW_LEVER_RESIDUAL ? row + sizeof(double) * (size_t)m : 0);
+    const size_t window = forces + (has_force_channel(c) ? row + sizeof(double) * (size_t)m : 0);
     const size_t window_deviation = window + sizeof(double) * (size_t)nj * (size_t)m;
     double deviation[KAMDTW_MAX_JOINTS], lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     KamdtwRejection why;

@@ -82,7 +82,7 @@ typedef struct {
                                * ref_force in lane k = n_joints */
     double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h);
                                * RESIDUAL: ref_force so stored after the joints */
-    double *ref_force;        /* RESIDUAL: the task force of each reference sample (else NULL) */
+    double *ref_force;        /* the force channel (KA-mDTW, RESIDUAL): each reference sample's task force (else NULL) */
     KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;
