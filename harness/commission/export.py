@@ -75,8 +75,10 @@ def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration
     """Both FMUs' start values as ``kamdtw monitor`` runs the cell (workflow.monitor), taken where
     monitor takes them: the cell's (cell.cell_parameters, with a calibrated force direction), the
     robot's for the program's run (cell.run_robot_parameters: first pose q0, the anomalies'
-    parameters such as a wrong payload, monitor's noise seed) and the thresholds; and the length of
-    the program (None for a cell without a [task], whose robot then starts at its q0 defaults)."""
+    parameters such as a wrong payload, monitor's noise seed) and the thresholds (the detector's:
+    those that differ from its own start values, DetectorSettings.to_params(only_changed=True)); and
+    the length of the program (None for a cell without a [task], whose robot then starts at its q0
+    defaults)."""
     scenario = with_calibrated_force(scenario, thresholds)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     robot, robot_params, settings = cell_parameters(scenario)

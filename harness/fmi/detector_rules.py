@@ -160,7 +160,7 @@ class DetectorRules:
     @classmethod
     def for_chain(cls, chain: DhChain, **fields: Any) -> Self:
         """Settings for an arm: its DH table and tool point, and fields as given (the rest the table's)."""
-        kinematic = {"n_joints": chain.n_joints, "dh_convention": ("standard", "modified")[int(chain.convention)],
+        kinematic = {"n_joints": chain.n_joints, "dh_convention": cls.parameter("dh.convention").word(int(chain.convention)),
                      "joint_a": tuple(chain.a), "joint_alpha": tuple(chain.alpha), "joint_d": tuple(chain.d),
                      "joint_offset": tuple(chain.offset), "joint_type": tuple(int(t) for t in chain.joint_type),
                      **dict(zip(("tool_x", "tool_y", "tool_z", "tool_roll", "tool_pitch", "tool_yaw"), chain.tool))}
@@ -180,13 +180,13 @@ class DetectorRules:
     def chain(self) -> DhChain:
         """The arm's DH chain as the detector sees it, its tool point included."""
         return DhChain(a=self.joint_a, alpha=self.joint_alpha, d=self.joint_d, offset=self.joint_offset,
-                       joint_type=self.joint_type, convention=("standard", "modified").index(self.dh_convention),
+                       joint_type=self.joint_type, convention=self.parameter("dh.convention").number(self.dh_convention),
                        tool=self.tool)
 
     @property
     def frame(self) -> int:
         """force.frame as the lever functions take it: 0 base, 1 tool."""
-        return ("base", "tool").index(self.force_frame)
+        return self.parameter("force.frame").number(self.force_frame)
 
     @property
     def has_force_channel(self) -> bool:
