@@ -13,7 +13,10 @@ import pytest
 from harness import cli
 from harness.benchmarks.detection.spec import TASKS as BENCHMARK_TASKS
 from harness.commission.programs import anomaly_intervals, build_program, program_duration, varied_timing
-from harness.commission.scenario import ANOMALIES, ScenarioError, load_scenario, parse_scenario, scenario_names
+from harness.commission.cell import detector_settings
+from harness.commission.robot_table import scenario_robot
+from harness.commission.scenario import (ANOMALIES, ScenarioError, load_scenario, parse_scenario, scenario_names,
+                                        task_force)
 from harness.tasks import task, task_names, tasks
 from harness.tasks.drilling import DRILL_RAMP, DrillingSettings, drilling
 from harness.tasks.snap_fit import SNAP_TIME
@@ -172,10 +175,12 @@ def test_the_detectors_defaults_are_the_tasks(name):
     head, detector = text.split("[detector]")
     detector, rest = detector.split("[calibrate]")
     text = head + "[detector]" + re.sub(r"\n(force|force_frame|force_mode) = .*", "", detector) + "[calibrate]" + rest
-    params = parse_scenario(text, "cell.toml").detector_parameters()
-    assert (params["force.x"], params["force.y"], params["force.z"]) == t.force
-    assert params["force.frame"] == (0 if t.force_frame == "base" else 1)
-    assert params["force.mode"] == (1 if name == "load-manipulation" else 0)      # the payload's levers for a load
+    scenario = parse_scenario(text, "cell.toml")
+    force, frame, force_mode = task_force(scenario.task, scenario.detector)
+    assert force == t.force and frame == t.force_frame
+    assert force_mode == ("payload" if name == "load-manipulation" else "fixed")      # the payload's levers for a load
+    settings = detector_settings(scenario, scenario_robot(scenario))
+    assert settings.force_frame == t.force_frame and settings.force_mode == force_mode
 
 
 # ---------------------------------------------------------------- drilling, end to end

@@ -9,7 +9,9 @@ import pytest
 
 from harness import cli
 from harness.detect.twin import run_detector
+from harness.commission.cell import detector_settings
 from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
 from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
@@ -139,7 +141,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     # our recording without its qd, qdd columns
     write_recording(tmp_path / "no-motion.csv", {k: v for k, v in rec.items() if k not in ("qd", "qdd")})
     estimated = replay(tmp_path / "no-motion.csv", scenario, reference, thresholds, tmp_path / "replay-estimated")
-    assert scenario.detector_parameters()["force.mode"] == 1
+    assert detector_settings(scenario, scenario_robot(scenario)).takes_motion_inputs
     np.testing.assert_array_equal(rtde.recording["cost"], estimated.recording["cost"])
     assert rtde.report.summary_data.alarm_samples.sum() == estimated.report.summary_data.alarm_samples.sum()
     assert rtde.report.summary_data.alarm_samples.sum() > 0           # the 60 N collision, found either way
@@ -191,9 +193,9 @@ def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, m
     stale = tmp_path / "reference.csv"
     stale.write_bytes(open(reference, "rb").read())
 
-    def run_cell(cell_, program, det_extra, **_):
+    def run_cell(cell_, program, detector, **_):
         if writes:
-            write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
+            write_reference(detector.reference_output_file, np.zeros((writes, 6)), np.zeros((writes, 6)))
         messages = [LogMessage("Warning", "logStatusWarning", said, "detector")] if said else []
         return {"messages": messages, "referenceLength": np.array([1.0, 5.0])}
 
@@ -278,3 +280,34 @@ def test_packaged_fmu_validates_and_bad_start_values_are_named(cell, tmp_path):
     with pytest.raises(Exception) as info:
         Fmu(broken)
     assert "startValues.txt line" in str(info.value) and "expected 'name = value'" in str(info.value)
+
+
+def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, tmp_path, monkeypatch, capsys,
+                                                                          detector_fmu):
+    """kamdtw monitor's match.png draws the reference as the FMU holds it: in the cell's lever mode
+    (the residual by default: torques in N m left by the task force), with its payload levers and
+    its tool point (the payload's centre of mass), not divided by unsigned flange levers."""
+    from harness.commission import report
+    from harness.detect.reference import read_reference
+    scenario, reference, _, out, _ = cell
+    drawn = {}
+    figures = report.figures
+
+    def drawing(rec, thresholds, anomalies=(), reference=None, window=None, **kw):
+        drawn["reference"] = reference
+        return figures(rec, thresholds, anomalies, reference, window, **kw)
+
+    monkeypatch.setattr(report, "figures", drawing)
+    (tmp_path / "small.toml").write_text(SMALL)
+    code = cli.main(["--quiet", "monitor", str(tmp_path / "small.toml"), "--reference", str(reference),
+                     "--thresholds", str(out / "thresholds.json"), "--out", str(tmp_path / "run")])
+    capsys.readouterr()
+    assert code == 0 and (tmp_path / "run" / "match.png").is_file()
+    settings = detector_settings(scenario, scenario_robot(scenario))
+    assert settings.lever_mode == "residual" and settings.force_mode == "payload"
+    q, deviation = read_reference(reference)
+    # the FMU's own: the reference taught again, each sample's scaled deviation as it stores it
+    held = run_detector(detector_fmu, q, deviation, parameters=settings.to_params(), teach=np.ones(len(q), bool),
+                        outputs=("scaled",))["scaled"]
+    np.testing.assert_array_equal(drawn["reference"][0], deviation)
+    np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

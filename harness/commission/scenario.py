@@ -18,6 +18,7 @@ import numpy as np
 
 from .._builtin import builtin_names, builtin_or_path
 from .._fields import FieldReader, line_of
+from ..fmi.detector_settings import FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ..fmi.variables import DETECTOR
 from ..tasks import task as task_named
 from ..tasks import task_names
@@ -26,11 +27,11 @@ if TYPE_CHECKING:
     from .robot_table import RobotSpec
 
 BUILT_IN = Path(__file__).parent / "scenarios"
-LEVER_MODES = ("clamp", "regularized", "residual")     # the detector's lever.mode 0, 1, 2
-FORCE_MODES = ("fixed", "payload")                     # the detector's force.mode 0, 1
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
 PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
-# [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode, tool)
+# [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode
+# (task_force), tool (harness.commission.cell.detector_settings)); the words are the detector's
+# choices (harness.fmi.detector_settings)
 DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
@@ -107,18 +108,6 @@ class Scenario:
     recording: Any = None                     # the [recording] table: a recording_layout.Layout (None: absent)
     window_seconds: float | None = None       # [detector].window given as a duration ("0.4 s")
 
-    def detector_parameters(self) -> dict:
-        """The detector settings the file states or implies (the tool point is the cell's: see
-        harness.commission.cell.detector_parameters)."""
-        d = self.detector
-        force = d.get("force", task_named(self.task).force)
-        frame = d.get("force_frame", task_named(self.task).force_frame)
-        d = {**DETECTOR_DEFAULTS, "force_mode": default_force_mode(self.task, frame, force), **d}
-        return {"window": int(d["window"]), "method": 0 if d["method"] == "ka-mdtw" else 1,
-                "lever.min": float(d["lever_min"]), "force.frame": 0 if frame == "base" else 1,
-                "force.x": float(force[0]), "force.y": float(force[1]), "force.z": float(force[2]),
-                "lever.mode": LEVER_MODES.index(d["lever_mode"]), **_force_mode_parameters(d["force_mode"], self.step)}
-
     def payload_parameters(self) -> dict:
         """The payload as RobotDynamics takes it."""
         params = {"payload.mass": float(self.payload_mass)}
@@ -128,19 +117,22 @@ class Scenario:
         return params
 
 
+def task_force(task: str, detector: dict) -> tuple[tuple[float, float, float], str, str]:
+    """The detector's force direction, frame and force mode for a task: those the [detector] table
+    gives, the task's defaults for the others. The one place that knows the tasks' defaults: a load
+    is carried in the base frame with the force along gravity, (0, 0, -1); an insertion pushes
+    along the tool's z, (0, 0, 1) in the tool frame. force_mode where the table gives none is
+    default_force_mode's."""
+    kind = task_named(task)
+    x, y, z = (float(v) for v in detector.get("force", kind.force))
+    force, frame = (x, y, z), str(detector.get("force_frame", kind.force_frame))
+    return force, frame, str(detector.get("force_mode", default_force_mode(task, frame, force)))
+
+
 def default_force_mode(task: str, frame: str, force: Sequence[float]) -> str:
     """force_mode where a file gives none: the task's (Task.default_force_mode: "payload" for a
     load's weight, else "fixed", the paper's)."""
     return task_named(task).default_force_mode(frame, force)
-
-
-def _force_mode_parameters(force_mode: str, step: float) -> dict:
-    """The detector's force.mode; "payload" levers for the payload's weight and inertia, with the
-    robot's qd, qdd connected to the detector (velocity.source 1, harness.sim.cosim does it) and the
-    estimate's sample time the cell's step (used for the reference's qd, qdd)."""
-    if force_mode == "fixed":
-        return {"force.mode": 0}
-    return {"force.mode": 1, "velocity.source": 1, "velocity.sampleTime": float(step)}
 
 
 def window_samples(seconds: float, step: float) -> int:
@@ -262,13 +254,13 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                                                     "sample step" if "recording" in data and "step" not in cell else ""))
         detector = {**detector, "window": samples}
     r.number(detector, "detector", "window", DETECTOR_DEFAULTS["window"], integer=True, low=WINDOW_MIN, high=WINDOW_MAX)
-    r.choice(detector, "detector", "method", ("ka-mdtw", "mdtw"), DETECTOR_DEFAULTS["method"])
+    r.choice(detector, "detector", "method", METHODS, DETECTOR_DEFAULTS["method"])
     r.number(detector, "detector", "lever_min", DETECTOR_DEFAULTS["lever_min"], low=1e-12, high=10.0)
     if "force" in detector:
         r.vector(detector, "detector", "force", 3)
         if not any(detector["force"]):
             r.fail("detector", "force", "the contact-force direction must not be zero")
-    frame = r.choice(detector, "detector", "force_frame", ("base", "tool"), cell_task.force_frame)
+    frame = r.choice(detector, "detector", "force_frame", FORCE_FRAMES, cell_task.force_frame)
     if force_mode == "payload" and frame != "base":
         r.fail("detector", "force_mode", "\"payload\" needs force_frame = \"base\" (force is then where gravity "
                f"points); this detector's force frame is \"{frame}\"")
