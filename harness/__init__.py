@@ -28,15 +28,15 @@ except PackageNotFoundError:        # running from a source tree that was never 
 _API = {
     # FMU files and stepping them
     "build": "fmi.build", "build_fmu": "fmi.build", "Fmu": "fmi.driver", "FmuError": "fmi.driver",
-    "run_fmu": "fmi.driver",
+    "run_fmu": "fmi.driver", "RunRecord": "fmi.record",
     # robots
     "load_robot": "model.robots", "Robot": "model.robots", "DhChain": "model.dh", "solve_ik": "model.ik",
     "load_urdf": "model.robots", "robot_names": "model.robots", "dh_from_axes": "model.axes_dh",
     "scenario_robot": "commission.robot_table",
     # simulation
     "design_gains": "sim.servo", "point_to_point": "sim.trajectory", "Program": "sim.programs",
-    "load_manipulation": "sim.programs", "snap_fit": "sim.programs", "with_collision": "sim.programs",
-    "cosimulate": "sim.cosim",
+    "load_manipulation": "sim.programs", "snap_fit": "sim.programs", "collision": "sim.anomalies",
+    "cosimulate": "sim.cosim", "RunRecorder": "sim.cosim",
     # detection
     "lever_lengths": "detect.levers", "mdtw": "detect.matching", "ka_mdtw": "detect.matching",
     "dtw": "detect.matching", "Detector": "detect.twin", "run_detector": "detect.twin",
@@ -99,11 +99,13 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .detect.twin import Detector, run_detector
     from .fmi.build import build, build_fmu
     from .fmi.driver import Fmu, FmuError, run_fmu
+    from .fmi.record import RunRecord
     from .model.axes_dh import dh_from_axes
     from .model.dh import DhChain
     from .model.ik import solve_ik
     from .model.robots import Robot, load_robot, load_urdf, robot_names
-    from .sim.cosim import cosimulate
-    from .sim.programs import Program, load_manipulation, snap_fit, with_collision
+    from .sim.anomalies import collision
+    from .sim.cosim import RunRecorder, cosimulate
+    from .sim.programs import Program, load_manipulation, snap_fit
     from .sim.servo import design_gains
     from .sim.trajectory import point_to_point

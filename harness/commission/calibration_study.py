@@ -50,13 +50,13 @@ def record(name: str, nominal: int, collisions: int, pose: float, timing: float,
             s = replace(s, anomalies=[Anomaly("collision", time=at, duration=COLLISION_DURATION, link=link, point=point,
                                               force=tuple(COLLISION_FORCE * direction / np.linalg.norm(direction)))])
             window = (at, at + COLLISION_DURATION)
-        program, overrides = build_program(s, targets, timing_i)
+        program, anomalies = build_program(s, targets, timing_i)
         t0 = time.perf_counter()
-        rec = run_cell(cell, program, overrides, {"referenceFile": str(reference.resolve())}, seed=scenario.seed + 100 + i,
+        rec = run_cell(cell, program, anomalies, {"referenceFile": str(reference.resolve())}, seed=scenario.seed + 100 + i,
                        label=f"{name} {i + 1}/{nominal + collisions}")
         seconds.append(time.perf_counter() - t0)
-        runs.append({"cost": np.column_stack([rec["cost"], rec["force.cost"]]),
-                     "end": np.column_stack([rec["matchEnd"], rec["force.matchEnd"]]).astype(int),
+        runs.append({"cost": np.column_stack([rec.joints("joint[k].cost"), rec["force.cost"]]),
+                     "end": np.column_stack([rec.joints("joint[k].matchEnd"), rec["force.matchEnd"]]).astype(int),
                      "ready": rec["ready"].astype(bool), "time": rec["time"], "collision": window})
     return {"scenario": scenario, "cell": cell, "reference": reference, "runs": runs, "nominal": nominal,
             "seconds_per_run": float(np.median(seconds))}

@@ -12,8 +12,10 @@ from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from ..fmi.build import build_fmu
+from ..fmi.record import RunRecord
 from ..fmi.variables import ROBOT
 from ..model.robots import Robot
+from ..sim.anomalies import Anomalies
 from ..sim.cosim import cosimulate
 from ..sim.programs import Program
 from ..sim.servo import design_gains
@@ -131,13 +133,15 @@ def _steps(scenario: Scenario, n: int, seed: int):
     return np.clip(scenario.step + scenario.jitter * rng.normal(size=n), scenario.step / 4, 2 * scenario.step)
 
 
-def run_cell(cell: Cell, program: Program, overrides: dict | None = None, det_extra: dict | None = None,
-             teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> dict[str, np.ndarray]:
-    """One program co-simulated on the cell (cosimulate's signals): overrides and det_extra add to
-    the robot's and the detector's start values; seed (default: the scenario's) seeds the noise and
-    the step jitter; label names the progress bar."""
+def run_cell(cell: Cell, program: Program, anomalies: Anomalies | None = None, det_extra: dict | None = None,
+             teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> RunRecord:
+    """One program co-simulated on the cell (cosimulate's record): the anomalies' parameters and
+    det_extra add to the robot's and the detector's start values, their manipulators inject them;
+    seed (default: the scenario's) seeds the noise and the step jitter; label names the progress bar."""
     seed = cell.scenario.seed if seed is None else seed
-    robot_params = run_robot_parameters(cell.robot_params, program, overrides, seed)
+    anomalies = anomalies or Anomalies()
+    robot_params = run_robot_parameters(cell.robot_params, program, anomalies.parameters, seed)
     return cosimulate(cell.robot_fmu, cell.detector_fmu, program, robot_params, {**cell.detector_params, **(det_extra or {})},
                       teach=teach, nominal=cell.scenario.nominal,
-                      step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label))
+                      step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label),
+                      manipulators=anomalies.manipulators)

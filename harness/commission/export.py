@@ -83,8 +83,9 @@ def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration
     if scenario.targets is None:
         robot_params, length = {**robot_params, "noise.seed": seed}, None
     else:
-        program, overrides = build_program(scenario)
-        robot_params, length = run_robot_parameters(robot_params, program, overrides, seed), program_length(scenario)
+        program, anomalies = build_program(scenario)
+        robot_params, length = run_robot_parameters(robot_params, program, anomalies.parameters, seed), \
+            program_length(scenario)
     return robot_params, {**det_params, **threshold_params(thresholds, robot.n_joints, force_threshold)}, length
 
 

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 from . import report
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
+from ..fmi.record import LOG_LINE, RunRecord
 from ..model.robots import Robot
 from .cell import detector_parameters
 from .robot_table import scenario_robot
@@ -207,8 +208,10 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
                                  f"reference: {found.group(2)}") from None
 
 
-def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
-    """The detector FMU on a recording's samples, each stepped with its own step size."""
+def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> RunRecord:
+    """The detector FMU on a recording's samples, each stepped with its own step size: the run's
+    record at the log's own times (harness.fmuTime: the FMU's communication points, the log's steps
+    added up), with the log's line of each sample (harness.line)."""
     motion = {}
     if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd, qdd, else estimated from q
         if rec.qd is not None and rec.qdd is not None:
@@ -217,10 +220,8 @@ def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
             params = {**params, "velocity.source": 0}
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
                        parameters=params, step_sizes=rec.steps, **motion)
-    out["fmuTime"] = out["time"]      # the FMU's communication points: the log's steps added up
-    out["time"] = rec.time
-    out["alarm"] = out["alarm"].astype(bool)
-    out["force.alarm"] = out["force.alarm"].astype(bool)
+    out.time = rec.time
+    out[LOG_LINE] = rec.lines.astype(float)
     return out
 
 
@@ -257,7 +258,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)
-        ready = out["ready"].astype(bool)
+        ready = out["ready"]
         if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({params['window']}): no cost to calibrate on")
@@ -417,12 +418,11 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, params, folder)
         _with_profile_thresholds(out, thresholds, profiled, force_threshold)
-        signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
-        written = write_recording(folder / "recording.csv", signals)
+        written = write_recording(folder / "recording.csv", out)
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
                                     f"replay of {Path(recording).name}", _reference_view(robot.dh, params, reference),
                                     params["window"], force_threshold if has_force_channel(params) else None)
     summary = paths.summary_data
-    return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
+    return Replay(Run(out, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)

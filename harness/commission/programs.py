@@ -1,5 +1,5 @@
-"""A scenario's program: its task (load manipulation or snap-fit) with its anomalies injected, and
-where those anomalies act (for scoring and reports)."""
+"""A scenario's program: its task (load manipulation or snap-fit), the anomalies injected into its
+run (harness.sim.anomalies), and where those anomalies act (for scoring and reports)."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..sim.programs import SNAP_TIME, Program, load_manipulation, snap_fit, with_collision
+from ..sim.anomalies import Anomalies, collision, missing_payload
+from ..sim.programs import SNAP_TIME, Program, load_manipulation, snap_fit
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -45,16 +46,18 @@ def varied_timing(scenario: Scenario, rng: np.random.Generator,
 
 
 def build_program(scenario: Scenario, targets: ArrayLike | None = None,
-                  timing: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Program, dict]:
+                  timing: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Program, Anomalies]:
     """The scenario's program (targets replace its places/poses, e.g. varied ones; timing = (move
-    times, dwells) per move replaces its even timing) with its anomalies, and the robot parameters
-    the anomalies change."""
+    times, dwells) per move replaces its even timing), and what its anomalies do to the run: the
+    robot parameters they change and the manipulators that inject them (a snap-fit's misaligned
+    or missing part is in the program's insertion force)."""
     if scenario.targets is None and targets is None:
         raise ValueError(f"{scenario.source or scenario.name}: this cell has no [task], so it has no program to "
                          "simulate: teach and calibrate it from recordings (give --recording)")
     targets = scenario.targets if targets is None else np.asarray(targets, float)
     move_times, dwells = (scenario.move_time / scenario.speed, scenario.dwell) if timing is None else timing
     overrides = {}
+    manipulators = []
     if scenario.task == "load-manipulation":
         program = load_manipulation(scenario.pick, targets, scenario.step, move_times, dwells)
     else:
@@ -69,17 +72,13 @@ def build_program(scenario: Scenario, targets: ArrayLike | None = None,
                            dwells, factors, missing)
     for a in scenario.anomalies:
         if a.kind == "collision":
-            program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)
+            manipulators.append(collision(a.time, a.duration, a.force, a.link, a.point))
         elif a.kind == "wrong-payload":
             overrides["payload.mass"] = a.mass
         elif a.kind == "missing-part" and scenario.task == "load-manipulation":
-            grip, release, label = program.phases[a.cycle - 1]
-            attached = program.events["payload.attached"].copy()
-            attached[(program.t > grip) & (program.t <= release)] = False
-            program = Program(program.t, program.q, program.qd, program.qdd,
-                              {**program.events, "payload.attached": attached},
-                              program.phases + [(grip, release, f"missing part in cycle {a.cycle}")])
-    return program, overrides
+            grip, release, _ = program.phases[a.cycle - 1]
+            manipulators.append(missing_payload(grip, release, f"missing part in cycle {a.cycle}"))
+    return program, Anomalies(overrides, tuple(manipulators))
 
 
 def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float, float, str]]:

@@ -1,8 +1,10 @@
 """Recorded trajectories: what a robot controller logs, to replay through the detector.
 
-Our format is CSV, one row per sample: ``time,q1..qN,tau1..tauN,tauNominal1..tauNominalN``. Any
-further columns are kept (a co-simulation writes them all: qRef, current, the detector's
-outputs). Lines starting with '#' are comments.
+Our format is CSV, one row per sample: ``time`` and a run's record by the FMUs' variable names
+(``joint[k].q``, ``joint[k].tau``, ``joint[k].tauNominal``, then every other signal and the
+detector's outputs: harness.fmi.record.run_columns), as monitor and replay write it; the older
+``time,q1..qN,tau1..tauN,tauNominal1..tauNominalN`` is read too. Any further columns are kept.
+Lines starting with '#' are comments.
 
 Other layouts (Universal Robots RTDE ``record.py`` logs, UR's header-less CSV, any other through
 a cell's ``[recording]`` table) are read by harness.commission.recording_layout; ``read_rtde``
@@ -27,6 +29,7 @@ from typing import Any, BinaryIO, NoReturn
 import numpy as np
 
 from ..fmi.files import replacing
+from ..fmi.record import RunRecord, joint_names, run_columns
 from ..fmi.text import NotADecimal, decimals, open_regular
 
 MAX_BYTES = 1 << 32           # a recording larger than this is refused before it is read
@@ -84,28 +87,24 @@ def limits_fault(q: np.ndarray, robot: Any, hint: bool = True) -> tuple[int, int
     return i, k, f"{why} ({unit})"
 
 
-def write_recording(path: os.PathLike | str, rec: dict[str, np.ndarray]) -> Path:
-    """Write a co-simulation result (harness.cosim.cosimulate) as a recording CSV."""
+def write_recording(path: os.PathLike | str, rec: RunRecord) -> Path:
+    """Write a run's record as a recording CSV: ``time``, then the columns of a run
+    (harness.fmi.record.run_columns: joint[k].q, joint[k].tau, joint[k].tauNominal, ... every
+    detector output, harness.fmuTime, harness.line), each written as nan where the run has none of
+    it (a replayed log holds no motor current, a simulated run no log line), then the record's
+    other columns in its order. Monitor, replay and the detection benchmark's records so have one
+    header for a cell."""
     path = Path(path)
-    n = rec["q"].shape[1]
-    columns = {"time": rec["time"]}
-    for base, key in (("q", "q"), ("tau", "tau"), ("tauNominal", "tauNominal")):
-        for k in range(n):
-            columns[f"{base}{k + 1}"] = rec[key][:, k]
-    for key, values in rec.items():
-        if key in ("time", "q", "tau", "tauNominal", "messages"):
-            continue
-        values = np.asarray(values)
-        if values.ndim == 2 and values.shape[1] == n:
-            for k in range(n):
-                columns[f"{key}{k + 1}"] = values[:, k]
-        elif values.ndim == 1 and len(values) == len(rec["time"]):
-            columns[key] = values
-    names = list(columns)
-    table = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
+    n = rec.n_joints
+    if not rec.has_joints("joint[k].q"):
+        raise ValueError(f"recording '{path}': the record has no joint angles (joint[k].q) to write")
+    standard = run_columns(n)
+    names = ["time", *standard, *(name for name in rec.names if name not in standard)]
+    missing = np.full(rec.n_samples, np.nan)
+    table = np.column_stack([np.asarray(rec[c], dtype=float) if c in rec else missing for c in names])
 
     with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
-        fh.write(f"# kamdtw recording: {len(rec['time'])} samples, {n} joints\n")
+        fh.write(f"# kamdtw recording: {rec.n_samples} samples, {n} joints\n")
         fh.write(",".join(names) + "\n")
         for row in table:
             fh.write(",".join(repr(float(v)) for v in row) + "\n")
@@ -278,23 +277,46 @@ def _check_time(path: Path, time: np.ndarray, lines: np.ndarray, texts: list[str
 
 
 def read_recording(path: os.PathLike | str) -> Recording:
-    """Read a recording in our CSV format."""
+    """Read a recording in our CSV format: the columns of a run's record (joint[k].q, joint[k].tau,
+    joint[k].tauNominal required, as write_recording writes them), or the older names q1..qN,
+    tau1..tauN, tauNominal1..tauNominalN. Every other column is in extra under its name."""
     path = Path(path)
     header_line, header, rows = _header(path)
-    n = sum(1 for c in header if c.startswith("q") and c[1:].isdigit())
-    if n == 0:
-        raise RecordingError(f"recording '{path}' line {header_line}: no joint columns q1..qN (our layout: "
-                             "time,q1..qN,tau1..tauN,tauNominal1..tauNominalN with a header line). For another "
+    names = _joint_columns(header)
+    if names is None:
+        raise RecordingError(f"recording '{path}' line {header_line}: no joint columns joint[1].q.. or q1..qN (our "
+                             "layout: time,joint[k].q,joint[k].tau,joint[k].tauNominal (or time,q1..qN,tau1..tauN,"
+                             "tauNominal1..tauNominalN) with a header line). For another "
                              "layout give the cell a [recording] table, or --layout rtde (RTDE record.py) or "
                              "--layout ur-csv (UR's header-less CSV: time, q, qd, current, target current, target "
                              "moment)")
-    required = ["time"] + [f"{b}{k + 1}" for b in ("q", "tau", "tauNominal") for k in range(n)]
+    required = ["time"] + [c for signal in ("q", "tau", "tauNominal") for c in names[signal]]
     cols, lines, times = _table(path, header_line, header, rows, required)
     _check_time(path, cols["time"], lines, times, header.index("time"))
-    def stack(base):
-        return np.column_stack([cols[f"{base}{k + 1}"] for k in range(n)])
+
+    def stack(signal):
+        return np.column_stack([cols[c] for c in names[signal]])
     extra = {c: v for c, v in cols.items() if c not in required}
     return Recording(cols["time"], stack("q"), stack("tau"), stack("tauNominal"), extra, str(path))
+
+
+LEGACY_PATTERNS = {"q": "q{k}", "tau": "tau{k}", "tauNominal": "tauNominal{k}", "qd": "qd{k}", "qdd": "qdd{k}"}
+
+
+def _joint_columns(header: Sequence[str]) -> dict[str, list[str]] | None:
+    """Our recording's joint columns by signal (q, tau, tauNominal; qd, qdd where they are
+    there), as the header names them: joint[k].q (a run record's), else the older q1..qN; None
+    where it has neither."""
+    n = sum(1 for c in header if c.startswith("joint[") and c.endswith("].q"))
+    if n:
+        names = {signal: joint_names(f"joint[k].{signal}", n) for signal in LEGACY_PATTERNS}
+    else:
+        n = sum(1 for c in header if c.startswith("q") and c[1:].isdigit())
+        names = {signal: [pattern.format(k=k + 1) for k in range(n)] for signal, pattern in LEGACY_PATTERNS.items()}
+    if n == 0:
+        return None
+    return {signal: columns for signal, columns in names.items()
+            if signal in ("q", "tau", "tauNominal") or all(c in header for c in columns)}
 
 
 def read_rtde(path: os.PathLike | str, n_joints: int = 6) -> Recording:

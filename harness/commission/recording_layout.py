@@ -4,7 +4,9 @@ the scale factors that turn them into the unit the detector is given.
 
 A layout is a preset, or a cell file's ``[recording]`` table (a preset with fields changed):
 
-``kamdtw``       our CSV: header ``time,q1..qN,tau1..tauN,tauNominal1..tauNominalN`` (N·m)
+``kamdtw``       our CSV: a run's record, header ``time,joint[1].q..,joint[1].tau..,joint[1].tauNominal..``
+                 (N·m; monitor's and replay's recording.csv), or the older ``time,q1..qN,tau1..tauN,
+                 tauNominal1..tauNominalN``
 ``rtde``         a Universal Robots RTDE ``record.py`` log: ``timestamp``, ``actual_q_k``, measured
                  ``actual_current_k`` against the controller's ``target_current_k`` (A), k = 0..5
 ``rtde-torque``  the same with ``actual_current_as_torque_k`` (PolyScope 5.23 and later) against
@@ -75,7 +77,8 @@ class Layout:
 
 
 PRESETS = {
-    "kamdtw": Layout(doc="time, q1..qN, tau1..tauN, tauNominal1..tauNominalN (N·m), with a header line"),
+    "kamdtw": Layout(doc="time, joint[k].q, joint[k].tau, joint[k].tauNominal for k = 1..N (N·m; or the older "
+                         "q1..qN, tau1..tauN, tauNominal1..tauNominalN), with a header line"),
     "rtde": Layout(name="rtde", time="timestamp", q="actual_q_{k}", measured="actual_current_{k}",
                    nominal="target_current_{k}", first_joint=0, unit="A",
                    doc="timestamp, actual_q_0..5, actual_current_0..5 and target_current_0..5 (A) by name; "
@@ -362,10 +365,15 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     n = n_joints
     time_col = columns("time", layout.time, 1)[0]
     wanted = {"q": layout.q, "measured": layout.measured, "nominal": layout.nominal, "qd": layout.qd, "qdd": layout.qdd}
-    if layout.name == "kamdtw" and header is not None:    # our recordings hold the robot's qd, qdd where monitor wrote them
+    if header is not None and layout.first_joint == 1:     # our recording, by the FMUs' names or the older ones
+        wanted = {signal: _our_columns(spec, header) for signal, spec in wanted.items()}
+    optional = set()          # our recordings hold the robot's qd, qdd where the run had them (else nan)
+    if layout.name == "kamdtw" and header is not None:
         for signal in ("qd", "qdd"):
-            if wanted[signal] is None and all(f"{signal}{k + 1}" in header for k in range(n_joints)):
-                wanted[signal] = signal + "{k}"
+            for pattern in (f"joint[{{k}}].{signal}", signal + "{k}"):
+                if wanted[signal] is None and all(pattern.format(k=k + 1) in header for k in range(n_joints)):
+                    wanted[signal] = pattern
+                    optional.add(signal)
     if layout.nominal_source != "columns":
         wanted["nominal"] = None        # "model" is filled in by nominal_from_model, "zero" stays zero
     where_is = {signal: columns(signal, spec, n) for signal, spec in wanted.items() if spec is not None}
@@ -376,7 +384,8 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
             signal_of.setdefault(c, signal)
     rows = ((line_no, _split(text, delimiter)) for line_no, text in itertools.chain([first, second], lines))
     column, line_numbers, texts = numeric_columns(
-        path, rows, width, sorted(signal_of), name, finite=signal_of, keep_text=[time_col],
+        path, rows, width, sorted(signal_of), name, finite={c for c, s in signal_of.items() if s not in optional},
+        keep_text=[time_col],
         width_note=f" (as {'the header' if header is not None else f'line {first[0]}'} has)", signal_of=signal_of)
     time_text = texts[time_col]
 
@@ -401,10 +410,27 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     measured = scaled("measured", values(where_is["measured"]), layout.measured_scale)
     nominal = scaled("nominal", values(where_is["nominal"]), layout.nominal_scale) \
         if "nominal" in where_is else np.zeros_like(measured)
+    for signal in optional:       # nan where the run had none: the log has none
+        if not np.isfinite(values(where_is[signal])).all():
+            del where_is[signal]
     qd = values(where_is["qd"]) * np.asarray(layout.q_scale) if "qd" in where_is else None
     qdd = values(where_is["qdd"]) * np.asarray(layout.q_scale) if "qdd" in where_is else None
     return LogRecording(time, q, measured, nominal, {}, str(path), line_numbers, time_text,
                         qd, qdd, layout.unit, layout.name)
+
+
+# the older names of our recording's joint columns, and the FMUs' (a run record's: write_recording)
+OUR_COLUMNS = {"q{k}": "joint[{k}].q", "tau{k}": "joint[{k}].tau", "tauNominal{k}": "joint[{k}].tauNominal",
+               "qd{k}": "joint[{k}].qd", "qdd{k}": "joint[{k}].qdd"}
+
+
+def _our_columns(spec: Spec | None, header: list[str]) -> Spec | None:
+    """A column pattern of our recordings (q{k} ...) as the header names it: by the FMU's name
+    (joint[{k}].q) where the header has that and not the older one; any other spec as it is."""
+    named = OUR_COLUMNS.get(spec) if isinstance(spec, str) else None
+    if named is not None and spec.format(k=1) not in header and named.format(k=1) in header:
+        return named
+    return spec
 
 
 def sniff_layout(path: os.PathLike | str) -> Layout:

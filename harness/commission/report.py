@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..detect.events import first_detection, within_event
+from ..fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
 from .files import write_atomic
 
 GRACE = 0.5   # s after an anomaly in which its alarms still count as detections, not false alarms
@@ -85,7 +86,7 @@ def channels_text(joints: Sequence[int], force: bool) -> str:
     return " and ".join(named) or "the detector's alarm"
 
 
-def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+def summarize(rec: RunRecord, thresholds: ArrayLike | None,
               anomalies: Sequence[tuple[float, float, str]] | None = (), title: str = "kamdtw run",
               force_threshold: float | None = None) -> Summary:
     """The summary of a run's signals against its thresholds and the (start, end, label) intervals where
@@ -97,11 +98,11 @@ def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
     scored = anomalies is not None
     anomalies = anomalies or ()
     t = rec["time"]
-    alarm = np.asarray(rec["alarm"], bool)
+    alarm = np.asarray(rec.joints("joint[k].alarm"), bool)
     n = alarm.shape[1]
     force_alarm = np.asarray(rec["force.alarm"], bool) if force_threshold is not None else np.zeros(len(t), bool)
-    # the detector's own "any" too (the joints' and the task force's channel)
-    any_alarm = alarm.any(axis=1) | force_alarm | np.asarray(rec.get("anyAlarm", np.zeros(len(t))), bool)
+    # the detector's own "any" too (its alarm: the joints' and the task force's channel)
+    any_alarm = alarm.any(axis=1) | force_alarm | np.asarray(rec.get("alarm", np.zeros(len(t))), bool)
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
     first = [float(t[np.flatnonzero(alarm[:, k])[0]]) if alarm[:, k].any() else None for k in range(n)]
     explained = np.zeros(len(t), bool)
@@ -117,7 +118,7 @@ def summarize(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
             found.append({"label": label, "start": start, "end": end, "detected": False, "delay": None, "joints": [],
                           "force": False})
     false = any_alarm & ~explained
-    cost = np.asarray(rec["cost"])
+    cost = rec.joints("joint[k].cost")
     force = None
     if force_threshold is not None:
         force_cost = np.asarray(rec["force.cost"], float)
@@ -163,7 +164,7 @@ def _shade(ax, anomalies):
         ax.axvspan(start, end, color="tab:red", alpha=0.15, lw=0)
 
 
-def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+def figures(rec: RunRecord, thresholds: ArrayLike | None,
             anomalies: Sequence[tuple[float, float, str]] | None = (),
             reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None,
             joints: Sequence[int] | None = None, force_threshold: float | None = None) -> dict[str, bytes]:
@@ -171,7 +172,8 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
     unscaled and scaled) and the detector's window length. force_threshold: the task force's
     channel's (None: the detector has none), which cost.png then shows below the joints'."""
     t = rec["time"]
-    n = rec["cost"].shape[1]
+    cost, deviation, scaled = (rec.joints(f"joint[k].{v}") for v in ("cost", "deviation", "scaled"))
+    n = cost.shape[1]
     thresholds = np.zeros(n) if thresholds is None else np.asarray(thresholds, float)
     joints = [k for k in range(n) if thresholds[k] > 0] if joints is None else joints
     joints = joints or list(range(min(n, 3)))
@@ -179,10 +181,10 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
 
     fig, axes = _figure(len(joints), 1, figsize=(10, 2.2 * len(joints)), sharex=True, squeeze=False)
     for ax, k in zip(axes[:, 0], joints):
-        ax.plot(t, rec["deviation"][:, k], color="tab:orange", lw=1, label="deviation")
+        ax.plot(t, deviation[:, k], color="tab:orange", lw=1, label="deviation")
         ax.set_ylabel(f"J{k + 1} deviation")
         twin = ax.twinx()
-        twin.plot(t, 1000 * rec["lever"][:, k], color="tab:blue", lw=1, label="lever length")
+        twin.plot(t, 1000 * rec[f"joint[{k + 1}].lever"], color="tab:blue", lw=1, label="lever length")
         twin.set_ylabel("lever [mm]")
         _shade(ax, anomalies)
     axes[0, 0].set_title("Deviation and equivalent lever length (cf. the paper's Fig. 3)")
@@ -191,20 +193,21 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
 
     ready = np.asarray(rec["ready"], bool)
     # each panel: (label, cost, threshold (constant), threshold at each sample (a profile's) or None, alarms)
-    panels = [(f"J{k + 1}", rec["cost"][:, k], thresholds[k],
-               rec["thresholdNow"][:, k] if "thresholdNow" in rec else None, np.asarray(rec["alarm"], bool)[:, k])
-              for k in joints]
+    threshold_now = rec.joints(THRESHOLD_NOW) if rec.has_joints(THRESHOLD_NOW) else None
+    alarm = np.asarray(rec.joints("joint[k].alarm"), bool)
+    panels = [(f"J{k + 1}", cost[:, k], thresholds[k], threshold_now[:, k] if threshold_now is not None else None,
+               alarm[:, k]) for k in joints]
     if force_threshold is not None:
-        panels.append(("force", np.asarray(rec["force.cost"], float), force_threshold, rec.get("force.thresholdNow"),
+        panels.append(("force", np.asarray(rec["force.cost"], float), force_threshold, rec.get(FORCE_THRESHOLD_NOW),
                        np.asarray(rec["force.alarm"], bool)))
     fig, axes = _figure(len(panels), 1, figsize=(10, 2.0 * len(panels)), sharex=True, squeeze=False)
-    for ax, (label, cost, threshold, threshold_now, alarms) in zip(axes[:, 0], panels):
-        ax.plot(t[ready], cost[ready], lw=1, color="tab:green", label="cost")
-        if threshold_now is not None and threshold > 0:      # a threshold profile: the one at each sample
-            ax.plot(t[ready], np.asarray(threshold_now)[ready], color="k", ls="--", lw=1, label="threshold (profile)")
+    for ax, (label, channel, threshold, in_force, alarms) in zip(axes[:, 0], panels):
+        ax.plot(t[ready], channel[ready], lw=1, color="tab:green", label="cost")
+        if in_force is not None and threshold > 0:      # a threshold profile: the one at each sample
+            ax.plot(t[ready], np.asarray(in_force)[ready], color="k", ls="--", lw=1, label="threshold (profile)")
         elif threshold > 0:
             ax.axhline(threshold, color="k", ls="--", lw=1, label="threshold")
-        ax.plot(t[alarms], cost[alarms], "r.", ms=3, label="alarm")
+        ax.plot(t[alarms], channel[alarms], "r.", ms=3, label="alarm")
         ax.set_ylabel(f"{label} cost")
         _shade(ax, anomalies)
     axes[0, 0].legend(loc="upper right", fontsize=8)
@@ -215,13 +218,13 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
 
     if reference is not None and window is not None:
         ref_dev, ref_scaled = reference
-        any_alarm = np.asarray(rec["alarm"], bool).any(axis=1)
+        any_alarm = alarm.any(axis=1)
         ready = np.flatnonzero(np.asarray(rec["ready"], bool))
         if len(ready):
             s = int(np.flatnonzero(any_alarm)[0]) if any_alarm.any() else int(ready[len(ready) // 2])
             k = joints[0]
             lo = max(0, s - window + 1)
-            start, end = int(rec["matchStart"][s, k]), int(rec["matchEnd"][s, k])
+            start, end = int(rec[f"joint[{k + 1}].matchStart"][s]), int(rec[f"joint[{k + 1}].matchEnd"][s])
             fig, axes = _figure(2, 2, figsize=(11, 5.5))
             axes[0, 0].plot(ref_dev[:, k], color="tab:blue", lw=1, label="reference")
             axes[0, 0].axvspan(start, end, color="tab:red", alpha=0.2, label="matched section")
@@ -230,12 +233,12 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
             axes[0, 1].axvspan(start, end, color="tab:red", alpha=0.2)
             axes[0, 1].set_title("reference, scaled by lever length")
             axes[1, 0].plot(np.arange(start, end + 1), ref_dev[start:end + 1, k], color="tab:blue", label="matched section")
-            axes[1, 0].plot(np.linspace(start, end, s - lo + 1), rec["deviation"][lo:s + 1, k], color="tab:orange",
+            axes[1, 0].plot(np.linspace(start, end, s - lo + 1), deviation[lo:s + 1, k], color="tab:orange",
                             label="window")
             axes[1, 0].set_title("window against the matched section, unscaled")
             axes[1, 1].plot(np.arange(start, end + 1), ref_scaled[start:end + 1, k], color="tab:blue")
-            axes[1, 1].plot(np.linspace(start, end, s - lo + 1), rec["scaled"][lo:s + 1, k], color="tab:orange")
-            axes[1, 1].set_title(f"after scaling; cost {rec['cost'][s, k]:.3f} at t = {t[s]:.3f} s")
+            axes[1, 1].plot(np.linspace(start, end, s - lo + 1), scaled[lo:s + 1, k], color="tab:orange")
+            axes[1, 1].set_title(f"after scaling; cost {cost[s, k]:.3f} at t = {t[s]:.3f} s")
             axes[1, 0].legend(fontsize=8)
             axes[0, 0].legend(fontsize=8)
             for ax in axes[1]:
@@ -245,7 +248,7 @@ def figures(rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
     return out
 
 
-def write_report(out_dir: os.PathLike | str, rec: dict[str, np.ndarray], thresholds: ArrayLike | None,
+def write_report(out_dir: os.PathLike | str, rec: RunRecord, thresholds: ArrayLike | None,
                  anomalies: Sequence[tuple[float, float, str]] | None = (), title: str = "kamdtw run",
                  reference: tuple[np.ndarray, np.ndarray] | None = None, window: int | None = None,
                  force_threshold: float | None = None) -> ReportFiles:

@@ -31,6 +31,7 @@ from ..detect.reference import read_reference
 from ..fmi.build import build_fmu
 from ..fmi.driver import FmuError
 from ..fmi.files import replacing_folder, write_atomic
+from ..fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
 from ..model.robots import Robot
 from .cell import make_cell, run_cell
 from .programs import anomaly_intervals, build_program, varied_timing
@@ -117,8 +118,8 @@ def file_sha256(path: os.PathLike | str) -> str:
 
 @dataclass(frozen=True)
 class Run:
-    """A monitored or replayed run: its signals and the report written of them."""
-    recording: dict[str, np.ndarray]    # one row per step: monitor's co-simulation, replay's detector outputs
+    """A monitored or replayed run: its record (what recording.csv holds) and the report written of it."""
+    recording: RunRecord        # one row per step: monitor's co-simulation, replay's detector run
     report: ReportFiles
 
 
@@ -166,7 +167,7 @@ def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
         if str(reference) in str(exc):
             raise TeachError(f"detector: {exc}") from None     # "... the taught reference was not stored: ..."
         raise
-    warned = [m.message for m in rec["messages"] if m.instance == "detector" and m.status != "OK"]
+    warned = [m.message for m in rec.messages if m.instance == "detector" and m.status != "OK"]
     failed = [w for w in warned if "reference file" in w or str(reference) in w]
     if failed:
         raise TeachError(f"the detector FMU did not store the taught reference: {'; '.join(failed)}")
@@ -246,14 +247,14 @@ def has_force_channel(params: dict) -> bool:
     return params.get("lever.mode", 0) == 2 and params.get("method", 0) == 0
 
 
-def calibration_channels(out: dict, params: dict) -> tuple[np.ndarray, np.ndarray]:
+def calibration_channels(out: RunRecord, params: dict) -> tuple[np.ndarray, np.ndarray]:
     """A nominal run's costs and matched ends at its ready samples, (samples, channels) each, as
     calibrated_thresholds takes them: the joints', then the task force's where the detector with
     these start values has that channel (lever mode 2), thresholded by the same rule."""
     ready = np.asarray(out["ready"], bool)
     force = has_force_channel(params)
-    costs = np.hstack([out["cost"]] + ([out["force.cost"][:, None]] if force else []))
-    ends = np.column_stack([out["matchEnd"]] + ([out["force.matchEnd"]] if force else []))
+    costs = np.hstack([out.joints("joint[k].cost")] + ([out["force.cost"][:, None]] if force else []))
+    ends = np.column_stack([out.joints("joint[k].matchEnd")] + ([out["force.matchEnd"]] if force else []))
     return costs[ready], ends[ready].astype(int)
 
 
@@ -577,10 +578,10 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     out_dir = Path(out_dir)
     with run_folder(out_dir) as folder:
         cell = make_cell(scenario, folder)
-        program, overrides = build_program(scenario, targets)
+        program, anomalies = build_program(scenario, targets)
         from .recording_layout import warn_mismatches
         warn_mismatches(reference, scenario.step, "N·m", f"the simulated cell '{scenario.name}'")
-        rec = run_cell(cell, program, overrides, {"referenceFile": _absolute(reference),
+        rec = run_cell(cell, program, anomalies, {"referenceFile": _absolute(reference),
                                                   **threshold_params(thresholds, cell.robot.n_joints, force_threshold),
                                                   **profiled},
                        seed=scenario.seed + seed_offset, label="monitor")
@@ -609,16 +610,17 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
                             force_threshold=force_threshold, profile=profile).run
 
 
-def _with_profile_thresholds(rec: dict, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
+def _with_profile_thresholds(rec: RunRecord, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
     """With a threshold profile, the thresholds in force at each sample, as the FMU applies them,
-    for the recording and the report's cost figure: the joints' ("thresholdNow", 0 where a joint is
-    off) and, where the profile has a force column and the channel is on, the task force's
-    ("force.thresholdNow", at force.matchEnd)."""
+    for the recording and the report's cost figure: the joints' (harness.joint[k].thresholdNow, 0
+    where a joint is off) and, where the profile has a force column and the channel is on, the task
+    force's (harness.force.thresholdNow, at force.matchEnd)."""
     if profiled:
         profile = read_profile(profiled["thresholdProfileFile"], len(thresholds))
-        rec["thresholdNow"] = np.where(np.asarray(thresholds) > 0, profile_limits(profile, rec["matchEnd"].astype(int)), 0.0)
+        ends = rec.joints("joint[k].matchEnd").astype(int)
+        rec.set_joints(THRESHOLD_NOW, np.where(np.asarray(thresholds) > 0, profile_limits(profile, ends), 0.0))
         if profile.force is not None and force_threshold > 0:
-            rec["force.thresholdNow"] = profile.force[profile.at(np.asarray(rec["force.matchEnd"], int))]
+            rec[FORCE_THRESHOLD_NOW] = profile.force[profile.at(np.asarray(rec["force.matchEnd"], int))]
 
 
 def detector_fmu_for(out_dir: os.PathLike | str) -> Path:

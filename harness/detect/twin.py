@@ -3,7 +3,7 @@
 ``Detector`` follows the FMU's step semantics (FIFO window of the last m scaled samples, matched
 against the reference once the window is full) so recordings can be analysed without an FMI
 master, and so the FMU has a second implementation to be tested against.
-``run_detector`` feeds arrays through the real FMU with fmpy and returns its outputs as arrays.
+``run_detector`` feeds arrays through the real FMU with fmpy and returns its run's record (a RunRecord).
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike
 
 from . import matching
 from ..fmi.driver import run_fmu
+from ..fmi.record import FMU_TIME, RunRecord
 from ..fmi.variables import DETECTOR
 from ..model.dh import BASE, DhChain
 from .levers import signed_levers
@@ -145,15 +146,18 @@ def run_detector(fmu_path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike
                  tau: ArrayLike | None = None, tau_nominal: ArrayLike | None = None, teach: ArrayLike | None = None,
                  parameters: dict | None = None, step_size: float = 0.008, step_sizes: ArrayLike | None = None,
                  outputs: Iterable[str] = PER_JOINT_OUTPUTS,
-                 instance_name: str = "detector", qd: ArrayLike | None = None, qdd: ArrayLike | None = None) -> dict:
+                 instance_name: str = "detector", qd: ArrayLike | None = None, qdd: ArrayLike | None = None) -> RunRecord:
     """Feed samples through a KaMdtwDetector FMU, one doStep per sample.
 
     Give either ``deviation`` (N, n) or ``tau`` and ``tau_nominal``; ``teach`` is an optional
     boolean array (N,). ``step_sizes`` (N,) steps each sample with its own size (uneven
     sampling), else every step is ``step_size``; ``qd`` and ``qdd`` (N, n), optional, feed the
-    inputs joint[k].qd and joint[k].qdd (force.mode 1 with velocity.source 1). Returns {name:
-    array}: per-joint outputs as (N, n) arrays under their short name (``cost``, ``matchStart``
-    ...), scalar outputs (N,) (the any-joint ``alarm`` as ``anyAlarm``), plus ``time`` and the FMU's log ``messages``.
+    inputs joint[k].qd and joint[k].qdd (force.mode 1 with velocity.source 1). Returns the run's
+    record, every column under the FMU's name: the joint inputs as given (joint[k].q, joint[k].tau,
+    joint[k].tauNominal, with ``deviation`` the deviation as tau and a zero nominal; joint[k].qd,
+    joint[k].qdd where given), the per-joint outputs named in ``outputs`` (short names: ``cost``,
+    ``matchStart`` ...), every scalar output (``alarm``: any channel's), and harness.fmuTime (the
+    communication points, also the record's time), with the FMU's log messages.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     if deviation is not None:
@@ -169,16 +173,14 @@ def run_detector(fmu_path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike
     inputs = {"teach": teach}
     motion = [(name, np.atleast_2d(np.asarray(values, dtype=float))) for name, values in (("qd", qd), ("qdd", qdd))
               if values is not None]
+    given = {}
     for name, values in [("q", q), ("tau", tau), ("tauNominal", tau_nominal)] + motion:
         if values.shape != q.shape:
             raise ValueError(f"{name} {values.shape} must have the shape of q {q.shape}")
-        inputs.update(zip(DETECTOR.joint_names(name, n), values.T))
-    per_joint = {o: DETECTOR.joint_names(o, n) for o in outputs}
-    names = [name for joint_names in per_joint.values() for name in joint_names] + list(SCALAR_OUTPUTS)
+        given.update(zip(DETECTOR.joint_names(name, n), values.T))
+    inputs.update(given)
+    names = [name for o in outputs for name in DETECTOR.joint_names(o, n)] + list(SCALAR_OUTPUTS)
     out = run_fmu(fmu_path, inputs, names, start_values=params, step_size=step_size, step_sizes=step_sizes,
                   instance_name=instance_name)
-    result = {o: np.array([out[name] for name in joint_names]).T for o, joint_names in per_joint.items()}
-    # The scalar "alarm" (any joint) is returned as "anyAlarm"; "alarm" is the per-joint array.
-    result.update({("anyAlarm" if name == "alarm" else name): np.array(out[name]) for name in SCALAR_OUTPUTS})
-    result["time"], result["messages"] = out["time"], out["messages"]
-    return result
+    columns = {**given, **{name: out[name] for name in names}, FMU_TIME: out["time"]}
+    return RunRecord(out["time"], columns, out["messages"])

@@ -3,17 +3,23 @@ the tests and the detection benchmark see it: one-sample glitches in the nominal
 transients where a run starts and stops, dropped and duplicated samples, timestamp jitter, a change
 of the sampling rate, and friction drifting with the joints' temperature.
 
-`apply(samples, settings, rng, rated)` is pure: the samples are a recording's signals by name, a
-"time" column (N,) and per-joint columns (N, n) (any other value passes through). It returns new
-samples, every artefact injected (its kind, its samples in the new recording, its joints and size),
-and for each new sample the recorded one it comes from, so that a scorer can tell an artefact's
-samples from an anomaly's. With the settings' defaults (every artefact off) the samples come back
-unchanged, bit for bit.
+`apply(samples, settings, rng, rated)` is pure: the samples are a run's record (harness.fmi.record),
+the signals it touches named as the FMUs name them (joint[k].tau, joint[k].tauNominal,
+joint[k].current, joint[k].qd). It returns a new record, every artefact injected (its kind, its
+samples in the new recording, its joints and size), and for each new sample the recorded one it
+comes from, so that a scorer can tell an artefact's samples from an anomaly's. With the settings'
+defaults (every artefact off) the samples come back unchanged, bit for bit.
+
+The artefacts act on the record after the run, not inside it as the co-simulation's manipulators
+(harness.sim.anomalies) act on the robot's inputs: they are what a controller's logger does to the
+samples it writes (a rate change spans the rest of the log, a stop transient its last samples),
+and the benchmark scores one co-simulated cycle as recorded and as logged.
 
 Magnitudes are relative to the signal: a size k adds k times the joint's rated value of each signal
-it touches (rated: signal -> (n,) values, e.g. the rated torque for "tau" and "tauNominal", 100 for
-"current" in % of the rated current), so the same artefact is consistent across a joint's torque and
-current columns, as a controller's target moment and target current jump together.
+it touches (rated: signal -> (n,) values, e.g. the rated torque for joint[k].tau and
+joint[k].tauNominal, 100 for joint[k].current in % of the rated current), so the same artefact is
+consistent across a joint's torque and current columns, as a controller's target moment and target
+current jump together.
 """
 from __future__ import annotations
 
@@ -24,9 +30,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._fields import FieldReader
+from ..fmi.record import RunRecord
 
-NOMINAL_SIGNALS = ("tauNominal",)           # the controller's target (nominal) torque: glitches
-MEASURED_SIGNALS = ("tau", "current")       # the measured torque and current: transients, friction drift
+NOMINAL_SIGNALS = ("joint[k].tauNominal",)               # the controller's target (nominal) torque: glitches
+MEASURED_SIGNALS = ("joint[k].tau", "joint[k].current")   # the measured torque and current: transients, friction drift
 GLITCH_PLACES = ("ends", "rest", "any")
 REST_SPEED = 0.01        # rad/s: a joint slower than this is at rest (a measured qd is never exactly 0)
 KINDS = ("glitch", "start-transient", "stop-transient", "drift", "rate", "dropped", "duplicated", "jitter")
@@ -110,44 +117,26 @@ class Injected:
     size: float = 0.0
 
 
-def _is_row_signal(value, n_rows: int) -> bool:
-    return isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == n_rows
+def _resampled(samples: RunRecord, t_new: np.ndarray) -> RunRecord:
+    """Every column at the new instants: floats linearly, flags and counters held."""
+    t_old = samples.time
+    held = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, len(t_old) - 1)
+    columns = {name: np.interp(t_new, t_old, values) if np.issubdtype(values.dtype, np.floating) else values[held]
+               for name, values in samples.columns.items()}
+    return RunRecord(t_new, columns, list(samples.messages))
 
 
-def _rows(samples: dict, index: np.ndarray, n_rows: int) -> dict:
-    """Every row-aligned column taken at the row indices; anything else as it is."""
-    return {k: (v[index] if _is_row_signal(v, n_rows) else v) for k, v in samples.items()}
+def _at_rest(samples: RunRecord) -> np.ndarray:
+    if not samples.has_joints("joint[k].qd"):
+        return np.ones(samples.n_samples, bool)
+    return np.all(np.abs(samples.joints("joint[k].qd")) < REST_SPEED, axis=1)
 
 
-def _resampled(samples: dict, n_rows: int, t_old: np.ndarray, t_new: np.ndarray) -> dict:
-    """Every row-aligned column at the new instants: floats linearly, flags and counters held."""
-    held = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, n_rows - 1)
-    out = {}
-    for key, value in samples.items():
-        if not _is_row_signal(value, n_rows):
-            out[key] = value
-        elif key == "time":
-            out[key] = t_new
-        elif np.issubdtype(value.dtype, np.floating):
-            flat = value.reshape(n_rows, -1)
-            out[key] = np.column_stack([np.interp(t_new, t_old, flat[:, j]) for j in range(flat.shape[1])]) \
-                .reshape((len(t_new),) + value.shape[1:])
-        else:
-            out[key] = value[held]
-    return out
-
-
-def _at_rest(samples: dict, n_rows: int) -> np.ndarray:
-    qd = samples.get("qd")
-    if qd is None:
-        return np.ones(n_rows, bool)
-    return np.all(np.abs(qd) < REST_SPEED, axis=1)
-
-
-def _glitch_candidates(samples: dict, n_rows: int, where: str) -> np.ndarray:
+def _glitch_candidates(samples: RunRecord, where: str) -> np.ndarray:
+    n_rows = samples.n_samples
     if where == "any":
         return np.arange(n_rows)
-    rest = _at_rest(samples, n_rows)
+    rest = _at_rest(samples)
     if where == "rest":
         candidates = np.flatnonzero(rest)
     else:       # the stand-still at the start and at the end
@@ -157,36 +146,34 @@ def _glitch_candidates(samples: dict, n_rows: int, where: str) -> np.ndarray:
     return candidates if len(candidates) else np.arange(n_rows)
 
 
-def _add(samples: dict, signals, rated: Mapping[str, ArrayLike], rows, joints, size) -> None:
-    """signal[rows, joints] += size (x rated) for every given signal that has a rated value."""
-    for key in signals:
-        if key in samples and key in rated:
-            samples[key][rows, joints] += size * np.asarray(rated[key], float)[joints]
+def _column(variable: str, joint: int) -> str:
+    """A per-joint variable's column of a joint (0-based)."""
+    return variable.replace("joint[k].", f"joint[{joint + 1}].", 1)
 
 
-def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Generator,
+def apply(samples: RunRecord, settings: Artefacts, rng: np.random.Generator,
           rated: Mapping[str, ArrayLike] | None = None,
-          friction: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[dict, list[Injected], np.ndarray]:
-    """The samples with the settings' artefacts, what was injected where, and for each new sample the
+          friction: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[RunRecord, list[Injected], np.ndarray]:
+    """The record with the settings' artefacts, what was injected where, and for each new sample the
     index of the recorded sample it comes from (for a resampled one: the sample before it).
 
-    samples: "time" (N,) s and per-joint columns (N, n), floats; "qd" (if present) says where the arm
-    is at rest. rated: per signal its joints' rated values, the unit of every size (a signal without
-    one gets no value artefact). friction(qd) -> (N, n) N m: the drives' nominal friction, needed for
-    drift. The row artefacts come first (rate, dropped, duplicated, jitter), then the value ones on
-    the rows as logged, so every Injected's samples are those of the new recording."""
+    samples: a run's record; its joint[k].qd (if recorded) says where the arm is at rest. rated:
+    per signal (joint[k].tau, joint[k].tauNominal, joint[k].current) its joints' rated values, the
+    unit of every size (a signal without one gets no value artefact). friction(qd) -> (N, n) N m:
+    the drives' nominal friction, needed for drift. The row artefacts come first (rate, dropped,
+    duplicated, jitter), then the value ones on the rows as logged, so every Injected's samples
+    are those of the new recording."""
     rated = {} if rated is None else rated
-    time = np.asarray(samples["time"], float)
+    time = samples.time
     n_rows = len(time)
-    out = dict(samples)
     source = np.arange(n_rows)
     injected: list[Injected] = []
     if not settings.active or n_rows == 0:
-        return out, injected, source
-    if settings.drift and (friction is None or "qd" not in samples):
+        return samples, injected, source
+    if settings.drift and (friction is None or not samples.has_joints("joint[k].qd")):
         raise ValueError("artefacts: drift needs the drives' friction and the recording's joint velocities (qd)")
     step = float(np.median(np.diff(time))) if n_rows > 1 else float(time[0])
-    out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
+    out = samples.copy()
 
     if settings.rate != 1.0 and n_rows > 1 and (settings.rate_probability >= 1.0 or
                                                  rng.uniform() < settings.rate_probability):
@@ -194,40 +181,43 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
         t_change = time[at]
         after = t_change + (step / settings.rate) * np.arange(1, int((time[-1] - t_change) * settings.rate / step) + 1)
         t_new = np.r_[time[:at + 1], after]
-        out = _resampled(out, n_rows, time, t_new)
+        out = _resampled(out, t_new)
         source = np.clip(np.searchsorted(time, t_new, side="right") - 1, 0, n_rows - 1)
         injected.append(Injected("rate", at + 1, len(t_new) - 1, (), settings.rate))
     if settings.drop > 0:
         keep = rng.uniform(size=len(source)) >= settings.drop
         keep[0] = True                       # a recording keeps its first sample
         gone = np.flatnonzero(~keep)
-        out, source = _rows(out, np.flatnonzero(keep), len(keep)), source[keep]
+        out, source = out.rows(np.flatnonzero(keep)), source[keep]
         for k in gone:                       # the sample after the gap, in the new recording
             at = int(k - np.count_nonzero(~keep[:k]))
             injected.append(Injected("dropped", max(at - 1, 0), min(at, len(source) - 1)))
     if settings.duplicate > 0:
         twice = rng.uniform(size=len(source)) < settings.duplicate
         index = np.repeat(np.arange(len(source)), np.where(twice, 2, 1))
-        out, source = _rows(out, index, len(twice)), source[index]
+        out, source = out.rows(index), source[index]
         for k in np.flatnonzero(twice):
             at = int(k + np.count_nonzero(twice[:k]))
             injected.append(Injected("duplicated", at, at + 1))
     if settings.jitter > 0:
-        t = np.asarray(out["time"], float)
-        out["time"] = t + np.clip(settings.jitter * rng.normal(size=len(t)), -0.45 * step, 0.45 * step)
+        t = out.time
+        out.time = t + np.clip(settings.jitter * rng.normal(size=len(t)), -0.45 * step, 0.45 * step)
         injected.append(Injected("jitter", 0, len(t) - 1, (), settings.jitter))
 
     rows = len(source)
-    t = np.asarray(out["time"], float)
-    n = next((v.shape[1] for k, v in out.items() if k in NOMINAL_SIGNALS + MEASURED_SIGNALS), 0)
+    t = out.time
+    valued = [v for v in NOMINAL_SIGNALS + MEASURED_SIGNALS if out.has_joints(v)]
+    n = out.n_joints if valued else 0
     if settings.glitches > 0 and n:
-        candidates = _glitch_candidates(out, rows, settings.glitch_at)
+        candidates = _glitch_candidates(out, settings.glitch_at)
         allowed = [j - 1 for j in settings.glitch_joints] or list(range(n))
         for _ in range(settings.glitches):
             at = int(candidates[rng.integers(len(candidates))])
             joint = int(allowed[rng.integers(len(allowed))])
             size = settings.glitch_size * (1.0 if rng.uniform() < 0.5 else -1.0)
-            _add(out, NOMINAL_SIGNALS, rated, at, joint, size)
+            for variable in NOMINAL_SIGNALS:
+                if out.has_joints(variable) and variable in rated:
+                    out[_column(variable, joint)][at] += size * np.asarray(rated[variable], float)[joint]
             injected.append(Injected("glitch", at, at, (joint,), size))
     span = int(round(settings.transient_time / step)) if step > 0 else 0
     for kind, size, first in (("start-transient", settings.start_transient, 0),
@@ -237,21 +227,28 @@ def apply(samples: Mapping[str, object], settings: Artefacts, rng: np.random.Gen
             s = (t[first:first + length] - t[first]) / settings.transient_time
             shape = np.where(s < 1.0, (1.0 - s) * np.sin(4 * np.pi * s), 0.0)
             signs = np.where(rng.uniform(size=n) < 0.5, -1.0, 1.0)
-            for key in MEASURED_SIGNALS:
-                if key in out and key in rated:
-                    out[key][first:first + length] += np.outer(shape, size * signs * np.asarray(rated[key], float))
+            for variable in MEASURED_SIGNALS:
+                if out.has_joints(variable) and variable in rated:
+                    amplitude = size * signs * np.asarray(rated[variable], float)
+                    for j in range(n):
+                        out[_column(variable, j)][first:first + length] += shape * amplitude[j]
             injected.append(Injected(kind, first, first + length - 1, tuple(range(n)), size))
     if settings.drift and n:
         hours = float(rng.uniform(0.0, settings.drift_hours)) if settings.drift_hours > 0 else 0.0
-        extra = settings.drift * (hours + t / 3600.0)[:, None] * np.asarray(friction(np.asarray(out["qd"])), float)
-        rated_tau = rated.get("tau")
-        for key in MEASURED_SIGNALS:
-            if key not in out:
+        extra = settings.drift * (hours + t / 3600.0)[:, None] * \
+            np.asarray(friction(out.joints("joint[k].qd")), float)
+        rated_tau = rated.get("joint[k].tau")
+        for variable in MEASURED_SIGNALS:
+            if not out.has_joints(variable):
                 continue
-            if key == "tau":
-                out[key] += extra
-            elif key in rated and rated_tau is not None:
-                out[key] += extra * (np.asarray(rated[key], float) / np.asarray(rated_tau, float))
+            if variable == "joint[k].tau":
+                added = extra
+            elif variable in rated and rated_tau is not None:
+                added = extra * (np.asarray(rated[variable], float) / np.asarray(rated_tau, float))
+            else:
+                continue
+            for j in range(n):
+                out[_column(variable, j)] += added[:, j]
         injected.append(Injected("drift", 0, rows - 1, tuple(range(n)), settings.drift))
     return out, injected, source
 

@@ -1,5 +1,6 @@
 """Robot programs of the built-in cells (after the paper's section 4): joint-space pick-and-place
-with a payload, and anomalies to inject into a program."""
+with a payload, snap-fit insertions, drilling. The anomalies injected into a run are the master's
+manipulators (harness.sim.anomalies)."""
 from __future__ import annotations
 
 from collections.abc import Collection
@@ -63,19 +64,6 @@ def load_manipulation(pick: ArrayLike, places: ArrayLike, step: float = 0.008, m
         attached |= (traj.t > grip) & (traj.t <= release)
         phases.append((float(grip), float(release), f"carry to place {i + 1}"))
     return Program(traj.t, traj.q, traj.qd, traj.qdd, {"payload.attached": attached}, phases)
-
-
-def with_collision(program: Program, time: float, duration: float, force: ArrayLike, link: int,
-                   point: ArrayLike = (0.0, 0.0, 0.0)) -> Program:
-    """The program with a collision: a base-frame force on a link (at a point in its frame)."""
-    hit = (program.t > time) & (program.t <= time + duration)
-    events = dict(program.events)
-    events["collision.link"] = np.where(hit, int(link), 0)
-    for i, axis in enumerate("xyz"):
-        events[f"collision.force.{axis}"] = np.where(hit, float(force[i]), 0.0)
-        events[f"collision.point.{axis}"] = np.full(len(program.t), float(point[i]))
-    return Program(program.t, program.q, program.qd, program.qdd, events,
-                   program.phases + [(time, time + duration, f"collision on link {link}")])
 
 
 SNAP_TIME = 0.7     # s of one insertion: ramp, snap, settle, bottoming spike, release

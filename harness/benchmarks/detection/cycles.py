@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...sim.programs import Program, drilling, load_manipulation, snap_fit, with_collision
+from ...sim.anomalies import collision, missing_payload
+from ...sim.cosim import Manipulator
+from ...sim.programs import Program, drilling, load_manipulation, snap_fit
 from .spec import TASK_ANOMALIES, Spec
 
 ROLES_UNSCORED = ("reference", "calibrate")
@@ -28,7 +30,7 @@ class Run:
 @dataclass
 class Cycle:
     """A run's cycle: its program, the robot FMU's overrides and steps, its variation levels and its
-    anomaly (where, how strong)."""
+    anomaly (where, how strong; the manipulators that inject it into the co-simulation)."""
     run: Run
     program: Program
     robot_overrides: dict
@@ -39,6 +41,7 @@ class Cycle:
     force: float = 0.0                  # N, collisions
     location: str = ""                  # "link k" or "tcp", collisions
     notes: dict = field(default_factory=dict)
+    manipulators: tuple[Manipulator, ...] = ()
 
 
 def plan(spec: Spec) -> list[Run]:
@@ -137,6 +140,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
             program = with_pause(program, int(candidates[rng.integers(len(candidates))]), samples)
             notes["pause_s"] = samples * spec.step
     anomaly, force, location = None, 0.0, ""
+    manipulators = ()
     task_phases = list(program.phases)
     if run.role == "collision":
         bins = spec.collision["bins"]
@@ -152,16 +156,13 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
         duration = spec.collision["duration"]
         total = program.t[-1]
         time = float(rng.uniform(0.05 * total, 0.95 * total - duration))
-        program = with_collision(program, time, duration, force * direction, link, point)
+        manipulators = (collision(time, duration, force * direction, link, point),)
         anomaly = phase_samples(program, time, time + duration)
     elif run.role in ("missing-part", "misalignment"):
         start, end, _ = task_phases[which]
         anomaly = phase_samples(program, start, end)
         if run.task == "load-manipulation":       # the gripper closes on nothing: no payload on this carry
-            attached = program.events["payload.attached"].copy()
-            attached[anomaly[0]:anomaly[1] + 1] = False
-            program = Program(program.t, program.q, program.qd, program.qdd,
-                              {**program.events, "payload.attached": attached}, program.phases)
+            manipulators = (missing_payload(start, end),)
     elif run.role == "wrong-payload":
         factor = float(spec.anomaly["payload_factors"][rng.integers(len(spec.anomaly["payload_factors"]))])
         overrides["payload.mass"] = factor * c["payload_mass"]
@@ -171,7 +172,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
     steps = None
     if var["jitter"] > 0:
         steps = np.clip(spec.step + var["jitter"] * rng.normal(size=len(program.t)), spec.step / 4, 2 * spec.step)
-    return Cycle(run, program, overrides, steps, pose_level, timing_level, anomaly, force, location, notes)
+    return Cycle(run, program, overrides, steps, pose_level, timing_level, anomaly, force, location, notes, manipulators)
 
 
 def task_phases(program: Program) -> list[tuple[int, int, str]]:

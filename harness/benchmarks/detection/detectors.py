@@ -39,6 +39,7 @@ import pinocchio as pin
 from scipy import signal
 
 from ...detect.twin import run_detector
+from ...fmi.record import RunRecord
 
 if TYPE_CHECKING:
     from .execute import Context
@@ -59,9 +60,9 @@ def detectors_of(spec: Spec) -> tuple[str, ...]:
     return tuple(name for name in DETECTORS if name in only)
 
 
-def residual(rec: dict[str, np.ndarray]) -> np.ndarray:
+def residual(rec: RunRecord) -> np.ndarray:
     """tau - tauNominal of a recorded cycle, (N, n)."""
-    return rec["tau"] - rec["tauNominal"]
+    return rec.joints("joint[k].tau") - rec.joints("joint[k].tauNominal")
 
 
 def lowpass(deviation: ArrayLike, step: float, cutoff_hz: float) -> np.ndarray:
@@ -97,7 +98,7 @@ def momentum_observer(model: pin.Model, q: np.ndarray, qd: np.ndarray, tau: np.n
     return out
 
 
-def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detectors: Iterable[str] = DETECTORS) -> dict:
+def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterable[str] = DETECTORS) -> dict:
     """{detector: {"score": (N, n), "valid": (N,) bool, ...}} for one recorded cycle. reference:
     the taught cycle's {"q", "deviation", "file"}; context: the cell (models, parameters, FMU)."""
     d = context.detector_settings
@@ -111,10 +112,11 @@ def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detect
         elif name == "lowpass":
             out[name] = {"score": np.abs(lowpass(dev, context.step, d["lowpass_hz"])), "valid": always}
         elif name == "observer":
-            tau_m = rec["tau"] - context.friction(rec["qd"])
+            q, qd = rec.joints("joint[k].q"), rec.joints("joint[k].qd")
+            tau_m = rec.joints("joint[k].tau") - context.friction(qd)
             dt = np.diff(np.r_[0.0, rec["time"]])
             start = int(np.searchsorted(rec["time"], d["observer_start"]))
-            r = momentum_observer(context.observer_model, rec["q"], rec["qd"], tau_m, dt, d["observer_gain"], start)
+            r = momentum_observer(context.observer_model, q, qd, tau_m, dt, d["observer_gain"], start)
             out[name] = {"score": np.abs(r), "valid": np.arange(n_samples) >= start}
         elif name == "same-index":
             ref = reference["deviation"]
@@ -127,18 +129,18 @@ def scores(rec: dict[str, np.ndarray], reference: dict, context: Context, detect
                 params = {**params, "force.mode": 0}
             elif params.get("force.mode") == 1:
                 params["velocity.sampleTime"] = context.step
-                motion = {"qd": rec["qd"], "qdd": rec["qdd"]}
-            res = run_detector(context.detector_fmu, rec["q"], dev, parameters=params,
+                motion = {"qd": rec.joints("joint[k].qd"), "qdd": rec.joints("joint[k].qdd")}
+            res = run_detector(context.detector_fmu, rec.joints("joint[k].q"), dev, parameters=params,
                                outputs=("cost", "matchStart", "matchEnd"), step_size=context.step, **motion)
             ready = res["ready"].astype(bool)
-            cost = res["cost"]
+            cost = res.joints("joint[k].cost")
             if MATCHERS[name].get("lever.mode") == 2:     # the task force's channel: one more score column
                 cost = np.column_stack([cost, res["force.cost"]])
-            end = res["matchEnd"].astype(int)
+            end = res.joints("joint[k].matchEnd").astype(int)
             if MATCHERS[name].get("lever.mode") == 2:     # the force channel's matched end beside the joints'
                 end = np.column_stack([end, res["force.matchEnd"].astype(int)])
             out[name] = {"score": np.where(ready[:, None], cost, 0.0), "valid": ready,
-                         "start": res["matchStart"].astype(int), "end": end}
+                         "start": res.joints("joint[k].matchStart").astype(int), "end": end}
         elif name in PROFILED:
             base = out.get(PROFILED[name]) or scores(rec, reference, context, (PROFILED[name],))[PROFILED[name]]
             out[name] = {"score": base["score"], "valid": base["valid"], "end": base["end"]}

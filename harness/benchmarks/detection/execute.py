@@ -18,6 +18,7 @@ from ...detect.events import first_detection
 from ...detect.levers import lever_lengths
 from ...detect.reference import write_reference
 from ...fmi.build import build_fmu
+from ...fmi.record import RunRecord
 from ...model.robots import load_robot
 from ...sim.artefacts import apply as apply_artefacts
 from ...sim.cosim import cosimulate
@@ -101,7 +102,7 @@ def _cycle(spec: Spec, run: Run, ctx: Context):
     link_points = [np.array(robot.model.inertias[k + 1].lever) for k in range(n)]
     cycle = generate(spec, run, n, robot.tool()[:3], link_points, robot.lower, robot.upper)
     rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, cycle.program, {**ctx.robot_parameters, **cycle.robot_overrides},
-                     ctx.detector_parameters, step_sizes=cycle.step_sizes)
+                     ctx.detector_parameters, step_sizes=cycle.step_sizes, manipulators=cycle.manipulators)
     return cycle, rec
 
 
@@ -112,11 +113,13 @@ def reference_run(spec: Spec, run: Run) -> dict:
     ctx = context(spec, run.robot, run.task)
     cycle, rec = _cycle(spec, run, ctx)
     p = ctx.detector_parameters
-    lever = lever_lengths(ctx.robot.dh, rec["q"], (p["force.x"], p["force.y"], p["force.z"]), p["force.frame"])
+    q = rec.joints("joint[k].q")
+    lever = lever_lengths(ctx.robot.dh, q, (p["force.x"], p["force.y"], p["force.z"]), p["force.frame"])
     median_lever = np.median(lever, axis=0)
     monitored = median_lever >= spec.detectors["usable_lever"] if spec.detectors["joints"] == "lever" \
         else np.ones(len(median_lever), bool)
-    return {"run": run, "q": rec["q"], "deviation": rec["tau"] - rec["tauNominal"], "phases": task_phases(cycle.program),
+    return {"run": run, "q": q, "deviation": rec.joints("joint[k].tau") - rec.joints("joint[k].tauNominal"),
+            "phases": task_phases(cycle.program),
             "median_lever": median_lever, "monitored": monitored}
 
 
@@ -192,15 +195,16 @@ def _limits(s: dict, threshold: np.ndarray, profile: ThresholdProfile | None) ->
 ATTRIBUTION = ("glitch", "start-transient", "stop-transient", "dropped", "duplicated", "rate")
 
 
-def with_artefacts(spec: Spec, run: Run, ctx: Context, rec: dict) -> tuple[dict, list, np.ndarray]:
+def with_artefacts(spec: Spec, run: Run, ctx: Context, rec: RunRecord) -> tuple[RunRecord, list, np.ndarray]:
     """The recording with the spec's artefacts, from the run's own random stream (apart from its
     cycle's, so that the cycle is the same with and without them): (recording, injected, for each
-    sample the recorded one it comes from). Sizes are relative to the drives' rated torque (tau,
-    tauNominal) and rated current (current, in %)."""
+    sample the recorded one it comes from). Sizes are relative to the drives' rated torque
+    (joint[k].tau, joint[k].tauNominal) and rated current (joint[k].current, in %)."""
     rng = np.random.default_rng(np.random.SeedSequence((spec.seed, run.index), spawn_key=(1,)))
     d = ctx.robot.drive
     rated_torque = d.rated_current * d.torque_constant * d.gear
-    rated = {"tau": rated_torque, "tauNominal": rated_torque, "current": np.full(len(rated_torque), 100.0)}
+    rated = {"joint[k].tau": rated_torque, "joint[k].tauNominal": rated_torque,
+             "joint[k].current": np.full(len(rated_torque), 100.0)}
     return apply_artefacts(rec, spec.artefacts, rng, rated, ctx.friction)
 
 

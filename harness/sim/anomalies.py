@@ -1,0 +1,55 @@
+"""Anomalies injected into a co-simulated run: manipulators of the master (harness.sim.cosim) that
+override the robot's inputs while an anomaly acts, as libcosim's scenario manager sets variables
+from one time to another, and the start values an anomaly changes.
+
+A collision pushes a link with a base-frame force; a missing part leaves the gripper empty over a
+carry (payload.attached false). The task's own anomalies that change its contact force (a
+misaligned or missing snap-fit part, a blunt drill) are the task program's (harness.sim.programs).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from numpy.typing import ArrayLike
+
+from .cosim import Manipulator, Value
+
+
+@dataclass(frozen=True)
+class InputOverride:
+    """A manipulator: robot inputs set to `during` at the steps whose program time t has
+    start < t <= end, and to `outside` at every other step (an input `outside` does not name is
+    left to the program there). label says what it is, for reports."""
+    start: float
+    end: float
+    during: Mapping[str, Value]
+    outside: Mapping[str, Value] = field(default_factory=dict)
+    label: str = ""
+
+    def robot_inputs(self, step: int, time: float) -> Mapping[str, Value]:
+        """The overrides at a step of the program (time: its sample's time on the program's clock)."""
+        return self.during if self.start < time <= self.end else self.outside
+
+
+def collision(time: float, duration: float, force: ArrayLike, link: int,
+              point: ArrayLike = (0.0, 0.0, 0.0)) -> InputOverride:
+    """A collision from `time` for `duration` s: a base-frame force (N) on a link (1-based) at a
+    point in its frame (m). The point is set at every step, the link and the force only while it acts."""
+    at = {f"collision.point.{axis}": float(point[i]) for i, axis in enumerate("xyz")}
+    during = {"collision.link": int(link), **{f"collision.force.{axis}": float(force[i]) for i, axis in enumerate("xyz")}, **at}
+    outside = {"collision.link": 0, **{f"collision.force.{axis}": 0.0 for axis in "xyz"}, **at}
+    return InputOverride(time, time + duration, during, outside, f"collision on link {link}")
+
+
+def missing_payload(start: float, end: float, label: str = "missing part") -> InputOverride:
+    """The gripper empty from start to end s (payload.attached false): the part it should carry is missing."""
+    return InputOverride(start, end, {"payload.attached": False}, {}, label)
+
+
+@dataclass(frozen=True)
+class Anomalies:
+    """What a run's anomalies do to the robot beyond its program: the start values they change (a
+    wrong payload's mass) and the manipulators that override its inputs while they act."""
+    parameters: dict = field(default_factory=dict)
+    manipulators: tuple[Manipulator, ...] = ()
