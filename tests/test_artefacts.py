@@ -5,11 +5,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from harness.fmi.record import RunRecord
 from harness.sim.artefacts import Artefacts, apply
 
 N, JOINTS, STEP = 400, 3, 0.01
-RATED = {"tau": np.array([100.0, 200.0, 50.0]), "tauNominal": np.array([100.0, 200.0, 50.0]),
-         "current": np.full(JOINTS, 100.0)}
+RATED = {"joint[k].tau": np.array([100.0, 200.0, 50.0]), "joint[k].tauNominal": np.array([100.0, 200.0, 50.0]),
+         "joint[k].current": np.full(JOINTS, 100.0)}
+JOINT_SIGNALS = ("q", "qd", "tau", "tauNominal", "current")
+
+
+def signal(rec, name):
+    """A signal of a record as the tests compare it: a per-joint variable's (N, n) matrix, or a column."""
+    return rec.joints(f"joint[k].{name}") if name in JOINT_SIGNALS else rec[name]
 
 
 def recording():
@@ -19,8 +26,9 @@ def recording():
     moving[50:N - 50] = np.sin(np.linspace(0, np.pi, N - 100))
     qd = np.outer(moving, [0.5, -0.3, 0.2])
     tau = np.outer(np.cos(t), [10.0, 40.0, 5.0])
-    return {"time": t, "q": np.cumsum(qd, axis=0) * STEP, "qd": qd, "tau": tau, "tauNominal": tau.copy(),
-            "current": tau / RATED["tau"] * 100.0, "alarm": np.zeros(N, bool), "messages": ["kept"]}
+    joints = {"q": np.cumsum(qd, axis=0) * STEP, "qd": qd, "tau": tau, "tauNominal": tau.copy(),
+              "current": tau / RATED["joint[k].tau"] * 100.0}
+    return RunRecord.of(t, {f"joint[k].{k}": v for k, v in joints.items()}, {"alarm": np.zeros(N, bool)}, ["kept"])
 
 
 def run(settings, seed=1, **kw):
@@ -31,8 +39,9 @@ def test_everything_off_gives_the_samples_unchanged_bit_for_bit():
     rec = recording()
     out, injected, source = apply(rec, Artefacts(), np.random.default_rng(0), RATED)
     assert injected == [] and np.array_equal(source, np.arange(N))
-    for key, value in rec.items():
-        assert np.array_equal(out[key], value) if isinstance(value, np.ndarray) else out[key] == value
+    assert out.names == rec.names and np.array_equal(out.time, rec.time) and out.messages == rec.messages
+    for name in rec.names:
+        assert np.array_equal(out[name], rec[name]) and out[name].dtype == rec[name].dtype
     # sizes without a switch on are still off
     assert not Artefacts(glitch_size=3.0, transient_time=1.0, drift_hours=2.0, rate_from=0.5).active
 
@@ -41,68 +50,69 @@ def test_a_glitch_is_one_sample_of_the_stated_size_on_the_nominal_signal_at_the_
     out, injected, _ = run(Artefacts(glitches=1, glitch_size=0.8, glitch_joints=(2,)))
     (glitch,) = injected
     rec = recording()
-    diff = out["tauNominal"] - rec["tauNominal"]
+    diff = signal(out, "tauNominal") - signal(rec, "tauNominal")
     changed = np.argwhere(diff != 0)
     assert changed.tolist() == [[glitch.first, 1]] and glitch.joints == (1,)
     assert abs(diff[glitch.first, 1]) == pytest.approx(0.8 * 200.0)
     assert glitch.first < 50 or glitch.first >= N - 50            # at rest at a run's start or end
-    assert np.array_equal(out["tau"], rec["tau"])                 # the measured torque is untouched
+    assert np.array_equal(signal(out, "tau"), signal(rec, "tau"))                 # the measured torque is untouched
 
 
 def test_transients_act_on_the_measured_signals_over_the_runs_first_and_last_transient_time():
     out, injected, _ = run(Artefacts(start_transient=0.1, stop_transient=0.2, transient_time=0.3))
     rec = recording()
-    diff = out["tau"] - rec["tau"]
+    diff = signal(out, "tau") - signal(rec, "tau")
     span = 30
     kinds = {i.kind: i for i in injected}
     assert (kinds["start-transient"].first, kinds["start-transient"].last) == (0, span - 1)
     assert (kinds["stop-transient"].first, kinds["stop-transient"].last) == (N - span, N - 1)
     assert np.all(diff[span:N - span] == 0)
-    assert np.abs(diff[:span]).max(axis=0) == pytest.approx(0.1 * RATED["tau"], rel=0.15)
-    assert np.abs(diff[N - span:]).max(axis=0) == pytest.approx(0.2 * RATED["tau"], rel=0.15)
+    assert np.abs(diff[:span]).max(axis=0) == pytest.approx(0.1 * RATED["joint[k].tau"], rel=0.15)
+    assert np.abs(diff[N - span:]).max(axis=0) == pytest.approx(0.2 * RATED["joint[k].tau"], rel=0.15)
     # the current moves by the same share of its rated value
-    assert np.allclose(out["current"] - rec["current"], diff / RATED["tau"] * 100.0)
-    assert np.array_equal(out["tauNominal"], rec["tauNominal"])
+    assert np.allclose(signal(out, "current") - signal(rec, "current"), diff / RATED["joint[k].tau"] * 100.0)
+    assert np.array_equal(signal(out, "tauNominal"), signal(rec, "tauNominal"))
 
 
 def test_dropped_samples_are_missing_and_duplicated_ones_repeated():
     out, injected, source = run(Artefacts(drop=0.05), seed=3)
     dropped = [i for i in injected if i.kind == "dropped"]
-    assert dropped and len(out["time"]) == N - len(dropped)
+    assert dropped and len(signal(out, "time")) == N - len(dropped)
     missing = sorted(set(range(N)) - set(source.tolist()))
     assert len(missing) == len(dropped)
-    assert np.array_equal(out["tau"], recording()["tau"][source])
+    assert np.array_equal(signal(out, "tau"), signal(recording(), "tau")[source])
     # the step grows by one step per missing sample, where they are missing
-    assert np.allclose(np.diff(out["time"]), np.diff(source) * STEP) and np.diff(source).max() >= 2
+    assert np.allclose(np.diff(signal(out, "time")), np.diff(source) * STEP) and np.diff(source).max() >= 2
     for i in dropped:            # the gap lies between the injected span's two samples
         assert source[i.last] - source[i.first] >= 2
 
     out, injected, source = run(Artefacts(duplicate=0.05), seed=3)
     duplicated = [i for i in injected if i.kind == "duplicated"]
-    assert duplicated and len(out["time"]) == N + len(duplicated)
+    assert duplicated and len(signal(out, "time")) == N + len(duplicated)
     for i in duplicated:
         for key in ("time", "q", "tau", "tauNominal", "alarm"):
-            assert np.array_equal(out[key][i.first], out[key][i.last])
-    assert np.array_equal(np.unique(source), np.arange(N)) and out["messages"] == ["kept"]
+            assert np.array_equal(signal(out, key)[i.first], signal(out, key)[i.last])
+    assert np.array_equal(np.unique(source), np.arange(N)) and out.messages == ["kept"]
 
 
 def test_jitter_moves_the_timestamps_by_its_spread_and_not_the_values():
     out, injected, _ = run(Artefacts(jitter=0.001))
-    error = out["time"] - recording()["time"]
+    error = signal(out, "time") - signal(recording(), "time")
     assert np.std(error) == pytest.approx(0.001, rel=0.15)
-    assert np.all(np.diff(out["time"]) > 0)
-    assert np.array_equal(out["tau"], recording()["tau"]) and [i.kind for i in injected] == ["jitter"]
+    assert np.all(np.diff(signal(out, "time")) > 0)
+    assert np.array_equal(signal(out, "tau"), signal(recording(), "tau")) and [i.kind for i in injected] == ["jitter"]
 
 
 def test_a_rate_change_steps_the_sampling_interval_where_it_is_stated():
     out, injected, source = run(Artefacts(rate=0.909, rate_from=0.5))
     (change,) = injected
-    steps = np.diff(out["time"])
+    steps = np.diff(signal(out, "time"))
     assert np.allclose(steps[:change.first - 1], STEP)
     assert np.allclose(steps[change.first:], STEP / 0.909)
     # the signals are the recorded ones at the new instants
-    assert np.allclose(out["tau"][:, 0], np.interp(out["time"], recording()["time"], recording()["tau"][:, 0]))
-    assert out["alarm"].dtype == bool and np.all(np.diff(source) >= 0)
+    recorded = recording()
+    assert np.allclose(signal(out, "tau")[:, 0], np.interp(out.time, recorded.time, signal(recorded, "tau")[:, 0]))
+    assert signal(out, "alarm").dtype == bool and np.all(np.diff(source) >= 0)
 
 
 def test_drift_adds_friction_growing_at_its_slope():
@@ -110,13 +120,14 @@ def test_drift_adds_friction_growing_at_its_slope():
         return 2.0 * np.sign(qd) + 5.0 * qd
     out, injected, _ = run(Artefacts(drift=-0.3), friction=friction)
     rec = recording()
-    extra = out["tau"] - rec["tau"]
-    expected = -0.3 * (rec["time"] / 3600)[:, None] * friction(rec["qd"])
+    extra = signal(out, "tau") - signal(rec, "tau")
+    expected = -0.3 * (signal(rec, "time") / 3600)[:, None] * friction(signal(rec, "qd"))
     assert np.allclose(extra, expected)
-    assert np.allclose(out["current"] - rec["current"], extra / RATED["tau"] * 100.0)
+    assert np.allclose(signal(out, "current") - signal(rec, "current"), extra / RATED["joint[k].tau"] * 100.0)
     # with hours since teaching, the offset is drawn in [0, drift_hours]
     out, _, _ = run(Artefacts(drift=-0.3, drift_hours=2.0), friction=friction)
-    hours = (out["tau"] - rec["tau"])[100, 0] / (-0.3 * friction(rec["qd"])[100, 0]) - rec["time"][100] / 3600
+    hours = (signal(out, "tau") - signal(rec, "tau"))[100, 0] / (-0.3 * friction(signal(rec, "qd"))[100, 0]) \
+        - rec.time[100] / 3600
     assert 0.0 <= hours <= 2.0
     with pytest.raises(ValueError, match="drift needs the drives' friction"):
         run(Artefacts(drift=0.1))
@@ -126,6 +137,6 @@ def test_the_same_seed_gives_the_same_artefacts():
     every = Artefacts(glitches=2, glitch_size=0.5, glitch_at="any", start_transient=0.05, stop_transient=0.1,
                       rate=1.1, rate_from=0.3, drop=0.02, duplicate=0.02, jitter=0.0005)
     a, b, c = run(every, seed=5), run(every, seed=5), run(every, seed=6)
-    assert a[1] == b[1] and all(np.array_equal(a[0][k], b[0][k]) for k in ("time", "tau", "tauNominal"))
+    assert a[1] == b[1] and all(np.array_equal(signal(a[0], k), signal(b[0], k)) for k in ("time", "tau", "tauNominal"))
     assert a[1] != c[1]
     assert replace(every, jitter=0.0).active and not replace(Artefacts(), rate=1.0).active

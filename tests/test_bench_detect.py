@@ -15,7 +15,7 @@ from harness.benchmarks.detection.run import run_benchmark
 from harness.benchmarks.detection.spec import SpecError, load_spec, parse_spec
 from harness.detect.levers import lever_lengths
 from harness.model.robots import VP6242_DH
-from harness.sim.cosim import cosimulate
+from harness.sim.cosim import cosimulate, robot_inputs
 from harness.sim.programs import DRILL_RAMP, Program, drilling
 from harness.sim.trajectory import point_to_point
 
@@ -242,12 +242,14 @@ def test_a_cycle_is_its_spec_seed_and_run_index(tiny):
     assert np.array_equal(a.program.q, b.program.q) and a.force == b.force and a.anomaly == b.anomaly
     for name in a.program.events:
         assert np.array_equal(a.program.events[name], b.program.events[name])
+    assert a.manipulators == b.manipulators
     other = generate(tiny, runs[1], *args)
     assert other.force != a.force
     reseeded = generate(replace(tiny, seed=12), runs[0], *args)
     assert reseeded.force != a.force
     first, last = a.anomaly       # the collision acts exactly on its labelled samples
-    hit = np.flatnonzero(a.program.events["collision.link"])
+    links = [robot_inputs(a.program, a.manipulators, s)["collision.link"] for s in range(len(a.program.t))]
+    hit = np.flatnonzero(links)
     assert (hit[0], hit[-1]) == (first, last)
 
 
@@ -284,11 +286,12 @@ def test_momentum_observer_gives_the_external_torque(tiny):
     program = Program(traj.t, traj.q, traj.qd, traj.qdd, events)
     rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, program, {**ctx.robot_parameters, "noise.torque": 0.0},
                      ctx.detector_parameters)
-    r = momentum_observer(ctx.observer_model, rec["q"], rec["qd"], rec["tau"] - ctx.friction(rec["qd"]),
+    q, qd, tau = (rec.joints(f"joint[k].{v}") for v in ("q", "qd", "tau"))
+    r = momentum_observer(ctx.observer_model, q, qd, tau - ctx.friction(qd),
                           np.diff(np.r_[0.0, rec["time"]]), 40.0, start=25)
     model = ctx.robot.model
     data = model.createData()
-    J = pin.computeFrameJacobian(model, data, rec["q"][-1], ctx.robot.tcp_frame, pin.LOCAL_WORLD_ALIGNED)
+    J = pin.computeFrameJacobian(model, data, q[-1], ctx.robot.tcp_frame, pin.LOCAL_WORLD_ALIGNED)
     expected = J[:3].T @ force
     assert np.allclose(r[-1], expected, atol=0.02 * np.abs(expected).max())
     assert np.abs(r[40:50]).max() < 0.05 * np.abs(expected).max()      # no force yet: no residual

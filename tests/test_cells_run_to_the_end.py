@@ -39,15 +39,15 @@ def test_random_cells_run_to_the_end_and_repeat(fmus, name):
     for _ in range(2):
         program = random_cell(robot, rng)
         first = run(fmus, robot, program)
-        assert len(first["q"]) == len(program.t)
+        assert first.n_samples == len(program.t)
         for key in ("q", "tau", "tauNominal", "cost"):
-            assert np.all(np.isfinite(first[key])), key
+            assert np.all(np.isfinite(first.joints(f"joint[k].{key}"))), key
         # an unmodelled 2 kg payload on moves over most of the joint range: tracked, if loosely on
         # light wrists (the payload is several times their inertia and not in the feedforward)
-        assert np.max(np.abs(first["q"] - program.q)) < 1.0
+        assert np.max(np.abs(first.joints("joint[k].q") - program.q)) < 1.0
         again = run(fmus, robot, program)
         for key in ("q", "tau", "tauNominal", "cost"):
-            np.testing.assert_array_equal(first[key], again[key])
+            np.testing.assert_array_equal(first.joints(f"joint[k].{key}"), again.joints(f"joint[k].{key}"))
 
 
 def test_the_decentralized_servo_diverges_where_the_inertia_scaled_one_holds(fmus):
@@ -63,4 +63,4 @@ def test_the_decentralized_servo_diverges_where_the_inertia_scaled_one_holds(fmu
         run(fmus, robot, programs[3], **{"servo.mode": 0})
     for program in (programs[3], programs[7]):
         held = run(fmus, robot, program)
-        assert np.max(np.abs(held["q"] - program.q)) < 1.0
+        assert np.max(np.abs(held.joints("joint[k].q") - program.q)) < 1.0

@@ -139,7 +139,7 @@ def test_levers_do_not_depend_on_the_magnitude_of_the_force_direction(detector_f
     levers = {}
     for z in (-1e200, -1.0, -1e-300):
         params = {**VP6242.detector_parameters(), "force.x": 0.0, "force.y": 0.0, "force.z": z, "force.frame": frame}
-        levers[z] = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params)["lever"]
+        levers[z] = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params).joints("joint[k].lever")
         np.testing.assert_allclose(levers[z], expected, rtol=1e-12, atol=1e-12, err_msg=f"force.z = {z}")
     # a power-of-two scaling is exact: (0, 0, z) normalizes to (0, 0, -1) bit for bit
     np.testing.assert_array_equal(levers[-1e200], levers[-1.0])
@@ -153,7 +153,7 @@ def test_a_skewed_direction_at_extreme_magnitudes_gives_the_same_levers(detector
     for scale in (1e300, 1.0, 1e-305):
         f = direction * scale
         params = {**VP6242.detector_parameters(), "force.x": f[0], "force.y": f[1], "force.z": f[2]}
-        lever = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params)["lever"]
+        lever = run_detector(detector_fmu, q, np.zeros_like(q), parameters=params).joints("joint[k].lever")
         np.testing.assert_allclose(lever, expected, rtol=1e-12, atol=1e-12, err_msg=f"scale {scale}")
 
 

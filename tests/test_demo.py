@@ -18,10 +18,10 @@ def test_demo_cell_claims(tmp_path, capsys):
     assert len(q) == 1560                                                   # the whole taught cycle
     thresholds = demo.calibration.thresholds
     assert min(thresholds) > 0 and demo.calibration.force_threshold > 0    # residuals and task force, all watched
-    assert not demo.other_places.recording["anyAlarm"].any()
+    assert not demo.other_places.recording["alarm"].any()
     assert demo.other_places.report.summary_data.false_alarm_samples == 0
     out = demo.collision.recording
-    alarm_times = out["time"][out["anyAlarm"]]
+    alarm_times = out["time"][out["alarm"]]
     assert len(alarm_times) > 0 and alarm_times.min() > COLLISION_TIME     # nothing before the hit
     [hit] = demo.collision.report.summary_data.anomalies
     assert hit["detected"] and hit["delay"] < 0.1                          # detected within 100 ms
@@ -50,8 +50,8 @@ def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
     model = cosimulate(rf, df, program, params, robot.dh_parameters())
     twin = cosimulate(rf, df, program, params, robot.dh_parameters(), nominal="twin")
     carrying = program.events["payload.attached"]
-    dev_model = model["tau"] - model["tauNominal"]
-    dev_twin = twin["tau"] - twin["tauNominal"]
+    dev_model = model.joints("joint[k].tau") - model.joints("joint[k].tauNominal")
+    dev_twin = twin.joints("joint[k].tau") - twin.joints("joint[k].tauNominal")
     # The nominal model removes everything but the load exactly; the twin leaves the servo's
     # transients of a slightly different motion (the paper's way has them too), so compare the
     # load's effect on joint 2: the same while carrying, small (median) otherwise.

@@ -73,8 +73,8 @@ def test_teach_then_monitor_finds_the_taught_section(detector_fmu):
     assert not out["ready"][:-1].any() and out["ready"][-1]
     assert out["windowFill"][len(q)] == 1                 # the window restarted empty after teach
     for k in range(1, 6):                                 # joint 1 carries no weight
-        assert out["cost"][-1, k] == 0.0
-        assert (out["matchStart"][-1, k], out["matchEnd"][-1, k]) == (100, 100 + m - 1)
+        assert out.joints("joint[k].cost")[-1, k] == 0.0
+        assert (out.joints("joint[k].matchStart")[-1, k], out.joints("joint[k].matchEnd")[-1, k]) == (100, 100 + m - 1)
 
 
 def test_fmu_equals_numpy_twin_step_by_step(detector_fmu, tmp_path):
@@ -88,20 +88,21 @@ def test_fmu_equals_numpy_twin_step_by_step(detector_fmu, tmp_path):
     near_ties = 0
     for s in range(len(q2)):
         r = twin.step(q2[s], dev2[s])
-        np.testing.assert_allclose(out["lever"][s, :6], r.lever, atol=1e-12)
-        np.testing.assert_allclose(out["scaled"][s, :6], r.scaled, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out.joints("joint[k].lever")[s, :6], r.lever, atol=1e-12)
+        np.testing.assert_allclose(out.joints("joint[k].scaled")[s, :6], r.scaled, rtol=1e-12, atol=1e-12)
         assert bool(out["ready"][s]) == r.ready
-        np.testing.assert_allclose(out["cost"][s, :6], r.cost, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.joints("joint[k].cost")[s, :6], r.cost, rtol=1e-9, atol=1e-12)
         for k in range(6):
-            if (out["matchStart"][s, k], out["matchEnd"][s, k]) == (r.match_start[k], r.match_end[k]):
-                assert out["rawCost"][s, k] == pytest.approx(r.raw_cost[k], rel=1e-9, abs=1e-12)
+            matched = (out[f"joint[{k + 1}].matchStart"][s], out[f"joint[{k + 1}].matchEnd"][s])
+            if matched == (r.match_start[k], r.match_end[k]):
+                assert out.joints("joint[k].rawCost")[s, k] == pytest.approx(r.raw_cost[k], rel=1e-9, abs=1e-12)
                 continue
             # The two implementations' lever lengths differ in the last bits, so where two paths
             # cost the same to ~1e-12 they may pick different ones: the FMU's must then be as cheap.
             near_ties += 1
             window = np.array(twin._scaled)[:, k]
             last_row = mdtw_matrix(window, twin.reference_scaled[:, k])[-1]
-            assert last_row[out["matchEnd"][s, k]] == pytest.approx(r.cost[k], rel=1e-9)
+            assert last_row[out.joints("joint[k].matchEnd")[s, k]] == pytest.approx(r.cost[k], rel=1e-9)
     assert near_ties <= 0.02 * len(q2) * 6
 
 
@@ -121,8 +122,8 @@ def test_reference_output_file_round_trips_and_resources_folder(detector_fmu, tm
     bundled = build_fmu("KaMdtwDetector", tmp_path, filename="Bundled.fmu", resources={"cell.csv": written})
     loaded = run_detector(bundled, q[monitor], dev[monitor], parameters={"window": m, "referenceFile": "cell.csv"})
     assert loaded["referenceLength"][-1] == len(q)
-    np.testing.assert_array_equal(loaded["cost"][-1], taught["cost"][-1])
-    np.testing.assert_array_equal(loaded["matchStart"][-1], taught["matchStart"][-1])
+    np.testing.assert_array_equal(loaded.joints("joint[k].cost")[-1], taught.joints("joint[k].cost")[-1])
+    np.testing.assert_array_equal(loaded.joints("joint[k].matchStart")[-1], taught.joints("joint[k].matchStart")[-1])
 
 
 def test_teach_append_composes_a_reference(detector_fmu):
@@ -144,9 +145,9 @@ def test_thresholds_raise_alarms(detector_fmu):
     params = {"window": m, **{f"joint[{k}].threshold": 5.0 for k in range(1, 7)}}
     out = run_detector(detector_fmu, qs, ds, teach=teach, parameters=params)
     nominal_end, bumped_end = len(q) + m - 1, len(q) + 2 * m - 1
-    assert not out["anyAlarm"][nominal_end] and out["cost"][nominal_end].max() == 0.0
-    assert out["anyAlarm"][bumped_end] and out["alarm"][bumped_end, 2]
-    assert not out["alarm"][bumped_end, [0, 1, 3, 4, 5]].any()
+    assert not out["alarm"][nominal_end] and out.joints("joint[k].cost")[nominal_end].max() == 0.0
+    assert out["alarm"][bumped_end] and out.joints("joint[k].alarm")[bumped_end, 2]
+    assert not out.joints("joint[k].alarm")[bumped_end, [0, 1, 3, 4, 5]].any()
 
 
 def test_ka_mdtw_finds_the_right_phase_where_mdtw_does_not(detector_fmu):
@@ -167,8 +168,8 @@ def test_ka_mdtw_finds_the_right_phase_where_mdtw_does_not(detector_fmu):
     for method in (0, 1):
         out = run_detector(detector_fmu, qs, ds, teach=teach,
                            parameters={**PLANAR_PARAMS, "window": 40, "method": method})
-        start, end = out["matchStart"][-1, 0], out["matchEnd"][-1, 0]
-        results[method] = (set(range(start, end + 1)), out["cost"][-1, 0], out["rawCost"][-1, 0])
+        start, end = out.joints("joint[k].matchStart")[-1, 0], out.joints("joint[k].matchEnd")[-1, 0]
+        results[method] = (set(range(start, end + 1)), out.joints("joint[k].cost")[-1, 0], out.joints("joint[k].rawCost")[-1, 0])
     ka_section, ka_cost, ka_raw = results[0]
     md_section, md_cost, _ = results[1]
     assert ka_section <= carry
@@ -257,7 +258,7 @@ def test_sources_rebuild_with_fmpy_compile(detector_fmu, tmp_path):
     teach = np.r_[np.ones(50, bool), np.zeros(20, bool)]
     a = run_detector(rebuilt, q, dev, teach=teach, parameters={"window": 10})
     b = run_detector(detector_fmu, q, dev, teach=teach, parameters={"window": 10})
-    np.testing.assert_array_equal(a["cost"], b["cost"])
+    np.testing.assert_array_equal(a.joints("joint[k].cost"), b.joints("joint[k].cost"))
 
 
 def test_reference_longer_than_the_limit_is_an_error(tmp_path):
@@ -274,5 +275,5 @@ def test_teaching_beyond_the_capacity_warns_once_and_keeps_the_first_samples(det
     q, dev = vp6242_cycle(n=40)
     out = run_detector(detector_fmu, q, dev, teach=np.arange(40) < 25, parameters={"window": 5, "referenceCapacity": 10})
     assert out["referenceLength"][-1] == 10
-    full = [m.message for m in out["messages"] if "the reference is full" in m.message]
+    full = [m.message for m in out.messages if "the reference is full" in m.message]
     assert len(full) == 1 and "referenceCapacity = 10" in full[0]

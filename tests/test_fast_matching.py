@@ -58,7 +58,7 @@ def test_fast_step_through_the_fmu_equals_the_numpy_twin(detector_fmu, tmp_path)
     twin.set_reference(q_ref, dev_ref)
     for s in range(len(q)):
         r = twin.step(q[s], dev[s])
-        np.testing.assert_allclose(out["cost"][s, :6], r.cost, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.joints("joint[k].cost")[s, :6], r.cost, rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("n_joints", [1, 3, 7])
@@ -147,7 +147,7 @@ def test_the_fmu_matcher_parameter_changes_speed_not_results(detector_fmu, tmp_p
     runs = {m: run_detector(detector_fmu, q, dev, parameters={"window": 40, "referenceFile": str(ref), "matcher": m})
             for m in (0, matcher)}
     for output in ("cost", "rawCost", "matchStart", "matchEnd"):
-        np.testing.assert_array_equal(runs[matcher][output], runs[0][output])
+        np.testing.assert_array_equal(runs[matcher].joints(f"joint[k].{output}"), runs[0].joints(f"joint[k].{output}"))
     from harness.fmi.driver import Fmu
     with Fmu(detector_fmu, start_values={"matcher": matcher}, logging_on=True) as fmu:
         said = [m.message for m in fmu.messages if m.message.startswith("matcher: ")]

@@ -18,7 +18,7 @@ def test_resources_in_a_folder_with_spaces_and_percent_signs(tmp_path):
     fmu = build_fmu("KaMdtwDetector", tmp_path / "cell 1 %20 & more", resources={"taught cell.csv": ref})
     out = run_detector(fmu, q[40:70], dev[40:70], parameters={"window": 30, "referenceFile": "taught cell.csv"})
     assert out["referenceLength"][-1] == 120 and out["ready"][-1]
-    assert (out["matchStart"][-1, 1], out["matchEnd"][-1, 1]) == (40, 69)
+    assert (out.joints("joint[k].matchStart")[-1, 1], out.joints("joint[k].matchEnd")[-1, 1]) == (40, 69)
 
 
 def test_uri_decoding_of_the_resource_location(tmp_path, detector_fmu):
@@ -62,8 +62,8 @@ def test_many_instances_in_one_process_do_not_share_state(detector_fmu):
     finally:
         for fmu in instances:
             fmu.close()
-    np.testing.assert_array_equal(costs[0], alone["cost"][:, 1])
-    np.testing.assert_allclose(costs[3], 4.0 * alone["cost"][:, 1], rtol=1e-12)
+    np.testing.assert_array_equal(costs[0], alone.joints("joint[k].cost")[:, 1])
+    np.testing.assert_allclose(costs[3], 4.0 * alone.joints("joint[k].cost")[:, 1], rtol=1e-12)
 
 
 def test_reset_returns_to_start_values(detector_fmu):

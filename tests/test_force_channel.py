@@ -56,7 +56,7 @@ def test_a_task_anomaly_is_seen_by_the_force_channel_not_the_residuals(detector_
         q, dev = task_cycle(300, scale, seed=3)
         runs[label] = run_detector(detector_fmu, q, dev, parameters=params, outputs=("cost",))
     ready = runs["nominal"]["ready"].astype(bool)
-    residual = {k: v["cost"][ready].max() for k, v in runs.items()}
+    residual = {k: v.joints("joint[k].cost")[ready].max() for k, v in runs.items()}
     force = {k: v["force.cost"][ready].max() for k, v in runs.items()}
     assert force["twice the force"] > 10 * force["nominal"]                    # the force channel sees it
     assert residual["twice the force"] < 2 * residual["nominal"] + 1e-6        # the residuals hardly do
@@ -68,11 +68,11 @@ def test_the_force_threshold_raises_the_alarm(detector_fmu, tmp_path):
     q, dev = task_cycle(300, 2.0, seed=3)
     base = {"window": 25, "referenceFile": str(ref), "lever.mode": 2, "lever.min": 0.02}
     quiet = run_detector(detector_fmu, q, dev, parameters=base, outputs=("cost",))
-    assert not quiet["force.alarm"].any() and not quiet["anyAlarm"].any()       # threshold 0: off
+    assert not quiet["force.alarm"].any() and not quiet["alarm"].any()       # threshold 0: off
     limit = 0.5 * quiet["force.cost"].max()
     loud = run_detector(detector_fmu, q, dev, parameters={**base, "force.threshold": limit}, outputs=("cost",))
     np.testing.assert_array_equal(loud["force.alarm"], loud["force.cost"] > limit)
-    assert loud["anyAlarm"][loud["force.alarm"].astype(bool)].all()
+    assert loud["alarm"][loud["force.alarm"].astype(bool)].all()
 
 
 def test_other_lever_modes_have_no_force_channel(detector_fmu, tmp_path):
@@ -168,9 +168,11 @@ def test_every_matcher_matches_the_force_channel_as_the_plain_matcher_does(detec
               "force.threshold": 1.0, "velocity.window": 5}
     runs = {m: run_detector(detector_fmu, q, dev, teach=teach, parameters={**params, "matcher": m},
                             outputs=("cost", "rawCost", "matchStart", "matchEnd", "alarm")) for m in {1, matcher}}
-    for name in ("force.cost", "force.matchStart", "force.matchEnd", "force.alarm", "force.estimate",
-                 "cost", "rawCost", "matchStart", "matchEnd", "alarm"):
+    for name in ("force.cost", "force.matchStart", "force.matchEnd", "force.alarm", "force.estimate"):
         np.testing.assert_array_equal(runs[matcher][name], runs[1][name], err_msg=name)
+    for name in ("cost", "rawCost", "matchStart", "matchEnd", "alarm"):
+        np.testing.assert_array_equal(runs[matcher].joints(f"joint[k].{name}"), runs[1].joints(f"joint[k].{name}"),
+                                      err_msg=name)
     out = runs[matcher]
     forces = out["force.estimate"]
     ready = np.flatnonzero(out["ready"])

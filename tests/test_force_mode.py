@@ -134,13 +134,13 @@ def test_fmu_equals_numpy_twin_step_by_step_in_force_mode_1(detector_fmu, tmp_pa
     twin.set_reference(*read_reference(ref_path))
     for s in range(len(q2)):
         r = twin.step(q2[s], dev2[s], qd2[s], qdd2[s])
-        np.testing.assert_allclose(out["lever"][s, :6], r.lever, atol=1e-9)
-        np.testing.assert_allclose(out["scaled"][s, :6], r.scaled, rtol=1e-8, atol=1e-8)
-        np.testing.assert_allclose(out["cost"][s, :6], r.cost, rtol=1e-6, atol=1e-7)
-        for k in np.flatnonzero(out["matchEnd"][s, :6] != r.match_end):
+        np.testing.assert_allclose(out.joints("joint[k].lever")[s, :6], r.lever, atol=1e-9)
+        np.testing.assert_allclose(out.joints("joint[k].scaled")[s, :6], r.scaled, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(out.joints("joint[k].cost")[s, :6], r.cost, rtol=1e-6, atol=1e-7)
+        for k in np.flatnonzero(out.joints("joint[k].matchEnd")[s, :6] != r.match_end):
             # levers differing in the last bits may pick another of two paths as cheap: the FMU's must be
             last_row = mdtw_matrix(np.array(twin._scaled)[:, k], twin.reference_scaled[:, k])[-1]
-            assert last_row[out["matchEnd"][s, k]] == pytest.approx(r.cost[k], rel=1e-6, abs=1e-7)
+            assert last_row[out.joints("joint[k].matchEnd")[s, k]] == pytest.approx(r.cost[k], rel=1e-6, abs=1e-7)
         if lever_mode == 2 and r.ready:
             assert out["force.cost"][s] == pytest.approx(r.force_match.cost, rel=1e-6, abs=1e-7)
 
@@ -157,9 +157,9 @@ def test_a_reference_taught_in_force_mode_1_is_the_one_read_back_from_its_file(d
                           parameters={**mode1_params(source=1), "referenceOutputFile": str(out_file)})
     loaded = run_detector(detector_fmu, q[n_teach:], dev[n_teach:], qd=qd[n_teach:], qdd=qdd[n_teach:],
                           parameters=mode1_params(out_file, source=1))
-    np.testing.assert_array_equal(taught["lever"][n_teach:], loaded["lever"])
-    np.testing.assert_array_equal(taught["cost"][-1], loaded["cost"][-1])
-    np.testing.assert_array_equal(taught["matchStart"][-1], loaded["matchStart"][-1])
+    np.testing.assert_array_equal(taught.joints("joint[k].lever")[n_teach:], loaded.joints("joint[k].lever"))
+    np.testing.assert_array_equal(taught.joints("joint[k].cost")[-1], loaded.joints("joint[k].cost")[-1])
+    np.testing.assert_array_equal(taught.joints("joint[k].matchStart")[-1], loaded.joints("joint[k].matchStart")[-1])
     assert loaded["ready"][-1]
 
 
@@ -214,7 +214,7 @@ def test_a_step_of_another_size_than_the_sample_time_warns_once(detector_fmu):
     from harness.detect.twin import run_detector
     q, qd, qdd, dev = payload_cycle(n=20)
     out = run_detector(detector_fmu, q, dev, parameters=mode1_params(), step_size=0.004)
-    warned = [str(m) for m in out["messages"] if "velocity.sampleTime" in str(m)]
+    warned = [str(m) for m in out.messages if "velocity.sampleTime" in str(m)]
     assert len(warned) == 1 and "0.004" in warned[0]
 
 
@@ -242,8 +242,8 @@ def carrying(tmp_path_factory):
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},
                          {**cell.detector_params, "lever.mode": 2, "velocity.sampleTime": scenario.step, **extra})
         force = np.abs(rec["force.estimate"][carried]) / weight - 1
-        levered = carried[:, None] & (rec["lever"] > 0.15)
-        joints = np.abs(rec["deviation"][levered]) / rec["lever"][levered] / weight - 1
+        levered = carried[:, None] & (rec.joints("joint[k].lever") > 0.15)
+        joints = np.abs(rec.joints("joint[k].deviation")[levered]) / rec.joints("joint[k].lever")[levered] / weight - 1
         runs[name] = (np.abs(force), np.abs(joints))
     return runs
 

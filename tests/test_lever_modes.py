@@ -33,9 +33,9 @@ def test_fmu_equals_numpy_twin_in_every_lever_mode(detector_fmu, tmp_path, mode)
     twin.set_reference(*read_reference(ref_path))
     for s in range(len(q2)):
         r = twin.step(q2[s], dev2[s])
-        np.testing.assert_allclose(out["lever"][s, :6], r.lever, atol=1e-12)
-        np.testing.assert_allclose(out["scaled"][s, :6], r.scaled, rtol=1e-11, atol=1e-11)
-        np.testing.assert_allclose(out["cost"][s, :6], r.cost, rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(out.joints("joint[k].lever")[s, :6], r.lever, atol=1e-12)
+        np.testing.assert_allclose(out.joints("joint[k].scaled")[s, :6], r.scaled, rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(out.joints("joint[k].cost")[s, :6], r.cost, rtol=1e-8, atol=1e-9)
 
 
 def test_a_pure_task_force_is_found_and_leaves_no_residual(detector_fmu):
@@ -48,7 +48,7 @@ def test_a_pure_task_force_is_found_and_leaves_no_residual(detector_fmu):
               "force.y": force[1], "force.z": force[2], **PANDA.detector_parameters()}
     out = run_detector(detector_fmu, q, dev, parameters=params, outputs=("scaled",))
     np.testing.assert_allclose(out["force.estimate"], 17.0, rtol=1e-12)
-    np.testing.assert_allclose(out["scaled"], 0.0, atol=1e-11)
+    np.testing.assert_allclose(out.joints("joint[k].scaled"), 0.0, atol=1e-11)
     # and the numpy twin fits the same force
     np.testing.assert_allclose(task_force(dev, [signed_levers(PANDA, qs, force, 1) for qs in q]), 17.0, rtol=1e-12)
 

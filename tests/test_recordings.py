@@ -14,6 +14,7 @@ from harness.commission.cell import make_cell, run_cell
 from harness.commission.from_recordings import read_events
 from harness.commission.programs import anomaly_intervals, build_program, varied_timing
 from harness.commission.recording import RecordingError, read_recording, write_recording
+from harness.fmi.record import RunRecord
 from harness.commission.recording_layout import read_log
 from harness.commission.report import GRACE
 from harness.commission.scenario import ScenarioError, parse_scenario
@@ -55,8 +56,8 @@ def runs(tmp_path_factory):
         varied = scenario.targets + rng.uniform(-0.05, 0.05, scenario.targets.shape)
         out[f"nominal{i + 1}"] = run_cell(cell, build_program(nominal, varied, varied_timing(scenario, rng))[0],
                                           seed=20 + i, label="nominal")
-    program, overrides = build_program(scenario)
-    out["collision"] = run_cell(cell, program, overrides, seed=30, label="collision")
+    program, anomalies = build_program(scenario)
+    out["collision"] = run_cell(cell, program, anomalies, seed=30, label="collision")
     return out, anomaly_intervals(scenario, program), cell.robot
 
 
@@ -66,8 +67,8 @@ def amperes(robot, torque):
 
 def write_ur_csv(path, rec, robot, t0=UR_CSV_T0, every=1):
     """UR's header-less CSV: time, q1..6, qd1..6, current1..6, target current1..6, target moment1..6."""
-    table = np.column_stack([t0 + rec["time"], rec["q"], rec["qd"], amperes(robot, rec["tau"]),
-                             amperes(robot, rec["tauNominal"]), rec["tauNominal"]])[::every]
+    q, qd, tau, nominal = (rec.joints(f"joint[k].{v}") for v in ("q", "qd", "tau", "tauNominal"))
+    table = np.column_stack([t0 + rec["time"], q, qd, amperes(robot, tau), amperes(robot, nominal), nominal])[::every]
     path.write_text("".join(",".join(repr(float(v)) for v in row) + "\n" for row in table))
     return path
 
@@ -76,8 +77,9 @@ def write_rtde(path, rec, robot, t0=RTDE_T0):
     """An RTDE record.py log: a header line of the recipe's names, space-separated."""
     names = ["timestamp"] + [f"{f}_{k}" for f in ("target_q", "actual_q", "actual_qd", "actual_current",
                                                    "target_current", "target_moment") for k in range(6)] + ["robot_mode"]
-    table = np.column_stack([t0 + rec["time"], rec["qRef"], rec["q"], rec["qd"], amperes(robot, rec["tau"]),
-                             amperes(robot, rec["tauNominal"]), rec["tauNominal"], np.full(len(rec["time"]), 7.0)])
+    q_ref, q, qd, tau, nominal = (rec.joints(f"joint[k].{v}") for v in ("qRef", "q", "qd", "tau", "tauNominal"))
+    table = np.column_stack([t0 + rec["time"], q_ref, q, qd, amperes(robot, tau), amperes(robot, nominal), nominal,
+                             np.full(len(rec["time"]), 7.0)])
     path.write_text(" ".join(names) + "\n" + "".join(" ".join(repr(float(v)) for v in row) + "\n" for row in table))
     return path
 
@@ -131,8 +133,8 @@ def test_teach_calibrate_replay_from_logs_through_the_cli(runs, preset, tmp_path
     # every signal, one row per sample of the log, at the log's own times
     replayed = read_recording(out_dir / "replay" / "recording.csv")
     np.testing.assert_allclose(replayed.time, t0 + recs["collision"]["time"], rtol=0, atol=1e-9)
-    assert {"cost1", "alarm6", "anyAlarm", "ready", "line"} <= set(replayed.extra)
-    hits = replayed.time[replayed.extra["anyAlarm"] > 0]
+    assert {"joint[1].cost", "joint[6].alarm", "alarm", "ready", "harness.line"} <= set(replayed.extra)
+    hits = replayed.time[replayed.extra["alarm"] > 0]
     assert hits.min() > t0 + start and hits.max() <= t0 + end + 0.5
 
 
@@ -186,7 +188,7 @@ def test_the_summary_shows_the_task_force_channel_and_calls_alarms_without_event
     assert float(row[2]) == pytest.approx(replayed.extra["force.cost"].max(), abs=5e-4)
     assert int(row[3]) == force_alarms
     assert float(row[4]) == pytest.approx(replayed.time[replayed.extra["force.alarm"] > 0][0], abs=5e-4)
-    alarms = replayed.extra["anyAlarm"] > 0
+    alarms = replayed.extra["alarm"] > 0
     assert summary.splitlines()[-1] == f"alarms: {int(alarms.sum())} samples, first at {replayed.time[alarms][0]:.3f} s"
     assert "false alarm" not in summary and summary in printed
     assert html.escape(summary) in (tmp_path / "replay" / "report.html").read_text()
@@ -199,7 +201,7 @@ def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_chan
     force's channel that alarm there. With events, the alarms outside them are false alarms."""
     _, _, replayed = replay_through_the_cli(commissioned, tmp_path / "plain", capsys)
     force = replayed.extra["force.alarm"] > 0
-    alarm = np.column_stack([replayed.extra[f"alarm{k}"] for k in range(1, 7)]) > 0
+    alarm = np.column_stack([replayed.extra[f"joint[{k}].alarm"] for k in range(1, 7)]) > 0
     first = int(np.flatnonzero(force)[0])
     start = float(replayed.time[first])
     events = tmp_path / "events.csv"
@@ -208,7 +210,7 @@ def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_chan
     joints = [k + 1 for k in range(6) if alarm[first, k]]
     assert joints, "the joints alarm there too"
     assert f"pushed at {start:.3f} s: detected after 0 ms on joints {joints} and the task force" in summary, summary
-    outside = (replayed.extra["anyAlarm"] > 0) & ((replayed.time < start) | (replayed.time > start + 0.1 + GRACE))
+    outside = (replayed.extra["alarm"] > 0) & ((replayed.time < start) | (replayed.time > start + 0.1 + GRACE))
     assert f"events: 1 of 1 detected, {int(outside.sum())} false-alarm samples outside them" in printed
     assert summary.splitlines()[-1].startswith(f"false alarms: {int(outside.sum())} samples")
     assert outside.any()
@@ -217,7 +219,8 @@ def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_chan
 def shifted_copy(log, path, seconds):
     """The log's samples with its clock moved on: another file, the same run."""
     rec = read_recording(log)
-    return write_recording(path, {"time": rec.time + seconds, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal})
+    return write_recording(path, RunRecord.of(rec.time + seconds, {"joint[k].q": rec.q, "joint[k].tau": rec.tau,
+                                                                    "joint[k].tauNominal": rec.tau_nominal}))
 
 
 @pytest.mark.parametrize("second,message", [
@@ -276,15 +279,15 @@ def test_uneven_sampling_of_another_rate_is_stepped_as_it_is_and_warned_of(runs,
            "--out", tmp_path, capsys=capsys)
     thresholds = tmp_path / "thresholds.json"
     thresholds.write_text('{"thresholds": [1, 1, 1, 1, 1, 1], "force_threshold": 1}')
-    rec = dict(recs["nominal1"])
-    rec["time"] = rec["time"] + np.random.default_rng(3).uniform(-0.001, 0.001, len(rec["time"]))
+    rec = recs["nominal1"].copy()
+    rec.time = rec.time + np.random.default_rng(3).uniform(-0.001, 0.001, len(rec.time))
     slow = write_ur_csv(tmp_path / "slow.csv", rec, robot, every=2)       # 62.5 Hz
     _, warned = kamdtw("replay", slow, cell, "--reference", tmp_path / "reference.csv", "--thresholds", thresholds,
                        "--out", tmp_path / "slow", capsys=capsys)
     assert "warning: the reference" in warned and "taught at 125 Hz (step 0.008 s)" in warned, warned
     assert re.search(r"sampled at 62\.\d* Hz \(step 0\.01[56]\d* s\)", warned), warned
     replayed = read_recording(tmp_path / "slow" / "recording.csv")
-    np.testing.assert_allclose(np.diff(replayed.extra["fmuTime"]), np.diff(rec["time"][::2]), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.diff(replayed.extra["harness.fmuTime"]), np.diff(rec["time"][::2]), rtol=0, atol=1e-9)
 
 
 def test_a_reference_in_another_unit_is_warned_of(tmp_path):
@@ -332,7 +335,8 @@ def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     header = ",".join(["time"] + [f"q{k}" for k in range(1, 7)] + [f"tau{k}" for k in range(1, 7)])
     for name, rec in recs.items():                    # time, q and measured torque only
         logs[name] = tmp_path / f"{name}.csv"
-        np.savetxt(logs[name], np.column_stack([rec["time"], rec["q"], rec["tau"]]), delimiter=",", header=header,
+        np.savetxt(logs[name], np.column_stack([rec["time"], rec.joints("joint[k].q"), rec.joints("joint[k].tau")]),
+                   delimiter=",", header=header,
                    comments="", fmt="%.17g")
     log = read_log(logs["nominal1"], cell.recording)
     qd, _, samples = derivatives(log, cell.recording.filter_window)
@@ -412,8 +416,8 @@ def test_a_layout_not_seen_needs_only_a_cell_file(runs, tmp_path):
     recs, _, robot = runs
     rec = recs["nominal1"]
     names = ["ms"] + [f"pos{k}" for k in range(1, 7)] + [f"I{k}" for k in range(1, 7)] + [f"Iref{k}" for k in range(1, 7)]
-    table = np.column_stack([1000 * rec["time"], np.degrees(rec["q"]), amperes(robot, rec["tau"]),
-                             amperes(robot, rec["tauNominal"])])
+    table = np.column_stack([1000 * rec["time"], np.degrees(rec.joints("joint[k].q")), amperes(robot, rec.joints("joint[k].tau")),
+                             amperes(robot, rec.joints("joint[k].tauNominal"))])
     path = write(tmp_path, ";".join(names) + "\n" + "".join(";".join(f"{v:.17g}" for v in row) + "\n" for row in table))
     kt = robot.drive.torque_constant * robot.drive.gear
     cell = parse_scenario(textwrap.dedent(f"""
@@ -433,8 +437,9 @@ def test_a_layout_not_seen_needs_only_a_cell_file(runs, tmp_path):
     """))
     log = read_log(path, cell.recording)
     np.testing.assert_allclose(log.time, rec["time"], atol=1e-12)
-    np.testing.assert_allclose(log.q, rec["q"], atol=1e-12)
-    np.testing.assert_allclose(log.tau - log.tau_nominal, rec["tau"] - rec["tauNominal"], atol=1e-9)
+    np.testing.assert_allclose(log.q, rec.joints("joint[k].q"), atol=1e-12)
+    deviation = rec.joints("joint[k].tau") - rec.joints("joint[k].tauNominal")
+    np.testing.assert_allclose(log.tau - log.tau_nominal, deviation, atol=1e-9)
     raw = read_log(path, parse_scenario(textwrap.dedent("""
         [recording]
         delimiter = ";"
@@ -446,7 +451,7 @@ def test_a_layout_not_seen_needs_only_a_cell_file(runs, tmp_path):
         unit = "A"
     """)).recording)                          # mDTW on the raw currents: nothing is subtracted
     np.testing.assert_array_equal(raw.tau_nominal, 0.0)
-    np.testing.assert_allclose(raw.tau, amperes(robot, rec["tau"]), rtol=1e-15)
+    np.testing.assert_allclose(raw.tau, amperes(robot, rec.joints("joint[k].tau")), rtol=1e-15)
     assert raw.unit == "A"
 
 
@@ -479,16 +484,17 @@ def test_the_older_25_column_ur_layout_and_rtde_joint_torques(runs, tmp_path):
     older = write(tmp_path, "".join(",".join(line.split(",")[:25]) + "\n" for line in full.read_text().splitlines()),
                   "older.csv")
     log = read_log(older, "ur-csv")
-    np.testing.assert_allclose(log.tau - log.tau_nominal, amperes(robot, rec["tau"] - rec["tauNominal"]), atol=1e-12)
-    np.testing.assert_allclose(log.qd, rec["qd"], atol=0)
+    deviation = rec.joints("joint[k].tau") - rec.joints("joint[k].tauNominal")
+    np.testing.assert_allclose(log.tau - log.tau_nominal, amperes(robot, deviation), atol=1e-12)
+    np.testing.assert_allclose(log.qd, rec.joints("joint[k].qd"), atol=0)
     names = ["timestamp"] + [f"{f}_{k}" for f in ("actual_q", "actual_current_as_torque", "target_moment")
                              for k in range(6)]
-    table = np.column_stack([RTDE_T0 + rec["time"], rec["q"], rec["tau"], rec["tauNominal"]])
+    table = np.column_stack([RTDE_T0 + rec["time"], *(rec.joints(f"joint[k].{v}") for v in ("q", "tau", "tauNominal"))])
     torques = write(tmp_path, " ".join(names) + "\n" + "".join(" ".join(repr(float(v)) for v in row) + "\n"
                                                               for row in table), "torques.csv")
     log = read_log(torques, "rtde-torque")
     assert log.unit == "N·m"
-    np.testing.assert_array_equal(log.tau - log.tau_nominal, rec["tau"] - rec["tauNominal"])
+    np.testing.assert_array_equal(log.tau - log.tau_nominal, rec.joints("joint[k].tau") - rec.joints("joint[k].tauNominal"))
 
 
 def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
@@ -508,8 +514,8 @@ def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
 def still_log(path, step, torque=0.0, samples=20):
     """Our CSV of an arm standing still at the home pose, sampled every `step` s, measuring `torque`."""
     zeros = np.zeros((samples, 6))
-    return write_recording(path, {"time": step * np.arange(1, samples + 1), "q": zeros, "tau": zeros + torque,
-                                  "tauNominal": zeros})
+    return write_recording(path, RunRecord.of(step * np.arange(1, samples + 1), {
+        "joint[k].q": zeros, "joint[k].tau": zeros + torque, "joint[k].tauNominal": zeros}))
 
 
 @pytest.mark.parametrize("window,step,samples", [("0.012 s", 0.016, 1), ("800 s", 0.004, 200000)])
@@ -560,7 +566,8 @@ def test_nominal_from_the_model_with_the_logs_own_derivatives_is_the_robot_fmus(
             for x in signals:
                 rows[x].append([out[name] for name in names[x]])
     fmu = {x: np.array(v) for x, v in rows.items()}
-    path = write_recording(tmp_path / "log.csv", {"time": scenario.step * np.arange(1, len(program.t) + 1), **fmu})
+    path = write_recording(tmp_path / "log.csv", RunRecord.of(scenario.step * np.arange(1, len(program.t) + 1),
+                                                              {f"joint[k].{x}": v for x, v in fmu.items()}))
     cell_file = parse_scenario('[cell]\nrobot = "vp6242"\n[recording]\nnominal = "model"\nqd = "qd{k}"\nqdd = "qdd{k}"\n')
     log = load_recording(path, cell_file)
     np.testing.assert_allclose(log.tau_nominal, fmu["tauNominal"], rtol=0, atol=1e-9)
@@ -594,16 +601,16 @@ def test_calibrate_from_logs_writes_the_profile_the_cell_asks_for_and_replay_app
     kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv", "--thresholds",
            out_dir / "thresholds.json", "--out", out_dir / "replay", capsys=capsys)
     replayed = read_recording(out_dir / "replay" / "recording.csv")
-    ends = np.column_stack([replayed.extra[f"matchEnd{k}"] for k in range(1, 7)]).astype(int)
+    ends = np.column_stack([replayed.extra[f"joint[{k}].matchEnd"] for k in range(1, 7)]).astype(int)
     limits = profile_limits(profile, ends)
-    cost = np.column_stack([replayed.extra[f"cost{k}"] for k in range(1, 7)])
-    alarm = np.column_stack([replayed.extra[f"alarm{k}"] for k in range(1, 7)]) > 0
+    cost = np.column_stack([replayed.extra[f"joint[{k}].cost"] for k in range(1, 7)])
+    alarm = np.column_stack([replayed.extra[f"joint[{k}].alarm"] for k in range(1, 7)]) > 0
     ready = replayed.extra["ready"] > 0
     np.testing.assert_array_equal(alarm, ready[:, None] & on[:6] & (cost > limits))
     assert alarm.any()
     # the task force's threshold in force at each sample (the report's cost figure draws it), as the FMU applies it
     force_limits = profile.force[profile.at(replayed.extra["force.matchEnd"].astype(int))]
-    np.testing.assert_array_equal(replayed.extra["force.thresholdNow"], force_limits)
+    np.testing.assert_array_equal(replayed.extra["harness.force.thresholdNow"], force_limits)
     np.testing.assert_array_equal(replayed.extra["force.alarm"] > 0, ready & (replayed.extra["force.cost"] > force_limits))
 
 

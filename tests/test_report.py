@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from harness.commission import report
+from harness.fmi.record import RunRecord
 
 
 def synthetic_run(n=400, joints=3, window=20, seed=0):
@@ -18,9 +19,10 @@ def synthetic_run(n=400, joints=3, window=20, seed=0):
     ready = np.arange(n) >= window
     alarm = (cost > 4.0) & ready[:, None]
     match_start = np.clip(np.arange(n) - window, 0, None)[:, None].repeat(joints, axis=1)
-    rec = {"time": t, "deviation": deviation, "lever": 0.3 + 0.01 * rng.standard_normal((n, joints)),
-           "scaled": deviation / 0.3, "cost": cost, "ready": ready, "alarm": alarm,
-           "matchStart": match_start, "matchEnd": match_start + window}
+    per_joint = {"deviation": deviation, "lever": 0.3 + 0.01 * rng.standard_normal((n, joints)),
+                 "scaled": deviation / 0.3, "cost": cost, "alarm": alarm, "matchStart": match_start,
+                 "matchEnd": match_start + window}
+    rec = RunRecord.of(t, {f"joint[k].{name}": v for name, v in per_joint.items()}, {"ready": ready})
     ref_dev = 0.1 * rng.standard_normal((n, joints))
     return rec, np.array([0.0, 4.0, 4.0]), [(1.0, 1.1, "collision")], (ref_dev, ref_dev / 0.3), window
 
@@ -92,11 +94,11 @@ def test_cost_figure_and_summary_show_the_task_force_channel_where_the_run_has_o
     profile's force.thresholdNow) is a panel of cost.png below the joints' and a row of the summary;
     a run without the channel (force_threshold None) has neither."""
     rec, thresholds, anomalies, reference, window = synthetic_run()
-    rec["force.cost"] = rec["cost"][:, 1] * 3.0
+    rec["force.cost"] = rec["joint[2].cost"] * 3.0
     rec["force.alarm"] = rec["force.cost"] > 9.0
     without = report.figures(rec, thresholds, anomalies, reference, window)
     constant = report.figures(rec, thresholds, anomalies, reference, window, force_threshold=9.0)
-    rec["force.thresholdNow"] = np.linspace(5.0, 12.0, len(rec["time"]))
+    rec["harness.force.thresholdNow"] = np.linspace(5.0, 12.0, len(rec["time"]))
     profiled = report.figures(rec, thresholds, anomalies, reference, window, force_threshold=9.0)
     joints_only = _png_height(without["cost.png"])      # J2 and J3, the joints with a threshold
     assert _png_height(constant["cost.png"]) > joints_only * 1.3
@@ -113,7 +115,7 @@ def test_cost_figure_and_summary_show_the_task_force_channel_where_the_run_has_o
 
 def test_an_anomaly_detected_by_the_task_force_alone_says_so():
     rec, thresholds, _, _, _ = synthetic_run()
-    rec["alarm"][:] = False
+    rec.set_joints("joint[k].alarm", np.zeros((rec.n_samples, rec.n_joints), bool))
     start = float(rec["time"][210])
     rec["force.cost"] = np.where(rec["time"] >= start, 20.0, 1.0)
     rec["force.alarm"] = rec["force.cost"] > 9.0

@@ -237,5 +237,5 @@ def test_a_urdf_cell_teaches_and_monitors(tmp_path):
     result = calibrate(scenario, reference, tmp_path / "cell")
     assert all(math.isfinite(t) for t in result.thresholds)
     run = monitor(scenario, reference, result, tmp_path / "run")
-    assert run.recording["q"].shape[1] == 3 and np.all(np.isfinite(run.recording["cost"]))
+    assert run.recording.joints("joint[k].q").shape[1] == 3 and np.all(np.isfinite(run.recording.joints("joint[k].cost")))
     assert run.report.summary_data.false_alarm_samples == 0      # the nominal cycle, no anomaly: no alarm

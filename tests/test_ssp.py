@@ -24,6 +24,7 @@ from harness.commission import export
 from harness.fmi.build import build_fmu
 from harness.commission.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
 from harness.commission.programs import anomaly_intervals, build_program
+from harness.sim.cosim import robot_inputs
 from harness.commission.report import GRACE
 from harness.commission.scenario import parse_scenario
 from harness.commission.workflow import calibrate, monitor, teach
@@ -167,11 +168,11 @@ def monitored(tmp_path_factory):
 
 
 def program_inputs(scenario):
-    """The robot's inputs as monitor sets them, one row per step: the references and events."""
-    program, _ = build_program(scenario)
-    inputs = {f"joint[{k + 1}].{name}": values[:, k] for name, values in
-              (("qRef", program.q), ("qdRef", program.qd), ("qddRef", program.qdd)) for k in range(program.q.shape[1])}
-    return {**inputs, **program.events}
+    """The robot's inputs as monitor sets them, one row per step: the references and events, and the
+    anomalies' manipulators' overrides (cosim.robot_inputs, the master's own)."""
+    program, anomalies = build_program(scenario)
+    rows = [robot_inputs(program, anomalies.manipulators, s) for s in range(len(program.t))]
+    return {name: np.array([row[name] for row in rows]) for name in rows[0]}
 
 
 def drive_fmpy(ssp, inputs, step):
@@ -224,7 +225,7 @@ def drive_ecos(ssp, inputs, step):
 
 def test_fmpy_libcosim_and_ecos_give_monitors_alarms_one_step_later(monitored, tmp_path):
     scenario, reference, calibration, recording, _ = monitored
-    expected = recording["anyAlarm"]
+    expected = recording["alarm"]
     assert expected.any() and calibration.profile       # the collision is found; the cell is profiled
     inputs = program_inputs(scenario)
     assert {"collision.link", "collision.force.y"} <= set(inputs)       # the anomaly is driven through them

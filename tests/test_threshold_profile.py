@@ -165,7 +165,7 @@ def test_fmu_alarms_exactly_where_cost_exceeds_the_profile_at_match_end(detector
     params = detector_params(cell)
     plain = run_detector(detector_fmu, cell["q"], cell["dev"], parameters=params)
     ready = plain["ready"].astype(bool)
-    cost = plain["cost"][ready]
+    cost = plain.joints("joint[k].cost")[ready]
     # per joint, bins whose thresholds lie between the costs seen: some samples alarm, some do not
     starts = np.array([0, 30, 60, 90, 120, 150])
     joints = np.array([np.quantile(cost, f, axis=0) for f in (0.2, 0.8, 0.5, 0.3, 0.9, 0.6)])
@@ -176,17 +176,17 @@ def test_fmu_alarms_exactly_where_cost_exceeds_the_profile_at_match_end(detector
     out = run_detector(detector_fmu, cell["q"], cell["dev"], outputs=("cost", "matchEnd", "alarm"),
                        parameters={**params, **{f"joint[{k + 1}].threshold": float(constant[k]) for k in range(6)},
                                    "thresholdProfileFile": str(cell["dir"] / "profile.csv")})
-    assert np.array_equal(out["cost"], plain["cost"])          # the profile changes no cost
-    limits = profile_limits(profile, out["matchEnd"])
-    expected = out["ready"].astype(bool)[:, None] & (limits > 0) & (out["cost"] > limits)
-    assert np.array_equal(out["alarm"].astype(bool), expected)
+    assert np.array_equal(out.joints("joint[k].cost"), plain.joints("joint[k].cost"))          # the profile changes no cost
+    limits = profile_limits(profile, out.joints("joint[k].matchEnd"))
+    expected = out["ready"].astype(bool)[:, None] & (limits > 0) & (out.joints("joint[k].cost") > limits)
+    assert np.array_equal(out.joints("joint[k].alarm").astype(bool), expected)
     assert expected.any() and (~expected[ready]).any()
-    assert np.array_equal(out["anyAlarm"].astype(bool), expected.any(axis=1))
+    assert np.array_equal(out["alarm"].astype(bool), expected.any(axis=1))
     # a joint whose constant threshold is 0 stays off, whatever the profile says
     off = run_detector(detector_fmu, cell["q"], cell["dev"], outputs=("alarm",),
                        parameters={**params, **{f"joint[{k + 1}].threshold": float(k != 1) for k in range(6)},
                                    "thresholdProfileFile": str(cell["dir"] / "profile.csv")})
-    assert not off["alarm"][:, 1].any() and expected[:, 1].any()
+    assert not off.joints("joint[k].alarm")[:, 1].any() and expected[:, 1].any()
 
 
 def test_twin_gives_the_fmu_alarms_step_by_step(detector_fmu, cell):
@@ -194,7 +194,7 @@ def test_twin_gives_the_fmu_alarms_step_by_step(detector_fmu, cell):
     params = detector_params(cell, **{"lever.mode": 2, "lever.min": 0.02})
     plain = run_detector(detector_fmu, cell["q"], cell["dev"], parameters=params)
     ready = plain["ready"].astype(bool)
-    quantile = np.quantile(plain["cost"][ready], 0.6, axis=0)
+    quantile = np.quantile(plain.joints("joint[k].cost")[ready], 0.6, axis=0)
     force_q = np.quantile(plain["force.cost"][ready], [0.3, 0.7])
     profile = ThresholdProfile(np.array([0, 60, 110]), np.array([quantile * 0.7, quantile * 1.2, quantile]),
                                np.array([force_q[0], force_q[1], force_q[0]]))
@@ -210,8 +210,8 @@ def test_twin_gives_the_fmu_alarms_step_by_step(detector_fmu, cell):
         step = twin.step(cell["q"][s], cell["dev"][s])
         alarm, force_alarm = step_alarms(step, thresholds, 1.0, read_back)
         if step.ready:
-            assert np.array_equal(step.match_end, fmu["matchEnd"][s])
-        assert np.array_equal(alarm, fmu["alarm"][s].astype(bool)), s
+            assert np.array_equal(step.match_end, fmu.joints("joint[k].matchEnd")[s])
+        assert np.array_equal(alarm, fmu.joints("joint[k].alarm")[s].astype(bool)), s
         assert force_alarm == bool(fmu["force.alarm"][s]), s
     assert fmu["force.alarm"].any() and not fmu["force.alarm"].all()
 
@@ -222,8 +222,10 @@ def test_without_a_profile_the_constant_thresholds_hold_bit_identically(detector
                      parameters={**detector_params(cell), **thresholds})
     b = run_detector(detector_fmu, cell["q"], cell["dev"], outputs=("cost", "alarm"),
                      parameters={**detector_params(cell), **thresholds, "thresholdProfileFile": ""})
-    assert np.array_equal(a["alarm"], b["alarm"]) and np.array_equal(a["cost"], b["cost"])
-    assert np.array_equal(a["alarm"].astype(bool), a["ready"].astype(bool)[:, None] & (a["cost"] > 0.5))
+    for name in ("joint[k].alarm", "joint[k].cost"):
+        assert np.array_equal(a.joints(name), b.joints(name))
+    assert np.array_equal(a.joints("joint[k].alarm").astype(bool),
+                          a["ready"].astype(bool)[:, None] & (a.joints("joint[k].cost") > 0.5))
 
 
 def test_a_bad_profile_is_an_error_naming_file_line_and_field(detector_fmu, cell, tmp_path):
@@ -239,7 +241,7 @@ def test_a_bad_profile_is_an_error_naming_file_line_and_field(detector_fmu, cell
 
 
 def test_state_restore_keeps_the_profile(detector_fmu, cell):
-    ready_cost = run_detector(detector_fmu, cell["q"], cell["dev"], parameters=detector_params(cell))["cost"]
+    ready_cost = run_detector(detector_fmu, cell["q"], cell["dev"], parameters=detector_params(cell)).joints("joint[k].cost")
     profile = ThresholdProfile(np.array([0, 80]), np.array([np.median(ready_cost, axis=0), np.zeros(6)]), None)
     path = write_profile(cell["dir"] / "profile-state.csv", profile)
     params = detector_params(cell, thresholdProfileFile=str(path), **{f"joint[{k + 1}].threshold": 1.0 for k in range(6)})
@@ -324,8 +326,9 @@ def test_calibrate_writes_a_profile_above_margin_times_every_nominal_cost_at_its
     assert len(seen) == scenario.calibrate_runs
     for rec in seen:               # every ready sample's cost is within the profile at its matched end / margin
         ready = rec["ready"].astype(bool)
-        limits = profile_limits(profile, rec["matchEnd"][ready].astype(int), rec["force.matchEnd"][ready].astype(int))
-        costs = np.column_stack([rec["cost"][ready], rec["force.cost"][ready]])
+        limits = profile_limits(profile, rec.joints("joint[k].matchEnd")[ready].astype(int),
+                                rec["force.matchEnd"][ready].astype(int))
+        costs = np.column_stack([rec.joints("joint[k].cost")[ready], rec["force.cost"][ready]])
         assert np.all(limits[:, on] >= scenario.margin * costs[:, on] - 1e-12)
     # the profile is tighter than the constant thresholds somewhere, and never above them
     constant = np.r_[result.thresholds, result.force_threshold]
@@ -342,32 +345,33 @@ def test_monitor_applies_the_profile_and_the_packaged_fmu_alarms_identically(pro
     rec = run.recording
     profile = read_profile(result.profile, 6)
     ready = rec["ready"].astype(bool)
-    limits = profile_limits(profile, rec["matchEnd"].astype(int))
+    limits = profile_limits(profile, rec.joints("joint[k].matchEnd").astype(int))
     on = np.array(result.thresholds) > 0
-    expected = ready[:, None] & on & (rec["cost"] > limits)
-    np.testing.assert_array_equal(rec["alarm"], expected)
-    np.testing.assert_array_equal(rec["thresholdNow"][:, on], limits[:, on])     # what the report draws
+    expected = ready[:, None] & on & (rec.joints("joint[k].cost") > limits)
+    np.testing.assert_array_equal(rec.joints("joint[k].alarm"), expected)
+    np.testing.assert_array_equal(rec.joints("harness.joint[k].thresholdNow")[:, on], limits[:, on])     # what the report draws
     assert (tmp_path / "run" / "cost.png").is_file()
-    assert rec["alarm"].any()                              # the 60 N collision
+    assert rec.joints("joint[k].alarm").any()                              # the 60 N collision
     fmu = package(scenario, reference, result, tmp_path / "Packaged.fmu")
     names = zipfile.ZipFile(fmu).namelist()
     assert "resources/threshold-profile.csv" in names and "resources/reference.csv" in names
     assert zipfile.ZipFile(fmu).read("resources/threshold-profile.csv") == Path(result.profile).read_bytes()
     saved = read_recording(tmp_path / "run" / "recording.csv")
     # the robot's qd, qdd as monitor fed them (force_mode payload, velocity.source 1)
-    motion = {key: np.column_stack([saved.extra[f"{key}{k + 1}"] for k in range(6)]) for key in ("qd", "qdd")}
+    motion = {key: np.column_stack([saved.extra[f"joint[{k + 1}].{key}"] for k in range(6)]) for key in ("qd", "qdd")}
     alone = run_detector(fmu, saved.q, tau=saved.tau, tau_nominal=saved.tau_nominal, **motion)
-    np.testing.assert_array_equal(alone["cost"], rec["cost"])
-    np.testing.assert_array_equal(alone["alarm"].astype(bool), rec["alarm"])
+    np.testing.assert_array_equal(alone.joints("joint[k].cost"), rec.joints("joint[k].cost"))
+    np.testing.assert_array_equal(alone.joints("joint[k].alarm").astype(bool), rec.joints("joint[k].alarm"))
     np.testing.assert_array_equal(alone["force.alarm"].astype(bool), rec["force.alarm"].astype(bool))
     replayed = replay(tmp_path / "run" / "recording.csv", scenario, reference, result, tmp_path / "replay")
-    np.testing.assert_array_equal(replayed.recording["alarm"], rec["alarm"])
-    np.testing.assert_array_equal(replayed.recording["thresholdNow"], rec["thresholdNow"])
+    np.testing.assert_array_equal(replayed.recording.joints("joint[k].alarm"), rec.joints("joint[k].alarm"))
+    np.testing.assert_array_equal(replayed.recording.joints("harness.joint[k].thresholdNow"),
+                                  rec.joints("harness.joint[k].thresholdNow"))
     # the same FMU with the profile switched off is today's constant rule
     flat = run_detector(fmu, saved.q, tau=saved.tau, tau_nominal=saved.tau_nominal, parameters={"thresholdProfileFile": ""},
                         **motion)
-    np.testing.assert_array_equal(flat["alarm"].astype(bool),
-                                  ready[:, None] & on & (rec["cost"] > np.array(result.thresholds)))
+    np.testing.assert_array_equal(flat.joints("joint[k].alarm").astype(bool),
+                                  ready[:, None] & on & (rec.joints("joint[k].cost") > np.array(result.thresholds)))
 
 
 def test_thresholds_naming_a_missing_profile_is_an_error(tmp_path):

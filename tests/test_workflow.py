@@ -9,6 +9,7 @@ import pytest
 
 from harness import cli
 from harness.detect.twin import run_detector
+from harness.fmi.record import RunRecord
 from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
@@ -104,15 +105,15 @@ def test_monitor_detects_the_collision_and_the_packaged_fmu_reproduces_it(cell, 
     [hit] = summary.anomalies
     assert hit["detected"] and hit["delay"] < 0.1 and summary.false_alarm_samples == 0
     rec = read_recording(tmp_path / "run" / "recording.csv")
-    np.testing.assert_array_equal(rec.q, run.recording["q"])          # the recording round-trips exactly
-    np.testing.assert_array_equal(rec.extra["cost2"], run.recording["cost"][:, 1])
+    np.testing.assert_array_equal(rec.q, run.recording.joints("joint[k].q"))          # the recording round-trips exactly
+    np.testing.assert_array_equal(rec.extra["joint[2].cost"], run.recording.joints("joint[k].cost")[:, 1])
     # the packaged detector, run alone by fmpy on the recorded signals, gives the same outputs
     fmu = package(scenario, reference, thresholds, tmp_path / "Packaged.fmu")
     # the robot's qd, qdd as monitor fed them (a load's force_mode payload, velocity.source 1)
-    motion = {key: np.column_stack([rec.extra[f"{key}{k + 1}"] for k in range(6)]) for key in ("qd", "qdd")}
+    motion = {key: np.column_stack([rec.extra[f"joint[{k + 1}].{key}"] for k in range(6)]) for key in ("qd", "qdd")}
     alone = run_detector(fmu, rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal, **motion)
-    np.testing.assert_array_equal(alone["cost"], run.recording["cost"])
-    np.testing.assert_array_equal(alone["alarm"].astype(bool), run.recording["alarm"])
+    np.testing.assert_array_equal(alone.joints("joint[k].cost"), run.recording.joints("joint[k].cost"))
+    np.testing.assert_array_equal(alone.joints("joint[k].alarm").astype(bool), run.recording.joints("joint[k].alarm"))
 
 
 def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
@@ -120,7 +121,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     run = monitor(scenario, reference, thresholds, tmp_path / "run")
     rec = run.recording
     ours = replay(tmp_path / "run" / "recording.csv", scenario, reference, thresholds, tmp_path / "replay")
-    np.testing.assert_array_equal(ours.recording["cost"], rec["cost"])
+    np.testing.assert_array_equal(ours.recording.joints("joint[k].cost"), rec.joints("joint[k].cost"))
     # the same signals as a UR RTDE log (space separated, record.py's column names)
     log = tmp_path / "robot_data.csv"
     with open(log, "w") as fh:
@@ -128,7 +129,8 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
             [f"target_current_{k}" for k in range(6)] + ["robot_mode"]
         fh.write(" ".join(cols) + "\n")
         for i in range(len(rec["time"])):
-            row = [1000.0 + rec["time"][i], *rec["q"][i], *rec["tau"][i], *rec["tauNominal"][i], 7]
+            row = [1000.0 + rec["time"][i], *(rec[f"joint[{k}].{v}"][i] for v in ("q", "tau", "tauNominal") for k in range(1, 7)),
+                   7]
             fh.write(" ".join(repr(float(v)) for v in row) + "\n")
     parsed = read_rtde(log)
     np.testing.assert_allclose(parsed.time, 1000.0 + rec["time"], atol=1e-9)     # the log's own times
@@ -137,10 +139,10 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
         rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
     # an RTDE log holds no qdd: the payload's levers take qd, qdd estimated from q, as they do for
     # our recording without its qd, qdd columns
-    write_recording(tmp_path / "no-motion.csv", {k: v for k, v in rec.items() if k not in ("qd", "qdd")})
+    write_recording(tmp_path / "no-motion.csv", rec.without("joint[k].qd", "joint[k].qdd"))
     estimated = replay(tmp_path / "no-motion.csv", scenario, reference, thresholds, tmp_path / "replay-estimated")
     assert scenario.detector_parameters()["force.mode"] == 1
-    np.testing.assert_array_equal(rtde.recording["cost"], estimated.recording["cost"])
+    np.testing.assert_array_equal(rtde.recording.joints("joint[k].cost"), estimated.recording.joints("joint[k].cost"))
     assert rtde.report.summary_data.alarm_samples.sum() == estimated.report.summary_data.alarm_samples.sum()
     assert rtde.report.summary_data.alarm_samples.sum() > 0           # the 60 N collision, found either way
 
@@ -195,7 +197,7 @@ def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, m
         if writes:
             write_reference(det_extra["referenceOutputFile"], np.zeros((writes, 6)), np.zeros((writes, 6)))
         messages = [LogMessage("Warning", "logStatusWarning", said, "detector")] if said else []
-        return {"messages": messages, "referenceLength": np.array([1.0, 5.0])}
+        return RunRecord(np.array([0.008, 0.016]), {"referenceLength": np.array([1, 5])}, messages)
 
     monkeypatch.setattr(workflow, "run_cell", run_cell)
     with pytest.raises(TeachError, match=message):
