@@ -310,10 +310,11 @@ def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
            "--out", tmp_path, capsys=capsys)
     from harness.detect.reference import read_reference
     q, deviation = read_reference(tmp_path / "reference.csv")
-    expected = np.r_[recs["teach"]["q"][10:110], recs["teach"]["q"][300:400]]
+    taught = recs["teach"]
+    expected = np.r_[taught.joints("joint[k].q")[10:110], taught.joints("joint[k].q")[300:400]]
     np.testing.assert_array_equal(q, expected)
-    np.testing.assert_allclose(deviation[:100], amperes(robot, recs["teach"]["tau"] - recs["teach"]["tauNominal"])[10:110],
-                               rtol=1e-12, atol=1e-12)
+    recorded = taught.joints("joint[k].tau") - taught.joints("joint[k].tauNominal")
+    np.testing.assert_allclose(deviation[:100], amperes(robot, recorded)[10:110], rtol=1e-12, atol=1e-12)
 
 
 def test_a_cell_without_a_task_cannot_simulate(tmp_path, capsys):
@@ -341,7 +342,7 @@ def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     log = read_log(logs["nominal1"], cell.recording)
     qd, _, samples = derivatives(log, cell.recording.filter_window)
     assert samples == 7                      # 0.05 s at 8 ms, odd
-    truth = recs["nominal1"]["qd"]
+    truth = recs["nominal1"].joints("joint[k].qd")
     assert np.sqrt(np.mean((qd - truth)[10:-10] ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
     reference = teach_from_recordings(cell, [logs["teach"]], tmp_path / "cell")
     calibration = calibrate_from_recordings(cell, reference, [logs[f"nominal{i}"] for i in (1, 2, 3)], tmp_path / "cell")

@@ -99,9 +99,9 @@ class ProgressObserver:
 
 
 def recorded_variables(n: int) -> list[str]:
-    """What cosimulate records of a run of n joints: the robot's joint outputs, its joint references
-    (qRef), the detector's nominal torque input (what it was given) and every detector output,
-    and harness.fmuTime."""
+    """What cosimulate records of a run of n joints: the robot's joint outputs (joint[k].tauNominal
+    as the detector was given it: the twin's torque with nominal="twin"), its joint references
+    (joint[k].qRef), every detector output, and harness.fmuTime."""
     joints = (*ROBOT.joint_output, "qRef", *DETECTOR.joint_output)
     return [name for v in joints for name in joint_names(JOINT + v, n)] + [*DETECTOR.output, FMU_TIME]
 
