@@ -101,7 +101,7 @@ def test_a_collision_manipulator_drives_the_robot_as_an_input_table_of_it(tmp_pa
     from harness.model.robots import load_robot
     from harness.sim.anomalies import collision
     from harness.sim.cosim import cosimulate
-    from harness.sim.programs import load_manipulation
+    from harness.tasks.load_manipulation import load_manipulation
     from harness.sim.servo import design_gains
     robot = load_robot("vp6242")
     params = robot.fmu_parameters(design_gains(robot)[0], **{"payload.mass": 1.0, "noise.torque": 0.0})

@@ -212,7 +212,7 @@ def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> RunRecor
     """The detector FMU on a recording's samples, each stepped with its own step size: the run's
     record at the log's own times (harness.fmuTime: the FMU's communication points, the log's steps
     added up), with the log's line of each sample (harness.line)."""
-    motion = {}
+    motion: dict = {}
     if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd, qdd, else estimated from q
         if rec.qd is not None and rec.qdd is not None:
             motion = {"qd": rec.qd, "qdd": rec.qdd}

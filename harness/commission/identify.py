@@ -214,11 +214,11 @@ def write_tcp_recording(path: os.PathLike | str, recording: TcpRecording) -> Pat
     path = Path(path)
     n = recording.q.shape[1]
     names = [f"q{k + 1}" for k in range(n)] + [f"tcp_{c}" for c in POSE[:3]]
-    table = [recording.q, recording.position]
+    columns: list = [recording.q, recording.position]
     if recording.rotation is not None:
         names += [f"tcp_{c}" for c in POSE[3:]]
-        table.append([pin.rpy.matrixToRpy(R) for R in recording.rotation])   # roll, pitch, yaw
-    table = np.hstack(table)
+        columns.append([pin.rpy.matrixToRpy(R) for R in recording.rotation])   # roll, pitch, yaw
+    table = np.hstack(columns)
     with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         fh.write(f"# kamdtw TCP recording: {len(table)} samples, {n} joints ({recording.source})\n")
         fh.write(",".join(names) + "\n")
@@ -318,7 +318,7 @@ def _pose(T: np.ndarray) -> tuple[float, ...]:
 
 def robot_table(identification: Identification, limits: ArrayLike | None = None, comment: str = "") -> str:
     """The identified arm as a cell file's [robot] table (TOML, the DH form of
-    harness.commission.robot_table): ``dh = {convention, a, alpha, d, offset, joint_types, tool,
+    harness.model.robot_table): ``dh = {convention, a, alpha, d, offset, joint_types, tool,
     name}`` (m, rad; tool (x, y, z, roll, pitch, yaw) in the last DH frame) and ``limits`` where
     given ((n, 2), rad or m). The DH base frame's pose in the measurement's frame goes into a comment:
     a cell built from the table has its base frame there (the same frame up to the noise when the

@@ -27,7 +27,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -119,7 +119,7 @@ def parse_duration(value: Any) -> float | None:
     return None
 
 
-def parse_layout_table(table: Any, fail: Callable[[str, str], Any]) -> Layout:
+def parse_layout_table(table: Any, fail: Callable[[str, str], NoReturn]) -> Layout:
     """A cell file's [recording] table as a Layout; fail(key, message) reports a bad field (it must
     raise: the scenario reader names the file and line)."""
     if not isinstance(table, dict):
@@ -188,10 +188,10 @@ def parse_layout_table(table: Any, fail: Callable[[str, str], Any]) -> Layout:
             fail("teach", "must be a list of [from, to] times (s, in the file's time)")
         pairs = []
         for i, pair in enumerate(segments):
-            times = [parse_duration(v) for v in pair] if isinstance(pair, list) and len(pair) == 2 else [None]
-            if None in times or times[0] >= times[1]:
+            start, end = [parse_duration(v) for v in pair] if isinstance(pair, list) and len(pair) == 2 else [None, None]
+            if start is None or end is None or start >= end:
                 fail("teach", f"entry {i + 1} must be [from, to] with from < to, got {pair!r}")
-            pairs.append((times[0], times[1]))
+            pairs.append((start, end))
         changes["teach"] = tuple(pairs)
     unit = changes.get("unit", layout.unit)
     if changes.get("nominal") == "model" and not same_unit(unit, "N·m"):
@@ -317,7 +317,7 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
                 "(preset = \"ur-csv\" for UR's header-less layout: time, q, qd, current, target current, target moment)")
         first = next(lines, None)
     second = next(lines, None) if first is not None else None
-    if second is None:
+    if first is None or second is None:
         raise RecordingError(f"recording '{path}': {0 if first is None else 1} samples, at least 2 needed")
     width = len(header) if header is not None else len(_split(first[1], delimiter))
     where = f"line {header_line}" if header is not None else f"line {first[0]}"
@@ -427,10 +427,10 @@ OUR_COLUMNS = {"q{k}": "joint[{k}].q", "tau{k}": "joint[{k}].tau", "tauNominal{k
 def _our_columns(spec: Spec | None, header: list[str]) -> Spec | None:
     """A column pattern of our recordings (q{k} ...) as the header names it: by the FMU's name
     (joint[{k}].q) where the header has that and not the older one; any other spec as it is."""
-    named = OUR_COLUMNS.get(spec) if isinstance(spec, str) else None
-    if named is not None and spec.format(k=1) not in header and named.format(k=1) in header:
-        return named
-    return spec
+    if not isinstance(spec, str) or spec not in OUR_COLUMNS:
+        return spec
+    named = OUR_COLUMNS[spec]
+    return named if spec.format(k=1) not in header and named.format(k=1) in header else spec
 
 
 def sniff_layout(path: os.PathLike | str) -> Layout:
@@ -461,7 +461,7 @@ def derivatives(rec: LogRecording, window: float | None) -> tuple[np.ndarray, np
     from scipy.signal import savgol_filter
     step = rec.step
     given = window is not None
-    samples = int(round((window if given else DEFAULT_FILTER_WINDOW) / step)) | 1
+    samples = int(round((DEFAULT_FILTER_WINDOW if window is None else window) / step)) | 1
     if given and not FILTER_MIN_SAMPLES <= samples <= len(rec.time):
         raise RecordingError(f"recording '{rec.source}': [recording] filter_window = {window:g} s is {samples} samples at "
                              f"the log's step of {step:.6g} s: the filter of q takes {FILTER_MIN_SAMPLES} to the log's "

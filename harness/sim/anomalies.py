@@ -2,9 +2,8 @@
 override the robot's inputs while an anomaly acts, as libcosim's scenario manager sets variables
 from one time to another, and the start values an anomaly changes.
 
-A collision pushes a link with a base-frame force; a missing part leaves the gripper empty over a
-carry (payload.attached false). The task's own anomalies that change its contact force (a
-misaligned or missing snap-fit part, a blunt drill) are the task program's (harness.sim.programs).
+A collision pushes a link with a base-frame force (collision). The anomalies of a task's cycle (a
+missing part, a misaligned insertion, a blunt drill) are in the task's program (harness.tasks).
 """
 from __future__ import annotations
 
@@ -40,11 +39,6 @@ def collision(time: float, duration: float, force: ArrayLike, link: int,
     during = {"collision.link": int(link), **{f"collision.force.{axis}": float(force[i]) for i, axis in enumerate("xyz")}, **at}
     outside = {"collision.link": 0, **{f"collision.force.{axis}": 0.0 for axis in "xyz"}, **at}
     return InputOverride(time, time + duration, during, outside, f"collision on link {link}")
-
-
-def missing_payload(start: float, end: float, label: str = "missing part") -> InputOverride:
-    """The gripper empty from start to end s (payload.attached false): the part it should carry is missing."""
-    return InputOverride(start, end, {"payload.attached": False}, {}, label)
 
 
 @dataclass(frozen=True)

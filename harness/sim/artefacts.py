@@ -234,6 +234,7 @@ def apply(samples: RunRecord, settings: Artefacts, rng: np.random.Generator,
                         out[_column(variable, j)][first:first + length] += shape * amplitude[j]
             injected.append(Injected(kind, first, first + length - 1, tuple(range(n)), size))
     if settings.drift and n:
+        assert friction is not None         # refused above: drift without the drives' friction
         hours = float(rng.uniform(0.0, settings.drift_hours)) if settings.drift_hours > 0 else 0.0
         extra = settings.drift * (hours + t / 3600.0)[:, None] * \
             np.asarray(friction(out.joints("joint[k].qd")), float)

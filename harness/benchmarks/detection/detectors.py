@@ -124,7 +124,7 @@ def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterabl
             out[name] = {"score": np.abs(dev - aligned), "valid": always}
         elif name in MATCHERS:
             params = {**context.detector_parameters, **MATCHERS[name], "referenceFile": reference["file"]}
-            motion = {}
+            motion: dict = {}
             if params.get("force.mode") == 1 and params["force.frame"] != 0:     # payload levers: base-frame tasks only
                 params = {**params, "force.mode": 0}
             elif params.get("force.mode") == 1:
