@@ -105,8 +105,8 @@ def test_the_derived_rules_say_what_the_fmu_does(detector_fmu, tmp_path, method,
     assert ready.any() and bool((out["force.matchEnd"][ready] >= 0).all()) == settings.has_force_channel
     # dividing by the levers: the base joint, which no vertical force turns (lever 0), is then
     # matched as something else than its deviation
-    assert np.abs(out["lever"][:, 0]).max() < 1e-12
-    assert (not np.allclose(out["scaled"][:, 0], dev[:, 0], rtol=1e-12)) == settings.is_lever_scaled
+    assert np.abs(out.joints("joint[k].lever")[:, 0]).max() < 1e-12
+    assert (not np.allclose(out.joints("joint[k].scaled")[:, 0], dev[:, 0], rtol=1e-12)) == settings.is_lever_scaled
 
 
 def test_the_payload_levers_take_the_robots_motion_where_the_settings_say(detector_fmu):
@@ -115,5 +115,5 @@ def test_the_payload_levers_take_the_robots_motion_where_the_settings_say(detect
     for source in ("estimate", "inputs"):
         settings = DetectorSettings.for_chain(VP6242, force_mode="payload", velocity_source=source)
         levers = [run_detector(detector_fmu, q, dev, parameters=settings.to_params(), qd=qd * scale, qdd=qdd * scale,
-                               outputs=("lever",))["lever"] for scale in (1.0, 3.0)]
+                               outputs=("lever",)).joints("joint[k].lever") for scale in (1.0, 3.0)]
         assert (not np.allclose(*levers)) == settings.takes_motion_inputs

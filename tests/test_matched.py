@@ -55,8 +55,8 @@ def test_matched_is_what_the_fmu_matches(detector_fmu, tmp_path, load_cell, meth
     out = run_detector(detector_fmu, q, dev, parameters=settings.to_params(), qd=qd, qdd=qdd,
                        outputs=("lever", "scaled", "cost", "matchEnd"))
     seen = matched(settings, q, dev, qd, qdd)
-    np.testing.assert_allclose(seen.lever, out["lever"], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(seen.scaled, out["scaled"], rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(seen.lever, out.joints("joint[k].lever"), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(seen.scaled, out.joints("joint[k].scaled"), rtol=1e-8, atol=1e-9)
     np.testing.assert_allclose(seen.force, out["force.estimate"], rtol=1e-8, atol=1e-9)
     # a reference (no qd, qdd: estimated from its q) is matched as the FMU holds it: its window's
     # costs against it are the FMU's where the twin stepped through the same samples
@@ -67,14 +67,14 @@ def test_matched_is_what_the_fmu_matches(detector_fmu, tmp_path, load_cell, meth
     for s in range(len(q)):
         a, b = twin.step(q[s], dev[s], qd[s], qdd[s]), core.step(q[s], dev[s], qd[s], qdd[s])
         for r in (a, b):
-            np.testing.assert_allclose(r.scaled, out["scaled"][s], rtol=1e-8, atol=1e-9)
-            np.testing.assert_allclose(r.lever, out["lever"][s], rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(r.scaled, out.joints("joint[k].scaled")[s], rtol=1e-8, atol=1e-9)
+            np.testing.assert_allclose(r.lever, out.joints("joint[k].lever")[s], rtol=1e-9, atol=1e-12)
             assert r.force_estimate == pytest.approx(out["force.estimate"][s], rel=1e-8, abs=1e-9)
             assert r.ready == bool(out["ready"][s])
-            np.testing.assert_allclose(r.cost, out["cost"][s], rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(r.cost, out.joints("joint[k].cost")[s], rtol=1e-6, atol=1e-7)
         # the C core is the FMU's own code: its matches and its force channel are the FMU's exactly
-        np.testing.assert_array_equal(b.cost, out["cost"][s])
-        np.testing.assert_array_equal(b.match_end, out["matchEnd"][s])
+        np.testing.assert_array_equal(b.cost, out.joints("joint[k].cost")[s])
+        np.testing.assert_array_equal(b.match_end, out.joints("joint[k].matchEnd")[s])
         assert (b.force_match is not None) == (settings.has_force_channel and b.ready)
         if b.force_match is not None:
             assert (b.force_match.cost, b.force_match.end) == (out["force.cost"][s], out["force.matchEnd"][s])

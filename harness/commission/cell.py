@@ -14,8 +14,10 @@ from tqdm import tqdm
 from ..fmi.build import build_fmu
 from ..detect.cell_detector import cell_detector_settings
 from ..fmi.detector_settings import DetectorSettings
+from ..fmi.record import RunRecord
 from ..fmi.variables import ROBOT
 from ..model.robots import Robot
+from ..sim.anomalies import Anomalies
 from ..sim.cosim import cosimulate
 from ..sim.programs import Program
 from ..sim.servo import design_gains
@@ -126,15 +128,17 @@ def _steps(scenario: Scenario, n: int, seed: int):
     return np.clip(scenario.step + scenario.jitter * rng.normal(size=n), scenario.step / 4, 2 * scenario.step)
 
 
-def run_cell(cell: Cell, program: Program, overrides: dict | None = None, detector: DetectorSettings | None = None,
-             teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> dict[str, np.ndarray]:
-    """One program co-simulated on the cell (cosimulate's signals): overrides add to the robot's
-    start values; detector: the detector's settings for this run (default the cell's, e.g. with
-    its reference file or thresholds); seed (default: the scenario's) seeds the noise and the step
-    jitter; label names the progress bar."""
+def run_cell(cell: Cell, program: Program, anomalies: Anomalies | None = None, detector: DetectorSettings | None = None,
+             teach: ArrayLike | None = None, seed: int | None = None, label: str = "run") -> RunRecord:
+    """One program co-simulated on the cell (cosimulate's record): the anomalies' parameters add to
+    the robot's start values, their manipulators inject them; detector: the detector's settings for
+    this run (default the cell's, e.g. with its reference file or thresholds); seed (default: the
+    scenario's) seeds the noise and the step jitter; label names the progress bar."""
     seed = cell.scenario.seed if seed is None else seed
-    robot_params = run_robot_parameters(cell.robot_params, program, overrides, seed)
+    anomalies = anomalies or Anomalies()
+    robot_params = run_robot_parameters(cell.robot_params, program, anomalies.parameters, seed)
     detector = cell.detector if detector is None else detector
     return cosimulate(cell.robot_fmu, cell.detector_fmu, program, robot_params, detector.to_params(),
                       teach=teach, nominal=cell.scenario.nominal,
-                      step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label))
+                      step_sizes=_steps(cell.scenario, len(program.t), seed), seed=seed, progress=_progress(label),
+                      manipulators=anomalies.manipulators)

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 from . import report
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
+from ..fmi.record import LOG_LINE, RunRecord
 from ..model.robots import Robot
 from ..fmi.detector_settings import DetectorSettings
 from .cell import detector_settings
@@ -206,8 +207,10 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
                                  f"reference: {found.group(2)}") from None
 
 
-def _replay_detector(rec: LogRecording, settings: DetectorSettings, out_dir: Path) -> dict:
-    """The detector FMU on a recording's samples, each stepped with its own step size."""
+def _replay_detector(rec: LogRecording, settings: DetectorSettings, out_dir: Path) -> RunRecord:
+    """The detector FMU on a recording's samples, each stepped with its own step size: the run's
+    record at the log's own times (harness.fmuTime: the FMU's communication points, the log's steps
+    added up), with the log's line of each sample (harness.line)."""
     motion: dict = {}
     if settings.takes_motion_inputs:   # force_mode "payload": the log's qd, qdd, else estimated from q
         if rec.qd is not None and rec.qdd is not None:
@@ -216,10 +219,8 @@ def _replay_detector(rec: LogRecording, settings: DetectorSettings, out_dir: Pat
             settings = settings.replace(velocity_source="estimate")
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
                        parameters=settings.to_params(), step_sizes=rec.steps, **motion)
-    out["fmuTime"] = out["time"]      # the FMU's communication points: the log's steps added up
-    out["time"] = rec.time
-    out["alarm"] = out["alarm"].astype(bool)
-    out["force.alarm"] = out["force.alarm"].astype(bool)
+    out.time = rec.time
+    out[LOG_LINE] = rec.lines.astype(float)
     return out
 
 
@@ -256,7 +257,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         settings = _settings(scenario, robot, rec.step, path).replace(reference_file=_absolute(reference))
         out = _replay_detector(rec, settings, out_dir)
-        ready = out["ready"].astype(bool)
+        ready = out["ready"]
         if not ready.any():
             raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({settings.window}): no cost to calibrate on")
@@ -416,12 +417,11 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, settings, folder)
         _with_profile_thresholds(out, thresholds, profiled, force_threshold)
-        signals = {**out, "q": rec.q, "tau": rec.tau, "tauNominal": rec.tau_nominal, "line": rec.lines.astype(float)}
-        written = write_recording(folder / "recording.csv", signals)
+        written = write_recording(folder / "recording.csv", out)
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
                                     f"replay of {Path(recording).name}", _reference_view(settings, reference),
                                     settings.window, force_threshold if settings.has_force_channel else None)
     summary = paths.summary_data
-    return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
+    return Replay(Run(out, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)

@@ -1,5 +1,6 @@
-"""A scenario's program: its task (harness.tasks) with its anomalies injected, and where those
-anomalies act (for scoring and reports)."""
+"""A scenario's program: its task (harness.tasks) with its cycles' anomalies, what the other anomalies
+do to its run (harness.sim.anomalies: a collision injected by the co-simulation master, a wrong
+payload's mass), and where the anomalies act (for scoring and reports)."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
@@ -7,7 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..sim.programs import Program, with_collision
+from ..sim.anomalies import Anomalies, collision
+from ..sim.programs import Program
 from ..tasks import task
 
 if TYPE_CHECKING:
@@ -53,10 +55,11 @@ def varied_timing(scenario: Scenario, rng: np.random.Generator,
 
 
 def build_program(scenario: Scenario, targets: ArrayLike | None = None,
-                  timing: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Program, dict]:
+                  timing: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Program, Anomalies]:
     """The scenario's program (targets replace its places/poses, e.g. varied ones; timing = (move
-    times, dwells) per move replaces its even timing) with its anomalies, and the robot parameters
-    the anomalies change."""
+    times, dwells) per move replaces its even timing) with its cycles' anomalies (a missing or
+    misaligned part), and what its other anomalies do to the run: the robot parameters they change
+    (a wrong payload's mass) and the manipulators that inject them (a collision)."""
     targets = program_targets(scenario, targets)
     move_times, dwells = (scenario.move_time / scenario.speed, scenario.dwell) if timing is None else timing
     factors, missing = np.ones(len(targets)), set()
@@ -68,12 +71,13 @@ def build_program(scenario: Scenario, targets: ArrayLike | None = None,
     program = task(scenario.task).program(scenario.pick, targets, scenario.step, move_times, dwells,
                                           scenario.task_settings, factors, missing)
     overrides = {}
+    manipulators = []
     for a in scenario.anomalies:
         if a.kind == "collision":
-            program = with_collision(program, a.time, a.duration, a.force, a.link, a.point)
+            manipulators.append(collision(a.time, a.duration, a.force, a.link, a.point))
         elif a.kind == "wrong-payload":
             overrides["payload.mass"] = a.mass
-    return program, overrides
+    return program, Anomalies(overrides, tuple(manipulators))
 
 
 def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float, float, str]]:

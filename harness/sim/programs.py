@@ -1,5 +1,6 @@
-"""Robot programs: what the robot does sample by sample (Program), the timing of a program's stops,
-and a collision injected into a program. Each contact task builds its own programs (harness.tasks)."""
+"""Robot programs: what the robot does sample by sample (Program) and the timing of a program's stops.
+Each contact task builds its own programs (harness.tasks); an anomaly injected into a run is the
+co-simulation master's manipulator (harness.sim.anomalies)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -37,16 +38,3 @@ def stop_times(move_time: ArrayLike, dwell: ArrayLike, moves: int) -> tuple[np.n
     dwells = np.broadcast_to(np.asarray(dwell, float), (moves,)).copy()
     leave = np.cumsum(moves_t + dwells)
     return moves_t, dwells, leave - dwells, leave
-
-
-def with_collision(program: Program, time: float, duration: float, force: ArrayLike, link: int,
-                   point: ArrayLike = (0.0, 0.0, 0.0)) -> Program:
-    """The program with a collision: a base-frame force on a link (at a point in its frame)."""
-    hit = (program.t > time) & (program.t <= time + duration)
-    events = dict(program.events)
-    events["collision.link"] = np.where(hit, int(link), 0)
-    for i, axis in enumerate("xyz"):
-        events[f"collision.force.{axis}"] = np.where(hit, float(force[i]), 0.0)
-        events[f"collision.point.{axis}"] = np.full(len(program.t), float(point[i]))
-    return Program(program.t, program.q, program.qd, program.qdd, events,
-                   program.phases + [(time, time + duration, f"collision on link {link}")])

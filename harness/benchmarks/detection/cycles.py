@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...sim.programs import Program, with_collision
+from ...sim.anomalies import collision
+from ...sim.cosim import Manipulator
+from ...sim.programs import Program
 from ...tasks import task
 from .spec import Spec
 
@@ -29,7 +31,7 @@ class Run:
 @dataclass
 class Cycle:
     """A run's cycle: its program, the robot FMU's overrides and steps, its variation levels and its
-    anomaly (where, how strong)."""
+    anomaly (where, how strong; the manipulators that inject a collision into the co-simulation)."""
     run: Run
     program: Program
     robot_overrides: dict
@@ -40,6 +42,7 @@ class Cycle:
     force: float = 0.0                  # N, collisions
     location: str = ""                  # "link k" or "tcp", collisions
     notes: dict = field(default_factory=dict)
+    manipulators: tuple[Manipulator, ...] = ()
 
 
 def plan(spec: Spec) -> list[Run]:
@@ -130,6 +133,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
             program = with_pause(program, int(candidates[rng.integers(len(candidates))]), samples)
             notes["pause_s"] = samples * spec.step
     anomaly, force, location = None, 0.0, ""
+    manipulators: tuple[Manipulator, ...] = ()
     task_phases = list(program.phases)
     if run.role == "collision":
         bins = spec.collision["bins"]
@@ -145,7 +149,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
         duration = spec.collision["duration"]
         total = program.t[-1]
         time = float(rng.uniform(0.05 * total, 0.95 * total - duration))
-        program = with_collision(program, time, duration, force * direction, link, point)
+        manipulators = (collision(time, duration, force * direction, link, point),)
         anomaly = phase_samples(program, time, time + duration)
     elif run.role in ("missing-part", "misalignment"):
         start, end, _ = task_phases[which]
@@ -159,7 +163,7 @@ def generate(spec: Spec, run: Run, n_joints: int, tool_point: ArrayLike, link_po
     steps = None
     if var["jitter"] > 0:
         steps = np.clip(spec.step + var["jitter"] * rng.normal(size=len(program.t)), spec.step / 4, 2 * spec.step)
-    return Cycle(run, program, overrides, steps, pose_level, timing_level, anomaly, force, location, notes)
+    return Cycle(run, program, overrides, steps, pose_level, timing_level, anomaly, force, location, notes, manipulators)
 
 
 def task_phases(program: Program) -> list[tuple[int, int, str]]:
