@@ -460,8 +460,10 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
     fmi2Status status = fmi2OK;
 
-    if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD && !data->step_warned &&
-        !(fabs(h - v->velocity_sampleTime) <= 0.01 * v->velocity_sampleTime)) {
+    /* only the estimate from q (velocity.source 0) assumes even steps: qd, qdd given as inputs are the
+       master's, whatever its steps */
+    if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD && v->velocity_source == 0 &&
+        !data->step_warned && !(fabs(h - v->velocity_sampleTime) <= 0.01 * v->velocity_sampleTime)) {
         data->step_warned = 1;
         fmu_log(fmu, fmi2Warning, NULL, "t = %g: communication step %g s, but velocity.sampleTime = %g s: the "
                 "estimates of qd and qdd from q assume samples velocity.sampleTime apart (reported once)", t, h,

@@ -216,6 +216,10 @@ def test_a_step_of_another_size_than_the_sample_time_warns_once(detector_fmu):
     out = run_detector(detector_fmu, q, dev, parameters=mode1_params(), step_size=0.004)
     warned = [str(m) for m in out["messages"] if "velocity.sampleTime" in str(m)]
     assert len(warned) == 1 and "0.004" in warned[0]
+    # qd, qdd given as inputs (velocity.source 1): no estimate from q assumes the steps
+    out = run_detector(detector_fmu, q, dev, qd=qd, qdd=qdd, parameters={**mode1_params(), "velocity.source": 1},
+                       step_size=0.004)
+    assert not [m for m in out["messages"] if "velocity.sampleTime" in str(m)]
 
 
 # ---------------------------------------------------------------- the robot FMU carrying a payload

@@ -359,7 +359,7 @@ UR_ROWS = ["0.0" + ",0.1" * 30, "0.01" + ",0.1" * 30]
      "log.csv' line 3, column 1: time '-3047.8161' goes back after '0.01' on line 2"),
     ("ur-csv", UR_ROWS + ["0.02" + ",0.1" * 7 + ",abc" + ",0.1" * 22],
      "log.csv' line 3, column 9: 'abc' is not a number (qd)"),
-    ("ur-csv", ["0.0" + ",0.1" * 12] * 2, "13 columns, but measured is expected in columns 14-19"),
+    ("ur-csv", ["0.0" + ",0.1" * 12] * 2, "line 1: 13 columns, but a file of layout ur-csv has 25 or 31 (no header;"),
     ("rtde", ["timestamp " + " ".join(f"actual_q_{k}" for k in range(6)) + " " +
               " ".join(f"target_moment_{k}" for k in range(6)), "1.0" + " 0" * 12, "1.1" + " 0" * 12],
      "no column 'actual_current_0' for measured (layout rtde: timestamp, actual_q_0..5, actual_current_0..5 "
@@ -640,3 +640,104 @@ def test_a_filter_window_beyond_what_the_log_allows_is_refused(window, samples):
                                              r"at the log's step of 0.008 s: the filter of q takes 5 to the log's 200"):
         derivatives(log, cell.recording.filter_window)
     assert derivatives(log, None)[2] == 7          # the default: 0.05 s at 8 ms, odd
+
+
+# ------------------------------------------------------------- a preset's guesses checked against the file
+def test_a_preset_refuses_columns_that_do_not_fit_it(runs, tmp_path, capsys):
+    """An older 25-column UR file whose columns 20-25 hold another signal (here joint temperatures)
+    is refused naming the column, and read with nominal = "zero" where the cell says so; a file of
+    another column count is refused naming the counts the preset knows."""
+    recs, _, robot = runs
+    full = write_ur_csv(tmp_path / "full.csv", recs["teach"], robot)
+    rows = [line.split(",")[:19] for line in full.read_text().splitlines()]
+    temperatures = 31.0 + 0.01 * np.arange(len(rows))
+    older = write(tmp_path, "".join(",".join(row + [repr(float(t))] * 6) + "\n" for row, t in zip(rows, temperatures)),
+                  "older.csv")
+    with pytest.raises(RecordingError, match=r"older.csv': column 20 does not fit joint 1's nominal of layout ur-csv"):
+        read_log(older, "ur-csv")
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    assert cli.main(["teach", str(cell), "--recording", str(older), "--out", str(tmp_path / "refused")]) == 1
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.startswith("kamdtw teach: error: recording '") and 'nominal = "zero"' in line, line
+    zero = tmp_path / "zero.toml"
+    zero.write_text(cell.read_text() + 'nominal = "zero"\n')
+    kamdtw("teach", zero, "--recording", older, "--out", tmp_path / "zero", capsys=capsys)
+    from harness.detect.reference import read_reference
+    _, deviation = read_reference(tmp_path / "zero" / "reference.csv")
+    np.testing.assert_allclose(deviation, amperes(robot, recs["teach"]["tau"]), rtol=1e-12, atol=1e-12)
+    wider = write(tmp_path, "".join(",".join(line.split(",") + ["0"] * 6) + "\n"
+                                    for line in full.read_text().splitlines()), "wider.csv")
+    with pytest.raises(RecordingError, match="line 1: 37 columns, but a file of layout ur-csv has 25 or 31"):
+        read_log(wider, "ur-csv")
+
+
+def test_a_log_cut_short_in_its_last_line_is_read_without_it(runs, tmp_path, capsys):
+    """A logger stopped in the middle of its last line: the line is left out with one warning naming
+    it, and the log teaches the reference its other lines give."""
+    recs, _, robot = runs
+    full = write_ur_csv(tmp_path / "full.csv", recs["teach"], robot)
+    lines = full.read_text().splitlines()
+    for cut_at in (len(lines[-1]) // 2, lines[-1].rindex(",") + 1):      # values missing; the last one cut to nothing
+        cut = write(tmp_path, "\n".join(lines[:-1] + [lines[-1][:cut_at]]), f"cut{cut_at}.csv")
+        cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+        _, warned = kamdtw("teach", cell, "--recording", cut, "--out", tmp_path / f"cut{cut_at}", capsys=capsys)
+        assert f"cut{cut_at}.csv' line {len(lines)}: the last line is cut short" in warned, warned
+        t = UR_CSV_T0 + recs["teach"]["time"]
+        kamdtw("teach", cell, "--recording", full, "--to", t[-2], "--out", tmp_path / "whole", capsys=capsys)
+        assert (tmp_path / f"cut{cut_at}" / "reference.csv").read_bytes() == \
+            (tmp_path / "whole" / "reference.csv").read_bytes().replace(b"full.csv", f"cut{cut_at}.csv".encode())
+    corrupt = write(tmp_path, "\n".join(lines[:5] + ["x" + lines[5]] + lines[6:]) + "\n", "corrupt.csv")
+    with pytest.raises(RecordingError, match="line 6, column 1: 'x"):      # a bad line inside is no cut
+        read_log(corrupt, "ur-csv")
+
+
+def test_resampling_interpolates_each_signal_and_keeps_the_nearest_line():
+    from harness.commission.recording_layout import LogRecording
+    time = np.array([0.0, 0.011, 0.019, 0.031, 0.040])       # a jittering 10 ms clock
+    signal = np.column_stack([2.0 * time + 1.0, -time])
+    rec = LogRecording(time, signal, 3 * signal, signal, {}, "log.csv", np.array([2, 3, 4, 5, 6]),
+                       [f"{t:g}" for t in time], signal, None, "A", "ur-csv")
+    out = rec.resampled(0.008)
+    np.testing.assert_allclose(out.time, [0.0, 0.008, 0.016, 0.024, 0.032, 0.040], atol=1e-15)
+    np.testing.assert_allclose(out.q, np.column_stack([2.0 * out.time + 1.0, -out.time]), atol=1e-12)
+    np.testing.assert_allclose(out.tau, 3 * out.q, atol=1e-12)
+    assert out.qdd is None and out.qd is not None
+    assert list(out.lines) == [2, 3, 4, 4, 5, 6]        # 0.024 is nearer 0.019 than 0.031
+
+
+def test_calibration_recordings_of_another_rate_are_resampled_to_the_reference(runs, tmp_path, capsys):
+    recs, _, robot = runs
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    kamdtw("teach", cell, "--recording", write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot),
+           "--out", tmp_path, capsys=capsys)
+    slow = [write_ur_csv(tmp_path / f"slow{i}.csv", recs[f"nominal{i}"], robot, every=2) for i in (1, 2)]
+    _, warned = kamdtw("calibrate", cell, "--reference", tmp_path / "reference.csv", "--recording", *slow,
+                       "--out", tmp_path, capsys=capsys)
+    assert "slow1.csv' is sampled at 62.5 Hz (step 0.016 s), the reference" in warned, warned
+    assert "resampled to the reference's step for calibration" in warned
+    assert "taught at 125 Hz" not in warned     # resampled, the rates agree: no mismatch is left to warn of
+    assert (tmp_path / "thresholds.json").exists()
+
+
+def test_a_log_with_qd_alone_feeds_the_detector_the_logs_qd(runs, tmp_path, capsys):
+    """UR's CSV has qd but no qdd: the payload levers take the log's qd and its derivative, so a
+    jittering clock is no reason for the detector's warning that its estimate from q assumes even
+    steps."""
+    from harness.commission.recording_layout import LogRecording, measured_motion
+    recs, _, robot = runs
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    kamdtw("teach", cell, "--recording", write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot),
+           "--out", tmp_path, capsys=capsys)
+    thresholds = tmp_path / "thresholds.json"
+    thresholds.write_text('{"thresholds": [1, 1, 1, 1, 1, 1], "force_threshold": 1}')
+    rec = dict(recs["nominal1"])
+    rec["time"] = rec["time"] + np.random.default_rng(3).uniform(-0.001, 0.001, len(rec["time"]))
+    _, warned = kamdtw("replay", write_ur_csv(tmp_path / "jitter.csv", rec, robot), cell, "--reference",
+                       tmp_path / "reference.csv", "--thresholds", thresholds, "--out", tmp_path / "out", capsys=capsys)
+    assert "velocity.sampleTime" not in warned, warned
+    t = np.arange(40) * 0.01
+    qd = np.column_stack([t ** 2, 3 * t])
+    log = LogRecording(t, qd, qd, qd, {}, "log.csv", np.arange(40), [], qd, None, "A", "ur-csv")
+    got_qd, got_qdd = measured_motion(log)
+    assert got_qd is qd
+    np.testing.assert_allclose(got_qdd, np.column_stack([2 * t, np.full(40, 3.0)]), atol=1e-9)

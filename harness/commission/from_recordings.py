@@ -32,7 +32,7 @@ from .cell import detector_parameters
 from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
-                               sniff_layout, warn_mismatches)
+                               sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
                        calibration_channels, check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256,
@@ -210,9 +210,10 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
 def _replay_detector(rec: LogRecording, params: dict, out_dir: Path) -> dict:
     """The detector FMU on a recording's samples, each stepped with its own step size."""
     motion = {}
-    if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd, qdd, else estimated from q
-        if rec.qd is not None and rec.qdd is not None:
-            motion = {"qd": rec.qd, "qdd": rec.qdd}
+    if params.get("velocity.source", 0) == 1:   # force_mode "payload": the log's qd (and qdd), else estimated from q
+        measured = measured_motion(rec)
+        if measured is not None:
+            motion = {"qd": measured[0], "qdd": measured[1]}
         else:
             params = {**params, "velocity.source": 0}
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
@@ -254,6 +255,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     runs, ends = [], []
     params: dict = {}
     for path, rec in zip(recordings, logs):
+        rec = at_reference_rate(rec, reference, f"the recording '{path}'")
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         params = {**_parameters(scenario, robot, rec.step, path), "referenceFile": _absolute(reference)}
         out = _replay_detector(rec, params, out_dir)

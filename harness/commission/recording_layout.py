@@ -10,7 +10,8 @@ A layout is a preset, or a cell file's ``[recording]`` table (a preset with fiel
 ``rtde-torque``  the same with ``actual_current_as_torque_k`` (PolyScope 5.23 and later) against
                  ``target_moment_k`` (N·m)
 ``ur-csv``       UR's header-less CSV: time, q1..6, qd1..6, current1..6, target current1..6,
-                 target moment1..6 (31 columns; the older 25-column layout lacks the moments)
+                 target moment1..6 (31 columns; an older layout has 25, whose columns 20-25 are
+                 taken as the target current only where they fit the measured current)
 
 A column is named (a header word, or a pattern with ``{k}`` for the joint: ``actual_q_{k}``) or
 counted from 1 (``2``: joints in columns 2..7; ``[2, 3, 4, 5, 6, 7]``). Times are kept as the file
@@ -22,7 +23,7 @@ import itertools
 import math
 import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,10 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 DELIMITERS = {"auto": None, ",": ",", ";": ";", "tab": "\t", "\t": "\t", "space": " ", " ": " "}
 NOMINAL_SOURCES = ("columns", "model", "zero")
 RATE_TOLERANCE = 0.05      # a reference and a recording whose sample steps differ by more are warned of
+# A nominal column that leaves a deviation this many times the measured signal's own size (rms) explains
+# nothing of it: it holds another signal (a target moment read as a current, a temperature). An honest
+# nominal leaves less than the measured signal (at rest, noise against noise: sqrt(2) of it).
+NOMINAL_FIT = 2.0
 UNEVEN = 0.10              # steps varying by more than this fraction of the median are uneven sampling
 
 Spec = str | int | list
@@ -67,6 +72,11 @@ class Layout:
     filter_window: float | None = None  # s, the Savitzky-Golay window of nominal = "model" (None: the default)
     teach: tuple = ()                   # ((t0, t1), ...): the segments teach takes, in the file's time (s)
     doc: str = ""                       # what the preset's columns are, for messages
+    # a preset's guesses, checked against the file (a [recording] table that names the columns is taken at
+    # its word): the column counts its files have (() any), and whether its nominal columns must fit the
+    # measured ones (NOMINAL_FIT)
+    widths: tuple = ()
+    nominal_checked: bool = True
 
     @property
     def nominal_source(self) -> str:
@@ -86,9 +96,10 @@ PRESETS = {
                           doc="timestamp, actual_q_0..5, actual_current_as_torque_0..5 and target_moment_0..5 "
                               "(N·m) by name; currents instead: preset = \"rtde\""),
     "ur-csv": Layout(name="ur-csv", delimiter=",", header=False, time=1, q=2, qd=8, measured=14, nominal=20,
-                     unit="A",
+                     unit="A", widths=(25, 31),
                      doc="no header; column 1 time, 2-7 q, 8-13 qd, 14-19 current, 20-25 target current (A), "
-                         "26-31 target moment (N·m, absent from the older 25-column layout)"),
+                         "26-31 target moment (N·m); an older layout has 25 columns, read as these where its "
+                         "columns 20-25 fit the current as a target current"),
 }
 
 TABLE_FIELDS = ("preset", "delimiter", "header", "time", "time_unit", "q", "measured", "nominal", "qd", "qdd",
@@ -196,6 +207,10 @@ def parse_layout_table(table: Any, fail: Callable[[str, str], Any]) -> Layout:
              "measured_scale (e.g. torque constant × gear ratio, N·m per A, one per joint) and unit = \"N·m\"")
     if not changes:
         return layout
+    if changes.keys() & {"time", "q", "measured", "nominal", "qd", "qdd", "header", "delimiter"}:
+        changes["widths"] = ()              # the table says where the columns are: any count that holds them
+    if "nominal" in changes:
+        changes["nominal_checked"] = False
     changed = replace(layout, **changes)
     return replace(changed, name=f"{name} as the [recording] table changes it", doc=describe(changed))
 
@@ -277,6 +292,21 @@ class LogRecording(Recording):
                             self.layout)
 
 
+    def resampled(self, step: float) -> LogRecording:
+        """The recording at another sample step: every signal interpolated linearly onto the times
+        time[0], time[0] + step, ... up to its last; each new sample keeps the file line of the one
+        nearest it, for messages, and its time written as computed."""
+        grid = self.time[0] + step * np.arange(int(np.floor((self.time[-1] - self.time[0]) / step * (1 + 1e-12))) + 1)
+        def at(a):
+            return None if a is None else np.column_stack([np.interp(grid, self.time, a[:, k]) for k in range(a.shape[1])])
+        nearest = np.clip(np.searchsorted(self.time, grid), 1, len(self.time) - 1)
+        nearest -= (grid - self.time[nearest - 1]) < (self.time[nearest] - grid)
+        return LogRecording(grid, at(self.q), at(self.tau), at(self.tau_nominal),
+                            {k: np.interp(grid, self.time, v) if v.ndim == 1 else at(v) for k, v in self.extra.items()},
+                            self.source, self.lines[nearest], [f"{t:.9g}" for t in grid], at(self.qd), at(self.qdd),
+                            self.unit, self.layout)
+
+
 def _split(line: str, delimiter: str) -> list[str]:
     if delimiter == " ":
         return line.split()
@@ -318,6 +348,11 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
         raise RecordingError(f"recording '{path}': {0 if first is None else 1} samples, at least 2 needed")
     width = len(header) if header is not None else len(_split(first[1], delimiter))
     where = f"line {header_line}" if header is not None else f"line {first[0]}"
+    if layout.widths and width not in layout.widths:
+        counts = " or ".join(map(str, layout.widths))
+        raise RecordingError(f"recording '{path}' {where}: {width} columns, but a file of layout {layout.name} has "
+                             f"{counts} ({layout.doc}): for another layout give the cell a [recording] table that "
+                             "names the columns")
 
     def columns(signal: str, spec: Spec, count: int) -> list[int]:
         """0-based columns of a signal, or RecordingError naming what the layout expects."""
@@ -374,7 +409,8 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     for signal, cols in where_is.items():
         for c in cols:
             signal_of.setdefault(c, signal)
-    rows = ((line_no, _split(text, delimiter)) for line_no, text in itertools.chain([first, second], lines))
+    rows = _whole_rows(path, ((line_no, _split(text, delimiter))
+                              for line_no, text in itertools.chain([first, second], lines)), width, sorted(signal_of))
     column, line_numbers, texts = numeric_columns(
         path, rows, width, sorted(signal_of), name, finite=signal_of, keep_text=[time_col],
         width_note=f" (as {'the header' if header is not None else f'line {first[0]}'} has)", signal_of=signal_of)
@@ -401,10 +437,71 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
     measured = scaled("measured", values(where_is["measured"]), layout.measured_scale)
     nominal = scaled("nominal", values(where_is["nominal"]), layout.nominal_scale) \
         if "nominal" in where_is else np.zeros_like(measured)
+    if "nominal" in where_is and layout.nominal_checked:
+        _check_nominal_fits(path, layout, measured, nominal, [name(c) for c in where_is["measured"]],
+                            [name(c) for c in where_is["nominal"]])
     qd = values(where_is["qd"]) * np.asarray(layout.q_scale) if "qd" in where_is else None
     qdd = values(where_is["qdd"]) * np.asarray(layout.q_scale) if "qdd" in where_is else None
     return LogRecording(time, q, measured, nominal, {}, str(path), line_numbers, time_text,
                         qd, qdd, layout.unit, layout.name)
+
+
+def _whole_rows(path: Path, rows: Iterator[tuple[int, list[str]]], width: int, used: list[int]
+                ) -> Iterator[tuple[int, list[str]]]:
+    """The rows of a log, its last one left out, with a RecordingWarning naming its line, where it
+    is cut short: a logger stopped in the middle of writing it (too few values, all numbers but the
+    last, which may be cut; or all of them with the last no number). Any other row is passed on as
+    it is, for numeric_columns to judge."""
+    held = next(rows, None)
+    for row in rows:
+        yield held
+        held = row
+    if held is None:
+        return
+    line_no, fields = held
+    numbers = [bool(DECIMAL.fullmatch(f)) for f in fields]
+    short = len(fields) < width and all(numbers[:-1])
+    cut_in_last = len(fields) == width and all(numbers[c] for c in used if c < width - 1) and not numbers[-1]
+    if not (short or cut_in_last):
+        yield held
+        return
+    import warnings
+    how = f"{len(fields)} of {width} values" if short else f"its last value '{fields[-1][:40]}' is cut"
+    warnings.warn(RecordingWarning(f"recording '{path}' line {line_no}: the last line is cut short ({how}): left "
+                                   "out (a logger stopped while writing it)"), stacklevel=3)
+
+
+def _check_nominal_fits(path: Path, layout: Layout, measured: np.ndarray, nominal: np.ndarray,
+                        measured_names: list[str], nominal_names: list[str]) -> None:
+    """RecordingError where a preset's nominal column leaves a deviation over NOMINAL_FIT times the
+    measured signal's rms: the column holds another signal than the layout says."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        own = np.sqrt(np.mean(measured ** 2, axis=0))
+        left = np.sqrt(np.mean((measured - nominal) ** 2, axis=0))
+    for k in range(measured.shape[1]):
+        if np.isfinite(left[k]) and left[k] > NOMINAL_FIT * own[k] + 1e-12:
+            raise RecordingError(
+                f"recording '{path}': {nominal_names[k]} does not fit joint {k + 1}'s nominal of layout {layout.name} "
+                f"({layout.doc}): measured - nominal has an rms of {left[k]:.4g} where {measured_names[k]}, the "
+                f"measured signal, has {own[k]:.4g}; the column holds another signal. Give the cell a [recording] "
+                "table: nominal = \"zero\" or \"model\", or the columns that hold the nominal")
+
+
+def measured_motion(rec: LogRecording) -> tuple[np.ndarray, np.ndarray] | None:
+    """qd and qdd as the log measures them, for a detector fed with them (velocity.source 1): qdd
+    differentiated from the log's qd (centred Savitzky-Golay, DEFAULT_FILTER_WINDOW: the log is
+    offline) where it has qd alone; None where it has no qd."""
+    if rec.qd is None:
+        return None
+    if rec.qdd is not None:
+        return rec.qd, rec.qdd
+    from scipy.signal import savgol_filter
+    samples = max(FILTER_MIN_SAMPLES, int(round(DEFAULT_FILTER_WINDOW / rec.step)) | 1)
+    if samples > len(rec.time):
+        samples = len(rec.time) if len(rec.time) % 2 else len(rec.time) - 1
+    if samples < 3:
+        return None
+    return rec.qd, savgol_filter(rec.qd, samples, min(2, samples - 1), deriv=1, delta=rec.step, axis=0)
 
 
 def sniff_layout(path: os.PathLike | str) -> Layout:
@@ -507,6 +604,21 @@ def mismatches(reference: os.PathLike | str, step: float, unit: str, what: str) 
         found.append(f"the reference '{reference}' holds deviations in {ref_unit}, {what} in {unit}: "
                      "costs compare numbers of different units (teach from a recording in the same unit)")
     return found
+
+
+def at_reference_rate(rec: LogRecording, reference: os.PathLike | str, what: str) -> LogRecording:
+    """A calibration recording at the sample step of the reference it is calibrated against:
+    resampled (LogRecording.resampled) where the two differ by more than RATE_TOLERANCE, with a
+    RecordingWarning saying so (costs at another rate are not the costs the detector will see)."""
+    ref_step, _ = reference_info(reference)
+    step = rec.step
+    if not ref_step or not step or abs(ref_step - step) <= RATE_TOLERANCE * ref_step:
+        return rec
+    import warnings
+    warnings.warn(RecordingWarning(f"{what} is sampled at {1 / step:.4g} Hz (step {step:g} s), the reference "
+                                   f"'{reference}' at {1 / ref_step:.4g} Hz: resampled to the reference's step for "
+                                   "calibration"), stacklevel=2)
+    return rec.resampled(ref_step)
 
 
 def warn_mismatches(reference: os.PathLike | str, step: float, unit: str, what: str) -> None:
