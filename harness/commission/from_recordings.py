@@ -34,7 +34,7 @@ from .cell import detector_settings
 from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
-                               sniff_layout, warn_mismatches)
+                               sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
                        calibration_channels, check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256,
@@ -212,9 +212,10 @@ def _replay_detector(rec: LogRecording, settings: DetectorSettings, out_dir: Pat
     record at the log's own times (harness.fmuTime: the FMU's communication points, the log's steps
     added up), with the log's line of each sample (harness.line)."""
     motion: dict = {}
-    if settings.takes_motion_inputs:   # force_mode "payload": the log's qd, qdd, else estimated from q
-        if rec.qd is not None and rec.qdd is not None:
-            motion = {"qd": rec.qd, "qdd": rec.qdd}
+    if settings.takes_motion_inputs:   # force_mode "payload": the log's qd (and qdd), else estimated from q
+        measured = measured_motion(rec)
+        if measured is not None:
+            motion = {"qd": measured[0], "qdd": measured[1]}
         else:
             settings = settings.replace(velocity_source="estimate")
     out = run_detector(detector_fmu_for(out_dir), rec.q, tau=rec.tau, tau_nominal=rec.tau_nominal,
@@ -254,6 +255,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     runs, ends = [], []
     settings = DetectorSettings()
     for path, rec in zip(recordings, logs):
+        rec = at_reference_rate(rec, reference, f"the recording '{path}'")
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
         settings = _settings(scenario, robot, rec.step, path).replace(reference_file=_absolute(reference))
         out = _replay_detector(rec, settings, out_dir)
