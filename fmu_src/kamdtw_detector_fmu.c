@@ -90,6 +90,11 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
                                     v->velocity_window > KAMDTW_FILTER_MAX_WINDOW))
         snprintf(err, sizeof err, "velocity.window = %d: must be %d..%d samples", v->velocity_window,
                  KAMDTW_FILTER_MIN_WINDOW, KAMDTW_FILTER_MAX_WINDOW);
+    else if (v->force_channel != 0 && v->force_channel != 1)
+        snprintf(err, sizeof err, "force.channel = %d: must be 0 (the task force) or 1 (its projection on the levers)",
+                 v->force_channel);
+    else if (v->deviation_filter != 0 && v->deviation_filter != 1)
+        snprintf(err, sizeof err, "deviation.filter = %d: must be 0 (none) or 1 (median of three)", v->deviation_filter);
     else if (v->method != 0 && v->method != 1)
         snprintf(err, sizeof err, "method = %d: must be 0 (KA-mDTW) or 1 (mDTW)", v->method);
     else if (v->window < 2)
@@ -156,6 +161,8 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
         c->filter_window = v->velocity_window;
         c->sample_time = v->velocity_sampleTime;
     }
+    c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
+    c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
 }
 
 static void read_inputs(const Vars *v, double *q, double *deviation)
@@ -211,6 +218,7 @@ static void write_outputs(Vars *v, const DetectorData *data)
     v->referenceLength = det->reference_length;
     v->windowFill = det->fill;
     v->force_estimate = det->force_estimate;
+    v->force_scaled = det->ref_force != NULL ? det->force_value : 0.0;
 }
 
 /* What is wrong with a refused sample, e.g. "joint[2].deviation = inf (tau - tauNominal) is not finite";
@@ -222,9 +230,11 @@ static void describe_rejection(const KamdtwRejection *why, const char *deviation
                          : "the deviation as lever.mode matches it";
     const char *verdict = isfinite(why->value) ? "exceeds 1e+300, beyond which a matching cost could overflow"
                                                : "is not finite";
-    if (why->joint < 0)         /* lever.mode 2: the task force, which the force channel matches */
+    if (why->joint < 0 && strcmp(why->value_name, "force") == 0)   /* lever.mode 2: the task force */
         snprintf(out, size, "force.estimate = %g (the task force that best explains the deviations) %s", why->value,
                  verdict);
+    else if (why->joint < 0)    /* what the force channel matches of it */
+        snprintf(out, size, "force.scaled = %g (what the task force's channel matches) %s", why->value, verdict);
     else
         snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source, verdict);
 }
@@ -334,13 +344,18 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
         snprintf(reason, sizeof reason, "joint[%d].%s is not finite", joint, bad);
     else {
         SampleMotion motion;
+        KamdtwDespike despike = data->detector.despike;
         read_inputs(v, q, dev);
         if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD)
             motion_of(v, data, q, &motion);
-        if (kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
-            if (t != NULL && data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD) {
-                data->detector.motion = motion.motion;     /* a step's sample is in; initialization's is not */
-                data->detector.ref_motion = motion.ref_motion;
+        if (kamdtw_detector_filter_deviation(&data->detector, &despike, dev, dev, &why) == 0 &&
+            kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
+            if (t != NULL) {                               /* a step's sample is in; initialization's is not */
+                data->detector.despike = despike;
+                if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD) {
+                    data->detector.motion = motion.motion;
+                    data->detector.ref_motion = motion.ref_motion;
+                }
             }
             return 1;
         }

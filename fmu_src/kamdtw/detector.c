@@ -127,6 +127,16 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
             return -1;
         }
     }
+    if (config->force_channel != KAMDTW_FORCE_CHANNEL_FORCE && config->force_channel != KAMDTW_FORCE_CHANNEL_PROJECTION) {
+        snprintf(err, err_size, "force.channel = %d: must be 0 (the task force) or 1 (its projection)",
+                 (int)config->force_channel);
+        return -1;
+    }
+    if (config->deviation_filter != KAMDTW_DEVIATION_NONE && config->deviation_filter != KAMDTW_DEVIATION_MEDIAN3) {
+        snprintf(err, err_size, "deviation.filter = %d: must be 0 (none) or 1 (median of three)",
+                 (int)config->deviation_filter);
+        return -1;
+    }
     matcher = kamdtw_detector_matcher(config, err, err_size);
     if (matcher < 0)
         return -1;
@@ -177,6 +187,7 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     }
     kamdtw_motion_filter_init(&det->motion, config->filter_window, config->sample_time);
     kamdtw_motion_filter_init(&det->ref_motion, config->filter_window, config->sample_time);
+    kamdtw_despike_reset(&det->despike);
     kamdtw_detector_clear_window(det);
     return 0;
 }
@@ -292,7 +303,7 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
 {
     const KamdtwConfig *c = &det->config;
     double lever[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
-    double fit = 0.0, norm = 0.0, force = 0.0;
+    double fit = 0.0, norm = 0.0, force = 0.0, value = 0.0;
     int k, nj = c->chain.n_joints;
     for (k = 0; k < nj; k++) {
         lever[k] = fabs(signed_lever[k]);
@@ -300,8 +311,10 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
         norm += signed_lever[k] * signed_lever[k];
     }
     /* The task force along the direction, least squares over the joints; none without a lever. */
-    if (norm > c->lever_min * c->lever_min && isfinite(fit))
+    if (norm > c->lever_min * c->lever_min && isfinite(fit)) {
         force = fit / norm;
+        value = c->force_channel == KAMDTW_FORCE_CHANNEL_PROJECTION ? fit / sqrt(norm) : force;
+    }
     for (k = 0; k < nj; k++) {
         if (c->method != KAMDTW_METHOD_KA_MDTW) {
             scaled[k] = deviation[k];
@@ -314,12 +327,28 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
             scaled[k] = deviation[k] / l;
         }
     }
-    if (check_sample(c, deviation, lever, scaled, 1, force, why) != 0)
+    if (check_sample(c, deviation, lever, scaled, 1, force, why) != 0 ||
+        (c->lever_mode == KAMDTW_LEVER_RESIDUAL && out_of_range(value, -1, "force.scaled", why)))
         return -1;                              /* checked before anything is kept: no trace */
     memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
     memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
     memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
     det->force_estimate = force;
+    det->force_value = value;
+    return 0;
+}
+
+int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *filter, const double *deviation,
+                                     double *out, KamdtwRejection *why)
+{
+    int k, nj = det->config.chain.n_joints;
+    for (k = 0; k < nj; k++)
+        if (out_of_range(deviation[k], k, "deviation", why))
+            return -1;
+    if (det->config.deviation_filter == KAMDTW_DEVIATION_MEDIAN3)
+        kamdtw_despike_push(filter, nj, deviation, out);
+    else if (out != deviation)
+        memcpy(out, deviation, sizeof(double) * (size_t)nj);
     return 0;
 }
 
@@ -370,7 +399,7 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
         det->ref_scaled[k * cap + j] = det->scaled[k];
     }
     if (det->ref_force != NULL)
-        det->ref_force[j] = det->force_estimate;
+        det->ref_force[j] = det->force_value;
     put_layouts(det, j);
     det->reference_length = j + 1;
     return 0;
@@ -402,7 +431,7 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
         det->win_deviation[k * m + slot] = det->deviation[k];
     }
     if (det->win_force != NULL)
-        det->win_force[slot] = det->force_estimate;
+        det->win_force[slot] = det->force_value;
     det->ready = det->fill == m && n >= 2;
     det->cells = 0;
     if (!det->ready)
@@ -518,8 +547,8 @@ void kamdtw_detector_save(const KamdtwDetector *det, unsigned char *out)
 static void describe_refused(const KamdtwRejection *why, char *out, size_t size)
 {
     char name[32];
-    if (why->joint < 0)
-        snprintf(name, sizeof name, "force.estimate");
+    if (why->joint < 0)         /* the force channel's: "force" (F) or "force.scaled" (what it matches) */
+        snprintf(name, sizeof name, "%s", strcmp(why->value_name, "force") == 0 ? "force.estimate" : why->value_name);
     else
         snprintf(name, sizeof name, "joint[%d].%s", why->joint + 1, why->value_name);
     snprintf(out, size, "%s = %g %s", name, why->value,
@@ -584,10 +613,23 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
         snprintf(err, err_size, "detector state is corrupt: the last sample's %s", value);
         return -1;
     }
-    if (isnan(s->force_estimate)) {
-        snprintf(err, err_size, "detector state is corrupt: force.estimate = %g", s->force_estimate);
+    if (isnan(s->force_estimate) || !(fabs(s->force_value) <= KAMDTW_SAMPLE_LIMIT)) {
+        snprintf(err, err_size, "detector state is corrupt: force.estimate = %g, force.scaled = %g", s->force_estimate,
+                 s->force_value);
         return -1;
     }
+    if (s->despike.fill < 0 || s->despike.fill > 2) {
+        snprintf(err, err_size, "detector state is corrupt: the deviations' filter holds %d samples (0..2)",
+                 s->despike.fill);
+        return -1;
+    }
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
+            if (!(fabs(s->despike.before[i][k]) <= KAMDTW_SAMPLE_LIMIT)) {   /* deviations it kept */
+                snprintf(err, err_size, "detector state is corrupt: the deviations' filter holds joint[%d].deviation "
+                         "= %g", k + 1, s->despike.before[i][k]);
+                return -1;
+            }
     for (k = 0; k < nj; k++) {
         const KamdtwMatch *match = &s->match[k];
         if (!match_is_real(match, s->ready, n) ||

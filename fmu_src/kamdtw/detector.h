@@ -11,6 +11,7 @@
 #include "kamdtw/kinematics.h"
 #include "kamdtw/matching.h"
 #include "kamdtw/motion_filter.h"
+#include "kamdtw/despike.h"
 
 typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
 
@@ -25,6 +26,21 @@ typedef enum { KAMDTW_METHOD_KA_MDTW = 0, KAMDTW_METHOD_MDTW = 1 } KamdtwMethod;
  *               payload, a misaligned insertion act along it), is matched as a channel of its own:
  *               force_match, against the reference's F. */
 typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVER_RESIDUAL = 2 } KamdtwLeverMode;
+
+/* What the RESIDUAL mode's force channel matches of the task force F = sum s_k d_k / sum s_k^2:
+ * FORCE       F itself (the deviation's unit per metre: N for torques in N m). Its noise grows as the
+ *             levers shrink (as 1 / |s|): near a pose where every lever is small a glitch of one joint's
+ *             deviation makes it huge, and one threshold over the cycle is set by those poses.
+ * PROJECTION  F |s| = sum s_k d_k / |s|, the deviation's component along the levers, in the deviation's
+ *             own unit (N m, A): never more than |d|, its noise that of d at every pose. */
+typedef enum { KAMDTW_FORCE_CHANNEL_FORCE = 0, KAMDTW_FORCE_CHANNEL_PROJECTION = 1 } KamdtwForceChannel;
+
+/* What the detector does to each deviation given to it before anything else (the FMU's deviation.filter;
+ * the reference's are taken as they are: a taught reference already holds the filter's output):
+ * NONE     nothing;
+ * MEDIAN3  the median of the sample and the two before it (despike.h): a glitch of one sample vanishes,
+ *          any change of two samples or more passes one sample late. */
+typedef enum { KAMDTW_DEVIATION_NONE = 0, KAMDTW_DEVIATION_MEDIAN3 = 1 } KamdtwDeviationFilter;
 
 /* Which force the levers are measured for:
  * FIXED    a unit force of constant direction (force.direction, base or tool frame): the paper's;
@@ -63,6 +79,8 @@ typedef struct {
     KamdtwMotionSource motion_source;
     int filter_window;        /* PAYLOAD: the motion filter's N (motion_filter.h) */
     double sample_time;       /* PAYLOAD: the motion filter's h, s (> 0) */
+    KamdtwForceChannel force_channel;           /* RESIDUAL: what the force channel matches */
+    KamdtwDeviationFilter deviation_filter;
 } KamdtwConfig;
 
 typedef struct {
@@ -87,6 +105,7 @@ typedef struct {
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
+    double force_value;       /* what the force channel matches of it (force_channel): F, or F |s| */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
     double raw_cost[KAMDTW_MAX_JOINTS];
@@ -95,6 +114,9 @@ typedef struct {
      * sample, the reference's by the reference's samples only, so that a taught reference and the same
      * reference read back from its file (which holds no qd, qdd) get the same estimates. */
     KamdtwMotionFilter motion, ref_motion;
+    /* MEDIAN3: the deviations' filter, fed by the caller through kamdtw_detector_filter_deviation with
+     * every sample it keeps (not the reference's) */
+    KamdtwDespike despike;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
 } KamdtwDetector;
 
@@ -130,6 +152,14 @@ int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *
  * PAYLOAD needs for its levers (FIXED ignores them: then it is kamdtw_detector_observe, bit for bit). */
 int kamdtw_detector_observe_motion(KamdtwDetector *det, const double *q, const double *qd, const double *qdd,
                                    const double *deviation, KamdtwRejection *why);
+
+/* The deviation of a sample as the detector takes it: through the filter config.deviation_filter, whose
+ * state is *filter (a copy of det->despike that the caller keeps once the sample is: an observation
+ * may still refuse it), or as it is. Returns 0, or -1 with *why for a deviation that is not within
+ * +-KAMDTW_SAMPLE_LIMIT before filtering (which observe would refuse unfiltered); then out and *filter
+ * are left as they were. out may be deviation. */
+int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *filter, const double *deviation,
+                                     double *out, KamdtwRejection *why);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);

@@ -1,0 +1,121 @@
+"""Two options for a controller's real logs: the deviations' median of three (deviation.filter 1),
+which removes a glitch of one sample and passes a collision one sample late, and the force
+channel's projection on the levers (force.channel 1), which stays the size of the deviations where
+every lever is small. Oracles: numpy's median over the sample and the two before it, pinocchio's
+levers, and the FMU's own runs without the option."""
+import re
+
+import numpy as np
+import pytest
+
+from conftest import VP6242, pinocchio_signed_levers
+from harness.detect.reference import write_reference
+from harness.detect.twin import run_detector
+from test_force_channel import task_cycle
+
+
+def median_of_three(x: np.ndarray) -> np.ndarray:
+    """Each sample's median with the two before it, the first sample standing in for missing ones."""
+    padded = np.concatenate([x[:1], x[:1], x])
+    return np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+
+
+def test_the_median_of_three_is_numpys_and_removes_a_glitch_of_one_sample(detector_fmu):
+    rng = np.random.default_rng(4)
+    q = np.tile(np.array([0.1, 0.5, -0.4, 0.2, 0.3, 0.0]), (60, 1))
+    tau = rng.normal(size=(60, 6))
+    nominal = np.zeros((60, 6))
+    nominal[30, 1] = 159.0                           # a controller's glitch of J2's target torque
+    params = {"window": 10, "deviation.filter": 1}
+    out = run_detector(detector_fmu, q, tau=tau, tau_nominal=nominal, parameters=params, outputs=("deviation",))
+    np.testing.assert_array_equal(out["deviation"], median_of_three(tau - nominal))
+    assert np.abs(out["deviation"][:, 1]).max() < 5          # the glitch is gone
+    raw = run_detector(detector_fmu, q, tau=tau, tau_nominal=nominal, parameters={"window": 10}, outputs=("deviation",))
+    np.testing.assert_array_equal(raw["deviation"], tau - nominal)
+
+
+def test_a_step_passes_one_sample_late(detector_fmu):
+    q = np.tile(np.array([0.1, 0.5, -0.4, 0.2, 0.3, 0.0]), (20, 1))
+    dev = np.zeros((20, 6))
+    dev[8:, 2] = 30.0                                 # a collision's torque from sample 8 on
+    out = run_detector(detector_fmu, q, dev, parameters={"window": 5, "deviation.filter": 1}, outputs=("deviation",))
+    assert list(np.flatnonzero(out["deviation"][:, 2])) == list(range(9, 20))
+
+
+def test_the_filter_moves_with_the_state_and_refused_samples_leave_it(detector_fmu):
+    """A sample the FMU refuses (tau not finite) is not in the filter; a saved state brings it back."""
+    from harness.fmi.driver import Fmu
+    from harness.fmi.variables import DETECTOR
+    rng = np.random.default_rng(2)
+    dev = rng.normal(size=(12, 6))
+    q = np.tile(np.array([0.1, 0.5, -0.4, 0.2, 0.3, 0.0]), (12, 1))
+    names = DETECTOR.joint_names("deviation", 6)
+
+    def feed(fmu, s, tau):
+        fmu.set({**dict(zip(DETECTOR.joint_names("q", 6), q[s])), **dict(zip(DETECTOR.joint_names("tau", 6), tau))})
+        fmu.do_step(0.008)
+        values = fmu.get(names)
+        return np.array([values[name] for name in names])
+
+    expected = median_of_three(dev)
+    with Fmu(detector_fmu, start_values={"window": 4, "deviation.filter": 1}) as fmu:
+        for s in range(5):
+            np.testing.assert_array_equal(feed(fmu, s, dev[s]), expected[s])
+        feed(fmu, 5, np.full(6, np.inf))             # refused: not a sample the filter holds
+        state = fmu.slave.getFMUstate()
+        blob = fmu.slave.serializeFMUstate(state)
+        after = [feed(fmu, s, dev[s]) for s in range(5, 9)]
+        fmu.slave.setFMUstate(state)
+        fmu.slave.freeFMUstate(state)
+        again = [feed(fmu, s, dev[s]) for s in range(5, 9)]
+    with Fmu(detector_fmu, start_values={"window": 4, "deviation.filter": 1}) as other:
+        restored = other.slave.deSerializeFMUstate(blob)
+        other.slave.setFMUstate(restored)
+        other.slave.freeFMUstate(restored)
+        elsewhere = [feed(other, s, dev[s]) for s in range(5, 9)]
+    np.testing.assert_array_equal(after, again)
+    np.testing.assert_array_equal(after, elsewhere)
+    np.testing.assert_array_equal(after, expected[5:9])
+
+
+def test_the_projection_is_the_deviations_along_the_levers(detector_fmu, tmp_path):
+    q, dev = task_cycle(200, 1.0, seed=5)
+    reference = write_reference(tmp_path / "ref.csv", q, dev)
+    q_run, dev_run = task_cycle(80, 1.2, seed=6)
+    params = {"window": 20, "referenceFile": str(reference), "lever.mode": 2, "lever.min": 0.02}
+    force = run_detector(detector_fmu, q_run, dev_run, parameters=params, outputs=("cost",))
+    projected = run_detector(detector_fmu, q_run, dev_run, parameters={**params, "force.channel": 1}, outputs=("cost",))
+    levers = np.array([pinocchio_signed_levers(VP6242, x, (0, 0, -1.0), 0) for x in q_run])
+    norm = np.linalg.norm(levers, axis=1)
+    np.testing.assert_allclose(projected["force.scaled"], np.sum(levers * dev_run, axis=1) / norm, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(projected["force.estimate"], force["force.estimate"])   # F is F either way
+    np.testing.assert_array_equal(force["force.scaled"], force["force.estimate"])
+    np.testing.assert_array_equal(projected["cost"], force["cost"])       # the joints' residuals are the same
+    assert np.all(np.abs(projected["force.scaled"]) <= np.linalg.norm(dev_run, axis=1) * (1 + 1e-12))
+    assert not np.array_equal(projected["force.cost"], force["force.cost"])
+
+
+def test_near_upright_a_glitch_blows_up_the_force_not_its_projection(detector_fmu):
+    """Where every lever is a few centimetres, one joint's glitch makes F 1/|s| times itself; the
+    projection never exceeds the deviation."""
+    q = np.tile(np.array([0.0, 0.0, -1.5707963267948966, 0.0, 0.0, 0.0]), (10, 1))   # the arm upright
+    levers = pinocchio_signed_levers(VP6242, q[0], (0, 0, -1.0), 0)
+    assert np.linalg.norm(levers) < 0.11
+    dev = np.zeros((10, 6))
+    dev[5, 1] = 159.0
+    params = {"window": 4, "lever.mode": 2, "lever.min": 0.001}
+    f = run_detector(detector_fmu, q, dev, parameters=params, outputs=("cost",))
+    p = run_detector(detector_fmu, q, dev, parameters={**params, "force.channel": 1}, outputs=("cost",))
+    norm = np.linalg.norm(levers)
+    assert f["force.scaled"][5] == pytest.approx(levers[1] * 159.0 / norm ** 2, rel=1e-9)      # -1058 N
+    assert p["force.scaled"][5] == pytest.approx(levers[1] * 159.0 / norm, rel=1e-9)           # -112 N m
+    assert abs(p["force.scaled"][5]) <= 159.0
+
+
+@pytest.mark.parametrize("name,value,message", [("deviation.filter", 2, "deviation.filter = 2 is outside [0, 1]"),
+                                                ("force.channel", -1, "force.channel = -1 is outside [0, 1]")])
+def test_other_choices_are_refused(detector_fmu, name, value, message):
+    from harness.fmi.driver import Fmu, FmuError
+    with pytest.raises(FmuError, match=re.escape(message)):
+        with Fmu(detector_fmu, start_values={name: value}):
+            pass
