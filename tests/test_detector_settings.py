@@ -38,7 +38,7 @@ def test_the_words_are_the_tables_choices_and_the_c_headers_enums(tmp_path):
     header = (tmp_path / "h.h").read_text()
     enumerated = [p for p in PARAMETERS if p.choices is not None]
     assert {p.name for p in enumerated} == {"dh.convention", "force.frame", "method", "lever.mode", "matcher",
-                                            "force.mode", "velocity.source"}
+                                            "force.mode", "velocity.source", "force.channel", "deviation.filter"}
     for p in enumerated:
         assert list(p.choices) == table[p.name]["choices"] and (p.min, p.max) == (0, len(p.choices) - 1)
         for value, word in enumerate(p.choices):

@@ -28,10 +28,10 @@ def test_the_median_of_three_is_numpys_and_removes_a_glitch_of_one_sample(detect
     nominal[30, 1] = 159.0                           # a controller's glitch of J2's target torque
     params = {"window": 10, "deviation.filter": 1}
     out = run_detector(detector_fmu, q, tau=tau, tau_nominal=nominal, parameters=params, outputs=("deviation",))
-    np.testing.assert_array_equal(out["deviation"], median_of_three(tau - nominal))
-    assert np.abs(out["deviation"][:, 1]).max() < 5          # the glitch is gone
+    np.testing.assert_array_equal(out.joints("joint[k].deviation"), median_of_three(tau - nominal))
+    assert np.abs(out.joints("joint[k].deviation")[:, 1]).max() < 5          # the glitch is gone
     raw = run_detector(detector_fmu, q, tau=tau, tau_nominal=nominal, parameters={"window": 10}, outputs=("deviation",))
-    np.testing.assert_array_equal(raw["deviation"], tau - nominal)
+    np.testing.assert_array_equal(raw.joints("joint[k].deviation"), tau - nominal)
 
 
 def test_a_step_passes_one_sample_late(detector_fmu):
@@ -39,7 +39,7 @@ def test_a_step_passes_one_sample_late(detector_fmu):
     dev = np.zeros((20, 6))
     dev[8:, 2] = 30.0                                 # a collision's torque from sample 8 on
     out = run_detector(detector_fmu, q, dev, parameters={"window": 5, "deviation.filter": 1}, outputs=("deviation",))
-    assert list(np.flatnonzero(out["deviation"][:, 2])) == list(range(9, 20))
+    assert list(np.flatnonzero(out.joints("joint[k].deviation")[:, 2])) == list(range(9, 20))
 
 
 def test_the_filter_moves_with_the_state_and_refused_samples_leave_it(detector_fmu):
@@ -90,7 +90,7 @@ def test_the_projection_is_the_deviations_along_the_levers(detector_fmu, tmp_pat
     np.testing.assert_allclose(projected["force.scaled"], np.sum(levers * dev_run, axis=1) / norm, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(projected["force.estimate"], force["force.estimate"])   # F is F either way
     np.testing.assert_array_equal(force["force.scaled"], force["force.estimate"])
-    np.testing.assert_array_equal(projected["cost"], force["cost"])       # the joints' residuals are the same
+    np.testing.assert_array_equal(projected.joints("joint[k].cost"), force.joints("joint[k].cost"))       # the joints' residuals are the same
     assert np.all(np.abs(projected["force.scaled"]) <= np.linalg.norm(dev_run, axis=1) * (1 + 1e-12))
     assert not np.array_equal(projected["force.cost"], force["force.cost"])
 

@@ -39,6 +39,7 @@ typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVE
  * PROJECTION  F |s| = sum s_k d_k / |s|, the deviation's component along the levers, in the deviation's
  *             own unit (N m, A): never more than |d|, its noise that of d at every pose. */
 typedef enum { KAMDTW_FORCE_CHANNEL_FORCE = 0, KAMDTW_FORCE_CHANNEL_PROJECTION = 1 } KamdtwForceChannel;
+#define KAMDTW_FORCE_CHANNELS 2
 
 /* What the detector does to each deviation given to it before anything else (the FMU's deviation.filter;
  * the reference's are taken as they are: a taught reference already holds the filter's output):
@@ -46,6 +47,7 @@ typedef enum { KAMDTW_FORCE_CHANNEL_FORCE = 0, KAMDTW_FORCE_CHANNEL_PROJECTION =
  * MEDIAN3  the median of the sample and the two before it (despike.h): a glitch of one sample vanishes,
  *          any change of two samples or more passes one sample late. */
 typedef enum { KAMDTW_DEVIATION_NONE = 0, KAMDTW_DEVIATION_MEDIAN3 = 1 } KamdtwDeviationFilter;
+#define KAMDTW_DEVIATION_FILTERS 2
 
 /* Which force the levers are measured for:
  * FIXED    a unit force of constant direction (force.direction, base or tool frame): the paper's;

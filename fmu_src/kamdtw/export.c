@@ -182,7 +182,8 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
                                                    const double *tool_xyz_rpy, int force_frame, const double *force,
                                                    int window, int method, double lever_min, int lever_mode,
                                                    int capacity, int matcher, int force_mode, double gravity,
-                                                   int motion_source, int filter_window, double sample_time)
+                                                   int motion_source, int filter_window, double sample_time,
+                                                   int force_channel, int deviation_filter)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -207,6 +208,8 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
         config.filter_window = filter_window;
         config.sample_time = sample_time;
     }
+    config.force_channel = (KamdtwForceChannel)force_channel;
+    config.deviation_filter = (KamdtwDeviationFilter)deviation_filter;
     det = (KamdtwDetector *)calloc(1, sizeof *det);
     if (det == NULL || kamdtw_detector_init(det, &config, err, sizeof err) != 0) {
         free(det);
@@ -245,8 +248,9 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
                                         double *raw_cost, double *lever, double *scaled, double *force, double *cells)
 {
     int k, n = det->config.chain.n_joints;
-    double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS];
+    double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS], filtered[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion = det->motion;
+    KamdtwDespike despike = det->despike;
     if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD) {
         kamdtw_motion_filter_push(&motion, n, q, est_qd, est_qdd);
         if (det->config.motion_source != KAMDTW_MOTION_INPUTS || qd == NULL || qdd == NULL) {
@@ -254,8 +258,10 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
             qdd = est_qdd;
         }
     }
-    if (kamdtw_detector_observe_motion(det, q, qd, qdd, deviation, NULL) == 0) {
+    if (kamdtw_detector_filter_deviation(det, &despike, deviation, filtered, NULL) == 0 &&
+        kamdtw_detector_observe_motion(det, q, qd, qdd, filtered, NULL) == 0) {
         det->motion = motion;
+        det->despike = despike;
         kamdtw_detector_push_observed(det);
     }
     for (k = 0; k < n; k++) {
@@ -270,6 +276,7 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     force[1] = det->force_match.cost;
     force[2] = det->force_match.start;
     force[3] = det->force_match.end;
+    force[4] = det->ref_force != NULL ? det->force_value : 0.0;
     *cells = (double)det->cells;
     return det->ready;
 }

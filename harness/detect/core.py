@@ -147,7 +147,7 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_new.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
-                                                ctypes.c_double]
+                                                ctypes.c_double, ctypes.c_int, ctypes.c_int]
         lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
         lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
         lib.kamdtw_api_detector_reference.restype = ctypes.c_int
@@ -189,8 +189,8 @@ def strips_hide(*matchers: str) -> None:
 class CoreDetector:
     """The C detector without the FMI layer (benchmarks, tests), configured as the FMU is by the same
     settings: every mode it has (method, lever.mode, force.mode with velocity.source, window and
-    sampleTime, force.frame), its DH table and tool point, window, lever.min, referenceCapacity and
-    matcher: "auto" (what the FMU runs: strips where the CPU has AVX-512 or AVX2, else lanes),
+    sampleTime, force.frame, force.channel, deviation.filter), its DH table and tool point, window,
+    lever.min, referenceCapacity and matcher: "auto" (what the FMU runs: strips where the CPU has AVX-512 or AVX2, else lanes),
     "plain" (one joint after the other, row by row: the baseline), "lanes" (all joints at once,
     SSE2), "strips" (anti-diagonal strips, AVX-512) or "strips-avx2" (the same, AVX2)."""
 
@@ -208,11 +208,11 @@ class CoreDetector:
         self._ptr = _detector_lib().kamdtw_api_detector_new(
             *args, p["force.frame"], _dp(f), p["window"], p["method"], p["lever.min"], p["lever.mode"],
             p["referenceCapacity"], p["matcher"], p["force.mode"], p["force.gravity"], p["velocity.source"],
-            p["velocity.window"], p["velocity.sampleTime"])
+            p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"])
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
-        self._raw, self._lever, self._scaled, self._force = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n), np.zeros(4)
+        self._raw, self._lever, self._scaled, self._force = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n), np.zeros(5)
         self._cells = ctypes.c_double()
 
     def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
@@ -236,7 +236,8 @@ class CoreDetector:
             _dp(self._scaled), _dp(self._force), ctypes.byref(self._cells))
         result = StepResult(bool(ready), self._cost.copy(), self._start.copy(), self._end.copy(), self._raw.copy(),
                             lever=self._lever.copy(), deviation=d.copy(), scaled=self._scaled.copy(),
-                            cells=int(self._cells.value), force_estimate=float(self._force[0]))
+                            cells=int(self._cells.value), force_estimate=float(self._force[0]),
+                            force_scaled=float(self._force[4]))
         if ready and self.settings.has_force_channel:
             result.force_match = Match(float(self._force[1]), int(self._force[2]), int(self._force[3]))
         return result

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from ..fmi.detector_settings import DetectorSettings
 from ..model.dh import DhChain
 from .levers import signed_levers
-from .matching import scale, task_force
+from .matching import force_projection, median_of_three, scale, task_force
 from .motion import MotionFilter, payload_levers
 
 
@@ -25,6 +25,7 @@ class Matched:
     lever: np.ndarray           # its magnitude: joint[k].lever
     scaled: np.ndarray          # what is matched: joint[k].scaled
     force: np.ndarray           # the task force along the direction: force.estimate
+    force_scaled: np.ndarray    # what the force channel matches of it: force.scaled (0 without the channel)
 
 
 def signed_levers_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
@@ -46,6 +47,18 @@ def scaled_from_levers(settings: DetectorSettings, signed: ArrayLike, deviation:
     return scaled, task_force(deviation, signed, settings.lever_min)
 
 
+def force_channel_of(settings: DetectorSettings, signed: ArrayLike, deviation: ArrayLike) -> np.ndarray:
+    """What the force channel matches of samples with these signed levers (force.scaled): the task
+    force (force.channel "force") or its projection on the levers ("projection"); 0 where the
+    detector has no force channel."""
+    deviation = np.asarray(deviation, dtype=float)
+    if not settings.has_force_channel:
+        return np.zeros(deviation.shape[:-1]) if deviation.ndim > 1 else np.zeros(())
+    if settings.force_channel == "projection":
+        return force_projection(deviation, signed, settings.lever_min)
+    return task_force(deviation, signed, settings.lever_min)
+
+
 def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
               qdd: ArrayLike | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The qd and qdd the detector's payload levers take for samples q (N, n) seen from the first:
@@ -60,15 +73,20 @@ def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = N
 
 
 def matched(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
-            qdd: ArrayLike | None = None) -> Matched:
+            qdd: ArrayLike | None = None, inputs: bool = False) -> Matched:
     """What the detector with these settings matches of samples q, deviation (N, n), seen one after
     the other from the first: levers, scaled deviations and task forces (see Matched). qd, qdd: the
-    robot's (N, n), used where the detector takes them (motion_of)."""
+    robot's (N, n), used where the detector takes them (motion_of). inputs: the samples are the
+    detector's inputs, whose deviations it filters first (deviation_filter "median3"), not a
+    reference's, which it takes as they are (a taught one holds the filter's output already)."""
     q = np.atleast_2d(np.asarray(q, float))
     deviation = np.atleast_2d(np.asarray(deviation, float))
+    if inputs and settings.deviation_filter == "median3":
+        deviation = median_of_three(deviation)
     if q.shape != deviation.shape or q.shape[1] != settings.n_joints:
         raise ValueError(f"q {q.shape} and deviation {deviation.shape} must be (samples, {settings.n_joints} joints)")
     qd, qdd = motion_of(settings, q, qd, qdd)
     signed = np.atleast_2d(signed_levers_of(settings, q, qd, qdd))
     scaled, force = scaled_from_levers(settings, signed, deviation)
-    return Matched(signed, np.abs(signed), scaled, np.atleast_1d(force))
+    return Matched(signed, np.abs(signed), scaled, np.atleast_1d(force),
+                   np.atleast_1d(force_channel_of(settings, signed, deviation)))

@@ -114,6 +114,40 @@ def task_force(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: float =
     return np.where(norm > lever_min * lever_min, fit / np.where(norm > 0, norm, 1.0), 0.0)
 
 
+def force_projection(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: float = 1e-3) -> np.ndarray:
+    """The task force's projection on the levers, sum s_k d_k / |s| per sample: the deviations'
+    component along the levers, in their unit (never more than |d|; 0 where |s| is below lever_min)."""
+    d, s = np.atleast_1d(np.asarray(deviation, float)), np.atleast_1d(np.asarray(signed_lever, float))
+    fit, norm = np.sum(s * d, axis=-1), np.sum(s * s, axis=-1)
+    return np.where(norm > lever_min * lever_min, fit / np.sqrt(np.where(norm > 0, norm, 1.0)), 0.0)
+
+
+def median_of_three(deviation: ArrayLike) -> np.ndarray:
+    """Each sample's median with the two samples before it, samples (N, n) or (N,) in time order,
+    the first standing in for the ones before it (deviation.filter "median3", as the detector does
+    from its first sample on: despike.h)."""
+    x = np.asarray(deviation, float)
+    if len(x) == 0:
+        return x.copy()
+    padded = np.concatenate([x[:1], x[:1], x])
+    return np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+
+
+class MedianOfThree:
+    """median_of_three one sample at a time: push gives the median of a sample and the two before it."""
+
+    def __init__(self) -> None:
+        self._held: list[np.ndarray] = []
+
+    def push(self, sample: ArrayLike) -> np.ndarray:
+        """The median of sample (n,) and the two samples pushed before it (the first for missing ones)."""
+        now = np.asarray(sample, float)
+        last = self._held[-1] if self._held else now
+        earlier = self._held[-2] if len(self._held) >= 2 else last
+        self._held = [*self._held, now][-2:]
+        return np.median(np.stack([earlier, last, now]), axis=0)
+
+
 def ka_mdtw(a: ArrayLike, lever_a: ArrayLike, b: ArrayLike, lever_b: ArrayLike, lever_min: float = 1e-3) -> Match:
     """KA-mDTW (eqs. 19-24): mDTW of the lever-scaled measurement against the lever-scaled reference."""
     return mdtw(scale(a, lever_a, lever_min), scale(b, lever_b, lever_min))

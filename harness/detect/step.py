@@ -22,3 +22,4 @@ class StepResult:
     cells: int = -1
     force_match: object = None     # lever mode residual, once ready: the task force's Match
     force_estimate: float | None = None     # the task force of the sample (force.estimate)
+    force_scaled: float | None = None       # what the force channel matches of it (force.scaled)

@@ -18,7 +18,7 @@ from ..fmi.detector_settings import DetectorSettings
 from ..fmi.driver import run_fmu
 from ..fmi.record import FMU_TIME, RunRecord
 from ..fmi.variables import DETECTOR
-from .matched import scaled_from_levers, signed_levers_of
+from .matched import force_channel_of, scaled_from_levers, signed_levers_of
 from .motion import MotionFilter
 from .profile import ThresholdProfile
 from .step import StepResult
@@ -48,6 +48,7 @@ class Detector:
         self.reference_deviation = np.zeros((0, n))
         self.reference_scaled = np.zeros((0, n))
         self.reference_force = np.zeros(0)
+        self._despike = matching.MedianOfThree() if settings.deviation_filter == "median3" else None
         self._scaled = deque(maxlen=settings.window)
         self._raw = deque(maxlen=settings.window)
         self._force = deque(maxlen=settings.window)
@@ -55,7 +56,7 @@ class Detector:
     def _scale(self, q, deviation, qd=None, qdd=None):
         signed = signed_levers_of(self.settings, q, qd, qdd, self.chain)
         scaled, force = scaled_from_levers(self.settings, signed, deviation)
-        return np.abs(signed), scaled, force
+        return np.abs(signed), scaled, force, force_channel_of(self.settings, signed, deviation)
 
     def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
         """Store a reference (N, n); it is scaled once, here."""
@@ -65,9 +66,9 @@ class Detector:
         if self.settings.uses_payload_levers:   # a reference holds no qd, qdd: estimated from its q, from its first row
             self._reference_motion.reset()
             qd, qdd = self._reference_motion.run(q)
-        _, scaled, force = self._scale(q, deviation, qd, qdd)
+        _, scaled, _, channel = self._scale(q, deviation, qd, qdd)
         self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, np.atleast_2d(scaled)
-        self.reference_force = np.atleast_1d(force)
+        self.reference_force = np.atleast_1d(channel)
         self.clear_window()
 
     def clear_window(self) -> None:
@@ -82,6 +83,8 @@ class Detector:
         robot's) and match the window against the reference."""
         q = np.asarray(q, dtype=float)
         deviation = np.asarray(deviation, dtype=float)
+        if self._despike is not None:
+            deviation = self._despike.push(deviation)
         if self.settings.uses_payload_levers:
             estimate = self._motion.push(q)
             if self.settings.takes_motion_inputs:
@@ -89,10 +92,11 @@ class Detector:
                     raise ValueError("velocity_source = 'inputs': give qd and qdd to step")
             else:
                 qd, qdd = estimate
-        lever, scaled, force = self._scale(q, deviation, qd, qdd)
+        lever, scaled, force, channel = self._scale(q, deviation, qd, qdd)
         self._scaled.append(scaled)
         self._raw.append(deviation)
-        self._force.append(float(np.asarray(force).reshape(-1)[0]))
+        self._force.append(float(np.asarray(channel).reshape(-1)[0]))
+        force_estimate = float(np.asarray(force).reshape(-1)[0])
         n = self.chain.n_joints
         cost, raw_cost = np.zeros(n), np.zeros(n)
         start, end = -np.ones(n, dtype=int), -np.ones(n, dtype=int)
@@ -103,7 +107,8 @@ class Detector:
                 match = matching.mdtw(window_scaled[:, k], self.reference_scaled[:, k])
                 cost[k], start[k], end[k] = match.cost, match.start, match.end
                 raw_cost[k] = matching.dtw(window_raw[:, k], self.reference_deviation[match.start:match.end + 1, k])
-        result = StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled, force_estimate=self._force[-1])
+        result = StepResult(ready, cost, start, end, raw_cost, lever, deviation, scaled, force_estimate=force_estimate,
+                            force_scaled=self._force[-1])
         if ready and self.settings.has_force_channel:     # the task force's own channel
             result.force_match = matching.mdtw(np.array(self._force), self.reference_force)
         return result

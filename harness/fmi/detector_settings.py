@@ -19,6 +19,8 @@ DH_CONVENTIONS = ('standard', 'modified')
 FORCE_FRAMES = ('base', 'tool')
 METHODS = ('ka-mdtw', 'mdtw')
 LEVER_MODES = ('clamp', 'regularized', 'residual')
+FORCE_CHANNELS = ('force', 'projection')
+DEVIATION_FILTERS = ('none', 'median3')
 MATCHERS = ('auto', 'plain', 'lanes', 'strips', 'strips-avx2')
 FORCE_MODES = ('fixed', 'payload')
 VELOCITY_SOURCES = ('estimate', 'inputs')
@@ -69,6 +71,10 @@ PARAMETERS = (
               0.0),
     Parameter('lever.mode', 'lever_mode', 'Integer', False, LEVER_MODES, 0, 2,
               'clamp'),
+    Parameter('force.channel', 'force_channel', 'Integer', False, FORCE_CHANNELS, 0, 1,
+              'force'),
+    Parameter('deviation.filter', 'deviation_filter', 'Integer', False, DEVIATION_FILTERS, 0, 1,
+              'none'),
     Parameter('referenceFile', 'reference_file', 'String', False, None, None, None,
               ''),
     Parameter('referenceOutputFile', 'reference_output_file', 'String', False, None, None, None,
@@ -154,6 +160,15 @@ class DetectorSettings(DetectorRules):
     #   (l^2 + lever.min^2), smooth through zero levers; 2 the residual d - s F (s the signed lever, F the task force
     #   that best explains all joints)
     lever_mode: str = 'clamp'
+    # force.channel: lever.mode 2: what the task force's channel matches of the task force F = sum s_k d_k / sum s_k^2:
+    #   0 F itself (the deviation's unit per metre; its noise grows as every lever shrinks); 1 its projection F |s| =
+    #   sum s_k d_k / |s|, the deviations' component along the levers, in their own unit (never more than |d|)
+    force_channel: str = 'force'
+    # deviation.filter: What the detector does to each sample's deviation tau - tauNominal before anything else: 0
+    #   nothing; 1 the median of it and the two samples before it, joint by joint: a glitch of one sample (a controller
+    #   log's target current) vanishes, a change of two samples or more passes one sample late. A reference file is
+    #   taken as it is (a taught one holds the filter's output)
+    deviation_filter: str = 'none'
     # referenceFile: Reference CSV (header q1..qN,deviation1..deviationN): absolute path, or relative to the FMU's
     #   resources folder; empty = none (teach one)
     reference_file: str = ''
