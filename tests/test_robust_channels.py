@@ -90,7 +90,8 @@ def test_the_projection_is_the_deviations_along_the_levers(detector_fmu, tmp_pat
     np.testing.assert_allclose(projected["force.scaled"], np.sum(levers * dev_run, axis=1) / norm, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(projected["force.estimate"], force["force.estimate"])   # F is F either way
     np.testing.assert_array_equal(force["force.scaled"], force["force.estimate"])
-    np.testing.assert_array_equal(projected.joints("joint[k].cost"), force.joints("joint[k].cost"))       # the joints' residuals are the same
+    # the joints' residuals are the same
+    np.testing.assert_array_equal(projected.joints("joint[k].cost"), force.joints("joint[k].cost"))
     assert np.all(np.abs(projected["force.scaled"]) <= np.linalg.norm(dev_run, axis=1) * (1 + 1e-12))
     assert not np.array_equal(projected["force.cost"], force["force.cost"])
 
