@@ -103,6 +103,11 @@ def _force_threshold(args) -> float:
     return read_force_threshold(args.thresholds)
 
 
+def _false_alarms(args):
+    from .commission.workflow import read_false_alarm_rate
+    return read_false_alarm_rate(args.thresholds)
+
+
 def _profile(args):
     from .commission.workflow import read_profile_path
     return read_profile_path(args.thresholds)
@@ -216,7 +221,8 @@ def _cmd_monitor(args) -> int:
                            "(kamdtw replay)")
     out = _output(args.out, folder=True)
     with _writing(out):
-        run = monitor(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args))
+        run = monitor(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args),
+                      false_alarms=_false_alarms(args))
     return _report(args, run)
 
 
@@ -227,7 +233,8 @@ def _cmd_replay(args) -> int:
     out = _output(args.out, folder=True)
     with _writing(out):
         result = replay_recording(args.recording, scenario, reference, thresholds, out, args.events, layout,
-                                  force_threshold=_force_threshold(args), profile=_profile(args))
+                                  force_threshold=_force_threshold(args), profile=_profile(args),
+                                  false_alarms=_false_alarms(args))
     if args.events:
         found = sum(e["detected"] for e in result.events)
         print(f"events: {found} of {len(result.events)} detected, {result.false_alarm_samples} false-alarm samples "

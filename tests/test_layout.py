@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "harness"     # the source tree, whichever copy is imported
 # a layer may import from the layers with a lower number; sim and detect know nothing of each other
 LAYERS = {"_native": 0, "_lazy": 0, "_builtin": 0, "fmi": 0, "model": 0, "sim": 1, "detect": 1,
-          "commission": 2, "benchmarks": 2, "cli": 3}
+          "commission": 2, "benchmarks": 2, "cli": 3, "_palette": 0}
 SIBLINGS_APART = {("sim", "detect"), ("detect", "sim"), ("commission", "benchmarks"), ("benchmarks", "commission")}
 
 

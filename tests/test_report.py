@@ -57,7 +57,10 @@ def test_report_leaves_the_callers_pyplot_alone_and_writes_valid_pngs(tmp_path, 
             assert len(np.unique(np.asarray(image.convert("L")))) > 10   # something is drawn
     assert files.summary.read_text() == files.summary_data.text()
     assert files.summary_data.anomalies[0]["detected"]
-    assert files.html.read_text().count("data:image/png;base64,") == 3
+    page = files.html.read_text()
+    for name in files.figures:          # each PNG inline, as written
+        import base64
+        assert f'<img alt="{name}" src="data:image/png;base64,{base64.b64encode(files.figures[name].read_bytes()).decode()}"' in page
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cost.png", "match.png", "report.html", "signals.png",
                                                          "summary.txt"]     # no temporary file left
 

@@ -49,12 +49,13 @@ def run_demo(out_dir: os.PathLike | str = Path("kamdtw-demo"), seed: int = 1,
     other_places = scenario.targets + rng.uniform(-scenario.pose_variation, scenario.pose_variation,
                                                   scenario.targets.shape)
     nominal = monitor(replace(scenario, anomalies=[]), reference, thresholds, out_dir / "other-places", other_places,
-                      f"{scenario.name}: other place positions", seed_offset=20, force_threshold=cal.force_threshold)
+                      f"{scenario.name}: other place positions", seed_offset=20, force_threshold=cal.force_threshold,
+                      false_alarms=cal.false_alarm_rate)
     other = nominal.report.summary_data
     say(f"monitor, other place positions: {other.false_alarm_samples} alarm samples "
         f"-> {nominal.report.html}")
     hit = monitor(scenario, reference, thresholds, out_dir / "collision", title=f"{scenario.name}: collision",
-                  seed_offset=30, force_threshold=cal.force_threshold)
+                  seed_offset=30, force_threshold=cal.force_threshold, false_alarms=cal.false_alarm_rate)
     summary = hit.report.summary_data
     for a in summary.anomalies:
         if a["detected"]:

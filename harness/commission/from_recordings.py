@@ -34,9 +34,9 @@ from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
-from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds, calibrated_thresholds,
-                       calibration_channels, check_calibrated_on, check_run_folder, detector_fmu_for, file_sha256,
-                       has_force_channel,
+from .workflow import (Calibration, FalseAlarmRate, Run, _absolute, _reference_view, _with_profile_thresholds,
+                       calibrated_false_alarms, calibrated_thresholds, calibration_channels, check_calibrated_on,
+                       check_run_folder, detector_fmu_for, file_sha256, has_force_channel,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
                        with_estimated_force)
 
@@ -388,16 +388,18 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
                      thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
                      events: os.PathLike | str | Sequence[tuple[float, float, str]] | None = None,
                      layout: Layout | str | None = None, force_threshold: float = 0.0,
-                     profile: os.PathLike | str | None = None) -> Replay:
+                     profile: os.PathLike | str | None = None, false_alarms: FalseAlarmRate | None = None) -> Replay:
     """A recording through the detector FMU (no robot FMU), each sample stepped with its own step
     size: out_dir/recording.csv with every input and output signal, the report, and the scores
     against known events (a file for read_events, or (start, end, label) intervals): an alarm
     from an event's start to report.GRACE s after its end detects it, any other is a false alarm
     (without events, None, the report calls them alarms: nothing says they are false).
     thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
-    differ from the recording's. profile: a threshold profile (default: the Calibration's, if any)."""
+    differ from the recording's. profile: a threshold profile (default: the Calibration's, if any).
+    false_alarms: what the thresholds' calibration expects, for the report (default: a Calibration's)."""
     check_run_folder(out_dir)
     check_calibrated_on(thresholds, reference)
+    false_alarms = calibrated_false_alarms(thresholds, false_alarms)
     scenario = with_calibrated_force(scenario, thresholds)
     profiled = profile_params(thresholds, profile)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
@@ -422,7 +424,8 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
                                     f"replay of {Path(recording).name}", _reference_view(robot.dh, params, reference),
-                                    params["window"], force_threshold if has_force_channel(params) else None)
+                                    params["window"], force_threshold if has_force_channel(params) else None,
+                                    unit=rec.unit or "N·m", parameters=params, false_alarms=false_alarms)
     summary = paths.summary_data
     return Replay(Run(signals, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)

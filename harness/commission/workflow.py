@@ -395,6 +395,17 @@ def split_thresholds(thresholds: ArrayLike | Calibration, force_threshold: float
     return np.asarray(thresholds, float), float(force_threshold)
 
 
+def read_false_alarm_rate(path: os.PathLike | str) -> FalseAlarmRate | None:
+    """The false alarms a thresholds file's calibration expects ("false_alarm_rate"), for a run's
+    report; None where the file records none (thresholds written by hand) or not in full."""
+    rate = _thresholds_document(path).get("false_alarm_rate")
+    fields = ("samples", "cycles", "cycles_upper_95")
+    if not isinstance(rate, dict) or not all(isinstance(rate.get(k), (int, float)) and not isinstance(rate.get(k), bool)
+                                             and np.isfinite(rate[k]) for k in fields):
+        return None
+    return FalseAlarmRate(*(float(rate[k]) for k in fields), str(rate.get("method", FalseAlarmRate.method)))
+
+
 def read_force_threshold(path: os.PathLike | str) -> float:
     """The task force channel's threshold of a thresholds file (lever mode 2), 0 where it has none."""
     try:
@@ -564,13 +575,17 @@ def check_run_folder(out_dir: os.PathLike | str) -> None:
 
 def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
             targets: ArrayLike | None = None, title: str | None = None, seed_offset: int = MONITOR_SEED_OFFSET,
-            force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Run:
+            force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
+            false_alarms: FalseAlarmRate | None = None) -> Run:
     """The scenario with its anomalies (targets replace its places/poses), the detector in the
     loop: its signals and report, written to out_dir (recording.csv and the report), whole
     (run_folder). thresholds: the joints' (and force_threshold the task force's, profile a
     threshold profile file), or a Calibration, which holds them (and the force direction, where
-    calibrate estimated it); a Calibration of another reference is refused (check_calibrated_on)."""
+    calibrate estimated it); a Calibration of another reference is refused (check_calibrated_on).
+    false_alarms: what the thresholds' calibration expects, for the report's verdict (default: a
+    Calibration's)."""
     check_calibrated_on(thresholds, reference)
+    false_alarms = calibrated_false_alarms(thresholds, false_alarms)
     scenario = with_calibrated_force(scenario, thresholds)
     profiled = profile_params(thresholds, profile)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
@@ -591,22 +606,31 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
                                     title or f"{scenario.name}: monitor",
                                     _reference_view(cell.robot.dh, cell.detector_params, reference),
                                     cell.detector_params["window"],
-                                    force_threshold if has_force_channel(cell.detector_params) else None)
+                                    force_threshold if has_force_channel(cell.detector_params) else None,
+                                    parameters=cell.detector_params, false_alarms=false_alarms)
     return Run(rec, paths.moved_to(out_dir))
 
 
 def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
            thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str, fmt: str = "auto",
-           force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Run:
+           force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
+           false_alarms: FalseAlarmRate | None = None) -> Run:
     """A recorded trajectory through the detector FMU (no robot FMU): its signals (out_dir/recording.csv)
     and the report, written to out_dir. fmt: "auto" (the cell's [recording] table, else the file's
     look), "csv" (ours), "rtde", or a preset of harness.commission.recording_layout. thresholds as
-    for monitor. With known events to score: harness.commission.from_recordings.replay_recording."""
+    for monitor, false_alarms too. With known events to score: harness.commission.from_recordings.replay_recording."""
     from .from_recordings import replay_recording
     scenario = with_calibrated_force(scenario, thresholds)
     layout = {"auto": None, "csv": "kamdtw", "rtde": "rtde"}.get(fmt, fmt)
     return replay_recording(recording_path, scenario, reference, thresholds, out_dir, layout=layout,
-                            force_threshold=force_threshold, profile=profile).run
+                            force_threshold=force_threshold, profile=profile, false_alarms=false_alarms).run
+
+
+def calibrated_false_alarms(thresholds: ArrayLike | Calibration, given: FalseAlarmRate | None = None) -> FalseAlarmRate | None:
+    """The false alarms a run's thresholds are expected to give: those given, else a Calibration's."""
+    if given is None and isinstance(thresholds, Calibration):
+        return thresholds.false_alarm_rate
+    return given
 
 
 def _with_profile_thresholds(rec: dict, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
