@@ -264,11 +264,11 @@ class ReportFiles:
 
 
 # --------------------------------------------------------------------------------------- PNG figures
-def _figure(rows: int, cols: int, figsize, **kw):
+def _figure(rows: int, cols: int, figsize, layout: str | None = "constrained", **kw):
     """A figure and its axes from matplotlib's object API: no pyplot, so the caller's backend,
     current figure and figure list stay as they were (and nothing needs closing)."""
     from matplotlib.figure import Figure
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout=layout)
     return fig, fig.subplots(rows, cols, **kw)
 
 
@@ -295,8 +295,7 @@ def _anomaly_handle(events):
 def _figure_legend(fig, handles) -> None:
     """One legend for the whole figure, above its panels: it covers no data, and every panel's
     lines are in it."""
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=min(len(handles), 5),
-               fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
 
 
 def _at_least(ax, values: np.ndarray, span: float) -> None:
@@ -348,7 +347,7 @@ def _signals_figure(data: ReportData, joints: list[int]) -> bytes:
                           ha="right", va="top", fontsize=8, color=palette.LEVER)
         _shade(ax, data.events)
     fig.suptitle("Deviation and equivalent lever length (cf. the paper's Fig. 3)"
-                 + (", and the task force" if rows[-1].name == "force" else ""), y=1.06)
+                 + (", and the task force" if rows[-1].name == "force" else ""))
     handles = [Line2D([], [], color=palette.DEVIATION, lw=1, label=f"deviation [{data.unit}]"),
                Line2D([], [], color=palette.LEVER, lw=1, label="lever length [mm]")]
     if rows[-1].name == "force":
@@ -392,7 +391,7 @@ def _cost_figure(data: ReportData, joints: list[int]) -> bytes:
         ax.set_ylabel(f"{ch.label} cost\n[{unit}]" + ("" if ch.on else "\n(alarm off)"))
         _shade(ax, data.events)
     fig.suptitle("KA-mDTW cumulative matching error and alarms"
-                 + (" (the joints', then the task force's channel)" if data.force is not None else ""), y=1.06)
+                 + (" (the joints', then the task force's channel)" if data.force is not None else ""))
     handles = [Line2D([], [], color=palette.COST, lw=1, label="cost")]
     if drawn["threshold"]:
         handles.append(Line2D([], [], color=palette.THRESHOLD, ls="--", lw=1, label="threshold"))
@@ -416,7 +415,7 @@ def _match_figure(data: ReportData, reference: tuple[np.ndarray, np.ndarray], wi
     s = int(np.flatnonzero(any_joint)[0]) if any_joint.any() else int(ready[len(ready) // 2])
     lo = max(0, s - window + 1)
     start, end = int(ch.match_start[s]), int(ch.match_end[s])
-    fig, axes = _figure(2, 2, figsize=(11, 5.5))
+    fig, axes = _figure(2, 2, figsize=(11, 5.5), layout=None)
     axes[0, 0].plot(ref_dev[:, k], color=palette.LEVER, lw=1, label="reference")
     axes[0, 0].axvspan(start, end, color=palette.ANOMALY, alpha=0.2, label="matched section")
     axes[0, 0].set_title(f"{ch.name} reference, unscaled")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._palette import series_style
 from .detectors import MATCHERS, detectors_of
 
 RATE_FOR_FORCE = 0.95
@@ -275,42 +276,66 @@ def _fraction(text: str) -> float:
     return hit / of if of else math.nan
 
 
+def _dodged(x: np.ndarray, i: int, count: int, log: bool) -> np.ndarray:
+    """Series i's x positions moved sideways by its place among count series (a few per cent of a
+    step between levels), so that series with equal values stand side by side, not on one another."""
+    shift = (i - (count - 1) / 2) / max(count, 1)
+    if log:
+        return x * np.exp(0.35 * shift * np.log(x[1] / x[0])) if len(x) > 1 else x
+    step = np.min(np.diff(x)) if len(x) > 1 else 1.0
+    return x + 0.35 * shift * step
+
+
+def _series(ax, x, y, i: int, count: int, label: str, log: bool = False) -> None:
+    """One detector's line in a benchmark figure: its own colour, dash and hollow marker (series_style),
+    the marker smaller for later series, so that a point under another still shows."""
+    style = series_style(i)
+    ax.plot(_dodged(np.asarray(x, float), i, count, log), y, color=style.color, ls=style.dash, marker=style.marker,
+            mfc="none", mew=1.2, ms=8 - 3 * i / max(count - 1, 1), lw=1.2, alpha=0.9, label=label)
+
+
 def plots(result: dict, out_dir: os.PathLike | str, table: list[dict] | None = None) -> list[Path]:
-    """detection-vs-force.png and false-alarms-vs-variation.png, one panel per task."""
+    """detection-vs-force.png and false-alarms-vs-variation.png, one panel per task; each detector
+    has the same colour, dash and marker in every panel (up to 12 distinct: harness._palette), its
+    points dodged sideways so that equal values stay visible, and one legend beside the panels."""
     from matplotlib.figure import Figure
     spec = result["spec"]
     table = summary(result) if table is None else table
     robot = ALL if len(spec.robots) > 1 else spec.robots[0]
     rows = [r for r in table if r["robot"] == robot]
+    names = list(dict.fromkeys(r["detector"] for r in rows))
     bins = np.asarray(spec.collision["bins"], float)
     centers = 0.5 * (bins[:-1] + bins[1:])
     out_dir = Path(out_dir)
     paths = []
-    fig = Figure(figsize=(4.2 * len(spec.tasks), 3.6), layout="constrained")
+    fig = Figure(figsize=(4.2 * len(spec.tasks) + 1.8, 3.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(spec.tasks), sharey=True))
     for ax, task in zip(axes, spec.tasks):
         for r in (r for r in rows if r["task"] == task):
             rates = [_fraction(r[f"rate_{lo:g}-{hi:g}N"]) for lo, hi in zip(bins[:-1], bins[1:])]
-            ax.plot(centers, rates, marker="o", label=r["detector"])
+            _series(ax, centers, rates, names.index(r["detector"]), len(names), r["detector"], log=True)
         ax.axhline(RATE_FOR_FORCE, color="0.6", lw=0.8, ls="--")
         ax.set(title=task, xlabel="collision force, N", xscale="log", xlim=(bins[0], bins[-1]), ylim=(-0.03, 1.03))
     axes[0].set_ylabel("detection rate")
-    axes[-1].legend(fontsize=7)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=7, title="detector",
+               title_fontsize=8)
     paths.append(out_dir / "detection-vs-force.png")
     fig.savefig(paths[-1], dpi=110)
-    fig = Figure(figsize=(4.2 * len(spec.tasks), 6.4), layout="constrained")
+    fig = Figure(figsize=(4.2 * len(spec.tasks) + 1.8, 6.4), layout="constrained")
     axes = np.atleast_2d(fig.subplots(2, len(spec.tasks), sharey=True)).reshape(2, len(spec.tasks))
     for col, task in enumerate(spec.tasks):
         for row_i, key in enumerate(("pose", "timing")):
             ax = axes[row_i, col]
             levels = spec.variation[key]
             for r in (r for r in rows if r["task"] == task):
-                ax.plot(levels, [_fraction(r[f"fa_{key}_{v:g}"]) for v in levels], marker="o", label=r["detector"])
+                _series(ax, levels, [_fraction(r[f"fa_{key}_{v:g}"]) for v in levels], names.index(r["detector"]),
+                        len(names), r["detector"])
             ax.set(title=task, xlabel=f"{key} variation level" + (", rad" if key == "pose" else ""),
                    ylim=(-0.03, 1.03))
         axes[0, col].set_ylabel("false-alarm cycles")
         axes[1, col].set_ylabel("false-alarm cycles")
-    axes[0, -1].legend(fontsize=7)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside right upper", fontsize=7, title="detector",
+               title_fontsize=8)
     paths.append(out_dir / "false-alarms-vs-variation.png")
     fig.savefig(paths[-1], dpi=110)
     return paths
