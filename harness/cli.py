@@ -331,8 +331,8 @@ def _cmd_commission(args) -> int:
     for step in result.steps:
         if step.status != "failed":     # a failed step is the error line
             _say(args, f"step {step.number} ({step.name}): {step.status}"
-                       + (f": {step.verdict}" if step.status == "skipped" else ""))
-    print(f"report: {result.report}")
+                       + (f": {step.verdict}" if step.status == "skipped" else f": {step.numbers}" if step.numbers else ""))
+    print(f"report: {result.report} (and {result.report.with_suffix('.html').name})")
     if result.failed is not None:
         raise CommandError(f"step {result.failed.number} ({result.failed.name}): {result.failed.verdict}")
     return 0

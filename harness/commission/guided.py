@@ -37,10 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _palette as palette
 from ..detect.force_direction import angle_between_lines
-from ..detect.levers import lever_lengths
+from ..detect.levers import lever_lengths, signed_levers
 from ..detect.reference import read_reference
 from ..fmi.files import write_atomic
+from ..model.dh import BASE, TOOL
 from . import check as checking
 from .export import package as package_fmu
 from .identify import Identification, comparison_lines, identify_dh, write_robot_table
@@ -54,8 +56,9 @@ MAX_FALSE_ALARM_CYCLES = 0.2    # the largest share of held-out nominal cycles w
 STEPS = ("identify", "teach", "force", "check-reference", "calibrate", "package")
 PASSED, FAILED, SKIPPED, INTERRUPTED = "passed", "failed", "skipped", "interrupted"
 REPORT_FILE = "commissioning.md"
+REPORT_PAGE = "commissioning.html"      # its twin for a browser: the same steps, the figures inline, the verdict in colour
 # the files each step writes into the folder; a commissioning removes those of teach on first
-OUTPUTS = {"identify": ("robot.toml",), "teach": ("reference.csv",), "force": (),
+OUTPUTS = {"identify": ("robot.toml",), "teach": ("reference.csv",), "force": ("force.png",),
            "check-reference": ("reference-check.json", "reference.png"),
            "calibrate": (THRESHOLDS_FILE, PROFILE_FILE, "calibration.png"), "package": ("KaMdtwDetector.fmu",)}
 
@@ -70,6 +73,7 @@ class CommissioningStep:
     verdict: str
     figures: list[str] = field(default_factory=list)
     files: list[str] = field(default_factory=list)
+    numbers: str = ""               # what the step came to in a number or two (kamdtw commission prints it)
 
 
 @dataclass
@@ -133,16 +137,62 @@ def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     q, deviation = read_reference(reference)
     levers = lever_lengths(checking.detector_chain(robot.dh, params), q,
                            [params["force.x"], params["force.y"], params["force.z"]], params["force.frame"])
-    fig = Figure(figsize=(10, 1.6 * q.shape[1]))
+    from matplotlib.lines import Line2D
+    from .report import LEVER_FLOOR
+    fig = Figure(figsize=(10, 1.6 * q.shape[1] + 0.6), layout="constrained")
     axes = fig.subplots(q.shape[1], 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):
-        ax.plot(deviation[:, k], color="tab:orange", lw=1)
-        ax.set_ylabel(f"J{k + 1} [N m]")
+        ax.plot(deviation[:, k], color=palette.DEVIATION, lw=1)
+        ax.set_ylabel(f"J{k + 1} [N·m]")
+        ax.ticklabel_format(axis="y", useOffset=False)
         twin = ax.twinx()
-        twin.plot(1000 * levers[:, k], color="tab:blue", lw=1)
+        lever = np.where(levers[:, k] <= LEVER_FLOOR, 0.0, levers[:, k])     # a zero lever's rounding: 0
+        twin.plot(1000 * lever, color=palette.LEVER, lw=1)
         twin.set_ylabel("lever [mm]")
-    axes[0].set_title("The taught reference: deviation (orange) and lever length (blue)")
+        twin.ticklabel_format(axis="y", useOffset=False)
+        if not lever.any():
+            twin.set_ylim(-0.05, 1.0)
+            twin.set_yticks([0])
+            ax.text(0.99, 0.9, "lever 0: the task force has no arm about this joint", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=8, color=palette.LEVER)
+    fig.legend(handles=[Line2D([], [], color=palette.DEVIATION, lw=1, label="deviation [N·m]"),
+                        Line2D([], [], color=palette.LEVER, lw=1, label="lever length [mm]")],
+               loc="outside upper center", ncol=2, fontsize=8, frameon=False, title_fontsize=11,
+               title="The taught reference: each joint's deviation, and its lever for the detector's force direction")
     axes[-1].set_xlabel("reference sample")
+    return _png(fig, path)
+
+
+def _force_figure(scenario: Scenario, reference: Path, check: checking.ReferenceCheck, path: Path) -> Path:
+    """The task force along the reference, F = sum s_k d_k / sum s_k^2 with s the signed levers (as
+    the detector's force.estimate): for the cell's direction and for the one the reference shows best."""
+    from matplotlib.figure import Figure
+    robot = scenario_robot(scenario)
+    params = detector_parameters(scenario, robot)
+    chain = checking.detector_chain(robot.dh, params)
+    q, deviation = read_reference(reference)
+    step = scenario.step
+    t = np.arange(len(q)) * step
+    fig = Figure(figsize=(10, 3), layout="constrained")
+    ax = fig.subplots()
+    directions = [(check.force, check.force_frame, f"the cell's direction (R² {check.detector_direction_r2:.3f})",
+                   palette.series_style(0))]
+    if check.estimate is not None:
+        best = check.estimate.best
+        directions.append((best.direction, best.frame, f"estimated, {best.frame} frame (R² {best.r2_profile:.3f})",
+                           palette.series_style(1)))
+    for direction, frame, label, style in directions:
+        s = signed_levers(chain, q, direction, BASE if frame == "base" else TOOL)
+        norm = (s ** 2).sum(axis=1)
+        force = np.where(norm > 1e-12, (s * deviation).sum(axis=1) / np.where(norm > 1e-12, norm, 1.0), np.nan)
+        ax.plot(t, force, color=style.color, ls=style.dash, lw=1, label=label)
+    for start, end in check.phases:
+        ax.axvspan(start * step, end * step, color="0.85", lw=0, zorder=0)
+    ax.plot([], [], color="0.85", lw=6, label="loaded phases")
+    ax.set_xlabel("time in the reference [s]")
+    ax.set_ylabel("task force [N]")
+    fig.legend(fontsize=8, loc="outside upper center", ncol=3, frameon=False, title_fontsize=11,
+               title="The task force along the taught reference, as the detector's force.estimate sees it")
     return _png(fig, path)
 
 
@@ -152,16 +202,19 @@ def _calibration_figure(cal: Calibration, path: Path) -> Path:
     peaks = np.asarray(cal.peak_costs)
     limits = list(cal.thresholds) + ([cal.force_threshold] if peaks.shape[1] > len(cal.thresholds) else [])
     names = [f"J{k + 1}" for k in range(len(cal.thresholds))] + ["force"] * (len(limits) - len(cal.thresholds))
-    fig = Figure(figsize=(8, 3))
+    fig = Figure(figsize=(8, 3.3), layout="constrained")
     ax = fig.subplots()
     for c in range(peaks.shape[1]):
-        ax.plot(np.full(len(peaks), c), peaks[:, c], "o", color="tab:green", ms=4, label="peak cost of a run" if c == 0 else None)
+        ax.plot(np.full(len(peaks), c), peaks[:, c], "o", color=palette.COST, mfc="none", ms=5,
+                label="highest cost of a run" if c == 0 else None)
         if limits[c] > 0:
-            ax.plot([c - 0.3, c + 0.3], [limits[c]] * 2, "k-", lw=2, label="threshold" if c == 0 else None)
+            ax.plot([c - 0.3, c + 0.3], [limits[c]] * 2, "-", color=palette.THRESHOLD, lw=2,
+                    label="threshold" if c == 0 else None)
     ax.set_xticks(range(len(names)), names)
     ax.set_yscale("log")
-    ax.legend(fontsize=8)
-    ax.set_title(f"Calibration: {cal.runs} nominal runs, thresholds {cal.margin:g} x the highest peak")
+    ax.set_ylabel("cost")
+    fig.legend(loc="outside upper center", ncol=2, fontsize=8, frameon=False, title_fontsize=11,
+               title=f"Calibration: {cal.runs} nominal runs, thresholds {cal.margin:g} × the highest peak")
     return _png(fig, path)
 
 
@@ -184,6 +237,8 @@ def _identify(result: Commissioning, noise: float, forced: bool) -> list[str]:
                f"{a.rms * 1e3:.3f} mm" for k, a in enumerate(identification.axes, 1)]
     figures += comparison_lines(identification, arm)[-2:]
     worst = int(np.argmax([a.rms for a in identification.axes]))
+    figures.append(f"numbers: worst rms TCP residual {identification.axes[worst].rms * 1e3:.3f} mm (joint {worst + 1}), "
+                   f"tolerance {IDENTIFY_TOLERANCE * 1e3:g} mm")
     if identification.axes[worst].rms > IDENTIFY_TOLERANCE:
         raise _Stop(f"joint {worst + 1}'s axis fits its TCP path with an rms residual of "
                     f"{identification.axes[worst].rms * 1e3:.3f} mm, above the tolerance of "
@@ -212,6 +267,7 @@ def _force(result: Commissioning, estimate_force: bool) -> tuple[list[str], Scen
                        f"R² {fit.r2_profile:.3f}{angle}")
     best = check.estimate.best
     figures.append(f"better frame: {best.frame}")
+    figures.append(f"files: {_force_figure(result.scenario, result.reference, check, result.out_dir / 'force.png')}")
     scenario = result.scenario
     if estimate_force:
         try:
@@ -223,6 +279,9 @@ def _force(result: Commissioning, estimate_force: bool) -> tuple[list[str], Scen
         scenario = checking.with_force_direction(scenario, direction, frame)
     else:
         used, r2 = "the cell's direction", check.detector_direction_r2
+    off = angle_between_lines(check.force, best.direction) if best.frame == check.force_frame else None
+    figures.append(f"numbers: {used} explains R² {r2:.3f} (at least {checking.MIN_R2} needed)"
+                   + (f"; the estimate is {off:.1f}° from the cell's" if off is not None else ""))
     if r2 < checking.MIN_R2:
         better = "" if estimate_force else (f"; the reference shows {_vector(best.direction)} in the {best.frame} "
                                             f"frame (R² {best.r2_profile:.3f}): --estimate-force uses it")
@@ -237,6 +296,9 @@ def _check_reference(result: Commissioning, judged: Scenario) -> list[str]:
     out = write_atomic(result.out_dir / "reference-check.json", check.to_json())
     figure = _reference_figure(judged, result.reference, result.out_dir / "reference.png")
     figures = check.text().splitlines()[1:] + [f"files: {out}", f"files: {figure}"]
+    watched = [f"J{j.joint}" for j in check.joints if j.monitored]
+    figures.append(f"numbers: monitor {', '.join(watched) or 'no joint'}; lever.min {check.recommended_lever_min:g} m "
+                   f"recommended; largest median lever {max(j.median_lever for j in check.joints):.3f} m")
     scaled = check.method == "ka-mdtw" and check.lever_mode in ("clamp", "regularized")
     if scaled and not check.sees_force:
         largest = max(check.joints, key=lambda j: j.median_lever)
@@ -259,6 +321,8 @@ def _calibrate(result: Commissioning, estimate_force: bool, max_false_alarm_cycl
                f"expected false alarms ({far.method}): {100 * far.samples:.3f} % of samples, {100 * far.cycles:.0f} % "
                f"of cycles, at most {100 * far.cycles_upper_95:.0f} % of cycles (95 % upper bound)",
                f"files: {result.out_dir / 'thresholds.json'}"]
+    figures.append(f"numbers: {cal.runs} nominal cycles; false alarms in {100 * far.cycles:.0f} % of them, at most "
+                   f"{100 * far.cycles_upper_95:.0f} % (95 % upper bound)")
     if cal.profile:       # [calibrate] profile = true: the threshold profile beside it
         figures.append(f"files: {cal.profile}")
     figures.append(f"files: {_calibration_figure(cal, result.out_dir / 'calibration.png')}")
@@ -273,7 +337,9 @@ def _package(result: Commissioning) -> list[str]:
     out = package_fmu(result.scenario, result.reference, result.calibration, result.out_dir / "KaMdtwDetector.fmu")
     result.fmu = out
     problems = validate_fmu(str(out))
-    figures = [f"fmpy validate_fmu: {len(problems)} problem{'' if len(problems) == 1 else 's'}", f"files: {out}"]
+    figures = [f"fmpy validate_fmu: {len(problems)} problem{'' if len(problems) == 1 else 's'}", f"files: {out}",
+               f"numbers: {len(problems)} problem{'' if len(problems) == 1 else 's'} (fmpy), "
+               f"{out.stat().st_size / 1024:.0f} KiB"]
     if problems:
         raise _Stop(f"fmpy finds {len(problems)} problem(s) in '{out}': {'; '.join(map(str, problems))}", figures)
     return figures
@@ -328,15 +394,18 @@ def commission_cell(scenario: Scenario, out_dir: os.PathLike | str, identify: bo
             raise
         finally:
             result.running = None
+        # a step's lines: its figures, and the files it wrote and its numbers, marked so
         files = [f.removeprefix("files: ") for f in figures if f.startswith("files: ")]
-        figures = [f for f in figures if not f.startswith("files: ")]
-        result.steps.append(CommissioningStep(number, name, status, DID[name], verdict, figures, files))
+        numbers = "; ".join(f.removeprefix("numbers: ") for f in figures if f.startswith("numbers: "))
+        figures = [f for f in figures if not f.startswith(("files: ", "numbers: "))]
+        result.steps.append(CommissioningStep(number, name, status, DID[name], verdict, figures, files, numbers))
         return status == PASSED
 
     def taught() -> list[str]:
         result.reference = teach(result.scenario, out_dir)
         q, _ = read_reference(result.reference)
-        return [f"{len(q)} samples of {q.shape[1]} joints, {len(q) * result.scenario.step:.2f} s", f"files: {result.reference}"]
+        return [f"{len(q)} samples of {q.shape[1]} joints, {len(q) * result.scenario.step:.2f} s", f"files: {result.reference}",
+                f"numbers: {len(q)} samples, {len(q) * result.scenario.step:.2f} s at {1 / result.scenario.step:g} Hz"]
 
     def forced() -> list[str]:
         nonlocal judged
@@ -380,7 +449,7 @@ def remove_outputs(out_dir: Path) -> None:
     stays: it may be a table identified by hand (kamdtw identify-dh), no later step reads it, and
     identify replaces it when it runs."""
     later = [name for step in STEPS[STEPS.index("teach"):] for name in OUTPUTS[step]]
-    for name in (REPORT_FILE, *later):
+    for name in (REPORT_FILE, REPORT_PAGE, *later):
         path = out_dir / name
         if path.is_file() or path.is_symlink():
             path.unlink()
@@ -427,6 +496,10 @@ def report_text(result: Commissioning) -> str:
             lines += [f"Skipped: {step.verdict}.", ""]
             continue
         lines += [step.did, ""]
+        if step.numbers:
+            lines += [f"**In numbers:** {step.numbers}.", ""]
+        if step.name == "calibrate" and result.calibration is not None and step.status != INTERRUPTED:
+            lines += _channel_table(result.calibration) + [""]
         if step.figures:
             lines += ["```", *step.figures, "```", ""]
         check = {PASSED: step.verdict, INTERRUPTED: f"not reached: {step.verdict}"}.get(step.status,
@@ -446,6 +519,86 @@ def report_text(result: Commissioning) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def _channel_rows(cal: Calibration) -> list[tuple[str, str, str, str]]:
+    """Per channel (the joints', the task force's where calibrated): its name, threshold, the highest
+    peak cost of the calibration runs and its margin below the threshold."""
+    peaks = np.asarray(cal.peak_costs, float)
+    limits = list(cal.thresholds) + ([cal.force_threshold] if peaks.shape[1] > len(cal.thresholds) else [])
+    rows = []
+    for c, limit in enumerate(limits):
+        name = f"J{c + 1}" if c < len(cal.thresholds) else "task force"
+        peak = float(peaks[:, c].max()) if len(peaks) else float("nan")
+        rows.append((name, f"{limit:.4g}" if limit > 0 else "off", f"{peak:.4g}",
+                     f"{limit / peak:.2f} ×" if limit > 0 and peak > 0 else "–"))
+    return rows
+
+
+def _channel_table(cal: Calibration) -> list[str]:
+    lines = ["| channel | threshold | highest cost of a calibration run | threshold / that |", "|---|---:|---:|---:|"]
+    return lines + [f"| {' | '.join(row)} |" for row in _channel_rows(cal)]
+
+
+def _status_colour(status: str) -> str:
+    return palette.VERDICT[{PASSED: "good", SKIPPED: "good", FAILED: "bad"}.get(status, "warn")]
+
+
+def report_page(result: Commissioning) -> str:
+    """commissioning.html's text: report_text's steps for a browser, the verdict in colour, each
+    step's numbers, figures (its PNG files inline: the page stands alone) and files."""
+    import base64
+    import html
+    import re
+    from .report_page import STYLE
+    failed = result.failed
+    headline = re.sub(r"\*\*(.*?)\*\*", r"\1", _headline(result))
+    level = "good" if result.finished and failed is None and result.running is None else (
+        "bad" if failed is not None and failed.status == FAILED else "warn")
+    colour = palette.VERDICT[level]
+    parts = [f"<h1>Commissioning of {html.escape(result.scenario.name)}</h1>",
+             f'<div class="verdict {level}" id="verdict" style="border-color:{colour};background:{colour}14">'
+             f'<h2 style="color:{colour}">{html.escape(headline)}</h2><ul>'
+             + "".join(f"<li>Step {s.number} ({html.escape(s.name)}): {html.escape(s.status)}"
+                       + (f": {html.escape(s.numbers)}" if s.numbers else "") + "</li>" for s in result.steps)
+             + "</ul></div>",
+             f'<p class="meta">Cell: <code>{html.escape(str(result.scenario.source or result.scenario.name))}</code>; '
+             f"robot: {html.escape(str(result.scenario.robot))}; output folder: "
+             f"<code>{html.escape(str(result.out_dir))}</code>.</p>"]
+    for step in result.steps:
+        parts.append(f'<h2 id="step-{step.name}">Step {step.number}: {html.escape(step.name)} '
+                     f'<span style="color:{_status_colour(step.status)}">({html.escape(step.status)})</span></h2>')
+        if step.status == SKIPPED:
+            parts.append(f"<p>Skipped: {html.escape(step.verdict)}.</p>")
+            continue
+        parts.append(f"<p>{html.escape(step.did)}</p>")
+        if step.numbers:
+            parts.append(f"<p><b>In numbers:</b> {html.escape(step.numbers)}.</p>")
+        if step.name == "calibrate" and result.calibration is not None and step.status != INTERRUPTED:
+            rows = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in row) + "</tr>"
+                           for row in _channel_rows(result.calibration))
+            parts.append('<table class="channels"><thead><tr><th>channel</th><th>threshold</th><th>highest cost of a '
+                         f"calibration run</th><th>threshold / that</th></tr></thead><tbody>{rows}</tbody></table>")
+        if step.figures:
+            parts.append("<pre>" + html.escape("\n".join(step.figures)) + "</pre>")
+        check = {PASSED: step.verdict, INTERRUPTED: f"not reached: {step.verdict}"}.get(step.status,
+                                                                                        f"failed: {step.verdict}")
+        parts.append(f'<p style="color:{_status_colour(step.status)}"><b>Check:</b> {html.escape(check)}</p>')
+        if step.files:
+            parts.append("<p>Files: " + ", ".join(f"<code>{html.escape(Path(f).name)}</code>" for f in step.files) + "</p>")
+        for f in step.files:
+            if f.endswith(".png") and Path(f).is_file():
+                data = base64.b64encode(Path(f).read_bytes()).decode()
+                parts.append(f'<figure><img alt="{html.escape(Path(f).stem)}" src="data:image/png;base64,{data}">'
+                             f"<figcaption>{html.escape(Path(f).name)}</figcaption></figure>")
+    left = [name for name in STEPS if name not in {s.name for s in result.steps}]
+    if left:
+        parts.append(f"<h2>Not run</h2><p>{html.escape(', '.join(left))}</p>")
+    return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Commissioning of "
+            f"{html.escape(result.scenario.name)}</title><style>{STYLE}</style></head><body>" + "\n".join(parts)
+            + "</body></html>\n")
+
+
 def write_report(result: Commissioning) -> Path:
-    """Write out_dir/commissioning.md (atomically)."""
-    return write_atomic(result.out_dir / REPORT_FILE, report_text(result))
+    """Write out_dir/commissioning.md and its twin commissioning.html (each atomically); the former's path."""
+    written = write_atomic(result.out_dir / REPORT_FILE, report_text(result))
+    write_atomic(result.out_dir / REPORT_PAGE, report_page(result))
+    return written

@@ -292,10 +292,11 @@ def _anomaly_handle(events):
                   if len(labels) <= 2 else f"anomalies ({len(labels)})")]
 
 
-def _figure_legend(fig, handles) -> None:
-    """One legend for the whole figure, above its panels: it covers no data, and every panel's
-    lines are in it."""
-    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
+def _figure_legend(fig, handles, title: str) -> None:
+    """One legend for the whole figure, above its panels under the figure's title: it covers no
+    data, and every panel's lines are in it."""
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 5), fontsize=8, frameon=False,
+               title=title, title_fontsize=11)
 
 
 def _at_least(ax, values: np.ndarray, span: float) -> None:
@@ -346,14 +347,13 @@ def _signals_figure(data: ReportData, joints: list[int]) -> bytes:
                 twin.text(0.99, 0.9, "lever 0: the task force has no arm about this joint", transform=ax.transAxes,
                           ha="right", va="top", fontsize=8, color=palette.LEVER)
         _shade(ax, data.events)
-    fig.suptitle("Deviation and equivalent lever length (cf. the paper's Fig. 3)"
-                 + (", and the task force" if rows[-1].name == "force" else ""))
     handles = [Line2D([], [], color=palette.DEVIATION, lw=1, label=f"deviation [{data.unit}]"),
                Line2D([], [], color=palette.LEVER, lw=1, label="lever length [mm]")]
     if rows[-1].name == "force":
         handles.append(Line2D([], [], color=palette.DEVIATION, lw=1,
                               label=f"task force estimate [{data.force_unit}] (last panel)"))
-    _figure_legend(fig, handles + _anomaly_handle(data.events))
+    _figure_legend(fig, handles + _anomaly_handle(data.events), "Deviation and equivalent lever length (cf. the paper's "
+                   "Fig. 3)" + (", and the task force" if rows[-1].name == "force" else ""))
     axes[-1, 0].set_xlabel("time [s]")
     return _png(fig)
 
@@ -390,8 +390,6 @@ def _cost_figure(data: ReportData, joints: list[int]) -> bytes:
         unit = data.force_unit if ch.name == "force" else data.cost_unit
         ax.set_ylabel(f"{ch.label} cost\n[{unit}]" + ("" if ch.on else "\n(alarm off)"))
         _shade(ax, data.events)
-    fig.suptitle("KA-mDTW cumulative matching error and alarms"
-                 + (" (the joints', then the task force's channel)" if data.force is not None else ""))
     handles = [Line2D([], [], color=palette.COST, lw=1, label="cost")]
     if drawn["threshold"]:
         handles.append(Line2D([], [], color=palette.THRESHOLD, ls="--", lw=1, label="threshold"))
@@ -399,7 +397,8 @@ def _cost_figure(data: ReportData, joints: list[int]) -> bytes:
         handles.append(Line2D([], [], color=palette.THRESHOLD, ls="--", lw=1, label="threshold (profile)"))
     if drawn["alarm"]:
         handles.append(Line2D([], [], color=palette.ALARM, ls="", marker=".", ms=6, label="alarm"))
-    _figure_legend(fig, handles + _anomaly_handle(data.events))
+    _figure_legend(fig, handles + _anomaly_handle(data.events), "KA-mDTW cumulative matching error and alarms"
+                   + (" (the joints', then the task force's channel)" if data.force is not None else ""))
     axes[-1, 0].set_xlabel("time [s]")
     return _png(fig)
 
