@@ -13,6 +13,12 @@ from harness.model.robots import VP6242_DH
 
 PI = math.pi
 
+
+def pytest_addoption(parser):
+    parser.addoption("--keep-screenshots", metavar="DIR", default=None,
+                     help="keep the report pages' browser screenshots in DIR (tests/test_report_pages.py; "
+                          "default: pytest's temporary folder)")
+
 VP6242 = VP6242_DH  # Denso VP-6242, standard DH (shared/robots/vp6242.md), stated once in harness.model.robots
 UR5 = DhChain(  # Universal Robots UR5, standard DH as published by the maker
     a=(0, -0.425, -0.39225, 0, 0, 0), alpha=(PI / 2, 0, 0, PI / 2, -PI / 2, 0),

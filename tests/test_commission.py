@@ -96,6 +96,41 @@ def test_commission_gives_the_thresholds_of_the_manual_steps_bit_for_bit(commiss
     assert one["runs"] == 2 and all(v > 0 for v in one["thresholds"])
 
 
+def test_commission_says_each_steps_numbers_and_the_report_shows_them(cell, tmp_path, capsys):
+    """Each step's line on the command line carries its numbers, checked against the files it
+    wrote; commissioning.md and commissioning.html show them, and the calibration's per-channel
+    table holds thresholds.json's thresholds."""
+    code, out, err = run(capsys, "commission", cell, "--out", tmp_path / "out")
+    assert code == 0, err
+    folder = tmp_path / "out"
+    q, _ = read_reference(folder / "reference.csv")
+    thresholds = json.loads((folder / "thresholds.json").read_text())
+    check = json.loads((folder / "reference-check.json").read_text())
+    far = thresholds["false_alarm_rate"]
+    said = dict(re.findall(r"^step \d \(([\w-]+)\): (.*)$", out, re.M))
+    assert said["teach"] == f"passed: {len(q)} samples, {len(q) * 0.008:.2f} s at 125 Hz"
+    assert said["force"].startswith(f"passed: the cell's direction explains R² {check['detector_direction_r2']:.3f}")
+    assert said["check-reference"].startswith("passed: monitor " + ", ".join(
+        f"J{j['joint']}" for j in check["joints"] if j["monitored"]))
+    assert said["calibrate"] == (f"passed: 2 nominal cycles; false alarms in {100 * far['cycles']:.0f} % of them, at most "
+                                 f"{100 * far['cycles_upper_95']:.0f} % (95 % upper bound)")
+    size = (folder / "KaMdtwDetector.fmu").stat().st_size
+    assert said["package"] == f"passed: 0 problems (fmpy), {size / 1024:.0f} KiB"
+    assert out.splitlines()[-1] == f"report: {folder / 'commissioning.md'} (and commissioning.html)"
+    md, page = (folder / "commissioning.md").read_text(), (folder / "commissioning.html").read_text()
+    for name in ("teach", "force", "check-reference", "calibrate", "package"):
+        numbers = said[name].removeprefix("passed: ")
+        assert f"**In numbers:** {numbers}." in md
+        import html
+        assert f"<b>In numbers:</b> {html.escape(numbers)}." in page
+    for k, value in enumerate(thresholds["thresholds"], 1):
+        assert re.search(rf"^\| J{k} \| {value:.4g} \| ", md, re.M)
+        assert f"<td>J{k}</td><td>{value:.4g}</td>" in page
+    assert f"| task force | {thresholds['force_threshold']:.4g} |" in md
+    assert "![force](force.png)" in md and (folder / "force.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert page.count('src="data:image/png;base64,') == 3       # force.png, reference.png, calibration.png inline
+
+
 def test_the_report_covers_every_step_and_the_package_carries_the_thresholds(commissioned):
     report = (commissioned / "commissioning.md").read_text()
     statuses = re.findall(r"^## Step (\d): ([\w-]+) \((\w+)\)$", report, re.M)
@@ -118,7 +153,8 @@ def test_the_report_covers_every_step_and_the_package_carries_the_thresholds(com
 
 
 # what a previous commissioning of another cell left in the folder (and a robot.toml, which stays)
-STALE = {"robot.toml": "[robot]\n", "thresholds.json": '{"thresholds": [27.3, 1, 1, 1, 1, 1]}\n',
+STALE = {"robot.toml": "[robot]\n", "commissioning.html": "<p>Commissioned</p>\n", "force.png": "old",
+         "thresholds.json": '{"thresholds": [27.3, 1, 1, 1, 1, 1]}\n',
          "threshold-profile.csv": "from_index,threshold_J1\n0,27.3\n", "calibration.png": "old",
          "reference-check.json": "{}\n", "KaMdtwDetector.fmu": "old FMU",
          "commissioning.md": "**Commissioned:** every step run passed its check.\n"}
@@ -149,8 +185,9 @@ def test_a_failing_check_stops_at_its_step_with_one_error_line_and_the_partial_r
     assert "**Stopped at step 4 (check-reference):**" in report and "calibrate, package" in report
     assert (tmp_path / "out" / "reference.csv").is_file() and not (tmp_path / "out" / "thresholds.json").exists()
     # no file of the previous commissioning stands beside this one's
-    assert sorted(os.listdir(tmp_path / "out")) == ["commissioning.md", "fmus", "reference-check.json", "reference.csv",
-                                                    "reference.png", "robot.toml", "run1"]
+    assert sorted(os.listdir(tmp_path / "out")) == ["commissioning.html", "commissioning.md", "fmus", "force.png",
+                                                    "reference-check.json", "reference.csv", "reference.png",
+                                                    "robot.toml", "run1"]
     assert (tmp_path / "out" / "run1" / "summary.txt").read_text() == "kept"
 
 
@@ -185,8 +222,8 @@ def test_an_interrupted_commission_says_where_and_leaves_no_file_of_the_previous
         ("4", "check-reference", "passed"), ("5", "calibrate", "interrupted")]
     assert "**Interrupted at step 5 (calibrate):** the files in this folder are not a commissioned cell" in report
     assert "Commissioned" not in report and "package (the run was interrupted)" in report
-    assert sorted(os.listdir(out)) == ["commissioning.md", "fmus", "reference-check.json", "reference.csv",
-                                       "reference.png", "robot.toml", "run1"]
+    assert sorted(os.listdir(out)) == ["commissioning.html", "commissioning.md", "fmus", "force.png",
+                                       "reference-check.json", "reference.csv", "reference.png", "robot.toml", "run1"]
     # nothing to package: the thresholds of the previous commissioning are gone, not paired with the new reference
     code, _, err = run(capsys, "package", cell, "--reference", out / "reference.csv", "--thresholds",
                        out / "thresholds.json", "--out", out / "KaMdtwDetector.fmu")

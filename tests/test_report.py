@@ -1,5 +1,6 @@
 """Reports: the summary's figures, written with matplotlib's object API (the caller's pyplot
 state and backend are left as they were), as valid PNG files, every file written whole."""
+import base64
 import os
 
 import numpy as np
@@ -58,9 +59,8 @@ def test_report_leaves_the_callers_pyplot_alone_and_writes_valid_pngs(tmp_path, 
     assert files.summary.read_text() == files.summary_data.text()
     assert files.summary_data.anomalies[0]["detected"]
     page = files.html.read_text()
-    for name in files.figures:          # each PNG inline, as written
-        import base64
-        assert f'<img alt="{name}" src="data:image/png;base64,{base64.b64encode(files.figures[name].read_bytes()).decode()}"' in page
+    for name, path in files.figures.items():          # each PNG inline, as written
+        assert f'<img alt="{name}" src="data:image/png;base64,{base64.b64encode(path.read_bytes()).decode()}"' in page
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cost.png", "match.png", "report.html", "signals.png",
                                                          "summary.txt"]     # no temporary file left
 
