@@ -411,3 +411,30 @@ def test_cli_reports_a_spec_without_collisions_and_a_missing_spec(tmp_path, caps
     assert "| snap-fit | ka-mdtw | 0/0 | 0/0 |" in out and (tmp_path / "out" / "detection-vs-force.png").is_file()
     assert main(["bench-detect", str(tmp_path / "missing.toml")]) != 0
     assert "no such file" in capsys.readouterr().err
+
+
+def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_path):
+    """Up to 12 series are told apart: 12 distinct colours, and no two series within 5 of each other
+    share a dash; every one of today's detectors shows in its own colour in the figure, the legend
+    beside the panels, not on them."""
+    from types import SimpleNamespace
+    from PIL import Image
+    from harness._palette import PALETTE, series_style
+    from harness.benchmarks.detection.detectors import DETECTORS
+    styles = [series_style(i) for i in range(12)]
+    assert len({s.color for s in styles}) == 12 and len({s.marker for s in styles}) == 12
+    assert all(styles[i].dash != styles[j].dash for i in range(12) for j in range(i + 1, min(i + 5, 12)))
+    names = list(DETECTORS)
+    assert 10 < len(names) <= len(PALETTE)
+    bins = [5, 10, 20, 40, 80]
+    spec = SimpleNamespace(tasks=("snap-fit",), robots=("vp6242",), collision={"bins": bins},
+                           variation={"pose": [0.0, 0.2], "timing": [0.0, 0.1]})
+    rows = [{"robot": "vp6242", "task": "snap-fit", "detector": name,
+             **{f"rate_{lo:g}-{hi:g}N": "1/2" for lo, hi in zip(bins[:-1], bins[1:])},       # all on one another
+             **{f"fa_{key}_{v:g}": "0/2" for key in ("pose", "timing") for v in spec.variation[key]}} for name in names]
+    force, _ = metrics.plots({"spec": spec}, tmp_path, rows)
+    with Image.open(force) as image:
+        pixels = np.asarray(image.convert("RGB"), int)
+    for i, name in enumerate(names):
+        rgb = np.array([int(PALETTE[i][k:k + 2], 16) for k in (1, 3, 5)])
+        assert (np.abs(pixels - rgb).max(axis=2) <= 32).sum() > 30, name      # lines drawn at alpha 0.9

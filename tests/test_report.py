@@ -128,3 +128,119 @@ def test_an_anomaly_detected_by_the_task_force_alone_says_so():
     unknown = report.summarize(rec, thresholds, None, force_threshold=9.0)     # no events known: alarms
     assert unknown.text().splitlines()[-1] == (f"alarms: {int(rec['force.alarm'].sum())} samples, first at "
                                                f"{start:.3f} s")
+
+
+# ------------------------------------------------------------------ a long recording on the screen
+def _brute_envelope(v, grid):
+    """Each bucket's lowest and highest value in the order they came, bucket by bucket."""
+    out = []
+    for start, size in zip(grid.starts, grid.sizes):
+        chunk = v[start:start + size]
+        if size == 1:
+            out.append(chunk[0])
+            continue
+        lo, hi = int(np.nanargmin(chunk)), int(np.nanargmax(chunk))
+        out += [chunk[lo], chunk[hi]] if lo <= hi else [chunk[hi], chunk[lo]]
+    return np.array(out)
+
+
+def test_a_long_signal_is_shown_as_its_buckets_extremes_and_every_sample_near_an_event():
+    from harness.commission import decimate
+    rng = np.random.default_rng(3)
+    n = 200_000
+    t = np.arange(n) * 0.008
+    v = rng.standard_normal(n)
+    v[123_457] = 50.0                       # a one-sample spike far from any event
+    v[:100] = np.nan                        # not ready yet
+    grid = decimate.display_grid(t, [(800.0, 800.25)], buckets=1000)
+    shown = decimate.envelope(v, grid)
+    assert len(shown) == len(grid.x) < 2 * 1000 + (2 * decimate.DETAIL_SECONDS + 0.25) / 0.008 + 10
+    np.testing.assert_array_equal(shown, _brute_envelope(v, grid))
+    assert shown.max() == 50.0 and grid.x[np.argmax(np.nan_to_num(shown, nan=-1))] <= t[123_457]
+    near = (t >= 800.0 - decimate.DETAIL_SECONDS) & (t <= 800.25 + decimate.DETAIL_SECONDS)
+    np.testing.assert_array_equal(np.isin(t[near], grid.x), True)      # every sample there, as it is
+    alarm = np.zeros(n, bool)
+    alarm[[5000, 5001, 150_000]] = True
+    at, peaks = decimate.marks(alarm, v, grid)
+    buckets = np.searchsorted(grid.starts, [5000, 150_000], "right") - 1
+    assert len(at) == len(set(buckets)) == 2 and set(at) <= {5000, 5001, 150_000}
+    assert peaks[0] == max(v[5000], v[5001])
+    small = decimate.display_grid(t[:1500])         # a short run: every sample, unchanged
+    np.testing.assert_array_equal(decimate.envelope(v[:1500], small), v[:1500])
+    np.testing.assert_array_equal(small.x, t[:1500])
+
+
+def test_the_report_names_each_signals_unit_as_the_recording_gives_it(tmp_path):
+    rec, thresholds, anomalies, reference, window = synthetic_run()
+    torque = report.report_data(rec, thresholds, anomalies, parameters={"lever.mode": 0})
+    assert (torque.unit, torque.cost_unit, torque.force_unit) == ("N·m", "N", "N")
+    residual = report.report_data(rec, thresholds, anomalies, parameters={"lever.mode": 2})
+    assert residual.cost_unit == "N·m"
+    current = report.report_data(rec, thresholds, anomalies, unit="A", parameters={"lever.mode": 1})
+    assert (current.unit, current.cost_unit) == ("A", "A/m")
+    assert report.report_data(rec, thresholds, anomalies, unit="A", parameters={"method": 1}).cost_unit == "A"
+    files = report.write_report(tmp_path, rec, thresholds, anomalies, "in amperes", reference, window, unit="A")
+    page = files.html.read_text()
+    assert "deviation [A]" in page and "cost [A/m]" in page and "N·m" not in page
+
+
+def test_the_verdict_says_detected_missed_false_alarms_or_alarms():
+    from harness.commission.report_page import verdict
+    from harness.commission.workflow import FalseAlarmRate
+    rec, thresholds, anomalies, _, _ = synthetic_run()
+    t = rec["time"]
+
+    def judged(rec, anomalies, **kw):
+        data = report.report_data(rec, thresholds, anomalies, **kw)
+        return verdict(data, report.summary_of(data))
+    # the synthetic run's J2 alarms from its anomaly on: detected, then alarms past the grace: false alarms
+    late = rec["alarm"].any(axis=1) & (t > 1.1 + report.GRACE)
+    assert late.any()
+    v = judged(rec, anomalies)
+    assert v.level == "warn" and v.headline == "Detected 1 of 1 events, and false alarms on J2"
+    assert f"{int(late.sum())} false-alarm samples outside every event on J2, the first at {t[late][0]:.3f} s." in v.lines
+    clean = {**rec, "alarm": rec["alarm"] & ~late[:, None]}
+    first = np.flatnonzero(clean["alarm"].any(axis=1))[0]
+    v = judged(clean, anomalies, false_alarms=FalseAlarmRate(0.001, 0.05, 0.3))
+    assert v.level == "good" and v.headline == (f"Detected: collision at 1.000 s, after {1000 * (t[first] - 1.0):.0f} ms "
+                                                "on J2; no false alarm")
+    assert v.lines[-1] == ("The thresholds' calibration (leave one run out) expects false alarms in 0.100 % of samples "
+                           "and 5 % of cycles, at most 30 % of cycles (95 % upper bound).")
+    quiet = {**rec, "alarm": np.zeros_like(rec["alarm"])}
+    v = judged(quiet, anomalies)
+    assert v.level == "bad" and v.headline == "Missed: 1 of 1 events (collision)"
+    assert judged(quiet, None).headline == "No alarm" and judged(quiet, []).headline == "No alarm, none expected"
+    v = judged(rec, None)
+    first_any = t[rec["alarm"].any(axis=1)][0]
+    assert v.level == "warn" and v.headline == (f"Alarms on J2, the first at {first_any:.3f} s (the recording's events "
+                                                "are not known)")
+    assert judged(rec, []).level == "bad"          # alarms where nothing was to be detected
+
+
+def test_a_zero_lever_is_drawn_flat_and_the_cost_on_a_log_scale_where_it_spans_decades():
+    from matplotlib.figure import Figure
+    rec, thresholds, anomalies, _, _ = synthetic_run()
+    rec["lever"][:, 2] = 1e-17 * np.random.default_rng(1).standard_normal(len(rec["time"]))   # a zero lever's rounding
+    data = report.report_data(rec, thresholds, anomalies)
+    drawn = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return real_savefig(fig, *args, **kwargs)
+    Figure.savefig = keep
+    try:
+        report.figure_pngs(data)
+    finally:
+        Figure.savefig = real_savefig
+    signals, cost = drawn
+    lever_axes = [ax for ax in signals.axes if ax.get_ylabel() == "lever [mm]"]
+    assert [ax.get_ylim() for ax in lever_axes][1] == (-0.05, 1.0)       # J3 (the second shown): flat, no noise axis
+    assert lever_axes[0].get_ylim()[1] > 250                            # J2's real lever, in mm
+    peak = rec["cost"][rec["ready"], 1]
+    assert peak.max() > 100 * peak[peak > 0].min()
+    scales = [ax.get_yscale() for ax in cost.axes]
+    assert scales[0] == "log"
+    labels = [t.get_text() for t in cost.legends[0].get_texts()]
+    assert labels == ["cost", "threshold", "alarm", "anomaly: collision"]
+    assert [ax.get_ylabel() for ax in cost.axes] == ["J2 cost\n[N]", "J3 cost\n[N]"]
