@@ -1,6 +1,8 @@
 """The README's main command: RobotDynamics -> KaMdtwDetector co-simulation of the VP-6242 cell.
 Its claims hold: no false alarm on other place positions, an alarm shortly after an injected
 collision and none before it; the taught reference was written by the FMU."""
+import re
+
 import numpy as np
 import pytest
 
@@ -29,7 +31,9 @@ def test_demo_cell_claims(tmp_path, capsys):
         for name in ("report.html", "summary.txt", "signals.png", "cost.png", "match.png", "recording.csv"):
             assert (tmp_path / run / name).stat().st_size > 0, (run, name)
     html = (tmp_path / "collision" / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 3                        # self-contained
+    # self-contained: the three figures inline, Bokeh's JavaScript inline, nothing fetched
+    assert html.count('<img alt="') == 3 and html.count('src="data:image/png;base64,') == 3
+    assert not re.search(r"<(script|link)\b[^>]*\b(src|href)=", html) and "Bokeh" in html
     assert "alarm after" in capsys.readouterr().out
 
 

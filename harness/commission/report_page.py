@@ -223,9 +223,10 @@ def _plots(data: ReportData):
     on = [ch for ch in data.channels if ch.on]
     overview = None
     if on:
-        margin = np.max([np.asarray(ch.cost, float) / (ch.threshold_now if ch.threshold_now is not None
-                                                       else ch.threshold) for ch in on], axis=0)
-        margin = np.where(ready, margin, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):        # a profile's 0: no limit there
+            margin = np.max([np.asarray(ch.cost, float) / (ch.threshold_now if ch.threshold_now is not None
+                                                           else ch.threshold) for ch in on], axis=0)
+        margin = np.where(ready & np.isfinite(margin), margin, np.nan)
         name = add("margin", margin, positive=True)
         overview = figure(height=OVERVIEW_HEIGHT, sizing_mode="stretch_width", y_axis_type="log", tools="",
                           toolbar_location=None, title="Overview: drag or stretch the grey box to pick the stretch the "
