@@ -307,8 +307,8 @@ def _plots(data: ReportData):
 
 
 def report_page(data: ReportData, summary: Summary, pngs: dict[str, bytes]) -> str:
-    """report.html's text: the verdict, the channels' table, the interactive panels and the PNG
-    figures, in one file with Bokeh's JavaScript inline (bokeh.resources.INLINE): no network."""
+    """report.html's text: the verdict, the channels' table, the interactive panels, the PNG
+    figures and summary.txt's text, in one file with Bokeh's JavaScript inline (bokeh.resources.INLINE): no network."""
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
     layout, grid = _plots(data)
@@ -321,5 +321,7 @@ def report_page(data: ReportData, summary: Summary, pngs: dict[str, bytes]) -> s
             f"double-click or reset to see it all; a legend entry hides its line. They show {shown}.")
     header = (f"<h1>{html.escape(data.title)}</h1>{_verdict_html(verdict(data, summary))}"
               f"{_table_html(data, summary)}<p class='meta'>{html.escape(meta)}</p>")
+    # summary.txt's text too, to copy from
+    text = f"<details><summary>summary.txt</summary><pre>{html.escape(summary.text())}</pre></details>"
     return file_html(layout, resources=INLINE, title=data.title, template=TEMPLATE,
-                     template_variables={"style": STYLE, "header": header, "footer": _figures_html(pngs)})
+                     template_variables={"style": STYLE, "header": header, "footer": _figures_html(pngs) + text})
