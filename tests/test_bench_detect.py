@@ -164,7 +164,7 @@ def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle
     detector: that sample alone), and the alarms are put down to the glitch."""
     from harness.benchmarks.detection.run import thresholds_of
     text = TINY.replace("[collision]", "[artefacts]\nglitches = 1\nglitch_size = 0.5\nglitch_joints = [2]\n"
-                        "[detectors]\nonly = ['threshold', 'ka-mdtw']\njoints = 'all'\n[collision]")
+                        "[detectors]\nonly = ['threshold', 'ka-mdtw', 'ka-mdtw-residual-raw']\njoints = 'all'\n[collision]")
     spec = parse_spec(text.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]'), "glitch.toml")
     runs = plan(spec)
     reference = execute.reference_run(spec, next(r for r in runs if r.role == "reference"))
@@ -177,10 +177,12 @@ def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle
     clean, glitched = result["detectors"]["threshold"], result["artefacts"]["detectors"]["threshold"]
     assert not clean["alarm_cycle"] and clean["alarm_samples"] == 0
     assert glitched["alarm_samples"] == 1 and glitched["by_artefact"] == {"glitch": {"J2": 1}}
-    # a matcher's window carries the glitch: J2 alarms over the samples after it
-    matcher = result["artefacts"]["detectors"]["ka-mdtw"]
-    assert matcher["alarm_samples"] > result["detectors"]["ka-mdtw"]["alarm_samples"]
+    # an unfiltered matcher's window carries the glitch: J2 alarms over the samples after it
+    matcher = result["artefacts"]["detectors"]["ka-mdtw-residual-raw"]
+    assert matcher["alarm_samples"] > result["detectors"]["ka-mdtw-residual-raw"]["alarm_samples"]
     assert matcher["by_artefact"]["glitch"]["J2"] > 1
+    # the cells' matchers take each deviation's median of three first: the glitch is gone
+    assert result["artefacts"]["detectors"]["ka-mdtw"]["alarm_samples"] == result["detectors"]["ka-mdtw"]["alarm_samples"]
     # the run's rows and the summary say so, beside the clean figures
     bench = {"spec": spec, "references": {(nominal.robot, nominal.task): reference}, "scored": [result],
              "thresholds": {(nominal.robot, nominal.task): thresholds}}
@@ -431,12 +433,15 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
 
     def held_poses(spec, run, ctx):
         cycle, rec = real_cycle(spec, run, ctx)
-        n = len(rec["q"])
+        n = rec.n_samples
         carrying = np.arange(n) >= int(0.6 * n)
         q = np.where(carrying[:, None], loaded, unloaded)
         noise = 0.01 * np.random.default_rng(5).normal(size=q.shape)
         deviation = carrying[:, None] * 20.0 * signed_levers(VP6242_DH, q, (0.0, 0.0, -1.0), 0) + noise
-        return cycle, {**rec, "q": q, "tau": deviation, "tauNominal": np.zeros_like(q)}
+        held = rec.copy()
+        for variable, values in (("q", q), ("tau", deviation), ("tauNominal", np.zeros_like(q))):
+            held.set_joints(f"joint[k].{variable}", values)
+        return cycle, held
 
     monkeypatch.setattr(execute, "_cycle", held_poses)
     run = next(r for r in plan(tiny) if r.role == "reference" and r.task == "load-manipulation")

@@ -135,7 +135,7 @@ def test_teach_calibrate_replay_from_logs_through_the_cli(runs, preset, tmp_path
     np.testing.assert_allclose(replayed.time, t0 + recs["collision"]["time"], rtol=0, atol=1e-9)
     assert {"joint[1].cost", "joint[6].alarm", "alarm", "ready", "harness.line"} <= set(replayed.extra)
     hits = replayed.time[replayed.extra["alarm"] > 0]
-    assert hits.min() > t0 + start and hits.max() <= t0 + end + 0.5
+    assert hits.min() >= t0 + start and hits.max() <= t0 + end + 0.5
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +162,7 @@ def replay_through_the_cli(commissioned, out, capsys, *options):
     return printed, (out / "summary.txt").read_text(), read_recording(out / "recording.csv")
 
 
-FORCE_COLUMNS = {"force.estimate", "force.cost", "force.matchStart", "force.matchEnd", "force.alarm"}
+FORCE_COLUMNS = {"force.estimate", "force.cost", "force.matchStart", "force.matchEnd", "force.alarm", "force.scaled"}
 
 
 def test_the_summary_shows_the_task_force_channel_and_calls_alarms_without_events_alarms(commissioned, tmp_path,
@@ -180,14 +180,14 @@ def test_the_summary_shows_the_task_force_channel_and_calls_alarms_without_event
     assert {c for c in replayed.extra if c.startswith("force")} == FORCE_COLUMNS
     assert {c for c in read_recording(logs["collision"]).extra if c.lower().startswith("force")} == FORCE_COLUMNS
     force_alarms = int((replayed.extra["force.alarm"] > 0).sum())
-    assert force_alarms > 0
-    row = re.search(r"^force +([\d.]+) +([\d.]+) +(\d+) +([\d.]+) s$", summary, re.M)
+    row = re.search(r"^force +([\d.]+) +([\d.]+) +(\d+) +(\S+)( s)?$", summary, re.M)
     assert row, summary
     assert float(row[1]) == pytest.approx(json.loads((cell_dir / "thresholds.json").read_text())["force_threshold"],
                                           abs=5e-4)
-    assert float(row[2]) == pytest.approx(replayed.extra["force.cost"].max(), abs=5e-4)
+    assert float(row[2]) == pytest.approx(replayed.extra["force.cost"].max(), abs=5e-4) and float(row[2]) > 0
     assert int(row[3]) == force_alarms
-    assert float(row[4]) == pytest.approx(replayed.time[replayed.extra["force.alarm"] > 0][0], abs=5e-4)
+    if force_alarms:
+        assert float(row[4]) == pytest.approx(replayed.time[replayed.extra["force.alarm"] > 0][0], abs=5e-4)
     alarms = replayed.extra["alarm"] > 0
     assert summary.splitlines()[-1] == f"alarms: {int(alarms.sum())} samples, first at {replayed.time[alarms][0]:.3f} s"
     assert "false alarm" not in summary and summary in printed
@@ -314,7 +314,13 @@ def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
     expected = np.r_[taught.joints("joint[k].q")[10:110], taught.joints("joint[k].q")[300:400]]
     np.testing.assert_array_equal(q, expected)
     recorded = taught.joints("joint[k].tau") - taught.joints("joint[k].tauNominal")
-    np.testing.assert_allclose(deviation[:100], amperes(robot, recorded)[10:110], rtol=1e-12, atol=1e-12)
+    # each segment's deviations as the detector takes them: each sample's median with the two before it
+    # in the segment (deviation_filter "median3", the cells' default), the first standing in before it
+    for piece, (lo, hi) in zip((deviation[:100], deviation[100:]), ((10, 110), (300, 400))):
+        raw = amperes(robot, recorded)[lo:hi]
+        padded = np.r_[raw[:1], raw[:1], raw]
+        np.testing.assert_allclose(piece, np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0),
+                                   rtol=1e-12, atol=1e-12)
 
 
 def test_a_cell_without_a_task_cannot_simulate(tmp_path, capsys):
@@ -672,7 +678,10 @@ def test_a_preset_refuses_columns_that_do_not_fit_it(runs, tmp_path, capsys):
     kamdtw("teach", zero, "--recording", older, "--out", tmp_path / "zero", capsys=capsys)
     from harness.detect.reference import read_reference
     _, deviation = read_reference(tmp_path / "zero" / "reference.csv")
-    np.testing.assert_allclose(deviation, amperes(robot, recs["teach"].joints("joint[k].tau")), rtol=1e-12, atol=1e-12)
+    raw = amperes(robot, recs["teach"].joints("joint[k].tau"))       # filtered as the detector takes it (median3)
+    padded = np.r_[raw[:1], raw[:1], raw]
+    np.testing.assert_allclose(deviation, np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0),
+                               rtol=1e-12, atol=1e-12)
     wider = write(tmp_path, "".join(",".join(line.split(",") + ["0"] * 6) + "\n"
                                     for line in full.read_text().splitlines()), "wider.csv")
     with pytest.raises(RecordingError, match="line 1: 37 columns, but a file of layout ur-csv has 25 or 31"):

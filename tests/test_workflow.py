@@ -293,13 +293,13 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     from harness.detect.reference import read_reference
     scenario, reference, _, out, _ = cell
     drawn = {}
-    figures = report.figures
+    figure_pngs = report.figure_pngs
 
-    def drawing(rec, thresholds, anomalies=(), reference=None, window=None, **kw):
+    def drawing(data, reference=None, window=None, joints=None):
         drawn["reference"] = reference
-        return figures(rec, thresholds, anomalies, reference, window, **kw)
+        return figure_pngs(data, reference, window, joints)
 
-    monkeypatch.setattr(report, "figures", drawing)
+    monkeypatch.setattr(report, "figure_pngs", drawing)
     (tmp_path / "small.toml").write_text(SMALL)
     code = cli.main(["--quiet", "monitor", str(tmp_path / "small.toml"), "--reference", str(reference),
                      "--thresholds", str(out / "thresholds.json"), "--out", str(tmp_path / "run")])
@@ -309,7 +309,8 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     assert settings.lever_mode == "residual" and settings.force_mode == "payload"
     q, deviation = read_reference(reference)
     # the FMU's own: the reference taught again, each sample's scaled deviation as it stores it
-    held = run_detector(detector_fmu, q, deviation, parameters=settings.to_params(), teach=np.ones(len(q), bool),
-                        outputs=("scaled",)).joints("joint[k].scaled")
+    # (unfiltered: the file holds the deviations the detector took, after its filter, already)
+    held = run_detector(detector_fmu, q, deviation, parameters=settings.replace(deviation_filter="none").to_params(),
+                        teach=np.ones(len(q), bool), outputs=("scaled",)).joints("joint[k].scaled")
     np.testing.assert_array_equal(drawn["reference"][0], deviation)
     np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import report
+from ..detect.matching import median_of_three
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
 from ..fmi.record import LOG_LINE, RunRecord
@@ -149,9 +150,12 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
                              "holds one")
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
-    deviation = np.vstack([_deviation(p) for p in pieces])
     _check_window(scenario, step)
     settings = _settings(scenario, robot, step, "', '".join(str(path) for path in recordings))
+    # the reference holds what the detector's teach would store: its deviations after its filter, each
+    # piece filtered from its own first sample
+    deviation = np.vstack([median_of_three(_deviation(p)) if settings.deviation_filter == "median3" else _deviation(p)
+                           for p in pieces])
     window = settings.window
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
@@ -302,7 +306,8 @@ def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequen
         seen[digest] = path
     taught = _sample_rows(*read_reference(reference))
     for path, log in zip(recordings, logs):
-        if np.isin(taught, _sample_rows(log.q, log.tau - log.tau_nominal)).all():
+        deviation = log.tau - log.tau_nominal       # a reference taught from it holds it raw, or filtered (median3)
+        if any(np.isin(taught, _sample_rows(log.q, d)).all() for d in (deviation, median_of_three(deviation))):
             raise ValueError(f"calibration recording '{path}' holds every sample of the reference '{reference}': it is "
                              "the log the reference was taught from, and against its own samples it shows none of the "
                              "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "

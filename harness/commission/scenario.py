@@ -18,7 +18,8 @@ import numpy as np
 
 from .._builtin import builtin_names, builtin_or_path
 from .._fields import FieldReader, line_of
-from ..fmi.detector_settings import FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
+from ..detect.cell_detector import CELL_DEFAULTS
+from ..fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ..fmi.variables import DETECTOR
 from ..tasks import task as task_named
 from ..tasks import task_names
@@ -32,7 +33,8 @@ PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre
 # [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode
 # (task_force), tool (harness.commission.cell.detector_settings)); the words are the detector's
 # choices (harness.fmi.detector_settings)
-DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual"}
+DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual",
+                                     **CELL_DEFAULTS}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
@@ -235,8 +237,10 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         from .recording_layout import parse_layout_table
         s.recording = parse_layout_table(data["recording"], lambda k, m: r.fail("recording", k, m))
     r.unknown(detector, "detector", {"window", "method", "lever_min", "lever_mode", "force_mode", "force", "force_frame",
-                                     "tool"})
+                                     "tool", "deviation_filter", "force_channel"})
     r.choice(detector, "detector", "lever_mode", LEVER_MODES, DETECTOR_DEFAULTS["lever_mode"])
+    r.choice(detector, "detector", "deviation_filter", DEVIATION_FILTERS, DETECTOR_DEFAULTS["deviation_filter"])
+    r.choice(detector, "detector", "force_channel", FORCE_CHANNELS, cell_task.force_channel)
     force_mode = r.choice(detector, "detector", "force_mode", FORCE_MODES, "fixed")
     if "tool" in detector:
         tool = detector["tool"]

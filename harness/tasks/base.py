@@ -32,6 +32,13 @@ class Task:
     anomalies: tuple[str, ...] = ()
     force: tuple[float, float, float] = (0.0, 0.0, 1.0)    # default [detector].force: the force on the robot
     force_frame: str = "tool"               # default [detector].force_frame: "base" or "tool"
+    # default [detector].force_channel: what the task force's channel matches. "projection" (F |s|, in the
+    # deviation's unit) for a tool's push, whose task force F changes with the work anyway and which starts
+    # and stops near upright, where F = sum s d / sum s^2 is ill-posed (measured, the artefacts spec's
+    # snap-fit: F's false alarms on start/stop transients 904 -> 228 samples); "force" where F is the
+    # same at every pose (a carried payload's weight), which its projection would make pose-dependent
+    # again (the built-in load cell, 2 calibration runs: 50 % of held-out cycles false-alarmed with it, 0 without)
+    force_channel: str = "projection"
     settings_type: type = NoSettings        # a frozen dataclass of its own [task] fields, with their defaults
     # which of its stops (every move ends in one) wait for a part: [calibrate].pause lengthens them
     part_stops: slice | None = None

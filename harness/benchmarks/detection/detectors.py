@@ -22,6 +22,10 @@ ka-mdtw-payload
             ka-mdtw-residual with force.mode 1: the levers of a carried payload, J_v^T (g - a_c) / |g|,
             with the recorded qd, qdd of the robot (velocity.source 1; the reference's estimated
             from its q); the same as ka-mdtw-residual for the tool-frame tasks, where it does not apply
+ka-mdtw-residual-raw
+            ka-mdtw-residual without the cells' defaults for a controller's logs (CELL_DEFAULTS): no
+            median of three on the deviations, the task force itself matched on its channel, not its
+            projection: the residual mode as the cells ran it before
 ka-mdtw-profile, ka-mdtw-residual-profile
             the same costs as ka-mdtw and ka-mdtw-residual (one FMU run serves both), against a
             threshold profile along the reference instead of one threshold per joint: each
@@ -51,7 +55,10 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-regularized": {"method": "ka-mdtw", "lever_mode": "regularized"},
             "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
             "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
-                                "velocity_source": "inputs"}}
+                                "velocity_source": "inputs"},
+            # the residual mode as the cells ran it before CELL_DEFAULTS: no filter, the task force itself matched
+            "ka-mdtw-residual-raw": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "none",
+                                     "force_channel": "force"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
 DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
