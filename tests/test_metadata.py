@@ -62,7 +62,8 @@ def si_exponents(unit: str) -> dict:
 
 
 UNITLESS = {
-    "KaMdtwDetector": {"force.x", "force.y", "force.z", "force.estimate", "force.cost", "force.threshold"} | per_joint(
+    "KaMdtwDetector": {"force.x", "force.y", "force.z", "force.estimate", "force.scaled", "force.cost",
+                       "force.threshold"} | per_joint(
         ["joint[k].threshold", "joint[k].tau", "joint[k].tauNominal", "joint[k].deviation", "joint[k].scaled",
          "joint[k].cost", "joint[k].rawCost"]),
     "RobotDynamics": per_joint(["joint[k].axis.x", "joint[k].axis.y", "joint[k].axis.z", "joint[k].gear"]),

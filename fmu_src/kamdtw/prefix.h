@@ -9,6 +9,9 @@
 #ifdef FMI2_FUNCTION_PREFIX
 #define KAMDTW_PASTE_(a, b) a##b
 #define KAMDTW_PASTE(a, b) KAMDTW_PASTE_(a, b)
+#define kamdtw_despike_push KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_despike_push)
+#define kamdtw_despike_reset KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_despike_reset)
+#define kamdtw_detector_filter_deviation KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_filter_deviation)
 #define kamdtw_detector_append_observed KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_append_observed)
 #define kamdtw_detector_clear_reference KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_reference)
 #define kamdtw_detector_clear_window KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_window)
