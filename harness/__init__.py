@@ -51,7 +51,7 @@ _API = {
     # commissioning
     "load_scenario": "commission.scenario", "parse_scenario": "commission.scenario",
     "Scenario": "commission.scenario", "ScenarioError": "commission.scenario",
-    "read_recording": "commission.recording", "read_rtde": "commission.recording",
+    "read_recording": "commission.recording", "read_rtde": "commission.recording_layout",
     "write_recording": "commission.recording", "RecordingError": "commission.recording",
     "teach": "commission.workflow", "calibrate": "commission.workflow", "monitor": "commission.workflow",
     "replay": "commission.workflow", "read_thresholds": "commission.workflow",
@@ -88,11 +88,11 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .commission.demo import Demo, run_demo
     from .commission.export import export_ssp, package
     from .commission.identify import Identification, identify_dh, read_tcp_recording, write_robot_table
-    from .commission.recording import RecordingError, read_recording, read_rtde, write_recording
+    from .commission.recording import RecordingError, read_recording, write_recording
     from .commission.robot_table import scenario_robot
     from .commission.from_recordings import (Replay, calibrate_from_recordings, read_events, replay_recording,
                                              teach_from_recordings)
-    from .commission.recording_layout import Layout, RecordingWarning, read_log
+    from .commission.recording_layout import Layout, RecordingWarning, read_log, read_rtde
     from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
     from .commission.workflow import (Calibration, FalseAlarmRate, Run, calibrate, monitor, read_thresholds, replay,
                                       teach)

@@ -11,7 +11,8 @@ from harness import cli
 from harness.detect.twin import run_detector
 from harness.commission.cell import detector_settings
 from harness.fmi.record import RunRecord
-from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.recording import RecordingError, read_recording, write_recording
+from harness.commission.recording_layout import read_rtde
 from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package

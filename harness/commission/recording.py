@@ -7,8 +7,8 @@ detector's outputs: harness.fmi.record.run_columns), as monitor and replay write
 Lines starting with '#' are comments.
 
 Other layouts (Universal Robots RTDE ``record.py`` logs, UR's header-less CSV, any other through
-a cell's ``[recording]`` table) are read by harness.commission.recording_layout; ``read_rtde``
-reads RTDE logs with it.
+a cell's ``[recording]`` table) are read by harness.commission.recording_layout (read_log,
+read_rtde), which builds on this module.
 
 Every recording is read line by line (recording_lines): a regular file of at most MAX_BYTES, UTF-8
 text (a byte order mark at its start, which Excel writes, is skipped), lines that end with LF,
@@ -318,10 +318,3 @@ def _joint_columns(header: Sequence[str]) -> dict[str, list[str]] | None:
     return {signal: columns for signal, columns in names.items()
             if signal in ("q", "tau", "tauNominal") or all(c in header for c in columns)}
 
-
-def read_rtde(path: os.PathLike | str, n_joints: int = 6) -> Recording:
-    """Read a Universal Robots RTDE log (record.py): measured against the controller's target currents
-    (actual_current_k, target_current_k, A), or, where the log has no currents, the joint torques
-    (actual_current_as_torque_k, target_moment_k, N·m); times as the log has them."""
-    from .recording_layout import read_log, sniff_layout
-    return read_log(path, sniff_layout(path) if Path(path).is_file() else "rtde", n_joints)

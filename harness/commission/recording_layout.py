@@ -652,3 +652,10 @@ def warn_mismatches(reference: os.PathLike | str, step: float, unit: str, what: 
     import warnings
     for message in mismatches(reference, step, unit, what):
         warnings.warn(RecordingWarning(message), stacklevel=2)
+
+
+def read_rtde(path: os.PathLike | str, n_joints: int = 6) -> Recording:
+    """Read a Universal Robots RTDE log (record.py): measured against the controller's target currents
+    (actual_current_k, target_current_k, A), or, where the log has no currents, the joint torques
+    (actual_current_as_torque_k, target_moment_k, N·m); times as the log has them."""
+    return read_log(path, sniff_layout(path) if Path(path).is_file() else "rtde", n_joints)

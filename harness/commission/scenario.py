@@ -20,11 +20,12 @@ from .._builtin import builtin_names, builtin_or_path
 from .._fields import FieldReader, line_of
 from ..fmi.detector_settings import FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ..fmi.variables import DETECTOR
+from ..model.robot_table import RobotSpec, read_robot_table, robot_names
 from ..tasks import task as task_named
 from ..tasks import task_names
 
 if TYPE_CHECKING:
-    from .robot_table import RobotSpec
+    from ..model.robots import Robot
 
 BUILT_IN = Path(__file__).parent / "scenarios"
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
@@ -177,7 +178,6 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if not isinstance(table, dict):
             r.fail(None, name, "must be a table")
     r.unknown(cell, "cell", {"robot", "step", "jitter", "seed", "noise", "nominal"})
-    from .robot_table import parse_robot
     spec, robot_model = parse_robot(r, data, path, Scenario.robot)     # [robot], or [cell].robot
     s = Scenario(name=str(data.get("name", Path(path).stem)), robot=spec.label(), robot_spec=spec, source=path)
     s.step = r.number(cell, "cell", "step", s.step, low=1e-4, high=1.0)
@@ -224,8 +224,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                    "positive semi-definite inertia")
         s.speed = r.number(task, "task", "speed", s.speed, low=0.05, high=2.0)
         s.task_settings = cell_task.read_settings(r, task)
-        from .programs import program_duration
-        duration = program_duration(s)
+        duration = cell_task.duration(len(s.targets), s.move_time / s.speed, s.dwell, s.task_settings)
         if duration / s.step > MAX_STEPS:
             r.fail("task", key, f"the program ({len(s.targets)} cycles, move_time {s.move_time:g} s, dwell {s.dwell:g} s) "
                    f"lasts {duration:g} s, {duration / s.step:.0f} steps of {s.step:g} s: at most {MAX_STEPS} steps")
@@ -318,6 +317,42 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
             r.fail("anomaly", "mass", "a wrong payload needs its mass", i)
         s.anomalies.append(an)
     return s
+
+
+def parse_robot(r: FieldReader, data: dict, path: str, default: str = "vp6242") -> tuple[RobotSpec, Robot]:
+    """The robot of a parsed cell file (data): its [robot] table, or [cell].robot (default if
+    neither), checked field by field, and the Robot it describes; r.fail names the file, line and
+    field of what is wrong. A [robot].urdf is found relative to the cell file (path)."""
+    cell = data.get("cell", {})
+    if "robot" not in data:
+        robot = cell.get("robot", default)
+        if not isinstance(robot, str) or (robot not in robot_names() and not robot.endswith(".urdf")):
+            r.fail("cell", "robot", f"{robot!r} is neither a built-in robot ({', '.join(robot_names())}) "
+                   "nor a .urdf path")
+        if robot in robot_names():
+            spec = RobotSpec(name=robot)
+        else:   # a URDF beside the cell file, or else where the path leads from the working folder
+            beside = Path(path).resolve().parent / robot
+            spec = RobotSpec(urdf=str(beside) if not Path(robot).is_absolute() and beside.is_file() else robot)
+        return spec, _load(r, spec, "cell", "robot")
+    table = data["robot"]
+    if not isinstance(table, dict):
+        r.fail(None, "robot", "must be a table ([robot])")
+    if "robot" in cell:
+        r.fail("cell", "robot", "the file has a [robot] table too: give the robot in one place")
+    spec = read_robot_table(r, table, path)
+    field = "tcp_frame" if spec.tcp_frame is not None else spec.form
+    return spec, _load(r, spec, "robot", field)
+
+
+def _load(r: FieldReader, spec: RobotSpec, section: str, field: str) -> Robot:
+    """robot_from_spec, a failure (a malformed URDF, an unknown TCP frame) an error of the field."""
+    from ..model.robots import robot_from_spec      # pinocchio: loaded when a file is read, not on import
+    try:
+        return robot_from_spec(spec)
+    except Exception as exc:    # pinocchio's URDF parser raises plain RuntimeErrors
+        named = spec.urdf is not None and f"'{spec.urdf}'" in str(exc)     # our own refusals name the file
+        r.fail(section, field, str(exc) if named else f"{spec.label()!r} cannot be loaded: {exc}")
 
 
 def _within_limits(r: _Reader, key: str, q: np.ndarray, robot, prefix: str = "") -> None:
