@@ -54,8 +54,8 @@ _API = {
     "read_recording": "commission.recording", "read_rtde": "commission.recording_layout",
     "write_recording": "commission.recording", "RecordingError": "commission.recording",
     "teach": "commission.workflow", "calibrate": "commission.workflow", "monitor": "commission.workflow",
-    "replay": "commission.workflow", "read_thresholds": "commission.workflow",
-    "Calibration": "commission.workflow", "FalseAlarmRate": "commission.workflow", "Run": "commission.workflow",
+    "replay": "commission.from_recordings", "read_thresholds": "commission.workflow",
+    "Calibration": "commission.workflow", "FalseAlarmRate": "commission.report_contents", "Run": "commission.workflow",
     "read_log": "commission.recording_layout", "Layout": "commission.recording_layout",
     "RecordingWarning": "commission.recording_layout", "teach_from_recordings": "commission.from_recordings",
     "calibrate_from_recordings": "commission.from_recordings", "replay_recording": "commission.from_recordings",
@@ -90,12 +90,12 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .commission.identify import Identification, identify_dh, read_tcp_recording, write_robot_table
     from .commission.recording import RecordingError, read_recording, write_recording
     from .commission.robot_table import scenario_robot
-    from .commission.from_recordings import (Replay, calibrate_from_recordings, read_events, replay_recording,
+    from .commission.from_recordings import (Replay, calibrate_from_recordings, read_events, replay, replay_recording,
                                              teach_from_recordings)
     from .commission.recording_layout import Layout, RecordingWarning, read_log, read_rtde
     from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-    from .commission.workflow import (Calibration, FalseAlarmRate, Run, calibrate, monitor, read_thresholds, replay,
-                                      teach)
+    from .commission.report_contents import FalseAlarmRate
+    from .commission.workflow import Calibration, Run, calibrate, monitor, read_thresholds, teach
     from .detect.force_direction import ForceEstimate, ForceFit, estimate_force
     from .detect.levers import lever_lengths
     from .detect.matched import matched

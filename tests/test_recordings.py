@@ -16,7 +16,7 @@ from harness.commission.programs import anomaly_intervals, build_program, varied
 from harness.commission.recording import RecordingError, read_recording, write_recording
 from harness.fmi.record import RunRecord
 from harness.commission.recording_layout import read_log
-from harness.commission.report import GRACE
+from harness.commission.report_contents import GRACE
 from harness.commission.scenario import ScenarioError, parse_scenario
 from harness.commission.workflow import nominal_scenario
 

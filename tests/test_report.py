@@ -188,7 +188,7 @@ def test_the_report_names_each_signals_unit_as_the_recording_gives_it(tmp_path):
 
 def test_the_verdict_says_detected_missed_false_alarms_or_alarms():
     from harness.commission.report_page import verdict
-    from harness.commission.workflow import FalseAlarmRate
+    from harness.commission.report_contents import FalseAlarmRate
     rec, thresholds, anomalies, _, _ = synthetic_run()
     t = rec["time"]
 

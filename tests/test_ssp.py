@@ -25,7 +25,7 @@ from harness.fmi.build import build_fmu
 from harness.commission.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
 from harness.commission.programs import anomaly_intervals, build_program
 from harness.sim.cosim import robot_inputs
-from harness.commission.report import GRACE
+from harness.commission.report_contents import GRACE
 from harness.commission.scenario import parse_scenario
 from harness.commission.workflow import calibrate, monitor, teach
 from test_workflow import SMALL

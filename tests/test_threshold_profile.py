@@ -21,7 +21,8 @@ from harness.commission import workflow
 from harness.commission.export import package
 from harness.commission.recording import read_recording
 from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import calibrate, false_alarm_bound, monitor, read_profile_path, replay, teach
+from harness.commission.from_recordings import replay
+from harness.commission.workflow import calibrate, false_alarm_bound, monitor, read_profile_path, teach
 from harness.detect.twin import Detector, run_detector, step_alarms
 from harness.fmi.driver import Fmu, FmuError
 from harness.detect.reference import write_reference

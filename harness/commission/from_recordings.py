@@ -36,7 +36,8 @@ from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
-from .workflow import (Calibration, FalseAlarmRate, Run, _absolute, _reference_view, _with_profile_thresholds,
+from .report_contents import FalseAlarmRate
+from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds,
                        calibrated_false_alarms, calibrated_thresholds, calibration_channels, check_calibrated_on,
                        check_run_folder, detector_fmu_for, file_sha256,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
@@ -431,3 +432,17 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     summary = paths.summary_data
     return Replay(Run(out, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
                   out_dir / written.name)
+
+
+def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
+           thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str, fmt: str = "auto",
+           force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
+           false_alarms: FalseAlarmRate | None = None) -> Run:
+    """A recorded trajectory through the detector FMU (no robot FMU): its signals (out_dir/recording.csv)
+    and the report, written to out_dir. fmt: "auto" (the cell's [recording] table, else the file's
+    look), "csv" (ours), "rtde", or a preset of harness.commission.recording_layout. thresholds as
+    for monitor, false_alarms too. With known events to score: replay_recording."""
+    scenario = with_calibrated_force(scenario, thresholds)
+    layout = {"auto": None, "csv": "kamdtw", "rtde": "rtde"}.get(fmt, fmt)
+    return replay_recording(recording_path, scenario, reference, thresholds, out_dir, layout=layout,
+                            force_threshold=force_threshold, profile=profile, false_alarms=false_alarms).run

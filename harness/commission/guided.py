@@ -136,7 +136,7 @@ def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     q, deviation = read_reference(reference)
     levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation).lever
     from matplotlib.lines import Line2D
-    from .report import LEVER_FLOOR
+    from .report_contents import LEVER_FLOOR
     fig = Figure(figsize=(10, 1.6 * q.shape[1] + 0.6), layout="constrained")
     axes = fig.subplots(q.shape[1], 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import _palette as palette
 from . import decimate
-from .report import GRACE, LEVER_FLOOR, Channel, ReportData, Summary, _log_scale
+from .report_contents import GRACE, LEVER_FLOOR, Channel, ReportData, Summary, log_scale
 
 SIGNAL_HEIGHT = 200         # px, a signal's or a cost's panel
 OVERVIEW_HEIGHT = 110       # px, the overview strip
@@ -278,7 +278,7 @@ def _plots(data: ReportData):
                                   mode="vline"))
         # the cost, its threshold and the alarms
         cost = np.where(ready, np.asarray(ch.cost, float), np.nan)
-        log = _log_scale(ch.cost[ready], ch.threshold)
+        log = log_scale(ch.cost[ready], ch.threshold)
         state = ("threshold profile" if ch.threshold_now is not None else f"threshold {ch.threshold:.4g} {cost_unit}") \
             if ch.on else "alarm off"
         p = panel(f"{ch.label}: cost ({state}{', log scale' if log else ''})", "log" if log else "linear")

@@ -4,6 +4,7 @@ teach      run the cell's nominal cycle, store the reference the detector FMU wr
 calibrate  nominal cycles with noise and pose variation -> per-joint thresholds, false-alarm estimate
 monitor    run the scenario (its anomalies injected) with the detector in the loop -> report
 replay     feed a recording (ours, or a UR RTDE log) through the detector FMU -> report
+           (harness.commission.from_recordings, with the steps from recordings)
 
 Packaging for other tools (``package``, ``export_ssp``) is in ``harness.commission.export``.
 """
@@ -36,21 +37,13 @@ from .cell import make_cell, run_cell
 from .programs import anomaly_intervals, build_program, program_targets, varied_timing
 from .recording import write_recording
 from .report import ReportFiles
+from .report_contents import FalseAlarmRate
 from .scenario import Scenario
 
 THRESHOLDS_FILE = "thresholds.json"
 PROFILE_FILE = "threshold-profile.csv"   # beside thresholds.json, with [calibrate] profile = true
 MONITOR_SEED_OFFSET = 7    # monitor's noise seed is the scenario's plus this (the calibration runs' are +100...)
 PROFILE_FLOOR = 0.25  # no bin of a profile below this fraction of the channel's constant threshold
-
-
-@dataclass(frozen=True)
-class FalseAlarmRate:
-    """The false alarms a calibration expects, estimated by leaving each run out in turn."""
-    samples: float              # fraction of the held-out runs' ready samples with an alarm
-    cycles: float               # fraction of the runs with an alarm
-    cycles_upper_95: float      # 95 % upper confidence bound of that (Clopper-Pearson)
-    method: str = "leave one run out"
 
 
 @dataclass(frozen=True)
@@ -604,21 +597,6 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
                                     force_threshold if cell.detector.has_force_channel else None,
                                     parameters=cell.detector.to_params(), false_alarms=false_alarms)
     return Run(rec, paths.moved_to(out_dir))
-
-
-def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
-           thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str, fmt: str = "auto",
-           force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
-           false_alarms: FalseAlarmRate | None = None) -> Run:
-    """A recorded trajectory through the detector FMU (no robot FMU): its signals (out_dir/recording.csv)
-    and the report, written to out_dir. fmt: "auto" (the cell's [recording] table, else the file's
-    look), "csv" (ours), "rtde", or a preset of harness.commission.recording_layout. thresholds as
-    for monitor, false_alarms too. With known events to score: harness.commission.from_recordings.replay_recording."""
-    from .from_recordings import replay_recording
-    scenario = with_calibrated_force(scenario, thresholds)
-    layout = {"auto": None, "csv": "kamdtw", "rtde": "rtde"}.get(fmt, fmt)
-    return replay_recording(recording_path, scenario, reference, thresholds, out_dir, layout=layout,
-                            force_threshold=force_threshold, profile=profile, false_alarms=false_alarms).run
 
 
 def calibrated_false_alarms(thresholds: ArrayLike | Calibration, given: FalseAlarmRate | None = None) -> FalseAlarmRate | None:

@@ -31,7 +31,9 @@ ka-mdtw-profile, ka-mdtw-residual-profile
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -41,20 +43,8 @@ from scipy import signal
 from ...detect.twin import run_detector
 from ...fmi.detector_settings import DetectorSettings
 from ...fmi.record import RunRecord
+from .spec import DETECTORS, MATCHERS, PROFILED, Spec
 
-if TYPE_CHECKING:
-    from .execute import Context
-    from .spec import Spec
-
-# the matchers: how each one's settings differ from the cell's detector (the paper's KA-mDTW)
-MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_mode": "clamp"},
-            "ka-mdtw-regularized": {"method": "ka-mdtw", "lever_mode": "regularized"},
-            "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
-            "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
-                                "velocity_source": "inputs"}}
-# threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
-PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
-DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
 
 
 def matcher_settings(detector: DetectorSettings, name: str, step: float) -> DetectorSettings:
@@ -75,6 +65,26 @@ def detectors_of(spec: Spec) -> tuple[str, ...]:
     only = spec.detectors.get("only") or DETECTORS
     return tuple(name for name in DETECTORS if name in only)
 
+
+
+@dataclass
+class Context:
+    """A cell on this worker: the robot, both FMUs' parameters and files, the observer's model."""
+    robot: object
+    robot_parameters: dict
+    detector: DetectorSettings      # the paper's KA-mDTW (clamp, fixed direction): the matchers vary it
+    detector_settings: dict         # the spec's [detectors] table
+    robot_fmu: Path
+    detector_fmu: Path
+    observer_model: object
+    coulomb_velocity: float
+    step: float
+    work_dir: Path
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        """The drives' nominal friction torque at joint velocities qd (viscous, and Coulomb smoothed by tanh)."""
+        d = self.robot.drive
+        return d.viscous * qd + d.coulomb * np.tanh(qd / self.coulomb_velocity)
 
 def residual(rec: RunRecord) -> np.ndarray:
     """tau - tauNominal of a recorded cycle, (N, n)."""

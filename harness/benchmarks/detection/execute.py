@@ -8,7 +8,6 @@ import atexit
 import hashlib
 import shutil
 import tempfile
-from dataclasses import dataclass
 from functools import lru_cache, cache
 from pathlib import Path
 
@@ -20,7 +19,6 @@ from ...detect.force_direction import loaded_samples
 from ...detect.matched import matched
 from ...detect.reference import write_reference
 from ...fmi.build import build_fmu
-from ...fmi.detector_settings import DetectorSettings
 from ...fmi.record import RunRecord
 from ...model.robots import load_robot
 from ...sim.artefacts import apply as apply_artefacts
@@ -28,29 +26,9 @@ from ...sim.cosim import cosimulate
 from ...sim.servo import design_gains
 from .cycles import Run, generate, task_phases
 from ...detect.profile import bin_peaks, profile_limits, ThresholdProfile
-from .detectors import MATCHERS, PROFILED, detectors_of, scores
-from .spec import Spec
+from .detectors import Context, detectors_of, scores
+from .spec import MATCHERS, PROFILED, Spec
 from ...tasks import task as task_named
-
-
-@dataclass
-class Context:
-    """A cell on this worker: the robot, both FMUs' parameters and files, the observer's model."""
-    robot: object
-    robot_parameters: dict
-    detector: DetectorSettings      # the paper's KA-mDTW (clamp, fixed direction): the matchers vary it
-    detector_settings: dict         # the spec's [detectors] table
-    robot_fmu: Path
-    detector_fmu: Path
-    observer_model: object
-    coulomb_velocity: float
-    step: float
-    work_dir: Path
-
-    def friction(self, qd: np.ndarray) -> np.ndarray:
-        """The drives' nominal friction torque at joint velocities qd (viscous, and Coulomb smoothed by tanh)."""
-        d = self.robot.drive
-        return d.viscous * qd + d.coulomb * np.tanh(qd / self.coulomb_velocity)
 
 
 @lru_cache(maxsize=1)

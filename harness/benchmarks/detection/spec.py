@@ -29,6 +29,17 @@ TASKS = task_names()        # which anomaly classes each can have besides collis
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 SECTIONS = ("cycle", "detectors", "variation", "runs", "collision", "anomaly", "artefacts")
 
+# the detectors the benchmark compares (harness.benchmarks.detection.detectors runs them); the matchers:
+# how each one's settings differ from the cell's detector (the paper's KA-mDTW)
+MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_mode": "clamp"},
+            "ka-mdtw-regularized": {"method": "ka-mdtw", "lever_mode": "regularized"},
+            "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
+            "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
+                                "velocity_source": "inputs"}}
+# threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
+PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
+DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
+
 
 class SpecError(ValueError):
     """A benchmark spec is malformed; the message names the file and the key."""
@@ -103,7 +114,6 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
     names the file, the line and the field."""
     from ...model.robots import load_robot
     from ...tasks.drilling import drill_time_problem
-    from .detectors import DETECTORS
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
