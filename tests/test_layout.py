@@ -1,6 +1,7 @@
-"""The package's architecture holds: each layer imports only from the layers before it, the flat
-API names what it says, every public name is documented and annotated, and the generated variable
-names match the variable tables."""
+"""The package's architecture holds: each layer imports only from the layers before it, no module
+imports itself through others, none uses another's private names, the flat API names what it says,
+every public name is documented and annotated, and the generated variable names match the
+variable tables."""
 import ast
 import subprocess
 import sys
@@ -74,6 +75,137 @@ def test_the_layer_check_sees_back_and_sideways_imports(tmp_path):
     assert back_imports(tmp_path) == ["model/robots.py:1 (model) imports commission",
                                       "sim/cosim.py:1 (sim) imports detect"]
 
+
+
+def _module_name(path: Path, package: Path) -> str:
+    parts = path.relative_to(package).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _harness_imports(path: Path, package: Path, modules: set[str]):
+    """(line, module, name) for each import of the package's anywhere in a module (in functions and
+    under TYPE_CHECKING too): name None where the module itself is imported (``import harness.x``,
+    ``from . import x`` where x is a module), else the name taken from that module."""
+    here = _module_name(path, package).split(".")
+    package_parts = here if path.name == "__init__.py" else here[:-1]
+    package_parts = [p for p in package_parts if p]
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                if node.level - 1 > len(package_parts):
+                    continue
+                target = package_parts[:len(package_parts) - node.level + 1] + (node.module or "").split(".")
+                target = [p for p in target if p]
+            elif node.module and (node.module + ".").startswith("harness."):
+                target = node.module.split(".")[1:]
+            else:
+                continue
+            for alias in node.names:
+                sub = ".".join(target + [alias.name])
+                yield (node.lineno, sub, None) if sub in modules else (node.lineno, ".".join(target), alias.name)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("harness."):
+                    yield node.lineno, alias.name.removeprefix("harness."), None
+
+
+def import_graph(package: Path) -> dict[str, dict[str, int]]:
+    """Each module of the package (dotted, relative to it; a package by its own name) and the
+    modules of the package it imports, with the line of the first import of each."""
+    paths = {_module_name(path, package): path for path in sorted(package.rglob("*.py"))}
+    graph: dict[str, dict[str, int]] = {}
+    for name, path in paths.items():
+        edges = graph.setdefault(name, {})
+        for line, target, _ in _harness_imports(path, package, set(paths)):
+            if target in paths and target != name:
+                edges.setdefault(target, line)
+    return graph
+
+
+def import_cycle(package: Path) -> list[str]:
+    """One circle of imports in the package, as "module:line -> module" steps ([] if there is none)."""
+    graph = import_graph(package)
+    state: dict[str, int] = {}      # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(module: str) -> list[str]:
+        state[module] = 1
+        path.append(module)
+        for target in sorted(graph[module]):
+            if state.get(target) == 1:
+                circle = path[path.index(target):] + [target]
+                return [f"{a}:{graph[a][b]} -> {b}" for a, b in zip(circle, circle[1:])]
+            if target not in state and (found := visit(target)):
+                return found
+        path.pop()
+        state[module] = 2
+        return []
+
+    for module in sorted(graph):
+        if module not in state and (found := visit(module)):
+            return found
+    return []
+
+
+def test_no_module_imports_itself_in_a_circle():
+    assert import_cycle(PACKAGE) == []
+
+
+def test_the_circle_check_sees_a_circle_through_function_level_and_package_imports(tmp_path):
+    (tmp_path / "commission").mkdir()
+    (tmp_path / "commission" / "__init__.py").write_text("")
+    (tmp_path / "commission" / "scenario.py").write_text("def f():\n    from .robot_table import g\n")
+    (tmp_path / "commission" / "robot_table.py").write_text("from harness.commission import programs\n")
+    (tmp_path / "commission" / "programs.py").write_text("import os\n\n\nfrom . import scenario\n")
+    (tmp_path / "commission" / "report.py").write_text("from . import programs\n")    # into the circle, not in it
+    assert import_cycle(tmp_path) == ["commission.programs:4 -> commission.scenario",
+                                      "commission.scenario:2 -> commission.robot_table",
+                                      "commission.robot_table:1 -> commission.programs"]
+    (tmp_path / "commission" / "programs.py").write_text("from ..fmi import files\n")
+    assert import_cycle(tmp_path) == []
+
+
+def private_uses(package: Path) -> list[str]:
+    """Each private name (a leading underscore, not a dunder) one module of the package takes from
+    another: ``from .m import _name`` or ``m._name`` of an imported module m. A private module
+    (harness._fields) is the package's own and may be imported."""
+    paths = {_module_name(path, package): path for path in sorted(package.rglob("*.py"))}
+    found = []
+    for path in paths.values():
+        where = path.relative_to(package).as_posix()
+        bound = {}
+        for line, module, imported in _harness_imports(path, package, set(paths)):
+            if imported is None:
+                bound[module.rsplit(".", 1)[-1]] = module
+            elif imported.startswith("_") and not imported.startswith("__"):
+                found.append(f"{where}:{line} imports {imported} from {module or 'harness'}")
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.alias) and node.asname and node.name.split(".")[-1] in bound:
+                bound[node.asname] = bound[node.name.split(".")[-1]]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in bound
+                    and node.attr.startswith("_") and not node.attr.startswith("__")
+                    and f"{bound[node.value.id]}.{node.attr}" not in paths):
+                found.append(f"{where}:{node.lineno} uses {bound[node.value.id]}.{node.attr}")
+    return found
+
+
+def test_no_module_uses_another_ones_private_names():
+    found = private_uses(PACKAGE)
+    assert not found, "\n".join(found)
+
+
+def test_the_private_name_check_sees_imports_and_attributes(tmp_path):
+    (tmp_path / "commission").mkdir()
+    (tmp_path / "commission" / "workflow.py").write_text("def _absolute(p): return p\n")
+    (tmp_path / "commission" / "from_recordings.py").write_text(
+        "from .workflow import _absolute\nfrom . import workflow as wf\nfrom .. import _fields\n\n\n"
+        "def f():\n    return wf._absolute, wf.__doc__, _fields.line_of\n")
+    (tmp_path / "commission" / "export.py").write_text("from harness.commission import workflow\nx = workflow._absolute\n")
+    (tmp_path / "_fields.py").write_text("def line_of(): pass\n")
+    assert private_uses(tmp_path) == ["commission/export.py:2 uses commission.workflow._absolute",
+                                      "commission/from_recordings.py:1 imports _absolute from commission.workflow",
+                                      "commission/from_recordings.py:7 uses commission.workflow._absolute"]
 
 @pytest.mark.parametrize("name", sorted(n for n in harness.__all__ if n != "__version__"))
 def test_flat_api_names_resolve(name):

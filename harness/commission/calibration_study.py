@@ -22,7 +22,7 @@ import numpy as np
 from .cell import make_cell, run_cell
 from .programs import build_program, program_targets, varied_timing
 from .scenario import Anomaly, load_scenario
-from .workflow import PROFILE_FLOOR, _ProfileRule, nominal_scenario, teach
+from .workflow import PROFILE_FLOOR, ProfileRule, nominal_scenario, teach
 
 COLLISION_FORCE = 20.0      # N
 COLLISION_DURATION = 0.15   # s
@@ -119,13 +119,13 @@ def study(recorded: dict, sizes: tuple[int, ...], splits: int = 20, seed: int = 
 
 
 def _profile_rule_for(recorded: dict, costs: list, ends: list, watched: np.ndarray, spread: float,
-                      floor: float) -> _ProfileRule:
+                      floor: float) -> ProfileRule:
     from ..detect.profile import bin_peaks
     from ..detect.reference import read_reference
     length = len(read_reference(recorded["reference"])[0])
     window = recorded["cell"].detector.window
     per_run = [bin_peaks(c, e, np.ones(len(c), bool), length) for c, e in zip(costs, ends)]
-    return _ProfileRule(per_run, watched, recorded["cell"].robot.n_joints, recorded["scenario"].margin,
+    return ProfileRule(per_run, watched, recorded["cell"].robot.n_joints, recorded["scenario"].margin,
                         max(window // 5, 1), int(round(spread * window)), floor)
 
 

@@ -37,7 +37,7 @@ from .recording_layout import (Layout, LogRecording, nominal_from_model, preset,
                                sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .report_contents import FalseAlarmRate
-from .workflow import (Calibration, Run, _absolute, _reference_view, _with_profile_thresholds,
+from .workflow import (Calibration, Run, absolute_reference, reference_view, with_profile_thresholds,
                        calibrated_false_alarms, calibrated_thresholds, calibration_channels, check_calibrated_on,
                        check_run_folder, detector_fmu_for, file_sha256,
                        profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
@@ -247,7 +247,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal recordings "
                          "(one is left out in turn to estimate the false alarms)")
     out_dir = Path(out_dir)
-    digest = file_sha256(_absolute(reference))
+    digest = file_sha256(absolute_reference(reference))
     scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
@@ -259,7 +259,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     for path, rec in zip(recordings, logs):
         rec = at_reference_rate(rec, reference, f"the recording '{path}'")
         warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
-        settings = _settings(scenario, robot, rec.step, path).replace(reference_file=_absolute(reference))
+        settings = _settings(scenario, robot, rec.step, path).replace(reference_file=absolute_reference(reference))
         out = _replay_detector(rec, settings, out_dir)
         ready = out["ready"]
         if not ready.any():
@@ -332,7 +332,7 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
         raise ValueError(f"events file '{path}' is not text: {exc}") from None
     events = []
     if path.suffix.lower() == ".toml":
-        from .scenario import _line_of
+        from .scenario import key_line
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -342,7 +342,7 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
             raise ValueError(f"{path}: no [[event]] tables (each with start, end and an optional label)")
         for i, table in enumerate(tables):
             def bad(key, message, i=i):
-                return ValueError(f"{path} line {_line_of(text, key, 'event', i)}: [[event]] {i + 1}: {key}: {message}")
+                return ValueError(f"{path} line {key_line(text, key, 'event', i)}: [[event]] {i + 1}: {key}: {message}")
             for key in table:
                 if key not in ("start", "end", "label"):
                     raise bad(key, "unknown field (known: end, label, start)")
@@ -419,14 +419,15 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
     settings = _settings(scenario, robot, rec.step, recording).with_params({
-        "referenceFile": _absolute(reference), **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled})
+        "referenceFile": absolute_reference(reference), **threshold_params(thresholds, robot.n_joints, force_threshold),
+        **profiled})
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, settings, folder)
-        _with_profile_thresholds(out, thresholds, profiled, force_threshold)
+        with_profile_thresholds(out, thresholds, profiled, force_threshold)
         written = write_recording(folder / "recording.csv", out)
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
-                                    f"replay of {Path(recording).name}", _reference_view(settings, reference),
+                                    f"replay of {Path(recording).name}", reference_view(settings, reference),
                                     settings.window, force_threshold if settings.has_force_channel else None,
                                     unit=rec.unit or "N·m", parameters=settings.to_params(), false_alarms=false_alarms)
     summary = paths.summary_data

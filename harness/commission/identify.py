@@ -27,7 +27,7 @@ from ..model.identify import ORIENTATION_LENGTH, AxisMove, IdentificationError, 
 from ..model.robots import Robot
 from ..sim.servo import design_gains
 from ..sim.trajectory import point_to_point
-from .recording import RecordingError, _header, _table, limits_fault
+from .recording import RecordingError, recording_header, named_columns, limits_fault
 
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 PRISMATIC_SPAN = 0.05       # m: how far a prismatic joint moves each way, where span is in rad
@@ -175,12 +175,12 @@ def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None, rob
     within the robot's limits where a robot is given. RecordingError names the file, line and
     column of what is wrong."""
     path = Path(path)
-    header_line, header, rows = _header(path)
+    header_line, header, rows = recording_header(path)
     if "actual_TCP_pose_0" in header or "actual_q_0" in header:
         n = n_joints or sum(1 for c in header if c.startswith("actual_q_") and c[9:].isdigit())
         q_names = [f"actual_q_{k}" for k in range(n)]
         pose_names = [f"actual_TCP_pose_{k}" for k in range(6)]
-        cols, lines, _ = _table(path, header_line, header, rows, q_names + pose_names)
+        cols, lines, _ = named_columns(path, header_line, header, rows, q_names + pose_names)
         position = np.column_stack([cols[c] for c in pose_names[:3]])
         rotvec = np.column_stack([cols[c] for c in pose_names[3:]])
         far = np.flatnonzero(np.max(np.abs(rotvec), axis=1) > 1e3)       # a turn of 1000 rad is no pose
@@ -197,7 +197,7 @@ def read_tcp_recording(path: os.PathLike | str, n_joints: int | None = None, rob
         angles = [f"tcp_{c}" for c in POSE[3:]]
         has_rotation = any(c in header for c in angles)
         pose_names = [f"tcp_{c}" for c in POSE[:3]] + (angles if has_rotation else [])
-        cols, lines, _ = _table(path, header_line, header, rows, q_names + pose_names)
+        cols, lines, _ = named_columns(path, header_line, header, rows, q_names + pose_names)
         position = np.column_stack([cols[c] for c in pose_names[:3]])
         rotation = np.array([rpy_matrix(*a) for a in zip(*(cols[c] for c in angles))]) if has_rotation else None
     q = np.column_stack([cols[c] for c in q_names])

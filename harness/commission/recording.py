@@ -235,7 +235,7 @@ def numeric_columns(path: Path, rows: Iterable[tuple[int, list[str]]], width: in
     return {c: np.concatenate(parts[c]) for c in used}, np.array(line_numbers, int), texts
 
 
-def _header(path: Path) -> tuple[int, list[str], Iterator[tuple[int, list[str]]]]:
+def recording_header(path: Path) -> tuple[int, list[str], Iterator[tuple[int, list[str]]]]:
     """A recording of ours, a header line and rows: the header's line and names, and the rows
     (line number, fields) as they are read. Comma-separated (CSV, quotes allowed) when the header
     holds a comma, else blank-separated."""
@@ -250,8 +250,8 @@ def _header(path: Path) -> tuple[int, list[str], Iterator[tuple[int, list[str]]]
     return first[0], split(first[1]), ((line_no, split(line)) for line_no, line in lines)
 
 
-def _table(path: Path, header_line: int, header: list[str], rows: Iterable[tuple[int, list[str]]],
-           required: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray, list[str]]:
+def named_columns(path: Path, header_line: int, header: list[str], rows: Iterable[tuple[int, list[str]]],
+                  required: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray, list[str]]:
     """Every column of a recording of ours by name (the required ones present and finite), the
     line of each sample, and the times as written (if there is a time column)."""
     missing = [c for c in required if c not in header]
@@ -281,7 +281,7 @@ def read_recording(path: os.PathLike | str) -> Recording:
     joint[k].tauNominal required, as write_recording writes them), or the older names q1..qN,
     tau1..tauN, tauNominal1..tauNominalN. Every other column is in extra under its name."""
     path = Path(path)
-    header_line, header, rows = _header(path)
+    header_line, header, rows = recording_header(path)
     names = _joint_columns(header)
     if names is None:
         raise RecordingError(f"recording '{path}' line {header_line}: no joint columns joint[1].q.. or q1..qN (our "
@@ -291,7 +291,7 @@ def read_recording(path: os.PathLike | str) -> Recording:
                              "--layout ur-csv (UR's header-less CSV: time, q, qd, current, target current, target "
                              "moment)")
     required = ["time"] + [c for signal in ("q", "tau", "tauNominal") for c in names[signal]]
-    cols, lines, times = _table(path, header_line, header, rows, required)
+    cols, lines, times = named_columns(path, header_line, header, rows, required)
     _check_time(path, cols["time"], lines, times, header.index("time"))
 
     def stack(signal):

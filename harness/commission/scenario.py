@@ -152,7 +152,7 @@ def window_problem(value: Any, samples: int, step: float, whose: str) -> str | N
             "this step)")
 
 
-def _line_of(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
+def key_line(text: str, key: str, section: str | None, occurrence: int = 0) -> int:
     """Best line for a key inside a [section] (or the occurrence-th [[section]]); 1-based (1 where
     the file has no such section)."""
     return line_of(text, key, section, occurrence) or 1

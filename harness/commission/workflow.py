@@ -115,8 +115,9 @@ class Run:
     report: ReportFiles
 
 
-def _absolute(path) -> str:
-    """Reference paths for the FMU: a relative one would be taken relative to its resources folder."""
+def absolute_reference(path: os.PathLike | str) -> str:
+    """The absolute path of a reference file, as the FMU is given it (a relative one would be taken
+    relative to its resources folder); ValueError if there is no such file."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"reference file '{path}' does not exist (run kamdtw teach)")
@@ -217,7 +218,7 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     [calibrate] profile = true, out_dir/threshold-profile.csv): calibrated_thresholds."""
     out_dir = Path(out_dir)
     places = program_targets(scenario)              # ValueError for a cell without a [task]
-    digest = file_sha256(_absolute(reference))      # the reference as the runs read it
+    digest = file_sha256(absolute_reference(reference))      # the reference as the runs read it
     scenario = with_estimated_force(scenario, reference, estimate_force)
     cell = make_cell(scenario, out_dir)
     rng = np.random.default_rng(scenario.seed + 1000)
@@ -225,7 +226,7 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
     for i in range(scenario.calibrate_runs):
         varied = places + rng.uniform(-scenario.pose_variation, scenario.pose_variation, places.shape)
         program, _ = build_program(nominal_scenario(scenario), varied, varied_timing(scenario, rng))
-        out = run_cell(cell, program, detector=cell.detector.replace(reference_file=_absolute(reference)),
+        out = run_cell(cell, program, detector=cell.detector.replace(reference_file=absolute_reference(reference)),
                        seed=scenario.seed + 100 + i, label=f"calibrate {i + 1}/{scenario.calibrate_runs}")
         costs, matched_ends = calibration_channels(out, cell.detector)
         runs.append(costs)
@@ -293,7 +294,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
 
 
 def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margin: float,
-                          ends: Sequence[np.ndarray] | None = None, profile_rule: _ProfileRule | None = None,
+                          ends: Sequence[np.ndarray] | None = None, profile_rule: ProfileRule | None = None,
                           method: str = "leave one run out") -> tuple[np.ndarray, FalseAlarmRate, np.ndarray]:
     """Each watched channel's threshold, margin x its highest cost over the runs (costs of ready
     samples, one array (samples, channels) per run); the false-alarm rate leaving each run out in
@@ -318,7 +319,7 @@ def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margi
 
 
 @dataclass(frozen=True)
-class _ProfileRule:
+class ProfileRule:
     """A threshold profile from some of the calibration runs (make), and the limits it sets at matched ends."""
     bin_peaks: list                 # per run, (reference length, channels)
     watched: np.ndarray             # per channel
@@ -345,14 +346,14 @@ class _ProfileRule:
 
 
 def _profile_rule(length: int, window: int, n_joints: int, margin: float, watched: np.ndarray, runs: Sequence,
-                  ends: Sequence) -> _ProfileRule:
+                  ends: Sequence) -> ProfileRule:
     """The profile's rule for a reference of length samples and a detector of this window: bins of a
     fifth of the window; each bin covers the peaks within half a window either side, since under
     timing variation the same phase of the task ends its match up to about that far apart along the
     reference (a window's content is warped onto it, and the end moves with the free start); see
     docs/method.md."""
     per_run = [bin_peaks(c, e, np.ones(len(c), bool), length) for c, e in zip(runs, ends)]
-    return _ProfileRule(per_run, watched, n_joints, margin, max(window // 5, 1), window // 2)
+    return ProfileRule(per_run, watched, n_joints, margin, max(window // 5, 1), window // 2)
 
 
 def read_thresholds(path: os.PathLike | str, n_joints: int | None = None) -> np.ndarray:
@@ -524,7 +525,7 @@ def threshold_params(thresholds: ArrayLike, n_joints: int | None = None, force_t
             "force.threshold": float(force_threshold)}
 
 
-def _reference_view(settings: DetectorSettings, reference) -> tuple[np.ndarray, np.ndarray]:
+def reference_view(settings: DetectorSettings, reference: os.PathLike | str) -> tuple[np.ndarray, np.ndarray]:
     """The reference's deviations unscaled and as the detector with these settings matches them
     (harness.detect.matched: its lever mode, force mode, frame and tool point), for the figures."""
     q, dev = read_reference(reference)
@@ -585,15 +586,15 @@ def monitor(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
         from .recording_layout import warn_mismatches
         warn_mismatches(reference, scenario.step, "N·m", f"the simulated cell '{scenario.name}'")
         rec = run_cell(cell, program, anomalies, cell.detector.with_params({
-                           "referenceFile": _absolute(reference),
+                           "referenceFile": absolute_reference(reference),
                            **threshold_params(thresholds, cell.robot.n_joints, force_threshold), **profiled}),
                        seed=scenario.seed + seed_offset, label="monitor")
-        _with_profile_thresholds(rec, thresholds, profiled, force_threshold)
+        with_profile_thresholds(rec, thresholds, profiled, force_threshold)
         write_recording(folder / "recording.csv", rec)
         # the scenario names every anomaly it injects: an alarm outside them is a false alarm
         paths = report.write_report(folder, rec, thresholds, anomaly_intervals(scenario, program),
                                     title or f"{scenario.name}: monitor",
-                                    _reference_view(cell.detector, reference), cell.detector.window,
+                                    reference_view(cell.detector, reference), cell.detector.window,
                                     force_threshold if cell.detector.has_force_channel else None,
                                     parameters=cell.detector.to_params(), false_alarms=false_alarms)
     return Run(rec, paths.moved_to(out_dir))
@@ -606,7 +607,7 @@ def calibrated_false_alarms(thresholds: ArrayLike | Calibration, given: FalseAla
     return given
 
 
-def _with_profile_thresholds(rec: RunRecord, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
+def with_profile_thresholds(rec: RunRecord, thresholds: np.ndarray, profiled: dict, force_threshold: float = 0.0) -> None:
     """With a threshold profile, the thresholds in force at each sample, as the FMU applies them,
     for the recording and the report's cost figure: the joints' (harness.joint[k].thresholdNow, 0
     where a joint is off) and, where the profile has a force column and the channel is on, the task
