@@ -59,7 +59,7 @@ def report_data(rec: RunRecord, thresholds: ArrayLike | None,
     thresholds: the joints' (None: all off); anomalies: the (start, end, label) intervals where
     anomalies act (None: not known); force_threshold: the task force channel's (None: the detector
     has none); unit: the deviation's; parameters: the detector's (method and lever.mode say what its
-    costs are in); false_alarms: the thresholds' calibrated estimate (workflow.FalseAlarmRate), where known."""
+    costs are in); false_alarms: the thresholds' calibrated estimate (report_contents.FalseAlarmRate), where known."""
     t = np.asarray(rec["time"], float)
     cost = np.asarray(rec.joints("joint[k].cost"), float)
     n = cost.shape[1]

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from ..._palette import series_style
-from .detectors import MATCHERS, detectors_of
+from .detectors import detectors_of
+from .spec import MATCHERS
 
 RATE_FOR_FORCE = 0.95
 ALL = "all"
