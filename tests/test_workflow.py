@@ -11,11 +11,13 @@ from harness import cli
 from harness.detect.twin import run_detector
 from harness.commission.cell import detector_settings
 from harness.fmi.record import RunRecord
-from harness.commission.recording import RecordingError, read_recording, read_rtde, write_recording
+from harness.commission.recording import RecordingError, read_recording, write_recording
+from harness.commission.recording_layout import read_rtde
 from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
-from harness.commission.workflow import TeachError, calibrate, monitor, replay, teach
+from harness.commission.from_recordings import replay
+from harness.commission.workflow import TeachError, calibrate, monitor, teach
 
 SMALL = textwrap.dedent("""
     name = "small cell"
