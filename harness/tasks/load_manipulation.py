@@ -59,7 +59,6 @@ class LoadManipulation(Task):
     anomalies = ("missing-part", "wrong-payload")
     force = (0.0, 0.0, -1.0)
     force_frame = "base"
-    force_channel = "force"                 # the payload's weight: the same task force at every pose
     part_stops = slice(0, None, 2)          # the stops at the pick (and home): a part may come late
 
     def program(self, pick: ArrayLike, targets: ArrayLike, step: float, move_time: ArrayLike, dwell: ArrayLike,
