@@ -72,8 +72,8 @@ def _no_task(scenario) -> CommandError:
     return CommandError(f"{scenario.source or scenario.name}: this cell has no [task]: give --recording")
 
 
-def _segments(args) -> list[tuple[float | None, float | None]]:
-    """The --from/--to pairs (s, in the recording's own time)."""
+def _segments(args, most: int | None = None) -> list[tuple[float | None, float | None]]:
+    """The --from/--to pairs (s, in the recording's own time); at most `most` of them (None: any number)."""
     starts, ends = args.starts or [], args.ends or []
     if len(starts) == len(ends):
         pairs = list(zip(starts, ends))
@@ -81,6 +81,8 @@ def _segments(args) -> list[tuple[float | None, float | None]]:
         pairs = [(starts[0] if starts else None, ends[0] if ends else None)]
     else:
         raise CommandError(f"{len(starts)} --from and {len(ends)} --to: give them in pairs, one pair per segment")
+    if most is not None and len(pairs) > most:
+        raise CommandError(f"{len(pairs)} segments (--from, --to): {args.command} takes {most}")
     for t0, t1 in pairs:
         if t0 is not None and t1 is not None and t0 >= t1:
             raise CommandError(f"--from {t0:g} --to {t1:g}: a segment must end after it starts")
@@ -156,10 +158,14 @@ def _cmd_teach(args) -> int:
         return 0
     if scenario.targets is None:
         raise _no_task(scenario)
-    if args.starts or args.ends:
-        raise CommandError("--from and --to cut a recording: give --recording")
+    _no_segments(args)
     print(f"reference: {teach(scenario, _output(args.out, folder=True))}")
     return 0
+
+
+def _no_segments(args) -> None:
+    if args.starts or args.ends:
+        raise CommandError("--from and --to cut a recording: give --recording")
 
 
 def _cmd_calibrate(args) -> int:
@@ -169,10 +175,11 @@ def _cmd_calibrate(args) -> int:
     if args.recording:
         from .commission.from_recordings import calibrate_from_recordings
         result = calibrate_from_recordings(scenario, reference, args.recording, _output(args.out, folder=True),
-                                           args.layout, estimate_force=args.estimate_force)
+                                           args.layout, estimate_force=args.estimate_force, segments=_segments(args))
     elif scenario.targets is None:
         raise _no_task(scenario)
     else:
+        _no_segments(args)
         result = calibrate(scenario, reference, _output(args.out, folder=True), estimate_force=args.estimate_force)
     if not args.quiet:
         for advice in getattr(result, "advice", ()):
@@ -180,9 +187,8 @@ def _cmd_calibrate(args) -> int:
     if getattr(result, "force_estimated", False) and result.force is not None:
         print(f"force: [{', '.join(f'{v:.3f}' for v in result.force)}] ({result.force_frame} frame, estimated from "
               "the reference)")
-    th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(result.thresholds))
     far = result.false_alarm_rate
-    print(f"thresholds: {th}")
+    print(f"thresholds: {result.thresholds_text()}")
     _say(args, f"expected false alarms ({far.method}): {100 * far.samples:.3f} % of samples, "
                f"{100 * far.cycles:.0f} % of cycles ({round(far.cycles * result.runs)} of {result.runs} held-out cycles "
                f"with an alarm; 95 % upper bound {100 * far.cycles_upper_95:.0f} % of cycles)")
@@ -234,7 +240,7 @@ def _cmd_replay(args) -> int:
     with _writing(out):
         result = replay_recording(args.recording, scenario, reference, thresholds, out, args.events, layout,
                                   force_threshold=_force_threshold(args), profile=_profile(args),
-                                  false_alarms=_false_alarms(args))
+                                  false_alarms=_false_alarms(args), segment=next(iter(_segments(args, most=1)), None))
     if args.events:
         found = sum(e["detected"] for e in result.events)
         print(f"events: {found} of {len(result.events)} detected, {result.false_alarm_samples} false-alarm samples "
@@ -262,8 +268,9 @@ def _writing(out: Path):
 
 
 def _cmd_package(args) -> int:
-    from .commission.export import package
+    from .commission.export import package, packaged_settings
     scenario, reference, thresholds = _inputs(args)
+    packaged_settings(scenario, reference, args.thresholds)     # calibrated with the window and step it packages
     out = _output(args.out, folder=False)
     with _writing(out):
         print(package(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args)))
@@ -271,8 +278,9 @@ def _cmd_package(args) -> int:
 
 
 def _cmd_export_ssp(args) -> int:
-    from .commission.export import export_ssp
+    from .commission.export import export_ssp, packaged_settings
     scenario, reference, thresholds = _inputs(args)
+    packaged_settings(scenario, reference, args.thresholds)     # calibrated with the window and step it packages
     out = _output(args.out, folder=False)
     with _writing(out):
         print(export_ssp(scenario, reference, thresholds, out, flavour=args.flavour, force_threshold=_force_threshold(args),
@@ -511,6 +519,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument("--layout", choices=list(PRESETS),
                        help="the logs' layout, a preset (instead of the cell's [recording] table)")
 
+    def segment_args(p, help_text):
+        p.add_argument("--from", dest="starts", type=float, action="append", metavar="T0", help=help_text)
+        p.add_argument("--to", dest="ends", type=float, action="append", metavar="T1", help="end of that segment (s)")
+
     def scenario_args(p, reference=True, thresholds=True):
         p.add_argument("scenario", help=f"scenario file (TOML), or a built-in one: {scenarios}")
         if reference:
@@ -536,9 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default="cell", help="output folder (default: ./cell)")
     recording_args(p, "nominal recording(s) to teach from instead of simulating (repeat for a composite reference)",
                    nargs=None)
-    p.add_argument("--from", dest="starts", type=float, action="append", metavar="T0",
-                   help="start of a segment of the recording (s, in its own time); repeat with --to for several")
-    p.add_argument("--to", dest="ends", type=float, action="append", metavar="T1", help="end of that segment (s)")
+    segment_args(p, "start of a segment of the recording (s, in its own time); repeat with --to for several")
 
     p = command("calibrate", _cmd_calibrate, "set per-joint thresholds from nominal cycles",
                 "Run the scenario's calibration cycles (noise, varied poses), set each joint's threshold to the "
@@ -551,6 +561,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "take it from there")
 
     recording_args(p, "nominal recordings to calibrate on instead of simulating (at least 2, each one run)", nargs="+")
+    segment_args(p, "start of a segment of each recording, each segment one run (s, in the recording's own time); "
+                    "repeat with --to for several")
 
     p = command("check-reference", _cmd_check_reference, "judge a taught reference: levers, joints, force direction",
                 "Per joint: the share of loaded samples whose lever is below lever.min, where the matched signal "
@@ -580,6 +592,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "[recording] table)")
     p.add_argument("--events", help="known event intervals to score the alarms against: CSV start,end[,label] "
                    "or TOML [[event]] tables (s, in the recording's own time)")
+    segment_args(p, "replay the recording from T0 (s, in its own time) to --to T1 only")
     p.add_argument("--out", default="replay", help="output folder (default: ./replay)")
 
     p = command("package", _cmd_package, "write a detector FMU carrying the reference and thresholds",

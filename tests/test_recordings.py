@@ -749,3 +749,154 @@ def test_a_log_with_qd_alone_feeds_the_detector_the_logs_qd(runs, tmp_path, caps
     got_qd, got_qdd = measured_motion(log)
     assert got_qd is qd
     np.testing.assert_allclose(got_qdd, np.column_stack([2 * t, np.full(40, 3.0)]), atol=1e-9)
+
+
+class Resampled:
+    """A run's signals interpolated onto samples `step` apart from its start, as a log of another
+    rate holds them (for write_ur_csv)."""
+
+    def __init__(self, rec, step):
+        self.rec, self.t = rec, np.arange(0.0, rec["time"][-1], step)
+
+    def __getitem__(self, name):
+        return self.t if name == "time" else np.interp(self.t, self.rec["time"], self.rec[name])
+
+    def joints(self, name):
+        return np.column_stack([np.interp(self.t, self.rec["time"], c) for c in self.rec.joints(name).T])
+
+
+class Joined:
+    """Runs one after the other in one log, each GAP s after the end of the one before (for
+    write_ur_csv); starts: where each run begins in the joined time."""
+    GAP = 1.0
+
+    def __init__(self, *recs):
+        self.recs, self.starts, start = recs, [], 0.0
+        for rec in recs:
+            self.starts.append(start)
+            start += rec["time"][-1] + self.GAP
+
+    def __getitem__(self, name):
+        assert name == "time"
+        return np.concatenate([start + rec["time"] for start, rec in zip(self.starts, self.recs)])
+
+    def joints(self, name):
+        return np.vstack([rec.joints(name) for rec in self.recs])
+
+    def segment(self, i):
+        """--from, --to of run i, in the log's own time (UR_CSV_T0 on)."""
+        time = self.recs[i]["time"]
+        return (float(UR_CSV_T0 + self.starts[i] + time[0] - 1e-6),
+                float(UR_CSV_T0 + self.starts[i] + time[-1] + 1e-6))
+
+
+def packaged_start_values(fmu):
+    import xml.etree.ElementTree as ET
+    import zipfile
+    with zipfile.ZipFile(fmu) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    values = {sv.get("name"): next(iter(sv)).get("start") for sv in root.iter("ScalarVariable")}
+    return values, float(root.find("DefaultExperiment").get("stepSize"))
+
+
+def test_a_cell_taught_from_logs_of_another_rate_is_packaged_at_the_references_step(runs, tmp_path, capsys):
+    """Logs at 100 Hz on a cell of [cell].step 8 ms and a window of "0.5 s": calibrate states the
+    window (50 samples) and step (0.01 s) it calibrated with, and package and export-ssp run the
+    detector at the reference's step (window 50, velocity.sampleTime 0.01, once 62 and 0.008 at
+    the cell's step), an older thresholds file without them too; thresholds of another window or
+    step are refused, naming both files."""
+    import json
+    import zipfile
+    recs, _, robot = runs
+    cell = tmp_path / "cell.toml"
+    cell.write_text('[cell]\nrobot = "vp6242"\n[detector]\nwindow = "0.5 s"\n[recording]\npreset = "ur-csv"\n')
+    logs = {name: write_ur_csv(tmp_path / f"{name}.csv", Resampled(recs[name], 0.01), robot)
+            for name in ("teach", "nominal1", "nominal2")}
+    kamdtw("teach", cell, "--recording", logs["teach"], "--out", tmp_path, capsys=capsys)
+    reference = tmp_path / "reference.csv"
+    assert "# sample step: 0.01 s (100 Hz)" in reference.read_text().splitlines()[:4]
+    kamdtw("calibrate", cell, "--reference", reference, "--recording", logs["nominal1"], logs["nominal2"],
+           "--out", tmp_path, capsys=capsys)
+    thresholds = tmp_path / "thresholds.json"
+    calibrated = json.loads(thresholds.read_text())
+    assert calibrated["window"] == 50 and calibrated["sample_step"] == pytest.approx(0.01, rel=1e-9)
+
+    def package(name, document):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(document))
+        code = cli.main(["-q", "package", str(cell), "--reference", str(reference), "--thresholds", str(path),
+                         "--out", str(tmp_path / f"{name}.fmu")])
+        return code, path, capsys.readouterr()
+
+    older = {k: v for k, v in calibrated.items() if k not in ("window", "sample_step")}
+    for name, document in (("calibrated", calibrated), ("older", older)):
+        code, _, (_, err) = package(name, document)
+        assert code == 0 and "warning" not in err, err
+        start, step = packaged_start_values(tmp_path / f"{name}.fmu")
+        assert (start["window"], float(start["velocity.sampleTime"]), step) == ("50", 0.01, 0.01)
+    for key, value in (("window", 62), ("sample_step", 0.008)):
+        code, path, (out, err) = package(f"other-{key}", {**calibrated, key: value})
+        assert code == 1 and not out and not (tmp_path / f"other-{key}.fmu").exists()
+        [line] = err.splitlines()
+        assert line.startswith(f"kamdtw package: error: thresholds file '{path}' was calibrated with a window of "), line
+        assert f"the reference '{reference}' runs with a window of 50 samples at a sample step of 0.01 s" in line, line
+    assert cli.main(["-q", "export-ssp", str(cell), "--reference", str(reference), "--thresholds", str(path),
+                     "--out", str(tmp_path / "other.ssp")]) == 1
+    assert "kamdtw export-ssp: error: thresholds file" in capsys.readouterr().err
+    kamdtw("-q", "export-ssp", cell, "--reference", reference, "--thresholds", thresholds, "--flavour", "libcosim",
+           "--out", tmp_path / "cell.ssp", capsys=capsys)
+    with zipfile.ZipFile(tmp_path / "cell.ssp") as zf:
+        detector = zf.read("resources/detector.ssv").decode()
+    assert re.search(r'name="window"><ssv:Integer value="50"', detector), detector
+    assert re.search(r'name="velocity.sampleTime"><ssv:Real value="0.01"', detector), detector
+
+
+def test_calibrate_and_replay_cut_a_long_log_as_teach_does(runs, tmp_path, capsys):
+    """One log of three nominal runs: calibrate --from/--to, each segment a run, gives the thresholds
+    and false alarms of the three runs' own logs, and prints the task force channel's threshold
+    beside the joints'; replay --from/--to of a log of a nominal run and the collision replays the
+    collision as its own log does."""
+    import json
+    recs, [(start, end, label)], robot = runs
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    kamdtw("teach", cell, "--recording", write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot),
+           "--out", tmp_path, capsys=capsys)
+    reference = tmp_path / "reference.csv"
+    nominal = [recs[f"nominal{i}"] for i in (1, 2, 3)]
+    apart = [write_ur_csv(tmp_path / f"nominal{i}.csv", rec, robot) for i, rec in enumerate(nominal, 1)]
+    joined = Joined(*nominal)
+    long_log = write_ur_csv(tmp_path / "long.csv", joined, robot)
+    cuts = [arg for i in range(3) for arg in ("--from", joined.segment(i)[0], "--to", joined.segment(i)[1])]
+    printed = {}
+    for name, argv in (("apart", ["--recording", *apart]), ("cut", ["--recording", long_log, *cuts])):
+        printed[name], _ = kamdtw("calibrate", cell, "--reference", reference, *argv, "--out", tmp_path / name,
+                                  capsys=capsys)
+    apart_doc, cut_doc = (json.loads((tmp_path / name / "thresholds.json").read_text()) for name in ("apart", "cut"))
+    assert cut_doc["runs"] == 3
+    for key in ("thresholds", "force_threshold", "peak_costs"):
+        np.testing.assert_allclose(cut_doc[key], apart_doc[key], rtol=1e-9, atol=0)
+    assert cut_doc["false_alarm_rate"] == apart_doc["false_alarm_rate"]
+    assert cut_doc["force_threshold"] > 0
+    joints = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(cut_doc["thresholds"]))
+    assert f"thresholds: {joints}, task force {cut_doc['force_threshold']:.3f}\n" in printed["cut"], printed["cut"]
+
+    thresholds = tmp_path / "cut" / "thresholds.json"
+    both = Joined(recs["nominal1"], recs["collision"])
+    t0, t1 = both.segment(1)
+    events = tmp_path / "events.csv"
+    events.write_text(f"start,end,label\n{t0 + start!r},{t0 + end!r},{label}\n")
+    out, _ = kamdtw("replay", write_ur_csv(tmp_path / "both.csv", both, robot), cell, "--reference", reference,
+                    "--thresholds", thresholds, "--events", events, "--from", t0, "--to", t1,
+                    "--out", tmp_path / "part", capsys=capsys)
+    assert "events: 1 of 1 detected, 0 false-alarm samples outside them" in out, out
+    kamdtw("replay", write_ur_csv(tmp_path / "collision.csv", recs["collision"], robot), cell, "--reference",
+           reference, "--thresholds", thresholds, "--out", tmp_path / "whole", capsys=capsys)
+    part, whole = (read_recording(tmp_path / name / "recording.csv") for name in ("part", "whole"))
+    np.testing.assert_allclose(part.time - part.time[0], whole.time - whole.time[0], atol=1e-9)
+    for column in ("joint[1].cost", "joint[3].cost", "force.cost", "alarm"):
+        np.testing.assert_allclose(part.extra[column], whole.extra[column], rtol=1e-9, atol=1e-12)
+    code = cli.main(["-q", "replay", str(tmp_path / "both.csv"), str(cell), "--reference", str(reference),
+                     "--thresholds", str(thresholds), "--from", "0", "--to", "1", "--from", "2", "--to", "3",
+                     "--out", str(tmp_path / "two")])
+    assert code == 1
+    assert capsys.readouterr().err == "kamdtw replay: error: 2 segments (--from, --to): replay takes 1\n"

@@ -84,13 +84,16 @@ def detector_settings(scenario: Scenario, robot: Robot, sample_step: float | Non
     (the force direction in the DH table's frames, the payload levers' inputs). sample_step: the
     step of the samples the detector sees (a recording's), where it is not the cell's: a window
     given as a duration is that many samples at it, and the payload levers' estimates of qd, qdd
-    assume it. The tool point is [detector].tool if the file gives one; for a load task it is
-    otherwise the payload's centre of mass, where the load's weight acts (the flange would give
-    every lever the wrong arm); for a tool-frame task the robot's TCP, with the DH table's tool
-    orientation either way."""
+    assume it (the cell's step where the two agree to rounding). The tool point is
+    [detector].tool if the file gives one; for a load task it is otherwise the payload's centre of
+    mass, where the load's weight acts (the flange would give every lever the wrong arm); for a
+    tool-frame task the robot's TCP, with the DH table's tool orientation either way."""
     d = {**DETECTOR_DEFAULTS, **scenario.detector}
     force, frame, force_mode = task_force(scenario.task, scenario.detector)
-    step = scenario.step if sample_step is None else float(sample_step)
+    # a step within rounding of the cell's is the cell's (a log of the cell's own run, whose median
+    # of time differences is off by rounding, runs as the cell does)
+    near = sample_step is not None and abs(float(sample_step) - scenario.step) <= 1e-9 * scenario.step
+    step = scenario.step if sample_step is None or near else float(sample_step)
     seconds = getattr(scenario, "window_seconds", None)
     tool = scenario.detector.get("tool")
     if tool is None:

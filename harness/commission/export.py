@@ -38,14 +38,16 @@ from typing import TYPE_CHECKING
 from numpy.typing import ArrayLike
 
 from ..fmi.build import build_fmu, fmu_tree
+from ..fmi.detector_settings import DetectorSettings
 from ..fmi.variables import ROBOT
 from .files import replacing
 from .robot_table import scenario_robot
 from .cell import cell_parameters, detector_settings, run_robot_parameters
 from .programs import build_program
+from .recording_layout import reference_info
 from .scenario import Scenario
-from .workflow import (MONITOR_SEED_OFFSET, Calibration, check_calibrated_on, profile_params, split_thresholds,
-                       threshold_params, with_calibrated_force)
+from .workflow import (MONITOR_SEED_OFFSET, Calibration, check_calibrated_on, check_calibrated_with, profile_params,
+                       split_thresholds, threshold_params, with_calibrated_force)
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet
@@ -63,25 +65,50 @@ COUPLING_LAG_STEPS = 1      # an SSP master's detector sees the robot's outputs 
 DEFAULT_STOP_TIME = 10.0    # s, a cell without a program (from recordings): no cycle to fit
 
 
-def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0) -> dict:
+def packaged_step(scenario: Scenario, reference: os.PathLike | str) -> float:
+    """The sample step a packaged detector runs at: the one the reference's header states (that of
+    the samples it was taught from: a simulated cell's step, or a robot log's), the cell's step for
+    a reference that states none."""
+    step, _ = reference_info(reference)
+    return scenario.step if step is None else step
+
+
+def packaged_settings(scenario: Scenario, reference: os.PathLike | str,
+                      thresholds: ArrayLike | Calibration | os.PathLike | str | None = None) -> DetectorSettings:
+    """The cell's detector settings as package and export_ssp give them with this reference: at its
+    sample step (packaged_step: a window given as a duration is that many samples at it, the
+    payload levers' estimates of qd, qdd assume it). thresholds (a Calibration or a thresholds
+    file's path) are checked to have been calibrated with that window and step
+    (workflow.check_calibrated_with): ValueError naming both otherwise."""
+    step = packaged_step(scenario, reference)
+    settings = detector_settings(scenario, scenario_robot(scenario), step)
+    if thresholds is not None:
+        check_calibrated_with(thresholds, settings.window, step, reference)
+    return settings
+
+
+def _detector_parameters(scenario: Scenario, reference: os.PathLike | str, thresholds, force_threshold: float = 0.0) -> dict:
     scenario = with_calibrated_force(scenario, thresholds)      # an estimated direction goes with its thresholds
+    settings = packaged_settings(scenario, reference, thresholds)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
-    settings = detector_settings(scenario, scenario_robot(scenario))
     return settings.with_params(threshold_params(thresholds, None, force_threshold)).to_params(only_changed=True)
 
 
 def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration,
-                         force_threshold: float = 0.0) -> tuple[dict, dict, float | None]:
+                         force_threshold: float = 0.0,
+                         detector: DetectorSettings | None = None) -> tuple[dict, dict, float | None]:
     """Both FMUs' start values as ``kamdtw monitor`` runs the cell (workflow.monitor), taken where
     monitor takes them: the cell's (cell.cell_parameters, with a calibrated force direction), the
     robot's for the program's run (cell.run_robot_parameters: first pose q0, the anomalies'
     parameters such as a wrong payload, monitor's noise seed) and the thresholds (the detector's:
     those that differ from its own start values, DetectorSettings.to_params(only_changed=True)); and
     the length of the program (None for a cell without a [task], whose robot then starts at its q0
-    defaults)."""
+    defaults). detector: the detector's settings instead of the cell's (export_ssp's, at the
+    reference's sample step: packaged_settings)."""
     scenario = with_calibrated_force(scenario, thresholds)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     robot, robot_params, settings = cell_parameters(scenario)
+    settings = settings if detector is None else detector
     seed = scenario.seed + MONITOR_SEED_OFFSET
     if scenario.targets is None:
         robot_params, length = {**robot_params, "noise.seed": seed}, None
@@ -105,10 +132,11 @@ def _build_into(out: Path, build) -> Path:
 PROFILE_RESOURCE = "threshold-profile.csv"
 
 
-def experiment(scenario: Scenario, length: float | None) -> dict:
+def experiment(scenario: Scenario, length: float | None, step: float | None = None) -> dict:
     """The DefaultExperiment of a cell's FMUs and SSP: its program's length (DEFAULT_STOP_TIME for a
-    cell without a program) at its communication step."""
-    return {"stopTime": DEFAULT_STOP_TIME if length is None else length, "stepSize": scenario.step}
+    cell without a program) at its communication step (or at step: the reference's, packaged_step)."""
+    return {"stopTime": DEFAULT_STOP_TIME if length is None else length,
+            "stepSize": scenario.step if step is None else step}
 
 
 def program_length(scenario: Scenario) -> float | None:
@@ -131,13 +159,14 @@ def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
             force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Path:
     """A KaMdtwDetector FMU with the reference (and a threshold profile, given or the Calibration's)
     in resources/ and the cell's kinematics, force direction, window and thresholds as start
-    values: ready to import elsewhere. A Calibration of another reference is refused
-    (workflow.check_calibrated_on)."""
+    values, at the reference's sample step (packaged_settings; its default experiment's step too):
+    ready to import elsewhere. A Calibration of another reference is refused
+    (workflow.check_calibrated_on), and so is one of another window or sample step."""
     check_calibrated_on(thresholds, reference)
     out = Path(out)
-    start = _detector_parameters(scenario, thresholds, force_threshold)
+    start = _detector_parameters(scenario, reference, thresholds, force_threshold)
     profiled = profile_params(thresholds, profile)
-    cycle = experiment(scenario, program_length(scenario))
+    cycle = experiment(scenario, program_length(scenario), packaged_step(scenario, reference))
     return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle))
 
 
@@ -163,7 +192,7 @@ def parameter_set(name: str, values: dict, model: str) -> bytes:
     return XML_HEADER + ET.tostring(root)
 
 
-def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: float) -> bytes:
+def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: float, step: float) -> bytes:
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("osp", OSP)
@@ -221,7 +250,7 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: fl
         annotation = ET.SubElement(ET.SubElement(experiment, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
                                    {"type": "com.opensimulationplatform"})
         ET.SubElement(ET.SubElement(annotation, f"{{{OSP}}}Algorithm"), f"{{{OSP}}}FixedStepAlgorithm",
-                      {"baseStepSize": repr(float(scenario.step))})
+                      {"baseStepSize": repr(float(step))})
     return XML_HEADER + ET.tostring(root)
 
 
@@ -230,25 +259,28 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
     for fmpy with the joint references and events as system inputs and the alarms as system
-    outputs, for libcosim with the robot's inputs open (see the module's doc). A Calibration of
-    another reference is refused (workflow.check_calibrated_on)."""
+    outputs, for libcosim with the robot's inputs open (see the module's doc). The detector and the
+    experiment are at the reference's sample step (packaged_settings). A Calibration of another
+    reference, or of another window or sample step, is refused (workflow.check_calibrated_on,
+    check_calibrated_with)."""
     if flavour not in FLAVOURS:
         raise ValueError(f"SSP flavour {flavour!r}: known are {', '.join(FLAVOURS)}")
     check_calibrated_on(thresholds, reference)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = scenario_robot(scenario).n_joints
-    robot_params, detector_params, length = monitor_start_values(scenario, thresholds, force_threshold)
+    detector = packaged_settings(with_calibrated_force(scenario, thresholds), reference, thresholds)
+    robot_params, detector_params, length = monitor_start_values(scenario, thresholds, force_threshold, detector)
     baked = flavour == "fmpy"       # fmpy's simulate_ssp does not apply the .ssv files
     bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:
-        cycle = experiment(scenario, length)
+        cycle = experiment(scenario, length, packaged_step(scenario, reference))
         robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None, experiment=cycle)
         # the profile is a file (a string parameter, which no .ssv holds): carried in the FMU, as the reference
         detector_fmu = _detector_fmu(reference, detector_params if baked else {}, Path(tmp),
                                      profile=profile_params(thresholds, profile), default_experiment=cycle)
         with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, cycle["stopTime"]))
+            zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, cycle["stopTime"], cycle["stepSize"]))
             zf.write(robot_fmu, "resources/RobotDynamics.fmu")
             zf.write(detector_fmu, "resources/KaMdtwDetector.fmu")
             zf.writestr(bindings["robot"], parameter_set(PARAMETER_SET, robot_params, "RobotDynamics"))

@@ -89,6 +89,13 @@ def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecord
     return [rec.segment(t0, t1) for t0, t1 in segments]
 
 
+def piece_name(path: os.PathLike | str, piece: LogRecording, segments: Sequence[Segment] | None) -> str:
+    """How messages name a recording, or a segment of it (segments given): 'run.csv', or 'run.csv'
+    line 12 (time 3.0) to line 911 (time 12.0)."""
+    whole = f"'{path}'"
+    return f"{whole} {piece.where(0)} to {piece.where(len(piece.time) - 1)}" if segments else whole
+
+
 def _check_window(scenario: Scenario, step: float, whose: str = "the recordings' sample step") -> None:
     """A [detector].window given as a duration in s, at the recording's step (whose: which step that
     is, for the error): ScenarioError naming the cell file's field, its value and its samples where
@@ -121,13 +128,13 @@ def _written_window(scenario: Scenario) -> tuple[str, object]:
     return (f"{where} line {line}" if line else where), written
 
 
-def _settings(scenario: Scenario, robot: Robot, step: float, recording: os.PathLike | str) -> DetectorSettings:
+def _settings(scenario: Scenario, robot: Robot, step: float, recording: str) -> DetectorSettings:
     """The cell's detector settings for samples at a recording's step: a window given as a duration
     is that many samples at it, and the payload levers' estimates of qd, qdd assume it (the cell's
-    step where they agree, so that a log of the cell's own run replays as it ran: a median of time
-    differences is off by rounding)."""
-    _check_window(scenario, step, f"the sample step of the recording '{recording}'")
-    return detector_settings(scenario, robot, step if abs(step - scenario.step) > 1e-9 * scenario.step else None)
+    step where they agree to rounding: cell.detector_settings). recording: its name as messages
+    give it ('run.csv', piece_name)."""
+    _check_window(scenario, step, f"the sample step of the recording {recording}")
+    return detector_settings(scenario, robot, step)
 
 
 def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike | str], out_dir: os.PathLike | str,
@@ -151,7 +158,7 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
     q = np.vstack([p.q for p in pieces])
     deviation = np.vstack([_deviation(p) for p in pieces])
     _check_window(scenario, step)
-    settings = _settings(scenario, robot, step, "', '".join(str(path) for path in recordings))
+    settings = _settings(scenario, robot, step, ", ".join(f"'{path}'" for path in recordings))
     window = settings.window
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
@@ -234,41 +241,49 @@ def _check_joints(reference: os.PathLike | str, robot: Robot) -> None:
 
 def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, recordings: Sequence[os.PathLike | str],
                               out_dir: os.PathLike | str, layout: Layout | str | None = None,
-                              estimate_force: bool = False) -> Calibration:
-    """Thresholds from nominal recordings (each one run, at least 2) by the rule of simulated
+                              estimate_force: bool = False, segments: Sequence[Segment] | None = None) -> Calibration:
+    """Thresholds from nominal recordings (each one run, at least 2; or each of the segments of each
+    recording, from, to in the file's time, s, as teach_from_recordings cuts them) by the rule of simulated
     calibration (workflow.calibrated_thresholds): margin × the highest cost seen per channel
     ([calibrate].margin), joints that cannot see the force off, a threshold profile with
     [calibrate] profile = true; the false-alarm rate estimated leaving one recording out in turn.
     estimate_force: the detector takes the force direction the reference shows, as for calibrate.
-    Written to out_dir/thresholds.json, which also lists the recordings."""
+    Written to out_dir/thresholds.json, which also lists the recordings, and states the window and
+    the sample step (the recordings' at the reference's rate) the thresholds hold for."""
     recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
-    if len(recordings) < 2:
-        raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal recordings "
-                         "(one is left out in turn to estimate the false alarms)")
+    pieces = len(recordings) * max(len(segments or ()), 1)
+    if pieces < 2:
+        raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal runs, recordings "
+                         "or segments of them (one is left out in turn to estimate the false alarms)")
     out_dir = Path(out_dir)
     digest = file_sha256(_absolute(reference))
     scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
-    logs = [load_recording(path, scenario, layout, robot) for path in recordings]
-    check_calibration_runs(recordings, logs, reference)
+    logs, names = [], []
+    for path in recordings:
+        for piece in cut(load_recording(path, scenario, layout, robot), segments):
+            logs.append(piece)
+            names.append(piece_name(path, piece, segments))
+    check_calibration_runs(recordings, logs, reference, names)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs, ends = [], []
+    runs, ends, steps = [], [], []
     settings = DetectorSettings()
-    for path, rec in zip(recordings, logs):
-        rec = at_reference_rate(rec, reference, f"the recording '{path}'")
-        warn_mismatches(reference, rec.step, rec.unit, f"the recording '{path}'")
-        settings = _settings(scenario, robot, rec.step, path).replace(reference_file=_absolute(reference))
+    for name, rec in zip(names, logs):
+        rec = at_reference_rate(rec, reference, f"the recording {name}")
+        warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")
+        settings = _settings(scenario, robot, rec.step, name).replace(reference_file=_absolute(reference))
         out = _replay_detector(rec, settings, out_dir)
         ready = out["ready"]
         if not ready.any():
-            raise RecordingError(f"recording '{path}' has {len(rec.time)} samples, fewer than the detector's window "
+            raise RecordingError(f"recording {name} has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({settings.window}): no cost to calibrate on")
         costs, matched_ends = calibration_channels(out, settings)
         runs.append(costs)
         ends.append(matched_ends)
+        steps.append(rec.step)
     return calibrated_thresholds(scenario, robot, settings, reference, digest, runs, ends, out_dir, estimate_force,
-                                 method="leave one recording out", recordings=recordings)
+                                 float(np.median(steps)), method="leave one recording out", recordings=recordings)
 
 
 def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
@@ -279,31 +294,37 @@ def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
 
 
 def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequence[LogRecording],
-                           reference: os.PathLike | str) -> None:
-    """ValueError unless each calibration recording (logs: as read) is a nominal run of its own: no
-    file given twice, no two holding the same samples (q, measured, nominal: a copy of one log), and
-    none holding every sample of the reference (the log it was taught from, or a copy). A run
+                           reference: os.PathLike | str, names: Sequence[str] | None = None) -> None:
+    """ValueError unless each calibration run (logs: the recordings as read, or their segments, which
+    names name as messages do: piece_name; default each recording's path) is a nominal run of its
+    own: no file given twice, no two holding the same samples (q, measured, nominal: a copy of one
+    log, or one segment twice), and none holding every sample of the reference (the log it was
+    taught from, or a copy). A run
     counted twice, or one matched against its own samples (which shows none of the variation
     between runs: with force_mode "fixed" every cost is 0, and the teach log given twice set every
     threshold to 0, every channel off), makes the thresholds and the leave-one-out false-alarm
     estimate say what the runs do not."""
     once = "calibration needs each nominal run once (each is left out in turn to estimate the false alarms)"
-    seen: dict[str, os.PathLike | str] = {}
-    for path, log in zip(recordings, logs):
-        same = next((earlier for earlier in seen.values() if os.path.samefile(earlier, path)), None)
+    names = list(names) if names is not None else [f"'{path}'" for path in recordings]
+    files: list[os.PathLike | str] = []
+    for path in recordings:
+        same = next((earlier for earlier in files if os.path.samefile(earlier, path)), None)
         if same is not None:
             twice = f"'{path}' is given twice" if str(same) == str(path) else f"'{same}' and '{path}' are one file"
             raise ValueError(f"calibration recordings: {twice}: {once}")
+        files.append(path)
+    seen: dict[str, str] = {}
+    for name, log in zip(names, logs):
         digest = hashlib.sha256(b"".join(np.ascontiguousarray(a + 0.0).tobytes()
                                          for a in (log.q, log.tau, log.tau_nominal))).hexdigest()
         if digest in seen:
-            raise ValueError(f"calibration recordings '{seen[digest]}' and '{path}' hold the same samples (q, measured "
+            raise ValueError(f"calibration recordings {seen[digest]} and {name} hold the same samples (q, measured "
                              f"and nominal; one run's log twice): {once}")
-        seen[digest] = path
+        seen[digest] = name
     taught = _sample_rows(*read_reference(reference))
-    for path, log in zip(recordings, logs):
+    for name, log in zip(names, logs):
         if np.isin(taught, _sample_rows(log.q, log.tau - log.tau_nominal)).all():
-            raise ValueError(f"calibration recording '{path}' holds every sample of the reference '{reference}': it is "
+            raise ValueError(f"calibration recording {name} holds every sample of the reference '{reference}': it is "
                              "the log the reference was taught from, and against its own samples it shows none of the "
                              "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "
                              "cost is 0: thresholds of 0, every channel off): calibrate on nominal runs other than the "
@@ -391,7 +412,8 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
                      thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
                      events: os.PathLike | str | Sequence[tuple[float, float, str]] | None = None,
                      layout: Layout | str | None = None, force_threshold: float = 0.0,
-                     profile: os.PathLike | str | None = None, false_alarms: FalseAlarmRate | None = None) -> Replay:
+                     profile: os.PathLike | str | None = None, false_alarms: FalseAlarmRate | None = None,
+                     segment: Segment | None = None) -> Replay:
     """A recording through the detector FMU (no robot FMU), each sample stepped with its own step
     size: out_dir/recording.csv with every input and output signal, the report, and the scores
     against known events (a file for read_events, or (start, end, label) intervals): an alarm
@@ -399,7 +421,8 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     (without events, None, the report calls them alarms: nothing says they are false).
     thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
     differ from the recording's. profile: a threshold profile (default: the Calibration's, if any).
-    false_alarms: what the thresholds' calibration expects, for the report (default: a Calibration's)."""
+    false_alarms: what the thresholds' calibration expects, for the report (default: a Calibration's).
+    segment: (from, to) in the file's time, s, to replay that part of the recording alone."""
     check_run_folder(out_dir)
     check_calibrated_on(thresholds, reference)
     false_alarms = calibrated_false_alarms(thresholds, false_alarms)
@@ -408,16 +431,18 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     out_dir = Path(out_dir)
     robot = scenario_robot(scenario)
-    rec = load_recording(recording, scenario, layout, robot)
+    segments = [segment] if segment else None
+    [rec] = cut(load_recording(recording, scenario, layout, robot), segments)
+    name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
-    warn_mismatches(reference, rec.step, rec.unit, f"the recording '{recording}'")
+    warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")
     intervals = read_events(events) if isinstance(events, (str, os.PathLike)) else list(events or [])
     for start, end, label in intervals:
         if end < rec.time[0] or start > rec.time[-1]:
-            raise ValueError(f"event '{label}' ({start:g} to {end:g} s) is outside the recording '{recording}', "
+            raise ValueError(f"event '{label}' ({start:g} to {end:g} s) is outside the recording {name}, "
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
-    settings = _settings(scenario, robot, rec.step, recording).with_params({
+    settings = _settings(scenario, robot, rec.step, name).with_params({
         "referenceFile": _absolute(reference), **threshold_params(thresholds, robot.n_joints, force_threshold), **profiled})
     with run_folder(out_dir) as folder:
         out = _replay_detector(rec, settings, folder)
@@ -425,7 +450,9 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
         written = write_recording(folder / "recording.csv", out)
         # without events nothing says which alarms are false: the report calls them alarms
         paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
-                                    f"replay of {Path(recording).name}", _reference_view(settings, reference),
+                                    f"replay of {Path(recording).name}" + (
+                                        f" from {rec.time_text[0]} s to {rec.time_text[-1]} s" if segment else ""),
+                                    _reference_view(settings, reference),
                                     settings.window, force_threshold if settings.has_force_channel else None,
                                     unit=rec.unit or "N·m", parameters=settings.to_params(), false_alarms=false_alarms)
     summary = paths.summary_data

@@ -317,9 +317,7 @@ def _calibrate(result: Commissioning, estimate_force: bool, max_false_alarm_cycl
     cal = calibrate(result.scenario, _taught(result), result.out_dir, estimate_force=estimate_force)
     result.calibration = cal
     far = cal.false_alarm_rate
-    th = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(cal.thresholds))
-    figures = [f"{cal.runs} nominal cycles, margin {cal.margin:g}: thresholds {th}"
-               + (f", task force {cal.force_threshold:.3f}" if cal.force_threshold > 0 else ""),
+    figures = [f"{cal.runs} nominal cycles, margin {cal.margin:g}: thresholds {cal.thresholds_text()}",
                f"expected false alarms ({far.method}): {100 * far.samples:.3f} % of samples, {100 * far.cycles:.0f} % "
                f"of cycles, at most {100 * far.cycles_upper_95:.0f} % of cycles (95 % upper bound)",
                f"files: {result.out_dir / 'thresholds.json'}"]

@@ -77,6 +77,8 @@ class Calibration:
     advice: list[str] = field(default_factory=list)     # what the reference check advises
     profile: str = ""               # the threshold profile file, absolute ("": the constant thresholds)
     reference_sha256: str = ""      # the reference file's SHA-256 ("": not known, an older thresholds.json)
+    window: int = 0                 # the detector's window calibrated with, samples (0: not known, an older one)
+    sample_step: float = 0.0        # the step of the samples calibrated on, s (0: not known, an older one)
 
     def to_json(self, folder: os.PathLike | str | None = None, **extra: Sequence[os.PathLike | str]) -> str:
         """The text of thresholds.json in folder: the reference's and the profile's paths (and
@@ -89,6 +91,12 @@ class Calibration:
         for key, paths in extra.items():
             document[key] = [stored_path(p, folder) if folder is not None else str(p) for p in paths]
         return json.dumps(document, indent=2) + "\n"
+
+    def thresholds_text(self) -> str:
+        """The thresholds as calibrate prints them: each joint's ("J2 off" where it is not monitored),
+        then the task force channel's where it is on."""
+        joints = ", ".join(f"J{k + 1} {v:.3f}" if v > 0 else f"J{k + 1} off" for k, v in enumerate(self.thresholds))
+        return joints + (f", task force {self.force_threshold:.3f}" if self.force_threshold > 0 else "")
 
 
 class ThresholdsWarning(UserWarning):
@@ -238,7 +246,7 @@ def calibrate(scenario: Scenario, reference: os.PathLike | str, out_dir: os.Path
         runs.append(costs)
         ends.append(matched_ends)
     return calibrated_thresholds(scenario, cell.robot, cell.detector, reference, digest, runs, ends, out_dir,
-                                 estimate_force, variation=(scenario.pose_variation, scenario.timing_variation,
+                                 estimate_force, scenario.step, variation=(scenario.pose_variation, scenario.timing_variation,
                                                             scenario.pause))
 
 
@@ -265,16 +273,19 @@ def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estim
 def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSettings, reference: os.PathLike | str,
                           reference_sha256: str,
                           runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
-                          variation: tuple[float, float, float] = (0.0, 0.0, 0.0), method: str = "leave one run out",
+                          sample_step: float, variation: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                          method: str = "leave one run out",
                           recordings: Sequence[os.PathLike | str] | None = None) -> Calibration:
     """The calibration rule, one for simulated runs and recordings alike: from each nominal run's
     costs and matched ends at its ready samples ((samples, channels): the joints', then the task
     force's where the detector has that channel), each watched channel's threshold is margin x its
     highest cost (the joints the reference check recommends, the force channel always); with
     [calibrate] profile = true a threshold profile too (docs/method.md). The false-alarm rate leaves
-    one run out in turn (method names it). Writes out_dir/threshold-profile.csv (with a profile) and
-    out_dir/thresholds.json, which names the reference (relative to it) and its reference_sha256
-    (recordings: the recordings calibrated on, listed too)."""
+    one run out in turn (method names it). The thresholds hold for the detector's window of these
+    settings on samples sample_step s apart, and say so (window, sample_step). Writes
+    out_dir/threshold-profile.csv (with a profile) and out_dir/thresholds.json, which names the
+    reference (relative to it) and its reference_sha256 (recordings: the recordings calibrated on,
+    listed too)."""
     checked = _reference_check(settings, reference)
     usable = np.array(checked.monitored)
     watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
@@ -290,7 +301,8 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
         monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(), false_alarm_rate=rate,
         reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
         force_estimated=estimate_force, advice=checked.advice,
-        profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256)
+        profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256,
+        window=int(settings.window), sample_step=float(sample_step))
     out_dir.mkdir(parents=True, exist_ok=True)
     if rule is not None:
         write_profile(out_dir / PROFILE_FILE, rule.make(range(len(runs))))
@@ -513,6 +525,40 @@ def check_calibrated_on(thresholds: ArrayLike | Calibration | os.PathLike | str,
         raise ValueError(f"{source} was calibrated on another reference{was} than '{reference}': its reference_sha256 "
                          f"is {recorded[:16]}..., the reference's {actual[:16]}...; calibrate again on this reference, "
                          "or give the one the thresholds were calibrated on")
+
+
+def check_calibrated_with(thresholds: ArrayLike | Calibration | os.PathLike | str, window: int, sample_step: float,
+                          reference: os.PathLike | str) -> None:
+    """ValueError unless the thresholds (a Calibration, or a thresholds file's path) were calibrated
+    with the detector's window (samples) on samples sample_step s apart (the reference's step, as
+    the package runs it; steps within recording_layout.RATE_TOLERANCE agree, as a recording's and a
+    reference's do): costs over another window or of other samples are not those the thresholds
+    were set on. Thresholds that state neither (an older calibrate) and thresholds given as numbers
+    are taken as they are."""
+    from .recording_layout import RATE_TOLERANCE
+    if isinstance(thresholds, Calibration):
+        stated, source = (thresholds.window, thresholds.sample_step), "the calibration"
+    elif isinstance(thresholds, (str, os.PathLike)):
+        data, source = _thresholds_document(thresholds), f"thresholds file '{thresholds}'"
+        stated = (data.get("window", 0), data.get("sample_step", 0.0))
+        for key, value in zip(("window", "sample_step"), stated):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0 \
+                    or (key == "window" and value != int(value)):
+                raise ValueError(f"{source}: {key} = {value!r}: must be the " + (
+                    "detector's window calibrated with (samples)" if key == "window" else
+                    "step of the samples calibrated on (s)"))
+    else:
+        return
+    calibrated_window, calibrated_step = int(stated[0]), float(stated[1])
+    if not calibrated_window and not calibrated_step:
+        return
+    window_differs = calibrated_window and calibrated_window != int(window)
+    step_differs = calibrated_step and abs(calibrated_step - sample_step) > RATE_TOLERANCE * sample_step
+    if window_differs or step_differs:
+        raise ValueError(f"{source} was calibrated with a window of {calibrated_window} samples at a sample step of "
+                         f"{calibrated_step:g} s, the reference '{reference}' runs with a window of {window} samples at "
+                         f"a sample step of {sample_step:g} s: the thresholds hold for the costs they were set on; "
+                         "calibrate again on this reference")
 
 
 def profile_params(thresholds: ArrayLike | Calibration, profile: os.PathLike | str | None = None) -> dict:
