@@ -87,9 +87,13 @@ def packaged_settings(scenario: Scenario, reference: os.PathLike | str,
     return settings
 
 
-def _detector_parameters(scenario: Scenario, reference: os.PathLike | str, thresholds, force_threshold: float = 0.0) -> dict:
+def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float = 0.0,
+                         reference: os.PathLike | str | None = None) -> dict:
+    """The packaged detector's start values: at the reference's sample step (packaged_settings), at
+    the cell's without a reference."""
     scenario = with_calibrated_force(scenario, thresholds)      # an estimated direction goes with its thresholds
-    settings = packaged_settings(scenario, reference, thresholds)
+    settings = detector_settings(scenario, scenario_robot(scenario)) if reference is None else \
+        packaged_settings(scenario, reference, thresholds)
     thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
     return settings.with_params(threshold_params(thresholds, None, force_threshold)).to_params(only_changed=True)
 
@@ -164,7 +168,7 @@ def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     (workflow.check_calibrated_on), and so is one of another window or sample step."""
     check_calibrated_on(thresholds, reference)
     out = Path(out)
-    start = _detector_parameters(scenario, reference, thresholds, force_threshold)
+    start = _detector_parameters(scenario, thresholds, force_threshold, reference)
     profiled = profile_params(thresholds, profile)
     cycle = experiment(scenario, program_length(scenario), packaged_step(scenario, reference))
     return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle))
