@@ -164,7 +164,7 @@ def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle
     detector: that sample alone), and the alarms are put down to the glitch."""
     from harness.benchmarks.detection.run import thresholds_of
     text = TINY.replace("[collision]", "[artefacts]\nglitches = 1\nglitch_size = 0.5\nglitch_joints = [2]\n"
-                        "[detectors]\nonly = ['threshold', 'ka-mdtw', 'ka-mdtw-residual-raw']\njoints = 'all'\n[collision]")
+                        "[detectors]\nonly = ['threshold', 'ka-mdtw', 'ka-mdtw-residual-median']\njoints = 'all'\n[collision]")
     spec = parse_spec(text.replace('tasks = ["load-manipulation", "snap-fit"]', 'tasks = ["snap-fit"]'), "glitch.toml")
     runs = plan(spec)
     reference = execute.reference_run(spec, next(r for r in runs if r.role == "reference"))
@@ -177,12 +177,13 @@ def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle
     clean, glitched = result["detectors"]["threshold"], result["artefacts"]["detectors"]["threshold"]
     assert not clean["alarm_cycle"] and clean["alarm_samples"] == 0
     assert glitched["alarm_samples"] == 1 and glitched["by_artefact"] == {"glitch": {"J2": 1}}
-    # an unfiltered matcher's window carries the glitch: J2 alarms over the samples after it
-    matcher = result["artefacts"]["detectors"]["ka-mdtw-residual-raw"]
-    assert matcher["alarm_samples"] > result["detectors"]["ka-mdtw-residual-raw"]["alarm_samples"]
+    # a matcher's window carries the glitch: J2 alarms over the samples after it
+    matcher = result["artefacts"]["detectors"]["ka-mdtw"]
+    assert matcher["alarm_samples"] > result["detectors"]["ka-mdtw"]["alarm_samples"]
     assert matcher["by_artefact"]["glitch"]["J2"] > 1
-    # the cells' matchers take each deviation's median of three first: the glitch is gone
-    assert result["artefacts"]["detectors"]["ka-mdtw"]["alarm_samples"] == result["detectors"]["ka-mdtw"]["alarm_samples"]
+    # with each deviation's median of three first, the glitch is gone
+    median = "ka-mdtw-residual-median"
+    assert result["artefacts"]["detectors"][median]["alarm_samples"] == result["detectors"][median]["alarm_samples"]
     # the run's rows and the summary say so, beside the clean figures
     bench = {"spec": spec, "references": {(nominal.robot, nominal.task): reference}, "scored": [result],
              "thresholds": {(nominal.robot, nominal.task): thresholds}}

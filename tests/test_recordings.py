@@ -314,8 +314,14 @@ def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
     expected = np.r_[taught.joints("joint[k].q")[10:110], taught.joints("joint[k].q")[300:400]]
     np.testing.assert_array_equal(q, expected)
     recorded = taught.joints("joint[k].tau") - taught.joints("joint[k].tauNominal")
-    # each segment's deviations as the detector takes them: each sample's median with the two before it
-    # in the segment (deviation_filter "median3", the cells' default), the first standing in before it
+    np.testing.assert_allclose(deviation[:100], amperes(robot, recorded)[10:110], rtol=1e-12, atol=1e-12)
+    # with deviation_filter "median3" each segment holds its deviations as the detector takes them: each
+    # sample's median with the two before it in the segment, the first standing in before it
+    filtered = tmp_path / "filtered.toml"
+    filtered.write_text(cell.read_text().replace("[detector]\n", "[detector]\ndeviation_filter = \"median3\"\n"))
+    kamdtw("teach", filtered, "--recording", log, "--from", t[10], "--to", t[109], "--from", t[300], "--to", t[399],
+           "--out", tmp_path / "filtered", capsys=capsys)
+    _, deviation = read_reference(tmp_path / "filtered" / "reference.csv")
     for piece, (lo, hi) in zip((deviation[:100], deviation[100:]), ((10, 110), (300, 400))):
         raw = amperes(robot, recorded)[lo:hi]
         padded = np.r_[raw[:1], raw[:1], raw]
@@ -678,10 +684,7 @@ def test_a_preset_refuses_columns_that_do_not_fit_it(runs, tmp_path, capsys):
     kamdtw("teach", zero, "--recording", older, "--out", tmp_path / "zero", capsys=capsys)
     from harness.detect.reference import read_reference
     _, deviation = read_reference(tmp_path / "zero" / "reference.csv")
-    raw = amperes(robot, recs["teach"].joints("joint[k].tau"))       # filtered as the detector takes it (median3)
-    padded = np.r_[raw[:1], raw[:1], raw]
-    np.testing.assert_allclose(deviation, np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(deviation, amperes(robot, recs["teach"].joints("joint[k].tau")), rtol=1e-12, atol=1e-12)
     wider = write(tmp_path, "".join(",".join(line.split(",") + ["0"] * 6) + "\n"
                                     for line in full.read_text().splitlines()), "wider.csv")
     with pytest.raises(RecordingError, match="line 1: 37 columns, but a file of layout ur-csv has 25 or 31"):

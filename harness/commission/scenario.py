@@ -18,7 +18,6 @@ import numpy as np
 
 from .._builtin import builtin_names, builtin_or_path
 from .._fields import FieldReader, line_of
-from ..detect.cell_detector import CELL_DEFAULTS
 from ..fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ..fmi.variables import DETECTOR
 from ..model.robot_table import RobotSpec, read_robot_table, robot_names
@@ -34,8 +33,11 @@ PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre
 # [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode
 # (task_force), tool (harness.commission.cell.detector_settings)); the words are the detector's
 # choices (harness.fmi.detector_settings)
+# deviation_filter "median3" removes a controller log's one-sample glitches (docs/detection-benchmark.md)
+# but is not the default: the median passes a smooth deviation one sample late against levers of the
+# sample's own q, which puts a payload's task force up to 34 % off its weight in fast moves
 DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual",
-                                     **CELL_DEFAULTS}
+                                     "deviation_filter": "none"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).

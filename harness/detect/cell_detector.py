@@ -19,13 +19,6 @@ from .force_direction import loaded_samples
 from .matched import matched
 
 USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is below this cannot see it
-# A cell's detector takes its inputs as a controller logs them, not as the paper's clean simulation
-# (the FMU's own default): each deviation's median with the two samples before it. Measured
-# (docs/detection-benchmark.md, the artefacts spec, a UR10e at 100 Hz): a one-sample glitch of 1 x rated
-# torque at the start/stop pose false-alarmed every log of both tasks (886 and 863 samples in 24 logs)
-# and none with the filter, the same collisions found, one sample (10 ms) later. (What the force channel
-# matches is the task's: harness.tasks.Task.force_channel.)
-CELL_DEFAULTS = {"deviation_filter": "median3"}
 
 
 def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame: str, tool: Sequence[float] | None,
@@ -38,8 +31,7 @@ def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame:
     transform, and a URDF's base may be turned against the DH one, as the UR URDFs' is), except a
     tool-frame force with a tool that gives its orientation, which is in that tool frame already.
     The payload's levers (force_mode "payload") take the robot's qd, qdd (velocity_source
-    "inputs"), their estimates assuming samples sample_step apart. Fields not given are
-    CELL_DEFAULTS', then the FMU's."""
+    "inputs"), their estimates assuming samples sample_step apart. Fields not given are the FMU's."""
     chain = robot.dh
     if chain is None:
         raise ValueError(f"{robot.name} has no DH table; give the detector one (DhChain)")
@@ -49,7 +41,6 @@ def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame:
     if force_frame == "base" or tool is None or len(tool) != 6:
         direction = robot.dh_force(direction, FORCE_FRAMES.index(force_frame))
         direction = np.where(np.abs(direction) < 1e-12, 0.0, direction)      # a fitted alignment's rounding noise
-    fields = {**CELL_DEFAULTS, **fields}
     if fields.get("force_mode") == "payload":
         fields = {"velocity_source": "inputs", "velocity_sample_time": float(sample_step), **fields}
     return DetectorSettings.for_chain(chain, force_frame=force_frame, force_x=float(direction[0]),

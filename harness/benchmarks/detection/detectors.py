@@ -22,10 +22,9 @@ ka-mdtw-payload
             ka-mdtw-residual with force.mode 1: the levers of a carried payload, J_v^T (g - a_c) / |g|,
             with the recorded qd, qdd of the robot (velocity.source 1; the reference's estimated
             from its q); the same as ka-mdtw-residual for the tool-frame tasks, where it does not apply
-ka-mdtw-residual-raw
-            ka-mdtw-residual without the cells' defaults for a controller's logs (CELL_DEFAULTS): no
-            median of three on the deviations, the task force itself matched on its channel, not its
-            projection: the residual mode as the cells ran it before
+ka-mdtw-residual-median
+            ka-mdtw-residual with each deviation's median of three first (deviation.filter 1), as
+            for a controller's logs with one-sample glitches of their nominal signal
 ka-mdtw-profile, ka-mdtw-residual-profile
             the same costs as ka-mdtw and ka-mdtw-residual (one FMU run serves both), against a
             threshold profile along the reference instead of one threshold per joint: each

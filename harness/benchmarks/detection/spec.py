@@ -36,9 +36,8 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
             "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
                                 "velocity_source": "inputs"},
-            # the residual mode as the cells ran it before CELL_DEFAULTS: no filter, the task force itself matched
-            "ka-mdtw-residual-raw": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "none",
-                                     "force_channel": "force"}}
+            # the residual mode with each deviation's median of three (deviation_filter "median3")
+            "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
 DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
