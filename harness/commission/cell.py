@@ -102,7 +102,7 @@ def detector_settings(scenario: Scenario, robot: Robot, sample_step: float | Non
                                   window=window_samples(seconds, step) if seconds else int(d["window"]),
                                   method=d["method"], lever_min=float(d["lever_min"]), lever_mode=d["lever_mode"],
                                   force_mode=force_mode, deviation_filter=d["deviation_filter"],
-                                  force_channel=d.get("force_channel", task(scenario.task).force_channel))
+                                  force_channel=d["force_channel"])
 
 
 # Progress bars of the runs: None shows them on a terminal only (tqdm's own choice), False never

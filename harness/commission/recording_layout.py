@@ -522,9 +522,7 @@ def measured_motion(rec: LogRecording) -> tuple[np.ndarray, np.ndarray] | None:
     if rec.qdd is not None:
         return rec.qd, rec.qdd
     from scipy.signal import savgol_filter
-    samples = max(FILTER_MIN_SAMPLES, int(round(DEFAULT_FILTER_WINDOW / rec.step)) | 1)
-    if samples > len(rec.time):
-        samples = len(rec.time) if len(rec.time) % 2 else len(rec.time) - 1
+    samples = _filter_samples(rec, int(round(DEFAULT_FILTER_WINDOW / rec.step)) | 1)
     if samples < 3:
         return None
     return rec.qd, savgol_filter(rec.qd, samples, min(2, samples - 1), deriv=1, delta=rec.step, axis=0)
@@ -549,6 +547,15 @@ DEFAULT_FILTER_WINDOW = 0.05   # s; at least FILTER_MIN_SAMPLES of a log's step,
 FILTER_MIN_SAMPLES = 5         # a cubic's second derivative needs more than four
 
 
+def _filter_samples(rec: LogRecording, samples: int) -> int:
+    """A Savitzky-Golay window of `samples` (odd) widened to FILTER_MIN_SAMPLES and narrowed to the
+    log's samples (the largest odd count it has)."""
+    samples = max(FILTER_MIN_SAMPLES, samples)
+    if samples > len(rec.time):
+        samples = len(rec.time) if len(rec.time) % 2 else len(rec.time) - 1
+    return samples
+
+
 def derivatives(rec: LogRecording, window: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """qd and qdd of a log (its own where it has them), else from q by a Savitzky-Golay filter:
     cubic, centred (no delay: the log is offline), `window` s long rounded to an odd number of
@@ -563,9 +570,7 @@ def derivatives(rec: LogRecording, window: float | None) -> tuple[np.ndarray, np
         raise RecordingError(f"recording '{rec.source}': [recording] filter_window = {window:g} s is {samples} samples at "
                              f"the log's step of {step:.6g} s: the filter of q takes {FILTER_MIN_SAMPLES} to the log's "
                              f"{len(rec.time)} samples ({FILTER_MIN_SAMPLES * step:.6g} s to {len(rec.time) * step:.6g} s)")
-    samples = max(FILTER_MIN_SAMPLES, samples)
-    if samples > len(rec.time):
-        samples = len(rec.time) if len(rec.time) % 2 else len(rec.time) - 1
+    samples = _filter_samples(rec, samples)
     if samples < FILTER_MIN_SAMPLES:
         raise RecordingError(f"recording '{rec.source}': {len(rec.time)} samples, too few to differentiate q")
     qd = rec.qd if rec.qd is not None else savgol_filter(rec.q, samples, 3, deriv=1, delta=step, axis=0)

@@ -36,8 +36,13 @@ PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre
 # deviation_filter "median3" removes a controller log's one-sample glitches (docs/detection-benchmark.md)
 # but is not the default: the median passes a smooth deviation one sample late against levers of the
 # sample's own q, which puts a payload's task force up to 34 % off its weight in fast moves
+# force_channel "projection" (F |s|, in the deviation's unit) is well-posed near upright, where F is not,
+# and cut F's false alarms on a log's start/stop transients near upright 4 times (snap-fit, the
+# artefacts spec), but it makes the channel pose-dependent: on the clean cells of the default spec it
+# raised the false-alarm cycles of snap-fit from 0 to 5 and of drilling from 0 to 3 of 36, and on the
+# built-in load cell (2 calibration runs) 1 of 2 held-out cycles (docs/detection-benchmark.md)
 DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual",
-                                     "deviation_filter": "none"}
+                                     "deviation_filter": "none", "force_channel": "force"}
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
@@ -241,7 +246,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                                      "tool", "deviation_filter", "force_channel"})
     r.choice(detector, "detector", "lever_mode", LEVER_MODES, DETECTOR_DEFAULTS["lever_mode"])
     r.choice(detector, "detector", "deviation_filter", DEVIATION_FILTERS, DETECTOR_DEFAULTS["deviation_filter"])
-    r.choice(detector, "detector", "force_channel", FORCE_CHANNELS, cell_task.force_channel)
+    r.choice(detector, "detector", "force_channel", FORCE_CHANNELS, DETECTOR_DEFAULTS["force_channel"])
     force_mode = r.choice(detector, "detector", "force_mode", FORCE_MODES, "fixed")
     if "tool" in detector:
         tool = detector["tool"]

@@ -32,13 +32,6 @@ class Task:
     anomalies: tuple[str, ...] = ()
     force: tuple[float, float, float] = (0.0, 0.0, 1.0)    # default [detector].force: the force on the robot
     force_frame: str = "tool"               # default [detector].force_frame: "base" or "tool"
-    # default [detector].force_channel: what the task force's channel matches: the task force F itself. Its
-    # projection on the levers (F |s|, in the deviation's unit) is well-posed near upright, where F is not,
-    # and cut F's false alarms on a log's start/stop transients near upright 4 times (snap-fit, the
-    # artefacts spec), but it makes the channel pose-dependent: on the clean cells of the default spec it
-    # raised the false-alarm cycles of snap-fit from 0 to 5 and of drilling from 0 to 3 of 36, and on the
-    # built-in load cell (2 calibration runs) 1 of 2 held-out cycles (docs/detection-benchmark.md)
-    force_channel: str = "force"
     settings_type: type = NoSettings        # a frozen dataclass of its own [task] fields, with their defaults
     # which of its stops (every move ends in one) wait for a part: [calibrate].pause lengthens them
     part_stops: slice | None = None

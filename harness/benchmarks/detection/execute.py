@@ -74,7 +74,7 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
     det = cell_detector_settings(robot, force=tuple(float(v) for v in kind.force), force_frame=kind.force_frame,
                                  tool=robot.dh.tool, sample_step=spec.step, window=int(d["window"]),
                                  lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
-                                 force_mode="fixed", force_channel=kind.force_channel)
+                                 force_mode="fixed")
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir())
 
