@@ -147,6 +147,14 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_example_logs(args) -> int:
+    from .commission.example_logs import write_example_logs
+    made = write_example_logs(_output(args.out, folder=True), seed=args.seed)
+    for path in (made.cell, *made.logs.values(), made.events):
+        print(path)
+    return 0
+
+
 def _cmd_teach(args) -> int:
     from .commission.workflow import teach
     scenario = _scenario(args)
@@ -540,6 +548,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "collision; write the reports.")
     p.add_argument("--out", default="kamdtw-demo", help="output folder (default: ./kamdtw-demo)")
     p.add_argument("--seed", type=_seed, default=1, help="noise seed (default: 1)")
+
+    p = command("example-logs", _cmd_example_logs, "write the example robot logs of the README's \"From your robot's logs\"",
+                "Co-simulate a UR10e pick-and-place cell and write its runs as a controller logs them at 100 Hz, in "
+                "UR's header-less CSV layout with a real logger's artefacts (a glitch, transients, samples dropped "
+                "and logged twice, timestamp jitter): OUT/cell.toml, OUT/logs/nominal0..4.csv, OUT/logs/bump.csv "
+                "(a collision) and OUT/events.csv.")
+    p.add_argument("--out", default="ur10e-logs", help="output folder (default: ./ur10e-logs)")
+    p.add_argument("--seed", type=_seed, default=1, help="noise and artefact seed (default: 1)")
 
     p = command("teach", _cmd_teach, "run the cell's nominal cycle and store the reference",
                 "Run the scenario's nominal cycle (no anomalies) with the detector in teach mode; the detector "

@@ -103,6 +103,16 @@ def test_jitter_moves_the_timestamps_by_its_spread_and_not_the_values():
     assert np.array_equal(signal(out, "tau"), signal(recording(), "tau")) and [i.kind for i in injected] == ["jitter"]
 
 
+def test_a_sample_logged_twice_keeps_its_jittered_time_and_the_times_never_go_back():
+    out, injected, _ = run(Artefacts(duplicate=0.05, jitter=0.004), seed=3)
+    duplicated = [i for i in injected if i.kind == "duplicated"]
+    time = signal(out, "time")
+    assert duplicated and all(time[i.first] == time[i.last] for i in duplicated)
+    steps = np.diff(time)
+    repeats = {i.first for i in duplicated}
+    assert all(steps[k] > 0 for k in range(len(steps)) if k not in repeats)
+
+
 def test_a_rate_change_steps_the_sampling_interval_where_it_is_stated():
     out, injected, source = run(Artefacts(rate=0.909, rate_from=0.5))
     (change,) = injected

@@ -711,6 +711,31 @@ def test_a_log_cut_short_in_its_last_line_is_read_without_it(runs, tmp_path, cap
         read_log(corrupt, "ur-csv")
 
 
+def test_a_sample_logged_twice_is_read_once_with_a_warning_naming_its_lines(runs, tmp_path, capsys):
+    """A logger that writes a sample twice (the same line again): the copy is left out with one
+    warning naming it, and the log teaches the reference the log without it teaches; the same time
+    with other values is no copy and still refused."""
+    recs, _, robot = runs
+    full = write_ur_csv(tmp_path / "full.csv", recs["teach"], robot)
+    lines = full.read_text().splitlines()
+    twice = write(tmp_path, "\n".join(lines[:40] + [lines[39]] + lines[40:300] + [lines[299]] + lines[300:]) + "\n",
+                  "twice.csv")
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    _, warned = kamdtw("teach", cell, "--recording", twice, "--out", tmp_path / "twice", capsys=capsys)
+    assert "twice.csv': 2 samples logged twice (line 41 repeats line 40, line 302 repeats line 301)" in warned, warned
+    kamdtw("teach", cell, "--recording", full, "--out", tmp_path / "once", capsys=capsys)
+    taught, once = ((tmp_path / name / "reference.csv").read_text().splitlines() for name in ("twice", "once"))
+    first, last = (line.split(",")[0] for line in (lines[0], lines[-1]))
+    assert taught[3].startswith(f"# source: recorded: twice.csv line 1 (time {first[:9]}")
+    assert taught[3].endswith(f"to line {len(lines) + 2} (time {last[:9]})")
+    assert taught[:3] + taught[4:] == once[:3] + once[4:]
+    other = lines[39].split(",")
+    other[3] = repr(float(other[3]) + 0.01)
+    clash = write(tmp_path, "\n".join(lines[:40] + [",".join(other)] + lines[40:]) + "\n", "clash.csv")
+    with pytest.raises(RecordingError, match="line 41, column 1: time '.*' repeats after"):
+        read_log(clash, "ur-csv")
+
+
 def test_resampling_interpolates_each_signal_and_keeps_the_nearest_line():
     from harness.commission.recording_layout import LogRecording
     time = np.array([0.0, 0.011, 0.019, 0.031, 0.040])       # a jittering 10 ms clock

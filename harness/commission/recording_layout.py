@@ -429,6 +429,15 @@ def read_log(path: os.PathLike | str, layout: Layout | str = "kamdtw", n_joints:
         return np.column_stack([column[c] for c in cols])
 
     time = column[time_col] * TIME_UNITS[layout.time_unit]
+    repeats = _logged_twice(time, [column[c] for c in sorted(signal_of)])
+    if repeats.size:        # a logger that wrote a sample twice: the copy says nothing new
+        _warn_logged_twice(path, [int(line_numbers[k]) for k in repeats], [int(line_numbers[k - 1]) for k in repeats])
+        keep = np.ones(len(time), bool)
+        keep[repeats] = False
+        column = {c: read[keep] for c, read in column.items()}
+        line_numbers = line_numbers[keep]
+        time_text = [text for text, kept in zip(time_text, keep) if kept]
+        time = time[keep]
     steps = np.diff(time)
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0])
@@ -650,6 +659,25 @@ def at_reference_rate(rec: LogRecording, reference: os.PathLike | str, what: str
                                    f"'{reference}' at {1 / ref_step:.4g} Hz: resampled to the reference's step for "
                                    "calibration"), stacklevel=2)
     return rec.resampled(ref_step)
+
+
+def _logged_twice(time: np.ndarray, columns: list[np.ndarray]) -> np.ndarray:
+    """The rows that repeat the row before them exactly: the same time and the same value in every
+    column read (NaN equal to NaN)."""
+    same = time[1:] == time[:-1]
+    for values in columns:
+        if not same.any():
+            break
+        same &= (values[1:] == values[:-1]) | (np.isnan(values[1:]) & np.isnan(values[:-1]))
+    return np.flatnonzero(same) + 1
+
+
+def _warn_logged_twice(path: os.PathLike | str, lines: list[int], originals: list[int]) -> None:
+    import warnings
+    shown = ", ".join(f"line {a} repeats line {b}" for a, b in list(zip(lines, originals))[:3])
+    more = f" and {len(lines) - 3} more" if len(lines) > 3 else ""
+    warnings.warn(RecordingWarning(f"recording '{path}': {len(lines)} sample{'s' if len(lines) > 1 else ''} logged "
+                                   f"twice ({shown}{more}): each is read once"), stacklevel=3)
 
 
 def warn_mismatches(reference: os.PathLike | str, step: float, unit: str, what: str) -> None:

@@ -192,16 +192,22 @@ def apply(samples: RunRecord, settings: Artefacts, rng: np.random.Generator,
         for k in gone:                       # the sample after the gap, in the new recording
             at = int(k - np.count_nonzero(~keep[:k]))
             injected.append(Injected("dropped", max(at - 1, 0), min(at, len(source) - 1)))
+    copies = np.zeros(len(source), bool)     # the rows logged a second time, right after their original
     if settings.duplicate > 0:
         twice = rng.uniform(size=len(source)) < settings.duplicate
         index = np.repeat(np.arange(len(source)), np.where(twice, 2, 1))
         out, source = out.rows(index), source[index]
+        copies = np.r_[False, index[1:] == index[:-1]]
         for k in np.flatnonzero(twice):
             at = int(k + np.count_nonzero(twice[:k]))
             injected.append(Injected("duplicated", at, at + 1))
     if settings.jitter > 0:
         t = out.time
-        out.time = t + np.clip(settings.jitter * rng.normal(size=len(t)), -0.45 * step, 0.45 * step)
+        jittered = t + np.clip(settings.jitter * rng.normal(size=len(t)), -0.45 * step, 0.45 * step)
+        # a copy is the same sample written twice: its timestamp is its original's, jitter and all
+        for k in np.flatnonzero(copies):
+            jittered[k] = jittered[k - 1]
+        out.time = jittered
         injected.append(Injected("jitter", 0, len(t) - 1, (), settings.jitter))
 
     rows = len(source)
