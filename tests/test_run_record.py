@@ -135,3 +135,31 @@ def test_a_record_holds_one_value_per_sample_under_each_name():
         rec["force.cost"] = [1.0, 2.0]
     with pytest.raises(KeyError, match="the run recorded no 'joint\\[k\\].q'"):
         rec.joints("joint[k].q")
+
+
+def test_a_cells_collisions_each_act_in_their_own_interval():
+    """Two collisions of one scenario: each pushes its link while it acts and no other input is
+    set then (a second collision's resting values used to undo the first one's force); collisions
+    that overlap are refused, naming the line, as the robot takes one collision at a time."""
+    from harness.commission.programs import build_program
+    from harness.commission.scenario import ScenarioError
+    from harness.sim.cosim import robot_inputs
+    text = SMALL + ("\n[[anomaly]]\nkind = \"collision\"\ntime = 0.3\nduration = 0.1\nforce = [0.0, 30.0, 0.0]\nlink = 2\n"
+                    "\n[[anomaly]]\nkind = \"collision\"\ntime = 0.6\nduration = 0.1\nforce = [0.0, 0.0, 20.0]\nlink = 4\n")
+    scenario = parse_scenario(text, "two.toml")
+    collisions = [a for a in scenario.anomalies if a.kind == "collision"]
+    assert len(collisions) >= 2
+    program, anomalies = build_program(scenario)
+    inputs = [robot_inputs(program, anomalies.manipulators, s) for s in range(len(program.t))]
+    for a in collisions:
+        acting = (program.t > a.time) & (program.t <= a.time + a.duration)
+        assert acting.any()
+        links = np.array([i["collision.link"] for i in inputs])
+        force = np.array([[i[f"collision.force.{x}"] for x in "xyz"] for i in inputs])
+        assert np.all(links[acting] == a.link) and np.allclose(force[acting], a.force)
+    none = ~np.any([(program.t > a.time) & (program.t <= a.time + a.duration) for a in collisions], axis=0)
+    assert np.all(np.array([i["collision.link"] for i in inputs])[none] == 0)
+    overlapping = text.replace("time = 0.6", "time = 0.35")
+    with pytest.raises(ScenarioError, match=r"two.toml line \d+: \[anomaly\].time: the collision from 0.35 to 0.45 s "
+                                            r"overlaps \[\[anomaly\]\] \d+'s"):
+        parse_scenario(overlapping, "two.toml")

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..sim.anomalies import Anomalies, collision
+from ..sim.anomalies import Anomalies, OneAtATime, collision
 from ..sim.programs import Program
 from ..tasks import task
 
@@ -71,13 +71,13 @@ def build_program(scenario: Scenario, targets: ArrayLike | None = None,
     program = task(scenario.task).program(scenario.pick, targets, scenario.step, move_times, dwells,
                                           scenario.task_settings, factors, missing)
     overrides = {}
-    manipulators = []
+    collisions = []
     for a in scenario.anomalies:
         if a.kind == "collision":
-            manipulators.append(collision(a.time, a.duration, a.force, a.link, a.point))
+            collisions.append(collision(a.time, a.duration, a.force, a.link, a.point))
         elif a.kind == "wrong-payload":
             overrides["payload.mass"] = a.mass
-    return program, Anomalies(overrides, tuple(manipulators))
+    return program, Anomalies(overrides, (OneAtATime(tuple(collisions)),) if collisions else ())
 
 
 def anomaly_intervals(scenario: Scenario, program: Program) -> list[tuple[float, float, str]]:

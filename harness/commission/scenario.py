@@ -321,6 +321,11 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
                        f"({duration:g} s)", i)
             if not any(an.force):
                 r.fail("anomaly", "force", "a collision needs a force that is not zero", i)
+            for j, other in enumerate(s.anomalies):     # the robot takes one collision force at a time
+                if other.kind == "collision" and an.time < other.time + other.duration and other.time < an.time + an.duration:
+                    r.fail("anomaly", "time", f"the collision from {an.time:g} to {an.time + an.duration:g} s overlaps "
+                           f"[[anomaly]] {j + 1}'s, from {other.time:g} to {other.time + other.duration:g} s: the robot "
+                           "takes one collision at a time", i)
         if not 1 <= an.cycle <= cycles:
             r.fail("anomaly", "cycle", f"{an.cycle} is not a cycle of the program, which has {cycles} "
                    f"({key}: 1..{cycles})", i)

@@ -42,6 +42,30 @@ def collision(time: float, duration: float, force: ArrayLike, link: int,
 
 
 @dataclass(frozen=True)
+class OneAtATime:
+    """A manipulator of overrides that act one after another on the same inputs (a cell's
+    collisions): at each step the acting one's `during`, elsewhere the `outside` of the next one to
+    act (after the last, the last's), so that one override's `outside` never undoes another's
+    `during` as overrides applied in turn would."""
+    overrides: tuple[InputOverride, ...]
+
+    def __post_init__(self):
+        ordered = tuple(sorted(self.overrides, key=lambda o: o.start))
+        for a, b in zip(ordered, ordered[1:]):
+            if b.start < a.end:
+                raise ValueError(f"{b.label or 'an override'} from {b.start:g} s starts before "
+                                 f"{a.label or 'the one before'} ends at {a.end:g} s: they act on the same inputs")
+        object.__setattr__(self, "overrides", ordered)
+
+    def robot_inputs(self, step: int, time: float) -> Mapping[str, Value]:
+        """The acting override's inputs at a step, or the next one's resting values."""
+        for override in self.overrides:
+            if time <= override.end:
+                return override.robot_inputs(step, time)
+        return self.overrides[-1].robot_inputs(step, time) if self.overrides else {}
+
+
+@dataclass(frozen=True)
 class Anomalies:
     """What a run's anomalies do to the robot beyond its program: the start values they change (a
     wrong payload's mass) and the manipulators that override its inputs while they act."""
