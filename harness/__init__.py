@@ -9,7 +9,8 @@ The package is laid out by architecture; each layer imports only from the layers
                       (lever lengths, matchers, the numpy twin, reference files, the C core)
     tasks             the contact tasks (load manipulation, snap-fit, drilling): programs,
                       anomalies, [task] fields, the detector's defaults for each
-    commission        cells as scenario files, recordings, teach/calibrate/monitor/replay, reports,
+    commission        cells as scenario files, recordings, the commissioning pipeline (teach, calibrate,
+                      monitor/replay over a simulated cell or a robot's logs), reports,
     benchmarks        packaging for other tools | figures measured against baselines
     cli               the ``kamdtw`` command
 
@@ -53,13 +54,14 @@ _API = {
     "Scenario": "commission.scenario", "ScenarioError": "commission.scenario",
     "read_recording": "commission.recording", "read_rtde": "commission.recording_layout",
     "write_recording": "commission.recording", "RecordingError": "commission.recording",
-    "teach": "commission.workflow", "calibrate": "commission.workflow", "monitor": "commission.workflow",
-    "replay": "commission.from_recordings", "read_thresholds": "commission.workflow",
-    "Calibration": "commission.workflow", "FalseAlarmRate": "commission.report_contents", "Run": "commission.workflow",
+    "teach": "commission.pipeline", "calibrate": "commission.pipeline", "monitor": "commission.pipeline",
+    "replay": "commission.pipeline", "read_thresholds": "commission.thresholds_file",
+    "Calibration": "commission.thresholds_file", "FalseAlarmRate": "commission.report_contents",
+    "Run": "commission.pipeline", "SimulatedCell": "commission.sources", "Recordings": "commission.sources",
     "read_log": "commission.recording_layout", "Layout": "commission.recording_layout",
-    "RecordingWarning": "commission.recording_layout", "teach_from_recordings": "commission.from_recordings",
-    "calibrate_from_recordings": "commission.from_recordings", "replay_recording": "commission.from_recordings",
-    "read_events": "commission.from_recordings", "Replay": "commission.from_recordings",
+    "RecordingWarning": "commission.recording_layout", "teach_from_recordings": "commission.pipeline",
+    "calibrate_from_recordings": "commission.pipeline", "replay_recording": "commission.pipeline",
+    "read_events": "commission.from_recordings", "Replay": "commission.pipeline",
     "package": "commission.export", "export_ssp": "commission.export", "run_demo": "commission.demo",
     "Demo": "commission.demo",
     # identifying a robot's DH table
@@ -90,12 +92,14 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .commission.identify import Identification, identify_dh, read_tcp_recording, write_robot_table
     from .commission.recording import RecordingError, read_recording, write_recording
     from .commission.robot_table import scenario_robot
-    from .commission.from_recordings import (Replay, calibrate_from_recordings, read_events, replay, replay_recording,
-                                             teach_from_recordings)
+    from .commission.from_recordings import read_events
+    from .commission.pipeline import Replay, calibrate_from_recordings, replay, replay_recording, teach_from_recordings
     from .commission.recording_layout import Layout, RecordingWarning, read_log, read_rtde
     from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
     from .commission.report_contents import FalseAlarmRate
-    from .commission.workflow import Calibration, Run, calibrate, monitor, read_thresholds, teach
+    from .commission.pipeline import Run, calibrate, monitor, teach
+    from .commission.sources import Recordings, SimulatedCell
+    from .commission.thresholds_file import Calibration, read_thresholds
     from .detect.force_direction import ForceEstimate, ForceFit, estimate_force
     from .detect.levers import lever_lengths
     from .detect.matched import matched

@@ -59,7 +59,7 @@ def _reference(args, scenario) -> str:
 
 
 def _thresholds(args, scenario):
-    from .commission.workflow import read_thresholds
+    from .commission.thresholds_file import read_thresholds
     return read_thresholds(args.thresholds, n_joints=_n_joints(scenario))
 
 
@@ -93,7 +93,7 @@ def _inputs(args):
     """The scenario, reference and thresholds a command reads, each checked, the thresholds against
     the reference they were calibrated on; the scenario with the force direction calibrate
     estimated, where the thresholds file holds one."""
-    from .commission.workflow import check_calibrated_on, with_calibrated_force
+    from .commission.thresholds_file import check_calibrated_on, with_calibrated_force
     scenario = _scenario(args)
     reference, thresholds = _reference(args, scenario), _thresholds(args, scenario)
     check_calibrated_on(args.thresholds, reference)
@@ -101,17 +101,17 @@ def _inputs(args):
 
 
 def _force_threshold(args) -> float:
-    from .commission.workflow import read_force_threshold
+    from .commission.thresholds_file import read_force_threshold
     return read_force_threshold(args.thresholds)
 
 
 def _false_alarms(args):
-    from .commission.workflow import read_false_alarm_rate
+    from .commission.thresholds_file import read_false_alarm_rate
     return read_false_alarm_rate(args.thresholds)
 
 
 def _profile(args):
-    from .commission.workflow import read_profile_path
+    from .commission.thresholds_file import read_profile_path
     return read_profile_path(args.thresholds)
 
 
@@ -148,19 +148,22 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_teach(args) -> int:
-    from .commission.workflow import teach
+    from .commission.pipeline import teach
     scenario = _scenario(args)
+    print(f"reference: {teach(_source(args, scenario), _output(args.out, folder=True))}")
+    return 0
+
+
+def _source(args, scenario):
+    """Where the command takes its samples from: the --recording files (cut by --from/--to), else the
+    simulated cell, which needs a [task] and takes no --from/--to."""
+    from .commission.sources import Recordings, SimulatedCell
     if args.recording:
-        from .commission.from_recordings import teach_from_recordings
-        reference = teach_from_recordings(scenario, args.recording, _output(args.out, folder=True), _segments(args),
-                                          args.layout)
-        print(f"reference: {reference}")
-        return 0
+        return Recordings(scenario, args.recording, _segments(args), args.layout)
     if scenario.targets is None:
         raise _no_task(scenario)
     _no_segments(args)
-    print(f"reference: {teach(scenario, _output(args.out, folder=True))}")
-    return 0
+    return SimulatedCell(scenario)
 
 
 def _no_segments(args) -> None:
@@ -169,18 +172,11 @@ def _no_segments(args) -> None:
 
 
 def _cmd_calibrate(args) -> int:
-    from .commission.workflow import calibrate
+    from .commission.pipeline import calibrate
     scenario = _scenario(args)
     reference = _reference(args, scenario)
-    if args.recording:
-        from .commission.from_recordings import calibrate_from_recordings
-        result = calibrate_from_recordings(scenario, reference, args.recording, _output(args.out, folder=True),
-                                           args.layout, estimate_force=args.estimate_force, segments=_segments(args))
-    elif scenario.targets is None:
-        raise _no_task(scenario)
-    else:
-        _no_segments(args)
-        result = calibrate(scenario, reference, _output(args.out, folder=True), estimate_force=args.estimate_force)
+    result = calibrate(_source(args, scenario), reference, _output(args.out, folder=True),
+                       estimate_force=args.estimate_force)
     if not args.quiet:
         for advice in getattr(result, "advice", ()):
             print(f"kamdtw calibrate: warning: {advice}", file=sys.stderr)
@@ -220,7 +216,7 @@ def _report(args, run) -> int:
 
 
 def _cmd_monitor(args) -> int:
-    from .commission.workflow import monitor
+    from .commission.pipeline import monitor
     scenario, reference, thresholds = _inputs(args)
     if scenario.targets is None:
         raise CommandError(f"{scenario.source}: this cell has no [task] to simulate: replay a recording of it "
@@ -233,7 +229,7 @@ def _cmd_monitor(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .commission.from_recordings import replay_recording
+    from .commission.pipeline import replay_recording
     scenario, reference, thresholds = _inputs(args)
     layout = args.layout or {"auto": None, "csv": "kamdtw", "rtde": "rtde"}[args.format]
     out = _output(args.out, folder=True)
@@ -424,7 +420,7 @@ def _run(args) -> int:
     import warnings
     from .commission import cell
     from .commission.recording_layout import RecordingWarning
-    from .commission.workflow import ThresholdsWarning
+    from .commission.thresholds_file import ThresholdsWarning
     from .fmi.driver import collect_messages
     cell.progress_bars = False if args.quiet else None
 

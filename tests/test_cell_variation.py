@@ -15,7 +15,7 @@ from harness.tasks.load_manipulation import payload_point_in_dh
 from harness.commission.check import review_reference
 from harness.commission.programs import build_program, moves_of, program_duration, varied_timing
 from harness.commission.scenario import ScenarioError
-from harness.commission.workflow import false_alarm_bound
+from harness.commission.calibration import false_alarm_bound
 from harness.detect.reference import write_reference
 from harness.model.dh import DhChain, tcp_transform
 

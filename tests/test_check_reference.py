@@ -12,7 +12,8 @@ from harness.commission.check import USABLE_LEVER, check_reference, loaded_sampl
 from harness.commission.robot_table import scenario_robot
 from harness.commission.export import _detector_parameters
 from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import calibrate, teach, with_calibrated_force
+from harness.commission.pipeline import calibrate, teach
+from harness.commission.thresholds_file import with_calibrated_force
 from harness.detect.force_direction import angle_between_lines
 from harness.detect.levers import signed_levers
 from harness.fmi.detector_settings import DetectorSettings

@@ -131,7 +131,7 @@ def test_thresholds_calibrated_on_another_reference_are_refused_naming_both(file
 
 def test_the_python_api_refuses_a_calibration_of_another_reference(cell, tmp_path):   # noqa: F811
     from harness.commission.export import package
-    from harness.commission.workflow import monitor
+    from harness.commission.pipeline import monitor
     scenario, reference, _, _, calibration = cell
     other = _another_reference(reference, tmp_path)
     for write in (lambda: package(scenario, other, calibration, tmp_path / "x.fmu"),

@@ -209,7 +209,7 @@ def test_replay_names_a_device_too(tmp_path, cell_file):
     """replay first looks at a log's head for its layout: that read is bounded too."""
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
-    from harness.commission.workflow import file_sha256
+    from harness.commission.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     done = kamdtw_bounded("replay", "/dev/zero", cell_file, "--reference", reference, "--thresholds",
                           tmp_path / "th.json", "--out", tmp_path / "run", timeout=120)
@@ -252,7 +252,7 @@ def test_a_log_in_degrees_is_refused_with_a_hint(tmp_path, cell_file, capsys, co
     line, column = first_outside(q, load_robot("vp6242"))
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
-    from harness.commission.workflow import file_sha256
+    from harness.commission.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     argv = {"teach": ["teach", cell_file, "--recording", path],
             "calibrate": ["calibrate", cell_file, "--reference", reference, "--recording", path, path],

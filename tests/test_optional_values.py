@@ -8,7 +8,8 @@ import pytest
 from harness.commission.programs import build_program, program_duration, varied_timing
 from harness.commission.robot_table import RobotSpec, robot_from_spec
 from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import _profile_rule, calibrate, thresholds_from_costs
+from harness.commission.calibration import _profile_rule, thresholds_from_costs
+from harness.commission.pipeline import calibrate
 from harness.detect.reference import write_reference
 
 NO_TASK = "this cell has no \\[task\\], so it has no program to simulate"

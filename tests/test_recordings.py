@@ -18,7 +18,7 @@ from harness.fmi.record import RunRecord
 from harness.commission.recording_layout import read_log
 from harness.commission.report_contents import GRACE
 from harness.commission.scenario import ScenarioError, parse_scenario
-from harness.commission.workflow import nominal_scenario
+from harness.commission.sources import nominal_scenario
 
 SOURCE = textwrap.dedent("""
     name = "recorded cell"
@@ -338,8 +338,7 @@ def test_a_cell_without_a_task_cannot_simulate(tmp_path, capsys):
 def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     """nominal = "model" on a log without nominal columns: pinocchio's RNEA on the measured q with
     Savitzky-Golay qd, qdd (their qd against the robot FMU's own), then teach, calibrate and replay."""
-    from harness.commission.from_recordings import (calibrate_from_recordings, replay_recording,
-                                                    teach_from_recordings)
+    from harness.commission.pipeline import calibrate_from_recordings, replay_recording, teach_from_recordings
     from harness.commission.recording_layout import derivatives
     recs, [event], robot = runs
     cell = parse_scenario('[cell]\nrobot = "vp6242"\n[detector]\nwindow = 40\n[recording]\nnominal = "model"\n',
@@ -513,7 +512,7 @@ def test_the_older_25_column_ur_layout_and_rtde_joint_torques(runs, tmp_path):
 def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
-    from harness.commission.workflow import file_sha256
+    from harness.commission.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     log = write(tmp_path, "\n".join(UR_ROWS) + "\n")
     cell = replay_only_cell(tmp_path / "cell.toml", "rtde")

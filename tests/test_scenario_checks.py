@@ -9,7 +9,7 @@ import pytest
 
 from harness.commission.programs import build_program, program_duration
 from harness.commission.scenario import SEED_MAX, ScenarioError, load_scenario, parse_scenario
-from harness.commission.workflow import read_thresholds
+from harness.commission.thresholds_file import read_thresholds
 from harness.fmi.driver import Fmu, FmuError
 from test_workflow import SMALL
 

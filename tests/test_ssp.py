@@ -27,7 +27,7 @@ from harness.commission.programs import anomaly_intervals, build_program
 from harness.sim.cosim import robot_inputs
 from harness.commission.report_contents import GRACE
 from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import calibrate, monitor, teach
+from harness.commission.pipeline import calibrate, monitor, teach
 from test_workflow import SMALL
 
 STEP, STEPS = 0.008, 50            # the scenario's communication step (the SSP's OSP annotation)

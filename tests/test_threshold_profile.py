@@ -21,8 +21,9 @@ from harness.commission import workflow
 from harness.commission.export import package
 from harness.commission.recording import read_recording
 from harness.commission.scenario import parse_scenario
-from harness.commission.from_recordings import replay
-from harness.commission.workflow import calibrate, false_alarm_bound, monitor, read_profile_path, teach
+from harness.commission.calibration import false_alarm_bound
+from harness.commission.pipeline import calibrate, monitor, replay, teach
+from harness.commission.thresholds_file import read_profile_path
 from harness.detect.twin import Detector, run_detector, step_alarms
 from harness.fmi.driver import Fmu, FmuError
 from harness.detect.reference import write_reference

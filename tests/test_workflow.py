@@ -16,8 +16,8 @@ from harness.commission.recording_layout import read_rtde
 from harness.commission.robot_table import scenario_robot
 from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.commission.export import export_ssp, package
-from harness.commission.from_recordings import replay
-from harness.commission.workflow import TeachError, calibrate, monitor, teach
+from harness.commission.pipeline import calibrate, monitor, replay, teach
+from harness.commission.workflow import TeachError
 
 SMALL = textwrap.dedent("""
     name = "small cell"

@@ -22,7 +22,9 @@ import numpy as np
 from .cell import make_cell, run_cell
 from .programs import build_program, program_targets, varied_timing
 from .scenario import Anomaly, load_scenario
-from .workflow import PROFILE_FLOOR, ProfileRule, nominal_scenario, teach
+from .calibration import PROFILE_FLOOR, ProfileRule
+from .pipeline import teach
+from .sources import nominal_scenario
 
 COLLISION_FORCE = 20.0      # N
 COLLISION_DURATION = 0.15   # s

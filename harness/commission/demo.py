@@ -18,7 +18,8 @@ import numpy as np
 
 from .scenario import Scenario, load_scenario
 from .programs import program_targets
-from .workflow import Calibration, Run, calibrate, monitor, teach
+from .pipeline import Run, calibrate, monitor, teach
+from .thresholds_file import Calibration
 
 
 @dataclass(frozen=True)

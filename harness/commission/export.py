@@ -46,8 +46,9 @@ from .cell import cell_parameters, detector_settings, run_robot_parameters
 from .programs import build_program
 from .recording_layout import reference_info
 from .scenario import Scenario
-from .workflow import (MONITOR_SEED_OFFSET, Calibration, check_calibrated_on, check_calibrated_with, profile_params,
-                       split_thresholds, threshold_params, with_calibrated_force)
+from .thresholds_file import (Calibration, check_calibrated_on, check_calibrated_with, profile_params, split_thresholds,
+                              threshold_params, with_calibrated_force)
+from .workflow import MONITOR_SEED_OFFSET
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet
@@ -79,7 +80,7 @@ def packaged_settings(scenario: Scenario, reference: os.PathLike | str,
     sample step (packaged_step: a window given as a duration is that many samples at it, the
     payload levers' estimates of qd, qdd assume it). thresholds (a Calibration or a thresholds
     file's path) are checked to have been calibrated with that window and step
-    (workflow.check_calibrated_with): ValueError naming both otherwise."""
+    (thresholds_file.check_calibrated_with): ValueError naming both otherwise."""
     step = packaged_step(scenario, reference)
     settings = detector_settings(scenario, scenario_robot(scenario), step)
     if thresholds is not None:
@@ -101,7 +102,7 @@ def _detector_parameters(scenario: Scenario, thresholds, force_threshold: float 
 def monitor_start_values(scenario: Scenario, thresholds: ArrayLike | Calibration,
                          force_threshold: float = 0.0,
                          detector: DetectorSettings | None = None) -> tuple[dict, dict, float | None]:
-    """Both FMUs' start values as ``kamdtw monitor`` runs the cell (workflow.monitor), taken where
+    """Both FMUs' start values as ``kamdtw monitor`` runs the cell (pipeline.monitor), taken where
     monitor takes them: the cell's (cell.cell_parameters, with a calibrated force direction), the
     robot's for the program's run (cell.run_robot_parameters: first pose q0, the anomalies'
     parameters such as a wrong payload, monitor's noise seed) and the thresholds (the detector's:
@@ -165,7 +166,7 @@ def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayL
     in resources/ and the cell's kinematics, force direction, window and thresholds as start
     values, at the reference's sample step (packaged_settings; its default experiment's step too):
     ready to import elsewhere. A Calibration of another reference is refused
-    (workflow.check_calibrated_on), and so is one of another window or sample step."""
+    (thresholds_file.check_calibrated_on), and so is one of another window or sample step."""
     check_calibrated_on(thresholds, reference)
     out = Path(out)
     start = _detector_parameters(scenario, thresholds, force_threshold, reference)
@@ -265,7 +266,7 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     for fmpy with the joint references and events as system inputs and the alarms as system
     outputs, for libcosim with the robot's inputs open (see the module's doc). The detector and the
     experiment are at the reference's sample step (packaged_settings). A Calibration of another
-    reference, or of another window or sample step, is refused (workflow.check_calibrated_on,
+    reference, or of another window or sample step, is refused (thresholds_file.check_calibrated_on,
     check_calibrated_with)."""
     if flavour not in FLAVOURS:
         raise ValueError(f"SSP flavour {flavour!r}: known are {', '.join(FLAVOURS)}")

@@ -1,11 +1,12 @@
-"""Commissioning from a robot's logs instead of a simulated program (each a ``kamdtw`` subcommand
-with ``--recording``):
+"""A robot's logs as the commissioning steps' source of samples (harness.commission.sources.
+Recordings; the steps are in harness.commission.pipeline, each with ``--recording`` in the CLI):
 
-teach      a reference from a nominal recording, or from several segments of recordings (composite)
-calibrate  thresholds from nominal recordings, each one run: margin × the highest cost, and the
-           false-alarm estimate leaving one recording out in turn
-replay     a recording through the detector FMU with its own step sizes; scored against known
-           event intervals (detected, delay, false alarms outside them); recording.csv and report
+teach      a reference from a nominal recording, or from several segments of recordings (composite):
+           teach_recordings
+calibrate  nominal recordings, each one run (or each of their segments), through the detector FMU:
+           nominal_recordings
+replay     a recording through the detector FMU with its own step sizes, scored against known
+           event intervals (read_events): prepared_replay
 
 How a log is laid out is the cell's ``[recording]`` table or a preset (recording_layout). A
 reference carries its sample step and signal unit in its header comment; replay and calibrate
@@ -17,14 +18,11 @@ import csv
 import hashlib
 import os
 import tomllib
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from . import report
 from ..detect.matching import median_of_three
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
@@ -33,30 +31,11 @@ from ..model.robots import Robot
 from ..fmi.detector_settings import DetectorSettings
 from .cell import detector_settings
 from .robot_table import scenario_robot
-from .recording import RecordingError, write_recording
+from .recording import RecordingError
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
-from .report_contents import FalseAlarmRate
-from .workflow import (Calibration, Run, absolute_reference, reference_view, with_profile_thresholds,
-                       calibrated_false_alarms, calibrated_thresholds, calibration_channels, check_calibrated_on,
-                       check_run_folder, detector_fmu_for, file_sha256,
-                       profile_params, run_folder, split_thresholds, threshold_params, with_calibrated_force,
-                       with_estimated_force)
-
-Segment = tuple[float | None, float | None]
-
-
-@dataclass(frozen=True)
-class Replay:
-    """A replayed recording: its run (signals, report) and, per known event, whether it was
-    detected, how late and on which channels; the alarms outside every event are false alarms
-    (without events: every alarm, which the report then calls alarms)."""
-    run: Run
-    events: list          # dicts: label, start, end, detected, delay (s), joints, force (the task force's channel)
-    false_alarm_samples: int
-    recording_csv: Path
-
+from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolute_reference, detector_fmu_for
 
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
     """The layout to read a cell's logs with: the one given (a Layout or a preset's name), else the
@@ -139,13 +118,12 @@ def _settings(scenario: Scenario, robot: Robot, step: float, recording: str) -> 
     return detector_settings(scenario, robot, step)
 
 
-def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike | str], out_dir: os.PathLike | str,
-                          segments: Sequence[Segment] | None = None, layout: Layout | str | None = None) -> Path:
+def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     """out_dir/reference.csv from nominal recordings: q and the deviation (measured - nominal) of
     each recording, or of each of its segments (from, to in the file's time, s; default the cell's
     [recording].teach), one after the other (a composite reference). Its header comment states the
     sample step and the signal unit."""
-    recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
+    scenario, recordings, segments, layout = source.scenario, source.paths, source.segments, source.layout
     robot = scenario_robot(scenario)
     pieces: list[LogRecording] = []
     for path in recordings:
@@ -244,25 +222,24 @@ def _check_joints(reference: os.PathLike | str, robot: Robot) -> None:
         raise ValueError(f"reference '{reference}' has {q.shape[1]} joints, the cell's robot {robot.n_joints}")
 
 
-def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, recordings: Sequence[os.PathLike | str],
-                              out_dir: os.PathLike | str, layout: Layout | str | None = None,
-                              estimate_force: bool = False, segments: Sequence[Segment] | None = None) -> Calibration:
-    """Thresholds from nominal recordings (each one run, at least 2; or each of the segments of each
-    recording, from, to in the file's time, s, as teach_from_recordings cuts them) by the rule of simulated
-    calibration (workflow.calibrated_thresholds): margin × the highest cost seen per channel
-    ([calibrate].margin), joints that cannot see the force off, a threshold profile with
-    [calibrate] profile = true; the false-alarm rate estimated leaving one recording out in turn.
-    estimate_force: the detector takes the force direction the reference shows, as for calibrate.
-    Written to out_dir/thresholds.json, which also lists the recordings, and states the window and
-    the sample step (the recordings' at the reference's rate) the thresholds hold for."""
-    recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
-    pieces = len(recordings) * max(len(segments or ()), 1)
+def check_run_count(source: Recordings) -> None:
+    """ValueError unless the recordings make at least 2 nominal runs (recordings, or segments of them):
+    calibration leaves one out in turn."""
+    pieces = len(source.paths) * max(len(source.segments or ()), 1)
     if pieces < 2:
-        raise ValueError(f"{len(recordings)} recording given: calibration needs at least 2 nominal runs, recordings "
+        raise ValueError(f"{len(source.paths)} recording given: calibration needs at least 2 nominal runs, recordings "
                          "or segments of them (one is left out in turn to estimate the false alarms)")
+
+
+def nominal_recordings(source: Recordings, reference: os.PathLike | str, out_dir: os.PathLike | str) -> NominalRuns:
+    """Calibrate's nominal runs from recordings: each recording one run (or each of its segments, as
+    teach_recordings cuts them; at least 2: check_run_count), at the reference's rate, through the
+    detector FMU matching it against the reference. Each must be a run of its own
+    (check_calibration_runs); the thresholds hold for the recordings' sample step at the
+    reference's rate."""
+    scenario, recordings, segments, layout = source.scenario, source.paths, source.segments, source.layout
+    check_run_count(source)
     out_dir = Path(out_dir)
-    digest = file_sha256(absolute_reference(reference))
-    scenario = with_estimated_force(scenario, reference, estimate_force)
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
     logs, names = [], []
@@ -272,7 +249,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs, ends, steps = [], [], []
+    records, steps = [], []
     settings = DetectorSettings()
     for name, rec in zip(names, logs):
         rec = at_reference_rate(rec, reference, f"the recording {name}")
@@ -283,12 +260,10 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         if not ready.any():
             raise RecordingError(f"recording {name} has {len(rec.time)} samples, fewer than the detector's window "
                                  f"({settings.window}): no cost to calibrate on")
-        costs, matched_ends = calibration_channels(out, settings)
-        runs.append(costs)
-        ends.append(matched_ends)
+        records.append(out)
         steps.append(rec.step)
-    return calibrated_thresholds(scenario, robot, settings, reference, digest, runs, ends, out_dir, estimate_force,
-                                 float(np.median(steps)), method="leave one recording out", recordings=recordings)
+    return NominalRuns(records, settings, robot, float(np.median(steps)), method="leave one recording out",
+                       recordings=recordings)
 
 
 def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
@@ -338,6 +313,7 @@ def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequen
 
 
 EVENTS_MAX_BYTES = 16 << 20     # a list of events; far more is not one
+
 
 
 def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
@@ -414,31 +390,24 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
     return events
 
 
-def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
-                     thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str,
-                     events: os.PathLike | str | Sequence[tuple[float, float, str]] | None = None,
-                     layout: Layout | str | None = None, force_threshold: float = 0.0,
-                     profile: os.PathLike | str | None = None, false_alarms: FalseAlarmRate | None = None,
-                     segment: Segment | None = None) -> Replay:
-    """A recording through the detector FMU (no robot FMU), each sample stepped with its own step
-    size: out_dir/recording.csv with every input and output signal, the report, and the scores
-    against known events (a file for read_events, or (start, end, label) intervals): an alarm
-    from an event's start to report.GRACE s after its end detects it, any other is a false alarm
-    (without events, None, the report calls them alarms: nothing says they are false).
-    thresholds as for monitor. Warns (RecordingWarning) when the reference's sample step or unit
-    differ from the recording's. profile: a threshold profile (default: the Calibration's, if any).
-    false_alarms: what the thresholds' calibration expects, for the report (default: a Calibration's).
-    segment: (from, to) in the file's time, s, to replay that part of the recording alone."""
-    check_run_folder(out_dir)
-    check_calibrated_on(thresholds, reference)
-    false_alarms = calibrated_false_alarms(thresholds, false_alarms)
-    scenario = with_calibrated_force(scenario, thresholds)
-    profiled = profile_params(thresholds, profile)
-    thresholds, force_threshold = split_thresholds(thresholds, force_threshold)
-    out_dir = Path(out_dir)
+
+def prepared_replay(source: Recordings, reference: os.PathLike | str, watch: Watch,
+                    events: os.PathLike | str | Sequence[tuple[float, float, str]] | None = None
+                    ) -> Callable[[Path], WatchedRun]:
+    """Replay's run of one recording (or of its one segment), read and checked before anything runs:
+    a function that feeds it through the detector FMU (built in the folder it is given) with the
+    watch's thresholds, each sample stepped with its own step size, scored against known events (a
+    file for read_events, or (start, end, label) intervals; None: no events known). Warns
+    (RecordingWarning) when the reference's sample step or unit differ from the recording's."""
+    scenario = watch.scenario
+    if len(source.paths) != 1 or len(source.segments or ()) > 1:
+        raise ValueError(f"replay takes one recording, or one segment of it: {len(source.paths)} recordings and "
+                         f"{len(source.segments or ())} segments given")
+    [recording] = source.paths
+    segments = list(source.segments) if source.segments else None
+    segment = segments[0] if segments else None
     robot = scenario_robot(scenario)
-    segments = [segment] if segment else None
-    [rec] = cut(load_recording(recording, scenario, layout, robot), segments)
+    [rec] = cut(load_recording(recording, scenario, source.layout, robot), segments)
     name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
     warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")
@@ -449,33 +418,12 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
                              f"whose time runs from {rec.time_text[0]} to {rec.time_text[-1]} (events are in the "
                              "recording's own time)")
     settings = _settings(scenario, robot, rec.step, name).with_params({
-        "referenceFile": absolute_reference(reference), **threshold_params(thresholds, robot.n_joints, force_threshold),
-        **profiled})
-    with run_folder(out_dir) as folder:
-        out = _replay_detector(rec, settings, folder)
-        with_profile_thresholds(out, thresholds, profiled, force_threshold)
-        written = write_recording(folder / "recording.csv", out)
+        "referenceFile": absolute_reference(reference), **watch.params(robot.n_joints)})
+    title = f"replay of {Path(recording).name}" + (
+        f" from {rec.time_text[0]} s to {rec.time_text[-1]} s" if segment else "")
+
+    def replayed(folder: Path) -> WatchedRun:
         # without events nothing says which alarms are false: the report calls them alarms
-        paths = report.write_report(folder, out, thresholds, intervals if events is not None else None,
-                                    f"replay of {Path(recording).name}" + (
-                                        f" from {rec.time_text[0]} s to {rec.time_text[-1]} s" if segment else ""),
-                                    reference_view(settings, reference),
-                                    settings.window, force_threshold if settings.has_force_channel else None,
-                                    unit=rec.unit or "N·m", parameters=settings.to_params(), false_alarms=false_alarms)
-    summary = paths.summary_data
-    return Replay(Run(out, paths.moved_to(out_dir)), summary.anomalies, summary.false_alarm_samples,
-                  out_dir / written.name)
-
-
-def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.PathLike | str,
-           thresholds: ArrayLike | Calibration, out_dir: os.PathLike | str, fmt: str = "auto",
-           force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
-           false_alarms: FalseAlarmRate | None = None) -> Run:
-    """A recorded trajectory through the detector FMU (no robot FMU): its signals (out_dir/recording.csv)
-    and the report, written to out_dir. fmt: "auto" (the cell's [recording] table, else the file's
-    look), "csv" (ours), "rtde", or a preset of harness.commission.recording_layout. thresholds as
-    for monitor, false_alarms too. With known events to score: replay_recording."""
-    scenario = with_calibrated_force(scenario, thresholds)
-    layout = {"auto": None, "csv": "kamdtw", "rtde": "rtde"}.get(fmt, fmt)
-    return replay_recording(recording_path, scenario, reference, thresholds, out_dir, layout=layout,
-                            force_threshold=force_threshold, profile=profile, false_alarms=false_alarms).run
+        return WatchedRun(_replay_detector(rec, settings, folder), settings, intervals if events is not None else None,
+                          title, rec.unit or "N·m")
+    return replayed

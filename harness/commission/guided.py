@@ -1,6 +1,6 @@
 """One command from nothing to a commissioned cell (``kamdtw commission``): identify, teach, force
 estimation, check-reference, calibrate and package in order, each step the harness's own function
-(harness.commission.identify, .workflow, .check, .export), each with a check. The first step that
+(harness.commission.identify, .pipeline, .check, .export), each with a check. The first step that
 fails its check stops the run; commissioning.md reports every step done so far either way.
 
 The folder never mixes two commissionings: the run starts by removing the files a previous one left
@@ -50,7 +50,8 @@ from .identify import Identification, comparison_lines, identify_dh, write_robot
 from .cell import detector_settings
 from .robot_table import RobotSpec, scenario_robot
 from .scenario import Scenario
-from .workflow import PROFILE_FILE, THRESHOLDS_FILE, Calibration, calibrate, teach
+from .pipeline import calibrate, teach
+from .thresholds_file import PROFILE_FILE, THRESHOLDS_FILE, Calibration
 
 IDENTIFY_TOLERANCE = 1e-3       # m: the largest rms TCP residual of a joint axis's fit that passes
 MAX_FALSE_ALARM_CYCLES = 0.2    # the largest share of held-out nominal cycles with a false alarm that passes

@@ -17,7 +17,7 @@ LOG_SPAN = 100.0             # a cost figure whose positive costs span more than
 @dataclass(frozen=True)
 class FalseAlarmRate:
     """The false alarms a calibration expects, estimated by leaving each run out in turn
-    (harness.commission.workflow calibrates it; thresholds.json keeps it; a report shows it)."""
+    (harness.commission.calibration sets it; thresholds.json keeps it; a report shows it)."""
     samples: float              # fraction of the held-out runs' ready samples with an alarm
     cycles: float               # fraction of the runs with an alarm
     cycles_upper_95: float      # 95 % upper confidence bound of that (Clopper-Pearson)
