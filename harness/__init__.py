@@ -36,7 +36,7 @@ _API = {
     # robots
     "load_robot": "model.robots", "Robot": "model.robots", "DhChain": "model.dh", "solve_ik": "model.ik",
     "load_urdf": "model.robots", "robot_names": "model.robots", "dh_from_axes": "model.axes_dh",
-    "scenario_robot": "commission.robot_table",
+    "scenario_robot": "commission.cell.robot_table",
     # simulation
     "design_gains": "sim.servo", "point_to_point": "sim.trajectory", "Program": "sim.programs",
     "collision": "sim.anomalies", "cosimulate": "sim.cosim", "RunRecorder": "sim.cosim",
@@ -50,28 +50,28 @@ _API = {
     "estimate_force": "detect.force_direction", "ForceEstimate": "detect.force_direction",
     "ForceFit": "detect.force_direction", "DetectorSettings": "fmi.detector_settings", "matched": "detect.matched",
     # commissioning
-    "load_scenario": "commission.scenario", "parse_scenario": "commission.scenario",
-    "Scenario": "commission.scenario", "ScenarioError": "commission.scenario",
-    "read_recording": "commission.recording", "read_rtde": "commission.recording_layout",
-    "write_recording": "commission.recording", "RecordingError": "commission.recording",
-    "teach": "commission.pipeline", "calibrate": "commission.pipeline", "monitor": "commission.pipeline",
-    "replay": "commission.pipeline", "read_thresholds": "commission.thresholds_file",
-    "Calibration": "commission.thresholds_file", "FalseAlarmRate": "commission.report_contents",
-    "Run": "commission.pipeline", "SimulatedCell": "commission.sources", "Recordings": "commission.sources",
-    "read_log": "commission.recording_layout", "Layout": "commission.recording_layout",
-    "RecordingWarning": "commission.recording_layout", "teach_from_recordings": "commission.pipeline",
-    "calibrate_from_recordings": "commission.pipeline", "replay_recording": "commission.pipeline",
-    "read_events": "commission.from_recordings", "Replay": "commission.pipeline",
-    "package": "commission.export", "export_ssp": "commission.export", "run_demo": "commission.demo",
-    "Demo": "commission.demo",
+    "load_scenario": "commission.cell.scenario", "parse_scenario": "commission.cell.scenario",
+    "Scenario": "commission.cell.scenario", "ScenarioError": "commission.cell.scenario",
+    "read_recording": "commission.logs.recording", "read_rtde": "commission.logs.recording_layout",
+    "write_recording": "commission.logs.recording", "RecordingError": "commission.logs.recording",
+    "teach": "commission.steps.pipeline", "calibrate": "commission.steps.pipeline", "monitor": "commission.steps.pipeline",
+    "replay": "commission.steps.pipeline", "read_thresholds": "commission.steps.thresholds_file",
+    "Calibration": "commission.steps.thresholds_file", "FalseAlarmRate": "commission.reports.report_contents",
+    "Run": "commission.steps.pipeline", "SimulatedCell": "commission.steps.sources", "Recordings": "commission.steps.sources",
+    "read_log": "commission.logs.recording_layout", "Layout": "commission.logs.recording_layout",
+    "RecordingWarning": "commission.logs.recording_layout", "teach_from_recordings": "commission.steps.pipeline",
+    "calibrate_from_recordings": "commission.steps.pipeline", "replay_recording": "commission.steps.pipeline",
+    "read_events": "commission.steps.from_recordings", "Replay": "commission.steps.pipeline",
+    "package": "commission.steps.export", "export_ssp": "commission.steps.export", "run_demo": "commission.steps.demo",
+    "Demo": "commission.steps.demo",
     # identifying a robot's DH table
-    "identify_dh": "commission.identify", "Identification": "commission.identify",
-    "read_tcp_recording": "commission.identify", "write_robot_table": "commission.identify",
-    "check_reference": "commission.check", "review_reference": "commission.check",
-    "ReferenceCheck": "commission.check", "JointCheck": "commission.check",
+    "identify_dh": "commission.steps.identify_dh", "Identification": "commission.steps.identify_dh",
+    "read_tcp_recording": "commission.steps.identify_dh", "write_robot_table": "commission.steps.identify_dh",
+    "check_reference": "commission.steps.reference_check", "review_reference": "commission.steps.reference_check",
+    "ReferenceCheck": "commission.steps.reference_check", "JointCheck": "commission.steps.reference_check",
     # every step in one go
-    "commission_cell": "commission.guided", "Commissioning": "commission.guided",
-    "CommissioningStep": "commission.guided",
+    "commission_cell": "commission.steps.commission_cell", "Commissioning": "commission.steps.commission_cell",
+    "CommissioningStep": "commission.steps.commission_cell",
 }
 
 __all__ = ["__version__", *_API]
@@ -85,21 +85,22 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
-    from .commission.check import JointCheck, ReferenceCheck, check_reference, review_reference
-    from .commission.guided import Commissioning, CommissioningStep, commission_cell
-    from .commission.demo import Demo, run_demo
-    from .commission.export import export_ssp, package
-    from .commission.identify import Identification, identify_dh, read_tcp_recording, write_robot_table
-    from .commission.recording import RecordingError, read_recording, write_recording
-    from .commission.robot_table import scenario_robot
-    from .commission.from_recordings import read_events
-    from .commission.pipeline import Replay, calibrate_from_recordings, replay, replay_recording, teach_from_recordings
-    from .commission.recording_layout import Layout, RecordingWarning, read_log, read_rtde
-    from .commission.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-    from .commission.report_contents import FalseAlarmRate
-    from .commission.pipeline import Run, calibrate, monitor, teach
-    from .commission.sources import Recordings, SimulatedCell
-    from .commission.thresholds_file import Calibration, read_thresholds
+    from .commission.steps.reference_check import JointCheck, ReferenceCheck, check_reference, review_reference
+    from .commission.steps.commission_cell import Commissioning, CommissioningStep, commission_cell
+    from .commission.steps.demo import Demo, run_demo
+    from .commission.steps.export import export_ssp, package
+    from .commission.steps.identify_dh import Identification, identify_dh, read_tcp_recording, write_robot_table
+    from .commission.logs.recording import RecordingError, read_recording, write_recording
+    from .commission.cell.robot_table import scenario_robot
+    from .commission.steps.from_recordings import read_events
+    from .commission.steps.pipeline import (Replay, calibrate_from_recordings, replay, replay_recording,
+                                            teach_from_recordings)
+    from .commission.logs.recording_layout import Layout, RecordingWarning, read_log, read_rtde
+    from .commission.cell.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from .commission.reports.report_contents import FalseAlarmRate
+    from .commission.steps.pipeline import Run, calibrate, monitor, teach
+    from .commission.steps.sources import Recordings, SimulatedCell
+    from .commission.steps.thresholds_file import Calibration, read_thresholds
     from .detect.force_direction import ForceEstimate, ForceFit, estimate_force
     from .detect.levers import lever_lengths
     from .detect.matched import matched

@@ -41,7 +41,7 @@ def _say(args, text: str) -> None:
 
 
 def _scenario(args):
-    from .commission.scenario import load_scenario
+    from .commission.cell.scenario import load_scenario
     return load_scenario(args.scenario)
 
 
@@ -59,12 +59,12 @@ def _reference(args, scenario) -> str:
 
 
 def _thresholds(args, scenario):
-    from .commission.thresholds_file import read_thresholds
+    from .commission.steps.thresholds_file import read_thresholds
     return read_thresholds(args.thresholds, n_joints=_n_joints(scenario))
 
 
 def _n_joints(scenario) -> int:
-    from .commission.robot_table import scenario_robot
+    from .commission.cell.robot_table import scenario_robot
     return scenario_robot(scenario).n_joints
 
 
@@ -93,7 +93,7 @@ def _inputs(args):
     """The scenario, reference and thresholds a command reads, each checked, the thresholds against
     the reference they were calibrated on; the scenario with the force direction calibrate
     estimated, where the thresholds file holds one."""
-    from .commission.thresholds_file import check_calibrated_on, with_calibrated_force
+    from .commission.steps.thresholds_file import check_calibrated_on, with_calibrated_force
     scenario = _scenario(args)
     reference, thresholds = _reference(args, scenario), _thresholds(args, scenario)
     check_calibrated_on(args.thresholds, reference)
@@ -101,17 +101,17 @@ def _inputs(args):
 
 
 def _force_threshold(args) -> float:
-    from .commission.thresholds_file import read_force_threshold
+    from .commission.steps.thresholds_file import read_force_threshold
     return read_force_threshold(args.thresholds)
 
 
 def _false_alarms(args):
-    from .commission.thresholds_file import read_false_alarm_rate
+    from .commission.steps.thresholds_file import read_false_alarm_rate
     return read_false_alarm_rate(args.thresholds)
 
 
 def _profile(args):
-    from .commission.thresholds_file import read_profile_path
+    from .commission.steps.thresholds_file import read_profile_path
     return read_profile_path(args.thresholds)
 
 
@@ -142,13 +142,13 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from .commission.demo import run_demo
+    from .commission.steps.demo import run_demo
     run_demo(out_dir=_output(args.out, folder=True), seed=args.seed, say=lambda text: _say(args, text))
     return 0
 
 
 def _cmd_teach(args) -> int:
-    from .commission.pipeline import teach
+    from .commission.steps.pipeline import teach
     scenario = _scenario(args)
     print(f"reference: {teach(_source(args, scenario), _output(args.out, folder=True))}")
     return 0
@@ -157,7 +157,7 @@ def _cmd_teach(args) -> int:
 def _source(args, scenario):
     """Where the command takes its samples from: the --recording files (cut by --from/--to), else the
     simulated cell, which needs a [task] and takes no --from/--to."""
-    from .commission.sources import Recordings, SimulatedCell
+    from .commission.steps.sources import Recordings, SimulatedCell
     if args.recording:
         return Recordings(scenario, args.recording, _segments(args), args.layout)
     if scenario.targets is None:
@@ -172,7 +172,7 @@ def _no_segments(args) -> None:
 
 
 def _cmd_calibrate(args) -> int:
-    from .commission.pipeline import calibrate
+    from .commission.steps.pipeline import calibrate
     scenario = _scenario(args)
     reference = _reference(args, scenario)
     result = calibrate(_source(args, scenario), reference, _output(args.out, folder=True),
@@ -193,7 +193,7 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_check_reference(args) -> int:
-    from .commission.check import check_reference
+    from .commission.steps.reference_check import check_reference
     scenario = _scenario(args)
     check = check_reference(scenario, _reference(args, scenario))
     json_out = _output(args.json, folder=False) if args.json else None
@@ -216,7 +216,7 @@ def _report(args, run) -> int:
 
 
 def _cmd_monitor(args) -> int:
-    from .commission.pipeline import monitor
+    from .commission.steps.pipeline import monitor
     scenario, reference, thresholds = _inputs(args)
     if scenario.targets is None:
         raise CommandError(f"{scenario.source}: this cell has no [task] to simulate: replay a recording of it "
@@ -229,7 +229,7 @@ def _cmd_monitor(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .commission.pipeline import replay_recording
+    from .commission.steps.pipeline import replay_recording
     scenario, reference, thresholds = _inputs(args)
     layout = args.layout or {"auto": None, "csv": "kamdtw", "rtde": "rtde"}[args.format]
     out = _output(args.out, folder=True)
@@ -264,7 +264,7 @@ def _writing(out: Path):
 
 
 def _cmd_package(args) -> int:
-    from .commission.export import package, packaged_settings
+    from .commission.steps.export import package, packaged_settings
     scenario, reference, thresholds = _inputs(args)
     packaged_settings(scenario, reference, args.thresholds)     # calibrated with the window and step it packages
     out = _output(args.out, folder=False)
@@ -274,7 +274,7 @@ def _cmd_package(args) -> int:
 
 
 def _cmd_export_ssp(args) -> int:
-    from .commission.export import export_ssp, packaged_settings
+    from .commission.steps.export import export_ssp, packaged_settings
     scenario, reference, thresholds = _inputs(args)
     packaged_settings(scenario, reference, args.thresholds)     # calibrated with the window and step it packages
     out = _output(args.out, folder=False)
@@ -299,7 +299,7 @@ def _cmd_bench_detect(args) -> int:
 
 
 def _cmd_identify_dh(args) -> int:
-    from .commission.identify import comparison_lines, identify_dh, write_robot_table
+    from .commission.steps.identify_dh import comparison_lines, identify_dh, write_robot_table
     from .model.robots import load_robot
     if args.robot is None and args.recording is None:
         raise CommandError("give a robot to move (ROBOT) or a recording of its single-axis moves (--recording)")
@@ -332,7 +332,7 @@ def _cmd_identify_dh(args) -> int:
 
 
 def _cmd_commission(args) -> int:
-    from .commission.guided import commission_cell
+    from .commission.steps.commission_cell import commission_cell
     result = commission_cell(_scenario(args), _output(args.out, folder=True), identify=args.identify,
                         estimate_force=args.estimate_force, package=not args.no_package,
                         identify_noise=args.identify_noise * 1e-3, max_false_alarm_cycles=args.max_false_alarms)
@@ -355,13 +355,13 @@ def _share(text: str) -> float:
 
 
 def _cell_robot(path: str):
-    from .commission.robot_table import scenario_robot
-    from .commission.scenario import load_scenario
+    from .commission.cell.robot_table import scenario_robot
+    from .commission.cell.scenario import load_scenario
     return scenario_robot(load_scenario(path))
 
 
 def _seed(text: str) -> int:
-    from .commission.scenario import SEED_MAX
+    from .commission.cell.scenario import SEED_MAX
     value = int(text)
     if not 0 <= value <= SEED_MAX:
         raise argparse.ArgumentTypeError(f"{value} is out of range [0, {SEED_MAX}]")
@@ -418,9 +418,9 @@ def _run(args) -> int:
     """The command, its FMUs' warnings shown, its errors as one line: exit 1 for an error, 130 when
     interrupted; a traceback only for an internal error with --verbose."""
     import warnings
-    from .commission import cell
-    from .commission.recording_layout import RecordingWarning
-    from .commission.thresholds_file import ThresholdsWarning
+    from .commission.cell import cell_fmus as cell
+    from .commission.logs.recording_layout import RecordingWarning
+    from .commission.steps.thresholds_file import ThresholdsWarning
     from .fmi.driver import collect_messages
     cell.progress_bars = False if args.quiet else None
 
@@ -449,7 +449,7 @@ def _run(args) -> int:
 def _outcome(args) -> tuple[int, str | None]:
     """(exit code, error line) of the command."""
     from numpy.linalg import LinAlgError
-    from .commission.scenario import ScenarioError
+    from .commission.cell.scenario import ScenarioError
     from .fmi.driver import FmuError
     try:
         return args.func(args), None
@@ -478,7 +478,7 @@ def _internal_error(args, exc: BaseException) -> tuple[int, str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The kamdtw command on argv (default: sys.argv[1:]); its exit status."""
-    from .commission.scenario import scenario_names
+    from .commission.cell.scenario import scenario_names
     from .model.robot_table import robot_names
     scenarios, robots = ", ".join(scenario_names()), ", ".join(robot_names())
     parser = argparse.ArgumentParser(
@@ -505,7 +505,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.set_defaults(func=func)
         return p
 
-    from .commission.recording_layout import PRESETS
+    from .commission.logs.recording_layout import PRESETS
 
     def recording_args(p, help_text, nargs):
         if nargs:

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from harness.commission import report  # noqa: E402
+from harness.commission.reports import report  # noqa: E402
 from harness.fmi.record import RunRecord  # noqa: E402
 
 STEP = 0.008                # s: 125 Hz

@@ -426,7 +426,7 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
     above usable_lever (not over every sample, nor at or above it). A reference held 60 % of the
     time at a pose where J2 and J5 have levers, unloaded, and loaded at one where they have none:
     over every sample their median lever is the unloaded pose's, over the loaded ones it is ~0."""
-    from harness.commission.check import review_reference
+    from harness.commission.steps.reference_check import review_reference
     from harness.detect.levers import signed_levers
     unloaded = np.array([0.0, 0.9, 0.6, 0.0, 0.9, 0.0])
     loaded = np.array([1.19, 1.15, -0.779, 0.634, 1.107, 0.978])

@@ -8,14 +8,14 @@ import pinocchio as pin
 import pytest
 
 from harness import load_robot, load_scenario, parse_scenario
-from harness.commission.cell import detector_settings
-from harness.commission.robot_table import scenario_robot
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.robot_table import scenario_robot
 from harness.fmi.detector_settings import DetectorSettings
 from harness.tasks.load_manipulation import payload_point_in_dh
-from harness.commission.check import review_reference
-from harness.commission.programs import build_program, moves_of, program_duration, varied_timing
-from harness.commission.scenario import ScenarioError
-from harness.commission.calibration import false_alarm_bound
+from harness.commission.steps.reference_check import review_reference
+from harness.commission.cell.scenario_program import build_program, moves_of, program_duration, varied_timing
+from harness.commission.cell.scenario import ScenarioError
+from harness.commission.steps.calibration import false_alarm_bound
 from harness.detect.reference import write_reference
 from harness.model.dh import DhChain, tcp_transform
 

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.commission.cell import detector_settings
-from harness.commission.check import USABLE_LEVER, check_reference, loaded_samples_of, review_reference
-from harness.commission.robot_table import scenario_robot
-from harness.commission.export import _detector_parameters
-from harness.commission.scenario import parse_scenario
-from harness.commission.pipeline import calibrate, teach
-from harness.commission.thresholds_file import with_calibrated_force
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.steps.reference_check import USABLE_LEVER, check_reference, loaded_samples_of, review_reference
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.steps.export import _detector_parameters
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.pipeline import calibrate, teach
+from harness.commission.steps.thresholds_file import with_calibrated_force
 from harness.detect.force_direction import angle_between_lines
 from harness.detect.levers import signed_levers
 from harness.fmi.detector_settings import DetectorSettings

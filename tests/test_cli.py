@@ -8,7 +8,7 @@ import pytest
 
 import harness
 from harness import cli
-from harness.commission import cell as cell_module
+from harness.commission.cell import cell_fmus as cell_module
 from harness.fmi.driver import LogMessage
 from test_workflow import SMALL, cell  # noqa: F401  (the taught and calibrated small cell)
 
@@ -130,8 +130,8 @@ def test_thresholds_calibrated_on_another_reference_are_refused_naming_both(file
 
 
 def test_the_python_api_refuses_a_calibration_of_another_reference(cell, tmp_path):   # noqa: F811
-    from harness.commission.export import package
-    from harness.commission.pipeline import monitor
+    from harness.commission.steps.export import package
+    from harness.commission.steps.pipeline import monitor
     scenario, reference, _, _, calibration = cell
     other = _another_reference(reference, tmp_path)
     for write in (lambda: package(scenario, other, calibration, tmp_path / "x.fmu"),
@@ -162,7 +162,7 @@ def _snapshot(folder):
 def test_a_run_stopped_after_its_recording_leaves_the_previous_run_folder_as_it_was(files, tmp_path, capsys,
                                                                                     monkeypatch, command):
     from pathlib import Path
-    from harness.commission import report
+    from harness.commission.reports import report
     scenario, reference, thresholds = files
     other_seed = tmp_path / "seed7.toml"            # another run of the cell: another recording
     other_seed.write_text(SMALL.replace("noise = 0.05", "noise = 0.05\nseed = 7"))

@@ -17,16 +17,16 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from harness import cli
-from harness.commission import guided
-from harness.commission.cell import detector_settings
-from harness.commission.guided import IDENTIFY_TOLERANCE, STEPS, commission_cell
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import load_scenario
+from harness.commission.steps import commission_cell as guided
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.steps.commission_cell import IDENTIFY_TOLERANCE, STEPS, commission_cell
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import load_scenario
 from harness.detect.levers import lever_lengths
 from harness.detect.reference import read_reference
 from harness.model.robots import load_robot
 
-BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "scenarios"
+BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "cell" / "scenarios"
 
 # a VP-6242 working near upright with a heavy load: its tool point stays almost above every joint
 # axis, so the load's weight shows in the torques but no lever reaches check.USABLE_LEVER

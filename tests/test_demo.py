@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from harness.commission.demo import run_demo
+from harness.commission.steps.demo import run_demo
 
 from harness.detect.reference import read_reference
 
@@ -44,7 +44,7 @@ def test_nominal_from_a_twin_robot_matches_the_nominal_model(tmp_path):
     from harness.tasks.load_manipulation import load_manipulation
     from harness.model.robots import load_robot
     from harness.sim.servo import design_gains
-    from harness.commission.scenario import load_scenario
+    from harness.commission.cell.scenario import load_scenario
     cell = load_scenario("load-manipulation")
     PICK, PLACES = cell.pick, cell.targets
     robot = load_robot("vp6242")

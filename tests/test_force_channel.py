@@ -122,7 +122,7 @@ def test_residual_mode_calibrates_the_force_channel_and_finds_the_misaligned_ins
     from dataclasses import replace
 
     from harness import calibrate, load_scenario, monitor, teach
-    from harness.commission.thresholds_file import read_force_threshold
+    from harness.commission.steps.thresholds_file import read_force_threshold
     base = load_scenario("snap-fit")
     scenario = replace(base, detector={**base.detector, "lever_mode": "residual"}, calibrate_runs=4)
     reference = teach(scenario, tmp_path)

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness.commission.cell import detector_settings
-from harness.commission.scenario import load_scenario
-from harness.commission.pipeline import teach
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.scenario import load_scenario
+from harness.commission.steps.pipeline import teach
 from harness.detect.force_direction import (angle_between_lines, estimate_force, jacobians, loaded_phases,
                                             loaded_samples)
 from harness.detect.levers import signed_levers

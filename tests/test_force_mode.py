@@ -231,8 +231,8 @@ def carrying(tmp_path_factory):
     model lacking the payload: the detector in force.mode 0, and 1 with qd, qdd estimated or from
     the robot. Returns {name: (|F| / m|g| - 1, |deviation| / lever / m|g| - 1 where lever > 0.15 m)}
     over the samples carrying the payload while the program moves."""
-    from harness.commission.cell import make_cell
-    from harness.commission.scenario import load_scenario
+    from harness.commission.cell.cell_fmus import make_cell
+    from harness.commission.cell.scenario import load_scenario
     from harness.sim.cosim import cosimulate
     from harness.tasks.load_manipulation import load_manipulation
     scenario = load_scenario("load-manipulation")
@@ -270,9 +270,9 @@ def test_deviation_over_payload_lever_stays_the_payload_weight_through_fast_move
 # ---------------------------------------------------------------- scenarios
 
 def test_scenario_force_mode_payload_sets_the_detector_and_is_refused_in_the_tool_frame():
-    from harness.commission.cell import detector_settings
-    from harness.commission.robot_table import scenario_robot
-    from harness.commission.scenario import BUILT_IN, ScenarioError, parse_scenario
+    from harness.commission.cell.cell_fmus import detector_settings
+    from harness.commission.cell.robot_table import scenario_robot
+    from harness.commission.cell.scenario import BUILT_IN, ScenarioError, parse_scenario
 
     def settings_of(text):
         s = parse_scenario(text)

@@ -10,11 +10,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness.commission.identify_report import evaluate, task_positions, true_levers
-from harness.commission.identify import (TcpRecording, at_marker, exact_chain, identify_recording,
-                                         measure_kinematically, measure_on_fmu, positions_only, read_tcp_recording,
-                                         split_moves, tcp_poses, with_noise, write_tcp_recording)
-from harness.commission.recording import RecordingError
+from harness.studies.identification_study import evaluate, task_positions, true_levers
+from harness.commission.steps.identify_dh import (TcpRecording, at_marker, exact_chain, identify_recording,
+                                                  measure_kinematically, measure_on_fmu, positions_only,
+                                                  read_tcp_recording, split_moves, tcp_poses, with_noise,
+                                                  write_tcp_recording)
+from harness.commission.logs.recording import RecordingError
 from harness.detect.levers import lever_lengths
 from harness.model.dh import MODIFIED, STANDARD, TOOL, tcp_transform
 from harness.model.identify import IdentificationError, fit_circle, fit_line, fit_revolute_axis
@@ -231,8 +232,8 @@ def test_moves_on_the_robot_fmu(tmp_path, fmu_dir):
 
 def test_cli_writes_a_robot_table_that_a_cell_file_reads(tmp_path, capsys):
     from harness.cli import main
-    from harness.commission.robot_table import scenario_robot
-    from harness.commission.scenario import parse_scenario
+    from harness.commission.cell.robot_table import scenario_robot
+    from harness.commission.cell.scenario import parse_scenario
     out = tmp_path / "robot.toml"
     assert main(["identify-dh", "ur5", "--noise", "0.1", "--convention", "modified", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -269,8 +270,8 @@ def test_cli_reads_a_recording(tmp_path, capsys):
 def test_cli_identifies_the_robot_of_a_cell_file(tmp_path, capsys):
     # a DH-table cell (modified convention, a prismatic joint): identified back into the same arm
     from harness.cli import main
-    from harness.commission.robot_table import scenario_robot
-    from harness.commission.scenario import load_scenario, parse_scenario
+    from harness.commission.cell.robot_table import scenario_robot
+    from harness.commission.cell.scenario import load_scenario, parse_scenario
     from test_robot_table import DH_CELL
     cell = tmp_path / "cell.toml"
     cell.write_text(DH_CELL)

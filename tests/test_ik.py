@@ -7,7 +7,7 @@ from harness.sim import core as robot_core
 from harness.model.ik import IkError, solve_ik
 from harness.model.dh import rpy_matrix
 from harness.model.robots import load_robot
-from harness.commission.scenario import ScenarioError, parse_scenario
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
 from test_workflow import SMALL
 
 

@@ -15,11 +15,11 @@ import pytest
 
 from bounded import GIB, kamdtw_bounded, run_bounded
 from harness import cli
-from harness.commission import recording
-from harness.commission.identify import measure_kinematically, read_tcp_recording, write_tcp_recording
-from harness.commission.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, limits_fault, read_recording
-from harness.commission.recording_layout import read_log
-from harness.commission.scenario import ScenarioError, parse_scenario
+from harness.commission.logs import recording
+from harness.commission.steps.identify_dh import measure_kinematically, read_tcp_recording, write_tcp_recording
+from harness.commission.logs.recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError, limits_fault, read_recording
+from harness.commission.logs.recording_layout import read_log
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
 from harness.fmi.text import NotADecimal, decimal, decimals
 from harness.model.robots import MAX_JOINTS, example_robot_data_dir, load_robot, load_urdf
 from test_decimal import NOT_FINITE, NOT_NUMBERS, bits, expected_parse, midpoints, random_doubles, random_texts
@@ -169,7 +169,7 @@ def test_more_samples_than_the_limit_are_refused(tmp_path, monkeypatch):
         read_log(path)
 
 
-READ = "import sys\nfrom harness.commission.recording_layout import read_log\ntry:\n    read_log(sys.argv[1])\n" \
+READ = "import sys\nfrom harness.commission.logs.recording_layout import read_log\ntry:\n    read_log(sys.argv[1])\n" \
        "except ValueError as exc:\n    print(exc)\n"
 
 
@@ -209,7 +209,7 @@ def test_replay_names_a_device_too(tmp_path, cell_file):
     """replay first looks at a log's head for its layout: that read is bounded too."""
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
-    from harness.commission.thresholds_file import file_sha256
+    from harness.commission.steps.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     done = kamdtw_bounded("replay", "/dev/zero", cell_file, "--reference", reference, "--thresholds",
                           tmp_path / "th.json", "--out", tmp_path / "run", timeout=120)
@@ -252,7 +252,7 @@ def test_a_log_in_degrees_is_refused_with_a_hint(tmp_path, cell_file, capsys, co
     line, column = first_outside(q, load_robot("vp6242"))
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", motion()[1], np.zeros((N, 6)))
-    from harness.commission.thresholds_file import file_sha256
+    from harness.commission.steps.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     argv = {"teach": ["teach", cell_file, "--recording", path],
             "calibrate": ["calibrate", cell_file, "--reference", reference, "--recording", path, path],
@@ -287,7 +287,7 @@ def test_limits_fault_gives_no_degrees_hint_for_radians_just_beyond():
 
 
 def test_limits_a_dh_table_does_not_state_are_named_as_its_defaults():
-    from harness.commission.robot_table import RobotSpec, robot_from_spec
+    from harness.commission.cell.robot_table import RobotSpec, robot_from_spec
     chain = load_robot("vp6242").dh
     stated = robot_from_spec(RobotSpec(dh=chain, limits=((-4.0, 4.0),) * 6))
     unstated = robot_from_spec(RobotSpec(dh=chain))

@@ -16,7 +16,7 @@ PACKAGE = ROOT / "harness"     # the source tree, whichever copy is imported
 # a layer may import from the layers with a lower number; sim and detect know nothing of each other,
 # the tasks (a program and how the detector takes its force) sit above both
 LAYERS = {"_native": 0, "_lazy": 0, "_builtin": 0, "fmi": 0, "model": 0, "sim": 1, "detect": 1, "tasks": 2,
-          "commission": 3, "benchmarks": 3, "cli": 4, "_palette": 0}
+          "commission": 3, "benchmarks": 3, "studies": 4, "cli": 4, "_palette": 0}
 SIBLINGS_APART = {("sim", "detect"), ("detect", "sim"), ("commission", "benchmarks"), ("benchmarks", "commission")}
 
 

@@ -8,9 +8,9 @@ import itertools
 import numpy as np
 import pytest
 
-from harness.commission.cell import detector_settings
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import load_scenario
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import load_scenario
 from harness.detect.core import CoreDetector
 from harness.detect.matched import matched
 from harness.detect.reference import write_reference

@@ -5,11 +5,11 @@ a [task] is told to give --recording); the Python API did not."""
 import numpy as np
 import pytest
 
-from harness.commission.programs import build_program, program_duration, varied_timing
-from harness.commission.robot_table import RobotSpec, robot_from_spec
-from harness.commission.scenario import parse_scenario
-from harness.commission.calibration import _profile_rule, thresholds_from_costs
-from harness.commission.pipeline import calibrate
+from harness.commission.cell.scenario_program import build_program, program_duration, varied_timing
+from harness.commission.cell.robot_table import RobotSpec, robot_from_spec
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.calibration import _profile_rule, thresholds_from_costs
+from harness.commission.steps.pipeline import calibrate
 from harness.detect.reference import write_reference
 
 NO_TASK = "this cell has no \\[task\\], so it has no program to simulate"

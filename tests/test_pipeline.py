@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.commission import workflow
-from harness.commission.pipeline import calibrate, monitor, replay_recording, teach
-from harness.commission.recording import read_recording, write_recording
-from harness.commission.scenario import parse_scenario
-from harness.commission.sources import Recordings, SimulatedCell
+from harness.commission.steps import from_simulation as workflow
+from harness.commission.steps.pipeline import calibrate, monitor, replay_recording, teach
+from harness.commission.logs.recording import read_recording, write_recording
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.sources import Recordings, SimulatedCell
 from harness.detect.profile import read_profile
 from harness.detect.reference import read_reference
 

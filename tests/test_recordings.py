@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.commission.cell import make_cell, run_cell
-from harness.commission.from_recordings import read_events
-from harness.commission.programs import anomaly_intervals, build_program, varied_timing
-from harness.commission.recording import RecordingError, read_recording, write_recording
+from harness.commission.cell.cell_fmus import make_cell, run_cell
+from harness.commission.steps.from_recordings import read_events
+from harness.commission.cell.scenario_program import anomaly_intervals, build_program, varied_timing
+from harness.commission.logs.recording import RecordingError, read_recording, write_recording
 from harness.fmi.record import RunRecord
-from harness.commission.recording_layout import read_log
-from harness.commission.report_contents import GRACE
-from harness.commission.scenario import ScenarioError, parse_scenario
-from harness.commission.sources import nominal_scenario
+from harness.commission.logs.recording_layout import read_log
+from harness.commission.reports.report_contents import GRACE
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
+from harness.commission.steps.sources import nominal_scenario
 
 SOURCE = textwrap.dedent("""
     name = "recorded cell"
@@ -292,7 +292,7 @@ def test_uneven_sampling_of_another_rate_is_stepped_as_it_is_and_warned_of(runs,
 
 def test_a_reference_in_another_unit_is_warned_of(tmp_path):
     """A simulated reference is in N·m; currents replayed against it are not comparable."""
-    from harness.commission.recording_layout import mismatches, reference_comment
+    from harness.commission.logs.recording_layout import mismatches, reference_comment
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", np.zeros((3, 6)), np.zeros((3, 6)),
                                 reference_comment(0.008, "N·m", "simulated"))
@@ -338,8 +338,8 @@ def test_a_cell_without_a_task_cannot_simulate(tmp_path, capsys):
 def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     """nominal = "model" on a log without nominal columns: pinocchio's RNEA on the measured q with
     Savitzky-Golay qd, qdd (their qd against the robot FMU's own), then teach, calibrate and replay."""
-    from harness.commission.pipeline import calibrate_from_recordings, replay_recording, teach_from_recordings
-    from harness.commission.recording_layout import derivatives
+    from harness.commission.steps.pipeline import calibrate_from_recordings, replay_recording, teach_from_recordings
+    from harness.commission.logs.recording_layout import derivatives
     recs, [event], robot = runs
     cell = parse_scenario('[cell]\nrobot = "vp6242"\n[detector]\nwindow = 40\n[recording]\nnominal = "model"\n',
                           "model.toml")
@@ -392,7 +392,7 @@ def test_errors_name_the_file_line_column_and_the_text(tmp_path, layout, lines, 
 
 def test_a_header_less_log_without_a_layout_says_which_to_give(tmp_path, capsys):
     path = write(tmp_path, "\n".join(UR_ROWS) + "\n")
-    from harness.commission.recording import read_recording as ours
+    from harness.commission.logs.recording import read_recording as ours
     with pytest.raises(RecordingError, match="--layout ur-csv") as info:
         ours(path)
     assert "read_rtde" not in str(info.value)
@@ -512,7 +512,7 @@ def test_the_older_25_column_ur_layout_and_rtde_joint_torques(runs, tmp_path):
 def test_a_bad_log_is_one_error_line_of_the_cli(tmp_path, capsys):
     from harness.detect.reference import write_reference
     reference = write_reference(tmp_path / "reference.csv", np.zeros((50, 6)), np.zeros((50, 6)))
-    from harness.commission.thresholds_file import file_sha256
+    from harness.commission.steps.thresholds_file import file_sha256
     (tmp_path / "th.json").write_text(f'{{"thresholds": [1, 1, 1, 1, 1, 1], "reference_sha256": "{file_sha256(reference)}"}}')
     log = write(tmp_path, "\n".join(UR_ROWS) + "\n")
     cell = replay_only_cell(tmp_path / "cell.toml", "rtde")
@@ -558,7 +558,7 @@ def test_a_window_in_seconds_outside_the_detectors_range_at_the_logs_step_is_ref
 def test_nominal_from_the_model_with_the_logs_own_derivatives_is_the_robot_fmus(tmp_path):
     """With qd and qdd columns, nominal = "model" is exactly the robot FMU's own nominal model:
     pinocchio's RNEA plus the drive's armature, viscous and Coulomb terms, against the C RNEA."""
-    from harness.commission.from_recordings import load_recording
+    from harness.commission.steps.from_recordings import load_recording
     from harness.fmi.driver import Fmu
     from harness.fmi.variables import ROBOT
     scenario = parse_scenario(SOURCE, "recorded.toml")
@@ -628,7 +628,7 @@ def test_calibrate_from_logs_writes_the_profile_the_cell_asks_for_and_replay_app
 
 def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_path, capsys):
     import json
-    from harness.commission.check import check_reference, estimated_direction
+    from harness.commission.steps.reference_check import check_reference, estimated_direction
     recs, _, robot = runs
     logs = {name: write_recording(tmp_path / f"{name}.csv", rec) for name, rec in recs.items() if name != "collision"}
     cell = replay_only_cell(tmp_path / "cell.toml", "kamdtw")
@@ -649,7 +649,7 @@ def test_calibrate_from_logs_estimates_the_force_direction_when_asked(runs, tmp_
 def test_a_filter_window_beyond_what_the_log_allows_is_refused(window, samples):
     """A [recording] filter_window that rounds to fewer than 5 samples at the log's step, or to more
     than the log holds, was widened or narrowed without a word."""
-    from harness.commission.recording_layout import LogRecording, derivatives
+    from harness.commission.logs.recording_layout import LogRecording, derivatives
     cell = parse_scenario(f'[cell]\nrobot = "vp6242"\n[recording]\nnominal = "model"\nfilter_window = "{window}"\n',
                           "model.toml")
     time = np.arange(200) * 0.008
@@ -711,7 +711,7 @@ def test_a_log_cut_short_in_its_last_line_is_read_without_it(runs, tmp_path, cap
 
 
 def test_resampling_interpolates_each_signal_and_keeps_the_nearest_line():
-    from harness.commission.recording_layout import LogRecording
+    from harness.commission.logs.recording_layout import LogRecording
     time = np.array([0.0, 0.011, 0.019, 0.031, 0.040])       # a jittering 10 ms clock
     signal = np.column_stack([2.0 * time + 1.0, -time])
     rec = LogRecording(time, signal, 3 * signal, signal, {}, "log.csv", np.array([2, 3, 4, 5, 6]),
@@ -742,7 +742,7 @@ def test_a_log_with_qd_alone_feeds_the_detector_the_logs_qd(runs, tmp_path, caps
     """UR's CSV has qd but no qdd: the payload levers take the log's qd and its derivative, so a
     jittering clock is no reason for the detector's warning that its estimate from q assumes even
     steps."""
-    from harness.commission.recording_layout import LogRecording, measured_motion
+    from harness.commission.logs.recording_layout import LogRecording, measured_motion
     recs, _, robot = runs
     cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
     kamdtw("teach", cell, "--recording", write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot),

@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from harness.commission import report
+from harness.commission.reports import report
 from harness.fmi.record import RunRecord
 
 
@@ -147,7 +147,7 @@ def _brute_envelope(v, grid):
 
 
 def test_a_long_signal_is_shown_as_its_buckets_extremes_and_every_sample_near_an_event():
-    from harness.commission import decimate
+    from harness.commission.reports import decimate
     rng = np.random.default_rng(3)
     n = 200_000
     t = np.arange(n) * 0.008
@@ -187,8 +187,8 @@ def test_the_report_names_each_signals_unit_as_the_recording_gives_it(tmp_path):
 
 
 def test_the_verdict_says_detected_missed_false_alarms_or_alarms():
-    from harness.commission.report_page import verdict
-    from harness.commission.report_contents import FalseAlarmRate
+    from harness.commission.reports.report_page import verdict
+    from harness.commission.reports.report_contents import FalseAlarmRate
     rec, thresholds, anomalies, _, _ = synthetic_run()
     t = rec["time"]
 

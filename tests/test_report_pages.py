@@ -19,14 +19,14 @@ from PIL import Image
 
 from harness import cli
 from harness import _palette as palette
-from harness.commission.scenario import load_scenario
+from harness.commission.cell.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from browser import chromium, render  # noqa: E402
 
 pytestmark = pytest.mark.skipif(chromium() is None, reason="no chromium (Debian's chromium package; "
                                                             ".ci/install-tools installs it): the pages are not opened")
-BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "scenarios"
+BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "cell" / "scenarios"
 JOINTS = [f"J{k}" for k in range(1, 7)]
 
 

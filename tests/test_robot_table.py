@@ -11,10 +11,10 @@ import pinocchio as pin
 import pytest
 
 from harness import cli
-from harness.commission.cell import detector_settings
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import ScenarioError, parse_scenario
-from harness.commission.pipeline import calibrate, monitor, teach
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
+from harness.commission.steps.pipeline import calibrate, monitor, teach
 from harness.detect.levers import lever_lengths
 from harness.model.dh import MODIFIED, PRISMATIC, tcp_transform
 from harness.model.robots import load_robot

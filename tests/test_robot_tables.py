@@ -11,8 +11,8 @@ import pinocchio as pin
 import pytest
 
 from harness import cli
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import ScenarioError, parse_scenario
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
 from harness.model.dh import MODIFIED, DhChain, joint_axes
 from harness.model.robot_table import BUILT_IN, RobotTableError, builtin_spec, robot_names
 from harness.model.robots import dh_from_model, example_robot_data_dir, load_robot

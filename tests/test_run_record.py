@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.commission.recording import read_recording, write_recording
-from harness.commission.scenario import parse_scenario
-from harness.commission.pipeline import calibrate, monitor, teach
+from harness.commission.logs.recording import read_recording, write_recording
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.pipeline import calibrate, monitor, teach
 from harness.fmi.record import RunRecord, joint_names, run_columns
 from harness.fmi.variables import DETECTOR
 from test_workflow import SMALL

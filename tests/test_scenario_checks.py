@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from harness.commission.programs import build_program, program_duration
-from harness.commission.scenario import SEED_MAX, ScenarioError, load_scenario, parse_scenario
-from harness.commission.thresholds_file import read_thresholds
+from harness.commission.cell.scenario_program import build_program, program_duration
+from harness.commission.cell.scenario import SEED_MAX, ScenarioError, load_scenario, parse_scenario
+from harness.commission.steps.thresholds_file import read_thresholds
 from harness.fmi.driver import Fmu, FmuError
 from test_workflow import SMALL
 
@@ -105,15 +105,15 @@ def test_a_window_in_seconds_too_short_for_a_logs_cell_says_which_step_converts_
 @pytest.mark.parametrize("window,samples", [("16 ms", 2), ("0.4 s", 50), ("800 s", 100000)])
 def test_a_window_in_seconds_is_its_samples_at_the_cells_step(window, samples):
     scenario = parse_scenario(SMALL.replace("window = 40", f'window = "{window}"'), "small.toml")
-    from harness.commission.cell import detector_settings
-    from harness.commission.robot_table import scenario_robot
+    from harness.commission.cell.cell_fmus import detector_settings
+    from harness.commission.cell.robot_table import scenario_robot
     assert detector_settings(scenario, scenario_robot(scenario)).window == samples
 
 
 def test_the_window_range_is_the_detectors_own():
     import tomllib
     from pathlib import Path
-    from harness.commission.scenario import WINDOW_MAX, WINDOW_MIN
+    from harness.commission.cell.scenario import WINDOW_MAX, WINDOW_MIN
     table = tomllib.loads((Path(__file__).parents[1] / "modelDescription" / "KaMdtwDetector.toml").read_text())
     window = next(v for v in table["variable"] if v["name"] == "window")
     assert (window["min"], window["max"]) == (WINDOW_MIN, WINDOW_MAX) == (2, 100000)

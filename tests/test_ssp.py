@@ -20,14 +20,14 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
 
-from harness.commission import export
+from harness.commission.steps import export
 from harness.fmi.build import build_fmu
-from harness.commission.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
-from harness.commission.programs import anomaly_intervals, build_program
+from harness.commission.steps.export import COUPLING_LAG_STEPS, export_ssp, fmpy_parameter_set, package
+from harness.commission.cell.scenario_program import anomaly_intervals, build_program
 from harness.sim.cosim import robot_inputs
-from harness.commission.report_contents import GRACE
-from harness.commission.scenario import parse_scenario
-from harness.commission.pipeline import calibrate, monitor, teach
+from harness.commission.reports.report_contents import GRACE
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.pipeline import calibrate, monitor, teach
 from test_workflow import SMALL
 
 STEP, STEPS = 0.008, 50            # the scenario's communication step (the SSP's OSP annotation)

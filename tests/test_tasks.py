@@ -12,16 +12,16 @@ import pytest
 
 from harness import cli
 from harness.benchmarks.detection.spec import TASKS as BENCHMARK_TASKS
-from harness.commission.programs import anomaly_intervals, build_program, program_duration, varied_timing
-from harness.commission.cell import detector_settings
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import (ANOMALIES, ScenarioError, load_scenario, parse_scenario, scenario_names,
-                                        task_force)
+from harness.commission.cell.scenario_program import anomaly_intervals, build_program, program_duration, varied_timing
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import (ANOMALIES, ScenarioError, load_scenario, parse_scenario, scenario_names,
+                                              task_force)
 from harness.tasks import task, task_names, tasks
 from harness.tasks.drilling import DRILL_RAMP, DrillingSettings, drilling
 from harness.tasks.snap_fit import SNAP_TIME
 
-BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "scenarios"
+BUILT_IN = Path(__file__).resolve().parents[1] / "harness" / "commission" / "cell" / "scenarios"
 
 DRILLING = """\
 name = "drill"

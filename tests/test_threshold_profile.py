@@ -17,13 +17,13 @@ import pytest
 from harness.fmi.detector_settings import DetectorSettings
 from harness.detect.profile import (ProfileFormatError, ThresholdProfile, bin_peaks, calibrate_profile, profile_limits,
                                     read_profile, write_profile)
-from harness.commission import workflow
-from harness.commission.export import package
-from harness.commission.recording import read_recording
-from harness.commission.scenario import parse_scenario
-from harness.commission.calibration import false_alarm_bound
-from harness.commission.pipeline import calibrate, monitor, replay, teach
-from harness.commission.thresholds_file import read_profile_path
+from harness.commission.steps import from_simulation as workflow
+from harness.commission.steps.export import package
+from harness.commission.logs.recording import read_recording
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.calibration import false_alarm_bound
+from harness.commission.steps.pipeline import calibrate, monitor, replay, teach
+from harness.commission.steps.thresholds_file import read_profile_path
 from harness.detect.twin import Detector, run_detector, step_alarms
 from harness.fmi.driver import Fmu, FmuError
 from harness.detect.reference import write_reference

@@ -9,15 +9,15 @@ import pytest
 
 from harness import cli
 from harness.detect.twin import run_detector
-from harness.commission.cell import detector_settings
+from harness.commission.cell.cell_fmus import detector_settings
 from harness.fmi.record import RunRecord
-from harness.commission.recording import RecordingError, read_recording, write_recording
-from harness.commission.recording_layout import read_rtde
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import ScenarioError, load_scenario, parse_scenario
-from harness.commission.export import export_ssp, package
-from harness.commission.pipeline import calibrate, monitor, replay, teach
-from harness.commission.workflow import TeachError
+from harness.commission.logs.recording import RecordingError, read_recording, write_recording
+from harness.commission.logs.recording_layout import read_rtde
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import ScenarioError, load_scenario, parse_scenario
+from harness.commission.steps.export import export_ssp, package
+from harness.commission.steps.pipeline import calibrate, monitor, replay, teach
+from harness.commission.steps.from_simulation import TeachError
 
 SMALL = textwrap.dedent("""
     name = "small cell"
@@ -140,7 +140,7 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
             fh.write(" ".join(repr(float(v)) for v in row) + "\n")
     parsed = read_rtde(log)
     np.testing.assert_allclose(parsed.time, 1000.0 + rec["time"], atol=1e-9)     # the log's own times
-    from harness.commission.recording_layout import RecordingWarning
+    from harness.commission.logs.recording_layout import RecordingWarning
     with pytest.warns(RecordingWarning, match="holds deviations in N·m, the recording .* in A"):   # torques as currents
         rtde = replay(log, scenario, reference, thresholds, tmp_path / "replay-rtde")
     # an RTDE log holds no qdd: the payload's levers take qd, qdd estimated from q, as they do for
@@ -192,7 +192,7 @@ def test_teach_fails_when_the_fmu_cannot_write_the_reference(cell, tmp_path):
 def test_teach_fails_unless_this_run_wrote_the_whole_reference(cell, tmp_path, monkeypatch, writes, said, message):
     """A stale reference left in place (the FMU said nothing), or one of another length, is not
     taken for the one just taught."""
-    from harness.commission import workflow
+    from harness.commission.steps import from_simulation as workflow
     from harness.detect.reference import write_reference
     from harness.fmi.driver import LogMessage
     scenario, reference, _, _, _ = cell
@@ -293,7 +293,7 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     """kamdtw monitor's match.png draws the reference as the FMU holds it: in the cell's lever mode
     (the residual by default: torques in N m left by the task force), with its payload levers and
     its tool point (the payload's centre of mass), not divided by unsigned flange levers."""
-    from harness.commission import report
+    from harness.commission.reports import report
     from harness.detect.reference import read_reference
     scenario, reference, _, out, _ = cell
     drawn = {}

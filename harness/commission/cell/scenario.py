@@ -16,16 +16,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._builtin import builtin_names, builtin_or_path
-from .._fields import FieldReader, line_of
-from ..fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
-from ..fmi.variables import DETECTOR
-from ..model.robot_table import RobotSpec, read_robot_table, robot_names
-from ..tasks import task as task_named
-from ..tasks import task_names
+from ..._builtin import builtin_names, builtin_or_path
+from ..._fields import FieldReader, line_of
+from ...fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
+from ...fmi.variables import DETECTOR
+from ...model.robot_table import RobotSpec, read_robot_table, robot_names
+from ...tasks import task as task_named
+from ...tasks import task_names
 
 if TYPE_CHECKING:
-    from ..model.robots import Robot
+    from ...model.robots import Robot
 
 BUILT_IN = Path(__file__).parent / "scenarios"
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
@@ -240,7 +240,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
     else:
         duration = 0.0
     if "recording" in data:
-        from .recording_layout import parse_layout_table
+        from ..logs.recording_layout import parse_layout_table
         s.recording = parse_layout_table(data["recording"], lambda k, m: r.fail("recording", k, m))
     r.unknown(detector, "detector", {"window", "method", "lever_min", "lever_mode", "force_mode", "force", "force_frame",
                                      "tool", "deviation_filter", "force_channel"})
@@ -252,7 +252,7 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         tool = detector["tool"]
         r.vector(detector, "detector", "tool", 6 if isinstance(tool, list) and len(tool) == 6 else 3)
     if isinstance(detector.get("window"), str):      # a duration: samples at the recording's (or the cell's) step
-        from .recording_layout import parse_duration
+        from ..logs.recording_layout import parse_duration
         s.window_seconds = parse_duration(detector["window"])
         if s.window_seconds is None:
             r.fail("detector", "window", f"{detector['window']!r}: a window is a number of samples or a duration "
@@ -358,7 +358,7 @@ def parse_robot(r: FieldReader, data: dict, path: str, default: str = "vp6242") 
 
 def _load(r: FieldReader, spec: RobotSpec, section: str, field: str) -> Robot:
     """robot_from_spec, a failure (a malformed URDF, an unknown TCP frame) an error of the field."""
-    from ..model.robots import robot_from_spec      # pinocchio: loaded when a file is read, not on import
+    from ...model.robots import robot_from_spec      # pinocchio: loaded when a file is read, not on import
     try:
         return robot_from_spec(spec)
     except Exception as exc:    # pinocchio's URDF parser raises plain RuntimeErrors
@@ -378,7 +378,7 @@ def _within_limits(r: _Reader, key: str, q: np.ndarray, robot, prefix: str = "")
 def _cartesian_targets(r: _Reader, task: dict, key: str, robot, n: int) -> None:
     """pick_tcp / places_tcp (poses_tcp): TCP targets (x, y, z[, roll, pitch, yaw]) solved by inverse
     kinematics into the joint positions pick / places (poses), each seeded from the pick."""
-    from ..model.ik import IkError, solve_ik
+    from ...model.ik import IkError, solve_ik
     seed = np.array(r.vector(task, "task", "pick", n)) if "pick" in task else None
     if "pick_tcp" in task:
         target = task["pick_tcp"]

@@ -29,17 +29,17 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..detect.force_direction import (FRAMES, ForceEstimate, angle_between_lines, direction_r2, estimate_force,
-                                      jacobians, loaded_phases, loaded_samples, noise_levels)
-from ..detect.cell_detector import USABLE_LEVER, median_levers, monitored_of
-from ..detect.matched import matched
-from ..detect.reference import read_reference
-from ..fmi.detector_settings import DetectorSettings
-from ..fmi.files import write_atomic
-from ..model.dh import DhChain
-from .cell import detector_settings
-from .robot_table import scenario_robot
-from .scenario import Scenario
+from ...detect.force_direction import (FRAMES, ForceEstimate, angle_between_lines, direction_r2, estimate_force,
+                                       jacobians, loaded_phases, loaded_samples, noise_levels)
+from ...detect.cell_detector import USABLE_LEVER, median_levers, monitored_of
+from ...detect.matched import matched
+from ...detect.reference import read_reference
+from ...fmi.detector_settings import DetectorSettings
+from ...fmi.files import write_atomic
+from ...model.dh import DhChain
+from ..cell.cell_fmus import detector_settings
+from ..cell.robot_table import scenario_robot
+from ..cell.scenario import Scenario
 
 SHARE_FLAG = 0.5       # a joint whose lever is below lever.min in more of the loaded samples is flagged
 NOISE_SHARE = 0.1      # recommended lever.min: noise / lever.min at most this share of the task force

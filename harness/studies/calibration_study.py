@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .cell import make_cell, run_cell
-from .programs import build_program, program_targets, varied_timing
-from .scenario import Anomaly, load_scenario
-from .calibration import PROFILE_FLOOR, ProfileRule
-from .pipeline import teach
-from .sources import nominal_scenario
+from ..commission.cell.cell_fmus import make_cell, run_cell
+from ..commission.cell.scenario_program import build_program, program_targets, varied_timing
+from ..commission.cell.scenario import Anomaly, load_scenario
+from ..commission.steps.calibration import PROFILE_FLOOR, ProfileRule
+from ..commission.steps.pipeline import teach
+from ..commission.steps.sources import nominal_scenario
 
 COLLISION_FORCE = 20.0      # N
 COLLISION_DURATION = 0.15   # s
@@ -135,7 +135,7 @@ def load_recorded(name: str, out: Path, nominal: int, pose: float, timing: float
     """What record() kept in out (runs.npz, reference.csv), for other rules offline."""
     from types import SimpleNamespace
     from ..model.robots import load_robot
-    from .cell import detector_settings
+    from ..commission.cell.cell_fmus import detector_settings
     scenario = replace(load_scenario(name), pose_variation=pose, timing_variation=timing, anomalies=[])
     saved = np.load(out / "runs.npz")
     count = len([k for k in saved.files if k.startswith("cost")])

@@ -18,8 +18,8 @@ from scipy.spatial.transform import Rotation
 from ..detect.core import lever_lengths     # the C core's (the numpy twin's are the same, 100 times slower)
 from ..model.dh import STANDARD, TOOL, tcp_transform
 from ..model.robots import Robot, load_robot
-from .identify import (exact_chain, identify_recording, measure_kinematically, parameter_errors, positions_only,
-                       tcp_poses, with_noise)
+from ..commission.steps.identify_dh import (exact_chain, identify_recording, measure_kinematically, parameter_errors,
+                                            positions_only, tcp_poses, with_noise)
 
 ARMS = ("vp6242", "ur3", "ur5", "panda")
 NOISES = (0.0, 1e-4, 5e-4)         # m: TCP position noise (orientation: noise / 0.1 m rad)
@@ -30,8 +30,8 @@ TOOL_FORCE = np.array([0.0, 0.0, 1.0])  # an insertion force, along the tool's z
 def task_positions(robot: Robot, seed: int = 0) -> np.ndarray:
     """Joint positions (N, n) along a load-manipulation cycle: for the VP-6242 the built-in cell's
     taught program, for another arm a pick and six places drawn within 80 % of its limits."""
-    from .programs import build_program
-    from .scenario import load_scenario
+    from ..commission.cell.scenario_program import build_program
+    from ..commission.cell.scenario import load_scenario
     from ..tasks.load_manipulation import load_manipulation
     if robot.name == "vp6242":
         return build_program(load_scenario("load-manipulation"))[0].q

@@ -26,26 +26,25 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import report
-from ..detect.matched import matched
-from ..detect.profile import profile_limits, read_profile
-from ..detect.reference import read_reference
-from ..fmi.files import replacing_folder
-from ..fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
-from ..fmi.detector_settings import DetectorSettings
+from ..reports import report
+from ...detect.matched import matched
+from ...detect.profile import profile_limits, read_profile
+from ...detect.reference import read_reference
+from ...fmi.files import replacing_folder
+from ...fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
+from ...fmi.detector_settings import DetectorSettings
 from .calibration import calibrated_thresholds, calibration_channels, with_estimated_force
 from .from_recordings import check_run_count, nominal_recordings, prepared_replay, teach_recordings
-from .programs import program_targets
-from .recording import write_recording
-from .recording_layout import Layout
-from .report import ReportFiles
-from .report_contents import FalseAlarmRate
-from .scenario import Scenario
-from .sources import Recordings, Segment, Source, Watch, WatchedRun, absolute_reference, sample_source, \
-    with_scenario
+from ..cell.scenario_program import program_targets
+from ..logs.recording import write_recording
+from ..logs.recording_layout import Layout
+from ..reports.report import ReportFiles
+from ..reports.report_contents import FalseAlarmRate
+from ..cell.scenario import Scenario
+from .sources import Recordings, Segment, Source, Watch, WatchedRun, absolute_reference, sample_source, with_scenario
 from .thresholds_file import (Calibration, calibrated_false_alarms, check_calibrated_on, file_sha256, profile_params,
                               split_thresholds, with_calibrated_force)
-from .workflow import MONITOR_SEED_OFFSET, monitored_cycle, nominal_cycles, teach_cell
+from .from_simulation import MONITOR_SEED_OFFSET, monitored_cycle, nominal_cycles, teach_cell
 
 
 @dataclass(frozen=True)

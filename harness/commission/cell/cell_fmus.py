@@ -11,17 +11,17 @@ import numpy as np
 from numpy.typing import ArrayLike
 from tqdm import tqdm
 
-from ..fmi.build import build_fmu
-from ..detect.cell_detector import cell_detector_settings
-from ..fmi.detector_settings import DetectorSettings
-from ..fmi.record import RunRecord
-from ..fmi.variables import ROBOT
-from ..model.robots import Robot
-from ..sim.anomalies import Anomalies
-from ..sim.cosim import cosimulate
-from ..sim.programs import Program
-from ..sim.servo import design_gains
-from ..tasks import task
+from ...fmi.build import build_fmu
+from ...detect.cell_detector import cell_detector_settings
+from ...fmi.detector_settings import DetectorSettings
+from ...fmi.record import RunRecord
+from ...fmi.variables import ROBOT
+from ...model.robots import Robot
+from ...sim.anomalies import Anomalies
+from ...sim.cosim import cosimulate
+from ...sim.programs import Program
+from ...sim.servo import design_gains
+from ...tasks import task
 from .robot_table import scenario_robot
 from .scenario import DETECTOR_DEFAULTS, Scenario, task_force, window_samples
 

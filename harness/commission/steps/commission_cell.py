@@ -37,19 +37,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _palette as palette
-from ..detect.force_direction import angle_between_lines
-from ..detect.levers import signed_levers
-from ..detect.matched import matched
-from ..detect.reference import read_reference
-from ..fmi.files import write_atomic
-from ..model.dh import BASE, TOOL
-from . import check as checking
+from ... import _palette as palette
+from ...detect.force_direction import angle_between_lines
+from ...detect.levers import signed_levers
+from ...detect.matched import matched
+from ...detect.reference import read_reference
+from ...fmi.files import write_atomic
+from ...model.dh import BASE, TOOL
+from . import reference_check as checking
 from .export import package as package_fmu
-from .identify import Identification, comparison_lines, identify_dh, write_robot_table
-from .cell import detector_settings
-from .robot_table import RobotSpec, scenario_robot
-from .scenario import Scenario
+from .identify_dh import Identification, comparison_lines, identify_dh, write_robot_table
+from ..cell.cell_fmus import detector_settings
+from ..cell.robot_table import RobotSpec, scenario_robot
+from ..cell.scenario import Scenario
 from .pipeline import calibrate, teach
 from .thresholds_file import PROFILE_FILE, THRESHOLDS_FILE, Calibration
 
@@ -137,7 +137,7 @@ def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     q, deviation = read_reference(reference)
     levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation).lever
     from matplotlib.lines import Line2D
-    from .report_contents import LEVER_FLOOR
+    from ..reports.report_contents import LEVER_FLOOR
     fig = Figure(figsize=(10, 1.6 * q.shape[1] + 0.6), layout="constrained")
     axes = fig.subplots(q.shape[1], 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):
@@ -551,7 +551,7 @@ def report_page(result: Commissioning) -> str:
     import base64
     import html
     import re
-    from .report_page import STYLE
+    from ..reports.report_page import STYLE
     failed = result.failed
     headline = re.sub(r"\*\*(.*?)\*\*", r"\1", _headline(result))
     level = "good" if result.finished and failed is None and result.running is None else (

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..model.robot_table import RobotSpec
-from ..model.robots import Robot, load_robot, robot_from_spec
+from ...model.robot_table import RobotSpec
+from ...model.robots import Robot, load_robot, robot_from_spec
 
 if TYPE_CHECKING:
     from .scenario import Scenario

@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..sim.anomalies import Anomalies, collision
-from ..sim.programs import Program
-from ..tasks import task
+from ...sim.anomalies import Anomalies, collision
+from ...sim.programs import Program
+from ...tasks import task
 
 if TYPE_CHECKING:
     from .scenario import Scenario

@@ -37,18 +37,18 @@ from typing import TYPE_CHECKING
 
 from numpy.typing import ArrayLike
 
-from ..fmi.build import build_fmu, fmu_tree
-from ..fmi.detector_settings import DetectorSettings
-from ..fmi.variables import ROBOT
-from .files import replacing
-from .robot_table import scenario_robot
-from .cell import cell_parameters, detector_settings, run_robot_parameters
-from .programs import build_program
-from .recording_layout import reference_info
-from .scenario import Scenario
+from ...fmi.build import build_fmu, fmu_tree
+from ...fmi.detector_settings import DetectorSettings
+from ...fmi.variables import ROBOT
+from ..files import replacing
+from ..cell.robot_table import scenario_robot
+from ..cell.cell_fmus import cell_parameters, detector_settings, run_robot_parameters
+from ..cell.scenario_program import build_program
+from ..logs.recording_layout import reference_info
+from ..cell.scenario import Scenario
 from .thresholds_file import (Calibration, check_calibrated_on, check_calibrated_with, profile_params, split_thresholds,
                               threshold_params, with_calibrated_force)
-from .workflow import MONITOR_SEED_OFFSET
+from .from_simulation import MONITOR_SEED_OFFSET
 
 if TYPE_CHECKING:
     from fmpy.ssp.ssd import ParameterSet

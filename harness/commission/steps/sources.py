@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.build import build_fmu
-from ..fmi.detector_settings import DetectorSettings
-from ..fmi.record import RunRecord
-from ..model.robots import Robot
-from .recording_layout import Layout
-from .report_contents import FalseAlarmRate
-from .scenario import Scenario
+from ...fmi.build import build_fmu
+from ...fmi.detector_settings import DetectorSettings
+from ...fmi.record import RunRecord
+from ...model.robots import Robot
+from ..logs.recording_layout import Layout
+from ..reports.report_contents import FalseAlarmRate
+from ..cell.scenario import Scenario
 
 Segment = tuple[float | None, float | None]     # from, to in a recording's own time, s (None: its start, its end)
 

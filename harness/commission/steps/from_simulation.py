@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..detect.reference import read_reference
-from ..fmi.driver import FmuError
-from .cell import make_cell, run_cell
-from .programs import anomaly_intervals, build_program, program_targets, varied_timing
-from .recording_layout import warn_mismatches
-from .scenario import Scenario
+from ...detect.reference import read_reference
+from ...fmi.driver import FmuError
+from ..cell.cell_fmus import make_cell, run_cell
+from ..cell.scenario_program import anomaly_intervals, build_program, program_targets, varied_timing
+from ..logs.recording_layout import warn_mismatches
+from ..cell.scenario import Scenario
 from .sources import NominalRuns, SimulatedCell, Watch, WatchedRun, absolute_reference, nominal_scenario
 
 MONITOR_SEED_OFFSET = 7    # monitor's noise seed is the scenario's plus this (the calibration runs' are +100...)
@@ -75,8 +75,8 @@ def teach_cell(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
 def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
     """Add the sample step and unit of a simulated cell to the header comment of the reference the
     FMU wrote (the same samples), so that replaying a recording of another rate or unit is warned of."""
-    from ..detect.reference import write_reference
-    from .recording_layout import reference_comment
+    from ...detect.reference import write_reference
+    from ..logs.recording_layout import reference_comment
     q, deviation = read_reference(reference)
     write_reference(reference, q, deviation,
                     reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"))

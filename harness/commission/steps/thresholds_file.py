@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import check as reference_check
-from .report_contents import FalseAlarmRate
-from .scenario import Scenario
+from . import reference_check
+from ..reports.report_contents import FalseAlarmRate
+from ..cell.scenario import Scenario
 
 THRESHOLDS_FILE = "thresholds.json"
 PROFILE_FILE = "threshold-profile.csv"   # beside thresholds.json, with [calibrate] profile = true
@@ -255,7 +255,7 @@ def check_calibrated_with(thresholds: ArrayLike | Calibration | os.PathLike | st
     reference's do): costs over another window or of other samples are not those the thresholds
     were set on. Thresholds that state neither (an older calibrate) and thresholds given as numbers
     are taken as they are."""
-    from .recording_layout import RATE_TOLERANCE
+    from ..logs.recording_layout import RATE_TOLERANCE
     if isinstance(thresholds, Calibration):
         stated, source = (thresholds.window, thresholds.sample_step), "the calibration"
     elif isinstance(thresholds, (str, os.PathLike)):

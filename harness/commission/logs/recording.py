@@ -28,9 +28,9 @@ from typing import Any, BinaryIO, NoReturn
 
 import numpy as np
 
-from ..fmi.files import replacing
-from ..fmi.record import RunRecord, joint_names, run_columns
-from ..fmi.text import NotADecimal, decimals, open_regular
+from ...fmi.files import replacing
+from ...fmi.record import RunRecord, joint_names, run_columns
+from ...fmi.text import NotADecimal, decimals, open_regular
 
 MAX_BYTES = 1 << 32           # a recording larger than this is refused before it is read
 MAX_LINE_BYTES = 1 << 20      # a longer line is no line of a log (a binary file, a file without line ends)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _palette as palette
+from ... import _palette as palette
 from . import decimate
 from .report_contents import GRACE, LEVER_FLOOR, Channel, ReportData, Summary, log_scale
 

@@ -19,15 +19,15 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from ..fmi.build import build_fmu
-from ..fmi.driver import run_fmu
-from ..fmi.files import replacing
-from ..model.dh import PRISMATIC, STANDARD, DhChain, rpy_matrix
-from ..model.identify import ORIENTATION_LENGTH, AxisMove, IdentificationError, JointAxis, fit_axes, identify_chain
-from ..model.robots import Robot
-from ..sim.servo import design_gains
-from ..sim.trajectory import point_to_point
-from .recording import RecordingError, recording_header, named_columns, limits_fault
+from ...fmi.build import build_fmu
+from ...fmi.driver import run_fmu
+from ...fmi.files import replacing
+from ...model.dh import PRISMATIC, STANDARD, DhChain, rpy_matrix
+from ...model.identify import ORIENTATION_LENGTH, AxisMove, IdentificationError, JointAxis, fit_axes, identify_chain
+from ...model.robots import Robot
+from ...sim.servo import design_gains
+from ...sim.trajectory import point_to_point
+from ..logs.recording import RecordingError, recording_header, named_columns, limits_fault
 
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 PRISMATIC_SPAN = 0.05       # m: how far a prismatic joint moves each way, where span is in rad
@@ -279,7 +279,7 @@ def exact_chain(robot: Robot, home: ArrayLike, convention: int = STANDARD, marke
     the home pose's values moved into the offsets; marker, orientation as in true_axes): the table a perfect
     measurement identifies. It
     describes the same arm as a published table, which may choose other signs of the x axes."""
-    from ..model.axes_dh import dh_from_axes
+    from ...model.axes_dh import dh_from_axes
     home = np.asarray(home, dtype=float)
     directions, points, tcp = true_axes(robot, home, marker, orientation)
     types = [int(row["type"]) for row in robot.joint_table()]
@@ -362,7 +362,7 @@ def identify_dh(robot: Robot | str | None = None, recording: os.PathLike | str |
     positions alone; ``marker`` (x, y, z in the TCP frame) measures that point instead of the TCP
     (positions alone need a point off every axis, and a long arc: span 1.5 rad); ``span`` (rad) is
     how far each joint moves each way; ``convention`` 0 standard, 1 modified DH."""
-    from ..model.robots import load_robot
+    from ...model.robots import load_robot
     arm = load_robot(robot) if isinstance(robot, (str, os.PathLike)) else robot
     if recording is not None:
         measured = read_tcp_recording(recording, arm.n_joints if arm is not None else None, arm)
@@ -391,8 +391,8 @@ def comparison_lines(identification: Identification, robot: Robot, marker: Array
     """Lines comparing the identified chain with the robot's exact one: each DH parameter (identified,
     exact, error), and the TCP and the weight's levers at 50 random joint positions. marker: the
     point measured instead of the TCP (x, y, z in the TCP frame)."""
-    from ..detect.levers import lever_lengths
-    from ..model.dh import tcp_transform
+    from ...detect.levers import lever_lengths
+    from ...model.dh import tcp_transform
     chain = identification.chain
     orientation = all(a.home_rotation is not None for a in identification.axes)
     exact, B_exact = exact_chain(robot, identification.home, chain.convention, marker, orientation)

@@ -19,14 +19,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import _palette as palette
-from ..detect.events import first_detection, within_event
+from ... import _palette as palette
+from ...detect.events import first_detection, within_event
 from . import decimate
-from ..fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
-from .files import write_atomic
-from .recording_layout import same_unit
-from .report_contents import (GRACE, LEVER_FLOOR, Channel, FalseAlarmRate, ForceChannel, ReportData, Summary,
-                              log_scale)
+from ...fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
+from ..files import write_atomic
+from ..logs.recording_layout import same_unit
+from .report_contents import GRACE, LEVER_FLOOR, Channel, FalseAlarmRate, ForceChannel, ReportData, Summary, log_scale
 
 # the files write_report writes (match.png where the run has ready samples)
 REPORT_FILES = ("summary.txt", "report.html", "signals.png", "cost.png", "match.png")

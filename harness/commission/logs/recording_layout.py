@@ -32,7 +32,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from ..fmi.text import DECIMAL, NOT_FINITE_WORDS, decimal, open_regular
+from ...fmi.text import DECIMAL, NOT_FINITE_WORDS, decimal, open_regular
 from .recording import (MAX_BYTES, MAX_LINE_BYTES, Recording, RecordingError, limits_fault, numeric_columns,
                         recording_lines)
 

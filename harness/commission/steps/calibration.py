@@ -11,15 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import check as reference_check
-from ..detect.profile import ThresholdProfile, bin_peaks, bin_starts, calibrate_profile, profile_limits, write_profile
-from ..detect.reference import read_reference
-from ..fmi.detector_settings import DetectorSettings
-from ..fmi.files import write_atomic
-from ..fmi.record import RunRecord
-from ..model.robots import Robot
-from .report_contents import FalseAlarmRate
-from .scenario import Scenario
+from . import reference_check
+from ...detect.profile import ThresholdProfile, bin_peaks, bin_starts, calibrate_profile, profile_limits, write_profile
+from ...detect.reference import read_reference
+from ...fmi.detector_settings import DetectorSettings
+from ...fmi.files import write_atomic
+from ...fmi.record import RunRecord
+from ...model.robots import Robot
+from ..reports.report_contents import FalseAlarmRate
+from ..cell.scenario import Scenario
 from .thresholds_file import PROFILE_FILE, THRESHOLDS_FILE, Calibration
 
 PROFILE_FLOOR = 0.25  # no bin of a profile below this fraction of the channel's constant threshold

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import Scenario, load_scenario
-from .programs import program_targets
+from ..cell.scenario import Scenario, load_scenario
+from ..cell.scenario_program import program_targets
 from .pipeline import Run, calibrate, monitor, teach
 from .thresholds_file import Calibration
 

@@ -23,18 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..detect.matching import median_of_three
-from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
-from ..detect.twin import run_detector
-from ..fmi.record import LOG_LINE, RunRecord
-from ..model.robots import Robot
-from ..fmi.detector_settings import DetectorSettings
-from .cell import detector_settings
-from .robot_table import scenario_robot
-from .recording import RecordingError
-from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
-                               sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
-from .scenario import Scenario, ScenarioError, window_problem, window_samples
+from ...detect.matching import median_of_three
+from ...detect.reference import MAX_SAMPLES, read_reference, write_reference
+from ...detect.twin import run_detector
+from ...fmi.record import LOG_LINE, RunRecord
+from ...model.robots import Robot
+from ...fmi.detector_settings import DetectorSettings
+from ..cell.cell_fmus import detector_settings
+from ..cell.robot_table import scenario_robot
+from ..logs.recording import RecordingError
+from ..logs.recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
+                                     sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
+from ..cell.scenario import Scenario, ScenarioError, window_problem, window_samples
 from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolute_reference, detector_fmu_for
 
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
@@ -95,8 +95,8 @@ def _written_window(scenario: Scenario) -> tuple[str, object]:
     """Where the cell file gives its [detector].window ("cell.toml line 7") and the window as written
     there, for an error found once the file was read; the file's name and the duration the scenario
     holds where the file no longer says so."""
-    from .._fields import line_of
-    from .recording_layout import parse_duration
+    from ..._fields import line_of
+    from ..logs.recording_layout import parse_duration
     where, held = scenario.source or scenario.name, f"{scenario.window_seconds:g} s"
     try:
         text = Path(where).read_text(encoding="utf-8")
@@ -175,8 +175,8 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
     is a RecordingError naming the recording and its line, not an error of every later step."""
     import re
     import tempfile
-    from ..fmi.build import build_fmu
-    from ..fmi.driver import Fmu, FmuError
+    from ...fmi.build import build_fmu
+    from ...fmi.driver import Fmu, FmuError
     with tempfile.TemporaryDirectory(prefix="kamdtw-teach-") as tmp:
         reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment)
         try:
@@ -320,7 +320,7 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
     """Known event intervals (start, end, label), s in the recording's own time: a CSV with a header
     ``start,end[,label]``, or TOML with ``[[event]]`` tables (start, end, label). Errors name the
     file, line and field."""
-    from ..fmi.text import NotADecimal, decimal, open_regular
+    from ...fmi.text import NotADecimal, decimal, open_regular
     path = Path(path)
     if not path.exists():
         raise ValueError(f"events file '{path}' does not exist")
@@ -334,7 +334,7 @@ def read_events(path: os.PathLike | str) -> list[tuple[float, float, str]]:
         raise ValueError(f"events file '{path}' is not text: {exc}") from None
     events = []
     if path.suffix.lower() == ".toml":
-        from .scenario import key_line
+        from ..cell.scenario import key_line
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
