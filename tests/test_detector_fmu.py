@@ -264,7 +264,7 @@ def test_sources_rebuild_with_fmpy_compile(detector_fmu, tmp_path):
 
 def test_reference_longer_than_the_limit_is_an_error(tmp_path):
     # the FMU reads with the documented limit of 1,000,000 samples; the same parser with a small one
-    from harness.detect import core as _core
+    from harness.detect import native_detector as _core
     q, dev = vp6242_cycle(n=30)
     path = write_reference(tmp_path / "long.csv", q, dev)
     assert _core.reference_check(path, 6, 30) == 30

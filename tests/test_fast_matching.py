@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.fmi.detector_settings import DetectorSettings
-from harness.detect import core as _core
+from harness.detect import native_detector as _core
 from conftest import PANDA, VP6242, random_chain
 from test_detector_fmu import vp6242_cycle
 
@@ -197,7 +197,7 @@ def test_a_snapshot_from_a_cpu_with_avx512_restores_on_one_without():
 NAN_CASES = """
 import json, sys
 import numpy as np
-from harness.detect import core
+from harness.detect import native_detector as core
 rng = np.random.default_rng(9)
 out = []
 for where, at in (("window", 0), ("window", 20), ("window", 39), ("reference", 0), ("reference", 50),

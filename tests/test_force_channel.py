@@ -14,7 +14,7 @@ MATCHERS = {0: "auto", 1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
 
 
 def skip_unless_runs(matcher: int):
-    from harness.detect.core import strips_supported
+    from harness.detect.native_detector import strips_supported
     if MATCHERS[matcher].startswith("strips") and not strips_supported(MATCHERS[matcher]):
         pytest.skip(f"this CPU lacks the instruction set of the {MATCHERS[matcher]} matcher")
 
@@ -154,7 +154,7 @@ def test_every_matcher_matches_the_force_channel_as_the_plain_matcher_does(detec
     # matcher's over the same forces bit for bit, its section and alarm the same. The reference is
     # taught in the same run (growing between steps), so the forces the FMU reports while teaching
     # are the reference's and the last `window` it reports are the window's.
-    from harness.detect.core import mdtw
+    from harness.detect.native_detector import mdtw
     skip_unless_runs(matcher)
     taught, window = 150, 40
     if signals == "realistic":

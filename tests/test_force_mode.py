@@ -11,7 +11,7 @@ import pytest
 
 from harness.fmi.detector_settings import DetectorSettings
 from conftest import ARMS, UR5, VP6242, pinocchio_model
-from harness.detect import core
+from harness.detect import native_detector as core
 from harness.detect.matching import mdtw_matrix
 from harness.detect.motion import MotionFilter, payload_levers, tcp_acceleration
 from harness.model.dh import DhChain

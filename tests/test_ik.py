@@ -3,7 +3,7 @@ scenarios that give TCP poses instead of joint positions."""
 import numpy as np
 import pytest
 
-from harness.sim import core as robot_core
+from harness.sim import native_dynamics as robot_core
 from harness.model.ik import IkError, solve_ik
 from harness.model.dh import rpy_matrix
 from harness.model.robots import load_robot

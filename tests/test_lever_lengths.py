@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.detect import core as _core, levers
+from harness.detect import native_detector as _core, levers
 from harness.model import dh
 from conftest import ARMS, VP6242, pinocchio_levers, pinocchio_tcp
 

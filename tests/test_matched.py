@@ -11,7 +11,7 @@ import pytest
 from harness.commission.cell.cell_fmus import detector_settings
 from harness.commission.cell.robot_table import scenario_robot
 from harness.commission.cell.scenario import load_scenario
-from harness.detect.core import CoreDetector
+from harness.detect.native_detector import CoreDetector
 from harness.detect.matched import matched
 from harness.detect.reference import write_reference
 from harness.detect.twin import Detector, run_detector

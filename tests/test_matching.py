@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from harness.detect import core as _core, matching
+from harness.detect import native_detector as _core, matching
 
 
 def brute_force_mdtw(a, b):

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from harness.sim import core as robot_core
+from harness.sim import native_dynamics as robot_core
 from harness.model import robots
 from harness.model.robots import load_robot
 

@@ -10,7 +10,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from harness.fmi.detector_settings import DetectorSettings
-from harness.detect.core import strips_supported
+from harness.detect.native_detector import strips_supported
 from harness.detect.reference import write_reference
 from harness.fmi.driver import Fmu, FmuError
 
@@ -353,7 +353,7 @@ def test_a_forged_robot_state_is_refused_naming_what_is_wrong(robot_fmu_path, fo
 def test_a_refused_library_snapshot_leaves_the_detector_as_it_was():
     """The detector library's own restore (what the FMU state holds, without the FMI layer) refuses a
     forged snapshot before it changes anything: the detector goes on exactly as its twin does."""
-    from harness.detect.core import CoreDetector
+    from harness.detect.native_detector import CoreDetector
     from conftest import VP6242
     from test_detector_fmu import vp6242_cycle
     q, dev = vp6242_cycle(n=120, seed=21)

@@ -229,7 +229,7 @@ def test_e_series_tables_agree_with_urs_own_description(tmp_path, name):
 @pytest.mark.parametrize("name", list(UR_E_SERIES))
 def test_e_series_dynamics_in_the_c_model_match_pinocchio(name):
     """RobotDynamics' C RNEA on the e-series model (its URDF-style rows) is pinocchio's."""
-    from harness.sim import core as robot_core
+    from harness.sim import native_dynamics as robot_core
     robot = load_robot(name)
     model = pin.Model(robot.model)
     model.armature = np.asarray(robot.drive.armature, float)

@@ -61,7 +61,7 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
     except ImportError:
         raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
 
-    from ..detect.core import CoreDetector, strips_supported
+    from ..detect.native_detector import CoreDetector, strips_supported
     from ..detect.reference import write_reference
     from ..detect.twin import Detector
     from ..fmi.build import build_fmu

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from ..detect.core import lever_lengths     # the C core's (the numpy twin's are the same, 100 times slower)
+from ..detect.native_detector import lever_lengths     # the C core's (the numpy twin's are the same, 100 times slower)
 from ..model.dh import STANDARD, TOOL, tcp_transform
 from ..model.robots import Robot, load_robot
 from ..commission.steps.identify_dh import (exact_chain, identify_recording, measure_kinematically, parameter_errors,
