@@ -1,7 +1,7 @@
 """The compiled FMI-free core library, libkamdtw (fmu_src/kamdtw and fmu_src/robot), found once.
 
-Its functions are typed where they are wrapped: ``harness.detect.core`` (detector) and
-``harness.sim.core`` (robot dynamics).
+Its functions are typed where they are wrapped: ``harness.detect.native_detector`` (detector) and
+``harness.sim.native_dynamics`` (robot dynamics).
 """
 from __future__ import annotations
 

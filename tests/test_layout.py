@@ -207,6 +207,53 @@ def test_the_private_name_check_sees_imports_and_attributes(tmp_path):
                                       "commission/from_recordings.py:1 imports _absolute from commission.workflow",
                                       "commission/from_recordings.py:7 uses commission.workflow._absolute"]
 
+
+# A layer's package is layered within too: commission's logs come before the cell (whose file names
+# its logs' [recording] layout), the cell and the reports (which know nothing of each other) before
+# the steps; files.py, the atomic writes, is below all of them.
+SUBLAYERS = {"commission": {"files": 0, "logs": 0, "cell": 1, "reports": 1, "steps": 2}}
+SUBLAYERS_APART = {("commission", "cell", "reports"), ("commission", "reports", "cell")}
+
+
+def back_imports_within(package: Path) -> list[str]:
+    """Each import from one subpackage (or top-level module) of a layered package (SUBLAYERS) into
+    another of a later sublayer, or into its sibling apart; and each one not in the table."""
+    paths = {_module_name(path, package): path for path in sorted(package.rglob("*.py"))}
+    wrong = []
+    for name, path in paths.items():
+        own = name.split(".")
+        if len(own) < 2 or own[0] not in SUBLAYERS:
+            continue
+        layers, where = SUBLAYERS[own[0]], path.relative_to(package).as_posix()
+        if own[1] not in layers:
+            wrong.append(f"{where}: {own[0]}.{own[1]} is in no layer of {own[0]}")
+            continue
+        for line, module, _ in _harness_imports(path, package, set(paths)):
+            target = module.split(".")
+            if len(target) < 2 or target[0] != own[0] or target[1] == own[1] or target[1] not in layers:
+                continue
+            if layers[target[1]] > layers[own[1]] or (own[0], own[1], target[1]) in SUBLAYERS_APART:
+                wrong.append(f"{where}:{line} ({own[0]}.{own[1]}) imports {own[0]}.{target[1]}")
+    return wrong
+
+
+def test_no_subpackage_imports_from_a_later_one():
+    assert back_imports_within(PACKAGE) == []
+
+
+def test_the_sublayer_check_sees_back_and_sideways_imports(tmp_path):
+    for sub in ("logs", "cell", "reports", "steps"):
+        (tmp_path / "commission" / sub).mkdir(parents=True)
+    (tmp_path / "commission" / "logs" / "recording.py").write_text("from ..steps import pipeline\n")
+    (tmp_path / "commission" / "cell" / "scenario.py").write_text(
+        "from ..logs.recording import x\n\n\ndef f():\n    from harness.commission.reports.report import y\n")
+    (tmp_path / "commission" / "reports" / "report.py").write_text("from . import decimate\n")
+    (tmp_path / "commission" / "steps" / "pipeline.py").write_text("from ..cell import scenario\n")
+    (tmp_path / "commission" / "study.py").write_text("")
+    assert back_imports_within(tmp_path) == ["commission/cell/scenario.py:5 (commission.cell) imports commission.reports",
+                                             "commission/logs/recording.py:1 (commission.logs) imports commission.steps",
+                                             "commission/study.py: commission.study is in no layer of commission"]
+
 @pytest.mark.parametrize("name", sorted(n for n in harness.__all__ if n != "__version__"))
 def test_flat_api_names_resolve(name):
     value = getattr(harness, name)

@@ -1,7 +1,7 @@
 """One commissioning pipeline over two sources of samples: a cell taught and calibrated from its
 simulation, and from recordings of that same simulation (the runs' recording.csv files), comes
 to the same reference and the same thresholds (profile included), since both sources go through
-the same steps (harness.commission.pipeline) and the same calibration rule; the CLI takes either
+the same steps (harness.commission.steps.pipeline) and the same calibration rule; the CLI takes either
 source with the same commands."""
 import json
 

@@ -2,7 +2,7 @@
 judge it: its settings for the robot (``cell_detector_settings``: the robot's DH table and tool
 point, the force direction turned into the DH table's frames, the payload levers' inputs) and the
 joints a taught reference lets it monitor (``monitored_joints``: the rule of kamdtw check-reference
-and calibrate, harness.commission.check). One place, so that what the benchmark measures is what a
+and calibrate, harness.commission.steps.reference_check). One place, so that what the benchmark measures is what a
 commissioned cell runs."""
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Alarms against known events: which samples an event explains, the one rule of the run reports
-(harness.commission.report) and the detection benchmark (harness.benchmarks.detection)."""
+(harness.commission.reports.report) and the detection benchmark (harness.benchmarks.detection)."""
 from __future__ import annotations
 
 import numpy as np

@@ -6,7 +6,7 @@ itself, which no FMU has, is named with the ``harness.`` prefix (``harness.fmuTi
 
 The co-simulation master (harness.sim.cosim) and the detector's runner (harness.detect.twin) both
 return one; monitor, replay, the reports, calibration and the detection benchmark read it, and
-recording.csv is written from it (harness.commission.recording.write_recording) with the columns
+recording.csv is written from it (harness.commission.logs.recording.write_recording) with the columns
 of RUN_COLUMNS, the same after every command.
 """
 from __future__ import annotations

@@ -7,7 +7,7 @@ profile of `[calibrate] profile = true`), and scored on the other nominal cycles
 cycles) and on the collisions (detected, delay). An alarm is cost > threshold at the sample, the
 FMU's rule (tests/test_threshold_profile.py checks the FMU against this recomputation).
 
-    python3 -m harness.commission.calibration_study load-manipulation --nominal 24 --collisions 8 --out DIR
+    python3 -m harness.studies.calibration_study load-manipulation --nominal 24 --collisions 8 --out DIR
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The robot of a cell: ``scenario_robot(scenario)`` gives the Robot a scenario describes, whichever
 form its file used: a ``[robot]`` table (a built-in name, a URDF or a DH table: the format
 harness.model.robot_table reads, as the built-in robots and ``kamdtw identify-dh`` write it), or
-``[cell].robot``. The file's robot is read with the rest of it (harness.commission.scenario,
+``[cell].robot``. The file's robot is read with the rest of it (harness.commission.cell.scenario,
 parse_robot).
 """
 from __future__ import annotations

@@ -7,7 +7,7 @@ detector's outputs: harness.fmi.record.run_columns), as monitor and replay write
 Lines starting with '#' are comments.
 
 Other layouts (Universal Robots RTDE ``record.py`` logs, UR's header-less CSV, any other through
-a cell's ``[recording]`` table) are read by harness.commission.recording_layout (read_log,
+a cell's ``[recording]`` table) are read by harness.commission.logs.recording_layout (read_log,
 read_rtde), which builds on this module.
 
 Every recording is read line by line (recording_lines): a regular file of at most MAX_BYTES, UTF-8

@@ -1,4 +1,4 @@
-"""What a report shows of a run (harness.commission.report turns a run's signals into it, report_page
+"""What a report shows of a run (harness.commission.reports.report turns a run's signals into it, report_page
 and the figures draw it): the channels, the summary, the events' grace and the calibration's
 false-alarm estimate."""
 from __future__ import annotations
@@ -17,7 +17,7 @@ LOG_SPAN = 100.0             # a cost figure whose positive costs span more than
 @dataclass(frozen=True)
 class FalseAlarmRate:
     """The false alarms a calibration expects, estimated by leaving each run out in turn
-    (harness.commission.calibration sets it; thresholds.json keeps it; a report shows it)."""
+    (harness.commission.steps.calibration sets it; thresholds.json keeps it; a report shows it)."""
     samples: float              # fraction of the held-out runs' ready samples with an alarm
     cycles: float               # fraction of the runs with an alarm
     cycles_upper_95: float      # 95 % upper confidence bound of that (Clopper-Pearson)

@@ -46,7 +46,7 @@ def calibration_channels(out: RunRecord, settings: DetectorSettings) -> tuple[np
 
 
 def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estimate_force: bool) -> Scenario:
-    """The scenario with the force direction and frame the reference shows (check.estimated_direction)
+    """The scenario with the force direction and frame the reference shows (reference_check.estimated_direction)
     where estimate_force, else as it is."""
     if not estimate_force:
         return scenario
@@ -96,7 +96,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
 
 
 def _reference_check(settings: DetectorSettings, reference) -> reference_check.ReferenceCheck:
-    """The reference judged for the detector with these settings (harness.commission.check): which
+    """The reference judged for the detector with these settings (harness.commission.steps.reference_check): which
     joints to monitor, and what to do where the levers cannot see the force."""
     q, deviation = read_reference(reference)
     return reference_check.review_reference(settings, q, deviation, str(reference))

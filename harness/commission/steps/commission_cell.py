@@ -1,6 +1,6 @@
 """One command from nothing to a commissioned cell (``kamdtw commission``): identify, teach, force
 estimation, check-reference, calibrate and package in order, each step the harness's own function
-(harness.commission.identify, .pipeline, .check, .export), each with a check. The first step that
+(harness.commission.steps.identify_dh, .pipeline, .reference_check, .export), each with a check. The first step that
 fails its check stops the run; commissioning.md reports every step done so far either way.
 
 The folder never mixes two commissionings: the run starts by removing the files a previous one left
@@ -19,10 +19,10 @@ The steps and their checks (also in docs/user-guide.md, "One command: kamdtw com
 2. teach            the nominal cycle -> reference.csv. Check: the detector FMU stored it (TeachError).
 3. force            the direction the reference shows against the cell's (angle, R², better frame).
                     Check: the direction the detector will use (the cell's, or with estimate_force the
-                    estimated one) explains at least check.MIN_R2 of the loaded deviation.
+                    estimated one) explains at least reference_check.MIN_R2 of the loaded deviation.
 4. check-reference  which joints to monitor and which lever.min to use. Check: some channel sees the
                     task: with lever-scaled matching (lever_mode clamp or regularized) some joint's
-                    lever where the force acts is above check.USABLE_LEVER; mDTW and the residual
+                    lever where the force acts is above reference_check.USABLE_LEVER; mDTW and the residual
                     match torques and always pass (their advice is reported).
 5. calibrate        thresholds.json. Check: the leave-one-out false alarms are in at most
                     max_false_alarm_cycles (default MAX_FALSE_ALARM_CYCLES) of the nominal cycles.

@@ -1,5 +1,5 @@
-"""A robot's logs as the commissioning steps' source of samples (harness.commission.sources.
-Recordings; the steps are in harness.commission.pipeline, each with ``--recording`` in the CLI):
+"""A robot's logs as the commissioning steps' source of samples (harness.commission.steps.sources.
+Recordings; the steps are in harness.commission.steps.pipeline, each with ``--recording`` in the CLI):
 
 teach      a reference from a nominal recording, or from several segments of recordings (composite):
            teach_recordings

@@ -1,5 +1,5 @@
-"""A simulated cell as the commissioning steps' source of samples (harness.commission.sources.
-SimulatedCell; the steps are in harness.commission.pipeline):
+"""A simulated cell as the commissioning steps' source of samples (harness.commission.steps.sources.
+SimulatedCell; the steps are in harness.commission.steps.pipeline):
 
 teach      the cell's nominal cycle with teach on: the reference the detector FMU writes (teach_cell)
 calibrate  nominal cycles with noise and pose and timing variation (nominal_cycles)

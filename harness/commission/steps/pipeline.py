@@ -1,18 +1,18 @@
 """The commissioning pipeline, step by step (each a ``kamdtw`` subcommand), each step taking its
-samples from a source (harness.commission.sources): a simulated cell (a Scenario, or
+samples from a source (harness.commission.steps.sources): a simulated cell (a Scenario, or
 SimulatedCell) or a robot's logs (Recordings, with ``--recording`` and ``--from/--to``):
 
 teach            the reference: the simulated nominal cycle's, or the recordings' (one after the other)
-check-reference  the reference judged for the detector (harness.commission.check)
+check-reference  the reference judged for the detector (harness.commission.steps.reference_check)
 calibrate        thresholds from nominal runs (simulated cycles with noise and pose and timing
-                 variation, or recordings) by one rule (harness.commission.calibration) ->
-                 thresholds.json (harness.commission.thresholds_file), the false-alarm estimate
+                 variation, or recordings) by one rule (harness.commission.steps.calibration) ->
+                 thresholds.json (harness.commission.steps.thresholds_file), the false-alarm estimate
 monitor, replay  the detector on a run (the scenario with its anomalies in the loop, or a recording
                  fed through it) -> recording.csv and the report
-package          a detector FMU carrying the reference and thresholds (harness.commission.export)
+package          a detector FMU carrying the reference and thresholds (harness.commission.steps.export)
 
-A source hands each step its samples (simulated: harness.commission.workflow; recordings:
-harness.commission.from_recordings); what is done with them is here, once for both.
+A source hands each step its samples (simulated: harness.commission.steps.from_simulation; recordings:
+harness.commission.steps.from_recordings); what is done with them is here, once for both.
 """
 from __future__ import annotations
 
@@ -87,13 +87,13 @@ def calibrate(source: Scenario | Source, reference: os.PathLike | str, out_dir: 
               estimate_force: bool = False) -> Calibration:
     """Thresholds from the source's nominal runs, by the one calibration rule
     (calibration.calibrated_thresholds): margin times the highest cost seen per channel, joints
-    that cannot see the force off (the reference check's recommendation, harness.commission.check),
+    that cannot see the force off (the reference check's recommendation, harness.commission.steps.reference_check),
     a threshold profile too with [calibrate] profile = true; the expected false-alarm rate
     estimated by leaving each run out in turn, with its 95 % upper bound. The runs: a simulated
     cell's scenario.calibrate_runs cycles with noise, varied poses and timing
-    (workflow.nominal_cycles), or nominal recordings, each (or each of its segments) one run, at
+    (from_simulation.nominal_cycles), or nominal recordings, each (or each of its segments) one run, at
     least 2 (from_recordings.nominal_recordings). estimate_force: the detector takes the force
-    direction and frame the reference shows (check.estimated_direction) instead of the scenario's;
+    direction and frame the reference shows (reference_check.estimated_direction) instead of the scenario's;
     thresholds.json records the direction either way, and monitor, replay, package and export-ssp
     take an estimated one from it. Written to out_dir/thresholds.json (which names the reference
     and its SHA-256, the window and the sample step the thresholds hold for, and the recordings
@@ -210,7 +210,7 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
            false_alarms: FalseAlarmRate | None = None) -> Run:
     """A recorded trajectory through the detector FMU (no robot FMU): its signals (out_dir/recording.csv)
     and the report, written to out_dir. fmt: "auto" (the cell's [recording] table, else the file's
-    look), "csv" (ours), "rtde", or a preset of harness.commission.recording_layout. thresholds as
+    look), "csv" (ours), "rtde", or a preset of harness.commission.logs.recording_layout. thresholds as
     for monitor, false_alarms too. With known events to score: replay_recording."""
     scenario = with_calibrated_force(scenario, thresholds)
     layout = {"auto": None, "csv": "kamdtw", "rtde": "rtde"}.get(fmt, fmt)

@@ -1,6 +1,6 @@
 """Where a commissioning step takes its samples from: a simulated cell (SimulatedCell: the cell's
-program co-simulated, harness.commission.workflow) or a robot's logs (Recordings:
-harness.commission.from_recordings). The steps (harness.commission.pipeline: teach, calibrate,
+program co-simulated, harness.commission.steps.from_simulation) or a robot's logs (Recordings:
+harness.commission.steps.from_recordings). The steps (harness.commission.steps.pipeline: teach, calibrate,
 monitor and replay) take either, and what each source hands them is one of the types here: the
 nominal runs calibrate sets thresholds on (NominalRuns), the run monitor or replay reports on
 (WatchedRun)."""
