@@ -3,11 +3,11 @@ scenarios that give TCP poses instead of joint positions."""
 import numpy as np
 import pytest
 
-from harness.sim import core as robot_core
+from harness.sim import native_dynamics as robot_core
 from harness.model.ik import IkError, solve_ik
 from harness.model.dh import rpy_matrix
 from harness.model.robots import load_robot
-from harness.commission.scenario import ScenarioError, parse_scenario
+from harness.commission.cell.scenario import ScenarioError, parse_scenario
 from test_workflow import SMALL
 
 

@@ -8,10 +8,10 @@ import itertools
 import numpy as np
 import pytest
 
-from harness.commission.cell import detector_settings
-from harness.commission.robot_table import scenario_robot
-from harness.commission.scenario import load_scenario
-from harness.detect.core import CoreDetector
+from harness.commission.cell.cell_fmus import detector_settings
+from harness.commission.cell.robot_table import scenario_robot
+from harness.commission.cell.scenario import load_scenario
+from harness.detect.native_detector import CoreDetector
 from harness.detect.matched import matched
 from harness.detect.reference import write_reference
 from harness.detect.twin import Detector, run_detector

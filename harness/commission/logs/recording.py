@@ -7,7 +7,7 @@ detector's outputs: harness.fmi.record.run_columns), as monitor and replay write
 Lines starting with '#' are comments.
 
 Other layouts (Universal Robots RTDE ``record.py`` logs, UR's header-less CSV, any other through
-a cell's ``[recording]`` table) are read by harness.commission.recording_layout (read_log,
+a cell's ``[recording]`` table) are read by harness.commission.logs.recording_layout (read_log,
 read_rtde), which builds on this module.
 
 Every recording is read line by line (recording_lines): a regular file of at most MAX_BYTES, UTF-8
@@ -28,9 +28,9 @@ from typing import Any, BinaryIO, NoReturn
 
 import numpy as np
 
-from ..fmi.files import replacing
-from ..fmi.record import RunRecord, joint_names, run_columns
-from ..fmi.text import NotADecimal, decimals, open_regular
+from ...fmi.files import replacing
+from ...fmi.record import RunRecord, joint_names, run_columns
+from ...fmi.text import NotADecimal, decimals, open_regular
 
 MAX_BYTES = 1 << 32           # a recording larger than this is refused before it is read
 MAX_LINE_BYTES = 1 << 20      # a longer line is no line of a log (a binary file, a file without line ends)

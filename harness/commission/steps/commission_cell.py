@@ -1,6 +1,6 @@
 """One command from nothing to a commissioned cell (``kamdtw commission``): identify, teach, force
 estimation, check-reference, calibrate and package in order, each step the harness's own function
-(harness.commission.identify, .workflow, .check, .export), each with a check. The first step that
+(harness.commission.steps.identify_dh, .pipeline, .reference_check, .export), each with a check. The first step that
 fails its check stops the run; commissioning.md reports every step done so far either way.
 
 The folder never mixes two commissionings: the run starts by removing the files a previous one left
@@ -19,10 +19,10 @@ The steps and their checks (also in docs/user-guide.md, "One command: kamdtw com
 2. teach            the nominal cycle -> reference.csv. Check: the detector FMU stored it (TeachError).
 3. force            the direction the reference shows against the cell's (angle, R², better frame).
                     Check: the direction the detector will use (the cell's, or with estimate_force the
-                    estimated one) explains at least check.MIN_R2 of the loaded deviation.
+                    estimated one) explains at least reference_check.MIN_R2 of the loaded deviation.
 4. check-reference  which joints to monitor and which lever.min to use. Check: some channel sees the
                     task: with lever-scaled matching (lever_mode clamp or regularized) some joint's
-                    lever where the force acts is above check.USABLE_LEVER; mDTW and the residual
+                    lever where the force acts is above reference_check.USABLE_LEVER; mDTW and the residual
                     match torques and always pass (their advice is reported).
 5. calibrate        thresholds.json. Check: the leave-one-out false alarms are in at most
                     max_false_alarm_cycles (default MAX_FALSE_ALARM_CYCLES) of the nominal cycles.
@@ -37,20 +37,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _palette as palette
-from ..detect.force_direction import angle_between_lines
-from ..detect.levers import signed_levers
-from ..detect.matched import matched
-from ..detect.reference import read_reference
-from ..fmi.files import write_atomic
-from ..model.dh import BASE, TOOL
-from . import check as checking
+from ... import _palette as palette
+from ...detect.force_direction import angle_between_lines
+from ...detect.levers import signed_levers
+from ...detect.matched import matched
+from ...detect.reference import read_reference
+from ...fmi.files import write_atomic
+from ...model.dh import BASE, TOOL
+from . import reference_check as checking
 from .export import package as package_fmu
-from .identify import Identification, comparison_lines, identify_dh, write_robot_table
-from .cell import detector_settings
-from .robot_table import RobotSpec, scenario_robot
-from .scenario import Scenario
-from .workflow import PROFILE_FILE, THRESHOLDS_FILE, Calibration, calibrate, teach
+from .identify_dh import Identification, comparison_lines, identify_dh, write_robot_table
+from ..cell.cell_fmus import detector_settings
+from ..cell.robot_table import RobotSpec, scenario_robot
+from ..cell.scenario import Scenario
+from .pipeline import calibrate, teach
+from .thresholds_file import PROFILE_FILE, THRESHOLDS_FILE, Calibration
 
 IDENTIFY_TOLERANCE = 1e-3       # m: the largest rms TCP residual of a joint axis's fit that passes
 MAX_FALSE_ALARM_CYCLES = 0.2    # the largest share of held-out nominal cycles with a false alarm that passes
@@ -136,7 +137,7 @@ def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     q, deviation = read_reference(reference)
     levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation).lever
     from matplotlib.lines import Line2D
-    from .report_contents import LEVER_FLOOR
+    from ..reports.report_contents import LEVER_FLOOR
     fig = Figure(figsize=(10, 1.6 * q.shape[1] + 0.6), layout="constrained")
     axes = fig.subplots(q.shape[1], 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):
@@ -550,7 +551,7 @@ def report_page(result: Commissioning) -> str:
     import base64
     import html
     import re
-    from .report_page import STYLE
+    from ..reports.report_page import STYLE
     failed = result.failed
     headline = re.sub(r"\*\*(.*?)\*\*", r"\1", _headline(result))
     level = "good" if result.finished and failed is None and result.running is None else (

@@ -1,15 +1,15 @@
 """The robot of a cell: ``scenario_robot(scenario)`` gives the Robot a scenario describes, whichever
 form its file used: a ``[robot]`` table (a built-in name, a URDF or a DH table: the format
 harness.model.robot_table reads, as the built-in robots and ``kamdtw identify-dh`` write it), or
-``[cell].robot``. The file's robot is read with the rest of it (harness.commission.scenario,
+``[cell].robot``. The file's robot is read with the rest of it (harness.commission.cell.scenario,
 parse_robot).
 """
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..model.robot_table import RobotSpec
-from ..model.robots import Robot, load_robot, robot_from_spec
+from ...model.robot_table import RobotSpec
+from ...model.robots import Robot, load_robot, robot_from_spec
 
 if TYPE_CHECKING:
     from .scenario import Scenario

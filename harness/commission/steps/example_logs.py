@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.files import write_atomic
-from ..fmi.record import RunRecord
-from ..sim.artefacts import Artefacts
-from ..sim.artefacts import apply as apply_artefacts
-from .cell import Cell, make_cell, run_cell
-from .programs import anomaly_intervals, build_program, program_targets, varied_timing
-from .scenario import Scenario, parse_scenario
+from ...fmi.files import write_atomic
+from ...fmi.record import RunRecord
+from ...sim.artefacts import Artefacts
+from ...sim.artefacts import apply as apply_artefacts
+from ..cell.cell_fmus import Cell, make_cell, run_cell
+from ..cell.scenario_program import anomaly_intervals, build_program, program_targets, varied_timing
+from ..cell.scenario import Scenario, parse_scenario
 
 T0 = 3047.8161        # s: a UR controller's clock does not start at zero
 BUMP = "bumped the fixture"

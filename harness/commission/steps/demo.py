@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import Scenario, load_scenario
-from .programs import program_targets
-from .workflow import Calibration, Run, calibrate, monitor, teach
+from ..cell.scenario import Scenario, load_scenario
+from ..cell.scenario_program import program_targets
+from .pipeline import Run, calibrate, monitor, teach
+from .thresholds_file import Calibration
 
 
 @dataclass(frozen=True)
