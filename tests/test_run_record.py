@@ -141,8 +141,8 @@ def test_a_cells_collisions_each_act_in_their_own_interval():
     """Two collisions of one scenario: each pushes its link while it acts and no other input is
     set then (a second collision's resting values used to undo the first one's force); collisions
     that overlap are refused, naming the line, as the robot takes one collision at a time."""
-    from harness.commission.programs import build_program
-    from harness.commission.scenario import ScenarioError
+    from harness.commission.cell.scenario import ScenarioError
+    from harness.commission.cell.scenario_program import build_program
     from harness.sim.cosim import robot_inputs
     text = SMALL + ("\n[[anomaly]]\nkind = \"collision\"\ntime = 0.3\nduration = 0.1\nforce = [0.0, 30.0, 0.0]\nlink = 2\n"
                     "\n[[anomaly]]\nkind = \"collision\"\ntime = 0.6\nduration = 0.1\nforce = [0.0, 0.0, 20.0]\nlink = 4\n")

@@ -148,8 +148,8 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     if len(q) > MAX_SAMPLES:
         raise RecordingError(f"the reference would have {len(q)} samples, more than a reference holds ({MAX_SAMPLES}): "
                              "teach from shorter segments (--from, --to)")
-    source = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
-    comment = reference_comment(step, pieces[0].unit, f"recorded: {source}")
+    taught_from = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
+    comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}")
     _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
