@@ -34,6 +34,7 @@ SAME_AS_TABLE(KAMDTW_LEVER_RESIDUAL, KAMDTWDETECTOR_LEVER_MODE_RESIDUAL);
 SAME_AS_TABLE(KAMDTW_LEVER_MODES, KAMDTWDETECTOR_LEVER_MODE_CHOICES);
 SAME_AS_TABLE(KAMDTW_FORCE_FIXED, KAMDTWDETECTOR_FORCE_MODE_FIXED);
 SAME_AS_TABLE(KAMDTW_FORCE_PAYLOAD, KAMDTWDETECTOR_FORCE_MODE_PAYLOAD);
+SAME_AS_TABLE(KAMDTW_FORCE_WRENCH, KAMDTWDETECTOR_FORCE_MODE_WRENCH);
 SAME_AS_TABLE(KAMDTW_FORCE_MODES, KAMDTWDETECTOR_FORCE_MODE_CHOICES);
 SAME_AS_TABLE(KAMDTW_MOTION_ESTIMATE, KAMDTWDETECTOR_VELOCITY_SOURCE_ESTIMATE);
 SAME_AS_TABLE(KAMDTW_MOTION_INPUTS, KAMDTWDETECTOR_VELOCITY_SOURCE_INPUTS);
@@ -57,11 +58,11 @@ typedef struct {
     KamdtwDetector detector;
     int teaching;
     int full_warned;
-    int step_warned;    /* force.mode 1: a step not of velocity.sampleTime was reported (not in the FMU state) */
+    int step_warned;    /* force.mode 1, 2: a step not of velocity.sampleTime was reported (not in the FMU state) */
     KamdtwThresholdProfile profile;     /* thresholdProfileFile's; rows 0: the constant thresholds */
 } DetectorData;
 
-/* force.mode 1: what a sample's motion came to before it is accepted (motion_of). */
+/* force.mode 1, 2: what a sample's motion came to before it is accepted (motion_of). */
 typedef struct {
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion, ref_motion;   /* the filters once this sample is in */
@@ -105,7 +106,7 @@ static char *resolve_path(FmuInstance *fmu, const char *name, const char *path)
 static int check_parameters(FmuInstance *fmu, const Vars *v)
 {
     char err[ERR_SIZE];
-    int k;
+    int k, moves = v->force_mode == 1 || v->force_mode == 2;   /* the levers take qd, qdd */
     err[0] = '\0';             /* the Reals are finite: the variable table says so, the layer refuses others */
     if (v->nJoints < 1 || v->nJoints > KAMDTW_MAX_JOINTS)
         snprintf(err, sizeof err, "nJoints = %d: must be 1..%d", v->nJoints, KAMDTW_MAX_JOINTS);
@@ -113,15 +114,17 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
         snprintf(err, sizeof err, "dh.convention = %d: must be 0 (standard) or 1 (modified)", v->dh_convention);
     else if (v->force_frame != 0 && v->force_frame != 1)
         snprintf(err, sizeof err, "force.frame = %d: must be 0 (base) or 1 (tool)", v->force_frame);
-    else if (v->force_mode != 0 && v->force_mode != 1)
-        snprintf(err, sizeof err, "force.mode = %d: must be 0 (fixed direction) or 1 (payload)", v->force_mode);
-    else if (v->force_mode == 1 && v->force_frame != 0)
-        snprintf(err, sizeof err, "force.mode = 1 (payload) needs force.frame = 0 (base), not %d: force.x/y/z is "
-                 "then the direction of gravity in the base frame", v->force_frame);
-    else if (v->force_mode == 1 && v->velocity_source != 0 && v->velocity_source != 1)
+    else if (v->force_mode < 0 || v->force_mode > 2)
+        snprintf(err, sizeof err, "force.mode = %d: must be 0 (fixed direction), 1 (payload) or 2 (wrench)",
+                 v->force_mode);
+    else if (moves && v->force_frame != 0)
+        snprintf(err, sizeof err, "force.mode = %d (%s) needs force.frame = 0 (base), not %d: force.x/y/z is "
+                 "then the direction of gravity in the base frame", v->force_mode,
+                 v->force_mode == 1 ? "payload" : "wrench", v->force_frame);
+    else if (moves && v->velocity_source != 0 && v->velocity_source != 1)
         snprintf(err, sizeof err, "velocity.source = %d: must be 0 (estimate from q) or 1 (inputs qd, qdd)",
                  v->velocity_source);
-    else if (v->force_mode == 1 && (v->velocity_window < KAMDTW_FILTER_MIN_WINDOW ||
+    else if (moves && (v->velocity_window < KAMDTW_FILTER_MIN_WINDOW ||
                                     v->velocity_window > KAMDTW_FILTER_MAX_WINDOW))
         snprintf(err, sizeof err, "velocity.window = %d: must be %d..%d samples", v->velocity_window,
                  KAMDTW_FILTER_MIN_WINDOW, KAMDTW_FILTER_MAX_WINDOW);
@@ -139,9 +142,11 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
                  KAMDTW_REFERENCE_MAX_SAMPLES);
     if (err[0] == '\0' && !(v->lever_min > 0.0))
         snprintf(err, sizeof err, "lever.min = %g: must be > 0", v->lever_min);
-    if (err[0] == '\0' && v->force_mode == 1 && !(v->force_gravity > 0.0))
+    if (err[0] == '\0' && v->force_mode == 2 && !(v->payload_mass > 0.0))
+        snprintf(err, sizeof err, "payload.mass = %g: must be > 0 (kg) for force.mode = 2 (wrench)", v->payload_mass);
+    if (err[0] == '\0' && moves && !(v->force_gravity > 0.0))
         snprintf(err, sizeof err, "force.gravity = %g: must be > 0 (m/s^2)", v->force_gravity);
-    if (err[0] == '\0' && v->force_mode == 1 && !(v->velocity_sampleTime > 0.0))
+    if (err[0] == '\0' && moves && !(v->velocity_sampleTime > 0.0))
         snprintf(err, sizeof err, "velocity.sampleTime = %g: must be > 0 (s)", v->velocity_sampleTime);
     if (err[0] == '\0' && v->force_x == 0.0 && v->force_y == 0.0 && v->force_z == 0.0)
         snprintf(err, sizeof err, "force.x/y/z = (0, 0, 0): the contact-force direction must not be zero");
@@ -189,12 +194,18 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     c->lever_mode = (KamdtwLeverMode)v->lever_mode;
     c->capacity = capacity;
     c->matcher = (KamdtwMatcher)v->matcher;
-    c->force_mode = v->force_mode ? KAMDTW_FORCE_PAYLOAD : KAMDTW_FORCE_FIXED;
-    if (c->force_mode == KAMDTW_FORCE_PAYLOAD) {       /* unused otherwise: kept zero, as before the mode */
+    c->force_mode = (KamdtwForceMode)v->force_mode;
+    if (KAMDTW_FORCE_MOVES(c->force_mode)) {       /* unused otherwise: kept zero, as before the mode */
         c->gravity = v->force_gravity;
         c->motion_source = v->velocity_source ? KAMDTW_MOTION_INPUTS : KAMDTW_MOTION_ESTIMATE;
         c->filter_window = v->velocity_window;
         c->sample_time = v->velocity_sampleTime;
+    }
+    if (c->force_mode == KAMDTW_FORCE_WRENCH) {
+        double com[3] = {v->payload_com_x, v->payload_com_y, v->payload_com_z};
+        double inertia[6] = {v->payload_inertia_xx, v->payload_inertia_xy, v->payload_inertia_xz,
+                             v->payload_inertia_yy, v->payload_inertia_yz, v->payload_inertia_zz};
+        kamdtw_payload_per_mass(v->payload_mass, com, inertia, &c->payload);
     }
     c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
     c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
@@ -281,14 +292,24 @@ static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwRef
     KamdtwRejection why;
     char reason[ERR_SIZE];
     int r, k, nj = table->n_joints;
+    int measured = KAMDTW_FORCE_MOVES(det->config.force_mode) && det->config.motion_source == KAMDTW_MOTION_INPUTS &&
+                   table->qd != NULL;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS], qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
     for (r = 0; r < table->rows; r++) {
         for (k = 0; k < nj; k++) {
             q[k] = table->q[k * table->rows + r];
             dev[k] = table->deviation[k * table->rows + r];
         }
-        if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD)   /* a file holds no qd, qdd: as taught, estimated */
+        if (KAMDTW_FORCE_MOVES(det->config.force_mode)) {
+            /* the file's qd, qdd where it has them and the detector takes measured ones (velocity.source 1),
+             * as taught from the inputs; else estimated, as taught */
             kamdtw_motion_filter_push(&det->ref_motion, nj, q, qd, qdd);
+            if (measured)
+                for (k = 0; k < nj; k++) {
+                    qd[k] = table->qd[k * table->rows + r];
+                    qdd[k] = table->qdd[k * table->rows + r];
+                }
+        }
         if (kamdtw_detector_observe_motion(det, q, qd, qdd, dev, &why) != 0) {
             char column[32];
             snprintf(column, sizeof column, "column deviation%d", why.joint + 1);
@@ -299,7 +320,9 @@ static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwRef
         }
         kamdtw_detector_append_observed(det, q);
     }
-    fmu_log(fmu, fmi2OK, "logEvents", "reference of %d samples loaded", table->rows);
+    det->ref_motion_measured = measured;
+    fmu_log(fmu, fmi2OK, "logEvents", "reference of %d samples loaded%s", table->rows,
+            measured ? " with its qd, qdd" : "");
     return fmi2OK;
 }
 
@@ -325,7 +348,7 @@ static fmi2Status load_profile(FmuInstance *fmu, DetectorData *data)
 
 static const char *first_non_finite(const Vars *v, int *joint)
 {
-    int k, motion_inputs = v->force_mode == 1 && v->velocity_source == 1;
+    int k, motion_inputs = (v->force_mode == 1 || v->force_mode == 2) && v->velocity_source == 1;
     for (k = 0; k < v->nJoints; k++) {
         *joint = k + 1;
         if (!isfinite(v->joint_q[k])) return "q";
@@ -337,10 +360,10 @@ static const char *first_non_finite(const Vars *v, int *joint)
     return NULL;
 }
 
-/* force.mode 1: the sample's qd and qdd, and the filters as they are once it is accepted. A teach
- * sample is observed with the reference filter's estimate, whatever velocity.source, as the same
- * reference read back from its file will be; a new reference (teach rising, teachAppend false)
- * restarts that filter. */
+/* force.mode 1, 2: the sample's qd and qdd, and the filters as they are once it is accepted. A teach
+ * sample is observed with the inputs qd, qdd where velocity.source = 1 (the reference file then
+ * carries them), else with the reference filter's estimate, as the same reference read back from its
+ * file will be; a new reference (teach rising, teachAppend false) restarts that filter. */
 static void motion_of(const Vars *v, const DetectorData *data, const double *q, SampleMotion *out)
 {
     const KamdtwDetector *det = &data->detector;
@@ -355,7 +378,8 @@ static void motion_of(const Vars *v, const DetectorData *data, const double *q, 
         kamdtw_motion_filter_push(&out->ref_motion, nj, q, qd, qdd);
         memcpy(out->qd, qd, sizeof qd);
         memcpy(out->qdd, qdd, sizeof qdd);
-    } else if (v->velocity_source == 1) {
+    }
+    if (v->velocity_source == 1) {
         for (k = 0; k < nj; k++) {
             out->qd[k] = v->joint_qd[k];
             out->qdd[k] = v->joint_qdd[k];
@@ -381,13 +405,13 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
         SampleMotion motion;
         KamdtwDespike despike = data->detector.despike;
         read_inputs(v, q, dev);
-        if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD)
+        if (KAMDTW_FORCE_MOVES(data->detector.config.force_mode))
             motion_of(v, data, q, &motion);
         if (kamdtw_detector_filter_deviation(&data->detector, &despike, dev, dev, &why) == 0 &&
             kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
             if (t != NULL) {                               /* a step's sample is in; initialization's is not */
                 data->detector.despike = despike;
-                if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD) {
+                if (KAMDTW_FORCE_MOVES(data->detector.config.force_mode)) {
                     data->detector.motion = motion.motion;
                     data->detector.ref_motion = motion.ref_motion;
                 }
@@ -494,7 +518,9 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, fm
      * temporary copy, removed after the run). A reference that cannot be stored is an error. */
     if (v->referenceOutputFile != NULL && v->referenceOutputFile[0] != '\0' &&
         kamdtw_reference_write(v->referenceOutputFile, v->nJoints, det->reference_length, det->ref_q,
-                               det->ref_deviation, (size_t)det->config.capacity, err, sizeof err) != 0) {
+                               det->ref_deviation, det->ref_motion_measured ? det->ref_qd : NULL,
+                               det->ref_motion_measured ? det->ref_qdd : NULL, (size_t)det->config.capacity, err,
+                               sizeof err) != 0) {
         fmu_log(fmu, fmi2Error, NULL, "%s: the taught reference (%d samples) was not stored: %s%s", when,
                 det->reference_length, err, is_absolute(v->referenceOutputFile) ? "" :
                 " (referenceOutputFile is relative to the working directory of the importing process)");
@@ -512,7 +538,7 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
 
     /* only the estimate from q (velocity.source 0) assumes even steps: qd, qdd given as inputs are the
        master's, whatever its steps */
-    if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD && v->velocity_source == 0 &&
+    if (KAMDTW_FORCE_MOVES(det->config.force_mode) && v->velocity_source == 0 &&
         !data->step_warned && !(fabs(h - v->velocity_sampleTime) <= 0.01 * v->velocity_sampleTime)) {
         data->step_warned = 1;
         fmu_log(fmu, fmi2Warning, NULL, "t = %g: communication step %g s, but velocity.sampleTime = %g s: the "
@@ -532,7 +558,9 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
             fmu_log(fmu, fmi2OK, "logEvents", "t = %g: teach started (%s)", t,
                     v->teachAppend ? "appending" : "new reference");
         }
-        if (kamdtw_detector_append_observed(det, q) != 0 && !data->full_warned) {
+        if (kamdtw_detector_append_observed(det, q) == 0)
+            det->ref_motion_measured |= KAMDTW_FORCE_MOVES(det->config.force_mode) && v->velocity_source == 1;
+        else if (!data->full_warned) {
             data->full_warned = 1;
             fmu_log(fmu, fmi2Warning, NULL, "t = %g: the reference is full (referenceCapacity = %d); further "
                     "teach samples are not stored", t, det->config.capacity);
@@ -615,6 +643,7 @@ static int state_config_matches(const Vars *v, const KamdtwConfig *saved)
            memcmp(&saved->gravity, &want.gravity, sizeof want.gravity) == 0 &&
            saved->motion_source == want.motion_source && saved->filter_window == want.filter_window &&
            memcmp(&saved->sample_time, &want.sample_time, sizeof want.sample_time) == 0 &&
+           memcmp(&saved->payload, &want.payload, sizeof want.payload) == 0 &&
            (saved->matcher == want.matcher || saved->matcher == KAMDTW_MATCHER_AUTO);  /* AUTO: asked for, CPU lacked */
 }
 

@@ -146,8 +146,8 @@ def test_fmu_equals_numpy_twin_step_by_step_in_force_mode_1(detector_fmu, tmp_pa
 
 
 def test_a_reference_taught_in_force_mode_1_is_the_one_read_back_from_its_file(detector_fmu, tmp_path):
-    """The reference's qd, qdd are estimated from its q however velocity.source is set (its file
-    holds no qd, qdd), so teaching and reading its file give the same matches, bit for bit."""
+    """Taught from the inputs qd, qdd (velocity.source 1), the reference's file carries them, so
+    teaching and reading its file give the same matches, bit for bit."""
     from harness.detect.twin import run_detector
     q, qd, qdd, dev = payload_cycle(seed=3)
     n_teach = 200
@@ -161,6 +161,55 @@ def test_a_reference_taught_in_force_mode_1_is_the_one_read_back_from_its_file(d
     np.testing.assert_array_equal(taught.joints("joint[k].cost")[-1], loaded.joints("joint[k].cost")[-1])
     np.testing.assert_array_equal(taught.joints("joint[k].matchStart")[-1], loaded.joints("joint[k].matchStart")[-1])
     assert loaded["ready"][-1]
+
+
+@pytest.mark.parametrize("source", [0, 1])
+def test_a_reference_taught_from_the_inputs_carries_their_qd_and_qdd(detector_fmu, tmp_path, source):
+    """velocity.source 1: the taught file holds the inputs qd, qdd exactly and the teach samples'
+    levers are the payload's at them (not at a lagging estimate); velocity.source 0: a file as before,
+    without them, its levers at the estimate from q."""
+    from harness.detect.reference import read_reference_samples
+    from harness.detect.twin import run_detector
+    q, qd, qdd, dev = payload_cycle(n=120, seed=7)
+    out_file = tmp_path / "taught.csv"
+    taught = run_detector(detector_fmu, q, dev, teach=np.ones(len(q), bool), qd=qd, qdd=qdd,
+                          parameters={**mode1_params(source=source, window=5), "referenceOutputFile": str(out_file)})
+    samples = read_reference_samples(out_file, 6)
+    np.testing.assert_array_equal(samples.q, q)
+    used_qd, used_qdd = (qd, qdd) if source == 1 else core.motion_filter(q, 5, 0.008)
+    np.testing.assert_allclose(taught.joints("joint[k].lever"), np.abs(payload_levers(VP6242, q, used_qd, used_qdd)),
+                               atol=1e-12)
+    if source == 1:
+        np.testing.assert_array_equal(samples.qd, qd)
+        np.testing.assert_array_equal(samples.qdd, qdd)
+    else:
+        assert samples.qd is None and samples.qdd is None
+        assert "qd1" not in out_file.read_text()
+
+
+def test_the_reference_levers_take_its_files_qd_and_qdd(detector_fmu, tmp_path):
+    """A reference file with qd, qdd: the FMU, CoreDetector and the numpy twin scale it at them where
+    the detector takes the robot's motion (velocity.source 1), and at the estimate from q where it
+    does not (0); the two differ, in a fast move, by the estimate's lag."""
+    from harness.detect.reference import read_reference_samples, write_reference
+    from harness.detect.twin import Detector, run_detector
+    q, qd, qdd, dev = payload_cycle(n=150, seed=8)
+    ref = write_reference(tmp_path / "ref.csv", q, dev, qd=qd, qdd=qdd)
+    q2, qd2, qdd2, dev2 = payload_cycle(n=60, seed=9)
+    costs = {}
+    for source in (0, 1):
+        params = {**mode1_params(ref, source, 5), "lever.mode": 2}
+        out = run_detector(detector_fmu, q2, dev2, parameters=params, qd=qd2, qdd=qdd2, outputs=("cost",))
+        settings = DetectorSettings.for_chain(VP6242).with_params(params)
+        twin, c_core = Detector(settings), core.CoreDetector(settings)
+        twin.set_reference(*read_reference_samples(ref))
+        c_core.set_reference(*read_reference_samples(ref))
+        for s in range(len(q2)):
+            r, c = twin.step(q2[s], dev2[s], qd2[s], qdd2[s]), c_core.step(q2[s], dev2[s], qd2[s], qdd2[s])
+        np.testing.assert_allclose(out.joints("joint[k].cost")[-1], r.cost, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(out.joints("joint[k].cost")[-1], c.cost, rtol=1e-12, atol=1e-12)
+        costs[source] = out.joints("joint[k].cost")[-1]
+    assert np.max(np.abs(costs[0] - costs[1])) > 1e-3
 
 
 def test_force_mode_1_state_rolls_back_bit_identically(detector_fmu):
@@ -195,7 +244,8 @@ def test_force_mode_1_state_rolls_back_bit_identically(detector_fmu):
 
 
 @pytest.mark.parametrize("params,message", [
-    ({"force.mode": 2}, "force.mode = 2"),
+    ({"force.mode": 3}, "force.mode = 3"),
+    ({"force.mode": 2, "force.frame": 1}, "force.mode = 2 (wrench) needs force.frame = 0"),
     ({"force.mode": 1, "force.frame": 1}, "needs force.frame = 0"),
     ({"force.mode": 1, "velocity.window": 2}, "velocity.window = 2"),
     ({"force.mode": 1, "velocity.source": 3}, "velocity.source = 3"),
@@ -241,8 +291,19 @@ def carrying(tmp_path_factory):
     carried = program.events["payload.attached"] & (np.linalg.norm(program.qd, axis=1) > 0.05)
     weight = scenario.payload_mass * G
     runs = {}
+    # the detector's tool point at the DH table's TCP, 5 cm from the payload's centre of mass: the
+    # payload's levers there, and its whole wrench's with the cell's stated payload
+    from harness.commission.robot_table import scenario_robot
+    from harness.detect.cell_detector import payload_fields
+    robot = scenario_robot(scenario)
+    at_tcp = {f"tool.{a}": float(v) for a, v in zip(("x", "y", "z", "roll", "pitch", "yaw"), robot.dh.tool)}
+    stated = DetectorSettings.for_chain(robot.dh).replace(**payload_fields(
+        robot, robot.dh.tool, scenario.payload_mass, scenario.payload_com, scenario.payload_inertia)).to_params()
+    stated = {name: value for name, value in stated.items() if name.startswith("payload.")}
     for name, extra in {"fixed": {"force.mode": 0}, "estimated": {"force.mode": 1, "velocity.source": 0},
-                        "inputs": {"force.mode": 1, "velocity.source": 1}}.items():
+                        "inputs": {"force.mode": 1, "velocity.source": 1},
+                        "payload at the tcp": {"force.mode": 1, "velocity.source": 1, **at_tcp},
+                        "wrench at the tcp": {"force.mode": 2, "velocity.source": 1, **at_tcp, **stated}}.items():
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},
                          cell.detector.with_params({"lever.mode": 2, "velocity.sampleTime": scenario.step,
                                                     **extra}).to_params())
@@ -265,6 +326,20 @@ def test_deviation_over_payload_lever_stays_the_payload_weight_through_fast_move
     assert np.median(force) <= 0.06 and np.percentile(force, 95) <= 0.25
     force, joints = carrying["fixed"]
     assert np.median(force) >= 0.3 and force.max() >= 0.6 and np.percentile(joints, 95) >= 0.6
+
+
+def test_the_whole_wrench_explains_a_payload_whose_centre_of_mass_is_off_the_tool_point(carrying):
+    """The detector's tool point on the TCP, the payload's centre of mass 5 cm beyond it: the
+    payload's levers (force.mode 1) miss the moment of the offset weight and of the inertia (the
+    task force a median 25 % off its weight, joints up to 50 %); its whole wrench's (force.mode 2)
+    with the cell's stated payload explain the deviations to rounding (the nominal model is exact
+    here, without noise), where force.mode 1 on the centre of mass leaves up to 2 % (the payload's
+    rotational inertia)."""
+    force, joints = carrying["wrench at the tcp"]
+    assert force.max() <= 1e-6 and joints.max() <= 1e-6 and joints.size > 100
+    force, joints = carrying["payload at the tcp"]
+    assert np.median(force) >= 0.1 and joints.max() >= 0.3
+    assert carrying["inputs"][1].max() >= 0.005
 
 
 # ---------------------------------------------------------------- scenarios
@@ -295,3 +370,111 @@ def test_scenario_force_mode_payload_sets_the_detector_and_is_refused_in_the_too
         parse_scenario(snap, "snap.toml")
     with pytest.raises(ScenarioError, match="force_mode"):
         parse_scenario(text.replace("[detector]\n", '[detector]\nforce_mode = "inertial"\n', 1), "bad.toml")
+
+
+# ---------------------------------------------------------------- force.mode 2: the payload's whole wrench
+
+def pinocchio_wrench_levers(chain, q, qd, qdd, com, inertia, down, gravity):
+    """-(RNEA with the payload on the TCP's body - RNEA without) / (m |g|): the joint torques the
+    payload's wrench takes per unit of its weight; and the tool frame's angular velocity and
+    acceleration (LOCAL_WORLD_ALIGNED)."""
+    model, fid = pinocchio_model(chain)
+    model.gravity.linear = gravity * np.asarray(down, float) / np.linalg.norm(down)
+    mass = 1.7
+    xx, xy, xz, yy, yz, zz = inertia
+    body = pin.Inertia(mass, np.asarray(com, float), mass * np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+    loaded = pin.Model(model)
+    frame = model.frames[fid]
+    loaded.inertias[frame.parentJoint] += frame.placement.act(body)
+    tau = [pin.rnea(m, m.createData(), q, qd, qdd).copy() for m in (model, loaded)]
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, qd, qdd)
+    pin.updateFramePlacements(model, data)
+    omega = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).angular
+    alpha = pin.getFrameAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).angular
+    return -(tau[1] - tau[0]) / (mass * gravity), omega, alpha
+
+
+WRENCH_PAYLOAD = ((0.04, -0.03, 0.09), (3e-3, 2e-4, -4e-4, 5e-3, 1e-4, 2e-3))
+
+
+@pytest.mark.parametrize("chain", CHAINS, ids=lambda c: c.name)
+def test_wrench_levers_match_pinocchio_rnea_with_the_payload_on_the_last_body(chain):
+    """The C core and the numpy twin against pinocchio's RNEA with the payload added to the body
+    that carries the TCP, for a centre of mass off the TCP and a full inertia; omega and alpha
+    against the TCP frame's velocity and acceleration."""
+    from harness.detect.motion import tool_rotation, wrench_levers
+    rng = np.random.default_rng(10 + chain.n_joints)
+    down = (0.1, -0.2, -1.0) if chain.name == "ur5-tool" else (0.0, 0.0, -1.0)
+    com, inertia = WRENCH_PAYLOAD
+    for _ in range(4):
+        q, qd, qdd = rng.uniform(-2, 2, chain.n_joints), rng.uniform(-3, 3, chain.n_joints), rng.uniform(-20, 20, chain.n_joints)
+        want, omega_want, alpha_want = pinocchio_wrench_levers(chain, q, qd, qdd, com, inertia, down, G)
+        lever, omega, alpha = core.wrench_levers(chain, q, qd, qdd, com, inertia, down, G)
+        np.testing.assert_allclose(omega, omega_want, atol=1e-9)
+        np.testing.assert_allclose(alpha, alpha_want, atol=1e-9)
+        np.testing.assert_allclose(lever, want, atol=1e-9)
+        np.testing.assert_allclose(wrench_levers(chain, q, qd, qdd, com, inertia, down, G), want, atol=1e-9)
+        twin_omega, twin_alpha = tool_rotation(chain, q, qd, qdd)
+        np.testing.assert_allclose(twin_omega, omega_want, atol=1e-9)
+        np.testing.assert_allclose(twin_alpha, alpha_want, atol=1e-9)
+
+
+def test_wrench_levers_of_a_point_mass_at_the_tcp_are_the_payload_levers():
+    rng = np.random.default_rng(4)
+    q, qd, qdd = rng.uniform(-2, 2, (5, 6)), rng.uniform(-3, 3, (5, 6)), rng.uniform(-20, 20, (5, 6))
+    lever, _, _ = core.wrench_levers(VP6242, q, qd, qdd)
+    np.testing.assert_allclose(lever, core.payload_levers(VP6242, q, qd, qdd)[0], atol=1e-12)
+    offset, _, _ = core.wrench_levers(VP6242, q, qd, qdd, com=(0.0, 0.0, 0.1))
+    assert np.max(np.abs(offset - lever)) > 1e-2          # the moment of an offset centre of mass
+
+
+def wrench_params(ref_path=None, source=1, window=5):
+    com, inertia = WRENCH_PAYLOAD
+    params = {**mode1_params(ref_path, source, window), "force.mode": 2, "payload.mass": 2.0, "lever.mode": 2,
+              **{f"payload.com.{a}": v for a, v in zip("xyz", com)},
+              **{f"payload.inertia.{a}": 2.0 * v for a, v in zip(("xx", "xy", "xz", "yy", "yz", "zz"), inertia)}}
+    return params
+
+
+@pytest.mark.parametrize("source", [0, 1])
+def test_fmu_equals_numpy_twin_and_core_step_by_step_in_force_mode_2(detector_fmu, tmp_path, source):
+    """The FMU's levers, scaled deviations, costs and task force against the numpy twin and
+    CoreDetector over a reference carrying qd, qdd; its levers are the payload's whole wrench's at
+    the sample's motion (the inputs, or the estimate from q)."""
+    from harness.detect.motion import wrench_levers
+    from harness.detect.reference import read_reference_samples, write_reference
+    from harness.detect.twin import Detector, run_detector
+    q, qd, qdd, dev = payload_cycle(n=150, seed=11)
+    ref_path = write_reference(tmp_path / "ref.csv", q, dev, qd=qd, qdd=qdd)
+    q2, qd2, qdd2, dev2 = payload_cycle(n=80, seed=12)
+    params = wrench_params(ref_path, source)
+    out = run_detector(detector_fmu, q2, dev2, parameters=params, qd=qd2, qdd=qdd2,
+                       outputs=("lever", "scaled", "cost", "matchStart", "matchEnd"))
+    settings = DetectorSettings.for_chain(VP6242).with_params(params)
+    assert settings.payload_shape[1][0] == WRENCH_PAYLOAD[1][0]
+    used = (qd2, qdd2) if source == 1 else core.motion_filter(q2, 5, 0.008)
+    com, inertia = WRENCH_PAYLOAD
+    np.testing.assert_allclose(out.joints("joint[k].lever"), np.abs(wrench_levers(VP6242, q2, *used, com, inertia)),
+                               atol=1e-12)
+    twin, c_core = Detector(settings), core.CoreDetector(settings)
+    twin.set_reference(*read_reference_samples(ref_path))
+    c_core.set_reference(*read_reference_samples(ref_path))
+    for s in range(len(q2)):
+        r, c = twin.step(q2[s], dev2[s], qd2[s], qdd2[s]), c_core.step(q2[s], dev2[s], qd2[s], qdd2[s])
+        np.testing.assert_allclose(out.joints("joint[k].lever")[s], r.lever, atol=1e-9)
+        np.testing.assert_allclose(out.joints("joint[k].scaled")[s], r.scaled, rtol=1e-8, atol=1e-8)
+        np.testing.assert_array_equal(out.joints("joint[k].lever")[s], c.lever)
+        np.testing.assert_array_equal(out.joints("joint[k].cost")[s], c.cost)
+        assert out["force.estimate"][s] == pytest.approx(r.force_estimate, rel=1e-8, abs=1e-8)
+        if r.ready:
+            np.testing.assert_allclose(out.joints("joint[k].cost")[s], r.cost, rtol=1e-6, atol=1e-7)
+            assert out["force.cost"][s] == pytest.approx(r.force_match.cost, rel=1e-6, abs=1e-7)
+    assert r.ready
+
+
+def test_force_mode_2_refuses_a_payload_without_mass(detector_fmu):
+    from harness.fmi.driver import Fmu, FmuError
+    with pytest.raises(FmuError, match=r"payload.mass"):
+        with Fmu(detector_fmu, start_values={**wrench_params(), "payload.mass": 0.0, "nJoints": 6}) as fmu:
+            fmu.do_step(0.008)

@@ -6,13 +6,15 @@ import struct
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from harness.detect.reference import ReferenceFormatError, read_reference
+from harness.detect.reference import ReferenceFormatError, read_reference, read_reference_samples
 
 HERE = Path(__file__).parent
 SRC = HERE.parent / "fmu_src"
 H = b"q1,q2,deviation1,deviation2"
+M = H + b",qd1,qd2,qdd1,qdd2"           # with the optional qd, qdd
 
 FILES = {
     "lf": H + b"\n1,2,3,4\n5,6,7,8\n",
@@ -63,6 +65,17 @@ FILES = {
     "header only": H + b"\n",
     "empty": b"",
     "only comments": b"# nothing\n# here\n",
+    "with qd and qdd": M + b"\n1,2,3,4,5,6,7,8\n-1,.5,0,1e-3,2.,-0,9,10\n",
+    "with qd and qdd, spaced": b" q1,q2 ,deviation1,deviation2,\tqd1,qd2,qdd1 ,qdd2 \r\n1,2,3,4,5,6,7,8\r\n",
+    "qd and qdd in a short row": M + b"\n1,2,3,4,5,6,7\n",
+    "qd and qdd, a row without them": M + b"\n1,2,3,4\n",
+    "qd without qdd": H + b",qd1,qd2\n1,2,3,4,5,6\n",
+    "qdd before qd": H + b",qdd1,qdd2,qd1,qd2\n1,2,3,4,5,6,7,8\n",
+    "qd and qdd and one more": M + b",time\n1,2,3,4,5,6,7,8,9\n",
+    "qd of three joints": b"q1,q2,q3,deviation1,deviation2,deviation3,qd1,qd2,qd3,qdd1,qdd2,qdd3\n" + b"1," * 11 + b"1\n",
+    "qd of one joint": b"q1,deviation1,qd1,qdd1\n1,2,3,4\n",
+    "qd not finite": M + b"\n1,2,3,4,5,inf,7,8\n",
+    "a row of qd and qdd in a file without": H + b"\n1,2,3,4,5,6,7,8\n",
 }
 
 
@@ -87,10 +100,11 @@ def read_with_c(exe, path: Path):
 
 def read_with_python(path: Path):
     try:
-        q, dev = read_reference(path, n_joints=2)
+        samples = read_reference_samples(path, n_joints=2)
     except ReferenceFormatError as exc:
         return str(exc)
-    return [list(map(float, q[r])) + list(map(float, dev[r])) for r in range(q.shape[0])]
+    columns = [c for c in samples if c is not None]
+    return [[float(v) for c in columns for v in c[r]] for r in range(samples.q.shape[0])]
 
 
 def same_bits(a, b) -> bool:
@@ -144,7 +158,9 @@ REFUSED = ["cr only", "stray cr in a row", "cr at the very end", "cr in a commen
            "trailing comma", "short row", "two points", "bare exponent", "exponent only", "two signs",
            "comment after the values", "nul byte", "byte order mark", "arabic-indic digit", "next line character",
            "header of three joints", "header missing", "header with an extra column", "header in capitals",
-           "empty", "only comments"]
+           "empty", "only comments", "qd and qdd in a short row", "qd and qdd, a row without them", "qd without qdd",
+           "qdd before qd", "qd and qdd and one more", "qd of three joints", "qd of one joint", "qd not finite",
+           "a row of qd and qdd in a file without"]
 
 
 @pytest.mark.parametrize("name", list(FILES))
@@ -178,3 +194,26 @@ def test_a_header_of_no_joint_count_says_so(tmp_path):
     path.write_bytes(H + b"\n1,2,3,4\n")
     q, dev = read_reference(path)
     assert q.shape == (1, 2) and dev.tolist() == [[3.0, 4.0]]
+
+
+def test_qd_and_qdd_are_read_where_the_file_has_them(tmp_path, c_parser):
+    """The optional columns come back as the file has them, in both readers; a file without them has none."""
+    path = tmp_path / "ref.csv"
+    path.write_bytes(FILES["with qd and qdd"])
+    samples = read_reference_samples(path)
+    assert samples.q.tolist() == [[1, 2], [-1, 0.5]] and samples.deviation.tolist() == [[3, 4], [0, 1e-3]]
+    assert samples.qd.tolist() == [[5, 6], [2, 0]] and samples.qdd.tolist() == [[7, 8], [9, 10]]
+    assert subprocess.run([str(c_parser), str(path), "2"], capture_output=True, check=True).stdout.startswith(b"ok 2 motion")
+    path.write_bytes(FILES["lf"])
+    assert read_reference_samples(path).qd is None and read_reference_samples(path).qdd is None
+
+
+def test_written_qd_and_qdd_read_back_exactly(tmp_path):
+    from harness.detect.reference import write_reference
+    rng = np.random.default_rng(3)
+    q, dev, qd, qdd = (rng.normal(size=(7, 3)) * 10.0 ** rng.integers(-8, 8, size=(7, 3)) for _ in range(4))
+    samples = read_reference_samples(write_reference(tmp_path / "r.csv", q, dev, "taught", qd=qd, qdd=qdd))
+    for got, want in zip(samples, (q, dev, qd, qdd)):
+        assert np.array_equal(got, want)
+    with pytest.raises(ValueError, match="both qd and qdd"):
+        write_reference(tmp_path / "r.csv", q, dev, qd=qd)

@@ -106,15 +106,24 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
                  (int)config->lever_mode);
         return -1;
     }
-    if (config->force_mode != KAMDTW_FORCE_FIXED && config->force_mode != KAMDTW_FORCE_PAYLOAD) {
-        snprintf(err, err_size, "force.mode = %d: must be 0 (fixed) or 1 (payload)", (int)config->force_mode);
+    if (config->force_mode != KAMDTW_FORCE_FIXED && !KAMDTW_FORCE_MOVES(config->force_mode)) {
+        snprintf(err, err_size, "force.mode = %d: must be 0 (fixed), 1 (payload) or 2 (wrench)", (int)config->force_mode);
         return -1;
     }
-    if (config->force_mode == KAMDTW_FORCE_PAYLOAD) {
+    if (KAMDTW_FORCE_MOVES(config->force_mode)) {
+        int i;
         if (config->force.frame != KAMDTW_FORCE_BASE) {
-            snprintf(err, err_size, "force.mode = 1 (payload) needs force.frame = 0 (base): force.x/y/z is the "
-                     "direction of gravity in the base frame");
+            snprintf(err, err_size, "force.mode = %d (%s) needs force.frame = 0 (base): force.x/y/z is the "
+                     "direction of gravity in the base frame", (int)config->force_mode,
+                     config->force_mode == KAMDTW_FORCE_PAYLOAD ? "payload" : "wrench");
             return -1;
+        }
+        for (i = 0; i < 9; i++) {
+            double x = i < 3 ? config->payload.com[i] : config->payload.inertia[i - 3];
+            if (!isfinite(x)) {
+                snprintf(err, err_size, "the payload's %s = %g: must be finite", i < 3 ? "centre of mass" : "inertia", x);
+                return -1;
+            }
         }
         if (!(config->gravity > 0.0) || !isfinite(config->gravity)) {
             snprintf(err, err_size, "force.gravity = %g: must be a positive number (m/s^2)", config->gravity);
@@ -184,6 +193,15 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
             return -1;
         }
     }
+    if (KAMDTW_FORCE_MOVES(config->force_mode)) {    /* the reference's motion, for its file */
+        det->ref_qd = (double *)malloc(ref_bytes);
+        det->ref_qdd = (double *)malloc(ref_bytes);
+        if (!det->ref_qd || !det->ref_qdd) {
+            kamdtw_detector_free(det);
+            snprintf(err, err_size, "out of memory for a reference of %d samples", cap);
+            return -1;
+        }
+    }
     det->force_match.start = det->force_match.end = -1;
     if (!det->ref_q || !det->ref_deviation || !det->ref_lever || !det->ref_scaled || !det->win_scaled ||
         !det->win_deviation || !det->ordered_scaled || !det->ordered_deviation || !det->mdtw_work ||
@@ -211,7 +229,8 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
                   : 0;
     if (matcher < 0)
         return 0;
-    return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
+    return (KAMDTW_FORCE_MOVES(c->force_mode) ? 6 : 4) * sizeof(double) * nj * cap +    /* reference */
+           4 * sizeof(double) * nj * m + layout +                                 /* window */
            matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap +  /* matcher, DTW rows */
            (has_force_channel(c)                                                 /* the task force's channel */
                 ? sizeof(double) * (cap + 2 * m) +
@@ -238,6 +257,8 @@ void kamdtw_detector_free(KamdtwDetector *det)
     free(det->win_force);
     free(det->ordered_force);
     free(det->force_work);
+    free(det->ref_qd);
+    free(det->ref_qdd);
     memset(det, 0, sizeof *det);
 }
 
@@ -265,6 +286,7 @@ void kamdtw_detector_clear_window(KamdtwDetector *det)
 void kamdtw_detector_clear_reference(KamdtwDetector *det)
 {
     det->reference_length = 0;
+    det->ref_motion_measured = 0;
     clear_results(det);
 }
 
@@ -372,10 +394,17 @@ int kamdtw_detector_observe_motion(KamdtwDetector *det, const double *q, const d
 {
     const KamdtwConfig *c = &det->config;
     double signed_lever[KAMDTW_MAX_JOINTS];
-    if (c->force_mode != KAMDTW_FORCE_PAYLOAD)
+    if (!KAMDTW_FORCE_MOVES(c->force_mode))
         return kamdtw_detector_observe(det, q, deviation, why);
-    kamdtw_payload_levers(&c->chain, c->force.direction, c->gravity, q, qd, qdd, signed_lever, NULL);
-    return observe_levers(det, signed_lever, deviation, why);
+    if (c->force_mode == KAMDTW_FORCE_WRENCH)
+        kamdtw_wrench_levers(&c->chain, &c->payload, c->force.direction, c->gravity, q, qd, qdd, signed_lever);
+    else
+        kamdtw_payload_levers(&c->chain, c->force.direction, c->gravity, q, qd, qdd, signed_lever, NULL);
+    if (observe_levers(det, signed_lever, deviation, why) != 0)
+        return -1;
+    memcpy(det->qd, qd, sizeof(double) * (size_t)c->chain.n_joints);
+    memcpy(det->qdd, qdd, sizeof(double) * (size_t)c->chain.n_joints);
+    return 0;
 }
 
 /* Reference sample j into the matcher's own layout, if it has one: each joint's scaled deviation,
@@ -405,6 +434,10 @@ int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
         det->ref_deviation[k * cap + j] = det->deviation[k];
         det->ref_lever[k * cap + j] = det->lever[k];
         det->ref_scaled[k * cap + j] = det->scaled[k];
+        if (det->ref_qd != NULL) {
+            det->ref_qd[k * cap + j] = det->qd[k];
+            det->ref_qdd[k * cap + j] = det->qdd[k];
+        }
     }
     if (det->ref_force != NULL)
         det->ref_force[j] = det->force_value;
@@ -540,7 +573,13 @@ static size_t walk(const KamdtwDetector *det, unsigned char *out, const unsigned
         at = move(det->win_force, 0, out, in, at, sizeof(double) * (size_t)m);
     }
     at = move(det->win_scaled, 0, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
-    return move(det->win_deviation, 0, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
+    at = move(det->win_deviation, 0, out, in, at, sizeof(double) * (size_t)nj * (size_t)m);
+    if (KAMDTW_FORCE_MOVES(det->config.force_mode))
+        for (k = 0; k < nj; k++) {
+            at = move(det->ref_qd, (size_t)k * cap, out, in, at, len);
+            at = move(det->ref_qdd, (size_t)k * cap, out, in, at, len);
+        }
+    return at;
 }
 
 size_t kamdtw_detector_state_size(const KamdtwDetector *det) { return walk(det, NULL, NULL); }
@@ -599,7 +638,7 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
             (mf->window > 0 && mf->head >= mf->window) ||
             (mf->fill < mf->window && mf->head != (mf->fill > 0 ? mf->fill - 1 : 0)) ||
             memcmp(&mf->sample_time, &c->sample_time, sizeof mf->sample_time) != 0 ||
-            (c->force_mode == KAMDTW_FORCE_PAYLOAD && mf->window < KAMDTW_FILTER_MIN_WINDOW)) {
+            (KAMDTW_FORCE_MOVES(c->force_mode) && mf->window < KAMDTW_FILTER_MIN_WINDOW)) {
             snprintf(err, err_size, "detector state is corrupt: %s motion filter (window %d, sample time %g s, holding %d "
                      "samples, the newest in slot %d) is not one of velocity.window = %d, velocity.sampleTime = %g s",
                      f == 0 ? "the" : "the reference's", mf->window, mf->sample_time, mf->fill, mf->head,
@@ -714,6 +753,30 @@ static int check_snapshot_arrays(const KamdtwDetector *s, const unsigned char *i
             return -1;
         }
     }
+    if (KAMDTW_FORCE_MOVES(c->force_mode)) {     /* the reference's qd, qdd: inputs or estimates, finite */
+        const size_t motion = window_deviation + sizeof(double) * (size_t)nj * (size_t)m;
+        for (k = 0; k < 2 * nj; k++)
+            for (j = 0; j < n; j++) {
+                double x = snapshot_value(in, motion + (size_t)k * row, (size_t)j);
+                if (!isfinite(x)) {
+                    snprintf(err, err_size, "detector state is corrupt: reference sample %d of %d: joint[%d].%s = %g "
+                             "is not finite", j + 1, n, k / 2 + 1, k % 2 ? "qdd" : "qd", x);
+                    return -1;
+                }
+            }
+    }
+    if ((s->ref_motion_measured != 0 && s->ref_motion_measured != 1) ||
+        (s->ref_motion_measured && !KAMDTW_FORCE_MOVES(c->force_mode))) {
+        snprintf(err, err_size, "detector state is corrupt: the reference's motion is marked measured (%d) in "
+                 "force.mode %d", s->ref_motion_measured, (int)c->force_mode);
+        return -1;
+    }
+    for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
+        if (!isfinite(s->qd[k]) || !isfinite(s->qdd[k])) {
+            snprintf(err, err_size, "detector state is corrupt: the last sample's joint[%d].qd = %g, qdd = %g", k + 1,
+                     s->qd[k], s->qdd[k]);
+            return -1;
+        }
     return 0;
 }
 
@@ -761,6 +824,8 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->win_force = fresh.win_force;
         det->ordered_force = fresh.ordered_force;
         det->force_work = fresh.force_work;
+        det->ref_qd = fresh.ref_qd;
+        det->ref_qdd = fresh.ref_qdd;
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);

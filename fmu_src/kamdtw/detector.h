@@ -54,11 +54,21 @@ typedef enum { KAMDTW_DEVIATION_NONE = 0, KAMDTW_DEVIATION_MEDIAN3 = 1 } KamdtwD
  * PAYLOAD  a carried payload's weight and inertia, base frame: s_k = J_v,k(q)^T (down - a_c / gravity)
  *          with down = force.direction (where gravity points) and a_c the TCP point's acceleration
  *          from q, qd, qdd (kamdtw_payload_levers). A payload of mass m then gives deviations
- *          m * gravity * s_k however the arm accelerates, so deviation / lever stays its weight. */
-typedef enum { KAMDTW_FORCE_FIXED = 0, KAMDTW_FORCE_PAYLOAD = 1 } KamdtwForceMode;
-#define KAMDTW_FORCE_MODES 2
+ *          m * gravity * s_k however the arm accelerates, so deviation / lever stays its weight.
+ * WRENCH   the payload's whole wrench at the TCP, base frame: s_k = J_k(q)^T [f; n] / gravity per unit
+ *          mass of a payload of the stated shape (config.payload: centre of mass, inertia per unit
+ *          mass), f = gravity down - a_c at its centre of mass and n its moment about the TCP, that of
+ *          f at the centre of mass's offset less I alpha + omega x I omega (kamdtw_wrench_levers): its
+ *          mass scale is what is matched, the task force its weight, as PAYLOAD's, which it is for a
+ *          point mass at the TCP. */
+typedef enum { KAMDTW_FORCE_FIXED = 0, KAMDTW_FORCE_PAYLOAD = 1, KAMDTW_FORCE_WRENCH = 2 } KamdtwForceMode;
+#define KAMDTW_FORCE_MODES 3
 
-/* Where force.mode PAYLOAD takes qd and qdd from (the FMU's velocity.source). */
+/* Whether a force mode's levers take the sample's qd and qdd (PAYLOAD, WRENCH): then the motion
+ * filters, the motion inputs and the reference's qd, qdd are used. */
+#define KAMDTW_FORCE_MOVES(mode) ((mode) == KAMDTW_FORCE_PAYLOAD || (mode) == KAMDTW_FORCE_WRENCH)
+
+/* Where force.mode PAYLOAD and WRENCH take qd and qdd from (the FMU's velocity.source). */
 typedef enum { KAMDTW_MOTION_ESTIMATE = 0, KAMDTW_MOTION_INPUTS = 1 } KamdtwMotionSource;
 #define KAMDTW_MOTION_SOURCES 2
 
@@ -91,6 +101,7 @@ typedef struct {
     double sample_time;       /* PAYLOAD: the motion filter's h, s (> 0) */
     KamdtwForceChannel force_channel;           /* RESIDUAL: what the force channel matches */
     KamdtwDeviationFilter deviation_filter;
+    KamdtwPayload payload;    /* WRENCH: the payload's shape, per unit mass (else zero) */
 } KamdtwConfig;
 
 typedef struct {
@@ -103,6 +114,9 @@ typedef struct {
     double *ref_phased;       /* strips matcher: ref_scaled per joint in the strips' phase layout (strips.h);
                                * RESIDUAL: ref_force so stored after the joints */
     double *ref_force;        /* the force channel (KA-mDTW, RESIDUAL): each reference sample's task force (else NULL) */
+    double *ref_qd, *ref_qdd; /* PAYLOAD: the qd, qdd each reference sample's levers took, as ref_q (else NULL) */
+    int ref_motion_measured;  /* PAYLOAD: whether some of them were measured (a file's, the inputs'), not
+                               * estimated from q: then a written reference carries them (set by the caller) */
     KamdtwMatcher matcher;    /* the matcher that runs (never AUTO) */
     /* window: ring of the last m samples per joint, [k*m + slot]; head is the oldest slot */
     int fill, head;
@@ -116,6 +130,7 @@ typedef struct {
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
     double force_value;       /* what the force channel matches of it (force_channel): F, or F |s| */
+    double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];   /* PAYLOAD: the last sample's, as observed */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
     double raw_cost[KAMDTW_MAX_JOINTS];

@@ -82,6 +82,37 @@ KAMDTW_API int kamdtw_api_payload_levers(int n, int convention, const double *a,
     return 0;
 }
 
+/* The payload's whole wrench's levers (force.mode 2) of n_samples states q, qd, qdd (row-major
+ * n_samples x n each) for a payload of centre of mass com[3] (tool frame) and inertia per unit mass
+ * inertia[6] (xx, xy, xz, yy, yz, zz, tool frame), gravity as kamdtw_api_payload_levers, into lever
+ * (n_samples x n); the tool frame's angular velocity and acceleration into omega and alpha
+ * (n_samples x 3 each). */
+KAMDTW_API int kamdtw_api_wrench_levers(int n, int convention, const double *a, const double *alpha,
+                                        const double *d, const double *offset, const int *type,
+                                        const double *tool_xyz_rpy, const double *com, const double *inertia,
+                                        const double *down, double gravity, const double *q, const double *qd,
+                                        const double *qdd, int n_samples, double *lever, double *omega,
+                                        double *angular_acceleration)
+{
+    KamdtwChain chain;
+    KamdtwPayload payload;
+    double g[3];
+    int s;
+    if (make_chain(n, convention, a, alpha, d, offset, type, tool_xyz_rpy, &chain) != 0 || !(gravity > 0.0))
+        return -1;
+    memcpy(g, down, sizeof g);
+    if (!kamdtw_normalize(g))
+        return -1;
+    memcpy(payload.com, com, sizeof payload.com);
+    memcpy(payload.inertia, inertia, sizeof payload.inertia);
+    for (s = 0; s < n_samples; s++) {
+        const double *qs = q + (size_t)s * n, *qds = qd + (size_t)s * n, *qdds = qdd + (size_t)s * n;
+        kamdtw_wrench_levers(&chain, &payload, g, gravity, qs, qds, qdds, lever + (size_t)s * n);
+        kamdtw_tool_rotation(&chain, qs, qds, qdds, omega + (size_t)s * 3, angular_acceleration + (size_t)s * 3);
+    }
+    return 0;
+}
+
 /* The motion filter (motion_filter.h) over n_samples positions q (row-major n_samples x n): the
  * estimates qd and qdd at every sample, as the detector makes them. */
 KAMDTW_API int kamdtw_api_motion_filter(int n, int window, double sample_time, const double *q, int n_samples,
@@ -183,7 +214,8 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
                                                    int window, int method, double lever_min, int lever_mode,
                                                    int capacity, int matcher, int force_mode, double gravity,
                                                    int motion_source, int filter_window, double sample_time,
-                                                   int force_channel, int deviation_filter)
+                                                   int force_channel, int deviation_filter, double payload_mass,
+                                                   const double *payload_com, const double *payload_inertia)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -202,11 +234,16 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     config.capacity = capacity;
     config.matcher = (KamdtwMatcher)matcher;
     config.force_mode = (KamdtwForceMode)force_mode;
-    if (config.force_mode == KAMDTW_FORCE_PAYLOAD) {     /* unused otherwise: kept zero, as the FMU does */
+    if (KAMDTW_FORCE_MOVES(config.force_mode)) {     /* unused otherwise: kept zero, as the FMU does */
         config.gravity = gravity;
         config.motion_source = (KamdtwMotionSource)motion_source;
         config.filter_window = filter_window;
         config.sample_time = sample_time;
+    }
+    if (config.force_mode == KAMDTW_FORCE_WRENCH) {
+        if (!(payload_mass > 0.0))
+            return NULL;
+        kamdtw_payload_per_mass(payload_mass, payload_com, payload_inertia, &config.payload);
     }
     config.force_channel = (KamdtwForceChannel)force_channel;
     config.deviation_filter = (KamdtwDeviationFilter)deviation_filter;
@@ -220,14 +257,23 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
 
 /* Appends rows samples (row-major rows x n) to the reference; -1 if it does not fit, -2 for a sample
  * the detector refuses (kamdtw_detector_observe). With the payload's levers each sample's qd and qdd
- * are estimated from the reference's q, as the FMU does for a reference file. */
-KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *q, const double *deviation, int rows)
+ * are ref_qd, ref_qdd (row-major, as a reference file's columns) where given (not NULL) and the
+ * detector takes measured motion (velocity.source 1), else estimated from the reference's q, as the
+ * FMU does for a reference file. */
+KAMDTW_API int kamdtw_api_detector_reference(KamdtwDetector *det, const double *q, const double *deviation,
+                                             const double *ref_qd, const double *ref_qdd, int rows)
 {
     int r, n = det->config.chain.n_joints;
+    int given = ref_qd != NULL && ref_qdd != NULL && det->config.motion_source == KAMDTW_MOTION_INPUTS;
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
     for (r = 0; r < rows; r++) {
-        if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD)
+        if (KAMDTW_FORCE_MOVES(det->config.force_mode)) {
             kamdtw_motion_filter_push(&det->ref_motion, n, q + (size_t)r * n, qd, qdd);
+            if (given) {
+                memcpy(qd, ref_qd + (size_t)r * n, sizeof(double) * (size_t)n);
+                memcpy(qdd, ref_qdd + (size_t)r * n, sizeof(double) * (size_t)n);
+            }
+        }
         if (kamdtw_detector_observe_motion(det, q + (size_t)r * n, qd, qdd, deviation + (size_t)r * n, NULL) != 0)
             return -2;
         if (kamdtw_detector_append_observed(det, q + (size_t)r * n) != 0)
@@ -251,7 +297,7 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS], filtered[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion = det->motion;
     KamdtwDespike despike = det->despike;
-    if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD) {
+    if (KAMDTW_FORCE_MOVES(det->config.force_mode)) {
         kamdtw_motion_filter_push(&motion, n, q, est_qd, est_qdd);
         if (det->config.motion_source != KAMDTW_MOTION_INPUTS || qd == NULL || qdd == NULL) {
             qd = est_qd;

@@ -229,3 +229,99 @@ void kamdtw_payload_levers(const KamdtwChain *chain, const double down[3], doubl
     if (acceleration != NULL)
         memcpy(acceleration, a, sizeof a);
 }
+
+/* The tool frame's angular velocity and acceleration from the joint axes: w = sum z_k qd_k and
+ * alpha = sum z_k qdd_k + (w_k x z_k) qd_k over the revolute joints, w_k the angular velocity of the
+ * body axis k is fixed to (joints 1..k-1): d/dt z_k = w_k x z_k, the rotation part of dJ/dt. */
+static void rotation_from_axes(const KamdtwChain *chain, const double dir[][3], const double *qd, const double *qdd,
+                               double omega[3], double alpha[3])
+{
+    int k, i;
+    omega[0] = omega[1] = omega[2] = 0.0;
+    alpha[0] = alpha[1] = alpha[2] = 0.0;
+    for (k = 0; k < chain->n_joints; k++) {
+        double z_dot[3];
+        if (chain->type[k] != KAMDTW_REVOLUTE)
+            continue;
+        cross(omega, dir[k], z_dot);
+        for (i = 0; i < 3; i++) {
+            alpha[i] += dir[k][i] * qdd[k] + z_dot[i] * qd[k];
+            omega[i] += dir[k][i] * qd[k];
+        }
+    }
+}
+
+void kamdtw_tool_rotation(const KamdtwChain *chain, const double *q, const double *qd, const double *qdd,
+                          double omega[3], double alpha[3])
+{
+    double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3];
+    KamdtwPose tcp;
+    kamdtw_forward(chain, q, dir, point, &tcp);
+    rotation_from_axes(chain, (const double(*)[3])dir, qd, qdd, omega, alpha);
+}
+
+/* out = S v for the symmetric S given as xx, xy, xz, yy, yz, zz. */
+static void symmetric_times(const double s[6], const double v[3], double out[3])
+{
+    double r[3] = {s[0] * v[0] + s[1] * v[1] + s[2] * v[2], s[1] * v[0] + s[3] * v[1] + s[4] * v[2],
+                   s[2] * v[0] + s[4] * v[1] + s[5] * v[2]};
+    memcpy(out, r, sizeof r);
+}
+
+static void rotate(const double R[9], const double v[3], double out[3])
+{
+    double r[3] = {R[0] * v[0] + R[1] * v[1] + R[2] * v[2], R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
+                   R[6] * v[0] + R[7] * v[1] + R[8] * v[2]};
+    memcpy(out, r, sizeof r);
+}
+
+static void rotate_back(const double R[9], const double v[3], double out[3])     /* R^T v */
+{
+    double r[3] = {R[0] * v[0] + R[3] * v[1] + R[6] * v[2], R[1] * v[0] + R[4] * v[1] + R[7] * v[2],
+                   R[2] * v[0] + R[5] * v[1] + R[8] * v[2]};
+    memcpy(out, r, sizeof r);
+}
+
+void kamdtw_wrench_levers(const KamdtwChain *chain, const KamdtwPayload *payload, const double down[3],
+                          double gravity, const double *q, const double *qd, const double *qdd, double *lever)
+{
+    double dir[KAMDTW_MAX_JOINTS][3], point[KAMDTW_MAX_JOINTS][3], r[3], c[3], a[3], f[3], n[3], col[3];
+    double omega[3], alpha[3], w_tool[3], a_tool[3], iw[3], ia[3], gyro[3], euler[3], euler_base[3];
+    KamdtwPose tcp;
+    int k, i;
+    kamdtw_forward(chain, q, dir, point, &tcp);
+    rotate(tcp.R, payload->com, r);                          /* tool point -> centre of mass, base frame */
+    for (i = 0; i < 3; i++)
+        c[i] = tcp.p[i] + r[i];
+    acceleration_from_axes(chain, (const double(*)[3])dir, (const double(*)[3])point, c, qd, qdd, a);
+    rotation_from_axes(chain, (const double(*)[3])dir, qd, qdd, omega, alpha);
+    /* I alpha + w x I w in the tool frame, where the inertia is constant, then back in the base frame */
+    rotate_back(tcp.R, omega, w_tool);
+    rotate_back(tcp.R, alpha, a_tool);
+    symmetric_times(payload->inertia, w_tool, iw);
+    symmetric_times(payload->inertia, a_tool, ia);
+    cross(w_tool, iw, gyro);
+    for (i = 0; i < 3; i++)
+        euler[i] = ia[i] + gyro[i];
+    rotate(tcp.R, euler, euler_base);
+    for (i = 0; i < 3; i++)
+        f[i] = gravity * down[i] - a[i];                     /* per unit mass: g - a_c */
+    cross(r, f, n);
+    for (i = 0; i < 3; i++)
+        n[i] -= euler_base[i];
+    for (k = 0; k < chain->n_joints; k++) {
+        velocity_column(chain, k, (const double(*)[3])dir, (const double(*)[3])point, tcp.p, col);
+        lever[k] = col[0] * f[0] + col[1] * f[1] + col[2] * f[2];
+        if (chain->type[k] == KAMDTW_REVOLUTE)
+            lever[k] += dir[k][0] * n[0] + dir[k][1] * n[1] + dir[k][2] * n[2];
+        lever[k] /= gravity;                                 /* per unit of weight, as the payload's levers */
+    }
+}
+
+void kamdtw_payload_per_mass(double mass, const double com[3], const double inertia[6], KamdtwPayload *payload)
+{
+    int i;
+    memcpy(payload->com, com, sizeof payload->com);
+    for (i = 0; i < 6; i++)
+        payload->inertia[i] = inertia[i] / mass;
+}

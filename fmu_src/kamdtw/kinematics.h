@@ -80,4 +80,31 @@ void kamdtw_tcp_acceleration(const KamdtwChain *chain, const double *q, const do
 void kamdtw_payload_levers(const KamdtwChain *chain, const double down[3], double gravity, const double *q,
                            const double *qd, const double *qdd, double *lever, double *acceleration);
 
+/* A carried payload as force.mode WRENCH takes it, per unit of its mass: its centre of mass in the
+ * tool frame (m) and its rotational inertia about it, tool-frame axes, divided by its mass (m^2):
+ * xx, xy, xz, yy, yz, zz. */
+typedef struct {
+    double com[3];
+    double inertia[6];
+} KamdtwPayload;
+
+/* The payload of a stated mass (> 0), centre of mass com (tool frame) and inertia about it (kg m^2:
+ * xx, xy, xz, yy, yz, zz, tool frame) as force.mode WRENCH takes it: its inertia per unit mass. */
+void kamdtw_payload_per_mass(double mass, const double com[3], const double inertia[6], KamdtwPayload *payload);
+
+/* The tool frame's angular velocity omega and angular acceleration alpha in the base frame:
+ * J_w(q) qd and J_w(q) qdd + dJ_w/dt(q, qd) qd. */
+void kamdtw_tool_rotation(const KamdtwChain *chain, const double *q, const double *qd, const double *qdd,
+                          double omega[3], double alpha[3]);
+
+/* The payload's whole wrench's levers (force.mode 2): s_k = J_k(q)^T [f; n] / gravity, J the
+ * geometric Jacobian at the TCP (base frame), f = gravity down - a_c with a_c the centre of mass's
+ * acceleration (kamdtw_tcp_acceleration at that point) and n = c x f - (I alpha + omega x I omega)
+ * its moment about the TCP, c the TCP -> centre of mass offset and I the inertia per unit mass, both
+ * in the base frame: the joint torques per unit of weight of a payload of this shape, so that a
+ * payload of mass m gives deviations m * gravity * s_k, as the payload's levers do (which these are
+ * where com and inertia are zero). */
+void kamdtw_wrench_levers(const KamdtwChain *chain, const KamdtwPayload *payload, const double down[3],
+                          double gravity, const double *q, const double *qd, const double *qdd, double *lever);
+
 #endif

@@ -43,6 +43,7 @@
 #define kamdtw_motion_filter_reset KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_motion_filter_reset)
 #define kamdtw_normalize KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_normalize)
 #define kamdtw_payload_levers KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_payload_levers)
+#define kamdtw_payload_per_mass KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_payload_per_mass)
 #define kamdtw_pose_from_xyz_rpy KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_pose_from_xyz_rpy)
 #define kamdtw_profile_free KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_profile_free)
 #define kamdtw_profile_parse KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_profile_parse)
@@ -60,6 +61,8 @@
 #define kamdtw_strips_supported KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_strips_supported)
 #define kamdtw_strips_workspace_size KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_strips_workspace_size)
 #define kamdtw_tcp_acceleration KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_tcp_acceleration)
+#define kamdtw_tool_rotation KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_tool_rotation)
+#define kamdtw_wrench_levers KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_wrench_levers)
 #endif
 
 #endif

@@ -11,35 +11,46 @@
 /* A whole file larger than this cannot hold a reference within the sample limit anyway. */
 #define MAX_FILE_BYTES ((size_t)1 << 30)
 
+/* The columns' names, in order: q1..qN, deviation1..deviationN, and in a file that has them the
+ * optional qd1..qdN, qdd1..qddN. */
+static const char *const COLUMN_KIND[4] = {"q", "deviation", "qd", "qdd"};
+
 static void column_name(int col, int n_joints, char *name, size_t size)
 {
-    if (col < n_joints)
-        snprintf(name, size, "q%d", col + 1);
-    else
-        snprintf(name, size, "deviation%d", col - n_joints + 1);
+    snprintf(name, size, "%s%d", COLUMN_KIND[col / n_joints], col % n_joints + 1);
 }
 
-/* n if fields[0..count) are the header of a reference of n joints, else 0. */
-static int header_joints(char **fields, int count)
+/* Whether fields[0..count) are the names of the first count columns of a reference of n joints. */
+static int names_match(char **fields, int count, int n)
 {
     char name[32];
     int col;
-    if (count < 2 || count % 2 != 0)
-        return 0;
     for (col = 0; col < count; col++) {
-        column_name(col, count / 2, name, sizeof name);
+        column_name(col, n, name, sizeof name);
         if (strcmp(fields[col], name) != 0)
             return 0;
     }
-    return count / 2;
+    return 1;
 }
 
-/* Checks the header line (split in place) against q1..qN,deviation1..deviationN. 0, or -1 with a
- * message that says what was expected for nJoints = N and what the file holds instead. */
+/* n if fields[0..count) are the header of a reference of n joints (2n columns, or 4n with qd and
+ * qdd), else 0. */
+static int header_joints(char **fields, int count)
+{
+    if (count >= 2 && count % 2 == 0 && names_match(fields, count, count / 2))
+        return count / 2;
+    if (count >= 4 && count % 4 == 0 && names_match(fields, count, count / 4))
+        return count / 4;
+    return 0;
+}
+
+/* Checks the header line (split in place) against q1..qN,deviation1..deviationN[,qd1..qdN,qdd1..qddN].
+ * The number of columns (2N, or 4N with qd and qdd), or -1 with a message that says what was expected
+ * for nJoints = N and what the file holds instead. */
 static int check_header(char *line, int n_joints, const char *path, long line_no, char *err, size_t err_size)
 {
     char name[32], **fields, *at;
-    int count = 1, col, other, ncol = 2 * n_joints;
+    int count = 1, col, other, ncol = 4 * n_joints;
     for (at = line; *at != '\0'; at++)
         count += *at == ',';
     fields = (char **)malloc(sizeof *fields * (size_t)count);
@@ -62,7 +73,7 @@ static int check_header(char *line, int n_joints, const char *path, long line_no
     }
     if (other == n_joints) {
         free(fields);
-        return 0;
+        return count;
     }
     if (other > 0) {
         snprintf(err, err_size, "reference file '%s' line %ld: the header is that of a reference of %d joint%s "
@@ -70,14 +81,25 @@ static int check_header(char *line, int n_joints, const char *path, long line_no
                  other, other, n_joints);
     } else if (col < count && col < ncol) {
         double value;
+        char optional[64] = "";
+        if (col >= 2 * n_joints)
+            snprintf(optional, sizeof optional, ", optionally followed by qd1..qd%d,qdd1..qdd%d", n_joints, n_joints);
         snprintf(err, err_size, "reference file '%s' line %ld, column %d: header expected '%s', found '%.40s' "
-                 "(for nJoints = %d the header is q1..q%d,deviation1..deviation%d%s)", path, line_no, col + 1, name,
-                 fields[col], n_joints, n_joints, n_joints,
+                 "(for nJoints = %d the header is q1..q%d,deviation1..deviation%d%s%s)", path, line_no, col + 1, name,
+                 fields[col], n_joints, n_joints, n_joints, optional,
                  decimal_parse(fields[col], &value) == DECIMAL_OK ? "; is the header line missing?" : "");
+    } else if (count < 2 * n_joints) {
+        snprintf(err, err_size, "reference file '%s' line %ld: header has %d column%s, expected %d for nJoints = %d "
+                 "(q1..q%d,deviation1..deviation%d)", path, line_no, count, count == 1 ? "" : "s", 2 * n_joints,
+                 n_joints, n_joints, n_joints);
+    } else if (count < ncol) {
+        snprintf(err, err_size, "reference file '%s' line %ld: header has %d columns, expected %d for nJoints = %d "
+                 "(q1..q%d,deviation1..deviation%d), or %d with qd1..qd%d,qdd1..qdd%d after them", path, line_no,
+                 count, 2 * n_joints, n_joints, n_joints, n_joints, ncol, n_joints, n_joints);
     } else {
-        snprintf(err, err_size, "reference file '%s' line %ld: header has %d column%s, %s %d for nJoints = %d "
-                 "(q1..q%d,deviation1..deviation%d)", path, line_no, count, count == 1 ? "" : "s",
-                 count < ncol ? "expected" : "more than the", ncol, n_joints, n_joints, n_joints);
+        snprintf(err, err_size, "reference file '%s' line %ld: header has %d columns, more than the %d for nJoints = "
+                 "%d (q1..q%d,deviation1..deviation%d,qd1..qd%d,qdd1..qdd%d)", path, line_no, count, ncol, n_joints,
+                 n_joints, n_joints, n_joints, n_joints);
     }
     free(fields);
     return -1;
@@ -132,8 +154,17 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
         if (text_is_skipped(line))
             continue;
         if (!header_seen) {
-            if (check_header(line, n_joints, path, line_no, err, err_size) != 0)
+            ncol = check_header(line, n_joints, path, line_no, err, err_size);
+            if (ncol < 0)
                 goto fail;
+            if (ncol == 4 * n_joints) {           /* the optional qd, qdd */
+                table->qd = (double *)malloc(sizeof(double) * (size_t)n_joints * (size_t)capacity);
+                table->qdd = (double *)malloc(sizeof(double) * (size_t)n_joints * (size_t)capacity);
+                if (table->qd == NULL || table->qdd == NULL) {
+                    snprintf(err, err_size, "out of memory for reference file '%s'", path);
+                    goto fail;
+                }
+            }
             header_seen = 1;
             continue;
         }
@@ -164,10 +195,10 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
                          line_no, col + 1, name, field, status == DECIMAL_NOT_FINITE ? "finite" : "a number");
                 goto fail;
             }
-            if (col < n_joints)
-                table->q[(size_t)col * (size_t)capacity + (size_t)rows] = value;
-            else
-                table->deviation[(size_t)(col - n_joints) * (size_t)capacity + (size_t)rows] = value;
+            {
+                double *columns[4] = {table->q, table->deviation, table->qd, table->qdd};
+                columns[col / n_joints][(size_t)(col % n_joints) * (size_t)capacity + (size_t)rows] = value;
+            }
         }
         rows++;
     }
@@ -180,6 +211,10 @@ int kamdtw_reference_parse(const char *source, size_t source_size, const char *p
     for (i = 1; i < n_joints; i++) {
         memmove(table->q + i * rows, table->q + i * capacity, sizeof(double) * (size_t)rows);
         memmove(table->deviation + i * rows, table->deviation + i * capacity, sizeof(double) * (size_t)rows);
+        if (table->qd != NULL) {
+            memmove(table->qd + i * rows, table->qd + i * capacity, sizeof(double) * (size_t)rows);
+            memmove(table->qdd + i * rows, table->qdd + i * capacity, sizeof(double) * (size_t)rows);
+        }
     }
     table->rows = rows;
     free(text);
@@ -214,13 +249,15 @@ void kamdtw_reference_table_free(KamdtwReferenceTable *table)
 {
     free(table->q);
     free(table->deviation);
-    table->q = table->deviation = NULL;
+    free(table->qd);
+    free(table->qdd);
+    table->q = table->deviation = table->qd = table->qdd = NULL;
     table->rows = 0;
 }
 
 typedef struct {
     int n_joints, rows;
-    const double *q, *deviation;
+    const double *columns[4];     /* q, deviation, qd, qdd (the last two NULL: not written) */
     size_t stride;
     const char *path;
 } ReferenceText;
@@ -229,17 +266,19 @@ static int write_reference_text(FILE *f, void *context, char *err, size_t err_si
 {
     const ReferenceText *t = (const ReferenceText *)context;
     char shown[TEXT_FILE_SHOWN_SIZE];
-    int r, k, n_joints = t->n_joints;
+    int r, k, n_joints = t->n_joints, ncol = (t->columns[2] != NULL ? 4 : 2) * n_joints;
+    char name[32];
     fprintf(f, "# kamdtw reference: %d samples, %d joints\n", t->rows, n_joints);
-    for (k = 0; k < 2 * n_joints; k++)
-        fprintf(f, k < n_joints ? "%sq%d" : "%sdeviation%d", k ? "," : "", k < n_joints ? k + 1 : k - n_joints + 1);
+    for (k = 0; k < ncol; k++) {
+        column_name(k, n_joints, name, sizeof name);
+        fprintf(f, "%s%s", k ? "," : "", name);
+    }
     fputc('\n', f);
     for (r = 0; r < t->rows; r++) {
-        char line[2 * 64 * (DECIMAL_FORMAT_SIZE + 1) + 2];
+        char line[4 * 64 * (DECIMAL_FORMAT_SIZE + 1) + 2];
         size_t at = 0;
-        for (k = 0; k < 2 * n_joints; k++) {   /* printf's %.17g, which reads back exactly, with a '.' */
-            const double *column = k < n_joints ? t->q + (size_t)k * t->stride
-                                                : t->deviation + (size_t)(k - n_joints) * t->stride;
+        for (k = 0; k < ncol; k++) {   /* printf's %.17g, which reads back exactly, with a '.' */
+            const double *column = t->columns[k / n_joints] + (size_t)(k % n_joints) * t->stride;
             if (k > 0)
                 line[at++] = ',';
             at += (size_t)decimal_format(column[r], 17, line + at, DECIMAL_FORMAT_SIZE);
@@ -254,8 +293,8 @@ static int write_reference_text(FILE *f, void *context, char *err, size_t err_si
     return 0;
 }
 
-int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q,
-                           const double *deviation, size_t stride, char *err, size_t err_size)
+int kamdtw_reference_write(const char *path, int n_joints, int rows, const double *q, const double *deviation,
+                           const double *qd, const double *qdd, size_t stride, char *err, size_t err_size)
 {
     char shown[TEXT_FILE_SHOWN_SIZE];
     ReferenceText text;
@@ -265,8 +304,10 @@ int kamdtw_reference_write(const char *path, int n_joints, int rows, const doubl
     }
     text.n_joints = n_joints;
     text.rows = rows;
-    text.q = q;
-    text.deviation = deviation;
+    text.columns[0] = q;
+    text.columns[1] = deviation;
+    text.columns[2] = qd != NULL && qdd != NULL ? qd : NULL;
+    text.columns[3] = qd != NULL && qdd != NULL ? qdd : NULL;
     text.stride = stride;
     text.path = path;
     /* whole or not at all: a failed or interrupted write leaves the previous reference as it was */

@@ -102,6 +102,7 @@ def detector_settings(scenario: Scenario, robot: Robot, sample_step: float | Non
                                   window=window_samples(seconds, step) if seconds else int(d["window"]),
                                   method=d["method"], lever_min=float(d["lever_min"]), lever_mode=d["lever_mode"],
                                   force_mode=force_mode, deviation_filter=d["deviation_filter"],
+                                  payload=(scenario.payload_mass, scenario.payload_com, scenario.payload_inertia),
                                   force_channel=d["force_channel"])
 
 

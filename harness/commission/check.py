@@ -33,7 +33,7 @@ from ..detect.force_direction import (FRAMES, ForceEstimate, angle_between_lines
                                       jacobians, loaded_phases, loaded_samples, noise_levels)
 from ..detect.cell_detector import USABLE_LEVER, median_levers, monitored_of
 from ..detect.matched import matched
-from ..detect.reference import read_reference
+from ..detect.reference import read_reference_samples
 from ..fmi.detector_settings import DetectorSettings
 from ..fmi.files import write_atomic
 from ..model.dh import DhChain
@@ -135,15 +135,17 @@ def _angle_to(check: ReferenceCheck, fit) -> float:
 
 
 def review_reference(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, reference: str = "<reference>",
-                     usable_lever: float = USABLE_LEVER) -> ReferenceCheck:
+                     usable_lever: float = USABLE_LEVER, qd: ArrayLike | None = None,
+                     qdd: ArrayLike | None = None) -> ReferenceCheck:
     """The check of a reference (q, deviation: (N, n) each) for the detector with these settings
     (its method, lever mode, lever.min, force direction, frame and mode, DH table and tool point):
     its levers and what it matches are harness.detect.matched's. usable_lever: the lever a joint
-    must exceed where the force acts to see it (USABLE_LEVER unless a benchmark says otherwise)."""
+    must exceed where the force acts to see it (USABLE_LEVER unless a benchmark says otherwise).
+    qd, qdd: the reference file's, where it has them."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     d = np.atleast_2d(np.asarray(deviation, dtype=float))
     chain = settings.chain()
-    seen = matched(settings, q, d)
+    seen = matched(settings, q, d, qd, qdd)
     lever_min = settings.lever_min
     frame = settings.frame
     force = np.array(settings.force, float)
@@ -250,10 +252,10 @@ def check_reference(scenario: Scenario, reference: os.PathLike | str) -> Referen
     """The check of a reference file for the scenario's detector (its arm, tool point, method,
     lever mode, lever.min and force direction)."""
     robot = scenario_robot(scenario)     # the cell file's [robot], whichever form it has
-    q, d = read_reference(reference, n_joints=robot.n_joints)
+    q, d, qd, qdd = read_reference_samples(reference, n_joints=robot.n_joints)
     if len(q) < 2:
         raise ValueError(f"reference file '{reference}' has {len(q)} samples: a reference needs at least 2")
-    return review_reference(detector_settings(scenario, robot), q, d, str(Path(reference).resolve()))
+    return review_reference(detector_settings(scenario, robot), q, d, str(Path(reference).resolve()), qd=qd, qdd=qdd)
 
 
 def estimated_direction(check: ReferenceCheck) -> tuple[tuple[float, float, float], str]:

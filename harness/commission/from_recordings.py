@@ -143,8 +143,9 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
                           segments: Sequence[Segment] | None = None, layout: Layout | str | None = None) -> Path:
     """out_dir/reference.csv from nominal recordings: q and the deviation (measured - nominal) of
     each recording, or of each of its segments (from, to in the file's time, s; default the cell's
-    [recording].teach), one after the other (a composite reference). Its header comment states the
-    sample step and the signal unit."""
+    [recording].teach), one after the other (a composite reference), with the logs' qd and qdd where
+    every one has them (recording_layout.measured_motion). Its header comment states the sample step
+    and the signal unit."""
     recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
     robot = scenario_robot(scenario)
     pieces: list[LogRecording] = []
@@ -172,10 +173,13 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
                              "teach from shorter segments (--from, --to)")
     source = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
     comment = reference_comment(step, pieces[0].unit, f"recorded: {source}")
-    _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
+    measured = [measured_motion(p) for p in pieces]
+    motion = {} if None in measured else {"qd": np.vstack([m[0] for m in measured]),
+                                          "qdd": np.vstack([m[1] for m in measured])}
+    _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment, motion)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return write_reference(out_dir / "reference.csv", q, deviation, comment)
+    return write_reference(out_dir / "reference.csv", q, deviation, comment, **motion)
 
 
 def _deviation(rec: LogRecording) -> np.ndarray:
@@ -191,7 +195,7 @@ def _deviation(rec: LogRecording) -> np.ndarray:
 
 
 def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray, deviation: np.ndarray,
-                                      settings: DetectorSettings, comment: str) -> None:
+                                      settings: DetectorSettings, comment: str, motion: dict) -> None:
     """The reference loaded into the detector FMU with the settings calibrate and replay give it, before
     it is written: a sample the detector refuses (a deviation, lever or scaled deviation beyond 1e300)
     is a RecordingError naming the recording and its line, not an error of every later step."""
@@ -200,7 +204,7 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
     from ..fmi.build import build_fmu
     from ..fmi.driver import Fmu, FmuError
     with tempfile.TemporaryDirectory(prefix="kamdtw-teach-") as tmp:
-        reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment)
+        reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment, **motion)
         try:
             with Fmu(build_fmu("KaMdtwDetector", tmp), start_values=settings.replace(reference_file=str(reference)).to_params(),
                      instance_name="detector"):

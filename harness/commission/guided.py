@@ -41,7 +41,7 @@ from .. import _palette as palette
 from ..detect.force_direction import angle_between_lines
 from ..detect.levers import signed_levers
 from ..detect.matched import matched
-from ..detect.reference import read_reference
+from ..detect.reference import read_reference, read_reference_samples
 from ..fmi.files import write_atomic
 from ..model.dh import BASE, TOOL
 from . import check as checking
@@ -133,8 +133,8 @@ def _png(fig, path: Path) -> Path:
 def _reference_figure(scenario: Scenario, reference: Path, path: Path) -> Path:
     """The taught reference: each joint's deviation, and its lever as the detector measures it."""
     from matplotlib.figure import Figure
-    q, deviation = read_reference(reference)
-    levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation).lever
+    q, deviation, qd, qdd = read_reference_samples(reference)
+    levers = matched(detector_settings(scenario, scenario_robot(scenario)), q, deviation, qd, qdd).lever
     from matplotlib.lines import Line2D
     from .report_contents import LEVER_FLOOR
     fig = Figure(figsize=(10, 1.6 * q.shape[1] + 0.6), layout="constrained")

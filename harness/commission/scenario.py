@@ -271,9 +271,12 @@ def parse_scenario(text: str, path: str = "<scenario>") -> Scenario:
         if not any(detector["force"]):
             r.fail("detector", "force", "the contact-force direction must not be zero")
     frame = r.choice(detector, "detector", "force_frame", FORCE_FRAMES, cell_task.force_frame)
-    if force_mode == "payload" and frame != "base":
-        r.fail("detector", "force_mode", "\"payload\" needs force_frame = \"base\" (force is then where gravity "
+    if force_mode in ("payload", "wrench") and frame != "base":
+        r.fail("detector", "force_mode", f"\"{force_mode}\" needs force_frame = \"base\" (force is then where gravity "
                f"points); this detector's force frame is \"{frame}\"")
+    if force_mode == "wrench" and not s.payload_mass > 0:
+        r.fail("detector", "force_mode", "\"wrench\" takes the payload's stated mass, inertia and centre of mass "
+               f"([task] payload_mass and the rest): payload_mass = {s.payload_mass:g} kg states none")
     s.detector = dict(detector)
     r.unknown(calibrate, "calibrate", {"runs", "pose_variation", "timing_variation", "pause", "margin", "profile"})
     s.calibrate_runs = r.number(calibrate, "calibrate", "runs", s.calibrate_runs, integer=True, low=2, high=1000)

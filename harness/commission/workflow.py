@@ -26,7 +26,7 @@ from . import check as reference_check, report
 from ..detect.matched import matched
 from ..detect.profile import (ThresholdProfile, bin_peaks, bin_starts, calibrate_profile, profile_limits, read_profile,
                               write_profile)
-from ..detect.reference import read_reference
+from ..detect.reference import read_reference, read_reference_samples
 from ..fmi.build import build_fmu
 from ..fmi.detector_settings import DetectorSettings
 from ..fmi.driver import FmuError
@@ -189,8 +189,8 @@ def teach(scenario: Scenario, out_dir: os.PathLike | str) -> Path:
 def _reference_check(settings: DetectorSettings, reference) -> reference_check.ReferenceCheck:
     """The reference judged for the detector with these settings (harness.commission.check): which
     joints to monitor, and what to do where the levers cannot see the force."""
-    q, deviation = read_reference(reference)
-    return reference_check.review_reference(settings, q, deviation, str(reference))
+    q, deviation, qd, qdd = read_reference_samples(reference)
+    return reference_check.review_reference(settings, q, deviation, str(reference), qd=qd, qdd=qdd)
 
 
 def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
@@ -198,9 +198,10 @@ def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
     FMU wrote (the same samples), so that replaying a recording of another rate or unit is warned of."""
     from ..detect.reference import write_reference
     from .recording_layout import reference_comment
-    q, deviation = read_reference(reference)
+    q, deviation, qd, qdd = read_reference_samples(reference)
     write_reference(reference, q, deviation,
-                    reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"))
+                    reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"),
+                    qd=qd, qdd=qdd)
 
 
 def false_alarm_bound(cycles_with_alarm: int, cycles: int, confidence: float = 0.95) -> float:
@@ -574,8 +575,8 @@ def threshold_params(thresholds: ArrayLike, n_joints: int | None = None, force_t
 def reference_view(settings: DetectorSettings, reference: os.PathLike | str) -> tuple[np.ndarray, np.ndarray]:
     """The reference's deviations unscaled and as the detector with these settings matches them
     (harness.detect.matched: its lever mode, force mode, frame and tool point), for the figures."""
-    q, dev = read_reference(reference)
-    return dev, matched(settings, q, dev).scaled
+    q, dev, qd, qdd = read_reference_samples(reference)
+    return dev, matched(settings, q, dev, qd, qdd).scaled
 
 
 RUN_FILES = ("recording.csv", *report.REPORT_FILES, "fmus")     # what a run folder holds

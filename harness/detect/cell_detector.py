@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..fmi.detector_settings import FORCE_FRAMES, DetectorSettings
+from ..model.dh import rpy_matrix
 from ..model.robots import Robot
 from .force_direction import loaded_samples
 from .matched import matched
@@ -21,8 +22,30 @@ from .matched import matched
 USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is below this cannot see it
 
 
+def payload_fields(robot: Robot, chain_tool: Sequence[float], mass: float, com: ArrayLike,
+                   inertia: ArrayLike) -> dict[str, float]:
+    """The detector's payload parameters (force_mode "wrench") for the robot's stated payload: its
+    mass, its centre of mass com (m, the robot's TCP frame) and inertia about it (kg m^2: xx, xy,
+    xz, yy, yz, zz, TCP-frame axes), turned into the detector's tool frame chain_tool (x, y, z,
+    roll, pitch, yaw in the DH table's last frame), which Robot.dh_alignment fixes to the same link."""
+    _, flange = robot.dh_alignment()
+    tcp = np.linalg.inv(flange)                   # the robot's TCP frame in the DH table's last frame
+    x, y, z, roll, pitch, yaw = (float(v) for v in chain_tool)
+    R_tool = rpy_matrix(roll, pitch, yaw)
+    c = R_tool.T @ (tcp[:3, :3] @ np.asarray(com, float) + tcp[:3, 3] - np.array([x, y, z]))
+    xx, xy, xz, yy, yz, zz = np.asarray(inertia, float).reshape(6)
+    R = R_tool.T @ tcp[:3, :3]
+    inertia_tool = R @ np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]) @ R.T
+    c = np.where(np.abs(c) < 1e-12, 0.0, c)        # a fitted alignment's rounding noise
+    fields = {"payload_mass": float(mass), **{f"payload_com_{a}": float(v) for a, v in zip("xyz", c)}}
+    for (i, j), name in zip(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), ("xx", "xy", "xz", "yy", "yz", "zz")):
+        value = inertia_tool[i, j]
+        fields[f"payload_inertia_{name}"] = float(0.0 if abs(value) < 1e-15 else value)
+    return fields
+
+
 def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame: str, tool: Sequence[float] | None,
-                           sample_step: float, **fields: Any) -> DetectorSettings:
+                           sample_step: float, payload: tuple | None = None, **fields: Any) -> DetectorSettings:
     """The detector's settings for a cell of this robot: its DH table, the tool point (x, y, z[,
     roll, pitch, yaw] in the DH table's last frame; None: the table's own, whose orientation is also
     kept where only a point is given) and fields (window, method, lever_min, lever_mode, force_mode,
@@ -30,8 +53,10 @@ def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame:
     turned into the DH table's base or tool frame (Robot.dh_force: the detector's chain has no base
     transform, and a URDF's base may be turned against the DH one, as the UR URDFs' is), except a
     tool-frame force with a tool that gives its orientation, which is in that tool frame already.
-    The payload's levers (force_mode "payload") take the robot's qd, qdd (velocity_source
-    "inputs"), their estimates assuming samples sample_step apart. Fields not given are the FMU's."""
+    The payload's levers (force_mode "payload", "wrench") take the robot's qd, qdd (velocity_source
+    "inputs"), their estimates assuming samples sample_step apart; its whole wrench's ("wrench") the
+    robot's stated payload (mass, com, inertia in the robot's TCP frame: payload_fields). Fields not
+    given are the FMU's."""
     chain = robot.dh
     if chain is None:
         raise ValueError(f"{robot.name} has no DH table; give the detector one (DhChain)")
@@ -41,8 +66,10 @@ def cell_detector_settings(robot: Robot, *, force: Sequence[float], force_frame:
     if force_frame == "base" or tool is None or len(tool) != 6:
         direction = robot.dh_force(direction, FORCE_FRAMES.index(force_frame))
         direction = np.where(np.abs(direction) < 1e-12, 0.0, direction)      # a fitted alignment's rounding noise
-    if fields.get("force_mode") == "payload":
+    if fields.get("force_mode") in ("payload", "wrench"):
         fields = {"velocity_source": "inputs", "velocity_sample_time": float(sample_step), **fields}
+    if fields.get("force_mode") == "wrench" and payload is not None:
+        fields = {**payload_fields(robot, chain.tool, *payload), **fields}
     return DetectorSettings.for_chain(chain, force_frame=force_frame, force_x=float(direction[0]),
                                       force_y=float(direction[1]), force_z=float(direction[2]), **fields)
 

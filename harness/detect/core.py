@@ -32,9 +32,11 @@ def library() -> ctypes.CDLL:
     lib.kamdtw_api_payload_levers.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, ctypes.c_double,
                                               _D, _D, _D, ctypes.c_int, _D, _D]
     lib.kamdtw_api_motion_filter.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, _D, ctypes.c_int, _D, _D]
+    lib.kamdtw_api_wrench_levers.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D,
+                                             ctypes.c_double, _D, _D, _D, ctypes.c_int, _D, _D, _D]
     for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_mdtw_strips,
                lib.kamdtw_api_dtw, lib.kamdtw_api_reference_check, lib.kamdtw_api_payload_levers,
-               lib.kamdtw_api_motion_filter):
+               lib.kamdtw_api_motion_filter, lib.kamdtw_api_wrench_levers):
         fn.restype = ctypes.c_int
     return lib
 
@@ -77,6 +79,28 @@ def payload_levers(chain: DhChain, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, 
     if rc != 0:
         raise ValueError("kamdtw_api_payload_levers rejected its arguments")
     return (lever[0], acceleration[0]) if single else (lever, acceleration)
+
+
+def wrench_levers(chain: DhChain, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, com: ArrayLike = (0.0, 0.0, 0.0),
+                  inertia: ArrayLike = (0.0,) * 6, down: ArrayLike = (0.0, 0.0, -1.0),
+                  gravity: float = 9.81) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The C core's levers of a payload's whole wrench (force.mode 2) for states (N, n) or (n,): its
+    centre of mass com in the tool frame (m), its inertia per unit mass (m^2: xx, xy, xz, yy, yz,
+    zz, tool frame); and the tool frame's angular velocity and acceleration (N, 3) or (3,) each."""
+    single = np.ndim(q) == 1
+    q, qd, qdd = (np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in (q, qd, qdd))
+    if not q.shape == qd.shape == qdd.shape:
+        raise ValueError(f"q {q.shape}, qd {qd.shape} and qdd {qdd.shape} must have one shape")
+    lever, omega, alpha = np.empty_like(q), np.empty((q.shape[0], 3)), np.empty((q.shape[0], 3))
+    c, inertia_, g = (np.ascontiguousarray(x, dtype=float) for x in (com, inertia, down))
+    if c.shape != (3,) or inertia_.shape != (6,):
+        raise ValueError(f"com {c.shape} must be (3,), inertia {inertia_.shape} (6,)")
+    keep, args = _chain_args(chain)
+    rc = library().kamdtw_api_wrench_levers(*args, _dp(c), _dp(inertia_), _dp(g), float(gravity), _dp(q), _dp(qd),
+                                            _dp(qdd), q.shape[0], _dp(lever), _dp(omega), _dp(alpha))
+    if rc != 0:
+        raise ValueError("kamdtw_api_wrench_levers rejected its arguments")
+    return (lever[0], omega[0], alpha[0]) if single else (lever, omega, alpha)
 
 
 def motion_filter(q: ArrayLike, window: int = 3, sample_time: float = 0.008) -> tuple[np.ndarray, np.ndarray]:
@@ -147,9 +171,9 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_new.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
-                                                ctypes.c_double, ctypes.c_int, ctypes.c_int]
+                                                ctypes.c_double, ctypes.c_int, ctypes.c_int, ctypes.c_double, _D, _D]
         lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
-        lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
+        lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, _D, _D, ctypes.c_int]
         lib.kamdtw_api_detector_reference.restype = ctypes.c_int
         lib.kamdtw_api_detector_step.argtypes = [ctypes.c_void_p, _D, _D, _D, _D, _D, _I, _I, _D, _D, _D, _D, _D]
         lib.kamdtw_api_detector_step.restype = ctypes.c_int
@@ -203,24 +227,35 @@ class CoreDetector:
         p = settings.to_params()
         self._keep, args = _chain_args(settings.chain())
         f = np.ascontiguousarray(settings.force, dtype=float)
-        self._keep.append(f)
+        com = np.ascontiguousarray([p[f"payload.com.{a}"] for a in "xyz"], dtype=float)
+        inertia = np.ascontiguousarray([p[f"payload.inertia.{a}"] for a in ("xx", "xy", "xz", "yy", "yz", "zz")],
+                                       dtype=float)
+        self._keep += [f, com, inertia]
         self.n = settings.n_joints
         self._ptr = _detector_lib().kamdtw_api_detector_new(
             *args, p["force.frame"], _dp(f), p["window"], p["method"], p["lever.min"], p["lever.mode"],
             p["referenceCapacity"], p["matcher"], p["force.mode"], p["force.gravity"], p["velocity.source"],
-            p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"])
+            p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"],
+            p["payload.mass"], _dp(com), _dp(inertia))
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
         self._raw, self._lever, self._scaled, self._force = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n), np.zeros(5)
         self._cells = ctypes.c_double()
 
-    def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
+    def set_reference(self, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
+                      qdd: ArrayLike | None = None) -> None:
         """Store a reference, q and deviation (N, n); ValueError if it exceeds the capacity. With the
-        payload's levers its qd and qdd are estimated from its q, as the FMU does for a reference file."""
+        payload's levers its qd and qdd (N, n) are the given ones, as a reference file's columns, where
+        the settings take the robot's (velocity_source "inputs"), else estimated from its q, as the FMU
+        does."""
         q = np.ascontiguousarray(q, dtype=float)
         d = np.ascontiguousarray(deviation, dtype=float)
-        if _detector_lib().kamdtw_api_detector_reference(self._ptr, _dp(q), _dp(d), q.shape[0]) != 0:
+        motion = [None if x is None else np.ascontiguousarray(x, dtype=float) for x in (qd, qdd)]
+        if any(x is not None and x.shape != q.shape for x in motion):
+            raise ValueError(f"qd and qdd must have the shape of q {q.shape}")
+        given = [None if qd is None or qdd is None else _dp(x) for x in motion]
+        if _detector_lib().kamdtw_api_detector_reference(self._ptr, _dp(q), _dp(d), *given, q.shape[0]) != 0:
             raise ValueError("the reference does not fit the detector's capacity")
 
     def step(self, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,

@@ -15,7 +15,7 @@ from ..fmi.detector_settings import DetectorSettings
 from ..model.dh import DhChain
 from .levers import signed_levers
 from .matching import force_projection, median_of_three, scale, task_force
-from .motion import MotionFilter, payload_levers
+from .motion import MotionFilter, payload_levers, wrench_levers
 
 
 @dataclass(frozen=True)
@@ -31,9 +31,12 @@ class Matched:
 def signed_levers_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
                      qdd: ArrayLike | None = None, chain: DhChain | None = None) -> np.ndarray:
     """The signed levers the detector with these settings measures at q ((n,) or (N, n)): for the
-    force direction in its frame, or (force.mode payload) a carried payload's from q, qd and qdd.
-    qd and qdd are needed for the payload's; chain: settings.chain(), given where it is at hand."""
+    force direction in its frame, or (force.mode payload, wrench) a carried payload's from q, qd and
+    qdd. qd and qdd are needed for the payload's; chain: settings.chain(), given where it is at hand."""
     chain = settings.chain() if chain is None else chain
+    if settings.force_mode == "wrench":
+        com, inertia = settings.payload_shape
+        return wrench_levers(chain, q, qd, qdd, com, inertia, settings.force, settings.force_gravity)
     if settings.uses_payload_levers:
         return payload_levers(chain, q, qd, qdd, settings.force, settings.force_gravity)
     return signed_levers(chain, q, settings.force, settings.frame)
@@ -62,8 +65,8 @@ def force_channel_of(settings: DetectorSettings, signed: ArrayLike, deviation: A
 def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,
               qdd: ArrayLike | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The qd and qdd the detector's payload levers take for samples q (N, n) seen from the first:
-    the given ones where it takes the robot's (velocity.source inputs), else estimated from q as
-    the FMU does (a reference's always are: give none); (None, None) where the levers need none."""
+    the given ones where it takes the robot's (velocity.source inputs: a reference file's qd, qdd
+    too), else estimated from q as the FMU does; (None, None) where the levers need none."""
     if not settings.uses_payload_levers:
         return None, None
     if settings.takes_motion_inputs and qd is not None and qdd is not None:

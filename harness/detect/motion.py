@@ -1,6 +1,7 @@
-"""The payload's dynamics in numpy (force.mode 1), the twin of the detector FMU's C code
+"""The payload's dynamics in numpy (force.mode 1 and 2), the twin of the detector FMU's C code
 (fmu_src/kamdtw/kinematics.c, motion_filter.c): the TCP point's acceleration from q, qd, qdd, the
-payload's levers J_v,k(q)^T (g - a_c) / |g|, and the estimate of qd, qdd from sampled q.
+payload's levers J_v,k(q)^T (g - a_c) / |g|, its whole wrench's J_k(q)^T [f; n] / |g|, and the
+estimate of qd, qdd from sampled q.
 """
 from __future__ import annotations
 
@@ -60,6 +61,56 @@ def payload_levers(chain: DhChain, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, 
         dirs, points, T = joint_axes(chain, qs[s])
         a, jac = _acceleration(chain, dirs, points, T[:3, 3], qds[s], qdds[s])
         out[s] = jac @ (g - a / gravity)
+    return out[0] if single else out
+
+
+def _symmetric(six: ArrayLike) -> np.ndarray:
+    """The symmetric 3x3 of (xx, xy, xz, yy, yz, zz)."""
+    xx, xy, xz, yy, yz, zz = np.asarray(six, float).reshape(6)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def tool_rotation(chain: DhChain, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The tool frame's angular velocity and acceleration in the base frame for one state (n,):
+    the sums over the revolute joints of z_k qd_k and of z_k qdd_k + (w_k x z_k) qd_k, w_k the
+    angular velocity of the body axis k is fixed to."""
+    dirs, _, _ = joint_axes(chain, np.asarray(q, float))
+    qd, qdd = np.asarray(qd, float), np.asarray(qdd, float)
+    omega, alpha = np.zeros(3), np.zeros(3)
+    for k in range(chain.n_joints):
+        if chain.joint_type[k] != PRISMATIC:
+            alpha = alpha + dirs[k] * qdd[k] + np.cross(omega, dirs[k]) * qd[k]
+            omega = omega + dirs[k] * qd[k]
+    return omega, alpha
+
+
+def wrench_levers(chain: DhChain, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, com: ArrayLike = (0.0, 0.0, 0.0),
+                  inertia: ArrayLike = (0.0,) * 6, down: ArrayLike = (0.0, 0.0, -1.0), gravity: float = 9.81) -> np.ndarray:
+    """force.mode 2's signed levers J_k(q)^T [f; n] / gravity for states (n,) or (N, n) each: the
+    joint torques per unit of weight of a payload whose centre of mass sits at com (tool frame, m)
+    and whose inertia about it per unit mass is inertia (m^2: xx, xy, xz, yy, yz, zz, tool frame):
+    f = gravity down - a_c, a_c the centre of mass's acceleration, and n = c x f - (I alpha +
+    omega x I omega) its moment about the TCP (c, I in the base frame). A payload of mass m of that
+    shape gives deviations m * gravity times these; with com and inertia zero they are payload_levers."""
+    if not gravity > 0:
+        raise ValueError(f"gravity = {gravity}: must be > 0")
+    g = unit(down) * gravity
+    per_mass = _symmetric(inertia)
+    q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
+    single = q.ndim == 1
+    qs, qds, qdds = (np.atleast_2d(x) for x in (q, qd, qdd))
+    out = np.empty_like(qs)
+    revolute = np.asarray(chain.joint_type) != PRISMATIC
+    for s in range(qs.shape[0]):
+        dirs, points, T = joint_axes(chain, qs[s])
+        R, p = T[:3, :3], T[:3, 3]
+        r = R @ np.asarray(com, float)
+        a, _ = _acceleration(chain, dirs, points, p + r, qds[s], qdds[s])
+        omega, alpha = tool_rotation(chain, qs[s], qds[s], qdds[s])
+        inertia_base = R @ per_mass @ R.T
+        f = g - a
+        n = np.cross(r, f) - (inertia_base @ alpha + np.cross(omega, inertia_base @ omega))
+        out[s] = (_columns(chain, dirs, points, p, chain.n_joints) @ f + revolute * (dirs @ n)) / gravity
     return out[0] if single else out
 
 

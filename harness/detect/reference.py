@@ -1,4 +1,5 @@
-"""The reference CSV: one row per sample, header q1..qN,deviation1..deviationN.
+"""The reference CSV: one row per sample, header q1..qN,deviation1..deviationN, optionally followed
+by qd1..qdN,qdd1..qddN (the joint velocities and accelerations, where they are known).
 
 The same format is read by the KaMdtwDetector FMU (parameter ``referenceFile``) and written by it
 (``referenceOutputFile``) at the end of a teach phase. Lines starting with '#' are comments; the
@@ -7,6 +8,7 @@ whole format is defined at the top of fmu_src/kamdtw/reference_csv.h.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import NamedTuple
 
 import os
 from pathlib import Path
@@ -26,23 +28,42 @@ class ReferenceFormatError(ValueError):
     """A reference file is malformed; the message names the file, line and column."""
 
 
-def header(n_joints: int) -> list[str]:
-    """The column names of a reference file for n_joints joints: q1..qn, deviation1..deviationn."""
-    return [f"q{k + 1}" for k in range(n_joints)] + [f"deviation{k + 1}" for k in range(n_joints)]
+def header(n_joints: int, motion: bool = False) -> list[str]:
+    """The column names of a reference file for n_joints joints: q1..qn, deviation1..deviationn, and
+    with motion qd1..qdn, qdd1..qddn after them."""
+    kinds = ("q", "deviation", "qd", "qdd") if motion else ("q", "deviation")
+    return [f"{kind}{k + 1}" for kind in kinds for k in range(n_joints)]
 
 
-def write_reference(path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike, comment: str | None = None) -> Path:
-    """Write samples q (N, n) and deviation (N, n) as a reference file."""
+class ReferenceSamples(NamedTuple):
+    """A reference file's samples, (N, n) each: qd and qdd None where the file has none."""
+    q: np.ndarray
+    deviation: np.ndarray
+    qd: np.ndarray | None
+    qdd: np.ndarray | None
+
+
+def write_reference(path: os.PathLike | str, q: ArrayLike, deviation: ArrayLike, comment: str | None = None,
+                    qd: ArrayLike | None = None, qdd: ArrayLike | None = None) -> Path:
+    """Write samples q (N, n) and deviation (N, n) as a reference file, with the joints' velocities
+    and accelerations qd, qdd (N, n) where both are given."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
-    if q.shape != deviation.shape:
-        raise ValueError(f"q has shape {q.shape} but deviation {deviation.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(deviation))):
-        raise ValueError("q and deviation must be finite (a reference sample cannot be NaN or Inf)")
+    columns = [("q", q), ("deviation", deviation)]
+    if (qd is None) != (qdd is None):
+        raise ValueError("give both qd and qdd, or neither")
+    if qd is not None:
+        columns += [("qd", np.atleast_2d(np.asarray(qd, dtype=float))), ("qdd", np.atleast_2d(np.asarray(qdd, dtype=float)))]
+    for name, values in columns[1:]:
+        if values.shape != q.shape:
+            raise ValueError(f"q has shape {q.shape} but {name} {values.shape}")
+    if not all(np.all(np.isfinite(values)) for _, values in columns):
+        raise ValueError(f"{', '.join(name for name, _ in columns)} must be finite (a reference sample cannot be NaN "
+                         "or Inf)")
     lines = [f"# kamdtw reference: {q.shape[0]} samples, {q.shape[1]} joints"]
     lines += [f"# {line}" for line in (comment or "").splitlines()]
-    lines.append(",".join(header(q.shape[1])))
-    lines += [",".join(repr(float(v)) for v in row) for row in np.hstack([q, deviation])]
+    lines.append(",".join(header(q.shape[1], qd is not None)))
+    lines += [",".join(repr(float(v)) for v in row) for row in np.hstack([values for _, values in columns])]
     return write_atomic(Path(path), "\n".join(lines) + "\n")
 
 
@@ -78,7 +99,14 @@ def _fields(raw: bytes, where: str, error: type[ValueError]) -> Iterator[tuple[i
 
 
 def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Read a reference file; returns (q, deviation), each (N, n). The format is defined at the top
+    """Read a reference file; returns (q, deviation), each (N, n) (read_reference_samples gives its
+    qd, qdd too). n_joints None takes the joint count from the header."""
+    samples = read_reference_samples(path, n_joints)
+    return samples.q, samples.deviation
+
+
+def read_reference_samples(path: os.PathLike | str, n_joints: int | None = None) -> ReferenceSamples:
+    """Read a reference file, with its qd and qdd where it has them. The format is defined at the top
     of fmu_src/kamdtw/reference_csv.h; this reader refuses what the FMU's parser refuses, with the
     same messages. n_joints None takes the joint count from the header."""
     path = Path(path)
@@ -86,23 +114,34 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
     lines = csv_fields(path, where, ReferenceFormatError)
 
     def header_joints(fields):
-        n = len(fields) // 2
-        return n if len(fields) >= 2 and len(fields) % 2 == 0 and fields == header(n) else 0
+        count = len(fields)
+        if count >= 2 and count % 2 == 0 and fields == header(count // 2):
+            return count // 2
+        if count >= 4 and count % 4 == 0 and fields == header(count // 4, True):
+            return count // 4
+        return 0
 
     def header_error(fields, n, line_no):
-        other, expected = header_joints(fields), header(n)
+        other, expected = header_joints(fields), header(n, True)
         pattern = f"q1..q{n},deviation1..deviation{n}"
         if other:
             return (f"{where} line {line_no}: the header is that of a reference of {other} joint"
                     f"{'' if other == 1 else 's'} (q1..q{other},deviation1..deviation{other}), but nJoints = {n}")
         for col, (want, got) in enumerate(zip(expected, fields), 1):
             if want != got:
+                optional = f", optionally followed by qd1..qd{n},qdd1..qdd{n}" if col > 2 * n else ""
                 missing = "; is the header line missing?" if is_finite_decimal(got) else ""
                 return (f"{where} line {line_no}, column {col}: header expected '{want}', found '{got[:40]}' "
-                        f"(for nJoints = {n} the header is {pattern}{missing})")
+                        f"(for nJoints = {n} the header is {pattern}{optional}{missing})")
         count = len(fields)
-        return (f"{where} line {line_no}: header has {count} column{'' if count == 1 else 's'}, "
-                f"{'expected' if count < len(expected) else 'more than the'} {len(expected)} for nJoints = {n} ({pattern})")
+        if count < 2 * n:
+            return (f"{where} line {line_no}: header has {count} column{'' if count == 1 else 's'}, expected {2 * n} "
+                    f"for nJoints = {n} ({pattern})")
+        if count < 4 * n:
+            return (f"{where} line {line_no}: header has {count} columns, expected {2 * n} for nJoints = {n} "
+                    f"({pattern}), or {4 * n} with qd1..qd{n},qdd1..qdd{n} after them")
+        return (f"{where} line {line_no}: header has {count} columns, more than the {4 * n} for nJoints = {n} "
+                f"({pattern},qd1..qd{n},qdd1..qdd{n})")
 
     names = None
     rows = []
@@ -112,9 +151,9 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
             if not n:
                 raise ReferenceFormatError(f"{where} line {line_no}: the header is not q1..qN,deviation1..deviationN "
                                            "for any number of joints N")
-            if fields != header(n):
+            if fields not in (header(n), header(n, True)):
                 raise ReferenceFormatError(header_error(fields, n, line_no))
-            names = header(n)
+            names = fields
             continue
         if len(rows) >= MAX_SAMPLES:
             raise ReferenceFormatError(f"{where} line {line_no}: more than {MAX_SAMPLES} samples (the limit)")
@@ -132,5 +171,6 @@ def read_reference(path: os.PathLike | str, n_joints: int | None = None) -> tupl
         pattern = f" q1..q{n_joints},deviation1..deviation{n_joints}" if n_joints is not None else ""
         raise ReferenceFormatError(f"{where} is empty: no header line{pattern}")
     data = np.array(rows, dtype=float).reshape(-1, len(names))
-    n = len(names) // 2
-    return data[:, :n], data[:, n:]
+    n = n_joints if n_joints is not None else header_joints(names)
+    columns = [data[:, k * n:(k + 1) * n] for k in range(len(names) // n)]
+    return ReferenceSamples(columns[0], columns[1], *(columns[2:] if len(columns) == 4 else (None, None)))

@@ -35,8 +35,8 @@ class Detector:
     With payload levers (force_mode "payload") the levers are a carried payload's,
     J_v,k^T (g - a_c) / |g| with g along the force direction (base frame): from the qd, qdd given
     to ``step`` when the settings take the robot's (velocity_source "inputs"), else (and always
-    for the reference) estimated from q by a ``MotionFilter(velocity_window, velocity_sample_time)``,
-    as the FMU does."""
+    for a reference without its own qd, qdd) estimated from q by a
+    ``MotionFilter(velocity_window, velocity_sample_time)``, as the FMU does."""
 
     def __init__(self, settings: DetectorSettings):
         self.settings = settings
@@ -58,14 +58,20 @@ class Detector:
         scaled, force = scaled_from_levers(self.settings, signed, deviation)
         return np.abs(signed), scaled, force, force_channel_of(self.settings, signed, deviation)
 
-    def set_reference(self, q: ArrayLike, deviation: ArrayLike) -> None:
-        """Store a reference (N, n); it is scaled once, here."""
+    def set_reference(self, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
+                      qdd: ArrayLike | None = None) -> None:
+        """Store a reference (N, n); it is scaled once, here. qd, qdd (N, n): its joints' motion,
+        as a reference file's columns give it, which the payload's levers take where the settings take
+        the robot's (velocity_source "inputs"); else they estimate it from q, from its first row."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         deviation = np.atleast_2d(np.asarray(deviation, dtype=float))
-        qd = qdd = None
-        if self.settings.uses_payload_levers:   # a reference holds no qd, qdd: estimated from its q, from its first row
+        if self.settings.uses_payload_levers:
             self._reference_motion.reset()
-            qd, qdd = self._reference_motion.run(q)
+            estimate = self._reference_motion.run(q)
+            if qd is None or qdd is None or not self.settings.takes_motion_inputs:
+                qd, qdd = estimate
+            else:
+                qd, qdd = np.atleast_2d(np.asarray(qd, float)), np.atleast_2d(np.asarray(qdd, float))
         _, scaled, _, channel = self._scale(q, deviation, qd, qdd)
         self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, np.atleast_2d(scaled)
         self.reference_force = np.atleast_1d(channel)

@@ -95,8 +95,8 @@ class DetectorRules:
             object.__setattr__(self, p.field, value)
         if not any(self.force):
             raise ValueError("force.x/y/z = (0, 0, 0): the contact-force direction must not be zero")
-        if self.force_mode == "payload" and self.force_frame != "base":
-            raise ValueError(f"force_mode = 'payload' needs force_frame = 'base' (force is then where gravity "
+        if self.force_mode in ("payload", "wrench") and self.force_frame != "base":
+            raise ValueError(f"force_mode = {self.force_mode!r} needs force_frame = 'base' (force is then where gravity "
                              f"points), not {self.force_frame!r}")
 
     # ------------------------------------------------------------ codecs
@@ -203,8 +203,18 @@ class DetectorRules:
 
     @property
     def uses_payload_levers(self) -> bool:
-        """Whether the levers are a carried payload's, from q, qd and qdd (force.mode payload)."""
-        return self.force_mode == "payload"
+        """Whether the levers are a carried payload's, from q, qd and qdd (force.mode payload, or
+        wrench: its whole wrench)."""
+        return self.force_mode in ("payload", "wrench")
+
+    @property
+    def payload_shape(self) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        """force.mode wrench's payload per unit mass: its centre of mass (tool frame, m) and its inertia
+        divided by its mass (m^2: xx, xy, xz, yy, yz, zz), as the FMU takes them."""
+        com = (self.payload_com_x, self.payload_com_y, self.payload_com_z)
+        inertia = (self.payload_inertia_xx, self.payload_inertia_xy, self.payload_inertia_xz, self.payload_inertia_yy,
+                   self.payload_inertia_yz, self.payload_inertia_zz)
+        return com, tuple(v / self.payload_mass for v in inertia)
 
     @property
     def takes_motion_inputs(self) -> bool:

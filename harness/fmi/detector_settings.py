@@ -22,7 +22,7 @@ LEVER_MODES = ('clamp', 'regularized', 'residual')
 FORCE_CHANNELS = ('force', 'projection')
 DEVIATION_FILTERS = ('none', 'median3')
 MATCHERS = ('auto', 'plain', 'lanes', 'strips', 'strips-avx2')
-FORCE_MODES = ('fixed', 'payload')
+FORCE_MODES = ('fixed', 'payload', 'wrench')
 VELOCITY_SOURCES = ('estimate', 'inputs')
 
 # Every parameter: its FMU name, field, type, per joint or not, choices and range.
@@ -89,7 +89,7 @@ PARAMETERS = (
               ''),
     Parameter('joint[k].threshold', 'joint_threshold', 'Real', True, None, None, None,
               (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
-    Parameter('force.mode', 'force_mode', 'Integer', False, FORCE_MODES, 0, 1,
+    Parameter('force.mode', 'force_mode', 'Integer', False, FORCE_MODES, 0, 2,
               'fixed'),
     Parameter('force.gravity', 'force_gravity', 'Real', False, None, 1e-12, None,
               9.81),
@@ -99,6 +99,26 @@ PARAMETERS = (
               3),
     Parameter('velocity.sampleTime', 'velocity_sample_time', 'Real', False, None, 1e-12, None,
               0.008),
+    Parameter('payload.mass', 'payload_mass', 'Real', False, None, 1e-12, None,
+              1.0),
+    Parameter('payload.com.x', 'payload_com_x', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.com.y', 'payload_com_y', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.com.z', 'payload_com_z', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.xx', 'payload_inertia_xx', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.xy', 'payload_inertia_xy', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.xz', 'payload_inertia_xz', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.yy', 'payload_inertia_yy', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.yz', 'payload_inertia_yz', 'Real', False, None, None, None,
+              0.0),
+    Parameter('payload.inertia.zz', 'payload_inertia_zz', 'Real', False, None, None, None,
+              0.0),
 )
 
 
@@ -197,20 +217,45 @@ class DetectorSettings(DetectorRules):
     # force.mode: Which force the levers are for: 0 a unit force of fixed direction force.x/y/z (the paper's); 1 a
     #   carried payload, s_k = J_v,k(q)^T (g - a_c) / |g| with a_c the TCP point's acceleration from q, qd, qdd, so that
     #   deviation / lever stays the payload's weight while the arm accelerates (needs force.frame = 0; force.x/y/z is
-    #   then where gravity points)
+    #   then where gravity points); 2 the payload's whole wrench at the TCP, s_k = J_k(q)^T [f; n] / |g| per unit mass
+    #   with f = g - a_c at its centre of mass payload.com and n = c x f - (I alpha + omega x I omega) its moment, I =
+    #   payload.inertia / payload.mass: its weight, inertia and the moments of an offset centre of mass and of its
+    #   rotation, so that deviation / lever stays its weight for a payload of that shape (force.frame = 0, as 1)
     force_mode: str = 'fixed'
-    # force.gravity: force.mode 1: magnitude |g| of gravity (the direction is force.x/y/z, base frame)
+    # force.gravity: force.mode 1, 2: magnitude |g| of gravity (the direction is force.x/y/z, base frame)
     force_gravity: float = 9.81
-    # velocity.source: force.mode 1: where qd and qdd come from: 0 estimated from q (least-squares quadratic through the
-    #   last velocity.window samples); 1 the inputs joint[k].qd and joint[k].qdd. A reference's are always estimated
-    #   from its q
+    # velocity.source: force.mode 1, 2: where qd and qdd come from: 0 estimated from q (least-squares quadratic through
+    #   the last velocity.window samples); 1 the inputs joint[k].qd and joint[k].qdd. A reference's: with 1 the inputs
+    #   while teaching and a reference file's columns qd, qdd where it has them (a taught reference's file then carries
+    #   them), else estimated from its q
     velocity_source: str = 'estimate'
-    # velocity.window: force.mode 1: samples N of the estimate of qd and qdd from q; qdd lags by about (N - 1) / 2
+    # velocity.window: force.mode 1, 2: samples N of the estimate of qd and qdd from q; qdd lags by about (N - 1) / 2
     #   samples where the acceleration changes, noise on q is averaged by a longer N
     velocity_window: int = 3
-    # velocity.sampleTime: force.mode 1: time between samples the estimate of qd and qdd assumes (a reference file holds
-    #   none); a step of another size is a warning, once
+    # velocity.sampleTime: force.mode 1, 2: time between samples the estimate of qd and qdd assumes (of a reference file
+    #   without qd, qdd too); a step of another size is a warning, once
     velocity_sample_time: float = 0.008
+    # payload.mass: force.mode 2: the carried payload's stated mass, which divides payload.inertia (what is matched is
+    #   its mass's scale: the task force is its weight)
+    payload_mass: float = 1.0
+    # payload.com.x: force.mode 2: the payload's centre of mass, x in the tool frame (from the TCP tool.x/y/z)
+    payload_com_x: float = 0.0
+    # payload.com.y: force.mode 2: the payload's centre of mass, y in the tool frame
+    payload_com_y: float = 0.0
+    # payload.com.z: force.mode 2: the payload's centre of mass, z in the tool frame
+    payload_com_z: float = 0.0
+    # payload.inertia.xx: force.mode 2: the payload's rotational inertia about its centre of mass, tool-frame axes: xx
+    payload_inertia_xx: float = 0.0
+    # payload.inertia.xy: force.mode 2: the payload's inertia, xy
+    payload_inertia_xy: float = 0.0
+    # payload.inertia.xz: force.mode 2: the payload's inertia, xz
+    payload_inertia_xz: float = 0.0
+    # payload.inertia.yy: force.mode 2: the payload's inertia, yy
+    payload_inertia_yy: float = 0.0
+    # payload.inertia.yz: force.mode 2: the payload's inertia, yz
+    payload_inertia_yz: float = 0.0
+    # payload.inertia.zz: force.mode 2: the payload's inertia, zz
+    payload_inertia_zz: float = 0.0
 
 
 DetectorSettings.PARAMETERS = PARAMETERS

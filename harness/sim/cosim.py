@@ -149,9 +149,9 @@ def cosimulate(robot_fmu: os.PathLike | str, detector_fmu: os.PathLike | str, pr
     robot_outputs = [name for v in ROBOT.joint_output for name in ROBOT.joint_names(v, n)]
     q_names, tau_names, nom_names = (ROBOT.joint_names(x, n) for x in ("q", "tau", "tauNominal"))
     motion_names = ROBOT.joint_names("qd", n) + ROBOT.joint_names("qdd", n)
-    # force.mode 1 with velocity.source 1: the robot's joint velocities and accelerations go to the
+    # force.mode 1 or 2 with velocity.source 1: the robot's joint velocities and accelerations go to the
     # detector's inputs of those names (otherwise the detector estimates them from q)
-    motion_inputs = det_params.get("force.mode", 0) == 1 and det_params.get("velocity.source", 0) == 1
+    motion_inputs = det_params.get("force.mode", 0) in (1, 2) and det_params.get("velocity.source", 0) == 1
     detector_outputs = [name for v in DETECTOR.joint_output for name in DETECTOR.joint_names(v, n)] + \
         list(DETECTOR.output)
     recorder = RunRecorder(recorded_variables(n))

@@ -3,8 +3,9 @@
  *
  *   reference_dump FILE N_JOINTS
  *
- * Prints "ok ROWS" and then one line per sample, q1..qN then deviation1..deviationN as the hex bits
- * of each double; or "error MESSAGE". */
+ * Prints "ok ROWS" (and " motion" where the file has qd and qdd) and then one line per sample,
+ * q1..qN, deviation1..deviationN (and qd1..qdN, qdd1..qddN) as the hex bits of each double; or
+ * "error MESSAGE". */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -26,10 +27,11 @@ int main(int argc, char **argv)
         printf("error %s\n", err);
         return 0;
     }
-    printf("ok %d\n", table.rows);
+    printf("ok %d%s\n", table.rows, table.qd != NULL ? " motion" : "");
     for (r = 0; r < table.rows; r++) {
-        for (k = 0; k < 2 * n; k++) {
-            double x = k < n ? table.q[k * table.rows + r] : table.deviation[(k - n) * table.rows + r];
+        for (k = 0; k < (table.qd != NULL ? 4 : 2) * n; k++) {
+            const double *columns[4] = {table.q, table.deviation, table.qd, table.qdd};
+            double x = columns[k / n][(k % n) * table.rows + r];
             uint64_t bits;
             memcpy(&bits, &x, sizeof bits);
             printf("%s%016llx", k ? " " : "", (unsigned long long)bits);

@@ -90,11 +90,12 @@ def _cycle(spec: Spec, run: Run, ctx: Context):
 
 
 def reference_run(spec: Spec, run: Run) -> dict:
-    """The taught cycle: nominal poses and timing; its q and deviation are the matchers'
-    reference, its phases say where each task phase lies in it, its levers which joints see the
-    task's force: with joints = "lever" the joints the reference check of commissioning monitors
-    for the paper's KA-mDTW (harness.detect.cell_detector.monitored_joints: median lever over the
-    loaded samples above usable_lever), the same for every detector; "all": every joint."""
+    """The taught cycle: nominal poses and timing; its q and deviation (with the robot's qd, qdd,
+    as a simulated teach stores them) are the matchers' reference, its phases say where each task
+    phase lies in it, its levers which joints see the task's force: with joints = "lever" the
+    joints the reference check of commissioning monitors for the paper's KA-mDTW
+    (harness.detect.cell_detector.monitored_joints: median lever over the loaded samples above
+    usable_lever), the same for every detector; "all": every joint."""
     ctx = context(spec, run.robot, run.task)
     cycle, rec = _cycle(spec, run, ctx)
     q = rec.joints("joint[k].q")
@@ -102,19 +103,20 @@ def reference_run(spec: Spec, run: Run) -> dict:
     median_lever = median_levers(matched(ctx.detector, q, deviation).lever, loaded_samples(deviation))
     monitored = monitored_of(ctx.detector, median_lever, spec.detectors["usable_lever"]) \
         if spec.detectors["joints"] == "lever" else np.ones(len(median_lever), bool)
-    return {"run": run, "q": q, "deviation": deviation, "phases": task_phases(cycle.program),
+    return {"run": run, "q": q, "deviation": deviation, "qd": rec.joints("joint[k].qd"),
+            "qdd": rec.joints("joint[k].qdd"), "phases": task_phases(cycle.program),
             "median_lever": median_lever, "monitored": monitored}
 
 
 def _with_reference_file(reference: dict, ctx: Context, run: Run) -> dict:
     """The reference as the detector FMU reads it: a file in this worker's folder, named by its
     content (a worker may serve several benchmarks)."""
-    digest = hashlib.sha256(np.ascontiguousarray(reference["q"]).tobytes() +
-                            np.ascontiguousarray(reference["deviation"]).tobytes()).hexdigest()[:20]
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(reference[key]).tobytes()
+                                     for key in ("q", "deviation", "qd", "qdd"))).hexdigest()[:20]
     path = ctx.work_dir / f"reference-{digest}.csv"
     if not path.exists():
         tmp = path.with_suffix(f".{run.index}.tmp")
-        write_reference(tmp, reference["q"], reference["deviation"])
+        write_reference(tmp, reference["q"], reference["deviation"], qd=reference["qd"], qdd=reference["qdd"])
         tmp.replace(path)
     return {**reference, "file": str(path)}
 
