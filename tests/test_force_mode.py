@@ -372,6 +372,48 @@ def test_scenario_force_mode_payload_sets_the_detector_and_is_refused_in_the_too
         parse_scenario(text.replace("[detector]\n", '[detector]\nforce_mode = "inertial"\n', 1), "bad.toml")
 
 
+
+def test_scenario_force_mode_wrench_takes_the_cells_stated_payload(tmp_path):
+    """force_mode = "wrench": the detector's payload is the cell's [task] payload in the detector's
+    tool frame (the built-in cell's tool point is the payload's centre of mass: no offset; a tool
+    point given at the flange leaves the centre of mass's 5 cm), its inertia as stated; the
+    packaged FMU and the SSP carry them; a payload without mass and the tool frame are refused."""
+    from harness.commission.cell import detector_settings
+    from harness.commission.export import export_ssp, package
+    from harness.commission.robot_table import scenario_robot
+    from harness.commission.scenario import BUILT_IN, ScenarioError, parse_scenario
+    text = (BUILT_IN / "load-manipulation.toml").read_text().replace('force_mode = "payload"', 'force_mode = "wrench"')
+    scenario = parse_scenario(text)
+    settings = detector_settings(scenario, scenario_robot(scenario))
+    assert (settings.force_mode, settings.velocity_source) == ("wrench", "inputs")
+    assert settings.payload_mass == scenario.payload_mass
+    assert (settings.payload_com_x, settings.payload_com_y, settings.payload_com_z) == (0.0, 0.0, 0.0)
+    xx, xy, xz, yy, yz, zz = scenario.payload_inertia
+    assert (settings.payload_inertia_xx, settings.payload_inertia_yy, settings.payload_inertia_zz) == \
+        pytest.approx((xx, yy, zz), abs=1e-15)
+    at_flange = parse_scenario(text.replace("[detector]\n", "[detector]\ntool = [0.0, 0.0, 0.0]\n", 1))
+    flange = detector_settings(at_flange, scenario_robot(at_flange))
+    assert flange.payload_com_z == pytest.approx(scenario.payload_com[2], abs=1e-12)
+    with pytest.raises(ScenarioError, match="payload_mass = 0"):
+        parse_scenario(re.sub(r"(?m)^payload_mass = .*$", "payload_mass = 0.0", text), "light.toml")
+    snap = (BUILT_IN / "snap-fit.toml").read_text().replace("[detector]\n", '[detector]\nforce_mode = "wrench"\n', 1)
+    with pytest.raises(ScenarioError, match=r"\"wrench\" needs force_frame = \"base\""):
+        parse_scenario(snap, "snap.toml")
+    from harness.detect.reference import write_reference
+    q, qd, qdd, dev = payload_cycle(n=80, seed=13)
+    reference = write_reference(tmp_path / "reference.csv", q, dev, qd=qd, qdd=qdd)
+    fmu = package(scenario, reference, np.ones(6), tmp_path / "cell.fmu")
+    import zipfile
+    with zipfile.ZipFile(fmu) as z:
+        described = z.read("modelDescription.xml").decode() + "".join(
+            z.read(name).decode(errors="replace") for name in z.namelist() if name.endswith((".txt", ".ssv", ".xml")))
+    assert "payload.inertia.zz" in described
+    ssp = export_ssp(scenario, reference, np.ones(6), tmp_path / "cell.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        bound = "".join(z.read(name).decode(errors="replace") for name in z.namelist() if name.endswith(".ssv"))
+    assert 'name="payload.mass"' in bound and "force.mode" in bound
+
+
 # ---------------------------------------------------------------- force.mode 2: the payload's whole wrench
 
 def pinocchio_wrench_levers(chain, q, qd, qdd, com, inertia, down, gravity):

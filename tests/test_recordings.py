@@ -748,6 +748,11 @@ def test_a_log_with_qd_alone_feeds_the_detector_the_logs_qd(runs, tmp_path, caps
     cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
     kamdtw("teach", cell, "--recording", write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot),
            "--out", tmp_path, capsys=capsys)
+    # the reference carries the log's qd and the qdd derived from it, for the reference's levers
+    from harness.detect.reference import read_reference_samples
+    taught = read_reference_samples(tmp_path / "reference.csv")
+    central = (taught.q[2:] - taught.q[:-2]) / (2 * 0.008)
+    assert taught.qd is not None and np.median(np.abs(central - taught.qd[1:-1])) <= 1e-2 * np.max(np.abs(taught.qd))
     thresholds = tmp_path / "thresholds.json"
     thresholds.write_text('{"thresholds": [1, 1, 1, 1, 1, 1], "force_threshold": 1}')
     rec = recs["nominal1"].copy()

@@ -153,6 +153,20 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     assert rtde.report.summary_data.alarm_samples.sum() > 0           # the 60 N collision, found either way
 
 
+def test_the_simulated_teach_stores_the_robots_qd_and_qdd(cell):
+    """A load cell's detector takes the robot's qd, qdd (force_mode "payload", velocity.source 1):
+    its taught reference holds them beside q, through the header comment the teach adds; they are
+    the derivatives of the reference's own q (central differences, away from the servo's jumps)."""
+    from harness.detect.reference import read_reference_samples
+    _, reference, _, _, _ = cell
+    samples = read_reference_samples(reference)
+    assert samples.qd is not None and samples.qd.shape == samples.q.shape == samples.qdd.shape
+    assert "# sample step: 0.008 s (125 Hz)" in reference.read_text().splitlines()[:4]
+    central = (samples.q[2:] - samples.q[:-2]) / (2 * 0.008)
+    assert np.median(np.abs(central - samples.qd[1:-1])) <= 1e-3 * np.max(np.abs(samples.qd))
+    assert np.max(np.abs(samples.qd)) > 0.1 and np.max(np.abs(samples.qdd)) > 1.0
+
+
 def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeypatch):
     """Ctrl-C in the middle of a teach: the FMUs are freed without fmi2Terminate, which would end
     the teach phase as if complete and write the partial reference over the good one."""

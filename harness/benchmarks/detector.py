@@ -37,6 +37,11 @@ def cell_signals(n: int, seed: int, places: int = 6) -> tuple[np.ndarray, np.nda
 # The cell files' default for a load: the residual channels and the task force's (lever.mode 2), the
 # payload's levers from the motion (force.mode 1); the paper's mode is lever.mode 0, force.mode 0.
 DEFAULT_LOAD = {"lever_mode": "residual", "force_mode": "payload"}
+# The same with the payload's whole wrench (force.mode 2): cell_signals' 2 kg load, its centre of
+# mass 5 cm along the tool's z, the inertia of a 10 cm cube about it.
+WRENCH_LOAD = {**DEFAULT_LOAD, "force_mode": "wrench", "payload_mass": 2.0, "payload_com_z": 0.05,
+               "payload_inertia_xx": 2.0 * 0.01 / 6, "payload_inertia_yy": 2.0 * 0.01 / 6,
+               "payload_inertia_zz": 2.0 * 0.01 / 6}
 
 
 def _time_steps(step, inputs, repeats: int) -> list[float]:
@@ -51,11 +56,12 @@ def _time_steps(step, inputs, repeats: int) -> list[float]:
 def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[int] = (1024, 4096, 16384), steps: int = 60,
                    slow_steps: int = 3) -> list[dict]:
     """Per-step times (6 joints) of the fast C step (the matcher the FMU picks on this CPU, through the
-    FMU's fmi2DoStep in the paper's mode and in the default load configuration, and the library
+    FMU's fmi2DoStep in the paper's mode, in the default load configuration and in it with the
+    payload's whole wrench (force.mode 2), and the library
     directly; and the portable lanes matcher) and of the baselines: the plain C O(m n)
     recomputation, the numpy implementation, and dtaidistance's subsequence alignment; plus the
-    memory of one detector. The fast C step and the two FMUs run in turns, sample by sample, so
-    that a slow spell of a shared machine falls on all three alike."""
+    memory of one detector. The fast C step and the three FMUs run in turns, sample by sample, so
+    that a slow spell of a shared machine falls on all four alike."""
     try:
         from dtaidistance.subsequence.dtw import subsequence_alignment
     except ImportError:
@@ -97,12 +103,14 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                 row["matcher"], row["memory"] = det.matcher, det.memory()
                 common = paper.replace(reference_file=str(ref_file))
                 with Fmu(fmu_path, start_values=common.to_params()) as paper_fmu, \
-                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD).to_params()) as default:
+                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD).to_params()) as default, \
+                        Fmu(fmu_path, start_values=common.replace(**WRENCH_LOAD).to_params()) as wrench:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
                     vrs = [paper_fmu.variables[x].valueReference for x in names]
-                    times = {"auto": [], "fmu": [], "fmu default": []}
+                    times = {"auto": [], "fmu": [], "fmu default": [], "fmu wrench": []}
                     for i, (a, b) in enumerate(warm + timed):
-                        for name, fmu in (("auto", None), ("fmu", paper_fmu), ("fmu default", default)):
+                        for name, fmu in (("auto", None), ("fmu", paper_fmu), ("fmu default", default),
+                                          ("fmu wrench", wrench)):
                             if fmu is not None:
                                 fmu.slave.setReal(vrs, list(a) + list(b))
                             t0 = time.perf_counter()
@@ -149,8 +157,10 @@ def print_detector_rows(rows: list[dict]) -> None:
     print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
           "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
     print("FMU doStep: the paper's mode (lever.mode 0, force.mode 0); FMU default: the cell files' default for a "
-          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two (fast C and both FMUs in turns)")
+          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two; FMU wrench: the default with "
+          "force.mode 2 (the payload's whole wrench), wrench/default its ratio (fast C and the FMUs in turns)")
     head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'FMU default':>13} {'default/paper':>13}" \
+           f" {'FMU wrench':>13} {'wrench/default':>14}" \
            f" {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
            f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
            f" {'dtai/fast':>10} {'memory':>9}"
@@ -160,7 +170,8 @@ def print_detector_rows(rows: list[dict]) -> None:
     for r in rows:
         f = r["auto"][0]
         print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r['fmu default']):>13} "
-              f"{r['fmu default'][0] / r['fmu'][0]:13.2f} {fmt(r.get('strips-avx2')):>13} "
+              f"{r['fmu default'][0] / r['fmu'][0]:13.2f} {fmt(r['fmu wrench']):>13} "
+              f"{r['fmu wrench'][0] / r['fmu default'][0]:14.2f} {fmt(r.get('strips-avx2')):>13} "
               f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
               f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
               f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")

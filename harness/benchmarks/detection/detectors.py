@@ -22,6 +22,11 @@ ka-mdtw-payload
             ka-mdtw-residual with force.mode 1: the levers of a carried payload, J_v^T (g - a_c) / |g|,
             with the recorded qd, qdd of the robot (velocity.source 1; the reference's estimated
             from its q); the same as ka-mdtw-residual for the tool-frame tasks, where it does not apply
+ka-mdtw-residual-wrench
+            ka-mdtw-payload with force.mode 2: the levers of the payload's whole wrench at the tool
+            point, J^T [f; n] / |g| per unit mass, with the cell's stated payload (its centre of mass
+            5 cm off the tool point, the robot FMU's default, and inertia); as ka-mdtw-payload the
+            robot's qd, qdd and, for the tool-frame tasks, ka-mdtw-residual
 ka-mdtw-residual-median
             ka-mdtw-residual with each deviation's median of three first (deviation.filter 1), as
             for a controller's logs with one-sample glitches of their nominal signal
@@ -53,9 +58,10 @@ from .spec import DETECTORS, MATCHERS, PROFILED, Spec
 def matcher_settings(detector: DetectorSettings, name: str, step: float) -> DetectorSettings:
     """The settings a matcher runs with: the cell's detector as MATCHERS[name] changes it. The
     payload's levers apply to base-frame tasks only: a tool-frame task keeps the fixed direction
-    (ka-mdtw-payload is then ka-mdtw-residual); their estimates assume samples `step` apart."""
+    (ka-mdtw-payload is then ka-mdtw-residual); their estimates assume samples `step` apart. The
+    whole wrench's take the cell's stated payload, which the cell's detector holds (context)."""
     changes: dict[str, Any] = dict(MATCHERS[name])
-    if changes.get("force_mode") == "payload":
+    if changes.get("force_mode") in ("payload", "wrench"):
         if detector.force_frame != "base":
             changes = {k: v for k, v in changes.items() if k not in ("force_mode", "velocity_source")}
         else:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ...detect.events import first_detection
-from ...detect.cell_detector import cell_detector_settings, median_levers, monitored_of
+from ...detect.cell_detector import cell_detector_settings, median_levers, monitored_of, payload_fields
 from ...detect.force_direction import loaded_samples
 from ...detect.matched import matched
 from ...detect.reference import write_reference
@@ -58,6 +58,16 @@ def _robot(name: str):
 
 
 @cache
+def _payload_shape(robot_fmu: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The robot FMU's payload centre of mass (TCP frame) and inertia (xx, xy, xz, yy, yz, zz), which
+    the benchmark's cycles keep (they set its mass only)."""
+    from fmpy import read_model_description
+    variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
+    return (tuple(float(variables[f"payload.com.{a}"].start) for a in "xyz"),
+            tuple(float(variables[f"payload.inertia.{a}"].start) for a in ("xx", "xy", "xz", "yy", "yz", "zz")))
+
+
+@cache
 def _coulomb_velocity(robot_fmu: Path) -> float:
     from fmpy import read_model_description
     variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
@@ -75,6 +85,10 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
                                  tool=robot.dh.tool, sample_step=spec.step, window=int(d["window"]),
                                  lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
                                  force_mode="fixed")
+    # the robot's stated payload, for the whole wrench's levers (force_mode "wrench"; unused otherwise)
+    if float(spec.cycle["payload_mass"]) > 0:
+        det = det.replace(**payload_fields(robot, det.chain().tool, float(spec.cycle["payload_mass"]),
+                                           *_payload_shape(robot_fmu)))
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir())
 

@@ -36,6 +36,9 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
             "ka-mdtw-payload": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "payload",
                                 "velocity_source": "inputs"},
+            # the payload's whole wrench (force_mode "wrench": its centre of mass off the tool point, its inertia)
+            "ka-mdtw-residual-wrench": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "wrench",
+                                        "velocity_source": "inputs"},
             # the residual mode with each deviation's median of three (deviation_filter "median3")
             "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
