@@ -455,16 +455,16 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
 
 
 def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_path):
-    """Up to 12 series are told apart: 12 distinct colours, and no two series within 5 of each other
+    """Up to 13 series are told apart: 13 distinct colours, and no two series within 5 of each other
     share a dash; every one of today's detectors shows in its own colour in the figure, the legend
     beside the panels, not on them."""
     from types import SimpleNamespace
     from PIL import Image
     from harness._palette import PALETTE, series_style
     from harness.benchmarks.detection.detectors import DETECTORS
-    styles = [series_style(i) for i in range(12)]
-    assert len({s.color for s in styles}) == 12 and len({s.marker for s in styles}) == 12
-    assert all(styles[i].dash != styles[j].dash for i in range(12) for j in range(i + 1, min(i + 5, 12)))
+    styles = [series_style(i) for i in range(13)]
+    assert len({s.color for s in styles}) == 13 and len({s.marker for s in styles}) == 13
+    assert all(styles[i].dash != styles[j].dash for i in range(13) for j in range(i + 1, min(i + 5, 13)))
     names = list(DETECTORS)
     assert 10 < len(names) <= len(PALETTE)
     bins = [5, 10, 20, 40, 80]

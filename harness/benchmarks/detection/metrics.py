@@ -297,7 +297,7 @@ def _series(ax, x, y, i: int, count: int, label: str, log: bool = False) -> None
 
 def plots(result: dict, out_dir: os.PathLike | str, table: list[dict] | None = None) -> list[Path]:
     """detection-vs-force.png and false-alarms-vs-variation.png, one panel per task; each detector
-    has the same colour, dash and marker in every panel (up to 12 distinct: harness._palette), its
+    has the same colour, dash and marker in every panel (up to 13 distinct: harness._palette), its
     points dodged sideways so that equal values stay visible, and one legend beside the panels."""
     from matplotlib.figure import Figure
     spec = result["spec"]
