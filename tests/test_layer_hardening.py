@@ -237,7 +237,11 @@ HEADER6 = "q1,q2,q3,q4,q5,q6,deviation1,deviation2,deviation3,deviation4,deviati
     ("# taught\n0.1,0.2,0.3,0.4,0.5,0.6,1,2,3,4,5,6\n",
      "line 2, column 1: header expected 'q1', found '0.1' (for nJoints = 6 the header is q1..q6,deviation1..deviation6; "
      "is the header line missing?)"),
-    (HEADER6 + ",time\n", "line 1: header has 13 columns, more than the 12 for nJoints = 6"),
+    (HEADER6 + ",time\n", "line 1, column 13: header expected 'qd1', found 'time' (for nJoints = 6 the header is "
+     "q1..q6,deviation1..deviation6, optionally followed by qd1..qd6,qdd1..qdd6)"),
+    (HEADER6 + "," + ",".join(f"{kind}{k}" for kind in ("qd", "qdd") for k in range(1, 7)) + ",time\n",
+     "line 1: header has 25 columns, more than the 24 for nJoints = 6 (q1..q6,deviation1..deviation6,qd1..qd6,"
+     "qdd1..qdd6)"),
 ])
 def test_reference_header_messages_say_what_was_expected(tmp_path, plain_detector, content, message):
     path = tmp_path / "ref.csv"
