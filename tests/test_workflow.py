@@ -308,7 +308,7 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     (the residual by default: torques in N m left by the task force), with its payload levers and
     its tool point (the payload's centre of mass), not divided by unsigned flange levers."""
     from harness.commission import report
-    from harness.detect.reference import read_reference
+    from harness.detect.reference import read_reference_samples
     scenario, reference, _, out, _ = cell
     drawn = {}
     figure_pngs = report.figure_pngs
@@ -325,10 +325,11 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     assert code == 0 and (tmp_path / "run" / "match.png").is_file()
     settings = detector_settings(scenario, scenario_robot(scenario))
     assert settings.lever_mode == "residual" and settings.force_mode == "payload"
-    q, deviation = read_reference(reference)
-    # the FMU's own: the reference taught again, each sample's scaled deviation as it stores it
-    # (unfiltered: the file holds the deviations the detector took, after its filter, already)
+    q, deviation, qd, qdd = read_reference_samples(reference)
+    # the FMU's own: the reference taught again from the robot's qd, qdd its file holds, each sample's
+    # scaled deviation as it stores it (unfiltered: the file holds the deviations the detector took,
+    # after its filter, already)
     held = run_detector(detector_fmu, q, deviation, parameters=settings.replace(deviation_filter="none").to_params(),
-                        teach=np.ones(len(q), bool), outputs=("scaled",)).joints("joint[k].scaled")
+                        teach=np.ones(len(q), bool), outputs=("scaled",), qd=qd, qdd=qdd).joints("joint[k].scaled")
     np.testing.assert_array_equal(drawn["reference"][0], deviation)
     np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)
