@@ -153,6 +153,20 @@ def test_replay_of_our_recording_and_of_a_ur_rtde_log(cell, tmp_path):
     assert rtde.report.summary_data.alarm_samples.sum() > 0           # the 60 N collision, found either way
 
 
+def test_the_simulated_teach_stores_the_robots_qd_and_qdd(cell):
+    """A load cell's detector takes the robot's qd, qdd (force_mode "payload", velocity.source 1):
+    its taught reference holds them beside q, through the header comment the teach adds; they are
+    the derivatives of the reference's own q (central differences, away from the servo's jumps)."""
+    from harness.detect.reference import read_reference_samples
+    _, reference, _, _, _ = cell
+    samples = read_reference_samples(reference)
+    assert samples.qd is not None and samples.qd.shape == samples.q.shape == samples.qdd.shape
+    assert "# sample step: 0.008 s (125 Hz)" in reference.read_text().splitlines()[:4]
+    central = (samples.q[2:] - samples.q[:-2]) / (2 * 0.008)
+    assert np.median(np.abs(central - samples.qd[1:-1])) <= 1e-3 * np.max(np.abs(samples.qd))
+    assert np.max(np.abs(samples.qd)) > 0.1 and np.max(np.abs(samples.qdd)) > 1.0
+
+
 def test_an_interrupted_re_teach_keeps_the_old_reference(cell, tmp_path, monkeypatch):
     """Ctrl-C in the middle of a teach: the FMUs are freed without fmi2Terminate, which would end
     the teach phase as if complete and write the partial reference over the good one."""
@@ -294,7 +308,7 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     (the residual by default: torques in N m left by the task force), with its payload levers and
     its tool point (the payload's centre of mass), not divided by unsigned flange levers."""
     from harness.commission.reports import report
-    from harness.detect.reference import read_reference
+    from harness.detect.reference import read_reference_samples
     scenario, reference, _, out, _ = cell
     drawn = {}
     figure_pngs = report.figure_pngs
@@ -311,10 +325,11 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     assert code == 0 and (tmp_path / "run" / "match.png").is_file()
     settings = detector_settings(scenario, scenario_robot(scenario))
     assert settings.lever_mode == "residual" and settings.force_mode == "payload"
-    q, deviation = read_reference(reference)
-    # the FMU's own: the reference taught again, each sample's scaled deviation as it stores it
-    # (unfiltered: the file holds the deviations the detector took, after its filter, already)
+    q, deviation, qd, qdd = read_reference_samples(reference)
+    # the FMU's own: the reference taught again from the robot's qd, qdd its file holds, each sample's
+    # scaled deviation as it stores it (unfiltered: the file holds the deviations the detector took,
+    # after its filter, already)
     held = run_detector(detector_fmu, q, deviation, parameters=settings.replace(deviation_filter="none").to_params(),
-                        teach=np.ones(len(q), bool), outputs=("scaled",)).joints("joint[k].scaled")
+                        teach=np.ones(len(q), bool), outputs=("scaled",), qd=qd, qdd=qdd).joints("joint[k].scaled")
     np.testing.assert_array_equal(drawn["reference"][0], deviation)
     np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ...detect.events import first_detection
-from ...detect.cell_detector import cell_detector_settings, median_levers, monitored_of
+from ...detect.cell_detector import cell_detector_settings, median_levers, monitored_of, payload_fields
 from ...detect.force_direction import loaded_samples
 from ...detect.matched import matched
 from ...detect.reference import write_reference
@@ -58,6 +58,16 @@ def _robot(name: str):
 
 
 @cache
+def _payload_shape(robot_fmu: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The robot FMU's payload centre of mass (TCP frame) and inertia (xx, xy, xz, yy, yz, zz), which
+    the benchmark's cycles keep (they set its mass only)."""
+    from fmpy import read_model_description
+    variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
+    return (tuple(float(variables[f"payload.com.{a}"].start) for a in "xyz"),
+            tuple(float(variables[f"payload.inertia.{a}"].start) for a in ("xx", "xy", "xz", "yy", "yz", "zz")))
+
+
+@cache
 def _coulomb_velocity(robot_fmu: Path) -> float:
     from fmpy import read_model_description
     variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
@@ -75,6 +85,10 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
                                  tool=robot.dh.tool, sample_step=spec.step, window=int(d["window"]),
                                  lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
                                  force_mode="fixed")
+    # the robot's stated payload, for the whole wrench's levers (force_mode "wrench"; unused otherwise)
+    if float(spec.cycle["payload_mass"]) > 0:
+        det = det.replace(**payload_fields(robot, det.chain().tool, float(spec.cycle["payload_mass"]),
+                                           *_payload_shape(robot_fmu)))
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir())
 
@@ -90,11 +104,12 @@ def _cycle(spec: Spec, run: Run, ctx: Context):
 
 
 def reference_run(spec: Spec, run: Run) -> dict:
-    """The taught cycle: nominal poses and timing; its q and deviation are the matchers'
-    reference, its phases say where each task phase lies in it, its levers which joints see the
-    task's force: with joints = "lever" the joints the reference check of commissioning monitors
-    for the paper's KA-mDTW (harness.detect.cell_detector.monitored_joints: median lever over the
-    loaded samples above usable_lever), the same for every detector; "all": every joint."""
+    """The taught cycle: nominal poses and timing; its q and deviation (with the robot's qd, qdd,
+    as a simulated teach stores them) are the matchers' reference, its phases say where each task
+    phase lies in it, its levers which joints see the task's force: with joints = "lever" the
+    joints the reference check of commissioning monitors for the paper's KA-mDTW
+    (harness.detect.cell_detector.monitored_joints: median lever over the loaded samples above
+    usable_lever), the same for every detector; "all": every joint."""
     ctx = context(spec, run.robot, run.task)
     cycle, rec = _cycle(spec, run, ctx)
     q = rec.joints("joint[k].q")
@@ -102,19 +117,20 @@ def reference_run(spec: Spec, run: Run) -> dict:
     median_lever = median_levers(matched(ctx.detector, q, deviation).lever, loaded_samples(deviation))
     monitored = monitored_of(ctx.detector, median_lever, spec.detectors["usable_lever"]) \
         if spec.detectors["joints"] == "lever" else np.ones(len(median_lever), bool)
-    return {"run": run, "q": q, "deviation": deviation, "phases": task_phases(cycle.program),
+    return {"run": run, "q": q, "deviation": deviation, "qd": rec.joints("joint[k].qd"),
+            "qdd": rec.joints("joint[k].qdd"), "phases": task_phases(cycle.program),
             "median_lever": median_lever, "monitored": monitored}
 
 
 def _with_reference_file(reference: dict, ctx: Context, run: Run) -> dict:
     """The reference as the detector FMU reads it: a file in this worker's folder, named by its
     content (a worker may serve several benchmarks)."""
-    digest = hashlib.sha256(np.ascontiguousarray(reference["q"]).tobytes() +
-                            np.ascontiguousarray(reference["deviation"]).tobytes()).hexdigest()[:20]
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(reference[key]).tobytes()
+                                     for key in ("q", "deviation", "qd", "qdd"))).hexdigest()[:20]
     path = ctx.work_dir / f"reference-{digest}.csv"
     if not path.exists():
         tmp = path.with_suffix(f".{run.index}.tmp")
-        write_reference(tmp, reference["q"], reference["deviation"])
+        write_reference(tmp, reference["q"], reference["deviation"], qd=reference["qd"], qdd=reference["qdd"])
         tmp.replace(path)
     return {**reference, "file": str(path)}
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import reference_check
 from ...detect.profile import ThresholdProfile, bin_peaks, bin_starts, calibrate_profile, profile_limits, write_profile
-from ...detect.reference import read_reference
+from ...detect.reference import read_reference, read_reference_samples
 from ...fmi.detector_settings import DetectorSettings
 from ...fmi.files import write_atomic
 from ...fmi.record import RunRecord
@@ -98,8 +98,8 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
 def _reference_check(settings: DetectorSettings, reference) -> reference_check.ReferenceCheck:
     """The reference judged for the detector with these settings (harness.commission.steps.reference_check): which
     joints to monitor, and what to do where the levers cannot see the force."""
-    q, deviation = read_reference(reference)
-    return reference_check.review_reference(settings, q, deviation, str(reference))
+    q, deviation, qd, qdd = read_reference_samples(reference)
+    return reference_check.review_reference(settings, q, deviation, str(reference), qd=qd, qdd=qdd)
 
 
 def thresholds_from_costs(runs: Sequence[np.ndarray], watched: np.ndarray, margin: float,

@@ -121,8 +121,9 @@ def _settings(scenario: Scenario, robot: Robot, step: float, recording: str) -> 
 def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     """out_dir/reference.csv from nominal recordings: q and the deviation (measured - nominal) of
     each recording, or of each of its segments (from, to in the file's time, s; default the cell's
-    [recording].teach), one after the other (a composite reference). Its header comment states the
-    sample step and the signal unit."""
+    [recording].teach), one after the other (a composite reference), with the logs' qd and qdd where
+    every one has them (recording_layout.measured_motion). Its header comment states the sample step
+    and the signal unit."""
     scenario, recordings, segments, layout = source.scenario, source.paths, source.segments, source.layout
     robot = scenario_robot(scenario)
     pieces: list[LogRecording] = []
@@ -150,10 +151,13 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
                              "teach from shorter segments (--from, --to)")
     taught_from = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
     comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}")
-    _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
+    measured = [m for m in (measured_motion(p) for p in pieces) if m is not None]
+    motion = {"qd": np.vstack([m[0] for m in measured]), "qdd": np.vstack([m[1] for m in measured])} \
+        if len(measured) == len(pieces) else {}
+    _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment, motion)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return write_reference(out_dir / "reference.csv", q, deviation, comment)
+    return write_reference(out_dir / "reference.csv", q, deviation, comment, **motion)
 
 
 def _deviation(rec: LogRecording) -> np.ndarray:
@@ -169,7 +173,7 @@ def _deviation(rec: LogRecording) -> np.ndarray:
 
 
 def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray, deviation: np.ndarray,
-                                      settings: DetectorSettings, comment: str) -> None:
+                                      settings: DetectorSettings, comment: str, motion: dict) -> None:
     """The reference loaded into the detector FMU with the settings calibrate and replay give it, before
     it is written: a sample the detector refuses (a deviation, lever or scaled deviation beyond 1e300)
     is a RecordingError naming the recording and its line, not an error of every later step."""
@@ -178,7 +182,7 @@ def _refuse_what_the_detector_refuses(pieces: list[LogRecording], q: np.ndarray,
     from ...fmi.build import build_fmu
     from ...fmi.driver import Fmu, FmuError
     with tempfile.TemporaryDirectory(prefix="kamdtw-teach-") as tmp:
-        reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment)
+        reference = write_reference(Path(tmp) / "reference.csv", q, deviation, comment, **motion)
         try:
             with Fmu(build_fmu("KaMdtwDetector", tmp), start_values=settings.replace(reference_file=str(reference)).to_params(),
                      instance_name="detector"):

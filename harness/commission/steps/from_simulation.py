@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...detect.reference import read_reference
+from ...detect.reference import read_reference, read_reference_samples
 from ...fmi.driver import FmuError
 from ..cell.cell_fmus import make_cell, run_cell
 from ..cell.scenario_program import anomaly_intervals, build_program, program_targets, varied_timing
@@ -77,9 +77,10 @@ def _state_rate_and_unit(reference: Path, scenario: Scenario) -> None:
     FMU wrote (the same samples), so that replaying a recording of another rate or unit is warned of."""
     from ...detect.reference import write_reference
     from ..logs.recording_layout import reference_comment
-    q, deviation = read_reference(reference)
+    q, deviation, qd, qdd = read_reference_samples(reference)
     write_reference(reference, q, deviation,
-                    reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"))
+                    reference_comment(scenario.step, "N·m", f"simulated: {scenario.name} ({scenario.source})"),
+                    qd=qd, qdd=qdd)
 
 
 def nominal_cycles(source: SimulatedCell, reference: os.PathLike | str, out_dir: os.PathLike | str) -> NominalRuns:

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from ..reports import report
 from ...detect.matched import matched
 from ...detect.profile import profile_limits, read_profile
-from ...detect.reference import read_reference
+from ...detect.reference import read_reference_samples
 from ...fmi.files import replacing_folder
 from ...fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
 from ...fmi.detector_settings import DetectorSettings
@@ -221,8 +221,8 @@ def replay(recording_path: os.PathLike | str, scenario: Scenario, reference: os.
 def reference_view(settings: DetectorSettings, reference: os.PathLike | str) -> tuple[np.ndarray, np.ndarray]:
     """The reference's deviations unscaled and as the detector with these settings matches them
     (harness.detect.matched: its lever mode, force mode, frame and tool point), for the figures."""
-    q, dev = read_reference(reference)
-    return dev, matched(settings, q, dev).scaled
+    q, dev, qd, qdd = read_reference_samples(reference)
+    return dev, matched(settings, q, dev, qd, qdd).scaled
 
 
 RUN_FILES = ("recording.csv", *report.REPORT_FILES, "fmus")     # what a run folder holds
