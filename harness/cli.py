@@ -151,10 +151,13 @@ def _cmd_teach(args) -> int:
     from .commission.workflow import teach
     scenario = _scenario(args)
     if args.recording:
-        from .commission.from_recordings import teach_from_recordings
+        from .commission.from_recordings import cell_layout, teach_from_recordings
         reference = teach_from_recordings(scenario, args.recording, _output(args.out, folder=True), _segments(args),
                                           args.layout)
         print(f"reference: {reference}")
+        from .model.dynamics_fit import fit_path, read_nominal_fit
+        if cell_layout(scenario, args.layout, args.recording[0]).nominal_source == "identified":
+            print(f"nominal: {fit_path(reference)}: {read_nominal_fit(fit_path(reference)).summary()}")
         return 0
     if scenario.targets is None:
         raise _no_task(scenario)

@@ -29,13 +29,16 @@ from ..detect.matching import median_of_three
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
 from ..fmi.record import LOG_LINE, RunRecord
+from ..model.dynamics_fit import (DynamicsFitError, Motion, NominalFit, fit_path, identify_nominal, model_parameters,
+                                  read_nominal_fit, write_nominal_fit)
 from ..model.robots import Robot
 from ..fmi.detector_settings import DetectorSettings
 from .cell import detector_settings
 from .robot_table import scenario_robot
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
-                               sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
+                               sniff_layout, warn_mismatches, at_reference_rate, measured_motion, derivatives,
+                               same_unit)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .report_contents import FalseAlarmRate
 from .workflow import (Calibration, Run, absolute_reference, reference_view, with_profile_thresholds,
@@ -72,16 +75,40 @@ def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os
 
 
 def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout | str | None = None,
-                   robot: Robot | None = None) -> LogRecording:
+                   robot: Robot | None = None, reference: os.PathLike | str | None = None) -> LogRecording:
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
-    for "zero")."""
+    for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
+    teach identifies it, identified_nominal)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
     if lay.nominal_source == "model":
         rec.tau_nominal = nominal_from_model(rec, robot, lay.filter_window)
+    if lay.nominal_source == "identified" and reference is not None:
+        fit = read_nominal_fit(fit_path(reference), robot.name, robot.n_joints)
+        if not same_unit(fit.unit, rec.unit):
+            raise RecordingError(f"recording '{path}' is in {rec.unit}, the nominal identified beside the reference "
+                                 f"'{reference}' in {fit.unit}: teach and calibrate on logs of one unit")
+        rec.tau_nominal = fit.predict(robot.model, rec.q, *derivatives(rec, lay.filter_window)[:2])
     return rec
+
+
+def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layout) -> NominalFit:
+    """The arm's nominal identified from logs (harness.model.dynamics_fit: base parameters and friction
+    by bounded least squares, in the logs' unit, cross-validated leaving one log out), each log's
+    tau_nominal set to it; q's derivatives as nominal = "model" takes them (derivatives)."""
+    motions = [Motion(rec.q, *derivatives(rec, layout.filter_window)[:2], rec.tau, Path(rec.source).name)
+               for rec in recs]
+    prior = model_parameters(robot.model, robot.drive.armature, robot.drive.viscous, robot.drive.coulomb)
+    try:
+        fit = identify_nominal(robot.model, prior, motions, recs[0].unit, robot.name,
+                               newton_metres=same_unit(recs[0].unit, "N·m"))
+    except DynamicsFitError as exc:
+        raise RecordingError(f"nominal = \"identified\" from {', '.join(repr(r.source) for r in recs)}: {exc}") from None
+    for rec, motion in zip(recs, motions):
+        rec.tau_nominal = fit.predict(robot.model, motion.q, motion.qd, motion.qdd)
+    return fit
 
 
 def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecording]:
@@ -148,14 +175,16 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
     recordings = [recordings] if isinstance(recordings, (str, os.PathLike)) else list(recordings)
     robot = scenario_robot(scenario)
     pieces: list[LogRecording] = []
-    for path in recordings:
-        rec = load_recording(path, scenario, layout, robot)
-        lay = cell_layout(scenario, layout, path)
-        pieces += cut(rec, segments if segments else lay.teach)
-    units = {p.unit for p in pieces}
+    loaded = [load_recording(path, scenario, layout, robot) for path in recordings]
+    units = {rec.unit for rec in loaded}
     if len(units) > 1:
         raise RecordingError(f"the recordings are in different units ({', '.join(sorted(units))}): a reference "
                              "holds one")
+    identified = cell_layout(scenario, layout, recordings[0]).nominal_source == "identified"
+    fit = identified_nominal(loaded, robot, cell_layout(scenario, layout, recordings[0])) if identified else None
+    for path, rec in zip(recordings, loaded):
+        lay = cell_layout(scenario, layout, path)
+        pieces += cut(rec, segments if segments else lay.teach)
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
@@ -175,6 +204,8 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
     _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if fit is not None:
+        write_nominal_fit(fit_path(out_dir / "reference.csv"), fit)
     return write_reference(out_dir / "reference.csv", q, deviation, comment)
 
 
@@ -267,7 +298,7 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
     _check_joints(reference, robot)
     logs, names = [], []
     for path in recordings:
-        for piece in cut(load_recording(path, scenario, layout, robot), segments):
+        for piece in cut(load_recording(path, scenario, layout, robot, reference), segments):
             logs.append(piece)
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
@@ -438,7 +469,7 @@ def replay_recording(recording: os.PathLike | str, scenario: Scenario, reference
     out_dir = Path(out_dir)
     robot = scenario_robot(scenario)
     segments = [segment] if segment else None
-    [rec] = cut(load_recording(recording, scenario, layout, robot), segments)
+    [rec] = cut(load_recording(recording, scenario, layout, robot, reference), segments)
     name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
     warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")

@@ -38,7 +38,7 @@ from .recording import (MAX_BYTES, MAX_LINE_BYTES, Recording, RecordingError, li
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 DELIMITERS = {"auto": None, ",": ",", ";": ";", "tab": "\t", "\t": "\t", "space": " ", " ": " "}
-NOMINAL_SOURCES = ("columns", "model", "zero")
+NOMINAL_SOURCES = ("columns", "model", "identified", "zero")
 RATE_TOLERANCE = 0.05      # a reference and a recording whose sample steps differ by more are warned of
 # A nominal column that leaves a deviation this many times the measured signal's own size (rms) explains
 # nothing of it: it holds another signal (a target moment read as a current, a temperature). An honest
@@ -63,7 +63,7 @@ class Layout:
     time_unit: str = "s"
     q: Spec = "q{k}"
     measured: Spec = "tau{k}"
-    nominal: Spec = "tauNominal{k}"     # or "model" / "zero" (see nominal_source)
+    nominal: Spec = "tauNominal{k}"     # or "model" / "identified" / "zero" (see nominal_source)
     qd: Spec | None = None
     qdd: Spec | None = None
     first_joint: int = 1                # the k of the first joint in {k} patterns
@@ -82,8 +82,9 @@ class Layout:
 
     @property
     def nominal_source(self) -> str:
-        """Where the nominal signal comes from: the log's columns, the robot's model, or zero."""
-        return self.nominal if self.nominal in ("model", "zero") else "columns"
+        """Where the nominal signal comes from: the log's columns, the robot's model, the model identified
+        from the teach logs (harness.model.dynamics_fit), or zero."""
+        return self.nominal if self.nominal in NOMINAL_SOURCES[1:] else "columns"
 
 
 PRESETS = {
@@ -164,12 +165,12 @@ def parse_layout_table(table: Any, fail: Callable[[str, str], NoReturn]) -> Layo
     for key in ("q", "measured", "nominal", "qd", "qdd"):
         if key in table:
             value = table[key]
-            if key == "nominal" and value in ("model", "zero"):
+            if key == "nominal" and value in NOMINAL_SOURCES[1:]:
                 changes[key] = value
                 continue
             problem = _spec_problem(value)
             if problem:
-                extra = ', or "model" or "zero"' if key == "nominal" else ""
+                extra = ', or "model", "identified" or "zero"' if key == "nominal" else ""
                 fail(key, f"{problem}{extra}")
             changes[key] = value
     if "first_joint" in table:
