@@ -362,6 +362,42 @@ def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     assert result.events[0]["detected"] and result.false_alarm_samples == 0, (result.events, result.false_alarm_samples)
 
 
+def test_an_identified_nominal_through_the_cli_detects_the_collision(runs, tmp_path, capsys):
+    """nominal = "identified" on UR CSV logs (currents, A; their target current columns unused): teach
+    fits the arm's nominal to the teach log and keeps it beside the reference, calibrate and replay take
+    the same fit, and the collision is detected with no false alarm."""
+    from harness.model.dynamics_fit import read_nominal_fit
+    recs, [(start, end, label)], robot = runs
+    logs = {name: write_ur_csv(tmp_path / f"{name}.csv", rec, robot) for name, rec in recs.items()}
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    cell.write_text(cell.read_text() + 'nominal = "identified"\n')
+    events = tmp_path / "events.csv"
+    events.write_text(f"start,end,label\n{UR_CSV_T0 + start!r},{UR_CSV_T0 + end!r},{label}\n")
+    out_dir = tmp_path / "cell"
+    printed, _ = kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    fit = read_nominal_fit(out_dir / "reference.nominal.json", "vp6242", 6)
+    assert fit.unit == "A" and fit.validation == "5-fold, contiguous blocks"
+    assert f"nominal: {out_dir / 'reference.nominal.json'}: {fit.summary()}" in printed
+    # the fit explains more of the current than zero does on every joint that carries more than noise
+    assert np.all(fit.residual_rms[:5] < 0.75 * fit.signal_rms[:5]), fit.summary()
+    kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
+           logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)
+    printed, warned = kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv",
+                             "--thresholds", out_dir / "thresholds.json", "--events", events,
+                             "--out", out_dir / "replay", capsys=capsys)
+    assert "events: 1 of 1 detected, 0 false-alarm samples outside them" in printed, printed
+    # replay's nominal is the fit's: the recording's tauNominal is its prediction on the log's q, qd
+    replayed = read_recording(out_dir / "replay" / "recording.csv")
+    from harness.commission.from_recordings import load_recording
+    log = load_recording(logs["collision"], parse_scenario(cell.read_text(), str(cell)), reference=out_dir / "reference.csv")
+    np.testing.assert_allclose(replayed.tau_nominal, log.tau_nominal, rtol=0, atol=1e-9)
+    (out_dir / "reference.nominal.json").unlink()
+    code = cli.main(["replay", str(logs["collision"]), str(cell), "--reference", str(out_dir / "reference.csv"),
+                     "--thresholds", str(out_dir / "thresholds.json"), "--out", str(out_dir / "again")])
+    assert code != 0
+    assert "reference.nominal.json' does not exist: teach with nominal = \"identified\"" in capsys.readouterr().err
+
+
 def write(tmp_path, text, name="log.csv"):
     path = tmp_path / name
     path.write_text(text)

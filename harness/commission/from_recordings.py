@@ -102,7 +102,7 @@ def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layou
                for rec in recs]
     prior = model_parameters(robot.model, robot.drive.armature, robot.drive.viscous, robot.drive.coulomb)
     try:
-        fit = identify_nominal(robot.model, prior, motions, recs[0].unit, robot.name,
+        fit = identify_nominal(robot.model, prior, motions, recs[0].unit, robot.name, robot.lower, robot.upper,
                                newton_metres=same_unit(recs[0].unit, "N·m"))
     except DynamicsFitError as exc:
         raise RecordingError(f"nominal = \"identified\" from {', '.join(repr(r.source) for r in recs)}: {exc}") from None

@@ -17,7 +17,7 @@ Per joint k:
   happens to excite); the others are combinations of them (beta = theta_base + K theta_rest);
 - the fit: bounded least squares (scipy.optimize.lsq_linear) on every standard parameter, with
   the physical constraints masses >= 0, armature >= 0, viscous >= 0, Coulomb >= 0 (the offset
-  is free), and a Tikhonov term (a share of each column's norm, chosen per joint among
+  is free), and a Tikhonov term (a share of each column's size over random states of the arm, chosen per joint among
   REGULARIZATIONS by the cross-validation) pulling theta towards the built-in model's parameters
   scaled to the log's unit: a direction the logs do not excite stays at the model's value instead
   of taking any value the noise likes, and a log too poor to fit the arm keeps the model. The inertias are not
@@ -43,7 +43,7 @@ from ..fmi.files import write_atomic
 COULOMB_VELOCITY = 0.01     # rad/s: tanh(qd / this) is the Coulomb term's sign, as RobotDynamics' nominal model
 DRIVE_TERMS = ("armature", "viscous", "coulomb", "offset")
 INERTIAL_TERMS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
-# the prior's weights tried, relative to each column's norm over the fitted samples; the cross-validation
+# the prior's weights tried, relative to each column's typical norm (_fit_joint); the cross-validation
 # chooses one per joint (1e-4: the data's own least squares, 10: the built-in model's parameters)
 REGULARIZATIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
 BASE_TOLERANCE = 1e-8       # |R_ii| under this share of |R_00| (unit-norm columns): a dependent column
@@ -268,17 +268,20 @@ def _sums(model: pin.Model, motion: Motion, prior: np.ndarray, chunk: int = 2000
     return _Sums(gram, moment, power, model_moment, model_power, len(motion.q))
 
 
-def _fit_joint(sums: _Sums, k: int, n: int, prior: np.ndarray, regularization: float) -> np.ndarray:
-    """Joint k's parameters (its columns) minimising |A x - y|^2 + regularization^2 |D (x - prior)|^2 with
-    D the columns' norms, masses, armature and friction >= 0: the bounded least squares of the normal
-    equations' Cholesky factor (the same minimiser as the stacked samples', at the columns' size)."""
+def _fit_joint(sums: _Sums, k: int, n: int, prior: np.ndarray, regularization: float, typical: np.ndarray
+               ) -> np.ndarray:
+    """Joint k's parameters (its columns) minimising |A x - y|^2 + regularization^2 |D (x - prior)|^2,
+    masses, armature and friction >= 0: the bounded least squares of the normal equations' Cholesky
+    factor (the same minimiser as the stacked samples', at the columns' size). D: each column's
+    typical norm over the arm's states (typical, per sample) for the fit's samples, so that a
+    parameter the logs hardly move is held as firmly as one they move fully: regularized by what it
+    would do on other motions, not by the little the logs show of it."""
     from scipy.linalg import cho_factor, solve_triangular
     from scipy.optimize import lsq_linear
     columns = _columns_of_joint(n, k)
     G, m = sums.gram[k], sums.moment[k]
-    norms = np.sqrt(np.diag(G))
-    # a column the samples never move is scaled as the largest one: the prior alone holds it
-    scale = np.where(norms > BASE_TOLERANCE * max(float(np.max(norms)), 1e-300), norms, max(float(np.max(norms)), 1.0))
+    scale = typical[k, columns] * np.sqrt(sums.samples)
+    scale = np.where(scale > 0, scale, max(float(np.max(scale)), 1.0))
     H = G / np.outer(scale, scale) + regularization ** 2 * np.eye(len(columns))
     g = m / scale + regularization ** 2 * prior[columns] * scale
     L, _ = cho_factor(H, lower=True)
@@ -304,13 +307,14 @@ def _model_in_unit(sums: _Sums, newton_metres: bool) -> np.ndarray:
 
 
 def identify_nominal(model: pin.Model, prior: ArrayLike, motions: list[Motion], unit: str, robot: str,
-                     newton_metres: bool = True) -> NominalFit:
+                     lower: ArrayLike, upper: ArrayLike, newton_metres: bool = True) -> NominalFit:
     """The fit of every motion (each a log, or a part of one) and its cross-validated residuals:
     leaving one motion out in turn where there are several, else FOLDS contiguous blocks of the one.
     Each joint's regularization is the one of REGULARIZATIONS with the least cross-validated residual
     (the fit keeps as much of the prior as the logs cannot tell from noise). prior: the built-in
     model's theta (model_parameters), in N·m; newton_metres: whether the signal is a torque in N·m
-    (the prior is then taken as it is, else scaled per joint to the signal by least squares)."""
+    (the prior is then taken as it is, else scaled per joint to the signal by least squares); lower,
+    upper: the joint limits (the states the regularization's column sizes are taken at)."""
     n = _check_model(model)
     prior = np.asarray(prior, dtype=float)
     motions = [m for m in motions if len(m.q)]
@@ -336,6 +340,8 @@ def identify_nominal(model: pin.Model, prior: ArrayLike, motions: list[Motion], 
     for more in part_sums[1:]:
         every = every + more
     scale = _model_in_unit(every, newton_metres)
+    # each column's rms over random states of the arm (a column times its parameter is in the signal's unit)
+    typical = np.sqrt(np.mean(regressor(model, *random_states(model, lower, upper)) ** 2, axis=0))
     theta, residual, model_residual = np.zeros((n, 14 * n)), np.zeros(n), np.zeros(n)
     for k in range(n):
         columns = _columns_of_joint(n, k)
@@ -343,13 +349,13 @@ def identify_nominal(model: pin.Model, prior: ArrayLike, motions: list[Motion], 
         # each fold's mean square per regularization; the one-standard-error rule (Hastie, Tibshirani &
         # Friedman 7.10): the strongest regularization whose mean is within a standard error of the best,
         # since folds of one path keep its speeds and the fit's freedom beyond that shows on other paths only
-        held_out = np.array([[_residual_power(held, k, _fit_joint(every + _negated(held), k, n, joint_prior, weight))
+        held_out = np.array([[_residual_power(held, k, _fit_joint(every + _negated(held), k, n, joint_prior, weight, typical))
                               / held.samples for weight in REGULARIZATIONS] for held in part_sums])
         mean = held_out.mean(axis=0)
         error = held_out.std(axis=0, ddof=1) / np.sqrt(len(part_sums))
         least = int(np.argmin(mean))
         chosen = max(r for r in range(len(REGULARIZATIONS)) if mean[r] <= mean[least] + error[least])
-        theta[k, columns] = _fit_joint(every, k, n, joint_prior, REGULARIZATIONS[chosen])
+        theta[k, columns] = _fit_joint(every, k, n, joint_prior, REGULARIZATIONS[chosen], typical)
         residual[k] = sum(held_out[i, chosen] * held.samples for i, held in enumerate(part_sums))
         model_residual[k] = _residual_power(every, k, joint_prior[columns])
     count = every.samples
