@@ -398,6 +398,40 @@ def test_an_identified_nominal_through_the_cli_detects_the_collision(runs, tmp_p
     assert "reference.nominal.json' does not exist: teach with nominal = \"identified\"" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("given", ["", 'method = "ka-mdtw"'])
+def test_logs_without_a_usable_nominal_are_matched_by_mdtw_unless_the_cell_says_otherwise(runs, tmp_path, capsys,
+                                                                                          given):
+    """nominal = "zero": the deviation is the signal (deviation rms / signal rms 1): check-reference states
+    the verdict, calibrate sets method mdtw where the cell file names no method, says so in
+    thresholds.json, and replay takes it back (the FMU's method parameter 1); an explicit ka-mdtw stays,
+    with a warning at teach and calibrate."""
+    import json
+    recs, _, robot = runs
+    logs = {name: write_ur_csv(tmp_path / f"{name}.csv", rec, robot) for name, rec in recs.items()}
+    cell = tmp_path / "cell.toml"
+    cell.write_text(f'[cell]\nrobot = "vp6242"\n[detector]\nwindow = "0.32 s"\n{given}\n[recording]\n'
+                    'preset = "ur-csv"\nnominal = "zero"\n')
+    out_dir = tmp_path / "cell"
+    _, warned = kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    assert ("method = \"ka-mdtw\" divides the deviation" in warned) == bool(given), warned
+    printed, _ = kamdtw("check-reference", cell, "--reference", out_dir / "reference.csv", capsys=capsys)
+    assert ("nominal: zero, deviation rms / signal rms 1.000 on the teach logs (usable up to 0.5): not usable: "
+            "the default matcher is mdtw") in printed, printed
+    _, warned = kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
+                       logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)
+    assert ("method = \"ka-mdtw\" divides the deviation" in warned) == bool(given), warned
+    stated = json.loads((out_dir / "thresholds.json").read_text())["nominal"]
+    assert stated["source"] == "zero" and stated["ratio"] == 1.0 and not stated["usable"]
+    assert stated["basis"] == "the calibration logs"
+    assert stated.get("method") == (None if given else "mdtw")
+    kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv", "--thresholds",
+           out_dir / "thresholds.json", "--out", out_dir / "replay", capsys=capsys)
+    replayed = read_recording(out_dir / "replay" / "recording.csv")
+    deviation, scaled = (np.column_stack([replayed.extra[f"joint[{k}].{v}"] for k in range(1, 7)])
+                         for v in ("deviation", "scaled"))
+    assert np.array_equal(scaled, deviation) == (not given)     # mDTW matches the deviation unscaled
+
+
 def write(tmp_path, text, name="log.csv"):
     path = tmp_path / name
     path.write_text(text)

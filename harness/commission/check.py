@@ -39,6 +39,7 @@ from ..fmi.files import write_atomic
 from ..model.dh import DhChain
 from .cell import detector_settings
 from .robot_table import scenario_robot
+from .nominal_check import stated_verdict
 from .scenario import Scenario
 
 SHARE_FLAG = 0.5       # a joint whose lever is below lever.min in more of the loaded samples is flagged
@@ -87,6 +88,7 @@ class ReferenceCheck:
     estimate: ForceEstimate | None  # the force direction the reference shows (None: no loaded sample)
     detector_direction_r2: float    # how much the detector's direction explains (magnitude free per sample)
     advice: list[str] = field(default_factory=list)
+    nominal: str = ""               # the verdict on the logs' nominal the reference states (nominal_check; "": none)
 
     def to_json(self) -> str:
         """The check as JSON text."""
@@ -116,6 +118,7 @@ class ReferenceCheck:
                          f"{_angle_to(self, best):.1f}° from it and explains {self.detector_direction_r2:.3f}")
         monitored = ", ".join(f"J{j.joint}" for j in self.joints if j.monitored) or "none"
         lines.append(f"recommended: monitor {monitored}; lever.min {self.recommended_lever_min:g} m")
+        lines += [f"nominal: {self.nominal}"] if self.nominal else []
         lines += [f"advice: {a}" for a in self.advice]
         return "\n".join(lines) + "\n"
 
@@ -253,7 +256,8 @@ def check_reference(scenario: Scenario, reference: os.PathLike | str) -> Referen
     q, d = read_reference(reference, n_joints=robot.n_joints)
     if len(q) < 2:
         raise ValueError(f"reference file '{reference}' has {len(q)} samples: a reference needs at least 2")
-    return review_reference(detector_settings(scenario, robot), q, d, str(Path(reference).resolve()))
+    check = review_reference(detector_settings(scenario, robot), q, d, str(Path(reference).resolve()))
+    return replace(check, nominal=stated_verdict(reference) or "")
 
 
 def estimated_direction(check: ReferenceCheck) -> tuple[tuple[float, float, float], str]:

@@ -18,7 +18,7 @@ import hashlib
 import os
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +35,11 @@ from ..model.robots import Robot
 from ..fmi.detector_settings import DetectorSettings
 from .cell import detector_settings
 from .robot_table import scenario_robot
+from .nominal_check import NominalVerdict, comment_line, default_method, nominal_verdict
 from .recording import RecordingError, write_recording
 from .recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
                                sniff_layout, warn_mismatches, at_reference_rate, measured_motion, derivatives,
-                               same_unit)
+                               same_unit, RecordingWarning)
 from .scenario import Scenario, ScenarioError, window_problem, window_samples
 from .report_contents import FalseAlarmRate
 from .workflow import (Calibration, Run, absolute_reference, reference_view, with_profile_thresholds,
@@ -200,7 +201,9 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
         raise RecordingError(f"the reference would have {len(q)} samples, more than a reference holds ({MAX_SAMPLES}): "
                              "teach from shorter segments (--from, --to)")
     source = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
-    comment = reference_comment(step, pieces[0].unit, f"recorded: {source}")
+    verdict = logs_verdict(loaded, cell_layout(scenario, layout, recordings[0]).nominal_source, "the teach logs", fit)
+    comment = reference_comment(step, pieces[0].unit, f"recorded: {source}") + "\n" + comment_line(verdict)
+    _warn_of_method(verdict, scenario)
     _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -302,6 +305,9 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
             logs.append(piece)
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
+    verdict = logs_verdict(logs, cell_layout(scenario, layout, recordings[0]).nominal_source, "the calibration logs")
+    method = _warn_of_method(verdict, scenario)
+    scenario = replace(scenario, detector={**scenario.detector, "method": method}) if method else scenario
     out_dir.mkdir(parents=True, exist_ok=True)
     runs, ends, steps = [], [], []
     settings = DetectorSettings()
@@ -319,7 +325,29 @@ def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, 
         ends.append(matched_ends)
         steps.append(rec.step)
     return calibrated_thresholds(scenario, robot, settings, reference, digest, runs, ends, out_dir, estimate_force,
-                                 float(np.median(steps)), method="leave one recording out", recordings=recordings)
+                                 float(np.median(steps)), method="leave one recording out", recordings=recordings,
+                                 nominal={**verdict.to_json(), **({"method": method} if method else {})})
+
+
+def logs_verdict(logs: Sequence[LogRecording], source: str, basis: str, fit: NominalFit | None = None) -> NominalVerdict:
+    """The nominal's verdict (nominal_check.nominal_verdict) on logs as read (their nominal set); for a
+    fit, on its cross-validated residuals."""
+    if fit is not None:
+        return nominal_verdict(fit.residual_rms ** 2, fit.signal_rms ** 2, source, f"{basis}, cross-validated")
+    with np.errstate(over="ignore", invalid="ignore"):
+        deviation = sum(np.sum((log.tau - log.tau_nominal) ** 2, axis=0) for log in logs)
+        signal = sum(np.sum(log.tau ** 2, axis=0) for log in logs)
+    return nominal_verdict(deviation, signal, source, basis)
+
+
+def _warn_of_method(verdict: NominalVerdict, scenario: Scenario) -> str | None:
+    """The matcher the verdict sets (None: the cell's), with a RecordingWarning where the cell file's own
+    is known to fail on such logs."""
+    method, warning = default_method(verdict, scenario.detector)
+    if warning:
+        import warnings
+        warnings.warn(RecordingWarning(warning), stacklevel=3)
+    return method
 
 
 def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:

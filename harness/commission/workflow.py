@@ -16,7 +16,7 @@ import os
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from ..detect.profile import (ThresholdProfile, bin_peaks, bin_starts, calibrate
                               write_profile)
 from ..detect.reference import read_reference
 from ..fmi.build import build_fmu
-from ..fmi.detector_settings import DetectorSettings
+from ..fmi.detector_settings import METHODS, DetectorSettings
 from ..fmi.driver import FmuError
 from ..fmi.files import replacing_folder, write_atomic
 from ..fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
@@ -72,6 +72,9 @@ class Calibration:
     reference_sha256: str = ""      # the reference file's SHA-256 ("": not known, an older thresholds.json)
     window: int = 0                 # the detector's window calibrated with, samples (0: not known, an older one)
     sample_step: float = 0.0        # the step of the samples calibrated on, s (0: not known, an older one)
+    # logs only: whether their nominal is usable (nominal_check.NominalVerdict) and the matcher that sets
+    # ("method", where the cell's [detector] names none; monitor, replay and package take it back)
+    nominal: dict = field(default_factory=dict)
 
     def to_json(self, folder: os.PathLike | str | None = None, **extra: Sequence[os.PathLike | str]) -> str:
         """The text of thresholds.json in folder: the reference's and the profile's paths (and
@@ -269,7 +272,8 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
                           runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
                           sample_step: float, variation: tuple[float, float, float] = (0.0, 0.0, 0.0),
                           method: str = "leave one run out",
-                          recordings: Sequence[os.PathLike | str] | None = None) -> Calibration:
+                          recordings: Sequence[os.PathLike | str] | None = None, nominal: dict | None = None
+                          ) -> Calibration:
     """The calibration rule, one for simulated runs and recordings alike: from each nominal run's
     costs and matched ends at its ready samples ((samples, channels): the joints', then the task
     force's where the detector has that channel), each watched channel's threshold is margin x its
@@ -279,7 +283,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
     settings on samples sample_step s apart, and say so (window, sample_step). Writes
     out_dir/threshold-profile.csv (with a profile) and out_dir/thresholds.json, which names the
     reference (relative to it) and its reference_sha256 (recordings: the recordings calibrated on,
-    listed too)."""
+    listed too; nominal: what Calibration.nominal states)."""
     checked = _reference_check(settings, reference)
     usable = np.array(checked.monitored)
     watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
@@ -296,7 +300,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
         reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
         force_estimated=estimate_force, advice=checked.advice,
         profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256,
-        window=int(settings.window), sample_step=float(sample_step))
+        window=int(settings.window), sample_step=float(sample_step), nominal=dict(nominal or {}))
     out_dir.mkdir(parents=True, exist_ok=True)
     if rule is not None:
         write_profile(out_dir / PROFILE_FILE, rule.make(range(len(runs))))
@@ -427,8 +431,10 @@ def read_force_threshold(path: os.PathLike | str) -> float:
 def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
     """The scenario with the force direction calibrate estimated from the reference (estimate_force),
     where thresholds (a Calibration, or a thresholds file's path) hold one; else the scenario as it
-    is. The thresholds were set with that direction, so the detector must run with it too."""
+    is. The thresholds were set with that direction, so the detector must run with it too; and so with
+    the matcher calibrate chose where the logs' nominal is not usable (Calibration.nominal's method)."""
     frame: str | None
+    scenario = _with_calibrated_method(scenario, thresholds)
     if isinstance(thresholds, Calibration):
         if not thresholds.force_estimated:
             return scenario
@@ -450,6 +456,21 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     else:
         return scenario
     return reference_check.with_force_direction(scenario, force, frame)
+
+
+def _with_calibrated_method(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
+    if isinstance(thresholds, Calibration):
+        method = thresholds.nominal.get("method")
+    elif isinstance(thresholds, (str, os.PathLike)):
+        nominal = _thresholds_document(thresholds).get("nominal")
+        method = nominal.get("method") if isinstance(nominal, dict) else None
+    else:
+        return scenario
+    if method is None or "method" in scenario.detector:
+        return scenario
+    if method not in METHODS:
+        raise ValueError(f"thresholds file '{thresholds}': nominal.method = {method!r}: one of {', '.join(METHODS)}")
+    return replace(scenario, detector={**scenario.detector, "method": method})
 
 
 def _thresholds_document(path: os.PathLike | str) -> dict:
