@@ -415,7 +415,7 @@ def test_logs_without_a_usable_nominal_are_matched_by_mdtw_unless_the_cell_says_
     _, warned = kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
     assert ("method = \"ka-mdtw\" divides the deviation" in warned) == bool(given), warned
     printed, _ = kamdtw("check-reference", cell, "--reference", out_dir / "reference.csv", capsys=capsys)
-    assert ("nominal: zero, deviation rms / signal rms 1.000 on the teach logs (usable up to 0.5): not usable: "
+    assert ("nominal: zero, deviation rms / signal rms 1.000 on the teach logs (usable up to 0.4): not usable: "
             "the default matcher is mdtw") in printed, printed
     _, warned = kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
                        logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)

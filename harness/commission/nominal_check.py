@@ -24,10 +24,12 @@ from numpy.typing import ArrayLike
 from ..fmi.text import open_regular
 from .recording import MAX_BYTES, MAX_LINE_BYTES, RecordingError
 
-# deviation rms / signal rms at most this: the nominal explains at least 1 - 0.5² = 75 % of the
-# signal's power. Measured on co-simulated logs: a model's nominal (its payload unmodelled) leaves
-# 0.1-0.3, a model 40 % light 0.4-0.5, zero 1 (docs/user-guide.md).
-USABLE_RATIO = 0.5
+# deviation rms / signal rms at most this: the nominal explains at least 1 - 0.4² = 84 % of the
+# signal's power. Measured on co-simulated load-manipulation logs (docs/user-guide.md): the
+# controller's model leaves 0.16 on a UR10e and 0.36 on a VP-6242 (its 2 kg payload's torques are
+# in the deviation, as they should be), a model 40 % light 0.47 on the UR10e (KA-mDTW then
+# false-alarmed on 4 of 8 nominal cycles, mDTW on none), zero 1 (3 of 8 against none)
+USABLE_RATIO = 0.4
 WITHOUT_NOMINAL = "mdtw"       # the matcher for logs without a usable nominal
 COMMENT = "nominal:"           # the reference's comment line that states the verdict at teach
 
