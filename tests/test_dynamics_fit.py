@@ -177,3 +177,22 @@ def test_the_fit_file_round_trips_and_names_what_does_not_fit(ur5, tmp_path):
         read_nominal_fit(tmp_path / "bad.json")
     with pytest.raises(ValueError, match="teach with nominal = \"identified\" writes it"):
         read_nominal_fit(tmp_path / "none.json")
+
+
+def test_the_nominal_rule_pools_the_joints_and_never_takes_zero():
+    """nominal_verdict: sqrt(sum of deviation squares / sum of signal squares) against USABLE_RATIO; the
+    matcher it sets only where the cell file names none, a warning where it names KA-mDTW."""
+    from harness.commission.nominal_check import USABLE_RATIO, default_method, nominal_verdict
+    rng = np.random.default_rng(8)
+    signal = rng.normal(0, [5.0, 50.0, 1.0], (500, 3))
+    for share in (0.2, 0.6):
+        deviation = share * signal
+        verdict = nominal_verdict(np.sum(deviation ** 2, axis=0), np.sum(signal ** 2, axis=0), "columns", "logs")
+        assert verdict.ratio == pytest.approx(np.linalg.norm(deviation) / np.linalg.norm(signal), rel=1e-12)
+        assert verdict.usable == (share <= USABLE_RATIO)
+        assert default_method(verdict, {}) == ((None, None) if verdict.usable else ("mdtw", None))
+    zero = nominal_verdict(np.zeros(3), np.ones(3), "zero", "logs")       # a zero deviation: still no nominal
+    assert not zero.usable
+    method, warning = default_method(zero, {"method": "ka-mdtw"})
+    assert method is None and 'method = "ka-mdtw" divides the deviation' in warning
+    assert default_method(zero, {"method": "mdtw"}) == (None, None)
