@@ -81,6 +81,8 @@ class Calibration:
         those of extra's lists of paths, e.g. the recordings) relative to it, so that a copy of
         the cell folder finds its own files."""
         document = asdict(self)
+        if not document["nominal"]:       # a simulated cell's thresholds.json stays as it was
+            del document["nominal"]
         if folder is not None:
             document["reference"] = stored_path(self.reference, folder)
             document["profile"] = stored_path(self.profile, folder) if self.profile else ""
