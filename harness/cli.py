@@ -158,7 +158,13 @@ def _cmd_example_logs(args) -> int:
 def _cmd_teach(args) -> int:
     from .commission.steps.pipeline import teach
     scenario = _scenario(args)
-    print(f"reference: {teach(_source(args, scenario), _output(args.out, folder=True))}")
+    reference = teach(_source(args, scenario), _output(args.out, folder=True))
+    print(f"reference: {reference}")
+    if args.recording:
+        from .commission.steps.from_recordings import cell_layout
+        from .model.dynamics_fit import fit_path, read_nominal_fit
+        if cell_layout(scenario, args.layout, args.recording[0]).nominal_source == "identified":
+            print(f"nominal: {fit_path(reference)}: {read_nominal_fit(fit_path(reference)).summary()}")
     return 0
 
 

@@ -361,6 +361,76 @@ def test_nominal_from_the_model_detects_the_collision(runs, tmp_path):
     assert result.events[0]["detected"] and result.false_alarm_samples == 0, (result.events, result.false_alarm_samples)
 
 
+def test_an_identified_nominal_through_the_cli_detects_the_collision(runs, tmp_path, capsys):
+    """nominal = "identified" on UR CSV logs (currents, A; their target current columns unused): teach
+    fits the arm's nominal to the teach log and keeps it beside the reference, calibrate and replay take
+    the same fit, and the collision is detected with no false alarm."""
+    from harness.model.dynamics_fit import read_nominal_fit
+    recs, [(start, end, label)], robot = runs
+    logs = {name: write_ur_csv(tmp_path / f"{name}.csv", rec, robot) for name, rec in recs.items()}
+    cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    cell.write_text(cell.read_text() + 'nominal = "identified"\n')
+    events = tmp_path / "events.csv"
+    events.write_text(f"start,end,label\n{UR_CSV_T0 + start!r},{UR_CSV_T0 + end!r},{label}\n")
+    out_dir = tmp_path / "cell"
+    printed, _ = kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    fit = read_nominal_fit(out_dir / "reference.nominal.json", "vp6242", 6)
+    assert fit.unit == "A" and fit.validation == "5-fold, contiguous blocks"
+    assert f"nominal: {out_dir / 'reference.nominal.json'}: {fit.summary()}" in printed
+    # the fit explains more of the current than zero does on every joint that carries more than noise
+    assert np.all(fit.residual_rms[:5] < 0.75 * fit.signal_rms[:5]), fit.summary()
+    kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
+           logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)
+    printed, warned = kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv",
+                             "--thresholds", out_dir / "thresholds.json", "--events", events,
+                             "--out", out_dir / "replay", capsys=capsys)
+    assert "events: 1 of 1 detected, 0 false-alarm samples outside them" in printed, printed
+    # replay's nominal is the fit's: the recording's tauNominal is its prediction on the log's q, qd
+    replayed = read_recording(out_dir / "replay" / "recording.csv")
+    from harness.commission.steps.from_recordings import load_recording
+    log = load_recording(logs["collision"], parse_scenario(cell.read_text(), str(cell)), reference=out_dir / "reference.csv")
+    np.testing.assert_allclose(replayed.tau_nominal, log.tau_nominal, rtol=0, atol=1e-9)
+    (out_dir / "reference.nominal.json").unlink()
+    code = cli.main(["replay", str(logs["collision"]), str(cell), "--reference", str(out_dir / "reference.csv"),
+                     "--thresholds", str(out_dir / "thresholds.json"), "--out", str(out_dir / "again")])
+    assert code != 0
+    assert "reference.nominal.json' does not exist: teach with nominal = \"identified\"" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("given", ["", 'method = "ka-mdtw"'])
+def test_logs_without_a_usable_nominal_are_matched_by_mdtw_unless_the_cell_says_otherwise(runs, tmp_path, capsys,
+                                                                                          given):
+    """nominal = "zero": the deviation is the signal (deviation rms / signal rms 1): check-reference states
+    the verdict, calibrate sets method mdtw where the cell file names no method, says so in
+    thresholds.json, and replay takes it back (the FMU's method parameter 1); an explicit ka-mdtw stays,
+    with a warning at teach and calibrate."""
+    import json
+    recs, _, robot = runs
+    logs = {name: write_ur_csv(tmp_path / f"{name}.csv", rec, robot) for name, rec in recs.items()}
+    cell = tmp_path / "cell.toml"
+    cell.write_text(f'[cell]\nrobot = "vp6242"\n[detector]\nwindow = "0.32 s"\n{given}\n[recording]\n'
+                    'preset = "ur-csv"\nnominal = "zero"\n')
+    out_dir = tmp_path / "cell"
+    _, warned = kamdtw("teach", cell, "--recording", logs["teach"], "--out", out_dir, capsys=capsys)
+    assert ("method = \"ka-mdtw\" divides the deviation" in warned) == bool(given), warned
+    printed, _ = kamdtw("check-reference", cell, "--reference", out_dir / "reference.csv", capsys=capsys)
+    assert ("nominal: zero, deviation rms / signal rms 1.000 on the teach logs (usable up to 0.4): not usable: "
+            "the default matcher is mdtw") in printed, printed
+    _, warned = kamdtw("calibrate", cell, "--reference", out_dir / "reference.csv", "--recording",
+                       logs["nominal1"], logs["nominal2"], logs["nominal3"], "--out", out_dir, capsys=capsys)
+    assert ("method = \"ka-mdtw\" divides the deviation" in warned) == bool(given), warned
+    stated = json.loads((out_dir / "thresholds.json").read_text())["nominal"]
+    assert stated["source"] == "zero" and stated["ratio"] == 1.0 and not stated["usable"]
+    assert stated["basis"] == "the calibration logs"
+    assert stated.get("method") == (None if given else "mdtw")
+    kamdtw("replay", logs["collision"], cell, "--reference", out_dir / "reference.csv", "--thresholds",
+           out_dir / "thresholds.json", "--out", out_dir / "replay", capsys=capsys)
+    replayed = read_recording(out_dir / "replay" / "recording.csv")
+    deviation, scaled = (np.column_stack([replayed.extra[f"joint[{k}].{v}"] for k in range(1, 7)])
+                         for v in ("deviation", "scaled"))
+    assert np.array_equal(scaled, deviation) == (not given)     # mDTW matches the deviation unscaled
+
+
 def write(tmp_path, text, name="log.csv"):
     path = tmp_path / name
     path.write_text(text)

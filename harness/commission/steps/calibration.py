@@ -59,7 +59,8 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
                           runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
                           sample_step: float, variation: tuple[float, float, float] = (0.0, 0.0, 0.0),
                           method: str = "leave one run out",
-                          recordings: Sequence[os.PathLike | str] | None = None) -> Calibration:
+                          recordings: Sequence[os.PathLike | str] | None = None, nominal: dict | None = None
+                          ) -> Calibration:
     """The calibration rule, one for simulated runs and recordings alike: from each nominal run's
     costs and matched ends at its ready samples ((samples, channels): the joints', then the task
     force's where the detector has that channel), each watched channel's threshold is margin x its
@@ -69,7 +70,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
     settings on samples sample_step s apart, and say so (window, sample_step). Writes
     out_dir/threshold-profile.csv (with a profile) and out_dir/thresholds.json, which names the
     reference (relative to it) and its reference_sha256 (recordings: the recordings calibrated on,
-    listed too)."""
+    listed too; nominal: what Calibration.nominal states)."""
     checked = _reference_check(settings, reference)
     usable = np.array(checked.monitored)
     watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
@@ -86,7 +87,7 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
         reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
         force_estimated=estimate_force, advice=checked.advice,
         profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256,
-        window=int(settings.window), sample_step=float(sample_step))
+        window=int(settings.window), sample_step=float(sample_step), nominal=dict(nominal or {}))
     out_dir.mkdir(parents=True, exist_ok=True)
     if rule is not None:
         write_profile(out_dir / PROFILE_FILE, rule.make(range(len(runs))))

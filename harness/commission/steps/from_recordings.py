@@ -19,6 +19,7 @@ import hashlib
 import os
 import tomllib
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,14 +28,18 @@ from ...detect.matching import median_of_three
 from ...detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ...detect.twin import run_detector
 from ...fmi.record import LOG_LINE, RunRecord
+from ...model.dynamics_fit import (DynamicsFitError, Motion, NominalFit, fit_path, identify_nominal, model_parameters,
+                                   read_nominal_fit, write_nominal_fit)
 from ...model.robots import Robot
 from ...fmi.detector_settings import DetectorSettings
 from ..cell.cell_fmus import detector_settings
 from ..cell.robot_table import scenario_robot
 from ..logs.recording import RecordingError
 from ..logs.recording_layout import (Layout, LogRecording, nominal_from_model, preset, read_log, reference_comment,
-                                     sniff_layout, warn_mismatches, at_reference_rate, measured_motion)
+                                     sniff_layout, warn_mismatches, at_reference_rate, measured_motion, derivatives,
+                                     same_unit, RecordingWarning)
 from ..cell.scenario import Scenario, ScenarioError, window_problem, window_samples
+from ..logs.nominal_check import NominalVerdict, comment_line, default_method, nominal_verdict
 from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolute_reference, detector_fmu_for
 
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
@@ -51,16 +56,40 @@ def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os
 
 
 def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout | str | None = None,
-                   robot: Robot | None = None) -> LogRecording:
+                   robot: Robot | None = None, reference: os.PathLike | str | None = None) -> LogRecording:
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
-    for "zero")."""
+    for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
+    teach identifies it, identified_nominal)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
     if lay.nominal_source == "model":
         rec.tau_nominal = nominal_from_model(rec, robot, lay.filter_window)
+    if lay.nominal_source == "identified" and reference is not None:
+        fit = read_nominal_fit(fit_path(reference), robot.name, robot.n_joints)
+        if not same_unit(fit.unit, rec.unit):
+            raise RecordingError(f"recording '{path}' is in {rec.unit}, the nominal identified beside the reference "
+                                 f"'{reference}' in {fit.unit}: teach and calibrate on logs of one unit")
+        rec.tau_nominal = fit.predict(robot.model, rec.q, *derivatives(rec, lay.filter_window)[:2])
     return rec
+
+
+def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layout) -> NominalFit:
+    """The arm's nominal identified from logs (harness.model.dynamics_fit: base parameters and friction
+    by bounded least squares, in the logs' unit, cross-validated leaving one log out), each log's
+    tau_nominal set to it; q's derivatives as nominal = "model" takes them (derivatives)."""
+    motions = [Motion(rec.q, *derivatives(rec, layout.filter_window)[:2], rec.tau, Path(rec.source).name)
+               for rec in recs]
+    prior = model_parameters(robot.model, robot.drive.armature, robot.drive.viscous, robot.drive.coulomb)
+    try:
+        fit = identify_nominal(robot.model, prior, motions, recs[0].unit, robot.name, robot.lower, robot.upper,
+                               newton_metres=same_unit(recs[0].unit, "N·m"))
+    except DynamicsFitError as exc:
+        raise RecordingError(f"nominal = \"identified\" from {', '.join(repr(r.source) for r in recs)}: {exc}") from None
+    for rec, motion in zip(recs, motions):
+        rec.tau_nominal = fit.predict(robot.model, motion.q, motion.qd, motion.qdd)
+    return fit
 
 
 def cut(rec: LogRecording, segments: Sequence[Segment] | None) -> list[LogRecording]:
@@ -127,14 +156,16 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     scenario, recordings, segments, layout = source.scenario, source.paths, source.segments, source.layout
     robot = scenario_robot(scenario)
     pieces: list[LogRecording] = []
-    for path in recordings:
-        rec = load_recording(path, scenario, layout, robot)
-        lay = cell_layout(scenario, layout, path)
-        pieces += cut(rec, segments if segments else lay.teach)
-    units = {p.unit for p in pieces}
+    loaded = [load_recording(path, scenario, layout, robot) for path in recordings]
+    units = {rec.unit for rec in loaded}
     if len(units) > 1:
         raise RecordingError(f"the recordings are in different units ({', '.join(sorted(units))}): a reference "
                              "holds one")
+    identified = cell_layout(scenario, layout, recordings[0]).nominal_source == "identified"
+    fit = identified_nominal(loaded, robot, cell_layout(scenario, layout, recordings[0])) if identified else None
+    for path, rec in zip(recordings, loaded):
+        lay = cell_layout(scenario, layout, path)
+        pieces += cut(rec, segments if segments else lay.teach)
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
@@ -150,13 +181,17 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
         raise RecordingError(f"the reference would have {len(q)} samples, more than a reference holds ({MAX_SAMPLES}): "
                              "teach from shorter segments (--from, --to)")
     taught_from = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
-    comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}")
+    verdict = logs_verdict(loaded, cell_layout(scenario, layout, recordings[0]).nominal_source, "the teach logs", fit)
+    comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}") + "\n" + comment_line(verdict)
+    _warn_of_method(verdict, scenario)
     measured = [m for m in (measured_motion(p) for p in pieces) if m is not None]
     motion = {"qd": np.vstack([m[0] for m in measured]), "qdd": np.vstack([m[1] for m in measured])} \
         if len(measured) == len(pieces) else {}
     _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment, motion)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if fit is not None:
+        write_nominal_fit(fit_path(out_dir / "reference.csv"), fit)
     return write_reference(out_dir / "reference.csv", q, deviation, comment, **motion)
 
 
@@ -248,10 +283,13 @@ def nominal_recordings(source: Recordings, reference: os.PathLike | str, out_dir
     _check_joints(reference, robot)
     logs, names = [], []
     for path in recordings:
-        for piece in cut(load_recording(path, scenario, layout, robot), segments):
+        for piece in cut(load_recording(path, scenario, layout, robot, reference), segments):
             logs.append(piece)
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
+    verdict = logs_verdict(logs, cell_layout(scenario, layout, recordings[0]).nominal_source, "the calibration logs")
+    method = _warn_of_method(verdict, scenario)
+    scenario = replace(scenario, detector={**scenario.detector, "method": method}) if method else scenario
     out_dir.mkdir(parents=True, exist_ok=True)
     records, steps = [], []
     settings = DetectorSettings()
@@ -267,7 +305,28 @@ def nominal_recordings(source: Recordings, reference: os.PathLike | str, out_dir
         records.append(out)
         steps.append(rec.step)
     return NominalRuns(records, settings, robot, float(np.median(steps)), method="leave one recording out",
-                       recordings=recordings)
+                       recordings=recordings, nominal={**verdict.to_json(), **({"method": method} if method else {})})
+
+
+def logs_verdict(logs: Sequence[LogRecording], source: str, basis: str, fit: NominalFit | None = None) -> NominalVerdict:
+    """The nominal's verdict (nominal_check.nominal_verdict) on logs as read (their nominal set); for a
+    fit, on its cross-validated residuals."""
+    if fit is not None:
+        return nominal_verdict(fit.residual_rms ** 2, fit.signal_rms ** 2, source, f"{basis}, cross-validated")
+    with np.errstate(over="ignore", invalid="ignore"):
+        deviation = sum(np.sum((log.tau - log.tau_nominal) ** 2, axis=0) for log in logs)
+        signal = sum(np.sum(log.tau ** 2, axis=0) for log in logs)
+    return nominal_verdict(deviation, signal, source, basis)
+
+
+def _warn_of_method(verdict: NominalVerdict, scenario: Scenario) -> str | None:
+    """The matcher the verdict sets (None: the cell's), with a RecordingWarning where the cell file's own
+    is known to fail on such logs."""
+    method, warning = default_method(verdict, scenario.detector)
+    if warning:
+        import warnings
+        warnings.warn(RecordingWarning(warning), stacklevel=3)
+    return method
 
 
 def _sample_rows(q: np.ndarray, deviation: np.ndarray) -> np.ndarray:
@@ -411,7 +470,7 @@ def prepared_replay(source: Recordings, reference: os.PathLike | str, watch: Wat
     segments = list(source.segments) if source.segments else None
     segment = segments[0] if segments else None
     robot = scenario_robot(scenario)
-    [rec] = cut(load_recording(recording, scenario, source.layout, robot), segments)
+    [rec] = cut(load_recording(recording, scenario, source.layout, robot, reference), segments)
     name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
     warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")

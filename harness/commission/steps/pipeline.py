@@ -111,7 +111,8 @@ def calibrate(source: Scenario | Source, reference: os.PathLike | str, out_dir: 
     channels = [calibration_channels(record, runs.settings) for record in runs.records]
     return calibrated_thresholds(source.scenario, runs.robot, runs.settings, reference, digest,
                                  [costs for costs, _ in channels], [ends for _, ends in channels], out_dir,
-                                 estimate_force, runs.sample_step, runs.variation, runs.method, runs.recordings)
+                                 estimate_force, runs.sample_step, runs.variation, runs.method, runs.recordings,
+                                 runs.nominal)
 
 
 def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, recordings: Sequence[os.PathLike | str],

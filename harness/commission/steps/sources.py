@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +72,7 @@ class NominalRuns:
     variation: tuple[float, float, float] = (0.0, 0.0, 0.0)    # pose, timing, pause (simulated runs)
     method: str = "leave one run out"   # how the false-alarm rate is estimated, as the report says
     recordings: Sequence[os.PathLike | str] | None = None       # the files the runs are of (listed in thresholds.json)
+    nominal: dict = field(default_factory=dict)   # logs only: their nominal's verdict, the matcher it sets
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,14 @@ import json
 import os
 import warnings
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import reference_check
+from ...fmi.detector_settings import METHODS
 from ..reports.report_contents import FalseAlarmRate
 from ..cell.scenario import Scenario
 
@@ -50,12 +51,17 @@ class Calibration:
     reference_sha256: str = ""      # the reference file's SHA-256 ("": not known, an older thresholds.json)
     window: int = 0                 # the detector's window calibrated with, samples (0: not known, an older one)
     sample_step: float = 0.0        # the step of the samples calibrated on, s (0: not known, an older one)
+    # logs only: whether their nominal is usable (nominal_check.NominalVerdict) and the matcher that sets
+    # ("method", where the cell's [detector] names none; monitor, replay and package take it back)
+    nominal: dict = field(default_factory=dict)
 
     def to_json(self, folder: os.PathLike | str | None = None, **extra: Sequence[os.PathLike | str]) -> str:
         """The text of thresholds.json in folder: the reference's and the profile's paths (and
         those of extra's lists of paths, e.g. the recordings) relative to it, so that a copy of
         the cell folder finds its own files."""
         document = asdict(self)
+        if not document["nominal"]:       # a simulated cell's thresholds.json stays as it was
+            del document["nominal"]
         if folder is not None:
             document["reference"] = stored_path(self.reference, folder)
             document["profile"] = stored_path(self.profile, folder) if self.profile else ""
@@ -153,8 +159,10 @@ def read_force_threshold(path: os.PathLike | str) -> float:
 def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
     """The scenario with the force direction calibrate estimated from the reference (estimate_force),
     where thresholds (a Calibration, or a thresholds file's path) hold one; else the scenario as it
-    is. The thresholds were set with that direction, so the detector must run with it too."""
+    is. The thresholds were set with that direction, so the detector must run with it too; and so with
+    the matcher calibrate chose where the logs' nominal is not usable (Calibration.nominal's method)."""
     frame: str | None
+    scenario = _with_calibrated_method(scenario, thresholds)
     if isinstance(thresholds, Calibration):
         if not thresholds.force_estimated:
             return scenario
@@ -176,6 +184,21 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     else:
         return scenario
     return reference_check.with_force_direction(scenario, force, frame)
+
+
+def _with_calibrated_method(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
+    if isinstance(thresholds, Calibration):
+        method = thresholds.nominal.get("method")
+    elif isinstance(thresholds, (str, os.PathLike)):
+        nominal = _thresholds_document(thresholds).get("nominal")
+        method = nominal.get("method") if isinstance(nominal, dict) else None
+    else:
+        return scenario
+    if method is None or "method" in scenario.detector:
+        return scenario
+    if method not in METHODS:
+        raise ValueError(f"thresholds file '{thresholds}': nominal.method = {method!r}: one of {', '.join(METHODS)}")
+    return replace(scenario, detector={**scenario.detector, "method": method})
 
 
 def _thresholds_document(path: os.PathLike | str) -> dict:
