@@ -155,12 +155,55 @@ def _cmd_teach(args) -> int:
         reference = teach_from_recordings(scenario, args.recording, _output(args.out, folder=True), _segments(args),
                                           args.layout)
         print(f"reference: {reference}")
+        _payload_summary(args, scenario, recorded=True)
         return 0
     if scenario.targets is None:
         raise _no_task(scenario)
     _no_segments(args)
     print(f"reference: {teach(scenario, _output(args.out, folder=True))}")
+    _payload_summary(args, scenario, recorded=False)
     return 0
+
+
+def _payload_summary(args, scenario, recorded: bool) -> None:
+    """teach's summary of a load cell: the payload the teach run shows beside the one the cell states,
+    warned of where they differ (not with --quiet)."""
+    from .commission.payload_check import states_payload
+    if args.quiet or not states_payload(scenario):
+        return
+    lines, warnings = _identified_payload(args, scenario, recorded)
+    for line in lines:
+        print(line)
+    for warning in warnings:
+        print(f"kamdtw {args.command}: warning: {warning}", file=sys.stderr)
+
+
+def _identified_payload(args, scenario, recorded: bool) -> tuple[list[str], list[str]]:
+    from .commission.payload_check import cell_payload, payload_report, recorded_payload
+    from .model.payload import PayloadIdentificationError
+    try:
+        estimate = recorded_payload(scenario, args.recording, _segments(args), args.layout) if recorded else \
+            cell_payload(scenario, getattr(args, "out", None))
+    except PayloadIdentificationError as exc:
+        if args.command == "identify-payload":
+            raise CommandError(str(exc)) from None
+        return [], [f"payload not identified: {exc}"]
+    return payload_report(scenario, estimate)
+
+
+def _cmd_identify_payload(args) -> int:
+    scenario = _scenario(args)
+    if not args.recording:
+        from .commission.payload_check import states_payload
+        if not states_payload(scenario):
+            raise CommandError(f"{scenario.source or scenario.name}: not a load-manipulation cell: give --recording")
+        _no_segments(args)
+    lines, warnings = _identified_payload(args, scenario, recorded=bool(args.recording))
+    for line in lines:
+        print(line)
+    for warning in warnings:
+        print(f"kamdtw {args.command}: warning: {warning}", file=sys.stderr)
+    return 1 if warnings else 0
 
 
 def _no_segments(args) -> None:
@@ -548,6 +591,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default="cell", help="output folder (default: ./cell)")
     recording_args(p, "nominal recording(s) to teach from instead of simulating (repeat for a composite reference)",
                    nargs=None)
+    segment_args(p, "start of a segment of the recording (s, in its own time); repeat with --to for several")
+
+    p = command("identify-payload", _cmd_identify_payload, "identify the carried payload from the teach run",
+                "Identify the payload a load cell carries (mass, centre of mass in the TCP frame and, where the motion "
+                "excites it, inertia) by least squares from the teach run's deviations (measured - nominal torques) "
+                "and the arm's kinematics, with 1-sigma uncertainties, from the simulated cell or from --recording; "
+                "print it beside the cell's stated payload. Exit 1 when they differ beyond the uncertainty.")
+    scenario_args(p, reference=False, thresholds=False)
+    recording_args(p, "nominal recording(s) to identify from instead of simulating", nargs=None)
     segment_args(p, "start of a segment of the recording (s, in its own time); repeat with --to for several")
 
     p = command("calibrate", _cmd_calibrate, "set per-joint thresholds from nominal cycles",

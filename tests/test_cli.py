@@ -247,7 +247,9 @@ def test_the_fmus_warnings_are_shown_once_each(tmp_path, capsys):
     long_window = tmp_path / "window.toml"
     long_window.write_text(SMALL.replace("window = 40", "window = 2000"))
     code, out, err = run(capsys, "teach", long_window, "--out", tmp_path)
-    assert code == 0 and out == f"reference: {tmp_path / 'reference.csv'}\n"
+    lines = out.splitlines()        # the reference, then the load cell's payload, identified and stated
+    assert code == 0 and lines[0] == f"reference: {tmp_path / 'reference.csv'}"
+    assert [line.split(":")[0] for line in lines[1:]] == ["payload identified", "payload stated"]
     assert err == ("kamdtw teach: warning: detector: the taught reference has 600 samples, fewer than window = 2000: "
                    "the matches span less than the reference phases the window holds\n")
     code, out, err = run(capsys, "--quiet", "teach", long_window, "--out", tmp_path)
