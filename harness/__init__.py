@@ -67,6 +67,9 @@ _API = {
     "read_tcp_recording": "commission.identify", "write_robot_table": "commission.identify",
     "check_reference": "commission.check", "review_reference": "commission.check",
     "ReferenceCheck": "commission.check", "JointCheck": "commission.check",
+    # identifying a carried payload
+    "identify_payload": "model.payload", "PayloadEstimate": "model.payload", "cell_payload": "commission.payload_check",
+    "recorded_payload": "commission.payload_check",
     # every step in one go
     "commission_cell": "commission.guided", "Commissioning": "commission.guided",
     "CommissioningStep": "commission.guided",
@@ -88,6 +91,7 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .commission.demo import Demo, run_demo
     from .commission.export import export_ssp, package
     from .commission.identify import Identification, identify_dh, read_tcp_recording, write_robot_table
+    from .commission.payload_check import cell_payload, recorded_payload
     from .commission.recording import RecordingError, read_recording, write_recording
     from .commission.robot_table import scenario_robot
     from .commission.from_recordings import (Replay, calibrate_from_recordings, read_events, replay, replay_recording,
@@ -108,6 +112,7 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .fmi.driver import Fmu, FmuError, run_fmu
     from .fmi.record import RunRecord
     from .model.axes_dh import dh_from_axes
+    from .model.payload import PayloadEstimate, identify_payload
     from .model.dh import DhChain
     from .model.ik import solve_ik
     from .model.robots import Robot, load_robot, load_urdf, robot_names

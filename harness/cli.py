@@ -16,6 +16,7 @@ from . import __version__
 EXAMPLES = """
 a cell's commissioning, step by step (SCENARIO: a file, or a built-in one: {scenarios}):
   kamdtw teach SCENARIO --out cell
+  kamdtw identify-payload SCENARIO
   kamdtw check-reference SCENARIO --reference cell/reference.csv
   kamdtw calibrate SCENARIO --reference cell/reference.csv --out cell
   kamdtw monitor SCENARIO --reference cell/reference.csv --thresholds cell/thresholds.json --out cell/run1

@@ -301,6 +301,34 @@ def test_momentum_observer_gives_the_external_torque(tiny):
     assert np.abs(r[40:50]).max() < 0.05 * np.abs(expected).max()      # no force yet: no residual
 
 
+def test_the_observer_with_the_payloads_model_leaves_what_its_model_gets_wrong(tiny):
+    # The arm holds a pose and picks up the payload at 0.4 s: the observer without a payload model
+    # sees the payload's weight as an external torque, the one with the exact model nothing, the one
+    # with 10 % more mass a tenth of the weight with the opposite sign (pinocchio's gravity torques).
+    ctx = execute.context(tiny, "vp6242", "load-manipulation")
+    q0 = np.array([0.3, 0.9, 0.6, 0.4, 0.9, 0.2])
+    traj = point_to_point([q0, q0], 1.2, 0.008)
+    attached = traj.t > 0.4
+    program = Program(traj.t, traj.q, traj.qd, traj.qdd, {"payload.attached": attached})
+    rec = cosimulate(ctx.robot_fmu, ctx.detector_fmu, program, {**ctx.robot_parameters, "noise.torque": 0.0},
+                     ctx.detector.to_params())
+    q, qd, tau = (rec.joints(f"joint[k].{v}") for v in ("q", "qd", "tau"))
+    dt = np.diff(np.r_[0.0, rec["time"]])
+
+    def residual(name=None):
+        return momentum_observer(ctx.observer_model, q, qd, tau - ctx.friction(qd), dt, 40.0, 25,
+                                 ctx.payload_models.get(name), attached)[-1]
+    exact = ctx.payload_models["observer-payload"]
+    weight = pin.computeGeneralizedGravity(exact, exact.createData(), q[-1]) - \
+        pin.computeGeneralizedGravity(ctx.observer_model, ctx.observer_model.createData(), q[-1])
+    scale = np.abs(weight).max()
+    assert np.allclose(residual(), -weight, atol=0.02 * scale)
+    assert np.abs(residual("observer-payload")).max() < 0.02 * scale
+    assert np.allclose(residual("observer-payload-mass"), 0.1 * weight, atol=0.02 * scale)
+    off = residual("observer-payload-com")
+    assert 0.02 * scale < np.abs(off).max() < 0.5 * scale        # 1 cm of a 5 cm lever: a share of the weight
+
+
 def test_detectors_are_calibrated_on_cycles_they_are_never_scored_on(two_workers):
     runs = {r.index: r for r in two_workers["runs"]}
     calibrated = set(two_workers["calibrated"])
@@ -455,16 +483,17 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
 
 
 def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_path):
-    """Up to 12 series are told apart: 12 distinct colours, and no two series within 5 of each other
+    """Up to 15 series are told apart: 15 distinct colours, and no two series within 5 of each other
     share a dash; every one of today's detectors shows in its own colour in the figure, the legend
     beside the panels, not on them."""
     from types import SimpleNamespace
     from PIL import Image
     from harness._palette import PALETTE, series_style
     from harness.benchmarks.detection.detectors import DETECTORS
-    styles = [series_style(i) for i in range(12)]
-    assert len({s.color for s in styles}) == 12 and len({s.marker for s in styles}) == 12
-    assert all(styles[i].dash != styles[j].dash for i in range(12) for j in range(i + 1, min(i + 5, 12)))
+    count = len(PALETTE)
+    styles = [series_style(i) for i in range(count)]
+    assert len({s.color for s in styles}) == count and len({s.marker for s in styles}) == count
+    assert all(styles[i].dash != styles[j].dash for i in range(count) for j in range(i + 1, min(i + 5, count)))
     names = list(DETECTORS)
     assert 10 < len(names) <= len(PALETTE)
     bins = [5, 10, 20, 40, 80]

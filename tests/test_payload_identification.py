@@ -177,3 +177,21 @@ def test_identify_payload_alone(nominal_log, tmp_path, capsys):
     assert code == 1 and out == ""
     assert err.strip().splitlines() == [f"kamdtw identify-payload: error: {BUILT_IN / 'snap-fit.toml'}: not a "
                                         "load-manipulation cell: give --recording"]
+
+
+def test_a_log_without_velocities_gives_a_coarser_payload_within_its_uncertainty(nominal_log, tmp_path):
+    # q alone: q'' from a filter of q misses the accelerations between samples; the uncertainty,
+    # counted by the residuals' correlation time, still covers the error, and no mismatch is seen
+    lines = nominal_log.read_text().splitlines()
+    header = lines[1].split(",")
+    keep = [i for i, name in enumerate(header) if not name.endswith((".qd", ".qdd"))]
+    assert len(keep) < len(header)
+    q_only = tmp_path / "q-only.csv"
+    q_only.write_text("\n".join([lines[0]] + [",".join(r.split(",")[i] for i in keep) for r in lines[1:]]) + "\n")
+    with_velocities = recorded_payload(load_scenario("load-manipulation"), [nominal_log])
+    estimate = recorded_payload(load_scenario("load-manipulation"), [q_only])
+    assert estimate.samples == with_velocities.samples          # the same carried samples found
+    assert estimate.mass_std > 3 * with_velocities.mass_std
+    assert abs(estimate.mass - 2.0) < 4 * estimate.mass_std
+    assert np.all(np.abs(estimate.com - (0.0, 0.0, 0.05)) < 4 * estimate.com_std)
+    assert estimate.mismatches(2.0, (0.0, 0.0, 0.05)) == []

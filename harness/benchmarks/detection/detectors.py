@@ -25,6 +25,11 @@ ka-mdtw-payload
 ka-mdtw-residual-median
             ka-mdtw-residual with each deviation's median of three first (deviation.filter 1), as
             for a controller's logs with one-sample glitches of their nominal signal
+observer-payload, observer-payload-mass, observer-payload-com
+            the observer with the payload's model on the last body while the program holds it
+            (payload.attached), as a controller's collision detection with the payload's data typed
+            in: exact, with 10 % more mass, and with its centre of mass 1 cm off along the TCP's x
+            (spec.OBSERVER_PAYLOADS); the observer itself for a task that carries no payload
 ka-mdtw-profile, ka-mdtw-residual-profile
             the same costs as ka-mdtw and ka-mdtw-residual (one FMU run serves both), against a
             threshold profile along the reference instead of one threshold per joint: each
@@ -34,7 +39,7 @@ ka-mdtw-profile, ka-mdtw-residual-profile
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +51,7 @@ from scipy import signal
 from ...detect.twin import run_detector
 from ...fmi.detector_settings import DetectorSettings
 from ...fmi.record import RunRecord
-from .spec import DETECTORS, MATCHERS, PROFILED, Spec
+from .spec import DETECTORS, MATCHERS, OBSERVER_PAYLOADS, PROFILED, Spec
 
 
 
@@ -83,6 +88,7 @@ class Context:
     coulomb_velocity: float
     step: float
     work_dir: Path
+    payload_models: dict = field(default_factory=dict)  # OBSERVER_PAYLOADS' names: the observer's model with each payload
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """The drives' nominal friction torque at joint velocities qd (viscous, and Coulomb smoothed by tanh)."""
@@ -102,15 +108,20 @@ def lowpass(deviation: ArrayLike, step: float, cutoff_hz: float) -> np.ndarray:
 
 
 def momentum_observer(model: pin.Model, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: np.ndarray, gain: float,
-                      start: int = 0) -> np.ndarray:
+                      start: int = 0, loaded: pin.Model | None = None, attached: np.ndarray | None = None) -> np.ndarray:
     """The observer's residual r (N, n), started at sample `start` (zero before), the integral by
     the trapezoidal rule over the recorded steps dt (N,): at 125 Hz Euler's error is of the order
-    of the torques of a fast move."""
-    data = model.createData()
+    of the torques of a fast move. With `loaded` (the model carrying a payload), that model at the
+    samples where `attached` (N,) holds."""
+    models = [(model, model.createData())]
+    if loaded is not None and attached is not None:
+        models.append((loaded, loaded.createData()))
+    which = np.zeros(len(q), int) if len(models) == 1 else np.asarray(attached, bool).astype(int)
     n = q.shape[1]
     out = np.zeros_like(q)
     r, integral, p0, before = np.zeros(n), np.zeros(n), None, None
     for s in range(start, len(q)):
+        model, data = models[which[s]]
         M = pin.crba(model, data, q[s])
         M = np.triu(M) + np.triu(M, 1).T
         p = M @ qd[s]
@@ -127,9 +138,11 @@ def momentum_observer(model: pin.Model, q: np.ndarray, qd: np.ndarray, tau: np.n
     return out
 
 
-def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterable[str] = DETECTORS) -> dict:
+def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterable[str] = DETECTORS,
+           attached: np.ndarray | None = None) -> dict:
     """{detector: {"score": (N, n), "valid": (N,) bool, ...}} for one recorded cycle. reference:
-    the taught cycle's {"q", "deviation", "file"}; context: the cell (models, parameters, FMU)."""
+    the taught cycle's {"q", "deviation", "file"}; context: the cell (models, parameters, FMU);
+    attached: (N,) where the cycle's program holds a payload (None: nowhere)."""
     d = context.detector_settings
     dev = residual(rec)
     n_samples = len(dev)
@@ -140,12 +153,13 @@ def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterabl
             out[name] = {"score": np.abs(dev), "valid": always}
         elif name == "lowpass":
             out[name] = {"score": np.abs(lowpass(dev, context.step, d["lowpass_hz"])), "valid": always}
-        elif name == "observer":
+        elif name == "observer" or name in OBSERVER_PAYLOADS:
             q, qd = rec.joints("joint[k].q"), rec.joints("joint[k].qd")
             tau_m = rec.joints("joint[k].tau") - context.friction(qd)
             dt = np.diff(np.r_[0.0, rec["time"]])
             start = int(np.searchsorted(rec["time"], d["observer_start"]))
-            r = momentum_observer(context.observer_model, q, qd, tau_m, dt, d["observer_gain"], start)
+            r = momentum_observer(context.observer_model, q, qd, tau_m, dt, d["observer_gain"], start,
+                                  context.payload_models.get(name), attached)
             out[name] = {"score": np.abs(r), "valid": np.arange(n_samples) >= start}
         elif name == "same-index":
             ref = reference["deviation"]

@@ -27,7 +27,7 @@ from ...sim.servo import design_gains
 from .cycles import Run, generate, task_phases
 from ...detect.profile import bin_peaks, profile_limits, ThresholdProfile
 from .detectors import Context, detectors_of, scores
-from .spec import MATCHERS, PROFILED, Spec
+from .spec import MATCHERS, OBSERVER_PAYLOADS, PROFILED, Spec
 from ...tasks import task as task_named
 
 
@@ -64,6 +64,36 @@ def _coulomb_velocity(robot_fmu: Path) -> float:
     return float(variables["friction.coulombVelocity"].start)
 
 
+@cache
+def _payload_start(robot_fmu: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The robot FMU's payload centre of mass (m, TCP frame) and inertia (3x3, kg m^2): the benchmark's
+    cycles set only its mass."""
+    from fmpy import read_model_description
+    start = {v.name: float(v.start) for v in read_model_description(str(robot_fmu)).modelVariables
+             if v.name.startswith(("payload.com.", "payload.inertia."))}
+    (xx, xy, xz, yy, yz, zz) = (start[f"payload.inertia.{a}"] for a in ("xx", "xy", "xz", "yy", "yz", "zz"))
+    return (np.array([start[f"payload.com.{a}"] for a in "xyz"]),
+            np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+
+
+@cache
+def _payload_models(robot_name: str, robot_fmu: Path, mass: float) -> dict:
+    """The observer's model carrying each of OBSERVER_PAYLOADS' payloads (the carried one, as typed in)."""
+    robot, _, _ = _robot(robot_name)
+    com, inertia = _payload_start(robot_fmu)
+    models = {}
+    for name, (factor, offset) in OBSERVER_PAYLOADS.items():
+        model = robot.with_payload(factor * mass, com + np.asarray(offset, float), inertia)
+        model.armature = robot.drive.armature.copy()
+        models[name] = model
+    return models
+
+
+def _attached(cycle) -> np.ndarray | None:
+    """Where a cycle's program holds the payload (None: a task that carries none)."""
+    return cycle.program.events.get("payload.attached")
+
+
 def context(spec: Spec, robot_name: str, task: str) -> Context:
     """The cell (robot, task) of the spec on this worker, its FMUs built once per process."""
     robot, gains, model = _robot(robot_name)
@@ -76,7 +106,8 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
                                  lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
                                  force_mode="fixed")
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
-                   _coulomb_velocity(robot_fmu), spec.step, _work_dir())
+                   _coulomb_velocity(robot_fmu), spec.step, _work_dir(),
+                   _payload_models(robot_name, robot_fmu, float(spec.cycle["payload_mass"])))
 
 
 def _cycle(spec: Spec, run: Run, ctx: Context):
@@ -123,8 +154,8 @@ def calibration_run(spec: Spec, run: Run, reference: dict) -> dict:
     """A nominal cycle that is never scored: each detector's highest valid score per joint (and for
     the profiled ones, per reference index their matched section ended at: "bin_peaks")."""
     ctx = context(spec, run.robot, run.task)
-    _, rec = _cycle(spec, run, ctx)
-    out = scores(rec, _with_reference_file(reference, ctx, run), ctx, detectors_of(spec))
+    cycle, rec = _cycle(spec, run, ctx)
+    out = scores(rec, _with_reference_file(reference, ctx, run), ctx, detectors_of(spec), _attached(cycle))
     peaks, per_index = {}, {}
     for name, s in out.items():
         valid = s["score"][s["valid"]]
@@ -241,7 +272,8 @@ def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict, profiles
     ctx = context(spec, run.robot, run.task)
     cycle, rec = _cycle(spec, run, ctx)
     ref = _with_reference_file(reference, ctx, run)
-    out = scores(rec, ref, ctx, detectors_of(spec))
+    attached = _attached(cycle)
+    out = scores(rec, ref, ctx, detectors_of(spec), attached)
     time = rec["time"]
     window = int(spec.detectors["window"])
     phases = task_phases(cycle.program)
@@ -259,7 +291,7 @@ def scored_run(spec: Spec, run: Run, reference: dict, thresholds: dict, profiles
             first = int(np.searchsorted(source, cycle.anomaly[0], side="left"))
             last = max(int(np.searchsorted(source, cycle.anomaly[1], side="right")) - 1, first)
             anomaly = (min(first, len(source) - 1), min(last, len(source) - 1))
-        logged_out = scores(logged, ref, ctx, detectors_of(spec))
+        logged_out = scores(logged, ref, ctx, detectors_of(spec), None if attached is None else attached[source])
         result["artefacts"] = {"injected": injected, "duration_s": float(logged["time"][-1]),
                                "detectors": _detector_rows(spec, logged_out, thresholds, profiles, logged["time"],
                                                            anomaly, n, injected)}

@@ -40,7 +40,12 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
-DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
+# the momentum observer with a model of the payload (while the program holds it), as a controller's own
+# collision detection takes one typed in: (mass factor, centre-of-mass offset in the TCP frame, m)
+# against the payload the robot carries: exact, 10 % too heavy, its centre of mass 1 cm off along x
+OBSERVER_PAYLOADS = {"observer-payload": (1.0, (0.0, 0.0, 0.0)), "observer-payload-mass": (1.1, (0.0, 0.0, 0.0)),
+                     "observer-payload-com": (1.0, (0.01, 0.0, 0.0))}
+DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED, *OBSERVER_PAYLOADS)
 
 
 class SpecError(ValueError):
