@@ -36,8 +36,10 @@ def _states(n, count, seed, wrist=True):
 def test_the_regressor_gives_what_rnea_adds_with_the_payload_on_the_last_body(name):
     robot = load_robot(name)
     mass, com, inertia = 1.7, (0.03, -0.02, 0.08), (4e-3, 1e-4, -2e-4, 3e-3, 5e-4, 2e-3)
+    xx, xy, xz, yy, yz, zz = inertia
+    body = pin.Inertia(mass, np.array(com), np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
     loaded = robot.model.copy()
-    loaded.inertias[robot.model.njoints - 1] += payload_inertia(robot, mass, com, inertia)
+    loaded.inertias[robot.model.njoints - 1] += robot.model.frames[robot.tcp_frame].placement.act(body)
     pi = payload_inertia(robot, mass, com, inertia).toDynamicParameters()
     q, qd, qdd = _states(robot.n_joints, 8, 1)
     Y = payload_regressor(robot, q, qd, qdd)

@@ -59,10 +59,9 @@ def payload_inertia(robot: Robot, mass: float, com: ArrayLike, inertia: ArrayLik
     """A payload (mass kg, centre of mass m and inertia about it kg m^2 as xx, xy, xz, yy, yz, zz,
     both in the TCP frame) as a pinocchio Inertia in the last joint's frame."""
     xx, xy, xz, yy, yz, zz = (float(v) for v in inertia)
-    tcp = _tcp_in_last(robot)
-    local = pin.Inertia(float(mass), np.asarray(com, float).reshape(3),
-                        np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
-    return tcp.act(local)
+    _tcp_in_last(robot)         # the regressor's parameters are the last body's: the TCP must be on it
+    return robot.payload_body(float(mass), np.asarray(com, float).reshape(3),
+                              np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
 
 
 def payload_regressor(robot: Robot, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:

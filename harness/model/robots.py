@@ -219,12 +219,17 @@ class Robot:
         return params
 
     # ---------------------------------------------------------------- pinocchio helpers
+    def payload_body(self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> pin.Inertia:
+        """A rigid body held at the TCP (com and inertia, 3x3 about the com, in the tool frame) as
+        an inertia in the frame of the TCP frame's joint (the last one)."""
+        frame = self.model.frames[self.tcp_frame]
+        body = pin.Inertia(mass, np.asarray(com, float), np.zeros((3, 3)) if inertia is None else np.asarray(inertia))
+        return frame.placement.act(body)
+
     def with_payload(self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> pin.Model:
         """A copy of the model with a rigid body at the TCP (com in the tool frame)."""
         model = pin.Model(self.model)
-        frame = model.frames[self.tcp_frame]
-        body = pin.Inertia(mass, np.asarray(com, float), np.zeros((3, 3)) if inertia is None else np.asarray(inertia))
-        model.inertias[frame.parentJoint] += frame.placement.act(body)
+        model.inertias[model.frames[self.tcp_frame].parentJoint] += self.payload_body(mass, com, inertia)
         return model
 
 
