@@ -4,8 +4,9 @@ default spec's values (so a small spec only says what differs). Every field is c
 spec is read; errors name the file, the line and the field.
 
 Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores), ``full``
-(for a cluster), ``goals`` and ``artefacts`` (a controller log's artefacts on the scored cycles,
-scored with and without them).
+(for a cluster), ``goals``, ``goals-anchor`` (goals' load cells against the observer with the
+payload's model) and ``artefacts`` (a controller log's artefacts on the scored cycles, scored with
+and without them).
 """
 from __future__ import annotations
 
