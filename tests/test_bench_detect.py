@@ -197,7 +197,7 @@ def test_a_glitch_in_a_nominal_cycle_is_scored_as_the_glitch_and_the_clean_cycle
 def test_without_artefacts_the_outputs_have_no_artefact_columns(two_workers):
     """The built-in specs other than 'artefacts' have none on (their figures are those of before the
     table existed), and a run without them writes the same columns as before."""
-    for name in ("default", "full", "goals"):
+    for name in ("default", "full", "goals", "goals-anchor"):
         assert not load_spec(name).artefacts.active
     assert load_spec("artefacts").artefacts.active
     rows = metrics.run_rows(two_workers)
@@ -205,6 +205,23 @@ def test_without_artefacts_the_outputs_have_no_artefact_columns(two_workers):
     assert not [k for k in rows[0] if k.startswith("art") or k == "alarm_samples"]
     assert not [k for k in metrics.summary(two_workers)[0] if k.startswith("art") or k == "false_alarm_samples"]
     assert "Without -> with the artefacts" not in metrics.markdown(two_workers)
+
+
+def test_goals_anchor_is_the_goals_load_cells_with_the_observers_of_the_payloads_model():
+    from harness.benchmarks.detection.detectors import detectors_of
+    from harness.benchmarks.detection.spec import OBSERVER_PAYLOADS
+    goals, anchor = load_spec("goals"), load_spec("goals-anchor")
+    assert anchor.tasks == ("load-manipulation",) and anchor.robots == goals.robots
+    assert {"ka-mdtw-payload", "observer", *OBSERVER_PAYLOADS} == set(detectors_of(anchor))
+    assert set(OBSERVER_PAYLOADS) <= set(detectors_of(goals))
+    for key in ("seed", "step", "cycle", "variation", "runs", "collision"):
+        assert getattr(anchor, key) == getattr(goals, key), key
+    for key in ("window", "margin", "observer_gain", "observer_start", "joints", "usable_lever"):
+        assert anchor.detectors[key] == goals.detectors[key], key
+
+    def first_cell(spec):       # the first cell's runs draw the same cycles: the same indices
+        return [(r.index, r.role, r.ordinal) for r in plan(spec) if (r.robot, r.task) == spec.cells()[0]]
+    assert goals.cells()[0] == anchor.cells()[0] and first_cell(goals) == first_cell(anchor)
 
 
 def test_collisions_hit_only_the_links_the_spec_names(tiny):
