@@ -69,6 +69,9 @@ _API = {
     "read_tcp_recording": "commission.steps.identify_dh", "write_robot_table": "commission.steps.identify_dh",
     "check_reference": "commission.steps.reference_check", "review_reference": "commission.steps.reference_check",
     "ReferenceCheck": "commission.steps.reference_check", "JointCheck": "commission.steps.reference_check",
+    # identifying a carried payload
+    "identify_payload": "model.payload", "PayloadEstimate": "model.payload", "cell_payload": "commission.steps.payload_check",
+    "recorded_payload": "commission.steps.payload_check",
     # every step in one go
     "commission_cell": "commission.steps.commission_cell", "Commissioning": "commission.steps.commission_cell",
     "CommissioningStep": "commission.steps.commission_cell",
@@ -90,6 +93,7 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .commission.steps.demo import Demo, run_demo
     from .commission.steps.export import export_ssp, package
     from .commission.steps.identify_dh import Identification, identify_dh, read_tcp_recording, write_robot_table
+    from .commission.steps.payload_check import cell_payload, recorded_payload
     from .commission.logs.recording import RecordingError, read_recording, write_recording
     from .commission.cell.robot_table import scenario_robot
     from .commission.steps.from_recordings import read_events
@@ -113,6 +117,7 @@ if TYPE_CHECKING:   # what the lazy names are, for type checkers and editors
     from .fmi.driver import Fmu, FmuError, run_fmu
     from .fmi.record import RunRecord
     from .model.axes_dh import dh_from_axes
+    from .model.payload import PayloadEstimate, identify_payload
     from .model.dh import DhChain
     from .model.ik import solve_ik
     from .model.robots import Robot, load_robot, load_urdf, robot_names

@@ -4,8 +4,9 @@ default spec's values (so a small spec only says what differs). Every field is c
 spec is read; errors name the file, the line and the field.
 
 Built in (next to this file, in specs/): ``default`` (about 5 minutes on 2 cores), ``full``
-(for a cluster), ``goals`` and ``artefacts`` (a controller log's artefacts on the scored cycles,
-scored with and without them).
+(for a cluster), ``goals``, ``goals-anchor`` (goals' load cells against the observer with the
+payload's model) and ``artefacts`` (a controller log's artefacts on the scored cycles, scored with
+and without them).
 """
 from __future__ import annotations
 
@@ -43,7 +44,12 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"}}
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
-DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED)
+# the momentum observer with a model of the payload (while the program holds it), as a controller's own
+# collision detection takes one typed in: (mass factor, centre-of-mass offset in the TCP frame, m)
+# against the payload the robot carries: exact, 10 % too heavy, its centre of mass 1 cm off along x
+OBSERVER_PAYLOADS = {"observer-payload": (1.0, (0.0, 0.0, 0.0)), "observer-payload-mass": (1.1, (0.0, 0.0, 0.0)),
+                     "observer-payload-com": (1.0, (0.01, 0.0, 0.0))}
+DETECTORS = ("threshold", "lowpass", "observer", "same-index", *MATCHERS, *PROFILED, *OBSERVER_PAYLOADS)
 
 
 class SpecError(ValueError):
