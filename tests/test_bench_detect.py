@@ -500,7 +500,7 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
 
 
 def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_path):
-    """Up to 15 series are told apart: 15 distinct colours, and no two series within 5 of each other
+    """Up to 18 series are told apart: 18 distinct colours, and no two series within 5 of each other
     share a dash; every one of today's detectors shows in its own colour in the figure, the legend
     beside the panels, not on them."""
     from types import SimpleNamespace
