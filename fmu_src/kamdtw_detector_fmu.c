@@ -341,7 +341,8 @@ static const char *first_non_finite(const Vars *v, int *joint)
  * sample is observed with the reference filter's estimate, whatever velocity.source, as the same
  * reference read back from its file will be; a new reference (teach rising, teachAppend false)
  * restarts that filter. */
-static void motion_of(const Vars *v, const DetectorData *data, const double *q, SampleMotion *out)
+static void motion_of(const Vars *v, const DetectorData *data, const double *q, const double *qd_in,
+                      const double *qdd_in, SampleMotion *out)
 {
     const KamdtwDetector *det = &data->detector;
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
@@ -357,13 +358,15 @@ static void motion_of(const Vars *v, const DetectorData *data, const double *q, 
         memcpy(out->qdd, qdd, sizeof qdd);
     } else if (v->velocity_source == 1) {
         for (k = 0; k < nj; k++) {
-            out->qd[k] = v->joint_qd[k];
-            out->qdd[k] = v->joint_qdd[k];
+            out->qd[k] = qd_in[k];
+            out->qdd[k] = qdd_in[k];
         }
     }
 }
 
-/* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations). A
+/* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations): q as the
+ * levers take it (deviation.filter median3: the sample before's, kamdtw_detector_delay_motion), dev as
+ * the detector takes it (through its filter). A
  * sample with a non-finite input, or whose derived values the detector refuses, is logged as a
  * warning naming the joint and the value and leaves the detector and the outputs as they were; a
  * step's (t not NULL) is counted in rejectedSamples. Returns whether the sample was accepted. */
@@ -380,13 +383,24 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
     else {
         SampleMotion motion;
         KamdtwDespike despike = data->detector.despike;
+        KamdtwMotionDelay delay = data->detector.delay;
+        double qd_in[KAMDTW_MAX_JOINTS], qdd_in[KAMDTW_MAX_JOINTS];
+        int k, inputs = data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD && v->velocity_source == 1;
         read_inputs(v, q, dev);
+        for (k = 0; k < v->nJoints; k++) {
+            qd_in[k] = inputs ? v->joint_qd[k] : 0.0;
+            qdd_in[k] = inputs ? v->joint_qdd[k] : 0.0;
+        }
+        /* the motion the levers are computed from (and the reference holds): with the median of three
+         * the sample before's, the instant the median's output belongs to */
+        kamdtw_detector_delay_motion(&data->detector, &delay, q, qd_in, qdd_in, q, qd_in, qdd_in);
         if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD)
-            motion_of(v, data, q, &motion);
+            motion_of(v, data, q, qd_in, qdd_in, &motion);
         if (kamdtw_detector_filter_deviation(&data->detector, &despike, dev, dev, &why) == 0 &&
             kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
             if (t != NULL) {                               /* a step's sample is in; initialization's is not */
                 data->detector.despike = despike;
+                data->detector.delay = delay;
                 if (data->detector.config.force_mode == KAMDTW_FORCE_PAYLOAD) {
                     data->detector.motion = motion.motion;
                     data->detector.ref_motion = motion.ref_motion;

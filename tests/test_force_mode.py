@@ -145,18 +145,24 @@ def test_fmu_equals_numpy_twin_step_by_step_in_force_mode_1(detector_fmu, tmp_pa
             assert out["force.cost"][s] == pytest.approx(r.force_match.cost, rel=1e-6, abs=1e-7)
 
 
-def test_a_reference_taught_in_force_mode_1_is_the_one_read_back_from_its_file(detector_fmu, tmp_path):
+@pytest.mark.parametrize("median", [0, 1])
+def test_a_reference_taught_in_force_mode_1_is_the_one_read_back_from_its_file(detector_fmu, tmp_path, median):
     """The reference's qd, qdd are estimated from its q however velocity.source is set (its file
-    holds no qd, qdd), so teaching and reading its file give the same matches, bit for bit."""
+    holds no qd, qdd), so teaching and reading its file give the same matches, bit for bit; with the
+    median of three (deviation.filter 1) the file holds the q its levers were taken at (the sample
+    before's), and the motion filters estimate from those."""
     from harness.detect.twin import run_detector
     q, qd, qdd, dev = payload_cycle(seed=3)
     n_teach = 200
     teach = np.arange(len(q)) < n_teach
     out_file = tmp_path / "taught.csv"
     taught = run_detector(detector_fmu, q, dev, teach=teach, qd=qd, qdd=qdd,
-                          parameters={**mode1_params(source=1), "referenceOutputFile": str(out_file)})
-    loaded = run_detector(detector_fmu, q[n_teach:], dev[n_teach:], qd=qd[n_teach:], qdd=qdd[n_teach:],
-                          parameters=mode1_params(out_file, source=1))
+                          parameters={**mode1_params(source=1), "referenceOutputFile": str(out_file),
+                                      "deviation.filter": median})
+    # read back, the detector's live samples go on from the taught ones (the filter and the delay are full)
+    loaded = run_detector(detector_fmu, q[n_teach - 2:], dev[n_teach - 2:], qd=qd[n_teach - 2:], qdd=qdd[n_teach - 2:],
+                          parameters={**mode1_params(out_file, source=1), "deviation.filter": median})
+    loaded = loaded.rows(np.arange(2, loaded.n_samples))
     np.testing.assert_array_equal(taught.joints("joint[k].lever")[n_teach:], loaded.joints("joint[k].lever"))
     np.testing.assert_array_equal(taught.joints("joint[k].cost")[-1], loaded.joints("joint[k].cost")[-1])
     np.testing.assert_array_equal(taught.joints("joint[k].matchStart")[-1], loaded.joints("joint[k].matchStart")[-1])
@@ -242,7 +248,9 @@ def carrying(tmp_path_factory):
     weight = scenario.payload_mass * G
     runs = {}
     for name, extra in {"fixed": {"force.mode": 0}, "estimated": {"force.mode": 1, "velocity.source": 0},
-                        "inputs": {"force.mode": 1, "velocity.source": 1}}.items():
+                        "inputs": {"force.mode": 1, "velocity.source": 1},
+                        "inputs, median": {"force.mode": 1, "velocity.source": 1, "deviation.filter": 1},
+                        "estimated, median": {"force.mode": 1, "velocity.source": 0, "deviation.filter": 1}}.items():
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},
                          cell.detector.with_params({"lever.mode": 2, "velocity.sampleTime": scenario.step,
                                                     **extra}).to_params())
@@ -265,6 +273,18 @@ def test_deviation_over_payload_lever_stays_the_payload_weight_through_fast_move
     assert np.median(force) <= 0.06 and np.percentile(force, 95) <= 0.25
     force, joints = carrying["fixed"]
     assert np.median(force) >= 0.3 and force.max() >= 0.6 and np.percentile(joints, 95) >= 0.6
+
+
+def test_the_median_of_three_keeps_the_payload_weight_its_levers_belonging_to_its_instant(carrying):
+    """deviation.filter 1 passes a smooth deviation one sample late; its levers are those of the same
+    instant (the sample before's q, qd, qdd), so deviation / lever stays the payload's weight as without
+    the filter. Measured with the robot's qd, qdd: within 1 % (the task force), 2 % (a joint); levers
+    of the newest sample's motion against the filter's output were up to 34 % off."""
+    force, joints = carrying["inputs, median"]
+    assert force.max() <= 0.03 and joints.max() <= 0.03 and joints.size > 100
+    unfiltered, _ = carrying["estimated"]
+    force, joints = carrying["estimated, median"]
+    assert np.median(force) <= 0.06 and np.percentile(force, 95) <= max(0.25, 1.1 * np.percentile(unfiltered, 95))
 
 
 # ---------------------------------------------------------------- scenarios

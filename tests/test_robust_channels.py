@@ -42,14 +42,32 @@ def test_a_step_passes_one_sample_late(detector_fmu):
     assert list(np.flatnonzero(out.joints("joint[k].deviation")[:, 2])) == list(range(9, 20))
 
 
+def test_the_levers_are_those_of_the_sample_the_median_belongs_to(detector_fmu):
+    """The median passes a smooth deviation one sample late: the levers it is divided by (and the task
+    force fitted with) are those of the sample before's q, the first sample's own for the first."""
+    q_run, dev_run = task_cycle(40, 1.0, seed=8)
+    params = {"window": 10, "lever.mode": 2, "lever.min": 0.02, "deviation.filter": 1}
+    out = run_detector(detector_fmu, q_run, dev_run, parameters=params, outputs=("lever", "deviation"))
+    before = np.concatenate([q_run[:1], q_run[:-1]])
+    levers = np.array([pinocchio_signed_levers(VP6242, x, (0, 0, -1.0), 0) for x in before])
+    np.testing.assert_allclose(out.joints("joint[k].lever"), np.abs(levers), rtol=1e-9, atol=1e-12)
+    filtered = median_of_three(dev_run)
+    np.testing.assert_allclose(out["force.estimate"], np.sum(levers * filtered, axis=1) / np.sum(levers ** 2, axis=1),
+                               rtol=1e-9, atol=1e-9)
+    plain = run_detector(detector_fmu, q_run, dev_run, parameters={**params, "deviation.filter": 0}, outputs=("lever",))
+    np.testing.assert_allclose(plain.joints("joint[k].lever"), np.abs(np.array(
+        [pinocchio_signed_levers(VP6242, x, (0, 0, -1.0), 0) for x in q_run])), rtol=1e-9, atol=1e-12)
+
+
 def test_the_filter_moves_with_the_state_and_refused_samples_leave_it(detector_fmu):
-    """A sample the FMU refuses (tau not finite) is not in the filter; a saved state brings it back."""
+    """A sample the FMU refuses (tau not finite) is neither in the filter nor in the motion delay; a
+    saved state brings both back."""
     from harness.fmi.driver import Fmu
     from harness.fmi.variables import DETECTOR
     rng = np.random.default_rng(2)
     dev = rng.normal(size=(12, 6))
-    q = np.tile(np.array([0.1, 0.5, -0.4, 0.2, 0.3, 0.0]), (12, 1))
-    names = DETECTOR.joint_names("deviation", 6)
+    q = np.array([0.1, 0.5, -0.4, 0.2, 0.3, 0.0]) + 0.05 * np.arange(12)[:, None] * rng.normal(size=6)
+    names = DETECTOR.joint_names("deviation", 6) + DETECTOR.joint_names("lever", 6)
 
     def feed(fmu, s, tau):
         fmu.set({**dict(zip(DETECTOR.joint_names("q", 6), q[s])), **dict(zip(DETECTOR.joint_names("tau", 6), tau))})
@@ -57,10 +75,13 @@ def test_the_filter_moves_with_the_state_and_refused_samples_leave_it(detector_f
         values = fmu.get(names)
         return np.array([values[name] for name in names])
 
-    expected = median_of_three(dev)
+    levers = np.abs([pinocchio_signed_levers(VP6242, x, (0, 0, -1.0), 0) for x in np.concatenate([q[:1], q[:-1]])])
+    expected = np.hstack([median_of_three(dev), levers])
     with Fmu(detector_fmu, start_values={"window": 4, "deviation.filter": 1}) as fmu:
-        for s in range(5):
-            np.testing.assert_array_equal(feed(fmu, s, dev[s]), expected[s])
+        for s in range(5):      # the deviations exactly numpy's median, the levers pinocchio's to rounding
+            got = feed(fmu, s, dev[s])
+            np.testing.assert_array_equal(got[:6], expected[s, :6])
+            np.testing.assert_allclose(got[6:], expected[s, 6:], rtol=1e-12, atol=1e-15)
         feed(fmu, 5, np.full(6, np.inf))             # refused: not a sample the filter holds
         state = fmu.slave.getFMUstate()
         blob = fmu.slave.serializeFMUstate(state)
@@ -75,7 +96,8 @@ def test_the_filter_moves_with_the_state_and_refused_samples_leave_it(detector_f
         elsewhere = [feed(other, s, dev[s]) for s in range(5, 9)]
     np.testing.assert_array_equal(after, again)
     np.testing.assert_array_equal(after, elsewhere)
-    np.testing.assert_array_equal(after, expected[5:9])
+    np.testing.assert_array_equal(np.array(after)[:, :6], expected[5:9, :6])
+    np.testing.assert_allclose(np.array(after)[:, 6:], expected[5:9, 6:], rtol=1e-12, atol=1e-15)
 
 
 def test_the_projection_is_the_deviations_along_the_levers(detector_fmu, tmp_path):

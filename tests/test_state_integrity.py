@@ -297,6 +297,35 @@ def test_a_forged_task_force_is_refused(detector_fmu, forgery):
     assert_forgery_refused(detector_fmu, {"lever.mode": 2, "lever.min": 0.02}, forge, message, residual=True)
 
 
+MOTION_DELAY_FORGERIES = {
+    "motion delay q NaN": (lambda s, at: s.put(at + 8 * 2, "<d", math.nan),
+                           "the motion delay holds joint[3].q = nan"),
+    "motion delay qdd inf": (lambda s, at: s.put(at + 8 * (2 * 7 + 4), "<d", math.inf),
+                             "the motion delay holds joint[5].q"),
+    "motion delay holding 2": (lambda s, at: s.put(at - 8, "<i", 2), "the motion delay holds 2 samples (0..1)"),
+}
+
+
+@pytest.mark.parametrize("forgery", list(MOTION_DELAY_FORGERIES))
+def test_a_forged_motion_delay_is_refused(detector_fmu, forgery):
+    """deviation.filter 1 keeps the last sample's motion (q, qd, qdd: inputs, finite) for the levers of
+    the next, and that it holds one (0 or 1): the same rules as for every other part of the state."""
+    forge, message = MOTION_DELAY_FORGERIES[forgery]
+
+    def at_delay(state):      # the last step's q (its motion filters hold none in force.mode 0): the delay's
+        q = [state.outputs[f"joint[{k}].q"] for k in range(1, N_JOINTS + 1)]
+        return state.find(f"<{N_JOINTS}d", *q)
+
+    with Fmu(detector_fmu, start_values={"window": WINDOW, "referenceCapacity": 16, "deviation.filter": 1}) as fmu:
+        outputs = taught_detector(fmu)
+        outputs.update(fmu.get([f"joint[{k}].q" for k in range(1, N_JOINTS + 1)]))
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=False)
+        forge(state, at_delay(state))
+        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+
+
 def test_the_forgery_helpers_change_nothing_unforged(detector_fmu):
     """The helpers above find the values they forge: a state resealed unchanged restores exactly."""
     with Fmu(detector_fmu, start_values={"window": WINDOW, "referenceCapacity": 16}) as fmu:

@@ -8,6 +8,13 @@
  * of a collision: exactly one sample), as a low-pass filter of the same delay cannot. Until three
  * samples are held the first is taken for the ones missing: the first sample passes as it is, the
  * second gives the first again.
+ *
+ * The median's output so belongs to the sample before the newest (a smooth deviation passes exactly
+ * one sample late, the second sample gives the first), and so must the motion the levers are computed
+ * from: the motion delay holds the sample before (q, and qd, qdd where the levers take them), the first
+ * sample standing in for the one before it as it does for the median. Levers of the newest sample's
+ * motion against a deviation one sample older put a payload's task force tens of % off its weight in
+ * fast moves (the payload's inertia term changes within a sample).
  */
 #ifndef KAMDTW_DESPIKE_H
 #define KAMDTW_DESPIKE_H
@@ -21,10 +28,23 @@ typedef struct {
     double before[2][KAMDTW_MAX_JOINTS];        /* [0] the sample before the last, [1] the last */
 } KamdtwDespike;
 
+typedef struct {
+    int fill;                                   /* samples held, 0..1 */
+    double q[KAMDTW_MAX_JOINTS], qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];   /* the sample before */
+} KamdtwMotionDelay;
+
 void kamdtw_despike_reset(KamdtwDespike *filter);
 
 /* Adds the sample in (n joints) and writes the median of it and the two before it to out (which may
  * be in). */
 void kamdtw_despike_push(KamdtwDespike *filter, int n, const double *in, double *out);
+
+void kamdtw_motion_delay_reset(KamdtwMotionDelay *delay);
+
+/* Adds a sample's motion (n joints; qd, qdd may be NULL: zeros are held) and writes the motion of the
+ * sample before it (the first sample's own while none was held) to q_out, qd_out, qdd_out (each may
+ * be NULL, and may be its input). */
+void kamdtw_motion_delay_push(KamdtwMotionDelay *delay, int n, const double *q, const double *qd, const double *qdd,
+                              double *q_out, double *qd_out, double *qdd_out);
 
 #endif

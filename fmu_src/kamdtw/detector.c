@@ -196,6 +196,7 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     kamdtw_motion_filter_init(&det->motion, config->filter_window, config->sample_time);
     kamdtw_motion_filter_init(&det->ref_motion, config->filter_window, config->sample_time);
     kamdtw_despike_reset(&det->despike);
+    kamdtw_motion_delay_reset(&det->delay);
     kamdtw_detector_clear_window(det);
     return 0;
 }
@@ -358,6 +359,21 @@ int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *f
     else if (out != deviation)
         memcpy(out, deviation, sizeof(double) * (size_t)nj);
     return 0;
+}
+
+void kamdtw_detector_delay_motion(const KamdtwDetector *det, KamdtwMotionDelay *delay, const double *q,
+                                  const double *qd, const double *qdd, double *q_out, double *qd_out, double *qdd_out)
+{
+    int k, nj = det->config.chain.n_joints;
+    if (det->config.deviation_filter == KAMDTW_DEVIATION_MEDIAN3) {
+        kamdtw_motion_delay_push(delay, nj, q, qd, qdd, q_out, qd_out, qdd_out);
+        return;
+    }
+    for (k = 0; k < nj; k++) {
+        if (q_out != NULL) q_out[k] = q[k];
+        if (qd_out != NULL) qd_out[k] = qd != NULL ? qd[k] : 0.0;
+        if (qdd_out != NULL) qdd_out[k] = qdd != NULL ? qdd[k] : 0.0;
+    }
 }
 
 int kamdtw_detector_observe(KamdtwDetector *det, const double *q, const double *deviation, KamdtwRejection *why)
@@ -638,6 +654,16 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
                          "= %g", k + 1, s->despike.before[i][k]);
                 return -1;
             }
+    if (s->delay.fill < 0 || s->delay.fill > 1) {
+        snprintf(err, err_size, "detector state is corrupt: the motion delay holds %d samples (0..1)", s->delay.fill);
+        return -1;
+    }
+    for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
+        if (!isfinite(s->delay.q[k]) || !isfinite(s->delay.qd[k]) || !isfinite(s->delay.qdd[k])) {  /* inputs */
+            snprintf(err, err_size, "detector state is corrupt: the motion delay holds joint[%d].q = %g, qd = %g, "
+                     "qdd = %g", k + 1, s->delay.q[k], s->delay.qd[k], s->delay.qdd[k]);
+            return -1;
+        }
     for (k = 0; k < nj; k++) {
         const KamdtwMatch *match = &s->match[k];
         if (!match_is_real(match, s->ready, n) ||

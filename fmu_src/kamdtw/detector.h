@@ -125,8 +125,10 @@ typedef struct {
      * reference read back from its file (which holds no qd, qdd) get the same estimates. */
     KamdtwMotionFilter motion, ref_motion;
     /* MEDIAN3: the deviations' filter, fed by the caller through kamdtw_detector_filter_deviation with
-     * every sample it keeps (not the reference's) */
+     * every sample it keeps (not the reference's), and the motion delay that gives the levers the
+     * motion of the sample the filter's output belongs to, fed through kamdtw_detector_delay_motion */
     KamdtwDespike despike;
+    KamdtwMotionDelay delay;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
 } KamdtwDetector;
 
@@ -170,6 +172,14 @@ int kamdtw_detector_observe_motion(KamdtwDetector *det, const double *q, const d
  * are left as they were. out may be deviation. */
 int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *filter, const double *deviation,
                                      double *out, KamdtwRejection *why);
+
+/* The motion of a sample as the detector takes it for its levers (before the motion filters, which
+ * are fed with it): with config.deviation_filter MEDIAN3 the sample before's, through the delay *delay
+ * (a copy of det->delay that the caller keeps once the sample is, as for the deviation's filter), so
+ * that the median's output and its levers belong to one instant; else the sample's own. qd, qdd may be
+ * NULL (the levers take none: zeros); each output may be NULL or its input. */
+void kamdtw_detector_delay_motion(const KamdtwDetector *det, KamdtwMotionDelay *delay, const double *q,
+                                  const double *qd, const double *qdd, double *q_out, double *qd_out, double *qdd_out);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);

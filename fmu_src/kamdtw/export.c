@@ -249,8 +249,17 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
 {
     int k, n = det->config.chain.n_joints;
     double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS], filtered[KAMDTW_MAX_JOINTS];
+    double q_at[KAMDTW_MAX_JOINTS], qd_at[KAMDTW_MAX_JOINTS], qdd_at[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion = det->motion;
     KamdtwDespike despike = det->despike;
+    KamdtwMotionDelay delay = det->delay;
+    int inputs = det->config.force_mode == KAMDTW_FORCE_PAYLOAD && det->config.motion_source == KAMDTW_MOTION_INPUTS &&
+                 qd != NULL && qdd != NULL;
+    /* the motion the levers are computed from: the sample before's with the median of three */
+    kamdtw_detector_delay_motion(det, &delay, q, inputs ? qd : NULL, inputs ? qdd : NULL, q_at, qd_at, qdd_at);
+    q = q_at;
+    qd = inputs ? qd_at : NULL;
+    qdd = inputs ? qdd_at : NULL;
     if (det->config.force_mode == KAMDTW_FORCE_PAYLOAD) {
         kamdtw_motion_filter_push(&motion, n, q, est_qd, est_qdd);
         if (det->config.motion_source != KAMDTW_MOTION_INPUTS || qd == NULL || qdd == NULL) {
@@ -262,6 +271,7 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
         kamdtw_detector_observe_motion(det, q, qd, qdd, filtered, NULL) == 0) {
         det->motion = motion;
         det->despike = despike;
+        det->delay = delay;
         kamdtw_detector_push_observed(det);
     }
     for (k = 0; k < n; k++) {

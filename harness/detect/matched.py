@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from ..fmi.detector_settings import DetectorSettings
 from ..model.dh import DhChain
 from .levers import signed_levers
-from .matching import force_projection, median_of_three, scale, task_force
+from .matching import force_projection, median_of_three, sample_before, scale, task_force
 from .motion import MotionFilter, payload_levers
 
 
@@ -72,19 +72,34 @@ def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = N
     return MotionFilter(q.shape[1], settings.velocity_window, settings.velocity_sample_time).run(q)
 
 
+def taken_samples(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The q the levers are computed from and the deviations the detector matches, for its inputs
+    q, deviation (N, n) seen from the first: with deviation_filter "median3" each deviation's median
+    with the two before it, which belongs to the sample before, and so that sample's q; else the
+    samples as they are. A reference the detector teaches holds exactly these (q and deviation), so
+    a reference built from recorded samples is built from them."""
+    q, deviation = np.atleast_2d(np.asarray(q, float)), np.atleast_2d(np.asarray(deviation, float))
+    if settings.deviation_filter == "median3":
+        return sample_before(q), median_of_three(deviation)
+    return q, deviation
+
+
 def matched(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, qd: ArrayLike | None = None,
             qdd: ArrayLike | None = None, inputs: bool = False) -> Matched:
     """What the detector with these settings matches of samples q, deviation (N, n), seen one after
     the other from the first: levers, scaled deviations and task forces (see Matched). qd, qdd: the
     robot's (N, n), used where the detector takes them (motion_of). inputs: the samples are the
-    detector's inputs, whose deviations it filters first (deviation_filter "median3"), not a
-    reference's, which it takes as they are (a taught one holds the filter's output already)."""
+    detector's inputs, whose deviations it filters first and whose motion it delays to the filter's
+    instant (deviation_filter "median3": taken_samples), not a reference's, which it takes as they are
+    (a taught one holds the filter's output and the delayed q already)."""
     q = np.atleast_2d(np.asarray(q, float))
     deviation = np.atleast_2d(np.asarray(deviation, float))
-    if inputs and settings.deviation_filter == "median3":
-        deviation = median_of_three(deviation)
     if q.shape != deviation.shape or q.shape[1] != settings.n_joints:
         raise ValueError(f"q {q.shape} and deviation {deviation.shape} must be (samples, {settings.n_joints} joints)")
+    if inputs:
+        q, deviation = taken_samples(settings, q, deviation)
+        if settings.deviation_filter == "median3":      # the robot's qd, qdd are delayed with q
+            qd, qdd = (None if x is None else sample_before(np.atleast_2d(np.asarray(x, float))) for x in (qd, qdd))
     qd, qdd = motion_of(settings, q, qd, qdd)
     signed = np.atleast_2d(signed_levers_of(settings, q, qd, qdd))
     scaled, force = scaled_from_levers(settings, signed, deviation)

@@ -148,6 +148,27 @@ class MedianOfThree:
         return np.median(np.stack([earlier, last, now]), axis=0)
 
 
+def sample_before(samples: ArrayLike) -> np.ndarray:
+    """Each sample (N, n) or (N,) replaced by the one before it, the first standing in for the one
+    before it: the motion the levers take with deviation.filter "median3", whose output belongs to
+    the sample before the newest (despike.h's motion delay)."""
+    x = np.asarray(samples, float)
+    return np.concatenate([x[:1], x[:-1]]) if len(x) else x.copy()
+
+
+class MotionDelay:
+    """sample_before one sample at a time: push gives the sample pushed before (the first: itself)."""
+
+    def __init__(self) -> None:
+        self._held: np.ndarray | None = None
+
+    def push(self, sample: ArrayLike) -> np.ndarray:
+        """The sample pushed before this one (n,), or this one while none was."""
+        now = np.array(sample, float)
+        before, self._held = (now if self._held is None else self._held), now
+        return before
+
+
 def ka_mdtw(a: ArrayLike, lever_a: ArrayLike, b: ArrayLike, lever_b: ArrayLike, lever_min: float = 1e-3) -> Match:
     """KA-mDTW (eqs. 19-24): mDTW of the lever-scaled measurement against the lever-scaled reference."""
     return mdtw(scale(a, lever_a, lever_min), scale(b, lever_b, lever_min))

@@ -48,7 +48,9 @@ class Detector:
         self.reference_deviation = np.zeros((0, n))
         self.reference_scaled = np.zeros((0, n))
         self.reference_force = np.zeros(0)
-        self._despike = matching.MedianOfThree() if settings.deviation_filter == "median3" else None
+        median = settings.deviation_filter == "median3"
+        self._despike = matching.MedianOfThree() if median else None
+        self._delay = matching.MotionDelay() if median else None     # the levers' motion: the median's instant
         self._scaled = deque(maxlen=settings.window)
         self._raw = deque(maxlen=settings.window)
         self._force = deque(maxlen=settings.window)
@@ -85,6 +87,12 @@ class Detector:
         deviation = np.asarray(deviation, dtype=float)
         if self._despike is not None:
             deviation = self._despike.push(deviation)
+        if self._delay is not None:     # the sample before's motion, which the median's output belongs to
+            takes = self.settings.takes_motion_inputs and qd is not None and qdd is not None
+            zeros = np.zeros_like(q)
+            q, qd_before, qdd_before = self._delay.push(np.stack([q, qd if takes else zeros, qdd if takes else zeros]))
+            if takes:
+                qd, qdd = qd_before, qdd_before
         if self.settings.uses_payload_levers:
             estimate = self._motion.push(q)
             if self.settings.takes_motion_inputs:

@@ -166,8 +166,10 @@ class DetectorSettings(DetectorRules):
     force_channel: str = 'force'
     # deviation.filter: What the detector does to each sample's deviation tau - tauNominal before anything else: 0
     #   nothing; 1 the median of it and the two samples before it, joint by joint: a glitch of one sample (a controller
-    #   log's target current) vanishes, a change of two samples or more passes one sample late. A reference file is
-    #   taken as it is (a taught one holds the filter's output)
+    #   log's target current) vanishes, a change of two samples or more passes one sample late, and so the levers are
+    #   computed from the sample before's motion (q, and qd, qdd where force.mode 1 takes them), the instant the
+    #   median's output belongs to. A reference file is taken as it is (a taught one holds the filter's output and the q
+    #   its levers were computed from)
     deviation_filter: str = 'none'
     # referenceFile: Reference CSV (header q1..qN,deviation1..deviationN): absolute path, or relative to the FMU's
     #   resources folder; empty = none (teach one)
