@@ -25,7 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import report
-from ..detect.matching import median_of_three
+from ..detect.matched import taken_samples
+from ..detect.matching import median_of_three, sample_before
 from ..detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ..detect.twin import run_detector
 from ..fmi.record import LOG_LINE, RunRecord
@@ -160,10 +161,10 @@ def teach_from_recordings(scenario: Scenario, recordings: Sequence[os.PathLike |
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
     settings = _settings(scenario, robot, step, ", ".join(f"'{path}'" for path in recordings))
-    # the reference holds what the detector's teach would store: its deviations after its filter, each
-    # piece filtered from its own first sample
-    deviation = np.vstack([median_of_three(_deviation(p)) if settings.deviation_filter == "median3" else _deviation(p)
-                           for p in pieces])
+    # the reference holds what the detector's teach would store: its deviations after its filter and the
+    # q its levers take (taken_samples), each piece from its own first sample
+    taken = [taken_samples(settings, p.q, _deviation(p)) for p in pieces]
+    q, deviation = np.vstack([t[0] for t in taken]), np.vstack([t[1] for t in taken])
     window = settings.window
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
@@ -329,7 +330,8 @@ def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequen
     taught = _sample_rows(*read_reference(reference))
     for name, log in zip(names, logs):
         deviation = log.tau - log.tau_nominal       # a reference taught from it holds it raw, or filtered (median3)
-        if any(np.isin(taught, _sample_rows(log.q, d)).all() for d in (deviation, median_of_three(deviation))):
+        if any(np.isin(taught, _sample_rows(q, d)).all()
+               for q, d in ((log.q, deviation), (sample_before(log.q), median_of_three(deviation)))):
             raise ValueError(f"calibration recording {name} holds every sample of the reference '{reference}': it is "
                              "the log the reference was taught from, and against its own samples it shows none of the "
                              "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "
