@@ -198,6 +198,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     }
     c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
     c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
+    c->force_lever_scale = v->force_leverScale;
 }
 
 static void read_inputs(const Vars *v, double *q, double *deviation)

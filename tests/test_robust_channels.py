@@ -142,3 +142,51 @@ def test_other_choices_are_refused(detector_fmu, name, value, message):
     with pytest.raises(FmuError, match=re.escape(message)):
         with Fmu(detector_fmu, start_values={name: value}):
             pass
+
+
+@pytest.mark.parametrize("channel", [0, 1])
+def test_the_force_channel_weighted_by_its_levers(detector_fmu, tmp_path, channel):
+    """force.leverScale L weights the channel's value by |s|^2 / (|s|^2 + L^2) (pinocchio's levers):
+    the task force F where the levers are long, shrunk towards 0 where every lever vanishes (near
+    upright), so that a transient there cannot fill the window; force.estimate stays F, the joints'
+    residuals are the same; L = 0 is the channel as before. The numpy twin and the C core agree."""
+    from harness.detect.core import CoreDetector
+    from harness.detect.twin import Detector
+    from harness.fmi.detector_settings import DetectorSettings
+    q, dev = task_cycle(200, 1.0, seed=5)
+    reference = write_reference(tmp_path / "ref.csv", q, dev)
+    q_run, dev_run = task_cycle(80, 1.2, seed=6)
+    upright = np.array([0.0, 0.0, -1.5707963267948966, 0.0, 0.0, 0.0])
+    q_run[60:] = upright                                        # the run ends near upright, a transient there
+    dev_run[60:, 1] += 8.0 * np.sin(np.linspace(0, 2 * np.pi, 20))
+    params = {"window": 20, "referenceFile": str(reference), "lever.mode": 2, "lever.min": 0.02,
+              "force.channel": channel}
+    plain = run_detector(detector_fmu, q_run, dev_run, parameters=params, outputs=("cost",))
+    weighted = run_detector(detector_fmu, q_run, dev_run, parameters={**params, "force.leverScale": 0.2},
+                            outputs=("cost",))
+    levers = np.array([pinocchio_signed_levers(VP6242, x, (0, 0, -1.0), 0) for x in q_run])
+    norm = np.sum(levers ** 2, axis=1)
+    np.testing.assert_allclose(weighted["force.scaled"], plain["force.scaled"] * norm / (norm + 0.04),
+                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(weighted["force.estimate"], plain["force.estimate"])
+    np.testing.assert_array_equal(weighted.joints("joint[k].cost"), plain.joints("joint[k].cost"))
+    assert np.abs(weighted["force.scaled"][60:]).max() < 0.25 * np.abs(plain["force.scaled"][60:]).max()   # |s| ~ 0.1 m
+    settings = DetectorSettings.for_chain(VP6242).with_params({**params, "force.leverScale": 0.2,
+                                                              "referenceCapacity": 400})
+    twin, core = Detector(settings), CoreDetector(settings)
+    for d in (twin, core):
+        d.set_reference(q, dev)
+    for s in range(len(q_run)):
+        a, b = twin.step(q_run[s], dev_run[s]), core.step(q_run[s], dev_run[s])
+        assert a.force_scaled == pytest.approx(weighted["force.scaled"][s], rel=1e-9, abs=1e-9)
+        assert b.force_scaled == pytest.approx(weighted["force.scaled"][s], rel=1e-12, abs=1e-12)
+        if b.ready:
+            assert b.force_match.cost == pytest.approx(weighted["force.cost"][s], rel=1e-9, abs=1e-9)
+            assert a.force_match.cost == pytest.approx(weighted["force.cost"][s], rel=1e-6, abs=1e-7)
+
+
+def test_a_negative_lever_scale_is_refused(detector_fmu):
+    from harness.fmi.driver import Fmu, FmuError
+    with pytest.raises(FmuError, match=re.escape("force.leverScale")):
+        with Fmu(detector_fmu, start_values={"force.leverScale": -0.1}):
+            pass

@@ -140,6 +140,11 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
                  (int)config->force_channel);
         return -1;
     }
+    if (!(config->force_lever_scale >= 0.0) || !isfinite(config->force_lever_scale)) {
+        snprintf(err, err_size, "force.leverScale = %g: must be a length of 0 (unweighted) or more (m)",
+                 config->force_lever_scale);
+        return -1;
+    }
     if (config->deviation_filter != KAMDTW_DEVIATION_NONE && config->deviation_filter != KAMDTW_DEVIATION_MEDIAN3) {
         snprintf(err, err_size, "deviation.filter = %d: must be 0 (none) or 1 (median of three)",
                  (int)config->deviation_filter);
@@ -323,6 +328,10 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
     if (norm > c->lever_min * c->lever_min && isfinite(fit)) {
         force = fit / norm;
         value = c->force_channel == KAMDTW_FORCE_CHANNEL_PROJECTION ? fit / sqrt(norm) : force;
+        /* weighted by how well the levers pin F down (its variance goes as 1 / |s|^2): near a pose
+         * where every lever is small, F of a small deviation is huge and says little */
+        if (c->force_lever_scale > 0.0)
+            value *= norm / (norm + c->force_lever_scale * c->force_lever_scale);
     }
     for (k = 0; k < nj; k++) {
         if (c->method != KAMDTW_METHOD_KA_MDTW) {

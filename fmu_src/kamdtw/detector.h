@@ -90,6 +90,7 @@ typedef struct {
     int filter_window;        /* PAYLOAD: the motion filter's N (motion_filter.h) */
     double sample_time;       /* PAYLOAD: the motion filter's h, s (> 0) */
     KamdtwForceChannel force_channel;           /* RESIDUAL: what the force channel matches */
+    double force_lever_scale;   /* RESIDUAL: L, m (>= 0): the channel's value weighted by |s|^2 / (|s|^2 + L^2) */
     KamdtwDeviationFilter deviation_filter;
 } KamdtwConfig;
 
@@ -115,7 +116,8 @@ typedef struct {
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
-    double force_value;       /* what the force channel matches of it (force_channel): F, or F |s| */
+    double force_value;       /* what the force channel matches of it (force_channel): F, or F |s|, times
+                               * |s|^2 / (|s|^2 + L^2) with force_lever_scale L > 0 */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
     double raw_cost[KAMDTW_MAX_JOINTS];

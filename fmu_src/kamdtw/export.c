@@ -183,7 +183,7 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
                                                    int window, int method, double lever_min, int lever_mode,
                                                    int capacity, int matcher, int force_mode, double gravity,
                                                    int motion_source, int filter_window, double sample_time,
-                                                   int force_channel, int deviation_filter)
+                                                   int force_channel, int deviation_filter, double force_lever_scale)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -196,6 +196,7 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     if (!kamdtw_normalize(config.force.direction))
         return NULL;
     config.window = window;
+    config.force_lever_scale = force_lever_scale;
     config.method = method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     config.lever_min = lever_min;
     config.lever_mode = (KamdtwLeverMode)lever_mode;

@@ -147,7 +147,7 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_new.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, ctypes.c_int, _D,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
                                                 ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, ctypes.c_int,
-                                                ctypes.c_double, ctypes.c_int, ctypes.c_int]
+                                                ctypes.c_double, ctypes.c_int, ctypes.c_int, ctypes.c_double]
         lib.kamdtw_api_detector_new.restype = ctypes.c_void_p
         lib.kamdtw_api_detector_reference.argtypes = [ctypes.c_void_p, _D, _D, ctypes.c_int]
         lib.kamdtw_api_detector_reference.restype = ctypes.c_int
@@ -189,7 +189,7 @@ def strips_hide(*matchers: str) -> None:
 class CoreDetector:
     """The C detector without the FMI layer (benchmarks, tests), configured as the FMU is by the same
     settings: every mode it has (method, lever.mode, force.mode with velocity.source, window and
-    sampleTime, force.frame, force.channel, deviation.filter), its DH table and tool point, window,
+    sampleTime, force.frame, force.channel, force.leverScale, deviation.filter), its DH table and tool point, window,
     lever.min, referenceCapacity and matcher: "auto" (what the FMU runs: strips where the CPU has AVX-512 or AVX2, else lanes),
     "plain" (one joint after the other, row by row: the baseline), "lanes" (all joints at once,
     SSE2), "strips" (anti-diagonal strips, AVX-512) or "strips-avx2" (the same, AVX2)."""
@@ -208,7 +208,8 @@ class CoreDetector:
         self._ptr = _detector_lib().kamdtw_api_detector_new(
             *args, p["force.frame"], _dp(f), p["window"], p["method"], p["lever.min"], p["lever.mode"],
             p["referenceCapacity"], p["matcher"], p["force.mode"], p["force.gravity"], p["velocity.source"],
-            p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"])
+            p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"],
+            p["force.leverScale"])
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)

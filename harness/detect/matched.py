@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from ..fmi.detector_settings import DetectorSettings
 from ..model.dh import DhChain
 from .levers import signed_levers
-from .matching import force_projection, median_of_three, sample_before, scale, task_force
+from .matching import force_projection, lever_weight, median_of_three, sample_before, scale, task_force
 from .motion import MotionFilter, payload_levers
 
 
@@ -54,9 +54,9 @@ def force_channel_of(settings: DetectorSettings, signed: ArrayLike, deviation: A
     deviation = np.asarray(deviation, dtype=float)
     if not settings.has_force_channel:
         return np.zeros(deviation.shape[:-1]) if deviation.ndim > 1 else np.zeros(())
-    if settings.force_channel == "projection":
-        return force_projection(deviation, signed, settings.lever_min)
-    return task_force(deviation, signed, settings.lever_min)
+    value = (force_projection if settings.force_channel == "projection" else task_force)(deviation, signed,
+                                                                                      settings.lever_min)
+    return value * lever_weight(signed, settings.force_lever_scale)
 
 
 def motion_of(settings: DetectorSettings, q: ArrayLike, qd: ArrayLike | None = None,

@@ -122,6 +122,16 @@ def force_projection(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: f
     return np.where(norm > lever_min * lever_min, fit / np.sqrt(np.where(norm > 0, norm, 1.0)), 0.0)
 
 
+def lever_weight(signed_lever: ArrayLike, lever_scale: float) -> np.ndarray:
+    """The force channel's weight of each sample, |s|^2 / (|s|^2 + L^2) (force.leverScale L > 0; 1 for
+    L = 0): near 1 where the levers pin the task force down, going to 0 where every lever vanishes."""
+    s = np.atleast_1d(np.asarray(signed_lever, float))
+    norm = np.sum(s * s, axis=-1)
+    if not lever_scale > 0:
+        return np.ones_like(norm)
+    return norm / (norm + lever_scale * lever_scale)
+
+
 def median_of_three(deviation: ArrayLike) -> np.ndarray:
     """Each sample's median with the two samples before it, samples (N, n) or (N,) in time order,
     the first standing in for the ones before it (deviation.filter "median3", as the detector does

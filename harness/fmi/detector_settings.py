@@ -73,6 +73,8 @@ PARAMETERS = (
               'clamp'),
     Parameter('force.channel', 'force_channel', 'Integer', False, FORCE_CHANNELS, 0, 1,
               'force'),
+    Parameter('force.leverScale', 'force_lever_scale', 'Real', False, None, 0.0, None,
+              0.0),
     Parameter('deviation.filter', 'deviation_filter', 'Integer', False, DEVIATION_FILTERS, 0, 1,
               'none'),
     Parameter('referenceFile', 'reference_file', 'String', False, None, None, None,
@@ -164,6 +166,12 @@ class DetectorSettings(DetectorRules):
     #   0 F itself (the deviation's unit per metre; its noise grows as every lever shrinks); 1 its projection F |s| =
     #   sum s_k d_k / |s|, the deviations' component along the levers, in their own unit (never more than |d|)
     force_channel: str = 'force'
+    # force.leverScale: lever.mode 2: the levers' length L at which the force channel's value is weighted by a half: it
+    #   matches its value (force.channel) times |s|^2 / (|s|^2 + L^2), |s|^2 = sum s_k^2. F's uncertainty grows as 1 /
+    #   |s| where every lever shrinks; so weighted, F = sum s_k d_k / (|s|^2 + L^2), the least-squares force shrunk
+    #   towards 0 where it is ill-posed, is F where |s| >> L (its threshold in F's unit) and cannot fill the window near
+    #   a pose where every lever is near zero. 0: unweighted, as before (force.estimate is F either way)
+    force_lever_scale: float = 0.0
     # deviation.filter: What the detector does to each sample's deviation tau - tauNominal before anything else: 0
     #   nothing; 1 the median of it and the two samples before it, joint by joint: a glitch of one sample (a controller
     #   log's target current) vanishes, a change of two samples or more passes one sample late, and so the levers are
