@@ -235,8 +235,9 @@ def carrying(tmp_path_factory):
     """The built-in load-manipulation cell (VP-6242, 2 kg at 5 cm from the flange, the detector's
     tool point at its centre of mass) at twice its speed (0.4 s moves), without noise, the nominal
     model lacking the payload: the detector in force.mode 0, and 1 with qd, qdd estimated or from
-    the robot. Returns {name: (|F| / m|g| - 1, |deviation| / lever / m|g| - 1 where lever > 0.15 m)}
-    over the samples carrying the payload while the program moves."""
+    the robot, without and (force.mode 1) with the median of three. Returns {name: (|F| / m|g| - 1,
+    |deviation| / lever / m|g| - 1 where lever > 0.15 m)} over the samples carrying the payload
+    while the program moves."""
     from harness.commission.cell import make_cell
     from harness.commission.scenario import load_scenario
     from harness.sim.cosim import cosimulate
@@ -247,8 +248,9 @@ def carrying(tmp_path_factory):
     carried = program.events["payload.attached"] & (np.linalg.norm(program.qd, axis=1) > 0.05)
     weight = scenario.payload_mass * G
     runs = {}
-    for name, extra in {"fixed": {"force.mode": 0}, "estimated": {"force.mode": 1, "velocity.source": 0},
-                        "inputs": {"force.mode": 1, "velocity.source": 1},
+    for name, extra in {"fixed": {"force.mode": 0, "deviation.filter": 0},
+                        "estimated": {"force.mode": 1, "velocity.source": 0, "deviation.filter": 0},
+                        "inputs": {"force.mode": 1, "velocity.source": 1, "deviation.filter": 0},
                         "inputs, median": {"force.mode": 1, "velocity.source": 1, "deviation.filter": 1},
                         "estimated, median": {"force.mode": 1, "velocity.source": 0, "deviation.filter": 1}}.items():
         rec = cosimulate(cell.robot_fmu, cell.detector_fmu, program, {**cell.robot_params, "noise.torque": 0.0},

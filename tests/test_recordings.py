@@ -304,6 +304,7 @@ def test_a_reference_in_another_unit_is_warned_of(tmp_path):
 def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
     recs, _, robot = runs
     cell = replay_only_cell(tmp_path / "cell.toml", "ur-csv")
+    cell.write_text(cell.read_text().replace("[detector]\n", "[detector]\ndeviation_filter = \"none\"\n"))
     log = write_ur_csv(tmp_path / "teach.csv", recs["teach"], robot)
     t = UR_CSV_T0 + recs["teach"]["time"]
     kamdtw("teach", cell, "--recording", log, "--from", t[10], "--to", t[109], "--from", t[300], "--to", t[399],
@@ -315,13 +316,16 @@ def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
     np.testing.assert_array_equal(q, expected)
     recorded = taught.joints("joint[k].tau") - taught.joints("joint[k].tauNominal")
     np.testing.assert_allclose(deviation[:100], amperes(robot, recorded)[10:110], rtol=1e-12, atol=1e-12)
-    # with deviation_filter "median3" each segment holds its deviations as the detector takes them: each
-    # sample's median with the two before it in the segment, the first standing in before it
+    # with deviation_filter "median3" (the default) each segment holds its deviations as the detector takes
+    # them: each sample's median with the two before it in the segment, the first standing in before it,
+    # and the q its levers are taken at, the sample before's (the segment's first for its first)
     filtered = tmp_path / "filtered.toml"
-    filtered.write_text(cell.read_text().replace("[detector]\n", "[detector]\ndeviation_filter = \"median3\"\n"))
+    filtered.write_text(cell.read_text().replace('deviation_filter = "none"', 'deviation_filter = "median3"'))
     kamdtw("teach", filtered, "--recording", log, "--from", t[10], "--to", t[109], "--from", t[300], "--to", t[399],
            "--out", tmp_path / "filtered", capsys=capsys)
-    _, deviation = read_reference(tmp_path / "filtered" / "reference.csv")
+    q, deviation = read_reference(tmp_path / "filtered" / "reference.csv")
+    q_log = taught.joints("joint[k].q")
+    np.testing.assert_array_equal(q, np.r_[q_log[10:11], q_log[10:109], q_log[300:301], q_log[300:399]])
     for piece, (lo, hi) in zip((deviation[:100], deviation[100:]), ((10, 110), (300, 400))):
         raw = amperes(robot, recorded)[lo:hi]
         padded = np.r_[raw[:1], raw[:1], raw]
@@ -679,8 +683,9 @@ def test_a_preset_refuses_columns_that_do_not_fit_it(runs, tmp_path, capsys):
     assert cli.main(["teach", str(cell), "--recording", str(older), "--out", str(tmp_path / "refused")]) == 1
     [line] = capsys.readouterr().err.splitlines()
     assert line.startswith("kamdtw teach: error: recording '") and 'nominal = "zero"' in line, line
-    zero = tmp_path / "zero.toml"
-    zero.write_text(cell.read_text() + 'nominal = "zero"\n')
+    zero = tmp_path / "zero.toml"      # the deviations as they are (no median of three): the measured current
+    zero.write_text(cell.read_text().replace("[detector]\n", "[detector]\ndeviation_filter = \"none\"\n")
+                    + 'nominal = "zero"\n')
     kamdtw("teach", zero, "--recording", older, "--out", tmp_path / "zero", capsys=capsys)
     from harness.detect.reference import read_reference
     _, deviation = read_reference(tmp_path / "zero" / "reference.csv")
