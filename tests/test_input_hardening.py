@@ -274,7 +274,9 @@ def test_the_log_in_degrees_with_q_scale_teaches_its_radians(tmp_path, capsys):
     code, _, err = run(capsys, "teach", cell, "--recording", path, "--out", tmp_path / "cell")
     assert code == 0, err
     from harness.detect.reference import read_reference
-    np.testing.assert_allclose(read_reference(tmp_path / "cell" / "reference.csv")[0], motion()[1], rtol=1e-12)
+    radians = motion()[1]           # as the levers take them with the median of three: the sample before's
+    np.testing.assert_allclose(read_reference(tmp_path / "cell" / "reference.csv")[0], np.r_[radians[:1], radians[:-1]],
+                               rtol=1e-12)
 
 
 def test_limits_fault_gives_no_degrees_hint_for_radians_just_beyond():
@@ -322,7 +324,8 @@ def test_teach_refuses_what_every_later_step_refuses_and_writes_nothing(tmp_path
     overflow gave an error naming no file and left an empty folder. Now teach names the recording's
     line, and leaves no folder, no file."""
     cell = tmp_path / "cell.toml"
-    cell.write_text(CELL.replace('window = "0.32 s"', 'window = "0.32 s"\nlever_mode = "clamp"'))
+    # the deviations as they are: the median of three would take a one-sample 1e300 out of the reference
+    cell.write_text(CELL.replace('window = "0.32 s"', 'window = "0.32 s"\nlever_mode = "clamp"\ndeviation_filter = "none"'))
     t, q, tau, nominal = motion()
     if case == "deviation overflow":
         tau[50, 2], nominal[50, 2] = 1.7e308, -1.7e308
