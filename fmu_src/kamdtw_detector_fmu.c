@@ -209,6 +209,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     }
     c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
     c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
+    c->force_lever_scale = v->force_leverScale;
 }
 
 static void read_inputs(const Vars *v, double *q, double *deviation)
@@ -361,10 +362,12 @@ static const char *first_non_finite(const Vars *v, int *joint)
 }
 
 /* force.mode 1, 2: the sample's qd and qdd, and the filters as they are once it is accepted. A teach
- * sample is observed with the inputs qd, qdd where velocity.source = 1 (the reference file then
- * carries them), else with the reference filter's estimate, as the same reference read back from its
- * file will be; a new reference (teach rising, teachAppend false) restarts that filter. */
-static void motion_of(const Vars *v, const DetectorData *data, const double *q, SampleMotion *out)
+ * sample is observed with the inputs qd, qdd (qd_in, qdd_in: as the levers take them) where
+ * velocity.source = 1 (the reference file then carries them), else with the reference filter's
+ * estimate, as the same reference read back from its file will be; a new reference (teach rising,
+ * teachAppend false) restarts that filter. */
+static void motion_of(const Vars *v, const DetectorData *data, const double *q, const double *qd_in,
+                      const double *qdd_in, SampleMotion *out)
 {
     const KamdtwDetector *det = &data->detector;
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];
@@ -381,13 +384,15 @@ static void motion_of(const Vars *v, const DetectorData *data, const double *q, 
     }
     if (v->velocity_source == 1) {
         for (k = 0; k < nj; k++) {
-            out->qd[k] = v->joint_qd[k];
-            out->qdd[k] = v->joint_qdd[k];
+            out->qd[k] = qd_in[k];
+            out->qdd[k] = qdd_in[k];
         }
     }
 }
 
-/* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations). A
+/* Reads the inputs into q and dev and observes them (levers, deviations, scaled deviations): q as the
+ * levers take it (deviation.filter median3: the sample before's, kamdtw_detector_delay_motion), dev as
+ * the detector takes it (through its filter). A
  * sample with a non-finite input, or whose derived values the detector refuses, is logged as a
  * warning naming the joint and the value and leaves the detector and the outputs as they were; a
  * step's (t not NULL) is counted in rejectedSamples. Returns whether the sample was accepted. */
@@ -404,13 +409,24 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
     else {
         SampleMotion motion;
         KamdtwDespike despike = data->detector.despike;
+        KamdtwMotionDelay delay = data->detector.delay;
+        double qd_in[KAMDTW_MAX_JOINTS], qdd_in[KAMDTW_MAX_JOINTS];
+        int k, inputs = KAMDTW_FORCE_MOVES(data->detector.config.force_mode) && v->velocity_source == 1;
         read_inputs(v, q, dev);
+        for (k = 0; k < v->nJoints; k++) {
+            qd_in[k] = inputs ? v->joint_qd[k] : 0.0;
+            qdd_in[k] = inputs ? v->joint_qdd[k] : 0.0;
+        }
+        /* the motion the levers are computed from (and the reference holds): with the median of three
+         * the sample before's, the instant the median's output belongs to */
+        kamdtw_detector_delay_motion(&data->detector, &delay, q, qd_in, qdd_in, q, qd_in, qdd_in);
         if (KAMDTW_FORCE_MOVES(data->detector.config.force_mode))
-            motion_of(v, data, q, &motion);
+            motion_of(v, data, q, qd_in, qdd_in, &motion);
         if (kamdtw_detector_filter_deviation(&data->detector, &despike, dev, dev, &why) == 0 &&
             kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
             if (t != NULL) {                               /* a step's sample is in; initialization's is not */
                 data->detector.despike = despike;
+                data->detector.delay = delay;
                 if (KAMDTW_FORCE_MOVES(data->detector.config.force_mode)) {
                     data->detector.motion = motion.motion;
                     data->detector.ref_motion = motion.ref_motion;

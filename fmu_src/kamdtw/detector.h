@@ -100,6 +100,7 @@ typedef struct {
     int filter_window;        /* PAYLOAD: the motion filter's N (motion_filter.h) */
     double sample_time;       /* PAYLOAD: the motion filter's h, s (> 0) */
     KamdtwForceChannel force_channel;           /* RESIDUAL: what the force channel matches */
+    double force_lever_scale;   /* RESIDUAL: L, m (>= 0): the channel's value weighted by |s|^2 / (|s|^2 + L^2) */
     KamdtwDeviationFilter deviation_filter;
     KamdtwPayload payload;    /* WRENCH: the payload's shape, per unit mass (else zero) */
 } KamdtwConfig;
@@ -129,7 +130,8 @@ typedef struct {
     /* latest sample and results */
     double lever[KAMDTW_MAX_JOINTS], deviation[KAMDTW_MAX_JOINTS], scaled[KAMDTW_MAX_JOINTS];
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
-    double force_value;       /* what the force channel matches of it (force_channel): F, or F |s| */
+    double force_value;       /* what the force channel matches of it (force_channel): F, or F |s|, times
+                               * |s|^2 / (|s|^2 + L^2) with force_lever_scale L > 0 */
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];   /* PAYLOAD: the last sample's, as observed */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
@@ -140,8 +142,10 @@ typedef struct {
      * reference read back from its file (which holds no qd, qdd) get the same estimates. */
     KamdtwMotionFilter motion, ref_motion;
     /* MEDIAN3: the deviations' filter, fed by the caller through kamdtw_detector_filter_deviation with
-     * every sample it keeps (not the reference's) */
+     * every sample it keeps (not the reference's), and the motion delay that gives the levers the
+     * motion of the sample the filter's output belongs to, fed through kamdtw_detector_delay_motion */
     KamdtwDespike despike;
+    KamdtwMotionDelay delay;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
 } KamdtwDetector;
 
@@ -185,6 +189,14 @@ int kamdtw_detector_observe_motion(KamdtwDetector *det, const double *q, const d
  * are left as they were. out may be deviation. */
 int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *filter, const double *deviation,
                                      double *out, KamdtwRejection *why);
+
+/* The motion of a sample as the detector takes it for its levers (before the motion filters, which
+ * are fed with it): with config.deviation_filter MEDIAN3 the sample before's, through the delay *delay
+ * (a copy of det->delay that the caller keeps once the sample is, as for the deviation's filter), so
+ * that the median's output and its levers belong to one instant; else the sample's own. qd, qdd may be
+ * NULL (the levers take none: zeros); each output may be NULL or its input. */
+void kamdtw_detector_delay_motion(const KamdtwDetector *det, KamdtwMotionDelay *delay, const double *q,
+                                  const double *qd, const double *qdd, double *q_out, double *qd_out, double *qdd_out);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);

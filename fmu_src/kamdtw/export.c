@@ -215,7 +215,8 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
                                                    int capacity, int matcher, int force_mode, double gravity,
                                                    int motion_source, int filter_window, double sample_time,
                                                    int force_channel, int deviation_filter, double payload_mass,
-                                                   const double *payload_com, const double *payload_inertia)
+                                                   const double *payload_com, const double *payload_inertia,
+                                                   double force_lever_scale)
 {
     KamdtwConfig config;
     KamdtwDetector *det;
@@ -228,6 +229,7 @@ KAMDTW_API KamdtwDetector *kamdtw_api_detector_new(int n, int convention, const 
     if (!kamdtw_normalize(config.force.direction))
         return NULL;
     config.window = window;
+    config.force_lever_scale = force_lever_scale;
     config.method = method ? KAMDTW_METHOD_MDTW : KAMDTW_METHOD_KA_MDTW;
     config.lever_min = lever_min;
     config.lever_mode = (KamdtwLeverMode)lever_mode;
@@ -295,8 +297,17 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
 {
     int k, n = det->config.chain.n_joints;
     double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS], filtered[KAMDTW_MAX_JOINTS];
+    double q_at[KAMDTW_MAX_JOINTS], qd_at[KAMDTW_MAX_JOINTS], qdd_at[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion = det->motion;
     KamdtwDespike despike = det->despike;
+    KamdtwMotionDelay delay = det->delay;
+    int inputs = KAMDTW_FORCE_MOVES(det->config.force_mode) && det->config.motion_source == KAMDTW_MOTION_INPUTS &&
+                 qd != NULL && qdd != NULL;
+    /* the motion the levers are computed from: the sample before's with the median of three */
+    kamdtw_detector_delay_motion(det, &delay, q, inputs ? qd : NULL, inputs ? qdd : NULL, q_at, qd_at, qdd_at);
+    q = q_at;
+    qd = inputs ? qd_at : NULL;
+    qdd = inputs ? qdd_at : NULL;
     if (KAMDTW_FORCE_MOVES(det->config.force_mode)) {
         kamdtw_motion_filter_push(&motion, n, q, est_qd, est_qdd);
         if (det->config.motion_source != KAMDTW_MOTION_INPUTS || qd == NULL || qdd == NULL) {
@@ -308,6 +319,7 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
         kamdtw_detector_observe_motion(det, q, qd, qdd, filtered, NULL) == 0) {
         det->motion = motion;
         det->despike = despike;
+        det->delay = delay;
         kamdtw_detector_push_observed(det);
     }
     for (k = 0; k < n; k++) {

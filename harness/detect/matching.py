@@ -122,6 +122,16 @@ def force_projection(deviation: ArrayLike, signed_lever: ArrayLike, lever_min: f
     return np.where(norm > lever_min * lever_min, fit / np.sqrt(np.where(norm > 0, norm, 1.0)), 0.0)
 
 
+def lever_weight(signed_lever: ArrayLike, lever_scale: float) -> np.ndarray:
+    """The force channel's weight of each sample, |s|^2 / (|s|^2 + L^2) (force.leverScale L > 0; 1 for
+    L = 0): near 1 where the levers pin the task force down, going to 0 where every lever vanishes."""
+    s = np.atleast_1d(np.asarray(signed_lever, float))
+    norm = np.sum(s * s, axis=-1)
+    if not lever_scale > 0:
+        return np.ones_like(norm)
+    return norm / (norm + lever_scale * lever_scale)
+
+
 def median_of_three(deviation: ArrayLike) -> np.ndarray:
     """Each sample's median with the two samples before it, samples (N, n) or (N,) in time order,
     the first standing in for the ones before it (deviation.filter "median3", as the detector does
@@ -146,6 +156,27 @@ class MedianOfThree:
         earlier = self._held[-2] if len(self._held) >= 2 else last
         self._held = [*self._held, now][-2:]
         return np.median(np.stack([earlier, last, now]), axis=0)
+
+
+def sample_before(samples: ArrayLike) -> np.ndarray:
+    """Each sample (N, n) or (N,) replaced by the one before it, the first standing in for the one
+    before it: the motion the levers take with deviation.filter "median3", whose output belongs to
+    the sample before the newest (despike.h's motion delay)."""
+    x = np.asarray(samples, float)
+    return np.concatenate([x[:1], x[:-1]]) if len(x) else x.copy()
+
+
+class MotionDelay:
+    """sample_before one sample at a time: push gives the sample pushed before (the first: itself)."""
+
+    def __init__(self) -> None:
+        self._held: np.ndarray | None = None
+
+    def push(self, sample: ArrayLike) -> np.ndarray:
+        """The sample pushed before this one (n,), or this one while none was."""
+        now = np.array(sample, float)
+        before, self._held = (now if self._held is None else self._held), now
+        return before
 
 
 def ka_mdtw(a: ArrayLike, lever_a: ArrayLike, b: ArrayLike, lever_b: ArrayLike, lever_min: float = 1e-3) -> Match:

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ...detect.matching import median_of_three
+from ...detect.matched import taken_samples
+from ...detect.matching import median_of_three, sample_before
 from ...detect.reference import MAX_SAMPLES, read_reference, write_reference
 from ...detect.twin import run_detector
 from ...fmi.record import LOG_LINE, RunRecord
@@ -170,10 +171,10 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
     settings = _settings(scenario, robot, step, ", ".join(f"'{path}'" for path in recordings))
-    # the reference holds what the detector's teach would store: its deviations after its filter, each
-    # piece filtered from its own first sample
-    deviation = np.vstack([median_of_three(_deviation(p)) if settings.deviation_filter == "median3" else _deviation(p)
-                           for p in pieces])
+    # the reference holds what the detector's teach would store: its deviations after its filter and the
+    # q its levers take (taken_samples), each piece from its own first sample
+    taken = [taken_samples(settings, p.q, _deviation(p)) for p in pieces]
+    q, deviation = np.vstack([t[0] for t in taken]), np.vstack([t[1] for t in taken])
     window = settings.window
     if len(q) < window:
         raise RecordingError(f"the reference would have {len(q)} samples, fewer than the detector's window ({window})")
@@ -184,8 +185,11 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     verdict = logs_verdict(loaded, cell_layout(scenario, layout, recordings[0]).nominal_source, "the teach logs", fit)
     comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}") + "\n" + comment_line(verdict)
     _warn_of_method(verdict, scenario)
+    # the logs' own qd, qdd where every piece has them, taken at the instant of its q (the median's
+    # sample before, as taken_samples takes q)
+    at = sample_before if settings.deviation_filter == "median3" else (lambda x: x)
     measured = [m for m in (measured_motion(p) for p in pieces) if m is not None]
-    motion = {"qd": np.vstack([m[0] for m in measured]), "qdd": np.vstack([m[1] for m in measured])} \
+    motion = {"qd": np.vstack([at(m[0]) for m in measured]), "qdd": np.vstack([at(m[1]) for m in measured])} \
         if len(measured) == len(pieces) else {}
     _refuse_what_the_detector_refuses(pieces, q, deviation, settings, comment, motion)
     out_dir = Path(out_dir)
@@ -367,7 +371,8 @@ def check_calibration_runs(recordings: Sequence[os.PathLike | str], logs: Sequen
     taught = _sample_rows(*read_reference(reference))
     for name, log in zip(names, logs):
         deviation = log.tau - log.tau_nominal       # a reference taught from it holds it raw, or filtered (median3)
-        if any(np.isin(taught, _sample_rows(log.q, d)).all() for d in (deviation, median_of_three(deviation))):
+        if any(np.isin(taught, _sample_rows(q, d)).all()
+               for q, d in ((log.q, deviation), (sample_before(log.q), median_of_three(deviation)))):
             raise ValueError(f"calibration recording {name} holds every sample of the reference '{reference}': it is "
                              "the log the reference was taught from, and against its own samples it shows none of the "
                              "variation between nominal runs the thresholds are for (with force_mode \"fixed\" every "
