@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from harness import cli
-from harness.commission.cell import make_cell, run_cell
-from harness.commission.programs import build_program, varied_timing
-from harness.commission.recording import read_recording
-from harness.commission.scenario import parse_scenario
-from harness.commission.workflow import nominal_scenario
+from harness.commission.cell.cell_fmus import make_cell, run_cell
+from harness.commission.cell.scenario_program import build_program, varied_timing
+from harness.commission.logs.recording import read_recording
+from harness.commission.cell.scenario import parse_scenario
+from harness.commission.steps.sources import nominal_scenario
 from test_recordings import write_ur_csv
 
 CELL = textwrap.dedent("""

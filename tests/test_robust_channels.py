@@ -150,7 +150,7 @@ def test_the_force_channel_weighted_by_its_levers(detector_fmu, tmp_path, channe
     the task force F where the levers are long, shrunk towards 0 where every lever vanishes (near
     upright), so that a transient there cannot fill the window; force.estimate stays F, the joints'
     residuals are the same; L = 0 is the channel as before. The numpy twin and the C core agree."""
-    from harness.detect.core import CoreDetector
+    from harness.detect.native_detector import CoreDetector
     from harness.detect.twin import Detector
     from harness.fmi.detector_settings import DetectorSettings
     q, dev = task_cycle(200, 1.0, seed=5)
