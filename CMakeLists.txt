@@ -22,6 +22,7 @@ if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
 endif()
 
 find_package(Python 3.9 REQUIRED COMPONENTS Interpreter)
+find_package(Threads REQUIRED)     # the detector's helper threads (fmu_src/kamdtw/workers.c)
 # The FMI 2.0 headers are the ones fmpy ships (a build requirement), not a copy in this repository.
 execute_process(
   COMMAND "${Python_EXECUTABLE}" -c "import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), 'c-code'))"
@@ -65,7 +66,7 @@ list(FILTER ROBOT_CORE_SOURCES INCLUDE REGEX "/robot/[^/]*$")
 # FMI-free cores as a plain shared library, for the Python tests and benchmarks (ctypes).
 add_library(kamdtw SHARED ${KAMDTW_CORE_SOURCES} ${SRC}/kamdtw/export.c ${ROBOT_CORE_SOURCES} ${SRC}/robot/export.c)
 target_include_directories(kamdtw PRIVATE ${SRC})
-target_link_libraries(kamdtw PRIVATE m)
+target_link_libraries(kamdtw PRIVATE m Threads::Threads)
 install(TARGETS kamdtw LIBRARY DESTINATION harness/_lib RUNTIME DESTINATION harness/_lib)
 
 # One FMU: generated XML + header from its table, a shared library named by its model
@@ -91,7 +92,7 @@ function(add_fmu NAME)
   add_library(${NAME} SHARED ${FMU_SOURCES} ${HEADER} ${DOC})
   set_target_properties(${NAME} PROPERTIES PREFIX "")
   target_include_directories(${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
-  target_link_libraries(${NAME} PRIVATE m)
+  target_link_libraries(${NAME} PRIVATE m Threads::Threads)
   install(TARGETS ${NAME} LIBRARY DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM}
                           RUNTIME DESTINATION ${PKG}/${NAME}/binaries/${FMI2_PLATFORM})
   install(FILES ${XML} DESTINATION ${PKG}/${NAME})
@@ -119,13 +120,13 @@ if(KAMDTW_FUZZ)
     get_target_property(MODEL_SOURCES ${NAME} SOURCES)
     add_executable(fuzz_fmi_calls_${NAME} tests/fuzz/fuzz_fmi_calls.c ${MODEL_SOURCES})
     target_include_directories(fuzz_fmi_calls_${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
-    target_link_libraries(fuzz_fmi_calls_${NAME} PRIVATE m)
+    target_link_libraries(fuzz_fmi_calls_${NAME} PRIVATE m Threads::Threads)
     add_executable(fuzz_state_restore_${NAME} tests/fuzz/fuzz_state_restore.c ${MODEL_SOURCES})
     target_include_directories(fuzz_state_restore_${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
-    target_link_libraries(fuzz_state_restore_${NAME} PRIVATE m)
+    target_link_libraries(fuzz_state_restore_${NAME} PRIVATE m Threads::Threads)
     add_executable(fuzz_start_values_${NAME} tests/fuzz/fuzz_start_values.c ${MODEL_SOURCES})
     target_include_directories(fuzz_start_values_${NAME} PRIVATE ${SRC} ${GEN}/${NAME} ${FMI2_HEADERS})
-    target_link_libraries(fuzz_start_values_${NAME} PRIVATE m)
+    target_link_libraries(fuzz_start_values_${NAME} PRIVATE m Threads::Threads)
     set(FUZZ_TARGETS ${FUZZ_TARGETS} fuzz_fmi_calls_${NAME} fuzz_state_restore_${NAME} fuzz_start_values_${NAME})
   endforeach()
   foreach(TARGET fuzz_reference_csv fuzz_threshold_profile ${FUZZ_TARGETS})

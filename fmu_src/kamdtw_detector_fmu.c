@@ -198,6 +198,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
     }
     c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
     c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
+    c->threads = v->threads;
 }
 
 static void read_inputs(const Vars *v, double *q, double *deviation)
@@ -459,7 +460,8 @@ static fmi2Status initialize(FmuInstance *fmu)
         kamdtw_reference_table_free(&table);
         return fail(fmu, err);
     }
-    fmu_log(fmu, fmi2OK, "logEvents", "matcher: %s, %.1f MB", kamdtw_matcher_name(data->detector.matcher),
+    fmu_log(fmu, fmi2OK, "logEvents", "matcher: %s, %d thread(s), %.1f MB", kamdtw_matcher_name(data->detector.matcher),
+            kamdtw_detector_threads(&data->detector),
             (double)kamdtw_detector_memory(&config) / 1e6);
     if (have_table) {
         fmi2Status loaded = load_reference(fmu, data, &table);

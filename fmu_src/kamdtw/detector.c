@@ -78,6 +78,75 @@ const char *kamdtw_matcher_name(KamdtwMatcher matcher)
     }
 }
 
+/* A step's matrix cells from which `threads = 0` (auto) wakes the helpers: below it, waking them and
+ * waiting for them costs more than the part they would take (about 20-50 us a run, against some
+ * 0.4 ns a cell with the strips). */
+#define KAMDTW_AUTO_THREADS_MIN_CELLS (1 << 20)
+
+/* The threads a configuration's steps match with: what was asked for, at most one per channel, one
+ * for the lanes matcher (which matches every channel at once); auto: two where the machine has two
+ * processors or more (more would not pay: a step has at most eight channels). */
+static int threads_of(const KamdtwConfig *c, KamdtwMatcher matcher)
+{
+    int wanted = c->threads == 0 ? (kamdtw_cpu_count() >= 2 ? 2 : 1) : c->threads;
+    if (matcher == KAMDTW_MATCHER_LANES)
+        return 1;
+    return wanted < channels_of(c) ? wanted : channels_of(c);
+}
+
+/* The helpers and their workspaces; -1 (err set, nothing left allocated) if they cannot be made. */
+static int start_workers(KamdtwDetector *det, char *err, size_t err_size)
+{
+    int threads = threads_of(&det->config, det->matcher), p;
+    size_t work = det->matcher == KAMDTW_MATCHER_PLAIN ? kamdtw_mdtw_workspace_size(det->config.capacity)
+                                                       : matcher_workspace(det->matcher, &det->config);
+    det->threads_min_cells = det->config.threads == 0 ? KAMDTW_AUTO_THREADS_MIN_CELLS : 0;
+    if (threads < 2)
+        return 0;
+    for (p = 1; p < threads; p++) {
+        det->part_work[p] = calloc(1, work);        /* the strips want it zeroed */
+        if (det->part_work[p] == NULL)
+            break;
+    }
+    det->workers = p == threads ? kamdtw_workers_start(threads) : NULL;
+    if (det->workers == NULL) {
+        for (p = 1; p < threads; p++) {
+            free(det->part_work[p]);
+            det->part_work[p] = NULL;
+        }
+        if (det->config.threads == 0)       /* auto: one thread does it all, as with threads = 1 */
+            return 0;
+        snprintf(err, err_size, "threads = %d: cannot start %d helper threads", det->config.threads, threads - 1);
+        return -1;
+    }
+    return 0;
+}
+
+int kamdtw_detector_threads(const KamdtwDetector *det) { return kamdtw_workers_threads(det->workers); }
+
+/* The helpers and their workspaces, none left. */
+static void stop_workers(KamdtwDetector *det)
+{
+    int p;
+    kamdtw_workers_stop(det->workers);
+    det->workers = NULL;
+    for (p = 1; p < KAMDTW_MAX_THREADS; p++) {
+        free(det->part_work[p]);
+        det->part_work[p] = NULL;
+    }
+}
+
+int kamdtw_detector_set_threads(KamdtwDetector *det, int threads, char *err, size_t err_size)
+{
+    if (threads < 0 || threads > KAMDTW_MAX_THREADS) {
+        snprintf(err, err_size, "threads = %d: must be 0 (auto) or 1..%d", threads, KAMDTW_MAX_THREADS);
+        return -1;
+    }
+    stop_workers(det);
+    det->config.threads = threads;
+    return start_workers(det, err, err_size);
+}
+
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size)
 {
     int nj = config->chain.n_joints, m = config->window, cap = config->capacity;
@@ -145,6 +214,10 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
                  (int)config->deviation_filter);
         return -1;
     }
+    if (config->threads < 0 || config->threads > KAMDTW_MAX_THREADS) {
+        snprintf(err, err_size, "threads = %d: must be 0 (auto) or 1..%d", config->threads, KAMDTW_MAX_THREADS);
+        return -1;
+    }
     matcher = kamdtw_detector_matcher(config, err, err_size);
     if (matcher < 0)
         return -1;
@@ -193,6 +266,10 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
         kamdtw_detector_free(det);
         return -1;
     }
+    if (start_workers(det, err, err_size) != 0) {
+        kamdtw_detector_free(det);
+        return -1;
+    }
     kamdtw_motion_filter_init(&det->motion, config->filter_window, config->sample_time);
     kamdtw_motion_filter_init(&det->ref_motion, config->filter_window, config->sample_time);
     kamdtw_despike_reset(&det->despike);
@@ -209,9 +286,13 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
                   : strips_isa((KamdtwMatcher)matcher) != KAMDTW_STRIPS_NONE
                       ? sizeof(double) * (size_t)channels_of(c) * kamdtw_strips_reference_size(c->capacity)
                   : 0;
+    size_t parts;
     if (matcher < 0)
         return 0;
-    return 4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
+    parts = (size_t)threads_of(c, (KamdtwMatcher)matcher) - 1;    /* the helpers' own workspaces */
+    return parts * (matcher == KAMDTW_MATCHER_PLAIN ? kamdtw_mdtw_workspace_size(c->capacity)
+                                                    : matcher_workspace((KamdtwMatcher)matcher, c)) +
+           4 * sizeof(double) * nj * cap + 4 * sizeof(double) * nj * m + layout +  /* reference, window */
            matcher_workspace((KamdtwMatcher)matcher, c) + 2 * sizeof(double) * cap +  /* matcher, DTW rows */
            (has_force_channel(c)                                                 /* the task force's channel */
                 ? sizeof(double) * (cap + 2 * m) +
@@ -221,6 +302,7 @@ size_t kamdtw_detector_memory(const KamdtwConfig *c)
 
 void kamdtw_detector_free(KamdtwDetector *det)
 {
+    stop_workers(det);
     free(det->ref_q);
     free(det->ref_deviation);
     free(det->ref_lever);
@@ -421,6 +503,34 @@ int kamdtw_detector_step(KamdtwDetector *det, const double *q, const double *dev
     return 0;
 }
 
+/* One step's matching, split by channels into parts (workers.h): each part matches its channels
+ * with its own workspace, so every channel's result is the one a single thread gives. */
+typedef struct {
+    KamdtwDetector *det;
+    int m, n, parts;
+    const double *a[KAMDTW_LANES], *b[KAMDTW_LANES], *stored[KAMDTW_LANES];
+    KamdtwMatch match[KAMDTW_LANES];
+} MatchJob;
+
+static void match_part(void *context, int part)
+{
+    MatchJob *job = (MatchJob *)context;
+    KamdtwDetector *det = job->det;
+    const int channels = channels_of(&det->config), nj = det->config.chain.n_joints;
+    const int lo = channels * part / job->parts, hi = channels * (part + 1) / job->parts;
+    void *work = part == 0 ? det->mdtw_work : det->part_work[part];
+    int k;
+    if (hi <= lo)
+        return;
+    if (det->matcher == KAMDTW_MATCHER_PLAIN) {    /* the baseline: one channel after the other */
+        for (k = lo; k < hi; k++)
+            kamdtw_mdtw(job->a[k], job->m, job->b[k], job->n, k < nj ? work : det->force_work, &job->match[k]);
+        return;
+    }
+    kamdtw_mdtw_strips(strips_isa(det->matcher), job->a + lo, job->m, job->b + lo, job->stored + lo,
+                       det->config.capacity, job->n, hi - lo, work, job->match + lo);
+}
+
 void kamdtw_detector_push_observed(KamdtwDetector *det)
 {
     const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
@@ -463,37 +573,33 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
     }
     /* The task force is one more channel of the same matcher, channel nj (channels_of): every matcher
      * gives each channel exactly kamdtw_mdtw's result, so its match is the plain matcher's. */
-    switch (det->matcher) {
-    case KAMDTW_MATCHER_PLAIN:                  /* the baseline: one joint after the other */
-        for (k = 0; k < nj; k++)
-            kamdtw_mdtw(det->ordered_scaled + k * m, m, det->ref_scaled + (size_t)k * cap, n, det->mdtw_work,
-                        &det->match[k]);
-        if (det->ref_force != NULL)
-            kamdtw_mdtw(det->ordered_force, m, det->ref_force, n, det->force_work, &det->force_match);
-        break;
-    case KAMDTW_MATCHER_STRIPS:
-    case KAMDTW_MATCHER_STRIPS_AVX2: {
-        const double *a[KAMDTW_LANES], *b[KAMDTW_LANES], *stored[KAMDTW_LANES];
-        KamdtwMatch match[KAMDTW_LANES];
-        for (k = 0; k < channels; k++) {
-            a[k] = k < nj ? det->ordered_scaled + (size_t)k * m : det->ordered_force;
-            b[k] = k < nj ? det->ref_scaled + (size_t)k * cap : det->ref_force;
-            stored[k] = det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap);
-        }
-        kamdtw_mdtw_strips(strips_isa(det->matcher), a, m, b, stored, cap, n, channels, det->mdtw_work, match);
-        memcpy(det->match, match, sizeof(KamdtwMatch) * (size_t)nj);
-        if (det->ref_force != NULL)
-            det->force_match = match[nj];
-        break;
-    }
-    default: {
+    if (det->matcher == KAMDTW_MATCHER_LANES) {  /* every channel at once (SSE2): one thread */
         KamdtwMatch match[KAMDTW_LANES];
         kamdtw_mdtw_lanes(det->ordered_lanes, m, det->ref_lanes, n, channels, det->mdtw_work, match);
         memcpy(det->match, match, sizeof(KamdtwMatch) * (size_t)nj);
         if (det->ref_force != NULL)
             det->force_match = match[nj];
-        break;
-    }
+    } else {
+        MatchJob job;
+        job.det = det;
+        job.m = m;
+        job.n = n;
+        job.parts = det->workers != NULL &&
+                            (size_t)m * (size_t)n * (size_t)channels >= (size_t)det->threads_min_cells
+                        ? kamdtw_workers_threads(det->workers) : 1;
+        for (k = 0; k < channels; k++) {
+            job.a[k] = k < nj ? det->ordered_scaled + (size_t)k * m : det->ordered_force;
+            job.b[k] = k < nj ? det->ref_scaled + (size_t)k * cap : det->ref_force;
+            job.stored[k] = det->ref_phased != NULL ? det->ref_phased + (size_t)k * kamdtw_strips_reference_size(cap)
+                                                    : NULL;
+        }
+        if (job.parts > 1)
+            kamdtw_workers_run(det->workers, match_part, &job);
+        else
+            match_part(&job, 0);
+        memcpy(det->match, job.match, sizeof(KamdtwMatch) * (size_t)nj);
+        if (det->ref_force != NULL)
+            det->force_match = job.match[nj];
     }
     det->cells = (size_t)m * (size_t)n * (size_t)channels;
     for (k = 0; k < nj; k++) {
@@ -735,6 +841,7 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
     }
     if (check_snapshot_arrays(&saved, in, err, err_size) != 0)
         return -1;
+    saved.config.threads = det->config.threads;     /* this instance's threads: they change no result */
     if ((saved.config.matcher == KAMDTW_MATCHER_STRIPS || saved.config.matcher == KAMDTW_MATCHER_STRIPS_AVX2) &&
         !kamdtw_strips_supported(strips_isa(saved.config.matcher)))
         saved.config.matcher = KAMDTW_MATCHER_AUTO;    /* saved on a CPU with other instructions: same results */
@@ -761,6 +868,9 @@ int kamdtw_detector_restore(KamdtwDetector *det, const unsigned char *in, size_t
         det->win_force = fresh.win_force;
         det->ordered_force = fresh.ordered_force;
         det->force_work = fresh.force_work;
+        det->workers = fresh.workers;           /* this instance's threads, not the saving one's */
+        memcpy(det->part_work, fresh.part_work, sizeof det->part_work);
+        det->threads_min_cells = fresh.threads_min_cells;
         det->matcher = fresh.matcher;           /* this CPU's, not the saving one's */
     }
     walk(det, NULL, in);

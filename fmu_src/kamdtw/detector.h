@@ -12,6 +12,7 @@
 #include "kamdtw/matching.h"
 #include "kamdtw/motion_filter.h"
 #include "kamdtw/despike.h"
+#include "kamdtw/workers.h"
 
 /* Each enum here is one of the FMU's enumerated parameters (method, lever.mode, force.mode,
  * velocity.source, matcher), and its count define the number of its values: the FMU checks both
@@ -91,6 +92,7 @@ typedef struct {
     double sample_time;       /* PAYLOAD: the motion filter's h, s (> 0) */
     KamdtwForceChannel force_channel;           /* RESIDUAL: what the force channel matches */
     KamdtwDeviationFilter deviation_filter;
+    int threads;              /* threads a step's matching may use: 0 auto (detector.c's rule), 1 one, 2..KAMDTW_MAX_THREADS */
 } KamdtwConfig;
 
 typedef struct {
@@ -128,12 +130,24 @@ typedef struct {
      * every sample it keeps (not the reference's) */
     KamdtwDespike despike;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
+    /* threads: the helpers that match some channels of a step (NULL: one thread), each with its own
+     * matcher workspace (part_work[p] for part p >= 1; part 0 uses mdtw_work) */
+    KamdtwWorkers *workers;
+    void *part_work[KAMDTW_MAX_THREADS];
+    int threads_min_cells;    /* a step's matrix cells from which the helpers are used (0: always) */
 } KamdtwDetector;
 
 /* The matcher a configuration runs on this CPU: AUTO resolved, or the one asked for; -1 (with a
  * message in err) when strips are asked for on a CPU without their instruction set. */
 int kamdtw_detector_matcher(const KamdtwConfig *config, char *err, size_t err_size);
 const char *kamdtw_matcher_name(KamdtwMatcher matcher);
+
+/* The threads the detector's steps match with (1: no helpers; workers.h). */
+int kamdtw_detector_threads(const KamdtwDetector *det);
+
+/* Restarts the helpers for another `threads` (KamdtwConfig's); -1 (err set, the detector left with
+ * one thread) for a count out of range or threads that cannot be started. */
+int kamdtw_detector_set_threads(KamdtwDetector *det, int threads, char *err, size_t err_size);
 
 /* Checks config and reserves all memory. Returns 0, or -1 with a message in err. */
 int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *err, size_t err_size);

@@ -315,6 +315,18 @@ KAMDTW_API int kamdtw_api_detector_matcher(const KamdtwDetector *det)
     return (int)det->matcher;
 }
 
+/* Restarts the detector's helper threads for `threads` (0 auto, 1..8); 0, or -1 with the reason in err. */
+KAMDTW_API int kamdtw_api_detector_set_threads(KamdtwDetector *det, int threads, char *err, int err_size)
+{
+    return kamdtw_detector_set_threads(det, threads, err, (size_t)err_size);
+}
+
+/* The threads the detector's steps match with. */
+KAMDTW_API int kamdtw_api_detector_threads(const KamdtwDetector *det)
+{
+    return kamdtw_detector_threads(det);
+}
+
 KAMDTW_API double kamdtw_api_detector_memory(const KamdtwDetector *det)
 {
     return (double)(kamdtw_detector_memory(&det->config) + sizeof *det);

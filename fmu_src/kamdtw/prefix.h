@@ -9,12 +9,13 @@
 #ifdef FMI2_FUNCTION_PREFIX
 #define KAMDTW_PASTE_(a, b) a##b
 #define KAMDTW_PASTE(a, b) KAMDTW_PASTE_(a, b)
+#define kamdtw_cpu_count KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_cpu_count)
 #define kamdtw_despike_push KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_despike_push)
 #define kamdtw_despike_reset KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_despike_reset)
-#define kamdtw_detector_filter_deviation KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_filter_deviation)
 #define kamdtw_detector_append_observed KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_append_observed)
 #define kamdtw_detector_clear_reference KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_reference)
 #define kamdtw_detector_clear_window KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_window)
+#define kamdtw_detector_filter_deviation KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_filter_deviation)
 #define kamdtw_detector_free KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_free)
 #define kamdtw_detector_init KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_init)
 #define kamdtw_detector_matcher KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_matcher)
@@ -24,8 +25,10 @@
 #define kamdtw_detector_push_observed KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_push_observed)
 #define kamdtw_detector_restore KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_restore)
 #define kamdtw_detector_save KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_save)
+#define kamdtw_detector_set_threads KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_set_threads)
 #define kamdtw_detector_state_size KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_state_size)
 #define kamdtw_detector_step KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_step)
+#define kamdtw_detector_threads KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_threads)
 #define kamdtw_dtw KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_dtw)
 #define kamdtw_dtw_strips KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_dtw_strips)
 #define kamdtw_forward KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_forward)
@@ -60,6 +63,10 @@
 #define kamdtw_strips_supported KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_strips_supported)
 #define kamdtw_strips_workspace_size KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_strips_workspace_size)
 #define kamdtw_tcp_acceleration KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_tcp_acceleration)
+#define kamdtw_workers_run KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_workers_run)
+#define kamdtw_workers_start KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_workers_start)
+#define kamdtw_workers_stop KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_workers_stop)
+#define kamdtw_workers_threads KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_workers_threads)
 #endif
 
 #endif

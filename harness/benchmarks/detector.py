@@ -84,8 +84,8 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                 # the AVX2 strips too, where the CPU runs them (beside AVX-512 or instead of it)
                 avx2 = ("strips-avx2",) if strips_supported("strips-avx2") else ()
                 paper = DetectorSettings.for_chain(VP6242_DH, window=m, lever_min=0.02)
-                for matcher in ("lanes", "plain") + avx2:
-                    det = CoreDetector(paper.replace(reference_capacity=n, matcher=matcher))
+                for matcher in ("lanes", "plain") + avx2:      # one thread each: the matchers themselves
+                    det = CoreDetector(paper.replace(reference_capacity=n, matcher=matcher, threads=1))
                     det.set_reference(q_ref, dev_ref)
                     for a, b in warm:
                         det.step(a, b)
@@ -94,15 +94,20 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                     det.close()
                 det = CoreDetector(paper.replace(reference_capacity=n))
                 det.set_reference(q_ref, dev_ref)
-                row["matcher"], row["memory"] = det.matcher, det.memory()
+                row["matcher"], row["memory"], row["threads"] = det.matcher, det.memory(), det.threads
                 common = paper.replace(reference_file=str(ref_file))
+                # the FMU as it comes (threads auto) and with one thread, in both modes
                 with Fmu(fmu_path, start_values=common.to_params()) as paper_fmu, \
-                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD).to_params()) as default:
+                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD).to_params()) as default, \
+                        Fmu(fmu_path, start_values=common.replace(threads=1).to_params()) as paper_one, \
+                        Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD, threads=1).to_params()) as default_one:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
                     vrs = [paper_fmu.variables[x].valueReference for x in names]
-                    times = {"auto": [], "fmu": [], "fmu default": []}
+                    fmus = (("auto", None), ("fmu", paper_fmu), ("fmu default", default), ("fmu 1 thread", paper_one),
+                            ("fmu default 1 thread", default_one))
+                    times: dict[str, list[float]] = {name: [] for name, _ in fmus}
                     for i, (a, b) in enumerate(warm + timed):
-                        for name, fmu in (("auto", None), ("fmu", paper_fmu), ("fmu default", default)):
+                        for name, fmu in fmus:
                             if fmu is not None:
                                 fmu.slave.setReal(vrs, list(a) + list(b))
                             t0 = time.perf_counter()
@@ -149,8 +154,11 @@ def print_detector_rows(rows: list[dict]) -> None:
     print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
           "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
     print("FMU doStep: the paper's mode (lever.mode 0, force.mode 0); FMU default: the cell files' default for a "
-          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two (fast C and both FMUs in turns)")
+          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two (fast C and the FMUs in turns); "
+          f"both with threads = 0 (auto: {rows[0]['threads']} here at the largest sizes), and with one thread "
+          "(1 thread, and 1 thread/auto the ratio); every other column one thread")
     head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'FMU default':>13} {'default/paper':>13}" \
+           f" {'FMU 1 thread':>13} {'default 1 th.':>13} {'1 thread/auto':>13}" \
            f" {'AVX2 C':>13} {'lanes C':>13} {'plain C':>13}" \
            f" {'numpy':>13} {'dtaidistance':>13} {'lanes/fast':>10} {'plain/fast':>10} {'numpy/fast':>10}" \
            f" {'dtai/fast':>10} {'memory':>9}"
@@ -160,12 +168,15 @@ def print_detector_rows(rows: list[dict]) -> None:
     for r in rows:
         f = r["auto"][0]
         print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['fmu']):>13} {fmt(r['fmu default']):>13} "
-              f"{r['fmu default'][0] / r['fmu'][0]:13.2f} {fmt(r.get('strips-avx2')):>13} "
+              f"{r['fmu default'][0] / r['fmu'][0]:13.2f} {fmt(r['fmu 1 thread']):>13} "
+              f"{fmt(r['fmu default 1 thread']):>13} {r['fmu default 1 thread'][0] / r['fmu default'][0]:13.2f} "
+              f"{fmt(r.get('strips-avx2')):>13} "
               f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
               f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
               f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
-    print("controller cycles met by the median FMU doStep (paper's mode; default load configuration):")
+    print("controller cycles met by the median FMU doStep (paper's mode; default load configuration; "
+          "each with one thread):")
     for r in rows:
         met = [", ".join(name for name, cycle in CYCLES.items() if r[key][0] <= cycle) or "none"
-               for key in ("fmu", "fmu default")]
-        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {met[0]}; {met[1]}")
+               for key in ("fmu", "fmu default", "fmu 1 thread", "fmu default 1 thread")]
+        print(f"  m = {r['m']:>3}, n = {r['n']:>5}: {met[0]}; {met[1]} (one thread: {met[2]}; {met[3]})")

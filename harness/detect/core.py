@@ -157,6 +157,10 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_detector_memory.restype = ctypes.c_double
         lib.kamdtw_api_detector_free.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_free.restype = None
+        lib.kamdtw_api_detector_set_threads.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+        lib.kamdtw_api_detector_set_threads.restype = ctypes.c_int
+        lib.kamdtw_api_detector_threads.argtypes = [ctypes.c_void_p]
+        lib.kamdtw_api_detector_threads.restype = ctypes.c_int
         lib.kamdtw_api_detector_matcher.argtypes = [ctypes.c_void_p]
         lib.kamdtw_api_detector_matcher.restype = ctypes.c_int
         lib.kamdtw_api_strips_supported.argtypes = [ctypes.c_int]
@@ -190,7 +194,8 @@ class CoreDetector:
     """The C detector without the FMI layer (benchmarks, tests), configured as the FMU is by the same
     settings: every mode it has (method, lever.mode, force.mode with velocity.source, window and
     sampleTime, force.frame, force.channel, deviation.filter), its DH table and tool point, window,
-    lever.min, referenceCapacity and matcher: "auto" (what the FMU runs: strips where the CPU has AVX-512 or AVX2, else lanes),
+    lever.min, referenceCapacity, threads and matcher: "auto" (what the FMU runs: strips where the CPU
+    has AVX-512 or AVX2, else lanes),
     "plain" (one joint after the other, row by row: the baseline), "lanes" (all joints at once,
     SSE2), "strips" (anti-diagonal strips, AVX-512) or "strips-avx2" (the same, AVX2)."""
 
@@ -211,6 +216,10 @@ class CoreDetector:
             p["velocity.window"], p["velocity.sampleTime"], p["force.channel"], p["deviation.filter"])
         if not self._ptr:
             raise ValueError("kamdtw_api_detector_new rejected the configuration")
+        err = ctypes.create_string_buffer(256)
+        if _detector_lib().kamdtw_api_detector_set_threads(self._ptr, p["threads"], err, 256) != 0:
+            self.close()
+            raise ValueError(err.value.decode())
         self._cost, self._start, self._end = np.zeros(self.n), np.zeros(self.n, np.intc), np.zeros(self.n, np.intc)
         self._raw, self._lever, self._scaled, self._force = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n), np.zeros(5)
         self._cells = ctypes.c_double()
@@ -259,6 +268,11 @@ class CoreDetector:
         err = ctypes.create_string_buffer(512)
         if _detector_lib().kamdtw_api_detector_restore(self._ptr, snapshot, float(len(snapshot)), err, 512) != 0:
             raise ValueError(err.value.decode())
+
+    @property
+    def threads(self) -> int:
+        """The threads its steps match with (settings.threads resolved: 0 is auto)."""
+        return int(_detector_lib().kamdtw_api_detector_threads(self._ptr))
 
     @property
     def matcher(self) -> str:

@@ -83,6 +83,8 @@ PARAMETERS = (
               20000),
     Parameter('matcher', 'matcher', 'Integer', False, MATCHERS, 0, 4,
               'auto'),
+    Parameter('threads', 'threads', 'Integer', False, None, 0, 8,
+              0),
     Parameter('teachAppend', 'teach_append', 'Boolean', False, None, None, None,
               False),
     Parameter('thresholdProfileFile', 'threshold_profile_file', 'String', False, None, None, None,
@@ -183,6 +185,11 @@ class DetectorSettings(DetectorRules):
     #   (one joint after the other), 2 lanes (SSE2), 3 strips with AVX-512, 4 strips with AVX2; an instruction set the
     #   CPU lacks is a warning and 0
     matcher: str = 'auto'
+    # threads: Threads a step's matching uses, the joints' and the task force's channels split between them (every
+    #   choice gives identical results): 0 auto, two on a machine with two processors or more once a step's matrix has
+    #   2^20 cells or more, else one; 1..8 that many (at most one per channel; the lanes matcher always uses one). The
+    #   helper threads are the instance's own, started at initialization
+    threads: int = 0
     # teachAppend: If true a new teach phase appends to the existing reference (a reference composed of several
     #   recordings); if false it replaces it
     teach_append: bool = False
