@@ -136,7 +136,7 @@ def _output(path, folder: bool) -> Path:
 
 def _cmd_build(args) -> int:
     from .fmi.build import build
-    for path in build(_output(args.out, folder=True)):
+    for path in build(_output(args.out, folder=True), platforms=args.platforms):
         print(path)
     return 0
 
@@ -372,6 +372,14 @@ def _cell_robot(path: str):
     return scenario_robot(load_scenario(path))
 
 
+def _platforms(text: str) -> tuple[str, ...]:
+    from .fmi.platforms import parse_platforms
+    try:
+        return parse_platforms(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _seed(text: str) -> int:
     from .commission.scenario import SEED_MAX
     value = int(text)
@@ -539,8 +547,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             p.add_argument("--thresholds", required=True, help="thresholds JSON (from kamdtw calibrate)")
 
     p = command("build", _cmd_build, "write the FMUs (KaMdtwDetector.fmu, RobotDynamics.fmu) into a folder",
-                "Write KaMdtwDetector.fmu and RobotDynamics.fmu into OUT (binaries for this platform and sources).")
+                "Write KaMdtwDetector.fmu and RobotDynamics.fmu into OUT (binaries for this platform and sources). "
+                "--platforms all cross-compiles them with zig (pip install ziglang) from the FMUs' sources for "
+                "linux64 (glibc 2.17), win64 and darwin64 (x86_64 and arm64, macOS 11) into the same files.")
     p.add_argument("--out", default="fmus", help="output folder (default: ./fmus)")
+    p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
+                   help="also cross-compile for these FMI 2.0 platforms: 'all' or a comma-separated list of linux64, "
+                        "win64, darwin64 (default: this platform's binary only)")
 
     p = command("demo", _cmd_demo, "teach, calibrate and monitor the built-in VP-6242 load-manipulation cell",
                 "Co-simulate the built-in Denso VP-6242 load-manipulation cell (RobotDynamics -> KaMdtwDetector): "

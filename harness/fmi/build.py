@@ -3,21 +3,24 @@
 Each tree ``harness/_fmu/<Model>/`` holds modelDescription.xml (generated from the variable table
 in ``modelDescription/``), ``binaries/<platform>/<Model>.<so|dylib|dll>`` (the FMI 2.0 folder of
 the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``sources/`` so that
-``fmpy compile`` can rebuild the binary for another platform.
+``fmpy compile`` can rebuild the binary for another platform. ``build(..., platforms=...)`` adds
+binaries for other platforms, cross-compiled from the same sources (harness/fmi/platforms.py).
 """
 from __future__ import annotations
 
 import hashlib
 import math
 import os
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from functools import cache
 from importlib import metadata
 from pathlib import Path
 
 from .files import replacing
+from .platforms import cross_compile
 
 PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
@@ -116,12 +119,15 @@ def _with_experiment(xml: bytes, experiment: dict) -> bytes:
 
 
 def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = None, resources: dict | None = None,
-              start_values: dict | None = None, experiment: dict | None = None) -> Path:
+              start_values: dict | None = None, experiment: dict | None = None,
+              binaries: Mapping[str, os.PathLike | str] | None = None) -> Path:
     """Write ``out_dir/<name>.fmu``.
 
     resources: {name in resources/: path or bytes} bundled with the FMU (e.g. a taught reference);
     start_values: {variable name: value} replacing the table's start values (e.g. thresholds);
-    experiment: DefaultExperiment attributes replacing the table's (e.g. {"stopTime": a cycle's length}).
+    experiment: DefaultExperiment attributes replacing the table's (e.g. {"stopTime": a cycle's length});
+    binaries: {FMI 2.0 folder: shared library} carried as ``binaries/<folder>/`` in place of the
+    tree's folder of that name, if it has one (e.g. cross_compile's).
     """
     tree = fmu_tree(name)
     out_dir = Path(out_dir)
@@ -140,10 +146,13 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
         zf.writestr("modelDescription.xml", xml)
         if start_file:
             zf.writestr("resources/startValues.txt", start_file)
+        replaced = {f"binaries/{folder}" for folder in binaries or {}}
         for path in sorted(tree.rglob("*")):
             rel = path.relative_to(tree).as_posix()
-            if path.is_file() and rel != "modelDescription.xml":
+            if path.is_file() and rel != "modelDescription.xml" and os.path.dirname(rel) not in replaced:
                 zf.write(path, rel)
+        for folder, binary in sorted((binaries or {}).items()):
+            zf.write(Path(binary), f"binaries/{folder}/{Path(binary).name}")
         for res_name, content in (resources or {}).items():
             if isinstance(content, (bytes, bytearray)):
                 zf.writestr(f"resources/{res_name}", bytes(content))
@@ -152,6 +161,13 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     return target
 
 
-def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES) -> list[Path]:
-    """Build every FMU of the project into out_dir."""
-    return [build_fmu(name, out_dir) for name in names]
+def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES, platforms: Iterable[str] = ()) -> list[Path]:
+    """Build every FMU of the project into out_dir, with the binaries of this platform and, cross-compiled
+    with zig, of ``platforms`` (FMI 2.0 folders: linux64, win64, darwin64; see harness/fmi/platforms.py),
+    which replace this platform's own folder where they name it (linux64: the glibc 2.17 build)."""
+    names, platforms = list(names), list(platforms)
+    if not platforms:
+        return [build_fmu(name, out_dir) for name in names]
+    with tempfile.TemporaryDirectory(prefix="kamdtw-platforms-") as work:
+        binaries = cross_compile({name: fmu_tree(name) for name in names}, platforms, Path(work))
+        return [build_fmu(name, out_dir, binaries=binaries[name]) for name in names]
