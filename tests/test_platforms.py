@@ -32,8 +32,8 @@ from harness.fmi.platforms import (COMPILE_FLAGS, OLDEST_GLIBC, OLDEST_MACOS, PL
 HERE = Path(__file__).parent
 HEADERS = Path(fmpy.__file__).parent / "c-code"
 STEPS = 60
-# Windows' C library is not glibc: the DLLs' sin, cos and log (MinGW-w64's) and atan2 and tanh
-# (the UCRT's) differ from glibc's in the last bit for some arguments, which the robot's
+# Windows' C library is not glibc: the DLLs' sin, cos and log (linked in from zig's Windows runtime)
+# and atan2 and tanh (imported from the UCRT) differ from glibc's in the last bit for some arguments, which the robot's
 # integration carries on over 60 steps (at most 33 ULP measured, in tauNominal).
 WINDOWS_ULPS = 64
 
@@ -249,7 +249,7 @@ def test_old_glibc_linux64_passes_the_fmpy_tests(fmus, tmp_path):
     """The FMU tests that run the binaries through fmpy, on trees whose linux64 is the glibc 2.17 build.
     Not tests/test_golden.py nor the comparison with a rebuild by `fmpy compile`: the zig build's
     detector computes its costs 1 to 3 ULP off the golden trace's (the native build's) in some rows,
-    as it links zig's own sincos where the native build calls glibc's."""
+    most likely as it has zig's own sincos linked in where the native build calls glibc's."""
     trees = tmp_path / "trees"
     for name in FMU_NAMES:
         shutil.copytree(fmu_tree(name), trees / name)

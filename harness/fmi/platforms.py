@@ -149,8 +149,8 @@ def cross_compile(trees: Mapping[str, Path], platforms: Iterable[str], out_dir: 
     """Build each FMU tree's binary for each platform into ``out_dir/<FMU>/<folder>/<Model><ext>``,
     the zig invocations ``jobs`` at a time (default: the CPUs); returns {FMU: {folder: binary}}."""
     out_dir = Path(out_dir)
-    platforms = [PLATFORMS[name] for name in platforms]
-    work = [(name, tree, platform, target) for name, tree in trees.items() for platform in platforms
+    chosen = [PLATFORMS[name] for name in platforms]
+    work = [(name, tree, platform, target) for name, tree in trees.items() for platform in chosen
             for target in platform.zig_targets]
 
     def one(item: tuple[str, Path, Platform, str]) -> Path:
@@ -163,7 +163,7 @@ def cross_compile(trees: Mapping[str, Path], platforms: Iterable[str], out_dir: 
     result: dict[str, dict[str, Path]] = {}
     for name, tree in trees.items():
         identifier = model_identifier(tree)
-        for platform in platforms:
+        for platform in chosen:
             target = out_dir / name / platform.folder / f"{identifier}{platform.extension}"
             target.parent.mkdir(parents=True, exist_ok=True)
             slices = [built[(name, platform.folder, t)] for t in platform.zig_targets]
