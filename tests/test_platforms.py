@@ -268,3 +268,12 @@ def test_platform_names_are_checked():
     assert parse_platforms("darwin64, linux64") == ("linux64", "darwin64")
     with pytest.raises(ValueError, match="unknown platform 'win32'"):
         parse_platforms("linux64,win32")
+
+
+def test_build_without_zig_is_one_error_line(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "ziglang", None)      # import ziglang raises ImportError
+    assert main(["build", "--platforms", "win64", "--out", str(tmp_path / "out")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["kamdtw build: error: cross-compiling the FMUs needs zig: pip install ziglang "
+                   "(or install this package with its [platforms] extra)"]
+    assert not list((tmp_path / "out").glob("*.fmu"))
