@@ -4,7 +4,7 @@ dylib). Each binary's format and imports are read with binutils' objdump and LLV
 the win64 DLLs run in a real host under Wine and the old-glibc linux64 .so files here, against the
 native build's results. The darwin64 binaries are built and inspected, not run (no macOS here).
 
-The cross builds run once for the module (about 25 s of CPU on an idle 2-core machine once zig's
+The cross builds run once for the module (about 30 s of CPU on an idle 2-core machine once zig's
 cache holds its C libraries; a fresh cache first builds glibc's stubs, MinGW-w64's CRT and libSystem's
 stubs, a few minutes once)."""
 from __future__ import annotations
