@@ -202,7 +202,11 @@ def test_an_event_starting_at_an_alarm_sample_is_detected_after_0_ms_on_the_chan
     _, _, replayed = replay_through_the_cli(commissioned, tmp_path / "plain", capsys)
     force = replayed.extra["force.alarm"] > 0
     alarm = np.column_stack([replayed.extra[f"joint[{k}].alarm"] for k in range(1, 7)]) > 0
-    first = int(np.flatnonzero(force)[0])
+    # the event starts at a sample where the task force and joints alarm, after others that alarm
+    # (false alarms, then, as the event has not begun)
+    both = np.flatnonzero(force & alarm.any(axis=1))
+    first = int(both[len(both) // 2])
+    assert (replayed.extra["alarm"][:first] > 0).any()
     start = float(replayed.time[first])
     events = tmp_path / "events.csv"
     events.write_text(f"start,end,label\n{start!r},{start + 0.1!r},pushed\n")
