@@ -162,8 +162,8 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     if len(units) > 1:
         raise RecordingError(f"the recordings are in different units ({', '.join(sorted(units))}): a reference "
                              "holds one")
-    identified = cell_layout(scenario, layout, recordings[0]).nominal_source == "identified"
-    fit = identified_nominal(loaded, robot, cell_layout(scenario, layout, recordings[0])) if identified else None
+    first = cell_layout(scenario, layout, recordings[0])     # the nominal's source is the first log's layout's
+    fit = identified_nominal(loaded, robot, first) if first.nominal_source == "identified" else None
     for path, rec in zip(recordings, loaded):
         lay = cell_layout(scenario, layout, path)
         pieces += cut(rec, segments if segments else lay.teach)
@@ -182,7 +182,7 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
         raise RecordingError(f"the reference would have {len(q)} samples, more than a reference holds ({MAX_SAMPLES}): "
                              "teach from shorter segments (--from, --to)")
     taught_from = "; ".join(f"{Path(p.source).name} {p.where(0)} to {p.where(len(p.time) - 1)}" for p in pieces)
-    verdict = logs_verdict(loaded, cell_layout(scenario, layout, recordings[0]).nominal_source, "the teach logs", fit)
+    verdict = logs_verdict(loaded, first.nominal_source, "the teach logs", fit)
     comment = reference_comment(step, pieces[0].unit, f"recorded: {taught_from}") + "\n" + comment_line(verdict)
     _warn_of_method(verdict, scenario)
     # the logs' own qd, qdd where every piece has them, taken at the instant of its q (the median's
