@@ -525,3 +525,41 @@ def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_p
     for i, name in enumerate(names):
         rgb = np.array([int(PALETTE[i][k:k + 2], 16) for k in (1, 3, 5)])
         assert (np.abs(pixels - rgb).max(axis=2) <= 32).sum() > 30, name      # lines drawn at alpha 0.9
+
+
+
+@pytest.mark.parametrize("task", ["load-manipulation", "snap-fit", "drilling"])
+def test_the_benchmarks_default_detector_is_the_one_commissioning_builds(task):
+    """The benchmark's "default" (and "default-wrench") are the detector `kamdtw commission` builds
+    for a built-in cell whose [detector] table gives only the window and lever.min the spec sets:
+    the same settings field by field, the tool point (a load's payload centre of mass, where its
+    weight acts) included. A benchmark that drifted from the cells' defaults would measure a
+    detector no user gets."""
+    from harness.benchmarks.detection.detectors import matcher_settings
+    from harness.benchmarks.detection.spec import load_spec
+    from harness.commission.cell.cell_fmus import detector_settings
+    from harness.commission.cell.scenario import load_scenario
+    spec = load_spec("default")
+    built_in = load_scenario(task)
+    ctx = execute.context(spec, built_in.robot, task)
+    table = {"window": int(spec.detectors["window"]), "lever_min": float(spec.detectors["lever_min"])}
+    for name, changes in (("default", {}), ("default-wrench", {"force_mode": "wrench"})):
+        load = task == "load-manipulation"
+        # the payload the benchmark's cycles carry: the spec's mass, the robot FMU's centre of mass and inertia
+        com, inertia = execute._payload_start(ctx.robot_fmu)
+        scenario = replace(built_in, detector={**table, **(changes if load else {})},
+                           payload_mass=float(spec.cycle["payload_mass"]), payload_com=tuple(com),
+                           payload_inertia=tuple(inertia[np.triu_indices(3)]))
+        expected = detector_settings(scenario, ctx.robot)
+        benchmark = matcher_settings(ctx.detector, name, spec.step, ctx.task_force_mode)
+        # the stated payload's fields are the detector's only with the whole wrench
+        fields = [f for f in expected.__dataclass_fields__ if expected.force_mode == "wrench" or not f.startswith("payload_")]
+        differ = {}
+        for f in fields:
+            got, want = getattr(benchmark, f), getattr(expected, f)
+            if got != want if isinstance(want, (str, bool)) else np.any(np.abs(np.subtract(got, want)) > 1e-12):
+                differ[f] = (got, want)
+        assert not differ, f"{name} for {task}: {differ}"
+        assert expected.force_mode == {"load-manipulation": "wrench" if changes else "payload"}.get(task, "fixed")
+    if task == "load-manipulation":     # the payload's centre of mass, not the TCP
+        assert np.hypot(ctx.detector.tool_x - ctx.robot.dh.tool[0], ctx.detector.tool_z - ctx.robot.dh.tool[2]) > 0.01

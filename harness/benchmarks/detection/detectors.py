@@ -24,12 +24,17 @@ ka-mdtw-payload
             from its q); the same as ka-mdtw-residual for the tool-frame tasks, where it does not apply
 ka-mdtw-residual-wrench
             ka-mdtw-payload with force.mode 2: the levers of the payload's whole wrench at the tool
-            point, J^T [f; n] / |g| per unit mass, with the cell's stated payload (its centre of mass
-            5 cm off the tool point, the robot FMU's default, and inertia); as ka-mdtw-payload the
-            robot's qd, qdd and, for the tool-frame tasks, ka-mdtw-residual
+            point, J^T [f; n] / |g| per unit mass, with the cell's stated payload (the robot FMU's
+            default centre of mass, where a load's tool point is, and inertia); as ka-mdtw-payload
+            the robot's qd, qdd and, for the tool-frame tasks, ka-mdtw-residual
 ka-mdtw-residual-median
             ka-mdtw-residual with each deviation's median of three first (deviation.filter 1), as
             for a controller's logs with one-sample glitches of their nominal signal
+default     the cells' own detector where a cell file leaves every [detector] field out
+            (DETECTOR_DEFAULTS: residuals + task force, median of three; the task's force mode, the
+            payload's levers for a load), what `kamdtw commission` builds
+default-wrench
+            the default with the payload's whole wrench (force_mode "wrench") for a load
 observer-payload, observer-payload-mass, observer-payload-com
             the observer with the payload's model on the last body while the program holds it
             (payload.attached), as a controller's collision detection with the payload's data typed
@@ -56,16 +61,22 @@ from scipy import signal
 from ...detect.twin import run_detector
 from ...fmi.detector_settings import DetectorSettings
 from ...fmi.record import RunRecord
-from .spec import DETECTORS, MATCHERS, OBSERVER_PAYLOADS, PROFILED, Spec
+from .spec import DETECTORS, MATCHERS, OBSERVER_PAYLOADS, PROFILED, TASK_FORCE_MODES, Spec
 
 
 
-def matcher_settings(detector: DetectorSettings, name: str, step: float) -> DetectorSettings:
+def matcher_settings(detector: DetectorSettings, name: str, step: float, task_force_mode: str = "fixed") -> DetectorSettings:
     """The settings a matcher runs with: the cell's detector as MATCHERS[name] changes it. The
     payload's levers apply to base-frame tasks only: a tool-frame task keeps the fixed direction
     (ka-mdtw-payload is then ka-mdtw-residual); their estimates assume samples `step` apart. The
-    whole wrench's take the cell's stated payload, which the cell's detector holds (context)."""
+    whole wrench's take the cell's stated payload, which the cell's detector holds (context).
+    task_force_mode: the task's default force mode, for the matchers that take it (TASK_FORCE_MODES)."""
     changes: dict[str, Any] = dict(MATCHERS[name])
+    if changes.get("force_mode") in TASK_FORCE_MODES:
+        wrench = changes["force_mode"] == "task-wrench" and task_force_mode == "payload"
+        changes["force_mode"] = "wrench" if wrench else task_force_mode
+        if changes["force_mode"] in ("payload", "wrench"):
+            changes["velocity_source"] = "inputs"
     if changes.get("force_mode") in ("payload", "wrench"):
         if detector.force_frame != "base":
             changes = {k: v for k, v in changes.items() if k not in ("force_mode", "velocity_source")}
@@ -95,6 +106,7 @@ class Context:
     step: float
     work_dir: Path
     payload_models: dict = field(default_factory=dict)  # OBSERVER_PAYLOADS' names: the observer's model with each payload
+    task_force_mode: str = "fixed"  # the task's default force mode (Task.default_force_mode), the default's
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """The drives' nominal friction torque at joint velocities qd (viscous, and Coulomb smoothed by tanh)."""
@@ -172,7 +184,8 @@ def scores(rec: RunRecord, reference: dict, context: Context, detectors: Iterabl
             aligned = ref[np.minimum(np.arange(n_samples), len(ref) - 1)]
             out[name] = {"score": np.abs(dev - aligned), "valid": always}
         elif name in MATCHERS:
-            settings = matcher_settings(context.detector, name, context.step).replace(reference_file=reference["file"])
+            settings = matcher_settings(context.detector, name, context.step, context.task_force_mode)
+            settings = settings.replace(reference_file=reference["file"])
             motion = {"qd": rec.joints("joint[k].qd"), "qdd": rec.joints("joint[k].qdd")} if settings.takes_motion_inputs else {}
             res = run_detector(context.detector_fmu, rec.joints("joint[k].q"), dev, parameters=settings.to_params(),
                                outputs=("cost", "matchStart", "matchEnd"), step_size=context.step, **motion)

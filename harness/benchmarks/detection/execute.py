@@ -58,16 +58,6 @@ def _robot(name: str):
 
 
 @cache
-def _payload_shape(robot_fmu: Path) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """The robot FMU's payload centre of mass (TCP frame) and inertia (xx, xy, xz, yy, yz, zz), which
-    the benchmark's cycles keep (they set its mass only)."""
-    from fmpy import read_model_description
-    variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
-    return (tuple(float(variables[f"payload.com.{a}"].start) for a in "xyz"),
-            tuple(float(variables[f"payload.inertia.{a}"].start) for a in ("xx", "xy", "xz", "yy", "yz", "zz")))
-
-
-@cache
 def _coulomb_velocity(robot_fmu: Path) -> float:
     from fmpy import read_model_description
     variables = {v.name: v for v in read_model_description(str(robot_fmu)).modelVariables}
@@ -110,18 +100,23 @@ def context(spec: Spec, robot_name: str, task: str) -> Context:
     robot_fmu, detector_fmu = _fmus()
     d = spec.detectors
     kind = task_named(task)
-    # the cells' detector as commissioning builds one (cell_detector_settings), at the DH table's TCP
+    com, inertia = _payload_start(robot_fmu)
+    # the cells' detector as commissioning builds one (cell_detector_settings, at the task's tool point:
+    # for a load the payload's centre of mass, where its weight acts; the robot's TCP otherwise), the
+    # paper's clamp and fixed direction that the matchers vary
+    tool = kind.tool_point(robot, com)
     det = cell_detector_settings(robot, force=tuple(float(v) for v in kind.force), force_frame=kind.force_frame,
-                                 tool=robot.dh.tool, sample_step=spec.step, window=int(d["window"]),
-                                 lever_min=float(d["lever_min"]), method="ka-mdtw", lever_mode="clamp",
-                                 force_mode="fixed")
+                                 tool=robot.dh.tool if tool is None else tool, sample_step=spec.step,
+                                 window=int(d["window"]), lever_min=float(d["lever_min"]), method="ka-mdtw",
+                                 lever_mode="clamp", force_mode="fixed")
     # the robot's stated payload, for the whole wrench's levers (force_mode "wrench"; unused otherwise)
     if float(spec.cycle["payload_mass"]) > 0:
-        det = det.replace(**payload_fields(robot, det.chain().tool, float(spec.cycle["payload_mass"]),
-                                           *_payload_shape(robot_fmu)))
+        inertia6 = inertia[np.triu_indices(3)]       # xx, xy, xz, yy, yz, zz
+        det = det.replace(**payload_fields(robot, det.chain().tool, float(spec.cycle["payload_mass"]), com, inertia6))
     return Context(robot, robot.fmu_parameters(gains), det, d, robot_fmu, detector_fmu, model,
                    _coulomb_velocity(robot_fmu), spec.step, _work_dir(),
-                   _payload_models(robot_name, robot_fmu, float(spec.cycle["payload_mass"])))
+                   _payload_models(robot_name, robot_fmu, float(spec.cycle["payload_mass"])),
+                   kind.default_force_mode(kind.force_frame, kind.force))
 
 
 def _cycle(spec: Spec, run: Run, ctx: Context):

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..._builtin import builtin_or_path
 from ..._fields import FieldReader
+from ...detect.cell_detector import DETECTOR_DEFAULTS
 from ...fmi.variables import DETECTOR
 from ...sim.artefacts import Artefacts, read_table as read_artefacts
 from ...tasks import task_names
@@ -41,7 +42,17 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "ka-mdtw-residual-wrench": {"method": "ka-mdtw", "lever_mode": "residual", "force_mode": "wrench",
                                         "velocity_source": "inputs"},
             # the residual mode with each deviation's median of three (deviation_filter "median3")
-            "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"}}
+            "ka-mdtw-residual-median": {"method": "ka-mdtw", "lever_mode": "residual", "deviation_filter": "median3"},
+            # the cells' own detector, as `kamdtw commission` builds one where the cell file leaves every
+            # [detector] field out: DETECTOR_DEFAULTS and the task's force mode (TASK_FORCE_MODE), at the
+            # task's tool point (for a load its centre of mass); and the same with the payload's whole wrench
+            "default": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
+                        "force_mode": "task"},
+            "default-wrench": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
+                               "force_mode": "task-wrench"}}
+# a matcher's force_mode "task": the task's default (Task.default_force_mode); "task-wrench": "wrench"
+# where that is the payload's levers (a carried load), the task's default elsewhere
+TASK_FORCE_MODES = ("task", "task-wrench")
 # threshold-profile variants: the named matcher's costs, thresholded by a profile along the reference
 PROFILED = {"ka-mdtw-profile": "ka-mdtw", "ka-mdtw-residual-profile": "ka-mdtw-residual"}
 # the momentum observer with a model of the payload (while the program holds it), as a controller's own

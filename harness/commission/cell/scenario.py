@@ -20,6 +20,7 @@ from ..._builtin import builtin_names, builtin_or_path
 from ..._fields import FieldReader, line_of
 from ...fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ...fmi.variables import DETECTOR
+from ...detect.cell_detector import DETECTOR_DEFAULTS
 from ...model.robot_table import RobotSpec, read_robot_table, robot_names
 from ...tasks import task as task_named
 from ...tasks import task_names
@@ -30,23 +31,8 @@ if TYPE_CHECKING:
 BUILT_IN = Path(__file__).parent / "scenarios"
 PAYLOAD_COM = (0.0, 0.0, 0.05)                         # m, tool frame: RobotDynamics' default
 PAYLOAD_INERTIA = (2e-3, 0.0, 0.0, 2e-3, 0.0, 2e-3)    # kg m^2 about the centre of mass, tool frame
-# [detector] fields a file may leave out (the others default by task: force, force_frame, force_mode
-# (task_force), tool (harness.commission.cell.detector_settings)); the words are the detector's
-# choices (harness.fmi.detector_settings)
-# deviation_filter "median3" is the default: a controller log's one-sample glitch (a UR10e's J2 target
-# current at the start/stop pose) false-alarmed every log without it and none with it, the same
-# collisions found one sample later; the detector takes the levers at the sample before's motion, the
-# instant the median's output belongs to, so a payload's task force stays within 2.3 % of its weight in
-# fast moves (34 % off with the sample's own). On the default spec the same collisions and false alarms
-# (drilling 1 more of 14); on the artefacts spec's clean load cell 1 false-alarm cycle of 48 (0 without),
-# its thresholds 5-12 % lower from 10 calibration cycles (docs/detection-benchmark.md)
-# force_channel "projection" (F |s|, in the deviation's unit) is well-posed near upright, where F is not,
-# and cut F's false alarms on a log's start/stop transients near upright 4 times (snap-fit, the
-# artefacts spec), but it makes the channel pose-dependent: on the clean cells of the default spec it
-# raised the false-alarm cycles of snap-fit from 0 to 5 and of drilling from 0 to 3 of 36, and on the
-# built-in load cell (2 calibration runs) 1 of 2 held-out cycles (docs/detection-benchmark.md)
-DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual",
-                                     "deviation_filter": "median3", "force_channel": "force"}
+# [detector] fields a file may leave out: harness.detect.cell_detector.DETECTOR_DEFAULTS (the others
+# default by task: force, force_frame, force_mode (task_force), tool (harness.commission.cell.detector_settings))
 ANOMALIES = ("collision", "missing-part", "wrong-payload", "misalignment")
 # RobotDynamics' noise.seed is an fmi2Integer (a 32-bit int: a larger seed would wrap to another
 # one); the workflow adds up to 1100 to the scenario's seed (calibration runs, monitor).
