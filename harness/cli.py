@@ -326,7 +326,8 @@ def _cmd_package(args) -> int:
     packaged_settings(scenario, reference, args.thresholds)     # calibrated with the window and step it packages
     out = _output(args.out, folder=False)
     with _writing(out):
-        print(package(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args)))
+        print(package(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args),
+                      platforms=args.platforms))
     return 0
 
 
@@ -337,7 +338,7 @@ def _cmd_export_ssp(args) -> int:
     out = _output(args.out, folder=False)
     with _writing(out):
         print(export_ssp(scenario, reference, thresholds, out, flavour=args.flavour, force_threshold=_force_threshold(args),
-                         profile=_profile(args)))
+                         profile=_profile(args), platforms=args.platforms))
     return 0
 
 
@@ -423,6 +424,13 @@ def _platforms(text: str) -> tuple[str, ...]:
         return parse_platforms(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def platform_args(p) -> None:
+    """--platforms of the commands that write FMUs (build, package, export-ssp)."""
+    p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
+                   help="also cross-compile for these FMI 2.0 platforms with zig (pip install ziglang): 'all' or a "
+                        "comma-separated list of linux64 (glibc 2.17), win64, darwin64 (default: this platform's binary only)")
 
 
 def _seed(text: str) -> int:
@@ -596,9 +604,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "--platforms all cross-compiles them with zig (pip install ziglang) from the FMUs' sources for "
                 "linux64 (glibc 2.17), win64 and darwin64 (x86_64 and arm64, macOS 11) into the same files.")
     p.add_argument("--out", default="fmus", help="output folder (default: ./fmus)")
-    p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
-                   help="also cross-compile for these FMI 2.0 platforms: 'all' or a comma-separated list of linux64, "
-                        "win64, darwin64 (default: this platform's binary only)")
+    platform_args(p)
 
     p = command("demo", _cmd_demo, "teach, calibrate and monitor the built-in VP-6242 load-manipulation cell",
                 "Co-simulate the built-in Denso VP-6242 load-manipulation cell (RobotDynamics -> KaMdtwDetector): "
@@ -683,12 +689,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "force direction, window and thresholds as start values.")
     scenario_args(p)
     p.add_argument("--out", default="KaMdtwDetector.fmu", help="FMU file to write")
+    platform_args(p)
 
     p = command("export-ssp", _cmd_export_ssp, "write an SSP file with both FMUs and their connections",
                 "Write an SSP (System Structure and Parameterization) file: the robot FMU with the cell's parameters, "
                 "the packaged detector, their connections; references and events as system inputs.")
     scenario_args(p)
     p.add_argument("--out", default="cell.ssp", help="SSP file to write")
+    platform_args(p)
     p.add_argument("--flavour", choices=["fmpy", "libcosim"], default="fmpy",
                    help="fmpy: system-level inputs and outputs, start values in the FMUs (fmpy's simulate_ssp); "
                         "libcosim: component-to-component connections, parameters from the .ssv files only "

@@ -175,6 +175,8 @@ def test_darwin64_is_universal_with_both_architectures(fmus, name):
         assert exported - native_exports(name) <= {"__dso_handle", "_mh_dylib_header"}   # the linker's own
         libraries = run(objdump, "--macho", f"--arch={arch}", "--dylibs-used", str(dylib))
         assert "/usr/lib/libSystem.B.dylib" in libraries
+        # its install name is a plug-in's, not the temporary path it was linked at
+        assert run(objdump, "--macho", f"--arch={arch}", "--dylib-id", str(dylib)).split()[-1] == f"@rpath/{name}.dylib"
 
 
 def test_universal_macho_takes_thin_64_bit_slices_only():
@@ -277,3 +279,35 @@ def test_build_without_zig_is_one_error_line(monkeypatch, tmp_path, capsys):
     assert err == ["kamdtw build: error: cross-compiling the FMUs needs zig: pip install ziglang "
                    "(or install this package with its [platforms] extra)"]
     assert not list((tmp_path / "out").glob("*.fmu"))
+
+
+def test_package_and_export_ssp_carry_every_platforms_binaries(fmus, tmp_path):
+    """`kamdtw package --platforms` and `kamdtw export-ssp --platforms`: the packaged detector (and the
+    SSP's two FMUs) carry the same cross-compiled binaries as `kamdtw build --platforms`, byte for
+    byte, beside their reference and start values, and validate."""
+    from test_workflow import SMALL
+    scenario_file = tmp_path / "small.toml"
+    scenario_file.write_text(SMALL)
+    cell = tmp_path / "cell"
+    assert main(["teach", str(scenario_file), "--out", str(cell)]) == 0
+    assert main(["calibrate", str(scenario_file), "--reference", str(cell / "reference.csv"), "--out", str(cell)]) == 0
+    inputs = [str(scenario_file), "--reference", str(cell / "reference.csv"), "--thresholds", str(cell / "thresholds.json")]
+    packaged, ssp = tmp_path / "KaMdtwDetector.fmu", tmp_path / "cell.ssp"
+    assert main(["package", *inputs, "--platforms", "all", "--out", str(packaged)]) == 0
+    assert main(["export-ssp", *inputs, "--platforms", "win64,darwin64", "--out", str(ssp)]) == 0
+    with zipfile.ZipFile(ssp) as archive:
+        for name in FMU_NAMES:
+            (tmp_path / f"ssp-{name}.fmu").write_bytes(archive.read(f"resources/{name}.fmu"))
+    carried = {"KaMdtwDetector": [(packaged, ("linux64", "win64", "darwin64")),
+                                  (tmp_path / "ssp-KaMdtwDetector.fmu", ("win64", "darwin64"))],
+               "RobotDynamics": [(tmp_path / "ssp-RobotDynamics.fmu", ("win64", "darwin64"))]}
+    for name, fmu_files in carried.items():
+        for fmu_file, folders in fmu_files:
+            assert validate_fmu(str(fmu_file)) == [], fmu_file
+            with zipfile.ZipFile(fmu_file) as archive:
+                members = set(archive.namelist())
+                assert "resources/reference.csv" in members or name == "RobotDynamics"
+                for folder in folders:
+                    extension = PLATFORMS[folder].extension
+                    binary = f"binaries/{folder}/{name}{extension}"
+                    assert archive.read(binary) == (fmus[name][1] / binary).read_bytes(), (fmu_file, binary)

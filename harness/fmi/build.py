@@ -161,13 +161,21 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     return target
 
 
+def platform_binaries(names: Iterable[str], platforms: Iterable[str], work_dir: os.PathLike | str) -> dict[str, dict[str, Path]]:
+    """The FMUs' binaries for ``platforms`` (FMI 2.0 folders: linux64, win64, darwin64; see
+    harness/fmi/platforms.py), cross-compiled with zig into work_dir: {FMU: {folder: binary}}, for
+    build_fmu's ``binaries``; {} without platforms (this platform's own binary only)."""
+    platforms = list(platforms)
+    if not platforms:
+        return {}
+    return cross_compile({name: fmu_tree(name) for name in names}, platforms, Path(work_dir))
+
+
 def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES, platforms: Iterable[str] = ()) -> list[Path]:
     """Build every FMU of the project into out_dir, with the binaries of this platform and, cross-compiled
-    with zig, of ``platforms`` (FMI 2.0 folders: linux64, win64, darwin64; see harness/fmi/platforms.py),
-    which replace this platform's own folder where they name it (linux64: the glibc 2.17 build)."""
-    names, platforms = list(names), list(platforms)
-    if not platforms:
-        return [build_fmu(name, out_dir) for name in names]
+    with zig, of ``platforms`` (platform_binaries), which replace this platform's own folder where they
+    name it (linux64: the glibc 2.17 build)."""
+    names = list(names)
     with tempfile.TemporaryDirectory(prefix="kamdtw-platforms-") as work:
-        binaries = cross_compile({name: fmu_tree(name) for name in names}, platforms, Path(work))
-        return [build_fmu(name, out_dir, binaries=binaries[name]) for name in names]
+        binaries = platform_binaries(names, platforms, work)
+        return [build_fmu(name, out_dir, binaries=binaries.get(name)) for name in names]

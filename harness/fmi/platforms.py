@@ -105,9 +105,12 @@ def compile_shared_library(tree: Path, zig_target: str, out: Path, *, defines: S
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="zig-") as work:   # zig writes .pdb and .lib beside its output
         built = Path(work) / out.name
+        # a dylib records its install name, by default the path it was linked at (here a temporary
+        # folder's): @rpath/<file> names it as a loaded plug-in's, the same wherever it was built
+        install_name = [f"-Wl,-install_name,@rpath/{out.name}"] if "-macos" in zig_target else []
         command = [*zig_command(), "cc", "-target", zig_target, *COMPILE_FLAGS, *(f"-D{d}" for d in defines),
                    "-shared", "-I", str(tree / "sources"), "-I", str(fmi2_headers()),
-                   *map(str, source_files(tree)), "-lm", "-o", str(built)]
+                   *map(str, source_files(tree)), "-lm", *install_name, "-o", str(built)]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
             lines = result.stderr.strip().splitlines() or [f"exit status {result.returncode}"]

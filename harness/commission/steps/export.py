@@ -32,12 +32,13 @@ import os
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from numpy.typing import ArrayLike
 
-from ...fmi.build import build_fmu, fmu_tree
+from ...fmi.build import build_fmu, fmu_tree, platform_binaries
 from ...fmi.detector_settings import DetectorSettings
 from ...fmi.variables import ROBOT
 from ..files import replacing
@@ -150,29 +151,32 @@ def program_length(scenario: Scenario) -> float | None:
 
 
 def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwDetector.fmu",
-                  profile: dict | None = None, default_experiment: dict | None = None) -> Path:
-    """profile: profile_params' {"thresholdProfileFile": path}, carried into resources/ ({}: none)."""
+                  profile: dict | None = None, default_experiment: dict | None = None, platforms: Iterable[str] = ()) -> Path:
+    """profile: profile_params' {"thresholdProfileFile": path}, carried into resources/ ({}: none);
+    platforms: binaries cross-compiled for these too (harness.fmi.build.platform_binaries)."""
     resources, files = {"reference.csv": Path(reference)}, {"referenceFile": "reference.csv"}
     if profile:
         resources[PROFILE_RESOURCE] = Path(profile["thresholdProfileFile"])
         files["thresholdProfileFile"] = PROFILE_RESOURCE
+    binaries = platform_binaries(["KaMdtwDetector"], platforms, folder / "platforms").get("KaMdtwDetector")
     return build_fmu("KaMdtwDetector", folder, filename=filename, resources=resources, start_values={**start, **files},
-                     experiment=default_experiment)
+                     experiment=default_experiment, binaries=binaries)
 
 
 def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
-            force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Path:
+            force_threshold: float = 0.0, profile: os.PathLike | str | None = None, platforms: Iterable[str] = ()) -> Path:
     """A KaMdtwDetector FMU with the reference (and a threshold profile, given or the Calibration's)
     in resources/ and the cell's kinematics, force direction, window and thresholds as start
     values, at the reference's sample step (packaged_settings; its default experiment's step too):
-    ready to import elsewhere. A Calibration of another reference is refused
+    ready to import elsewhere, on this platform and on ``platforms`` (FMI 2.0 folders, cross-compiled
+    with zig: harness.fmi.build.platform_binaries). A Calibration of another reference is refused
     (thresholds_file.check_calibrated_on), and so is one of another window or sample step."""
     check_calibrated_on(thresholds, reference)
     out = Path(out)
     start = _detector_parameters(scenario, thresholds, force_threshold, reference)
     profiled = profile_params(thresholds, profile)
     cycle = experiment(scenario, program_length(scenario), packaged_step(scenario, reference))
-    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle))
+    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle, platforms))
 
 
 def _variable_types(model: str) -> dict:
@@ -260,14 +264,15 @@ def _ssd(scenario: Scenario, n: int, flavour: str, bindings: dict, stop_time: fl
 
 
 def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
-               flavour: str = "fmpy", force_threshold: float = 0.0, profile: os.PathLike | str | None = None) -> Path:
+               flavour: str = "fmpy", force_threshold: float = 0.0, profile: os.PathLike | str | None = None,
+               platforms: Iterable[str] = ()) -> Path:
     """An SSP with the cell's robot FMU and the detector carrying its reference, the robot's q, tau
     and tauNominal wired to the detector, every parameter bound from a .ssv file per component;
     for fmpy with the joint references and events as system inputs and the alarms as system
     outputs, for libcosim with the robot's inputs open (see the module's doc). The detector and the
     experiment are at the reference's sample step (packaged_settings). A Calibration of another
     reference, or of another window or sample step, is refused (thresholds_file.check_calibrated_on,
-    check_calibrated_with)."""
+    check_calibrated_with). platforms: both FMUs' binaries cross-compiled for these too (package's)."""
     if flavour not in FLAVOURS:
         raise ValueError(f"SSP flavour {flavour!r}: known are {', '.join(FLAVOURS)}")
     check_calibrated_on(thresholds, reference)
@@ -280,10 +285,13 @@ def export_ssp(scenario: Scenario, reference: os.PathLike | str, thresholds: Arr
     bindings = {"robot": "resources/robot.ssv", "detector": "resources/detector.ssv"}
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.stem}-fmus-") as tmp:
         cycle = experiment(scenario, length, packaged_step(scenario, reference))
-        robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None, experiment=cycle)
+        robot_binaries = platform_binaries(["RobotDynamics"], platforms, Path(tmp) / "platforms").get("RobotDynamics")
+        robot_fmu = build_fmu("RobotDynamics", tmp, start_values=robot_params if baked else None, experiment=cycle,
+                              binaries=robot_binaries)
         # the profile is a file (a string parameter, which no .ssv holds): carried in the FMU, as the reference
         detector_fmu = _detector_fmu(reference, detector_params if baked else {}, Path(tmp),
-                                     profile=profile_params(thresholds, profile), default_experiment=cycle)
+                                     profile=profile_params(thresholds, profile), default_experiment=cycle,
+                                     platforms=platforms)
         with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", _ssd(scenario, n, flavour, bindings, cycle["stopTime"], cycle["stepSize"]))
             zf.write(robot_fmu, "resources/RobotDynamics.fmu")
