@@ -756,8 +756,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .benchmarks.detection.command import add_arguments
     add_arguments(command("bench-detect", _cmd_bench_detect, "compare collision detectors on generated cells",
                           "Generate cycles from a spec (robots, tasks, variation, anomalies, seeds), co-simulate "
-                          "each once, replay six detectors on the same samples, calibrate them by one rule, and "
-                          "write rates, delays, false alarms and figures; on a Dask cluster."))
+                          "each once, replay every detector the spec names (residual threshold, low-pass, observers, "
+                          "mDTW, KA-mDTW variants, the cells' default) on the same samples, calibrate them by one "
+                          "rule, and write rates, delays, false alarms and figures; on a Dask cluster."))
 
     args = parser.parse_args(argv)
     if args.quiet and args.verbose:
