@@ -50,6 +50,7 @@ SAME_AS_TABLE(KAMDTW_FORCE_CHANNEL_PROJECTION, KAMDTWDETECTOR_FORCE_CHANNEL_PROJ
 SAME_AS_TABLE(KAMDTW_FORCE_CHANNELS, KAMDTWDETECTOR_FORCE_CHANNEL_CHOICES);
 SAME_AS_TABLE(KAMDTW_DEVIATION_NONE, KAMDTWDETECTOR_DEVIATION_FILTER_NONE);
 SAME_AS_TABLE(KAMDTW_DEVIATION_MEDIAN3, KAMDTWDETECTOR_DEVIATION_FILTER_MEDIAN3);
+SAME_AS_TABLE(KAMDTW_DEVIATION_MEDIAN3_CHANNELS, KAMDTWDETECTOR_DEVIATION_FILTER_MEDIAN3_CHANNELS);
 SAME_AS_TABLE(KAMDTW_DEVIATION_FILTERS, KAMDTWDETECTOR_DEVIATION_FILTER_CHOICES);
 
 typedef KaMdtwDetectorVariables Vars;
@@ -131,8 +132,9 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
     else if (v->force_channel != 0 && v->force_channel != 1)
         snprintf(err, sizeof err, "force.channel = %d: must be 0 (the task force) or 1 (its projection on the levers)",
                  v->force_channel);
-    else if (v->deviation_filter != 0 && v->deviation_filter != 1)
-        snprintf(err, sizeof err, "deviation.filter = %d: must be 0 (none) or 1 (median of three)", v->deviation_filter);
+    else if (v->deviation_filter < 0 || v->deviation_filter > 2)
+        snprintf(err, sizeof err, "deviation.filter = %d: must be 0 (none), 1 (median of three of the deviations) or 2 "
+                 "(median of three of the matched channels)", v->deviation_filter);
     else if (v->method != 0 && v->method != 1)
         snprintf(err, sizeof err, "method = %d: must be 0 (KA-mDTW) or 1 (mDTW)", v->method);
     else if (v->window < 2)
@@ -208,7 +210,7 @@ static void make_config(const Vars *v, int capacity, KamdtwConfig *c)
         kamdtw_payload_per_mass(v->payload_mass, com, inertia, &c->payload);
     }
     c->force_channel = v->force_channel ? KAMDTW_FORCE_CHANNEL_PROJECTION : KAMDTW_FORCE_CHANNEL_FORCE;
-    c->deviation_filter = v->deviation_filter ? KAMDTW_DEVIATION_MEDIAN3 : KAMDTW_DEVIATION_NONE;
+    c->deviation_filter = (KamdtwDeviationFilter)v->deviation_filter;    /* the table's range: 0..2 */
     c->force_lever_scale = v->force_leverScale;
     c->threads = v->threads;
 }
@@ -409,7 +411,7 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
         snprintf(reason, sizeof reason, "joint[%d].%s is not finite", joint, bad);
     else {
         SampleMotion motion;
-        KamdtwDespike despike = data->detector.despike;
+        KamdtwDespike despike = data->detector.despike, channels = data->detector.channels;
         KamdtwMotionDelay delay = data->detector.delay;
         double qd_in[KAMDTW_MAX_JOINTS], qdd_in[KAMDTW_MAX_JOINTS];
         int k, inputs = KAMDTW_FORCE_MOVES(data->detector.config.force_mode) && v->velocity_source == 1;
@@ -425,9 +427,11 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
             motion_of(v, data, q, qd_in, qdd_in, &motion);
         if (kamdtw_detector_filter_deviation(&data->detector, &despike, dev, dev, &why) == 0 &&
             kamdtw_detector_observe_motion(&data->detector, q, motion.qd, motion.qdd, dev, &why) == 0) {
+            kamdtw_detector_filter_channels(&data->detector, &channels);
             if (t != NULL) {                               /* a step's sample is in; initialization's is not */
                 data->detector.despike = despike;
                 data->detector.delay = delay;
+                data->detector.channels = channels;
                 if (KAMDTW_FORCE_MOVES(data->detector.config.force_mode)) {
                     data->detector.motion = motion.motion;
                     data->detector.ref_motion = motion.ref_motion;

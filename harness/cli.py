@@ -426,7 +426,7 @@ def _platforms(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def platform_args(p) -> None:
+def platform_args(p: argparse.ArgumentParser) -> None:
     """--platforms of the commands that write FMUs (build, package, export-ssp)."""
     p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
                    help="also cross-compile for these FMI 2.0 platforms with zig (pip install ziglang): 'all' or a "

@@ -274,9 +274,8 @@ def test_the_log_in_degrees_with_q_scale_teaches_its_radians(tmp_path, capsys):
     code, _, err = run(capsys, "teach", cell, "--recording", path, "--out", tmp_path / "cell")
     assert code == 0, err
     from harness.detect.reference import read_reference
-    radians = motion()[1]           # as the levers take them with the median of three: the sample before's
-    np.testing.assert_allclose(read_reference(tmp_path / "cell" / "reference.csv")[0], np.r_[radians[:1], radians[:-1]],
-                               rtol=1e-12)
+    radians = motion()[1]           # as given: the default's median of three is the channels', not q's
+    np.testing.assert_allclose(read_reference(tmp_path / "cell" / "reference.csv")[0], radians, rtol=1e-12)
 
 
 def test_limits_fault_gives_no_degrees_hint_for_radians_just_beyond():

@@ -320,8 +320,9 @@ def test_a_composite_reference_from_segments(runs, tmp_path, capsys):
     np.testing.assert_array_equal(q, expected)
     recorded = taught.joints("joint[k].tau") - taught.joints("joint[k].tauNominal")
     np.testing.assert_allclose(deviation[:100], amperes(robot, recorded)[10:110], rtol=1e-12, atol=1e-12)
-    # with deviation_filter "median3" (the default) each segment holds its deviations as the detector takes
-    # them: each sample's median with the two before it in the segment, the first standing in before it,
+    # with deviation_filter "median3" (each deviation's median; the default takes each channel's) each
+    # segment holds its deviations as the detector takes them: each sample's median with the two before
+    # it in the segment, the first standing in before it,
     # and the q its levers are taken at, the sample before's (the segment's first for its first)
     filtered = tmp_path / "filtered.toml"
     filtered.write_text(cell.read_text().replace('deviation_filter = "none"', 'deviation_filter = "median3"'))
@@ -436,7 +437,11 @@ def test_logs_without_a_usable_nominal_are_matched_by_mdtw_unless_the_cell_says_
     replayed = read_recording(out_dir / "replay" / "recording.csv")
     deviation, scaled = (np.column_stack([replayed.extra[f"joint[{k}].{v}"] for k in range(1, 7)])
                          for v in ("deviation", "scaled"))
-    assert np.array_equal(scaled, deviation) == (not given)     # mDTW matches the deviation unscaled
+    # mDTW matches the deviation unscaled: with the default's median of three of each channel, the
+    # deviation's median (numpy's, each sample with the two before it)
+    padded = np.concatenate([deviation[:1], deviation[:1], deviation])
+    median = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+    assert np.array_equal(scaled, median) == (not given)
 
 
 def write(tmp_path, text, name="log.csv"):

@@ -1,5 +1,6 @@
-"""Two options for a controller's real logs: the deviations' median of three (deviation.filter 1),
-which removes a glitch of one sample and passes a collision one sample late, and the force
+"""Options for a controller's real logs: the deviations' median of three (deviation.filter 1),
+which removes a glitch of one sample and passes a collision one sample late, the same median of
+the matched channels (deviation.filter 2), and the force
 channel's projection on the levers (force.channel 1), which stays the size of the deviations where
 every lever is small. Oracles: numpy's median over the sample and the two before it, pinocchio's
 levers, and the FMU's own runs without the option."""
@@ -135,7 +136,7 @@ def test_near_upright_a_glitch_blows_up_the_force_not_its_projection(detector_fm
     assert abs(p["force.scaled"][5]) <= 159.0
 
 
-@pytest.mark.parametrize("name,value,message", [("deviation.filter", 2, "deviation.filter = 2 is outside [0, 1]"),
+@pytest.mark.parametrize("name,value,message", [("deviation.filter", 3, "deviation.filter = 3 is outside [0, 2]"),
                                                 ("force.channel", -1, "force.channel = -1 is outside [0, 1]")])
 def test_other_choices_are_refused(detector_fmu, name, value, message):
     from harness.fmi.driver import Fmu, FmuError
@@ -190,3 +191,91 @@ def test_a_negative_lever_scale_is_refused(detector_fmu):
     with pytest.raises(FmuError, match=re.escape("force.leverScale")):
         with Fmu(detector_fmu, start_values={"force.leverScale": -0.1}):
             pass
+
+
+def channels_of(out, with_force=True):
+    """The matched channels of a run: joint[k].scaled, then force.scaled."""
+    scaled = out.joints("joint[k].scaled")
+    return np.column_stack([scaled, out["force.scaled"]]) if with_force else scaled
+
+
+def test_the_channels_median_is_numpys_of_the_channels_and_removes_a_glitch_near_upright(detector_fmu, tmp_path):
+    """deviation.filter 2: joint[k].scaled and force.scaled are numpy's median of three of the channels
+    the FMU matches without a filter (each from the sample's own deviations and levers); a glitch of J2's
+    nominal torque (159 N m for one sample) near upright, where the task force of it is blown up (every
+    lever small), is gone from every channel and from the costs, which are those of the run without it."""
+    q, dev = task_cycle(200, 1.0, seed=5)
+    reference = write_reference(tmp_path / "ref.csv", q, dev)
+    q_run, dev_run = task_cycle(80, 1.2, seed=6)
+    q_run[50:] = np.array([0.0, 0.05, -1.52, 0.0, 0.05, 0.0])          # near upright: every lever small
+    glitched = dev_run.copy()
+    glitched[62, 1] -= 159.0
+    params = {"window": 12, "referenceFile": str(reference), "lever.mode": 2, "lever.min": 0.02}
+    plain = run_detector(detector_fmu, q_run, glitched, parameters=params, outputs=("scaled", "deviation"))
+    assert np.abs(plain["force.scaled"][62]) > 4 * 159.0        # F of it, N per N m of the glitch: blown up
+    median = run_detector(detector_fmu, q_run, glitched, parameters={**params, "deviation.filter": 2},
+                          outputs=("scaled", "deviation", "cost"))
+    np.testing.assert_array_equal(channels_of(median), median_of_three(channels_of(plain)))
+    np.testing.assert_array_equal(median.joints("joint[k].deviation"), glitched)        # the deviations as given
+    np.testing.assert_array_equal(median["force.estimate"], plain["force.estimate"])    # F of the sample itself
+    clean = run_detector(detector_fmu, q_run, dev_run, parameters={**params, "deviation.filter": 2}, outputs=("cost",))
+    # the glitch's sample holds a neighbour's value: the costs move by that much (a few %), not by the glitch
+    np.testing.assert_allclose(median.joints("joint[k].cost"), clean.joints("joint[k].cost"), rtol=0.1, atol=0.05)
+    np.testing.assert_allclose(median["force.cost"], clean["force.cost"], rtol=0.1, atol=0.5)
+    unfiltered = run_detector(detector_fmu, q_run, glitched, parameters=params, outputs=("cost",))
+    assert np.all(unfiltered["force.cost"][62:74] > 3 * clean["force.cost"][62:74])    # without: the window holds it
+
+
+def test_the_channels_median_keeps_a_payloads_residuals_where_the_deviations_median_does_not(detector_fmu):
+    """A payload's deviations that change from sample to sample (its inertial torques in a fast move,
+    here at 8 ms with an oscillation of every joint's motion at a third of the sample rate): the
+    payload's levers explain every sample, so the residuals of the sample's own deviations are noise.
+    Each deviation's median (deviation.filter 1) takes each joint from another of three samples, which
+    no task force explains: residuals of the size of the sample-to-sample changes. The channels'
+    median (2) leaves them noise."""
+    from test_force_mode import G, payload_levers
+    h, n = 0.008, 120
+    t = h * np.arange(n)
+    base = np.array([0.0, 0.3, 0.5, 0.2, -0.9, 0.0])
+    w = np.array([1.0, 1.3, 2.0, 1.1, 0.9, 3.0]) * 2 * np.pi / (3 * h)        # a third of the sample rate
+    amp = 0.002 * np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    q = base + 0.8 * np.sin(np.outer(t, [4.0, 3.0, 5.0, 2.0, 3.0, 6.0])) * 0.1 + amp * np.sin(np.outer(t, w))
+    qd = 0.08 * np.array([4.0, 3.0, 5.0, 2.0, 3.0, 6.0]) * np.cos(np.outer(t, [4.0, 3.0, 5.0, 2.0, 3.0, 6.0])) \
+        + amp * w * np.cos(np.outer(t, w))
+    qdd = -0.08 * np.array([16.0, 9.0, 25.0, 4.0, 9.0, 36.0]) * np.sin(np.outer(t, [4.0, 3.0, 5.0, 2.0, 3.0, 6.0])) \
+        - amp * w ** 2 * np.sin(np.outer(t, w))
+    dev = 2.0 * G * payload_levers(VP6242, q, qd, qdd)
+    params = {"window": 20, "lever.mode": 2, "lever.min": 0.02, "force.mode": 1, "velocity.source": 1}
+    residual = {f: run_detector(detector_fmu, q, dev, parameters={**params, "deviation.filter": f}, qd=qd, qdd=qdd,
+                                outputs=("scaled",)).joints("joint[k].scaled")[5:] for f in (0, 1, 2)}
+    change = np.abs(np.diff(dev, axis=0)).max()
+    assert np.abs(residual[0]).max() < 1e-9 * np.abs(dev).max()          # the levers explain every sample
+    assert np.abs(residual[2]).max() < 1e-9 * np.abs(dev).max()          # and their median stays so
+    assert np.abs(residual[1]).max() > 0.01 * change > 1.0               # the deviations' median does not (N m)
+
+
+def test_a_reference_taught_with_the_channels_median_holds_the_samples_and_reads_back_the_same(detector_fmu, tmp_path):
+    """deviation.filter 2 teaches a reference of the deviations and q as given (the channels are
+    filtered in the detector), and that file read back gives the taught run's costs: the reference's
+    channels get the same median from its first sample on."""
+    from harness.detect.reference import read_reference
+    q_ref, dev_ref = task_cycle(120, 1.0, seed=7)
+    dev_ref[40, 2] += 60.0                                           # a glitch in the taught run
+    q_run, dev_run = task_cycle(60, 1.1, seed=8)
+    out_file = tmp_path / "taught.csv"
+    params = {"window": 15, "lever.mode": 2, "lever.min": 0.02, "deviation.filter": 2}
+    teach = np.r_[np.ones(len(q_ref), bool), np.zeros(len(q_run), bool)]
+    taught = run_detector(detector_fmu, np.vstack([q_ref, q_run]), np.vstack([dev_ref, dev_run]), teach=teach,
+                          parameters={**params, "referenceOutputFile": str(out_file)}, outputs=("cost",))
+    q_file, dev_file = read_reference(out_file)[:2]
+    np.testing.assert_array_equal(q_file, q_ref)
+    np.testing.assert_array_equal(dev_file, dev_ref)
+    read_back = run_detector(detector_fmu, q_run, dev_run, parameters={**params, "referenceFile": str(out_file)},
+                             outputs=("cost",))
+    # from the window's first sample whose live median holds no sample from before the run (the taught
+    # run's last two are in the taught detector's)
+    later = np.flatnonzero(read_back["ready"].astype(bool))
+    later = later[later >= 15 + 2]
+    np.testing.assert_array_equal(read_back.joints("joint[k].cost")[later],
+                                  taught.joints("joint[k].cost")[len(q_ref) + later])
+    np.testing.assert_array_equal(read_back["force.cost"][later], taught["force.cost"][len(q_ref) + later])

@@ -13,6 +13,7 @@ from harness.fmi.detector_settings import DetectorSettings
 from harness.detect.native_detector import strips_supported
 from harness.detect.reference import write_reference
 from harness.fmi.driver import Fmu, FmuError
+from harness.fmi.variables import DETECTOR
 
 HEADER = 96          # StateHeader: magic, GUID, FMI state, has_model, time, start time, three sizes
 SIZES = struct.Struct("<3Q")
@@ -149,6 +150,7 @@ def test_a_capacity_from_a_longer_reference_file_still_restores(detector_fmu, tm
 # is wrong, and the instance never steps on it (a NaN reference crashed the strips matchers).
 
 N_JOINTS, WINDOW, TAUGHT = 6, 4, 10
+MAX_JOINTS = DETECTOR.max_joints      # the library's KAMDTW_MAX_JOINTS: the struct's arrays' length
 FORGED_MATCHERS = {0: "auto", 1: "plain", 2: "lanes", 3: "strips", 4: "strips-avx2"}
 
 
@@ -195,8 +197,12 @@ class DetectorState:
                  old[2] if end is None else end)
 
     def last_sample(self, what: str, joint: int, value: float) -> None:
-        values = [self.outputs[f"joint[{k}].{what}"] for k in range(1, N_JOINTS + 1)]
-        self.put(self.find(f"<{N_JOINTS}d", *values) + 8 * (joint - 1), "<d", value)
+        """The last sample's lever, deviation or scaled value of a joint: the struct's arrays of
+        KAMDTW_MAX_JOINTS doubles each, in that order, found by the levers (the scaled values stand
+        twice, once more as they were before the channels' filter)."""
+        levers = [self.outputs[f"joint[{k}].lever"] for k in range(1, N_JOINTS + 1)]
+        array = {"lever": 0, "deviation": 1, "scaled": 2}[what]
+        self.put(self.find(f"<{N_JOINTS}d", *levers) + 8 * (MAX_JOINTS * array + joint - 1), "<d", value)
 
     def sealed(self) -> bytes:
         return reseal(self.blob)
@@ -323,6 +329,36 @@ def test_a_forged_motion_delay_is_refused(detector_fmu, forgery):
         expected = detector_steps(fmu, 3, seed=7)
         state = DetectorState(genuine, outputs, residual=False)
         forge(state, at_delay(state))
+        assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
+
+
+CHANNEL_FILTER_FORGERIES = {
+    "channel before the filter NaN": (0, 0, math.nan, "joint[1].scaled before the channels' filter = nan"),
+    "channels' filter value inf": (1, 8 * 2, math.inf, "the channels' filter holds value 3 = inf"),
+    "channels' filter holding 3": (1, -8 * 8 - 8, 3, "the channels' filter holds 3 samples (0..2)"),
+}
+
+
+@pytest.mark.parametrize("forgery", list(CHANNEL_FILTER_FORGERIES))
+def test_a_forged_channel_filter_is_refused(detector_fmu, forgery):
+    """deviation.filter 2 keeps the last sample's channels before the filter and the filter's last two
+    samples (values a kept sample can have, 0..2 of them): the same rules as for every other part."""
+    occurrence, offset, value, message = CHANNEL_FILTER_FORGERIES[forgery]
+    params = {"window": WINDOW, "referenceCapacity": 16}
+    with Fmu(detector_fmu, start_values={**params, "deviation.filter": 2}) as fmu, \
+            Fmu(detector_fmu, start_values=params, instance_name="unfiltered") as plain:
+        outputs = taught_detector(fmu)
+        raw = taught_detector(plain)        # the same samples' channels without the filter
+        genuine = serialized(fmu)
+        expected = detector_steps(fmu, 3, seed=7)
+        state = DetectorState(genuine, outputs, residual=False)
+        packed = struct.pack(f"<{N_JOINTS}d", *(raw[f"joint[{k}].scaled"] for k in range(1, N_JOINTS + 1)))
+        # the last sample's channels stand twice in the struct: kept before the filter, and in the filter
+        first = state.blob.find(packed, state.model, state.arrays)
+        second = state.blob.find(packed, first + 1, state.arrays)
+        assert first > 0 and second > first and state.blob.find(packed, second + 1, state.arrays) < 0
+        at = (first, second)[occurrence] + offset
+        state.put(at, "<i" if isinstance(value, int) else "<d", value)
         assert assert_refused_and_harmless(fmu, state.sealed(), genuine, message) == expected
 
 

@@ -327,9 +327,10 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     assert settings.lever_mode == "residual" and settings.force_mode == "payload"
     q, deviation, qd, qdd = read_reference_samples(reference)
     # the FMU's own: the reference taught again from the robot's qd, qdd its file holds, each sample's
-    # scaled deviation as it stores it (unfiltered: the file holds the deviations the detector took,
-    # after its filter, already)
-    held = run_detector(detector_fmu, q, deviation, parameters=settings.replace(deviation_filter="none").to_params(),
+    # scaled deviation as it matches it (the default's median of three of each channel, from the first
+    # sample on, as the reference's own)
+    assert settings.deviation_filter == "median3-channels"
+    held = run_detector(detector_fmu, q, deviation, parameters=settings.to_params(),
                         teach=np.ones(len(q), bool), outputs=("scaled",), qd=qd, qdd=qdd).joints("joint[k].scaled")
     np.testing.assert_array_equal(drawn["reference"][0], deviation)
     np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

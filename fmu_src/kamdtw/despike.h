@@ -15,6 +15,15 @@
  * sample standing in for the one before it as it does for the median. Levers of the newest sample's
  * motion against a deviation one sample older put a payload's task force tens of % off its weight in
  * fast moves (the payload's inertia term changes within a sample).
+ *
+ * The same median serves the matched channels (deviation.filter median3-channels, detector.h): each
+ * joint's scaled deviation or residual and the task force's channel, computed from the sample's own
+ * deviations and motion, are filtered one by one instead. A joint's median takes each joint's value
+ * from whichever of the three samples is its middle one, so a median of the deviations is a vector of
+ * several instants at once; where the deviations change from sample to sample (a payload's inertial
+ * torques in a fast move, a servo's ringing) the task force fitted to such a vector leaves residuals
+ * of the size of those changes. The channels of each instant are consistent (levers and deviations of
+ * one sample), and a glitch of one sample in any deviation is a glitch of one sample in them.
  */
 #ifndef KAMDTW_DESPIKE_H
 #define KAMDTW_DESPIKE_H
@@ -23,9 +32,12 @@
 
 #include "kamdtw/kinematics.h"
 
+/* a joint's deviation each, or (the matched channels' median) each joint's channel and the task force's */
+#define KAMDTW_DESPIKE_MAX (KAMDTW_MAX_JOINTS + 1)
+
 typedef struct {
     int fill;                                   /* samples held, 0..2 */
-    double before[2][KAMDTW_MAX_JOINTS];        /* [0] the sample before the last, [1] the last */
+    double before[2][KAMDTW_DESPIKE_MAX];       /* [0] the sample before the last, [1] the last */
 } KamdtwDespike;
 
 typedef struct {
@@ -35,8 +47,8 @@ typedef struct {
 
 void kamdtw_despike_reset(KamdtwDespike *filter);
 
-/* Adds the sample in (n joints) and writes the median of it and the two before it to out (which may
- * be in). */
+/* Adds the sample in (n values, n <= KAMDTW_DESPIKE_MAX) and writes the median of it and the two before
+ * it to out (which may be in). */
 void kamdtw_despike_push(KamdtwDespike *filter, int n, const double *in, double *out);
 
 void kamdtw_motion_delay_reset(KamdtwMotionDelay *delay);

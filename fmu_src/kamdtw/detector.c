@@ -223,9 +223,10 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
                  config->force_lever_scale);
         return -1;
     }
-    if (config->deviation_filter != KAMDTW_DEVIATION_NONE && config->deviation_filter != KAMDTW_DEVIATION_MEDIAN3) {
-        snprintf(err, err_size, "deviation.filter = %d: must be 0 (none) or 1 (median of three)",
-                 (int)config->deviation_filter);
+    if (config->deviation_filter != KAMDTW_DEVIATION_NONE && config->deviation_filter != KAMDTW_DEVIATION_MEDIAN3 &&
+        config->deviation_filter != KAMDTW_DEVIATION_MEDIAN3_CHANNELS) {
+        snprintf(err, err_size, "deviation.filter = %d: must be 0 (none), 1 (median of three of the deviations) or "
+                 "2 (median of three of the matched channels)", (int)config->deviation_filter);
         return -1;
     }
     if (config->threads < 0 || config->threads > KAMDTW_MAX_THREADS) {
@@ -297,6 +298,8 @@ int kamdtw_detector_init(KamdtwDetector *det, const KamdtwConfig *config, char *
     kamdtw_motion_filter_init(&det->ref_motion, config->filter_window, config->sample_time);
     kamdtw_despike_reset(&det->despike);
     kamdtw_motion_delay_reset(&det->delay);
+    kamdtw_despike_reset(&det->channels);
+    kamdtw_despike_reset(&det->ref_channels);
     kamdtw_detector_clear_window(det);
     return 0;
 }
@@ -375,6 +378,7 @@ void kamdtw_detector_clear_reference(KamdtwDetector *det)
 {
     det->reference_length = 0;
     det->ref_motion_measured = 0;
+    kamdtw_despike_reset(&det->ref_channels);
     clear_results(det);
 }
 
@@ -455,9 +459,31 @@ static int observe_levers(KamdtwDetector *det, const double *signed_lever, const
     memcpy(det->lever, lever, sizeof(double) * (size_t)nj);
     memcpy(det->deviation, deviation, sizeof(double) * (size_t)nj);
     memcpy(det->scaled, scaled, sizeof(double) * (size_t)nj);
+    memcpy(det->scaled_raw, scaled, sizeof(double) * (size_t)nj);
     det->force_estimate = force;
-    det->force_value = value;
+    det->force_value = det->force_value_raw = value;
     return 0;
+}
+
+/* The last observed sample's channels (n joints', then the force channel's where there is one) from
+ * raw through filter into scaled and *force_value. */
+static void median_of_channels(const KamdtwDetector *det, KamdtwDespike *filter, const double *raw, double force_raw,
+                               double *scaled, double *force_value)
+{
+    double channels[KAMDTW_DESPIKE_MAX];
+    int nj = det->config.chain.n_joints, n = channels_of(&det->config);
+    memcpy(channels, raw, sizeof(double) * (size_t)nj);
+    if (n > nj)
+        channels[nj] = force_raw;
+    kamdtw_despike_push(filter, n, channels, channels);
+    memcpy(scaled, channels, sizeof(double) * (size_t)nj);
+    *force_value = n > nj ? channels[nj] : force_raw;
+}
+
+void kamdtw_detector_filter_channels(KamdtwDetector *det, KamdtwDespike *filter)
+{
+    if (det->config.deviation_filter == KAMDTW_DEVIATION_MEDIAN3_CHANNELS)
+        median_of_channels(det, filter, det->scaled_raw, det->force_value_raw, det->scaled, &det->force_value);
 }
 
 int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *filter, const double *deviation,
@@ -533,21 +559,27 @@ static void put_layouts(KamdtwDetector *det, int j)
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q)
 {
     int k, j = det->reference_length, cap = det->config.capacity;
+    double scaled[KAMDTW_MAX_JOINTS], force_value = det->force_value;
     if (j >= cap)
         return -1;
+    memcpy(scaled, det->scaled, sizeof scaled);
+    /* MEDIAN3_CHANNELS: the reference's channels through its own filter, from the sample's channels
+     * as observed, so that a reference taught and the same one read back from its file are one */
+    if (det->config.deviation_filter == KAMDTW_DEVIATION_MEDIAN3_CHANNELS)
+        median_of_channels(det, &det->ref_channels, det->scaled_raw, det->force_value_raw, scaled, &force_value);
     /* The reference is scaled once, here, not at every comparison (section 3). */
     for (k = 0; k < det->config.chain.n_joints; k++) {
         det->ref_q[k * cap + j] = q[k];
         det->ref_deviation[k * cap + j] = det->deviation[k];
         det->ref_lever[k * cap + j] = det->lever[k];
-        det->ref_scaled[k * cap + j] = det->scaled[k];
+        det->ref_scaled[k * cap + j] = scaled[k];
         if (det->ref_qd != NULL) {
             det->ref_qd[k * cap + j] = det->qd[k];
             det->ref_qdd[k * cap + j] = det->qdd[k];
         }
     }
     if (det->ref_force != NULL)
-        det->ref_force[j] = det->force_value;
+        det->ref_force[j] = force_value;
     put_layouts(det, j);
     det->reference_length = j + 1;
     return 0;
@@ -744,6 +776,24 @@ static int match_is_real(const KamdtwMatch *match, int ready, int n)
            match->end < n;
 }
 
+/* A median filter of a snapshot: 0..2 samples held, every value one a kept sample can have. */
+static int check_despike(const KamdtwDespike *filter, const char *what, char *err, size_t err_size)
+{
+    int i, k;
+    if (filter->fill < 0 || filter->fill > 2) {
+        snprintf(err, err_size, "detector state is corrupt: %s holds %d samples (0..2)", what, filter->fill);
+        return -1;
+    }
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < KAMDTW_DESPIKE_MAX; k++)
+            if (!(fabs(filter->before[i][k]) <= KAMDTW_SAMPLE_LIMIT)) {     /* values it kept */
+                snprintf(err, err_size, "detector state is corrupt: %s holds value %d = %g", what, k + 1,
+                         filter->before[i][k]);
+                return -1;
+            }
+    return 0;
+}
+
 /* The snapshot's scalars (before anything is reserved by them): what a detector that ran can hold. */
 static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err_size)
 {
@@ -796,18 +846,21 @@ static int check_snapshot_scalars(const KamdtwDetector *s, char *err, size_t err
                  s->force_value);
         return -1;
     }
-    if (s->despike.fill < 0 || s->despike.fill > 2) {
-        snprintf(err, err_size, "detector state is corrupt: the deviations' filter holds %d samples (0..2)",
-                 s->despike.fill);
+    if (check_despike(&s->despike, "the deviations' filter", err, err_size) != 0 ||
+        check_despike(&s->channels, "the channels' filter", err, err_size) != 0 ||
+        check_despike(&s->ref_channels, "the reference channels' filter", err, err_size) != 0)
+        return -1;
+    for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
+        if (!(fabs(s->scaled_raw[k]) <= KAMDTW_SAMPLE_LIMIT)) {
+            snprintf(err, err_size, "detector state is corrupt: the last sample's joint[%d].scaled before the "
+                     "channels' filter = %g", k + 1, s->scaled_raw[k]);
+            return -1;
+        }
+    if (!(fabs(s->force_value_raw) <= KAMDTW_SAMPLE_LIMIT)) {
+        snprintf(err, err_size, "detector state is corrupt: force.scaled before the channels' filter = %g",
+                 s->force_value_raw);
         return -1;
     }
-    for (i = 0; i < 2; i++)
-        for (k = 0; k < KAMDTW_MAX_JOINTS; k++)
-            if (!(fabs(s->despike.before[i][k]) <= KAMDTW_SAMPLE_LIMIT)) {   /* deviations it kept */
-                snprintf(err, err_size, "detector state is corrupt: the deviations' filter holds joint[%d].deviation "
-                         "= %g", k + 1, s->despike.before[i][k]);
-                return -1;
-            }
     if (s->delay.fill < 0 || s->delay.fill > 1) {
         snprintf(err, err_size, "detector state is corrupt: the motion delay holds %d samples (0..1)", s->delay.fill);
         return -1;

@@ -42,13 +42,21 @@ typedef enum { KAMDTW_LEVER_CLAMP = 0, KAMDTW_LEVER_REGULARIZED = 1, KAMDTW_LEVE
 typedef enum { KAMDTW_FORCE_CHANNEL_FORCE = 0, KAMDTW_FORCE_CHANNEL_PROJECTION = 1 } KamdtwForceChannel;
 #define KAMDTW_FORCE_CHANNELS 2
 
-/* What the detector does to each deviation given to it before anything else (the FMU's deviation.filter;
- * the reference's are taken as they are: a taught reference already holds the filter's output):
+/* What the detector does against glitches of one sample in the deviations given to it (the FMU's
+ * deviation.filter):
  * NONE     nothing;
- * MEDIAN3  the median of the sample and the two before it (despike.h): a glitch of one sample vanishes,
- *          any change of two samples or more passes one sample late. */
-typedef enum { KAMDTW_DEVIATION_NONE = 0, KAMDTW_DEVIATION_MEDIAN3 = 1 } KamdtwDeviationFilter;
-#define KAMDTW_DEVIATION_FILTERS 2
+ * MEDIAN3  each deviation's median of the sample and the two before it (despike.h), before anything
+ *          else: a glitch of one sample vanishes, any change of two samples or more passes one sample
+ *          late; the levers take the sample before's motion, the median's instant. A reference's
+ *          deviations are taken as they are (a taught reference already holds the filter's output);
+ * MEDIAN3_CHANNELS  the same median of each matched channel instead (each joint's scaled deviation or
+ *          residual, and the task force's channel), computed from the sample's own deviations and
+ *          motion; a reference's channels get it too, from its first sample on, so a reference holds
+ *          the deviations and q as they were given (despike.h says why the channels). */
+typedef enum {
+    KAMDTW_DEVIATION_NONE = 0, KAMDTW_DEVIATION_MEDIAN3 = 1, KAMDTW_DEVIATION_MEDIAN3_CHANNELS = 2
+} KamdtwDeviationFilter;
+#define KAMDTW_DEVIATION_FILTERS 3
 
 /* Which force the levers are measured for:
  * FIXED    a unit force of constant direction (force.direction, base or tool frame): the paper's;
@@ -134,6 +142,9 @@ typedef struct {
     double force_estimate;    /* F of the last sample: sum s_k d_k / sum s_k^2, in every lever mode */
     double force_value;       /* what the force channel matches of it (force_channel): F, or F |s|, times
                                * |s|^2 / (|s|^2 + L^2) with force_lever_scale L > 0 */
+    /* MEDIAN3_CHANNELS: the last sample's channels before their filter (scaled, force_value hold them
+     * filtered), which the reference's own filter takes */
+    double scaled_raw[KAMDTW_MAX_JOINTS], force_value_raw;
     double qd[KAMDTW_MAX_JOINTS], qdd[KAMDTW_MAX_JOINTS];   /* PAYLOAD: the last sample's, as observed */
     KamdtwMatch match[KAMDTW_MAX_JOINTS];
     KamdtwMatch force_match;  /* RESIDUAL: the task force's channel (cost 0, start/end -1 otherwise) */
@@ -148,6 +159,10 @@ typedef struct {
      * motion of the sample the filter's output belongs to, fed through kamdtw_detector_delay_motion */
     KamdtwDespike despike;
     KamdtwMotionDelay delay;
+    /* MEDIAN3_CHANNELS: the live channels' filter, fed by the caller through kamdtw_detector_filter_channels
+     * with every sample it keeps, and the reference's, fed by kamdtw_detector_append_observed (restarted
+     * with a new reference) */
+    KamdtwDespike channels, ref_channels;
     size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
     /* threads: the helpers that match some channels of a step (NULL: one thread), each with its own
      * matcher workspace (part_work[p] for part p >= 1; part 0 uses mdtw_work) */
@@ -211,6 +226,12 @@ int kamdtw_detector_filter_deviation(const KamdtwDetector *det, KamdtwDespike *f
  * NULL (the levers take none: zeros); each output may be NULL or its input. */
 void kamdtw_detector_delay_motion(const KamdtwDetector *det, KamdtwMotionDelay *delay, const double *q,
                                   const double *qd, const double *qdd, double *q_out, double *qd_out, double *qdd_out);
+
+/* The last observed sample's channels as the detector matches them: with config.deviation_filter
+ * MEDIAN3_CHANNELS each one's median with the two samples before (det->scaled and det->force_value
+ * replaced, their values before kept in scaled_raw, force_value_raw), through *filter (a copy of
+ * det->channels that the caller keeps once the sample is); else as observed. */
+void kamdtw_detector_filter_channels(KamdtwDetector *det, KamdtwDespike *filter);
 
 /* Appends the last observed sample to the reference; returns -1 when the reference is full. */
 int kamdtw_detector_append_observed(KamdtwDetector *det, const double *q);

@@ -299,7 +299,7 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     double est_qd[KAMDTW_MAX_JOINTS], est_qdd[KAMDTW_MAX_JOINTS], filtered[KAMDTW_MAX_JOINTS];
     double q_at[KAMDTW_MAX_JOINTS], qd_at[KAMDTW_MAX_JOINTS], qdd_at[KAMDTW_MAX_JOINTS];
     KamdtwMotionFilter motion = det->motion;
-    KamdtwDespike despike = det->despike;
+    KamdtwDespike despike = det->despike, channels = det->channels;
     KamdtwMotionDelay delay = det->delay;
     int inputs = KAMDTW_FORCE_MOVES(det->config.force_mode) && det->config.motion_source == KAMDTW_MOTION_INPUTS &&
                  qd != NULL && qdd != NULL;
@@ -317,9 +317,11 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
     }
     if (kamdtw_detector_filter_deviation(det, &despike, deviation, filtered, NULL) == 0 &&
         kamdtw_detector_observe_motion(det, q, qd, qdd, filtered, NULL) == 0) {
+        kamdtw_detector_filter_channels(det, &channels);
         det->motion = motion;
         det->despike = despike;
         det->delay = delay;
+        det->channels = channels;
         kamdtw_detector_push_observed(det);
     }
     for (k = 0; k < n; k++) {

@@ -25,20 +25,21 @@ USABLE_LEVER = 0.05    # m: a joint whose median lever where the force acts is b
 # The cells' detector where a cell file leaves a field out (harness.commission.cell.scenario reads
 # the file; the benchmark's "default" detector is these too); the words are the detector's
 # choices (harness.fmi.detector_settings)
-# deviation_filter "median3" is the default: a controller log's one-sample glitch (a UR10e's J2 target
-# current at the start/stop pose) false-alarmed every log without it and none with it, the same
-# collisions found one sample later; the detector takes the levers at the sample before's motion, the
-# instant the median's output belongs to, so a payload's task force stays within 2.3 % of its weight in
-# fast moves (34 % off with the sample's own). On the default spec the same collisions and false alarms
-# (drilling 1 more of 14); on the artefacts spec's clean load cell 1 false-alarm cycle of 48 (0 without),
-# its thresholds 5-12 % lower from 10 calibration cycles (docs/detection-benchmark.md)
+# deviation_filter "median3-channels" is the default: a controller log's one-sample glitch (a UR10e's J2
+# target current at the start/stop pose) false-alarmed every log without a median of three and none with
+# it, the same collisions found one sample later. The median of each matched channel (computed from
+# the sample's own deviations and levers), not of each deviation ("median3"): on the goals spec's UR5
+# and UR10 load cells a median of the deviations joint by joint mixed instants of a payload's inertial
+# torques that no task force explains, and raised the calibrated thresholds 3-8 times on J1, J2 and F
+# (delay 1 -> 4 samples); the channels' median lowers them 20-40 % below no filter at all
+# (docs/detection-benchmark.md)
 # force_channel "projection" (F |s|, in the deviation's unit) is well-posed near upright, where F is not,
 # and cut F's false alarms on a log's start/stop transients near upright 4 times (snap-fit, the
 # artefacts spec), but it makes the channel pose-dependent: on the clean cells of the default spec it
 # raised the false-alarm cycles of snap-fit from 0 to 5 and of drilling from 0 to 3 of 36, and on the
 # built-in load cell (2 calibration runs) 1 of 2 held-out cycles (docs/detection-benchmark.md)
 DETECTOR_DEFAULTS: dict[str, Any] = {"window": 50, "method": "ka-mdtw", "lever_min": 0.02, "lever_mode": "residual",
-                                     "deviation_filter": "median3", "force_channel": "force"}
+                                     "deviation_filter": "median3-channels", "force_channel": "force"}
 
 
 def payload_fields(robot: Robot, chain_tool: Sequence[float], mass: float, com: ArrayLike,

@@ -80,7 +80,8 @@ def taken_samples(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike
     q, deviation (N, n) seen from the first: with deviation_filter "median3" each deviation's median
     with the two before it, which belongs to the sample before, and so that sample's q; else the
     samples as they are. A reference the detector teaches holds exactly these (q and deviation), so
-    a reference built from recorded samples is built from them."""
+    a reference built from recorded samples is built from them ("median3-channels" filters the channels
+    instead, harness.detect.matched.filtered_channels: the samples as they are)."""
     q, deviation = np.atleast_2d(np.asarray(q, float)), np.atleast_2d(np.asarray(deviation, float))
     if settings.deviation_filter == "median3":
         return sample_before(q), median_of_three(deviation)
@@ -106,5 +107,16 @@ def matched(settings: DetectorSettings, q: ArrayLike, deviation: ArrayLike, qd: 
     qd, qdd = motion_of(settings, q, qd, qdd)
     signed = np.atleast_2d(signed_levers_of(settings, q, qd, qdd))
     scaled, force = scaled_from_levers(settings, signed, deviation)
-    return Matched(signed, np.abs(signed), scaled, np.atleast_1d(force),
-                   np.atleast_1d(force_channel_of(settings, signed, deviation)))
+    channel = np.atleast_1d(force_channel_of(settings, signed, deviation))
+    scaled, channel = filtered_channels(settings, scaled, channel)
+    return Matched(signed, np.abs(signed), scaled, np.atleast_1d(force), channel)
+
+
+def filtered_channels(settings: DetectorSettings, scaled: ArrayLike, channel: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The matched channels of samples seen from the first, scaled (N, n) and the force channel's
+    (N,), as the detector matches them: with deviation_filter "median3-channels" each one's median with
+    the two samples before it (the reference's too, from its first sample on), else as they are."""
+    scaled, channel = np.asarray(scaled, float), np.asarray(channel, float)
+    if settings.deviation_filter != "median3-channels":
+        return scaled, channel
+    return median_of_three(scaled), median_of_three(channel)

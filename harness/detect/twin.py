@@ -18,7 +18,7 @@ from ..fmi.detector_settings import DetectorSettings
 from ..fmi.driver import run_fmu
 from ..fmi.record import FMU_TIME, RunRecord
 from ..fmi.variables import DETECTOR
-from .matched import force_channel_of, scaled_from_levers, signed_levers_of
+from .matched import filtered_channels, force_channel_of, scaled_from_levers, signed_levers_of
 from .motion import MotionFilter
 from .profile import ThresholdProfile
 from .step import StepResult
@@ -51,6 +51,8 @@ class Detector:
         median = settings.deviation_filter == "median3"
         self._despike = matching.MedianOfThree() if median else None
         self._delay = matching.MotionDelay() if median else None     # the levers' motion: the median's instant
+        # "median3-channels": each matched channel's median (joints', then the force channel's)
+        self._channels = matching.MedianOfThree() if settings.deviation_filter == "median3-channels" else None
         self._scaled = deque(maxlen=settings.window)
         self._raw = deque(maxlen=settings.window)
         self._force = deque(maxlen=settings.window)
@@ -75,8 +77,9 @@ class Detector:
             else:
                 qd, qdd = np.atleast_2d(np.asarray(qd, float)), np.atleast_2d(np.asarray(qdd, float))
         _, scaled, _, channel = self._scale(q, deviation, qd, qdd)
-        self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, np.atleast_2d(scaled)
-        self.reference_force = np.atleast_1d(channel)
+        scaled, channel = filtered_channels(self.settings, np.atleast_2d(scaled), np.atleast_1d(channel))
+        self.reference_q, self.reference_deviation, self.reference_scaled = q, deviation, scaled
+        self.reference_force = channel
         self.clear_window()
 
     def clear_window(self) -> None:
@@ -107,6 +110,9 @@ class Detector:
             else:
                 qd, qdd = estimate
         lever, scaled, force, channel = self._scale(q, deviation, qd, qdd)
+        if self._channels is not None:
+            both = self._channels.push(np.append(scaled, channel))
+            scaled, channel = both[:-1], both[-1]
         self._scaled.append(scaled)
         self._raw.append(deviation)
         self._force.append(float(np.asarray(channel).reshape(-1)[0]))

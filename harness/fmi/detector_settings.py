@@ -20,7 +20,7 @@ FORCE_FRAMES = ('base', 'tool')
 METHODS = ('ka-mdtw', 'mdtw')
 LEVER_MODES = ('clamp', 'regularized', 'residual')
 FORCE_CHANNELS = ('force', 'projection')
-DEVIATION_FILTERS = ('none', 'median3')
+DEVIATION_FILTERS = ('none', 'median3', 'median3-channels')
 MATCHERS = ('auto', 'plain', 'lanes', 'strips', 'strips-avx2')
 FORCE_MODES = ('fixed', 'payload', 'wrench')
 VELOCITY_SOURCES = ('estimate', 'inputs')
@@ -75,7 +75,7 @@ PARAMETERS = (
               'force'),
     Parameter('force.leverScale', 'force_lever_scale', 'Real', False, None, 0.0, None,
               0.0),
-    Parameter('deviation.filter', 'deviation_filter', 'Integer', False, DEVIATION_FILTERS, 0, 1,
+    Parameter('deviation.filter', 'deviation_filter', 'Integer', False, DEVIATION_FILTERS, 0, 2,
               'none'),
     Parameter('referenceFile', 'reference_file', 'String', False, None, None, None,
               ''),
@@ -194,12 +194,16 @@ class DetectorSettings(DetectorRules):
     #   towards 0 where it is ill-posed, is F where |s| >> L (its threshold in F's unit) and cannot fill the window near
     #   a pose where every lever is near zero. 0: unweighted, as before (force.estimate is F either way)
     force_lever_scale: float = 0.0
-    # deviation.filter: What the detector does to each sample's deviation tau - tauNominal before anything else: 0
-    #   nothing; 1 the median of it and the two samples before it, joint by joint: a glitch of one sample (a controller
-    #   log's target current) vanishes, a change of two samples or more passes one sample late, and so the levers are
-    #   computed from the sample before's motion (q, and qd, qdd where force.mode 1 takes them), the instant the
-    #   median's output belongs to. A reference file is taken as it is (a taught one holds the filter's output and the q
-    #   its levers were computed from)
+    # deviation.filter: What the detector does against glitches of one sample (a controller log's target current): 0
+    #   nothing; 1 the median of each deviation tau - tauNominal and the two samples before it, joint by joint, before
+    #   anything else: a glitch of one sample vanishes, a change of two samples or more passes one sample late, and so
+    #   the levers are computed from the sample before's motion (q, and qd, qdd where force.mode 1, 2 take them), the
+    #   instant the median's output belongs to; a reference file is taken as it is (a taught one holds the filter's
+    #   output and the q its levers were computed from). 2 the same median of each matched channel instead
+    #   (joint[k].scaled and force.scaled, computed from the sample's own deviations and motion), the reference's
+    #   channels too, from its first sample on: where the deviations change from sample to sample (a payload's inertial
+    #   torques in a fast move), a median of the deviations joint by joint mixes instants that the task force fitted to
+    #   them cannot explain, a median of the channels does not; a reference holds the deviations and q as given
     deviation_filter: str = 'none'
     # referenceFile: Reference CSV (header q1..qN,deviation1..deviationN): absolute path, or relative to the FMU's
     #   resources folder; empty = none (teach one)

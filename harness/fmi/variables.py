@@ -127,7 +127,7 @@ DETECTOR = FmuVariables(
         'lever.mode': (0, 2),
         'force.channel': (0, 1),
         'force.leverScale': (0.0, None),
-        'deviation.filter': (0, 1),
+        'deviation.filter': (0, 2),
         'referenceCapacity': (2, 1000000),
         'matcher': (0, 4),
         'threads': (0, 8),

@@ -35,6 +35,9 @@ default     the cells' own detector where a cell file leaves every [detector] fi
             payload's levers for a load), what `kamdtw commission` builds
 default-wrench
             the default with the payload's whole wrench (force_mode "wrench") for a load
+default-median3
+            the default with each deviation's median of three (deviation_filter "median3") in place
+            of each matched channel's
 observer-payload, observer-payload-mass, observer-payload-com
             the observer with the payload's model on the last body while the program holds it
             (payload.attached), as a controller's collision detection with the payload's data typed

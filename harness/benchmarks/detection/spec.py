@@ -49,7 +49,10 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "default": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
                         "force_mode": "task"},
             "default-wrench": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
-                               "force_mode": "task-wrench"}}
+                               "force_mode": "task-wrench"},
+            # the default with each deviation's median of three, joint by joint, instead of each channel's
+            "default-median3": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "force_channel")},
+                                "deviation_filter": "median3", "force_mode": "task"}}
 # a matcher's force_mode "task": the task's default (Task.default_force_mode); "task-wrench": "wrench"
 # where that is the payload's levers (a carried load), the task's default elsewhere
 TASK_FORCE_MODES = ("task", "task-wrench")
