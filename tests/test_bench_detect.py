@@ -212,7 +212,7 @@ def test_goals_anchor_is_the_goals_load_cells_with_the_observers_of_the_payloads
     from harness.benchmarks.detection.spec import OBSERVER_PAYLOADS
     goals, anchor = load_spec("goals"), load_spec("goals-anchor")
     assert anchor.tasks == ("load-manipulation",) and anchor.robots == goals.robots
-    assert {"ka-mdtw-payload", "observer", *OBSERVER_PAYLOADS} == set(detectors_of(anchor))
+    assert {"ka-mdtw-payload", "default", "observer", *OBSERVER_PAYLOADS} == set(detectors_of(anchor))
     assert set(OBSERVER_PAYLOADS) <= set(detectors_of(goals))
     for key in ("seed", "step", "cycle", "variation", "runs", "collision"):
         assert getattr(anchor, key) == getattr(goals, key), key
