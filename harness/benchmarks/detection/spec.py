@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._builtin import builtin_or_path
+from ..._builtin import read_builtin_or_path
 from ..._fields import FieldReader
 from ...detect.cell_detector import DETECTOR_DEFAULTS
 from ...fmi.variables import DETECTOR
@@ -261,11 +261,5 @@ def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False)
     full one with full=True)."""
     if name_or_path is None:
         name_or_path = "full" if full else "default"
-    path, names = builtin_or_path(name_or_path, BUILT_IN)
-    if path is None:
-        raise SpecError(f"benchmark spec {str(name_or_path)!r}: no such file or built-in spec ({', '.join(names)})")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"benchmark spec '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    text, path = read_builtin_or_path(name_or_path, BUILT_IN, "benchmark spec", SpecError)
     return parse_spec(text, str(path))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..._builtin import builtin_names, builtin_or_path
+from ..._builtin import builtin_names, read_builtin_or_path
 from ..._fields import FieldReader, line_of
 from ...fmi.detector_settings import DEVIATION_FILTERS, FORCE_CHANNELS, FORCE_FRAMES, FORCE_MODES, LEVER_MODES, METHODS
 from ...fmi.variables import DETECTOR
@@ -410,11 +410,5 @@ def scenario_names() -> list[str]:
 
 def load_scenario(name_or_path: os.PathLike | str) -> Scenario:
     """A built-in scenario by name, or a scenario file."""
-    path, names = builtin_or_path(name_or_path, BUILT_IN)
-    if path is None:
-        raise ScenarioError(f"scenario {name_or_path!r}: no such file or built-in scenario ({', '.join(names)})")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"scenario '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    text, path = read_builtin_or_path(name_or_path, BUILT_IN, "scenario", ScenarioError)
     return parse_scenario(text, str(path))
