@@ -9,15 +9,18 @@ def test_detector_bench_reports_every_implementation_and_the_memory(capsys):
     rows = bench_detector.bench_detector(windows=(8,), lengths=(64,), steps=4, slow_steps=1)
     assert len(rows) == 1
     row = rows[0]
-    for name in ("auto", "fmu", "fmu default", "fmu wrench", "lanes", "plain", "numpy", "dtaidistance"):
+    for name in ("auto", "unpruned", "fmu", "fmu default", "C default", "C default unpruned", "fmu wrench", "lanes",
+                 "plain", "numpy", "dtaidistance"):
         median, spread = row[name]
         assert median > 0 and math.isfinite(spread), name
     assert row["matcher"] in ("strips", "strips-avx2", "lanes")
     assert row["memory"] > 0
+    assert all(0 < share <= 1 for share in row["cells"].values())      # pruning computes no more cells
     bench_detector.print_detector_rows(rows)
     printed = capsys.readouterr().out
     assert f"the {row['matcher']} matcher" in printed and "controller cycles met" in printed
     assert "   8     64 " in printed and "default/paper" in printed and "wrench/default" in printed
+    assert "pruned/unpr." in printed
 
 
 def test_robot_bench_reports_real_time_factors_against_pinocchio(capsys):

@@ -45,7 +45,10 @@ def test_fast_detector_step_equals_plain_step(signals, window, fast_matcher):
         np.testing.assert_array_equal(r_fast.cost, r_plain.cost)                # bit for bit
         np.testing.assert_array_equal(r_fast.match_start, r_plain.match_start)
         np.testing.assert_array_equal(r_fast.match_end, r_plain.match_end)
-        assert r_fast.cells == r_plain.cells                                   # the same cells: exact, not pruned
+        if fast_matcher == "lanes":                                           # every cell of every matrix
+            assert r_fast.cells == r_plain.cells
+        else:                                                                 # less the strips' pruned ones
+            assert r_fast.cells <= r_plain.cells and (r_fast.cells > 0) == r_fast.ready
         np.testing.assert_array_equal(r_fast.raw_cost, r_plain.raw_cost)        # DTW on the matched section
 
 

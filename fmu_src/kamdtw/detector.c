@@ -568,7 +568,25 @@ typedef struct {
     int m, n, parts;
     const double *a[KAMDTW_LANES], *b[KAMDTW_LANES], *stored[KAMDTW_LANES];
     KamdtwMatch match[KAMDTW_LANES];
+    int prune;      /* the strips prune by the previous step's matches (whose results were ready) */
+    size_t cells[KAMDTW_MAX_THREADS];   /* matrix cells each part computed */
 } MatchJob;
+
+/* An upper bound of channel k's cost by which the strips prune (strips.h): the straight path along
+ * where the previous step matched, one sample on, as the window has moved by one
+ * (kamdtw_mdtw_line_bound); +inf where there was no previous match. Any path gives an upper bound, so
+ * the results never depend on it, only the cells computed. */
+static double channel_bound(const MatchJob *job, int k)
+{
+    const KamdtwDetector *det = job->det;
+    const KamdtwMatch *before = k < det->config.chain.n_joints ? &det->match[k] : &det->force_match;
+    int j0, j1;
+    if (!job->prune || before->start < 0 || before->end < before->start)
+        return INFINITY;
+    j1 = before->end + 1 < job->n ? before->end + 1 : job->n - 1;
+    j0 = before->start + 1 < j1 ? before->start + 1 : j1;
+    return kamdtw_mdtw_line_bound(job->a[k], job->m, job->b[k], job->n, j0, j1);
+}
 
 static void match_part(void *context, int part)
 {
@@ -578,21 +596,30 @@ static void match_part(void *context, int part)
     const int lo = channels * part / job->parts, hi = channels * (part + 1) / job->parts;
     void *work = part == 0 ? det->mdtw_work : det->part_work[part];
     int k;
+    job->cells[part] = 0;
     if (hi <= lo)
         return;
     if (det->matcher == KAMDTW_MATCHER_PLAIN) {    /* the baseline: one channel after the other */
         for (k = lo; k < hi; k++)
             kamdtw_mdtw(job->a[k], job->m, job->b[k], job->n, k < nj ? work : det->force_work, &job->match[k]);
+        job->cells[part] = (size_t)(hi - lo) * (size_t)job->m * (size_t)job->n;
         return;
     }
-    kamdtw_mdtw_strips(strips_isa(det->matcher), job->a + lo, job->m, job->b + lo, job->stored + lo,
-                       det->config.capacity, job->n, hi - lo, work, job->match + lo);
+    {
+        double bounds[KAMDTW_LANES];
+        for (k = lo; k < hi; k++)
+            bounds[k - lo] = channel_bound(job, k);
+        job->cells[part] = kamdtw_mdtw_strips(strips_isa(det->matcher), job->a + lo, job->m, job->b + lo,
+                                              job->stored + lo, det->config.capacity, job->n, hi - lo, bounds, work,
+                                              job->match + lo);
+    }
 }
 
 void kamdtw_detector_push_observed(KamdtwDetector *det)
 {
     const int nj = det->config.chain.n_joints, m = det->config.window, cap = det->config.capacity;
     const int n = det->reference_length, channels = channels_of(&det->config);
+    const int matched_before = det->ready;       /* det->match holds the previous step's */
     int k, slot, i;
 
     /* FIFO: only the newest sample is scaled; the others keep the values they were pushed with. */
@@ -642,6 +669,7 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
         job.det = det;
         job.m = m;
         job.n = n;
+        job.prune = matched_before;
         job.parts = det->workers != NULL &&
                             (size_t)m * (size_t)n * (size_t)channels >= (size_t)det->threads_min_cells
                         ? kamdtw_workers_threads(det->workers) : 1;
@@ -658,8 +686,11 @@ void kamdtw_detector_push_observed(KamdtwDetector *det)
         memcpy(det->match, job.match, sizeof(KamdtwMatch) * (size_t)nj);
         if (det->ref_force != NULL)
             det->force_match = job.match[nj];
+        for (i = 0; i < job.parts; i++)
+            det->cells += job.cells[i];
     }
-    det->cells = (size_t)m * (size_t)n * (size_t)channels;
+    if (det->matcher == KAMDTW_MATCHER_LANES)
+        det->cells = (size_t)m * (size_t)n * (size_t)channels;
     for (k = 0; k < nj; k++) {
         /* The paper's "realistic error": unscaled window against the unscaled matched section. */
         KamdtwMatch *match = &det->match[k];

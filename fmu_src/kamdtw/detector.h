@@ -148,7 +148,8 @@ typedef struct {
      * motion of the sample the filter's output belongs to, fed through kamdtw_detector_delay_motion */
     KamdtwDespike despike;
     KamdtwMotionDelay delay;
-    size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
+    size_t cells;             /* matrix cells computed by the last step (all channels; fewer than m n each
+                               * where the strips pruned), for benchmarks */
     /* threads: the helpers that match some channels of a step (NULL: one thread), each with its own
      * matcher workspace (part_work[p] for part p >= 1; part 0 uses mdtw_work) */
     KamdtwWorkers *workers;

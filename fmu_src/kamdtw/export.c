@@ -167,9 +167,10 @@ KAMDTW_API int kamdtw_api_mdtw(const double *a, int m, const double *b, int n, i
     return 0;
 }
 
-/* The same by the strips (isa: 1 AVX2, 2 AVX-512, KamdtwStripsIsa); -1 where this CPU lacks them. */
-KAMDTW_API int kamdtw_api_mdtw_strips(int isa, const double *a, int m, const double *b, int n, double *cost,
-                                      int *start, int *end)
+/* The same by the strips (isa: 1 AVX2, 2 AVX-512, KamdtwStripsIsa), pruned by an upper bound of the
+ * cost (+inf: none; strips.h); -1 where this CPU lacks them. */
+KAMDTW_API int kamdtw_api_mdtw_strips(int isa, const double *a, int m, const double *b, int n, double bound,
+                                      double *cost, int *start, int *end)
 {
     KamdtwMatch match;
     double *stored;
@@ -182,7 +183,8 @@ KAMDTW_API int kamdtw_api_mdtw_strips(int isa, const double *a, int m, const dou
     if (stored != NULL && work != NULL) {
         for (j = 0; j < n; j++)
             kamdtw_strips_reference_put(stored, n, j, b[j]);
-        kamdtw_mdtw_strips((KamdtwStripsIsa)isa, &a, m, &b, (const double *const *)&stored, n, n, 1, work, &match);
+        (void)kamdtw_mdtw_strips((KamdtwStripsIsa)isa, &a, m, &b, (const double *const *)&stored, n, n, 1, &bound, work,
+                           &match);
         *cost = match.cost;
         *start = match.start;
         *end = match.end;
@@ -342,6 +344,22 @@ KAMDTW_API int kamdtw_api_detector_step(KamdtwDetector *det, const double *q, co
 KAMDTW_API void kamdtw_api_strips_hide(unsigned isas)
 {
     kamdtw_strips_hide(isas);
+}
+
+/* 0: the strips ignore their bounds (the unpruned pass), 1: they prune (kamdtw_strips_prune). */
+KAMDTW_API void kamdtw_api_strips_prune(int enabled)
+{
+    kamdtw_strips_prune(enabled);
+}
+
+/* kamdtw_mdtw_line_bound, with its arguments checked: -1 unless m, n >= 2 and 0 <= j0 <= j1 < n. */
+KAMDTW_API int kamdtw_api_mdtw_line_bound(const double *a, int m, const double *b, int n, int j0, int j1,
+                                          double *bound)
+{
+    if (m < 2 || n < 2 || j0 < 0 || j0 > j1 || j1 >= n)
+        return -1;
+    *bound = kamdtw_mdtw_line_bound(a, m, b, n, j0, j1);
+    return 0;
 }
 
 /* A detector's snapshot (as an FMU state holds it): its size, and writing it into out if out_size

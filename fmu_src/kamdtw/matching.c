@@ -29,6 +29,24 @@ double kamdtw_mdtw_first_row(const double *a, const double *b, int n, int j)
     }
 }
 
+double kamdtw_mdtw_line_bound(const double *a, int m, const double *b, int n, int j0, int j1)
+{
+    double cost = kamdtw_mdtw_first_row(a, b, n, j0);
+    int i, j = j0;
+    for (i = 1; i < m; i++) {
+        /* the line's column in row i; row 0 has no step to the right (its cells are eqs. 13/14) */
+        const int column = j0 + (int)((long long)(j1 - j0) * i / (m - 1));
+        if (column > j)
+            j++;                                     /* diagonal, else down */
+        cost = fabs(a[i] - b[j]) + cost;
+        while (j < column) {                         /* to the right, along row i */
+            j++;
+            cost = fabs(a[i] - b[j]) + cost;
+        }
+    }
+    return cost;
+}
+
 void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace, KamdtwMatch *match)
 {
     double *prev = (double *)workspace, *cur = prev + n, *swap_d;

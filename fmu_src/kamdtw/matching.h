@@ -30,6 +30,13 @@ double kamdtw_mdtw_first_row(const double *a, const double *b, int n, int j);
  * matrix. Gives exactly the result of kamdtw_mdtw_full. */
 void kamdtw_mdtw(const double *a, int m, const double *b, int n, void *workspace, KamdtwMatch *match);
 
+/* The cost of one path of eq. 16's steps, the straight one from cell (0, j0) to (m - 1, j1)
+ * (0 <= j0 <= j1 < n), summed with the operations of kamdtw_mdtw in the order it adds them: no less
+ * than d at (m - 1, j1), since each cell's d adds the same |a - b| to the least of its predecessors
+ * and rounding keeps order. It is therefore an upper bound of kamdtw_mdtw's cost, found in O(m + j1 - j0),
+ * for the strips' pruning (strips.h). */
+double kamdtw_mdtw_line_bound(const double *a, int m, const double *b, int n, int j0, int j1);
+
 /* Lanes: KAMDTW_LANES independent problems of the same sizes at once, interleaved sample by sample
  * (a[i * KAMDTW_LANES + lane], b[j * KAMDTW_LANES + lane]), so that the inner loop runs across the
  * lanes without branches and the compiler vectorizes it. Each lane's result is exactly what

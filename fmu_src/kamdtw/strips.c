@@ -82,6 +82,8 @@ typedef struct {
     double *checkpoints;    /* [strip][chunk][saved] */
     int m, n;
     int height;             /* rows of a strip: 8 registers of the instruction set's lanes */
+    double bound;           /* cells above it are pruned (+inf: none; strips.h) */
+    size_t *skipped;        /* matrix cells the pruning skipped, added to */
 } Job;
 
 static int strips_count(const Job *job, int m) { return strips_of(m, job->height); }
@@ -91,6 +93,33 @@ static int strip_rows(const Job *job, int t)
 {
     int rows = job->m - 1 - job->height * t;
     return rows < job->height ? rows : job->height;
+}
+
+/* Pruning (strips.h): strip t's steps from s0 (a multiple of CHUNK) on are known to exceed the
+ * bound until the row above does again, at its first column x >= s0 of at most the bound (x < n; none:
+ * the pass's end). Marks the skipped steps as the pass would have left them had it pruned each cell
+ * to +inf (the strip's last row, and the checkpoints of the chunks that start in them, `saved` doubles
+ * each) and returns the step, a multiple of 8 at or before x, from which the pass goes on with every
+ * register +inf. */
+static int skip_dead_steps(const Job *job, int t, const double *above, double *below, double *checkpoints,
+                           size_t saved, int s0, int steps)
+{
+    int x = s0, resume, s, row;
+    size_t i;
+    while (x < job->n && !(above[x] <= job->bound))
+        x++;
+    resume = x < job->n ? x / 8 * 8 : (steps + 7) / 8 * 8;
+    for (row = 0; row < strip_rows(job, t); row++) {      /* row's columns s - row within the matrix */
+        const int first = s0 - row > 0 ? s0 - row : 0, end = resume - row < job->n ? resume - row : job->n;
+        if (end > first)
+            *job->skipped += (size_t)(end - first);
+    }
+    for (s = s0; s < resume; s++)
+        below[s] = INFINITY;
+    for (s = s0; s < resume; s += CHUNK)
+        for (i = 0; i < saved; i++)
+            checkpoints[(size_t)(s / CHUNK) * saved + i] = INFINITY;
+    return resume;
 }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -127,6 +156,7 @@ int kamdtw_strips_supported(KamdtwStripsIsa isa)
 #define V_SUB(a, b) _mm512_sub_pd(a, b)
 #define V_ADD(a, b) _mm512_add_pd(a, b)
 #define V_MIN(a, b) _mm512_min_pd(a, b)
+#define V_MAX(a, b) _mm512_max_pd(a, b)
 #define V_MAGNITUDE _mm512_castsi512_pd(_mm512_set1_epi64(0x7fffffffffffffffLL))
 #define V_ABS(x) _mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(x), _mm512_castpd_si512(magnitude)))
 #define V_LT_BITS(a, b) ((unsigned)_mm512_cmp_pd_mask(a, b, _CMP_LT_OQ))
@@ -155,6 +185,7 @@ __attribute__((target("avx2"))) static inline double min_of_lanes_avx2(__m256d v
 #define V_SUB(a, b) _mm256_sub_pd(a, b)
 #define V_ADD(a, b) _mm256_add_pd(a, b)
 #define V_MIN(a, b) _mm256_min_pd(a, b)
+#define V_MAX(a, b) _mm256_max_pd(a, b)
 #define V_MAGNITUDE _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL))
 #define V_ABS(x) _mm256_and_pd(x, magnitude)
 #define V_LT_BITS(a, b) ((unsigned)_mm256_movemask_pd(_mm256_cmp_pd(a, b, _CMP_LT_OQ)))
@@ -290,15 +321,29 @@ static Job make_job(KamdtwStripsIsa isa, const double *a, int m, const double *s
     job.checkpoints = job.rows + checkpoints_offset(m, n, job.height);
     job.m = m;
     job.n = n;
+    job.bound = INFINITY;
+    job.skipped = NULL;
     return job;
 }
 
-void kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, const double *const *b,
-                        const double *const *stored, int capacity, int n, int count, void *workspace, KamdtwMatch *match)
+static int prune_enabled = 1;     /* kamdtw_strips_prune */
+
+void kamdtw_strips_prune(int enabled)
 {
+    prune_enabled = enabled;
+}
+
+size_t kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, const double *const *b,
+                          const double *const *stored, int capacity, int n, int count, const double *bounds,
+                          void *workspace, KamdtwMatch *match)
+{
+    size_t skipped = 0;
     int k, j;
     for (k = 0; k < count; k++) {             /* one joint after the other, in one workspace */
         Job job = make_job(isa, a[k], m, stored[k], capacity, n, workspace);
+        if (bounds != NULL && prune_enabled)
+            job.bound = bounds[k];
+        job.skipped = &skipped;
         const double *last = job.rows + (size_t)strips_count(&job, m) * row_length(n) + PAD;
         for (j = first_row_lanes(isa, a[k], b[k], n, job.rows + PAD); j < n; j++)
             job.rows[PAD + j] = kamdtw_mdtw_first_row(a[k], b[k], n, j);
@@ -307,6 +352,7 @@ void kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, cons
         match[k].cost = last[match[k].end];
         match[k].start = path_start(isa, &job, match[k].end);
     }
+    return (size_t)count * (size_t)m * (size_t)n - skipped;
 }
 
 double kamdtw_dtw_strips(KamdtwStripsIsa isa, const double *a, int m, const double *b, int n, void *workspace)

@@ -17,7 +17,16 @@
  * through from checkpoints kept during the pass (the strips' last rows and, every
  * KAMDTW_STRIP_CHUNK steps, the registers). That needs O(m * n) workspace, about 0.8 m * n bytes
  * (kamdtw_strips_workspace_size), reused joint after joint.
- */
+ *
+ * Pruning (PrunedDTW-style, exact): given an upper bound B of a joint's cost (the least d of the last
+ * row), a strip skips the steps where no cell can be B or less. Every |a - b| is >= 0, so d never
+ * decreases along a path (rounding keeps order): once the strip's last two steps (a path crosses
+ * one of them: a step advances one anti-diagonal, a diagonal step two) and the row above from the
+ * next column on all exceed B, nothing right of them can come back under B until the row above
+ * does, and the pass resumes there from +inf. By induction over the cells, every cell whose d is
+ * <= B keeps its value and its predecessor (those it does not take hold more than d, still more
+ * after skipping) and every other one stays above B: the last row's minimum, its first column and
+ * the path back (which runs through cells <= B only) are those of the whole matrix, bit for bit. */
 #ifndef KAMDTW_STRIPS_H
 #define KAMDTW_STRIPS_H
 
@@ -54,10 +63,18 @@ size_t kamdtw_strips_workspace_size(int m, int n);
 
 /* mDTW of window a[k] (m >= 2 samples) against reference b[k] (n >= 2 samples; stored[k] the same
  * samples stored as above, with `capacity`) for joints k < count (<= KAMDTW_LANES of matching.h).
- * workspace: kamdtw_strips_workspace_size(m, n or more) bytes, zeroed once before first use.
- * Call only when kamdtw_strips_supported(isa). */
-void kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, const double *const *b,
-                        const double *const *stored, int capacity, int n, int count, void *workspace, KamdtwMatch *match);
+ * bounds: NULL, or for each joint an upper bound of its cost (kamdtw_mdtw_line_bound, or +inf for
+ * none) by which to prune; a bound below the cost is the caller's error (the results are then
+ * undefined). workspace: kamdtw_strips_workspace_size(m, n or more) bytes, zeroed once before first
+ * use. Call only when kamdtw_strips_supported(isa). Returns the cells of the joints' matrices it
+ * computed: count * m * n less those pruned. */
+size_t kamdtw_mdtw_strips(KamdtwStripsIsa isa, const double *const *a, int m, const double *const *b,
+                          const double *const *stored, int capacity, int n, int count, const double *bounds,
+                          void *workspace, KamdtwMatch *match);
+
+/* For tests and benchmarks: 0 makes kamdtw_mdtw_strips ignore its bounds from now on (the unpruned
+ * pass), 1 (the default) prunes. Not for use while detectors run in other threads. */
+void kamdtw_strips_prune(int enabled);
 
 /* Classical DTW cost (kamdtw_dtw, bit for bit) of a (m >= 2) against b (n >= 1), in the same
  * workspace (sized for n or more). */

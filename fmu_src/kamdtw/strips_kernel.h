@@ -5,6 +5,7 @@
  *   W, VEC             lanes, and the vector type
  *   V_LOAD(p) V_STORE(p, v) V_SET1(x) V_SUB(a, b) V_ADD(a, b)
  *   V_MIN(a, b)        (a < b) ? a : b, lane by lane (the MINPD rule)
+ *   V_MAX(a, b)        (a > b) ? a : b, lane by lane
  *   V_MAGNITUDE        a vector that clears the sign bit when and-ed (declared once per function)
  *   V_ABS(x)           |x|, with `magnitude` = V_MAGNITUDE in scope
  *   V_LT_BITS(a, b)    bit l set where a[l] < b[l] (ordered)
@@ -84,6 +85,10 @@ static inline __attribute__((always_inline)) KERNEL_TARGET void KERNEL(strip_pas
     double *below = job->rows + (size_t)(t + 1) * len + PAD - lag;      /* step s holds column s - lag */
     double *saved = job->checkpoints + (size_t)t * chunks_count(n) * K_SAVED;
     double windows[REGS * W];
+    /* pruning: the bound; rows past the window (the last strip's) +inf, so that they never hold it up */
+    const int prune = job->bound < INFINITY;
+    const VEC bound = V_SET1(job->bound);
+    double past_window[REGS * W];
     VEC L[REGS][2], U[2], collect = V_SET1(INFINITY);
     unsigned k1, k2;
     int k, s0;
@@ -94,8 +99,30 @@ static inline __attribute__((always_inline)) KERNEL_TARGET void KERNEL(strip_pas
         V_STORE(windows + W * k, KERNEL(window_lanes)(job->a, job->m, i0, k));
         L[k][0] = L[k][1] = V_SET1(INFINITY);
     }
+    for (k = 0; k < REGS * W; k++)          /* row k / W + REGS * (k % W) of the strip */
+        past_window[k] = k / W + REGS * (k % W) <= lag ? -INFINITY : INFINITY;
     U[0] = U[1] = V_SET1(INFINITY);
     for (s0 = 0; s0 < steps; s0 += 8) {
+        /* Pruning, every chunk: steps s0 - 2 and s0 - 1 (L) and the row above at s0 - 1 (U's lane 0)
+         * all above the bound: skip to where the row above comes under it (strips.h). */
+        if (prune && s0 % CHUNK == 0 && s0 > 0 && above[s0 - 1] > job->bound) {
+            VEC least = V_MAX(V_MIN(L[0][0], L[0][1]), V_LOAD(past_window));
+#pragma GCC unroll 8
+            for (k = 1; k < REGS; k++)
+                least = V_MIN(least, V_MAX(V_MIN(L[k][0], L[k][1]), V_LOAD(past_window + W * k)));
+            if (V_LT_BITS(bound, least) == (1u << W) - 1) {
+                const int resume = skip_dead_steps(job, t, above, below, saved, K_SAVED, s0, steps);
+                if (resume > s0) {
+#pragma GCC unroll 8
+                    for (k = 0; k < REGS; k++)
+                        L[k][0] = L[k][1] = V_SET1(INFINITY);
+                    U[0] = U[1] = V_SET1(INFINITY);
+                    s0 = resume;
+                    if (s0 >= steps)
+                        break;
+                }
+            }
+        }
         if (s0 % CHUNK == 0) {
             double *at = saved + (size_t)(s0 / CHUNK) * K_SAVED;
 #pragma GCC unroll 8
@@ -223,6 +250,7 @@ static KERNEL_TARGET int KERNEL(first_minimum_lanes)(const double *row, int n)
 #undef V_SUB
 #undef V_ADD
 #undef V_MIN
+#undef V_MAX
 #undef V_MAGNITUDE
 #undef V_ABS
 #undef V_LT_BITS

@@ -59,15 +59,17 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
     FMU's fmi2DoStep in the paper's mode, in the default load configuration and in it with the
     payload's whole wrench (force.mode 2), and the library
     directly; and the portable lanes matcher) and of the baselines: the plain C O(m n)
-    recomputation, the numpy implementation, and dtaidistance's subsequence alignment; plus the
-    memory of one detector. The fast C step and the three FMUs run in turns, sample by sample, so
-    that a slow spell of a shared machine falls on all four alike."""
+    recomputation, the numpy implementation, and dtaidistance's subsequence alignment; the fast C
+    step against itself with the strips' pruning off, in the paper's mode and the default load
+    configuration, with the share of cells the pruned step computed; plus the memory of one detector.
+    The C steps and the FMUs run in turns, sample by sample, so that a slow spell of a shared machine
+    falls on all alike."""
     try:
         from dtaidistance.subsequence.dtw import subsequence_alignment
     except ImportError:
         raise RuntimeError("the detector benchmark compares with dtaidistance: pip install '.[test]'") from None
 
-    from ..detect.native_detector import CoreDetector, strips_supported
+    from ..detect.native_detector import CoreDetector, strips_prune, strips_supported
     from ..detect.reference import write_reference
     from ..detect.twin import Detector
     from ..fmi.build import build_fmu
@@ -99,8 +101,15 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                     row[matcher] = median_spread(_time_steps(det.step, timed, count))
                     det.close()
                 det = CoreDetector(paper.replace(reference_capacity=n))
-                det.set_reference(q_ref, dev_ref)
                 row["matcher"], row["memory"], row["threads"] = det.matcher, det.memory(), det.threads
+                # the same C step unpruned (the strips ignoring their bounds), and both in the default
+                # load configuration: what the pruning saves, in the same turns
+                cores = {"auto": det, "unpruned": CoreDetector(paper.replace(reference_capacity=n)),
+                         "C default": CoreDetector(paper.replace(reference_capacity=n, **DEFAULT_LOAD)),
+                         "C default unpruned": CoreDetector(paper.replace(reference_capacity=n, **DEFAULT_LOAD))}
+                for core in cores.values():
+                    core.set_reference(q_ref, dev_ref)
+                cells: dict[str, list[float]] = {name: [] for name in cores}
                 common = paper.replace(reference_file=str(ref_file))
                 # the FMU as it comes (threads auto) and with one thread, in both modes
                 with Fmu(fmu_path, start_values=common.to_params()) as paper_fmu, \
@@ -110,22 +119,32 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                         Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD, threads=1).to_params()) as default_one:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
                     vrs = [paper_fmu.variables[x].valueReference for x in names]
-                    fmus = (("auto", None), ("fmu", paper_fmu), ("fmu default", default), ("fmu wrench", wrench),
+                    fmus = (("auto", None), ("unpruned", None), ("fmu", paper_fmu), ("fmu default", default),
+                            ("C default", None), ("C default unpruned", None), ("fmu wrench", wrench),
                             ("fmu 1 thread", paper_one), ("fmu default 1 thread", default_one))
                     times: dict[str, list[float]] = {name: [] for name, _ in fmus}
                     for i, (a, b) in enumerate(warm + timed):
                         for name, fmu in fmus:
                             if fmu is not None:
                                 fmu.slave.setReal(vrs, list(a) + list(b))
+                            strips_prune(not name.endswith("unpruned"))   # the library's strips, not the FMUs'
                             t0 = time.perf_counter()
                             if fmu is None:
-                                det.step(a, b)
+                                result = cores[name].step(a, b)
                             else:
                                 fmu.slave.doStep(currentCommunicationPoint=i * 0.008, communicationStepSize=0.008)
                             if i >= len(warm):
                                 times[name].append(time.perf_counter() - t0)
+                                if fmu is None:
+                                    cells[name].append(result.cells)
+                            strips_prune(True)
                     row.update({name: median_spread(t) for name, t in times.items()})
-                det.close()
+                # the share of the matrices' cells the pruned steps computed
+                row["cells"] = {mode: float(np.sum(cells[pruned]) / np.sum(cells[unpruned]))
+                                for mode, pruned, unpruned in (("paper", "auto", "unpruned"),
+                                                               ("default", "C default", "C default unpruned"))}
+                for core in cores.values():
+                    core.close()
                 twin = Detector(paper)
                 twin.set_reference(q_ref, dev_ref)
                 for _, b in warm[:-1]:
@@ -184,6 +203,17 @@ def print_detector_rows(rows: list[dict]) -> None:
               f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
               f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
               f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
+    print("pruning (strips.h): the fast C step in the paper's mode and in the default load configuration "
+          "(C default), each against itself unpruned in the same turns; cells: the share of the matrices' cells "
+          "the pruned step computed")
+    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'unpruned':>13} {'pruned/unpr.':>12} {'cells':>6}" \
+           f" {'C default':>13} {'unpruned':>13} {'pruned/unpr.':>12} {'cells':>6}"
+    print(head)
+    for r in rows:
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['unpruned']):>13} "
+              f"{r['auto'][0] / r['unpruned'][0]:12.2f} {100 * r['cells']['paper']:5.0f}% "
+              f"{fmt(r['C default']):>13} {fmt(r['C default unpruned']):>13} "
+              f"{r['C default'][0] / r['C default unpruned'][0]:12.2f} {100 * r['cells']['default']:5.0f}%")
     print("controller cycles met by the median FMU doStep (paper's mode; default load configuration; "
           "each with one thread):")
     for r in rows:

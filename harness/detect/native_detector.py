@@ -140,17 +140,36 @@ def mdtw(a: ArrayLike, b: ArrayLike, full: bool = False) -> Match:
     return Match(cost.value, start.value, end.value)
 
 
-def mdtw_strips(a: ArrayLike, b: ArrayLike, matcher: str = "strips") -> Match:
-    """The same by the strips matcher ("strips": AVX-512, or "strips-avx2"), where this CPU runs it."""
+def mdtw_strips(a: ArrayLike, b: ArrayLike, matcher: str = "strips", bound: float = np.inf) -> Match:
+    """The same by the strips matcher ("strips": AVX-512, or "strips-avx2"), where this CPU runs it,
+    pruning the cells above `bound`, an upper bound of the cost (the default +inf prunes none; a
+    bound below the cost gives undefined results)."""
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     cost, start, end = ctypes.c_double(), ctypes.c_int(), ctypes.c_int()
-    rc = library().kamdtw_api_mdtw_strips(2 if matcher == "strips" else 1, _dp(a), a.size, _dp(b), b.size,
-                                          ctypes.byref(cost), ctypes.byref(start), ctypes.byref(end))
+    lib = library()
+    lib.kamdtw_api_mdtw_strips.argtypes = [ctypes.c_int, _D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_double,
+                                           _D, _I, _I]
+    rc = lib.kamdtw_api_mdtw_strips(2 if matcher == "strips" else 1, _dp(a), a.size, _dp(b), b.size, float(bound),
+                                    ctypes.byref(cost), ctypes.byref(start), ctypes.byref(end))
     if rc != 0:
         raise ValueError(f"kamdtw_api_mdtw_strips: window {a.size} and reference {b.size} need at least 2 samples "
                          f"each, and a CPU that runs the {matcher} matcher")
     return Match(cost.value, start.value, end.value)
+
+
+def mdtw_line_bound(a: ArrayLike, b: ArrayLike, j0: int, j1: int) -> float:
+    """The cost of the straight path from cell (0, j0) to (len(a) - 1, j1) of mDTW's matrix: an upper
+    bound of mDTW's cost, by which the detector's strips prune (0 <= j0 <= j1 < len(b))."""
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    bound = ctypes.c_double()
+    lib = library()
+    lib.kamdtw_api_mdtw_line_bound.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, ctypes.c_int, _D]
+    if lib.kamdtw_api_mdtw_line_bound(_dp(a), a.size, _dp(b), b.size, int(j0), int(j1), ctypes.byref(bound)) != 0:
+        raise ValueError(f"kamdtw_api_mdtw_line_bound: window {a.size} and reference {b.size} need at least 2 "
+                         f"samples each, and 0 <= j0 = {j0} <= j1 = {j1} < {b.size}")
+    return bound.value
 
 
 def dtw(a: ArrayLike, b: ArrayLike) -> float:
@@ -192,6 +211,8 @@ def _detector_lib() -> ctypes.CDLL:
         lib.kamdtw_api_strips_supported.restype = ctypes.c_int
         lib.kamdtw_api_strips_hide.argtypes = [ctypes.c_uint]
         lib.kamdtw_api_strips_hide.restype = None
+        lib.kamdtw_api_strips_prune.argtypes = [ctypes.c_int]
+        lib.kamdtw_api_strips_prune.restype = None
         lib.kamdtw_api_detector_save.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double]
         lib.kamdtw_api_detector_save.restype = ctypes.c_double
         lib.kamdtw_api_detector_restore.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double,
@@ -207,6 +228,12 @@ MATCHERS = DETECTOR_MATCHERS       # the table's choices of matcher: KamdtwMatch
 def strips_supported(matcher: str = "strips") -> bool:
     """Whether this CPU runs that strips matcher: "strips" (AVX-512F/DQ) or "strips-avx2"."""
     return bool(_detector_lib().kamdtw_api_strips_supported(2 if matcher == "strips" else 1))
+
+
+def strips_prune(enabled: bool) -> None:
+    """False: the strips matchers ignore their upper bounds from now on (the unpruned pass, for tests
+    and benchmarks); True (the default): they prune. The results are the same either way."""
+    _detector_lib().kamdtw_api_strips_prune(int(enabled))
 
 
 def strips_hide(*matchers: str) -> None:
