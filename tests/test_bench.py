@@ -9,8 +9,8 @@ def test_detector_bench_reports_every_implementation_and_the_memory(capsys):
     rows = bench_detector.bench_detector(windows=(8,), lengths=(64,), steps=4, slow_steps=1)
     assert len(rows) == 1
     row = rows[0]
-    for name in ("auto", "unpruned", "fmu", "fmu default", "C default", "C default unpruned", "fmu wrench", "lanes",
-                 "plain", "numpy", "dtaidistance"):
+    for name in ("auto", "fmu", "fmu default", "fmu wrench", "C 1 thread", "C 1 thread unpruned", "C default",
+                 "C default unpruned", "lanes", "plain", "numpy", "dtaidistance"):
         median, spread = row[name]
         assert median > 0 and math.isfinite(spread), name
     assert row["matcher"] in ("strips", "strips-avx2", "lanes")

@@ -102,11 +102,13 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                     det.close()
                 det = CoreDetector(paper.replace(reference_capacity=n))
                 row["matcher"], row["memory"], row["threads"] = det.matcher, det.memory(), det.threads
-                # the same C step unpruned (the strips ignoring their bounds), and both in the default
-                # load configuration: what the pruning saves, in the same turns
-                cores = {"auto": det, "unpruned": CoreDetector(paper.replace(reference_capacity=n)),
-                         "C default": CoreDetector(paper.replace(reference_capacity=n, **DEFAULT_LOAD)),
-                         "C default unpruned": CoreDetector(paper.replace(reference_capacity=n, **DEFAULT_LOAD))}
+                # what the pruning saves: the C step with one thread (the work itself, not the helpers'
+                # waits) against itself unpruned (the strips ignoring their bounds), in the paper's mode
+                # and the default load configuration, in the same turns
+                one = paper.replace(reference_capacity=n, threads=1)
+                cores = {"auto": det, "C 1 thread": CoreDetector(one), "C 1 thread unpruned": CoreDetector(one),
+                         "C default": CoreDetector(one.replace(**DEFAULT_LOAD)),
+                         "C default unpruned": CoreDetector(one.replace(**DEFAULT_LOAD))}
                 for core in cores.values():
                     core.set_reference(q_ref, dev_ref)
                 cells: dict[str, list[float]] = {name: [] for name in cores}
@@ -119,9 +121,10 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                         Fmu(fmu_path, start_values=common.replace(**DEFAULT_LOAD, threads=1).to_params()) as default_one:
                     names = [f"joint[{k + 1}].{v}" for v in ("q", "tau") for k in range(6)]
                     vrs = [paper_fmu.variables[x].valueReference for x in names]
-                    fmus = (("auto", None), ("unpruned", None), ("fmu", paper_fmu), ("fmu default", default),
-                            ("C default", None), ("C default unpruned", None), ("fmu wrench", wrench),
-                            ("fmu 1 thread", paper_one), ("fmu default 1 thread", default_one))
+                    fmus = (("auto", None), ("fmu", paper_fmu), ("fmu default", default), ("fmu wrench", wrench),
+                            ("fmu 1 thread", paper_one), ("fmu default 1 thread", default_one),
+                            ("C 1 thread", None), ("C 1 thread unpruned", None), ("C default", None),
+                            ("C default unpruned", None))
                     times: dict[str, list[float]] = {name: [] for name, _ in fmus}
                     for i, (a, b) in enumerate(warm + timed):
                         for name, fmu in fmus:
@@ -141,7 +144,7 @@ def bench_detector(windows: Sequence[int] = (64, 128, 256), lengths: Sequence[in
                     row.update({name: median_spread(t) for name, t in times.items()})
                 # the share of the matrices' cells the pruned steps computed
                 row["cells"] = {mode: float(np.sum(cells[pruned]) / np.sum(cells[unpruned]))
-                                for mode, pruned, unpruned in (("paper", "auto", "unpruned"),
+                                for mode, pruned, unpruned in (("paper", "C 1 thread", "C 1 thread unpruned"),
                                                                ("default", "C default", "C default unpruned"))}
                 for core in cores.values():
                     core.close()
@@ -203,15 +206,15 @@ def print_detector_rows(rows: list[dict]) -> None:
               f"{fmt(r['lanes']):>13} {fmt(r['plain']):>13} {fmt(r['numpy']):>13} {fmt(r['dtaidistance']):>13} "
               f"{r['lanes'][0] / f:10.1f} {r['plain'][0] / f:10.1f} {r['numpy'][0] / f:10.0f} "
               f"{r['dtaidistance'][0] / f:10.1f} {r['memory'] / 2 ** 20:7.2f} MB")
-    print("pruning (strips.h): the fast C step in the paper's mode and in the default load configuration "
-          "(C default), each against itself unpruned in the same turns; cells: the share of the matrices' cells "
-          "the pruned step computed")
-    head = f"{'m':>4} {'n':>6} {'fast C':>13} {'unpruned':>13} {'pruned/unpr.':>12} {'cells':>6}" \
+    print("pruning (strips.h): the C step with one thread in the paper's mode (C paper) and in the default load "
+          "configuration (C default), each against itself unpruned in the same turns; cells: the share of the "
+          "matrices' cells the pruned step computed")
+    head = f"{'m':>4} {'n':>6} {'C paper':>13} {'unpruned':>13} {'pruned/unpr.':>12} {'cells':>6}" \
            f" {'C default':>13} {'unpruned':>13} {'pruned/unpr.':>12} {'cells':>6}"
     print(head)
     for r in rows:
-        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['auto']):>13} {fmt(r['unpruned']):>13} "
-              f"{r['auto'][0] / r['unpruned'][0]:12.2f} {100 * r['cells']['paper']:5.0f}% "
+        print(f"{r['m']:>4} {r['n']:>6} {fmt(r['C 1 thread']):>13} {fmt(r['C 1 thread unpruned']):>13} "
+              f"{r['C 1 thread'][0] / r['C 1 thread unpruned'][0]:12.2f} {100 * r['cells']['paper']:5.0f}% "
               f"{fmt(r['C default']):>13} {fmt(r['C default unpruned']):>13} "
               f"{r['C default'][0] / r['C default unpruned'][0]:12.2f} {100 * r['cells']['default']:5.0f}%")
     print("controller cycles met by the median FMU doStep (paper's mode; default load configuration; "
