@@ -25,7 +25,9 @@ def library() -> ctypes.CDLL:
                                              _D, ctypes.c_int, _D]
     lib.kamdtw_api_tcp_pose.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, _I, _D, _D, _D, _D]
     lib.kamdtw_api_mdtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, _D, _I, _I]
-    lib.kamdtw_api_mdtw_strips.argtypes = [ctypes.c_int, _D, ctypes.c_int, _D, ctypes.c_int, _D, _I, _I]
+    lib.kamdtw_api_mdtw_strips.argtypes = [ctypes.c_int, _D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_double, _D, _I,
+                                           _I]
+    lib.kamdtw_api_mdtw_line_bound.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, ctypes.c_int, _D]
     lib.kamdtw_api_dtw.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, _D]
     lib.kamdtw_api_reference_check.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int, _I, ctypes.c_char_p,
                                                ctypes.c_int]
@@ -36,7 +38,7 @@ def library() -> ctypes.CDLL:
                                              ctypes.c_double, _D, _D, _D, ctypes.c_int, _D, _D, _D]
     for fn in (lib.kamdtw_api_lever_lengths, lib.kamdtw_api_tcp_pose, lib.kamdtw_api_mdtw, lib.kamdtw_api_mdtw_strips,
                lib.kamdtw_api_dtw, lib.kamdtw_api_reference_check, lib.kamdtw_api_payload_levers,
-               lib.kamdtw_api_motion_filter, lib.kamdtw_api_wrench_levers):
+               lib.kamdtw_api_motion_filter, lib.kamdtw_api_wrench_levers, lib.kamdtw_api_mdtw_line_bound):
         fn.restype = ctypes.c_int
     return lib
 
@@ -147,11 +149,8 @@ def mdtw_strips(a: ArrayLike, b: ArrayLike, matcher: str = "strips", bound: floa
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     cost, start, end = ctypes.c_double(), ctypes.c_int(), ctypes.c_int()
-    lib = library()
-    lib.kamdtw_api_mdtw_strips.argtypes = [ctypes.c_int, _D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_double,
-                                           _D, _I, _I]
-    rc = lib.kamdtw_api_mdtw_strips(2 if matcher == "strips" else 1, _dp(a), a.size, _dp(b), b.size, float(bound),
-                                    ctypes.byref(cost), ctypes.byref(start), ctypes.byref(end))
+    rc = library().kamdtw_api_mdtw_strips(2 if matcher == "strips" else 1, _dp(a), a.size, _dp(b), b.size, float(bound),
+                                          ctypes.byref(cost), ctypes.byref(start), ctypes.byref(end))
     if rc != 0:
         raise ValueError(f"kamdtw_api_mdtw_strips: window {a.size} and reference {b.size} need at least 2 samples "
                          f"each, and a CPU that runs the {matcher} matcher")
@@ -164,9 +163,7 @@ def mdtw_line_bound(a: ArrayLike, b: ArrayLike, j0: int, j1: int) -> float:
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     bound = ctypes.c_double()
-    lib = library()
-    lib.kamdtw_api_mdtw_line_bound.argtypes = [_D, ctypes.c_int, _D, ctypes.c_int, ctypes.c_int, ctypes.c_int, _D]
-    if lib.kamdtw_api_mdtw_line_bound(_dp(a), a.size, _dp(b), b.size, int(j0), int(j1), ctypes.byref(bound)) != 0:
+    if library().kamdtw_api_mdtw_line_bound(_dp(a), a.size, _dp(b), b.size, int(j0), int(j1), ctypes.byref(bound)) != 0:
         raise ValueError(f"kamdtw_api_mdtw_line_bound: window {a.size} and reference {b.size} need at least 2 "
                          f"samples each, and 0 <= j0 = {j0} <= j1 = {j1} < {b.size}")
     return bound.value
