@@ -163,7 +163,8 @@ typedef struct {
      * with every sample it keeps, and the reference's, fed by kamdtw_detector_append_observed (restarted
      * with a new reference) */
     KamdtwDespike channels, ref_channels;
-    size_t cells;             /* matrix cells computed by the last step (all joints), for benchmarks */
+    size_t cells;             /* matrix cells computed by the last step (all channels; fewer than m n each
+                               * where the strips pruned), for benchmarks */
     /* threads: the helpers that match some channels of a step (NULL: one thread), each with its own
      * matcher workspace (part_work[p] for part p >= 1; part 0 uses mdtw_work) */
     KamdtwWorkers *workers;
