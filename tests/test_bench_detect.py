@@ -86,7 +86,7 @@ def test_built_in_specs_load_and_bad_specs_are_named():
                           ("[collision]\nbins = [10.0, 5.0]", "must increase")):
         with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
             parse_spec(text, "bad.toml")
-    with pytest.raises(SpecError, match="no such file or built-in spec"):
+    with pytest.raises(SpecError, match="no such file or built-in benchmark spec"):
         load_spec("nonexistent")
 
 
