@@ -230,6 +230,7 @@ def _no_segments(args) -> None:
 
 def _cmd_calibrate(args) -> int:
     from .commission.steps.pipeline import calibrate
+    from .commission.steps.thresholds_file import LEVER_MIN_APPLIED
     scenario = _scenario(args)
     reference = _reference(args, scenario)
     result = calibrate(_source(args, scenario), reference, _output(args.out, folder=True),
@@ -240,6 +241,9 @@ def _cmd_calibrate(args) -> int:
     if getattr(result, "force_estimated", False) and result.force is not None:
         print(f"force: [{', '.join(f'{v:.3f}' for v in result.force)}] ({result.force_frame} frame, estimated from "
               "the reference)")
+    lever_min = getattr(result, "lever_min", {})
+    if lever_min.get("source") == LEVER_MIN_APPLIED:
+        _say(args, f"lever.min: {lever_min['value']:g} m (the reference check's recommendation; the cell file sets none)")
     far = result.false_alarm_rate
     print(f"thresholds: {result.thresholds_text()}")
     _say(args, f"expected false alarms ({far.method}): {100 * far.samples:.3f} % of samples, "
@@ -485,6 +489,7 @@ def _run(args) -> int:
     import warnings
     from .commission.cell import cell_fmus as cell
     from .commission.logs.recording_layout import RecordingWarning
+    from .commission.steps.calibration import CalibrationWarning
     from .commission.steps.thresholds_file import ThresholdsWarning
     from .fmi.driver import collect_messages
     cell.progress_bars = False if args.quiet else None
@@ -497,9 +502,10 @@ def _run(args) -> int:
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RecordingWarning)
         warnings.simplefilter("always", ThresholdsWarning)
+        warnings.simplefilter("always", CalibrationWarning)
         code, error = _outcome(args)
     for w in caught if not args.quiet else ():      # --quiet: errors and results only
-        if issubclass(w.category, (RecordingWarning, ThresholdsWarning)):
+        if issubclass(w.category, (RecordingWarning, ThresholdsWarning, CalibrationWarning)):
             print(f"kamdtw {args.command}: warning: {w.message}", file=sys.stderr)
         else:       # a library's (numpy's "invalid value", ...): one line, and where it came from
             print(f"kamdtw {args.command}: warning: {w.category.__name__}: {w.message} "

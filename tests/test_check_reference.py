@@ -218,3 +218,121 @@ def test_the_check_takes_lever_min_from_the_detector_settings():
     loaded = loaded_samples_of(check)
     for j in check.joints:
         assert j.share_below_lever_min == pytest.approx(np.mean(lever[loaded, j.joint - 1] < 0.001))
+
+
+# ---------------------------------------------------------------- the recommended lever.min, applied by calibrate
+
+def packaged_lever_min(fmu) -> float:
+    """The lever.min start value a packaged detector FMU carries, as fmpy reads its modelDescription.xml."""
+    from fmpy import read_model_description
+    (variable,) = [v for v in read_model_description(str(fmu)).modelVariables if v.name == "lever.min"]
+    return float(variable.start)
+
+
+def monitored_signals(folder):
+    """A monitor run's deviations, levers and scaled deviations (what the detector matched), joint by joint."""
+    from harness.commission.logs.recording import read_recording
+    rec = read_recording(folder / "recording.csv")
+    return tuple(np.column_stack([rec.extra[f"joint[{k + 1}].{key}"] for k in range(6)])
+                 for key in ("deviation", "lever", "scaled"))
+
+
+def assert_matched_with(folder, lever_min):
+    """The monitor run's detector divided each deviation by max(lever, lever_min) (lever_mode clamp)."""
+    deviation, lever, scaled = monitored_signals(folder)
+    np.testing.assert_allclose(scaled, deviation / np.maximum(lever, lever_min), rtol=1e-9, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def upright_cells(upright, tmp_path_factory):
+    """The upright clamp cell (levers of a few mm) as a cell file without lever_min and with lever_min = 0.005."""
+    scenario, reference, taught = upright
+    out = tmp_path_factory.mktemp("lever-min")
+    text = scenario_text(taught)
+    assert "lever_min" not in text
+    (out / "without.toml").write_text(text)
+    (out / "given.toml").write_text(text.replace("[detector]\n", "[detector]\nlever_min = 0.005\n"))
+    return reference, out
+
+
+def test_calibrate_applies_the_recommended_lever_min_and_monitor_and_package_take_it_back(upright_cells, capsys):
+    reference, out = upright_cells
+    cell = out / "without.toml"
+    code, _, err = run(capsys, "check-reference", cell, "--reference", reference, "--json", out / "check.json")
+    assert code == 0, err
+    recommended = json.loads((out / "check.json").read_text())["recommended_lever_min"]
+    default = 0.02                           # the cell file's default (scenario.DETECTOR_DEFAULTS)
+    assert recommended != default
+    assert cli.main(["calibrate", str(cell), "--reference", str(reference), "--out", str(out / "without")]) == 0
+    text, err = capsys.readouterr()
+    assert f"lever.min: {recommended:g} m (the reference check's recommendation" in text and "lever_min" not in err
+    saved = json.loads((out / "without" / "thresholds.json").read_text())
+    assert saved["lever_min"] == {"value": recommended, "source": "reference check", "recommended": recommended}
+    assert not any(a.startswith("lever.min =") for a in saved["advice"])    # applied: nothing left to advise
+    thresholds = out / "without" / "thresholds.json"
+    code, _, err = run(capsys, "monitor", cell, "--reference", reference, "--thresholds", thresholds,
+                       "--out", out / "run-without")
+    assert code == 0, err
+    assert_matched_with(out / "run-without", recommended)
+    # the levers are below both floors at times: the default would have matched other values
+    deviation, lever, scaled = monitored_signals(out / "run-without")
+    assert not np.allclose(scaled, deviation / np.maximum(lever, default), rtol=1e-6, atol=1e-9)
+    code, _, err = run(capsys, "package", cell, "--reference", reference, "--thresholds", thresholds,
+                       "--out", out / "without.fmu")
+    assert code == 0, err
+    assert packaged_lever_min(out / "without.fmu") == recommended
+
+
+def test_a_lever_min_the_cell_file_sets_wins_with_a_warning(upright_cells, capsys):
+    reference, out = upright_cells
+    cell = out / "given.toml"
+    recommended = check_reference(parse_scenario(cell.read_text(), str(cell)), reference).recommended_lever_min
+    assert abs(recommended - 0.005) > 0.5 * 0.005          # the check recommends something else
+    assert cli.main(["calibrate", str(cell), "--reference", str(reference), "--out", str(out / "given")]) == 0
+    text, err = capsys.readouterr()
+    (warning,) = [line for line in err.splitlines() if "lever_min" in line]
+    assert warning.startswith("kamdtw calibrate: warning: [detector] lever_min = 0.005 m of the cell file is kept; "
+                              f"the reference check recommends {recommended:g} m")
+    assert "the reference check's recommendation" not in text
+    saved = json.loads((out / "given" / "thresholds.json").read_text())
+    assert saved["lever_min"] == {"value": 0.005, "source": "cell file", "recommended": recommended}
+    assert not any(a.startswith("lever.min =") for a in saved["advice"])     # said once, as the warning
+    code, _, err = run(capsys, "monitor", cell, "--reference", reference, "--thresholds", out / "given" / "thresholds.json",
+                       "--out", out / "run-given")
+    assert code == 0, err
+    assert_matched_with(out / "run-given", 0.005)
+
+
+def test_the_cell_files_lever_min_wins_over_the_thresholds_files(upright_cells, capsys):
+    """Thresholds calibrated with the recommendation, run with a cell file that sets its own: the cell
+    file's (as for nominal's method: a cell file's own setting wins)."""
+    reference, out = upright_cells
+    given = parse_scenario((out / "given.toml").read_text(), str(out / "given.toml"))
+    without = parse_scenario((out / "without.toml").read_text(), str(out / "without.toml"))
+    if not (out / "without" / "thresholds.json").is_file():
+        calibrate(without, reference, out / "without")
+    thresholds = out / "without" / "thresholds.json"
+    applied = json.loads(thresholds.read_text())["lever_min"]["value"]
+    assert detector_settings(with_calibrated_force(given, thresholds), scenario_robot(given)).lever_min == 0.005
+    assert detector_settings(with_calibrated_force(without, thresholds), scenario_robot(without)).lever_min == applied
+    # thresholds given as numbers carry no lever.min: the cell file's default
+    assert with_calibrated_force(without, np.ones(6)) is without
+
+
+@pytest.mark.parametrize("stated", [{"value": -1.0, "source": "reference check"}, {"source": "reference check"},
+                                    {"value": True}, 0.01, {"value": float("nan")}])
+def test_a_malformed_lever_min_in_the_thresholds_file_is_one_error_line(upright_cells, capsys, tmp_path, stated):
+    reference, out = upright_cells
+    if not (out / "without" / "thresholds.json").is_file():
+        calibrate(parse_scenario((out / "without.toml").read_text(), str(out / "without.toml")), reference,
+                  out / "without")
+    data = json.loads((out / "without" / "thresholds.json").read_text())
+    data["lever_min"] = stated
+    data["reference"] = str(reference)
+    path = tmp_path / "thresholds.json"
+    path.write_text(json.dumps(data))
+    code, _, err = run(capsys, "monitor", out / "without.toml", "--reference", reference, "--thresholds", path,
+                       "--out", tmp_path / "run")
+    assert code == 1 and "Traceback" not in err
+    assert err.splitlines() == [f"kamdtw monitor: error: thresholds file '{path}': lever_min = {stated!r}: must state "
+                                "the lever.min calibrated with, {\"value\": a number of m in (0, 10], \"source\": ...}"]

@@ -92,7 +92,7 @@ def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
     assert list(written) == ["robot", "scenario", "runs", "margin", "pose_variation", "timing_variation", "pause",
                              "lever_mode", "thresholds", "force_threshold", "monitored", "peak_costs",
                              "false_alarm_rate", "reference", "force", "force_frame", "force_estimated", "advice",
-                             "profile", "reference_sha256", "window", "sample_step"]
+                             "profile", "reference_sha256", "window", "sample_step", "lever_min"]
     # the window and the sample step it was calibrated with, for package to hold it to the reference's
     assert (written["window"], written["sample_step"]) == (40, scenario.step)
     assert list(written["false_alarm_rate"]) == ["samples", "cycles", "cycles_upper_95", "method"]

@@ -5,8 +5,9 @@ out in turn (docs/method.md)."""
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +20,8 @@ from ...fmi.files import write_atomic
 from ...fmi.record import RunRecord
 from ...model.robots import Robot
 from ..reports.report_contents import FalseAlarmRate
-from ..cell.scenario import Scenario
-from .thresholds_file import PROFILE_FILE, THRESHOLDS_FILE, Calibration
+from ..cell.scenario import DETECTOR_DEFAULTS, Scenario
+from .thresholds_file import LEVER_MIN_APPLIED, LEVER_MIN_DEFAULT, LEVER_MIN_GIVEN, PROFILE_FILE, THRESHOLDS_FILE, Calibration
 
 PROFILE_FLOOR = 0.25  # no bin of a profile below this fraction of the channel's constant threshold
 
@@ -54,13 +55,42 @@ def with_estimated_force(scenario: Scenario, reference: os.PathLike | str, estim
     return reference_check.with_force_direction(scenario, *estimated)
 
 
+class CalibrationWarning(UserWarning):
+    """Calibrate goes on with a cell file's setting that the reference check advises against."""
+
+
+def with_recommended_lever_min(scenario: Scenario, reference: os.PathLike | str) -> tuple[Scenario, dict]:
+    """The scenario with the lever.min the reference check recommends (reference_check.recommended_lever_min)
+    where its [detector] sets no lever_min, and what thresholds.json states of it (Calibration.lever_min):
+    the value the detector runs with and where it came from (LEVER_MIN_APPLIED: the check's; LEVER_MIN_GIVEN:
+    the cell file's; LEVER_MIN_DEFAULT: the default, where the check recommends none, as for mDTW or a
+    reference that shows no task force), with the check's recommendation (None: none). A cell file's own
+    lever_min wins, with a CalibrationWarning where the recommendation is more than
+    reference_check.LEVER_MIN_DIFFERENCE of it away."""
+    check = reference_check.check_reference(scenario, reference)
+    recommended = reference_check.recommended_lever_min(check.method, check.noise, check.estimate)
+    given = scenario.detector.get("lever_min")
+    if given is not None:
+        if recommended is not None and reference_check.lever_min_differs(recommended, float(given)):
+            warnings.warn(f"[detector] lever_min = {float(given):g} m of the cell file is kept; the reference check "
+                          f"recommends {recommended:g} m (" + reference_check.lever_min_advice(recommended, float(given))
+                          + "): leave lever_min out of the cell file and calibrate applies it", CalibrationWarning,
+                          stacklevel=3)
+        return scenario, {"value": float(given), "source": LEVER_MIN_GIVEN, "recommended": recommended}
+    if recommended is None:
+        return scenario, {"value": float(DETECTOR_DEFAULTS["lever_min"]), "source": LEVER_MIN_DEFAULT,
+                          "recommended": None}
+    scenario = replace(scenario, detector={**scenario.detector, "lever_min": recommended})
+    return scenario, {"value": recommended, "source": LEVER_MIN_APPLIED, "recommended": recommended}
+
+
 def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSettings, reference: os.PathLike | str,
                           reference_sha256: str,
                           runs: Sequence[np.ndarray], ends: Sequence[np.ndarray], out_dir: Path, estimate_force: bool,
                           sample_step: float, variation: tuple[float, float, float] = (0.0, 0.0, 0.0),
                           method: str = "leave one run out",
-                          recordings: Sequence[os.PathLike | str] | None = None, nominal: dict | None = None
-                          ) -> Calibration:
+                          recordings: Sequence[os.PathLike | str] | None = None, nominal: dict | None = None,
+                          lever_min: dict | None = None) -> Calibration:
     """The calibration rule, one for simulated runs and recordings alike: from each nominal run's
     costs and matched ends at its ready samples ((samples, channels): the joints', then the task
     force's where the detector has that channel), each watched channel's threshold is margin x its
@@ -70,8 +100,11 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
     settings on samples sample_step s apart, and say so (window, sample_step). Writes
     out_dir/threshold-profile.csv (with a profile) and out_dir/thresholds.json, which names the
     reference (relative to it) and its reference_sha256 (recordings: the recordings calibrated on,
-    listed too; nominal: what Calibration.nominal states)."""
+    listed too; nominal: what Calibration.nominal states; lever_min: what Calibration.lever_min states,
+    with_recommended_lever_min's). The check's advice on lever.min is left out of the calibration's: calibrate
+    applied the recommendation, or warned that the cell file's value is kept."""
     checked = _reference_check(settings, reference)
+    said = reference_check.lever_min_advice(checked.recommended_lever_min, checked.lever_min)
     usable = np.array(checked.monitored)
     watched = np.r_[usable, [True] * (runs[0].shape[1] - len(usable))]
     rule = _profile_rule(len(read_reference(reference)[0]), settings.window, robot.n_joints, scenario.margin,
@@ -85,9 +118,10 @@ def calibrated_thresholds(scenario: Scenario, robot: Robot, settings: DetectorSe
         force_threshold=float(limits[len(usable)]) if len(watched) > len(usable) else 0.0,
         monitored=[bool(u) for u in usable], peak_costs=peaks.tolist(), false_alarm_rate=rate,
         reference=str(Path(reference).resolve()), force=list(checked.force), force_frame=checked.force_frame,
-        force_estimated=estimate_force, advice=checked.advice,
+        force_estimated=estimate_force, advice=[a for a in checked.advice if a != said],
         profile=str((out_dir / PROFILE_FILE).resolve()) if rule is not None else "", reference_sha256=reference_sha256,
-        window=int(settings.window), sample_step=float(sample_step), nominal=dict(nominal or {}))
+        window=int(settings.window), sample_step=float(sample_step), lever_min=dict(lever_min or {}),
+        nominal=dict(nominal or {}))
     out_dir.mkdir(parents=True, exist_ok=True)
     if rule is not None:
         write_profile(out_dir / PROFILE_FILE, rule.make(range(len(runs))))

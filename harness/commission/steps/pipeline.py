@@ -33,7 +33,7 @@ from ...detect.reference import read_reference_samples
 from ...fmi.files import replacing_folder
 from ...fmi.record import FORCE_THRESHOLD_NOW, THRESHOLD_NOW, RunRecord
 from ...fmi.detector_settings import DetectorSettings
-from .calibration import calibrated_thresholds, calibration_channels, with_estimated_force
+from .calibration import calibrated_thresholds, calibration_channels, with_estimated_force, with_recommended_lever_min
 from .from_recordings import check_run_count, nominal_recordings, prepared_replay, teach_recordings
 from ..cell.scenario_program import program_targets
 from ..logs.recording import write_recording
@@ -95,7 +95,10 @@ def calibrate(source: Scenario | Source, reference: os.PathLike | str, out_dir: 
     least 2 (from_recordings.nominal_recordings). estimate_force: the detector takes the force
     direction and frame the reference shows (reference_check.estimated_direction) instead of the scenario's;
     thresholds.json records the direction either way, and monitor, replay, package and export-ssp
-    take an estimated one from it. Written to out_dir/thresholds.json (which names the reference
+    take an estimated one from it. Where the cell file sets no [detector] lever_min, the detector takes
+    the one the reference check recommends (calibration.with_recommended_lever_min); thresholds.json
+    states the lever.min calibrated with and where it came from, and monitor, replay, package and
+    export-ssp take it back where the cell file sets none. Written to out_dir/thresholds.json (which names the reference
     and its SHA-256, the window and the sample step the thresholds hold for, and the recordings
     calibrated on) and, with a profile, out_dir/threshold-profile.csv."""
     source = sample_source(source)
@@ -105,14 +108,16 @@ def calibrate(source: Scenario | Source, reference: os.PathLike | str, out_dir: 
         program_targets(source.scenario)            # ValueError for a cell without a [task]
     out_dir = Path(out_dir)
     digest = file_sha256(absolute_reference(reference))      # the reference as the runs read it
-    source = with_scenario(source, with_estimated_force(source.scenario, reference, estimate_force))
+    scenario, lever_min = with_recommended_lever_min(with_estimated_force(source.scenario, reference, estimate_force),
+                                                     reference)
+    source = with_scenario(source, scenario)
     runs = nominal_recordings(source, reference, out_dir) if isinstance(source, Recordings) else \
         nominal_cycles(source, reference, out_dir)
     channels = [calibration_channels(record, runs.settings) for record in runs.records]
     return calibrated_thresholds(source.scenario, runs.robot, runs.settings, reference, digest,
                                  [costs for costs, _ in channels], [ends for _, ends in channels], out_dir,
                                  estimate_force, runs.sample_step, runs.variation, runs.method, runs.recordings,
-                                 runs.nominal)
+                                 runs.nominal, lever_min)
 
 
 def calibrate_from_recordings(scenario: Scenario, reference: os.PathLike | str, recordings: Sequence[os.PathLike | str],

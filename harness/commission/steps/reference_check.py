@@ -44,6 +44,7 @@ from ..logs.nominal_check import stated_verdict
 
 SHARE_FLAG = 0.5       # a joint whose lever is below lever.min in more of the loaded samples is flagged
 NOISE_SHARE = 0.1      # recommended lever.min: noise / lever.min at most this share of the task force
+LEVER_MIN_DIFFERENCE = 0.5   # a lever.min this share away from the recommended one is advised (warned of) against
 FRAME_ANGLE = 15.0     # degrees: an estimated direction this far from the detector's is worth a note
 MIN_R2 = 0.5           # an estimated direction explaining less of the deviation is not used
 TOOL_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -171,10 +172,8 @@ def review_reference(settings: DetectorSettings, q: ArrayLike, deviation: ArrayL
                                  float(seen.scaled[peak, k]), float(lever[peak, k]), covered, bool(monitored[k])))
     estimate = estimate_force(chain, q, d, loaded, (rows, rotations)) if phases else None
     noise = noise_levels(d)
-    recommended = lever_min
-    if estimate is not None and settings.method == "ka-mdtw" and estimate.best.magnitude > 0:
-        recommended = float(np.clip(math.ceil(1000 * noise.max() / (NOISE_SHARE * estimate.best.magnitude)) / 1000,
-                                    0.001, USABLE_LEVER))
+    recommended = recommended_lever_min(settings.method, noise, estimate)
+    recommended = lever_min if recommended is None else recommended
     uncovered = [p + 1 for p in range(len(phases)) if not any(j.phases_covered[p] for j in joints if j.monitored)]
     check = ReferenceCheck(
         reference=reference, method=settings.method, lever_mode=settings.lever_mode, lever_min=lever_min,
@@ -184,6 +183,29 @@ def review_reference(settings: DetectorSettings, q: ArrayLike, deviation: ArrayL
         uncovered_phases=uncovered, estimate=estimate,
         detector_direction_r2=direction_r2(frame_rows, d, loaded, force) if phases else 0.0)
     return replace(check, advice=_advice(check, chain, q, rows, rotations, scaled_mode))
+
+
+def recommended_lever_min(method: str, noise: ArrayLike, estimate: ForceEstimate | None) -> float | None:
+    """The lever.min that keeps the largest joint's torque noise (N m), divided by it, below NOISE_SHARE
+    of the task force's magnitude the reference shows (estimate), rounded up to the millimetre, between
+    1 mm and USABLE_LEVER; None where there is none to recommend: mDTW does not divide by the levers,
+    and a reference that shows no task force (no estimate, or one of magnitude 0) gives no scale."""
+    if estimate is None or method != "ka-mdtw" or not estimate.best.magnitude > 0:
+        return None
+    noise = np.asarray(noise, float)
+    return float(np.clip(math.ceil(1000 * noise.max() / (NOISE_SHARE * estimate.best.magnitude)) / 1000,
+                         0.001, USABLE_LEVER))
+
+
+def lever_min_differs(recommended: float, lever_min: float) -> bool:
+    """Whether a recommended lever.min is worth saying: more than LEVER_MIN_DIFFERENCE of lever_min away from it."""
+    return abs(recommended - lever_min) > LEVER_MIN_DIFFERENCE * lever_min
+
+
+def lever_min_advice(recommended: float, lever_min: float) -> str:
+    """The advice that lever.min be the recommended one."""
+    return (f"lever.min = {recommended:g} m (now {lever_min:g} m) keeps the torque noise divided by it below "
+            f"{100 * NOISE_SHARE:.0f} % of the task force")
 
 
 def _advice(check: ReferenceCheck, chain: DhChain, q: np.ndarray, rows: np.ndarray, rotations: np.ndarray,
@@ -231,9 +253,8 @@ def _advice(check: ReferenceCheck, chain: DhChain, q: np.ndarray, rows: np.ndarr
                 a, b = check.phases[p - 1]
                 advice.append(f"loaded phase {p} (samples {a}..{b}): no monitored joint's lever reaches "
                               f"{USABLE_LEVER} m there; the detector sees it through clamped levers only")
-        if abs(check.recommended_lever_min - check.lever_min) > 0.5 * check.lever_min:
-            advice.append(f"lever.min = {check.recommended_lever_min:g} m (now {check.lever_min:g} m) keeps the torque "
-                          f"noise divided by it below {100 * NOISE_SHARE:.0f} % of the task force")
+        if lever_min_differs(check.recommended_lever_min, check.lever_min):
+            advice.append(lever_min_advice(check.recommended_lever_min, check.lever_min))
     if best is not None and best.r2_profile >= MIN_R2 and (_angle_to(check, best) > FRAME_ANGLE
                                       and best.r2_profile > check.detector_direction_r2 + 0.02):
         advice.append(f"the reference is explained better by force = {_vector(best.direction)} in the {best.frame} "

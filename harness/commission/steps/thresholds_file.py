@@ -23,6 +23,11 @@ from ..cell.scenario import Scenario
 
 THRESHOLDS_FILE = "thresholds.json"
 PROFILE_FILE = "threshold-profile.csv"   # beside thresholds.json, with [calibrate] profile = true
+# where the lever.min calibrated with came from (Calibration.lever_min's "source")
+LEVER_MIN_APPLIED = "reference check"    # the check's recommendation, the cell file setting none
+LEVER_MIN_GIVEN = "cell file"            # the cell file's [detector] lever_min
+LEVER_MIN_DEFAULT = "default"            # neither: the check recommends none (mDTW, no task force shown)
+LEVER_MIN_MAX = 10.0                     # m, the largest lever_min a cell file takes
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,10 @@ class Calibration:
     reference_sha256: str = ""      # the reference file's SHA-256 ("": not known, an older thresholds.json)
     window: int = 0                 # the detector's window calibrated with, samples (0: not known, an older one)
     sample_step: float = 0.0        # the step of the samples calibrated on, s (0: not known, an older one)
+    # the detector's lever.min calibrated with: "value" (m), "source" (LEVER_MIN_APPLIED, LEVER_MIN_GIVEN,
+    # LEVER_MIN_DEFAULT), "recommended" (the reference check's, m; None: none); where the cell's [detector]
+    # names none, monitor, replay and package take the value back, as nominal's method ({}: an older one)
+    lever_min: dict = field(default_factory=dict)
     # logs only: whether their nominal is usable (nominal_check.NominalVerdict) and the matcher that sets
     # ("method", where the cell's [detector] names none; monitor, replay and package take it back)
     nominal: dict = field(default_factory=dict)
@@ -60,8 +69,10 @@ class Calibration:
         those of extra's lists of paths, e.g. the recordings) relative to it, so that a copy of
         the cell folder finds its own files."""
         document = asdict(self)
-        if not document["nominal"]:       # a simulated cell's thresholds.json stays as it was
+        if not document["nominal"]:       # a simulated cell's thresholds.json holds no nominal entry
             del document["nominal"]
+        if not document["lever_min"]:
+            del document["lever_min"]
         if folder is not None:
             document["reference"] = stored_path(self.reference, folder)
             document["profile"] = stored_path(self.profile, folder) if self.profile else ""
@@ -160,9 +171,10 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     """The scenario with the force direction calibrate estimated from the reference (estimate_force),
     where thresholds (a Calibration, or a thresholds file's path) hold one; else the scenario as it
     is. The thresholds were set with that direction, so the detector must run with it too; and so with
-    the matcher calibrate chose where the logs' nominal is not usable (Calibration.nominal's method)."""
+    the settings calibrate chose where the cell file names none (_with_calibrated_settings: the matcher
+    where the logs' nominal is not usable, the lever.min the reference check recommends)."""
     frame: str | None
-    scenario = _with_calibrated_method(scenario, thresholds)
+    scenario = _with_calibrated_settings(scenario, thresholds)
     if isinstance(thresholds, Calibration):
         if not thresholds.force_estimated:
             return scenario
@@ -186,19 +198,30 @@ def with_calibrated_force(scenario: Scenario, thresholds: ArrayLike | Calibratio
     return reference_check.with_force_direction(scenario, force, frame)
 
 
-def _with_calibrated_method(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
+def _with_calibrated_settings(scenario: Scenario, thresholds: ArrayLike | Calibration | os.PathLike | str) -> Scenario:
+    """The scenario with the detector settings the thresholds state calibrate chose, each where the
+    cell's [detector] names none (a cell file's own setting wins, as it did at calibrate): the matcher
+    (Calibration.nominal's "method") and lever.min (Calibration.lever_min's "value")."""
     if isinstance(thresholds, Calibration):
-        method = thresholds.nominal.get("method")
+        nominal, lever_min, source = thresholds.nominal, thresholds.lever_min, "the calibration"
     elif isinstance(thresholds, (str, os.PathLike)):
-        nominal = _thresholds_document(thresholds).get("nominal")
-        method = nominal.get("method") if isinstance(nominal, dict) else None
+        data, source = _thresholds_document(thresholds), f"thresholds file '{thresholds}'"
+        nominal, lever_min = data.get("nominal"), data.get("lever_min")
     else:
         return scenario
-    if method is None or "method" in scenario.detector:
-        return scenario
-    if method not in METHODS:
-        raise ValueError(f"thresholds file '{thresholds}': nominal.method = {method!r}: one of {', '.join(METHODS)}")
-    return replace(scenario, detector={**scenario.detector, "method": method})
+    chosen = {}
+    method = nominal.get("method") if isinstance(nominal, dict) else None
+    if method is not None and "method" not in scenario.detector:
+        if method not in METHODS:
+            raise ValueError(f"{source}: nominal.method = {method!r}: one of {', '.join(METHODS)}")
+        chosen["method"] = method
+    if lever_min is not None and "lever_min" not in scenario.detector:
+        value = lever_min.get("value") if isinstance(lever_min, dict) else None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value <= LEVER_MIN_MAX):
+            raise ValueError(f"{source}: lever_min = {lever_min!r}: must state the lever.min calibrated with, "
+                             f'{{"value": a number of m in (0, {LEVER_MIN_MAX:g}], "source": ...}}')
+        chosen["lever_min"] = float(value)
+    return replace(scenario, detector={**scenario.detector, **chosen}) if chosen else scenario
 
 
 def _thresholds_document(path: os.PathLike | str) -> dict:
