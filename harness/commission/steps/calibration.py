@@ -67,7 +67,10 @@ def with_recommended_lever_min(scenario: Scenario, reference: os.PathLike | str)
     reference that shows no task force), with the check's recommendation (None: none). A cell file's own
     lever_min wins, with a CalibrationWarning where the recommendation is more than
     reference_check.LEVER_MIN_DIFFERENCE of it away."""
-    check = reference_check.check_reference(scenario, reference)
+    # a reference the detector refuses (a deviation beyond its limits) is refused by the runs, naming its
+    # sample: the check's arithmetic overflowing on it is not worth a warning of its own
+    with np.errstate(all="ignore"):
+        check = reference_check.check_reference(scenario, reference)
     recommended = reference_check.recommended_lever_min(check.method, check.noise, check.estimate)
     given = scenario.detector.get("lever_min")
     if given is not None:

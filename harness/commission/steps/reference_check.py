@@ -189,12 +189,15 @@ def recommended_lever_min(method: str, noise: ArrayLike, estimate: ForceEstimate
     """The lever.min that keeps the largest joint's torque noise (N m), divided by it, below NOISE_SHARE
     of the task force's magnitude the reference shows (estimate), rounded up to the millimetre, between
     1 mm and USABLE_LEVER; None where there is none to recommend: mDTW does not divide by the levers,
-    and a reference that shows no task force (no estimate, or one of magnitude 0) gives no scale."""
+    a reference that shows no task force (no estimate, or one of magnitude 0) gives no scale, and one
+    whose figures overflow (a deviation the detector refuses) gives none either."""
     if estimate is None or method != "ka-mdtw" or not estimate.best.magnitude > 0:
         return None
-    noise = np.asarray(noise, float)
-    return float(np.clip(math.ceil(1000 * noise.max() / (NOISE_SHARE * estimate.best.magnitude)) / 1000,
-                         0.001, USABLE_LEVER))
+    with np.errstate(all="ignore"):
+        millimetres = 1000 * np.asarray(noise, float).max() / (NOISE_SHARE * estimate.best.magnitude)
+    if not np.isfinite(millimetres):
+        return None
+    return float(np.clip(math.ceil(millimetres) / 1000, 0.001, USABLE_LEVER))
 
 
 def lever_min_differs(recommended: float, lever_min: float) -> bool:
