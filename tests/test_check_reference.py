@@ -245,13 +245,18 @@ def assert_matched_with(folder, lever_min):
 
 @pytest.fixture(scope="module")
 def upright_cells(upright, tmp_path_factory):
-    """The upright clamp cell (levers of a few mm) as a cell file without lever_min and with lever_min = 0.005."""
-    scenario, reference, taught = upright
+    """The upright clamp cell (levers of a few mm) as a cell file without lever_min and with lever_min = 0.005,
+    with less torque noise (0.02 N m: the recommendation, about 1 cm, below the default 0.02 m) and the
+    deviations matched as they are (no median of three: the scaled value of each sample is its own
+    deviation over its own floored lever), taught anew."""
+    _, _, taught = upright
     out = tmp_path_factory.mktemp("lever-min")
-    text = scenario_text(taught)
-    assert "lever_min" not in text
+    text = scenario_text(taught).replace("noise = 0.05", "noise = 0.02").replace(
+        "[detector]\n", "[detector]\ndeviation_filter = \"none\"\n")
+    assert "lever_min" not in text and "noise = 0.02" in text
     (out / "without.toml").write_text(text)
     (out / "given.toml").write_text(text.replace("[detector]\n", "[detector]\nlever_min = 0.005\n"))
+    reference = teach(parse_scenario(text, str(out / "without.toml")), out / "taught")
     return reference, out
 
 
