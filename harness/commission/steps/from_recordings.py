@@ -43,6 +43,8 @@ from ..cell.scenario import Scenario, ScenarioError, window_problem, window_samp
 from ..logs.nominal_check import NominalVerdict, comment_line, default_method, nominal_verdict
 from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolute_reference, detector_fmu_for
 
+STILL_SPEED = 0.01      # rad/s (m/s): a joint slower than this stands still (a measured qd is never exactly 0)
+
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
     """The layout to read a cell's logs with: the one given (a Layout or a preset's name), else the
     cell's [recording] table, else the preset the file looks like (rtde by its header, else ours)."""
@@ -61,7 +63,8 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
     for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
-    teach identifies it, identified_nominal)."""
+    teach identifies it, identified_nominal); where the arm stands still at the log's start and end,
+    the deviation held at its level there (with_still_ends_held)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
@@ -73,6 +76,32 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
             raise RecordingError(f"recording '{path}' is in {rec.unit}, the nominal identified beside the reference "
                                  f"'{reference}' in {fit.unit}: teach and calibrate on logs of one unit")
         rec.tau_nominal = fit.predict(robot.model, rec.q, *derivatives(rec, lay.filter_window)[:2])
+    return with_still_ends_held(rec, lay)
+
+
+def still_ends(rec: LogRecording, layout: Layout) -> tuple[int, int]:
+    """Where a log's arm stands still at its start and end: its first sample at which a joint moves
+    (faster than STILL_SPEED, by the log's qd or q's derivative as nominal = "model" takes it) and the
+    one after its last; (0, N) where no sample moves (no stand-still at the ends: the arm never starts)."""
+    qd = derivatives(rec, layout.filter_window)[0] if len(rec.time) > 2 else np.zeros_like(rec.q)
+    moving = np.flatnonzero(np.any(np.abs(qd) >= STILL_SPEED, axis=1))
+    return (int(moving[0]), int(moving[-1]) + 1) if len(moving) else (0, len(rec.time))
+
+
+def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
+    """The log with its deviation held at its level (its median there) where the arm stands still
+    before it first moves and after it last stops (still_ends): its nominal there is the measured
+    signal less that level. A controller's log spans the drives enabling and the brakes engaging,
+    whose transients there differ in size and sign from run to run and which no nominal holds:
+    against a reference and thresholds from other runs they false-alarm the windows that hold them.
+    The measured signal stays as logged; where the arm moves, every sample is as it was."""
+    lead, trail = still_ends(rec, layout)
+    deviation = rec.tau - rec.tau_nominal
+    held = rec.tau_nominal.copy()
+    for part in (slice(0, lead), slice(trail, len(rec.time))):
+        if deviation[part].size:
+            held[part] = rec.tau[part] - np.median(deviation[part], axis=0)
+    rec.tau_nominal = held
     return rec
 
 
@@ -90,6 +119,7 @@ def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layou
         raise RecordingError(f"nominal = \"identified\" from {', '.join(repr(r.source) for r in recs)}: {exc}") from None
     for rec, motion in zip(recs, motions):
         rec.tau_nominal = fit.predict(robot.model, motion.q, motion.qd, motion.qdd)
+        with_still_ends_held(rec, layout)
     return fit
 
 
