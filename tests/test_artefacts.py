@@ -150,3 +150,17 @@ def test_the_same_seed_gives_the_same_artefacts():
     assert a[1] == b[1] and all(np.array_equal(signal(a[0], k), signal(b[0], k)) for k in ("time", "tau", "tauNominal"))
     assert a[1] != c[1]
     assert replace(every, jitter=0.0).active and not replace(Artefacts(), rate=1.0).active
+
+
+def test_a_sample_logged_twice_is_one_sample_whatever_acts_on_it():
+    """A copy is the sample written twice: a glitch (and a transient) on it is on its copy too, so
+    that a log's repeated time never carries two values (the log reader refuses that)."""
+    settings = Artefacts(glitches=100, glitch_size=0.5, glitch_at="any", start_transient=0.05, stop_transient=0.05,
+                         duplicate=0.3, jitter=0.002)
+    out, injected, _ = run(settings, seed=4)
+    duplicated = [i for i in injected if i.kind == "duplicated"]
+    glitched = {k for i in injected if i.kind == "glitch" for k in range(i.first, i.last + 1)}
+    assert any(i.first in glitched for i in duplicated)          # glitches fell on samples logged twice
+    for i in duplicated:
+        for name in out.names:
+            assert np.array_equal(out[name][i.first], out[name][i.last]), (name, i.first)

@@ -221,10 +221,13 @@ def apply(samples: RunRecord, settings: Artefacts, rng: np.random.Generator,
             at = int(candidates[rng.integers(len(candidates))])
             joint = int(allowed[rng.integers(len(allowed))])
             size = settings.glitch_size * (1.0 if rng.uniform() < 0.5 else -1.0)
+            # a sample logged twice is one sample: its copy glitches with it
+            first = at - 1 if copies[at] else at
+            last = at + 1 if at + 1 < rows and copies[at + 1] else at
             for variable in NOMINAL_SIGNALS:
                 if out.has_joints(variable) and variable in rated:
-                    out[_column(variable, joint)][at] += size * np.asarray(rated[variable], float)[joint]
-            injected.append(Injected("glitch", at, at, (joint,), size))
+                    out[_column(variable, joint)][first:last + 1] += size * np.asarray(rated[variable], float)[joint]
+            injected.append(Injected("glitch", first, last, (joint,), size))
     span = int(round(settings.transient_time / step)) if step > 0 else 0
     for kind, size, first in (("start-transient", settings.start_transient, 0),
                               ("stop-transient", settings.stop_transient, max(rows - span, 0))):
