@@ -15,12 +15,18 @@ where a run starts and stops, dropped and duplicated samples, timestamp jitter.
 
 Every run is the same program of one cell (``GENERATOR``), each with its own noise seed; the logs
 are a pure function of the seed. The project ships the ones seed 1 gives in examples/ur10e-logs/.
+
+``write_transient_runs(folder, transients)`` writes nominal runs of one trajectory whose start and
+stop transients differ in size (given per run) and sign (drawn per run and joint), and a bump run,
+as a controller's logs of one program differ: what the splits of teach, calibrate and held-out
+runs are measured on (tests/test_still_ends.py).
 """
 from __future__ import annotations
 
 import os
 import tempfile
 import textwrap
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -116,6 +122,41 @@ def write_example_logs(folder: os.PathLike | str, seed: int = 1) -> ExampleLogs:
     scenario = generator_scenario(seed)
     with tempfile.TemporaryDirectory(prefix="kamdtw-example-logs-") as work:
         return _write(folder, scenario, make_cell(scenario, work), seed)
+
+
+def write_transient_runs(folder: os.PathLike | str, transients: Sequence[tuple[float, float]], seed: int = 1,
+                         bump: tuple[float, float] = (0.03, 0.03)) -> ExampleLogs:
+    """Nominal runs of the example's program, one trajectory (logs/run0.csv .. in folder), each with
+    its own noise seed and the example's artefacts but its own start and stop transients
+    (transients: per run, (start, stop) x the joints' rated torque, their signs drawn per run and
+    joint), and logs/bump.csv, the example's bump with the transients bump; the cell file and
+    events.csv as write_example_logs writes them."""
+    folder = Path(folder)
+    scenario = generator_scenario(seed)
+    with tempfile.TemporaryDirectory(prefix="kamdtw-transient-runs-") as work:
+        cell = make_cell(scenario, work)
+        drive = cell.robot.drive
+        rated = drive.rated_current * drive.torque_constant * drive.gear
+        rated_values = {"joint[k].tau": rated, "joint[k].tauNominal": rated}
+        rng = np.random.default_rng(seed)
+        runs: dict[str, tuple] = {f"run{i}": (build_program(replace(scenario, anomalies=[]))[0], None, sizes)
+                                  for i, sizes in enumerate(transients)}
+        program, anomalies = build_program(scenario)
+        runs["bump"] = (program, anomalies, bump)
+        logs: dict[str, Path] = {}
+        for i, (name, (run_program, run_anomalies, (start, stop))) in enumerate(runs.items()):
+            record = run_cell(cell, run_program, run_anomalies, seed=scenario.seed + 10 * i, label=name)
+            artefacts = replace(ARTEFACTS, start_transient=float(start), stop_transient=float(stop))
+            logged, _, _ = apply_artefacts(record, artefacts, rng, rated_values)
+            logs[name] = folder / "logs" / f"{name}.csv"
+            logs[name].parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(logs[name], ur_csv_text(logged, drive.torque_constant, drive.gear))
+    [(start_time, end_time, _)] = anomaly_intervals(scenario, program)
+    events = folder / "events.csv"
+    write_atomic(events, f"start,end,label\n{T0 + start_time:.4f},{T0 + end_time:.4f},{BUMP}\n")
+    cell_file = folder / "cell.toml"
+    write_atomic(cell_file, CELL_FILE)
+    return ExampleLogs(cell_file, logs, events)
 
 
 def _write(folder: Path, scenario: Scenario, cell: Cell, seed: int) -> ExampleLogs:
