@@ -45,6 +45,7 @@ from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolu
 
 STILL_SPEED = 0.01      # rad/s (m/s): a joint slower than this stands still (a measured qd is never exactly 0)
 
+
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
     """The layout to read a cell's logs with: the one given (a Layout or a preset's name), else the
     cell's [recording] table, else the preset the file looks like (rtde by its header, else ours)."""
@@ -81,9 +82,15 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
 
 def still_ends(rec: LogRecording, layout: Layout) -> tuple[int, int]:
     """Where a log's arm stands still at its start and end: its first sample at which a joint moves
-    (faster than STILL_SPEED, by the log's qd or q's derivative as nominal = "model" takes it) and the
-    one after its last; (0, N) where no sample moves (no stand-still at the ends: the arm never starts)."""
-    qd = derivatives(rec, layout.filter_window)[0] if len(rec.time) > 2 else np.zeros_like(rec.q)
+    (faster than STILL_SPEED, by the log's qd or q's derivative as nominal = "model" takes it, q's
+    differences where the log is too short for that filter) and the one after its last; (0, N) where
+    no sample moves (no stand-still at the ends: the arm never starts)."""
+    if len(rec.time) < 2:
+        return 0, len(rec.time)
+    try:
+        qd = derivatives(rec, layout.filter_window)[0]
+    except RecordingError:          # a filter window longer than the log: what moves shows in q's differences
+        qd = np.gradient(rec.q, rec.time, axis=0)
     moving = np.flatnonzero(np.any(np.abs(qd) >= STILL_SPEED, axis=1))
     return (int(moving[0]), int(moving[-1]) + 1) if len(moving) else (0, len(rec.time))
 
