@@ -103,11 +103,13 @@ def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
     against a reference and thresholds from other runs they false-alarm the windows that hold them.
     The measured signal stays as logged; where the arm moves, every sample is as it was."""
     lead, trail = still_ends(rec, layout)
-    deviation = rec.tau - rec.tau_nominal
     held = rec.tau_nominal.copy()
     for part in (slice(0, lead), slice(trail, len(rec.time))):
-        if deviation[part].size:
-            held[part] = rec.tau[part] - np.median(deviation[part], axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            deviation = rec.tau[part] - rec.tau_nominal[part]
+        # a sample that is no number is left for the steps' own checks to name
+        if deviation.size and np.all(np.isfinite(deviation)):
+            held[part] = rec.tau[part] - np.median(deviation, axis=0)
     rec.tau_nominal = held
     return rec
 
