@@ -64,8 +64,8 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
     for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
-    teach identifies it, identified_nominal); where the arm stands still at the log's start and end,
-    the deviation held at its level there (with_still_ends_held)."""
+    teach identifies it, identified_nominal); a controller's log with its deviation held at its
+    level where the arm stands still at the log's start and end (with_still_ends_held)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
@@ -101,7 +101,11 @@ def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
     signal less that level. A controller's log spans the drives enabling and the brakes engaging,
     whose transients there differ in size and sign from run to run and which no nominal holds:
     against a reference and thresholds from other runs they false-alarm the windows that hold them.
-    The measured signal stays as logged; where the arm moves, every sample is as it was."""
+    The measured signal stays as logged; where the arm moves, every sample is as it was. A log in our
+    CSV (layout kamdtw: what monitor, replay and the simulated runs record) is a controller's log of
+    none of this, and stays as it is."""
+    if layout.name == "kamdtw":         # our CSV: what the harness records, no controller's log
+        return rec
     lead, trail = still_ends(rec, layout)
     held = rec.tau_nominal.copy()
     for part in (slice(0, lead), slice(trail, len(rec.time))):
