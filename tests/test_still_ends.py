@@ -77,7 +77,7 @@ def test_the_deviation_is_held_only_where_the_arm_stands_still_at_the_ends(runs)
     folder, made = runs
     scenario = parse_scenario(made.cell.read_text(), str(made.cell))
     layout = preset("ur-csv")
-    held = load_recording(made.logs["run3"], scenario, layout)
+    held = with_still_ends_held(load_recording(made.logs["run3"], scenario, layout), layout)
     lead, trail = still_ends(held, layout)
     assert 0 < lead < trail < len(held.time)
     assert np.any(np.abs(held.qd[lead]) >= 0.01) and np.all(np.abs(held.qd[:lead]) < 0.01)

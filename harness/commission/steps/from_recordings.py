@@ -64,8 +64,8 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
     for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
-    teach identifies it, identified_nominal); a controller's log with its deviation held at its
-    level where the arm stands still at the log's start and end (with_still_ends_held)."""
+    teach identifies it, identified_nominal). Teach, calibrate and replay take a whole log with its
+    stand-still at the ends held (with_still_ends_held)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
@@ -77,7 +77,7 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
             raise RecordingError(f"recording '{path}' is in {rec.unit}, the nominal identified beside the reference "
                                  f"'{reference}' in {fit.unit}: teach and calibrate on logs of one unit")
         rec.tau_nominal = fit.predict(robot.model, rec.q, *derivatives(rec, lay.filter_window)[:2])
-    return with_still_ends_held(rec, lay)
+    return rec
 
 
 def still_ends(rec: LogRecording, layout: Layout) -> tuple[int, int]:
@@ -96,14 +96,15 @@ def still_ends(rec: LogRecording, layout: Layout) -> tuple[int, int]:
 
 
 def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
-    """The log with its deviation held at its level (its median there) where the arm stands still
+    """The whole log (a new one) with its deviation held at its level (its median there) where the arm stands still
     before it first moves and after it last stops (still_ends): its nominal there is the measured
     signal less that level. A controller's log spans the drives enabling and the brakes engaging,
     whose transients there differ in size and sign from run to run and which no nominal holds:
     against a reference and thresholds from other runs they false-alarm the windows that hold them.
     The measured signal stays as logged; where the arm moves, every sample is as it was. A log in our
     CSV (layout kamdtw: what monitor, replay and the simulated runs record) is a controller's log of
-    none of this, and stays as it is."""
+    none of this, and stays as it is; so does a segment of a log (--from, --to, [recording].teach),
+    which the user cut where the run is."""
     if layout.name == "kamdtw":         # our CSV: what the harness records, no controller's log
         return rec
     lead, trail = still_ends(rec, layout)
@@ -114,8 +115,7 @@ def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
         # a sample that is no number is left for the steps' own checks to name
         if deviation.size and np.all(np.isfinite(deviation)):
             held[part] = rec.tau[part] - np.median(deviation, axis=0)
-    rec.tau_nominal = held
-    return rec
+    return replace(rec, tau_nominal=held)
 
 
 def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layout) -> NominalFit:
@@ -132,7 +132,6 @@ def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layou
         raise RecordingError(f"nominal = \"identified\" from {', '.join(repr(r.source) for r in recs)}: {exc}") from None
     for rec, motion in zip(recs, motions):
         rec.tau_nominal = fit.predict(robot.model, motion.q, motion.qd, motion.qdd)
-        with_still_ends_held(rec, layout)
     return fit
 
 
@@ -209,7 +208,8 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     fit = identified_nominal(loaded, robot, first) if first.nominal_source == "identified" else None
     for path, rec in zip(recordings, loaded):
         lay = cell_layout(scenario, layout, path)
-        pieces += cut(rec, segments if segments else lay.teach)
+        cuts = segments if segments else lay.teach
+        pieces += cut(rec, cuts) if cuts else [with_still_ends_held(rec, lay)]
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
@@ -329,12 +329,16 @@ def nominal_recordings(source: Recordings, reference: os.PathLike | str, out_dir
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
     logs, names = [], []
+    as_read = []
     for path in recordings:
-        for piece in cut(load_recording(path, scenario, layout, robot, reference), segments):
-            logs.append(piece)
+        rec = load_recording(path, scenario, layout, robot, reference)
+        for piece in cut(rec, segments):
+            as_read.append(piece)
+            logs.append(piece if segments else with_still_ends_held(piece, cell_layout(scenario, layout, path)))
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
-    verdict = logs_verdict(logs, cell_layout(scenario, layout, recordings[0]).nominal_source, "the calibration logs")
+    verdict = logs_verdict(as_read, cell_layout(scenario, layout, recordings[0]).nominal_source,
+                           "the calibration logs")
     method = _warn_of_method(verdict, scenario)
     scenario = replace(scenario, detector={**scenario.detector, "method": method}) if method else scenario
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -519,6 +523,7 @@ def prepared_replay(source: Recordings, reference: os.PathLike | str, watch: Wat
     segment = segments[0] if segments else None
     robot = scenario_robot(scenario)
     [rec] = cut(load_recording(recording, scenario, source.layout, robot, reference), segments)
+    rec = rec if segments else with_still_ends_held(rec, cell_layout(scenario, source.layout, recording))
     name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
     warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")
