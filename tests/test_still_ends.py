@@ -1,11 +1,13 @@
 """A controller's logs of one program hold start and stop transients of another size and sign in
 every run (the drives enabling, the brakes engaging, where the arm stands still at the log's start
 and end). Through the CLI with the cells' defaults, as the README's "From your robot's logs" runs
-it, on four such runs (harness.commission.steps.example_logs.write_transient_runs): in every split
+it with [recording] still_ends = "held", on four such runs
+(harness.commission.steps.example_logs.write_transient_runs): in every split
 (teach on one, calibrate on two others, replay the fourth) the held-out nominal run raises no alarm,
 and the bump of a run with transients is still found. Oracle: the runs are nominal, and the bump's
 known interval (events.csv)."""
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -23,10 +25,17 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*logged twice")     # the logs'
 TRANSIENTS = [(0.01, 0.05), (0.05, 0.02), (0.03, 0.01), (0.05, 0.04)]
 
 
+HELD = 'preset = "ur-csv"\nstill_ends = "held"'
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("transient-runs")
-    return folder, write_transient_runs(folder, TRANSIENTS, seed=3)
+    made = write_transient_runs(folder, TRANSIENTS, seed=3)
+    text = made.cell.read_text()
+    assert 'preset = "ur-csv"' in text
+    made.cell.write_text(text.replace('preset = "ur-csv"', HELD, 1))
+    return folder, made
 
 
 def cli_quiet(*argv) -> None:
@@ -76,7 +85,7 @@ def test_the_bump_of_a_run_with_transients_is_found(runs, capsys):
 def test_the_deviation_is_held_only_where_the_arm_stands_still_at_the_ends(runs):
     folder, made = runs
     scenario = parse_scenario(made.cell.read_text(), str(made.cell))
-    layout = preset("ur-csv")
+    layout = replace(preset("ur-csv"), still_ends="held")
     held = with_still_ends_held(load_recording(made.logs["run3"], scenario, layout), layout)
     lead, trail = still_ends(held, layout)
     assert 0 < lead < trail < len(held.time)
@@ -93,7 +102,7 @@ def test_the_deviation_is_held_only_where_the_arm_stands_still_at_the_ends(runs)
 def test_a_log_that_never_moves_is_left_as_it_is(runs):
     folder, made = runs
     scenario = parse_scenario(made.cell.read_text(), str(made.cell))
-    layout = preset("ur-csv")
+    layout = replace(preset("ur-csv"), still_ends="held")
     rec = load_recording(made.logs["run0"], scenario, layout)
     still = rec.segment(None, float(rec.time[20]))          # the stand-still before the arm moves
     nominal = still.tau_nominal.copy()

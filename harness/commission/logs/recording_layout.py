@@ -73,6 +73,7 @@ class Layout:
     unit: str = "N·m"                   # the measured and nominal signals' unit after scaling
     filter_window: float | None = None  # s, the Savitzky-Golay window of nominal = "model" (None: the default)
     teach: tuple = ()                   # ((t0, t1), ...): the segments teach takes, in the file's time (s)
+    still_ends: str = "as-logged"       # "held": the deviation held at its level where the arm stands still at the ends
     doc: str = ""                       # what the preset's columns are, for messages
     # a preset's guesses, checked against the file (a [recording] table that names the columns is taken at
     # its word): the column counts its files have (() any), and whether its nominal columns must fit the
@@ -107,7 +108,9 @@ PRESETS = {
 }
 
 TABLE_FIELDS = ("preset", "delimiter", "header", "time", "time_unit", "q", "measured", "nominal", "qd", "qdd",
-                "first_joint", "q_scale", "measured_scale", "nominal_scale", "unit", "filter_window", "teach")
+                "first_joint", "q_scale", "measured_scale", "nominal_scale", "unit", "filter_window", "teach",
+                "still_ends")
+STILL_ENDS = ("as-logged", "held")      # a whole log's stand-still at its start and end, as teach, calibrate, replay take it
 
 
 def preset(name: str) -> Layout:
@@ -205,6 +208,10 @@ def parse_layout_table(table: Any, fail: Callable[[str, str], NoReturn]) -> Layo
                 fail("teach", f"entry {i + 1} must be [from, to] with from < to, got {pair!r}")
             pairs.append((start, end))
         changes["teach"] = tuple(pairs)
+    if "still_ends" in table:
+        if table["still_ends"] not in STILL_ENDS:
+            fail("still_ends", f"{table['still_ends']!r} is not one of {', '.join(repr(v) for v in STILL_ENDS)}")
+        changes["still_ends"] = table["still_ends"]
     unit = changes.get("unit", layout.unit)
     if changes.get("nominal") == "model" and not same_unit(unit, "N·m"):
         fail("nominal", f"\"model\" gives joint torques in N·m, but the measured signal is in {unit}: give "

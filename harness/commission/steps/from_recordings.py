@@ -65,7 +65,7 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
     for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
     teach identifies it, identified_nominal). Teach, calibrate and replay take a whole log with its
-    stand-still at the ends held (with_still_ends_held)."""
+    stand-still at the ends held where the layout says so (with_still_ends_held)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
@@ -101,11 +101,10 @@ def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
     signal less that level. A controller's log spans the drives enabling and the brakes engaging,
     whose transients there differ in size and sign from run to run and which no nominal holds:
     against a reference and thresholds from other runs they false-alarm the windows that hold them.
-    The measured signal stays as logged; where the arm moves, every sample is as it was. A log in our
-    CSV (layout kamdtw: what monitor, replay and the simulated runs record) is a controller's log of
-    none of this, and stays as it is; so does a segment of a log (--from, --to, [recording].teach),
-    which the user cut where the run is."""
-    if layout.name == "kamdtw":         # our CSV: what the harness records, no controller's log
+    The measured signal stays as logged; where the arm moves, every sample is as it was. Only where
+    the layout says so ([recording] still_ends = "held"); a segment of a log (--from, --to,
+    [recording].teach), which the user cut where the run is, stays as cut."""
+    if layout.still_ends != "held":
         return rec
     lead, trail = still_ends(rec, layout)
     held = rec.tau_nominal.copy()
