@@ -43,6 +43,9 @@ from ..cell.scenario import Scenario, ScenarioError, window_problem, window_samp
 from ..logs.nominal_check import NominalVerdict, comment_line, default_method, nominal_verdict
 from .sources import NominalRuns, Recordings, Segment, Watch, WatchedRun, absolute_reference, detector_fmu_for
 
+STILL_SPEED = 0.01      # rad/s (m/s): a joint slower than this stands still (a measured qd is never exactly 0)
+
+
 def cell_layout(scenario: Scenario, layout: Layout | str | None = None, path: os.PathLike | str | None = None) -> Layout:
     """The layout to read a cell's logs with: the one given (a Layout or a preset's name), else the
     cell's [recording] table, else the preset the file looks like (rtde by its header, else ours)."""
@@ -61,7 +64,8 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
     """A log of the cell's robot, read through its layout, its joint positions within the robot's
     limits, with tau_nominal from the robot's model where the layout says nominal = "model" (zero
     for "zero"), and for "identified" from the fit kept beside the reference (zero without one:
-    teach identifies it, identified_nominal)."""
+    teach identifies it, identified_nominal). Teach, calibrate and replay take a whole log with its
+    stand-still at the ends held where the layout says so (with_still_ends_held)."""
     robot = robot or scenario_robot(scenario)
     lay = cell_layout(scenario, layout, path)
     rec = read_log(path, lay, robot.n_joints, robot)
@@ -74,6 +78,43 @@ def load_recording(path: os.PathLike | str, scenario: Scenario, layout: Layout |
                                  f"'{reference}' in {fit.unit}: teach and calibrate on logs of one unit")
         rec.tau_nominal = fit.predict(robot.model, rec.q, *derivatives(rec, lay.filter_window)[:2])
     return rec
+
+
+def still_ends(rec: LogRecording, layout: Layout) -> tuple[int, int]:
+    """Where a log's arm stands still at its start and end: its first sample at which a joint moves
+    (faster than STILL_SPEED, by the log's qd or q's derivative as nominal = "model" takes it, q's
+    differences where the log is too short for that filter) and the one after its last; (0, N) where
+    no sample moves (no stand-still at the ends: the arm never starts)."""
+    if len(rec.time) < 2:
+        return 0, len(rec.time)
+    try:
+        qd = derivatives(rec, layout.filter_window)[0]
+    except RecordingError:          # a filter window longer than the log: what moves shows in q's differences
+        qd = np.gradient(rec.q, rec.time, axis=0)
+    moving = np.flatnonzero(np.any(np.abs(qd) >= STILL_SPEED, axis=1))
+    return (int(moving[0]), int(moving[-1]) + 1) if len(moving) else (0, len(rec.time))
+
+
+def with_still_ends_held(rec: LogRecording, layout: Layout) -> LogRecording:
+    """The whole log (a new one) with its deviation held at its level (its median there) where the arm stands still
+    before it first moves and after it last stops (still_ends): its nominal there is the measured
+    signal less that level. A controller's log spans the drives enabling and the brakes engaging,
+    whose transients there differ in size and sign from run to run and which no nominal holds:
+    against a reference and thresholds from other runs they false-alarm the windows that hold them.
+    The measured signal stays as logged; where the arm moves, every sample is as it was. Only where
+    the layout says so ([recording] still_ends = "held"); a segment of a log (--from, --to,
+    [recording].teach), which the user cut where the run is, stays as cut."""
+    if layout.still_ends != "held":
+        return rec
+    lead, trail = still_ends(rec, layout)
+    held = rec.tau_nominal.copy()
+    for part in (slice(0, lead), slice(trail, len(rec.time))):
+        with np.errstate(over="ignore", invalid="ignore"):
+            deviation = rec.tau[part] - rec.tau_nominal[part]
+        # a sample that is no number is left for the steps' own checks to name
+        if deviation.size and np.all(np.isfinite(deviation)):
+            held[part] = rec.tau[part] - np.median(deviation, axis=0)
+    return replace(rec, tau_nominal=held)
 
 
 def identified_nominal(recs: Sequence[LogRecording], robot: Robot, layout: Layout) -> NominalFit:
@@ -166,7 +207,8 @@ def teach_recordings(source: Recordings, out_dir: os.PathLike | str) -> Path:
     fit = identified_nominal(loaded, robot, first) if first.nominal_source == "identified" else None
     for path, rec in zip(recordings, loaded):
         lay = cell_layout(scenario, layout, path)
-        pieces += cut(rec, segments if segments else lay.teach)
+        cuts = segments if segments else lay.teach
+        pieces += cut(rec, cuts) if cuts else [with_still_ends_held(rec, lay)]
     step = float(np.median(np.concatenate([np.diff(p.time) for p in pieces])))
     q = np.vstack([p.q for p in pieces])
     _check_window(scenario, step)
@@ -286,12 +328,16 @@ def nominal_recordings(source: Recordings, reference: os.PathLike | str, out_dir
     robot = scenario_robot(scenario)
     _check_joints(reference, robot)
     logs, names = [], []
+    as_read = []
     for path in recordings:
-        for piece in cut(load_recording(path, scenario, layout, robot, reference), segments):
-            logs.append(piece)
+        rec = load_recording(path, scenario, layout, robot, reference)
+        for piece in cut(rec, segments):
+            as_read.append(piece)
+            logs.append(piece if segments else with_still_ends_held(piece, cell_layout(scenario, layout, path)))
             names.append(piece_name(path, piece, segments))
     check_calibration_runs(recordings, logs, reference, names)
-    verdict = logs_verdict(logs, cell_layout(scenario, layout, recordings[0]).nominal_source, "the calibration logs")
+    verdict = logs_verdict(as_read, cell_layout(scenario, layout, recordings[0]).nominal_source,
+                           "the calibration logs")
     method = _warn_of_method(verdict, scenario)
     scenario = replace(scenario, detector={**scenario.detector, "method": method}) if method else scenario
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -476,6 +522,7 @@ def prepared_replay(source: Recordings, reference: os.PathLike | str, watch: Wat
     segment = segments[0] if segments else None
     robot = scenario_robot(scenario)
     [rec] = cut(load_recording(recording, scenario, source.layout, robot, reference), segments)
+    rec = rec if segments else with_still_ends_held(rec, cell_layout(scenario, source.layout, recording))
     name = piece_name(recording, rec, segments)
     _check_joints(reference, robot)
     warn_mismatches(reference, rec.step, rec.unit, f"the recording {name}")
