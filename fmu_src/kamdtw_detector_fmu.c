@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_layer.h"
+#include "layer/fmu_layer.h"
 #include "KaMdtwDetector_variables.h"
 #include "kamdtw/detector.h"
 #include "kamdtw/reference_csv.h"
@@ -70,10 +70,10 @@ typedef struct {
 
 #define ERR_SIZE 1024
 
-static fmi2Status fail(FmuInstance *fmu, const char *message)
+static FmuStatus fail(FmuInstance *fmu, const char *message)
 {
-    fmu_log(fmu, fmi2Error, NULL, "%s", message);
-    return fmi2Error;
+    fmu_log(fmu, FMU_ERROR, NULL, "%s", message);
+    return FMU_ERROR;
 }
 
 static int is_absolute(const char *path)
@@ -89,13 +89,13 @@ static char *resolve_path(FmuInstance *fmu, const char *name, const char *path)
     char *full;
     int absolute = is_absolute(path);
     if (!absolute && fmu->resource_dir == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "%s '%s' is relative to the resources folder, but this instance has none: %s",
+        fmu_log(fmu, FMU_ERROR, NULL, "%s '%s' is relative to the resources folder, but this instance has none: %s",
                 name, path, fmu->no_resources);
         return NULL;
     }
     full = (char *)malloc((absolute ? 0 : strlen(fmu->resource_dir) + 1) + strlen(path) + 1);
     if (full == NULL)
-        fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of %s", name);
+        fmu_log(fmu, FMU_ERROR, NULL, "out of memory for the path of %s", name);
     else if (absolute)
         strcpy(full, path);
     else
@@ -162,7 +162,7 @@ static int check_parameters(FmuInstance *fmu, const Vars *v)
             snprintf(err, sizeof err, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                      v->joint_type[k]);
     if (err[0] != '\0') {
-        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        fmu_log(fmu, FMU_ERROR, NULL, "%s", err);
         return 0;
     }
     return 1;
@@ -287,7 +287,7 @@ static void describe_rejection(const KamdtwRejection *why, const char *deviation
         snprintf(out, size, "joint[%d].%s = %g (%s) %s", why->joint + 1, why->value_name, why->value, source, verdict);
 }
 
-static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwReferenceTable *table)
+static FmuStatus load_reference(FmuInstance *fmu, DetectorData *data, KamdtwReferenceTable *table)
 {
     KamdtwDetector *det = &data->detector;
     Vars *v = (Vars *)fmu->variables;
@@ -316,36 +316,36 @@ static fmi2Status load_reference(FmuInstance *fmu, DetectorData *data, KamdtwRef
             char column[32];
             snprintf(column, sizeof column, "column deviation%d", why.joint + 1);
             describe_rejection(&why, column, reason, sizeof reason);
-            fmu_log(fmu, fmi2Error, NULL, "referenceFile '%s', sample %d of %d: %s", v->referenceFile, r + 1,
+            fmu_log(fmu, FMU_ERROR, NULL, "referenceFile '%s', sample %d of %d: %s", v->referenceFile, r + 1,
                     table->rows, reason);
-            return fmi2Error;
+            return FMU_ERROR;
         }
         kamdtw_detector_append_observed(det, q);
     }
     det->ref_motion_measured = measured;
-    fmu_log(fmu, fmi2OK, "logEvents", "reference of %d samples loaded%s", table->rows,
+    fmu_log(fmu, FMU_OK, "logEvents", "reference of %d samples loaded%s", table->rows,
             measured ? " with its qd, qdd" : "");
-    return fmi2OK;
+    return FMU_OK;
 }
 
 /* thresholdProfileFile into data->profile (none: rows 0). */
-static fmi2Status load_profile(FmuInstance *fmu, DetectorData *data)
+static FmuStatus load_profile(FmuInstance *fmu, DetectorData *data)
 {
     const Vars *v = (const Vars *)fmu->variables;
     char err[ERR_SIZE], *path;
     int rc;
     if (v->thresholdProfileFile == NULL || v->thresholdProfileFile[0] == '\0')
-        return fmi2OK;
+        return FMU_OK;
     path = resolve_path(fmu, "thresholdProfileFile", v->thresholdProfileFile);
     if (path == NULL)
-        return fmi2Error;
+        return FMU_ERROR;
     rc = kamdtw_profile_read(path, v->nJoints, &data->profile, err, sizeof err);
     free(path);
     if (rc != 0)
         return fail(fmu, err);
-    fmu_log(fmu, fmi2OK, "logEvents", "threshold profile of %d rows loaded%s", data->profile.rows,
+    fmu_log(fmu, FMU_OK, "logEvents", "threshold profile of %d rows loaded%s", data->profile.rows,
             data->profile.has_force ? ", with the force channel's" : "");
-    return fmi2OK;
+    return FMU_OK;
 }
 
 static const char *first_non_finite(const Vars *v, int *joint)
@@ -439,14 +439,14 @@ static int accept_sample(FmuInstance *fmu, const double *t, double *q, double *d
     }
     if (t != NULL) {
         v->rejectedSamples++;
-        fmu_log(fmu, fmi2Warning, NULL, "t = %g: %s; sample rejected (%d so far)", *t, reason, v->rejectedSamples);
+        fmu_log(fmu, FMU_WARNING, NULL, "t = %g: %s; sample rejected (%d so far)", *t, reason, v->rejectedSamples);
     } else {
-        fmu_log(fmu, fmi2Warning, NULL, "at initialization: %s; sample rejected", reason);
+        fmu_log(fmu, FMU_WARNING, NULL, "at initialization: %s; sample rejected", reason);
     }
     return 0;
 }
 
-static fmi2Status initialize(FmuInstance *fmu)
+static FmuStatus initialize(FmuInstance *fmu)
 {
     Vars *v = (Vars *)fmu->variables;
     DetectorData *data;
@@ -455,26 +455,26 @@ static fmi2Status initialize(FmuInstance *fmu)
     char err[ERR_SIZE];
     int capacity = v->referenceCapacity, have_table = 0;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
-    fmi2Status status = fmi2OK;
+    FmuStatus status = FMU_OK;
 
     if (!check_parameters(fmu, v))
-        return fmi2Error;
+        return FMU_ERROR;
     memset(&table, 0, sizeof table);
     if (v->referenceFile != NULL && v->referenceFile[0] != '\0') {
         char *path = resolve_path(fmu, "referenceFile", v->referenceFile);
         int rc;
         if (path == NULL)
-            return fmi2Error;
+            return FMU_ERROR;
         rc = kamdtw_reference_read(path, v->nJoints, KAMDTW_REFERENCE_MAX_SAMPLES, &table, err, sizeof err);
         free(path);
         if (rc != 0)
             return fail(fmu, err);
         have_table = 1;
         if (table.rows < 2 || table.rows < v->window) {
-            fmu_log(fmu, fmi2Error, NULL, "referenceFile '%s' has %d samples: a reference needs at least 2 "
+            fmu_log(fmu, FMU_ERROR, NULL, "referenceFile '%s' has %d samples: a reference needs at least 2 "
                     "and at least window = %d", v->referenceFile, table.rows, v->window);
             kamdtw_reference_table_free(&table);
-            return fmi2Error;
+            return FMU_ERROR;
         }
         if (table.rows > capacity)
             capacity = table.rows;
@@ -485,51 +485,51 @@ static fmi2Status initialize(FmuInstance *fmu)
         return fail(fmu, "out of memory");
     }
     fmu->data = data;
-    if (load_profile(fmu, data) != fmi2OK) {
+    if (load_profile(fmu, data) != FMU_OK) {
         kamdtw_reference_table_free(&table);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     make_config(v, capacity, &config);
     if (kamdtw_detector_matcher(&config, err, sizeof err) < 0) {   /* an FMU moves between machines: not fatal */
-        fmu_log(fmu, fmi2Warning, NULL, "matcher = %d: %s; the fastest matcher this CPU runs is used instead",
+        fmu_log(fmu, FMU_WARNING, NULL, "matcher = %d: %s; the fastest matcher this CPU runs is used instead",
                 v->matcher, err);
         config.matcher = KAMDTW_MATCHER_AUTO;
-        status = fmi2Warning;
+        status = FMU_WARNING;
     }
     if (kamdtw_detector_init(&data->detector, &config, err, sizeof err) != 0) {
         kamdtw_reference_table_free(&table);
         return fail(fmu, err);
     }
-    fmu_log(fmu, fmi2OK, "logEvents", "matcher: %s, %d thread(s), %.1f MB", kamdtw_matcher_name(data->detector.matcher),
+    fmu_log(fmu, FMU_OK, "logEvents", "matcher: %s, %d thread(s), %.1f MB", kamdtw_matcher_name(data->detector.matcher),
             kamdtw_detector_threads(&data->detector),
             (double)kamdtw_detector_memory(&config) / 1e6);
     if (have_table) {
-        fmi2Status loaded = load_reference(fmu, data, &table);
+        FmuStatus loaded = load_reference(fmu, data, &table);
         kamdtw_reference_table_free(&table);
-        if (loaded != fmi2OK)
+        if (loaded != FMU_OK)
             return loaded;
     }
     /* Initial outputs describe the current inputs; nothing enters the window before a step. */
     if (!accept_sample(fmu, NULL, q, dev))
-        status = fmi2Warning;           /* the initial outputs then describe no sample: zeros */
+        status = FMU_WARNING;           /* the initial outputs then describe no sample: zeros */
     write_outputs(v, data);
     v->rejectedSamples = 0;
     return status;
 }
 
 /* when: where the teach phase ended, for messages ("t = 1.2", "at fmi2Terminate"). */
-static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, fmi2Status *status)
+static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, FmuStatus *status)
 {
     Vars *v = (Vars *)fmu->variables;
     KamdtwDetector *det = &data->detector;
     char err[ERR_SIZE];
     data->teaching = 0;
     kamdtw_detector_clear_window(det);
-    fmu_log(fmu, fmi2OK, "logEvents", "teach ended: reference frozen with %d samples", det->reference_length);
+    fmu_log(fmu, FMU_OK, "logEvents", "teach ended: reference frozen with %d samples", det->reference_length);
     if (det->reference_length < 2 || det->reference_length < v->window) {
-        fmu_log(fmu, fmi2Warning, NULL, "the taught reference has %d samples, fewer than window = %d: the "
+        fmu_log(fmu, FMU_WARNING, NULL, "the taught reference has %d samples, fewer than window = %d: the "
                 "matches span less than the reference phases the window holds", det->reference_length, v->window);
-        *status = fmi2Warning;
+        *status = FMU_WARNING;
     }
     /* An output file is the importer's, not the FMU's: a relative path is taken, as a path typed on a
      * command line, relative to the process's working directory (the resources folder may be a
@@ -539,33 +539,33 @@ static void end_teach(FmuInstance *fmu, DetectorData *data, const char *when, fm
                                det->ref_deviation, det->ref_motion_measured ? det->ref_qd : NULL,
                                det->ref_motion_measured ? det->ref_qdd : NULL, (size_t)det->config.capacity, err,
                                sizeof err) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the taught reference (%d samples) was not stored: %s%s", when,
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the taught reference (%d samples) was not stored: %s%s", when,
                 det->reference_length, err, is_absolute(v->referenceOutputFile) ? "" :
                 " (referenceOutputFile is relative to the working directory of the importing process)");
-        *status = fmi2Error;
+        *status = FMU_ERROR;
     }
 }
 
-static fmi2Status do_step(FmuInstance *fmu, double t, double h)
+static FmuStatus do_step(FmuInstance *fmu, double t, double h)
 {
     Vars *v = (Vars *)fmu->variables;
     DetectorData *data = (DetectorData *)fmu->data;
     KamdtwDetector *det = &data->detector;
     double q[KAMDTW_MAX_JOINTS], dev[KAMDTW_MAX_JOINTS];
-    fmi2Status status = fmi2OK;
+    FmuStatus status = FMU_OK;
 
     /* only the estimate from q (velocity.source 0) assumes even steps: qd, qdd given as inputs are the
        master's, whatever its steps */
     if (KAMDTW_FORCE_MOVES(det->config.force_mode) && v->velocity_source == 0 &&
         !data->step_warned && !(fabs(h - v->velocity_sampleTime) <= 0.01 * v->velocity_sampleTime)) {
         data->step_warned = 1;
-        fmu_log(fmu, fmi2Warning, NULL, "t = %g: communication step %g s, but velocity.sampleTime = %g s: the "
+        fmu_log(fmu, FMU_WARNING, NULL, "t = %g: communication step %g s, but velocity.sampleTime = %g s: the "
                 "estimates of qd and qdd from q assume samples velocity.sampleTime apart (reported once)", t, h,
                 v->velocity_sampleTime);
-        status = fmi2Warning;
+        status = FMU_WARNING;
     }
     if (!accept_sample(fmu, &t, q, dev))
-        return fmi2Warning;     /* dropped before anything changed, a teach phase's start or end included */
+        return FMU_WARNING;     /* dropped before anything changed, a teach phase's start or end included */
     if (v->teach) {
         if (!data->teaching) {
             data->teaching = 1;
@@ -573,16 +573,16 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
             if (!v->teachAppend)
                 kamdtw_detector_clear_reference(det);
             kamdtw_detector_clear_window(det);
-            fmu_log(fmu, fmi2OK, "logEvents", "t = %g: teach started (%s)", t,
+            fmu_log(fmu, FMU_OK, "logEvents", "t = %g: teach started (%s)", t,
                     v->teachAppend ? "appending" : "new reference");
         }
         if (kamdtw_detector_append_observed(det, q) == 0)
             det->ref_motion_measured |= KAMDTW_FORCE_MOVES(det->config.force_mode) && v->velocity_source == 1;
         else if (!data->full_warned) {
             data->full_warned = 1;
-            fmu_log(fmu, fmi2Warning, NULL, "t = %g: the reference is full (referenceCapacity = %d); further "
+            fmu_log(fmu, FMU_WARNING, NULL, "t = %g: the reference is full (referenceCapacity = %d); further "
                     "teach samples are not stored", t, det->config.capacity);
-            status = fmi2Warning;
+            status = FMU_WARNING;
         }
     } else {
         if (data->teaching) {
@@ -597,12 +597,14 @@ static fmi2Status do_step(FmuInstance *fmu, double t, double h)
 }
 
 /* A teach phase still open when the simulation ends is ended (and its reference written) here. */
-static fmi2Status terminate(FmuInstance *fmu)
+static FmuStatus terminate(FmuInstance *fmu)
 {
     DetectorData *data = (DetectorData *)fmu->data;
-    fmi2Status status = fmi2OK;
+    FmuStatus status = FMU_OK;
+    char when[64];
+    snprintf(when, sizeof when, "at %s", fmu_names.terminate);
     if (data != NULL && data->teaching)
-        end_teach(fmu, data, "at fmi2Terminate", &status);
+        end_teach(fmu, data, when, &status);
     return status;
 }
 
@@ -665,7 +667,7 @@ static int state_config_matches(const Vars *v, const KamdtwConfig *saved)
            (saved->matcher == want.matcher || saved->matcher == KAMDTW_MATCHER_AUTO);  /* AUTO: asked for, CPU lacked */
 }
 
-static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
+static FmuStatus state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
     DetectorData *data = (DetectorData *)calloc(1, sizeof *data);
     const Vars *v = (const Vars *)fmu->variables;
@@ -675,31 +677,31 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     if (data == NULL)
         return fail(fmu, "out of memory restoring a state");
     if (size < 2 * sizeof(int) + sizeof saved) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: detector state is truncated");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: detector state is truncated", fmu_names.set_state);
+        return FMU_ERROR;
     }
     memcpy(&data->teaching, in, sizeof(int));
     memcpy(&data->full_warned, in + sizeof(int), sizeof(int));
     memcpy(&saved, in + 2 * sizeof(int), sizeof saved);
     if (!check_parameters(fmu, v))          /* the state's parameters meet what initialize asks of them */
-        return fmi2Error;
+        return FMU_ERROR;
     /* a teach phase starts with an empty window, and nothing enters it until the phase ends */
     if ((data->teaching != 0 && data->teaching != 1) || (data->full_warned != 0 && data->full_warned != 1) ||
         (data->teaching && saved.fill != 0)) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's teach phase (teaching %d, full warned %d, window "
-                "holding %d samples) is not one a run has: corrupt state", data->teaching, data->full_warned, saved.fill);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's teach phase (teaching %d, full warned %d, window "
+                "holding %d samples) is not one a run has: corrupt state", fmu_names.set_state, data->teaching, data->full_warned, saved.fill);
+        return FMU_ERROR;
     }
     if (!state_config_matches(v, &saved.config)) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's detector (%d joints, window %d, capacity %d) is not "
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's detector (%d joints, window %d, capacity %d) is not "
                 "the one its parameters configure (nJoints %d, window %d, referenceCapacity %d): corrupt state",
-                saved.config.chain.n_joints, saved.config.window, saved.config.capacity, v->nJoints, v->window,
+                fmu_names.set_state, saved.config.chain.n_joints, saved.config.window, saved.config.capacity, v->nJoints, v->window,
                 v->referenceCapacity);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     if (kamdtw_detector_restore(&data->detector, in + 2 * sizeof(int), size - 2 * sizeof(int), err, sizeof err) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: %s", fmu_names.set_state, err);
+        return FMU_ERROR;
     }
     /* the profile is a parameter's file, not state: read again, as initialize read it */
     return load_profile(fmu, data);

@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_layer.h"
+#include "layer/fmu_layer.h"
 #include "RobotDynamics_variables.h"
 #include "robot/simulator.h"
 
@@ -49,14 +49,14 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
     int k, n = v->nJoints;
     memset(c, 0, sizeof *c);
     if (n < 1 || n > ROBOT_MAX_JOINTS) {
-        fmu_log(fmu, fmi2Error, NULL, "nJoints = %d: must be 1..%d", n, ROBOT_MAX_JOINTS);
+        fmu_log(fmu, FMU_ERROR, NULL, "nJoints = %d: must be 1..%d", n, ROBOT_MAX_JOINTS);
         return 0;
     }
     c->model.n = n;
     for (k = 0; k < n; k++) {
         double *ax = c->model.axis[k];
         if (v->joint_type[k] != 0 && v->joint_type[k] != 1) {
-            fmu_log(fmu, fmi2Error, NULL, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
+            fmu_log(fmu, FMU_ERROR, NULL, "joint[%d].type = %d: must be 0 (revolute) or 1 (prismatic)", k + 1,
                     v->joint_type[k]);
             return 0;
         }
@@ -68,11 +68,11 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
         ax[1] = v->joint_axis_y[k];
         ax[2] = v->joint_axis_z[k];
         if (ax[0] == 0.0 && ax[1] == 0.0 && ax[2] == 0.0) {
-            fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (0, 0, 0): the joint axis must not be zero", k + 1);
+            fmu_log(fmu, FMU_ERROR, NULL, "joint[%d].axis = (0, 0, 0): the joint axis must not be zero", k + 1);
             return 0;
         }
         if (!robot_normalize(ax)) {
-            fmu_log(fmu, fmi2Error, NULL, "joint[%d].axis = (%g, %g, %g): too small to normalize; its largest "
+            fmu_log(fmu, FMU_ERROR, NULL, "joint[%d].axis = (%g, %g, %g): too small to normalize; its largest "
                     "component must be at least %g in magnitude (a normal double)", k + 1, ax[0], ax[1], ax[2], DBL_MIN);
             return 0;
         }
@@ -107,7 +107,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
     c->model.gravity[2] = v->gravity_z;
     payload_of(v, &c->payload);
     if (c->payload.mass < 0.0) {
-        fmu_log(fmu, fmi2Error, NULL, "payload.mass = %g: must be >= 0", c->payload.mass);
+        fmu_log(fmu, FMU_ERROR, NULL, "payload.mass = %g: must be >= 0", c->payload.mass);
         return 0;
     }
     c->servo_mode = v->servo_mode;
@@ -116,7 +116,7 @@ static int make_config(FmuInstance *fmu, const Vars *v, RobotSimConfig *c)
     c->noise_std = v->noise_torque;
     c->seed = (uint64_t)(int64_t)v->noise_seed;
     if (c->noise_std < 0.0) {
-        fmu_log(fmu, fmi2Error, NULL, "noise.torque = %g: must be >= 0", c->noise_std);
+        fmu_log(fmu, FMU_ERROR, NULL, "noise.torque = %g: must be >= 0", c->noise_std);
         return 0;
     }
     return 1;
@@ -184,7 +184,7 @@ static int outputs_finite(FmuInstance *fmu, const RobotSim *sim, const double *t
                                  sim->tau_nominal[k]};
         for (i = 0; i < 6; i++)
             if (!isfinite(values[i])) {
-                fmu_log(fmu, fmi2Error, NULL, "%s: joint[%d].%s = %g is not finite: a singular mass matrix (zero "
+                fmu_log(fmu, FMU_ERROR, NULL, "%s: joint[%d].%s = %g is not finite: a singular mass matrix (zero "
                         "masses, inertias and armature?) or gains so high that the torque overflows", when(t, at), k + 1,
                         names[i], values[i]);
                 return 0;
@@ -192,13 +192,13 @@ static int outputs_finite(FmuInstance *fmu, const RobotSim *sim, const double *t
     }
     for (i = 0; i < 12; i++)
         if (!isfinite(i < 9 ? sim->tcp_R[i] : sim->tcp_p[i - 9])) {
-            fmu_log(fmu, fmi2Error, NULL, "%s: the TCP pose is not finite", when(t, at));
+            fmu_log(fmu, FMU_ERROR, NULL, "%s: the TCP pose is not finite", when(t, at));
             return 0;
         }
     return 1;
 }
 
-static fmi2Status initialize(FmuInstance *fmu)
+static FmuStatus initialize(FmuInstance *fmu)
 {
     Vars *v = (Vars *)fmu->variables;
     RobotSimConfig config;
@@ -207,24 +207,24 @@ static fmi2Status initialize(FmuInstance *fmu)
     RobotSim *sim;
     char err[512];
     if (!make_config(fmu, v, &config))        /* its Reals are finite: the variable table says so */
-        return fmi2Error;
+        return FMU_ERROR;
     data = (RobotFmu *)calloc(1, sizeof *data);
     if (data == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "out of memory");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "out of memory");
+        return FMU_ERROR;
     }
     fmu->data = data;
     sim = &data->sim;
     if (robot_sim_init(sim, &config, v->joint_q0, err, sizeof err) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "%s", err);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s", err);
+        return FMU_ERROR;
     }
     read_inputs(v, &in);
     robot_sim_initial_outputs(sim, &in);
     if (!outputs_finite(fmu, sim, NULL))
-        return fmi2Error;
+        return FMU_ERROR;
     write_outputs(v, sim);
-    return fmi2OK;
+    return FMU_OK;
 }
 
 /* The error for a joint that diverged (simulator.h): where, how fast, and the likely cause. */
@@ -236,7 +236,7 @@ static void report_divergence(FmuInstance *fmu, const RobotSim *sim, const Robot
     int k;
     for (k = 0; k < c->model.n; k++)
         snprintf(all + strlen(all), sizeof all - strlen(all), "%s%.3g", k ? ", " : "", sim->qd[k]);
-    fmu_log(fmu, fmi2Error, NULL, "t = %g: joint[%d] diverged at t = %.9g s: qd = %g %s is %s %g %s (the larger of %g and "
+    fmu_log(fmu, FMU_ERROR, NULL, "t = %g: joint[%d] diverged at t = %.9g s: qd = %g %s is %s %g %s (the larger of %g and "
             "%g times the velocity its reference commands; qd of all joints: %s). The servo is likely unstable, its "
             "gains too high for stepSize = %g s (joint[%d].kp = %g, kd = %g, ki = %g, or a coupled joint's), or a "
             "force or reference drives the arm beyond what it can follow", t, d->joint + 1, d->time, d->qd, unit,
@@ -245,50 +245,50 @@ static void report_divergence(FmuInstance *fmu, const RobotSim *sim, const Robot
             c->kd[d->joint], c->ki[d->joint]);
 }
 
-static fmi2Status do_step(FmuInstance *fmu, double t, double h)
+static FmuStatus do_step(FmuInstance *fmu, double t, double h)
 {
     Vars *v = (Vars *)fmu->variables;
     RobotFmu *data = (RobotFmu *)fmu->data;
     RobotSim *sim = &data->sim;
     RobotSimInputs in;
     RobotBody payload;
-    fmi2Status status = fmi2OK;
+    FmuStatus status = FMU_OK;
 
     read_inputs(v, &in);
     if (in.collision_link < 0 || in.collision_link > v->nJoints) {
         if (in.collision_link != data->warned_link) {      /* once per unknown link, not every step */
-            fmu_log(fmu, fmi2Warning, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force "
+            fmu_log(fmu, FMU_WARNING, NULL, "t = %g: collision.link = %d is not a link (0..%d); no collision force "
                     "is applied while it is set", t, in.collision_link, v->nJoints);
             data->warned_link = in.collision_link;
-            status = fmi2Warning;
+            status = FMU_WARNING;
         }
         in.collision_link = 0;
     }
     payload_of(v, &payload);
     if (!(payload.mass >= 0.0) || !isfinite(payload.mass)) {
-        fmu_log(fmu, fmi2Error, NULL, "payload.mass = %g: must be a number >= 0", payload.mass);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "payload.mass = %g: must be a number >= 0", payload.mass);
+        return FMU_ERROR;
     }
     if (memcmp(&payload, &sim->config.payload, sizeof payload) != 0) {  /* tunable: re-read each step */
         sim->config.payload = payload;
         sim->payload_on = -1;                                           /* forces the inertias anew */
     }
     if (h > 0.0 && robot_sim_steps(&sim->config, h) < 0) {
-        fmu_log(fmu, fmi2Error, NULL, "t = %g: a communication step of %g s needs more than %d internal steps of %g s",
+        fmu_log(fmu, FMU_ERROR, NULL, "t = %g: a communication step of %g s needs more than %d internal steps of %g s",
                 t, h, ROBOT_SIM_MAX_STEPS, sim->config.step);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     if (h > 0.0) {
         RobotSimDivergence d;
         if (robot_sim_advance(sim, &in, h, &d) != 0) {
             report_divergence(fmu, sim, &d, t);
-            return fmi2Error;
+            return FMU_ERROR;
         }
     } else {
         robot_sim_evaluate(sim, &in, 0);
     }
     if (!outputs_finite(fmu, sim, &t))
-        return fmi2Error;
+        return FMU_ERROR;
     write_outputs(v, sim);
     return status;
 }
@@ -367,7 +367,7 @@ static const char *sim_state_fault(const RobotSim *sim)
     return NULL;
 }
 
-static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
+static FmuStatus state_restore(FmuInstance *fmu, const unsigned char *in, size_t size)
 {
     RobotFmu *data = (RobotFmu *)malloc(sizeof *data);
     const Vars *v = (const Vars *)fmu->variables;
@@ -377,28 +377,28 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     char err[512];
     fmu->data = data;
     if (data == NULL || size != sizeof *data) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", data ? "robot state has the wrong size" : "out of memory");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: %s", fmu_names.set_state, data ? "robot state has the wrong size" : "out of memory");
+        return FMU_ERROR;
     }
     memcpy(data, in, sizeof *data);
     sim = &data->sim;
     /* the state's parameters meet what initialize asks of them (the layer has checked their ranges and
      * that its Reals are finite, as on every set), and configure the state's simulator */
     if (!make_config(fmu, v, &want))
-        return fmi2Error;
+        return FMU_ERROR;
     if (robot_sim_check(&want, err, sizeof err) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s", err);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: %s", fmu_names.set_state, err);
+        return FMU_ERROR;
     }
     if (!same_config_but_payload(&sim->config, &want)) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's robot is not the one its parameters configure "
-                "(corrupt state)");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's robot is not the one its parameters configure "
+                "(corrupt state)", fmu_names.set_state);
+        return FMU_ERROR;
     }
     fault = sim_state_fault(sim);
     if (fault != NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the robot state is corrupt: %s", fault);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the robot state is corrupt: %s", fmu_names.set_state, fault);
+        return FMU_ERROR;
     }
     /* the links' inertias are derived from the configuration (and the payload, while attached): made
      * anew, not taken from the bytes; the kinematics are recomputed before each use */
@@ -406,7 +406,7 @@ static fmi2Status state_restore(FmuInstance *fmu, const unsigned char *in, size_
     memset(&sim->nominal, 0, sizeof sim->nominal);
     robot_set_inertias(&sim->config.model, &sim->nominal, NULL);
     robot_set_inertias(&sim->config.model, &sim->data, sim->payload_on == 1 ? &sim->config.payload : NULL);
-    return fmi2OK;
+    return FMU_OK;
 }
 
 static void set_start_values(void *variables) { RobotDynamics_set_start_values((Vars *)variables); }

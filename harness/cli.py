@@ -137,7 +137,8 @@ def _output(path, folder: bool) -> Path:
 
 def _cmd_build(args) -> int:
     from .fmi.build import build
-    for path in build(_output(args.out, folder=True), platforms=args.platforms):
+    for path in build(_output(args.out, folder=True), platforms=args.platforms,
+                      fmi_version=f"{args.fmi_version}.0"):
         print(path)
     return 0
 
@@ -594,11 +595,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = command("build", _cmd_build, "write the FMUs (KaMdtwDetector.fmu, RobotDynamics.fmu) into a folder",
                 "Write KaMdtwDetector.fmu and RobotDynamics.fmu into OUT (binaries for this platform and sources). "
                 "--platforms all cross-compiles them with zig (pip install ziglang) from the FMUs' sources for "
-                "linux64 (glibc 2.17), win64 and darwin64 (x86_64 and arm64, macOS 11) into the same files.")
+                "linux64 (glibc 2.17), win64 and darwin64 (x86_64 and arm64, macOS 11) into the same files. "
+                "--fmi-version 3 writes the FMI 3.0 Co-Simulation FMUs instead, from the same sources and variables.")
     p.add_argument("--out", default="fmus", help="output folder (default: ./fmus)")
     p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
-                   help="also cross-compile for these FMI 2.0 platforms: 'all' or a comma-separated list of linux64, "
-                        "win64, darwin64 (default: this platform's binary only)")
+                   help="also cross-compile for these platforms: 'all' or a comma-separated list of linux64, "
+                        "win64, darwin64 (default: this platform's binary only); FMI 3.0 puts them in its folders "
+                        "(x86_64-linux, x86_64-windows, x86_64-darwin and aarch64-darwin)")
+    p.add_argument("--fmi-version", choices=["2", "3"], default="2", type=lambda text: text.removesuffix(".0"),
+                   help="the FMI version of the FMUs: 2 (FMI 2.0, the default) or 3 (FMI 3.0)")
 
     p = command("demo", _cmd_demo, "teach, calibrate and monitor the built-in VP-6242 load-manipulation cell",
                 "Co-simulate the built-in Denso VP-6242 load-manipulation cell (RobotDynamics -> KaMdtwDetector): "

@@ -6,10 +6,15 @@ names, value references, types, causalities, start values and units. This script
 standard library so that the C build (CMake) can run it before any of the project is installed.
 
     python generate.py KaMdtwDetector.toml --xml OUT/modelDescription.xml --header OUT/KaMdtwDetector_variables.h
+    python generate.py KaMdtwDetector.toml --fmi-version 3.0 --xml OUT3/modelDescription.xml \
+        --build-description OUT3/sources/buildDescription.xml
 
-The table's [model].sources (C files, relative to fmu_src/) are also the build's source list:
-`--cmake-sources fmu_src` prints them for CMake, with the headers they include, as
-`SOURCES;<file.c>...;HEADERS;<file.h>...` (absolute paths).
+The table's [model].sources (C files, relative to fmu_src/: the layer, the model's core and its
+adapter) and the FMI version's front end (FRONT_ENDS) are the build's source list: `--cmake-sources
+fmu_src` prints them for CMake, with the headers they include, as `SOURCES;<file.c>...;HEADERS;<file.h>...`
+(absolute paths). One table makes the FMI 2.0 and the FMI 3.0 FMU: the same variables, value
+references, GUID (FMI 3.0's instantiationToken) and C header; only the XML's form and the front end
+differ.
 """
 from __future__ import annotations
 
@@ -25,6 +30,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+# The FMI version's functions over the layer (fmu_src/layer), the first source of its binary.
+FRONT_ENDS = {"2.0": "fmi2/fmi2_functions.c", "3.0": "fmi3/fmi3_functions.c"}
+# FMI 3.0's independent variable (exactly one, time), which FMI 2.0 leaves implicit: the FMI 3.0
+# FMU's variable of this value reference, kept free in every table (FMU_TIME_VR in fmu_variable.h).
+TIME_VR = 0
+# A table's types as FMI 3.0 names them (its variables' element names).
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 TYPES = {"Real": "double", "Integer": "int", "Boolean": "int", "String": "char *"}
 TYPE_ENUM = {"Real": "FMU_REAL", "Integer": "FMU_INTEGER", "Boolean": "FMU_BOOLEAN", "String": "FMU_STRING"}
 CAUSALITIES = {"parameter": "FMU_PARAMETER", "input": "FMU_INPUT", "output": "FMU_OUTPUT",
@@ -133,7 +145,7 @@ def expand(table: dict) -> tuple[dict, list[Variable], list[dict]]:
                 type=entry["type"], causality=entry["causality"], variability=entry["variability"],
                 start=start[k] if isinstance(start, list) else start,
                 attrs=attrs, description=entry.get("description", ""), finite=finite))
-    seen: dict[int, str] = {}
+    seen: dict[int, str] = {TIME_VR: "FMI 3.0's independent variable time"}
     for v in variables:
         if v.vr in seen:
             raise TableError(f"value reference {v.vr} is used by both {seen[v.vr]} and {v.name}")
@@ -225,23 +237,15 @@ def fmt_value(v: Variable, value) -> str:
     return str(value)
 
 
-def model_description(model: dict, variables: list[Variable], guid: str) -> str:
-    units = sorted({v.attrs["unit"] for v in variables if "unit" in v.attrs})
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           '<fmiModelDescription fmiVersion="2.0"'
-           f' modelName={quoteattr(model["name"])} guid={quoteattr(guid)}'
-           f' description={quoteattr(model.get("description", ""))}'
-           f' author={quoteattr(model.get("author", ""))} version={quoteattr(model.get("version", ""))}'
-           ' generationTool="kamdtw-fmu modelDescription/generate.py"'
-           ' variableNamingConvention="structured" numberOfEventIndicators="0">',
-           f'  <CoSimulation modelIdentifier={quoteattr(model["name"])}'
-           ' canHandleVariableCommunicationStepSize="true" canNotUseMemoryManagementFunctions="true"'
-           f' canGetAndSetFMUstate="{str(model.get("canGetAndSetFMUstate", False)).lower()}"'
-           f' canSerializeFMUstate="{str(model.get("canSerializeFMUstate", False)).lower()}"'
-           ' providesDirectionalDerivative="false">',
-           '    <SourceFiles>']
-    out += [f'      <File name={quoteattr(src)}/>' for src in model.get("sources", [])]
-    out += ['    </SourceFiles>', '  </CoSimulation>']
+def model_sources(model: dict, fmi_version: str) -> list[str]:
+    """The C files of the FMU's binary for an FMI version, relative to fmu_src/: its front end, then
+    the table's sources."""
+    return [FRONT_ENDS[fmi_version], *model.get("sources", [])]
+
+
+def common_elements(model: dict, units: list[str]) -> list[str]:
+    """UnitDefinitions, LogCategories and DefaultExperiment, alike in FMI 2.0 and 3.0."""
+    out = []
     if units:
         out.append('  <UnitDefinitions>')
         for unit in units:
@@ -258,6 +262,27 @@ def model_description(model: dict, variables: list[Variable], guid: str) -> str:
         out.append('  </LogCategories>')
     exp = {**DEFAULT_EXPERIMENT, **model.get("defaultExperiment", {})}
     out.append('  <DefaultExperiment ' + " ".join(f'{k}="{v}"' for k, v in exp.items()) + '/>')
+    return out
+
+
+def model_description(model: dict, variables: list[Variable], guid: str) -> str:
+    units = sorted({v.attrs["unit"] for v in variables if "unit" in v.attrs})
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<fmiModelDescription fmiVersion="2.0"'
+           f' modelName={quoteattr(model["name"])} guid={quoteattr(guid)}'
+           f' description={quoteattr(model.get("description", ""))}'
+           f' author={quoteattr(model.get("author", ""))} version={quoteattr(model.get("version", ""))}'
+           ' generationTool="kamdtw-fmu modelDescription/generate.py"'
+           ' variableNamingConvention="structured" numberOfEventIndicators="0">',
+           f'  <CoSimulation modelIdentifier={quoteattr(model["name"])}'
+           ' canHandleVariableCommunicationStepSize="true" canNotUseMemoryManagementFunctions="true"'
+           f' canGetAndSetFMUstate="{str(model.get("canGetAndSetFMUstate", False)).lower()}"'
+           f' canSerializeFMUstate="{str(model.get("canSerializeFMUstate", False)).lower()}"'
+           ' providesDirectionalDerivative="false">',
+           '    <SourceFiles>']
+    out += [f'      <File name={quoteattr(src)}/>' for src in model_sources(model, "2.0")]
+    out += ['    </SourceFiles>', '  </CoSimulation>']
+    out += common_elements(model, units)
     out.append('  <ModelVariables>')
     outputs, initial_unknowns = [], []
     for index, v in enumerate(variables, 1):
@@ -290,6 +315,69 @@ def model_description(model: dict, variables: list[Variable], guid: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def model_description_3(model: dict, variables: list[Variable], guid: str) -> str:
+    """The FMI 3.0 modelDescription.xml of the same table: the GUID as instantiationToken, the types
+    as Float64/Int32/Boolean/String elements with the same value references, causalities,
+    variabilities, units and start values, and the ModelStructure of the 2.0 one (outputs without
+    direct feedthrough, see OUTPUT_DEPENDENCIES) by value reference. Its sources are named in
+    sources/buildDescription.xml (build_description)."""
+    units = sorted({"s", *(v.attrs["unit"] for v in variables if "unit" in v.attrs)})
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<fmiModelDescription fmiVersion="3.0"'
+           f' modelName={quoteattr(model["name"])} instantiationToken={quoteattr(guid)}'
+           f' description={quoteattr(model.get("description", ""))}'
+           f' author={quoteattr(model.get("author", ""))} version={quoteattr(model.get("version", ""))}'
+           ' generationTool="kamdtw-fmu modelDescription/generate.py"'
+           ' variableNamingConvention="structured">',
+           f'  <CoSimulation modelIdentifier={quoteattr(model["name"])}'
+           ' canHandleVariableCommunicationStepSize="true"'
+           f' canGetAndSetFMUState="{str(model.get("canGetAndSetFMUstate", False)).lower()}"'
+           f' canSerializeFMUState="{str(model.get("canSerializeFMUstate", False)).lower()}"'
+           ' providesDirectionalDerivative="false" providesAdjointDerivatives="false"'
+           ' hasEventMode="false" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false"/>']
+    out += common_elements(model, units)
+    out.append('  <ModelVariables>')
+    out.append(f'    <Float64 name="time" valueReference="{TIME_VR}" causality="independent" variability="continuous"'
+               ' description="Simulation time" unit="s"/>')
+    outputs, initial_unknowns = [], []
+    for v in variables:
+        element = FMI3_TYPES[v.type]
+        attrs = "".join(f' {k}={quoteattr(val if k in ("unit", "displayUnit") else fmt_value(v, val))}'
+                        for k, val in v.attrs.items())
+        head = (f'    <{element} name={quoteattr(v.name)} valueReference="{v.vr}"'
+                f' causality="{v.causality}" variability="{v.variability}"'
+                f' description={quoteattr(v.description)}{attrs}')
+        if v.type == "String" and v.start is not None:     # FMI 3.0: a String's start is a Start element
+            out += [head + '>', f'      <Start value={quoteattr(fmt_value(v, v.start))}/>', f'    </{element}>']
+        else:
+            start = f' start={quoteattr(fmt_value(v, v.start))}' if v.start is not None else ""
+            out.append(f'{head}{start}/>')
+        if v.causality == "output":
+            outputs.append(v.vr)
+        if v.causality in ("output", "calculatedParameter"):
+            initial_unknowns.append(v.vr)
+    out.append('  </ModelVariables>')
+    out.append('  <ModelStructure>')
+    out += [f'    <Output valueReference="{vr}" dependencies="{OUTPUT_DEPENDENCIES}"/>' for vr in outputs]
+    out += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in initial_unknowns]
+    out.append('  </ModelStructure>')
+    out.append('</fmiModelDescription>')
+    return "\n".join(out) + "\n"
+
+
+def build_description(model: dict) -> str:
+    """FMI 3.0's sources/buildDescription.xml: the C99 files of the binary (as FMI 2.0's SourceFiles),
+    their includes relative to sources/ (the folder itself)."""
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<fmiBuildDescription fmiVersion="3.0">',
+           f'  <BuildConfiguration modelIdentifier={quoteattr(model["name"])}>',
+           '    <SourceFileSet language="C99">']
+    out += [f'      <SourceFile name={quoteattr(src)}/>' for src in model_sources(model, "3.0")]
+    out += ['      <IncludeDirectory name="."/>', '    </SourceFileSet>', '  </BuildConfiguration>',
+            '</fmiBuildDescription>']
+    return "\n".join(out) + "\n"
+
+
 def c_literal(v: Variable, value) -> str:
     if v.type == "Real":
         return repr(float(value))
@@ -305,7 +393,7 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
     lines = [f"/* {name}_variables.h: generated by modelDescription/generate.py from {name}.toml.",
              " * Do not edit: change the table and rebuild. */",
              f"#ifndef {upper}_VARIABLES_H", f"#define {upper}_VARIABLES_H", "",
-             "#include <stddef.h>", '#include "fmi2/fmu_variable.h"', "",
+             "#include <stddef.h>", '#include "layer/fmu_variable.h"', "",
              f'#define {upper}_MODEL_IDENTIFIER "{name}"',
              f'#define {upper}_GUID "{guid}"',
              f"#define {upper}_MAX_JOINTS {max_joints}", "",
@@ -356,11 +444,12 @@ def c_header(model: dict, variables: list[Variable], entries: list[dict], guid: 
 INCLUDE = re.compile(r'^[ \t]*#[ \t]*include[ \t]*"([^"]+)"', re.MULTILINE)
 
 
-def source_files(model: dict, root: Path) -> tuple[list[Path], list[Path]]:
-    """The table's C sources under root, and the headers under root that they include (directly or
-    through other headers), each in a stable order. A listed source that does not exist is an error."""
+def source_files(model: dict, root: Path, fmi_version: str = "2.0") -> tuple[list[Path], list[Path]]:
+    """The C sources under root of the FMU's binary for an FMI version (model_sources), and the headers
+    under root that they include (directly or through other headers), each in a stable order. A listed
+    source that does not exist is an error."""
     sources = []
-    for name in model.get("sources", []):
+    for name in model_sources(model, fmi_version):
         path = root / name
         if not path.is_file():
             raise TableError(f"[model].sources: {name!r} is not a file in {root}")
@@ -379,21 +468,27 @@ def source_files(model: dict, root: Path) -> tuple[list[Path], list[Path]]:
     return sources, headers
 
 
-def cmake_sources(table_path: Path, root: Path) -> str:
+def cmake_sources(table_path: Path, root: Path, fmi_version: str = "2.0") -> str:
     with open(table_path, "rb") as fh:
         model, _, _ = expand(tomllib.load(fh))
-    sources, headers = source_files(model, root)
+    sources, headers = source_files(model, root, fmi_version)
     return ";".join(["SOURCES", *map(Path.as_posix, sources), "HEADERS", *map(Path.as_posix, headers)])
 
 
-def generate(table_path: Path) -> tuple[str, str]:
+def generate(table_path: Path, fmi_version: str = "2.0") -> tuple[str, str, str | None]:
+    """The modelDescription.xml of the FMI version, the C header (the same for both versions) and,
+    for FMI 3.0, sources/buildDescription.xml (None for FMI 2.0, whose XML names the sources)."""
     with open(table_path, "rb") as fh:
         table = tomllib.load(fh)
     model, variables, entries = expand(table)
-    # The GUID is a hash of the interface, so it changes exactly when the interface does.
+    # The GUID is a hash of the interface, so it changes exactly when the interface does; the FMI 3.0
+    # FMU has the same (its instantiationToken), as its binary is compiled with the same header.
     digest = hashlib.sha256(model_description(model, variables, "").encode()).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
-    return model_description(model, variables, guid), c_header(model, variables, entries, guid)
+    header = c_header(model, variables, entries, guid)
+    if fmi_version == "3.0":
+        return model_description_3(model, variables, guid), header, build_description(model)
+    return model_description(model, variables, guid), header, None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -401,19 +496,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("table", type=Path)
     parser.add_argument("--xml", type=Path)
     parser.add_argument("--header", type=Path)
+    parser.add_argument("--build-description", type=Path,
+                        help="FMI 3.0: write sources/buildDescription.xml here")
+    parser.add_argument("--fmi-version", choices=sorted(FRONT_ENDS), default="2.0",
+                        help="the FMI version of --xml and --cmake-sources (default 2.0)")
     parser.add_argument("--cmake-sources", type=Path, metavar="SOURCE_ROOT",
                         help="print the table's sources and the headers they include, as a CMake list")
     args = parser.parse_args(argv)
     try:
         if args.cmake_sources is not None:
-            print(cmake_sources(args.table, args.cmake_sources))
+            print(cmake_sources(args.table, args.cmake_sources, args.fmi_version))
             return 0
-        xml, header = generate(args.table)
+        if args.build_description is not None and args.fmi_version != "3.0":
+            raise TableError("--build-description is FMI 3.0's (give --fmi-version 3.0)")
+        xml, header, build = generate(args.table, args.fmi_version)
     except (TableError, tomllib.TOMLDecodeError, OSError) as exc:
         print(f"{args.table}: {exc}", file=sys.stderr)
         return 1
-    for path, text in ((args.xml, xml), (args.header, header)):
-        if path is None:
+    for path, text in ((args.xml, xml), (args.header, header), (args.build_description, build)):
+        if path is None or text is None:
             continue
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.exists() or path.read_text() != text:  # keep mtimes for incremental builds

@@ -5,6 +5,10 @@ in ``modelDescription/``), ``binaries/<platform>/<Model>.<so|dylib|dll>`` (the F
 the platform it was built on, e.g. ``linux64``, ``darwin64``, ``win64``) and ``sources/`` so that
 ``fmpy compile`` can rebuild the binary for another platform. ``build(..., platforms=...)`` adds
 binaries for other platforms, cross-compiled from the same sources (harness/fmi/platforms.py).
+
+The FMI 3.0 FMUs, from the same tables and sources, have their trees in ``harness/_fmu/fmi3/<Model>/``
+(binaries in FMI 3.0's folders, e.g. ``x86_64-linux``; ``sources/buildDescription.xml``): every
+function here takes ``fmi_version="3.0"`` for them.
 """
 from __future__ import annotations
 
@@ -24,6 +28,9 @@ from .platforms import cross_compile
 
 PACKAGE = Path(__file__).resolve().parent.parent
 FMU_NAMES = ("KaMdtwDetector", "RobotDynamics")
+FMI_VERSIONS = ("2.0", "3.0")
+# Where an FMI version's trees are in fmu_trees().
+_TREES = {"2.0": ".", "3.0": "fmi3"}
 
 
 @cache
@@ -48,15 +55,45 @@ def fmu_trees() -> Path:
     return Path(os.environ.get("KAMDTW_FMU_TREES") or installed_path("_fmu"))
 
 
-def fmu_tree(name: str) -> Path:
-    """The unpacked tree of FMU `name` (its modelDescription.xml and binaries) to zip into a file."""
-    tree = fmu_trees() / name
+def fmu_tree(name: str, fmi_version: str = "2.0") -> Path:
+    """The unpacked tree of FMU `name` for an FMI version (its modelDescription.xml and binaries) to
+    zip into a file."""
     if name not in FMU_NAMES:
         raise ValueError(f"unknown FMU {name!r}: known are {', '.join(FMU_NAMES)}")
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"unknown FMI version {fmi_version!r}: known are {', '.join(FMI_VERSIONS)}")
+    tree = fmu_trees() / _TREES[fmi_version] / name
     if not (tree / "modelDescription.xml").exists():
         raise FileNotFoundError(f"{tree} is missing: the package was installed without its compiled FMUs "
                                 "(install it with 'pip install .')")
     return tree
+
+
+# An FMI 3.0 variable's element names its type; FMI 2.0's is the child of its ScalarVariable.
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def _variables(root: ET.Element) -> Iterable[tuple[ET.Element, str, ET.Element]]:
+    """(variable element, its type as FMI 2.0 names it, the element that takes its start) of a
+    modelDescription of either FMI version."""
+    if root.get("fmiVersion", "").startswith("3."):
+        variables = root.find("ModelVariables")
+        for element in variables if variables is not None else ():
+            yield element, _FMI3_TYPES.get(element.tag, element.tag), element
+    else:
+        for sv in root.iter("ScalarVariable"):
+            typed = next(iter(sv))
+            yield sv, typed.tag, typed
+
+
+def _set_start(element: ET.Element, kind: str, value: str) -> None:
+    """FMI 3.0's String start is a Start child; every other start is an attribute."""
+    if kind == "String" and element.tag == "String":
+        for child in list(element):
+            element.remove(child)
+        ET.SubElement(element, "Start", value=value)
+    else:
+        element.set("start", value)
 
 
 def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, str]:
@@ -69,24 +106,23 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
     root = ET.fromstring(text)
     remaining = dict(start_values)
     lines = ["# start values of this packaged FMU (the same as in modelDescription.xml)"]
-    for sv in root.iter("ScalarVariable"):
-        name = sv.get("name")
+    for variable, kind, elem in _variables(root):
+        name = variable.get("name")
         if name in remaining:
             value = remaining.pop(name)
-            if sv.get("causality") not in ("parameter", "input"):
+            if variable.get("causality") not in ("parameter", "input"):
                 raise ValueError(f"start value for {name}: only parameters and inputs take start values")
-            elem = next(iter(sv))
-            if elem.tag == "Boolean":
+            if kind == "Boolean":
                 value = "true" if value else "false"
-            elif elem.tag == "Real":
+            elif kind == "Real":
                 if not math.isfinite(float(value)):      # the FMU takes finite Reals only, and so does the XML
                     raise ValueError(f"start value for {name}: {float(value)!r} is not finite")
                 value = repr(float(value))
-            elif elem.tag == "Integer":
+            elif kind == "Integer":
                 value = str(int(value))
             elif any(c in str(value) for c in "\n\r\0"):      # the FMU reads startValues.txt line by line
                 raise ValueError(f"start value for {name}: a string start value cannot span lines or hold a NUL byte")
-            elem.set("start", str(value))
+            _set_start(elem, kind, str(value))
             lines.append(f"{name} = {value}")
     if remaining:
         raise ValueError(f"start values for unknown variables: {', '.join(sorted(remaining))}")
@@ -104,7 +140,8 @@ def _variant_guid(xml: bytes, start_file: str, resources: dict) -> bytes:
         digest.update(res_name.encode() + b"\0")
         digest.update(bytes(content) if isinstance(content, (bytes, bytearray)) else Path(content).read_bytes())
     root = ET.fromstring(xml)
-    root.set("guid", f"{root.get('guid')}+{digest.hexdigest()[:16]}")
+    key = "instantiationToken" if root.get("fmiVersion", "").startswith("3.") else "guid"
+    root.set(key, f"{root.get(key)}+{digest.hexdigest()[:16]}")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
@@ -120,16 +157,16 @@ def _with_experiment(xml: bytes, experiment: dict) -> bytes:
 
 def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = None, resources: dict | None = None,
               start_values: dict | None = None, experiment: dict | None = None,
-              binaries: Mapping[str, os.PathLike | str] | None = None) -> Path:
-    """Write ``out_dir/<name>.fmu``.
+              binaries: Mapping[str, os.PathLike | str] | None = None, fmi_version: str = "2.0") -> Path:
+    """Write ``out_dir/<name>.fmu`` (of FMI version fmi_version: "2.0" or "3.0").
 
     resources: {name in resources/: path or bytes} bundled with the FMU (e.g. a taught reference);
     start_values: {variable name: value} replacing the table's start values (e.g. thresholds);
     experiment: DefaultExperiment attributes replacing the table's (e.g. {"stopTime": a cycle's length});
-    binaries: {FMI 2.0 folder: shared library} carried as ``binaries/<folder>/`` in place of the
-    tree's folder of that name, if it has one (e.g. cross_compile's).
+    binaries: {binaries folder of the FMI version: shared library} carried as ``binaries/<folder>/`` in
+    place of the tree's folder of that name, if it has one (e.g. cross_compile's).
     """
-    tree = fmu_tree(name)
+    tree = fmu_tree(name, fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / (filename or f"{name}.fmu")
@@ -161,13 +198,16 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     return target
 
 
-def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES, platforms: Iterable[str] = ()) -> list[Path]:
-    """Build every FMU of the project into out_dir, with the binaries of this platform and, cross-compiled
-    with zig, of ``platforms`` (FMI 2.0 folders: linux64, win64, darwin64; see harness/fmi/platforms.py),
-    which replace this platform's own folder where they name it (linux64: the glibc 2.17 build)."""
+def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES, platforms: Iterable[str] = (),
+          fmi_version: str = "2.0") -> list[Path]:
+    """Build every FMU of the project for an FMI version into out_dir, with the binaries of this platform
+    and, cross-compiled with zig, of ``platforms`` (linux64, win64, darwin64; see harness/fmi/platforms.py,
+    which names their folders in either FMI version), which replace this platform's own folder where they
+    name it (linux64: the glibc 2.17 build)."""
     names, platforms = list(names), list(platforms)
     if not platforms:
-        return [build_fmu(name, out_dir) for name in names]
+        return [build_fmu(name, out_dir, fmi_version=fmi_version) for name in names]
     with tempfile.TemporaryDirectory(prefix="kamdtw-platforms-") as work:
-        binaries = cross_compile({name: fmu_tree(name) for name in names}, platforms, Path(work))
-        return [build_fmu(name, out_dir, binaries=binaries[name]) for name in names]
+        binaries = cross_compile({name: fmu_tree(name, fmi_version) for name in names}, platforms, Path(work),
+                                 fmi_version=fmi_version)
+        return [build_fmu(name, out_dir, binaries=binaries[name], fmi_version=fmi_version) for name in names]

@@ -12,6 +12,11 @@ FMI 2.0 headers fmpy ships. One FMU can then carry:
   Reference FMUs' build) load ``darwin64`` too, so both architectures go into one file, as Apple's
   ``lipo`` makes it (written here: the fat header is 20 bytes a slice).
 
+The FMI 3.0 FMUs (``fmi_version="3.0"``) are built from their trees' sources the same way, against
+fmpy's FMI 3.0 headers, into FMI 3.0's folders: ``x86_64-linux``, ``x86_64-windows``, and for darwin64
+two folders of thin dylibs, ``x86_64-darwin`` and ``aarch64-darwin`` (FMI 3.0 names a folder per
+architecture). The platforms keep their FMI 2.0 names as the CLI's ``--platforms`` takes them.
+
 Every build is compiled with ``-ffp-contract=off``: no multiply-add is fused (x86_64's baseline has
 no FMA, arm64's has, and clang would fuse there by default), so each platform's binary rounds the
 same operations as the native one.
@@ -36,17 +41,20 @@ OLDEST_MACOS = "11.0"
 
 @dataclass(frozen=True)
 class Platform:
-    """An FMI 2.0 binaries folder and the zig targets that fill it (several: one universal Mach-O)."""
+    """An FMI 2.0 binaries folder and the zig targets that fill it (several: one universal Mach-O),
+    and the FMI 3.0 folder of each of those targets' binaries."""
 
     folder: str
     zig_targets: tuple[str, ...]
     extension: str
+    fmi3_folders: tuple[str, ...]
 
 
 PLATFORMS: dict[str, Platform] = {p.folder: p for p in (
-    Platform("linux64", (f"x86_64-linux-gnu.{OLDEST_GLIBC}",), ".so"),
-    Platform("win64", ("x86_64-windows-gnu",), ".dll"),
-    Platform("darwin64", (f"x86_64-macos.{OLDEST_MACOS}", f"aarch64-macos.{OLDEST_MACOS}"), ".dylib"),
+    Platform("linux64", (f"x86_64-linux-gnu.{OLDEST_GLIBC}",), ".so", ("x86_64-linux",)),
+    Platform("win64", ("x86_64-windows-gnu",), ".dll", ("x86_64-windows",)),
+    Platform("darwin64", (f"x86_64-macos.{OLDEST_MACOS}", f"aarch64-macos.{OLDEST_MACOS}"), ".dylib",
+             ("x86_64-darwin", "aarch64-darwin")),
 )}
 
 # The native build's (CMakeLists.txt) flags, and -ffp-contract=off (see above); -g0: no debug info
@@ -79,14 +87,19 @@ def zig_command() -> list[str]:
     return [sys.executable, "-m", "ziglang"]
 
 
-def fmi2_headers() -> Path:
-    """The FMI 2.0 headers fmpy ships (as the native build uses)."""
+def fmi_headers() -> Path:
+    """The FMI 2.0 and 3.0 headers fmpy ships (as the native build uses)."""
     import fmpy
     return Path(fmpy.__file__).parent / "c-code"
 
 
 def source_files(tree: Path) -> list[Path]:
-    """The C files of an FMU tree's SourceFiles (its modelDescription.xml), in sources/."""
+    """The C files of an FMU tree's SourceFiles (its modelDescription.xml; FMI 3.0: the SourceFiles of
+    sources/buildDescription.xml), in sources/."""
+    build_description = tree / "sources" / "buildDescription.xml"
+    if build_description.exists():
+        root = ET.parse(build_description).getroot()
+        return [tree / "sources" / f.get("name", "") for f in root.iter("SourceFile")]
     root = ET.parse(tree / "modelDescription.xml").getroot()
     return [tree / "sources" / f.get("name", "") for f in root.iter("File")]
 
@@ -106,7 +119,7 @@ def compile_shared_library(tree: Path, zig_target: str, out: Path, *, defines: S
     with tempfile.TemporaryDirectory(prefix="zig-") as work:   # zig writes .pdb and .lib beside its output
         built = Path(work) / out.name
         command = [*zig_command(), "cc", "-target", zig_target, *COMPILE_FLAGS, *(f"-D{d}" for d in defines),
-                   "-shared", "-I", str(tree / "sources"), "-I", str(fmi2_headers()),
+                   "-shared", "-I", str(tree / "sources"), "-I", str(fmi_headers()),
                    *map(str, source_files(tree)), "-lm", "-o", str(built)]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
@@ -145,9 +158,10 @@ def universal_macho(slices: Sequence[bytes]) -> bytes:
 
 
 def cross_compile(trees: Mapping[str, Path], platforms: Iterable[str], out_dir: Path,
-                  *, jobs: int | None = None) -> dict[str, dict[str, Path]]:
+                  *, jobs: int | None = None, fmi_version: str = "2.0") -> dict[str, dict[str, Path]]:
     """Build each FMU tree's binary for each platform into ``out_dir/<FMU>/<folder>/<Model><ext>``,
-    the zig invocations ``jobs`` at a time (default: the CPUs); returns {FMU: {folder: binary}}."""
+    the zig invocations ``jobs`` at a time (default: the CPUs); returns {FMU: {folder: binary}}, the
+    folders those of the FMI version (FMI 3.0: one a zig target, no universal Mach-O)."""
     out_dir = Path(out_dir)
     chosen = [PLATFORMS[name] for name in platforms]
     work = [(name, tree, platform, target) for name, tree in trees.items() for platform in chosen
@@ -164,6 +178,13 @@ def cross_compile(trees: Mapping[str, Path], platforms: Iterable[str], out_dir: 
     for name, tree in trees.items():
         identifier = model_identifier(tree)
         for platform in chosen:
+            if fmi_version == "3.0":
+                for zig_target, folder in zip(platform.zig_targets, platform.fmi3_folders):
+                    target = out_dir / name / folder / f"{identifier}{platform.extension}"
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(built[(name, platform.folder, zig_target)], target)
+                    result.setdefault(name, {})[folder] = target
+                continue
             target = out_dir / name / platform.folder / f"{identifier}{platform.extension}"
             target.parent.mkdir(parents=True, exist_ok=True)
             slices = [built[(name, platform.folder, t)] for t in platform.zig_targets]

@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_internal.h"           /* fmu_state_seal: forged states with a valid checksum */
+#include "layer/fmu_internal.h"           /* fmu_state_seal: forged states with a valid checksum */
 #include "fuzz_support.h"
 
 static double take_double(Bytes *b)

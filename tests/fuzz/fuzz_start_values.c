@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_layer.h"
+#include "layer/fmu_layer.h"
 #include "fuzz_support.h"
 
 static char folder[] = "/tmp/fuzz_start_values_XXXXXX";

@@ -13,7 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_internal.h"           /* fmu_state_seal, and the model's state size */
+#include "layer/fmu_internal.h"           /* fmu_state_seal, and the model's state size */
 #include "fuzz_support.h"
 
 static const FmuVariable *variable(const char *name)

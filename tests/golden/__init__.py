@@ -187,10 +187,14 @@ TRACES = {trace.model: trace for trace in (DETECTOR, ROBOT)}
 
 
 # ---------------------------------------------------------------- CSV files
+# The FMI 3.0 FMUs' types as the traces (and FMI 2.0) name them.
+FMI2_TYPE_OF = {"Float64": "Real", "Int32": "Integer"}
+
+
 def variable_types(fmu: Path) -> dict[str, str]:
-    """{variable name: FMI type (Real, Integer, Boolean, String)} of an FMU file."""
+    """{variable name: FMI 2.0 type (Real, Integer, Boolean, String)} of an FMU file of either FMI version."""
     from fmpy import read_model_description
-    return {v.name: v.type for v in read_model_description(str(fmu)).modelVariables}
+    return {v.name: FMI2_TYPE_OF.get(v.type, v.type) for v in read_model_description(str(fmu)).modelVariables}
 
 
 def cell(value: object, kind: str) -> str:

@@ -4,6 +4,10 @@
 
 #include <stddef.h>
 
+/* FMI 3.0's independent variable, time: this value reference in every FMU, never one of a table's
+ * variables (modelDescription/generate.py, TIME_VR). */
+#define FMU_TIME_VR 0u
+
 typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN, FMU_STRING } FmuType;
 typedef enum { FMU_PARAMETER, FMU_CALCULATED_PARAMETER, FMU_INPUT, FMU_OUTPUT, FMU_LOCAL } FmuCausality;
 typedef enum { FMU_CONSTANT, FMU_FIXED, FMU_TUNABLE, FMU_DISCRETE, FMU_CONTINUOUS } FmuVariability;

@@ -4,7 +4,7 @@
  * Its lines follow the project's text files (common/text_file.h): LF or CRLF line ends, blank lines
  * and '#' comment lines skipped, a NUL byte refused. They are applied at instantiation, so an FMU
  * behaves as its XML says whether or not the master sets start values itself. */
-#include "fmi2/fmu_internal.h"
+#include "layer/fmu_internal.h"
 
 #include "common/decimal.h"
 #include "common/text_file.h"
@@ -58,7 +58,7 @@ static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *li
     value = text_trim(eq + 1);
     v = find_by_name(fmu->model, name);
     if (v == NULL || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) {
-        fmu_log(fmu, fmi2Error, NULL, "%s line %ld: %s is not a parameter or input of %s", path, line_no, name,
+        fmu_log(fmu, FMU_ERROR, NULL, "%s line %ld: %s is not a parameter or input of %s", path, line_no, name,
                 fmu->model->model_identifier);
         return -1;
     }
@@ -83,7 +83,7 @@ static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *li
     } else {
         char **dst = (char **)fmu_slot(fmu, v), *copy = (char *)malloc(strlen(value) + 1);
         if (copy == NULL) {
-            fmu_log(fmu, fmi2Error, NULL, "%s line %ld: out of memory for %s", path, line_no, name);
+            fmu_log(fmu, FMU_ERROR, NULL, "%s line %ld: out of memory for %s", path, line_no, name);
             return -1;
         }
         strcpy(copy, value);
@@ -92,7 +92,7 @@ static int apply_line(FmuInstance *fmu, const char *path, long line_no, char *li
     }
     return 0;
 bad:
-    fmu_log(fmu, fmi2Error, NULL, "%s line %ld: expected 'name = value' with a value of the variable's type",
+    fmu_log(fmu, FMU_ERROR, NULL, "%s line %ld: expected 'name = value' with a value of the variable's type",
             path, line_no);
     return -1;
 }
@@ -108,7 +108,7 @@ int fmu_apply_start_values(FmuInstance *fmu)
         return 0;                                /* a plain FMU: instantiate refuses a packaged one */
     path = (char *)malloc(strlen(fmu->resource_dir) + sizeof name);
     if (path == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "out of memory for the path of resources/startValues.txt");
+        fmu_log(fmu, FMU_ERROR, NULL, "out of memory for the path of resources/startValues.txt");
         return -1;
     }
     strcpy(path, fmu->resource_dir);
@@ -120,14 +120,14 @@ int fmu_apply_start_values(FmuInstance *fmu)
         if (missing && !fmu->packaged)
             return 0;                            /* a plain FMU: the table's start values hold */
         if (missing)
-            fmu_log(fmu, fmi2Error, NULL, "%s is a packaged variant whose start values are in its resources "
+            fmu_log(fmu, FMU_ERROR, NULL, "%s is a packaged variant whose start values are in its resources "
                     "folder, but %s", fmu->model->model_identifier, err);
         else
-            fmu_log(fmu, fmi2Error, NULL, "%s", err);
+            fmu_log(fmu, FMU_ERROR, NULL, "%s", err);
         return -1;
     }
     if (text_refuse_nul(text, size, "start values file", shown, err, sizeof err) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "%s", err);
+        fmu_log(fmu, FMU_ERROR, NULL, "%s", err);
         free(text);
         return -1;
     }
@@ -135,7 +135,7 @@ int fmu_apply_start_values(FmuInstance *fmu)
     while (rc == 0 && (line = text_next_line(&cursor, &lone_cr)) != NULL) {
         line_no++;
         if (lone_cr) {
-            fmu_log(fmu, fmi2Error, NULL, "%s line %ld: a carriage return not followed by a line feed (lines end "
+            fmu_log(fmu, FMU_ERROR, NULL, "%s line %ld: a carriage return not followed by a line feed (lines end "
                     "with LF or CRLF)", shown, line_no);
             rc = -1;
         } else if (!text_is_skipped(line)) {

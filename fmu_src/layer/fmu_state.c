@@ -1,10 +1,11 @@
-/* fmu_state.c: FMU state, the fmi2Get/Set/Free/Serialize/DeSerializeFMUstate functions (see
- * fmu_internal.h). */
-#include "fmi2/fmu_internal.h"
+/* fmu_state.c: FMU state, what the Get/Set/Free/Serialize/DeserializeFMUstate functions of each FMI
+ * version do (see fmu_internal.h). */
+#include "layer/fmu_internal.h"
 
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -85,24 +86,23 @@ static size_t strings_size(const FmuInstance *fmu)
 static int can_snapshot(FmuInstance *fmu, const char *function)
 {
     if (fmu->model->state_save == NULL || fmu->model->state_restore == NULL || fmu->model->state_size == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "%s is not supported by %s", function, fmu->model->model_identifier);
+        fmu_log(fmu, FMU_ERROR, NULL, "%s is not supported by %s", function, fmu->model->model_identifier);
         return 0;
     }
     return 1;
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+FmuStatus fmu_state_get(FmuInstance *fmu, void **state, const char *function)
 {
-    FmuInstance *fmu = fmu_instance(c);
     StateHeader h;
     StateBlob *blob;
     unsigned char *at;
     size_t i, total;
-    if (!fmu_check_state(fmu, "fmi2GetFMUstate", S_INST | S_INIT | S_STEP | S_TERM) || !can_snapshot(fmu, "fmi2GetFMUstate"))
-        return fmi2Error;
+    if (!fmu_check_state(fmu, function, S_INST | S_INIT | S_STEP | S_TERM) || !can_snapshot(fmu, function))
+        return FMU_ERROR;
     if (state == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: NULL state pointer");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: NULL state pointer", function);
+        return FMU_ERROR;
     }
     memset(&h, 0, sizeof h);
     memcpy(h.magic, STATE_MAGIC, sizeof h.magic);
@@ -117,8 +117,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     total = sizeof h + h.variables_size + h.strings_size + h.model_size + CHECKSUM_SIZE;
     blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + total);
     if (blob == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2GetFMUstate: out of memory for %u bytes", (unsigned)total);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: out of memory for %u bytes", function, (unsigned)total);
+        return FMU_ERROR;
     }
     blob->size = total;
     at = blob->bytes;
@@ -147,7 +147,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     if (*state != NULL)
         free(*state);
     *state = blob;
-    return fmi2OK;
+    return FMU_OK;
 }
 
 /* Checks a block's header, sizes and (if sealed, for bytes from outside) checksum into *out;
@@ -158,12 +158,12 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
     StateHeader h;
     size_t rest;
     if (bytes == NULL || size < sizeof h + CHECKSUM_SIZE) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state is %s", function, bytes == NULL ? "NULL" : "truncated");
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state is %s", function, bytes == NULL ? "NULL" : "truncated");
         return 0;
     }
     memcpy(&h, bytes, sizeof h);
     if (memcmp(h.magic, STATE_MAGIC, sizeof h.magic) != 0 || strncmp(h.guid, fmu->model->guid, sizeof h.guid) != 0) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: not a state of %s (GUID %s)", function, fmu->model->model_identifier,
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: not a state of %s (GUID %s)", function, fmu->model->model_identifier,
                 fmu->model->guid);
         return 0;
     }
@@ -171,23 +171,23 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
     if (h.variables_size != fmu->model->variables_size || h.variables_size > rest ||
         h.strings_size > rest - h.variables_size || h.model_size != rest - h.variables_size - h.strings_size ||
         h.fmu_state < 0 || h.fmu_state > FMU_STATE_TERMINATED) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's sizes are inconsistent (corrupt or from another build)", function);
         return 0;
     }
     if (sealed && !is_sealed(bytes, size)) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's checksum does not match its %lu bytes (corrupt state)", function,
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's checksum does not match its %lu bytes (corrupt state)", function,
                 (unsigned long)size);
         return 0;
     }
     /* the model's workspace exists exactly from initialization until the instance is reset or freed */
     if (h.has_model != (h.fmu_state == FMU_STATE_STEP_COMPLETE || h.fmu_state == FMU_STATE_TERMINATED) ||
         (h.has_model == 0 && h.model_size != 0)) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's FMI state (%d) does not match its workspace (corrupt state)",
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's FMI state (%d) does not match its workspace (corrupt state)",
                 function, h.fmu_state);
         return 0;
     }
     if (!isfinite(h.time) || !isfinite(h.start_time)) {
-        fmu_log(fmu, fmi2Error, NULL, "%s: the state's time is not finite (corrupt state)", function);
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's time is not finite (corrupt state)", function);
         return 0;
     }
     *out = h;
@@ -195,8 +195,10 @@ static int check_blob(FmuInstance *fmu, const unsigned char *bytes, size_t size,
 }
 
 /* The saved variables obey the table's ranges and Booleans are 0 or 1, or the state is corrupt. */
-static int check_variables(FmuInstance *fmu, const unsigned char *saved)
+static int check_variables(FmuInstance *fmu, const unsigned char *saved, const char *function)
 {
+    char where[80];
+    snprintf(where, sizeof where, "%s (corrupt state?)", function);
     size_t i;
     for (i = 0; i < fmu->model->n_variables; i++) {
         const FmuVariable *v = &fmu->model->variables[i];
@@ -208,20 +210,21 @@ static int check_variables(FmuInstance *fmu, const unsigned char *saved)
             memcpy(&iv, saved + v->offset, sizeof iv);
             value = iv;
             if (v->type == FMU_BOOLEAN && iv != 0 && iv != 1) {
-                fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: %s = %d is not a Boolean (corrupt state)", v->name, iv);
+                fmu_log(fmu, FMU_ERROR, NULL, "%s: %s = %d is not a Boolean (corrupt state)", function, v->name, iv);
                 return 0;
             }
         } else {
             continue;
         }
-        if (v->type != FMU_BOOLEAN && !fmu_in_range(fmu, v, value, "fmi2SetFMUstate (corrupt state?)"))
+        if (v->type != FMU_BOOLEAN && !fmu_in_range(fmu, v, value, where))
             return 0;
     }
     return 1;
 }
 
 /* The state's strings as fresh copies (n of them, into copies); 0 (logged, nothing kept) if corrupt. */
-static int copy_strings(FmuInstance *fmu, const unsigned char *at, size_t size, char **copies, size_t max)
+static int copy_strings(FmuInstance *fmu, const unsigned char *at, size_t size, char **copies, size_t max,
+                        const char *function)
 {
     const unsigned char *end = at + size;
     size_t i, n = 0;
@@ -240,34 +243,32 @@ static int copy_strings(FmuInstance *fmu, const unsigned char *at, size_t size, 
     if (i < fmu->model->n_variables || at != end) {
         while (n > 0)
             free(copies[--n]);
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SetFMUstate: the state's strings are corrupt");
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: the state's strings are corrupt", function);
         return 0;
     }
     return 1;
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+FmuStatus fmu_state_set(FmuInstance *fmu, const void *state, const char *function)
 {
-    FmuInstance *fmu = fmu_instance(c);
     const StateBlob *blob = (const StateBlob *)state;
     StateHeader h;
     const unsigned char *at, *end;
     size_t i;
-    if (!fmu_check_state(fmu, "fmi2SetFMUstate", S_INST | S_INIT | S_STEP | S_TERM | S_ERR) ||
-        !can_snapshot(fmu, "fmi2SetFMUstate"))
-        return fmi2Error;
-    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, 0, "fmi2SetFMUstate", &h))
-        return fmi2Error;
+    if (!fmu_check_state(fmu, function, S_ANY) || !can_snapshot(fmu, function))
+        return FMU_ERROR;
+    if (!check_blob(fmu, blob ? blob->bytes : NULL, blob ? blob->size : 0, 0, function, &h))
+        return FMU_ERROR;
     /* checked before anything changes, so that a refused state leaves the instance as it was */
-    if (!check_variables(fmu, blob->bytes + sizeof h))
-        return fmi2Error;
+    if (!check_variables(fmu, blob->bytes + sizeof h, function))
+        return FMU_ERROR;
     at = blob->bytes + sizeof h + h.variables_size;
     end = at + h.strings_size;
     {
         char *copies[64];
         size_t n;
-        if (!copy_strings(fmu, at, h.strings_size, copies, 64))
-            return fmi2Error;
+        if (!copy_strings(fmu, at, h.strings_size, copies, 64, function))
+            return FMU_ERROR;
         fmu_release_model(fmu);
         fmu_free_strings(fmu);
         memcpy(fmu->variables, blob->bytes + sizeof h, h.variables_size);
@@ -281,68 +282,64 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     fmu->start_time = h.start_time;
     fmu->state = (FmuState)h.fmu_state;
     if (h.has_model) {
-        fmi2Status status = fmu->model->state_restore(fmu, end, h.model_size);
-        if (status > fmi2Warning) {
+        FmuStatus status = fmu->model->state_restore(fmu, end, h.model_size);
+        if (status > FMU_WARNING) {
             fmu_release_model(fmu);
             fmu->state = FMU_STATE_ERROR;
             return status;
         }
     }
-    return fmi2OK;
+    return FMU_OK;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+void fmu_state_free(void **state)
 {
-    (void)c;
     if (state != NULL) {
         free(*state);
         *state = NULL;
     }
-    return fmi2OK;
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+FmuStatus fmu_state_size(FmuInstance *fmu, const void *state, size_t *size, const char *function)
 {
-    FmuInstance *fmu = fmu_instance(c);
     if (fmu == NULL || state == NULL || size == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializedFMUstateSize: NULL argument");
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: NULL argument", function);
+        return FMU_ERROR;
     }
     *size = ((const StateBlob *)state)->size;
-    return fmi2OK;
+    return FMU_OK;
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+FmuStatus fmu_state_serialize(FmuInstance *fmu, const void *state, unsigned char *bytes, size_t size,
+                              const char *function)
 {
-    FmuInstance *fmu = fmu_instance(c);
     const StateBlob *blob = (const StateBlob *)state;
     if (fmu == NULL || blob == NULL || bytes == NULL || size < blob->size) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2SerializeFMUstate: NULL argument or a buffer of %u bytes for %u",
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: NULL argument or a buffer of %u bytes for %u", function,
                 (unsigned)size, blob ? (unsigned)blob->size : 0u);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     memcpy(bytes, blob->bytes, blob->size);
-    fmu_state_seal((unsigned char *)bytes, blob->size);
-    return fmi2OK;
+    fmu_state_seal(bytes, blob->size);
+    return FMU_OK;
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
+FmuStatus fmu_state_deserialize(FmuInstance *fmu, const unsigned char *bytes, size_t size, void **state,
+                                const char *function)
 {
-    FmuInstance *fmu = fmu_instance(c);
     StateBlob *blob;
     StateHeader h;
-    if (fmu == NULL || state == NULL ||
-        !check_blob(fmu, (const unsigned char *)bytes, size, 1, "fmi2DeSerializeFMUstate", &h))
-        return fmi2Error;
+    if (fmu == NULL || state == NULL || !check_blob(fmu, bytes, size, 1, function, &h))
+        return FMU_ERROR;
     blob = (StateBlob *)malloc(offsetof(StateBlob, bytes) + size);
     if (blob == NULL) {
-        fmu_log(fmu, fmi2Error, NULL, "fmi2DeSerializeFMUstate: out of memory for %u bytes", (unsigned)size);
-        return fmi2Error;
+        fmu_log(fmu, FMU_ERROR, NULL, "%s: out of memory for %u bytes", function, (unsigned)size);
+        return FMU_ERROR;
     }
     blob->size = size;
     memcpy(blob->bytes, bytes, size);
     if (*state != NULL)
         free(*state);
     *state = blob;
-    return fmi2OK;
+    return FMU_OK;
 }
