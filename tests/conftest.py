@@ -105,6 +105,14 @@ def fmu_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory):
+    """Both FMI 3.0 FMUs, as `kamdtw build --fmi-version 3` writes them."""
+    out = tmp_path_factory.mktemp("fmus3")
+    build(out, fmi_version="3.0")
+    return out
+
+
+@pytest.fixture(scope="session")
 def detector_fmu(fmu_dir):
     return fmu_dir / "KaMdtwDetector.fmu"
 

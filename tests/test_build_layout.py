@@ -1,5 +1,6 @@
-"""The C build: each FMU's sources come from one list, its variable table's [model].sources, which
-also names the SourceFiles of its modelDescription.xml and what its sources/ folder holds."""
+"""The C build: each FMU's sources come from one list, its FMI version's front end and its variable
+table's [model].sources, which also names the SourceFiles of its modelDescription.xml (FMI 3.0: of
+sources/buildDescription.xml) and what its sources/ folder holds."""
 import re
 import shutil
 import subprocess
@@ -14,6 +15,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ("KaMdtwDetector", "RobotDynamics")
+
+
+FRONT_ENDS = {"2.0": "fmi2/fmi2_functions.c", "3.0": "fmi3/fmi3_functions.c"}
 
 
 def table_sources(name: str) -> list[str]:
@@ -35,16 +39,22 @@ def configure(project: Path, build: Path) -> subprocess.CompletedProcess:
                            f"-DPython_EXECUTABLE={sys.executable}"], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.parametrize("fmi_version", sorted(FRONT_ENDS))
 @pytest.mark.parametrize("name", FMUS)
-def test_fmu_sources_are_the_tables_list(name, fmu_dir):
-    """The packaged FMU's SourceFiles are the table's list; sources/ holds those files, the headers
-    they include (found by following the quote includes here, independently of the build) and the
-    generated variables header, and nothing else."""
-    listed = table_sources(name)
-    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as zf:
+def test_fmu_sources_are_the_tables_list(name, fmi_version, fmu_dir, fmu3_dir):
+    """The packaged FMU's SourceFiles are its FMI version's front end and the table's list; sources/
+    holds those files, the headers they include (found by following the quote includes here,
+    independently of the build) and the generated variables header (FMI 3.0: and buildDescription.xml),
+    and nothing else. Neither version's FMU carries the other's front end."""
+    listed = [FRONT_ENDS[fmi_version], *table_sources(name)]
+    with zipfile.ZipFile((fmu_dir if fmi_version == "2.0" else fmu3_dir) / f"{name}.fmu") as zf:
         names = {n[len("sources/"):] for n in zf.namelist() if n.startswith("sources/") and not n.endswith("/")}
-        md = ET.fromstring(zf.read("modelDescription.xml"))
-    assert [f.get("name") for f in md.iter("File")] == listed
+        if fmi_version == "2.0":
+            files = ET.fromstring(zf.read("modelDescription.xml")).iter("File")
+        else:
+            files = ET.fromstring(zf.read("sources/buildDescription.xml")).iter("SourceFile")
+            names.remove("buildDescription.xml")
+    assert [f.get("name") for f in files] == listed
     wanted, pending = set(listed), list(listed)
     while pending:
         text = (ROOT / "fmu_src" / pending.pop()).read_text()

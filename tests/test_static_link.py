@@ -41,7 +41,7 @@ def host(fmu_dir, tmp_path_factory):
                             str(tree / "sources" / source), "-o", str(obj)], check=True)
             objects.append(obj)
             all_symbols[name] += defined_globals(obj)
-            if source.startswith("fmi2/") or source.endswith("_fmu.c"):
+            if source.startswith(("fmi2/", "layer/")) or source.endswith("_fmu.c"):
                 layer_symbols[name] += defined_globals(obj)
     exe = out / "two_fmus_host"
     link = subprocess.run([cc, "-std=c99", "-Wall", "-Werror", str(HERE / "native" / "two_fmus_host.c"),

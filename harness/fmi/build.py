@@ -86,9 +86,9 @@ def _variables(root: ET.Element) -> Iterable[tuple[ET.Element, str, ET.Element]]
             yield sv, typed.tag, typed
 
 
-def _set_start(element: ET.Element, kind: str, value: str) -> None:
+def _set_start(element: ET.Element, kind: str, value: str, fmi3: bool) -> None:
     """FMI 3.0's String start is a Start child; every other start is an attribute."""
-    if kind == "String" and element.tag == "String":
+    if kind == "String" and fmi3:
         for child in list(element):
             element.remove(child)
         ET.SubElement(element, "Start", value=value)
@@ -104,6 +104,7 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
     if not start_values:
         return text, ""
     root = ET.fromstring(text)
+    fmi3 = root.get("fmiVersion", "").startswith("3.")
     remaining = dict(start_values)
     lines = ["# start values of this packaged FMU (the same as in modelDescription.xml)"]
     for variable, kind, elem in _variables(root):
@@ -122,7 +123,7 @@ def _model_description(tree: Path, start_values: dict | None) -> tuple[bytes, st
                 value = str(int(value))
             elif any(c in str(value) for c in "\n\r\0"):      # the FMU reads startValues.txt line by line
                 raise ValueError(f"start value for {name}: a string start value cannot span lines or hold a NUL byte")
-            _set_start(elem, kind, str(value))
+            _set_start(elem, kind, str(value), fmi3)
             lines.append(f"{name} = {value}")
     if remaining:
         raise ValueError(f"start values for unknown variables: {', '.join(sorted(remaining))}")
