@@ -199,12 +199,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (c == NULL)
         return 0;
     bytes = (unsigned char *)serialized(c, &n);
-    if (bytes == NULL || FMU_MODEL.state_size == NULL || fmu_instance(c)->data == NULL) {
+    if (bytes == NULL || FMU_MODEL.state_size == NULL || ((FmuInstance *)c)->data == NULL) {
         free(bytes);
         fmi2FreeInstance(c);
         return 0;
     }
-    model_at = n - 4 - FMU_MODEL.state_size(fmu_instance(c));
+    model_at = n - 4 - FMU_MODEL.state_size((FmuInstance *)c);
     mutations = take(&b) % 12;
     for (m = 0; m < mutations; m++)
         mutate(&b, bytes, n, model_at);
