@@ -64,7 +64,10 @@ INTRO = ["`joint[k].…` exists for k = 1 … maxJoints; a list of start values 
          "warnings, `logStatusError` errors. Instantiated with loggingOn = fmi2False, or after",
          "fmi2SetDebugLogging(fmi2False) with no category, an FMU logs warnings and errors only; with",
          "loggingOn = fmi2True it logs the categories listed (all where none is); an unknown category is an",
-         "fmi2Warning naming it."]
+         "fmi2Warning naming it.",
+         "The FMI 3.0 FMUs (`kamdtw build --fmi-version 3`) have the same variables, value references and",
+         "behaviour, with FMI 3.0's types (Real is Float64, Integer Int32) and functions (`fmi3Error`,",
+         "`fmi3SetFloat64`, ...), and `time` (value reference 0) as their independent variable."]
 COLUMNS = ("name", "vr", "type", "variability", "unit", "start", "range", "description")
 
 
