@@ -31,7 +31,7 @@ FMU_DECLARE(fmi2GetBooleanStatus) FMU_DECLARE(fmi2GetStringStatus)
 #define FMU_MESSAGE_MAX 2048
 
 const FmuNames fmu_names = {
-    "2.0", "fmi2Terminate", "fmi2Reset", "fmi2SetFMUstate", "GUID", {"Real", "Integer", "Boolean", "String"},
+    "fmi2Terminate", "fmi2Reset", "fmi2SetFMUstate", "GUID", {"Real", "Integer", "Boolean", "String"},
 };
 
 void fmu_emit(const FmuInstance *fmu, FmuStatus status, const char *category, const char *message)

@@ -10,7 +10,7 @@
 #include <string.h>
 
 const FmuNames fmu_names = {
-    "3.0", "fmi3Terminate", "fmi3Reset", "fmi3SetFMUState", "instantiationToken",
+    "fmi3Terminate", "fmi3Reset", "fmi3SetFMUState", "instantiationToken",
     {"Float64", "Int32", "Boolean", "String"},
 };
 

@@ -84,7 +84,6 @@ struct FmuInstance {
 
 /* The names the FMI version linked in gives its functions and types, for messages. */
 typedef struct {
-    const char *fmi_version;            /* "2.0", "3.0" */
     const char *terminate;              /* "fmi2Terminate" */
     const char *reset;                  /* "fmi2Reset" */
     const char *set_state;              /* "fmi2SetFMUstate" */
@@ -109,7 +108,8 @@ void fmu_log(const FmuInstance *fmu, FmuStatus status, const char *category, con
 #endif
     ;
 
-/* "file:///a%20b/resources" -> "/a b/resources" (the scheme and "localhost" in any case; a plain
+/* FMI 2.0's fmuResourceLocation, a URI, as a local path (FMI 3.0's resourcePath is one already):
+ * "file:///a%20b/resources" -> "/a b/resources" (the scheme and "localhost" in any case; a plain
  * path as it is). NULL for NULL, "", another host or scheme, with *why saying so. Caller frees. */
 char *fmu_uri_to_path(const char *uri, const char **why);
 
