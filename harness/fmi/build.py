@@ -199,16 +199,25 @@ def build_fmu(name: str, out_dir: os.PathLike | str, *, filename: str | None = N
     return target
 
 
+def platform_binaries(names: Iterable[str], platforms: Iterable[str], work_dir: os.PathLike | str,
+                      fmi_version: str = "2.0") -> dict[str, dict[str, Path]]:
+    """The FMUs' binaries for ``platforms`` (linux64, win64, darwin64; see harness/fmi/platforms.py,
+    which names their folders in either FMI version), cross-compiled with zig into work_dir: {FMU:
+    {folder: binary}}, for build_fmu's ``binaries``; {} without platforms (this platform's own binary
+    only)."""
+    platforms = list(platforms)
+    if not platforms:
+        return {}
+    return cross_compile({name: fmu_tree(name, fmi_version) for name in names}, platforms, Path(work_dir),
+                         fmi_version=fmi_version)
+
+
 def build(out_dir: os.PathLike | str, names: Iterable[str] = FMU_NAMES, platforms: Iterable[str] = (),
           fmi_version: str = "2.0") -> list[Path]:
     """Build every FMU of the project for an FMI version into out_dir, with the binaries of this platform
-    and, cross-compiled with zig, of ``platforms`` (linux64, win64, darwin64; see harness/fmi/platforms.py,
-    which names their folders in either FMI version), which replace this platform's own folder where they
-    name it (linux64: the glibc 2.17 build)."""
-    names, platforms = list(names), list(platforms)
-    if not platforms:
-        return [build_fmu(name, out_dir, fmi_version=fmi_version) for name in names]
+    and, cross-compiled with zig, of ``platforms`` (platform_binaries), which replace this platform's own
+    folder where they name it (linux64: the glibc 2.17 build)."""
+    names = list(names)
     with tempfile.TemporaryDirectory(prefix="kamdtw-platforms-") as work:
-        binaries = cross_compile({name: fmu_tree(name, fmi_version) for name in names}, platforms, Path(work),
-                                 fmi_version=fmi_version)
-        return [build_fmu(name, out_dir, binaries=binaries[name], fmi_version=fmi_version) for name in names]
+        binaries = platform_binaries(names, platforms, work, fmi_version)
+        return [build_fmu(name, out_dir, binaries=binaries.get(name), fmi_version=fmi_version) for name in names]
