@@ -86,7 +86,7 @@ def test_built_in_specs_load_and_bad_specs_are_named():
                           ("[collision]\nbins = [10.0, 5.0]", "must increase")):
         with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("]", r"\]")):
             parse_spec(text, "bad.toml")
-    with pytest.raises(SpecError, match="no such file or built-in spec"):
+    with pytest.raises(SpecError, match="no such file or built-in benchmark spec"):
         load_spec("nonexistent")
 
 
@@ -212,7 +212,7 @@ def test_goals_anchor_is_the_goals_load_cells_with_the_observers_of_the_payloads
     from harness.benchmarks.detection.spec import OBSERVER_PAYLOADS
     goals, anchor = load_spec("goals"), load_spec("goals-anchor")
     assert anchor.tasks == ("load-manipulation",) and anchor.robots == goals.robots
-    assert {"ka-mdtw-payload", "observer", *OBSERVER_PAYLOADS} == set(detectors_of(anchor))
+    assert {"ka-mdtw-payload", "default", "observer", *OBSERVER_PAYLOADS} == set(detectors_of(anchor))
     assert set(OBSERVER_PAYLOADS) <= set(detectors_of(goals))
     for key in ("seed", "step", "cycle", "variation", "runs", "collision"):
         assert getattr(anchor, key) == getattr(goals, key), key

@@ -92,7 +92,7 @@ def test_calibration_gives_thresholds_and_a_false_alarm_estimate(cell):
     assert list(written) == ["robot", "scenario", "runs", "margin", "pose_variation", "timing_variation", "pause",
                              "lever_mode", "thresholds", "force_threshold", "monitored", "peak_costs",
                              "false_alarm_rate", "reference", "force", "force_frame", "force_estimated", "advice",
-                             "profile", "reference_sha256", "window", "sample_step"]
+                             "profile", "reference_sha256", "window", "sample_step", "lever_min"]
     # the window and the sample step it was calibrated with, for package to hold it to the reference's
     assert (written["window"], written["sample_step"]) == (40, scenario.step)
     assert list(written["false_alarm_rate"]) == ["samples", "cycles", "cycles_upper_95", "method"]
@@ -327,9 +327,10 @@ def test_the_match_figure_draws_the_reference_as_the_detector_matches_it(cell, t
     assert settings.lever_mode == "residual" and settings.force_mode == "payload"
     q, deviation, qd, qdd = read_reference_samples(reference)
     # the FMU's own: the reference taught again from the robot's qd, qdd its file holds, each sample's
-    # scaled deviation as it stores it (unfiltered: the file holds the deviations the detector took,
-    # after its filter, already)
-    held = run_detector(detector_fmu, q, deviation, parameters=settings.replace(deviation_filter="none").to_params(),
+    # scaled deviation as it matches it (the default's median of three of each channel, from the first
+    # sample on, as the reference's own)
+    assert settings.deviation_filter == "median3-channels"
+    held = run_detector(detector_fmu, q, deviation, parameters=settings.to_params(),
                         teach=np.ones(len(q), bool), outputs=("scaled",), qd=qd, qdd=qdd).joints("joint[k].scaled")
     np.testing.assert_array_equal(drawn["reference"][0], deviation)
     np.testing.assert_allclose(drawn["reference"][1], held, rtol=1e-8, atol=1e-9)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._builtin import builtin_or_path
+from ..._builtin import read_builtin_or_path
 from ..._fields import FieldReader
 from ...detect.cell_detector import DETECTOR_DEFAULTS
 from ...fmi.variables import DETECTOR
@@ -49,7 +49,10 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             "default": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
                         "force_mode": "task"},
             "default-wrench": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
-                               "force_mode": "task-wrench"}}
+                               "force_mode": "task-wrench"},
+            # the default with each deviation's median of three, joint by joint, instead of each channel's
+            "default-median3": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "force_channel")},
+                                "deviation_filter": "median3", "force_mode": "task"}}
 # a matcher's force_mode "task": the task's default (Task.default_force_mode); "task-wrench": "wrench"
 # where that is the payload's levers (a carried load), the task's default elsewhere
 TASK_FORCE_MODES = ("task", "task-wrench")
@@ -258,11 +261,5 @@ def load_spec(name_or_path: os.PathLike | str | None = None, full: bool = False)
     full one with full=True)."""
     if name_or_path is None:
         name_or_path = "full" if full else "default"
-    path, names = builtin_or_path(name_or_path, BUILT_IN)
-    if path is None:
-        raise SpecError(f"benchmark spec {str(name_or_path)!r}: no such file or built-in spec ({', '.join(names)})")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"benchmark spec '{path}' cannot be read: {getattr(exc, 'strerror', None) or exc}") from None
+    text, path = read_builtin_or_path(name_or_path, BUILT_IN, "benchmark spec", SpecError)
     return parse_spec(text, str(path))
