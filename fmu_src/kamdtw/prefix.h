@@ -16,6 +16,7 @@
 #define kamdtw_detector_clear_reference KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_reference)
 #define kamdtw_detector_clear_window KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_clear_window)
 #define kamdtw_detector_delay_motion KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_delay_motion)
+#define kamdtw_detector_filter_channels KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_filter_channels)
 #define kamdtw_detector_filter_deviation KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_filter_deviation)
 #define kamdtw_detector_free KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_free)
 #define kamdtw_detector_init KAMDTW_PASTE(FMI2_FUNCTION_PREFIX, kamdtw_detector_init)
