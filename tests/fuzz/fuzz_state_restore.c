@@ -13,7 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2/fmu_internal.h"           /* fmu_state_seal, and the model's state size */
+#include "layer/fmu_internal.h"           /* fmu_state_seal, and the model's state size */
 #include "fuzz_support.h"
 
 static const FmuVariable *variable(const char *name)
@@ -199,12 +199,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (c == NULL)
         return 0;
     bytes = (unsigned char *)serialized(c, &n);
-    if (bytes == NULL || FMU_MODEL.state_size == NULL || fmu_instance(c)->data == NULL) {
+    if (bytes == NULL || FMU_MODEL.state_size == NULL || ((FmuInstance *)c)->data == NULL) {
         free(bytes);
         fmi2FreeInstance(c);
         return 0;
     }
-    model_at = n - 4 - FMU_MODEL.state_size(fmu_instance(c));
+    model_at = n - 4 - FMU_MODEL.state_size((FmuInstance *)c);
     mutations = take(&b) % 12;
     for (m = 0; m < mutations; m++)
         mutate(&b, bytes, n, model_at);
