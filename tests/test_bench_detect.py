@@ -496,11 +496,13 @@ def test_the_benchmark_monitors_the_joints_the_reference_check_of_commissioning_
     assert ctx.detector.is_lever_scaled         # the paper's KA-mDTW: the joints it cannot see the force with are off
     checked = review_reference(ctx.detector, reference["q"], reference["deviation"])
     np.testing.assert_array_equal(reference["monitored"], checked.monitored)
-    assert list(reference["monitored"]) == [False, False, True, False, False, False]
+    # J2 and J5 off (levers only where unloaded); J3, and J4 at the payload's centre of mass 5 cm beyond
+    # the TCP (the load task's tool point), see the weight where it is carried
+    assert list(reference["monitored"]) == [False, False, True, True, False, False]
 
 
 def test_the_benchmark_figures_give_every_detector_its_own_colour_and_dash(tmp_path):
-    """Up to 18 series are told apart: 18 distinct colours, and no two series within 5 of each other
+    """Up to 24 series are told apart: 24 distinct colours and markers, and no two series within 5 of each other
     share a dash; every one of today's detectors shows in its own colour in the figure, the legend
     beside the panels, not on them."""
     from types import SimpleNamespace
