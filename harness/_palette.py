@@ -37,10 +37,10 @@ class SeriesStyle:
     color: str
     dash: str | tuple
     bokeh_dash: str
-    marker: str
+    marker: str | tuple       # a matplotlib marker: its name, or (sides, style, angle)
 
 
 def series_style(i: int) -> SeriesStyle:
-    """The style of series i (0-based); distinct for i < 18 (PALETTE), repeating after."""
+    """The style of series i (0-based); distinct for i < 24 (PALETTE), repeating after."""
     return SeriesStyle(PALETTE[i % len(PALETTE)], DASHES[i % len(DASHES)], BOKEH_DASHES[i % len(BOKEH_DASHES)],
                        MARKERS[i % len(MARKERS)])

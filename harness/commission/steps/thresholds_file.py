@@ -12,6 +12,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -202,6 +203,8 @@ def _with_calibrated_settings(scenario: Scenario, thresholds: ArrayLike | Calibr
     """The scenario with the detector settings the thresholds state calibrate chose, each where the
     cell's [detector] names none (a cell file's own setting wins, as it did at calibrate): the matcher
     (Calibration.nominal's "method") and lever.min (Calibration.lever_min's "value")."""
+    nominal: Any
+    lever_min: Any
     if isinstance(thresholds, Calibration):
         nominal, lever_min, source = thresholds.nominal, thresholds.lever_min, "the calibration"
     elif isinstance(thresholds, (str, os.PathLike)):
