@@ -332,7 +332,7 @@ def _cmd_package(args) -> int:
     out = _output(args.out, folder=False)
     with _writing(out):
         print(package(scenario, reference, thresholds, out, force_threshold=_force_threshold(args), profile=_profile(args),
-                      platforms=args.platforms))
+                      platforms=args.platforms, fmi_version=f"{args.fmi_version}.0"))
     return 0
 
 
@@ -436,6 +436,13 @@ def platform_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--platforms", type=_platforms, default=(), metavar="all|LIST",
                    help="also cross-compile for these FMI 2.0 platforms with zig (pip install ziglang): 'all' or a "
                         "comma-separated list of linux64 (glibc 2.17), win64, darwin64 (default: this platform's binary only)")
+
+
+def fmi_version_args(p: argparse.ArgumentParser) -> None:
+    """--fmi-version of the commands that write FMUs of either version (build, package)."""
+    p.add_argument("--fmi-version", choices=["2", "3"], default="2", type=lambda text: text.removesuffix(".0"),
+                   help="the FMI version of the FMUs: 2 (FMI 2.0, the default) or 3 (FMI 3.0, whose binaries go "
+                        "in its folders: x86_64-linux, x86_64-windows, x86_64-darwin and aarch64-darwin)")
 
 
 def _seed(text: str) -> int:
@@ -613,9 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "--fmi-version 3 writes the FMI 3.0 Co-Simulation FMUs instead, from the same sources and variables.")
     p.add_argument("--out", default="fmus", help="output folder (default: ./fmus)")
     platform_args(p)
-    p.add_argument("--fmi-version", choices=["2", "3"], default="2", type=lambda text: text.removesuffix(".0"),
-                   help="the FMI version of the FMUs: 2 (FMI 2.0, the default) or 3 (FMI 3.0, whose binaries go "
-                        "in its folders: x86_64-linux, x86_64-windows, x86_64-darwin and aarch64-darwin)")
+    fmi_version_args(p)
 
     p = command("demo", _cmd_demo, "teach, calibrate and monitor the built-in VP-6242 load-manipulation cell",
                 "Co-simulate the built-in Denso VP-6242 load-manipulation cell (RobotDynamics -> KaMdtwDetector): "
@@ -697,10 +702,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     p = command("package", _cmd_package, "write a detector FMU carrying the reference and thresholds",
                 "Write a KaMdtwDetector FMU with the reference in its resources folder and the cell's kinematics, "
-                "force direction, window and thresholds as start values.")
+                "force direction, window and thresholds as start values (FMI 2.0, or FMI 3.0 with --fmi-version 3).")
     scenario_args(p)
     p.add_argument("--out", default="KaMdtwDetector.fmu", help="FMU file to write")
     platform_args(p)
+    fmi_version_args(p)
 
     p = command("export-ssp", _cmd_export_ssp, "write an SSP file with both FMUs and their connections",
                 "Write an SSP (System Structure and Parameterization) file: the robot FMU with the cell's parameters, "

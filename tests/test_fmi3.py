@@ -251,3 +251,40 @@ def test_cross_compiled_fmi3_binaries_go_to_fmi3_folders(tmp_path):
         native = defined_dynamic(tree / "binaries" / "x86_64-linux" / f"{name}.so")
         assert len(native) == 75 and all(n.startswith("fmi3") for n in native)
         assert dll_exports(tree / "binaries" / "x86_64-windows" / f"{name}.dll") == native
+
+
+def test_kamdtw_package_writes_the_cells_detector_as_fmi3_with_the_fmi2_packages_outputs(tmp_path):
+    """`kamdtw package --fmi-version 3`: a taught and calibrated cell's detector (its reference,
+    thresholds and the cell's settings inside) as an FMI 3.0 FMU that validates and, fed the same
+    samples by fmpy.simulate_fmu, gives the FMI 2.0 package's outputs bit for bit, alarms included."""
+    import numpy as np
+    from test_workflow import SMALL
+    cell = tmp_path / "small.toml"
+    cell.write_text(SMALL)
+    out = tmp_path / "cell"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["teach", str(cell), "--out", str(out)]) == 0
+        assert main(["calibrate", str(cell), "--reference", str(out / "reference.csv"), "--out", str(out)]) == 0
+        inputs = [str(cell), "--reference", str(out / "reference.csv"), "--thresholds", str(out / "thresholds.json")]
+        assert main(["package", *inputs, "--out", str(tmp_path / "two.fmu")]) == 0
+        assert main(["package", *inputs, "--fmi-version", "3", "--out", str(tmp_path / "three.fmu")]) == 0
+    three, two = tmp_path / "three.fmu", tmp_path / "two.fmu"
+    assert validate_fmu(str(three)) == [] and read_model_description(str(three)).fmiVersion == "3.0"
+    assert {"resources/reference.csv", "resources/startValues.txt"} <= set(zipfile.ZipFile(three).namelist())
+    # the reference's own samples, a 25 N m bump on J3 from its middle on: the detector matches and alarms
+    from harness.detect.reference import read_reference
+    q, deviation = read_reference(out / "reference.csv")[:2]
+    n, step = len(q), 0.008
+    names = [f"joint[{k}].{what}" for what in ("q", "tau") for k in range(1, 7)]
+    signals = np.zeros(n, dtype=[("time", float)] + [(name, float) for name in names])
+    signals["time"] = step * np.arange(n)
+    for k in range(1, 7):
+        signals[f"joint[{k}].q"] = q[:, k - 1]
+        signals[f"joint[{k}].tau"] = deviation[:, k - 1] + (25.0 * (np.arange(n) > n // 2) if k == 3 else 0.0)
+    outputs = ["alarm", "ready", *(f"joint[{k}].cost" for k in range(1, 7)), "force.cost"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        runs = [simulate_fmu(str(fmu), input=signals, output=outputs, stop_time=(n - 1) * step, output_interval=step)
+                for fmu in (two, three)]
+    for name in outputs:
+        np.testing.assert_array_equal(runs[1][name], runs[0][name], err_msg=name)
+    assert runs[1]["alarm"].any() and runs[1]["ready"].any()

@@ -151,32 +151,37 @@ def program_length(scenario: Scenario) -> float | None:
 
 
 def _detector_fmu(reference, start: dict, folder: Path, filename: str = "KaMdtwDetector.fmu",
-                  profile: dict | None = None, default_experiment: dict | None = None, platforms: Iterable[str] = ()) -> Path:
+                  profile: dict | None = None, default_experiment: dict | None = None, platforms: Iterable[str] = (),
+                  fmi_version: str = "2.0") -> Path:
     """profile: profile_params' {"thresholdProfileFile": path}, carried into resources/ ({}: none);
-    platforms: binaries cross-compiled for these too (harness.fmi.build.platform_binaries)."""
+    platforms: binaries cross-compiled for these too (harness.fmi.build.platform_binaries); fmi_version:
+    "2.0" or "3.0"."""
     resources, files = {"reference.csv": Path(reference)}, {"referenceFile": "reference.csv"}
     if profile:
         resources[PROFILE_RESOURCE] = Path(profile["thresholdProfileFile"])
         files["thresholdProfileFile"] = PROFILE_RESOURCE
-    binaries = platform_binaries(["KaMdtwDetector"], platforms, folder / "platforms").get("KaMdtwDetector")
+    binaries = platform_binaries(["KaMdtwDetector"], platforms, folder / "platforms", fmi_version).get("KaMdtwDetector")
     return build_fmu("KaMdtwDetector", folder, filename=filename, resources=resources, start_values={**start, **files},
-                     experiment=default_experiment, binaries=binaries)
+                     experiment=default_experiment, binaries=binaries, fmi_version=fmi_version)
 
 
 def package(scenario: Scenario, reference: os.PathLike | str, thresholds: ArrayLike | Calibration, out: os.PathLike | str,
-            force_threshold: float = 0.0, profile: os.PathLike | str | None = None, platforms: Iterable[str] = ()) -> Path:
+            force_threshold: float = 0.0, profile: os.PathLike | str | None = None, platforms: Iterable[str] = (),
+            fmi_version: str = "2.0") -> Path:
     """A KaMdtwDetector FMU with the reference (and a threshold profile, given or the Calibration's)
     in resources/ and the cell's kinematics, force direction, window and thresholds as start
     values, at the reference's sample step (packaged_settings; its default experiment's step too):
     ready to import elsewhere, on this platform and on ``platforms`` (FMI 2.0 folders, cross-compiled
-    with zig: harness.fmi.build.platform_binaries). A Calibration of another reference is refused
+    with zig: harness.fmi.build.platform_binaries), as an FMI 2.0 or (fmi_version "3.0") an FMI 3.0
+    Co-Simulation FMU. A Calibration of another reference is refused
     (thresholds_file.check_calibrated_on), and so is one of another window or sample step."""
     check_calibrated_on(thresholds, reference)
     out = Path(out)
     start = _detector_parameters(scenario, thresholds, force_threshold, reference)
     profiled = profile_params(thresholds, profile)
     cycle = experiment(scenario, program_length(scenario), packaged_step(scenario, reference))
-    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle, platforms))
+    return _build_into(out, lambda folder: _detector_fmu(reference, start, folder, out.name, profiled, cycle, platforms,
+                                                         fmi_version))
 
 
 def _variable_types(model: str) -> dict:
