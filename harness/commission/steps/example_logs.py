@@ -135,51 +135,46 @@ def write_transient_runs(folder: os.PathLike | str, transients: Sequence[tuple[f
     scenario = generator_scenario(seed)
     with tempfile.TemporaryDirectory(prefix="kamdtw-transient-runs-") as work:
         cell = make_cell(scenario, work)
-        drive = cell.robot.drive
-        rated = drive.rated_current * drive.torque_constant * drive.gear
-        rated_values = {"joint[k].tau": rated, "joint[k].tauNominal": rated}
         rng = np.random.default_rng(seed)
-        runs: dict[str, tuple] = {f"run{i}": (build_program(replace(scenario, anomalies=[]))[0], None, sizes)
-                                  for i, sizes in enumerate(transients)}
+        nominal = build_program(replace(scenario, anomalies=[]))[0]
+        runs: dict[str, tuple] = {f"run{i}": (nominal, None, replace(ARTEFACTS, start_transient=float(start),
+                                                                    stop_transient=float(stop)))
+                                  for i, (start, stop) in enumerate(transients)}
         program, anomalies = build_program(scenario)
-        runs["bump"] = (program, anomalies, bump)
-        logs: dict[str, Path] = {}
-        for i, (name, (run_program, run_anomalies, (start, stop))) in enumerate(runs.items()):
-            record = run_cell(cell, run_program, run_anomalies, seed=scenario.seed + 10 * i, label=name)
-            artefacts = replace(ARTEFACTS, start_transient=float(start), stop_transient=float(stop))
-            logged, _, _ = apply_artefacts(record, artefacts, rng, rated_values)
-            logs[name] = folder / "logs" / f"{name}.csv"
-            logs[name].parent.mkdir(parents=True, exist_ok=True)
-            write_atomic(logs[name], ur_csv_text(logged, drive.torque_constant, drive.gear))
-    [(start_time, end_time, _)] = anomaly_intervals(scenario, program)
-    events = folder / "events.csv"
-    write_atomic(events, f"start,end,label\n{T0 + start_time:.4f},{T0 + end_time:.4f},{BUMP}\n")
-    cell_file = folder / "cell.toml"
-    write_atomic(cell_file, CELL_FILE)
-    return ExampleLogs(cell_file, logs, events)
+        runs["bump"] = (program, anomalies, replace(ARTEFACTS, start_transient=float(bump[0]),
+                                                    stop_transient=float(bump[1])))
+        return _write_runs(folder, scenario, cell, runs, rng, program)
 
 
 def _write(folder: Path, scenario: Scenario, cell: Cell, seed: int) -> ExampleLogs:
-    drive = cell.robot.drive
-    rated = drive.rated_current * drive.torque_constant * drive.gear
-    rated_values = {"joint[k].tau": rated, "joint[k].tauNominal": rated}
     rng = np.random.default_rng(seed)
     nominal = replace(scenario, anomalies=[])
-    runs: dict[str, tuple] = {"nominal0": (build_program(nominal)[0], None)}
+    runs: dict[str, tuple] = {"nominal0": (build_program(nominal)[0], None, ARTEFACTS)}
     stated = program_targets(scenario)
     for i in range(1, 5):
         places = stated + rng.uniform(-scenario.pose_variation, scenario.pose_variation, stated.shape)
-        runs[f"nominal{i}"] = (build_program(nominal, places, varied_timing(scenario, rng))[0], None)
+        runs[f"nominal{i}"] = (build_program(nominal, places, varied_timing(scenario, rng))[0], None, ARTEFACTS)
     program, anomalies = build_program(scenario)
-    runs["bump"] = (program, anomalies)
+    runs["bump"] = (program, anomalies, ARTEFACTS)
+    return _write_runs(folder, scenario, cell, runs, rng, program)
+
+
+def _write_runs(folder: Path, scenario: Scenario, cell: Cell, runs: dict[str, tuple], rng: np.random.Generator,
+                bump_program) -> ExampleLogs:
+    """Each run {name: (program, anomalies, artefacts)} co-simulated on the cell (noise seed the
+    scenario's + 10 per run, in order) and written to logs/<name>.csv in UR's layout with its
+    artefacts (drawn from rng, run after run); events.csv the bump program's anomaly, and the cell file."""
+    drive = cell.robot.drive
+    rated = drive.rated_current * drive.torque_constant * drive.gear
+    rated_values = {"joint[k].tau": rated, "joint[k].tauNominal": rated}
     logs: dict[str, Path] = {}
-    for i, (name, (run_program, run_anomalies)) in enumerate(runs.items()):
+    for i, (name, (run_program, run_anomalies, artefacts)) in enumerate(runs.items()):
         record = run_cell(cell, run_program, run_anomalies, seed=scenario.seed + 10 * i, label=name)
-        logged, _, _ = apply_artefacts(record, ARTEFACTS, rng, rated_values)
+        logged, _, _ = apply_artefacts(record, artefacts, rng, rated_values)
         logs[name] = folder / "logs" / f"{name}.csv"
         logs[name].parent.mkdir(parents=True, exist_ok=True)
         write_atomic(logs[name], ur_csv_text(logged, drive.torque_constant, drive.gear))
-    [(start, end, _)] = anomaly_intervals(scenario, program)
+    [(start, end, _)] = anomaly_intervals(scenario, bump_program)
     events = folder / "events.csv"
     write_atomic(events, f"start,end,label\n{T0 + start:.4f},{T0 + end:.4f},{BUMP}\n")
     cell_file = folder / "cell.toml"
