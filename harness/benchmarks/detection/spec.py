@@ -33,6 +33,8 @@ SECTIONS = ("cycle", "detectors", "variation", "runs", "collision", "anomaly", "
 
 # the detectors the benchmark compares (harness.benchmarks.detection.detectors runs them); the matchers:
 # how each one's settings differ from the cell's detector (the paper's KA-mDTW)
+# the cells' detector fields a matcher takes over (window and lever_min are the spec's)
+CELLS_DEFAULT = {k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")}
 MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_mode": "clamp"},
             "ka-mdtw-regularized": {"method": "ka-mdtw", "lever_mode": "regularized"},
             "ka-mdtw-residual": {"method": "ka-mdtw", "lever_mode": "residual"},
@@ -46,13 +48,10 @@ MATCHERS = {"mdtw": {"method": "mdtw"}, "ka-mdtw": {"method": "ka-mdtw", "lever_
             # the cells' own detector, as `kamdtw commission` builds one where the cell file leaves every
             # [detector] field out: DETECTOR_DEFAULTS and the task's force mode (TASK_FORCE_MODE), at the
             # task's tool point (for a load its centre of mass); and the same with the payload's whole wrench
-            "default": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
-                        "force_mode": "task"},
-            "default-wrench": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "deviation_filter", "force_channel")},
-                               "force_mode": "task-wrench"},
+            "default": {**CELLS_DEFAULT, "force_mode": "task"},
+            "default-wrench": {**CELLS_DEFAULT, "force_mode": "task-wrench"},
             # the default with each deviation's median of three, joint by joint, instead of each channel's
-            "default-median3": {**{k: DETECTOR_DEFAULTS[k] for k in ("method", "lever_mode", "force_channel")},
-                                "deviation_filter": "median3", "force_mode": "task"}}
+            "default-median3": {**CELLS_DEFAULT, "deviation_filter": "median3", "force_mode": "task"}}
 # a matcher's force_mode "task": the task's default (Task.default_force_mode); "task-wrench": "wrench"
 # where that is the payload's levers (a carried load), the task's default elsewhere
 TASK_FORCE_MODES = ("task", "task-wrench")
