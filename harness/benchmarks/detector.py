@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..detect.cell_detector import DETECTOR_DEFAULTS
 from .stats import machine, median_spread
 
 
@@ -35,8 +36,10 @@ def cell_signals(n: int, seed: int, places: int = 6) -> tuple[np.ndarray, np.nda
 
 
 # The cell files' default for a load: the residual channels and the task force's (lever.mode 2), the
-# payload's levers from the motion (force.mode 1); the paper's mode is lever.mode 0, force.mode 0.
-DEFAULT_LOAD = {"lever_mode": "residual", "force_mode": "payload"}
+# payload's levers from the motion (force.mode 1), the median of three of each channel (the cells'
+# deviation_filter); the paper's mode is lever.mode 0, force.mode 0.
+DEFAULT_LOAD = {"lever_mode": DETECTOR_DEFAULTS["lever_mode"], "force_mode": "payload",
+                "deviation_filter": DETECTOR_DEFAULTS["deviation_filter"]}
 # The same with the payload's whole wrench (force.mode 2): cell_signals' 2 kg load, its centre of
 # mass 5 cm along the tool's z, the inertia of a 10 cm cube about it.
 WRENCH_LOAD = {**DEFAULT_LOAD, "force_mode": "wrench", "payload_mass": 2.0, "payload_com_z": 0.05,
@@ -183,8 +186,8 @@ def print_detector_rows(rows: list[dict]) -> None:
     print(f"fast C: the {rows[0]['matcher']} matcher, as the FMU runs it here; lanes C: the portable one; "
           "AVX2 C: the strips in AVX2 registers (- where the CPU has no AVX2)")
     print("FMU doStep: the paper's mode (lever.mode 0, force.mode 0); FMU default: the cell files' default for a "
-          "load (lever.mode 2, force.mode 1), default/paper the ratio of the two; FMU wrench: the default with "
-          "force.mode 2 (the payload's whole wrench), wrench/default its ratio (fast C and the FMUs in turns); "
+          "load (lever.mode 2, force.mode 1, deviation.filter 2), default/paper the ratio of the two; FMU wrench: "
+          "the default with force.mode 2 (the payload's whole wrench), wrench/default its ratio (fast C and the FMUs in turns); "
           f"the FMUs with threads = 0 (auto: {rows[0]['threads']} here at the largest sizes), and the paper's and the "
           "default with one thread (1 thread, and 1 thread/auto the ratio); every other column one thread")
     head = f"{'m':>4} {'n':>6} {'fast C':>13} {'FMU doStep':>13} {'FMU default':>13} {'default/paper':>13}" \
